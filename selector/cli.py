@@ -1,0 +1,60 @@
+"""Command line: ``select-approximants [COMMAND] ...``.
+
+The CLI only parses arguments and calls the library.  Each command lives in
+``selector.commands.<name>`` and provides ``DESCRIPTION``, ``add_arguments(parser)`` and
+``run(args) -> int``.  Without a command name the first argument is an engine file and the
+``select`` command runs (``select-approximants engines/staged_combustion.yaml --fmax 50``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .errors import SelectorError
+
+PROG = "select-approximants"
+COMMANDS = {
+    "select": "selector.commands.select",
+    "table": "selector.commands.table",
+    "show": "selector.commands.show",
+}
+
+
+def _usage() -> str:
+    lines = [f"usage: {PROG} [COMMAND] ...", "", "commands:"]
+    for name, modname in COMMANDS.items():
+        try:
+            desc = importlib.import_module(modname).DESCRIPTION
+        except ImportError:
+            continue
+        lines.append(f"  {name:8s} {desc}")
+    lines += ["", f"Without COMMAND, '{PROG} ENGINE ...' runs 'select'. "
+              f"'{PROG} COMMAND --help' tells more."]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(_usage())
+        return 0 if argv else 2
+    name = argv.pop(0) if argv[0] in COMMANDS else "select"
+    module = importlib.import_module(COMMANDS[name])
+    parser = argparse.ArgumentParser(
+        prog=f"{PROG} {name}" if name != "select" else PROG, description=module.DESCRIPTION)
+    module.add_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        return int(module.run(args) or 0)
+    except SelectorError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
