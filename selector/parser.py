@@ -135,9 +135,10 @@ def load_yaml(path: str | Path) -> Engine:
 
 def parse_engine(text: str, file: str = "<string>") -> Engine:
     """Build an :class:`~selector.model.Engine` from the text of an engine file."""
-    loader = _UniqueKeyLoader(text)
-    loader._selector_file = file
+    loader = None
     try:
+        loader = _UniqueKeyLoader(text)
+        loader._selector_file = file
         doc = loader.get_single_data()
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
@@ -147,7 +148,8 @@ def parse_engine(text: str, file: str = "<string>") -> Engine:
     except RecursionError:
         raise ModelError("YAML nesting too deep", file=file) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     return _Builder(doc, file).build()
 
 
@@ -261,9 +263,9 @@ class _Builder:
         return value
 
     def parse(self, text, where):
-        self.source = text
+        self.source = text = text.strip()
         try:
-            return ast.parse(text.strip(), mode="eval").body
+            return ast.parse(text, mode="eval").body
         except SyntaxError as exc:
             self.error(f"syntax error: {exc.msg}", equation=where, term=text.strip())
         except (ValueError, RecursionError, MemoryError, OverflowError) as exc:
