@@ -1,0 +1,456 @@
+"""Fast scoring of approximant combinations: a rank-``L`` update of one reference solve.
+
+The approximants enter the model only through the ``L`` link factors (paper eqs. 5-7, 10-11),
+
+    M_F(s) = s D + B + C diag(F(s)) S = M_ref(s) + C diag(F - F_ref) S,
+
+so with ``X_ref = M_ref^-1 E`` and ``P_ref = M_ref^-1 C`` solved once per frequency, the
+Woodbury identity gives every combination's gains from an ``L x L`` solve per frequency:
+
+    W = X_o - P_o Δ (I + G Δ)^-1 Y,     G = S P_ref,  Y = S X_ref,  Δ = diag(F - F_ref).
+
+(``(Δ^-1 + G)^-1 = Δ (I + G Δ)^-1``, so Δ need not be invertible: a link whose factor equals
+the reference has ``Δ_l = 0``.)  The reference is the *exact* delayed model ``F_ref = e^{-sτ}``:
+unlike the delay-free ``jωD + B`` -- singular when an algebraic row carries only delayed terms --
+it is regular on the whole ``jω`` axis whenever the engine is stable, and it is checked.
+
+:class:`LowRankEvaluator` batches that formula over combinations x frequencies in numpy.
+:func:`naive_gains` is the reference implementation (assemble ``M`` per combination, full
+``N x N`` solve at every frequency) used by the tests and the benchmark.
+
+Errors (issue 4): ``modulus`` ``| |W_a| - |W_e| | / d`` (the paper's) and ``complex``
+``|W_a - W_e| / d``, with ``d = max(|W_e|, floor * max|W_e|)`` per channel.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from .errors import InputError, NumericalError
+from .model import Engine, Link
+
+METRICS = ("modulus", "complex")
+
+#: ``rcond`` below this at some frequency makes the reference solve untrustworthy.
+RCOND_MIN = 1e-13
+
+#: elements of the largest ``(combinations, frequencies, L, L)`` block built at once.
+_BLOCK = 1 << 21
+
+
+# --- band grid ---------------------------------------------------------------------------------
+def band_grid(fmax: float, n_linear: int = 500, n_log: int = 250, decades: float = 3.0) -> np.ndarray:
+    """Frequencies (Hz) on ``(0, fmax]``: the union of a linear and a logarithmic grid.
+
+    Why mixed: the linear part (spacing ``fmax/n_linear``, 0.1 Hz at 50 Hz) resolves resonance
+    peaks of the gains anywhere in the band -- a mode ``f_r`` with damping ratio ``ζ`` has a
+    half-power width ``2ζ f_r``, so it carries >= 3 points when ``ζ f_r >= 1.5 fmax/n_linear``;
+    the logarithmic part (``n_log`` points over ``decades`` decades, ratio 1.028) keeps the same
+    *relative* resolution at low frequency, where a linear grid is coarse compared to ``f``
+    (feed-line modes of a few Hz).  Below ``fmax 10^-decades`` nothing happens: every
+    approximant has ``F(0) = 1`` like ``e^0``, so every error curve starts from 0 at ``f = 0``
+    and grows like ``f``.  Grid maxima are then refined (:meth:`LowRankEvaluator.refine`).
+    """
+    if not (np.isfinite(fmax) and fmax > 0):
+        raise InputError(f"--fmax must be a positive number of Hz, got {fmax!r}")
+    lin = np.linspace(fmax / n_linear, fmax, n_linear)
+    log = np.geomspace(fmax * 10.0 ** -decades, fmax, n_log)
+    f = np.unique(np.concatenate([lin, log]))
+    # merge near-duplicates (the two grids share fmax and may nearly share points)
+    keep = np.concatenate([[True], np.diff(f) > 1e-9 * fmax])
+    return f[keep]
+
+
+# --- slots: what one choice applies to --------------------------------------------------------
+@dataclass(frozen=True)
+class Slot:
+    """One independent choice of the search: a delay (all its links) or, ``--per-link``, a link.
+
+    Attributes
+    ----------
+    key : str or Link
+        Key of the selection map (delay name, or ``Link`` for a per-link choice).
+    links : tuple of int
+        Columns of ``C`` the choice applies to.
+    tau : float
+        The delay (s); all links of a slot share it.
+    """
+
+    key: str | Link
+    links: tuple[int, ...]
+    tau: float
+
+    @property
+    def delay(self) -> str:
+        return self.key.delay if isinstance(self.key, Link) else self.key
+
+    @property
+    def label(self) -> str:
+        """User-facing name: ``tau22`` or ``tau22[G220]`` for a link."""
+        return f"{self.key.delay}[{self.key.variable}]" if isinstance(self.key, Link) else self.key
+
+
+def slots_of(engine: Engine, per_link: bool = False) -> tuple[Slot, ...]:
+    """The slots of an engine: one per used delay (file order), or one per link."""
+    taus = engine.link_tau
+    if per_link:
+        return tuple(Slot(link, (i,), float(taus[i])) for i, link in enumerate(engine.links))
+    out = []
+    for name, tau in engine.delays.items():
+        idx = engine.links_of(name)
+        if idx:
+            out.append(Slot(name, idx, float(tau)))
+    return tuple(out)
+
+
+def parse_reference(text: str | None):
+    """``"exact"`` -> None; ``"pade:N"`` -> the ``PN,N`` approximant (paper's high-order reference)."""
+    if text is None or str(text).strip().lower() in ("", "exact"):
+        return None
+    m = re.fullmatch(r"\s*pade\s*:\s*(\d+)\s*", str(text), flags=re.IGNORECASE)
+    if not m or int(m.group(1)) < 1:
+        raise InputError(f"--reference must be 'exact' or 'pade:N' with N >= 1, got {text!r}")
+    from .approximants import approximant
+    n = int(m.group(1))
+    return approximant(f"P{n},{n}")
+
+
+def reference_name(text: str | None) -> str:
+    ref = parse_reference(text)
+    return "exact" if ref is None else f"pade:{ref.order}"
+
+
+def _channel_indices(engine: Engine, channels: Sequence[str] | None):
+    names = tuple(engine.channels) if channels is None else tuple(channels)
+    if not names:
+        raise InputError(f"{engine.source or engine.name}: the model has no channels to score "
+                         "(add a 'channels:' block)")
+    out, inp = [], []
+    for name in names:
+        if name not in engine.channels:
+            raise InputError(f"{engine.source or engine.name}: unknown channel '{name}'")
+        ch = engine.channels[name]
+        if ch.output not in engine.variables or ch.input not in engine.inputs:
+            raise InputError(f"{engine.source or engine.name}: channel '{name}' needs a variable "
+                             f"output and an input, got {ch.output}/{ch.input}")
+        out.append(engine.variables.index(ch.output))
+        inp.append(engine.inputs.index(ch.input))
+    return names, np.array(out, int), np.array(inp, int)
+
+
+def _batched_solve(M: np.ndarray, R: np.ndarray, f_hz: np.ndarray, what: str) -> np.ndarray:
+    """``M^-1 R`` over a stack, refusing (``NumericalError``) where ``M`` is near singular.
+
+    Rows and columns are equilibrated first (engine rows are in different units, which would
+    inflate the condition number artificially); the 1-norm reciprocal condition of the
+    equilibrated matrix comes from its inverse, computed in the same batched LU.
+    """
+    r = np.abs(M).max(axis=-1, keepdims=True)
+    r[r == 0] = 1.0
+    Ms = M / r
+    c = np.abs(Ms).max(axis=-2, keepdims=True)
+    c[c == 0] = 1.0
+    Ms = Ms / c
+    n, k = M.shape[-1], R.shape[-1]
+    rhs = np.concatenate([R / r, np.broadcast_to(np.eye(n), M.shape)], axis=-1)
+    try:
+        sol = np.linalg.solve(Ms, rhs)
+        inv = sol[..., k:]
+        rcond = 1.0 / (np.abs(Ms).sum(-2).max(-1) * np.abs(inv).sum(-2).max(-1))
+        bad = ~(rcond > RCOND_MIN)
+    except np.linalg.LinAlgError:
+        sol, bad = None, None
+    if bad is None or bad.any():
+        if bad is None:
+            sv = np.linalg.svd(Ms, compute_uv=False)
+            bad = ~(sv[:, -1] > RCOND_MIN * sv[:, 0])
+        i = int(np.flatnonzero(bad)[0])
+        raise NumericalError(f"{what} is singular or ill-conditioned at f = {f_hz[i]:.6g} Hz "
+                             "(a characteristic root on the imaginary axis?)")
+    return sol[..., :k] / np.swapaxes(c, -1, -2)
+
+
+# --- the evaluator ----------------------------------------------------------------------------
+class LowRankEvaluator:
+    """Channel gains and errors of many approximant combinations at once (rank-L update).
+
+    Parameters
+    ----------
+    engine : Engine
+    f_hz : array_like
+        Frequencies (Hz), e.g. :func:`band_grid`.
+    slots : sequence of Slot
+        The independent choices (:func:`slots_of`).
+    candidates : sequence of sequences of Approximant
+        ``candidates[i]`` are the candidate approximants of slot ``i`` (objects with
+        ``.response(x) = F(jx)``); a combination is a row of candidate indices.
+    reference : None or Approximant
+        None: score against the exact delayed model; else against every link replaced by this
+        approximant (``--reference pade:N``).
+    metric : {"modulus", "complex"}
+    floor : float
+        Error denominator ``max(|W_e|, floor * peak)``, ``peak = max |W_e|`` on the grid.
+    channels : sequence of str, optional
+        Channel names (default: all of the engine's).
+    peak : ndarray, optional
+        Per-channel ``max|W_e|`` to use in the floor (default: from this grid); refinement
+        grids pass the main grid's so that both score alike.
+    """
+
+    def __init__(self, engine: Engine, f_hz, slots: Sequence[Slot], candidates, *,
+                 reference=None, metric: str = "modulus", floor: float = 0.0,
+                 channels: Sequence[str] | None = None, peak: np.ndarray | None = None):
+        if metric not in METRICS:
+            raise InputError(f"--metric must be one of {', '.join(METRICS)}, got {metric!r}")
+        if not (np.isfinite(floor) and 0.0 <= floor < 1.0):
+            raise InputError(f"--floor must be in [0, 1), got {floor!r}")
+        self.engine, self.slots, self.metric, self.floor = engine, tuple(slots), metric, float(floor)
+        self.reference = reference
+        self.candidates = tuple(tuple(c) for c in candidates)
+        if len(self.candidates) != len(self.slots):
+            raise ValueError("one candidate list per slot")
+        self.f_hz = np.asarray(f_hz, dtype=float).ravel()
+        self.channels, o, k = _channel_indices(engine, channels)
+        w = 2 * np.pi * self.f_hz
+        s = 1j * w
+        L = engine.n_links
+        self.n_links = L
+
+        # One exact solve per frequency: [X_ref | P_ref] = M_ref^-1 [E | C].
+        M = engine.characteristic_matrix(s)
+        R = np.concatenate([np.broadcast_to(engine.E, M.shape[:-1] + (engine.E.shape[1],)),
+                            np.broadcast_to(engine.C, M.shape[:-1] + (L,))], axis=-1)
+        XP = _batched_solve(M, R.astype(complex), self.f_hz,
+                            f"{engine.source or engine.name}: the exact characteristic matrix M(jw)")
+        X, P = XP[..., :engine.E.shape[1]], XP[..., engine.E.shape[1]:]
+        j = engine.link_variable_index
+        self._Xo = X[:, o, k]                                   # (nf, nch)
+        self._Po = P[:, o, :]                                   # (nf, nch, L)
+        self._G = P[:, j, :]                                    # (nf, L, L) = S P_ref
+        self._Y = X[:, j, :][:, :, k]                           # (nf, L, nch) = S X_ref
+        tau = engine.link_tau
+        self._Fref = np.exp(-s[:, None] * tau[None, :])         # (nf, L)
+
+        # Δ tables: slot i, candidate c -> F_c(jωτ_i) - e^{-jωτ_i}, padded to (n_slots, cmax, nf).
+        x = w[None, :] * np.array([sl.tau for sl in self.slots])[:, None]   # (n_slots, nf)
+        cmax = max((len(c) for c in self.candidates), default=1)
+        self._dtab = np.zeros((len(self.slots), max(cmax, 1), len(w)), complex)
+        for i, cands in enumerate(self.candidates):
+            if cands:
+                resp = np.stack([np.asarray(a.response(x[i]), complex) for a in cands])
+                self._dtab[i, :len(cands)] = resp - np.exp(-1j * x[i])[None, :]
+        self._slot_of_link = np.full(L, -1, int)
+        for i, sl in enumerate(self.slots):
+            self._slot_of_link[list(sl.links)] = i
+        self._free = self._slot_of_link < 0          # links not in any slot: stay exact
+
+        # Reference gains W_e.
+        if reference is None:
+            self.We = self._Xo.copy()
+        else:
+            dref = np.asarray(reference.response(w[:, None] * tau[None, :]), complex) - self._Fref
+            self.We = self._woodbury(dref[None], slice(None))[0]
+        mag = np.abs(self.We)
+        self.peak = mag.max(axis=0) if peak is None else np.asarray(peak, float)
+        self._denom = np.maximum(mag, self.floor * self.peak[None, :])
+        if not np.all(self._denom > 0):
+            i, c = np.argwhere(~(self._denom > 0))[0]
+            raise NumericalError(f"{engine.source or engine.name}: reference gain "
+                                 f"{self.channels[c]} is zero at f = {self.f_hz[i]:.6g} Hz; "
+                                 "use --floor to score relative to the peak")
+
+    # -- construction helpers --
+    def at(self, f_hz) -> "LowRankEvaluator":
+        """The same evaluator (slots, candidates, metric, floor peak) at other frequencies."""
+        return LowRankEvaluator(self.engine, f_hz, self.slots, self.candidates,
+                                reference=self.reference, metric=self.metric, floor=self.floor,
+                                channels=self.channels, peak=self.peak)
+
+    @property
+    def n_slots(self) -> int:
+        return len(self.slots)
+
+    def index_of(self, selection: Mapping) -> np.ndarray:
+        """Row of candidate indices for a selection map ``{slot key: name}`` (missing -> error)."""
+        row = np.empty(self.n_slots, int)
+        for i, (sl, cands) in enumerate(zip(self.slots, self.candidates)):
+            name = selection.get(sl.key, selection.get(sl.delay)) if isinstance(sl.key, Link) \
+                else selection.get(sl.key)
+            if name is None:
+                raise InputError(f"no approximant given for delay '{sl.label}'")
+            name = getattr(name, "name", name)
+            names = [a.name for a in cands]
+            aliases = [tuple(getattr(a, "aliases", ())) for a in cands]
+            hit = [c for c, (n, al) in enumerate(zip(names, aliases)) if name == n or name in al]
+            if not hit:
+                raise InputError(f"approximant '{name}' for delay '{sl.label}' is not among the "
+                                 f"candidates ({', '.join(names)})")
+            row[i] = hit[0]
+        return row
+
+    # -- the rank-L formula --
+    def _delta(self, choice: np.ndarray, idx) -> np.ndarray:
+        """Δ of each combination, shape (nc, nf', L); exact (0) for links outside every slot."""
+        sl = np.where(self._free, 0, self._slot_of_link)
+        d = self._dtab[sl[None, :], choice[:, sl]][..., idx]     # (nc, L, nf')
+        if self._free.any():
+            d[:, self._free, :] = 0.0
+        return np.swapaxes(d, 1, 2)
+
+    def _woodbury(self, delta: np.ndarray, idx) -> np.ndarray:
+        """``W = X_o - P_o Δ (I + G Δ)^-1 Y`` for Δ of shape (nc, nf', L) -> (nc, nf', nch)."""
+        G, Y, Xo, Po = self._G[idx], self._Y[idx], self._Xo[idx], self._Po[idx]
+        nc, nf, L = delta.shape
+        A = G[None] * delta[:, :, None, :]                       # G Δ (scales columns)
+        A[..., np.arange(L), np.arange(L)] += 1.0
+        Z = np.linalg.solve(A, np.broadcast_to(Y[None], (nc,) + Y.shape))   # (nc, nf', L, nch)
+        return Xo[None] - np.einsum("fcl,nflc->nfc", Po, delta[..., None] * Z)
+
+    def _chunks(self, n: int, nf: int):
+        step = max(1, _BLOCK // max(1, nf * self.n_links * self.n_links))
+        for a in range(0, n, step):
+            yield slice(a, min(n, a + step))
+
+    def gains(self, choice, idx=slice(None)) -> np.ndarray:
+        """Approximated channel gains, shape (nc, nf', nch), for rows of candidate indices."""
+        choice = np.atleast_2d(np.asarray(choice, int))
+        nf = len(self.f_hz[idx])
+        out = np.empty((len(choice), nf, len(self.channels)), complex)
+        for c in self._chunks(len(choice), nf):
+            out[c] = self._woodbury(self._delta(choice[c], idx), idx)
+        return out
+
+    def errors(self, choice, idx=slice(None)) -> np.ndarray:
+        """Pointwise errors of the metric, shape (nc, nf', nch); non-finite gains -> inf."""
+        choice = np.atleast_2d(np.asarray(choice, int))
+        nf = len(self.f_hz[idx])
+        out = np.empty((len(choice), nf, len(self.channels)))
+        We, den = self.We[idx][None], self._denom[idx][None]
+        for c in self._chunks(len(choice), nf):
+            try:
+                W = self._woodbury(self._delta(choice[c], idx), idx)
+            except np.linalg.LinAlgError:      # some combination has a pole on the jω axis
+                W = np.concatenate([self._safe_gains(row, idx) for row in choice[c]])
+            if self.metric == "modulus":
+                e = np.abs(np.abs(W) - np.abs(We)) / den
+            else:
+                e = np.abs(W - We) / den
+            out[c] = np.where(np.isfinite(e), e, np.inf)
+        return out
+
+    def _safe_gains(self, row, idx):
+        try:
+            return self._woodbury(self._delta(row[None], idx), idx)
+        except np.linalg.LinAlgError:
+            return np.full((1, len(self.f_hz[idx]), len(self.channels)), np.inf, complex)
+
+    def max_errors(self, choice, idx=slice(None)):
+        """Grid maxima: ``(max over channels (nc,), per channel (nc, nch), argmax index (nc, nch))``.
+
+        ``idx`` restricts to a subset of the grid; any subset's maximum is a lower bound of the
+        full curve's, which is what makes screening on a few frequencies safe.
+        """
+        e = self.errors(choice, idx)
+        arg = e.argmax(axis=1)
+        per = np.take_along_axis(e, arg[:, None, :], axis=1)[:, 0, :]
+        return per.max(axis=1), per, arg
+
+    def refine(self, row, rounds: int = 5, points: int = 17, peaks: int = 3):
+        """True maxima of the continuous error curves of one combination, per channel.
+
+        Local maxima of the grid curve (the ``peaks`` highest per channel) are bracketed by their
+        neighbours and zoomed ``rounds`` times on ``points`` sub-points (each round shrinks the
+        bracket ``(points - 1)/2``-fold), i.e. local dense re-gridding with fresh exact solves.
+
+        Returns
+        -------
+        per_channel : ndarray (nch,)
+            Maxima (never below the grid maxima).
+        at_hz : ndarray (nch,)
+            Where.
+        """
+        row = np.asarray(row, int)[None]
+        e = self.errors(row)[0]                                 # (nf, nch)
+        f = self.f_hz
+        best = e.max(axis=0)
+        at = f[e.argmax(axis=0)]
+        brackets = []                                           # (channel, lo, hi)
+        for c in range(e.shape[1]):
+            ec = e[:, c]
+            if not np.isfinite(ec).all():
+                continue
+            left = np.concatenate([[-np.inf], ec[:-1]])
+            right = np.concatenate([ec[1:], [-np.inf]])
+            loc = np.flatnonzero((ec >= left) & (ec >= right))
+            loc = loc[np.argsort(ec[loc])[::-1][:peaks]]
+            for i in loc:
+                lo = f[i - 1] if i > 0 else 0.5 * f[0]
+                hi = f[i + 1] if i + 1 < len(f) else f[-1]
+                brackets.append((c, lo, hi))
+        if not brackets:
+            return best, at
+        ch = np.array([b[0] for b in brackets])
+        lo = np.array([b[1] for b in brackets])
+        hi = np.array([b[2] for b in brackets])
+        t = np.linspace(0.0, 1.0, points)
+        only = [[cands[i]] for cands, i in zip(self.candidates, row[0])]
+        zero = np.zeros_like(row)
+        for _ in range(rounds):
+            pts = lo[:, None] + (hi - lo)[:, None] * t[None, :]   # (nb, points)
+            sub = LowRankEvaluator(self.engine, pts.ravel(), self.slots, only,
+                                   reference=self.reference, metric=self.metric,
+                                   floor=self.floor, channels=self.channels, peak=self.peak)
+            ep = sub.errors(zero)[0].reshape(len(ch), points, -1)[np.arange(len(ch)), :, ch]
+            k = ep.argmax(axis=1)
+            val = ep[np.arange(len(ch)), k]
+            fk = pts[np.arange(len(ch)), k]
+            for c in range(e.shape[1]):
+                m = ch == c
+                if m.any():
+                    j = np.flatnonzero(m)[val[m].argmax()]
+                    if val[j] > best[c]:
+                        best[c], at[c] = val[j], fk[j]
+            step = (hi - lo) / (points - 1)
+            lo = np.maximum(fk - step, lo)
+            hi = np.minimum(fk + step, hi)
+        return best, at
+
+
+# --- the naive reference evaluator ------------------------------------------------------------
+def naive_gains(engine: Engine, f_hz, selection: Mapping | None = None,
+                channels: Sequence[str] | None = None) -> np.ndarray:
+    """Channel gains, shape (nf, nch), by assembling the full ``M`` and an ``N x N`` solve per
+    frequency (the baseline the low-rank evaluator is checked and benchmarked against).
+
+    ``selection`` maps delay names or ``Link``s to approximant names (missing -> exact).
+    """
+    from .approximants import approximant
+
+    names, o, k = _channel_indices(engine, channels)
+    f = np.asarray(f_hz, float).ravel()
+    s = 2j * np.pi * f
+    factors = np.exp(-s[:, None] * engine.link_tau[None, :])
+    for l, link in enumerate(engine.links):
+        sel = selection or {}
+        name = sel.get(link, sel.get(link.delay))
+        if name is not None:
+            a = approximant(name) if isinstance(name, str) else name
+            factors[:, l] = a.response(2 * np.pi * f * engine.link_tau[l])
+    M = s[:, None, None] * engine.D + engine.B + (engine.C[None] * factors[:, None, :]) @ engine.S
+    X = np.linalg.solve(M, np.broadcast_to(engine.E.astype(complex), (len(f),) + engine.E.shape))
+    return X[:, o, k]
+
+
+def naive_max_error(engine: Engine, f_hz, selection: Mapping, reference: Mapping | None = None,
+                    metric: str = "modulus", floor: float = 0.0) -> float:
+    """Max error over the grid and channels of one selection, the naive way."""
+    Wa = naive_gains(engine, f_hz, selection)
+    We = naive_gains(engine, f_hz, reference)
+    mag = np.abs(We)
+    den = np.maximum(mag, floor * mag.max(axis=0))
+    e = np.abs(np.abs(Wa) - mag) / den if metric == "modulus" else np.abs(Wa - We) / den
+    return float(e.max())

@@ -1,0 +1,485 @@
+"""The provably minimal approximant set (paper §4, automated; issue 4).
+
+For every delay (or link, ``per_link``) choose one candidate approximant; a combination costs
+``sum(order x links)`` added states.  :func:`search` returns the cheapest combination whose
+gain error is <= ``tolerance`` on every channel over ``(0, fmax]`` (ties: the smaller error).
+
+Why the answer is minimal
+-------------------------
+Combinations are enumerated *level by level* in increasing total cost (the cost of a
+combination is exactly its added states, so the order sum is a valid -- and tight -- lower
+bound), every combination of a level is scored, and the search stops after the first level
+with a feasible one.  Inside a level, a combination is discarded only on proof: its error at
+some grid frequency already exceeds the tolerance (a value of the curve is a lower bound of its
+maximum), so screening on a few "witness" frequencies first and the full grid afterwards loses
+nothing.  Survivors' maxima are refined (:meth:`LowRankEvaluator.refine`) before they are
+declared feasible.
+
+What is *not* used to eliminate candidates: per-delay dominance of link-factor errors
+``|F(jωτ) - e^{-jωτ}|``.  The engine error is not monotone in them -- the errors of two links
+enter ``W`` with complex weights and can cancel, and the modulus metric ignores phase -- so a
+candidate with a larger factor error can give a smaller engine error.  Identical functions
+(``P1,1 = T1,1 = Pi1,1 = R1(P1,1)`` ...) are merged by the approximant library, which is safe.
+``exhaustive=True`` scores every combination on the full grid, without screening or early stop;
+it must (and does, see the tests) agree.
+"""
+
+from __future__ import annotations
+
+import heapq
+import sys
+import time
+from dataclasses import dataclass
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from .errors import InputError
+from .evaluate import LowRankEvaluator, Slot, band_grid, parse_reference, reference_name, slots_of
+from .model import Engine, Link
+from .selection import ChannelError, Choice, Comparison, GasPathRule, ParetoPoint, Selection
+
+#: Default cap on scored combinations before the search gives up (and says so).
+DEFAULT_BUDGET = 2_000_000
+
+#: Combinations handled per numpy block.
+_CHUNK = 4096
+
+#: Witness frequencies kept for screening.
+_N_WITNESS = 12
+
+
+# --- the problem -------------------------------------------------------------------------------
+class Problem:
+    """A scoring problem: engine, band, tolerance, metric, candidate sets and the evaluator.
+
+    Parameters
+    ----------
+    engine : Engine
+    fmax : float, optional
+        Band top (Hz); default the engine file's ``selection: fmax``.
+    tolerance : float, optional
+        Default the file's ``selection: tolerance``, else 0.05.
+    metric, floor, reference :
+        See :class:`LowRankEvaluator` and :func:`parse_reference` (``"exact"``, ``"pade:N"``).
+    max_order : int
+        Highest candidate order (states per link).
+    families : str or sequence of str, optional
+        Candidate families (:func:`selector.approximants.candidates`); ``none`` is always a
+        candidate (dropping a delay).
+    per_link : bool
+        One choice per link instead of per delay.
+    f_hz : array_like, optional
+        Scoring grid (default :func:`band_grid`).
+    """
+
+    def __init__(self, engine: Engine, fmax: float | None = None, *, tolerance: float | None = None,
+                 metric: str | None = None, floor: float | None = None,
+                 reference: str | None = None, max_order: int | None = None, families=None,
+                 per_link: bool = False, f_hz=None, channels: Sequence[str] | None = None):
+        from .approximants import approximant, candidates
+
+        d = engine.defaults
+        where = engine.source or engine.name
+        fmax = d.get("fmax") if fmax is None else fmax
+        if fmax is None:
+            raise InputError(f"{where}: no band: give --fmax or 'selection: {{fmax: ...}}' in the file")
+        self.fmax = _positive(fmax, "fmax", where)
+        self.tolerance = _positive(d.get("tolerance", 0.05) if tolerance is None else tolerance,
+                                   "tolerance", where)
+        self.metric = str(d.get("metric", "modulus") if metric is None else metric)
+        self.floor = float(d.get("floor", 0.0) if floor is None else floor)
+        self.reference = reference_name(d.get("reference", "exact") if reference is None else reference)
+        self.max_order = int(d.get("max_order", 6) if max_order is None else max_order)
+        fam = d.get("families") if families is None else families
+        self.families = None if fam is None else (tuple(fam.replace(",", " ").split())
+                                                  if isinstance(fam, str) else tuple(fam))
+        self.per_link = bool(per_link)
+        self.engine = engine
+        self.slots: tuple[Slot, ...] = slots_of(engine, per_link)
+        cands = list(candidates(self.max_order, self.families))
+        if not any(a.name == "none" for a in cands):
+            cands.insert(0, approximant("none"))
+        self.candidates = tuple(cands)
+        self.costs = tuple(np.array([a.order * len(s.links) for a in cands], int) for s in self.slots)
+        self.f_hz = band_grid(self.fmax) if f_hz is None else np.asarray(f_hz, float)
+        self.evaluator = LowRankEvaluator(engine, self.f_hz, self.slots,
+                                          [self.candidates] * len(self.slots),
+                                          reference=parse_reference(self.reference),
+                                          metric=self.metric, floor=self.floor, channels=channels)
+        self.channels = self.evaluator.channels
+
+    # -- rows <-> maps --
+    def cost(self, row) -> int:
+        return int(sum(c[i] for c, i in zip(self.costs, row)))
+
+    def names(self, row) -> dict[str, str]:
+        return {s.label: self.candidates[i].name for s, i in zip(self.slots, row)}
+
+    def selection_map(self, row) -> dict:
+        return {s.key: self.candidates[i].name for s, i in zip(self.slots, row)}
+
+    def choices(self, row) -> tuple[Choice, ...]:
+        return tuple(Choice(s.label, s.key, self.candidates[i].name, self.candidates[i].order,
+                            len(s.links), s.tau) for s, i in zip(self.slots, row))
+
+    # -- scoring any selection map --
+    def score(self, selection: Mapping):
+        """Refined per-channel maxima of any selection map ``{delay or Link: name}``.
+
+        Returns ``(choices, per_channel (nch,), at_hz (nch,))``; approximants need not be
+        among the candidates (lock files, comparisons).
+        """
+        from .approximants import approximant
+
+        picked = []
+        for s in self.slots:
+            name = selection.get(s.key) if s.key in selection else (
+                selection.get(s.delay) if isinstance(s.key, Link) else None)
+            if name is None:
+                raise InputError(f"no approximant given for delay '{s.label}'")
+            picked.append(approximant(name) if isinstance(name, str) else name)
+        ev = LowRankEvaluator(self.engine, self.f_hz, self.slots, [[a] for a in picked],
+                              reference=self.evaluator.reference, metric=self.metric,
+                              floor=self.floor, channels=self.channels, peak=self.evaluator.peak)
+        per, at = ev.refine(np.zeros(len(self.slots), int))
+        choices = tuple(Choice(s.label, s.key, a.name, a.order, len(s.links), s.tau)
+                        for s, a in zip(self.slots, picked))
+        return choices, per, at
+
+    def gain_error(self, per, at) -> dict[str, ChannelError]:
+        return {c: ChannelError(float(p), float(f)) for c, p, f in zip(self.channels, per, at)}
+
+
+def _positive(value, what, where) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = float("nan")
+    if not (np.isfinite(v) and v > 0):
+        raise InputError(f"{where}: {what} must be a positive number, got {value!r}")
+    return v
+
+
+# --- enumeration by cost ------------------------------------------------------------------------
+class _Levels:
+    """Combinations grouped by exact total cost, enumerated in blocks (no Python loop per row)."""
+
+    def __init__(self, costs: Sequence[np.ndarray]):
+        self.costs = [np.asarray(c, int) for c in costs]
+        n = len(self.costs)
+        # group candidates of each slot by cost: {cost: candidate indices}
+        self.groups = [{int(v): np.flatnonzero(c == v) for v in np.unique(c)} for c in self.costs]
+        # count[i][r]: combinations of slots i.. with total cost r (Python ints: no overflow)
+        self.count: list[dict[int, int]] = [dict() for _ in range(n + 1)]
+        self.count[n] = {0: 1}
+        for i in range(n - 1, -1, -1):
+            acc: dict[int, int] = {}
+            for v, idx in self.groups[i].items():
+                for r, k in self.count[i + 1].items():
+                    acc[v + r] = acc.get(v + r, 0) + len(idx) * k
+            self.count[i] = acc
+        self._memo: dict[tuple[int, int], np.ndarray] = {}
+
+    @property
+    def levels(self) -> list[int]:
+        return sorted(self.count[0])
+
+    def size(self, total: int) -> int:
+        return self.count[0].get(total, 0)
+
+    def total(self) -> int:
+        return sum(self.count[0].values())
+
+    def _all(self, i: int, total: int) -> np.ndarray:
+        n = len(self.costs)
+        if i == n:
+            return np.zeros((1, 0), int)
+        key = (i, total)
+        if key in self._memo:
+            return self._memo[key]
+        parts = []
+        for v, idx in self.groups[i].items():
+            r = total - v
+            if self.count[i + 1].get(r, 0):
+                sub = self._all(i + 1, r)
+                parts.append(np.column_stack([np.repeat(idx, len(sub)),
+                                              np.tile(sub, (len(idx), 1))]))
+        out = np.concatenate(parts) if parts else np.zeros((0, n - i), int)
+        if out.size < 1 << 18:
+            self._memo[key] = out
+        return out
+
+    def blocks(self, total: int, i: int = 0, chunk: int = _CHUNK):
+        """Yield arrays of candidate-index rows (slots i..) with exact cost ``total``."""
+        k = self.count[i].get(total, 0)
+        if not k:
+            return
+        if k <= chunk or i == len(self.costs) - 1:
+            yield self._all(i, total)
+            return
+        for v, idx in self.groups[i].items():
+            r = total - v
+            if self.count[i + 1].get(r, 0):
+                for c in idx:
+                    for sub in self.blocks(r, i + 1, chunk):
+                        yield np.column_stack([np.full(len(sub), c), sub])
+
+
+# --- one level -----------------------------------------------------------------------------------
+@dataclass
+class _Scored:
+    row: np.ndarray
+    grid_max: float          # max over the full grid (lower bound of the true max)
+
+
+class _Screen:
+    """Witness frequencies: grid points where recent combinations failed (screening first)."""
+
+    def __init__(self, nf: int):
+        self.hits = np.zeros(nf)
+        self.hits[np.linspace(0, nf - 1, 6).astype(int)] = 0.5
+        self.sub = np.unique(np.concatenate([np.arange(0, nf, 6), [nf - 1]]))
+
+    def witness(self) -> np.ndarray:
+        return np.sort(np.argsort(self.hits)[::-1][:_N_WITNESS])
+
+    def record(self, idx: np.ndarray):
+        np.add.at(self.hits, idx, 1.0)
+        self.hits *= 0.999
+
+
+def _score_level(ev: LowRankEvaluator, blocks, tol: float, screen: _Screen | None, bar):
+    """Score every combination of a level.
+
+    Returns ``(feasible, best, n)``: grid-feasible combinations (grid max <= tol), the
+    combination with the smallest grid max (exact: unscreened rows are re-scored while their
+    lower bound is below it), and the number scored.
+    """
+    feasible: list[_Scored] = []
+    best = _Scored(None, np.inf)
+    pending_rows, pending_lb = [], []
+    n = 0
+    for rows in blocks:
+        n += len(rows)
+        lb = np.zeros(len(rows))
+        full = np.zeros(len(rows), bool)
+        alive = np.arange(len(rows))
+        if screen is not None:
+            for idx in (screen.witness(), screen.sub):
+                if not len(alive):
+                    break
+                m, per, arg = ev.max_errors(rows[alive], idx)
+                lb[alive] = m
+                dead = m > tol
+                if dead.any():
+                    worst = arg[dead, per[dead].argmax(axis=1)]
+                    screen.record(idx[worst])
+                alive = alive[~dead]
+        if len(alive):
+            m, per, arg = ev.max_errors(rows[alive])
+            lb[alive] = m
+            full[alive] = True
+            ok = m <= tol
+            if screen is not None and (~ok).any():
+                screen.record(arg[~ok, per[~ok].argmax(axis=1)])
+            for r, v in zip(rows[alive[ok]], m[ok]):
+                feasible.append(_Scored(r, float(v)))
+            j = int(np.argmin(m))
+            if m[j] < best.grid_max:
+                best = _Scored(rows[alive[j]], float(m[j]))
+        keep = ~full & (lb < best.grid_max)
+        if keep.any():
+            pending_rows.append(rows[keep])
+            pending_lb.append(lb[keep])
+        if bar is not None:
+            bar.update(len(rows))
+    # The level's best (for the Pareto front) among screened-out rows: branch and bound.
+    if pending_rows:
+        rows = np.concatenate(pending_rows)
+        lb = np.concatenate(pending_lb)
+        order = np.argsort(lb)
+        rows, lb = rows[order], lb[order]
+        a = 0
+        while a < len(rows) and lb[a] < best.grid_max:
+            b = min(len(rows), a + 256)
+            m = ev.max_errors(rows[a:b])[0]
+            j = int(np.argmin(m))
+            if m[j] < best.grid_max:
+                best = _Scored(rows[a + j], float(m[j]))
+            a = b
+    return feasible, best, n
+
+
+def _by_true_error(ev: LowRankEvaluator, scored: Sequence[_Scored]):
+    """Yield ``(row, per_channel, at_hz)`` in increasing refined max error.
+
+    Lazy branch and bound: the grid max is a lower bound of the refined one, so a row is
+    refined only when its grid max is below the smallest refined value not yet yielded.
+    """
+    heap = [(s.grid_max, k) for k, s in enumerate(scored)]
+    heapq.heapify(heap)
+    done: list = []                                   # (refined max, k, per, at)
+    while heap or done:
+        if heap and (not done or heap[0][0] < done[0][0]):
+            _, k = heapq.heappop(heap)
+            per, at = ev.refine(scored[k].row)
+            heapq.heappush(done, (float(per.max()), k, per, at))
+            continue
+        v, k, per, at = heapq.heappop(done)
+        yield scored[k].row, per, at
+
+
+# --- the search ---------------------------------------------------------------------------------
+def search(engine: Engine, fmax: float | None = None, *, tolerance: float | None = None,
+           metric: str | None = None, floor: float | None = None, reference: str | None = None,
+           max_order: int | None = None, families=None, per_link: bool = False,
+           exhaustive: bool = False, accept: Callable[[dict], bool] | None = None,
+           budget: int = DEFAULT_BUDGET, progress: bool = False, compare: bool = True,
+           phase_tol: float = 15.0, amp_tol: float = 0.05, f_hz=None,
+           problem: Problem | None = None) -> Selection:
+    """The combination with the fewest added states whose gain error is within tolerance.
+
+    Parameters
+    ----------
+    engine : Engine
+    fmax, tolerance, metric, floor, reference, max_order, families, per_link :
+        The scoring problem, see :class:`Problem` (defaults from the file's ``selection:``).
+    exhaustive : bool
+        Score every combination on the full grid (no screening, no early stop), and give the
+        whole Pareto front.  Same answer, slower.
+    accept : callable, optional
+        A second acceptance criterion ``accept(selection_map) -> bool`` (e.g. the spectrum
+        check of ``--modes-tol``), called in order of increasing error on the gain-feasible
+        combinations of the current level before one is accepted; when it rejects all of them
+        the search goes on to the next level.
+    budget : int
+        Give up (and say so) before scoring more combinations than this.
+    progress : bool
+        A tqdm bar on stderr, shown only when the search runs over 2 s.
+    compare : bool
+        Also score the comparison choices (all-``none``, all-``P1,1``, all-``T0,1``, the
+        per-delay preliminary choice for ``phase_tol`` degrees and ``amp_tol``).
+
+    Returns
+    -------
+    Selection
+        ``feasible=False`` (with the best combination found) when none passes.
+    """
+    t0 = time.perf_counter()
+    P = problem or Problem(engine, fmax, tolerance=tolerance, metric=metric, floor=floor,
+                           reference=reference, max_order=max_order, families=families,
+                           per_link=per_link, f_hz=f_hz)
+    ev, tol = P.evaluator, P.tolerance
+    lv = _Levels(P.costs)
+    warnings: list[str] = []
+    if exhaustive and lv.total() > budget:
+        raise InputError(f"--exhaustive would score {lv.total()} combinations, more than the "
+                         f"budget {budget}; lower --max-order or narrow --families")
+    screen = None if exhaustive else _Screen(len(P.f_hz))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(desc="combinations", unit="comb", delay=2.0, file=sys.stderr, leave=False)
+
+    evaluated = 0
+    winner = None                      # (row, per, at)
+    pareto: list[ParetoPoint] = []
+    best_found = None                  # (refined max, row, per, at)
+    searched_up_to = None
+    try:
+        for level in lv.levels:
+            if evaluated + lv.size(level) > budget:
+                warnings.append(f"search stopped at the budget of {budget} combinations: every "
+                                f"combination with at most {searched_up_to} added states was "
+                                "checked, larger ones were not")
+                break
+            feasible, best, n = _score_level(ev, lv.blocks(level), tol, screen, bar)
+            evaluated += n
+            searched_up_to = level
+            rep = None
+            if winner is None:
+                for row, per, at in _by_true_error(ev, feasible):
+                    if per.max() > tol:
+                        break                  # refined values increase: none left feasible
+                    if accept is None or accept(P.selection_map(row)):
+                        winner = (row, per, at)
+                        rep = winner
+                        break
+            if rep is None and best.row is not None:
+                per, at = ev.refine(best.row)
+                rep = (best.row, per, at)
+            if rep is not None:
+                err = float(rep[1].max())
+                if not pareto or err < pareto[-1].max_error:
+                    pareto.append(ParetoPoint(level, err, P.names(rep[0])))
+                if best_found is None or err < best_found[0]:
+                    best_found = (err, *rep)
+            if winner is not None and not exhaustive:
+                break
+        else:
+            searched_up_to = None      # every level was checked
+    finally:
+        if bar is not None:
+            bar.close()
+
+    chosen = winner if winner is not None else best_found[1:]
+    row, per, at = chosen
+    for a in set(P.candidates[i] for i in row):
+        if a.rhp_poles:
+            warnings.append(f"{a.name} has {a.rhp_poles} right-half-plane pole(s): the "
+                            "approximated system cannot be integrated in time as is")
+    comparisons = _comparisons(P, phase_tol, amp_tol, warnings) if compare else ()
+    return Selection(
+        engine=engine.name, source=str(engine.source), fmax_hz=P.fmax, tolerance=tol,
+        metric=P.metric, reference=P.reference, floor=P.floor, per_link=P.per_link,
+        choices=P.choices(row), feasible=winner is not None, max_error=float(per.max()),
+        gain_error=P.gain_error(per, at), base_states=int(np.linalg.matrix_rank(engine.D)),
+        pareto=tuple(pareto), evaluated=evaluated, elapsed_s=time.perf_counter() - t0,
+        exhaustive=exhaustive, searched_up_to=searched_up_to, max_order=P.max_order,
+        families=P.families, comparisons=comparisons, gas_paths=gas_path_rules(engine, P.fmax),
+        warnings=tuple(warnings))
+
+
+# --- comparisons ---------------------------------------------------------------------------------
+def gas_path_rules(engine: Engine, fmax: float) -> tuple[GasPathRule, ...]:
+    """The 10 % rule ``τ + τ' < 0.1/fmax`` for each gas path of the engine."""
+    return tuple(GasPathRule(name, tuple(ds), float(sum(engine.delays[d] for d in ds)), 0.1 / fmax)
+                 for name, ds in engine.gas_paths.items())
+
+
+def preliminary_map(engine: Engine, fmax: float, phase_tol: float = 15.0, amp_tol: float = 0.05,
+                    max_order: int = 6, families=None) -> dict[str, str]:
+    """Per-delay phase-chart choice (paper §4 step 1): the lowest-order approximant whose
+    amplitude and phase errors on ``[0, 2π fmax τ]`` are within tolerance, from
+    :mod:`selector.approximants.accuracy`."""
+    from .approximants import accuracy
+
+    out = {}
+    for name, tau in engine.delays.items():
+        if engine.links_of(name):
+            out[name] = accuracy.preliminary(tau, fmax, amp_tol=amp_tol, phase_tol=phase_tol,
+                                             max_order=max_order, families=families).name
+    return out
+
+
+def _comparisons(P: Problem, phase_tol: float, amp_tol: float, warnings: list) -> tuple:
+    delays = sorted({s.delay for s in P.slots}, key=list(P.engine.delays).index)
+    fixed = [("all none", {d: "none" for d in delays}),
+             ("all P1,1", {d: "P1,1" for d in delays}),
+             ("all T0,1", {d: "T0,1" for d in delays})]
+    try:
+        fixed.append((f"preliminary ({phase_tol:g} deg, {amp_tol:g})",
+                      preliminary_map(P.engine, P.fmax, phase_tol, amp_tol, P.max_order,
+                                      P.families)))
+    except (ImportError, AttributeError) as exc:       # accuracy module not available
+        warnings.append(f"no preliminary choice: {exc}")
+    except Exception as exc:  # a delay with no approximant within tolerance up to max_order
+        warnings.append(f"no preliminary choice: {exc}")
+    out = []
+    for label, sel in fixed:
+        choices, per, at = P.score(sel)
+        out.append(Comparison(label, {c.delay: c.approximant for c in choices},
+                              sum(c.added_states for c in choices), float(per.max()),
+                              P.gain_error(per, at), bool(per.max() <= P.tolerance)))
+    return tuple(out)
