@@ -1,0 +1,636 @@
+"""Band-optimal approximants ``Bm,n``: rational replacements of a delay fitted on its own band.
+
+Padé (paper eq. 15) and Paynter (eqs. 16-17) approximants are exact at ``z = 0`` and lose
+accuracy as ``omega tau`` grows.  A delay only has to be right on ``x = omega tau in [0, x_max]``,
+``x_max = (omega tau)max = 2 pi fmax tau`` (paper §4 step 1), so a rational function fitted on
+that band reaches the same error with fewer states.  ``Bm,n@x_max`` is
+
+    F(z) = B(z) / A(z),   B(z) = 1 + b1 z + ... + bm z^m,   A(z) = 1 + a1 z + ... + an z^n,
+
+with ``F(0) = 1`` (static gain of the delay kept exactly), ``A`` Hurwitz (checked by its roots),
+and
+
+* ``m < n`` (low-pass): ``max_{x in [0, x_max]} |F(jx) - exp(-jx)|`` minimized;
+* ``m = n`` (all-pass): ``B(z) = A(-z)``, so ``|F(jx)| = 1`` exactly, and the phase error
+  ``dphi(x) = arg F(jx) + x = x - 2 arg A(jx)`` (unwrapped) is minimized in max norm.
+
+Method
+------
+Every step is a convex problem (LP for the all-pass phase, SOCP for the complex error) built
+once with cvxpy parameters and solved by Clarabel.  The variable is the coefficient update in
+the scaled variable ``w = z / x_max`` (the band becomes ``w in [0, 1]``, which keeps the
+monomial basis well conditioned up to order ~10), with columns equilibrated at the start.
+
+1. *Starts*: the Padé and (where it exists, ``m = 0`` or ``m = n``) Paynter approximant of the
+   same order (paper eqs. 15-17).
+2. *Weighted equation error* (Sanathanan & Koerner 1963, the Lawson-type reweighting of the
+   linearized problem by the previous denominator): for ``m < n``
+   ``min max |B(jx) - exp(-jx) A(jx)| / |A_prev(jx)|``; for the all-pass form
+   ``min max |Im(exp(-jx/2) A(jx))| / |A_prev(jx)|`` subject to ``Re(exp(-jx/2) A(jx)) >= 0``
+   (the linearized condition ``arg A(jx) = x/2``: at the fixed point the residual is
+   ``sin(dphi/2)``, the constraint keeps the branch ``|dphi| < pi``).  Fixed-point iterations;
+   an iterate whose denominator is not Hurwitz is rejected.
+3. *Trust-region linearized minimax* (Madsen 1975, "An algorithm for minimax solution of
+   overdetermined systems of non-linear equations"): the true error is linearized at the
+   current iterate, ``e + (dB - F dA)/A`` or ``dphi - 2 Im(dA/A)``, minimized in max norm within
+   a box ``|du| <= r``; the step is accepted when the true error decreases, ``r`` adapts to the
+   ratio of actual to predicted decrease, and steps whose denominator is not Hurwitz (or loses
+   degree) are rejected and ``r`` shrunk.  This converges to a local minimax point (a Chebyshev
+   stationary point), from the best Hurwitz candidate of steps 1-2.
+
+All candidates are compared by their TRUE error on a fine grid, with the coefficients converted
+back to ascending powers of ``z``; the best one is returned, so a fit is never worse on the band
+than the Padé/Paynter start it came from.  Global optimality is not guaranteed (the problem is
+non-convex); in practice both starts reach the same point.  Fits are deterministic and cached
+in memory (``functools.lru_cache``) and, when the environment variable ``SELECTOR_CACHE_DIR``
+is set, on disk (``joblib.Memory``).
+
+When the band is far wider than the order can follow, the low-pass optimum degenerates towards
+``F ~ 0`` (error ~ 1) and the all-pass optimum towards a pole at ``z -> 0``; such fits are
+returned as computed (their large error says so), never silently replaced.
+
+References
+----------
+C. K. Sanathanan, J. Koerner, "Transfer function synthesis as a ratio of two complex
+polynomials", IEEE Trans. Autom. Control 8 (1963) 56-58.
+C. L. Lawson, "Contributions to the theory of linear least maximum approximation", PhD thesis,
+UCLA 1961 (iteratively reweighted minimax).
+K. Madsen, "An algorithm for minimax solution of overdetermined systems of non-linear
+equations", J. Inst. Maths Applics 16 (1975) 321-328.
+T. Q. Nguyen, T. I. Laakso, R. D. Koilpillai, "Eigenfilter approach for the design of allpass
+filters approximating a given phase response", IEEE Trans. Signal Process. 42 (1994) 2257-2263
+(all-pass phase fitting through ``Im(exp(-j phi/2) A) = 0``).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+import threading
+import warnings
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+
+from .errors import InputError, NumericalError
+
+__all__ = ["BandFit", "BandRow", "band_optimal", "fit_band", "band_label", "round_band",
+           "band_errors", "compare_band", "MAX_ORDER"]
+
+#: Highest denominator degree accepted (tested up to 6; 7-10 work, the error saturates).
+MAX_ORDER = 10
+#: Significant digits of the band kept in the fit and shown in the name (``B2,2@10.05``).
+BAND_DIGITS = 4
+
+_P = np.polynomial.polynomial
+_SK_ITERS = 8          # weighted equation-error iterations per start
+_TR_ITERS = 60         # trust-region iterations
+_STALL = 1e-4          # relative decrease over 6 accepted steps that counts as converged
+_HURWITZ_MARGIN = 1e-7  # roots must satisfy Re < -margin*|root| (robust to rounding)
+#: Smallest damping ratio -Re(p)/|p| of a fitted pole (unless a start already has less).
+#: Below it the minimax buys phase with near-resonances (2 pi jumps of the phase) and adds
+#: lightly damped parasitic modes to the engine model.
+MIN_DAMPING = 0.05
+
+
+# ----------------------------------------------------------------------------- names, band
+
+def round_band(band: float) -> float:
+    """The band ``(omega tau)max`` rounded to :data:`BAND_DIGITS` significant digits.
+
+    The rounded value is the band a ``Bm,n`` is fitted on and the one its name shows, so two
+    delays whose bands agree to 4 digits share one fit (relative change at most 5e-4).
+    """
+    try:
+        band = float(band)
+    except (TypeError, ValueError):
+        raise InputError(f"band-optimal approximant: band {band!r} is not a number") from None
+    if not math.isfinite(band) or band <= 0:
+        raise InputError(f"band-optimal approximant: band (omega*tau)max must be a positive "
+                         f"finite number, got {band!r}")
+    return float(f"{band:.{BAND_DIGITS}g}")
+
+
+def band_label(band: float) -> str:
+    """Text of the rounded band as shown in names: ``10.05``, ``3.456``, ``12``."""
+    return np.format_float_positional(round_band(band), trim="-")
+
+
+def _check_orders(m, n):
+    if not (isinstance(m, (int, np.integer)) and isinstance(n, (int, np.integer))):
+        raise InputError(f"band-optimal approximant B{m},{n}: orders must be integers")
+    if not 0 <= m <= n or not 1 <= n <= MAX_ORDER:
+        raise InputError(f"band-optimal approximant B{m},{n}: need 0 <= m <= n and "
+                         f"1 <= n <= {MAX_ORDER}")
+
+
+# ----------------------------------------------------------------------------- starts
+
+def _pade(m, n):
+    """Padé ``Pm,n`` of exp(-z), paper eq. (15), ascending coefficients (exact rationals).
+
+    ``m!(m+n-k)!/((m+n)! k!(m-k)!) = C(m, k) / (k! C(m+n, k))``.
+    """
+    def coef(d, k):
+        return float(Fraction(math.comb(d, k), math.factorial(k) * math.comb(m + n, k)))
+    num = np.array([(-1) ** k * coef(m, k) for k in range(m + 1)])
+    den = np.array([coef(n, k) for k in range(n + 1)])
+    return num, den
+
+
+def _paynter_parts(n):
+    """Truncated Paynter products of ch z and z sh z/z (paper eq. 12) giving degree n."""
+    kc, ks = (n // 2, n // 2 - 1) if n % 2 == 0 else ((n - 1) // 2, (n - 1) // 2)
+    ch = np.array([1.0])
+    for i in range(1, kc + 1):
+        ch = _P.polymul(ch, [1.0, 0.0, 4.0 / ((2 * i - 1) ** 2 * np.pi ** 2)])
+    sh = np.array([0.0, 1.0])
+    for i in range(1, ks + 1):
+        sh = _P.polymul(sh, [1.0, 0.0, 1.0 / (i ** 2 * np.pi ** 2)])
+    return ch, sh
+
+
+def _paynter(m, n):
+    """Paynter ``Pi0,n`` (eq. 16) or ``Pin,n`` (eq. 17); None for other m."""
+    ch, sh = _paynter_parts(n)
+    if m == 0:
+        return np.array([1.0]), _P.polyadd(ch, sh)
+    if m == n:   # e^{-z/2} / e^{z/2} with the products evaluated at z/2
+        ch = ch * 0.5 ** np.arange(ch.size)
+        sh = sh * 0.5 ** np.arange(sh.size)
+        den = _P.polyadd(ch, sh)
+        return _P.polysub(ch, sh) / den[0], den / den[0]
+    return None
+
+
+def _starts(m, n):
+    """Hurwitz Padé/Paynter starts of the same degrees (P0,n, i.e. T0,n, is not for n >= 5)."""
+    out = [(f"P{m},{n}", *_pade(m, n))]
+    pay = _paynter(m, n)
+    if pay is not None and n > 1:          # Pi0,1 = P0,1 and Pi1,1 = P1,1
+        out.append((f"Pi{m},{n}", *pay))
+    return [s for s in out if _damping(s[2]) > 0]
+
+
+# ----------------------------------------------------------------------------- errors
+
+@dataclass(frozen=True)
+class BandErrors:
+    """Max errors of ``F(jx)`` against ``exp(-jx)`` on ``x in [0, band]``.
+
+    Attributes
+    ----------
+    amplitude : float
+        ``max | |F(jx)| - 1 |``.
+    phase : float
+        ``max |arg F(jx) + x|`` in radians, phase unwrapped from ``x = 0``.
+    absolute : float
+        ``max |F(jx) - exp(-jx)|``.
+    """
+
+    amplitude: float
+    phase: float
+    absolute: float
+
+    @property
+    def phase_deg(self) -> float:
+        return math.degrees(self.phase)
+
+
+def _fine_grid(band):
+    return np.linspace(0.0, band, max(4001, int(400 * band) + 1))
+
+
+def _factor_phase(x, roots):
+    """Continuous ``sum_k arg(1 - jx/r_k)`` over the roots, shape of ``x``.
+
+    Each factor is 1 at ``x = 0`` and, written as ``(jx - r)/(-r)`` for Re r < 0 or
+    ``(r - jx)/r`` for Re r > 0, has a numerator in one open half-plane, so its ``arctan2``
+    never wraps: the phase is unwrapped exactly, independently of the grid spacing.
+    """
+    r = np.asarray(roots, complex).reshape(1, -1)
+    if r.size == 0:
+        return np.zeros_like(x)
+    xs = x.reshape(-1, 1)
+    sgn = np.where(r.real > 0, 1.0, -1.0)              # factor (sgn*(r - jx)) / (sgn*r)
+    top = sgn * (r - 1j * xs)
+    return np.sum(np.angle(top) - np.angle(sgn * r), axis=1)
+
+
+def band_errors(num, den, band: float, x=None) -> BandErrors:
+    """Amplitude, phase and complex errors of ``num/den`` (ascending in z) on ``[0, band]``.
+
+    ``num[0] / den[0]`` must be 1 (``F(0) = 1``).  The phase is unwrapped exactly from the
+    roots (:func:`_factor_phase`).  Vectorized over a fine uniform grid (at least 4001 points,
+    400 per unit of ``x``) unless ``x`` is given.
+    """
+    x = _fine_grid(band) if x is None else np.asarray(x, float)
+    num, den = np.trim_zeros(np.asarray(num, float), "b"), np.trim_zeros(np.asarray(den, float), "b")
+    F = _P.polyval(1j * x, num) / _P.polyval(1j * x, den)
+    phase = (_factor_phase(x, np.roots(num[::-1])) - _factor_phase(x, np.roots(den[::-1]))
+             + x)
+    return BandErrors(amplitude=float(np.max(np.abs(np.abs(F) - 1))),
+                      phase=float(np.max(np.abs(phase))),
+                      absolute=float(np.max(np.abs(F - np.exp(-1j * x)))))
+
+
+def _objective(num, den, band, allpass, x=None):
+    e = band_errors(num, den, band, x)
+    return e.phase if allpass else e.absolute
+
+
+# ----------------------------------------------------------------------------- convex steps
+
+class _Step:
+    """One compiled, parametrized convex problem: minimize ``max_i |c_i + M_i u|``.
+
+    Real residuals (LP, all-pass) or complex ones as pairs (SOCP), optional linear constraints
+    ``G u >= h`` and the box ``|u| <= r``.  Compiled once per shape (cvxpy DPP), re-solved with
+    new parameter values; the lock makes concurrent fits in threads safe.
+    """
+
+    _cache: dict = {}
+    _lock = threading.Lock()
+
+    def __init__(self, complex_: bool, K: int, p: int):
+        import cvxpy as cp
+        self.cp = cp
+        self.u = cp.Variable(p)
+        self.t = cp.Variable()
+        self.r = cp.Parameter(nonneg=True)
+        self.G = cp.Parameter((K, p))
+        self.h = cp.Parameter(K)
+        self.Mr, self.cr = cp.Parameter((K, p)), cp.Parameter(K)
+        er = self.cr + self.Mr @ self.u
+        cons = [self.G @ self.u >= self.h, cp.abs(self.u) <= self.r]
+        if complex_:
+            self.Mi, self.ci = cp.Parameter((K, p)), cp.Parameter(K)
+            ei = self.ci + self.Mi @ self.u
+            cons.append(cp.SOC(self.t * np.ones(K), cp.vstack([er, ei]), axis=0))
+        else:
+            cons += [er <= self.t, -er <= self.t]
+        self.problem = cp.Problem(cp.Minimize(self.t), cons)
+
+    @classmethod
+    def get(cls, complex_, K, p):
+        key = (complex_, K, p)
+        if key not in cls._cache:
+            cls._cache[key] = cls(complex_, K, p)
+        return cls._cache[key]
+
+    def solve(self, M, c, radius, G=None, h=None):
+        """Return (u, predicted max residual) or None when the solver fails."""
+        K, p = M.shape
+        with self._lock:
+            self.Mr.value, self.cr.value = np.ascontiguousarray(M.real), c.real
+            if np.iscomplexobj(M):
+                self.Mi.value, self.ci.value = np.ascontiguousarray(M.imag), c.imag
+            self.G.value = np.zeros((K, p)) if G is None else G
+            self.h.value = -np.ones(K) if h is None else h
+            self.r.value = radius
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    self.problem.solve(solver=self.cp.CLARABEL)
+            except self.cp.SolverError:
+                return None
+            if self.problem.status not in ("optimal", "optimal_inaccurate") or self.u.value is None:
+                return None
+            return self.u.value.copy(), float(self.t.value)
+
+
+def _damping(alpha):
+    """Smallest damping ratio ``-Re(p)/|p|`` of the roots of ``alpha`` (ascending); -inf when
+    the degree drops (leading coefficient negligible)."""
+    if abs(alpha[-1]) <= 1e-12 * np.max(np.abs(alpha)):
+        return -np.inf
+    r = np.roots(alpha[::-1])
+    return float(np.min(-r.real / np.abs(r)))
+
+
+def _hurwitz(alpha, margin=_HURWITZ_MARGIN):
+    """Denominator (ascending) of full degree with every root in Re < -margin*|root|."""
+    return _damping(alpha) > margin
+
+
+class _Fitter:
+    """Scaled-variable fit on ``w = z / band in [0, 1]`` for one (m, n, band)."""
+
+    def __init__(self, m, n, band):
+        self.m, self.n, self.band = m, n, band
+        self.allpass = m == n
+        # grid: ~20 points per free coefficient plus 10 per radian, multiple of 64 so that few
+        # problem shapes get compiled
+        self.K = 64 * math.ceil((20 * (m + n + 1) + 10 * band) / 64)
+        self.w = np.linspace(0.0, 1.0, self.K)
+        self.x = band * self.w
+        self.V = (1j * self.w[:, None]) ** np.arange(n + 1)   # monomials in jw
+        self.target = np.exp(-1j * self.x)
+        self.p = n if self.allpass else m + n
+        self.scale_b = band ** np.arange(m + 1)
+        self.scale_a = band ** np.arange(n + 1)
+
+    # coefficients: theta = (beta_1..beta_m, alpha_1..alpha_n) scaled; all-pass: alpha only
+    def unpack(self, theta):
+        alpha = np.r_[1.0, theta[self.p - self.n:]]
+        if self.allpass:
+            return alpha * (-1.0) ** np.arange(self.n + 1), alpha
+        return np.r_[1.0, theta[:self.m]], alpha
+
+    def pack(self, num, den):
+        alpha = den * self.scale_a
+        return alpha[1:].copy() if self.allpass else np.r_[(num * self.scale_b)[1:], alpha[1:]]
+
+    def to_z(self, theta):
+        beta, alpha = self.unpack(theta)
+        return beta / self.scale_b, alpha / self.scale_a
+
+    def residual(self, theta):
+        """True error on the grid, denominator values, F values."""
+        beta, alpha = self.unpack(theta)
+        A = self.V @ alpha
+        if self.allpass:
+            return self.x - 2 * _factor_phase(self.w, np.roots(alpha[::-1])), A, None
+        F = (self.V[:, :self.m + 1] @ beta) / A
+        return F - self.target, A, F
+
+    def jacobian(self, A, F):
+        """d residual / d theta of the true error at the current iterate."""
+        if self.allpass:
+            return -2 * np.imag(self.V[:, 1:] / A[:, None])
+        return np.hstack([self.V[:, 1:self.m + 1] / A[:, None],
+                          -(F / A)[:, None] * self.V[:, 1:]])
+
+    # -- stage 2: weighted equation error (Sanathanan-Koerner / all-pass phase condition)
+    def reweighted(self, theta, D):
+        out = []
+        E = np.max(np.abs(self.residual(theta)[0]))
+        for _ in range(_SK_ITERS):
+            beta, alpha = self.unpack(theta)
+            A = self.V @ alpha
+            W = 1.0 / np.abs(A)
+            if self.allpass:
+                rot = np.exp(-0.5j * self.x)
+                g = rot * A
+                J = np.imag(rot[:, None] * self.V[:, 1:]) * W[:, None]
+                c = g.imag * W
+                G = np.real(rot[:, None] * self.V[:, 1:]) * W[:, None]
+                step = _Step.get(False, self.K, self.p).solve(J * D, c, 1e6, G * D, -g.real * W)
+            else:
+                eq = self.V[:, :self.m + 1] @ beta - self.target * A
+                J = np.hstack([self.V[:, 1:self.m + 1], -self.target[:, None] * self.V[:, 1:]])
+                step = _Step.get(True, self.K, self.p).solve(J * D * W[:, None], eq * W, 1e6)
+            if step is None:
+                break
+            new = theta + D * step[0]
+            if not _hurwitz(self.unpack(new)[1], self.min_damping):
+                break
+            E_new = np.max(np.abs(self.residual(new)[0]))
+            out.append(new)
+            if E_new > (1 - 1e-3) * E:      # the fixed point is reached (or it drifts away)
+                break
+            theta, E = new, E_new
+        return out
+
+    # -- stage 3: trust-region linearized minimax (Madsen)
+    def trust_region(self, theta, D):
+        e, A, F = self.residual(theta)
+        E = np.max(np.abs(e))
+        radius, hist, its = 0.5, [E], 0
+        step_prob = _Step.get(not self.allpass, self.K, self.p)
+        for its in range(1, _TR_ITERS + 1):
+            res = step_prob.solve(self.jacobian(A, F) * D, e, radius)
+            if res is None:
+                radius /= 4
+                if radius < 1e-10:
+                    break
+                continue
+            u, predicted = res
+            pred = E - predicted
+            if pred <= 1e-10 * E:
+                break
+            new = theta + D * u
+            rho = -1.0
+            if _hurwitz(self.unpack(new)[1], self.min_damping):
+                en, An, Fn = self.residual(new)
+                En = np.max(np.abs(en))
+                rho = (E - En) / pred
+            if rho > 1e-3:
+                theta, e, A, F, E = new, en, An, Fn, En
+                hist.append(E)
+                if len(hist) > 6 and hist[-7] - E <= _STALL * hist[-7]:
+                    break
+            radius = radius / 4 if rho < 0.25 else radius * 2 if rho > 0.75 else radius
+            if radius < 1e-10:
+                break
+        return theta, its
+
+    def run(self):
+        starts = _starts(self.m, self.n)
+        self.min_damping = min([MIN_DAMPING] + [0.5 * _damping(den) for _, _, den in starts])
+        # candidates: (name of start, theta); D from the first start's Jacobian columns
+        cands = []
+        D = None
+        for name, num, den in starts:
+            theta = self.pack(num, den)
+            if D is None:
+                e, A, F = self.residual(theta)
+                D = 1.0 / np.maximum(np.max(np.abs(self.jacobian(A, F)), axis=0), 1e-300)
+            cands.append((name, theta))
+            cands += [(name, t) for t in self.reweighted(theta, D)]
+        grid_err = [np.max(np.abs(self.residual(t)[0])) for _, t in cands]
+        name, theta0 = cands[int(np.argmin(grid_err))]
+        theta, its = self.trust_region(theta0, D)
+        return starts, cands + [(name, theta)], its
+
+
+@dataclass(frozen=True, eq=False)
+class BandFit:
+    """A fitted band-optimal rational function (pure coefficients, see module docstring).
+
+    Attributes
+    ----------
+    m, n : int
+        Numerator and denominator degrees; ``m == n`` is the all-pass form.
+    band : float
+        The band ``(omega tau)max`` it is fitted on (already rounded, :func:`round_band`).
+    num, den : ndarray
+        Ascending coefficients in ``z = s tau``, ``num[0] = den[0] = 1``.
+    error : float
+        Max on the band of the fitted objective: phase error in rad (all-pass) or
+        ``|F(jx) - exp(-jx)|`` (``m < n``), on the fine verification grid.
+    start, start_error : str, float
+        The best Padé/Paynter start of the same order and its error (same objective, grid).
+    iterations : int
+        Trust-region iterations used.
+    """
+
+    m: int
+    n: int
+    band: float
+    num: np.ndarray
+    den: np.ndarray
+    error: float
+    start: str
+    start_error: float
+    iterations: int
+
+    @property
+    def allpass(self) -> bool:
+        return self.m == self.n
+
+    @property
+    def name(self) -> str:
+        return f"B{self.m},{self.n}@{band_label(self.band)}"
+
+    @property
+    def poles(self) -> np.ndarray:
+        """Roots of ``den`` in z (multiply by 1/tau for s)."""
+        return np.roots(self.den[::-1])
+
+    def errors(self) -> BandErrors:
+        return band_errors(self.num, self.den, self.band)
+
+
+def _fit(m, n, band) -> BandFit:
+    fitter = _Fitter(m, n, band)
+    starts, cands, its = fitter.run()
+    x = _fine_grid(band)
+    allpass = m == n
+    # true error of every candidate with coefficients converted back to z
+    scored = []
+    for name, theta in cands:
+        num, den = fitter.to_z(theta)
+        scored.append((_objective(num, den, band, allpass, x), name, num, den))
+    start_scores = [(_objective(num, den, band, allpass, x), name) for name, num, den in starts]
+    start_error, start_name = min(start_scores)
+    err, _, num, den = min(scored, key=lambda s: s[0])
+    if not _hurwitz(den) or not np.isfinite(err):
+        raise NumericalError(f"band-optimal fit B{m},{n}@{band_label(band)}: "
+                             f"denominator not Hurwitz after conversion")
+    num.setflags(write=False)
+    den.setflags(write=False)
+    return BandFit(m=m, n=n, band=band, num=num, den=den, error=float(err),
+                   start=start_name, start_error=float(start_error), iterations=int(its))
+
+
+def _disk_cached(func):
+    path = os.environ.get("SELECTOR_CACHE_DIR")
+    if not path:
+        return func
+    import joblib
+    return joblib.Memory(path, verbose=0).cache(func)
+
+
+_fit_disk = _disk_cached(_fit)
+
+
+@functools.lru_cache(maxsize=1024)
+def _fit_cached(m, n, band) -> BandFit:
+    return _fit_disk(m, n, band)
+
+
+def fit_band(m: int, n: int, band: float) -> BandFit:
+    """Fit ``Bm,n`` on ``x in [0, band]`` (band rounded by :func:`round_band`); cached.
+
+    Parameters
+    ----------
+    m, n : int
+        Degrees, ``0 <= m <= n <= MAX_ORDER``; ``m == n`` gives the all-pass form.
+    band : float
+        ``(omega tau)max = 2 pi fmax tau`` of the delay.
+
+    Returns
+    -------
+    BandFit
+
+    Raises
+    ------
+    InputError
+        Bad orders or band.
+    NumericalError
+        The fitted denominator is not Hurwitz (never expected: every iterate is checked).
+    """
+    _check_orders(m, n)
+    return _fit_cached(int(m), int(n), round_band(band))
+
+
+fit_band.cache_clear = _fit_cached.cache_clear      # for tests of reproducibility
+fit_band.cache_info = _fit_cached.cache_info
+
+
+def band_optimal(m: int, n: int, band: float):
+    """The approximant ``Bm,n@band`` with the interface of every other family.
+
+    Dispatched from ``selector.approximants.approximant("B2,2", band=10.05)``.  The band is
+    part of the identity: the name is ``B2,2@10.05`` (band rounded to 4 significant digits)
+    and ``family == "B"``.  See the module docstring for the fit.
+    """
+    from .approximants import rational      # lazy: approximants imports this module lazily
+    fit = fit_band(m, n, band)
+    return rational(fit.name, fit.num, fit.den, family="B")
+
+
+# ----------------------------------------------------------------------------- comparison
+
+@dataclass(frozen=True)
+class BandRow:
+    """One line of :func:`compare_band`: an approximant's max errors on the band.
+
+    ``phase_deg`` is unwrapped, ``amplitude`` is ``max | |F| - 1 |``, ``absolute`` is
+    ``max |F - exp(-jx)|``; ``rhp_poles``/``rhp_zeros`` count roots in Re >= 0 (z-plane).
+    """
+
+    name: str
+    family: str
+    m: int
+    n: int
+    band: float
+    amplitude: float
+    phase_deg: float
+    absolute: float
+    rhp_poles: int
+    rhp_zeros: int
+
+
+def _row(name, family, m, n, band, num, den):
+    e = band_errors(num, den, band)
+    rhp = lambda c: int(np.sum(np.roots(np.asarray(c)[::-1]).real >= 0)) if len(c) > 1 else 0
+    return BandRow(name, family, m, n, band, e.amplitude, e.phase_deg, e.absolute,
+                   rhp(den), rhp(num))
+
+
+def compare_band(order: int, band: float, ms=None) -> list[BandRow]:
+    """Max errors on ``[0, band]`` of ``Bm,n``, Padé ``Pm,n`` and Paynter of the same order.
+
+    Parameters
+    ----------
+    order : int
+        Denominator degree ``n`` (states per link).
+    band : float
+        ``(omega tau)max``; rounded as in :func:`round_band` for every row.
+    ms : iterable of int, optional
+        Numerator degrees; default ``(0, n-1, n)`` (deduplicated).  Paynter rows appear for
+        ``m = 0`` and ``m = n`` (``Pi0,n``, ``Pin,n``).
+
+    Returns
+    -------
+    list of BandRow
+        For each ``m``: ``Pm,n``, the Paynter one if any, then ``Bm,n@band``.
+    """
+    _check_orders(0, order)
+    band = round_band(band)
+    n = int(order)
+    ms = sorted({0, n - 1, n} if ms is None else {int(m) for m in ms})
+    rows = []
+    for m in ms:
+        _check_orders(m, n)
+        rows.append(_row(f"P{m},{n}", "P", m, n, band, *_pade(m, n)))
+        pay = _paynter(m, n)
+        if pay is not None:
+            rows.append(_row(f"Pi{m},{n}", "Pi", m, n, band, *pay))
+        fit = fit_band(m, n, band)
+        rows.append(_row(fit.name, "B", m, n, band, fit.num, fit.den))
+    return rows
