@@ -89,3 +89,30 @@ def test_engine_structure():
     np.testing.assert_array_equal(eng.S, [[0, 0, 1], [0, 0, 1]])
     faster = eng.with_delays(tau=0.001)
     assert faster.delays["tau"] == 0.001 and eng.delays["tau"] == 0.005
+
+
+# --- the `show` command -----------------------------------------------------------------------
+def test_show_command(capsys, tmp_path):
+    from selector.cli import main
+    path = DATA / "chugging.yaml"
+    assert main(["show", str(path), "--fmax", "50", "--export", str(tmp_path / "m.npz")]) == 0
+    out = capsys.readouterr().out
+    # tau = 3 ms > 0.1/50 Hz = 2 ms: the 10 % rule fails; static gain 1/(1 + a) = 1/1.8
+    assert "chamber        tau = 3 ms   fails (= 0.15/fmax)" in out
+    assert "W(0) = 0.555556 (delays dropped: 0.555556)" not in out     # same: printed once
+    assert "W(0) = 0.555556" in out
+    assert "0.002*der(phi) + phi - mu(t - tau) = 0" in out
+    assert "0.8*phi + mu = v" in out
+    assert "(w*tau)max = 0.942" in out                                  # 2 pi 50 0.003
+    assert (tmp_path / "m.npz").exists()
+    assert main(["show", str(path), "--fmax", "20"]) == 0
+    assert "holds" in capsys.readouterr().out                          # 3 ms < 5 ms
+
+
+def test_cli_reports_bad_model_in_one_line(capsys, tmp_path):
+    from selector.cli import main
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nvariables: [a]\nequations: {e: 'der(a) = a*a'}\n")
+    assert main(["show", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "bad.yaml: equation 'e': term 'a*a'" in err
