@@ -43,16 +43,55 @@ def polyroots(c) -> np.ndarray:
     rho = abs(c[0] / c[n]) ** (1.0 / n) if c[0] else 1.0
     w = np.roots((c * rho ** np.arange(n + 1))[::-1]).astype(complex)
     r = w * rho
-    # Newton polish on the monic-scaled polynomial; stop when the step stops shrinking.
-    p = np.polynomial.Polynomial(c)
-    dp = p.deriv()
-    for _ in range(3):
-        f, d = p(r), dp(r)
+    # Newton polish with the residual computed exactly: the roots come out correct to about
+    # an ulp of the float polynomial even where the float residual is pure rounding noise
+    # (P20,20: 1e-7 -> 1e-16).
+    dp = np.polynomial.Polynomial(c).deriv()
+    for _ in range(2):
+        f = _exact_residual(c, r)
+        d = dp(r)
         ok = d != 0
         step = np.where(ok, f / np.where(ok, d, 1), 0)
         small = np.abs(step) < 1e-3 * np.abs(r) + 1e-300
         r = np.where(small, r - step, r)
     return r
+
+
+def _exact_residual(c: np.ndarray, roots: np.ndarray) -> np.ndarray:
+    """``c(r)`` for float coefficients and float complex ``r``, exactly, rounded once.
+
+    Everything is an integer times a power of two: Horner runs on Python integers.
+    """
+    n = len(c) - 1
+    mant, exps = zip(*(_int_exp(v) for v in c))
+    e0 = min(exps)
+    M = [m << (e - e0) for m, e in zip(mant, exps)]       # c_k = M_k 2^e0
+    out = np.empty(len(roots), complex)
+    for i, z in enumerate(roots):
+        (xr, er), (xi, ei) = _int_exp(z.real), _int_exp(z.imag)
+        q = -min(er, ei, 0)
+        X, Y = xr << (er + q), xi << (ei + q)              # z = (X + iY) 2^-q
+        re, im = M[n], 0
+        for k in range(n - 1, -1, -1):                     # acc <- acc (X + iY) + M_k 2^{q(n-k)}
+            re, im = re * X - im * Y + (M[k] << (q * (n - k))), re * Y + im * X
+        scale = 2 ** (q * n)
+        out[i] = complex(_ratio(re, scale, e0), _ratio(im, scale, e0))
+    return out
+
+
+def _int_exp(v: float) -> tuple[int, int]:
+    """``v = m * 2**e`` with integer ``m``."""
+    if v == 0:
+        return 0, 0
+    num, den = float(v).as_integer_ratio()
+    return num, -(den.bit_length() - 1)
+
+
+def _ratio(a: int, scale: int, e0: int) -> float:
+    """``a / scale * 2**e0`` correctly rounded (integer true division is)."""
+    if e0 >= 0:
+        return (a << e0) / scale
+    return a / (scale << -e0)
 
 
 def _low_roots(c) -> np.ndarray:
@@ -247,10 +286,10 @@ class Approximant:
                     or np.allclose(self.num, -refl, rtol=1e-13, atol=1e-15 * scale))
 
     # --- realizations (selector.approximants.realization) -----------------------------------
-    def state_space(self, tau: float):
+    def state_space(self, tau: float, spectral: bool = False):
         """``(A, B, C, D)`` realizing ``F(s tau)``; see :func:`realization.state_space`."""
         from .realization import state_space
-        return state_space(self, tau)
+        return state_space(self, tau, spectral=spectral)
 
     def ode_text(self, x: str = "x", y: str = "y", tau: str | float = "tau", form: str = "10",
                  digits: int = 12) -> str:

@@ -57,17 +57,32 @@ def _section_ss(num: np.ndarray, den: np.ndarray, tau: float):
     return A, B, C, np.array([[d]])
 
 
-def state_space(approximant, tau: float):
+#: Power-of-two shrink of the coupling between consecutive sections for ``spectral=True``.
+SPECTRAL_SHIFT = 26
+
+
+def state_space(approximant, tau: float, spectral: bool = False):
     """``(A, B, C, D)`` realizing ``F(s tau)`` as a cascade of its sections.
 
     Section ``i`` feeds section ``i+1`` (``u_{i+1} = y_i``); each is a balanced first-order
     lag or a second-order block in modal form (complex pair) or triangular form (real pair).
+    All entries are ``O(|pole|) = O(1/tau)``.
+
+    A chain ``Rk(.)`` has ``k``-fold poles, i.e. a Jordan block of size ``k``: in *any*
+    balanced realization the computed eigenvalues of such a block scatter by about
+    ``eps**(1/k) |pole|`` (2 % for ``R10(T0,2)``), although the frequency response is exact
+    to rounding.  ``spectral=True`` applies the exact (power-of-two) similarity that shrinks the
+    coupling between sections by ``2**-26`` each, which makes ``eig(A)`` return the poles to
+    ~1e-9; the price is a large output gain (``|C| ~ 2**(26(k-1))``), so use it to look at
+    eigenvalues, not to integrate in time.
 
     Parameters
     ----------
     approximant : Approximant
     tau : float
         Delay (s), > 0.
+    spectral : bool
+        Scale the cascade coupling for accurate eigenvalues (see above).
 
     Returns
     -------
@@ -97,6 +112,12 @@ def state_space(approximant, tau: float):
         D = Di * D
         i += k
     C = Cc
+    if spectral and len(blocks) > 1:
+        sizes = [b[0].shape[0] for b in blocks]
+        t = np.repeat(2.0 ** (SPECTRAL_SHIFT * np.arange(len(blocks))), sizes)
+        A = A * t[None, :] / t[:, None]
+        B = B / t[:, None]
+        C = C * t[None, :]
     return A, B, C, D
 
 
