@@ -84,7 +84,8 @@ import yaml
 from .errors import ModelError
 from .model import Channel, Engine, Link
 
-__all__ = ["load_yaml", "parse_engine", "load_matrices", "save_matrices", "check_regular"]
+__all__ = ["load_yaml", "parse_engine", "load_matrices", "save_matrices", "check_regular",
+           "check_channels"]
 
 RESERVED = frozenset({"t", "der", "pi", "sqrt", "exp", "log", "sin", "cos"})
 FUNCTIONS = {"sqrt": math.sqrt, "exp": math.exp, "log": math.log, "sin": math.sin, "cos": math.cos}
@@ -360,6 +361,7 @@ class _Builder:
                         links=tuple(Link(*l) for l in links), delays=delays, channels=channels,
                         gas_paths=gas_paths, defaults=defaults, description=description.strip(),
                         source=self.file)
+        check_channels(engine, file=self.file)
         check_regular(engine, file=self.file)
         return engine
 
@@ -578,6 +580,17 @@ def _additive_terms(node):
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
         return _additive_terms(node.operand)
     return [node]
+
+
+# --- checks of the assembled model -----------------------------------------------------------
+def check_channels(engine: Engine, file: str | None = None) -> None:
+    """Raise ModelError for a channel whose input enters no equation (its gain is 0)."""
+    for name, ch in engine.channels.items():
+        k = engine.inputs.index(ch.input)
+        if not np.any(engine.E[:, k]):
+            raise ModelError(f"input '{ch.input}' enters no equation, so the gain is identically "
+                             "zero", file=file or engine.source or None,
+                             equation=f"channels.{name}", term=ch.input)
 
 
 # --- regularity --------------------------------------------------------------------------------
@@ -799,5 +812,6 @@ def load_matrices(path: str | Path) -> Engine:
                     links=tuple(Link(*l) for l in links), delays=dict(zip(dnames, taus)),
                     channels=channels, gas_paths=gas_paths, defaults=defaults,
                     description=text("description", ""), source=file)
+    check_channels(engine, file=file)
     check_regular(engine, file=file)
     return engine

@@ -192,9 +192,10 @@ def test_input_delayed_or_differentiated(eq, frag):
     ({"output": "p9", "input": "u"}, "channel output 'p9' is not a variable"),
     ({"output": "y", "input": "y"}, "channel input 'y' is not an input"),
     ({"output": "y"}, "a channel is"),
+    ({"output": "y", "input": "w"}, "input 'w' enters no equation"),
 ])
 def test_channel_naming_missing_variable(channel, frag):
-    check_error(model(channels={"W": channel}), frag, "channels.W")
+    check_error(model(channels={"W": channel}, inputs=["u", "w"]), frag, "channels.W")
 
 
 @pytest.mark.parametrize("equations, frag", [
@@ -225,6 +226,8 @@ def test_other_defects():
     check_error("- just\n- a list\n", "must be a YAML mapping")
     check_error(model(selection={"fmax": -5}), "'fmax' must be a positive number")
     check_error(model(parameters={"T": "k", "k": 1.0}), "unknown name 'k'")
+    check_error(model(parameters={"T": "9" * 5000}), "parameters.T")        # int digit limit
+    check_error(model(parameters={"T": "(" * 400 + "1" + ")" * 400}), "parameters.T")
 
 
 def test_missing_file():
@@ -235,7 +238,7 @@ def test_missing_file():
 # --- garbage never escapes as anything but SelectorError -----------------------------------
 TOKENS = ["x", "y", "u", "t", "tau", "k", "der", "(", ")", "+", "-", "*", "/", "**", "=", "==",
           "0", "1.5", "1e400", "pi", "sqrt", "exp", "log", ",", " ", "x(t - tau)", "[", "'",
-          "lambda", ":", "1j", "True", ";", "\\", "\x00", "9" * 5000, "(" * 300]
+          "lambda", ":", "1j", "True", ";", "\\", "\x00", "9" * 400, "(" * 120]
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
