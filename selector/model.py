@@ -181,3 +181,11 @@ def load_engine(path: str | Path) -> Engine:
     if path.suffix.lower() in (".npz", ".mat"):
         return load_matrices(path)
     return load_yaml(path)
+
+
+def save_matrices(engine: Engine, path: str | Path) -> Path:
+    """Write ``engine`` as a ``.npz``/``.mat`` matrix model readable by :func:`load_engine`
+    (format: :mod:`selector.parser`)."""
+    from .parser import save_matrices as _save
+
+    return _save(engine, path)
