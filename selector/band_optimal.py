@@ -86,7 +86,7 @@ BAND_DIGITS = 4
 
 _P = np.polynomial.polynomial
 _SK_ITERS = 8          # weighted equation-error iterations per start
-_TR_ITERS = 60         # trust-region iterations
+_TR_ITERS = 40         # trust-region iterations
 _STALL = 1e-4          # relative decrease over 6 accepted steps that counts as converged
 _HURWITZ_MARGIN = 1e-7  # roots must satisfy Re < -margin*|root| (robust to rounding)
 #: Smallest damping ratio -Re(p)/|p| of a fitted pole (unless a start already has less).
@@ -97,7 +97,7 @@ MIN_DAMPING = 0.05
 
 # ----------------------------------------------------------------------------- names, band
 
-def round_band(band: float) -> float:
+def round_band(band: float, what: str = "band-optimal approximant") -> float:
     """The band ``(omega tau)max`` rounded to :data:`BAND_DIGITS` significant digits.
 
     The rounded value is the band a ``Bm,n`` is fitted on and the one its name shows, so two
@@ -106,10 +106,10 @@ def round_band(band: float) -> float:
     try:
         band = float(band)
     except (TypeError, ValueError):
-        raise InputError(f"band-optimal approximant: band {band!r} is not a number") from None
+        raise InputError(f"{what}: band {band!r} is not a number") from None
     if not math.isfinite(band) or band <= 0:
-        raise InputError(f"band-optimal approximant: band (omega*tau)max must be a positive "
-                         f"finite number, got {band!r}")
+        raise InputError(f"{what}: band (omega*tau)max must be a positive finite number, "
+                         f"got {band!r}")
     return float(f"{band:.{BAND_DIGITS}g}")
 
 
@@ -246,9 +246,11 @@ def _objective(num, den, band, allpass, x=None):
 class _Step:
     """One compiled, parametrized convex problem: minimize ``max_i |c_i + M_i u|``.
 
-    Real residuals (LP, all-pass) or complex ones as pairs (SOCP), optional linear constraints
-    ``G u >= h`` and the box ``|u| <= r``.  Compiled once per shape (cvxpy DPP), re-solved with
-    new parameter values; the lock makes concurrent fits in threads safe.
+    Real residuals (LP, all-pass, with optional linear constraints ``G u >= h``) or complex
+    ones as pairs (SOCP), and the box ``|u| <= r``.  Compiled once per shape (cvxpy DPP),
+    re-solved with new parameter values; the lock makes concurrent fits in threads safe.
+    Clarabel is never warm-started (``warm_start=False``): an updated solver carries state
+    from the previous problem and the fit would depend on the history of the process.
     """
 
     _cache: dict = {}
@@ -260,17 +262,16 @@ class _Step:
         self.u = cp.Variable(p)
         self.t = cp.Variable()
         self.r = cp.Parameter(nonneg=True)
-        self.G = cp.Parameter((K, p))
-        self.h = cp.Parameter(K)
         self.Mr, self.cr = cp.Parameter((K, p)), cp.Parameter(K)
         er = self.cr + self.Mr @ self.u
-        cons = [self.G @ self.u >= self.h, cp.abs(self.u) <= self.r]
+        cons = [cp.abs(self.u) <= self.r]
         if complex_:
             self.Mi, self.ci = cp.Parameter((K, p)), cp.Parameter(K)
             ei = self.ci + self.Mi @ self.u
             cons.append(cp.SOC(self.t * np.ones(K), cp.vstack([er, ei]), axis=0))
-        else:
-            cons += [er <= self.t, -er <= self.t]
+        else:       # the all-pass branch constraint of the reweighted step lives here
+            self.G, self.h = cp.Parameter((K, p)), cp.Parameter(K)
+            cons += [er <= self.t, -er <= self.t, self.G @ self.u >= self.h]
         self.problem = cp.Problem(cp.Minimize(self.t), cons)
 
     @classmethod
@@ -287,13 +288,14 @@ class _Step:
             self.Mr.value, self.cr.value = np.ascontiguousarray(M.real), c.real
             if np.iscomplexobj(M):
                 self.Mi.value, self.ci.value = np.ascontiguousarray(M.imag), c.imag
-            self.G.value = np.zeros((K, p)) if G is None else G
-            self.h.value = -np.ones(K) if h is None else h
+            else:
+                self.G.value = np.zeros((K, p)) if G is None else G
+                self.h.value = -np.ones(K) if h is None else h
             self.r.value = radius
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
-                    self.problem.solve(solver=self.cp.CLARABEL)
+                    self.problem.solve(solver=self.cp.CLARABEL, warm_start=False)
             except self.cp.SolverError:
                 return None
             if self.problem.status not in ("optimal", "optimal_inaccurate") or self.u.value is None:
@@ -321,9 +323,10 @@ class _Fitter:
     def __init__(self, m, n, band):
         self.m, self.n, self.band = m, n, band
         self.allpass = m == n
-        # grid: ~20 points per free coefficient plus 10 per radian, multiple of 64 so that few
-        # problem shapes get compiled
-        self.K = 64 * math.ceil((20 * (m + n + 1) + 10 * band) / 64)
+        # grid: ~12 points per coefficient plus 8 per radian (>= 25 per ripple of the error,
+        # so the continuous maximum exceeds the grid one by < 0.5 %; the reported error is
+        # the fine-grid one), a multiple of 64 so that few problem shapes get compiled
+        self.K = 64 * math.ceil((12 * (m + n + 1) + 8 * band) / 64)
         self.w = np.linspace(0.0, 1.0, self.K)
         self.x = band * self.w
         self.V = (1j * self.w[:, None]) ** np.arange(n + 1)   # monomials in jw
@@ -554,10 +557,15 @@ def fit_band(m: int, n: int, band: float) -> BandFit:
         The fitted denominator is not Hurwitz (never expected: every iterate is checked).
     """
     _check_orders(m, n)
-    return _fit_cached(int(m), int(n), round_band(band))
+    return _fit_cached(int(m), int(n), round_band(band, f"band-optimal approximant B{m},{n}"))
 
 
-fit_band.cache_clear = _fit_cached.cache_clear      # for tests of reproducibility
+def _cache_clear():
+    _fit_cached.cache_clear()
+    _band_optimal_cached.cache_clear()
+
+
+fit_band.cache_clear = _cache_clear      # for tests of reproducibility
 fit_band.cache_info = _fit_cached.cache_info
 
 
@@ -568,6 +576,13 @@ def band_optimal(m: int, n: int, band: float):
     part of the identity: the name is ``B2,2@10.05`` (band rounded to 4 significant digits)
     and ``family == "B"``.  See the module docstring for the fit.
     """
+    _check_orders(m, n)
+    return _band_optimal_cached(int(m), int(n),
+                                round_band(band, f"band-optimal approximant B{m},{n}"))
+
+
+@functools.lru_cache(maxsize=1024)
+def _band_optimal_cached(m, n, band):
     from .approximants import rational      # lazy: approximants imports this module lazily
     fit = fit_band(m, n, band)
     return rational(fit.name, fit.num, fit.den, family="B")
