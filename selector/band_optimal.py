@@ -507,12 +507,14 @@ def _fit(m, n, band) -> BandFit:
     for name, theta in cands:
         num, den = fitter.to_z(theta)
         scored.append((_objective(num, den, band, allpass, x), name, num, den))
-    start_scores = [(_objective(num, den, band, allpass, x), name) for name, num, den in starts]
-    start_error, start_name = min(start_scores)
-    err, _, num, den = min(scored, key=lambda s: s[0])
-    if not _hurwitz(den) or not np.isfinite(err):
-        raise NumericalError(f"band-optimal fit B{m},{n}@{band_label(band)}: "
-                             f"denominator not Hurwitz after conversion")
+    # the starts with their exact coefficients (no round trip through the scaled basis)
+    start_scores = [(_objective(num, den, band, allpass, x), name, num.copy(), den.copy())
+                    for name, num, den in starts]
+    start_error, start_name = min(start_scores, key=lambda s: s[0])[:2]
+    err, _, num, den = min(start_scores + scored, key=lambda s: s[0])
+    if not (err <= start_error) or not _hurwitz(den):       # invariants of the method
+        raise NumericalError(f"band-optimal fit B{m},{n}@{band_label(band)}: the result is "
+                             f"worse than its Padé/Paynter start or not Hurwitz")
     num.setflags(write=False)
     den.setflags(write=False)
     return BandFit(m=m, n=n, band=band, num=num, den=den, error=float(err),

@@ -230,3 +230,16 @@ def test_band_errors_closed_form_first_order():
     e = band_errors([1], [1, 1], 2.0)
     assert e.amplitude == pytest.approx(1 - 1 / math.sqrt(5), rel=1e-12)
     assert e.phase == pytest.approx(2.0 - math.atan(2.0), rel=1e-12)
+
+
+def test_disk_cache_returns_the_same_fit(tmp_path, monkeypatch):
+    import selector.band_optimal as bo
+    monkeypatch.setenv("SELECTOR_CACHE_DIR", str(tmp_path))
+    cached = bo._disk_cached(bo._fit)
+    first = cached(1, 2, 2.5)
+    assert any(tmp_path.rglob("*.pkl"))            # written to disk
+    second = cached(1, 2, 2.5)
+    np.testing.assert_array_equal(first.den, second.den)
+    np.testing.assert_array_equal(first.num, second.num)
+    _, p_abs = pade_errors(1, 2, 2.5)
+    assert second.error < p_abs
