@@ -20,7 +20,7 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError
-from .core import Approximant, _as_list, _stack
+from .core import _CHUNK, Approximant, _as_list, _stack
 
 GRID = 2001          # points of the coarse grid on [0, x_max]
 _PEAKS = 3           # grid maxima refined per curve
@@ -65,24 +65,34 @@ def _ratio(err, tol):
     return err / tol if tol > 0 else (0.0 if err == 0 else np.inf)
 
 
-def _rows(aps: Sequence[Approximant], X: np.ndarray):
+def _rows(stack, X: np.ndarray):
     """``(|F(jX)|, unwrapped arg F(jX))`` with row ``i`` of ``X`` for approximant ``i``."""
-    N, D, starts = _stack(aps)
+    N, D, starts = stack
     counts = np.diff(np.append(starts, len(N)))
-    Xs = np.repeat(X, counts, axis=0)                     # (S, K): the x of each section
-    z = 1j * Xs
-    num = N[:, :1] + N[:, 1:2] * z + N[:, 2:3] * z * z
-    den = D[:, :1] + D[:, 1:2] * z + D[:, 2:3] * z * z
-    mag = np.multiply.reduceat(np.abs(num) / np.abs(den), starts, axis=0)
+    Xs = np.repeat(X, counts, axis=0) if X.shape[0] > 1 else X   # (S, K): x of each section
+    x2 = Xs * Xs
+    rn, im_n = N[:, :1] - N[:, 2:3] * x2, N[:, 1:2] * Xs
+    rd, im_d = D[:, :1] - D[:, 2:3] * x2, D[:, 1:2] * Xs
+    mag = np.multiply.reduceat(np.hypot(rn, im_n) / np.hypot(rd, im_d), starts, axis=0)
     # each real factor's atan2 is continuous in x >= 0 (see core.unwrapped_phase)
-    ph = np.add.reduceat(np.arctan2(num.imag, num.real) - np.arctan2(den.imag, den.real),
-                         starts, axis=0)
+    ph = np.add.reduceat(np.arctan2(im_n, rn) - np.arctan2(im_d, rd), starts, axis=0)
     return mag, ph
 
 
-def _errors(aps, X):
-    mag, ph = _rows(aps, X)
-    return np.abs(mag - 1.0), np.abs(np.degrees(ph + X))
+def _errors(stack, X):
+    """``|dA|, |dphi|`` (deg); a single shared row ``X`` is processed in cache-sized blocks."""
+    if X.shape[0] > 1:
+        mag, ph = _rows(stack, X)
+        return np.abs(mag - 1.0), np.abs(np.degrees(ph + X))
+    n_a, K = len(stack[2]), X.shape[1]
+    eA, eP = np.empty((n_a, K)), np.empty((n_a, K))
+    step = max(16, _CHUNK // max(len(stack[0]), 1))
+    for i in range(0, K, step):
+        xs = X[:, i:i + step]
+        mag, ph = _rows(stack, xs)
+        eA[:, i:i + step] = np.abs(mag - 1.0)
+        eP[:, i:i + step] = np.abs(np.degrees(ph + xs))
+    return eA, eP
 
 
 def error_curves(approximants: Iterable[Approximant | str] | Approximant | str, x
@@ -92,8 +102,7 @@ def error_curves(approximants: Iterable[Approximant | str] | Approximant | str, 
     x = np.atleast_1d(np.asarray(x, dtype=float))
     if np.any(x < 0):
         raise InputError("error curves are defined for omega*tau >= 0")
-    X = np.broadcast_to(x, (len(aps), len(x)))
-    mag, ph = _rows(aps, X)
+    mag, ph = _rows(_stack(aps), x[None, :])
     out = []
     for a, m, p in zip(aps, mag, ph):
         amp, phase = m - 1.0, np.degrees(p + x)
@@ -105,37 +114,39 @@ def error_curves(approximants: Iterable[Approximant | str] | Approximant | str, 
     return tuple(out)
 
 
-def _refined_max(aps, x_max: float, which: int, grid: int):
-    """``(value, location)`` of the maximum of curve ``which`` (0 amplitude, 1 phase)."""
+def _refined_max(aps, x_max: float, grid: int):
+    """``(value, location)`` of the maxima of ``|dA|`` and ``|dphi|``, each shape (n_a,)."""
     n_a = len(aps)
+    stack = _stack(aps)
     x = np.linspace(0.0, x_max, grid)
-    e = _errors(aps, np.broadcast_to(x, (n_a, grid)))[which]
-    # local maxima of the grid values (endpoints included)
-    padded = np.pad(e, ((0, 0), (1, 1)), constant_values=-np.inf)
-    is_peak = (padded[:, 1:-1] >= padded[:, :-2]) & (padded[:, 1:-1] >= padded[:, 2:])
-    cand = np.where(is_peak, e, -np.inf)
     k = min(_PEAKS, grid)
-    idx = np.argsort(-cand, axis=1)[:, :k]                   # (n_a, k)
-    centre = x[idx]
-    best_v = np.take_along_axis(e, idx, axis=1)
-    best_x = centre.copy()
-    half = np.full(centre.shape, x_max / (grid - 1))
-    reps = [a for a in aps for _ in range(k)]
-    t = np.linspace(-1.0, 1.0, _ZOOM)
-    for _ in range(_ROUNDS):
-        X = np.clip(centre[..., None] + half[..., None] * t, 0.0, x_max)   # (n_a, k, Z)
-        v = _errors(reps, X.reshape(n_a * k, _ZOOM))[which].reshape(n_a, k, _ZOOM)
-        j = np.argmax(v, axis=2)
-        vj = np.take_along_axis(v, j[..., None], axis=2)[..., 0]
-        xj = np.take_along_axis(X, j[..., None], axis=2)[..., 0]
-        better = vj >= best_v
-        best_v = np.where(better, vj, best_v)
-        best_x = np.where(better, xj, best_x)
-        centre = xj
-        half = half * (2.0 / (_ZOOM - 1))
-    top = np.argmax(best_v, axis=1)
-    r = np.arange(n_a)
-    return best_v[r, top], best_x[r, top]
+    rep = _stack([a for a in aps for _ in range(k)])
+    out = []
+    for which, e in enumerate(_errors(stack, x[None, :])):
+        # local maxima of the grid values (endpoints included)
+        padded = np.pad(e, ((0, 0), (1, 1)), constant_values=-np.inf)
+        is_peak = (padded[:, 1:-1] >= padded[:, :-2]) & (padded[:, 1:-1] >= padded[:, 2:])
+        idx = np.argsort(-np.where(is_peak, e, -np.inf), axis=1)[:, :k]      # (n_a, k)
+        centre = x[idx]
+        best_v = np.take_along_axis(e, idx, axis=1)
+        best_x = centre.copy()
+        half = np.full(centre.shape, x_max / (grid - 1))
+        t = np.linspace(-1.0, 1.0, _ZOOM)
+        for _ in range(_ROUNDS):
+            X = np.clip(centre[..., None] + half[..., None] * t, 0.0, x_max)   # (n_a, k, Z)
+            v = _errors(rep, X.reshape(n_a * k, _ZOOM))[which].reshape(n_a, k, _ZOOM)
+            j = np.argmax(v, axis=2)
+            vj = np.take_along_axis(v, j[..., None], axis=2)[..., 0]
+            xj = np.take_along_axis(X, j[..., None], axis=2)[..., 0]
+            better = vj >= best_v
+            best_v = np.where(better, vj, best_v)
+            best_x = np.where(better, xj, best_x)
+            centre = xj
+            half = half * (2.0 / (_ZOOM - 1))
+        top = np.argmax(best_v, axis=1)
+        r = np.arange(n_a)
+        out.append((best_v[r, top], best_x[r, top]))
+    return out
 
 
 def max_errors(approximants: Iterable[Approximant | str], x_max: float, grid: int = GRID
@@ -147,8 +158,7 @@ def max_errors(approximants: Iterable[Approximant | str], x_max: float, grid: in
         raise InputError(f"(omega*tau)max must be positive, got {x_max!r}")
     if not aps:
         return ()
-    va, xa = _refined_max(aps, x_max, 0, grid)
-    vp, xp = _refined_max(aps, x_max, 1, grid)
+    (va, xa), (vp, xp) = _refined_max(aps, x_max, grid)
     return tuple(Accuracy(a.name, a.family, a.order, x_max, float(va[i]), float(xa[i]),
                           float(vp[i]), float(xp[i]), a.rhp_poles, a.rhp_zeros)
                  for i, a in enumerate(aps))

@@ -8,12 +8,15 @@ polynomials of order 10-20 are not.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
 import numpy as np
 
 from ..errors import InputError, NumericalError
+
+_CHUNK = 1 << 16      # elements per temporary in the vectorized evaluations
 
 # A root whose imaginary part is below this (relative) is taken as real.
 _REAL_TOL = 1e-9
@@ -47,14 +50,21 @@ def polyroots(c) -> np.ndarray:
     # an ulp of the float polynomial even where the float residual is pure rounding noise
     # (P20,20: 1e-7 -> 1e-16).
     dp = np.polynomial.Polynomial(c).deriv()
+    # one root of each conjugate pair is polished, the other mirrored
+    r = np.where(np.abs(r.imag) <= 1e-12 * np.abs(r), r.real + 0j, r)
+    upper = r[r.imag >= 0]
     for _ in range(2):
-        f = _exact_residual(c, r)
-        d = dp(r)
+        upper = _quantize(upper)
+        f = _exact_residual(c, upper)
+        d = dp(upper)
         ok = d != 0
         step = np.where(ok, f / np.where(ok, d, 1), 0)
-        small = np.abs(step) < 1e-3 * np.abs(r) + 1e-300
-        r = np.where(small, r - step, r)
-    return r
+        small = np.abs(step) < 1e-3 * np.abs(upper) + 1e-300
+        upper = np.where(small, upper - step, upper)
+    cplx = upper[upper.imag > 0]
+    if 2 * len(cplx) + np.count_nonzero(upper.imag <= 0) != n:
+        return r                                  # no clean conjugate structure: keep eig roots
+    return np.concatenate([upper[upper.imag <= 0].real + 0j, cplx, np.conj(cplx)])
 
 
 def _exact_residual(c: np.ndarray, roots: np.ndarray) -> np.ndarray:
@@ -68,15 +78,22 @@ def _exact_residual(c: np.ndarray, roots: np.ndarray) -> np.ndarray:
     M = [m << (e - e0) for m, e in zip(mant, exps)]       # c_k = M_k 2^e0
     out = np.empty(len(roots), complex)
     for i, z in enumerate(roots):
-        (xr, er), (xi, ei) = _int_exp(z.real), _int_exp(z.imag)
-        q = -min(er, ei, 0)
-        X, Y = xr << (er + q), xi << (ei + q)              # z = (X + iY) 2^-q
+        q = 52 - math.frexp(abs(z))[1]                     # z = (X + iY) 2^-q exactly
+        X, Y = int(math.ldexp(z.real, q)), int(math.ldexp(z.imag, q))
+        if q < 0:
+            X, Y, q = X >> -q << -q, Y >> -q << -q, 0      # (not reached for |z| < 2^52)
         re, im = M[n], 0
         for k in range(n - 1, -1, -1):                     # acc <- acc (X + iY) + M_k 2^{q(n-k)}
             re, im = re * X - im * Y + (M[k] << (q * (n - k))), re * Y + im * X
         scale = 2 ** (q * n)
         out[i] = complex(_ratio(re, scale, e0), _ratio(im, scale, e0))
     return out
+
+
+def _quantize(r: np.ndarray) -> np.ndarray:
+    """Round each root to 53 bits relative to its modulus (so Horner's integers stay short)."""
+    q = 52 - np.frexp(np.abs(r))[1]
+    return np.ldexp(np.trunc(np.ldexp(r.real, q)), -q) + 1j * np.ldexp(np.trunc(np.ldexp(r.imag, q)), -q)
 
 
 def _int_exp(v: float) -> tuple[int, int]:
@@ -207,6 +224,7 @@ class Approximant:
     aliases: tuple[str, ...] = ()
     _zeros_z: np.ndarray = field(default=None, repr=False)
     _poles_z: np.ndarray = field(default=None, repr=False)
+    _sec3: tuple = field(default=None, repr=False)   # sections padded to (k, 3) num, den
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -227,6 +245,9 @@ class Approximant:
             z.setflags(write=False)
         set_(self, "_zeros_z", zeros)
         set_(self, "_poles_z", poles)
+        secs = self.sections or ((np.array([1.0]), np.array([1.0])),)
+        sec3 = tuple(_frozen([np.pad(p[i], (0, 3 - len(p[i]))) for p in secs]) for i in (0, 1))
+        set_(self, "_sec3", sec3)
         if self.key is None:
             set_(self, "key", function_key(self.num, self.den))
         set_(self, "aliases", tuple(a for a in self.aliases if a != self.name))
@@ -353,14 +374,29 @@ def rational(name: str, num, den, family: str = "custom", sections=None,
 
 def _stack(approximants: Sequence[Approximant]):
     """Section coefficients padded to degree 2, shape (S, 3), and the first row of each."""
-    nums, dens, starts = [], [], []
-    for a in approximants:
-        starts.append(len(nums))
-        secs = a.sections or ((np.array([1.0]), np.array([1.0])),)
-        for n, d in secs:
-            nums.append(np.pad(n, (0, 3 - len(n))))
-            dens.append(np.pad(d, (0, 3 - len(d))))
-    return np.array(nums), np.array(dens), np.array(starts, dtype=int)
+    nums = [a._sec3[0] for a in approximants]
+    counts = [len(n) for n in nums]
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int)
+    return (np.concatenate(nums), np.concatenate([a._sec3[1] for a in approximants]), starts)
+
+
+def _ratio_jx(N: np.ndarray, D: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``num(jx)/den(jx)`` of each section row (``x`` broadcast against rows), in real arithmetic."""
+    x2 = x * x
+    rn = N[:, :1] - N[:, 2:3] * x2
+    im_n = N[:, 1:2] * x
+    rd = D[:, :1] - D[:, 2:3] * x2
+    im_d = D[:, 1:2] * x
+    q = rd * rd
+    q += im_d * im_d
+    out = np.empty(np.broadcast_shapes(rn.shape, im_d.shape), complex)
+    re = rn * rd
+    re += im_n * im_d
+    im = im_n * rd
+    im -= rn * im_d
+    out.real = re / q
+    out.imag = im / q
+    return out
 
 
 def _as_list(approximants) -> list[Approximant]:
@@ -379,10 +415,14 @@ def evaluate(approximants: Iterable[Approximant | str], x) -> np.ndarray:
     aps = _as_list(approximants)
     x = np.atleast_1d(np.asarray(x, dtype=float))
     N, D, starts = _stack(aps)
-    z = 1j * x
-    z2 = z * z
-    ratio = (N[:, :1] + N[:, 1:2] * z + N[:, 2:3] * z2) / (D[:, :1] + D[:, 1:2] * z + D[:, 2:3] * z2)
-    return np.multiply.reduceat(ratio, starts, axis=0)
+    out = np.empty((len(aps), len(x)), complex)
+    # blocks of frequencies keep the (sections x block) temporaries in cache
+    step = max(16, _CHUNK // max(len(N), 1))
+    for i in range(0, len(x), step):
+        ratio = _ratio_jx(N, D, x[i:i + step])
+        out[:, i:i + step] = ratio if len(starts) == len(N) else \
+            np.multiply.reduceat(ratio, starts, axis=0)
+    return out
 
 
 def unwrapped_phase(approximants: Iterable[Approximant | str], x) -> np.ndarray:
