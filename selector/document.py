@@ -1,0 +1,381 @@
+"""The design-review report of a selection: ``report.md`` and a self-contained ``report.html``.
+
+``select-approximants ENGINE --fmax 50 --report DIR`` calls :func:`write_report`, which writes
+into ``DIR`` the figures of :func:`selector.plots.write_plots` (PNG), ``report.md`` (it
+references the PNGs beside it) and ``report.html`` (the same content with the images embedded
+as base64, so the single file can be attached to a design review).
+
+The report holds the model summary (variables, delays, channels, gas paths), the run's settings,
+the chosen approximant of every delay with its ODE replacement equations (paper eqs. 10-11),
+the gain error per channel, the comparisons (all ``none``, all ``P1,1``, all ``T0,1``,
+preliminary), the Pareto front, the 10 % rule per gas path, the spectrum tables when a spectrum
+report is available, and the figures.
+
+Both files are rendered from one list of blocks (heading, paragraph, table, code, image), so
+they always say the same thing.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+__all__ = ["write_report", "report_blocks", "render_markdown", "render_html"]
+
+_FIGURES = (
+    ("gains", "Gain modulus and phase per channel (cf. paper Fig. 7)"),
+    ("gain_errors", "Pointwise gain error with the tolerance"),
+    ("spectrum", "δ–f plane: exact roots and eigenvalues of the selected set (cf. paper Figs. 8–9)"),
+    ("pareto", "Pareto front: added states versus max gain error"),
+    ("accuracy", "Accuracy ΔA(ωτ), Δφ(ωτ) of the selected approximants with (ωτ)max of each delay "
+                 "(cf. paper Figs. 2–6)"),
+)
+
+
+def _pct(x) -> str:
+    return "inf" if x is None or not math.isfinite(x) else f"{100 * x:.3g} %"
+
+
+def _g(x, digits: int = 4) -> str:
+    return f"{x:.{digits}g}"
+
+
+# --- blocks ------------------------------------------------------------------------------------
+def _h(level, text):
+    return ("h", level, text)
+
+
+def _p(text):
+    return ("p", text)
+
+
+def _table(header, rows):
+    return ("table", list(header), [[str(v) for v in r] for r in rows])
+
+
+def _code(text):
+    return ("code", text)
+
+
+def _img(name, caption):
+    return ("img", name, caption)
+
+
+def _delayed_name(link) -> str:
+    return f"{link.variable}_{link.delay}"
+
+
+def _ode_blocks(engine, selection) -> list:
+    """The replacement ODE of every delay link (paper eqs. 10-11)."""
+    from .approximants import approximant
+    from .model import Link
+
+    out = [_p("Each delay link y = x(t − τ) is replaced by the ODE of its approximant "
+              "F(pτ) = B(pτ)/A(pτ), paper eq. (10): A(pτ) y = B(pτ) x, i.e. "
+              "a0 y + a1 τ y' + … + an τ^n y^(n) = b0 x + b1 τ x' + … + bm τ^m x^(m); eq. (11) "
+              "writes the same with the intermediate variable z: A(pτ) z = x, y = B(pτ) z. "
+              + (f"A name like `{_delayed_name(engine.links[0])}` stands for the delayed value "
+                 f"{engine.links[0].variable}(t − {engine.links[0].delay}). "
+                 if engine.links else "") +
+              "High orders are realized as the cascade of first/second-order sections (last "
+              "form), which is the well-conditioned one.")]
+    for c in selection.choices:
+        a = approximant(c.approximant)
+        if isinstance(c.key, Link):
+            links = [c.key]
+        else:
+            links = [engine.links[i] for i in engine.links_of(c.delay)]
+        title = (f"{c.delay} = {1e3 * c.tau:.4g} ms: {a.name} (order {a.order}, "
+                 f"{len(links)} link(s), {c.added_states} added states)")
+        out.append(_h(3, title))
+        lines = []
+        for link in links:
+            x, y = link.variable, _delayed_name(link)
+            lines.append(f"# {y} = {x}(t - {link.delay}),  {link.delay} = {c.tau:.6g} s")
+            if a.order == 0:
+                lines.append(f"{y} = {x}        (delay dropped, no state)")
+                continue
+            lines.append("eq. (10):")
+            lines.append("  " + a.ode_text(x=x, y=y, tau=link.delay, form="10", digits=6))
+            lines.append("eq. (11):")
+            lines += ["  " + s for s in
+                      a.ode_text(x=x, y=y, tau=link.delay, form="11", digits=6).splitlines()]
+            if len(a.sections) > 1:
+                lines.append("cascade of sections:")
+                lines += ["  " + s for s in
+                          a.ode_text(x=x, y=y, tau=link.delay, form="cascade",
+                                     digits=6).splitlines()]
+        out.append(_code("\n".join(lines)))
+    return out
+
+
+def _model_blocks(engine, selection) -> list:
+    n_diff = int(np.count_nonzero(engine.differential_rows))
+    out = [_h(2, "Model"),
+           _p(f"{engine.name}" + (f" — {' '.join(engine.description.split())}"
+                                  if engine.description else "")),
+           _p(f"{engine.n_variables} variables ({n_diff} differential, "
+              f"{engine.n_variables - n_diff} algebraic equations), {len(engine.inputs)} "
+              f"input(s), {len(engine.delays)} delay(s) in {engine.n_links} delay link(s); "
+              f"the delay-free model has {selection.base_states} states (rank of D)."),
+           _table(["variable", "equation", "kind"],
+                  [[v, e, "differential" if d else "algebraic"]
+                   for v, e, d in zip(engine.variables, engine.equations,
+                                      engine.differential_rows)]),
+           _p("Inputs: " + (", ".join(engine.inputs) or "none") + "."),
+           _h(3, "Delays"),
+           _table(["delay", "τ (ms)", "delayed variables (links)", "(ωτ)max = 2π fmax τ (rad)"],
+                  [[d, _g(1e3 * t), ", ".join(engine.links[i].variable
+                                              for i in engine.links_of(d)) or "unused",
+                    _g(2 * math.pi * selection.fmax_hz * t, 3)]
+                   for d, t in engine.delays.items()]),
+           _h(3, "Channels"),
+           _table(["channel", "gain W = output / input"],
+                  [[n, f"{c.output} / {c.input}"] for n, c in engine.channels.items()])]
+    if engine.gas_paths:
+        out += [_h(3, "Gas paths"),
+                _table(["gas path", "delays"],
+                       [[p, ", ".join(ds)] for p, ds in engine.gas_paths.items()])]
+    return out
+
+
+def _settings_blocks(selection, settings: Mapping | None) -> list:
+    rows = [["engine file", selection.source or "-"],
+            ["band", f"(0, {selection.fmax_hz:g}] Hz"],
+            ["tolerance (max gain error, every channel)", _pct(selection.tolerance)],
+            ["metric", selection.metric],
+            ["reference", selection.reference],
+            ["floor", f"{selection.floor:g}"],
+            ["choice per", "link" if selection.per_link else "delay"],
+            ["highest candidate order", str(selection.max_order)],
+            ["candidate families", ", ".join(selection.families) if selection.families
+             else "all"],
+            ["search", ("exhaustive" if selection.exhaustive else "level by level")
+             + (f", every combination up to {selection.searched_up_to} added states checked"
+                if selection.searched_up_to is not None else ", all levels checked")],
+            ["combinations scored", str(selection.evaluated)]]
+    for k, v in (settings or {}).items():
+        if v is not None and v is not False:
+            rows.append([str(k), str(v)])
+    return [_h(2, "Run settings"), _table(["setting", "value"], rows)]
+
+
+def _spectrum_blocks(spectrum) -> list:
+    from .plots import spectrum_points
+
+    d = spectrum_points(spectrum)
+    out = [_h(2, "Spectrum")]
+    verdict = []
+    for key, what in (("stable_exact", "exact model"), ("stable_approximated",
+                                                        "approximated system (parasitic excluded)")):
+        if key in d:
+            verdict.append(f"{what}: {'stable' if d[key] else 'UNSTABLE'}")
+    if "certified_count" in d:
+        verdict.append(f"certified root count {d['certified_count']}"
+                       + (" (matches)" if d.get("count_matches") else " (does NOT match)"))
+    if d.get("neutral"):
+        verdict.append("neutral-type system: infinite root chains")
+    if verdict:
+        out.append(_p("; ".join(verdict) + "."))
+
+    def fd(r):
+        im, re = float(r["im"]), float(r["re"])
+        f = im / (2 * math.pi)
+        return (_g(f), _g(-re / f) if im > 0 else "real", f"{re:.5g} {'+' if im >= 0 else '-'} "
+                f"{abs(im):.5g}j")
+
+    ex = d.get("exact") or []
+    if ex:
+        out += [_h(3, "Exact characteristic roots (delays kept)"),
+                _table(["f (Hz)", "δ", "λ (1/s)", "multiplicity"],
+                       [[*fd(r), r.get("multiplicity", 1)] for r in ex])]
+    ap = d.get("approximated") or []
+    if ap:
+        out += [_h(3, "Eigenvalues of the selected approximated system"),
+                _table(["f (Hz)", "δ", "λ (1/s)", "class", "error"],
+                       [[*fd(r), r.get("class", "-"),
+                         "-" if r.get("error") is None else _g(float(r["error"]), 3)]
+                        for r in ap])]
+    for w in d.get("warnings") or []:
+        out.append(_p(f"Warning: {w}"))
+    return out
+
+
+def report_blocks(engine, selection, spectrum=None, settings: Mapping | None = None,
+                  figures: Sequence[str] = (), notes: Sequence[str] = ()) -> list:
+    """The report as blocks; ``figures`` are the figure file names present beside it."""
+    s = selection
+    head = [_h(1, f"Approximant selection: {s.engine}")]
+    if s.feasible:
+        head.append(_p(f"Minimal selection: {s.added_states} added states (delay-free model "
+                       f"{s.base_states} states → {s.base_states + s.added_states}); max gain "
+                       f"error {_pct(s.max_error)} on (0, {s.fmax_hz:g}] Hz, tolerance "
+                       f"{_pct(s.tolerance)}."))
+    else:
+        head.append(_p(f"INFEASIBLE: no combination meets the tolerance {_pct(s.tolerance)}"
+                       + (f" with at most {s.searched_up_to} added states"
+                          if s.searched_up_to is not None else "")
+                       + f". Best found: {s.added_states} added states, max gain error "
+                         f"{_pct(s.max_error)}."))
+    sel = [_h(2, "Selected approximants"),
+           _table(["delay", "τ (ms)", "approximant", "order", "links", "added states"],
+                  [[c.delay, _g(1e3 * c.tau), c.approximant, c.order, c.links, c.added_states]
+                   for c in s.choices]),
+           _p(f"Total: {s.added_states} added states."),
+           _h(3, "Gain error per channel"),
+           _table(["channel", "max error", "at (Hz)"],
+                  [[k, _pct(v.max), _g(v.at_hz)] for k, v in s.gain_error.items()])]
+    if s.comparisons:
+        sel += [_h(3, "Comparisons"),
+                _table(["choice", "added states", "max error", "meets tolerance", "selection"],
+                       [[c.label, c.added_states, _pct(c.max_error),
+                         "yes" if c.feasible else "no",
+                         ", ".join(f"{k}={v}" for k, v in c.selection.items())]
+                        for c in s.comparisons])]
+    if s.pareto:
+        sel += [_h(3, "Pareto front"),
+                _p("Fewest added states for each error level"
+                   + ("." if s.exhaustive else " (over the levels searched).")),
+                _table(["added states", "max error", "selection"],
+                       [[p.added_states, _pct(p.max_error),
+                         ", ".join(f"{k}={v}" for k, v in p.selection.items())]
+                        for p in s.pareto])]
+    if s.gas_paths:
+        lim = s.gas_paths[0].limit_s
+        sel += [_h(3, "10 % rule of thumb (τ + τ' < 0.1/fmax)"),
+                _p(f"0.1/fmax = {1e3 * lim:.4g} ms. The rule is not reliable for "
+                   "staged-combustion engines (paper §4); the selection above does not use it."),
+                _table(["gas path", "delays", "sum (ms)", "rule"],
+                       [[g.path, " + ".join(g.delays), _g(1e3 * g.total_s),
+                         "passes (may drop)" if g.passes else "fails"] for g in s.gas_paths])]
+    odes = [_h(2, "ODE replacement of the delays")] + _ode_blocks(engine, s)
+    figs = []
+    present = {Path(f).stem: Path(f).name for f in figures}
+    if present:
+        figs.append(_h(2, "Figures"))
+        for stem, caption in _FIGURES:
+            if stem in present:
+                figs.append(_img(present[stem], caption))
+    spec = _spectrum_blocks(spectrum) if spectrum is not None else []
+    warn = [*s.warnings, *notes]
+    tail = [_h(2, "Warnings and notes"), ("list", list(warn))] if warn else []
+    return (head + sel + odes + spec + figs + _model_blocks(engine, s)
+            + _settings_blocks(s, settings) + tail)
+
+
+# --- rendering ---------------------------------------------------------------------------------
+def _md_cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def render_markdown(blocks) -> str:
+    """GitHub-flavoured Markdown; images are referenced by file name (beside report.md)."""
+    out = []
+    for b in blocks:
+        kind = b[0]
+        if kind == "h":
+            out.append("#" * b[1] + " " + b[2])
+        elif kind == "p":
+            out.append(b[1])
+        elif kind == "table":
+            header, rows = b[1], b[2]
+            out.append("| " + " | ".join(_md_cell(h) for h in header) + " |")
+            out.append("|" + "|".join("---" for _ in header) + "|")
+            out += ["| " + " | ".join(_md_cell(c) for c in r) + " |" for r in rows]
+        elif kind == "code":
+            out.append("```text\n" + b[1] + "\n```")
+        elif kind == "img":
+            out.append(f"![{b[2]}]({b[1]})\n\n*{b[2]}*")
+        elif kind == "list":
+            out.append("\n".join(f"- {x}" for x in b[1]))
+        out.append("")
+    return "\n".join(out)
+
+
+_CSS = """
+body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; max-width: 1100px;
+       margin: 2em auto; padding: 0 1em; color: #222; line-height: 1.45; }
+h1 { border-bottom: 2px solid #444; } h2 { border-bottom: 1px solid #bbb; margin-top: 1.6em; }
+table { border-collapse: collapse; margin: 0.6em 0; font-size: 0.92em; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left; }
+th { background: #f0f0f0; } tr:nth-child(even) td { background: #fafafa; }
+pre { background: #f6f6f6; border: 1px solid #ddd; padding: 0.6em; overflow-x: auto;
+      font-size: 0.85em; }
+figure { margin: 1em 0; } img { max-width: 100%; } figcaption { font-style: italic; }
+"""
+
+
+def render_html(blocks, directory: str | Path, title: str = "report") -> str:
+    """A single self-contained HTML page: images read from ``directory`` and embedded (base64)."""
+    e = html.escape
+    out = ["<!DOCTYPE html>", "<html lang=\"en\"><head><meta charset=\"utf-8\">",
+           f"<title>{e(title)}</title><style>{_CSS}</style></head><body>"]
+    for b in blocks:
+        kind = b[0]
+        if kind == "h":
+            out.append(f"<h{b[1]}>{e(b[2])}</h{b[1]}>")
+        elif kind == "p":
+            out.append(f"<p>{e(b[1])}</p>")
+        elif kind == "table":
+            out.append("<table><thead><tr>" + "".join(f"<th>{e(h)}</th>" for h in b[1])
+                       + "</tr></thead><tbody>")
+            out += ["<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in b[2]]
+            out.append("</tbody></table>")
+        elif kind == "code":
+            out.append(f"<pre>{e(b[1])}</pre>")
+        elif kind == "img":
+            data = base64.b64encode((Path(directory) / b[1]).read_bytes()).decode("ascii")
+            mime = "image/svg+xml" if b[1].endswith(".svg") else "image/png"
+            out.append(f"<figure><img src=\"data:{mime};base64,{data}\" alt=\"{e(b[2])}\">"
+                       f"<figcaption>{e(b[2])}</figcaption></figure>")
+        elif kind == "list":
+            out.append("<ul>" + "".join(f"<li>{e(x)}</li>" for x in b[1]) + "</ul>")
+    out.append("</body></html>")
+    return "\n".join(out)
+
+
+def write_report(engine, selection, directory, spectrum=None, *,
+                 settings: Mapping | None = None, plots: bool = True,
+                 compute_spectrum: bool = True) -> tuple[Path, Path]:
+    """Write ``report.md``, ``report.html`` and the PNG figures into ``directory``.
+
+    Parameters
+    ----------
+    engine : Engine
+    selection : Selection
+    directory : path
+        Created if needed.
+    spectrum : SpectrumReport, optional
+        Adds the spectrum tables and the δ–f figure; when None and ``compute_spectrum``,
+        :mod:`selector.spectrum` is asked for it (skipped, with a note, if unavailable).
+    settings : mapping, optional
+        Further run settings to list (e.g. the command-line flags).
+    plots : bool
+        Write the figures (:func:`selector.plots.write_plots`).
+
+    Returns
+    -------
+    (Path, Path)
+        ``report.md`` and ``report.html``.
+    """
+    from .plots import _spectrum_or_none, write_plots
+
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    notes: list[str] = []
+    if spectrum is None and compute_spectrum:
+        spectrum = _spectrum_or_none(engine, selection, None, notes)
+    figures = write_plots(engine, selection, d, spectrum=spectrum, notes=notes,
+                          compute_spectrum=False) if plots else []
+    blocks = report_blocks(engine, selection, spectrum, settings, [p.name for p in figures],
+                           notes)
+    md, page = d / "report.md", d / "report.html"
+    md.write_text(render_markdown(blocks), encoding="utf-8")
+    page.write_text(render_html(blocks, d, title=f"Approximant selection: {selection.engine}"),
+                    encoding="utf-8")
+    return md, page

@@ -1,0 +1,574 @@
+"""Pictures of a selection: the paper's Figs. 2-9 from any engine (issue 6).
+
+Headless (matplotlib's Agg canvas through :class:`matplotlib.figure.Figure`, no pyplot state),
+one style for every figure (:data:`STYLE`), labelled axes with units, legends that use the
+approximant names.
+
+=========================  =====================================================  ===========
+function                   what                                                   paper
+=========================  =====================================================  ===========
+:func:`plot_gains`         ``|W(jw)|`` and ``arg W`` per channel: exact, delays    Fig. 7
+                           dropped, all ``P1,1``, all ``T0,1``, preliminary,
+                           selected
+:func:`plot_gain_errors`   pointwise gain error of the same curves, tolerance
+:func:`plot_spectrum`      ``delta - f`` plane, ``lambda = -delta f + j 2 pi f``   Figs. 8-9
+:func:`plot_pareto`        added states vs max gain error, selected point
+:func:`plot_accuracy`      ``dA(wt)``, ``dphi(wt)`` with ``(wt)max`` of delays      Figs. 2-6
+=========================  =====================================================  ===========
+
+:func:`write_plots` writes the selection's figures into a directory, :func:`write_accuracy_plots`
+one accuracy figure per approximant family.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+import matplotlib  # noqa: E402
+from matplotlib import ticker  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402  (Agg canvas, never a GUI window)
+
+from .errors import InputError, SelectorError  # noqa: E402
+
+__all__ = ["STYLE", "Curve", "selection_curves", "plot_gains", "plot_gain_errors",
+           "plot_spectrum", "plot_pareto", "plot_accuracy", "write_plots",
+           "write_accuracy_plots", "spectrum_points", "accuracy_members", "pointwise_error"]
+
+#: rcParams of every figure of the tool.
+STYLE = {
+    "font.size": 9.5,
+    "axes.titlesize": 10.5,
+    "axes.labelsize": 9.5,
+    "legend.fontsize": 8.5,
+    "xtick.labelsize": 8.5,
+    "ytick.labelsize": 8.5,
+    "axes.grid": True,
+    "grid.alpha": 0.35,
+    "grid.linewidth": 0.6,
+    "lines.linewidth": 1.4,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "savefig.dpi": 120,
+    "figure.dpi": 120,
+    "svg.fonttype": "none",
+}
+
+# One look per curve kind, the same in every figure.
+_LOOK = {
+    "exact": dict(color="black", lw=2.2, ls="-", zorder=5),
+    "all none": dict(color="0.55", lw=1.3, ls="--", zorder=2),
+    "all P1,1": dict(color="tab:orange", lw=1.3, ls="-.", zorder=3),
+    "all T0,1": dict(color="tab:green", lw=1.3, ls=":", zorder=3),
+    "preliminary": dict(color="tab:purple", lw=1.3, ls=(0, (5, 1.5, 1, 1.5)), zorder=4),
+    "selected": dict(color="tab:blue", lw=1.6, ls=(0, (4, 2)), zorder=6),
+}
+
+_FORMATS = ("png", "svg")
+
+
+def _figure(width: float, height: float) -> Figure:
+    with matplotlib.rc_context(STYLE):
+        fig = Figure(figsize=(width, height), layout="constrained")
+    return fig
+
+
+def _save(fig: Figure, path, formats: Sequence[str] | None = None) -> list[Path]:
+    """Save ``fig`` as ``path`` (its suffix, or each of ``formats`` replacing it)."""
+    path = Path(path)
+    if formats is None:
+        formats = (path.suffix.lstrip(".").lower() or "png",)
+    out = []
+    for fmt in formats:
+        fmt = fmt.lower()
+        if fmt not in _FORMATS:
+            raise InputError(f"plot format must be one of {', '.join(_FORMATS)}, got {fmt!r}")
+        p = path.with_suffix("." + fmt)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        with matplotlib.rc_context(STYLE):
+            fig.savefig(p, format=fmt)
+        out.append(p)
+    return out
+
+
+def _names(sel: Mapping) -> str:
+    return ", ".join(f"{k}={v}" for k, v in sel.items())
+
+
+# --- the gain curves -----------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Curve:
+    """Gains of one approximant set on a frequency grid (``gains[channel]`` complex)."""
+
+    kind: str              # "exact", "all none", "all P1,1", "all T0,1", "preliminary", "selected"
+    label: str             # legend text, with the approximant names
+    selection: Mapping     # selection map (empty for exact)
+    added_states: int
+    gains: Mapping[str, np.ndarray]
+
+
+def _kind(label: str) -> str:
+    return "preliminary" if label.startswith("preliminary") else label
+
+
+def _reference_map(engine, selection) -> dict | None:
+    from .evaluate import parse_reference
+
+    ref = parse_reference(getattr(selection, "reference", None))
+    return None if ref is None else {d: ref.name for d in engine.delays if engine.links_of(d)}
+
+
+def default_grid(fmax: float, n: int = 1500) -> np.ndarray:
+    """Linear plotting grid on ``(0, fmax]`` Hz (the paper's axes are linear in f)."""
+    return np.linspace(fmax / n, fmax, n)
+
+
+def selection_curves(engine, selection, f_hz=None) -> tuple[np.ndarray, list[Curve], list[str]]:
+    """Gains of the exact model, the comparison sets and the selected set.
+
+    Returns ``(f_hz, curves, notes)``; a comparison whose gains cannot be computed (an
+    approximant pole on the axis makes ``M(jw)`` singular) is left out and named in ``notes``.
+    """
+    from .frequency import gains
+
+    f = default_grid(selection.fmax_hz) if f_hz is None else np.asarray(f_hz, float).ravel()
+    notes: list[str] = []
+    curves = [Curve("exact", "exact (delays kept)", {}, 0, gains(engine, f))]
+    for c in selection.comparisons:
+        kind = _kind(c.label)
+        if kind not in _LOOK:
+            continue
+        sel = dict(c.selection)
+        label = {"all none": "delays dropped (all none)"}.get(kind, c.label)
+        if kind == "preliminary":
+            label += ": " + _names(sel)
+        try:
+            g = gains(engine, f, sel)
+        except SelectorError as exc:
+            notes.append(f"{c.label} not drawn: {exc}")
+            continue
+        curves.append(Curve(kind, f"{label} ({c.added_states} states)", sel, c.added_states, g))
+    chosen = {c.delay: c.approximant for c in selection.choices}
+    tag = "selected" if selection.feasible else "best found (infeasible)"
+    curves.append(Curve("selected", f"{tag}: {_names(chosen)} ({selection.added_states} states)",
+                        chosen, selection.added_states,
+                        gains(engine, f, selection.selection_map)))
+    return f, curves, notes
+
+
+def pointwise_error(Wa: np.ndarray, We: np.ndarray, metric: str = "modulus",
+                    floor: float = 0.0) -> np.ndarray:
+    """The selector's gain error at each frequency (see :class:`selector.evaluate.LowRankEvaluator`):
+    ``||Wa| - |We|| / d`` (modulus) or ``|Wa - We| / d`` (complex), ``d = max(|We|, floor max|We|)``."""
+    mag = np.abs(We)
+    den = np.maximum(mag, floor * mag.max())
+    num = np.abs(np.abs(Wa) - mag) if metric == "modulus" else np.abs(Wa - We)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return num / den
+
+
+def _log_axis(ax, data=None):
+    """Log y with plain numbers (``0.5``, ``20``) instead of ``5x10^-1``; linear when the range
+    is narrow (a log axis would show no major tick)."""
+    subs = (1.0,)
+    if data is not None:
+        d = np.asarray(data, float)
+        d = d[np.isfinite(d) & (d > 0)]
+        if d.size and d.max() / d.min() < 8:
+            return
+        if d.size and d.max() / d.min() < 1e3:
+            subs = (1.0, 2.0, 5.0)
+    ax.set_yscale("log")
+    ax.yaxis.set_major_locator(ticker.LogLocator(base=10, subs=subs))
+    ax.yaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(ticker.NullFormatter())
+
+
+def _channel_axes(fig: Figure, n: int, rows: int):
+    axes = fig.subplots(rows, n, squeeze=False, sharex=True)
+    return axes
+
+
+def _legend_below(fig: Figure, axes, ncol: int = 1):
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=ncol, frameon=False)
+
+
+def _fig_height(rows: int, n_legend: int) -> float:
+    return 2.6 * rows + 0.22 * n_legend + 0.5
+
+
+def plot_gains(engine, selection, f_hz=None, path="gains.png", *, formats=None,
+               curves=None) -> list[Path]:
+    """Gain modulus and phase versus frequency, one column per channel (paper Fig. 7).
+
+    Curves: exact delayed model, all delays dropped, all ``P1,1``, all ``T0,1``, the preliminary
+    per-delay choice and the selected set (legend with the approximant names).
+
+    Parameters
+    ----------
+    engine : Engine
+    selection : Selection
+    f_hz : array_like, optional
+        Frequencies (Hz); default a linear grid on ``(0, fmax]``.
+    path : path
+        Output file; its suffix is the format unless ``formats`` is given.
+    curves : tuple, optional
+        ``selection_curves(engine, selection, f_hz)`` already computed.
+
+    Returns
+    -------
+    list of Path
+    """
+    f, cs, _ = curves or selection_curves(engine, selection, f_hz)
+    chans = list(engine.channels)
+    fig = _figure(max(4.2 * len(chans), 6.0), _fig_height(2, len(cs)))
+    axes = _channel_axes(fig, len(chans), 2)
+    for j, ch in enumerate(chans):
+        am, ap = axes[0, j], axes[1, j]
+        for c in cs:
+            W = c.gains[ch]
+            am.plot(f, np.abs(W), label=c.label, **_LOOK[c.kind])
+            ap.plot(f, np.degrees(np.unwrap(np.angle(W))), label=c.label, **_LOOK[c.kind])
+        o, k = engine.channels[ch].output, engine.channels[ch].input
+        am.set_title(f"{ch} = {o} / {k}")
+        _log_axis(am, np.concatenate([np.abs(c.gains[ch]) for c in cs]))
+        am.set_ylabel("|W| (normalized, –)")
+        ap.set_ylabel("arg W (deg)")
+        ap.set_xlabel("frequency f (Hz)")
+        ap.set_xlim(0, f.max())
+    fig.suptitle(f"{selection.engine}: gains on (0, {selection.fmax_hz:g}] Hz")
+    _legend_below(fig, axes)
+    try:
+        return _save(fig, path, formats)
+    finally:
+        fig.clear()
+
+
+def plot_gain_errors(engine, selection, f_hz=None, path="gain_errors.png", *, formats=None,
+                     curves=None) -> list[Path]:
+    """Pointwise gain error of the curves of :func:`plot_gains`, with the tolerance line.
+
+    The error is the selection's metric against its reference (the exact model, or all
+    ``PN,N`` for ``reference = pade:N``), in percent on a log axis.
+    """
+    from .frequency import gains
+
+    f, cs, _ = curves or selection_curves(engine, selection, f_hz)
+    ref_map = _reference_map(engine, selection)
+    ref = cs[0].gains if ref_map is None else gains(engine, f, ref_map)
+    chans = list(engine.channels)
+    shown = [c for c in cs if c.kind != "exact" or ref_map is not None]
+    fig = _figure(max(4.2 * len(chans), 6.0), _fig_height(1, len(shown) + 1) + 0.6)
+    axes = _channel_axes(fig, len(chans), 1)
+    lo = 1e-3                                                 # percent: below this is noise
+    for j, ch in enumerate(chans):
+        ax = axes[0, j]
+        for c in shown:
+            e = 100 * pointwise_error(c.gains[ch], ref[ch], selection.metric, selection.floor)
+            ax.plot(f, np.clip(e, lo, None), label=c.label, **_LOOK[c.kind])
+        ax.axhline(100 * selection.tolerance, color="tab:red", lw=1.2, ls="-", zorder=7,
+                   label=f"tolerance {100 * selection.tolerance:g} %")
+        _log_axis(ax)
+        ax.set_ylim(bottom=lo)
+        ax.set_xlim(0, f.max())
+        ax.set_title(ch)
+        ax.set_xlabel("frequency f (Hz)")
+        what = "||Wa| − |We|| / |We|" if selection.metric == "modulus" else "|Wa − We| / |We|"
+        ax.set_ylabel(f"gain error {what} (%)")
+    reftxt = "exact model" if ref_map is None else f"reference {selection.reference}"
+    fig.suptitle(f"{selection.engine}: gain error against the {reftxt}")
+    _legend_below(fig, axes)
+    try:
+        return _save(fig, path, formats)
+    finally:
+        fig.clear()
+
+
+# --- the delta-f plane --------------------------------------------------------------------------
+def spectrum_points(report) -> dict:
+    """Normalize a spectrum report to the JSON of issue 5.
+
+    Accepts a :class:`selector.spectrum.SpectrumReport` (through its ``to_json``/``to_dict``), the
+    dict it gives (optionally wrapped in ``{"spectrum": ...}``) or a JSON string.  Returns
+    ``{"exact": [...], "approximated": [...], ...}`` with ``re, im, f_hz, decrement`` (and
+    ``class``) per eigenvalue.
+    """
+    d = report
+    for attr in ("to_dict", "to_json"):
+        if not isinstance(d, (dict, str)) and hasattr(d, attr):
+            d = getattr(d, attr)()
+    if isinstance(d, str):
+        d = json.loads(d)
+    if not isinstance(d, dict):
+        raise InputError(f"not a spectrum report: {type(report).__name__}")
+    if "spectrum" in d and isinstance(d["spectrum"], dict):
+        d = d["spectrum"]
+    if "exact" not in d and "approximated" not in d:
+        raise InputError("spectrum report has neither 'exact' nor 'approximated' eigenvalues")
+    return d
+
+
+def _f_delta(rows) -> tuple[np.ndarray, np.ndarray]:
+    """``(f, delta)`` of the complex eigenvalues (Im > 0); real ones have no decrement."""
+    re = np.array([r["re"] for r in rows], float)
+    im = np.array([r["im"] for r in rows], float)
+    keep = im > 0
+    f = im[keep] / (2 * np.pi)
+    return f, -re[keep] / f
+
+
+def plot_spectrum(spectrum_report, path="spectrum.png", *, fmax: float | None = None,
+                  formats=None, title: str | None = None) -> list[Path]:
+    """The ``delta - f`` plane (paper Figs. 8-9): exact roots, physical and parasitic eigenvalues.
+
+    An eigenvalue ``lambda = -delta f + j 2 pi f`` is drawn at ``(f, delta)``; ``delta > 0`` is
+    stable (shaded).  Only ``0 < f <= band fmax`` is shown, as in the paper; real eigenvalues
+    (no decrement) are counted in the title.
+    """
+    d = spectrum_points(spectrum_report)
+    fmax = float(fmax or d.get("fmax_hz") or d.get("fmax") or 0) or None
+    band = float(d.get("band", 1.0) or 1.0)
+    exact = d.get("exact") or []
+    approx = d.get("approximated") or []
+    fig = _figure(9.4, 4.8)
+    ax = fig.subplots()
+    fe, de = _f_delta(exact)
+    groups = {"physical": [], "parasitic": [], "other": []}
+    for r in approx:
+        groups[r.get("class") if r.get("class") in groups else "other"].append(r)
+    fp, dp = _f_delta(groups["physical"])
+    fq, dq = _f_delta(groups["parasitic"])
+    fo, do = _f_delta(groups["other"])
+    ftop = band * fmax if fmax else max([1.0, *fe, *fp, *fq, *fo])
+    inband = lambda f_, d_: (f_[f_ <= ftop * (1 + 1e-9)], d_[f_ <= ftop * (1 + 1e-9)])
+    fe, de = inband(fe, de)
+    fp, dp = inband(fp, dp)
+    fq, dq = inband(fq, dq)
+    fo, do = inband(fo, do)
+    ds = np.concatenate([de, dp, dq, do, [0.0]])
+    ymin, ymax = min(ds.min(), 0.0), max(ds.max(), 1.0)
+    pad = 0.08 * (ymax - ymin)
+    ymin, ymax = ymin - pad, ymax + pad
+    ax.axhspan(0, ymax, color="tab:green", alpha=0.08, lw=0, label="stable (δ > 0)")
+    ax.axhspan(ymin, 0, color="tab:red", alpha=0.08, lw=0, label="unstable (δ < 0)")
+    ax.axhline(0, color="0.3", lw=0.8)
+    ax.plot(fe, de, "o", ms=9, mfc="none", mec="black", mew=1.4, label="exact roots (delays kept)")
+    ax.plot(fp, dp, "x", ms=7, color="tab:blue", mew=1.6, label="physical eigenvalues")
+    ax.plot(fq, dq, "^", ms=6, color="tab:orange", alpha=0.85, label="parasitic eigenvalues")
+    if len(fo):
+        ax.plot(fo, do, "s", ms=5, color="tab:purple", label="eigenvalues (unclassified)")
+    ax.set_xlim(0, ftop * 1.02)
+    ax.set_ylim(ymin, ymax)
+    ax.set_xlabel("eigenfrequency f (Hz)")
+    ax.set_ylabel("decrement δ (–),  λ = −δ f + j 2π f")
+    n_real = sum(1 for r in [*exact, *approx] if float(r["im"]) == 0)
+    t = title or "δ–f plane: exact roots and eigenvalues of the selected set"
+    if n_real:
+        t += f"\n({n_real} real eigenvalue(s)/root(s) have no decrement and are not shown)"
+    ax.set_title(t)
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside right upper", frameon=False)
+    try:
+        return _save(fig, path, formats)
+    finally:
+        fig.clear()
+
+
+# --- the Pareto front ---------------------------------------------------------------------------
+def plot_pareto(selection, path="pareto.png", *, formats=None) -> list[Path]:
+    """Added states versus max gain error: the Pareto front, the comparisons, the selected point."""
+    fig = _figure(9.6, 4.6)
+    ax = fig.subplots()
+    pts = [(p.added_states, p.max_error) for p in selection.pareto if math.isfinite(p.max_error)]
+    if pts:
+        x, y = np.array(pts).T
+        ax.step(x, 100 * y, where="post", color="tab:blue", lw=1.2, alpha=0.6)
+        ax.plot(x, 100 * y, "o", color="tab:blue", ms=5,
+                label="Pareto front (fewest states per error level)")
+    marks = {"all none": "s", "all P1,1": "D", "all T0,1": "v", "preliminary": "P"}
+    for c in selection.comparisons:
+        kind = _kind(c.label)
+        if kind in marks and math.isfinite(c.max_error):
+            ax.plot(c.added_states, 100 * c.max_error, marks[kind], ms=7, mfc="none", mew=1.4,
+                    color=_LOOK[kind]["color"], label=f"{c.label}")
+    if math.isfinite(selection.max_error):
+        tag = "selected" if selection.feasible else "best found (infeasible)"
+        ax.plot(selection.added_states, 100 * selection.max_error, "*", ms=16, color="tab:red",
+                mec="black", mew=0.6, zorder=8,
+                label=f"{tag}: {selection.added_states} states, {100 * selection.max_error:.3g} %")
+    ax.axhline(100 * selection.tolerance, color="tab:red", lw=1.0, ls="--",
+               label=f"tolerance {100 * selection.tolerance:g} %")
+    ys = [100 * v for v in [*(p[1] for p in pts), *(c.max_error for c in selection.comparisons),
+                            selection.max_error, selection.tolerance] if math.isfinite(v)]
+    _log_axis(ax, ys)
+    ax.set_xlabel("added states (sum of order × links)")
+    ax.set_ylabel("max gain error over channels (%)")
+    ax.xaxis.get_major_locator().set_params(integer=True)
+    ax.set_title(f"{selection.engine}: cost versus accuracy on (0, {selection.fmax_hz:g}] Hz")
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside right upper", frameon=False)
+    try:
+        return _save(fig, path, formats)
+    finally:
+        fig.clear()
+
+
+# --- accuracy of the approximants ---------------------------------------------------------------
+def accuracy_members(family: str, max_order: int) -> list[str]:
+    """Members drawn per family by :func:`write_accuracy_plots`: orders 1..max_order, and for
+    Pade the diagonal ``Pn,n`` (the paper's Figs. 2-6)."""
+    from .approximants.names import family_members
+
+    if family == "P":
+        return [f"P{n},{n}" for n in range(1, max_order + 1)]
+    return family_members(family, max_order)
+
+
+def _marks(taus: Mapping[str, float] | None, fmax: float | None, marks) -> dict[str, float]:
+    out = dict(marks or {})
+    if taus:
+        if not fmax:
+            raise InputError("(omega tau)max marks need fmax (Hz)")
+        out.update({name: 2 * np.pi * fmax * float(t) for name, t in taus.items()})
+    return out
+
+
+def plot_accuracy(approximants: Iterable, x_max: float | None = None, path="accuracy.png", *,
+                  taus: Mapping[str, float] | None = None, fmax: float | None = None,
+                  marks: Mapping[str, float] | None = None, title: str | None = None,
+                  formats=None) -> list[Path]:
+    """Amplitude and phase errors ``dA(wt)``, ``dphi(wt)`` of approximants (paper Figs. 2-6).
+
+    Parameters
+    ----------
+    approximants : iterable of str or Approximant
+    x_max : float, optional
+        Right end of the ``wt`` axis; default 1.15 times the largest mark (at least 2 pi).
+    taus : mapping delay -> tau (s), optional, with ``fmax`` (Hz)
+        Mark ``(wt)max = 2 pi fmax tau`` of each delay (paper §4 step 1).
+    marks : mapping label -> wt, optional
+        Further marks.
+    """
+    from .approximants import approximant
+    from .approximants.accuracy import error_curves
+
+    aps = [approximant(a) if isinstance(a, str) else a for a in approximants]
+    m = _marks(taus, fmax, marks)
+    if x_max is None:
+        x_max = max([2 * np.pi, *(1.15 * v for v in m.values())])
+    x = np.linspace(0.0, float(x_max), 1200)
+    curves = error_curves(aps, x)
+    fig = _figure(7.2, 6.4 + 0.22 * math.ceil((len(aps) + len(m)) / 4))
+    aa, ap = fig.subplots(2, 1, sharex=True)
+    colors = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.85, max(len(aps), 1)))
+    for c, col in zip(curves, colors):
+        aa.plot(c.x, 100 * c.amplitude, color=col, label=c.name)
+        ap.plot(c.x, c.phase_deg, color=col, label=c.name)
+    mark_cols = matplotlib.colormaps["tab10"](np.arange(len(m)) % 10)
+    for (name, v), col in zip(sorted(m.items(), key=lambda kv: kv[1]), mark_cols):
+        for ax in (aa, ap):
+            ax.axvline(v, color=col, lw=1.0, ls="--",
+                       label=f"(ωτ)max {name} = {v:.3g}" if ax is aa else None)
+    # the interesting range: errors of tens of % / degrees; beyond that curves only diverge
+    for ax, lim in ((aa, 100.0), (ap, 90.0)):
+        data = np.concatenate([ln.get_ydata() for ln in ax.get_lines()
+                               if len(ln.get_ydata()) > 2] or [np.zeros(1)])
+        lo, hi = max(data.min(), -lim), min(data.max(), lim)
+        pad = 0.05 * max(hi - lo, 1.0)
+        ax.set_ylim(lo - pad, hi + pad)
+        ax.axhline(0, color="0.3", lw=0.7)
+    aa.set_ylabel("amplitude error ΔA = |F(jωτ)| − 1 (%)")
+    ap.set_ylabel("phase error Δφ = arg F(jωτ) + ωτ (deg)")
+    ap.set_xlabel("ωτ (rad)")
+    ap.set_xlim(0, x_max)
+    fig.suptitle(title or "accuracy of the approximants of e^(−jωτ)")
+    h, lab = aa.get_legend_handles_labels()
+    fig.legend(h, lab, loc="outside lower center", ncol=min(4, max(len(h), 1)), frameon=False)
+    try:
+        return _save(fig, path, formats)
+    finally:
+        fig.clear()
+
+
+def write_accuracy_plots(directory, families: Iterable[str] | str | None = None,
+                         max_order: int = 4, *, taus: Mapping[str, float] | None = None,
+                         fmax: float | None = None, x_max: float | None = None,
+                         formats: Sequence[str] = ("png",)) -> list[Path]:
+    """One accuracy figure per family, orders 1..``max_order`` (``table --plots DIR``).
+
+    Files ``accuracy_<family>.<fmt>`` (``R(T0,1)`` is spelled ``R_T0_1``).
+    """
+    from .approximants.names import _family_arg
+
+    out = []
+    for fam in _family_arg(families):
+        if fam == "none":
+            continue
+        members = accuracy_members(fam, max_order)
+        if not members:
+            continue
+        slug = fam.replace("(", "_").replace(")", "").replace(",", "_")
+        out += plot_accuracy(members, x_max, Path(directory) / f"accuracy_{slug}.png",
+                             taus=taus, fmax=fmax, formats=formats,
+                             title=f"family {fam}: ΔA and Δφ, orders 1–{max_order}")
+    return out
+
+
+# --- everything for one selection ---------------------------------------------------------------
+def _spectrum_or_none(engine, selection, spectrum, notes: list[str]):
+    if spectrum is not None:
+        return spectrum
+    try:
+        from .spectrum import analyze_spectrum
+    except ImportError:
+        notes.append("δ–f plane not drawn: the spectrum module (selector.spectrum) is not "
+                     "available")
+        return None
+    try:
+        return analyze_spectrum(engine, selection.selection_map, selection.fmax_hz)
+    except SelectorError as exc:
+        notes.append(f"δ–f plane not drawn: {exc}")
+        return None
+
+
+def write_plots(engine, selection, directory, spectrum=None, formats: Sequence[str] = ("png",),
+                *, notes: list[str] | None = None, compute_spectrum: bool = True) -> list[Path]:
+    """Write the figures of a selection into ``directory``; returns the files written.
+
+    ``gains``, ``gain_errors``, ``pareto``, ``accuracy`` (the selected approximants with each
+    delay's ``(wt)max``) and, when a spectrum report is given (or ``compute_spectrum`` and
+    :mod:`selector.spectrum` can compute it), ``spectrum``.  Why a figure is missing is
+    appended to ``notes``.
+    """
+    notes = [] if notes is None else notes
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    curves = selection_curves(engine, selection)
+    notes.extend(curves[2])
+    out = plot_gains(engine, selection, path=d / "gains.png", formats=formats, curves=curves)
+    out += plot_gain_errors(engine, selection, path=d / "gain_errors.png", formats=formats,
+                            curves=curves)
+    if selection.pareto:
+        out += plot_pareto(selection, d / "pareto.png", formats=formats)
+    chosen = list(dict.fromkeys(c.approximant for c in selection.choices
+                                if c.approximant != "none"))
+    for extra in ("P1,1", "T0,1"):
+        if extra not in chosen:
+            chosen.append(extra)
+    taus = {c.delay: c.tau for c in selection.choices}
+    out += plot_accuracy(chosen, None, d / "accuracy.png", taus=taus, fmax=selection.fmax_hz,
+                         formats=formats,
+                         title="accuracy of the selected approximants (and P1,1, T0,1)")
+    if compute_spectrum or spectrum is not None:
+        sp = _spectrum_or_none(engine, selection, spectrum, notes)
+        if sp is not None:
+            out += plot_spectrum(sp, d / "spectrum.png", fmax=selection.fmax_hz, formats=formats,
+                                 title=f"{selection.engine}: δ–f plane, exact roots and "
+                                       "eigenvalues of the selected set")
+    return out
