@@ -142,7 +142,8 @@ def _channel_indices(engine: Engine, channels: Sequence[str] | None):
     return names, np.array(out, int), np.array(inp, int)
 
 
-def _batched_solve(M: np.ndarray, R: np.ndarray, f_hz: np.ndarray, what: str) -> np.ndarray:
+def _batched_solve(M: np.ndarray, R: np.ndarray, f_hz: np.ndarray, what: str,
+                   check: bool = True) -> np.ndarray:
     """``M^-1 R`` over a stack, refusing (``NumericalError``) where ``M`` is near singular.
 
     Rows and columns are equilibrated first (engine rows are in different units, which would
@@ -156,6 +157,11 @@ def _batched_solve(M: np.ndarray, R: np.ndarray, f_hz: np.ndarray, what: str) ->
     c[c == 0] = 1.0
     Ms = Ms / c
     n, k = M.shape[-1], R.shape[-1]
+    if not check:                       # refinement points inside an already checked band
+        try:
+            return np.linalg.solve(Ms, R / r) / np.swapaxes(c, -1, -2)
+        except np.linalg.LinAlgError:
+            pass
     rhs = np.concatenate([R / r, np.broadcast_to(np.eye(n), M.shape)], axis=-1)
     try:
         sol = np.linalg.solve(Ms, rhs)
@@ -203,7 +209,8 @@ class LowRankEvaluator:
 
     def __init__(self, engine: Engine, f_hz, slots: Sequence[Slot], candidates, *,
                  reference=None, metric: str = "modulus", floor: float = 0.0,
-                 channels: Sequence[str] | None = None, peak: np.ndarray | None = None):
+                 channels: Sequence[str] | None = None, peak: np.ndarray | None = None,
+                 check: bool = True):
         if metric not in METRICS:
             raise InputError(f"--metric must be one of {', '.join(METRICS)}, got {metric!r}")
         if not (np.isfinite(floor) and 0.0 <= floor < 1.0):
@@ -225,7 +232,8 @@ class LowRankEvaluator:
         R = np.concatenate([np.broadcast_to(engine.E, M.shape[:-1] + (engine.E.shape[1],)),
                             np.broadcast_to(engine.C, M.shape[:-1] + (L,))], axis=-1)
         XP = _batched_solve(M, R.astype(complex), self.f_hz,
-                            f"{engine.source or engine.name}: the exact characteristic matrix M(jw)")
+                            f"{engine.source or engine.name}: the exact characteristic matrix M(jw)",
+                            check=check)
         X, P = XP[..., :engine.E.shape[1]], XP[..., engine.E.shape[1]:]
         j = engine.link_variable_index
         self._Xo = X[:, o, k]                                   # (nf, nch)
@@ -296,7 +304,8 @@ class LowRankEvaluator:
     def _delta(self, choice: np.ndarray, idx) -> np.ndarray:
         """Δ of each combination, shape (nc, nf', L); exact (0) for links outside every slot."""
         sl = np.where(self._free, 0, self._slot_of_link)
-        d = self._dtab[sl[None, :], choice[:, sl]][..., idx]     # (nc, L, nf')
+        tab = self._dtab if isinstance(idx, slice) and idx == slice(None) else self._dtab[..., idx]
+        d = tab[sl[None, :], choice[:, sl]]                      # (nc, L, nf')
         if self._free.any():
             d[:, self._free, :] = 0.0
         return np.swapaxes(d, 1, 2)
@@ -359,7 +368,7 @@ class LowRankEvaluator:
         per = np.take_along_axis(e, arg[:, None, :], axis=1)[:, 0, :]
         return per.max(axis=1), per, arg
 
-    def refine(self, row, rounds: int = 5, points: int = 17, peaks: int = 3):
+    def refine(self, row, rounds: int = 4, points: int = 13, peaks: int = 3):
         """True maxima of the continuous error curves of one combination, per channel.
 
         Local maxima of the grid curve (the ``peaks`` highest per channel) are bracketed by their
@@ -403,7 +412,8 @@ class LowRankEvaluator:
             pts = lo[:, None] + (hi - lo)[:, None] * t[None, :]   # (nb, points)
             sub = LowRankEvaluator(self.engine, pts.ravel(), self.slots, only,
                                    reference=self.reference, metric=self.metric,
-                                   floor=self.floor, channels=self.channels, peak=self.peak)
+                                   floor=self.floor, channels=self.channels, peak=self.peak,
+                                   check=False)
             ep = sub.errors(zero)[0].reshape(len(ch), points, -1)[np.arange(len(ch)), :, ch]
             k = ep.argmax(axis=1)
             val = ep[np.arange(len(ch)), k]

@@ -40,7 +40,7 @@ from .model import Engine, Link
 from .selection import ChannelError, Choice, Comparison, GasPathRule, ParetoPoint, Selection
 
 #: Default cap on scored combinations before the search gives up (and says so).
-DEFAULT_BUDGET = 2_000_000
+DEFAULT_BUDGET = 500_000
 
 #: Combinations handled per numpy block.
 _CHUNK = 4096
@@ -241,8 +241,12 @@ class _Screen:
         self.hits[np.linspace(0, nf - 1, 6).astype(int)] = 0.5
         self.sub = np.unique(np.concatenate([np.arange(0, nf, 6), [nf - 1]]))
 
-    def witness(self) -> np.ndarray:
-        return np.sort(np.argsort(self.hits)[::-1][:_N_WITNESS])
+    def witness(self, k: int = _N_WITNESS) -> np.ndarray:
+        return np.sort(np.argsort(self.hits)[::-1][:k])
+
+    def stages(self):
+        """Frequency subsets to screen on, cheapest first."""
+        return (self.witness(2), self.witness(), self.sub)
 
     def record(self, idx: np.ndarray):
         np.add.at(self.hits, idx, 1.0)
@@ -253,61 +257,77 @@ def _score_level(ev: LowRankEvaluator, blocks, tol: float, screen: _Screen | Non
     """Score every combination of a level.
 
     Returns ``(feasible, best, n)``: grid-feasible combinations (grid max <= tol), the
-    combination with the smallest grid max (exact: unscreened rows are re-scored while their
-    lower bound is below it), and the number scored.
+    combination with the smallest grid max, and the number scored.  Screening discards a row
+    only when some grid value exceeds ``tol``; the level's best is then found among the
+    discarded rows by branch and bound on the same lower bounds (for the Pareto front).
     """
     feasible: list[_Scored] = []
     best = _Scored(None, np.inf)
     pending_rows, pending_lb = [], []
     n = 0
+
+    def full(rows):
+        nonlocal best
+        m, per, arg = ev.max_errors(rows)
+        ok = m <= tol
+        if screen is not None and (~ok).any():
+            screen.record(arg[~ok, per[~ok].argmax(axis=1)])
+        for r, v in zip(rows[ok], m[ok]):
+            feasible.append(_Scored(r, float(v)))
+        j = int(np.argmin(m))
+        if m[j] < best.grid_max:
+            best = _Scored(rows[j], float(m[j]))
+        return m
+
     for rows in blocks:
         n += len(rows)
+        if bar is not None:
+            bar.update(len(rows))
+        if screen is None:
+            full(rows)
+            continue
         lb = np.zeros(len(rows))
-        full = np.zeros(len(rows), bool)
         alive = np.arange(len(rows))
-        if screen is not None:
-            for idx in (screen.witness(), screen.sub):
-                if not len(alive):
-                    break
-                m, per, arg = ev.max_errors(rows[alive], idx)
-                lb[alive] = m
-                dead = m > tol
-                if dead.any():
-                    worst = arg[dead, per[dead].argmax(axis=1)]
-                    screen.record(idx[worst])
-                alive = alive[~dead]
-        if len(alive):
-            m, per, arg = ev.max_errors(rows[alive])
+        for idx in screen.stages():
+            if not len(alive):
+                break
+            m, per, arg = ev.max_errors(rows[alive], idx)
             lb[alive] = m
-            full[alive] = True
-            ok = m <= tol
-            if screen is not None and (~ok).any():
-                screen.record(arg[~ok, per[~ok].argmax(axis=1)])
-            for r, v in zip(rows[alive[ok]], m[ok]):
-                feasible.append(_Scored(r, float(v)))
-            j = int(np.argmin(m))
-            if m[j] < best.grid_max:
-                best = _Scored(rows[alive[j]], float(m[j]))
-        keep = ~full & (lb < best.grid_max)
+            dead = m > tol
+            if dead.any():
+                screen.record(idx[arg[dead, per[dead].argmax(axis=1)]])
+            alive = alive[~dead]
+        if len(alive):
+            full(rows[alive])
+        dead = np.ones(len(rows), bool)
+        dead[alive] = False
+        keep = dead & (lb < best.grid_max)
         if keep.any():
             pending_rows.append(rows[keep])
             pending_lb.append(lb[keep])
-        if bar is not None:
-            bar.update(len(rows))
-    # The level's best (for the Pareto front) among screened-out rows: branch and bound.
-    if pending_rows:
-        rows = np.concatenate(pending_rows)
-        lb = np.concatenate(pending_lb)
+    if not pending_rows:
+        return feasible, best, n
+    # The level's best among the discarded rows: tighten lower bounds stage by stage, in
+    # increasing bound order, dropping rows whose bound reaches the best full maximum so far.
+    rows = np.concatenate(pending_rows)
+    lb = np.concatenate(pending_lb)
+    order = np.argsort(lb)
+    rows, lb = rows[order], lb[order]
+    if not np.isfinite(best.grid_max):
+        full(rows[:1])
+        rows, lb = rows[1:], lb[1:]
+    for idx in screen.stages()[1:] + (None,):
+        keep = lb < best.grid_max
+        rows, lb = rows[keep], lb[keep]
         order = np.argsort(lb)
         rows, lb = rows[order], lb[order]
-        a = 0
-        while a < len(rows) and lb[a] < best.grid_max:
-            b = min(len(rows), a + 256)
-            m = ev.max_errors(rows[a:b])[0]
-            j = int(np.argmin(m))
-            if m[j] < best.grid_max:
-                best = _Scored(rows[a + j], float(m[j]))
-            a = b
+        step = 32 if idx is None else 512
+        for a in range(0, len(rows), step):
+            if lb[a] >= best.grid_max:
+                break
+            sl = slice(a, min(len(rows), a + step))
+            m = full(rows[sl]) if idx is None else ev.max_errors(rows[sl], idx)[0]
+            lb[sl] = np.maximum(lb[sl], m)
     return feasible, best, n
 
 
@@ -451,15 +471,22 @@ def gas_path_rules(engine: Engine, fmax: float) -> tuple[GasPathRule, ...]:
 def preliminary_map(engine: Engine, fmax: float, phase_tol: float = 15.0, amp_tol: float = 0.05,
                     max_order: int = 6, families=None) -> dict[str, str]:
     """Per-delay phase-chart choice (paper §4 step 1): the lowest-order approximant whose
-    amplitude and phase errors on ``[0, 2π fmax τ]`` are within tolerance, from
-    :mod:`selector.approximants.accuracy`."""
-    from .approximants import accuracy
+    amplitude and phase errors on ``[0, 2π fmax τ]`` are within tolerance
+    (:func:`selector.approximants.accuracy.preliminary_choice`).
+
+    Raises InputError naming the delay when no candidate up to ``max_order`` is accurate enough.
+    """
+    from .approximants.accuracy import preliminary_choice
 
     out = {}
     for name, tau in engine.delays.items():
         if engine.links_of(name):
-            out[name] = accuracy.preliminary(tau, fmax, amp_tol=amp_tol, phase_tol=phase_tol,
-                                             max_order=max_order, families=families).name
+            pc = preliminary_choice(tau, fmax, amp_tol, phase_tol, max_order=max_order,
+                                    families=families)
+            if pc.best is None:
+                raise InputError(f"delay '{name}' (tau = {tau:g} s): no approximant up to order "
+                                 f"{max_order} is within {phase_tol:g} deg and {amp_tol:g}")
+            out[name] = pc.best
     return out
 
 
@@ -472,9 +499,7 @@ def _comparisons(P: Problem, phase_tol: float, amp_tol: float, warnings: list) -
         fixed.append((f"preliminary ({phase_tol:g} deg, {amp_tol:g})",
                       preliminary_map(P.engine, P.fmax, phase_tol, amp_tol, P.max_order,
                                       P.families)))
-    except (ImportError, AttributeError) as exc:       # accuracy module not available
-        warnings.append(f"no preliminary choice: {exc}")
-    except Exception as exc:  # a delay with no approximant within tolerance up to max_order
+    except InputError as exc:     # a delay with no approximant within tolerance
         warnings.append(f"no preliminary choice: {exc}")
     out = []
     for label, sel in fixed:

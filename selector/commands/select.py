@@ -1,0 +1,101 @@
+"""``select-approximants ENGINE --fmax 50``: the minimal-order approximant set (default command).
+
+Exit codes: 0 feasible (or lock check passed), 1 infeasible or lock check failed, 2 bad input,
+3 numerical trouble.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+DESCRIPTION = ("choose, for every delay of an engine model, the approximant set with the fewest "
+               "added states whose gains match the exact model on (0, fmax]")
+
+
+def _families(text: str) -> str:
+    return text
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("engine", help="engine file (.yaml, or matrices .npz/.mat)")
+    g = p.add_argument_group("scoring (defaults: the file's 'selection:' block)")
+    g.add_argument("--fmax", type=float, help="band top, Hz: errors are scored on (0, fmax]")
+    g.add_argument("--tolerance", type=float,
+                   help="max gain error on every channel (default 0.05)")
+    g.add_argument("--metric", choices=("modulus", "complex"),
+                   help="modulus: ||Wa|-|We||/|We| (default, the paper's); complex: |Wa-We|/|We|")
+    g.add_argument("--floor", type=float,
+                   help="divide by max(|We|, FLOOR*max|We|) so that a deep notch cannot dominate "
+                        "(default 0)")
+    g.add_argument("--reference", metavar="exact|pade:N",
+                   help="score against the exact delayed model (default) or all-PN,N")
+    g = p.add_argument_group("candidates and search")
+    g.add_argument("--max-order", type=int, help="highest candidate order per link (default 6)")
+    g.add_argument("--families", type=_families,
+                   help="candidate families, e.g. 'P,T0,Pi0' (none, T0, P, Tn, Pi0, Pin, R(T0,1), "
+                        "R(T0,2), R(P1,1)); 'none' is always a candidate")
+    g.add_argument("--per-link", action="store_true",
+                   help="choose per delay link instead of per delay")
+    g.add_argument("--exhaustive", action="store_true",
+                   help="score every combination (slow; must agree with the default search)")
+    g.add_argument("--budget", type=int, default=None,
+                   help="give up after scoring this many combinations (default 500000)")
+    g.add_argument("--phase-tol", type=float, default=15.0,
+                   help="phase tolerance (deg) of the preliminary per-delay choice (default 15)")
+    g.add_argument("--amp-tol", type=float, default=0.05,
+                   help="amplitude tolerance of the preliminary per-delay choice (default 0.05)")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    g = p.add_argument_group("output")
+    g.add_argument("--json", metavar="FILE", help="write the selection as JSON")
+    g.add_argument("--export", metavar="FILE.npz|.mat",
+                   help="write the approximated system of the chosen set")
+    g.add_argument("--lock", metavar="FILE", help="write the selection as a lock file")
+    g.add_argument("--check", metavar="FILE",
+                   help="re-score a lock file's selection on the model; exit 1 if it no longer "
+                        "meets the tolerance or a cheaper selection does")
+
+
+def run(args) -> int:
+    from ..errors import InputError
+    from ..model import load_engine
+    from ..report import format_selection
+    from ..search import DEFAULT_BUDGET, search
+
+    engine = load_engine(args.engine)
+    budget = DEFAULT_BUDGET if args.budget is None else args.budget
+    if budget < 1:
+        raise InputError(f"--budget must be >= 1, got {budget}")
+    if args.check:
+        from ..lock import check_lock, read_lock
+
+        if args.lock:
+            raise InputError("--lock and --check exclude each other")
+        lock = read_lock(args.check)
+        result = check_lock(engine, lock, budget=budget, overrides={
+            "fmax_hz": args.fmax, "tolerance": args.tolerance, "metric": args.metric,
+            "floor": args.floor, "reference": args.reference, "max_order": args.max_order,
+            "families": args.families, "per_link": True if args.per_link else None})
+        print(str(result))
+        return 0 if result.ok else 1
+
+    sel = search(engine, args.fmax, tolerance=args.tolerance, metric=args.metric,
+                 floor=args.floor, reference=args.reference, max_order=args.max_order,
+                 families=args.families, per_link=args.per_link, exhaustive=args.exhaustive,
+                 budget=budget, progress=not args.no_progress and sys.stderr.isatty(),
+                 phase_tol=args.phase_tol, amp_tol=args.amp_tol)
+    print(format_selection(sel))
+    if args.json:
+        sel.to_json(args.json)
+    if args.export:
+        from ..system import assemble
+
+        assemble(engine, sel.selection_map).save(args.export)
+    if args.lock:
+        if sel.feasible:
+            from ..lock import write_lock
+
+            write_lock(sel, args.lock)
+        else:
+            print(f"no lock written to {args.lock}: the selection is infeasible", file=sys.stderr)
+    return 0 if sel.feasible else 1
