@@ -4,6 +4,9 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 ENGINE ?= engines/staged_combustion.yaml
+# `make results ENGINES=engines/x.yaml RESULTS=/tmp/r` restricts / redirects the results
+ENGINES ?= $(wildcard engines/*.yaml)
+RESULTS ?= results
 
 .PHONY: demo test bench results clean
 
@@ -21,6 +24,9 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+results: $(STAMP)
+	MPLBACKEND=Agg $(PY) scripts/make_results.py --out $(RESULTS) $(ENGINES)
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info

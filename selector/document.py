@@ -363,13 +363,13 @@ def write_report(engine, selection, directory, spectrum=None, *,
     (Path, Path)
         ``report.md`` and ``report.html``.
     """
-    from .plots import _spectrum_or_none, write_plots
+    from .plots import spectrum_for, write_plots
 
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     notes: list[str] = []
     if spectrum is None and compute_spectrum:
-        spectrum = _spectrum_or_none(engine, selection, None, notes)
+        spectrum = spectrum_for(engine, selection, notes)
     figures = write_plots(engine, selection, d, spectrum=spectrum, notes=notes,
                           compute_spectrum=False) if plots else []
     blocks = report_blocks(engine, selection, spectrum, settings, [p.name for p in figures],

@@ -40,7 +40,7 @@ from .errors import InputError, SelectorError  # noqa: E402
 
 __all__ = ["STYLE", "Curve", "selection_curves", "plot_gains", "plot_gain_errors",
            "plot_spectrum", "plot_pareto", "plot_accuracy", "write_plots",
-           "write_accuracy_plots", "spectrum_points", "accuracy_members", "pointwise_error"]
+           "write_accuracy_plots", "spectrum_points", "spectrum_for", "accuracy_members", "pointwise_error"]
 
 #: rcParams of every figure of the tool.
 STYLE = {
@@ -365,6 +365,9 @@ def plot_spectrum(spectrum_report, path="spectrum.png", *, fmax: float | None = 
     ax.plot(fq, dq, "^", ms=6, color="tab:orange", alpha=0.85, label="parasitic eigenvalues")
     if len(fo):
         ax.plot(fo, do, "s", ms=5, color="tab:purple", label="eigenvalues (unclassified)")
+    if not (len(fe) or len(fp) or len(fq) or len(fo)):
+        ax.text(0.5, 0.5, f"no complex root or eigenvalue with 0 < f <= {ftop:g} Hz",
+                transform=ax.transAxes, ha="center", va="center")
     ax.set_xlim(0, ftop * 1.02)
     ax.set_ylim(ymin, ymax)
     ax.set_xlabel("eigenfrequency f (Hz)")
@@ -521,7 +524,9 @@ def write_accuracy_plots(directory, families: Iterable[str] | str | None = None,
 
 
 # --- everything for one selection ---------------------------------------------------------------
-def _spectrum_or_none(engine, selection, spectrum, notes: list[str]):
+def spectrum_for(engine, selection, notes: list[str], spectrum=None):
+    """The spectrum report of the selected set from :mod:`selector.spectrum`, or None (why is
+    appended to ``notes``) when that module is missing or fails on this model."""
     if spectrum is not None:
         return spectrum
     try:
@@ -566,7 +571,7 @@ def write_plots(engine, selection, directory, spectrum=None, formats: Sequence[s
                          formats=formats,
                          title="accuracy of the selected approximants (and P1,1, T0,1)")
     if compute_spectrum or spectrum is not None:
-        sp = _spectrum_or_none(engine, selection, spectrum, notes)
+        sp = spectrum_for(engine, selection, notes, spectrum)
         if sp is not None:
             out += plot_spectrum(sp, d / "spectrum.png", fmax=selection.fmax_hz, formats=formats,
                                  title=f"{selection.engine}: δ–f plane, exact roots and "

@@ -51,6 +51,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--export", metavar="FILE.npz|.mat",
                    help="write the approximated system of the chosen set")
     g.add_argument("--lock", metavar="FILE", help="write the selection as a lock file")
+    g.add_argument("--plots", metavar="DIR",
+                   help="write the figures (gains, gain errors, delta-f plane, Pareto, accuracy)")
+    g.add_argument("--report", metavar="DIR",
+                   help="write report.md and a self-contained report.html with the figures")
+    g.add_argument("--plot-format", default="png", metavar="png[,svg]",
+                   help="formats of --plots figures (default png)")
     g.add_argument("--check", metavar="FILE",
                    help="re-score a lock file's selection on the model; exit 1 if it no longer "
                         "meets the tolerance or a cheaper selection does")
@@ -87,6 +93,21 @@ def run(args) -> int:
     print(format_selection(sel))
     if args.json:
         sel.to_json(args.json)
+    if args.plots or args.report:
+        from ..document import write_report
+        from ..plots import spectrum_for, write_plots
+
+        notes: list[str] = []
+        spectrum = spectrum_for(engine, sel, notes)
+        if args.plots:
+            write_plots(engine, sel, args.plots, spectrum=spectrum, notes=notes,
+                        compute_spectrum=False,
+                        formats=tuple(f for f in args.plot_format.split(",") if f))
+        if args.report:
+            write_report(engine, sel, args.report, spectrum, compute_spectrum=False,
+                         settings={"command": " ".join(["select-approximants", *sys.argv[1:]])})
+        for n in dict.fromkeys(notes):
+            print(f"note: {n}", file=sys.stderr)
     if args.export:
         from ..system import assemble
 

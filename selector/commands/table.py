@@ -35,6 +35,9 @@ def add_arguments(parser):
     parser.add_argument("--allow-rhp-poles", action="store_true",
                         help="let approximants with right-half-plane poles be chosen")
     parser.add_argument("--json", metavar="FILE", help="also write the tables as JSON")
+    parser.add_argument("--plots", metavar="DIR",
+                        help="write dA and dphi versus omega*tau per family and order (paper "
+                             "Figs. 2-6), with (omega*tau)max of each delay marked")
 
 
 def _delays(args) -> tuple[list[tuple[str, float]], float | None]:
@@ -127,4 +130,9 @@ def run(args) -> int:
                 json.dump(doc, fh, indent=1)
         except OSError as exc:
             raise InputError(f"{args.json}: cannot write JSON: {exc.strerror}") from None
+    if args.plots:
+        from ..plots import write_accuracy_plots
+
+        write_accuracy_plots(args.plots, args.families, min(args.max_order, 6),
+                             taus=dict(delays), fmax=fmax)
     return 0

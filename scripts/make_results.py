@@ -1,0 +1,67 @@
+"""``make results``: regenerate ``results/`` for engine files (default every ``engines/*.yaml``).
+
+Per engine ``NAME``, through the ordinary CLI (``select-approximants ENGINE ...``):
+
+    RESULTS/NAME/selection.txt      the stdout table
+    RESULTS/NAME/selection.json     --json
+    RESULTS/NAME/report.md, .html   --report (with the PNG figures beside them)
+    RESULTS/NAME.lock.json          --lock (only written when the selection is feasible)
+    RESULTS/NAME/accuracy/          table --engine ENGINE --plots (paper Figs. 2-6)
+
+The band and tolerance are the engine file's ``selection:`` defaults unless ``--fmax`` is given.
+Exit code 1 of ``select`` (infeasible) is a result, not a failure; >= 2 stops.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import sys
+from pathlib import Path
+
+
+def _run(argv: list[str], log: Path | None = None) -> int:
+    from selector.cli import main
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = main(argv)
+    if log is not None:
+        log.write_text(buf.getvalue())
+    return rc
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("engines", nargs="*", help="engine files (default engines/*.yaml)")
+    p.add_argument("--out", default="results", help="results directory (default results)")
+    p.add_argument("--fmax", type=float, help="band top, Hz (default: each file's)")
+    args = p.parse_args(argv)
+    engines = [Path(e) for e in args.engines] or sorted(Path("engines").glob("*.yaml"))
+    out = Path(args.out)
+    for eng in engines:
+        d = out / eng.stem
+        d.mkdir(parents=True, exist_ok=True)
+        lock = out / f"{eng.stem}.lock.json"
+        lock.unlink(missing_ok=True)          # an infeasible run must not leave a stale lock
+        band = ["--fmax", str(args.fmax)] if args.fmax else []
+        print(f"== {eng} -> {d}", flush=True)
+        rc = _run([str(eng), *band, "--no-progress", "--json", str(d / "selection.json"),
+                   "--lock", str(lock), "--report", str(d)], d / "selection.txt")
+        if rc not in (0, 1):
+            print(f"make_results: select failed on {eng} (exit {rc})", file=sys.stderr)
+            return rc
+        status = "feasible" if rc == 0 else "INFEASIBLE (no lock file)"
+        (d / "accuracy").mkdir(exist_ok=True)
+        rc = _run(["table", "--engine", str(eng), *band, "--max-order", "4",
+                   "--plots", str(d / "accuracy")], d / "accuracy" / "table.txt")
+        if rc != 0:
+            print(f"make_results: table failed on {eng} (exit {rc})", file=sys.stderr)
+            return rc
+        print(f"   selection {status}; see {d / 'report.md'}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
