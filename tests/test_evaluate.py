@@ -1,0 +1,118 @@
+"""The low-rank evaluator against full solves, closed forms, and the continuous maximum."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from selector import frequency
+from selector.approximants import approximant, candidates
+from selector.errors import InputError
+from selector.evaluate import (LowRankEvaluator, band_grid, naive_gains, parse_reference,
+                               slots_of)
+from selector.model import load_engine
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data"
+ENGINES = sorted((ROOT / "engines").glob("*.yaml"))
+SMALL = [DATA / "select_two_delays.yaml", DATA / "select_loop.yaml", DATA / "select_one_delay.yaml"]
+
+
+def _stack(g, names):
+    return np.stack([g[n] for n in names], axis=-1)
+
+
+@pytest.mark.parametrize("path", ENGINES + SMALL, ids=lambda p: p.stem)
+@pytest.mark.parametrize("per_link", [False, True])
+def test_low_rank_equals_full_solve(path, per_link):
+    """W = X_o - P_o Δ (I + GΔ)^-1 Y equals selector.frequency's full solve to 1e-10."""
+    eng = load_engine(path)
+    f = band_grid(50.0, 120, 60)
+    slots = slots_of(eng, per_link)
+    cands = candidates(6)
+    ev = LowRankEvaluator(eng, f, slots, [cands] * len(slots))
+    rng = np.random.default_rng(1)
+    rows = rng.integers(0, len(cands), (6, len(slots)))
+    rows[0] = 0                                                 # all 'none' (delays dropped)
+    W = ev.gains(rows)
+    for row, w in zip(rows, W):
+        sel = {s.key: cands[i].name for s, i in zip(slots, row)}
+        ref = _stack(frequency.gains(eng, f, sel), ev.channels)
+        assert np.max(np.abs(w - ref) / np.abs(ref)) < 1e-10
+    # the reference (exact) gains are the exact model's
+    exact = _stack(frequency.gains(eng, f), ev.channels)
+    assert np.max(np.abs(ev.We - exact) / np.abs(exact)) < 1e-10
+
+
+def test_naive_equals_frequency_module():
+    eng = load_engine(DATA / "select_two_delays.yaml")
+    f = band_grid(50.0, 50, 20)
+    sel = {"t1": "P2,2", "t2": "T0,1"}
+    ref = _stack(frequency.gains(eng, f, sel), ("W", "V"))
+    assert np.allclose(naive_gains(eng, f, sel), ref, rtol=1e-12, atol=0)
+
+
+def test_pade_reference_is_all_pade():
+    """--reference pade:N scores against every link replaced by PN,N."""
+    eng = load_engine(DATA / "select_two_delays.yaml")
+    f = band_grid(50.0, 80, 40)
+    slots = slots_of(eng)
+    ev = LowRankEvaluator(eng, f, slots, [candidates(2)] * 2, reference=parse_reference("pade:4"))
+    ref = _stack(frequency.gains(eng, f, {"t1": "P4,4", "t2": "P4,4"}), ev.channels)
+    assert np.max(np.abs(ev.We - ref) / np.abs(ref)) < 1e-10
+    with pytest.raises(InputError):
+        parse_reference("pade:x")
+
+
+def _loop_error(a_name, f, metric="modulus"):
+    """Closed form for select_loop.yaml: W_F / W_e = (jw + a + b e^{-jwτ}) / (jw + a + b F)."""
+    a, b, tau = 5.0, 60.0, 0.02
+    w = 2 * np.pi * f
+    F = approximant(a_name).response(w * tau)
+    de = 1j * w + a + b * np.exp(-1j * w * tau)
+    da = 1j * w + a + b * F
+    ratio = de / da                                     # W_a / W_e
+    return np.abs(np.abs(ratio) - 1) if metric == "modulus" else np.abs(ratio - 1)
+
+
+@pytest.mark.parametrize("name", ["none", "T0,1", "P1,1", "P2,2", "Pi0,3"])
+@pytest.mark.parametrize("metric", ["modulus", "complex"])
+def test_metrics_and_refined_max_against_closed_form(name, metric):
+    """Pointwise errors equal the closed form; the refined max is the continuous curve's max
+    (dense closed-form grid of 2e5 points) to well within 1 % of a 5 % tolerance."""
+    eng = load_engine(DATA / "select_loop.yaml")
+    f = band_grid(50.0)
+    slots = slots_of(eng)
+    ev = LowRankEvaluator(eng, f, slots, [[approximant(name)]], metric=metric)
+    e = ev.errors(np.zeros((1, 1), int))[0, :, 0]
+    assert np.allclose(e, _loop_error(name, f, metric), rtol=1e-9, atol=1e-13)
+    dense = np.linspace(1e-4, 50.0, 200_001)
+    true = _loop_error(name, dense, metric)
+    per, at = ev.refine([0])
+    assert abs(per[0] - true.max()) <= 0.01 * 0.05 * 0.1      # 0.1 % of the 1 %-of-tolerance goal
+    assert per[0] >= e.max()                                   # refinement never lowers the max
+    assert abs(at[0] - dense[true.argmax()]) < 0.05
+
+
+def test_floor_denominator():
+    """--floor F divides by max(|We|, F max|We|): closed form for the pure delay (|We| = 1)."""
+    eng = load_engine(DATA / "select_one_delay.yaml")
+    f = band_grid(50.0, 50, 20)
+    ev = LowRankEvaluator(eng, f, slots_of(eng), [[approximant("none")]], metric="complex",
+                          floor=0.5)
+    # |We| = 1 everywhere, so the floor (0.5) never binds: error = |1 - e^{-jx}| = 2 sin(x/2)
+    x = 2 * np.pi * f * 0.002
+    assert np.allclose(ev.errors([[0]])[0, :, 0], 2 * np.sin(x / 2), rtol=1e-12)
+    with pytest.raises(InputError):
+        LowRankEvaluator(eng, f, slots_of(eng), [[approximant("none")]], floor=1.5)
+    with pytest.raises(InputError):
+        LowRankEvaluator(eng, f, slots_of(eng), [[approximant("none")]], metric="phase")
+
+
+def test_band_grid():
+    f = band_grid(50.0)
+    assert f[0] > 0 and f[-1] == 50.0 and np.all(np.diff(f) > 0)
+    assert f[0] <= 50.0 * 1e-3 * 1.0001                          # log part reaches fmax/1000
+    assert np.max(np.diff(f)) <= 50.0 / 500 * 1.0001             # linear part spacing
+    with pytest.raises(InputError):
+        band_grid(-1.0)
