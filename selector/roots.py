@@ -424,7 +424,8 @@ class NeutralInfo:
     With ``D = U diag(Sigma_r, 0) V^T``, the algebraic block of ``U^T M(s) V`` is
     ``B22 + sum_l C22_l e^{-s tau_l} = B22 (I - sum_l H_l e^{-s tau_l})``: the difference
     operator ``y2(t) = sum_k H_k y2(t - tau_k)`` (``H_k`` summed over links of equal delay).
-    The model is *neutral* when some ``H_k != 0``; its spectrum then has infinite chains of
+    The model is *neutral* when ``sup rho > 0`` (a nilpotent difference operator, e.g. a transport
+    chain ``RT_e = RT(t - tau')``, gives no root chains and is retarded in effect); its spectrum then has infinite chains of
     roots along vertical lines.  It is *strongly stable* (Hale) when
     ``sup_theta rho(sum_k H_k e^{j theta_k}) < 1``.
 
@@ -494,8 +495,12 @@ def neutral_check(engine: Engine) -> NeutralInfo:
         return NeutralInfo(na, True, False, 0.0, 0.0, True,
                            f"{na} algebraic equation(s), no delayed algebraic coupling: retarded DDAE")
     bound = float(np.max(np.abs(np.linalg.eigvals(np.abs(Hk).sum(axis=0)))))
-    radius = _sup_radius(Hk)
-    strong = bool(max(radius, 0.0) < 1.0)
+    radius = _sup_radius(Hk) if bound > 1e-12 else 0.0
+    if radius <= 1e-9:
+        return NeutralInfo(na, True, False, radius, bound, True,
+                           f"{na} algebraic equation(s) carry delays, but the difference operator "
+                           "is nilpotent (sup rho = 0): retarded type, no root chains")
+    strong = bool(radius < 1.0)
     msg = (f"neutral: {na} algebraic equation(s) carry delays; difference operator "
            f"sup rho = {radius:.4g} (bound {bound:.4g}): "
            + ("strongly stable" if strong else "NOT strongly stable (stability is fragile in the delays)")
@@ -531,7 +536,8 @@ def root_bound(engine: Engine, sigma: float = 0.0) -> float | None:
 
     In the coordinates of :class:`NeutralInfo`, ``M(s) y = 0`` gives
     ``|s| sigma_r |y1| <= (b11 + b12 g b21) |y1|`` with ``b_ij = |B_ij| + sum_l |C_ij,l| e^{-sigma tau_l}``
-    and ``g = |B22^-1| / (1 - sum_l |B22^-1 C22_l| e^{-sigma tau_l})`` (needs that sum < 1).
+    and ``g = |B22^-1| |(I - H_sigma)^-1|``, ``H_sigma = sum_l |B22^-1 C22_l| e^{-sigma tau_l}``
+    (entrywise absolute values; needs ``rho(H_sigma) < 1``).
     """
     b = _blocks(engine)
     if b.r == 0:
@@ -549,10 +555,12 @@ def root_bound(engine: Engine, sigma: float = 0.0) -> float | None:
     if np.linalg.cond(B22) > 1e12:
         return None
     B22i = np.linalg.inv(B22)
-    q = sum(nrm(B22i @ c[r:, r:]) * e for c, e in zip(b.C, ex))
-    if q >= 1.0:
+    # |(I - sum H_l e^{-s tau_l})^-1| <= (I - H_sigma)^-1 entrywise (Neumann series) when
+    # rho(H_sigma) < 1, H_sigma = sum_l |B22^-1 C22_l| e^{-sigma tau_l}; nilpotent H -> rho = 0
+    Hs = sum(np.abs(B22i @ c[r:, r:]) * e for c, e in zip(b.C, ex))
+    if np.max(np.abs(np.linalg.eigvals(Hs))) >= 1.0 - 1e-9:
         return None
-    g = nrm(B22i) / (1.0 - q)
+    g = nrm(B22i) * nrm(np.linalg.inv(np.eye(n - r) - Hs))
     return (b11 + blk(0, r, r, n) * g * blk(r, n, 0, r)) / b.sig_r
 
 
