@@ -1,0 +1,115 @@
+"""``select-approximants a.yaml b.yaml --fmax 50`` or ``--sweep sweep.yaml``: a batch study.
+
+One minimal selection per engine variant plus the robust selection (the fewest-state set that
+meets the tolerance on every variant at once), see :mod:`selector.batch`.  The sweep file
+format is described in :mod:`selector.sweep`.
+
+Exit codes: 0 the robust set is feasible, 1 it is not, 2 bad input, 3 numerical trouble.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+DESCRIPTION = ("select for several engine files or a sweep of variants at once, and the robust "
+               "set that meets the tolerance on all of them")
+
+#: Options of the single-engine command that make no sense for several engines.
+_SINGLE_ONLY = ("export", "lock", "check", "plots", "report", "exhaustive")
+
+
+def _jobs(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if n == 0 or n < -1:
+        raise argparse.ArgumentTypeError(f"must be >= 1 (or -1: all cores), got {n}")
+    return n
+
+
+def add_batch_arguments(p: argparse.ArgumentParser) -> None:
+    """The batch-only options (also offered by the default ``select`` command)."""
+    g = p.add_argument_group("batch studies (several engines or --sweep)")
+    g.add_argument("--sweep", metavar="FILE",
+                   help="sweep file: base engine and the parameters/delays to vary "
+                        "(lists, ranges, +-%% grids, random samples; see selector.sweep)")
+    g.add_argument("--jobs", type=_jobs, default=None, metavar="N",
+                   help="parallel workers (default all cores; 1 = serial)")
+    g.add_argument("--backend", choices=("loky", "threading", "dask"), default="loky",
+                   help="joblib backend (default loky processes); dask: a Dask distributed "
+                        "cluster, see --scheduler")
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask scheduler address (tcp://host:8786) for --backend dask")
+    g.add_argument("--cache", metavar="DIR",
+                   help="keep the exact-reference solves in this joblib.Memory directory "
+                        "(default: a temporary one for the run)")
+    g.add_argument("--csv", metavar="FILE", help="write one row per variant as CSV")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("engines", nargs="*", metavar="ENGINE",
+                   help="engine files (.yaml, .npz/.mat), one variant each")
+    g = p.add_argument_group("scoring (defaults: the sweep's 'settings:', then each file's "
+                             "'selection:' block)")
+    g.add_argument("--fmax", type=float, help="band top, Hz: errors are scored on (0, fmax]")
+    g.add_argument("--tolerance", type=float, help="max gain error on every channel")
+    g.add_argument("--metric", choices=("modulus", "complex"), help="error metric")
+    g.add_argument("--floor", type=float, help="error denominator floor (fraction of the peak)")
+    g.add_argument("--reference", metavar="exact|pade:N", help="reference model")
+    g.add_argument("--max-order", type=int, help="highest candidate order per link (default 6)")
+    g.add_argument("--families", help="candidate families, e.g. 'P,T0,Pi0'")
+    g.add_argument("--per-link", action="store_true", help="choose per delay link")
+    g.add_argument("--budget", type=int, default=None,
+                   help="give up after scoring this many combinations (per search)")
+    g.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
+    g.add_argument("--json", metavar="FILE", help="write every selection and the robust one")
+    add_batch_arguments(p)
+
+
+def wants_batch(args) -> bool:
+    """True when the parsed arguments of ``select`` ask for a batch (several engines, sweep)."""
+    engines = getattr(args, "engines", None) or getattr(args, "engine", None)
+    if isinstance(engines, str):
+        engines = [engines]
+    return bool(getattr(args, "sweep", None)) or len(engines or ()) != 1
+
+
+def run(args) -> int:
+    from ..batch import Settings, run_batch
+    from ..errors import InputError
+    from ..sweep import read_sweep, variants_from_files
+
+    engines = getattr(args, "engines", None)
+    if engines is None:
+        engines = getattr(args, "engine", None) or []
+    if isinstance(engines, str):
+        engines = [engines]
+    for opt in _SINGLE_ONLY:
+        if getattr(args, opt, None):
+            raise InputError(f"--{opt} works on one engine, not on a batch of variants")
+    if args.budget is not None and args.budget < 1:
+        raise InputError(f"--budget must be >= 1, got {args.budget}")
+    settings = Settings(fmax=args.fmax, tolerance=args.tolerance, metric=args.metric,
+                        floor=args.floor, reference=args.reference, max_order=args.max_order,
+                        families=args.families, per_link=bool(args.per_link), budget=args.budget)
+    sweep = None
+    if args.sweep:
+        if engines:
+            raise InputError("give engine files or --sweep, not both")
+        sw = read_sweep(args.sweep)
+        variants, settings, sweep = sw.variants, settings.merged(sw.settings), sw.file
+    elif engines:
+        variants = variants_from_files(engines)
+    else:
+        raise InputError("no engine files and no --sweep")
+    res = run_batch(variants, settings, jobs=args.jobs, backend=args.backend,
+                    scheduler=args.scheduler, cache=args.cache,
+                    progress=not args.no_progress and sys.stderr.isatty(), sweep=sweep)
+    print(res.format())
+    if args.json:
+        res.to_json(args.json)
+    if args.csv:
+        res.to_csv(args.csv)
+    return 0 if res.robust.feasible else 1

@@ -1,0 +1,441 @@
+"""Engine variants: the sweep file and the variant recipes of a batch study (issue 7).
+
+The sweep file
+--------------
+A YAML mapping (paths relative to the sweep file)::
+
+    name: throttle and delay tolerances       # optional, for the report
+    engine: ../staged_combustion.yaml         # the base engine (.yaml, or .npz/.mat)
+    combine: product                          # product (default) | zip | random
+    include_base: true                        # also run the unchanged base engine (default false)
+    samples: 20                               # random only: number of variants
+    seed: 1                                   # random only: generator seed (default 0)
+    settings: {fmax: 50, tolerance: 0.05}     # optional scoring settings; CLI flags win
+    parameters:                               # YAML engines only: entries of 'parameters:'
+      p22b: [30.0, 32.0, 34.0]                #   a list of values
+      ppob: {start: 36.0, stop: 40.0, num: 3} #   a range, end points included (numpy.linspace)
+      Treg: {percent: 20, num: 3}             #   base value +-20 % in num steps
+    delays:                                   # named delays (s)
+      tau22: {percent: [-10, 0, 10]}          #   explicit % offsets of the base value
+      tau26: [0.030, 0.034]
+
+``combine``:
+
+``product``
+    Full factorial: every combination of every list (the number of variants is the product of
+    the lengths).
+``zip``
+    The i-th values of all lists form variant i (all lists must have one length).
+``random``
+    ``samples`` variants, every quantity drawn independently with ``numpy.random.default_rng
+    (seed)``: a list -> one of its values, ``{start, stop}`` -> uniform on the interval,
+    ``{percent: p}`` -> base x (1 + U(-p, p)/100), ``{percent: [..]}`` -> one of the offsets,
+    ``{uniform: [lo, hi]}`` or ``{normal: [mean, std]}`` (random only).
+
+A parameter override replaces the entry of the file's ``parameters:`` block and the model is
+re-evaluated, so every later expression using it (other parameters, delays, coefficients)
+follows -- ``t22r`` moves both the delay ``tau22r`` and the coefficient ``t22r / kappa22`` of the
+gas-generator equation.  A ``delays:`` entry changes only the delay (``Engine.with_delays``),
+after the parameters.  Variants are named by what changed (``p22b=30,tau22-10%``), random ones
+``sample01`` ...
+
+Every defect is an :class:`~selector.errors.InputError` whose one line names the sweep file, the
+key and the value.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+import yaml
+
+from .errors import InputError, SelectorError
+from .model import Engine, load_engine
+
+__all__ = ["Variant", "Sweep", "read_sweep", "variants_from_files", "engine_state",
+           "engine_from_state", "SETTINGS_KEYS", "MAX_VARIANTS"]
+
+TOP_KEYS = ("name", "engine", "combine", "include_base", "samples", "seed", "settings",
+            "parameters", "delays")
+SETTINGS_KEYS = ("fmax", "tolerance", "metric", "floor", "reference", "max_order", "families",
+                 "per_link", "budget")
+COMBINE = ("product", "zip", "random")
+
+#: A sweep larger than this is refused (a typo in a range should not start a week-long run).
+MAX_VARIANTS = 100_000
+
+
+# --- engines that travel to worker processes ---------------------------------------------------
+def engine_state(engine: Engine) -> dict:
+    """The fields of an :class:`Engine` as plain picklable values (``Engine(**state)`` rebuilds
+    it); the Engine itself holds read-only mapping proxies, which do not pickle."""
+    return dict(name=engine.name, variables=engine.variables, inputs=engine.inputs,
+                equations=engine.equations, D=np.array(engine.D), B=np.array(engine.B),
+                C=np.array(engine.C), E=np.array(engine.E),
+                links=tuple(tuple(l) for l in engine.links), delays=dict(engine.delays),
+                channels=dict(engine.channels), gas_paths=dict(engine.gas_paths),
+                defaults=dict(engine.defaults), description=engine.description,
+                source=engine.source)
+
+
+def engine_from_state(state: Mapping) -> Engine:
+    return Engine(**state)
+
+
+@dataclass(frozen=True)
+class Variant:
+    """The recipe of one engine variant, small and picklable (built where it is evaluated).
+
+    Attributes
+    ----------
+    name : str
+    values : mapping str -> float
+        What was varied (parameters and delays), for tables.
+    text, file : str
+        The base engine file's YAML text and path (when ``parameters`` are overridden).
+    state : dict, optional
+        Or the base engine itself (:func:`engine_state`): matrix files, engines given directly.
+    parameters, delays : mapping str -> float
+        Overrides of the ``parameters:`` entries, then of delays (s).
+    """
+
+    name: str
+    values: Mapping[str, float] = field(default_factory=dict)
+    text: str | None = None
+    file: str = ""
+    state: dict | None = None
+    parameters: Mapping[str, float] = field(default_factory=dict)
+    delays: Mapping[str, float] = field(default_factory=dict)
+
+    def engine(self) -> Engine:
+        """Build the variant's engine (raises the parser's ``ModelError`` for a bad model)."""
+        from .parser import parse_engine
+
+        if self.state is not None:
+            eng = engine_from_state(self.state)
+        else:
+            doc = yaml.safe_load(self.text)
+            if self.parameters:
+                doc = copy.deepcopy(doc)
+                doc["parameters"] = {**(doc.get("parameters") or {}),
+                                     **{k: float(v) for k, v in self.parameters.items()}}
+            where = f"{self.file} [{self.name}]" if self.parameters else self.file
+            eng = parse_engine(yaml.safe_dump(doc, sort_keys=False), file=where)
+            eng = _with_source(eng, self.file)
+        if self.delays:
+            eng = eng.with_delays(**{k: float(v) for k, v in self.delays.items()})
+        return eng
+
+
+def _with_source(engine: Engine, source: str) -> Engine:
+    from dataclasses import replace
+    return replace(engine, source=source)
+
+
+def variants_from_files(paths) -> list[Variant]:
+    """One variant per engine file, named by its path stem (made unique)."""
+    out, seen = [], {}
+    for p in paths:
+        eng = load_engine(p)
+        stem = Path(p).stem
+        seen[stem] = seen.get(stem, 0) + 1
+        name = stem if seen[stem] == 1 else f"{stem}#{seen[stem]}"
+        out.append(Variant(name=name, state=engine_state(eng), file=str(p)))
+    return out
+
+
+# --- the sweep file ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Sweep:
+    """A parsed sweep file: its variants and scoring settings."""
+
+    file: str
+    name: str
+    engine_file: str
+    combine: str
+    settings: Mapping[str, object]
+    variants: tuple[Variant, ...]
+
+
+@dataclass(frozen=True)
+class _Axis:
+    """One varied quantity: grid values (product/zip) or a sampler (random)."""
+
+    kind: str                       # "parameters" | "delays"
+    name: str
+    values: np.ndarray | None       # grid, or None when only a distribution is given
+    labels: tuple[str, ...] | None  # how each grid value appears in variant names
+    draw: object                    # callable(rng, n) -> ndarray
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.4g}"
+
+
+class _Reader:
+    def __init__(self, path: Path):
+        self.path = path
+        self.file = str(path)
+
+    def error(self, key: str, msg: str, value=None):
+        got = "" if value is None else f", got {value!r}"
+        raise InputError(f"{self.file}: key '{key}': {msg}{got}")
+
+    def number(self, key, value, *, positive=False, integer=False):
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if ok:
+            ok = math.isfinite(value) and (not integer or float(value).is_integer())
+            ok = ok and (not positive or value > 0)
+        if not ok:
+            what = "a positive " if positive else "a "
+            self.error(key, what + ("integer" if integer else "finite number"), value)
+        return int(value) if integer else float(value)
+
+    def numbers(self, key, value):
+        if not isinstance(value, list) or not value:
+            self.error(key, "must be a non-empty list of numbers", value)
+        return np.array([self.number(f"{key}[{i}]", v) for i, v in enumerate(value)])
+
+    def axis(self, kind: str, name: str, spec, base: float | None, combine: str) -> _Axis:
+        key = f"{kind}.{name}"
+        label = lambda v: f"{name}={_fmt(v)}"
+        if isinstance(spec, list):
+            vals = self.numbers(key, spec)
+            return _Axis(kind, name, vals, tuple(map(label, vals)),
+                         lambda rng, n, v=vals: rng.choice(v, n))
+        if isinstance(spec, (int, float)) and not isinstance(spec, bool):
+            vals = np.array([self.number(key, spec)])
+            return _Axis(kind, name, vals, (label(vals[0]),), lambda rng, n, v=vals: np.repeat(v, n))
+        if not isinstance(spec, dict) or not spec:
+            self.error(key, "must be a list, {start, stop, num}, {percent: ...}, {uniform: [lo, hi]}"
+                            " or {normal: [mean, std]}", spec)
+        keys = set(spec)
+        if keys <= {"start", "stop", "num"} and {"start", "stop"} <= keys:
+            a = self.number(f"{key}.start", spec["start"])
+            b = self.number(f"{key}.stop", spec["stop"])
+            if "num" in spec:
+                num = self.number(f"{key}.num", spec["num"], positive=True, integer=True)
+            elif combine == "random":
+                num = None
+            else:
+                self.error(key, "a range needs 'num' (number of values, end points included)", spec)
+            vals = None if num is None else np.linspace(a, b, num)
+            return _Axis(kind, name, vals, None if vals is None else tuple(map(label, vals)),
+                         lambda rng, n: rng.uniform(min(a, b), max(a, b), n))
+        if keys <= {"percent", "num"} and "percent" in keys:
+            if base is None:
+                self.error(key, "a +-% variation needs a numeric base value; the engine file "
+                                "gives none", spec)
+            p = spec["percent"]
+            if isinstance(p, list):
+                if "num" in spec:
+                    self.error(f"{key}.num", "not allowed with a list of percent offsets",
+                               spec["num"])
+                offs = self.numbers(f"{key}.percent", p)
+                draw = lambda rng, n, o=offs: base * (1 + rng.choice(o, n) / 100)
+            else:
+                p = self.number(f"{key}.percent", p, positive=True)
+                if "num" in spec:
+                    num = self.number(f"{key}.num", spec["num"], positive=True, integer=True)
+                elif combine == "random":
+                    num = None
+                else:
+                    self.error(key, "a +-p % grid needs 'num' (values from -p to +p)", spec)
+                offs = None if num is None else (np.linspace(-p, p, num) if num > 1
+                                                 else np.zeros(1))
+                draw = lambda rng, n, p=p: base * (1 + rng.uniform(-p, p, n) / 100)
+            if offs is not None and np.any(offs <= -100):
+                self.error(f"{key}.percent", "offsets must be > -100 %", p)
+            vals = None if offs is None else base * (1 + offs / 100)
+            labels = None if offs is None else tuple(f"{name}{o:+.4g}%" for o in offs)
+            return _Axis(kind, name, vals, labels, draw)
+        if keys == {"uniform"} or keys == {"normal"}:
+            (dist, arg), = spec.items()
+            if combine != "random":
+                self.error(key, f"'{dist}' needs 'combine: random'", spec)
+            lo_hi = self.numbers(f"{key}.{dist}", arg)
+            if len(lo_hi) != 2 or (dist == "normal" and not lo_hi[1] > 0):
+                self.error(f"{key}.{dist}", "needs [low, high]" if dist == "uniform"
+                           else "needs [mean, std] with std > 0", arg)
+            a, b = lo_hi
+            draw = ((lambda rng, n: rng.uniform(min(a, b), max(a, b), n)) if dist == "uniform"
+                    else (lambda rng, n: rng.normal(a, b, n)))
+            return _Axis(kind, name, None, None, draw)
+        self.error(key, "unknown form; use a list, {start, stop, num}, {percent: p, num: n}, "
+                        "{percent: [..]}, {uniform: [lo, hi]} or {normal: [mean, std]}", spec)
+
+
+def _base_parameters(text: str, file: str) -> dict[str, float]:
+    """Evaluated ``parameters:`` of a YAML engine (numbers, also for expression entries)."""
+    from . import parser
+
+    doc = yaml.safe_load(text)
+    try:                      # the parser's evaluator gives expression parameters their value
+        b = parser._Builder(doc, file)
+        b.build()
+        return {k: float(v) for k, v in b.params.items()}
+    except (AttributeError, TypeError):
+        params = (doc or {}).get("parameters") or {}
+        return {k: float(v) for k, v in params.items()
+                if isinstance(v, (int, float)) and not isinstance(v, bool)}
+
+
+def read_sweep(path: str | Path) -> Sweep:
+    """Parse a sweep file (format: module docstring) into its variants.
+
+    Raises
+    ------
+    InputError
+        One line naming the file, the key and the value; a defect of the base engine file is
+        the parser's ``ModelError``.
+    """
+    path = Path(path)
+    r = _Reader(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read sweep file: {exc.strerror or exc}") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise InputError(f"{path}: YAML syntax error{where}: "
+                         f"{getattr(exc, 'problem', None) or exc}") from None
+    if not isinstance(doc, dict):
+        raise InputError(f"{path}: a sweep file must be a YAML mapping (engine:, parameters:, "
+                         "delays: ...)")
+    for k in doc:
+        if k not in TOP_KEYS:
+            r.error(str(k), f"unknown key (expected one of: {', '.join(TOP_KEYS)})")
+    name = doc.get("name", path.stem)
+    if not isinstance(name, str):
+        r.error("name", "must be text", name)
+    eng_rel = doc.get("engine")
+    if not isinstance(eng_rel, str) or not eng_rel.strip():
+        r.error("engine", "the base engine file is required (path relative to the sweep file)",
+                eng_rel)
+    eng_path = Path(eng_rel) if Path(eng_rel).is_absolute() else path.parent / eng_rel
+    if not eng_path.is_file():
+        r.error("engine", f"no such engine file {str(eng_path)!r}", eng_rel)
+    base = load_engine(eng_path)              # ModelError names the engine file itself
+    combine = doc.get("combine", "product")
+    if combine not in COMBINE:
+        r.error("combine", f"must be one of {', '.join(COMBINE)}", combine)
+    include_base = doc.get("include_base", False)
+    if not isinstance(include_base, bool):
+        r.error("include_base", "must be true or false", include_base)
+    for k in ("samples", "seed"):
+        if k in doc and combine != "random":
+            r.error(k, "only with 'combine: random'", doc[k])
+    samples = seed = None
+    if combine == "random":
+        if "samples" not in doc:
+            r.error("samples", "'combine: random' needs the number of samples")
+        samples = r.number("samples", doc["samples"], positive=True, integer=True)
+        seed = r.number("seed", doc.get("seed", 0), integer=True)
+        if seed < 0:
+            r.error("seed", "must be >= 0", seed)
+    settings = doc.get("settings") or {}
+    if not isinstance(settings, dict):
+        r.error("settings", "must be a mapping", settings)
+    for k in settings:
+        if k not in SETTINGS_KEYS:
+            r.error(f"settings.{k}", f"unknown setting (expected one of: {', '.join(SETTINGS_KEYS)})")
+    for k in ("fmax", "tolerance", "floor"):
+        if k in settings:
+            r.number(f"settings.{k}", settings[k], positive=(k != "floor"))
+    for k in ("max_order", "budget"):
+        if k in settings:
+            r.number(f"settings.{k}", settings[k], positive=(k == "budget"), integer=True)
+    if "per_link" in settings and not isinstance(settings["per_link"], bool):
+        r.error("settings.per_link", "must be true or false", settings["per_link"])
+    fam = settings.get("families")
+    if fam is not None and not (isinstance(fam, str) or (
+            isinstance(fam, list) and all(isinstance(f, str) for f in fam))):
+        r.error("settings.families", "must be a list of family names or a string", fam)
+    for k in ("metric", "reference"):
+        if k in settings and not isinstance(settings[k], str):
+            r.error(f"settings.{k}", "must be text", settings[k])
+
+    is_yaml = eng_path.suffix.lower() not in (".npz", ".mat")
+    eng_text = eng_path.read_text(encoding="utf-8") if is_yaml else None
+    base_params = _base_parameters(eng_text, str(eng_path)) if is_yaml else {}
+    axes: list[_Axis] = []
+    for kind in ("parameters", "delays"):
+        block = doc.get(kind) or {}
+        if not isinstance(block, dict):
+            r.error(kind, "must be a mapping of names to values", block)
+        for qname, spec in block.items():
+            qname = str(qname)
+            if kind == "parameters":
+                if not is_yaml:
+                    r.error(f"parameters.{qname}", "a matrix engine file has no parameters; "
+                                                   "vary 'delays:' instead")
+                if qname not in base_params:
+                    r.error(f"parameters.{qname}", f"no such parameter in {eng_path} "
+                            f"(parameters: {', '.join(base_params) or 'none'})")
+                bval = base_params[qname]
+            else:
+                if qname not in base.delays:
+                    r.error(f"delays.{qname}", f"no such delay in {eng_path} "
+                            f"(delays: {', '.join(base.delays) or 'none'})")
+                bval = base.delays[qname]
+            ax = r.axis(kind, qname, spec, bval, combine)
+            if kind == "delays" and ax.values is not None and np.any(ax.values <= 0):
+                r.error(f"delays.{qname}", "delays must be > 0 s", spec)
+            axes.append(ax)
+    if not axes and not include_base:
+        r.error("parameters", "nothing to vary: give 'parameters:' or 'delays:' (or "
+                              "'include_base: true')")
+
+    # rows of (axis index -> value index / value)
+    rows: list[tuple[dict, str]] = []         # (values by axis, name)
+    if axes and combine == "product":
+        n = math.prod(len(a.values) for a in axes)
+        if n > MAX_VARIANTS:
+            r.error("parameters", f"the full factorial has {n} variants, more than "
+                                  f"{MAX_VARIANTS}; use 'combine: zip' or 'random'")
+        for pick in itertools.product(*(range(len(a.values)) for a in axes)):
+            rows.append(({i: a.values[j] for i, (a, j) in enumerate(zip(axes, pick))},
+                         ",".join(a.labels[j] for a, j in zip(axes, pick))))
+    elif axes and combine == "zip":
+        lens = {a.name: len(a.values) for a in axes}
+        if len(set(lens.values())) > 1:
+            r.error("combine", "zip needs lists of one length, got "
+                    + ", ".join(f"{k}: {v}" for k, v in lens.items()), "zip")
+        for j in range(next(iter(lens.values()))):
+            rows.append(({i: a.values[j] for i, a in enumerate(axes)},
+                         ",".join(a.labels[j] for a in axes)))
+    elif axes:
+        rng = np.random.default_rng(seed)
+        draws = [np.asarray(a.draw(rng, samples), float) for a in axes]
+        width = len(str(samples))
+        for i, a in enumerate(axes):
+            if a.kind == "delays" and np.any(draws[i] <= 0):
+                r.error(f"delays.{a.name}", "a random draw is <= 0 s; narrow the distribution",
+                        float(draws[i].min()))
+        for j in range(samples):
+            rows.append(({i: draws[i][j] for i in range(len(axes))}, f"sample{j + 1:0{width}d}"))
+
+    state = None if is_yaml else engine_state(base)
+    common = dict(text=eng_text, file=str(eng_path), state=state)
+    variants = [Variant(name="base", **common)] if include_base else []
+    seen: dict[str, int] = {"base": 1} if include_base else {}
+    for vals, vname in rows:
+        seen[vname] = seen.get(vname, 0) + 1
+        if seen[vname] > 1:
+            vname = f"{vname}#{seen[vname]}"
+        params = {axes[i].name: float(v) for i, v in vals.items() if axes[i].kind == "parameters"}
+        delays = {axes[i].name: float(v) for i, v in vals.items() if axes[i].kind == "delays"}
+        values = {axes[i].name: float(v) for i, v in vals.items()}
+        variants.append(Variant(name=vname, values=values, parameters=params, delays=delays,
+                                **common))
+    return Sweep(file=str(path), name=name, engine_file=str(eng_path), combine=combine,
+                 settings=dict(settings), variants=tuple(variants))
