@@ -180,6 +180,21 @@ def _batched_solve(M: np.ndarray, R: np.ndarray, f_hz: np.ndarray, what: str,
     return sol[..., :k] / np.swapaxes(c, -1, -2)
 
 
+def reference_solve(engine: Engine, f_hz, check: bool = True) -> np.ndarray:
+    """``[X_ref | P_ref] = M(jw)^-1 [E | C]`` of the exact delayed model, shape (nf, N, K + L).
+
+    The expensive step of :class:`LowRankEvaluator`; its ``solve=`` keyword accepts a drop-in
+    replacement with this signature (:mod:`selector.batch` passes a cached one).
+    """
+    f = np.asarray(f_hz, dtype=float).ravel()
+    M = engine.characteristic_matrix(2j * np.pi * f)
+    R = np.concatenate([np.broadcast_to(engine.E, M.shape[:-1] + (engine.E.shape[1],)),
+                        np.broadcast_to(engine.C, M.shape[:-1] + (engine.n_links,))], axis=-1)
+    return _batched_solve(M, R.astype(complex), f,
+                          f"{engine.source or engine.name}: the exact characteristic matrix M(jw)",
+                          check=check)
+
+
 # --- the evaluator ----------------------------------------------------------------------------
 class LowRankEvaluator:
     """Channel gains and errors of many approximant combinations at once (rank-L update).
@@ -205,12 +220,15 @@ class LowRankEvaluator:
     peak : ndarray, optional
         Per-channel ``max|W_e|`` to use in the floor (default: from this grid); refinement
         grids pass the main grid's so that both score alike.
+    solve : callable, optional
+        ``solve(engine, f_hz, check=) -> [X_ref | P_ref]``, default :func:`reference_solve`
+        (a cached replacement: :mod:`selector.batch`).
     """
 
     def __init__(self, engine: Engine, f_hz, slots: Sequence[Slot], candidates, *,
                  reference=None, metric: str = "modulus", floor: float = 0.0,
                  channels: Sequence[str] | None = None, peak: np.ndarray | None = None,
-                 check: bool = True):
+                 check: bool = True, solve=None):
         if metric not in METRICS:
             raise InputError(f"--metric must be one of {', '.join(METRICS)}, got {metric!r}")
         if not (np.isfinite(floor) and 0.0 <= floor < 1.0):
@@ -228,12 +246,7 @@ class LowRankEvaluator:
         self.n_links = L
 
         # One exact solve per frequency: [X_ref | P_ref] = M_ref^-1 [E | C].
-        M = engine.characteristic_matrix(s)
-        R = np.concatenate([np.broadcast_to(engine.E, M.shape[:-1] + (engine.E.shape[1],)),
-                            np.broadcast_to(engine.C, M.shape[:-1] + (L,))], axis=-1)
-        XP = _batched_solve(M, R.astype(complex), self.f_hz,
-                            f"{engine.source or engine.name}: the exact characteristic matrix M(jw)",
-                            check=check)
+        XP = (solve or reference_solve)(engine, self.f_hz, check=check)
         X, P = XP[..., :engine.E.shape[1]], XP[..., engine.E.shape[1]:]
         j = engine.link_variable_index
         self._Xo = X[:, o, k]                                   # (nf, nch)

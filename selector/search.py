@@ -71,12 +71,15 @@ class Problem:
         One choice per link instead of per delay.
     f_hz : array_like, optional
         Scoring grid (default :func:`band_grid`).
+    solve : callable, optional
+        Replacement of :func:`selector.evaluate.reference_solve` (cached, :mod:`selector.batch`).
     """
 
     def __init__(self, engine: Engine, fmax: float | None = None, *, tolerance: float | None = None,
                  metric: str | None = None, floor: float | None = None,
                  reference: str | None = None, max_order: int | None = None, families=None,
-                 per_link: bool = False, f_hz=None, channels: Sequence[str] | None = None):
+                 per_link: bool = False, f_hz=None, channels: Sequence[str] | None = None,
+                 solve=None):
         from .approximants import approximant, candidates
 
         d = engine.defaults
@@ -106,7 +109,8 @@ class Problem:
         self.evaluator = LowRankEvaluator(engine, self.f_hz, self.slots,
                                           [self.candidates] * len(self.slots),
                                           reference=parse_reference(self.reference),
-                                          metric=self.metric, floor=self.floor, channels=channels)
+                                          metric=self.metric, floor=self.floor, channels=channels,
+                                          solve=solve)
         self.channels = self.evaluator.channels
 
     # -- rows <-> maps --
