@@ -319,6 +319,15 @@ def analyze_spectrum(engine: Engine, selection: Mapping, fmax: float, *, band: f
     up = lam_all.imag >= 0
     lam = lam_all[up]
     born = [b for b, u in zip(born_all, up) if u]
+    # a real eigenvalue that splits into a complex pair passes its label to one member only:
+    # a pair is continued (physical) when either member is
+    low = np.flatnonzero(lam_all.imag < 0)
+    if low.size:
+        for i, z in enumerate(lam):
+            if z.imag > 0 and born[i] is not None:
+                j = low[np.argmin(np.abs(lam_all[low] - z.conjugate()))]
+                if born_all[j] is None:
+                    born[i] = None
     order = np.lexsort((lam.real, lam.imag))
     lam = lam[order]
     born = tuple(born[i] for i in order)
