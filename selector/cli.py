@@ -20,6 +20,7 @@ COMMANDS = {
     "select": "selector.commands.select",
     "table": "selector.commands.table",
     "show": "selector.commands.show",
+    "batch": "selector.commands.batch",
 }
 
 

@@ -18,7 +18,8 @@ def _families(text: str) -> str:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("engine", help="engine file (.yaml, or matrices .npz/.mat)")
+    p.add_argument("engine", nargs="*", help="engine file (.yaml, or matrices .npz/.mat); "
+                   "several files or --sweep: a batch study (selector.commands.batch)")
     g = p.add_argument_group("scoring (defaults: the file's 'selection:' block)")
     g.add_argument("--fmax", type=float, help="band top, Hz: errors are scored on (0, fmax]")
     g.add_argument("--tolerance", type=float,
@@ -60,9 +61,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--check", metavar="FILE",
                    help="re-score a lock file's selection on the model; exit 1 if it no longer "
                         "meets the tolerance or a cheaper selection does")
+    from .batch import add_batch_arguments
+    add_batch_arguments(p)
 
 
 def run(args) -> int:
+    from . import batch
+    if batch.wants_batch(args):
+        return batch.run(args)
+    args.engine = args.engine[0]
     from ..errors import InputError
     from ..model import load_engine
     from ..report import format_selection
