@@ -311,6 +311,11 @@ def spectrum_points(report) -> dict:
         raise InputError(f"not a spectrum report: {type(report).__name__}")
     if "spectrum" in d and isinstance(d["spectrum"], dict):
         d = d["spectrum"]
+    d = dict(d)
+    # the report object knows its band and warnings, which its JSON block leaves out
+    for attr, key in (("fmax", "fmax_hz"), ("band", "band"), ("warnings", "warnings")):
+        if key not in d and not isinstance(report, (dict, str)) and hasattr(report, attr):
+            d[key] = getattr(report, attr)
     if "exact" not in d and "approximated" not in d:
         raise InputError("spectrum report has neither 'exact' nor 'approximated' eigenvalues")
     return d
@@ -467,7 +472,7 @@ def plot_accuracy(approximants: Iterable, x_max: float | None = None, path="accu
         x_max = max([2 * np.pi, *(1.15 * v for v in m.values())])
     x = np.linspace(0.0, float(x_max), 1200)
     curves = error_curves(aps, x)
-    fig = _figure(7.2, 6.4 + 0.22 * math.ceil((len(aps) + len(m)) / 4))
+    fig = _figure(8.0, 6.4 + 0.22 * math.ceil((len(aps) + len(m)) / 3))
     aa, ap = fig.subplots(2, 1, sharex=True)
     colors = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.85, max(len(aps), 1)))
     for c, col in zip(curves, colors):
@@ -492,7 +497,7 @@ def plot_accuracy(approximants: Iterable, x_max: float | None = None, path="accu
     ap.set_xlim(0, x_max)
     fig.suptitle(title or "accuracy of the approximants of e^(−jωτ)")
     h, lab = aa.get_legend_handles_labels()
-    fig.legend(h, lab, loc="outside lower center", ncol=min(4, max(len(h), 1)), frameon=False)
+    fig.legend(h, lab, loc="outside lower center", ncol=min(3, max(len(h), 1)), frameon=False)
     try:
         return _save(fig, path, formats)
     finally:
@@ -519,7 +524,7 @@ def write_accuracy_plots(directory, families: Iterable[str] | str | None = None,
         slug = fam.replace("(", "_").replace(")", "").replace(",", "_")
         out += plot_accuracy(members, x_max, Path(directory) / f"accuracy_{slug}.png",
                              taus=taus, fmax=fmax, formats=formats,
-                             title=f"family {fam}: ΔA and Δφ, orders 1–{max_order}")
+                             title=f"family {fam}: ΔA and Δφ up to order {max_order}")
     return out
 
 
