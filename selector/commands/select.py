@@ -112,7 +112,8 @@ def run(args) -> int:
                         formats=tuple(f for f in args.plot_format.split(",") if f))
         if args.report:
             write_report(engine, sel, args.report, spectrum, compute_spectrum=False,
-                         settings={"command": " ".join(["select-approximants", *sys.argv[1:]])})
+                         settings={f"option {k}": v for k, v in vars(args).items()
+                                   if v not in (None, False)})
         for n in dict.fromkeys(notes):
             print(f"note: {n}", file=sys.stderr)
     if args.export:
