@@ -1,0 +1,381 @@
+"""Batch studies and the robust selection (issue 7).
+
+Known answers come from python-control's Padé approximants (``control.pade``, a peer library)
+on a dense grid: for the model ``T z' + z = u, y = z(t - tau)`` the complex-metric error of the
+channel ``y/u`` is exactly ``|F(j w tau) - e^{-j w tau}|`` (the lag cancels in the relative
+error), so the order each variant needs follows from the Padé errors alone.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+
+from selector.batch import CachedSolve, Settings, run_batch
+from selector.cli import main
+from selector.errors import InputError
+from selector.sweep import read_sweep, variants_from_files
+
+FMAX, TOL, MAX_ORDER = 50.0, 0.05, 5
+F_DENSE = np.linspace(FMAX / 40000, FMAX, 40000)
+
+LAG = """\
+name: lag-delay
+parameters: {T: 0.01, t0: 0.002}
+delays: {tau: t0}
+variables: [z, y]
+inputs: [u]
+equations:
+  lag: "T * der(z) + z = u"
+  out: "y = z(t - tau)"
+channels:
+  W: {output: y, input: u}
+selection: {fmax: 50, tolerance: 0.05}
+"""
+
+SERIES = """\
+name: two-delays
+parameters: {T: 0.01}
+delays: {ta: 0.008, tb: 0.001}
+variables: [z, w, y]
+inputs: [u]
+equations:
+  lag: "T * der(z) + z = u"
+  first: "w = z(t - ta)"
+  second: "y = w(t - tb)"
+channels:
+  W: {output: y, input: u}
+selection: {fmax: 50, tolerance: 0.05}
+"""
+
+
+# --- independent reference: control.pade --------------------------------------------------------
+def pade_factors(tau: float, f_hz=F_DENSE) -> dict[str, np.ndarray]:
+    """``{name: F(j w tau)}`` for 'none' and every Padé P(m, n), m <= n <= MAX_ORDER."""
+    s = 2j * np.pi * f_hz
+    out = {"none": np.ones_like(s)}
+    for n in range(1, MAX_ORDER + 1):
+        for m in range(n + 1):
+            num, den = control.pade(tau, n, numdeg=m)
+            out[f"P{m},{n}"] = np.polyval(num, s) / np.polyval(den, s)
+    return out
+
+
+def order_of(name: str) -> int:
+    return 0 if name == "none" else int(name.split(",")[1])
+
+
+def needed(taus) -> tuple[int, float]:
+    """Fewest states for which one Padé approximant meets TOL on every tau, and its error."""
+    errs = {}
+    for tau in taus:
+        ex = np.exp(-2j * np.pi * F_DENSE * tau)
+        for k, F in pade_factors(tau).items():
+            errs[k] = max(errs.get(k, 0.0), float(np.abs(F - ex).max()))
+    for n in range(MAX_ORDER + 1):
+        ok = [e for k, e in errs.items() if order_of(k) == n and e <= TOL]
+        if ok:
+            return n, min(ok)
+    raise AssertionError("no order suffices")
+
+
+@pytest.fixture
+def lag_sweep(tmp_path):
+    (tmp_path / "lag.yaml").write_text(LAG)
+    (tmp_path / "sweep.yaml").write_text(textwrap.dedent("""\
+        engine: lag.yaml
+        settings: {metric: complex, families: P, max_order: 5}
+        delays:
+          tau: [0.001, 0.004, 0.015]
+        """))
+    return tmp_path / "sweep.yaml"
+
+
+SETTINGS = Settings(metric="complex", families="P", max_order=MAX_ORDER)
+
+
+def _strip(obj):
+    """JSON without wall times and run facts (they differ between equal runs)."""
+    if isinstance(obj, dict):
+        return {k: _strip(v) for k, v in obj.items()
+                if k not in ("elapsed_s", "jobs", "backend")}
+    if isinstance(obj, list):
+        return [_strip(v) for v in obj]
+    return obj
+
+
+# --- the known robust answer ----------------------------------------------------------------------
+def test_growing_delay_robust_order_from_pade_errors(lag_sweep, tmp_path):
+    sw = read_sweep(lag_sweep)
+    taus = [v.delays["tau"] for v in sw.variants]
+    assert taus == [0.001, 0.004, 0.015]
+    res = run_batch(sw.variants, Settings().merged(sw.settings), jobs=1)
+    for v, tau in zip(res.variants, taus):
+        n, err = needed([tau])
+        assert v.selection.feasible and v.selection.added_states == n
+        assert v.selection.max_error == pytest.approx(err, rel=2e-3)
+    n_rob, err_rob = needed(taus)
+    assert [needed([t])[0] for t in taus] == [1, 2, 4]       # the last variant needs more
+    r = res.robust
+    assert r.feasible and r.added_states == n_rob == 4
+    assert r.max_error == pytest.approx(err_rob, rel=2e-3)
+    assert r.worst_variant == "tau=0.015"
+    assert [g.extra_states for g in r.gaps] == [n_rob - needed([t])[0] for t in taus]
+    # the robust set is a Padé approximant whose own error, by control.pade, is the minimum
+    name = r.names["tau"]
+    ex = np.exp(-2j * np.pi * F_DENSE * taus[-1])
+    assert np.abs(pade_factors(taus[-1])[name] - ex).max() == pytest.approx(err_rob, rel=2e-3)
+    # minimality: no candidate of order 3 meets the tolerance at tau = 0.015
+    assert min(np.abs(F - ex).max() for k, F in pade_factors(taus[-1]).items()
+               if order_of(k) == 3) > TOL
+
+
+def test_two_delays_robust_needs_more_than_any_variant(tmp_path):
+    """Variants swap which delay is long: each variant's own optimum is cheap on the short
+    one, the robust set must be good on both.  Checked by brute force over every Padé pair."""
+    (tmp_path / "s.yaml").write_text(SERIES)
+    (tmp_path / "sweep.yaml").write_text(textwrap.dedent("""\
+        engine: s.yaml
+        combine: zip
+        settings: {metric: complex, families: P, max_order: 3}
+        delays:
+          ta: [0.008, 0.001]
+          tb: [0.001, 0.008]
+        """))
+    sw = read_sweep(tmp_path / "sweep.yaml")
+    res = run_batch(sw.variants, Settings().merged(sw.settings), jobs=1)
+
+    f = F_DENSE
+    fac = [(pade_factors(v.delays["ta"]), pade_factors(v.delays["tb"]),
+            np.exp(-2j * np.pi * f * (v.delays["ta"] + v.delays["tb"]))) for v in sw.variants]
+    names = [k for k in fac[0][0] if order_of(k) <= 3]
+    best = {}                                  # cost -> min over pairs of max over variants
+    own = [dict() for _ in fac]
+    for a, b in itertools.product(names, names):
+        errs = [float(np.abs(Fa[a] * Fb[b] - ex).max()) for Fa, Fb, ex in fac]
+        cost = order_of(a) + order_of(b)
+        if max(errs) <= TOL:
+            best[cost] = min(best.get(cost, np.inf), max(errs))
+        for i, e in enumerate(errs):
+            if e <= TOL:
+                own[i][cost] = min(own[i].get(cost, np.inf), e)
+    cost = min(best)
+    own_cost = [min(o) for o in own]
+    assert cost > max(own_cost)                # the point of the test
+    assert [v.selection.added_states for v in res.variants] == own_cost
+    assert res.robust.feasible and res.robust.added_states == cost
+    assert res.robust.max_error == pytest.approx(best[cost], rel=2e-3)
+    assert [g.extra_states for g in res.robust.gaps] == [cost - c for c in own_cost]
+
+
+def test_infeasible_variant_makes_robust_infeasible(tmp_path):
+    (tmp_path / "lag.yaml").write_text(LAG)
+    (tmp_path / "sweep.yaml").write_text(textwrap.dedent("""\
+        engine: lag.yaml
+        settings: {metric: complex, families: P, max_order: 2}
+        delays:
+          tau: [0.001, 0.015]
+        """))
+    sw = read_sweep(tmp_path / "sweep.yaml")
+    res = run_batch(sw.variants, Settings().merged(sw.settings), jobs=1)
+    assert needed([0.015])[0] > 2               # control.pade: order 2 is not enough
+    assert not res.variants[1].selection.feasible
+    assert not res.robust.feasible and res.robust.max_error > TOL
+    assert any("no robust set" in w for w in res.robust.warnings)
+    code = main(["--sweep", str(tmp_path / "sweep.yaml"), "--jobs", "1", "--no-progress"])
+    assert code == 1
+
+
+# --- identical results serial / parallel / dask ---------------------------------------------------
+def test_serial_parallel_dask_identical(lag_sweep, tmp_path):
+    sw = read_sweep(lag_sweep)
+    st = Settings().merged(sw.settings)
+    serial = run_batch(sw.variants, st, jobs=1)
+    parallel = run_batch(sw.variants, st, jobs=2, cache=tmp_path / "cache")
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=2,
+                                  dashboard_address=None) as cluster:
+        on_dask = run_batch(sw.variants, st, jobs=2, backend="dask",
+                            scheduler=cluster.scheduler_address)
+    ref = _strip(serial.to_dict())
+    assert _strip(parallel.to_dict()) == ref
+    assert _strip(on_dask.to_dict()) == ref
+    assert serial.to_csv() == parallel.to_csv() == on_dask.to_csv()
+    assert any((tmp_path / "cache").rglob("output.pkl"))      # the reference solves were kept
+
+
+def test_cached_solve_equals_direct_and_is_reused(tmp_path):
+    from selector.evaluate import band_grid, reference_solve
+    from selector.model import load_engine
+
+    eng = load_engine(Path(__file__).parent / "data" / "chugging.yaml")
+    f = band_grid(100.0)
+    cs = CachedSolve(tmp_path)
+    a = cs(eng, f)
+    np.testing.assert_array_equal(a, reference_solve(eng, f))
+    # a second instance (another process would do the same) reads it back: one cache entry
+    b = CachedSolve(tmp_path)(eng, f)
+    np.testing.assert_array_equal(a, b)
+    assert len(list(tmp_path.rglob("output.pkl"))) == 1
+    # another delay is another key
+    CachedSolve(tmp_path)(eng.with_delays(tau=0.004), f)
+    assert len(list(tmp_path.rglob("output.pkl"))) == 2
+
+
+# --- sweep files -----------------------------------------------------------------------------------
+def test_sweep_forms_product_zip_percent_random(tmp_path):
+    (tmp_path / "lag.yaml").write_text(LAG)
+    def w(text):
+        (tmp_path / "sw.yaml").write_text(textwrap.dedent(text))
+        return read_sweep(tmp_path / "sw.yaml")
+
+    sw = w("""\
+        engine: lag.yaml
+        include_base: true
+        parameters:
+          T: {start: 0.01, stop: 0.03, num: 3}
+        delays:
+          tau: {percent: 10, num: 3}
+        """)
+    assert len(sw.variants) == 1 + 9 and sw.variants[0].name == "base"
+    assert sw.variants[1].name == "T=0.01,tau-10%"
+    taus = sorted({v.delays["tau"] for v in sw.variants[1:]})
+    np.testing.assert_allclose(taus, [0.0018, 0.002, 0.0022])
+    eng = sw.variants[-1].engine()
+    assert eng.delays["tau"] == pytest.approx(0.0022)
+    assert eng.D[0, 0] == pytest.approx(0.03)           # T * der(z): the parameter re-evaluated
+    # a parameter that a delay is defined by moves that delay
+    sw = w("""\
+        engine: lag.yaml
+        combine: zip
+        parameters: {t0: [0.001, 0.003]}
+        delays: {tau: {percent: [0, 50]}}
+        """)
+    assert [v.engine().delays["tau"] for v in sw.variants] == pytest.approx([0.002, 0.003])
+    sw = w("""\
+        engine: lag.yaml
+        parameters: {t0: [0.001, 0.003]}
+        """)
+    assert [v.engine().delays["tau"] for v in sw.variants] == pytest.approx([0.001, 0.003])
+    text = """\
+        engine: lag.yaml
+        combine: random
+        samples: 50
+        seed: 7
+        parameters: {T: {uniform: [0.01, 0.02]}}
+        delays: {tau: {percent: 10}}
+        """
+    a, b = w(text), w(text)
+    assert [v.values for v in a.variants] == [v.values for v in b.variants]     # seeded
+    tau = np.array([v.delays["tau"] for v in a.variants])
+    T = np.array([v.parameters["T"] for v in a.variants])
+    assert np.all((tau >= 0.0018) & (tau <= 0.0022)) and np.all((T >= 0.01) & (T <= 0.02))
+    assert len(set(tau)) == 50 and a.variants[0].name == "sample01"
+
+
+BAD = [
+    ("engine: nope.yaml\ndelays: {tau: [0.001]}\n", "key 'engine'"),
+    ("engine: lag.yaml\ndelays: {tau: [0.001, x]}\n", "key 'delays.tau[1]'"),
+    ("engine: lag.yaml\ndelays: {taux: [0.001]}\n", "key 'delays.taux': no such delay"),
+    ("engine: lag.yaml\nparameters: {Q: [1.0]}\n", "key 'parameters.Q': no such parameter"),
+    ("engine: lag.yaml\ndelays: {tau: [-0.001]}\n", "delays must be > 0"),
+    ("engine: lag.yaml\ndelays: {tau: {start: 0.001, stop: 0.002}}\n", "needs 'num'"),
+    ("engine: lag.yaml\ncombine: zip\ndelays: {tau: [0.001, 0.002]}\nparameters: {T: [1.0]}\n",
+     "zip needs lists of one length"),
+    ("engine: lag.yaml\ncombine: random\ndelays: {tau: [0.001]}\n", "key 'samples'"),
+    ("engine: lag.yaml\ndelays: {tau: {uniform: [0.001, 0.002]}}\n", "needs 'combine: random'"),
+    ("engine: lag.yaml\nsettings: {fmx: 50}\ndelays: {tau: [0.001]}\n", "key 'settings.fmx'"),
+    ("engine: lag.yaml\nvary: {}\n", "key 'vary': unknown key"),
+    ("engine: lag.yaml\n", "nothing to vary"),
+    ("engine: lag.yaml\ndelays: [tau\n", "YAML syntax error"),
+]
+
+
+@pytest.mark.parametrize("text, what", BAD)
+def test_bad_sweep_file_one_line_error(tmp_path, text, what):
+    (tmp_path / "lag.yaml").write_text(LAG)
+    (tmp_path / "sw.yaml").write_text(text)
+    with pytest.raises(InputError) as exc:
+        read_sweep(tmp_path / "sw.yaml")
+    msg = str(exc.value)
+    assert "\n" not in msg and str(tmp_path / "sw.yaml") in msg and what in msg
+
+
+def test_bad_sweep_cli_exit_2_no_traceback(tmp_path):
+    (tmp_path / "lag.yaml").write_text(LAG)
+    (tmp_path / "sw.yaml").write_text("engine: lag.yaml\ndelays: {tau: {percent: -200, num: 3}}\n")
+    p = subprocess.run([sys.executable, "-m", "selector.cli", "--sweep", str(tmp_path / "sw.yaml"),
+                        "--fmax", "50"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr and p.stdout == ""
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "sw.yaml" in lines[0] and "delays.tau.percent" in lines[0]
+
+
+def test_variant_with_broken_model_names_the_variant(tmp_path):
+    # k = 0 disconnects the input: the reference gain is zero, which no error can be relative to
+    text = LAG.replace("T * der(z) + z = u", "T * der(z) + z = k * u").replace(
+        "{T: 0.01, t0: 0.002}", "{T: 0.01, t0: 0.002, k: 1.0}")
+    (tmp_path / "lag.yaml").write_text(text)
+    (tmp_path / "sw.yaml").write_text("engine: lag.yaml\nparameters: {k: [1.0, 0.0]}\n")
+    sw = read_sweep(tmp_path / "sw.yaml")
+    with pytest.raises(InputError) as exc:          # a model defect: exit 2
+        run_batch(sw.variants, SETTINGS, jobs=1)
+    assert "variant 'k=0'" in str(exc.value) and "\n" not in str(exc.value)
+    assert "zero" in str(exc.value)
+
+
+# --- CLI --------------------------------------------------------------------------------------------
+def test_cli_several_engines_json_csv(tmp_path, capsys):
+    (tmp_path / "lag.yaml").write_text(LAG)
+    (tmp_path / "lag_long.yaml").write_text(LAG.replace("t0: 0.002", "t0: 0.015"))
+    js, cs = tmp_path / "out.json", tmp_path / "out.csv"
+    code = main([str(tmp_path / "lag.yaml"), str(tmp_path / "lag_long.yaml"), "--fmax", "50",
+                 "--metric", "complex", "--families", "P", "--max-order", "5", "--jobs", "1",
+                 "--no-progress", "--json", str(js), "--csv", str(cs)])
+    out = capsys.readouterr().out
+    assert code == 0 and "robust selection: 4 added states" in out
+    doc = json.loads(js.read_text())
+    assert [v["name"] for v in doc["variants"]] == ["lag", "lag_long"]
+    assert doc["variants"][0]["selection"]["tau"]["approximant"].startswith("P")
+    assert {"selection", "added_states", "feasible", "max_error"} <= set(doc["robust"])
+    assert doc["robust"]["added_states"] == needed([0.002, 0.015])[0] == 4
+    assert doc["robust"]["selection"]["tau"]["approximant"] == \
+        doc["variants"][1]["selection"]["tau"]["approximant"]
+    rows = cs.read_text().splitlines()
+    assert len(rows) == 3 and rows[0].startswith("variant,")
+    assert rows[2].split(",")[0] == "lag_long"
+
+
+def test_cli_refuses_single_engine_options_and_mixed_inputs(tmp_path, capsys):
+    (tmp_path / "lag.yaml").write_text(LAG)
+    e = str(tmp_path / "lag.yaml")
+    assert main([e, e, "--lock", str(tmp_path / "x.lock"), "--no-progress"]) == 2
+    (tmp_path / "sw.yaml").write_text("engine: lag.yaml\ndelays: {tau: [0.001]}\n")
+    assert main([e, "--sweep", str(tmp_path / "sw.yaml"), "--no-progress"]) == 2
+    assert main(["--sweep", str(tmp_path / "sw.yaml"), "--backend", "dask",
+                 "--scheduler", "tcp://127.0.0.1:1", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "--lock works on one engine" in err and "not both" in err and "Dask scheduler" in err
+
+
+def test_engine_files_matched_by_delay_name(tmp_path):
+    """Different models share the delay 'tau' by name; a delay only one has is still chosen."""
+    (tmp_path / "lag.yaml").write_text(LAG)
+    (tmp_path / "s.yaml").write_text(SERIES)
+    vs = variants_from_files([tmp_path / "lag.yaml", tmp_path / "s.yaml"])
+    res = run_batch(vs, Settings(metric="complex", families="P", max_order=3), jobs=1)
+    assert [c.delay for c in res.robust.choices] == ["tau", "ta", "tb"]
+    gaps = {g.name: g for g in res.robust.gaps}
+    assert gaps["lag"].added_states == order_of(res.robust.names["tau"])
+    assert gaps["s"].added_states == order_of(res.robust.names["ta"]) + order_of(
+        res.robust.names["tb"])
+    assert res.robust.feasible
