@@ -61,8 +61,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--check", metavar="FILE",
                    help="re-score a lock file's selection on the model; exit 1 if it no longer "
                         "meets the tolerance or a cheaper selection does")
+    g = p.add_argument_group("spectrum (selector.spectrum)")
+    g.add_argument("--spectrum", action="store_true",
+                   help="add the tables: exact roots, approximated eigenvalues with class, "
+                        "error and matched root, stability verdicts")
+    g.add_argument("--band", type=float, default=1.0,
+                   help="widen the spectrum band to 0..BAND*fmax (default 1)")
+    g.add_argument("--modes-tol", metavar="DF,DD",
+                   help="second criterion: every exact root in the band matched by a physical "
+                        "eigenvalue within DF (relative) in frequency and DD in decrement, and "
+                        "the stability verdicts agree")
     from .batch import add_batch_arguments
     add_batch_arguments(p)
+
+
+def _modes_tol(text):
+    from ..errors import InputError
+    try:
+        df, dd = (float(x) for x in text.split(","))
+    except ValueError:
+        raise InputError(f"--modes-tol expects DF,DD (two numbers), got {text!r}") from None
+    if df < 0 or dd < 0:
+        raise InputError(f"--modes-tol values must be >= 0, got {text!r}")
+    return df, dd
 
 
 def run(args) -> int:
@@ -92,20 +113,50 @@ def run(args) -> int:
         print(str(result))
         return 0 if result.ok else 1
 
+    accept, exact = None, {}
+    if getattr(args, "modes_tol", None):
+        from ..roots import exact_roots
+        from ..spectrum import analyze_spectrum, modes_match
+
+        df, dd = _modes_tol(args.modes_tol)
+        fmax = args.fmax if args.fmax is not None else engine.defaults.get("fmax")
+        if fmax is None:
+            raise InputError("--modes-tol needs --fmax (or 'fmax' in the file's selection: block)")
+        exact["roots"] = exact_roots(engine, float(fmax), band=args.band)
+
+        def accept(selection_map):
+            return modes_match(analyze_spectrum(engine, selection_map, float(fmax), band=args.band,
+                                                roots=exact["roots"]), df, dd)
     sel = search(engine, args.fmax, tolerance=args.tolerance, metric=args.metric,
                  floor=args.floor, reference=args.reference, max_order=args.max_order,
                  families=args.families, per_link=args.per_link, exhaustive=args.exhaustive,
                  budget=budget, progress=not args.no_progress and sys.stderr.isatty(),
-                 phase_tol=args.phase_tol, amp_tol=args.amp_tol)
+                 phase_tol=args.phase_tol, amp_tol=args.amp_tol, accept=accept)
     print(format_selection(sel))
+    spectrum_report = None
+    if getattr(args, "spectrum", False) or accept is not None:
+        from ..spectrum import analyze_spectrum, format_spectrum
+
+        spectrum_report = analyze_spectrum(engine, sel.selection_map, sel.fmax_hz, band=args.band,
+                                           roots=exact.get("roots"))
+        if getattr(args, "spectrum", False):
+            print()
+            print(format_spectrum(spectrum_report))
     if args.json:
         sel.to_json(args.json)
+        if spectrum_report is not None:
+            import json
+            from pathlib import Path
+
+            d = json.loads(Path(args.json).read_text())
+            d["spectrum"] = spectrum_report.to_dict()
+            Path(args.json).write_text(json.dumps(d, indent=2) + "\n")
     if args.plots or args.report:
         from ..document import write_report
         from ..plots import spectrum_for, write_plots
 
         notes: list[str] = []
-        spectrum = spectrum_for(engine, sel, notes)
+        spectrum = spectrum_for(engine, sel, notes, spectrum_report)
         if args.plots:
             write_plots(engine, sel, args.plots, spectrum=spectrum, notes=notes,
                         compute_spectrum=False,
