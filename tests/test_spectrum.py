@@ -158,3 +158,22 @@ def test_staged_combustion_high_order_matches_every_mode(staged):
     assert np.all(rep.nearest[rs.in_band] >= 0)
     assert modes_match(rep, 0.05, 0.5)
     assert rep.stable_approximated == rep.stable_exact
+
+
+def test_cli_spectrum_tables_and_json(tmp_path, capsys):
+    from selector.cli import main
+    path = ROOT / "engines" / "gas_generator.yaml"
+    if not path.exists():
+        pytest.skip("engines/gas_generator.yaml does not exist")
+    out = tmp_path / "sel.json"
+    main([str(path), "--fmax", "50", "--spectrum", "--no-progress", "--json", str(out)])
+    text = capsys.readouterr().out
+    assert "Exact roots" in text and "Approximated eigenvalues" in text and "Verdicts" in text
+    sp = json.loads(out.read_text())["spectrum"]
+    assert set(sp) == {"exact", "certified_count", "count_matches", "approximated",
+                       "stable_exact", "stable_approximated", "neutral"}
+    # the exact roots written are roots of det M of the file's model
+    e = load_engine(path)
+    z = np.array([r["re"] + 1j * r["im"] for r in sp["exact"]])
+    assert z.size and np.all(backward_error(e, z) < 1e-12)
+    assert main([str(path), "--fmax", "50", "--modes-tol", "0.05"]) == 2
