@@ -230,3 +230,15 @@ def test_bad_band_is_an_input_error():
         exact_roots(scalar(0.0, -1.0, 1.0), fmax=0.0)
     with pytest.raises(InputError):
         exact_roots(scalar(0.0, -1.0, 1.0), fmax=5.0, band=-1)
+
+
+@pytest.mark.parametrize("a, b, tau", [(0.0, -1.0, 1.0), (-1.0, -3.0, 0.7)])
+def test_subdivision_search_recovers_roots_a_coarse_collocation_misses(a, b, tau):
+    # degree 2 (doubled once to 4) gives 5 eigenvalues, at most 3 with Im >= 0, for 5-7 roots:
+    # the count disagrees, and the subdivided box search has to find the rest
+    rs = exact_roots(scalar(a, b, tau), fmax=6.0, nodes=2)
+    expected = lambert_roots(a, b, tau, rs.box)
+    assert len(expected) > 3
+    assert rs.count_matches and len(rs.roots) == len(expected)
+    for z in expected:
+        assert np.min(np.abs(rs.roots - z)) < 1e-9 * max(1, abs(z))
