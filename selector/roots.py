@@ -694,7 +694,7 @@ class RootSet:
         return int(np.sum(self.multiplicities * np.where(self.roots.imag > 0, 2, 1)))
 
 
-def _inside(z, box, strict=False):
+def _inside(z, box):
     x0, x1, y0, y1 = box
     return (z.real >= x0) & (z.real <= x1) & (z.imag >= y0) & (z.imag <= y1)
 
