@@ -37,7 +37,19 @@ def _usage() -> str:
     return "\n".join(lines)
 
 
+def _single_threaded_blas() -> None:
+    """Use one BLAS thread unless the user chose otherwise.
+
+    The hot paths solve many small (N <= ~100) systems in batches; BLAS threads only add
+    contention there (25x slower batched solves seen on a loaded 2-core machine).  Must run
+    before numpy is imported, which is why the CLI imports no numpy at module level.
+    """
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
 def main(argv: list[str] | None = None) -> int:
+    _single_threaded_blas()
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):
         print(_usage())
