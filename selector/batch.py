@@ -483,7 +483,7 @@ def _parallel(backend: str, scheduler: str | None):
     if scheduler:
         try:
             client, own = Client(scheduler, timeout="10s"), True
-        except (OSError, TimeoutError, ValueError) as exc:
+        except Exception as exc:           # refused, timed out, bad address: one line
             raise InputError(f"--scheduler {scheduler}: cannot connect to the Dask scheduler: "
                              f"{exc}") from None
     else:

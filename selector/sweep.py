@@ -7,6 +7,7 @@ A YAML mapping (paths relative to the sweep file)::
     name: throttle and delay tolerances       # optional, for the report
     engine: ../staged_combustion.yaml         # the base engine (.yaml, or .npz/.mat)
     combine: product                          # product (default) | zip | random
+    together: [[pKb, p22b]]                   # product only: these lists advance together
     include_base: true                        # also run the unchanged base engine (default false)
     samples: 20                               # random only: number of variants
     seed: 1                                   # random only: generator seed (default 0)
@@ -23,7 +24,9 @@ A YAML mapping (paths relative to the sweep file)::
 
 ``product``
     Full factorial: every combination of every list (the number of variants is the product of
-    the lengths).
+    the lengths).  Names in one ``together`` group are one axis of the product: their lists
+    (of one length) advance together -- a throttle line of several steady-state pressures; the
+    variant name shows the group's first member.
 ``zip``
     The i-th values of all lists form variant i (all lists must have one length).
 ``random``
@@ -61,8 +64,8 @@ from .model import Engine, load_engine
 __all__ = ["Variant", "Sweep", "read_sweep", "variants_from_files", "engine_state",
            "engine_from_state", "SETTINGS_KEYS", "MAX_VARIANTS"]
 
-TOP_KEYS = ("name", "engine", "combine", "include_base", "samples", "seed", "settings",
-            "parameters", "delays")
+TOP_KEYS = ("name", "engine", "combine", "together", "include_base", "samples", "seed",
+            "settings", "parameters", "delays")
 SETTINGS_KEYS = ("fmax", "tolerance", "metric", "floor", "reference", "max_order", "families",
                  "per_link", "budget")
 COMBINE = ("product", "zip", "random")
@@ -286,6 +289,41 @@ def _base_parameters(text: str, file: str) -> dict[str, float]:
                 if isinstance(v, (int, float)) and not isinstance(v, bool)}
 
 
+def _groups(r: _Reader, together, axes: list[_Axis], combine: str) -> list[list[int]]:
+    """Axis indices grouped by ``together`` (each other axis alone), in file order."""
+    if together is None:
+        return [[i] for i in range(len(axes))]
+    if combine != "product":
+        r.error("together", "only with 'combine: product' (zip advances everything together)",
+                together)
+    if not isinstance(together, list) or not all(isinstance(g, list) and g for g in together):
+        r.error("together", "must be a list of lists of names, e.g. [[pKb, p22b]]", together)
+    index = {a.name: i for i, a in enumerate(axes)}
+    group_of: dict[int, int] = {}
+    for k, g in enumerate(together):
+        for name in g:
+            if name not in index:
+                r.error("together", f"'{name}' is not varied under parameters: or delays:", g)
+            if index[name] in group_of:
+                r.error("together", f"'{name}' is in two groups", together)
+            group_of[index[name]] = k
+        lens = {n: len(axes[index[n]].values) for n in g}
+        if len(set(lens.values())) > 1:
+            r.error("together", "a group needs lists of one length, got "
+                    + ", ".join(f"{n}: {v}" for n, v in lens.items()), g)
+    out: list[list[int]] = []
+    seen: dict[int, list[int]] = {}
+    for i in range(len(axes)):
+        if i in group_of:
+            if group_of[i] not in seen:
+                seen[group_of[i]] = []
+                out.append(seen[group_of[i]])
+            seen[group_of[i]].append(i)
+        else:
+            out.append([i])
+    return out
+
+
 def read_sweep(path: str | Path) -> Sweep:
     """Parse a sweep file (format: module docstring) into its variants.
 
@@ -397,14 +435,16 @@ def read_sweep(path: str | Path) -> Sweep:
 
     # rows of (axis index -> value index / value)
     rows: list[tuple[dict, str]] = []         # (values by axis, name)
+    groups = _groups(r, doc.get("together"), axes, combine)
     if axes and combine == "product":
-        n = math.prod(len(a.values) for a in axes)
+        n = math.prod(len(axes[g[0]].values) for g in groups)
         if n > MAX_VARIANTS:
             r.error("parameters", f"the full factorial has {n} variants, more than "
                                   f"{MAX_VARIANTS}; use 'combine: zip' or 'random'")
-        for pick in itertools.product(*(range(len(a.values)) for a in axes)):
-            rows.append(({i: a.values[j] for i, (a, j) in enumerate(zip(axes, pick))},
-                         ",".join(a.labels[j] for a, j in zip(axes, pick))))
+        for pick in itertools.product(*(range(len(axes[g[0]].values)) for g in groups)):
+            vals = {i: axes[i].values[j] for g, j in zip(groups, pick) for i in g}
+            rows.append((dict(sorted(vals.items())),
+                         ",".join(axes[g[0]].labels[j] for g, j in zip(groups, pick))))
     elif axes and combine == "zip":
         lens = {a.name: len(a.values) for a in axes}
         if len(set(lens.values())) > 1:

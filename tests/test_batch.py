@@ -362,7 +362,7 @@ def test_cli_refuses_single_engine_options_and_mixed_inputs(tmp_path, capsys):
     (tmp_path / "sw.yaml").write_text("engine: lag.yaml\ndelays: {tau: [0.001]}\n")
     assert main([e, "--sweep", str(tmp_path / "sw.yaml"), "--no-progress"]) == 2
     assert main(["--sweep", str(tmp_path / "sw.yaml"), "--backend", "dask",
-                 "--scheduler", "tcp://127.0.0.1:1", "--no-progress"]) == 2
+                 "--scheduler", "bogus://nowhere", "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "--lock works on one engine" in err and "not both" in err and "Dask scheduler" in err
 
