@@ -22,7 +22,8 @@ the scaled variable ``w = z / x_max`` (the band becomes ``w in [0, 1]``, which k
 monomial basis well conditioned up to order ~10), with columns equilibrated at the start.
 
 1. *Starts*: the Padé and (where it exists, ``m = 0`` or ``m = n``) Paynter approximant of the
-   same order (paper eqs. 15-17).
+   same order (paper eqs. 15-17), and the fit one order lower times a fast section
+   (:func:`_raised_start`), so that raising the order never makes the fit worse.
 2. *Weighted equation error* (Sanathanan & Koerner 1963, the Lawson-type reweighting of the
    linearized problem by the previous denominator): for ``m < n``
    ``min max |B(jx) - exp(-jx) A(jx)| / |A_prev(jx)|``; for the all-pass form
@@ -433,10 +434,13 @@ class _Fitter:
     def run(self):
         starts = _starts(self.m, self.n)
         self.min_damping = min([MIN_DAMPING] + [0.5 * _damping(den) for _, _, den in starts])
+        raised = _raised_start(self.m, self.n, self.band)
+        if raised and not _hurwitz(raised[2] * self.scale_a, self.min_damping):
+            raised = None       # the lower fit's degree dropped or its poles are marginal
         # candidates: (name of start, theta); D from the first start's Jacobian columns
         cands = []
         D = None
-        for name, num, den in starts:
+        for name, num, den in starts + ([raised] if raised else []):
             theta = self.pack(num, den)
             if D is None:
                 e, A, F = self.residual(theta)
@@ -497,6 +501,23 @@ class BandFit:
         return band_errors(self.num, self.den, self.band)
 
 
+def _raised_start(m, n, band):
+    """Start from the fit one order lower on the same band times a fast section.
+
+    ``B(m, n-1) / (1 + c z)`` (low-pass) or ``B(n-1, n-1) (1 - c z)/(1 + c z)`` (all-pass),
+    with the pole ``-1/c`` far above the band so the added error is about the lower fit's:
+    order ``n`` then never does markedly worse than order ``n - 1``, also where the Padé start
+    is unstable (``P0,n``, n >= 5) and the Paynter one is poor.
+    """
+    if n < 2:
+        return None
+    low = fit_band(min(m, n - 1), n - 1, band)
+    c = 0.01 * min(max(low.error, 1e-6), 1.0) / (band * (2 if m == n else 1))
+    den = _P.polymul(low.den, [1.0, c])
+    num = _P.polymul(low.num, [1.0, -c]) if m == n else np.array(low.num)
+    return (f"{low.name}*fast", num, den)
+
+
 def _fit(m, n, band) -> BandFit:
     fitter = _Fitter(m, n, band)
     starts, cands, its = fitter.run()
@@ -506,6 +527,8 @@ def _fit(m, n, band) -> BandFit:
     scored = []
     for name, theta in cands:
         num, den = fitter.to_z(theta)
+        if not _hurwitz(den):
+            continue
         scored.append((_objective(num, den, band, allpass, x), name, num, den))
     # the starts with their exact coefficients (no round trip through the scaled basis)
     start_scores = [(_objective(num, den, band, allpass, x), name, num.copy(), den.copy())
