@@ -243,3 +243,16 @@ def test_disk_cache_returns_the_same_fit(tmp_path, monkeypatch):
     np.testing.assert_array_equal(first.num, second.num)
     _, p_abs = pade_errors(1, 2, 2.5)
     assert second.error < p_abs
+
+
+def test_lowpass_error_does_not_grow_with_order_where_taylor_start_is_unstable():
+    # P0,n = T0,n has right-half-plane poles for n >= 5 (DOMAIN.md §2), so it cannot start
+    # the fit; the stable B0,n must still improve with n and beat the (unstable) Padé error.
+    errs = [fit_band(0, n, 1.0).error for n in range(1, 7)]
+    assert all(b <= a * (1 + 1e-9) for a, b in zip(errs, errs[1:]))
+    for n in (5, 6):
+        pnum, pden = control.pade(1.0, n, 0)
+        assert np.max(np.roots(pden).real) > 0          # the peer's P0,n is unstable
+        _, p_abs = desc_errors(pnum, pden, 1.0)
+        _, b_abs = b_errors(0, n, 1.0)
+        assert b_abs < p_abs
