@@ -18,9 +18,10 @@ each variant's added states otherwise.  Combinations are enumerated level by lev
 cost exactly like the single-engine search (:class:`selector.search._Levels`); a combination's
 error is the max over variants of its error there, every variant scored by its own evaluator;
 the first level with a combination within tolerance everywhere is the answer (ties: the smaller
-max error).  Levels below ``max_v L_v`` -- ``L_v`` the cost of variant ``v``'s own optimum -- are
-skipped: any cheaper combination costs less than ``L_v`` in ``v`` too, and stage 1 proved that
-none of those meets the tolerance in ``v``.  Screening on witness frequencies stops at the first
+max error).  Levels below ``max_v L_v`` -- ``L_v`` the cost of variant ``v``'s own optimum (or one past the
+last level its search checked, when it stopped at the budget) -- are skipped: any cheaper
+combination costs less than ``L_v`` in ``v`` too, and stage 1 proved that none of those meets
+the tolerance in ``v``.  Screening on witness frequencies stops at the first
 variant where a combination fails (a partial maximum is a lower bound), variants ordered most
 demanding first.
 
@@ -373,8 +374,11 @@ def robust_search(problems: Sequence, names: Sequence[str], own: Sequence[Select
         key = lambda v: (own[v].feasible, -own[v].added_states if own[v].feasible else 0,
                          -own[v].max_error)
         order.sort(key=key)
-        feas = [s.added_states for s in own if s.feasible]
-        start = max(feas) if feas else 0
+        # a variant's own search proved every cheaper level infeasible there: its optimum, or
+        # one past the last level it checked when it stopped at the budget
+        bounds = [s.added_states if s.feasible else s.searched_up_to + 1 for s in own
+                  if s.feasible or s.searched_up_to is not None]
+        start = max(bounds, default=0)
     W = _Worst([problems[v].evaluator for v in order], [cols[v] for v in order],
                [tol / problems[v].tolerance for v in order], tol)
     lv = _Levels(costs)
