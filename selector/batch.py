@@ -202,6 +202,8 @@ class _Worst:
         self.evs, self.cols, self.scale, self.tol = list(evaluators), list(cols), list(scale), tol
         self.nch = [len(ev.channels) for ev in self.evs]
         self.off = np.concatenate([[0], np.cumsum(self.nch)])
+        # rows each variant screened out recently: the best killers go first
+        self.kills = np.arange(len(self.evs), 0, -1, dtype=float) * 1e-9
 
     def max_errors(self, rows, idx=slice(None)):
         rows = np.atleast_2d(rows)
@@ -210,7 +212,8 @@ class _Worst:
         arg = np.zeros((nc, self.off[-1]), int)
         subset = not isinstance(idx, slice)
         alive = np.ones(nc, bool)
-        for v, ev in enumerate(self.evs):
+        for v in (np.argsort(-self.kills, kind="stable") if subset else range(len(self.evs))):
+            ev = self.evs[v]
             sel = np.flatnonzero(alive)
             if not len(sel):
                 break
@@ -219,7 +222,10 @@ class _Worst:
             per[sel, self.off[v]:self.off[v + 1]] = p * self.scale[v]
             arg[sel, self.off[v]:self.off[v + 1]] = a
             if subset:                 # a partial max is already a lower bound: stop there
-                alive[sel] = m * self.scale[v] <= self.tol
+                ok = m * self.scale[v] <= self.tol
+                self.kills *= 0.99
+                self.kills[v] += np.count_nonzero(~ok)
+                alive[sel] = ok
         return per.max(axis=1), per, arg
 
     def refine(self, row):
