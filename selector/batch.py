@@ -293,7 +293,8 @@ class RobustSelection:
     evaluated : int
         Combinations scored; levels below ``searched_from`` were skipped on proof.
     searched_up_to : int or None
-        Every combination up to this cost was checked (None: all levels).
+        Every combination up to this cost fails on some variant (scored here, or proved by the
+        variants' own searches); None: every level was decided.
     """
 
     choices: tuple[RobustChoice, ...]
@@ -395,19 +396,23 @@ def robust_search(problems: Sequence, names: Sequence[str], own: Sequence[Select
         from tqdm import tqdm
         bar = tqdm(desc="robust combinations", unit="comb", delay=2.0, file=sys.stderr,
                    leave=False)
-    evaluated, winner, best_found, searched_up_to = 0, None, None, None
+    def own_best(v):
+        """Variant v's own (best found) set on the union slots ('none' elsewhere), scored."""
+        row = np.full(len(labels), cand.index("none") if "none" in cand else 0, int)
+        for c, ch in zip(cols[v], own[v].choices):
+            row[c] = cand.index(ch.approximant)
+        per, at = W.refine(row)
+        return (float(per.max()), row, per, at)
+
+    # every combination up to this cost fails somewhere (stage 1 proved the levels below start)
+    evaluated, winner, best_found, searched_up_to = 0, None, None, start - 1
     try:
         if impossible:
             bad = [n for n, s in zip(names, own) if not s.feasible and s.searched_up_to is None]
             warnings.append(f"variant(s) {', '.join(bad)} have no feasible set at all: no robust "
                             "set exists; shown: the worst variant's best set")
-            v = names.index(bad[0])
-            row = np.zeros(len(labels), int)
-            for c, ch in zip(cols[v], own[v].choices):
-                row[c] = cand.index(ch.approximant)
-            per, at = W.refine(row)
-            best_found = (float(per.max()), row, per, at)
-            searched_up_to = -1
+            best_found = own_best(names.index(bad[0]))
+            searched_up_to = None
         else:
             screen = _Screen(max(len(P.f_hz) for P in problems))
             for level in lv.levels:
@@ -415,7 +420,9 @@ def robust_search(problems: Sequence, names: Sequence[str], own: Sequence[Select
                     continue
                 if evaluated + lv.size(level) > budget:
                     warnings.append(f"robust search stopped at the budget of {budget} "
-                                    f"combinations: levels up to {searched_up_to} were checked")
+                                    "combinations: every combination with at most "
+                                    f"{searched_up_to} added states fails on some variant, "
+                                    "larger ones were not checked")
                     break
                 feasible, best, n = _score_level(W, lv.blocks(level), tol, screen, bar)
                 evaluated += n
@@ -436,8 +443,11 @@ def robust_search(problems: Sequence, names: Sequence[str], own: Sequence[Select
         if bar is not None:
             bar.close()
     if winner is None and best_found is None:
-        raise InputError("robust search: the budget does not cover a single level; raise "
-                         "--budget")
+        if own is None:
+            raise InputError("robust search: the budget does not cover a single level; raise "
+                             "--budget")
+        warnings.append("shown: the own best set of the variant with the largest error")
+        best_found = own_best(max(range(len(own)), key=lambda v: own[v].max_error))
     row, per, at = winner if winner is not None else best_found[1:]
     row = np.asarray(row, int)
     choices = tuple(RobustChoice(lab, cand[i], int(orders[i]), int(k), int(orders[i] * k))

@@ -379,3 +379,14 @@ def test_engine_files_matched_by_delay_name(tmp_path):
     assert gaps["s"].added_states == order_of(res.robust.names["ta"]) + order_of(
         res.robust.names["tb"])
     assert res.robust.feasible
+
+
+@pytest.mark.parametrize("budget, proven", [(1, 0), (3, 2)])
+def test_budget_stops_are_reported_not_silent(lag_sweep, budget, proven):
+    """Level sizes with 'none' + P(m, n): 1, 2, 3, 4 ... combinations at 0, 1, 2, 3 states."""
+    sw = read_sweep(lag_sweep)
+    res = run_batch(sw.variants, Settings(budget=budget).merged(sw.settings), jobs=1)
+    r = res.robust
+    assert not r.feasible and r.searched_up_to == proven
+    assert any("budget" in w for w in r.warnings)
+    assert r.max_error > TOL and r.choices[0].approximant in pade_factors(0.001)
