@@ -34,7 +34,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, NumericalError
 from .evaluate import LowRankEvaluator, Slot, band_grid, parse_reference, reference_name, slots_of
 from .model import Engine, Link
 from .selection import ChannelError, Choice, Comparison, GasPathRule, ParetoPoint, Selection
@@ -47,6 +47,67 @@ _CHUNK = 4096
 
 #: Witness frequencies kept for screening.
 _N_WITNESS = 12
+
+#: Fractions of a delay's band ``x_max = 2 pi fmax tau`` its ``Bm,n`` candidates are fitted on
+#: (``--families +B``).  Narrower bands are offered because the engine's sensitivity to a delay
+#: concentrates below its resonances; the search scores every fit on the ENGINE metric, so
+#: offering more fits can only lower (never raise) the minimal state count.
+B_FRACTIONS = (1.0,)
+
+
+# --- candidate families ------------------------------------------------------------------------
+def split_families(families) -> tuple[tuple[str, ...] | None, bool]:
+    """``(closed-form families, band-optimal wanted)`` of a ``--families`` value.
+
+    ``B`` (or ``+B``) asks for band-optimal candidates ``Bm,n`` fitted per delay.  The other
+    names are closed-form families (:data:`selector.approximants.families`).  Without any:
+    ``+B`` keeps the default closed-form families (all), bare ``B`` keeps only ``none``.
+    Examples: ``"+B"`` = all + B, ``"B"`` = none + B, ``"P,+B"`` = ``"P B"`` = P + B.
+    A string may separate names by blanks, commas or semicolons (``R(T0,1)`` stays whole).
+    """
+    if families is None:
+        return None, False
+    import re
+
+    if isinstance(families, str):
+        families = re.split(r"[\s;]+|,(?![^()]*\))", families)
+    toks = [str(f).strip() for f in families if str(f).strip()]
+    band = [t for t in toks if t.lstrip("+").upper() == "B"]
+    rest = tuple(t.lstrip("+") for t in toks if t not in band)
+    if not band:
+        return (rest or None), False
+    if not rest:
+        return (None if any(t.startswith("+") for t in band) else ("none",)), True
+    return rest, True
+
+
+def band_candidates(x_max: float, max_order: int, fractions=(1.0,), exclude=()) -> tuple:
+    """Band-optimal candidates ``Bm,n@(f x_max)`` of one delay, ``m in {0, n-1, n}``.
+
+    ``n = 1..min(max_order, band_optimal.MAX_ORDER)`` and ``f`` in ``fractions``: the low-pass
+    ``B0,n`` (the shape of ``T0,n``/``Pi0,n``), ``Bn-1,n`` (Padé's best low-pass numerator) and
+    the all-pass ``Bn,n``.  Every fit is Hurwitz (checked by the fit; a fit that fails is left
+    out) and cached (:func:`selector.band_optimal.fit_band`), so a search never refits.  Fits
+    equal to an ``exclude`` function (same :attr:`Approximant.key`) or to an earlier fit are
+    dropped.  Ordered by order, then by fraction.
+    """
+    from .band_optimal import MAX_ORDER, band_optimal, round_band
+
+    seen = set(exclude)
+    out = []
+    for n in range(1, min(int(max_order), MAX_ORDER) + 1):
+        for f in fractions:
+            band = round_band(float(f) * float(x_max))
+            for m in sorted({0, n - 1, n}):
+                try:
+                    a = band_optimal(m, n, band)
+                except NumericalError:      # not Hurwitz: never offered
+                    continue
+                if a.rhp_poles or a.key in seen:
+                    continue
+                seen.add(a.key)
+                out.append(a)
+    return tuple(out)
 
 
 # --- the problem -------------------------------------------------------------------------------
@@ -66,7 +127,8 @@ class Problem:
         Highest candidate order (states per link).
     families : str or sequence of str, optional
         Candidate families (:func:`selector.approximants.candidates`); ``none`` is always a
-        candidate (dropping a delay).
+        candidate (dropping a delay).  ``B`` / ``+B`` add band-optimal candidates fitted per
+        slot on its delay's band (:func:`split_families`, :func:`band_candidates`).
     per_link : bool
         One choice per link instead of per delay.
     f_hz : array_like, optional
@@ -95,19 +157,34 @@ class Problem:
         self.reference = reference_name(d.get("reference", "exact") if reference is None else reference)
         self.max_order = int(d.get("max_order", 6) if max_order is None else max_order)
         fam = d.get("families") if families is None else families
-        self.families = None if fam is None else (tuple(fam.replace(",", " ").split())
-                                                  if isinstance(fam, str) else tuple(fam))
+        base, band = split_families(fam)
+        self.families = None if fam is None else (base or ()) + (("+B",) if band else ())
         self.per_link = bool(per_link)
         self.engine = engine
         self.slots: tuple[Slot, ...] = slots_of(engine, per_link)
-        cands = list(candidates(self.max_order, self.families))
+        cands = list(candidates(self.max_order, base))
         if not any(a.name == "none" for a in cands):
             cands.insert(0, approximant("none"))
+        #: closed-form candidates, the same for every slot (first in each slot's list)
         self.candidates = tuple(cands)
-        self.costs = tuple(np.array([a.order * len(s.links) for a in cands], int) for s in self.slots)
+        #: ``B`` band fractions in use (empty without ``+B``)
+        self.band_fractions = tuple(B_FRACTIONS) if band else ()
+        t0 = time.perf_counter()
+        keys = {a.key for a in cands}
+        fitted: dict[float, tuple] = {}       # per delay value: slots of one delay share fits
+        for s in self.slots:
+            if band and s.tau not in fitted:
+                fitted[s.tau] = band_candidates(2 * np.pi * self.fmax * s.tau, self.max_order,
+                                                self.band_fractions, keys)
+        #: seconds spent fitting ``B`` candidates (0 when cached or not asked for)
+        self.fit_seconds = time.perf_counter() - t0
+        #: per slot: the common candidates, then the slot's band-optimal ones
+        self.slot_candidates = tuple(self.candidates + fitted.get(s.tau, ()) for s in self.slots)
+        self.costs = tuple(np.array([a.order * len(s.links) for a in c], int)
+                           for s, c in zip(self.slots, self.slot_candidates))
         self.f_hz = band_grid(self.fmax) if f_hz is None else np.asarray(f_hz, float)
         self.evaluator = LowRankEvaluator(engine, self.f_hz, self.slots,
-                                          [self.candidates] * len(self.slots),
+                                          self.slot_candidates,
                                           reference=parse_reference(self.reference),
                                           metric=self.metric, floor=self.floor, channels=channels,
                                           solve=solve)
@@ -117,15 +194,19 @@ class Problem:
     def cost(self, row) -> int:
         return int(sum(c[i] for c, i in zip(self.costs, row)))
 
+    def picked(self, row) -> list:
+        """The approximant objects of a row, one per slot."""
+        return [c[i] for c, i in zip(self.slot_candidates, row)]
+
     def names(self, row) -> dict[str, str]:
-        return {s.label: self.candidates[i].name for s, i in zip(self.slots, row)}
+        return {s.label: a.name for s, a in zip(self.slots, self.picked(row))}
 
     def selection_map(self, row) -> dict:
-        return {s.key: self.candidates[i].name for s, i in zip(self.slots, row)}
+        return {s.key: a.name for s, a in zip(self.slots, self.picked(row))}
 
     def choices(self, row) -> tuple[Choice, ...]:
-        return tuple(Choice(s.label, s.key, self.candidates[i].name, self.candidates[i].order,
-                            len(s.links), s.tau) for s, i in zip(self.slots, row))
+        return tuple(Choice(s.label, s.key, a.name, a.order, len(s.links), s.tau)
+                     for s, a in zip(self.slots, self.picked(row)))
 
     # -- scoring any selection map --
     def score(self, selection: Mapping):
@@ -449,7 +530,12 @@ def search(engine: Engine, fmax: float | None = None, *, tolerance: float | None
 
     chosen = winner if winner is not None else best_found[1:]
     row, per, at = chosen
-    for a in set(P.candidates[i] for i in row):
+    if P.fit_seconds > 1.0:
+        n_b = sum(len(c) - len(P.candidates) for c in P.slot_candidates)
+        warnings.append(f"fitting the band-optimal candidates ({n_b} over {len(P.slots)} slots) "
+                        f"took {P.fit_seconds:.1f} s (cached in this process; set "
+                        "SELECTOR_CACHE_DIR to keep the fits on disk)")
+    for a in set(P.picked(row)):
         if a.rhp_poles:
             warnings.append(f"{a.name} has {a.rhp_poles} right-half-plane pole(s): the "
                             "approximated system cannot be integrated in time as is")
@@ -473,20 +559,26 @@ def gas_path_rules(engine: Engine, fmax: float) -> tuple[GasPathRule, ...]:
 
 
 def preliminary_map(engine: Engine, fmax: float, phase_tol: float = 15.0, amp_tol: float = 0.05,
-                    max_order: int = 6, families=None) -> dict[str, str]:
+                    max_order: int = 6, families=None, fractions=B_FRACTIONS) -> dict[str, str]:
     """Per-delay phase-chart choice (paper §4 step 1): the lowest-order approximant whose
     amplitude and phase errors on ``[0, 2π fmax τ]`` are within tolerance
-    (:func:`selector.approximants.accuracy.preliminary_choice`).
+    (:func:`selector.approximants.accuracy.preliminary_choice`).  With ``B`` in ``families``
+    the delay's band-optimal candidates (:func:`band_candidates`, bands ``fractions``) compete.
 
     Raises InputError naming the delay when no candidate up to ``max_order`` is accurate enough.
     """
+    from .approximants import candidates
     from .approximants.accuracy import preliminary_choice
 
+    base, band = split_families(families)
+    common = candidates(max_order, base)
     out = {}
     for name, tau in engine.delays.items():
         if engine.links_of(name):
+            extra = band_candidates(2 * np.pi * fmax * tau, max_order, fractions,
+                                    {a.key for a in common}) if band else ()
             pc = preliminary_choice(tau, fmax, amp_tol, phase_tol, max_order=max_order,
-                                    families=families)
+                                    candidates=list(common) + list(extra))
             if pc.best is None:
                 raise InputError(f"delay '{name}' (tau = {tau:g} s): no approximant up to order "
                                  f"{max_order} is within {phase_tol:g} deg and {amp_tol:g}")
@@ -502,7 +594,7 @@ def _comparisons(P: Problem, phase_tol: float, amp_tol: float, warnings: list) -
     try:
         fixed.append((f"preliminary ({phase_tol:g} deg, {amp_tol:g})",
                       preliminary_map(P.engine, P.fmax, phase_tol, amp_tol, P.max_order,
-                                      P.families)))
+                                      P.families, P.band_fractions or B_FRACTIONS)))
     except InputError as exc:     # a delay with no approximant within tolerance
         warnings.append(f"no preliminary choice: {exc}")
     out = []

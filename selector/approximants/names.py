@@ -102,8 +102,13 @@ def parse(name: str) -> tuple[str, tuple, str]:
             try:
                 band = float(band)
             except ValueError:
-                raise _bad(name, "band after '@' must be a number (omega*tau)") from None
-        return "B", (m, n, band), f"B{m},{n}" + ("" if band is None else f"@{band:g}")
+                band = float("nan")
+            if not (band > 0 and band < float("inf")):
+                raise _bad(name, "band after '@' must be a positive number (omega*tau)max")
+            # the spelling of the fitted object's name (band rounded as it is fitted)
+            from ..band_optimal import band_label
+            return "B", (m, n, band), f"B{m},{n}@{band_label(band)}"
+        return "B", (m, n, None), f"B{m},{n}"
     raise _bad(name, "not recognised")
 
 
