@@ -8,8 +8,9 @@ Every check is independent of the numbers written in the files' comments:
   ../shared/DOMAIN.md section 4), cross-checked against :func:`selector.roots.exact_roots`;
 * the turbopump-GG mode is followed by Newton continuation from the delay-free eigenvalue
   (generalized eigenvalues of ``(-(B + C S), D)``) as every delay grows from 0 to its value;
-* gains from :func:`selector.frequency.gain` (exact ``M(jw)^-1 E``) and
-  :func:`selector.frequency.gains_dropped`;
+* gains from :func:`selector.frequency.gain` (exact ``M(jw)^-1 E``, or with a selection map)
+  and :func:`selector.frequency.gains_dropped`: the delays' effect, the absence of gain notches,
+  and approximation errors scored directly, not through the selector's evaluator;
 * the 10 % rule ``tau + tau' < 0.1/fmax`` from the files' ``gas_paths``.
 """
 
@@ -172,29 +173,70 @@ def test_staged_ten_percent_rule_fails_for_gas_generator(staged):
 
 
 def test_staged_turbopump_mode_shifted_by_delays(staged):
-    """A 5-20 Hz mode moves markedly in frequency and loses most of its damping (paper: 8 -> 14 Hz,
-    decrement 5 -> 0.9), while the oxidizer feed mode barely moves (paper: feed modes unaffected)."""
+    """A 5-20 Hz mode moves markedly up in frequency and loses most of its damping (paper: 8 -> 14
+    Hz, decrement 5 -> 0.9), while the inlet (feed) modes barely move (paper: feed modes
+    unaffected).  Every delay-free oscillatory mode of the band is followed by Newton continuation."""
     exact = exact_roots(staged, 50.0).roots
     shifts = []
-    for s0 in delay_free_modes(staged, 5.0, 20.0):
+    for s0 in delay_free_modes(staged, 1.0, 50.0):
         s1 = continue_root(staged, s0)
         # the continued root is one of the exact roots found independently
         assert np.min(np.abs(exact - s1)) < 1e-6 * abs(s1)
         shifts.append((s0, s1))
-    df = [abs(s1.imag - s0.imag) / (2 * np.pi) for s0, s1 in shifts]
-    s0, s1 = shifts[int(np.argmax(df))]
+    rel = [abs(s1.imag - s0.imag) / s0.imag for s0, s1 in shifts]
+    k = int(np.argmax(rel))
+    s0, s1 = shifts[k]
     f0, f1 = s0.imag / (2 * np.pi), s1.imag / (2 * np.pi)
     assert 5 <= f0 <= 20 and 5 <= f1 <= 20
-    assert f1 - f0 > 1.5                               # delays raise the frequency
-    assert decrement(s0) > 2.5 * decrement(s1) > 0     # and remove most of the damping
-    assert min(df) < 0.2                               # another (feed) mode is insensitive
+    assert f1 > 1.4 * f0                               # delays raise the frequency by > 40 %
+    assert decrement(s0) > 3 * decrement(s1) > 0       # and remove most of the damping
+    assert decrement(s1) < 2                           # lightly damped with the delays
+    others = [r for i, r in enumerate(rel) if i != k]
+    assert others and max(others) < 0.02               # the feed modes are insensitive
 
 
 def test_staged_delays_change_gain_in_band(staged):
+    """Dropping every delay changes |W| by tens of percent around the turbopump-GG resonance."""
     f = np.linspace(5.0, 20.0, 301)
-    exact = np.abs(gain(staged, "W_D", f))
-    dropped = np.abs(gains_dropped(staged, f)["W_D"])
-    assert np.max(np.abs(dropped - exact) / exact) > 0.2
+    dropped = gains_dropped(staged, f)
+    for name in ("W_D", "W_DG"):
+        exact = np.abs(gain(staged, name, f))
+        assert np.max(np.abs(np.abs(dropped[name]) - exact) / exact) > 0.3
+
+
+def test_staged_gains_have_no_deep_notches(staged):
+    """min |W| >= 10 % of max |W| on (0, fmax]: the pointwise relative modulus error is meaningful
+    (a near-zero |W_e| would make any approximation look arbitrarily bad there)."""
+    f = np.linspace(0.01, staged.defaults["fmax"], 5000)
+    for name in staged.channels:
+        m = np.abs(gain(staged, name, f))
+        assert m.min() > 0.1 * m.max()
+
+
+def _max_modulus_error(engine: Engine, selection: dict, f: np.ndarray) -> float:
+    """max over channels and f of | |W_a| - |W_e| | / |W_e|, from M(jw)^-1 E directly."""
+    return max(float(np.max(np.abs(np.abs(gain(engine, ch, f, selection)) - np.abs(w)) / np.abs(w)))
+               for ch, w in ((ch, gain(engine, ch, f)) for ch in engine.channels))
+
+
+def test_staged_first_order_everywhere_is_not_enough(staged):
+    """P1,1 (or T0,1) for every delay errs by tens of percent (paper: 30 % and 45 %); a grid
+    maximum is a lower bound of the true one, so these assertions are safe."""
+    f = np.linspace(0.05, staged.defaults["fmax"], 2000)
+    for name in ("P1,1", "T0,1"):
+        err = _max_modulus_error(staged, {d: name for d in staged.delays}, f)
+        assert 0.2 < err < 1.5
+
+
+def test_staged_documented_selection_is_within_tolerance(staged):
+    """The 7-state set the file's header reports (the selector's answer) meets the 5 % tolerance
+    when scored directly by M(jw)^-1 E on a fine grid, independent of the selector's evaluator;
+    the same set with the remaining chamber delay dropped does not."""
+    chosen = {"tau22r": "P1,1", "tau22": "Pi3,3", "tau26": "T0,1", "taukcr": "none",
+              "taukc": "P1,1"}
+    f = np.linspace(0.05, staged.defaults["fmax"], 4000)
+    assert _max_modulus_error(staged, chosen, f) < staged.defaults["tolerance"]
+    assert _max_modulus_error(staged, {**chosen, "taukc": "none"}, f) > 0.1
 
 
 # --- open cycle ---------------------------------------------------------------------------------
