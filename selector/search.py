@@ -70,12 +70,12 @@ def split_families(families) -> tuple[tuple[str, ...] | None, bool]:
     import re
 
     if isinstance(families, str):
-        families = re.split(r"[\s;]+|,(?![^()]*\))", families)
-    toks = [str(f).strip() for f in families if str(f).strip()]
+        families = [families]
+    toks = [t for f in families for t in re.split(r"[\s;]+|,(?![^()]*\))", str(f)) if t]
     band = [t for t in toks if t.lstrip("+").upper() == "B"]
     rest = tuple(t.lstrip("+") for t in toks if t not in band)
     if not band:
-        return (rest or None), False
+        return rest, False
     if not rest:
         return (None if any(t.startswith("+") for t in band) else ("none",)), True
     return rest, True

@@ -35,7 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--max-order", type=int, help="highest candidate order per link (default 6)")
     g.add_argument("--families", type=_families,
                    help="candidate families, e.g. 'P,T0,Pi0' (none, T0, P, Tn, Pi0, Pin, R(T0,1), "
-                        "R(T0,2), R(P1,1)); 'none' is always a candidate")
+                        "R(T0,2), R(P1,1)); 'none' is always a candidate.  B: band-optimal "
+                        "Bm,n (m = 0, n-1, n) fitted per delay on its band 2*pi*fmax*tau: "
+                        "'+B' = all families + B, 'B' = none + B only, 'P,+B' = P + B")
     g.add_argument("--per-link", action="store_true",
                    help="choose per delay link instead of per delay")
     g.add_argument("--exhaustive", action="store_true",

@@ -4,6 +4,12 @@ Paper §4 step 1: for each delay ``tau`` and band ``fmax``, ``(omega tau)max = 2
 the table lists, per family and order, ``max |dA|``, ``max |dphi|`` on ``[0, (omega tau)max]``
 and the computed right-half-plane poles/zeros, and marks the lowest-order approximants within
 both tolerances.
+
+``--families B`` (only ``none`` and band-optimal) or ``+B`` (all and band-optimal) adds the
+delay's ``Bm,n@(omega tau)max`` fits (m = 0, n-1, n; :func:`selector.search.band_candidates`) to
+the candidates of the preliminary choice, and a second table per delay: for every order, the
+max errors of ``Bm,n``, Padé ``Pm,n`` and Paynter of the same order on the same band
+(:func:`selector.band_optimal.compare_band`).
 """
 
 from __future__ import annotations
@@ -31,7 +37,9 @@ def add_arguments(parser):
                         help="tolerance on max |dphi|, degrees (default 15)")
     parser.add_argument("--max-order", type=int, default=6, help="highest order n (default 6)")
     parser.add_argument("--families", nargs="+", metavar="FAMILY",
-                        help="families to list: " + " ".join(FAMILIES) + " (default all)")
+                        help="families to list: " + " ".join(FAMILIES) + " (default all); "
+                             "B: band-optimal Bm,n fitted on each delay's band, compared with "
+                             "Pade/Paynter of the same order ('B' = none + B, '+B' = all + B)")
     parser.add_argument("--allow-rhp-poles", action="store_true",
                         help="let approximants with right-half-plane poles be chosen")
     parser.add_argument("--json", metavar="FILE", help="also write the tables as JSON")
@@ -65,10 +73,11 @@ def _fmt(v: float, width: int) -> str:
 
 def render(label: str, choice) -> str:
     """The text table of one :class:`PreliminaryChoice`."""
+    w = max([10] + [len(r.name) for r in choice.rows])
     lines = [f"delay {label}: tau = {choice.tau:g} s, fmax = {choice.fmax:g} Hz, "
              f"(omega*tau)max = {choice.x_max:.4g};  tolerances max|dA| <= {choice.amp_tol:g}, "
              f"max|dphi| <= {choice.phase_tol:g} deg",
-             f"  {'family':8s} {'name':10s} {'n':>3s} {'max|dA|':>10s} {'max|dphi|':>10s} "
+             f"  {'family':8s} {'name':{w}s} {'n':>3s} {'max|dA|':>10s} {'max|dphi|':>10s} "
              f"{'RHP p/z':>8s}  mark"]
     family_best = {n for names in choice.per_family.values() for n in names[:1]}
     last = None
@@ -86,7 +95,7 @@ def render(label: str, choice) -> str:
                 mark = "<== CHOICE"
         elif r.name in choice.rejected:
             mark = f"accurate, rejected: {choice.rejected[r.name]}"
-        lines.append(f"  {r.family:8s} {r.name:10s} {r.order:3d} {_fmt(r.max_amp, 10)} "
+        lines.append(f"  {r.family:8s} {r.name:{w}s} {r.order:3d} {_fmt(r.max_amp, 10)} "
                      f"{_fmt(r.max_phase, 10)} {r.rhp_poles:>4d}/{r.rhp_zeros:<3d}  {mark}")
     if choice.best:
         fam = ", ".join(f"{f}: {v[0]}" for f, v in choice.per_family.items())
@@ -100,7 +109,53 @@ def render(label: str, choice) -> str:
     return "\n".join(lines)
 
 
+def band_table(x_max: float, max_order: int, best: str | None = None) -> list:
+    """:func:`~selector.band_optimal.compare_band` rows for orders ``1..max_order`` (capped at
+    :data:`~selector.band_optimal.MAX_ORDER`)."""
+    from ..band_optimal import MAX_ORDER, compare_band
+
+    return [r for n in range(1, min(int(max_order), MAX_ORDER) + 1)
+            for r in compare_band(n, x_max)]
+
+
+def _objective(r) -> float:
+    """What ``Bm,n`` minimizes: the phase error (deg) for ``m = n``, else ``max |F - e^{-jx}|``."""
+    return r.phase_deg if r.m == r.n else r.absolute
+
+
+def render_band(rows, x_max: float, best: str | None = None) -> str:
+    """Text table of :func:`band_table` rows: ``B`` against Padé/Paynter of the same ``m, n``.
+
+    ``B/best`` is the ratio of ``B``'s objective (phase error for all-pass ``m = n``,
+    ``max |F - e^{-jx}|`` otherwise) to the smallest one of the closed forms of the same degrees.
+    """
+    w = max([10] + [len(r.name) for r in rows])
+    lines = [f"  band-optimal against Pade/Paynter of the same order on [0, {x_max:.4g}]:",
+             f"  {'n':>3s} {'m':>3s} {'name':{w}s} {'max|dA|':>10s} {'max|dphi|':>10s} "
+             f"{'max|F-e|':>10s} {'RHP p/z':>8s} {'B/best':>8s}  mark"]
+    last = None
+    for r in rows:
+        if (r.m, r.n) != last and last is not None:
+            lines.append("")
+        last = (r.m, r.n)
+        ratio = ""
+        if r.family == "B":
+            ref = min((_objective(q) for q in rows
+                       if (q.m, q.n) == (r.m, r.n) and q.family != "B"), default=math.nan)
+            ratio = _fmt(_objective(r) / ref, 8) if ref > 0 else "-"
+        mark = "<== CHOICE" if r.name == best else ""
+        lines.append(f"  {r.n:3d} {r.m:3d} {r.name:{w}s} {_fmt(r.amplitude, 10)} "
+                     f"{_fmt(r.phase_deg, 10)} {_fmt(r.absolute, 10)} "
+                     f"{r.rhp_poles:>4d}/{r.rhp_zeros:<3d} {ratio:>8s}  {mark}".rstrip())
+    return "\n".join(lines)
+
+
 def run(args) -> int:
+    from dataclasses import asdict
+
+    from ..approximants import candidates
+    from ..search import band_candidates, split_families
+
     delays, fmax = _delays(args)
     if not delays:
         raise InputError("table: give --tau SECONDS [...] or --engine FILE")
@@ -111,18 +166,31 @@ def run(args) -> int:
     for label, tau in delays:
         if not (tau > 0 and math.isfinite(tau)):
             raise InputError(f"table: delay {label} must be a positive number of seconds, got {tau:g}")
-    choices = [(label, preliminary_choice(tau, fmax, args.amp_tol, args.phase_tol,
-                                          max_order=args.max_order, families=args.families,
-                                          allow_rhp_poles=args.allow_rhp_poles))
-               for label, tau in delays]
-    print("\n\n".join(render(label, c) for label, c in choices))
+    base, band = split_families(args.families)
+    common = list(candidates(args.max_order, base))
+    keys = {a.key for a in common}
+    choices, bands = [], []
+    for label, tau in delays:
+        x_max = 2 * math.pi * fmax * tau
+        extra = list(band_candidates(x_max, args.max_order, (1.0,), keys)) if band else []
+        c = preliminary_choice(tau, fmax, args.amp_tol, args.phase_tol,
+                               max_order=args.max_order, candidates=common + extra,
+                               allow_rhp_poles=args.allow_rhp_poles)
+        choices.append((label, c))
+        bands.append(band_table(x_max, args.max_order) if band else None)
+    print("\n\n".join(render(label, c) + ("" if rows is None else
+                                             "\n\n" + render_band(rows, c.x_max, c.best))
+                       for (label, c), rows in zip(choices, bands)))
     mismatches = paper_claim_mismatches()
     if mismatches:
         print("\nRHP audit (computed) disagrees with the paper's §3 claim for n <= 5:")
         for m in mismatches:
             print(f"  {m}")
     if args.json:
-        doc = {"delays": [dict(c.to_json(), delay=label) for label, c in choices],
+        doc = {"delays": [dict(c.to_json(), delay=label,
+                               **({} if rows is None else
+                                  {"band_comparison": [asdict(r) for r in rows]}))
+                          for (label, c), rows in zip(choices, bands)],
                "paper_claim_mismatches": [{"name": m.name, "claim": m.claim, "found": m.found}
                                           for m in mismatches]}
         try:
@@ -133,6 +201,6 @@ def run(args) -> int:
     if args.plots:
         from ..plots import write_accuracy_plots
 
-        write_accuracy_plots(args.plots, args.families, min(args.max_order, 6),
+        write_accuracy_plots(args.plots, base, min(args.max_order, 6),
                              taus=dict(delays), fmax=fmax)
     return 0
