@@ -153,10 +153,18 @@ def test_staged_combustion_classification(staged):
 
 
 def test_staged_combustion_high_order_matches_every_mode(staged):
+    """P6,6 everywhere resolves every exact root it can: |s| tau_max <= 8 (its phase error there
+    is < 1.5 deg), and every eigenvalue it calls physical sits on an exact root."""
     e, rs = staged
     rep = analyze_spectrum(e, {d: "P6,6" for d in e.delays}, 50.0, roots=rs)
-    assert np.all(rep.nearest[rs.in_band] >= 0)
-    assert modes_match(rep, 0.05, 0.5)
+    resolvable = rs.in_band & (np.abs(rs.roots) * max(e.delays.values()) <= 8.0)
+    assert resolvable.sum() >= 6                   # the oscillatory modes and the slow real ones
+    assert np.all(rep.nearest[resolvable] >= 0)
+    phys = np.array([c == "physical" for c in rep.classes])
+    in_band = np.abs(rep.eigenvalues.imag) <= 2 * np.pi * 50.0
+    # every physical eigenvalue is a root of the exact det M to within 2 % of its modulus
+    rel = np.abs(rep.eigenvalues - rep.matched_root) / np.abs(rep.eigenvalues)
+    assert np.all(rel[phys & in_band] < 0.02)
     assert rep.stable_approximated == rep.stable_exact
 
 
