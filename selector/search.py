@@ -48,37 +48,63 @@ _CHUNK = 4096
 #: Witness frequencies kept for screening.
 _N_WITNESS = 12
 
-#: Fractions of a delay's band ``x_max = 2 pi fmax tau`` its ``Bm,n`` candidates are fitted on
-#: (``--families +B``).  Narrower bands are offered because the engine's sensitivity to a delay
-#: concentrates below its resonances; the search scores every fit on the ENGINE metric, so
-#: offering more fits can only lower (never raise) the minimal state count.
+#: Default fractions of a delay's band ``x_max = 2 pi fmax tau`` its ``Bm,n`` candidates are
+#: fitted on (``--families +B``).  ``+B@0.5/0.75/1`` asks for narrower bands too: the engine's
+#: sensitivity to a delay may concentrate below its resonances, and the search scores every fit
+#: on the ENGINE metric, so more fits can only lower (never raise) the minimal state count --
+#: at the price of more combinations per level (the search is exponential in them).
 B_FRACTIONS = (1.0,)
 
 
 # --- candidate families ------------------------------------------------------------------------
-def split_families(families) -> tuple[tuple[str, ...] | None, bool]:
-    """``(closed-form families, band-optimal wanted)`` of a ``--families`` value.
+def split_families(families) -> tuple[tuple[str, ...] | None, tuple[float, ...]]:
+    """``(closed-form families, band fractions)`` of a ``--families`` value.
 
-    ``B`` (or ``+B``) asks for band-optimal candidates ``Bm,n`` fitted per delay.  The other
+    ``B`` or ``+B`` asks for band-optimal candidates ``Bm,n`` fitted per delay on its band
+    (fractions :data:`B_FRACTIONS`); ``B@0.5/0.75/1`` on those fractions of it.  The other
     names are closed-form families (:data:`selector.approximants.families`).  Without any:
     ``+B`` keeps the default closed-form families (all), bare ``B`` keeps only ``none``.
     Examples: ``"+B"`` = all + B, ``"B"`` = none + B, ``"P,+B"`` = ``"P B"`` = P + B.
     A string may separate names by blanks, commas or semicolons (``R(T0,1)`` stays whole).
+    The fractions are ``()`` when no ``B`` is asked for.
     """
     if families is None:
-        return None, False
+        return None, ()
     import re
 
     if isinstance(families, str):
         families = [families]
     toks = [t for f in families for t in re.split(r"[\s;]+|,(?![^()]*\))", str(f)) if t]
-    band = [t for t in toks if t.lstrip("+").upper() == "B"]
+    band = [t for t in toks if re.fullmatch(r"\+?B(@.*)?", t, flags=re.IGNORECASE)]
     rest = tuple(t.lstrip("+") for t in toks if t not in band)
     if not band:
-        return rest, False
+        return rest, ()
+    fractions = set()
+    for t in band:
+        spec = t.partition("@")[2]
+        if not spec:
+            fractions.update(B_FRACTIONS)
+            continue
+        try:
+            fr = [float(v) for v in re.split(r"[/:]", spec)]
+        except ValueError:
+            fr = [float("nan")]
+        if not all(0 < f <= 1 for f in fr):
+            raise InputError(f"--families {t}: band fractions after '@' must be numbers in "
+                             f"(0, 1] separated by '/', e.g. B@0.5/0.75/1")
+        fractions.update(fr)
     if not rest:
-        return (None if any(t.startswith("+") for t in band) else ("none",)), True
-    return rest, True
+        rest = None if any(t.startswith("+") for t in band) else ("none",)
+    return rest, tuple(sorted(fractions))
+
+
+def families_spelling(base, fractions) -> tuple[str, ...]:
+    """Inverse of :func:`split_families` (what a :class:`Selection` and a lock file record)."""
+    if not fractions:
+        return tuple(base or ())
+    b = "+B" if tuple(fractions) == tuple(B_FRACTIONS) else \
+        "+B@" + "/".join(f"{f:g}" for f in fractions)
+    return (tuple(base) if base else ()) + (b,)
 
 
 def band_candidates(x_max: float, max_order: int, fractions=(1.0,), exclude=()) -> tuple:
@@ -157,8 +183,8 @@ class Problem:
         self.reference = reference_name(d.get("reference", "exact") if reference is None else reference)
         self.max_order = int(d.get("max_order", 6) if max_order is None else max_order)
         fam = d.get("families") if families is None else families
-        base, band = split_families(fam)
-        self.families = None if fam is None else (base or ()) + (("+B",) if band else ())
+        base, fractions = split_families(fam)
+        self.families = None if fam is None else families_spelling(base, fractions)
         self.per_link = bool(per_link)
         self.engine = engine
         self.slots: tuple[Slot, ...] = slots_of(engine, per_link)
@@ -168,12 +194,12 @@ class Problem:
         #: closed-form candidates, the same for every slot (first in each slot's list)
         self.candidates = tuple(cands)
         #: ``B`` band fractions in use (empty without ``+B``)
-        self.band_fractions = tuple(B_FRACTIONS) if band else ()
+        self.band_fractions = fractions
         t0 = time.perf_counter()
         keys = {a.key for a in cands}
         fitted: dict[float, tuple] = {}       # per delay value: slots of one delay share fits
         for s in self.slots:
-            if band and s.tau not in fitted:
+            if fractions and s.tau not in fitted:
                 fitted[s.tau] = band_candidates(2 * np.pi * self.fmax * s.tau, self.max_order,
                                                 self.band_fractions, keys)
         #: seconds spent fitting ``B`` candidates (0 when cached or not asked for)
@@ -559,24 +585,24 @@ def gas_path_rules(engine: Engine, fmax: float) -> tuple[GasPathRule, ...]:
 
 
 def preliminary_map(engine: Engine, fmax: float, phase_tol: float = 15.0, amp_tol: float = 0.05,
-                    max_order: int = 6, families=None, fractions=B_FRACTIONS) -> dict[str, str]:
+                    max_order: int = 6, families=None) -> dict[str, str]:
     """Per-delay phase-chart choice (paper §4 step 1): the lowest-order approximant whose
     amplitude and phase errors on ``[0, 2π fmax τ]`` are within tolerance
     (:func:`selector.approximants.accuracy.preliminary_choice`).  With ``B`` in ``families``
-    the delay's band-optimal candidates (:func:`band_candidates`, bands ``fractions``) compete.
+    the delay's band-optimal candidates (:func:`band_candidates`) compete.
 
     Raises InputError naming the delay when no candidate up to ``max_order`` is accurate enough.
     """
     from .approximants import candidates
     from .approximants.accuracy import preliminary_choice
 
-    base, band = split_families(families)
+    base, fractions = split_families(families)
     common = candidates(max_order, base)
     out = {}
     for name, tau in engine.delays.items():
         if engine.links_of(name):
             extra = band_candidates(2 * np.pi * fmax * tau, max_order, fractions,
-                                    {a.key for a in common}) if band else ()
+                                    {a.key for a in common}) if fractions else ()
             pc = preliminary_choice(tau, fmax, amp_tol, phase_tol, max_order=max_order,
                                     candidates=list(common) + list(extra))
             if pc.best is None:
@@ -594,7 +620,7 @@ def _comparisons(P: Problem, phase_tol: float, amp_tol: float, warnings: list) -
     try:
         fixed.append((f"preliminary ({phase_tol:g} deg, {amp_tol:g})",
                       preliminary_map(P.engine, P.fmax, phase_tol, amp_tol, P.max_order,
-                                      P.families, P.band_fractions or B_FRACTIONS)))
+                                      P.families)))
     except InputError as exc:     # a delay with no approximant within tolerance
         warnings.append(f"no preliminary choice: {exc}")
     out = []

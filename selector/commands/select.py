@@ -37,7 +37,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="candidate families, e.g. 'P,T0,Pi0' (none, T0, P, Tn, Pi0, Pin, R(T0,1), "
                         "R(T0,2), R(P1,1)); 'none' is always a candidate.  B: band-optimal "
                         "Bm,n (m = 0, n-1, n) fitted per delay on its band 2*pi*fmax*tau: "
-                        "'+B' = all families + B, 'B' = none + B only, 'P,+B' = P + B")
+                        "'+B' = all families + B, 'B' = none + B only, 'P,+B' = P + B; "
+                        "'+B@0.5/0.75/1' also fits on those fractions of the band (more "
+                        "candidates, slower search)")
     g.add_argument("--per-link", action="store_true",
                    help="choose per delay link instead of per delay")
     g.add_argument("--exhaustive", action="store_true",

@@ -166,13 +166,14 @@ def run(args) -> int:
     for label, tau in delays:
         if not (tau > 0 and math.isfinite(tau)):
             raise InputError(f"table: delay {label} must be a positive number of seconds, got {tau:g}")
-    base, band = split_families(args.families)
+    base, fractions = split_families(args.families)
+    band = bool(fractions)
     common = list(candidates(args.max_order, base))
     keys = {a.key for a in common}
     choices, bands = [], []
     for label, tau in delays:
         x_max = 2 * math.pi * fmax * tau
-        extra = list(band_candidates(x_max, args.max_order, (1.0,), keys)) if band else []
+        extra = list(band_candidates(x_max, args.max_order, fractions, keys)) if band else []
         c = preliminary_choice(tau, fmax, args.amp_tol, args.phase_tol,
                                max_order=args.max_order, candidates=common + extra,
                                allow_rhp_poles=args.allow_rhp_poles)
