@@ -4,8 +4,9 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 ENGINE ?= engines/staged_combustion.yaml
-# `make results ENGINES=engines/x.yaml RESULTS=/tmp/r` restricts / redirects the results
+# `make results ENGINES=engines/x.yaml SWEEPS= RESULTS=/tmp/r` restricts / redirects the results
 ENGINES ?= $(wildcard engines/*.yaml)
+SWEEPS  ?= $(wildcard engines/sweeps/*.yaml)
 RESULTS ?= results
 
 .PHONY: demo test bench results clean
@@ -26,7 +27,7 @@ bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 results: $(STAMP)
-	MPLBACKEND=Agg $(PY) scripts/make_results.py --out $(RESULTS) $(ENGINES)
+	MPLBACKEND=Agg $(PY) scripts/make_results.py --out $(RESULTS) $(ENGINES) $(addprefix --sweep ,$(SWEEPS))
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info

@@ -8,6 +8,10 @@ Per engine ``NAME``, through the ordinary CLI (``select-approximants ENGINE ...`
     RESULTS/NAME.lock.json          --lock (only written when the selection is feasible)
     RESULTS/NAME/accuracy/          table --engine ENGINE --plots (paper Figs. 2-6)
 
+and per sweep file given with ``--sweep`` (default every ``engines/sweeps/*.yaml`` when no engine
+is named), the batch study with its robust selection: ``RESULTS/sweeps/SWEEP.txt``, ``.json``,
+``.csv``.
+
 The band and tolerance are the engine file's ``selection:`` defaults unless ``--fmax`` is given.
 Exit code 1 of ``select`` (infeasible) is a result, not a failure; >= 2 stops.
 """
@@ -37,6 +41,8 @@ def main(argv=None) -> int:
     p.add_argument("engines", nargs="*", help="engine files (default engines/*.yaml)")
     p.add_argument("--out", default="results", help="results directory (default results)")
     p.add_argument("--fmax", type=float, help="band top, Hz (default: each file's)")
+    p.add_argument("--sweep", action="append", default=None, metavar="FILE",
+                   help="sweep file for a batch study (repeatable)")
     args = p.parse_args(argv)
     engines = [Path(e) for e in args.engines] or sorted(Path("engines").glob("*.yaml"))
     out = Path(args.out)
@@ -60,6 +66,20 @@ def main(argv=None) -> int:
             print(f"make_results: table failed on {eng} (exit {rc})", file=sys.stderr)
             return rc
         print(f"   selection {status}; see {d / 'report.md'}", flush=True)
+    if args.sweep is not None:
+        sweeps = [Path(s) for s in args.sweep]
+    else:
+        sweeps = [] if args.engines else sorted(Path("engines/sweeps").glob("*.yaml"))
+    for sweep in sweeps:
+        d = out / "sweeps"
+        d.mkdir(parents=True, exist_ok=True)
+        print(f"== {sweep} -> {d / sweep.stem}.*", flush=True)
+        rc = _run(["--sweep", str(sweep), "--no-progress", "--json", str(d / f"{sweep.stem}.json"),
+                   "--csv", str(d / f"{sweep.stem}.csv")], d / f"{sweep.stem}.txt")
+        if rc not in (0, 1):
+            print(f"make_results: batch failed on {sweep} (exit {rc})", file=sys.stderr)
+            return rc
+        print(f"   robust selection {'feasible' if rc == 0 else 'INFEASIBLE'}", flush=True)
     return 0
 
 

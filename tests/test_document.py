@@ -76,6 +76,7 @@ def test_make_results_one_engine(tmp_path):
     out = tmp_path / "results"
     r = subprocess.run(["make", "-s", "-C", str(ROOT), "results",
                         f"ENGINES={DATA / 'two_var.yaml'}", f"RESULTS={out}",
+                        "SWEEPS=",
                         f"PY={sys.executable}", "STAMP="],
                        env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
