@@ -153,8 +153,10 @@ class Problem:
         Highest candidate order (states per link).
     families : str or sequence of str, optional
         Candidate families (:func:`selector.approximants.candidates`); ``none`` is always a
-        candidate (dropping a delay).  ``B`` / ``+B`` add band-optimal candidates fitted per
-        slot on its delay's band (:func:`split_families`, :func:`band_candidates`).
+        candidate (dropping a delay).  ``B`` / ``+B`` / ``+B@0.5/1`` add band-optimal candidates
+        fitted per slot on (fractions of) its delay's band 2 pi fmax tau
+        (:func:`split_families`, :func:`band_candidates`); they follow the common ones in
+        :attr:`slot_candidates`, and :attr:`candidates` keeps the common ones only.
     per_link : bool
         One choice per link instead of per delay.
     f_hz : array_like, optional
