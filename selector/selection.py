@@ -144,6 +144,7 @@ class Selection:
         return {c.delay: c.approximant for c in self.choices}
 
     def to_dict(self) -> dict:
+        """The selection as JSON-ready dict (issue 4); unbounded errors are ``None``."""
         return {
             "engine": self.engine,
             "source": self.source,
@@ -162,15 +163,12 @@ class Selection:
             "base_states": self.base_states,
             "feasible": self.feasible,
             "max_error": _num(self.max_error),
-            "gain_error": {k: {"max": _num(v.max), "at_hz": v.at_hz}
-                           for k, v in self.gain_error.items()},
+            "gain_error": _errors_dict(self.gain_error),
             "pareto": [{"added_states": p.added_states, "max_error": _num(p.max_error),
                         "selection": dict(p.selection)} for p in self.pareto],
             "comparisons": [{"label": c.label, "selection": dict(c.selection),
                              "added_states": c.added_states, "max_error": _num(c.max_error),
-                             "feasible": c.feasible,
-                             "gain_error": {k: {"max": _num(v.max), "at_hz": v.at_hz}
-                                            for k, v in c.gain_error.items()}}
+                             "feasible": c.feasible, "gain_error": _errors_dict(c.gain_error)}
                             for c in self.comparisons],
             "gas_paths": [{"path": g.path, "delays": list(g.delays), "total_s": g.total_s,
                            "limit_s": g.limit_s, "passes_10_percent_rule": g.passes}
@@ -182,9 +180,18 @@ class Selection:
             "warnings": list(self.warnings),
         }
 
-    def to_json(self, path: str | Path | None = None) -> str:
-        """JSON text; also written to ``path`` when given."""
-        text = json.dumps(self.to_dict(), indent=2)
+    def to_json(self, path: str | Path | None = None, extra: Mapping | None = None) -> str:
+        """JSON text of :meth:`to_dict`; also written to ``path`` when given.
+
+        Parameters
+        ----------
+        path : str or Path, optional
+            File to write.
+        extra : mapping, optional
+            More top-level blocks merged in before the one write, e.g.
+            ``{"spectrum": SpectrumReport.to_dict()}`` (issue 5).
+        """
+        text = json.dumps({**self.to_dict(), **(extra or {})}, indent=2)
         if path is not None:
             Path(path).write_text(text + "\n")
         return text
@@ -195,5 +202,10 @@ def _num(x: float):
     return float(x) if math.isfinite(x) else None
 
 
+def _errors_dict(errors: Mapping[str, ChannelError]) -> dict:
+    return {k: {"max": _num(v.max), "at_hz": v.at_hz} for k, v in errors.items()}
+
+
 def key_label(key) -> str:
+    """The label of a selection-map key: ``delay`` or ``delay[variable]`` for a :class:`Link`."""
     return f"{key.delay}[{key.variable}]" if isinstance(key, Link) else str(key)

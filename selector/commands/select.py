@@ -147,14 +147,8 @@ def run(args) -> int:
             print()
             print(format_spectrum(spectrum_report))
     if args.json:
-        sel.to_json(args.json)
-        if spectrum_report is not None:
-            import json
-            from pathlib import Path
-
-            d = json.loads(Path(args.json).read_text())
-            d["spectrum"] = spectrum_report.to_dict()
-            Path(args.json).write_text(json.dumps(d, indent=2) + "\n")
+        sel.to_json(args.json, extra=None if spectrum_report is None
+                    else {"spectrum": spectrum_report.to_dict()})
     if args.plots or args.report:
         from ..document import write_report
         from ..plots import spectrum_for, write_plots
