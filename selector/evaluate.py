@@ -235,15 +235,11 @@ class LowRankEvaluator:
             raise InputError(f"--floor must be in [0, 1), got {floor!r}")
         self.engine, self.slots, self.metric, self.floor = engine, tuple(slots), metric, float(floor)
         self.reference = reference
-        self.candidates = tuple(tuple(c) for c in candidates)
-        if len(self.candidates) != len(self.slots):
-            raise ValueError("one candidate list per slot")
         self.f_hz = np.asarray(f_hz, dtype=float).ravel()
         self.channels, o, k = _channel_indices(engine, channels)
         w = 2 * np.pi * self.f_hz
         s = 1j * w
-        L = engine.n_links
-        self.n_links = L
+        self.n_links = engine.n_links
 
         # One exact solve per frequency: [X_ref | P_ref] = M_ref^-1 [E | C].
         XP = (solve or reference_solve)(engine, self.f_hz, check=check)
@@ -256,18 +252,7 @@ class LowRankEvaluator:
         tau = engine.link_tau
         self._Fref = np.exp(-s[:, None] * tau[None, :])         # (nf, L)
 
-        # Δ tables: slot i, candidate c -> F_c(jωτ_i) - e^{-jωτ_i}, padded to (n_slots, cmax, nf).
-        x = w[None, :] * np.array([sl.tau for sl in self.slots])[:, None]   # (n_slots, nf)
-        cmax = max((len(c) for c in self.candidates), default=1)
-        self._dtab = np.zeros((len(self.slots), max(cmax, 1), len(w)), complex)
-        for i, cands in enumerate(self.candidates):
-            if cands:
-                resp = np.stack([np.asarray(a.response(x[i]), complex) for a in cands])
-                self._dtab[i, :len(cands)] = resp - np.exp(-1j * x[i])[None, :]
-        self._slot_of_link = np.full(L, -1, int)
-        for i, sl in enumerate(self.slots):
-            self._slot_of_link[list(sl.links)] = i
-        self._free = self._slot_of_link < 0          # links not in any slot: stay exact
+        self._set_candidates(candidates)
 
         # Reference gains W_e.
         if reference is None:
@@ -284,7 +269,34 @@ class LowRankEvaluator:
                                  f"{self.channels[c]} is zero at f = {self.f_hz[i]:.6g} Hz; "
                                  "use --floor to score relative to the peak")
 
+    def _set_candidates(self, candidates):
+        """Δ tables: slot i, candidate c -> F_c(jωτ_i) - e^{-jωτ_i}, padded to (n_slots, cmax, nf)."""
+        self.candidates = tuple(tuple(c) for c in candidates)
+        if len(self.candidates) != len(self.slots):
+            raise ValueError("one candidate list per slot")
+        w = 2 * np.pi * self.f_hz
+        x = w[None, :] * np.array([sl.tau for sl in self.slots])[:, None]   # (n_slots, nf)
+        cmax = max((len(c) for c in self.candidates), default=1)
+        self._dtab = np.zeros((len(self.slots), max(cmax, 1), len(w)), complex)
+        for i, cands in enumerate(self.candidates):
+            if cands:
+                resp = np.stack([np.asarray(a.response(x[i]), complex) for a in cands])
+                self._dtab[i, :len(cands)] = resp - np.exp(-1j * x[i])[None, :]
+        self._slot_of_link = np.full(self.n_links, -1, int)
+        for i, sl in enumerate(self.slots):
+            self._slot_of_link[list(sl.links)] = i
+        self._free = self._slot_of_link < 0          # links not in any slot: stay exact
+
     # -- construction helpers --
+    def with_candidates(self, candidates) -> "LowRankEvaluator":
+        """The same evaluator (grid, reference solve, reference gains, floor) with other
+        candidate lists: only the Δ tables are rebuilt, no new reference solve."""
+        import copy
+
+        ev = copy.copy(self)
+        ev._set_candidates(candidates)
+        return ev
+
     def at(self, f_hz) -> "LowRankEvaluator":
         """The same evaluator (slots, candidates, metric, floor peak) at other frequencies."""
         return LowRankEvaluator(self.engine, f_hz, self.slots, self.candidates,

@@ -252,9 +252,8 @@ class Problem:
             if name is None:
                 raise InputError(f"no approximant given for delay '{s.label}'")
             picked.append(approximant(name) if isinstance(name, str) else name)
-        ev = LowRankEvaluator(self.engine, self.f_hz, self.slots, [[a] for a in picked],
-                              reference=self.evaluator.reference, metric=self.metric,
-                              floor=self.floor, channels=self.channels, peak=self.evaluator.peak)
+        # the problem's reference solve and gains, one candidate per slot
+        ev = self.evaluator.with_candidates([[a] for a in picked])
         per, at = ev.refine(np.zeros(len(self.slots), int))
         choices = tuple(Choice(s.label, s.key, a.name, a.order, len(s.links), s.tau)
                         for s, a in zip(self.slots, picked))
@@ -605,8 +604,15 @@ def preliminary_map(engine: Engine, fmax: float, phase_tol: float = 15.0, amp_to
         if engine.links_of(name):
             extra = band_candidates(2 * np.pi * fmax * tau, max_order, fractions,
                                     {a.key for a in common}) if fractions else ()
-            pc = preliminary_choice(tau, fmax, amp_tol, phase_tol, max_order=max_order,
-                                    candidates=list(common) + list(extra))
+            pool = list(common) + list(extra)
+            # The choice is the best of the lowest feasible order and every candidate is
+            # scored on its own: scoring order by order and stopping at the first order with a
+            # feasible one gives the same choice at a fraction of the cost.
+            for n in sorted({a.order for a in pool}):
+                pc = preliminary_choice(tau, fmax, amp_tol, phase_tol, max_order=max_order,
+                                        candidates=[a for a in pool if a.order == n])
+                if pc.best is not None:
+                    break
             if pc.best is None:
                 raise InputError(f"delay '{name}' (tau = {tau:g} s): no approximant up to order "
                                  f"{max_order} is within {phase_tol:g} deg and {amp_tol:g}")
