@@ -735,8 +735,8 @@ def exact_roots(engine: Engine, fmax: float, sigma_min: float | None = None, ban
     """
     if not (np.isfinite(fmax) and fmax > 0):
         raise InputError(f"spectrum: fmax must be a positive number of Hz, got {fmax!r}")
-    if band <= 0:
-        raise InputError(f"spectrum: band must be positive, got {band!r}")
+    if not (np.isfinite(band) and band > 0):
+        raise InputError(f"spectrum: --band must be a positive number, got {band!r}")
     warnings: list[str] = []
     omega_top = 1.2 * 2 * np.pi * band * fmax
     if sigma_min is None:

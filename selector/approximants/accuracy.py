@@ -248,8 +248,9 @@ def preliminary_choice(tau: float, fmax: float, amp_tol: float, phase_tol: float
         raise InputError(f"delay tau must be positive (s), got {tau!r}")
     if not (fmax > 0 and np.isfinite(fmax)):
         raise InputError(f"fmax must be positive (Hz), got {fmax!r}")
-    if amp_tol < 0 or phase_tol < 0:
-        raise InputError("tolerances must be >= 0")
+    if not (amp_tol >= 0 and phase_tol >= 0):          # also rejects nan
+        raise InputError(f"tolerances must be >= 0, got amp_tol={amp_tol!r}, "
+                         f"phase_tol={phase_tol!r}")
     aps = _as_list(candidates) if candidates is not None else list(_cands(max_order, families))
     x_max = 2 * np.pi * fmax * tau
     rows = max_errors(aps, x_max)

@@ -7,6 +7,7 @@ Exit codes: 0 feasible (or lock check passed), 1 infeasible or lock check failed
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 DESCRIPTION = ("choose, for every delay of an engine model, the approximant set with the fewest "
@@ -104,6 +105,11 @@ def run(args) -> int:
     budget = DEFAULT_BUDGET if args.budget is None else args.budget
     if budget < 1:
         raise InputError(f"--budget must be >= 1, got {budget}")
+    for opt, value in (("--phase-tol", args.phase_tol), ("--amp-tol", args.amp_tol)):
+        if not value >= 0:                              # also rejects nan
+            raise InputError(f"{opt} must be >= 0, got {value:g}")
+    if not (math.isfinite(args.band) and args.band > 0):
+        raise InputError(f"--band must be a positive number, got {args.band:g}")
     if args.check:
         from ..lock import check_lock, read_lock
 
