@@ -14,10 +14,6 @@ DESCRIPTION = ("choose, for every delay of an engine model, the approximant set 
                "added states whose gains match the exact model on (0, fmax]")
 
 
-def _families(text: str) -> str:
-    return text
-
-
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("engine", nargs="*", help="engine file (.yaml, or matrices .npz/.mat); "
                    "several files or --sweep: a batch study (selector.commands.batch)")
@@ -34,7 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="score against the exact delayed model (default) or all-PN,N")
     g = p.add_argument_group("candidates and search")
     g.add_argument("--max-order", type=int, help="highest candidate order per link (default 6)")
-    g.add_argument("--families", type=_families,
+    g.add_argument("--families",
                    help="candidate families, e.g. 'P,T0,Pi0' (none, T0, P, Tn, Pi0, Pin, R(T0,1), "
                         "R(T0,2), R(P1,1)); 'none' is always a candidate.  B: band-optimal "
                         "Bm,n (m = 0, n-1, n) fitted per delay on its band 2*pi*fmax*tau: "
@@ -123,8 +119,8 @@ def run(args) -> int:
         print(str(result))
         return 0 if result.ok else 1
 
-    accept, exact = None, {}
-    if getattr(args, "modes_tol", None):
+    accept, roots = None, None
+    if args.modes_tol:
         from ..roots import exact_roots
         from ..spectrum import analyze_spectrum, modes_match
 
@@ -132,11 +128,11 @@ def run(args) -> int:
         fmax = args.fmax if args.fmax is not None else engine.defaults.get("fmax")
         if fmax is None:
             raise InputError("--modes-tol needs --fmax (or 'fmax' in the file's selection: block)")
-        exact["roots"] = exact_roots(engine, float(fmax), band=args.band)
+        roots = exact_roots(engine, float(fmax), band=args.band)
 
         def accept(selection_map):
             return modes_match(analyze_spectrum(engine, selection_map, float(fmax), band=args.band,
-                                                roots=exact["roots"]), df, dd)
+                                                roots=roots), df, dd)
     sel = search(engine, args.fmax, tolerance=args.tolerance, metric=args.metric,
                  floor=args.floor, reference=args.reference, max_order=args.max_order,
                  families=args.families, per_link=args.per_link, exhaustive=args.exhaustive,
@@ -144,12 +140,12 @@ def run(args) -> int:
                  phase_tol=args.phase_tol, amp_tol=args.amp_tol, accept=accept)
     print(format_selection(sel))
     spectrum_report = None
-    if getattr(args, "spectrum", False) or accept is not None:
+    if args.spectrum or accept is not None:
         from ..spectrum import analyze_spectrum, format_spectrum
 
         spectrum_report = analyze_spectrum(engine, sel.selection_map, sel.fmax_hz, band=args.band,
-                                           roots=exact.get("roots"))
-        if getattr(args, "spectrum", False):
+                                           roots=roots)
+        if args.spectrum:
             print()
             print(format_spectrum(spectrum_report))
     if args.json:
