@@ -20,7 +20,7 @@ import math
 from ..approximants import families as FAMILIES
 from ..approximants.accuracy import preliminary_choice
 from ..approximants.audit import paper_claim_mismatches
-from ..errors import InputError, SelectorError
+from ..errors import InputError
 
 DESCRIPTION = "accuracy table of the approximants and the preliminary choice per delay (paper §4)"
 
@@ -53,12 +53,8 @@ def _delays(args) -> tuple[list[tuple[str, float]], float | None]:
     fmax = args.fmax
     if args.engine:
         from ..model import load_engine
-        try:
-            engine = load_engine(args.engine)
-        except SelectorError:
-            raise
-        except (OSError, ImportError) as exc:
-            raise InputError(f"{args.engine}: cannot read engine file: {exc}") from None
+
+        engine = load_engine(args.engine)      # unreadable files: ModelError from the parser
         delays += sorted(engine.delays.items(), key=lambda kv: kv[1])
         if fmax is None and "fmax" in engine.defaults:
             fmax = float(engine.defaults["fmax"])
@@ -109,7 +105,7 @@ def render(label: str, choice) -> str:
     return "\n".join(lines)
 
 
-def band_table(x_max: float, max_order: int, best: str | None = None) -> list:
+def band_table(x_max: float, max_order: int) -> list:
     """:func:`~selector.band_optimal.compare_band` rows for orders ``1..max_order`` (capped at
     :data:`~selector.band_optimal.MAX_ORDER`)."""
     from ..band_optimal import MAX_ORDER, compare_band
