@@ -68,12 +68,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_batch_arguments(p)
 
 
+def _engine_files(args) -> list[str]:
+    """The engine files of ``batch`` (``args.engines``) or of ``select`` (``args.engine``)."""
+    engines = getattr(args, "engines", None)
+    if engines is None:
+        engines = getattr(args, "engine", None) or []
+    return [engines] if isinstance(engines, str) else list(engines)
+
+
 def wants_batch(args) -> bool:
     """True when the parsed arguments of ``select`` ask for a batch (several engines, sweep)."""
-    engines = getattr(args, "engines", None) or getattr(args, "engine", None)
-    if isinstance(engines, str):
-        engines = [engines]
-    return bool(getattr(args, "sweep", None)) or len(engines or ()) != 1
+    return bool(getattr(args, "sweep", None)) or len(_engine_files(args)) != 1
 
 
 def run(args) -> int:
@@ -81,11 +86,7 @@ def run(args) -> int:
     from ..errors import InputError
     from ..sweep import read_sweep, variants_from_files
 
-    engines = getattr(args, "engines", None)
-    if engines is None:
-        engines = getattr(args, "engine", None) or []
-    if isinstance(engines, str):
-        engines = [engines]
+    engines = _engine_files(args)
     for opt in _SINGLE_ONLY:
         if getattr(args, opt, None):
             raise InputError(f"--{opt} works on one engine, not on a batch of variants")
