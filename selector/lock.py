@@ -65,13 +65,11 @@ def write_lock(selection: Selection, path: str | Path) -> None:
     """Write the lock file of a (feasible) selection."""
     if not selection.feasible:
         raise InputError(f"{path}: refusing to lock an infeasible selection")
+    d = selection.to_dict()
     data = {"format": LOCK_FORMAT, "engine": selection.engine, "source": selection.source,
             "selection": selection.names, "added_states": selection.added_states,
-            "max_error": selection.max_error,
-            "gain_error": {k: {"max": v.max, "at_hz": v.at_hz}
-                           for k, v in selection.gain_error.items()}}
-    data.update({k: getattr(selection, k) for k in SETTINGS})
-    data["families"] = list(selection.families) if selection.families else None
+            "max_error": d["max_error"], "gain_error": d["gain_error"],
+            **{k: d[k] for k in SETTINGS}}
     Path(path).write_text(json.dumps(data, indent=2) + "\n")
 
 
