@@ -25,6 +25,20 @@ the tolerance in ``v``.  Screening on witness frequencies stops at the first
 variant where a combination fails (a partial maximum is a lower bound), variants ordered most
 demanding first.
 
+Band-optimal candidates (``--families +B``)
+-------------------------------------------
+A variant's own ``Bm,n`` are fitted on its band ``2 pi fmax tau_v``, which differs between
+variants when the delay varies.  The robust set is ONE set of functions of ``z = s tau`` (a name
+per delay, valid in every variant, lockable), so its ``B`` candidates are fitted per delay on
+the *shared* band ``max_v 2 pi fmax_v tau_v`` (times the ``B@`` fractions): that band covers
+every variant's own, whereas a fit on a narrower band degrades fast beyond it.  (The other
+choice -- a robust ``Bm,n`` meaning "refit on each variant's band" -- would give each variant a
+different function under one name and no single model to ship.)  When a delay is the same in
+every variant the shared band is its band and the robust candidates are the variants' own.
+A variant's stage-1 bound (above) only holds if the robust candidates are among its own: for a
+variant whose band is narrower than the shared one for some delay it is not used (and its
+"no feasible set" verdict does not end the search), so such levels are searched.
+
 The exact-reference solves ``M(jw)^-1 [E | C]`` of a variant are computed once and cached with
 :class:`joblib.Memory` (:class:`CachedSolve`, keyed by the engine matrices and the grid): stage 2
 reads what stage 1 computed, and a ``cache`` directory keeps them for later runs.  On a remote
@@ -335,6 +349,26 @@ def _union_slots(problems):
     return labels, cols
 
 
+def _same(a, b) -> bool:
+    return len(a) == len(b) and all(x.key == y.key for x, y in zip(a, b))
+
+
+def _robust_candidates(problems, labels, cols) -> list[tuple]:
+    """Candidates of each union slot: the common ones, then ``Bm,n`` fitted on the SHARED band
+    ``max_v 2 pi fmax_v tau_v`` of that delay (``--families +B``; see :func:`robust_search`)."""
+    from .search import band_candidates
+
+    P0 = problems[0]
+    if not P0.band_fractions:
+        return [P0.candidates] * len(labels)
+    band = np.zeros(len(labels))
+    for P, c in zip(problems, cols):
+        band[c] = np.maximum(band[c], [2 * np.pi * P.fmax * s.tau for s in P.slots])
+    keys = {a.key for a in P0.candidates}
+    return [P0.candidates + band_candidates(x, P0.max_order, P0.band_fractions, keys)
+            for x in band]
+
+
 def robust_search(problems: Sequence, names: Sequence[str], own: Sequence[Selection] | None = None,
                   *, budget: int | None = None, progress: bool = False) -> RobustSelection:
     """The robust selection over the variants' scoring problems (see the module docstring).
@@ -342,7 +376,9 @@ def robust_search(problems: Sequence, names: Sequence[str], own: Sequence[Select
     Parameters
     ----------
     problems : sequence of :class:`selector.search.Problem`
-        One per variant, built with the same candidate settings.
+        One per variant, built with the same candidate settings.  Their evaluators are reused
+        (reference solves); with ``B`` candidates only the Δ tables are rebuilt for the
+        shared-band fits (module docstring).
     names : sequence of str
         Variant names.
     own : sequence of Selection, optional
@@ -357,18 +393,26 @@ def robust_search(problems: Sequence, names: Sequence[str], own: Sequence[Select
     budget = DEFAULT_BUDGET if budget is None else int(budget)
     if not problems:
         raise InputError("no variants to select for")
-    cand = [a.name for a in problems[0].candidates]
+    P0 = problems[0]
     for P, n in zip(problems, names):
-        if [a.name for a in P.candidates] != cand:
+        if ([a.name for a in P.candidates] != [a.name for a in P0.candidates]
+                or P.band_fractions != P0.band_fractions or P.max_order != P0.max_order):
             raise InputError(f"variant '{n}' has other candidates than '{names[0]}' "
                              "(max_order/families differ between the engine files)")
     labels, cols = _union_slots(problems)
     links = np.zeros(len(labels), int)
     for P, c in zip(problems, cols):
         links[c] = np.maximum(links[c], [len(s.links) for s in P.slots])
-    orders = np.array([a.order for a in problems[0].candidates], int)
-    costs = [orders * k for k in links]
-    tol = problems[0].tolerance
+    cands = _robust_candidates(problems, labels, cols)
+    costs = [np.array([a.order for a in c], int) * k for c, k in zip(cands, links)]
+    # each variant scored on the robust candidates: no new reference solve, only Δ tables
+    evaluators = [P.evaluator if all(_same(cands[i], sc) for i, sc in zip(c, P.slot_candidates))
+                  else P.evaluator.with_candidates([cands[i] for i in c])
+                  for P, c in zip(problems, cols)]
+    # stage 1 proved its levels only for variants whose candidates include the robust ones
+    covered = [all({a.key for a in cands[i]} <= {a.key for a in sc}
+                   for i, sc in zip(c, P.slot_candidates)) for P, c in zip(problems, cols)]
+    tol = P0.tolerance
     warnings: list[str] = []
     if any(P.tolerance != tol for P in problems):
         warnings.append("the variants have different tolerances: errors are compared as "
@@ -383,35 +427,47 @@ def robust_search(problems: Sequence, names: Sequence[str], own: Sequence[Select
         order.sort(key=key)
         # a variant's own search proved every cheaper level infeasible there: its optimum, or
         # one past the last level it checked when it stopped at the budget
-        bounds = [s.added_states if s.feasible else s.searched_up_to + 1 for s in own
-                  if s.feasible or s.searched_up_to is not None]
+        bounds = [s.added_states if s.feasible else s.searched_up_to + 1
+                  for s, ok in zip(own, covered)
+                  if ok and (s.feasible or s.searched_up_to is not None)]
         start = max(bounds, default=0)
-    W = _Worst([problems[v].evaluator for v in order], [cols[v] for v in order],
-               [tol / problems[v].tolerance for v in order], tol)
+    scale = [tol / problems[v].tolerance for v in order]
+    W = _Worst([evaluators[v] for v in order], [cols[v] for v in order], scale, tol)
     lv = _Levels(costs)
 
-    impossible = own is not None and any(not s.feasible and s.searched_up_to is None for s in own)
+    hopeless = [] if own is None else [v for v, s in enumerate(own) if covered[v]
+                                       and not s.feasible and s.searched_up_to is None]
     bar = None
     if progress:
         from tqdm import tqdm
         bar = tqdm(desc="robust combinations", unit="comb", delay=2.0, file=sys.stderr,
                    leave=False)
     def own_best(v):
-        """Variant v's own (best found) set on the union slots ('none' elsewhere), scored."""
-        row = np.full(len(labels), cand.index("none") if "none" in cand else 0, int)
+        """Variant v's own (best found) set on the union slots ('none' elsewhere), scored.
+
+        Its ``B`` fits (on v's own band) need not be robust candidates: scored by object."""
+        from .approximants import approximant
+
+        picked = [approximant("none")] * len(labels)
         for c, ch in zip(cols[v], own[v].choices):
-            row[c] = cand.index(ch.approximant)
-        per, at = W.refine(row)
-        return (float(per.max()), row, per, at)
+            picked[c] = next((a for a in cands[c] if a.name == ch.approximant), None) \
+                or approximant(ch.approximant)
+        one = _Worst([evaluators[u].with_candidates([[picked[i]] for i in cols[u]])
+                      for u in order], W.cols, scale, tol)
+        per, at = one.refine(np.zeros(len(labels), int))
+        return (float(per.max()), picked, per, at)
+
+    def objects(row):
+        return [c[i] for c, i in zip(cands, row)]
 
     # every combination up to this cost fails somewhere (stage 1 proved the levels below start)
     evaluated, winner, best_found, searched_up_to = 0, None, None, start - 1
     try:
-        if impossible:
-            bad = [n for n, s in zip(names, own) if not s.feasible and s.searched_up_to is None]
-            warnings.append(f"variant(s) {', '.join(bad)} have no feasible set at all: no robust "
-                            "set exists; shown: the worst variant's best set")
-            best_found = own_best(names.index(bad[0]))
+        if hopeless:
+            warnings.append(f"variant(s) {', '.join(names[v] for v in hopeless)} have no "
+                            "feasible set at all: no robust set exists; shown: the worst "
+                            "variant's best set")
+            best_found = own_best(hopeless[0])
             searched_up_to = None
         else:
             screen = _Screen(max(len(P.f_hz) for P in problems))
@@ -429,14 +485,14 @@ def robust_search(problems: Sequence, names: Sequence[str], own: Sequence[Select
                 searched_up_to = level
                 for row, per, at in _by_true_error(W, feasible):
                     if per.max() <= tol:
-                        winner = (row, per, at)
+                        winner = (objects(row), per, at)
                     break                      # refined values increase: first one decides
                 if winner is not None:
                     break
                 if best.row is not None:
                     per, at = W.refine(best.row)
                     if best_found is None or per.max() < best_found[0]:
-                        best_found = (float(per.max()), best.row, per, at)
+                        best_found = (float(per.max()), objects(best.row), per, at)
             else:
                 searched_up_to = None
     finally:
@@ -448,16 +504,15 @@ def robust_search(problems: Sequence, names: Sequence[str], own: Sequence[Select
                              "--budget")
         warnings.append("shown: the own best set of the variant with the largest error")
         best_found = own_best(max(range(len(own)), key=lambda v: own[v].max_error))
-    row, per, at = winner if winner is not None else best_found[1:]
-    row = np.asarray(row, int)
-    choices = tuple(RobustChoice(lab, cand[i], int(orders[i]), int(k), int(orders[i] * k))
-                    for lab, i, k in zip(labels, row, links))
+    picked, per, at = winner if winner is not None else best_found[1:]
+    choices = tuple(RobustChoice(lab, a.name, a.order, int(k), a.order * int(k))
+                    for lab, a, k in zip(labels, picked, links))
     parts = W.split(per)
     at_parts = np.split(at, W.off[1:-1])
     gaps = [None] * len(problems)
     for j, v in enumerate(order):
         P = problems[v]
-        states = int(sum(orders[row[c]] * len(s.links) for c, s in zip(cols[v], P.slots)))
+        states = int(sum(picked[c].order * len(s.links) for c, s in zip(cols[v], P.slots)))
         own_sel = own[v] if own is not None else None
         gaps[v] = RobustGap(names[v], states,
                             own_sel.added_states if own_sel else -1,
@@ -467,7 +522,7 @@ def robust_search(problems: Sequence, names: Sequence[str], own: Sequence[Select
                              for c, m, f in zip(P.channels, parts[j], at_parts[j])})
     worst = max(range(len(problems)), key=lambda v: gaps[v].max_error / problems[v].tolerance)
     if winner is not None:
-        for a in set(problems[0].candidates[i] for i in row):
+        for a in {a.name: a for a in picked}.values():
             if getattr(a, "rhp_poles", 0):
                 warnings.append(f"{a.name} has {a.rhp_poles} right-half-plane pole(s): the "
                                 "approximated system cannot be integrated in time as is")

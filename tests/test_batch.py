@@ -390,3 +390,78 @@ def test_budget_stops_are_reported_not_silent(lag_sweep, budget, proven):
     assert not r.feasible and r.searched_up_to == proven
     assert any("budget" in w for w in r.warnings)
     assert r.max_error > TOL and r.choices[0].approximant in pade_factors(0.001)
+
+
+# --- band-optimal candidates in the robust search ----------------------------------------------------
+def _series_files(tmp_path, tas):
+    files = []
+    for ta in tas:
+        p = tmp_path / f"series_{ta}.yaml"
+        p.write_text(SERIES.replace("ta: 0.008", f"ta: {ta}"))
+        files.append(p)
+    return variants_from_files(files)
+
+
+def _b_fits(x, max_order):
+    """Every Hurwitz B(m, n) fit, m in {0, n-1, n}, on the band x (by name, via the parser)."""
+    from selector.approximants import approximant
+    from selector.errors import NumericalError
+
+    out = []
+    for n in range(1, max_order + 1):
+        for m in sorted({0, n - 1, n}):
+            try:
+                a = approximant(f"B{m},{n}@{x}")
+            except NumericalError:
+                continue
+            if not a.rhp_poles:
+                out.append(a)
+    return out
+
+
+@pytest.mark.parametrize("tol", [0.2, 0.05])
+def test_robust_with_b_equals_brute_force_on_shared_band(tmp_path, tol):
+    """ta varies (bands 1.885 and 2.827): the robust B candidates are fitted on the widest band
+    of each delay; brute force over 'none' + Padé + those fits, scored by the naive full solve
+    on every variant, gives the same minimal cost, and the chosen set passes there."""
+    from selector.approximants import approximant
+    from selector.evaluate import band_grid, naive_max_error
+
+    tas, tb, order = (0.006, 0.009), 0.001, 2
+    vs = _series_files(tmp_path, tas)
+    st = Settings(metric="complex", families="P,+B", max_order=order, tolerance=tol,
+                  compare=False)
+    res = run_batch(vs, st, jobs=1)
+    r = res.robust
+    pade = [approximant("none")] + [approximant(f"P{m},{n}") for n in range(1, order + 1)
+                                    for m in range(n + 1)]
+    pool = {"ta": pade + _b_fits(2 * np.pi * FMAX * max(tas), order),
+            "tb": pade + _b_fits(2 * np.pi * FMAX * tb, order)}
+    engines = [v.engine() for v in res.variants]
+    grid = band_grid(FMAX)
+    brute = {}
+    for a, b in itertools.product(pool["ta"], pool["tb"]):
+        err = max(naive_max_error(e, grid, {"ta": a, "tb": b}, metric="complex") for e in engines)
+        brute[(a.name, b.name)] = (a.order + b.order, err)
+    cost = min(c for c, e in brute.values() if e <= tol)
+    assert r.feasible and r.added_states == cost
+    c, e = brute[(r.names["ta"], r.names["tb"])]
+    assert c == cost and e <= tol
+    assert e * (1 - 1e-9) <= r.max_error <= e * 1.01             # refined >= grid maximum
+    best = min(e for c, e in brute.values() if c == cost)
+    assert r.max_error == pytest.approx(best, rel=1e-2)
+    # a B fitted on the shared (widest) band is offered and chosen; the narrow-band variant's
+    # own optimum uses the fit on its own band, a different function
+    assert r.names["ta"].startswith("B") and r.names["ta"].endswith("@2.827")
+    assert res.variants[0].selection.names["ta"].endswith("@1.885")
+
+
+def test_robust_budget_stop_shows_own_set_with_own_band_b(tmp_path):
+    """Stage 2 stopped before its first level: the shown set is a variant's own optimum, whose
+    B fit (on that variant's band) is not a robust candidate -- scored, not crashed."""
+    vs = _series_files(tmp_path, (0.006, 0.009))
+    st = Settings(metric="complex", families="P,+B", max_order=2, tolerance=0.05,
+                  compare=False, budget=1)
+    r = run_batch(vs, st, jobs=1).robust
+    assert not r.feasible and any("budget" in w for w in r.warnings)
+    assert r.max_error > 0 and all(g.max_error > 0 for g in r.gaps)
