@@ -1,9 +1,17 @@
-"""The stdout table of a selection (issue 4): per delay, per channel, totals and comparisons."""
+"""Text reports for stdout: a selection (issue 4), an engine summary, the accuracy tables.
+
+:func:`format_selection` (per delay, per channel, totals, comparisons), :func:`format_engine`
+(``select-approximants show``), :func:`format_preliminary` and :func:`format_band_comparison`
+(``select-approximants table``, paper §4 step 1).
+"""
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from .approximants import families as FAMILIES
 from .selection import Selection
 
 
@@ -68,3 +76,181 @@ def format_selection(s: Selection) -> str:
     for w in s.warnings:
         out.append(f"warning: {w}")
     return "\n".join(out)
+
+
+# --- select-approximants show ----------------------------------------------------------------
+def _coef(c: float) -> str:
+    return f"{c:.6g}"
+
+
+def _sum(terms: list[tuple[float, str]]) -> str:
+    """``[(2, 'x'), (-1, 'y')]`` -> ``2*x - y``."""
+    out = []
+    for c, name in terms:
+        sign = "-" if c < 0 else "+"
+        mag = abs(c)
+        body = name if mag == 1 else f"{_coef(mag)}*{name}"
+        out.append((sign, body))
+    if not out:
+        return "0"
+    text = ("-" if out[0][0] == "-" else "") + out[0][1]
+    return text + "".join(f" {s} {b}" for s, b in out[1:])
+
+
+def equation_text(engine, i: int) -> str:
+    """Row ``i`` as ``D x' + B x + C y = E u`` with the variable names."""
+    lhs = [(engine.D[i, j], f"der({v})") for j, v in enumerate(engine.variables) if engine.D[i, j]]
+    lhs += [(engine.B[i, j], v) for j, v in enumerate(engine.variables) if engine.B[i, j]]
+    lhs += [(engine.C[i, l], f"{link.variable}(t - {link.delay})")
+            for l, link in enumerate(engine.links) if engine.C[i, l]]
+    rhs = [(engine.E[i, k], u) for k, u in enumerate(engine.inputs) if engine.E[i, k]]
+    return f"{_sum(lhs)} = {_sum(rhs)}"
+
+
+def format_engine(engine, fmax: float | None = None, fmax_source: str = "") -> str:
+    """The model summary printed by ``select-approximants show`` (the 10 % rule when ``fmax``)."""
+    from .errors import NumericalError
+    from .frequency import gains, gains_dropped
+
+    lines = [f"engine: {engine.name}" + (f"  ({engine.source})" if engine.source else "")]
+    if engine.description:
+        lines.append(f"  {engine.description}")
+    diff = engine.differential_rows
+    lines.append(f"variables ({engine.n_variables}): {', '.join(engine.variables)}")
+    lines.append(f"inputs ({len(engine.inputs)}): {', '.join(engine.inputs) or '-'}")
+    lines.append(f"equations ({len(engine.equations)}: {int(diff.sum())} differential, "
+                 f"{int((~diff).sum())} algebraic), normalized as D x' + B x + C y = E u:")
+    width = max(len(e) for e in engine.equations)
+    for i, name in enumerate(engine.equations):
+        kind = "d" if diff[i] else "a"
+        lines.append(f"  {name:<{width}} [{kind}]  {equation_text(engine, i)}")
+
+    lines.append(f"delay links ({engine.n_links}):")
+    for l, link in enumerate(engine.links):
+        rows = [engine.equations[i] for i in np.flatnonzero(engine.C[:, l])]
+        lines.append(f"  {l + 1:2d}  {link.variable}(t - {link.delay})   in: {', '.join(rows)}")
+
+    path_of = {d: g for g, ds in engine.gas_paths.items() for d in ds}
+    head = f"delays ({len(engine.delays)}):"
+    if fmax:
+        head += f"   (w*tau)max = 2 pi fmax tau at fmax = {fmax:g} Hz{fmax_source}"
+    lines.append(head)
+    for d, tau in sorted(engine.delays.items(), key=lambda kv: kv[1]):
+        extra = f"   (w*tau)max = {2 * np.pi * fmax * tau:.3g}" if fmax else ""
+        lines.append(f"  {d:<10} {tau * 1e3:8.4g} ms   links: {len(engine.links_of(d))}"
+                     f"   gas path: {path_of.get(d, '-')}{extra}")
+
+    lines.append(f"channels ({len(engine.channels)}):")
+    try:
+        w0 = gains(engine, 0.0)
+        w0d = gains_dropped(engine, 0.0)
+    except NumericalError:
+        w0 = w0d = None
+    for name, ch in engine.channels.items():
+        static = (f"   W(0) = {w0[name].real:.6g}" + ("" if np.isclose(w0[name], w0d[name])
+                  else f" (delays dropped: {w0d[name].real:.6g})")) if w0 else \
+            "   W(0): M(0) singular"
+        lines.append(f"  {name:<8} {ch.output} / {ch.input}{static}")
+
+    if engine.gas_paths:
+        lines.append("gas paths" + (f", rule of thumb tau + tau' < 0.1/fmax = {0.1 / fmax * 1e3:.4g}"
+                                    f" ms (fmax = {fmax:g} Hz{fmax_source}):" if fmax else
+                                    " (give --fmax for the 10 % rule):"))
+        for g, ds in engine.gas_paths.items():
+            total = sum(engine.delays[d] for d in ds)
+            text = f"  {g:<14} {' + '.join(ds)} = {total * 1e3:.4g} ms"
+            if fmax:
+                ok = total < 0.1 / fmax
+                text += ("   holds: the rule says these delays may be dropped" if ok
+                         else f"   fails (= {total * fmax:.3g}/fmax): keep these delays")
+            lines.append(text)
+        if fmax:
+            lines.append("  (the rule ignores the engine's sensitivity; paper §4: unreliable for "
+                         "staged-combustion engines, check the gains with 'select')")
+    return "\n".join(lines)
+
+
+# --- select-approximants table ---------------------------------------------------------------
+def _fmt(v: float, width: int) -> str:
+    if v == 0:
+        return f"{0:>{width}.3g}"
+    return f"{v:>{width}.3g}" if 1e-3 <= abs(v) < 1e4 else f"{v:>{width}.2e}"
+
+
+def format_preliminary(label: str, choice) -> str:
+    """The text table of one :class:`PreliminaryChoice`."""
+    w = max([10] + [len(r.name) for r in choice.rows])
+    lines = [f"delay {label}: tau = {choice.tau:g} s, fmax = {choice.fmax:g} Hz, "
+             f"(omega*tau)max = {choice.x_max:.4g};  tolerances max|dA| <= {choice.amp_tol:g}, "
+             f"max|dphi| <= {choice.phase_tol:g} deg",
+             f"  {'family':8s} {'name':{w}s} {'n':>3s} {'max|dA|':>10s} {'max|dphi|':>10s} "
+             f"{'RHP p/z':>8s}  mark"]
+    family_best = {n for names in choice.per_family.values() for n in names[:1]}
+    last = None
+    for r in sorted(choice.rows, key=lambda r: (FAMILIES.index(r.family)
+                                                if r.family in FAMILIES else 99, r.order)):
+        if r.family != last and last is not None:
+            lines.append("")
+        last = r.family
+        mark = ""
+        if r.name in choice.feasible:
+            mark = "ok"
+            if r.name in family_best:
+                mark = "family choice"
+            if r.name == choice.best:
+                mark = "<== CHOICE"
+        elif r.name in choice.rejected:
+            mark = f"accurate, rejected: {choice.rejected[r.name]}"
+        lines.append(f"  {r.family:8s} {r.name:{w}s} {r.order:3d} {_fmt(r.max_amp, 10)} "
+                     f"{_fmt(r.max_phase, 10)} {r.rhp_poles:>4d}/{r.rhp_zeros:<3d}  {mark}")
+    if choice.best:
+        fam = ", ".join(f"{f}: {v[0]}" for f, v in choice.per_family.items())
+        lines.append(f"  preliminary choice: {choice.best} (order "
+                     f"{next(r.order for r in choice.rows if r.name == choice.best)}); "
+                     f"also at that order: {', '.join(choice.overall[1:]) or '-'}")
+        lines.append(f"  lowest order per family: {fam}")
+    else:
+        lines.append("  preliminary choice: none of the candidates meets both tolerances; "
+                     "raise --max-order or the tolerances")
+    return "\n".join(lines)
+
+
+def band_comparison(x_max: float, max_order: int) -> list:
+    """:func:`~selector.band_optimal.compare_band` rows for orders ``1..max_order`` (capped at
+    :data:`~selector.band_optimal.MAX_ORDER`)."""
+    from .band_optimal import MAX_ORDER, compare_band
+
+    return [r for n in range(1, min(int(max_order), MAX_ORDER) + 1)
+            for r in compare_band(n, x_max)]
+
+
+def _objective(r) -> float:
+    """What ``Bm,n`` minimizes: the phase error (deg) for ``m = n``, else ``max |F - e^{-jx}|``."""
+    return r.phase_deg if r.m == r.n else r.absolute
+
+
+def format_band_comparison(rows, x_max: float, best: str | None = None) -> str:
+    """Text table of :func:`band_comparison` rows: ``B`` against Padé/Paynter of the same ``m, n``.
+
+    ``B/best`` is the ratio of ``B``'s objective (phase error for all-pass ``m = n``,
+    ``max |F - e^{-jx}|`` otherwise) to the smallest one of the closed forms of the same degrees.
+    """
+    w = max([10] + [len(r.name) for r in rows])
+    lines = [f"  band-optimal against Pade/Paynter of the same order on [0, {x_max:.4g}]:",
+             f"  {'n':>3s} {'m':>3s} {'name':{w}s} {'max|dA|':>10s} {'max|dphi|':>10s} "
+             f"{'max|F-e|':>10s} {'RHP p/z':>8s} {'B/best':>8s}  mark"]
+    last = None
+    for r in rows:
+        if (r.m, r.n) != last and last is not None:
+            lines.append("")
+        last = (r.m, r.n)
+        ratio = ""
+        if r.family == "B":
+            ref = min((_objective(q) for q in rows
+                       if (q.m, q.n) == (r.m, r.n) and q.family != "B"), default=math.nan)
+            ratio = _fmt(_objective(r) / ref, 8) if ref > 0 else "-"
+        mark = "<== CHOICE" if r.name == best else ""
+        lines.append(f"  {r.n:3d} {r.m:3d} {r.name:{w}s} {_fmt(r.amplitude, 10)} "
+                     f"{_fmt(r.phase_deg, 10)} {_fmt(r.absolute, 10)} "
+                     f"{r.rhp_poles:>4d}/{r.rhp_zeros:<3d} {ratio:>8s}  {mark}".rstrip())
+    return "\n".join(lines)
