@@ -116,3 +116,8 @@ def test_table_plots_onto_a_file(files, capsys):
 def test_select_report_onto_a_file(files, capsys):
     _one_line_error(capsys, [ENGINE, "--no-progress", "--report", str(files / "afile")],
                     str(files / "afile"))
+
+
+def test_table_json_into_a_directory(files, capsys):
+    _one_line_error(capsys, ["table", "--tau", "0.01", "--fmax", "50", "--max-order", "1",
+                             "--json", str(files / "adir")], str(files / "adir"))

@@ -108,11 +108,8 @@ def run(args) -> int:
                           for (label, c), rows in zip(choices, bands)],
                "paper_claim_mismatches": [{"name": m.name, "claim": m.claim, "found": m.found}
                                           for m in mismatches]}
-        try:
-            with open(args.json, "w") as fh:
-                json.dump(doc, fh, indent=1)
-        except OSError as exc:
-            raise InputError(f"{args.json}: cannot write JSON: {exc.strerror}") from None
+        with open(args.json, "w") as fh:       # unusable path: one line from selector.cli
+            json.dump(doc, fh, indent=1)
     if args.plots:
         from ..plots import write_accuracy_plots
 
