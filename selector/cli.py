@@ -49,6 +49,7 @@ def _single_threaded_blas() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``select-approximants`` on ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
     _single_threaded_blas()
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):

@@ -676,6 +676,7 @@ class RootSet:
 
     @property
     def f_hz(self) -> np.ndarray:
+        """Frequencies of the roots, Hz: ``Im s / 2 pi``."""
         return self.roots.imag / (2 * np.pi)
 
     @property
@@ -691,6 +692,7 @@ class RootSet:
         return self.roots.imag <= 2 * np.pi * self.band * self.fmax * (1 + 1e-12)
 
     def expected_count(self) -> int:
+        """Roots found, counted like ``certified_count`` (conjugates and multiplicities)."""
         return int(np.sum(self.multiplicities * np.where(self.roots.imag > 0, 2, 1)))
 
 

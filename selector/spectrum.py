@@ -228,6 +228,7 @@ class SpectrumReport:
 
     @property
     def omega_band(self) -> float:
+        """Top of the band, rad/s: ``2 pi band fmax``."""
         return 2 * np.pi * self.band * self.fmax
 
     @property
@@ -248,6 +249,7 @@ class SpectrumReport:
 
     @property
     def neutral(self) -> bool:
+        """The exact model is of neutral type (see :func:`selector.roots.neutral_check`)."""
         return bool(self.exact.neutral.neutral)
 
     def to_dict(self) -> dict:

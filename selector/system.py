@@ -84,6 +84,7 @@ class ExplicitSystem:
         return self.C @ X + self.D
 
     def eigenvalues(self) -> np.ndarray:
+        """Eigenvalues of ``A`` (rad/s)."""
         return np.linalg.eigvals(self.A)
 
 

@@ -204,6 +204,7 @@ class PreliminaryChoice:
         return self.overall[0] if self.overall else None
 
     def to_json(self) -> dict:
+        """JSON-ready dict of the table and the choice (``select-approximants table --json``)."""
         return {
             "tau": self.tau, "fmax": self.fmax, "x_max": self.x_max,
             "amp_tol": self.amp_tol, "phase_tol": self.phase_tol,

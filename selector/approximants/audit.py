@@ -46,6 +46,7 @@ class Mismatch:
 
 
 def audit_row(a: Approximant) -> AuditRow:
+    """Computed right-half-plane pole and zero counts of ``a`` (at ``tau = 1``) as an AuditRow."""
     poles = a.poles(1.0)
     margin = float(np.max(poles.real)) if poles.size else -np.inf
     return AuditRow(a.name, a.family, a.order, a.rhp_poles, a.rhp_zeros, margin)

@@ -31,6 +31,7 @@ def polymul(p: Poly, q: Poly) -> Poly:
 
 
 def polypow(p: Poly, k: int) -> Poly:
+    """``p(z)**k`` in exact arithmetic (the chains ``(..)^-k`` of eqs. 20-22)."""
     out = [Fraction(1)]
     for _ in range(k):
         out = polymul(out, p)
