@@ -387,7 +387,7 @@ def robust_search(problems: Sequence, names: Sequence[str], own: Sequence[Select
     budget : int, optional
         Give up (and say so) before scoring more combinations than this.
     """
-    from .search import DEFAULT_BUDGET, _by_true_error, _Levels, _score_level, _Screen
+    from .search import DEFAULT_BUDGET, _by_true_error, _Levels, _LevelScan, _Screen
 
     t0 = time.perf_counter()
     budget = DEFAULT_BUDGET if budget is None else int(budget)
@@ -470,19 +470,9 @@ def robust_search(problems: Sequence, names: Sequence[str], own: Sequence[Select
             best_found = own_best(hopeless[0])
             searched_up_to = None
         else:
-            screen = _Screen(max(len(P.f_hz) for P in problems))
-            for level in lv.levels:
-                if level < start:
-                    continue
-                if evaluated + lv.size(level) > budget:
-                    warnings.append(f"robust search stopped at the budget of {budget} "
-                                    "combinations: every combination with at most "
-                                    f"{searched_up_to} added states fails on some variant, "
-                                    "larger ones were not checked")
-                    break
-                feasible, best, n = _score_level(W, lv.blocks(level), tol, screen, bar)
-                evaluated += n
-                searched_up_to = level
+            scan = _LevelScan(W, lv, tol, _Screen(max(len(P.f_hz) for P in problems)), bar,
+                              budget, start)
+            for level, feasible, best in scan:
                 for row, per, at in _by_true_error(W, feasible):
                     if per.max() <= tol:
                         winner = (objects(row), per, at)
@@ -493,8 +483,12 @@ def robust_search(problems: Sequence, names: Sequence[str], own: Sequence[Select
                     per, at = W.refine(best.row)
                     if best_found is None or per.max() < best_found[0]:
                         best_found = (float(per.max()), objects(best.row), per, at)
-            else:
-                searched_up_to = None
+            evaluated, searched_up_to = scan.evaluated, scan.searched_up_to
+            if scan.budget_hit:
+                warnings.append(f"robust search stopped at the budget of {budget} "
+                                "combinations: every combination with at most "
+                                f"{searched_up_to} added states fails on some variant, "
+                                "larger ones were not checked")
     finally:
         if bar is not None:
             bar.close()

@@ -443,6 +443,37 @@ def _score_level(ev: LowRankEvaluator, blocks, tol: float, screen: _Screen | Non
     return feasible, best, n
 
 
+class _LevelScan:
+    """Levels ``>= start`` in increasing cost, each scored by :func:`_score_level`.
+
+    Iterating yields ``(level, feasible, best)``.  Afterwards: ``evaluated`` (rows scored),
+    ``searched_up_to`` (every level up to it was scored; ``start - 1`` before any; None when
+    the iteration ran through every level) and ``budget_hit`` (stopped before a level that
+    would have scored more than ``budget`` rows in all).  Shared by :func:`search` and the
+    robust search (:mod:`selector.batch`).
+    """
+
+    def __init__(self, ev, levels: "_Levels", tol: float, screen, bar, budget: int,
+                 start: int = 0):
+        self.ev, self.lv, self.tol, self.screen, self.bar = ev, levels, tol, screen, bar
+        self.budget, self.start = budget, start
+        self.evaluated, self.searched_up_to, self.budget_hit = 0, start - 1, False
+
+    def __iter__(self):
+        for level in self.lv.levels:
+            if level < self.start:
+                continue
+            if self.evaluated + self.lv.size(level) > self.budget:
+                self.budget_hit = True
+                return
+            feasible, best, n = _score_level(self.ev, self.lv.blocks(level), self.tol,
+                                             self.screen, self.bar)
+            self.evaluated += n
+            self.searched_up_to = level
+            yield level, feasible, best
+        self.searched_up_to = None          # reached only when the caller did not stop early
+
+
 def _by_true_error(ev: LowRankEvaluator, scored: Sequence[_Scored]):
     """Yield ``(row, per_channel, at_hz)`` in increasing refined max error.
 
@@ -514,21 +545,12 @@ def search(engine: Engine, fmax: float | None = None, *, tolerance: float | None
         from tqdm import tqdm
         bar = tqdm(desc="combinations", unit="comb", delay=2.0, file=sys.stderr, leave=False)
 
-    evaluated = 0
     winner = None                      # (row, per, at)
     pareto: list[ParetoPoint] = []
     best_found = None                  # (refined max, row, per, at)
-    searched_up_to = None
+    scan = _LevelScan(ev, lv, tol, screen, bar, budget)
     try:
-        for level in lv.levels:
-            if evaluated + lv.size(level) > budget:
-                warnings.append(f"search stopped at the budget of {budget} combinations: every "
-                                f"combination with at most {searched_up_to} added states was "
-                                "checked, larger ones were not")
-                break
-            feasible, best, n = _score_level(ev, lv.blocks(level), tol, screen, bar)
-            evaluated += n
-            searched_up_to = level
+        for level, feasible, best in scan:
             rep = None
             if winner is None:
                 for row, per, at in _by_true_error(ev, feasible):
@@ -549,12 +571,17 @@ def search(engine: Engine, fmax: float | None = None, *, tolerance: float | None
                     best_found = (err, *rep)
             if winner is not None and not exhaustive:
                 break
-        else:
-            searched_up_to = None      # every level was checked
     finally:
         if bar is not None:
             bar.close()
+    evaluated, searched_up_to = scan.evaluated, scan.searched_up_to
+    if scan.budget_hit:
+        warnings.append(f"search stopped at the budget of {budget} combinations: " + (
+            f"every combination with at most {searched_up_to} added states was checked, "
+            "larger ones were not" if searched_up_to >= 0 else "no combination was checked"))
 
+    if best_found is None:
+        raise InputError(f"the budget {budget} does not cover a single level; raise --budget")
     chosen = winner if winner is not None else best_found[1:]
     row, per, at = chosen
     if P.fit_seconds > 1.0:
