@@ -205,6 +205,14 @@ class _Reader:
             self.error(key, "must be a non-empty list of numbers", value)
         return np.array([self.number(f"{key}[{i}]", v) for i, v in enumerate(value)])
 
+    def _count(self, key, spec, combine, missing: str):
+        """``num`` of a range or +-% grid; None for random draws (their count is the sweep's)."""
+        if "num" in spec:
+            return self.number(f"{key}.num", spec["num"], positive=True, integer=True)
+        if combine != "random":
+            self.error(key, missing, spec)
+        return None
+
     def axis(self, kind: str, name: str, spec, base: float | None, combine: str) -> _Axis:
         key = f"{kind}.{name}"
         label = lambda v: f"{name}={_fmt(v)}"
@@ -222,12 +230,8 @@ class _Reader:
         if keys <= {"start", "stop", "num"} and {"start", "stop"} <= keys:
             a = self.number(f"{key}.start", spec["start"])
             b = self.number(f"{key}.stop", spec["stop"])
-            if "num" in spec:
-                num = self.number(f"{key}.num", spec["num"], positive=True, integer=True)
-            elif combine == "random":
-                num = None
-            else:
-                self.error(key, "a range needs 'num' (number of values, end points included)", spec)
+            num = self._count(key, spec, combine,
+                              "a range needs 'num' (number of values, end points included)")
             vals = None if num is None else np.linspace(a, b, num)
             return _Axis(kind, name, vals, None if vals is None else tuple(map(label, vals)),
                          lambda rng, n: rng.uniform(min(a, b), max(a, b), n))
@@ -244,12 +248,8 @@ class _Reader:
                 draw = lambda rng, n, o=offs: base * (1 + rng.choice(o, n) / 100)
             else:
                 p = self.number(f"{key}.percent", p, positive=True)
-                if "num" in spec:
-                    num = self.number(f"{key}.num", spec["num"], positive=True, integer=True)
-                elif combine == "random":
-                    num = None
-                else:
-                    self.error(key, "a +-p % grid needs 'num' (values from -p to +p)", spec)
+                num = self._count(key, spec, combine,
+                                  "a +-p % grid needs 'num' (values from -p to +p)")
                 offs = None if num is None else (np.linspace(-p, p, num) if num > 1
                                                  else np.zeros(1))
                 draw = lambda rng, n, p=p: base * (1 + rng.uniform(-p, p, n) / 100)
