@@ -39,6 +39,12 @@ A variant's stage-1 bound (above) only holds if the robust candidates are among 
 variant whose band is narrower than the shared one for some delay it is not used (and its
 "no feasible set" verdict does not end the search), so such levels are searched.
 
+Stage 2 runs in the parent, serially, on purpose: its screening asks one variant after the
+other and stops at the first that rejects a row (most rows die at the first variant), so the
+variants of a level block are not independent work; and shipping the evaluators (the reference
+solves, megabytes per variant) to joblib workers for each block would cost more than scoring it
+(on ``engines/sweeps/staged_throttle.yaml``: stage 2 is 0.8 s of a 17 s batch of 27 variants).
+
 The exact-reference solves ``M(jw)^-1 [E | C]`` of a variant are computed once and cached with
 :class:`joblib.Memory` (:class:`CachedSolve`, keyed by the engine matrices and the grid): stage 2
 reads what stage 1 computed, and a ``cache`` directory keeps them for later runs.  On a remote
