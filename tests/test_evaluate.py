@@ -116,3 +116,29 @@ def test_band_grid():
     assert np.max(np.diff(f)) <= 50.0 / 500 * 1.0001             # linear part spacing
     with pytest.raises(InputError):
         band_grid(-1.0)
+
+
+@pytest.mark.parametrize("path", ENGINES, ids=lambda p: p.stem)
+def test_with_candidates_reuses_the_solve_and_equals_the_full_solve(path):
+    """Swapping candidate lists keeps the reference solve; gains still equal the naive solve."""
+    eng = load_engine(path)
+    f = band_grid(50.0)[::25]
+    slots = slots_of(eng)
+    calls = []
+
+    def counting(engine, f_hz, check=True):
+        calls.append(len(f_hz))
+        from selector.evaluate import reference_solve
+        return reference_solve(engine, f_hz, check=check)
+
+    ev = LowRankEvaluator(eng, f, slots, [[approximant("none")]] * len(slots), solve=counting)
+    picked = [approximant(n) for n in ("P2,2", "T0,1", "Pi1,1", "P1,2", "P3,3", "T0,2")]
+    sel = {s.key: picked[i % len(picked)] for i, s in enumerate(slots)}
+    ev2 = ev.with_candidates([[sel[s.key]] for s in slots])
+    W = ev2.gains(np.zeros(len(slots), int))[0]
+    assert len(calls) == 1                                   # no second reference solve
+    np.testing.assert_allclose(W, naive_gains(eng, f, sel), rtol=1e-10, atol=1e-12)
+    # the original keeps its own candidates ('none': F = 1)
+    np.testing.assert_allclose(ev.gains(np.zeros(len(slots), int))[0],
+                               naive_gains(eng, f, {s.key: "none" for s in slots}),
+                               rtol=1e-10, atol=1e-12)
