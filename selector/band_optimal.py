@@ -78,7 +78,8 @@ import numpy as np
 from .errors import InputError, NumericalError
 
 __all__ = ["BandFit", "BandRow", "band_optimal", "fit_band", "band_label", "round_band",
-           "band_errors", "compare_band", "MAX_ORDER"]
+           "band_errors", "compare_band", "MAX_ORDER", "fit_weighted", "band_optimal_weighted",
+           "normalize_weights", "weights_tag", "WEIGHT_POINTS"]
 
 #: Highest denominator degree accepted (tested up to 6; 7-10 work, the error saturates).
 MAX_ORDER = 10
@@ -237,9 +238,53 @@ def band_errors(num, den, band: float, x=None) -> BandErrors:
                       absolute=float(np.max(np.abs(F - np.exp(-1j * x)))))
 
 
-def _objective(num, den, band, allpass, x=None):
-    e = band_errors(num, den, band, x)
-    return e.phase if allpass else e.absolute
+def _objective(num, den, band, allpass, x=None, wt=None):
+    """Max of the fitted error on the band, times the weight ``wt`` (on ``x``) if given."""
+    if wt is None:
+        e = band_errors(num, den, band, x)
+        return e.phase if allpass else e.absolute
+    num, den = np.trim_zeros(np.asarray(num, float), "b"), np.trim_zeros(np.asarray(den, float), "b")
+    if allpass:
+        err = (_factor_phase(x, np.roots(num[::-1])) - _factor_phase(x, np.roots(den[::-1])) + x)
+    else:
+        err = _P.polyval(1j * x, num) / _P.polyval(1j * x, den) - np.exp(-1j * x)
+    return float(np.max(wt * np.abs(err)))
+
+
+# ----------------------------------------------------------------------------- weights
+
+#: Samples of a weight ``w(x)`` on ``x = band * linspace(0, 1, WEIGHT_POINTS)`` (fit_weighted).
+WEIGHT_POINTS = 65
+#: Significant digits the weight samples are rounded to (identity, hash and cache key).
+WEIGHT_DIGITS = 3
+
+
+def normalize_weights(weights, what="weighted band-optimal approximant") -> tuple:
+    """Weight samples as a hashable tuple: positive, finite, max 1, :data:`WEIGHT_DIGITS` digits.
+
+    Only the shape of ``w`` matters to the minimax fit (scaling ``w`` scales the error), so the
+    samples are divided by their maximum; rounding makes the fit (and its name) reproducible
+    from weights computed with rounding noise.
+    """
+    w = np.asarray(weights, float).ravel()
+    if w.size != WEIGHT_POINTS or not np.all(np.isfinite(w)) or not np.all(w > 0):
+        raise InputError(f"{what}: weights must be {WEIGHT_POINTS} positive finite samples "
+                         f"on [0, band]")
+    w = w / w.max()
+    return tuple(float(f"{v:.{WEIGHT_DIGITS}g}") for v in w)
+
+
+def weights_tag(weights) -> str:
+    """Short deterministic hash (6 hex digits) of normalized weights, shown in names."""
+    import hashlib
+    text = ",".join(repr(v) for v in weights)
+    return hashlib.sha1(text.encode()).hexdigest()[:6]
+
+
+def _weight_on(weights, x, band):
+    """Weight samples (on the fixed grid of ``[0, band]``) interpolated linearly at ``x``."""
+    nodes = np.linspace(0.0, band, len(weights))
+    return np.interp(x, nodes, np.asarray(weights, float))
 
 
 # ----------------------------------------------------------------------------- convex steps
@@ -321,7 +366,7 @@ def _hurwitz(alpha, margin=_HURWITZ_MARGIN):
 class _Fitter:
     """Scaled-variable fit on ``w = z / band in [0, 1]`` for one (m, n, band)."""
 
-    def __init__(self, m, n, band):
+    def __init__(self, m, n, band, weights=None):
         self.m, self.n, self.band = m, n, band
         self.allpass = m == n
         # grid: ~12 points per coefficient plus 8 per radian (>= 25 per ripple of the error,
@@ -335,6 +380,8 @@ class _Fitter:
         self.p = n if self.allpass else m + n
         self.scale_b = band ** np.arange(m + 1)
         self.scale_a = band ** np.arange(n + 1)
+        # frequency weight of the error (1, or the engine sensitivity, see fit_weighted)
+        self.wt = np.ones(self.K) if weights is None else _weight_on(weights, self.x, band)
 
     # coefficients: theta = (beta_1..beta_m, alpha_1..alpha_n) scaled; all-pass: alpha only
     def unpack(self, theta):
@@ -356,16 +403,16 @@ class _Fitter:
         beta, alpha = self.unpack(theta)
         A = self.V @ alpha
         if self.allpass:
-            return self.x - 2 * _factor_phase(self.w, np.roots(alpha[::-1])), A, None
+            return self.wt * (self.x - 2 * _factor_phase(self.w, np.roots(alpha[::-1]))), A, None
         F = (self.V[:, :self.m + 1] @ beta) / A
-        return F - self.target, A, F
+        return self.wt * (F - self.target), A, F
 
     def jacobian(self, A, F):
         """d residual / d theta of the true error at the current iterate."""
         if self.allpass:
-            return -2 * np.imag(self.V[:, 1:] / A[:, None])
-        return np.hstack([self.V[:, 1:self.m + 1] / A[:, None],
-                          -(F / A)[:, None] * self.V[:, 1:]])
+            return -2 * self.wt[:, None] * np.imag(self.V[:, 1:] / A[:, None])
+        return self.wt[:, None] * np.hstack([self.V[:, 1:self.m + 1] / A[:, None],
+                                             -(F / A)[:, None] * self.V[:, 1:]])
 
     # -- stage 2: weighted equation error (Sanathanan-Koerner / all-pass phase condition)
     def reweighted(self, theta, D):
@@ -374,7 +421,7 @@ class _Fitter:
         for _ in range(_SK_ITERS):
             beta, alpha = self.unpack(theta)
             A = self.V @ alpha
-            W = 1.0 / np.abs(A)
+            W = self.wt / np.abs(A)
             if self.allpass:
                 rot = np.exp(-0.5j * self.x)
                 g = rot * A
@@ -431,7 +478,7 @@ class _Fitter:
                 break
         return theta, its
 
-    def run(self):
+    def run(self, extra=()):
         starts = _starts(self.m, self.n)
         self.min_damping = min([MIN_DAMPING] + [0.5 * _damping(den) for _, _, den in starts])
         raised = _raised_start(self.m, self.n, self.band)
@@ -440,7 +487,7 @@ class _Fitter:
         # candidates: (name of start, theta); D from the first start's Jacobian columns
         cands = []
         D = None
-        for name, num, den in starts + ([raised] if raised else []):
+        for name, num, den in starts + ([raised] if raised else []) + list(extra):
             theta = self.pack(num, den)
             if D is None:
                 e, A, F = self.residual(theta)
@@ -467,11 +514,14 @@ class BandFit:
         Ascending coefficients in ``z = s tau``, ``num[0] = den[0] = 1``.
     error : float
         Max on the band of the fitted objective: phase error in rad (all-pass) or
-        ``|F(jx) - exp(-jx)|`` (``m < n``), on the fine verification grid.
+        ``|F(jx) - exp(-jx)|`` (``m < n``), on the fine verification grid; for a weighted
+        fit, the max of ``w(x)`` times that error (``w`` normalized to max 1).
     start, start_error : str, float
         The best Padé/Paynter start of the same order and its error (same objective, grid).
     iterations : int
         Trust-region iterations used.
+    weights : tuple of float or None
+        Normalized weight samples of a weighted fit (:func:`fit_weighted`), else None.
     """
 
     m: int
@@ -483,6 +533,7 @@ class BandFit:
     start: str
     start_error: float
     iterations: int
+    weights: tuple | None = None
 
     @property
     def allpass(self) -> bool:
@@ -490,6 +541,8 @@ class BandFit:
 
     @property
     def name(self) -> str:
+        if self.weights is not None:
+            return f"Bw{self.m},{self.n}@{band_label(self.band)}#{weights_tag(self.weights)}"
         return f"B{self.m},{self.n}@{band_label(self.band)}"
 
     @property
@@ -518,10 +571,14 @@ def _raised_start(m, n, band):
     return (f"{low.name}*fast", num, den)
 
 
-def _fit(m, n, band) -> BandFit:
-    fitter = _Fitter(m, n, band)
-    starts, cands, its = fitter.run()
+def _fit(m, n, band, weights=None) -> BandFit:
+    fitter = _Fitter(m, n, band, weights)
     x = _fine_grid(band)
+    wt = None if weights is None else _weight_on(weights, x, band)
+    # the weighted fit also starts from the uniform one (so it is never worse than it)
+    extra = () if weights is None else [(u.name, np.array(u.num), np.array(u.den))
+                                        for u in [fit_band(m, n, band)]]
+    starts, cands, its = fitter.run(extra)
     allpass = m == n
     # true error of every candidate with coefficients converted back to z
     scored = []
@@ -529,10 +586,10 @@ def _fit(m, n, band) -> BandFit:
         num, den = fitter.to_z(theta)
         if not _hurwitz(den):
             continue
-        scored.append((_objective(num, den, band, allpass, x), name, num, den))
+        scored.append((_objective(num, den, band, allpass, x, wt), name, num, den))
     # the starts with their exact coefficients (no round trip through the scaled basis)
-    start_scores = [(_objective(num, den, band, allpass, x), name, num.copy(), den.copy())
-                    for name, num, den in starts]
+    start_scores = [(_objective(num, den, band, allpass, x, wt), name, num.copy(), den.copy())
+                    for name, num, den in list(starts) + list(extra)]
     start_error, start_name = min(start_scores, key=lambda s: s[0])[:2]
     err, _, num, den = min(start_scores + scored, key=lambda s: s[0])
     if not (err <= start_error) or not _hurwitz(den):       # invariants of the method
@@ -541,7 +598,8 @@ def _fit(m, n, band) -> BandFit:
     num.setflags(write=False)
     den.setflags(write=False)
     return BandFit(m=m, n=n, band=band, num=num, den=den, error=float(err),
-                   start=start_name, start_error=float(start_error), iterations=int(its))
+                   start=start_name, start_error=float(start_error), iterations=int(its),
+                   weights=weights)
 
 
 def _disk_cached(func):
@@ -556,8 +614,8 @@ _fit_disk = _disk_cached(_fit)
 
 
 @functools.lru_cache(maxsize=1024)
-def _fit_cached(m, n, band) -> BandFit:
-    return _fit_disk(m, n, band)
+def _fit_cached(m, n, band, weights=None) -> BandFit:
+    return _fit_disk(m, n, band) if weights is None else _fit_disk(m, n, band, weights)
 
 
 def fit_band(m: int, n: int, band: float) -> BandFit:
@@ -585,9 +643,55 @@ def fit_band(m: int, n: int, band: float) -> BandFit:
     return _fit_cached(int(m), int(n), round_band(band, f"band-optimal approximant B{m},{n}"))
 
 
+def fit_weighted(m: int, n: int, band: float, weights) -> BandFit:
+    """Fit ``Bwm,n``: minimize ``max_x w(x) |F(jx) - exp(-jx)|`` on ``[0, band]``; cached.
+
+    The same method as :func:`fit_band` (every residual and Jacobian row multiplied by
+    ``w(x)``; for the all-pass form ``w(x) |dphi(x)|``), started also from the uniform fit, so
+    the weighted error is never above the uniform fit's.  The search uses the engine's
+    first-order sensitivity to the delay as ``w`` (:func:`selector.search.sensitivity_weights`):
+    ``W - W_e ~ sum_l dW/dF_l (F - e^{-jx})``, so ``w |F - e^{-jx}|`` bounds the linearized
+    relative gain error and the fit spends its freedom where the engine is sensitive.
+
+    Parameters
+    ----------
+    m, n, band :
+        As in :func:`fit_band`.
+    weights : array_like
+        :data:`WEIGHT_POINTS` positive samples of ``w`` on ``x = band * linspace(0, 1, K)``
+        (normalized and rounded by :func:`normalize_weights`); linear in between.
+
+    Returns
+    -------
+    BandFit
+        Named ``Bwm,n@band#tag``, ``tag`` = :func:`weights_tag`.
+    """
+    _check_orders(m, n)
+    what = f"weighted band-optimal approximant Bw{m},{n}"
+    return _fit_cached(int(m), int(n), round_band(band, what), normalize_weights(weights, what))
+
+
+def band_optimal_weighted(m: int, n: int, band: float, weights):
+    """The approximant ``Bwm,n@band#tag`` of :func:`fit_weighted` (family ``"Bw"``).
+
+    Its name cannot be parsed back by :func:`selector.approximants.approximant` (the weights
+    are not in it): a search re-creates it from the engine (:meth:`selector.search.Problem`).
+    """
+    from .approximants import rational
+    fit = fit_weighted(m, n, band, weights)
+    return _weighted_cached(fit)
+
+
+@functools.lru_cache(maxsize=1024)
+def _weighted_cached(fit):
+    from .approximants import rational
+    return rational(fit.name, fit.num, fit.den, family="Bw")
+
+
 def _cache_clear():
     _fit_cached.cache_clear()
     _band_optimal_cached.cache_clear()
+    _weighted_cached.cache_clear()
 
 
 fit_band.cache_clear = _cache_clear      # for tests of reproducibility

@@ -98,8 +98,33 @@ def split_families(families) -> tuple[tuple[str, ...] | None, tuple[float, ...]]
     return rest, tuple(sorted(fractions))
 
 
-def families_spelling(base, fractions) -> tuple[str, ...]:
+def split_weighted(families) -> tuple[object, bool]:
+    """``(families without Bw, weighted)``: strip the ``Bw`` / ``+Bw`` token of a ``--families``.
+
+    ``+Bw`` asks for engine-weighted band-optimal candidates (:func:`weighted_candidates`)
+    besides the closed-form families (all by default); bare ``Bw`` keeps only ``none``
+    (and whatever else is named).  The rest goes to :func:`split_families`.
+    """
+    import re
+
+    if families is None:
+        return None, False
+    if isinstance(families, str):
+        families = [families]
+    toks = [t for f in families for t in re.split(r"[\s;]+|,(?![^()]*\))", str(f)) if t]
+    bw = [t for t in toks if re.fullmatch(r"\+?Bw", t, flags=re.IGNORECASE)]
+    if not bw:
+        return tuple(toks), False
+    rest = tuple(t for t in toks if t not in bw)
+    if not rest:
+        rest = None if any(t.startswith("+") for t in bw) else ("none",)
+    return rest, True
+
+
+def families_spelling(base, fractions, weighted: bool = False) -> tuple[str, ...]:
     """Inverse of :func:`split_families` (what a :class:`Selection` and a lock file record)."""
+    if weighted:
+        return families_spelling(base, fractions) + ("+Bw",)
     if not fractions:
         return tuple(base or ())
     b = "+B" if tuple(fractions) == tuple(B_FRACTIONS) else \
@@ -133,6 +158,54 @@ def band_candidates(x_max: float, max_order: int, fractions=(1.0,), exclude=()) 
                     continue
                 seen.add(a.key)
                 out.append(a)
+    return tuple(out)
+
+
+def sensitivity_weights(ev: LowRankEvaluator, slot: int, x_max: float) -> np.ndarray:
+    """Engine sensitivity to slot ``slot``'s delay factor, sampled for :func:`fit_weighted`.
+
+    To first order in ``Δ = F - e^{-jωτ}`` (the Woodbury form of :class:`LowRankEvaluator` at
+    ``Δ = 0``), channel ``c`` changes by ``dW_c = -sum_{l in slot} P_ref[c, l] Y_ref[l, c] Δ``,
+    so the relative gain error is about ``w(ωτ) |Δ|`` with
+    ``w = max_c |sum_l P_ref[c, l] Y_ref[l, c]| / max(|W_e,c|, floor)``.  Sampled at
+    ``x = x_max * linspace(0, 1, WEIGHT_POINTS)`` (``f = x / (2 pi tau)``, linear
+    interpolation on the scoring grid), floored at 1e-3 of its maximum (the fit needs w > 0).
+    """
+    from .band_optimal import WEIGHT_POINTS
+
+    sl = ev.slots[slot]
+    links = list(sl.links)
+    d = np.einsum("fcl,flc->fc", ev._Po[:, :, links], ev._Y[:, links, :])
+    w = np.max(np.abs(d) / ev._denom, axis=1)                       # (nf,)
+    x = np.linspace(0.0, x_max, WEIGHT_POINTS)
+    wx = np.interp(x / (2 * np.pi * sl.tau), ev.f_hz, w)
+    if not (np.all(np.isfinite(wx)) and wx.max() > 0):
+        raise NumericalError(f"delay '{sl.label}': the engine sensitivity to it is zero or not "
+                             "finite on the band; +Bw cannot weight its fit")
+    return np.maximum(wx, 1e-3 * wx.max())
+
+
+def weighted_candidates(x_max: float, max_order: int, weights, exclude=()) -> tuple:
+    """Engine-weighted band-optimal candidates ``Bwm,n@x_max#tag``, ``m in {0, n-1, n}``.
+
+    Like :func:`band_candidates` (full band only) with the fits of
+    :func:`selector.band_optimal.fit_weighted` for the given weight samples.
+    """
+    from .band_optimal import MAX_ORDER, band_optimal_weighted, round_band
+
+    seen = set(exclude)
+    out = []
+    band = round_band(float(x_max))
+    for n in range(1, min(int(max_order), MAX_ORDER) + 1):
+        for m in sorted({0, n - 1, n}):
+            try:
+                a = band_optimal_weighted(m, n, band, weights)
+            except NumericalError:
+                continue
+            if a.rhp_poles or a.key in seen:
+                continue
+            seen.add(a.key)
+            out.append(a)
     return tuple(out)
 
 
@@ -185,8 +258,11 @@ class Problem:
         self.reference = reference_name(d.get("reference", "exact") if reference is None else reference)
         self.max_order = int(d.get("max_order", 6) if max_order is None else max_order)
         fam = d.get("families") if families is None else families
-        base, fractions = split_families(fam)
-        self.families = None if fam is None else families_spelling(base, fractions)
+        fam_rest, weighted = split_weighted(fam)
+        base, fractions = split_families(fam_rest)
+        self.families = None if fam is None else families_spelling(base, fractions, weighted)
+        #: engine-weighted ``Bw`` candidates asked for (``--families +Bw``)
+        self.weighted = weighted
         self.per_link = bool(per_link)
         self.engine = engine
         self.slots: tuple[Slot, ...] = slots_of(engine, per_link)
@@ -204,18 +280,26 @@ class Problem:
             if fractions and s.tau not in fitted:
                 fitted[s.tau] = band_candidates(2 * np.pi * self.fmax * s.tau, self.max_order,
                                                 self.band_fractions, keys)
+        self.f_hz = band_grid(self.fmax) if f_hz is None else np.asarray(f_hz, float)
+        slot_cands = [self.candidates + fitted.get(s.tau, ()) for s in self.slots]
+        ev = LowRankEvaluator(engine, self.f_hz, self.slots, slot_cands,
+                              reference=parse_reference(self.reference),
+                              metric=self.metric, floor=self.floor, channels=channels,
+                              solve=solve)
+        if weighted:     # per slot: its links' sensitivity (the reference solve is reused)
+            for i, s in enumerate(self.slots):
+                x_max = 2 * np.pi * self.fmax * s.tau
+                slot_cands[i] = slot_cands[i] + weighted_candidates(
+                    x_max, self.max_order, sensitivity_weights(ev, i, x_max),
+                    {a.key for a in slot_cands[i]})
+            ev = ev.with_candidates(slot_cands)
         #: seconds spent fitting ``B`` candidates (0 when cached or not asked for)
         self.fit_seconds = time.perf_counter() - t0
         #: per slot: the common candidates, then the slot's band-optimal ones
-        self.slot_candidates = tuple(self.candidates + fitted.get(s.tau, ()) for s in self.slots)
+        self.slot_candidates = tuple(slot_cands)
         self.costs = tuple(np.array([a.order * len(s.links) for a in c], int)
                            for s, c in zip(self.slots, self.slot_candidates))
-        self.f_hz = band_grid(self.fmax) if f_hz is None else np.asarray(f_hz, float)
-        self.evaluator = LowRankEvaluator(engine, self.f_hz, self.slots,
-                                          self.slot_candidates,
-                                          reference=parse_reference(self.reference),
-                                          metric=self.metric, floor=self.floor, channels=channels,
-                                          solve=solve)
+        self.evaluator = ev
         self.channels = self.evaluator.channels
 
     # -- rows <-> maps --
@@ -251,6 +335,15 @@ class Problem:
                 selection.get(s.delay) if isinstance(s.key, Link) else None)
             if name is None:
                 raise InputError(f"no approximant given for delay '{s.label}'")
+            if isinstance(name, str) and name.startswith("Bw"):
+                # engine-weighted fits are re-created from the engine, not from the name
+                own = [a for a in self.slot_candidates[len(picked)] if a.name == name]
+                if not own:
+                    raise InputError(f"delay '{s.label}': {name} is an engine-weighted fit that "
+                                     f"this model does not reproduce (needs --families +Bw and "
+                                     f"the same engine, fmax, metric and floor)")
+                picked.append(own[0])
+                continue
             picked.append(approximant(name) if isinstance(name, str) else name)
         # the problem's reference solve and gains, one candidate per slot
         ev = self.evaluator.with_candidates([[a] for a in picked])
@@ -624,7 +717,8 @@ def preliminary_map(engine: Engine, fmax: float, phase_tol: float = 15.0, amp_to
     from .approximants import candidates
     from .approximants.accuracy import preliminary_choice
 
-    base, fractions = split_families(families)
+    # engine-weighted Bw fits need the engine's sensitivity: not part of the per-delay chart
+    base, fractions = split_families(split_weighted(families)[0])
     common = candidates(max_order, base)
     out = {}
     for name, tau in engine.delays.items():

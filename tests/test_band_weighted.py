@@ -1,0 +1,116 @@
+"""Engine-sensitivity-weighted band-optimal fits ``Bw`` (issue 8, last goal).
+
+Independent numbers: the uniform fit (w = 1 is the same problem), the weighted error of the
+uniform fit computed here with numpy from its coefficients, the state counts documented in
+``engines/staged_combustion.yaml`` (7 added states at 5 % without band-optimal candidates,
+best 6-state set 5.3 %), and the naive full-matrix solve of :func:`naive_max_error`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from selector.band_optimal import WEIGHT_POINTS, fit_band, fit_weighted
+from selector.errors import InputError
+from selector.evaluate import band_grid, naive_gains, naive_max_error
+from selector.lock import check_lock, read_lock, write_lock
+from selector.model import load_engine
+from selector.search import Problem, search, sensitivity_weights, split_weighted
+
+ROOT = Path(__file__).resolve().parents[1]
+STAGED = ROOT / "engines" / "staged_combustion.yaml"
+
+
+def _weighted_max(num, den, band, x_nodes, w_nodes):
+    """max_x w(x) |F(jx) - e^{-jx}| (m < n) on a fine grid, straight numpy."""
+    x = np.linspace(0.0, band, 20001)
+    F = np.polyval(np.asarray(num)[::-1], 1j * x) / np.polyval(np.asarray(den)[::-1], 1j * x)
+    w = np.interp(x, x_nodes, w_nodes)
+    return float(np.max(w * np.abs(F - np.exp(-1j * x))))
+
+
+@pytest.mark.parametrize("m, n, band", [(2, 2, 4.0), (1, 2, 3.0), (0, 2, 2.0)])
+def test_unit_weight_is_the_uniform_fit(m, n, band):
+    u, w = fit_band(m, n, band), fit_weighted(m, n, band, np.ones(WEIGHT_POINTS))
+    assert w.error == pytest.approx(u.error, rel=1e-8)
+    np.testing.assert_allclose(w.den, u.den, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(w.num, u.num, rtol=1e-7, atol=1e-9)
+    assert w.name.startswith(f"Bw{m},{n}@") and "#" in w.name
+
+
+def test_weights_reduce_the_weighted_error():
+    band = 6.0
+    x = np.linspace(0.0, band, WEIGHT_POINTS)
+    wts = np.exp(-((x - 2.0) / 0.8) ** 2) + 0.05          # sensitive around x = 2
+    u, w = fit_band(2, 3, band), fit_weighted(2, 3, band, wts)
+    wn = wts / wts.max()
+    eu = _weighted_max(u.num, u.den, band, x, wn)
+    ew = _weighted_max(w.num, w.den, band, x, wn)
+    assert ew < 0.5 * eu                    # far better where it matters
+    assert ew == pytest.approx(w.error, rel=2e-3)
+    assert w.num[0] == 1 and w.den[0] == 1  # F(0) = 1
+    assert np.all(np.roots(np.asarray(w.den)[::-1]).real < 0)
+    # deterministic: the same weights (up to rounding noise and scale) give the same fit
+    fit_band.cache_clear()
+    again = fit_weighted(2, 3, band, 3.0 * wts * (1 + 1e-9))
+    assert again.name == w.name
+    np.testing.assert_array_equal(again.den, w.den)
+
+
+def test_bad_weights():
+    with pytest.raises(InputError, match="weights"):
+        fit_weighted(1, 2, 3.0, np.ones(5))
+    with pytest.raises(InputError, match="weights"):
+        fit_weighted(1, 2, 3.0, np.r_[0.0, np.ones(WEIGHT_POINTS - 1)])
+
+
+def test_spelling():
+    assert split_weighted("+Bw") == (None, True)
+    assert split_weighted("Bw") == (("none",), True)
+    assert split_weighted("P,+B,+Bw") == (("P", "+B"), True)
+    assert split_weighted("P,+B") == (("P", "+B"), False)
+
+
+def test_sensitivity_is_the_first_order_gain_change():
+    """w(x)|Δ| predicts the relative gain change of a small constant Δ on one delay."""
+    eng = load_engine(STAGED)
+    P = Problem(eng, 50.0, max_order=1, families="P")
+    i = [s.label for s in P.slots].index("tau22r")           # a delay with two links
+    x_max = 2 * np.pi * 50.0 * P.slots[i].tau
+    w = sensitivity_weights(P.evaluator, i, x_max)
+    f = np.linspace(0.0, 50.0, WEIGHT_POINTS)[1:]
+    eps = 1e-6
+
+    class Shift:          # F = e^{-jx} (1 + eps): |Δ| = eps, exact otherwise
+        def response(self, x):
+            return np.exp(-1j * np.asarray(x)) * (1 + eps)
+
+    We = naive_gains(eng, f)
+    Wd = naive_gains(eng, f, {"tau22r": Shift()})
+    rel = np.max(np.abs(Wd - We) / np.abs(We), axis=1) / eps
+    # w is sampled at x = 2 pi f tau on the same nodes (interpolated from the scoring grid)
+    np.testing.assert_allclose(w[1:], rel, rtol=2e-2)
+
+
+def test_staged_combustion_needs_fewer_states_with_Bw(tmp_path):
+    eng = load_engine(STAGED)
+    base = search(eng, 50.0, tolerance=0.05, compare=False)
+    assert base.feasible and base.added_states == 7             # documented in the yaml
+    sel = search(eng, 50.0, tolerance=0.05, max_order=2, families="+Bw", compare=False)
+    assert sel.feasible and sel.added_states == 6
+    assert any(c.approximant.startswith("Bw") for c in sel.choices)
+    # the winner's error, recomputed by the naive full solve with the chosen objects
+    P = Problem(eng, 50.0, tolerance=0.05, max_order=2, families="+Bw")
+    objs = {}
+    for s, c, cands in zip(P.slots, sel.choices, P.slot_candidates):
+        objs[s.key] = next(a for a in cands if a.name == c.approximant)
+    err = naive_max_error(eng, band_grid(50.0), objs)
+    assert err == pytest.approx(sel.max_error, abs=2e-3) and err <= 0.05
+    # the lock round-trips: the weighted fits are re-created from the engine
+    path = tmp_path / "staged.lock"
+    write_lock(sel, path)
+    chk = check_lock(eng, read_lock(path))
+    assert chk.ok, chk.messages
