@@ -674,24 +674,39 @@ def fit_weighted(m: int, n: int, band: float, weights) -> BandFit:
 def band_optimal_weighted(m: int, n: int, band: float, weights):
     """The approximant ``Bwm,n@band#tag`` of :func:`fit_weighted` (family ``"Bw"``).
 
-    Its name cannot be parsed back by :func:`selector.approximants.approximant` (the weights
-    are not in it): a search re-creates it from the engine (:meth:`selector.search.Problem`).
+    Its name does not hold the weights, only their hash: :func:`selector.approximants.approximant`
+    resolves it to a fit made earlier in the same process (:func:`weighted_by_name`); a lock
+    file re-creates it from the engine (:meth:`selector.search.Problem`).
     """
-    from .approximants import rational
     fit = fit_weighted(m, n, band, weights)
     return _weighted_cached(fit)
+
+
+_WEIGHTED_BY_NAME: dict = {}        # name -> Approximant, every weighted fit made in this process
 
 
 @functools.lru_cache(maxsize=1024)
 def _weighted_cached(fit):
     from .approximants import rational
-    return rational(fit.name, fit.num, fit.den, family="Bw")
+    a = rational(fit.name, fit.num, fit.den, family="Bw")
+    _WEIGHTED_BY_NAME[a.name.lower()] = a
+    return a
+
+
+def weighted_by_name(name: str):
+    """The weighted fit called ``name`` (``Bwm,n@band#tag``) made earlier in this process."""
+    try:
+        return _WEIGHTED_BY_NAME[name.strip().lower()]
+    except KeyError:
+        raise InputError(f"'{name}' is an engine-weighted band-optimal fit: it exists only after "
+                         "a search with --families +Bw has fitted it for its engine") from None
 
 
 def _cache_clear():
     _fit_cached.cache_clear()
     _band_optimal_cached.cache_clear()
     _weighted_cached.cache_clear()
+    _WEIGHTED_BY_NAME.clear()
 
 
 fit_band.cache_clear = _cache_clear      # for tests of reproducibility

@@ -114,3 +114,22 @@ def test_staged_combustion_needs_fewer_states_with_Bw(tmp_path):
     write_lock(sel, path)
     chk = check_lock(eng, read_lock(path))
     assert chk.ok, chk.messages
+    # reports, plots and gains resolve the weighted names fitted by this search
+    from selector.approximants import approximant
+    from selector.document import write_report
+    from selector.frequency import gains
+
+    for c in sel.choices:
+        assert approximant(c.approximant).name == c.approximant
+    W = gains(eng, [10.0], sel.selection_map)
+    assert all(np.isfinite(w).all() for w in W.values())
+    md, html = write_report(eng, sel, tmp_path / "report")
+    assert "Bw" in Path(md).read_text(encoding="utf-8")
+
+
+def test_unknown_weighted_name_is_one_line_error():
+    from selector.approximants import approximant
+    from selector.errors import InputError
+
+    with pytest.raises(InputError, match="engine-weighted"):
+        approximant("Bw2,2@3.456#000000")

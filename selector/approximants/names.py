@@ -195,6 +195,9 @@ def approximant(name: str | Approximant, band: float | None = None) -> Approxima
     """
     if isinstance(name, Approximant):
         return name
+    if isinstance(name, str) and name.strip().lower().startswith("bw"):
+        from ..band_optimal import weighted_by_name  # engine-weighted fits: by name, this process
+        return weighted_by_name(name)
     family, params, canon = parse(name)
     if family == "B":
         m, n, b = params
