@@ -69,7 +69,7 @@ import numpy as np
 
 from .errors import InputError, NumericalError, SelectorError
 from .model import Engine
-from .selection import Selection, _num
+from .selection import Selection, json_number
 from .sweep import Variant, engine_from_state, engine_state
 
 __all__ = ["Settings", "CachedSolve", "VariantResult", "RobustChoice", "RobustGap",
@@ -288,9 +288,9 @@ class RobustGap:
 
     def to_dict(self) -> dict:
         return {"added_states": self.added_states, "own_added_states": self.own_added_states,
-                "extra_states": self.extra_states, "max_error": _num(self.max_error),
-                "own_max_error": _num(self.own_max_error), "feasible": self.feasible,
-                "gain_error": {k: {"max": _num(m), "at_hz": f}
+                "extra_states": self.extra_states, "max_error": json_number(self.max_error),
+                "own_max_error": json_number(self.own_max_error), "feasible": self.feasible,
+                "gain_error": {k: {"max": json_number(m), "at_hz": f}
                                for k, (m, f) in self.gain_error.items()}}
 
 
@@ -338,7 +338,7 @@ class RobustSelection:
                                         "links": c.links, "added_states": c.added_states}
                               for c in self.choices},
                 "added_states": self.added_states, "feasible": self.feasible,
-                "max_error": _num(self.max_error), "worst_variant": self.worst_variant,
+                "max_error": json_number(self.max_error), "worst_variant": self.worst_variant,
                 "evaluated": self.evaluated, "searched_from": self.searched_from,
                 "searched_up_to": self.searched_up_to, "elapsed_s": self.elapsed_s,
                 "warnings": list(self.warnings)}

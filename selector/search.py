@@ -142,22 +142,31 @@ def band_candidates(x_max: float, max_order: int, fractions=(1.0,), exclude=()) 
     equal to an ``exclude`` function (same :attr:`Approximant.key`) or to an earlier fit are
     dropped.  Ordered by order, then by fraction.
     """
-    from .band_optimal import MAX_ORDER, band_optimal, round_band
+    from .band_optimal import band_optimal, round_band
 
+    specs = ((m, n, round_band(float(f) * float(x_max)))
+             for n in _band_orders(max_order) for f in fractions for m in sorted({0, n - 1, n}))
+    return _distinct_fits(band_optimal, specs, exclude)
+
+
+def _band_orders(max_order: int) -> range:
+    from .band_optimal import MAX_ORDER
+    return range(1, min(int(max_order), MAX_ORDER) + 1)
+
+
+def _distinct_fits(fit, specs, exclude=()) -> tuple:
+    """``fit(m, n, band)`` for each spec, leaving out non-Hurwitz fits and repeated functions."""
     seen = set(exclude)
     out = []
-    for n in range(1, min(int(max_order), MAX_ORDER) + 1):
-        for f in fractions:
-            band = round_band(float(f) * float(x_max))
-            for m in sorted({0, n - 1, n}):
-                try:
-                    a = band_optimal(m, n, band)
-                except NumericalError:      # not Hurwitz: never offered
-                    continue
-                if a.rhp_poles or a.key in seen:
-                    continue
-                seen.add(a.key)
-                out.append(a)
+    for m, n, band in specs:
+        try:
+            a = fit(m, n, band)
+        except NumericalError:      # not Hurwitz: never offered
+            continue
+        if a.rhp_poles or a.key in seen:
+            continue
+        seen.add(a.key)
+        out.append(a)
     return tuple(out)
 
 
@@ -191,22 +200,11 @@ def weighted_candidates(x_max: float, max_order: int, weights, exclude=()) -> tu
     Like :func:`band_candidates` (full band only) with the fits of
     :func:`selector.band_optimal.fit_weighted` for the given weight samples.
     """
-    from .band_optimal import MAX_ORDER, band_optimal_weighted, round_band
+    from .band_optimal import band_optimal_weighted, round_band
 
-    seen = set(exclude)
-    out = []
     band = round_band(float(x_max))
-    for n in range(1, min(int(max_order), MAX_ORDER) + 1):
-        for m in sorted({0, n - 1, n}):
-            try:
-                a = band_optimal_weighted(m, n, band, weights)
-            except NumericalError:
-                continue
-            if a.rhp_poles or a.key in seen:
-                continue
-            seen.add(a.key)
-            out.append(a)
-    return tuple(out)
+    specs = ((m, n, band) for n in _band_orders(max_order) for m in sorted({0, n - 1, n}))
+    return _distinct_fits(lambda m, n, b: band_optimal_weighted(m, n, b, weights), specs, exclude)
 
 
 # --- the problem -------------------------------------------------------------------------------

@@ -162,12 +162,12 @@ class Selection:
             "added_states": self.added_states,
             "base_states": self.base_states,
             "feasible": self.feasible,
-            "max_error": _num(self.max_error),
+            "max_error": json_number(self.max_error),
             "gain_error": _errors_dict(self.gain_error),
-            "pareto": [{"added_states": p.added_states, "max_error": _num(p.max_error),
+            "pareto": [{"added_states": p.added_states, "max_error": json_number(p.max_error),
                         "selection": dict(p.selection)} for p in self.pareto],
             "comparisons": [{"label": c.label, "selection": dict(c.selection),
-                             "added_states": c.added_states, "max_error": _num(c.max_error),
+                             "added_states": c.added_states, "max_error": json_number(c.max_error),
                              "feasible": c.feasible, "gain_error": _errors_dict(c.gain_error)}
                             for c in self.comparisons],
             "gas_paths": [{"path": g.path, "delays": list(g.delays), "total_s": g.total_s,
@@ -197,13 +197,13 @@ class Selection:
         return text
 
 
-def _num(x: float):
-    """JSON has no inf/nan: an unbounded error (pole on the axis) is written as null."""
+def json_number(x: float):
+    """JSON has no inf/nan: an unbounded value (pole on the axis) is written as null."""
     return float(x) if math.isfinite(x) else None
 
 
 def _errors_dict(errors: Mapping[str, ChannelError]) -> dict:
-    return {k: {"max": _num(v.max), "at_hz": v.at_hz} for k, v in errors.items()}
+    return {k: {"max": json_number(v.max), "at_hz": v.at_hz} for k, v in errors.items()}
 
 
 def key_label(key) -> str:

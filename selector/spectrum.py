@@ -34,6 +34,7 @@ from scipy.optimize import linear_sum_assignment
 
 from .model import Engine, Link
 from .roots import RootSet, exact_roots, newton_refine
+from .selection import json_number
 
 __all__ = ["SpectrumReport", "analyze_spectrum", "format_spectrum", "modes_match",
            "finite_eigenvalues", "track_parasitic", "classify_exact"]
@@ -257,7 +258,7 @@ class SpectrumReport:
         ex = self.exact
         exact = [dict(_mode(z), multiplicity=int(m))
                  for z, m in zip(ex.roots[ex.in_band], ex.multiplicities[ex.in_band])]
-        approx = [dict(_mode(z), **{"class": self.classes[i], "error": _num(self.error[i])})
+        approx = [dict(_mode(z), **{"class": self.classes[i], "error": json_number(self.error[i])})
                   for i, z in enumerate(self.eigenvalues) if self.in_band[i]]
         return {"exact": exact,
                 "certified_count": None if ex.certified_count is None else int(ex.certified_count),
@@ -273,10 +274,6 @@ class SpectrumReport:
         if path is not None:
             Path(path).write_text(text + "\n")
         return text
-
-
-def _num(x):
-    return float(x) if np.isfinite(x) else None
 
 
 def _mode(z: complex) -> dict:

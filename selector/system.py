@@ -50,6 +50,21 @@ def _equilibrated_rcond(M: np.ndarray) -> float:
     return float(sv[-1] / sv[0]) if sv[0] > 0 else 0.0
 
 
+def _freeze_system(system, arrays: tuple[str, ...]) -> None:
+    """Read-only matrices, tuple names, and shapes that agree with the names (``E``/``A``:
+    states x states, ``B``: states x inputs, ``C``: outputs x states, ``D``: outputs x inputs)."""
+    for k in arrays:
+        object.__setattr__(system, k, _frozen(getattr(system, k)))
+    for k in ("state_names", "input_names", "output_names"):
+        object.__setattr__(system, k, tuple(str(x) for x in getattr(system, k)))
+    n, nu, ny = len(system.state_names), len(system.input_names), len(system.output_names)
+    shapes = {"E": (n, n), "A": (n, n), "B": (n, nu), "C": (ny, n), "D": (ny, nu)}
+    for k in arrays:
+        if getattr(system, k).shape != shapes[k]:
+            raise ValueError(f"{type(system).__name__}.{k} has shape {getattr(system, k).shape}, "
+                             f"expected {shapes[k]}")
+
+
 @dataclass(frozen=True, eq=False)
 class ExplicitSystem:
     """An explicit state-space model ``x' = A x + B u, y = C x + D u``.
@@ -69,8 +84,7 @@ class ExplicitSystem:
     name: str = ""
 
     def __post_init__(self):
-        for k in ("A", "B", "C", "D"):
-            object.__setattr__(self, k, _frozen(getattr(self, k)))
+        _freeze_system(self, ("A", "B", "C", "D"))
 
     def __iter__(self):
         return iter((self.A, self.B, self.C, self.D))
@@ -122,19 +136,8 @@ class DescriptorSystem:
     n_variables: int = 0
 
     def __post_init__(self):
-        for k in ("E", "A", "B", "C", "D"):
-            object.__setattr__(self, k, _frozen(getattr(self, k)))
-        for k in ("state_names", "input_names", "output_names"):
-            object.__setattr__(self, k, tuple(str(x) for x in getattr(self, k)))
+        _freeze_system(self, ("E", "A", "B", "C", "D"))
         object.__setattr__(self, "selection", dict(self.selection))
-        n = len(self.state_names)
-        shapes = {"E": (n, n), "A": (n, n), "B": (n, len(self.input_names)),
-                  "C": (len(self.output_names), n),
-                  "D": (len(self.output_names), len(self.input_names))}
-        for k, shape in shapes.items():
-            if getattr(self, k).shape != shape:
-                raise ValueError(f"DescriptorSystem.{k} has shape {getattr(self, k).shape}, "
-                                 f"expected {shape}")
 
     @property
     def n_states(self) -> int:
