@@ -126,7 +126,7 @@ def _solve_arrays(D, B, C, E, link_variable, tau, f_hz, check, source):
     """``[X_ref | P_ref]`` from the bare matrices (what :class:`joblib.Memory` hashes)."""
     from .evaluate import reference_solve
 
-    n, k, nl = D.shape[0], E.shape[1], C.shape[1]
+    n, k = D.shape[0], E.shape[1]
     names = [f"x{i}" for i in range(n)]
     eng = Engine(name=source, variables=names, inputs=[f"u{i}" for i in range(k)],
                  equations=names, D=D, B=B, C=C, E=E,

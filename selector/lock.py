@@ -19,7 +19,7 @@ from typing import Mapping
 import numpy as np
 
 from .errors import InputError
-from .model import Engine, Link
+from .model import Engine
 from .report import pct
 from .search import DEFAULT_BUDGET, Problem, search
 from .selection import Selection

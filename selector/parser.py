@@ -76,7 +76,7 @@ import json
 import keyword
 import math
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import yaml

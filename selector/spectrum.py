@@ -32,7 +32,7 @@ import numpy as np
 import scipy.linalg
 from scipy.optimize import linear_sum_assignment
 
-from .model import Engine, Link
+from .model import Engine
 from .roots import RootSet, exact_roots, newton_refine
 from .selection import json_number
 

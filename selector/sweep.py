@@ -58,7 +58,7 @@ from typing import Mapping
 import numpy as np
 import yaml
 
-from .errors import InputError, SelectorError
+from .errors import InputError
 from .model import Engine, load_engine
 
 __all__ = ["Variant", "Sweep", "read_sweep", "variants_from_files", "engine_state",
