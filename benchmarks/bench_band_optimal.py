@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from selector.band_optimal import compare_band, fit_band, _pade, _row
+from selector.approximants.band import compare_band, fit_band, _pade, _row
 
 ALLPASS = ("B", "P", "Pi")
 

@@ -31,8 +31,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from selector.batch import Settings, run_batch      # noqa: E402
-from selector.sweep import read_sweep                # noqa: E402
+from selector.batch import BatchSettings, run_batch  # noqa: E402
+from selector.batch.sweep import read_sweep                # noqa: E402
 
 
 def sweep_file(directory: Path, n_k: int, n_pct: int) -> Path:
@@ -66,7 +66,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         sw = read_sweep(sweep_file(tmp, 3, n_pct))
-        st = Settings().merged(sw.settings)
+        st = BatchSettings().merged(sw.settings)
         n = len(sw.variants)
         rows, ref = [], None
 

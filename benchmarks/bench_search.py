@@ -21,9 +21,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from selector.evaluate import naive_gains                 # noqa: E402
+from selector.selection.evaluate import naive_gains                 # noqa: E402
 from selector.model import load_engine                     # noqa: E402
-from selector.search import Problem, search                # noqa: E402
+from selector.search import search                         # noqa: E402
+from selector.selection import Problem                     # noqa: E402
+from selector.spec import ScoringSpec                      # noqa: E402
 
 
 def naive_rate(P: Problem, rows: np.ndarray) -> float:
@@ -50,10 +52,10 @@ def main() -> int:
     ok = True
     for path in sorted((ROOT / "engines").glob("*.yaml")):
         eng = load_engine(path)
-        P = Problem(eng, 50.0)
-        rows = rng.integers(0, len(P.candidates), (20, len(P.slots)))
+        P = Problem(eng, ScoringSpec.for_engine(eng, fmax=50.0))
+        rows = rng.integers(0, len(P.common), (20, len(P.slots)))
         rn = naive_rate(P, rows)
-        rows = rng.integers(0, len(P.candidates), (400, len(P.slots)))
+        rows = rng.integers(0, len(P.common), (400, len(P.slots)))
         rl = lowrank_rate(P, rows)
         t = time.perf_counter()
         s = search(eng, 50.0, compare=False, budget=300_000)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from selector import roots as R
+from selector.analysis import roots as R
 from selector.model import Engine, load_engine
 
 ROOT = Path(__file__).resolve().parents[1]

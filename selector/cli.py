@@ -13,7 +13,7 @@ import importlib
 import os
 import sys
 
-from .errors import SelectorError
+from .errors import SelectorError, SettingError
 
 PROG = "select-approximants"
 COMMANDS = {
@@ -63,6 +63,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(module.run(args) or 0)
+    except SettingError as exc:
+        # a setting given by no file came from a flag: name the flag the user typed (imported
+        # here, like every command module, only after the BLAS threads are set)
+        from .commands.common import FLAGS
+        if exc.file is None and exc.field in FLAGS:
+            print(f"{PROG}: error: {FLAGS[exc.field]}: {exc.problem}", file=sys.stderr)
+        else:
+            print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
     except SelectorError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return exc.exit_code

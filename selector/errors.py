@@ -7,6 +7,29 @@ where the problem is (file, equation, term).  The CLI prints that line and exits
 
 from __future__ import annotations
 
+import reprlib
+
+_REPR = reprlib.Repr()                      # keyword arguments only from Python 3.12
+_REPR.maxlevel = 2
+_REPR.maxtuple = _REPR.maxlist = _REPR.maxarray = _REPR.maxdict = 4
+_REPR.maxset = _REPR.maxfrozenset = _REPR.maxdeque = 4
+_REPR.maxstring = _REPR.maxlong = _REPR.maxother = 40
+
+
+def show_value(value) -> str:
+    """A user's value for a one-line message: truncated, never expanded (a YAML alias bomb or a
+    5,000-digit integer prints in a few dozen characters).
+
+    Examples
+    --------
+    >>> show_value([[1, 2, 3, 4, 5, 6]] * 3)
+    '[[1, 2, 3, 4, ...], [1, 2, 3, 4, ...], [1, 2, 3, 4, ...]]'
+    """
+    try:
+        return _REPR.repr(value)
+    except Exception:                       # a hostile __repr__: say what it is, not what it says
+        return f"<{type(value).__name__}>"
+
 
 class SelectorError(Exception):
     """Base class: a one-line, user-facing error."""
@@ -53,3 +76,31 @@ class NumericalError(SelectorError):
     """Numerical trouble that makes a result untrustworthy (singular matrix, ill conditioning)."""
 
     exit_code = 3
+
+
+class SettingError(InputError):
+    """A scoring or search setting with a bad value.
+
+    The message speaks the library's vocabulary, ``file: block.field: problem`` (e.g.
+    ``engines/x.yaml: selection.tolerance: must be a fraction in (0, 1) ...``), or
+    ``field: problem`` for a value given directly from Python; :mod:`selector.commands` names
+    the command-line flag instead of the field when the value came from a flag.
+
+    Parameters
+    ----------
+    field : str
+        The setting's name (``fmax``, ``tolerance`` ...).
+    problem : str
+        What is wrong with it, in one line.
+    file : str, optional
+        The file the value came from (engine file, sweep file, lock file).
+    block : str, optional
+        The file's block holding the settings (``selection``, ``settings``).
+    """
+
+    def __init__(self, field: str, problem: str, *, file: str | None = None,
+                 block: str | None = None):
+        self.field, self.problem, self.file, self.block = field, " ".join(problem.split()), \
+            file, block
+        where = f"{block}.{field}" if block else field
+        super().__init__(f"{file}: {where}: {self.problem}" if file else f"{where}: {self.problem}")

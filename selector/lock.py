@@ -1,7 +1,9 @@
-"""Lock files: a CI gate for model changes (issue 4, ``--lock FILE`` / ``--check FILE``).
+"""Lock files: a CI gate for model changes (issue 4).
 
-A lock file records a selection and the settings it was scored with.  :func:`check_lock`
-re-scores the locked selection on the (possibly changed) model and fails when
+A lock file records a selection, the settings it was scored with (a
+:class:`~selector.spec.ScoringSpec`), and the coefficients of every fitted (band-optimal)
+approximant it uses, so it can be re-scored in any process without refitting.
+:func:`check_lock` re-scores the locked selection on the (possibly changed) model and fails when
 
 - the model's delays (or links, for a per-link lock) no longer match the lock,
 - the locked selection no longer meets the tolerance (which channel, how much, where, and
@@ -12,39 +14,52 @@ re-scores the locked selection on the (possibly changed) model and fails when
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
-from .errors import InputError
+from .approximants import rational
+from .errors import InputError, SelectorError
+from .files import write_text
 from .model import Engine
-from .report import pct
-from .search import DEFAULT_BUDGET, Problem, search
-from .selection import Selection
+from .output.report import pct
+from .selection import Limits, Problem, Selection, select
+from .spec import ScoringSpec, spec_from_record
+
+__all__ = ["LOCK_FORMAT", "Lock", "LockCheck", "write_lock", "read_lock", "check_lock"]
 
 LOCK_FORMAT = "selector-lock/1"
-SETTINGS = ("fmax_hz", "tolerance", "metric", "reference", "floor", "per_link", "max_order",
-            "families")
+
+#: Approximant families whose functions are fitted, not closed forms: their coefficients travel
+#: with the lock.
+_FITTED = ("B", "Bw")
 
 
 @dataclass(frozen=True)
 class Lock:
-    """A locked selection: ``selection`` maps labels (``delay`` or ``delay[variable]``) to names."""
+    """A locked selection.
+
+    Attributes
+    ----------
+    engine : str
+    selection : mapping label -> approximant name
+        Labels are ``delay`` or ``delay[variable]``.
+    added_states : int
+    spec : ScoringSpec
+    max_error : float or None
+    functions : mapping label -> Approximant
+        The fitted approximants of the selection, rebuilt from their recorded coefficients.
+    path : str
+    """
 
     engine: str
     selection: Mapping[str, str]
     added_states: int
-    fmax_hz: float
-    tolerance: float
-    metric: str = "modulus"
-    reference: str = "exact"
-    floor: float = 0.0
-    per_link: bool = False
-    max_order: int = 6
-    families: tuple[str, ...] | None = None
+    spec: ScoringSpec
     max_error: float | None = None
+    functions: Mapping = field(default_factory=dict)
     path: str = ""
 
 
@@ -62,20 +77,49 @@ class LockCheck:
 
 
 def write_lock(selection: Selection, path: str | Path) -> None:
-    """Write the lock file of a (feasible) selection."""
+    """Write the lock file of a (feasible) selection.
+
+    Examples
+    --------
+    >>> write_lock(sel, "results/staged_combustion.lock.json")          # doctest: +SKIP
+    """
     if not selection.feasible:
         raise InputError(f"{path}: refusing to lock an infeasible selection")
     d = selection.to_dict()
     data = {"format": LOCK_FORMAT, "engine": selection.engine, "source": selection.source,
             "selection": selection.names, "added_states": selection.added_states,
             "max_error": d["max_error"], "gain_error": d["gain_error"],
-            **{k: d[k] for k in SETTINGS}}
-    Path(path).write_text(json.dumps(data, indent=2) + "\n")
+            **selection.spec.to_dict()}
+    fitted = {c.delay: {"name": c.function.name, "num": list(map(float, c.function.num)),
+                        "den": list(map(float, c.function.den)), "family": c.function.family}
+              for c in selection.choices
+              if c.function is not None and c.function.family in _FITTED}
+    if fitted:
+        data["approximants"] = fitted
+    write_text(path, json.dumps(data, indent=2) + "\n")
+
+
+def _functions(data, where) -> dict:
+    """The fitted approximants recorded in a lock (``approximants`` block)."""
+    rec = data.get("approximants") or {}
+    if not isinstance(rec, dict):
+        raise InputError(f"{where}: 'approximants' must map delays to coefficients")
+    out = {}
+    for label, r in rec.items():
+        if not (isinstance(r, dict) and isinstance(r.get("name"), str)
+                and r.get("family") in _FITTED):
+            raise InputError(f"{where}: approximants.{label}: expected name, family, num, den")
+        try:
+            out[label] = rational(r["name"], r["num"], r["den"], family=r["family"])
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{where}: approximants.{label}: bad coefficients ({exc})") from None
+    return out
 
 
 def read_lock(path: str | Path) -> Lock:
     """Read a lock file; a malformed one is an :class:`~selector.errors.InputError`."""
     path = Path(path)
+    where = str(path)
     try:
         data = json.loads(path.read_text())
     except OSError as exc:
@@ -88,15 +132,13 @@ def read_lock(path: str | Path) -> Lock:
         sel = data["selection"]
         if not isinstance(sel, dict) or not all(isinstance(v, str) for v in sel.values()):
             raise TypeError("'selection' must map delays to approximant names")
-        fam = data.get("families")
+        settings = {k: data[k] for k in ("fmax_hz", "tolerance", "metric", "reference", "floor",
+                                         "per_link", "max_order", "families") if k in data}
         return Lock(engine=str(data["engine"]), selection=dict(sel),
-                    added_states=int(data["added_states"]), fmax_hz=float(data["fmax_hz"]),
-                    tolerance=float(data["tolerance"]), metric=str(data.get("metric", "modulus")),
-                    reference=str(data.get("reference", "exact")),
-                    floor=float(data.get("floor", 0.0)), per_link=bool(data.get("per_link", False)),
-                    max_order=int(data.get("max_order", 6)),
-                    families=tuple(fam) if fam else None,
-                    max_error=data.get("max_error"), path=str(path))
+                    added_states=int(data["added_states"]),
+                    spec=spec_from_record(settings, file=where),
+                    max_error=data.get("max_error"), functions=_functions(data, where),
+                    path=where)
     except KeyError as exc:
         raise InputError(f"{path}: lock file lacks key {exc}") from None
     except (TypeError, ValueError) as exc:
@@ -106,28 +148,34 @@ def read_lock(path: str | Path) -> Lock:
 class _Exact:
     """Pseudo-approximant: the link kept exact (``F = e^{-jx}``), to see which delay matters."""
 
-    name, order, rhp_poles = "exact", 0, 0
+    name, order, rhp_poles, aliases = "exact", 0, 0, ()
 
     @staticmethod
     def response(x):
         return np.exp(-1j * np.asarray(x, float))
 
 
-def check_lock(engine: Engine, lock: Lock, *, budget: int = DEFAULT_BUDGET,
+def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
                overrides: Mapping | None = None) -> LockCheck:
     """Re-score a locked selection on ``engine``; see the module docstring for what fails.
 
-    ``overrides`` replaces lock settings (keys of :data:`SETTINGS`), e.g. a CLI ``--tolerance``.
+    ``overrides`` replaces settings of the lock's spec (names of
+    :data:`selector.spec.SETTINGS`; None values are ignored), e.g. a tolerance given now.
+
+    Examples
+    --------
+    >>> from selector.model import load_engine
+    >>> res = check_lock(load_engine("engines/staged_combustion.yaml"),
+    ...                  read_lock("results/staged_combustion.lock.json"))   # doctest: +SKIP
+    >>> res.ok                                                                # doctest: +SKIP
+    True
     """
-    cfg = {k: getattr(lock, k) for k in SETTINGS}
-    cfg.update({k: v for k, v in (overrides or {}).items() if v is not None})
+    spec = lock.spec.replace(**{k: v for k, v in (overrides or {}).items() if v is not None})
     where = lock.path or "lock"
     msgs: list[str] = []
     if lock.engine != engine.name:
         msgs.append(f"{where}: the lock is for engine '{lock.engine}', the model is '{engine.name}'")
-    P = Problem(engine, cfg["fmax_hz"], tolerance=cfg["tolerance"], metric=cfg["metric"],
-                floor=cfg["floor"], reference=cfg["reference"], max_order=cfg["max_order"],
-                families=cfg["families"], per_link=cfg["per_link"])
+    P = Problem(engine, spec)
     labels = {s.label: s.key for s in P.slots}
     missing = [k for k in labels if k not in lock.selection]
     extra = [k for k in lock.selection if k not in labels]
@@ -137,8 +185,11 @@ def check_lock(engine: Engine, lock: Lock, *, budget: int = DEFAULT_BUDGET,
         if missing:
             msgs.append(f"{where}: the model has delay(s) the lock does not cover: {', '.join(missing)}")
         return LockCheck(False, tuple(msgs))
-    locked = {labels[k]: v for k, v in lock.selection.items()}
-    choices, per, at = P.score(locked)
+    locked = {labels[k]: lock.functions.get(k, v) for k, v in lock.selection.items()}
+    try:
+        choices, per, at = P.score(locked)
+    except SelectorError as exc:
+        raise type(exc)(f"{where}: {exc}") from None
     err = float(per.max())
     states = sum(c.added_states for c in choices)
     if err > P.tolerance:
@@ -149,11 +200,11 @@ def check_lock(engine: Engine, lock: Lock, *, budget: int = DEFAULT_BUDGET,
         # which delay's approximant matters: the error with that one delay kept exact
         sens = []
         for s in P.slots:
-            if locked[s.key] == "exact":
+            if lock.selection[s.label] == "exact":
                 continue
             trial = dict(locked)
             trial[s.key] = _Exact()
-            sens.append((float(P.score(trial)[1].max()), s.label, locked[s.key]))
+            sens.append((float(P.score(trial)[1].max()), s.label, lock.selection[s.label]))
         sens.sort()
         if sens:
             msgs.append("  with one delay kept exact the error would be: "
@@ -161,7 +212,7 @@ def check_lock(engine: Engine, lock: Lock, *, budget: int = DEFAULT_BUDGET,
     if states != lock.added_states:
         msgs.append(f"{where}: the locked selection now adds {states} states, "
                     f"the lock says {lock.added_states} (links changed)")
-    best = search(engine, problem=P, budget=budget, compare=False)
+    best = select(P, limits=limits, comparisons=None)
     cheaper = None
     if best.feasible and best.added_states < states:
         cheaper = best

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from selector.approximants import approximant
-from selector.band_optimal import (MIN_DAMPING, band_errors, band_label, band_optimal,
+from selector.approximants.band import (MIN_DAMPING, band_errors, band_label, band_optimal,
                                    compare_band, fit_band, round_band, _pade, _paynter)
 from selector.errors import InputError
 
@@ -233,7 +233,7 @@ def test_band_errors_closed_form_first_order():
 
 
 def test_disk_cache_returns_the_same_fit(tmp_path, monkeypatch):
-    import selector.band_optimal as bo
+    import selector.approximants.band as bo
     monkeypatch.setenv("SELECTOR_CACHE_DIR", str(tmp_path))
     cached = bo._disk_cached(bo._fit)
     first = cached(1, 2, 2.5)

@@ -17,12 +17,14 @@ import pytest
 from scipy.optimize import brentq
 
 from selector.approximants import approximant, parse
-from selector.band_optimal import fit_band
+from selector.approximants.band import fit_band
 from selector.cli import main
 from selector.errors import InputError
 from selector.lock import check_lock, read_lock
 from selector.model import load_engine
-from selector.search import Problem, search, split_families
+from selector.search import search
+from selector.selection import Problem
+from selector.spec import Families, ScoringSpec
 
 DATA = Path(__file__).resolve().parent / "data"
 ONE_PATH = DATA / "select_one_delay.yaml"
@@ -50,6 +52,11 @@ def _band_label(x):
     return f"{float(f'{x:.4g}'):g}"
 
 
+def split_families(value):
+    f = Families.parse(value)
+    return f.closed, f.band_fractions
+
+
 def test_families_spelling():
     assert split_families("+B") == (None, (1.0,))
     assert split_families("B") == (("none",), (1.0,))
@@ -58,10 +65,10 @@ def test_families_spelling():
     assert split_families("+B@0.5/0.75/1") == (None, (0.5, 0.75, 1.0))
     with pytest.raises(InputError, match="band fractions"):
         split_families("B@1.5")
-    P = Problem(TWO, max_order=2, families="B")
+    P = Problem(TWO, ScoringSpec.for_engine(TWO, max_order=2, families="B"))
     for s, cands in zip(P.slots, P.slot_candidates):
         assert {a.family for a in cands} == {"none", "B"}
-    P = Problem(TWO, max_order=2, families="P,+B")
+    P = Problem(TWO, ScoringSpec.for_engine(TWO, max_order=2, families="P,+B"))
     assert {a.family for c in P.slot_candidates for a in c} == {"none", "P", "B"}
 
 
@@ -69,16 +76,17 @@ def test_b_candidates_fitted_per_delay_band_and_cached():
     """Each slot's B candidates are fitted on that delay's own band 2 pi fmax tau (per link:
     the link's delay's), m in {0, n-1, n}; a second problem does not refit."""
     for per_link in (False, True):
-        P = Problem(TWO, 50, max_order=3, families="+B", per_link=per_link)
+        P = Problem(TWO, ScoringSpec.for_engine(TWO, fmax=50, max_order=3, families="+B",
+                                                per_link=per_link))
         for s, cands in zip(P.slots, P.slot_candidates):
             label = _band_label(2 * np.pi * 50 * s.tau)
             names = {a.name for a in cands if a.family == "B"}
             assert names == {f"B{m},{n}@{label}" for n in (1, 2, 3) for m in {0, n - 1, n}}
             assert all(a.rhp_poles == 0 for a in cands if a.family == "B")
             # the common closed-form candidates come first, identical in every slot
-            assert cands[:len(P.candidates)] == P.candidates
+            assert cands[:len(P.common)] == P.common
     misses = fit_band.cache_info().misses
-    Problem(TWO, 50, max_order=3, families="+B")
+    Problem(TWO, ScoringSpec.for_engine(TWO, fmax=50, max_order=3, families="+B"))
     assert fit_band.cache_info().misses == misses
 
 

@@ -13,12 +13,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from selector.band_optimal import WEIGHT_POINTS, fit_band, fit_weighted
+from selector.approximants.band import WEIGHT_POINTS, fit_band, fit_weighted
 from selector.errors import InputError
-from selector.evaluate import band_grid, naive_gains, naive_max_error
+from selector.selection.evaluate import band_grid, naive_gains, naive_max_error
 from selector.lock import check_lock, read_lock, write_lock
 from selector.model import load_engine
-from selector.search import Problem, search, sensitivity_weights, split_weighted
+from selector.search import search
+from selector.selection import Problem
+from selector.selection.candidates import sensitivity_weights
+from selector.spec import Families, ScoringSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 STAGED = ROOT / "engines" / "staged_combustion.yaml"
@@ -68,16 +71,19 @@ def test_bad_weights():
 
 
 def test_spelling():
-    assert split_weighted("+Bw") == (None, True)
-    assert split_weighted("Bw") == (("none",), True)
-    assert split_weighted("P,+B,+Bw") == (("P", "+B"), True)
-    assert split_weighted("P,+B") == (("P", "+B"), False)
+    assert Families.parse("+Bw") == Families(None, (), True)
+    assert Families.parse("Bw") == Families(("none",), (), True)
+    assert Families.parse("P,+B,+Bw") == Families(("P",), (1.0,), True)
+    assert Families.parse("P,+B") == Families(("P",), (1.0,), False)
+    for text in ("+Bw", "Bw", "P,+B,+Bw", "+B@0.5/1", "R(T0,1),P"):
+        f = Families.parse(text)
+        assert Families.parse(f.spelling()) == f
 
 
 def test_sensitivity_is_the_first_order_gain_change():
     """w(x)|Δ| predicts the relative gain change of a small constant Δ on one delay."""
     eng = load_engine(STAGED)
-    P = Problem(eng, 50.0, max_order=1, families="P")
+    P = Problem(eng, ScoringSpec.for_engine(eng, fmax=50.0, max_order=1, families="P"))
     i = [s.label for s in P.slots].index("tau22r")           # a delay with two links
     x_max = 2 * np.pi * 50.0 * P.slots[i].tau
     w = sensitivity_weights(P.evaluator, i, x_max)
@@ -103,7 +109,8 @@ def test_staged_combustion_needs_fewer_states_with_Bw(tmp_path):
     assert sel.feasible and sel.added_states == 6
     assert any(c.approximant.startswith("Bw") for c in sel.choices)
     # the winner's error, recomputed by the naive full solve with the chosen objects
-    P = Problem(eng, 50.0, tolerance=0.05, max_order=2, families="+Bw")
+    P = Problem(eng, ScoringSpec.for_engine(eng, fmax=50.0, tolerance=0.05, max_order=2,
+                                            families="+Bw"))
     objs = {}
     for s, c, cands in zip(P.slots, sel.choices, P.slot_candidates):
         objs[s.key] = next(a for a in cands if a.name == c.approximant)
@@ -116,14 +123,15 @@ def test_staged_combustion_needs_fewer_states_with_Bw(tmp_path):
     assert chk.ok, chk.messages
     # reports, plots and gains resolve the weighted names fitted by this search
     from selector.approximants import approximant
-    from selector.document import write_report
+    from selector.output.document import write_report
+    from selector.selection.exhibits import exhibits
     from selector.frequency import gains
 
     for c in sel.choices:
         assert approximant(c.approximant).name == c.approximant
     W = gains(eng, [10.0], sel.selection_map)
     assert all(np.isfinite(w).all() for w in W.values())
-    md, html = write_report(eng, sel, tmp_path / "report")
+    md, html = write_report(exhibits(eng, sel), tmp_path / "report")
     assert "Bw" in Path(md).read_text(encoding="utf-8")
 
 

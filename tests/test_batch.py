@@ -19,10 +19,11 @@ import control
 import numpy as np
 import pytest
 
-from selector.batch import CachedSolve, Settings, run_batch
+from selector.batch import BatchSettings, CachedSolve, run_batch
+from selector.selection import Limits
 from selector.cli import main
 from selector.errors import InputError
-from selector.sweep import read_sweep, variants_from_files
+from selector.batch.sweep import read_sweep, variants_from_files
 
 FMAX, TOL, MAX_ORDER = 50.0, 0.05, 5
 F_DENSE = np.linspace(FMAX / 40000, FMAX, 40000)
@@ -97,6 +98,11 @@ def lag_sweep(tmp_path):
           tau: [0.001, 0.004, 0.015]
         """))
     return tmp_path / "sweep.yaml"
+
+
+def Settings(budget=None, compare=True, **scoring):
+    """BatchSettings from keywords, as the command line gives them."""
+    return BatchSettings(scoring, Limits(budget=budget) if budget else Limits(), compare)
 
 
 SETTINGS = Settings(metric="complex", families="P", max_order=MAX_ORDER)
@@ -213,7 +219,7 @@ def test_serial_parallel_dask_identical(lag_sweep, tmp_path):
 
 
 def test_cached_solve_equals_direct_and_is_reused(tmp_path):
-    from selector.evaluate import band_grid, reference_solve
+    from selector.selection.evaluate import band_grid, reference_solve
     from selector.model import load_engine
 
     eng = load_engine(Path(__file__).parent / "data" / "chugging.yaml")
@@ -292,7 +298,7 @@ BAD = [
      "zip needs lists of one length"),
     ("engine: lag.yaml\ncombine: random\ndelays: {tau: [0.001]}\n", "key 'samples'"),
     ("engine: lag.yaml\ndelays: {tau: {uniform: [0.001, 0.002]}}\n", "needs 'combine: random'"),
-    ("engine: lag.yaml\nsettings: {fmx: 50}\ndelays: {tau: [0.001]}\n", "key 'settings.fmx'"),
+    ("engine: lag.yaml\nsettings: {fmx: 50}\ndelays: {tau: [0.001]}\n", "settings.fmx: is not a setting"),
     ("engine: lag.yaml\nvary: {}\n", "key 'vary': unknown key"),
     ("engine: lag.yaml\n", "nothing to vary"),
     ("engine: lag.yaml\ndelays: [tau\n", "YAML syntax error"),
@@ -425,7 +431,7 @@ def test_robust_with_b_equals_brute_force_on_shared_band(tmp_path, tol):
     of each delay; brute force over 'none' + Padé + those fits, scored by the naive full solve
     on every variant, gives the same minimal cost, and the chosen set passes there."""
     from selector.approximants import approximant
-    from selector.evaluate import band_grid, naive_max_error
+    from selector.selection.evaluate import band_grid, naive_max_error
 
     tas, tb, order = (0.006, 0.009), 0.001, 2
     vs = _series_files(tmp_path, tas)

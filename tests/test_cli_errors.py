@@ -71,7 +71,7 @@ def test_bad_files_and_table_input(files, capsys, monkeypatch, argv, mentions):
     (["--fmax", "-5"], ["fmax"]),
     (["--fmax", "nan"], ["fmax"]),
     (["--tolerance", "-1"], ["tolerance"]),
-    (["--max-order", "-3"], ["max_order"]),
+    (["--max-order", "-3"], ["--max-order"]),
     (["--floor", "nan"], ["--floor"]),
 ])
 def test_bad_scoring_options(capsys, option, mentions):
@@ -98,13 +98,14 @@ def test_nan_amp_tol_in_table(capsys):
                     "amp_tol=nan")
 
 
-def test_bad_band_in_library_names_the_option():
+def test_bad_band_in_library_speaks_its_own_vocabulary():
     from selector.errors import InputError
     from selector.model import load_engine
-    from selector.roots import exact_roots
+    from selector.analysis.roots import exact_roots
 
-    with pytest.raises(InputError, match="--band"):
+    with pytest.raises(InputError, match="band factor") as exc:
         exact_roots(load_engine(ENGINE), 50.0, band=float("nan"))
+    assert "--" not in str(exc.value)
 
 
 def test_table_plots_onto_a_file(files, capsys):

@@ -12,9 +12,10 @@ from pathlib import Path
 
 import pytest
 
-from selector.document import write_report
+from selector.output.document import write_report
 from selector.model import load_engine
 from selector.search import search
+from selector.selection.exhibits import exhibits
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).parent / "data"
@@ -26,7 +27,8 @@ def report(tmp_path_factory):
     eng = load_engine(DATA / "two_var.yaml")
     sel = search(eng, 50.0)
     d = tmp_path_factory.mktemp("report")
-    md, page = write_report(eng, sel, d, settings={"command": "test"}, compute_spectrum=False)
+    md, page = write_report(exhibits(eng, sel, with_spectrum=False), d,
+                            settings={"command": "test"})
     return eng, sel, d, md.read_text(encoding="utf-8"), page.read_text(encoding="utf-8")
 
 

@@ -25,7 +25,7 @@ from scipy.special import lambertw
 
 from selector.frequency import gain, gains_dropped
 from selector.model import Engine, load_engine
-from selector.roots import exact_roots
+from selector.analysis.roots import exact_roots
 
 ENGINES = Path(__file__).resolve().parent.parent / "engines"
 NAMES = ["gas_generator", "staged_combustion", "open_cycle"]

@@ -5,12 +5,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from selector import frequency
+from selector.analysis import frequency
 from selector.approximants import approximant, candidates
 from selector.errors import InputError
-from selector.evaluate import (LowRankEvaluator, band_grid, naive_gains, parse_reference,
-                               slots_of)
+from selector.selection.evaluate import LowRankEvaluator, band_grid, naive_gains, slots_of
 from selector.model import load_engine
+from selector.spec import reference_approximant
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"
@@ -57,11 +57,11 @@ def test_pade_reference_is_all_pade():
     eng = load_engine(DATA / "select_two_delays.yaml")
     f = band_grid(50.0, 80, 40)
     slots = slots_of(eng)
-    ev = LowRankEvaluator(eng, f, slots, [candidates(2)] * 2, reference=parse_reference("pade:4"))
+    ev = LowRankEvaluator(eng, f, slots, [candidates(2)] * 2, reference=reference_approximant("pade:4"))
     ref = _stack(frequency.gains(eng, f, {"t1": "P4,4", "t2": "P4,4"}), ev.channels)
     assert np.max(np.abs(ev.We - ref) / np.abs(ref)) < 1e-10
     with pytest.raises(InputError):
-        parse_reference("pade:x")
+        reference_approximant("pade:x")
 
 
 def _loop_error(a_name, f, metric="modulus"):
@@ -128,7 +128,7 @@ def test_with_candidates_reuses_the_solve_and_equals_the_full_solve(path):
 
     def counting(engine, f_hz, check=True):
         calls.append(len(f_hz))
-        from selector.evaluate import reference_solve
+        from selector.selection.evaluate import reference_solve
         return reference_solve(engine, f_hz, check=check)
 
     ev = LowRankEvaluator(eng, f, slots, [[approximant("none")]] * len(slots), solve=counting)

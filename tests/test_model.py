@@ -9,7 +9,7 @@ from scipy.io import savemat
 from selector.errors import ModelError
 from selector.frequency import gains
 from selector.model import Link, load_engine
-from selector.parser import save_matrices
+from selector.model import save_matrices
 
 DATA = Path(__file__).parent / "data"
 F = np.linspace(0.0, 200.0, 101)

@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from selector.errors import ModelError, SelectorError
 from selector.model import Link, load_engine
-from selector.parser import parse_engine
+from selector.model import parse_engine
 
 DATA = Path(__file__).parent / "data"
 
@@ -224,7 +224,7 @@ def test_other_defects():
     check_error(model(name=None), "missing or empty 'name'")
     check_error(model(equation={"a": "x = 0"}), "unknown key 'equation'")
     check_error("- just\n- a list\n", "must be a YAML mapping")
-    check_error(model(selection={"fmax": -5}), "'fmax' must be a positive number")
+    check_error(model(selection={"fmax": -5}), "selection.fmax': must be a positive number")
     check_error(model(parameters={"T": "k", "k": 1.0}), "unknown name 'k'")
     check_error(model(parameters={"T": "9" * 5000}), "parameters.T")        # int digit limit
     check_error(model(parameters={"T": "(" * 400 + "1" + ")" * 400}), "parameters.T")

@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 from scipy.special import lambertw
 
-from selector import plots
+from selector.output import plots
 from selector.errors import InputError
 from selector.model import load_engine
 from selector.search import search
+from selector.selection.exhibits import Exhibits, exhibits, gain_curves
+from selector.spec import relative_error
 
 DATA = Path(__file__).parent / "data"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -54,9 +56,9 @@ def test_curves_match_closed_form(chugging):
     assert sel.names == {"tau": "P2,2"}              # precondition for the P2,2 oracle below
     f = np.linspace(0.5, 100, 200)
     s = 2j * np.pi * f
-    ff, curves, notes = plots.selection_curves(eng, sel, f)
-    assert notes == [] and np.array_equal(ff, f)
-    by = {c.kind: c for c in curves}
+    gc = gain_curves(eng, sel, f)
+    assert gc.notes == () and np.array_equal(gc.f_hz, f)
+    by = {c.kind: c for c in gc.curves}
     assert list(by) == ["exact", "all none", "all P1,1", "all T0,1", "preliminary", "selected"]
     closed = {
         "exact": np.exp(-s * TAU),
@@ -72,27 +74,34 @@ def test_curves_match_closed_form(chugging):
     assert "tau=P2,2" in by["selected"].label
 
 
+def pointwise_error(Wa, We, metric="modulus", floor=0.0):
+    """The spec's metric with the plots' denominator (peak of this curve)."""
+    mag = np.abs(We)
+    return relative_error(Wa, We, np.maximum(mag, floor * mag.max()), metric)
+
+
 def test_pointwise_error_definitions():
     We = np.array([2.0, -1.0j, 4.0])
     Wa = np.array([2.2, 1.0j, 4.0 * np.exp(0.1j)])
-    np.testing.assert_allclose(plots.pointwise_error(Wa, We), [0.1, 0.0, 0.0], atol=1e-15)
-    np.testing.assert_allclose(plots.pointwise_error(Wa, We, "complex"),
+    np.testing.assert_allclose(pointwise_error(Wa, We), [0.1, 0.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(pointwise_error(Wa, We, "complex"),
                                [0.1, 2.0, abs(np.exp(0.1j) - 1)], rtol=1e-12)
     # floor: denominator max(|We|, floor * max|We|) = max(|We|, 2)
-    np.testing.assert_allclose(plots.pointwise_error(Wa, We, floor=0.5), [0.1, 0.0, 0.0],
+    np.testing.assert_allclose(pointwise_error(Wa, We, floor=0.5), [0.1, 0.0, 0.0],
                                atol=1e-15)
-    np.testing.assert_allclose(plots.pointwise_error(np.array([1.5j]), np.array([1.0]),
-                                                     floor=0.0), [0.5])
+    np.testing.assert_allclose(pointwise_error(np.array([1.5j]), np.array([1.0]),
+                                               floor=0.0), [0.5])
 
 
 def test_plotted_error_agrees_with_search(two_var):
     """The error curve of the selected set peaks at the selection's (refined) max error."""
     eng, sel = two_var
     f = np.linspace(sel.fmax_hz / 4000, sel.fmax_hz, 4000)
-    _, curves, _ = plots.selection_curves(eng, sel, f)
+    curves = gain_curves(eng, sel, f).curves
     exact, chosen = curves[0], curves[-1]
     for ch, err in sel.gain_error.items():
-        e = plots.pointwise_error(chosen.gains[ch], exact.gains[ch], sel.metric, sel.floor)
+        e = pointwise_error(chosen.gains[ch], exact.gains[ch], sel.metric, sel.floor)
+        np.testing.assert_allclose(chosen.errors[ch], e, rtol=1e-12)
         assert e.max() <= err.max * (1 + 1e-6) + 1e-12
         assert e.max() >= 0.97 * err.max
         assert abs(f[np.argmax(e)] - err.at_hz) <= 0.02 * sel.fmax_hz
@@ -100,8 +109,7 @@ def test_plotted_error_agrees_with_search(two_var):
 
 def test_write_plots_png(two_var, tmp_path):
     eng, sel = two_var
-    notes = []
-    files = plots.write_plots(eng, sel, tmp_path, notes=notes, compute_spectrum=False)
+    files = plots.write_plots(exhibits(eng, sel, with_spectrum=False), tmp_path)
     names = {p.name for p in files}
     assert {"gains.png", "gain_errors.png", "pareto.png", "accuracy.png"} <= names
     for p in files:
@@ -165,14 +173,17 @@ def test_spectrum_points_and_plot(tmp_path):
 
 def test_write_plots_with_spectrum(chugging, tmp_path):
     eng, sel = chugging
-    files = plots.write_plots(eng, sel, tmp_path, spectrum=_chugging_spectrum())
+    ex = exhibits(eng, sel, with_spectrum=False)
+    ex = Exhibits(ex.engine, ex.selection, ex.curves, _chugging_spectrum())
+    files = plots.write_plots(ex, tmp_path)
     assert "spectrum.png" in {p.name for p in files}
     for p in files:
         assert_png(p)
 
 
 def test_accuracy_plots_per_family(tmp_path):
-    files = plots.write_accuracy_plots(tmp_path, families="none,P,T0,R(T0,1)", max_order=3,
+    files = plots.write_accuracy_plots(tmp_path, families=("none", "P", "T0", "R(T0,1)"),
+                                       max_order=3,
                                        taus={"tau22": 0.011, "tau26": 0.032}, fmax=50.0)
     assert [p.name for p in files] == ["accuracy_P.png", "accuracy_T0.png",
                                        "accuracy_R_T0_1.png"]

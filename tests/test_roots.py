@@ -13,8 +13,8 @@ from scipy.special import lambertw
 
 from selector.errors import InputError
 from selector.model import Engine
-from selector import roots as R
-from selector.roots import collocation_eigenvalues, count_in_box, exact_roots, neutral_check
+from selector.analysis import roots as R
+from selector.analysis.roots import collocation_eigenvalues, count_in_box, exact_roots, neutral_check
 
 
 def scalar(a, b, tau, d=1.0):

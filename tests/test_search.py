@@ -9,9 +9,11 @@ import pytest
 
 from selector.approximants import approximant, candidates
 from selector.errors import InputError
-from selector.evaluate import naive_gains
+from selector.selection.evaluate import naive_gains
 from selector.model import Link, load_engine
-from selector.search import Problem, search
+from selector.search import search
+from selector.selection import Problem
+from selector.spec import ScoringSpec
 
 DATA = Path(__file__).resolve().parent / "data"
 ONE = load_engine(DATA / "select_one_delay.yaml")
@@ -143,18 +145,18 @@ def test_per_link():
 def test_accept_hook_called_in_order_and_can_reject():
     calls = []
 
-    def accept(m):
-        calls.append(dict(m))
-        return "P1,1" not in m.values()
+    def accept(m):           # the map holds the approximant objects themselves
+        calls.append({k: a.name for k, a in m.items()})
+        return "P1,1" not in calls[-1].values()
 
     free = search(TWO, tolerance=0.05, max_order=3, compare=False)
     s = search(TWO, tolerance=0.05, max_order=3, compare=False, accept=accept)
     assert calls and all(set(c) == {"t1", "t2"} for c in calls)
     assert "P1,1" not in s.names.values() and s.added_states >= free.added_states
-    P = Problem(TWO, tolerance=0.05, max_order=3)
+    P = Problem(TWO, ScoringSpec.for_engine(TWO, tolerance=0.05, max_order=3))
     errs = [P.score(c)[1].max() for c in calls]
     assert all(e <= 0.05 for e in errs[:-1])
-    assert errs == sorted(errs) or len(set(map(lambda c: tuple(c.items()), calls))) == len(calls)
+    assert errs == sorted(errs) or len(set(tuple(c.items()) for c in calls)) == len(calls)
 
 
 def test_bad_settings():

@@ -16,8 +16,9 @@ from scipy.special import lambertw
 
 from selector.errors import InputError
 from selector.model import Engine, load_engine
-from selector.roots import backward_error, exact_roots
-from selector.spectrum import (analyze_spectrum, finite_eigenvalues, format_spectrum,
+from selector.analysis.roots import backward_error, exact_roots
+from selector.output.report import format_spectrum
+from selector.analysis.spectrum import (analyze_spectrum, finite_eigenvalues,
                                modes_match, track_parasitic)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,7 +43,7 @@ def scalar_roots():
 def test_eigenvalues_equal_pade_characteristic_polynomial():
     # peer: control.pade(T, n) num/den (descending); eigenvalues solve (s - a) den - b num = 0
     for n in (1, 3, 5):
-        from selector.system import assemble
+        from selector.analysis.system import assemble
         sys = assemble(scalar(A, B, TAU), {"d": f"P{n},{n}"})
         lam = np.sort_complex(finite_eigenvalues(sys.E, sys.A))
         num, den = control.pade(TAU, n)

@@ -8,8 +8,8 @@ import pytest
 from selector.errors import InputError, NumericalError
 from selector.frequency import response
 from selector.model import Link, load_engine
-from selector.parser import parse_engine
-from selector.system import assemble, load_system
+from selector.model import parse_engine
+from selector.analysis.system import assemble, load_system
 
 DATA = Path(__file__).parent / "data"
 F = np.geomspace(0.05, 300.0, 120)

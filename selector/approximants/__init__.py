@@ -12,7 +12,8 @@ curves and the preliminary choice (paper §4 step 1), :mod:`.audit` for the righ
 check of the paper's claims.
 """
 
-from .core import Approximant, evaluate, function_key, polyroots, rational, unwrapped_phase
+from .core import Approximant, function_key, polyroots, rational
+from .evaluation import evaluate, unwrapped_phase
 from .names import MAX_ORDER, approximant, candidates, families, parse
 
 __all__ = ["Approximant", "approximant", "candidates", "evaluate", "families", "function_key",

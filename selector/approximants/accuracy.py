@@ -20,7 +20,9 @@ from typing import Iterable, Mapping
 import numpy as np
 
 from ..errors import InputError
-from .core import _CHUNK, Approximant, _as_list, _stack
+from .core import _CHUNK, Approximant
+from .evaluation import _as_list, _stack
+from .names import candidates as _cands, families as _fams
 
 GRID = 2001          # points of the coarse grid on [0, x_max]
 _PEAKS = 3           # grid maxima refined per curve
@@ -74,7 +76,7 @@ def _rows(stack, X: np.ndarray):
     rn, im_n = N[:, :1] - N[:, 2:3] * x2, N[:, 1:2] * Xs
     rd, im_d = D[:, :1] - D[:, 2:3] * x2, D[:, 1:2] * Xs
     mag = np.multiply.reduceat(np.hypot(rn, im_n) / np.hypot(rd, im_d), starts, axis=0)
-    # each real factor's atan2 is continuous in x >= 0 (see core.unwrapped_phase)
+    # each real factor's atan2 is continuous in x >= 0 (see evaluation.unwrapped_phase)
     ph = np.add.reduceat(np.arctan2(im_n, rn) - np.arctan2(im_d, rd), starts, axis=0)
     return mag, ph
 
@@ -243,7 +245,6 @@ def preliminary_choice(tau: float, fmax: float, amp_tol: float, phase_tol: float
         Keep approximants with right-half-plane poles (they spoil time-domain integration,
         paper §3), default False.
     """
-    from .names import candidates as _cands, families as _fams
     tau, fmax = float(tau), float(fmax)
     if not (tau > 0 and np.isfinite(tau)):
         raise InputError(f"delay tau must be positive (s), got {tau!r}")

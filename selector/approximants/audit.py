@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core import Approximant
-from .names import candidates, families
+from .names import candidates, families, parse
 
 #: Families the paper says have no RHP zeros (for n <= 5).
 NO_RHP_ZEROS = ("none", "T0", "Pi0", "R(T0,1)", "R(T0,2)")
@@ -52,15 +52,9 @@ def audit_row(a: Approximant) -> AuditRow:
     return AuditRow(a.name, a.family, a.order, a.rhp_poles, a.rhp_zeros, margin)
 
 
-def audit(max_order: int = 10, families_=None) -> tuple[AuditRow, ...]:
-    """RHP pole/zero counts of every distinct approximant up to ``max_order``."""
-    return tuple(audit_row(a) for a in candidates(max_order, families_))
-
-
 def _index(a: Approximant) -> int:
     """The ``n`` of the paper's statement: chain length for chains, else the order."""
     if a.family.startswith("R("):
-        from .names import parse
         return parse(a.name)[1][0]
     return a.order
 

@@ -96,10 +96,3 @@ def paynter_exp(n: int) -> Poly:
     for j, c in enumerate(sh):
         out[2 * j + 1] += c
     return out
-
-
-def chain(element: tuple[Poly, Poly], k: int) -> tuple[Poly, Poly]:
-    """``[F(z/k)]^k`` for an element ``F = num/den`` (eqs. 20-22)."""
-    num, den = (scale(p, Fraction(1, k)) for p in element)
-    return polypow(num, k), polypow(den, k)
-

@@ -14,7 +14,7 @@ name            family     function                                             
 ``Rk(T0,1)``    R(T0,1)    ``(1 + z/k)^-k`` (eq. 20)                              k
 ``Rk(T0,2)``    R(T0,2)    ``(1 + z/k + z^2/(2k^2))^-k`` (eq. 21)                 2k
 ``Rk(P1,1)``    R(P1,1)    ``((1 - z/2k)/(1 + z/2k))^k`` (eq. 22)                 k
-``Bm,n@band``   B          band-optimal, :mod:`selector.band_optimal`             n
+``Bm,n@band``   B          band-optimal, :mod:`selector.approximants.band`             n
 ==============  =========  =====================================================  ==========
 
 Identical functions share :attr:`Approximant.key`; :func:`candidates` keeps one of them under
@@ -32,6 +32,7 @@ from typing import Iterable
 
 from ..errors import InputError
 from . import coefficients as cf
+from .band import band_label, band_optimal, weighted_by_name
 from .core import Approximant, _frozen
 
 #: Highest order the closed forms are offered for (coefficients stay exact; realizations are
@@ -106,7 +107,6 @@ def parse(name: str) -> tuple[str, tuple, str]:
             if not (band > 0 and band < float("inf")):
                 raise _bad(name, "band after '@' must be a positive number (omega*tau)max")
             # the spelling of the fitted object's name (band rounded as it is fitted)
-            from ..band_optimal import band_label
             return "B", (m, n, band), f"B{m},{n}@{band_label(band)}"
         return "B", (m, n, None), f"B{m},{n}"
     raise _bad(name, "not recognised")
@@ -164,7 +164,6 @@ def alias_names(family: str, params: tuple) -> tuple[str, ...]:
 
 @lru_cache(maxsize=None)
 def _build(family: str, params: tuple, name: str) -> Approximant:
-    from .core import polyroots  # noqa: F401  (sections are factored in Approximant)
     num, den, element = exact_coefficients(family, params)
     order = len(den) - 1
     sections = None
@@ -184,7 +183,7 @@ def approximant(name: str | Approximant, band: float | None = None) -> Approxima
     name : str
         ``none``, ``T0,n``, ``Tn,n``, ``Pm,n``, ``Pi0,n``, ``Pin,n``, ``Rk(T0,1)``, ``Rk(T0,2)``,
         ``Rk(P1,1)``, or ``Bm,n@band`` / ``Bm,n`` with ``band`` (band-optimal, fitted by
-        :func:`selector.band_optimal.band_optimal` on ``0 <= omega tau <= band``).
+        :func:`selector.approximants.band.band_optimal` on ``0 <= omega tau <= band``).
     band : float, optional
         Band ``(omega tau)_max`` of a band-optimal approximant.
 
@@ -196,8 +195,7 @@ def approximant(name: str | Approximant, band: float | None = None) -> Approxima
     if isinstance(name, Approximant):
         return name
     if isinstance(name, str) and name.strip().lower().startswith("bw"):
-        from ..band_optimal import weighted_by_name  # engine-weighted fits: by name, this process
-        return weighted_by_name(name)
+        return weighted_by_name(name)      # engine-weighted fits: by name, this process
     family, params, canon = parse(name)
     if family == "B":
         m, n, b = params
@@ -205,7 +203,6 @@ def approximant(name: str | Approximant, band: float | None = None) -> Approxima
         if b is None:
             raise InputError(f"band-optimal approximant '{name}' needs a band: write "
                              f"'B{m},{n}@<omega*tau max>' or pass band=")
-        from ..band_optimal import band_optimal  # lazy: optional, heavier dependency
         return band_optimal(m, n, float(b))
     return _build(family, params, canon)
 

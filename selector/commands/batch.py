@@ -11,6 +11,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
+
+from ..batch import BatchSettings, read_sweep, run_batch, variants_from_files
+from ..errors import InputError
+from ..output.report import format_batch
+from ..selection import Limits
+from .common import add_scoring_arguments, add_search_arguments, scoring_settings, search_limits
 
 DESCRIPTION = ("select for several engine files or a sweep of variants at once, and the robust "
                "set that meets the tolerance on all of them")
@@ -51,18 +58,10 @@ def add_batch_arguments(p: argparse.ArgumentParser) -> None:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("engines", nargs="*", metavar="ENGINE",
                    help="engine files (.yaml, .npz/.mat), one variant each")
-    g = p.add_argument_group("scoring (defaults: the sweep's 'settings:', then each file's "
+    add_scoring_arguments(p, "scoring (defaults: the sweep's 'settings:', then each file's "
                              "'selection:' block)")
-    g.add_argument("--fmax", type=float, help="band top, Hz: errors are scored on (0, fmax]")
-    g.add_argument("--tolerance", type=float, help="max gain error on every channel")
-    g.add_argument("--metric", choices=("modulus", "complex"), help="error metric")
-    g.add_argument("--floor", type=float, help="error denominator floor (fraction of the peak)")
-    g.add_argument("--reference", metavar="exact|pade:N", help="reference model")
-    g.add_argument("--max-order", type=int, help="highest candidate order per link (default 6)")
-    g.add_argument("--families", help="candidate families, e.g. 'P,T0,Pi0'")
-    g.add_argument("--per-link", action="store_true", help="choose per delay link")
-    g.add_argument("--budget", type=int, default=None,
-                   help="give up after scoring this many combinations (per search)")
+    g = p.add_argument_group("search")
+    add_search_arguments(g)
     g.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
     g.add_argument("--json", metavar="FILE", help="write every selection and the robust one")
     add_batch_arguments(p)
@@ -82,25 +81,20 @@ def wants_batch(args) -> bool:
 
 
 def run(args) -> int:
-    from ..batch import Settings, run_batch
-    from ..errors import InputError
-    from ..sweep import read_sweep, variants_from_files
-
     engines = _engine_files(args)
     for opt in _SINGLE_ONLY:
         if getattr(args, opt, None):
             raise InputError(f"--{opt} works on one engine, not on a batch of variants")
-    if args.budget is not None and args.budget < 1:
-        raise InputError(f"--budget must be >= 1, got {args.budget}")
-    settings = Settings(fmax=args.fmax, tolerance=args.tolerance, metric=args.metric,
-                        floor=args.floor, reference=args.reference, max_order=args.max_order,
-                        families=args.families, per_link=bool(args.per_link), budget=args.budget)
+    settings = BatchSettings(scoring_settings(args), search_limits(args))
     sweep = None
     if args.sweep:
         if engines:
             raise InputError("give engine files or --sweep, not both")
         sw = read_sweep(args.sweep)
-        variants, settings, sweep = sw.variants, settings.merged(sw.settings), sw.file
+        variants, sweep = sw.variants, sw.file
+        settings = settings.merged(sw.settings, file=sw.file)
+        if sw.budget is not None and args.budget is None:
+            settings = replace(settings, limits=Limits(budget=sw.budget))
     elif engines:
         variants = variants_from_files(engines)
     else:
@@ -108,7 +102,7 @@ def run(args) -> int:
     res = run_batch(variants, settings, jobs=args.jobs, backend=args.backend,
                     scheduler=args.scheduler, cache=args.cache,
                     progress=not args.no_progress and sys.stderr.isatty(), sweep=sweep)
-    print(res.format())
+    print(format_batch(res))
     if args.json:
         res.to_json(args.json)
     if args.csv:

@@ -12,7 +12,10 @@ import argparse
 
 import numpy as np
 
-from ..report import format_engine
+from ..analysis.frequency import static_gains
+from ..errors import InputError
+from ..model import load_engine, save_matrices
+from ..output.report import format_engine
 
 DESCRIPTION = "print an engine model's variables, equations, delay links, delays and channels"
 
@@ -22,22 +25,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fmax", type=float,
                    help="band top, Hz, for the 10%% rule and w*tau (default: the file's)")
     p.add_argument("--export", metavar="FILE.npz|.mat",
-                   help="also write the model's matrices D, B, C, E (see selector.parser)")
+                   help="also write the model's matrices D, B, C, E (see selector.model.matrices)")
 
 
 def run(args) -> int:
-    from ..errors import InputError
-    from ..model import load_engine
-
     engine = load_engine(args.engine)
     fmax, src = args.fmax, ""
     if fmax is None and "fmax" in engine.defaults:
         fmax, src = float(engine.defaults["fmax"]), ", from the file"
     if fmax is not None and not (np.isfinite(fmax) and fmax > 0):
         raise InputError(f"--fmax must be a positive number of Hz, got {fmax:g}")
-    print(format_engine(engine, fmax, src))
+    print(format_engine(engine, fmax, src, static_gains(engine)))
     if args.export:
-        from ..parser import save_matrices
         path = save_matrices(engine, args.export)
         print(f"matrices written to {path}")
     return 0

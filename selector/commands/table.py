@@ -6,10 +6,10 @@ and the computed right-half-plane poles/zeros, and marks the lowest-order approx
 both tolerances.
 
 ``--families B`` (only ``none`` and band-optimal) or ``+B`` (all and band-optimal) adds the
-delay's ``Bm,n@(omega tau)max`` fits (m = 0, n-1, n; :func:`selector.search.band_candidates`) to
+delay's ``Bm,n@(omega tau)max`` fits (m = 0, n-1, n; :func:`selector.selection.candidates.band_candidates`) to
 the candidates of the preliminary choice, and a second table per delay: for every order, the
 max errors of ``Bm,n``, Padé ``Pm,n`` and Paynter of the same order on the same band
-(:func:`selector.band_optimal.compare_band`).
+(:func:`selector.approximants.band.compare_band`).
 
 The tables are formatted by :mod:`selector.report`.
 """
@@ -18,12 +18,18 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import asdict
 
-from ..approximants import families as FAMILIES
+from ..approximants import candidates, families as FAMILIES
 from ..approximants.accuracy import preliminary_choice
 from ..approximants.audit import paper_claim_mismatches
+from ..approximants.band import compare_orders
 from ..errors import InputError
-from ..report import band_comparison, format_band_comparison, format_preliminary
+from ..model import load_engine
+from ..output.plots import write_accuracy_plots
+from ..output.report import format_band_comparison, format_preliminary
+from ..selection.candidates import band_candidates
+from ..spec import Families
 
 DESCRIPTION = "accuracy table of the approximants and the preliminary choice per delay (paper §4)"
 
@@ -55,8 +61,6 @@ def _delays(args) -> tuple[list[tuple[str, float]], float | None]:
     delays = [(f"tau={t:g}", t) for t in (args.tau or [])]
     fmax = args.fmax
     if args.engine:
-        from ..model import load_engine
-
         engine = load_engine(args.engine)      # unreadable files: ModelError from the parser
         delays += sorted(engine.delays.items(), key=lambda kv: kv[1])
         if fmax is None and "fmax" in engine.defaults:
@@ -65,11 +69,6 @@ def _delays(args) -> tuple[list[tuple[str, float]], float | None]:
 
 
 def run(args) -> int:
-    from dataclasses import asdict
-
-    from ..approximants import candidates
-    from ..search import band_candidates, split_families
-
     delays, fmax = _delays(args)
     if not delays:
         raise InputError("table: give --tau SECONDS [...] or --engine FILE")
@@ -80,7 +79,8 @@ def run(args) -> int:
     for label, tau in delays:
         if not (tau > 0 and math.isfinite(tau)):
             raise InputError(f"table: delay {label} must be a positive number of seconds, got {tau:g}")
-    base, fractions = split_families(args.families)
+    fam = Families.parse(args.families)
+    base, fractions = fam.closed, fam.band_fractions
     band = bool(fractions)
     common = list(candidates(args.max_order, base))
     keys = {a.key for a in common}
@@ -92,7 +92,7 @@ def run(args) -> int:
                                max_order=args.max_order, candidates=common + extra,
                                allow_rhp_poles=args.allow_rhp_poles)
         choices.append((label, c))
-        bands.append(band_comparison(x_max, args.max_order) if band else None)
+        bands.append(compare_orders(x_max, args.max_order) if band else None)
     print("\n\n".join(format_preliminary(label, c) + ("" if rows is None else
                                              "\n\n" + format_band_comparison(rows, c.x_max, c.best))
                        for (label, c), rows in zip(choices, bands)))
@@ -111,8 +111,6 @@ def run(args) -> int:
         with open(args.json, "w") as fh:       # unusable path: one line from selector.cli
             json.dump(doc, fh, indent=1)
     if args.plots:
-        from ..plots import write_accuracy_plots
-
         write_accuracy_plots(args.plots, base, min(args.max_order, 6),
                              taus=dict(delays), fmax=fmax)
     return 0

@@ -1,7 +1,7 @@
 """The design-review report of a selection: ``report.md`` and a self-contained ``report.html``.
 
-``select-approximants ENGINE --fmax 50 --report DIR`` calls :func:`write_report`, which writes
-into ``DIR`` the figures of :func:`selector.plots.write_plots` (PNG), ``report.md`` (it
+:func:`write_report` writes into a directory the figures of
+:func:`selector.output.plots.write_plots` (PNG), ``report.md`` (it
 references the PNGs beside it) and ``report.html`` (the same content with the images embedded
 as base64, so the single file can be attached to a design review).
 
@@ -24,6 +24,12 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
+
+from ..approximants import approximant
+from ..files import write_text
+from ..model import Link
+from ..selection.exhibits import Exhibits
+from .plots import spectrum_points, write_plots
 
 __all__ = ["write_report", "report_blocks", "render_markdown", "render_html"]
 
@@ -72,9 +78,6 @@ def _delayed_name(link) -> str:
 
 def _ode_blocks(engine, selection) -> list:
     """The replacement ODE of every delay link (paper eqs. 10-11)."""
-    from .approximants import approximant
-    from .model import Link
-
     out = [_p("Each delay link y = x(t − τ) is replaced by the ODE of its approximant "
               "F(pτ) = B(pτ)/A(pτ), paper eq. (10): A(pτ) y = B(pτ) x, i.e. "
               "a0 y + a1 τ y' + … + an τ^n y^(n) = b0 x + b1 τ x' + … + bm τ^m x^(m); eq. (11) "
@@ -85,7 +88,7 @@ def _ode_blocks(engine, selection) -> list:
               "High orders are realized as the cascade of first/second-order sections (last "
               "form), which is the well-conditioned one.")]
     for c in selection.choices:
-        a = approximant(c.approximant)
+        a = c.function if c.function is not None else approximant(c.approximant)
         if isinstance(c.key, Link):
             links = [c.key]
         else:
@@ -166,8 +169,6 @@ def _settings_blocks(selection, settings: Mapping | None) -> list:
 
 
 def _spectrum_blocks(spectrum) -> list:
-    from .plots import spectrum_points
-
     d = spectrum_points(spectrum)
     out = [_h(2, "Spectrum")]
     verdict = []
@@ -339,43 +340,33 @@ def render_html(blocks, directory: str | Path, title: str = "report") -> str:
     return "\n".join(out)
 
 
-def write_report(engine, selection, directory, spectrum=None, *,
-                 settings: Mapping | None = None, plots: bool = True,
-                 compute_spectrum: bool = True) -> tuple[Path, Path]:
+def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
+                 plots: bool = True) -> tuple[Path, Path]:
     """Write ``report.md``, ``report.html`` and the PNG figures into ``directory``.
 
     Parameters
     ----------
-    engine : Engine
-    selection : Selection
+    ex : Exhibits
+        :func:`selector.selection.exhibits.exhibits` of the selection (with its spectrum report,
+        if any: the spectrum tables and the δ–f figure).
     directory : path
         Created if needed.
-    spectrum : SpectrumReport, optional
-        Adds the spectrum tables and the δ–f figure; when None and ``compute_spectrum``,
-        :mod:`selector.spectrum` is asked for it (skipped, with a note, if unavailable).
     settings : mapping, optional
         Further run settings to list (e.g. the command-line flags).
     plots : bool
-        Write the figures (:func:`selector.plots.write_plots`).
+        Write the figures (:func:`selector.output.plots.write_plots`).
 
     Returns
     -------
     (Path, Path)
         ``report.md`` and ``report.html``.
     """
-    from .plots import spectrum_for, write_plots
-
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
-    notes: list[str] = []
-    if spectrum is None and compute_spectrum:
-        spectrum = spectrum_for(engine, selection, notes)
-    figures = write_plots(engine, selection, d, spectrum=spectrum, notes=notes,
-                          compute_spectrum=False) if plots else []
-    blocks = report_blocks(engine, selection, spectrum, settings, [p.name for p in figures],
-                           notes)
+    figures = write_plots(ex, d) if plots else []
+    blocks = report_blocks(ex.engine, ex.selection, ex.spectrum, settings,
+                           [p.name for p in figures], ex.notes)
     md, page = d / "report.md", d / "report.html"
-    md.write_text(render_markdown(blocks), encoding="utf-8")
-    page.write_text(render_html(blocks, d, title=f"Approximant selection: {selection.engine}"),
-                    encoding="utf-8")
+    write_text(md, render_markdown(blocks))
+    write_text(page, render_html(blocks, d, title=f"Approximant selection: {ex.selection.engine}"))
     return md, page

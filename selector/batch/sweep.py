@@ -51,23 +51,23 @@ from __future__ import annotations
 import copy
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 import yaml
 
-from .errors import InputError
-from .model import Engine, load_engine
+from ..errors import InputError
+from ..model import Engine, load_engine, parse_engine
+from ..model.yaml_file import parameter_values
+from ..spec import check_settings
 
 __all__ = ["Variant", "Sweep", "read_sweep", "variants_from_files", "engine_state",
-           "engine_from_state", "SETTINGS_KEYS", "MAX_VARIANTS"]
+           "engine_from_state", "MAX_VARIANTS"]
 
 TOP_KEYS = ("name", "engine", "combine", "together", "include_base", "samples", "seed",
             "settings", "parameters", "delays")
-SETTINGS_KEYS = ("fmax", "tolerance", "metric", "floor", "reference", "max_order", "families",
-                 "per_link", "budget")
 COMBINE = ("product", "zip", "random")
 
 #: A sweep larger than this is refused (a typo in a range should not start a week-long run).
@@ -118,8 +118,6 @@ class Variant:
 
     def engine(self) -> Engine:
         """Build the variant's engine (raises the parser's ``ModelError`` for a bad model)."""
-        from .parser import parse_engine
-
         if self.state is not None:
             eng = engine_from_state(self.state)
         else:
@@ -137,7 +135,6 @@ class Variant:
 
 
 def _with_source(engine: Engine, source: str) -> Engine:
-    from dataclasses import replace
     return replace(engine, source=source)
 
 
@@ -156,7 +153,7 @@ def variants_from_files(paths) -> list[Variant]:
 # --- the sweep file ----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Sweep:
-    """A parsed sweep file: its variants and scoring settings."""
+    """A parsed sweep file: its variants, scoring settings and search budget."""
 
     file: str
     name: str
@@ -164,6 +161,7 @@ class Sweep:
     combine: str
     settings: Mapping[str, object]
     variants: tuple[Variant, ...]
+    budget: int | None = None
 
 
 @dataclass(frozen=True)
@@ -276,17 +274,7 @@ class _Reader:
 
 def _base_parameters(text: str, file: str) -> dict[str, float]:
     """Evaluated ``parameters:`` of a YAML engine (numbers, also for expression entries)."""
-    from . import parser
-
-    doc = yaml.safe_load(text)
-    try:                      # the parser's evaluator gives expression parameters their value
-        b = parser._Builder(doc, file)
-        b.build()
-        return {k: float(v) for k, v in b.params.items()}
-    except (AttributeError, TypeError):
-        params = (doc or {}).get("parameters") or {}
-        return {k: float(v) for k, v in params.items()
-                if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    return parameter_values(text, file)
 
 
 def _groups(r: _Reader, together, axes: list[_Axis], combine: str) -> list[list[int]]:
@@ -383,24 +371,11 @@ def read_sweep(path: str | Path) -> Sweep:
     settings = doc.get("settings") or {}
     if not isinstance(settings, dict):
         r.error("settings", "must be a mapping", settings)
-    for k in settings:
-        if k not in SETTINGS_KEYS:
-            r.error(f"settings.{k}", f"unknown setting (expected one of: {', '.join(SETTINGS_KEYS)})")
-    for k in ("fmax", "tolerance", "floor"):
-        if k in settings:
-            r.number(f"settings.{k}", settings[k], positive=(k != "floor"))
-    for k in ("max_order", "budget"):
-        if k in settings:
-            r.number(f"settings.{k}", settings[k], positive=(k == "budget"), integer=True)
-    if "per_link" in settings and not isinstance(settings["per_link"], bool):
-        r.error("settings.per_link", "must be true or false", settings["per_link"])
-    fam = settings.get("families")
-    if fam is not None and not (isinstance(fam, str) or (
-            isinstance(fam, list) and all(isinstance(f, str) for f in fam))):
-        r.error("settings.families", "must be a list of family names or a string", fam)
-    for k in ("metric", "reference"):
-        if k in settings and not isinstance(settings[k], str):
-            r.error(f"settings.{k}", "must be text", settings[k])
+    settings = dict(settings)
+    budget = settings.pop("budget", None)
+    if budget is not None:
+        budget = r.number("settings.budget", budget, positive=True, integer=True)
+    settings = check_settings(settings, file=r.file, block="settings")
 
     is_yaml = eng_path.suffix.lower() not in (".npz", ".mat")
     eng_text = eng_path.read_text(encoding="utf-8") if is_yaml else None
@@ -478,4 +453,4 @@ def read_sweep(path: str | Path) -> Sweep:
         variants.append(Variant(name=vname, values=values, parameters=params, delays=delays,
                                 **common))
     return Sweep(file=str(path), name=name, engine_file=str(eng_path), combine=combine,
-                 settings=dict(settings), variants=tuple(variants))
+                 settings=dict(settings), variants=tuple(variants), budget=budget)

@@ -18,25 +18,25 @@ it is regular on the whole ``jω`` axis whenever the engine is stable, and it is
 :func:`naive_gains` is the reference implementation (assemble ``M`` per combination, full
 ``N x N`` solve at every frequency) used by the tests and the benchmark.
 
-Errors (issue 4): ``modulus`` ``| |W_a| - |W_e| | / d`` (the paper's) and ``complex``
-``|W_a - W_e| / d``, with ``d = max(|W_e|, floor * max|W_e|)`` per channel.
+The error metric is :func:`selector.spec.relative_error` (``modulus``, the paper's, or
+``complex``, relative to ``d = max(|W_e|, floor * max|W_e|)`` per channel).
 """
 
 from __future__ import annotations
 
-import re
+import copy
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from .errors import InputError, NumericalError
-from .model import Engine, Link
+from ..analysis.frequency import link_factors, response, solve as frequency_solve
+from ..errors import InputError, NumericalError
+from ..model import Engine, Link
+from ..spec import METRICS, error_denominator, relative_error
 
-METRICS = ("modulus", "complex")
-
-#: ``rcond`` below this at some frequency makes the reference solve untrustworthy.
-RCOND_MIN = 1e-13
+__all__ = ["band_grid", "Slot", "slots_of", "reference_solve", "LowRankEvaluator",
+           "naive_gains", "naive_max_error"]
 
 #: elements of the largest ``(combinations, frequencies, L, L)`` block built at once.
 _BLOCK = 1 << 21
@@ -56,7 +56,7 @@ def band_grid(fmax: float, n_linear: int = 500, n_log: int = 250, decades: float
     and grows like ``f``.  Grid maxima are then refined (:meth:`LowRankEvaluator.refine`).
     """
     if not (np.isfinite(fmax) and fmax > 0):
-        raise InputError(f"--fmax must be a positive number of Hz, got {fmax!r}")
+        raise InputError(f"fmax must be a positive number of Hz, got {fmax!r}")
     lin = np.linspace(fmax / n_linear, fmax, n_linear)
     log = np.geomspace(fmax * 10.0 ** -decades, fmax, n_log)
     f = np.unique(np.concatenate([lin, log]))
@@ -107,23 +107,6 @@ def slots_of(engine: Engine, per_link: bool = False) -> tuple[Slot, ...]:
     return tuple(out)
 
 
-def parse_reference(text: str | None):
-    """``"exact"`` -> None; ``"pade:N"`` -> the ``PN,N`` approximant (paper's high-order reference)."""
-    if text is None or str(text).strip().lower() in ("", "exact"):
-        return None
-    m = re.fullmatch(r"\s*pade\s*:\s*(\d+)\s*", str(text), flags=re.IGNORECASE)
-    if not m or int(m.group(1)) < 1:
-        raise InputError(f"--reference must be 'exact' or 'pade:N' with N >= 1, got {text!r}")
-    from .approximants import approximant
-    n = int(m.group(1))
-    return approximant(f"P{n},{n}")
-
-
-def reference_name(text: str | None) -> str:
-    ref = parse_reference(text)
-    return "exact" if ref is None else f"pade:{ref.order}"
-
-
 def _channel_indices(engine: Engine, channels: Sequence[str] | None):
     names = tuple(engine.channels) if channels is None else tuple(channels)
     if not names:
@@ -142,57 +125,17 @@ def _channel_indices(engine: Engine, channels: Sequence[str] | None):
     return names, np.array(out, int), np.array(inp, int)
 
 
-def _batched_solve(M: np.ndarray, R: np.ndarray, f_hz: np.ndarray, what: str,
-                   check: bool = True) -> np.ndarray:
-    """``M^-1 R`` over a stack, refusing (``NumericalError``) where ``M`` is near singular.
-
-    Rows and columns are equilibrated first (engine rows are in different units, which would
-    inflate the condition number artificially); the 1-norm reciprocal condition of the
-    equilibrated matrix comes from its inverse, computed in the same batched LU.
-    """
-    r = np.abs(M).max(axis=-1, keepdims=True)
-    r[r == 0] = 1.0
-    Ms = M / r
-    c = np.abs(Ms).max(axis=-2, keepdims=True)
-    c[c == 0] = 1.0
-    Ms = Ms / c
-    n, k = M.shape[-1], R.shape[-1]
-    if not check:                       # refinement points inside an already checked band
-        try:
-            return np.linalg.solve(Ms, R / r) / np.swapaxes(c, -1, -2)
-        except np.linalg.LinAlgError:
-            pass
-    rhs = np.concatenate([R / r, np.broadcast_to(np.eye(n), M.shape)], axis=-1)
-    try:
-        sol = np.linalg.solve(Ms, rhs)
-        inv = sol[..., k:]
-        rcond = 1.0 / (np.abs(Ms).sum(-2).max(-1) * np.abs(inv).sum(-2).max(-1))
-        bad = ~(rcond > RCOND_MIN)
-    except np.linalg.LinAlgError:
-        sol, bad = None, None
-    if bad is None or bad.any():
-        if bad is None:
-            sv = np.linalg.svd(Ms, compute_uv=False)
-            bad = ~(sv[:, -1] > RCOND_MIN * sv[:, 0])
-        i = int(np.flatnonzero(bad)[0])
-        raise NumericalError(f"{what} is singular or ill-conditioned at f = {f_hz[i]:.6g} Hz "
-                             "(a characteristic root on the imaginary axis?)")
-    return sol[..., :k] / np.swapaxes(c, -1, -2)
-
-
 def reference_solve(engine: Engine, f_hz, check: bool = True) -> np.ndarray:
     """``[X_ref | P_ref] = M(jw)^-1 [E | C]`` of the exact delayed model, shape (nf, N, K + L).
 
-    The expensive step of :class:`LowRankEvaluator`; its ``solve=`` keyword accepts a drop-in
-    replacement with this signature (:mod:`selector.batch` passes a cached one).
+    The expensive step of :class:`LowRankEvaluator` (one :func:`selector.analysis.frequency.solve`,
+    checked for near-singular frequencies unless ``check`` is false); its ``solve=`` keyword
+    accepts a drop-in replacement with this signature (:mod:`selector.batch` passes a cached one).
     """
     f = np.asarray(f_hz, dtype=float).ravel()
-    M = engine.characteristic_matrix(2j * np.pi * f)
-    R = np.concatenate([np.broadcast_to(engine.E, M.shape[:-1] + (engine.E.shape[1],)),
-                        np.broadcast_to(engine.C, M.shape[:-1] + (engine.n_links,))], axis=-1)
-    return _batched_solve(M, R.astype(complex), f,
-                          f"{engine.source or engine.name}: the exact characteristic matrix M(jw)",
-                          check=check)
+    s = 2j * np.pi * f
+    rhs = np.concatenate([engine.E, engine.C], axis=1).astype(complex)
+    return frequency_solve(engine, s, link_factors(engine, s), rhs, check=check)
 
 
 # --- the evaluator ----------------------------------------------------------------------------
@@ -230,9 +173,9 @@ class LowRankEvaluator:
                  channels: Sequence[str] | None = None, peak: np.ndarray | None = None,
                  check: bool = True, solve=None):
         if metric not in METRICS:
-            raise InputError(f"--metric must be one of {', '.join(METRICS)}, got {metric!r}")
+            raise InputError(f"metric must be one of {', '.join(METRICS)}, got {metric!r}")
         if not (np.isfinite(floor) and 0.0 <= floor < 1.0):
-            raise InputError(f"--floor must be in [0, 1), got {floor!r}")
+            raise InputError(f"floor must be a fraction in [0, 1), got {floor!r}")
         self.engine, self.slots, self.metric, self.floor = engine, tuple(slots), metric, float(floor)
         self.reference = reference
         self.f_hz = np.asarray(f_hz, dtype=float).ravel()
@@ -262,12 +205,13 @@ class LowRankEvaluator:
             self.We = self._woodbury(dref[None], slice(None))[0]
         mag = np.abs(self.We)
         self.peak = mag.max(axis=0) if peak is None else np.asarray(peak, float)
-        self._denom = np.maximum(mag, self.floor * self.peak[None, :])
-        if not np.all(self._denom > 0):
-            i, c = np.argwhere(~(self._denom > 0))[0]
+        #: error denominator ``d = max(|W_e|, floor * peak)`` per frequency and channel
+        self.denom = error_denominator(mag, self.floor, self.peak[None, :])
+        if not np.all(self.denom > 0):
+            i, c = np.argwhere(~(self.denom > 0))[0]
             raise NumericalError(f"{engine.source or engine.name}: reference gain "
                                  f"{self.channels[c]} is zero at f = {self.f_hz[i]:.6g} Hz; "
-                                 "use --floor to score relative to the peak")
+                                 "score relative to the peak gain (a floor > 0)")
 
     def _set_candidates(self, candidates):
         """Δ tables: slot i, candidate c -> F_c(jωτ_i) - e^{-jωτ_i}, padded to (n_slots, cmax, nf)."""
@@ -291,8 +235,6 @@ class LowRankEvaluator:
     def with_candidates(self, candidates) -> "LowRankEvaluator":
         """The same evaluator (grid, reference solve, reference gains, floor) with other
         candidate lists: only the Δ tables are rebuilt, no new reference solve."""
-        import copy
-
         ev = copy.copy(self)
         ev._set_candidates(candidates)
         return ev
@@ -306,24 +248,6 @@ class LowRankEvaluator:
     @property
     def n_slots(self) -> int:
         return len(self.slots)
-
-    def index_of(self, selection: Mapping) -> np.ndarray:
-        """Row of candidate indices for a selection map ``{slot key: name}`` (missing -> error)."""
-        row = np.empty(self.n_slots, int)
-        for i, (sl, cands) in enumerate(zip(self.slots, self.candidates)):
-            name = selection.get(sl.key, selection.get(sl.delay)) if isinstance(sl.key, Link) \
-                else selection.get(sl.key)
-            if name is None:
-                raise InputError(f"no approximant given for delay '{sl.label}'")
-            name = getattr(name, "name", name)
-            names = [a.name for a in cands]
-            aliases = [tuple(getattr(a, "aliases", ())) for a in cands]
-            hit = [c for c, (n, al) in enumerate(zip(names, aliases)) if name == n or name in al]
-            if not hit:
-                raise InputError(f"approximant '{name}' for delay '{sl.label}' is not among the "
-                                 f"candidates ({', '.join(names)})")
-            row[i] = hit[0]
-        return row
 
     # -- the rank-L formula --
     def _delta(self, choice: np.ndarray, idx) -> np.ndarray:
@@ -363,17 +287,13 @@ class LowRankEvaluator:
         choice = np.atleast_2d(np.asarray(choice, int))
         nf = len(self.f_hz[idx])
         out = np.empty((len(choice), nf, len(self.channels)))
-        We, den = self.We[idx][None], self._denom[idx][None]
+        We, den = self.We[idx][None], self.denom[idx][None]
         for c in self._chunks(len(choice), nf):
             try:
                 W = self._woodbury(self._delta(choice[c], idx), idx)
             except np.linalg.LinAlgError:      # some combination has a pole on the jω axis
                 W = np.concatenate([self._safe_gains(row, idx) for row in choice[c]])
-            if self.metric == "modulus":
-                e = np.abs(np.abs(W) - np.abs(We)) / den
-            else:
-                e = np.abs(W - We) / den
-            out[c] = np.where(np.isfinite(e), e, np.inf)
+            out[c] = relative_error(W, We, den, self.metric)
         return out
 
     def _safe_gains(self, row, idx):
@@ -459,24 +379,13 @@ class LowRankEvaluator:
 def naive_gains(engine: Engine, f_hz, selection: Mapping | None = None,
                 channels: Sequence[str] | None = None) -> np.ndarray:
     """Channel gains, shape (nf, nch), by assembling the full ``M`` and an ``N x N`` solve per
-    frequency (the baseline the low-rank evaluator is checked and benchmarked against).
+    frequency (:func:`selector.analysis.frequency.response`: the baseline the low-rank evaluator
+    is checked and benchmarked against).
 
-    ``selection`` maps delay names or ``Link``s to approximant names (missing -> exact).
+    ``selection`` maps delay names or ``Link``s to approximants (missing -> exact).
     """
-    from .approximants import approximant
-
-    names, o, k = _channel_indices(engine, channels)
-    f = np.asarray(f_hz, float).ravel()
-    s = 2j * np.pi * f
-    factors = np.exp(-s[:, None] * engine.link_tau[None, :])
-    for l, link in enumerate(engine.links):
-        sel = selection or {}
-        name = sel.get(link, sel.get(link.delay))
-        if name is not None:
-            a = approximant(name) if isinstance(name, str) else name
-            factors[:, l] = a.response(2 * np.pi * f * engine.link_tau[l])
-    M = s[:, None, None] * engine.D + engine.B + (engine.C[None] * factors[:, None, :]) @ engine.S
-    X = np.linalg.solve(M, np.broadcast_to(engine.E.astype(complex), (len(f),) + engine.E.shape))
+    _, o, k = _channel_indices(engine, channels)
+    X = response(engine, np.asarray(f_hz, float).ravel(), selection)
     return X[:, o, k]
 
 
@@ -486,6 +395,5 @@ def naive_max_error(engine: Engine, f_hz, selection: Mapping, reference: Mapping
     Wa = naive_gains(engine, f_hz, selection)
     We = naive_gains(engine, f_hz, reference)
     mag = np.abs(We)
-    den = np.maximum(mag, floor * mag.max(axis=0))
-    e = np.abs(np.abs(Wa) - mag) / den if metric == "modulus" else np.abs(Wa - We) / den
-    return float(e.max())
+    return float(relative_error(Wa, We, error_denominator(mag, floor, mag.max(axis=0)),
+                                metric).max())

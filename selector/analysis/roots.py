@@ -48,8 +48,9 @@ import scipy.linalg
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .errors import InputError
-from .model import Engine
+from .. import linalg
+from ..errors import InputError
+from ..model import Engine
 
 __all__ = ["RootSet", "NeutralInfo", "exact_roots", "newton_refine", "backward_error",
            "winding_number", "collocation_eigenvalues", "neutral_check", "root_bound",
@@ -64,31 +65,16 @@ _EPS = np.finfo(float).eps
 def characteristic_derivatives(engine: Engine, s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``M(s)``, ``M'(s)`` and ``M''(s)`` for an array of ``s``; each shape ``(..., N, N)``.
 
-    ``M' = D - C diag(tau e^{-s tau}) S`` and ``M'' = C diag(tau^2 e^{-s tau}) S``.
+    ``M' = D - C diag(tau e^{-s tau}) S`` and ``M'' = C diag(tau^2 e^{-s tau}) S``
+    (:func:`selector.linalg.characteristic_derivatives`).
     """
-    s = np.asarray(s, dtype=complex)
-    tau = engine.link_tau
-    phase = np.exp(-s[..., None] * tau)                                   # (..., L)
-    CS = engine.C[:, :, None] * engine.S[None, :, :]                      # (N, L, N)
-    M = s[..., None, None] * engine.D + engine.B + np.einsum("...l,nlm->...nm", phase, CS)
-    M1 = engine.D - np.einsum("...l,nlm->...nm", phase * tau, CS)
-    M2 = np.einsum("...l,nlm->...nm", phase * tau ** 2, CS)
-    return M, M1, M2
+    return linalg.characteristic_derivatives(s, engine.D, engine.B, engine.C, engine.S,
+                                             engine.link_tau)
 
 
 def _solve_batch(M, R):
-    """``M^-1 R`` batched; singular members give NaN instead of raising."""
-    try:
-        return np.linalg.solve(M, R)
-    except np.linalg.LinAlgError:
-        out = np.full(np.broadcast_shapes(M.shape[:-2], R.shape[:-2]) + R.shape[-2:],
-                      np.nan + 0j)
-        for i in np.ndindex(out.shape[:-2]):
-            try:
-                out[i] = np.linalg.solve(M[i], R[i])
-            except np.linalg.LinAlgError:
-                pass
-        return out
+    """``M^-1 R`` batched (:func:`selector.linalg.solve`); singular members give NaN."""
+    return linalg.solve(M, R, condition=False)[0]
 
 
 def _t_terms(engine: Engine, s) -> tuple[np.ndarray, np.ndarray]:
@@ -738,7 +724,7 @@ def exact_roots(engine: Engine, fmax: float, sigma_min: float | None = None, ban
     if not (np.isfinite(fmax) and fmax > 0):
         raise InputError(f"spectrum: fmax must be a positive number of Hz, got {fmax!r}")
     if not (np.isfinite(band) and band > 0):
-        raise InputError(f"spectrum: --band must be a positive number, got {band!r}")
+        raise InputError(f"spectrum: the band factor must be a positive number, got {band!r}")
     warnings: list[str] = []
     omega_top = 1.2 * 2 * np.pi * band * fmax
     if sigma_min is None:

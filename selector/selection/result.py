@@ -2,18 +2,19 @@
 
 Small frozen dataclasses; :meth:`Selection.to_dict` / :meth:`Selection.to_json` give the JSON of
 issue 4 (plus a few more keys).  Keys of ``selection`` are delay names, or ``delay[variable]``
-for per-link choices (``--per-link``).
+for per-link choices.
 """
 
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
-from .model import Link
+from ..files import json_number, write_text
+from ..spec import ScoringSpec
+
 
 
 @dataclass(frozen=True)
@@ -26,7 +27,11 @@ class ChannelError:
 
 @dataclass(frozen=True)
 class Choice:
-    """The approximant chosen for one delay (or one link with ``--per-link``)."""
+    """The approximant chosen for one delay (or one link with ``per_link``).
+
+    ``function`` is the approximant object itself (a fitted ``Bm,n``/``Bwm,n`` included), so a
+    selection map built from choices needs no lookup by name.
+    """
 
     delay: str            # label: delay name, or "delay[variable]"
     key: object           # selection-map key: delay name or Link
@@ -34,6 +39,7 @@ class Choice:
     order: int
     links: int
     tau: float
+    function: object = field(default=None, compare=False, repr=False)
 
     @property
     def added_states(self) -> int:
@@ -83,12 +89,13 @@ class Selection:
     ----------
     engine, source : str
         Engine name and file.
-    fmax_hz, tolerance, metric, reference, floor :
-        The scoring settings (``reference`` is ``"exact"`` or ``"pade:N"``).
+    spec : ScoringSpec
+        What it was scored by (``fmax_hz``, ``tolerance``, ``metric``, ``reference``,
+        ``floor``, ``per_link``, ``max_order``, ``families`` read through to it).
     choices : tuple of Choice
         One per delay (per link with ``per_link``); the best found when not ``feasible``.
     feasible : bool
-        Every channel's max error <= tolerance.
+        Every channel's max error <= tolerance (and the second criterion, if any, accepts).
     max_error : float
         Max over channels of ``gain_error``.
     gain_error : mapping channel -> ChannelError
@@ -107,12 +114,7 @@ class Selection:
 
     engine: str
     source: str
-    fmax_hz: float
-    tolerance: float
-    metric: str
-    reference: str
-    floor: float
-    per_link: bool
+    spec: ScoringSpec
     choices: tuple[Choice, ...]
     feasible: bool
     max_error: float
@@ -123,11 +125,19 @@ class Selection:
     elapsed_s: float = 0.0
     exhaustive: bool = False
     searched_up_to: int | None = None
-    max_order: int = 6
-    families: tuple[str, ...] | None = None
     comparisons: tuple[Comparison, ...] = ()
     gas_paths: tuple[GasPathRule, ...] = ()
     warnings: tuple[str, ...] = field(default_factory=tuple)
+
+    # the scoring settings, read through to the spec
+    fmax_hz = property(lambda self: self.spec.fmax)
+    tolerance = property(lambda self: self.spec.tolerance)
+    metric = property(lambda self: self.spec.metric)
+    reference = property(lambda self: self.spec.reference)
+    floor = property(lambda self: self.spec.floor)
+    per_link = property(lambda self: self.spec.per_link)
+    max_order = property(lambda self: self.spec.max_order)
+    families = property(lambda self: self.spec.families.spelling())
 
     @property
     def added_states(self) -> int:
@@ -135,8 +145,10 @@ class Selection:
 
     @property
     def selection_map(self) -> dict:
-        """``{delay name or Link: approximant name}`` for :mod:`selector.frequency` / ``system``."""
-        return {c.key: c.approximant for c in self.choices}
+        """``{delay name or Link: approximant}`` for :mod:`selector.analysis` (objects where
+        known, else names)."""
+        return {c.key: (c.function if c.function is not None else c.approximant)
+                for c in self.choices}
 
     @property
     def names(self) -> dict[str, str]:
@@ -148,14 +160,7 @@ class Selection:
         return {
             "engine": self.engine,
             "source": self.source,
-            "fmax_hz": self.fmax_hz,
-            "tolerance": self.tolerance,
-            "metric": self.metric,
-            "reference": self.reference,
-            "floor": self.floor,
-            "per_link": self.per_link,
-            "max_order": self.max_order,
-            "families": list(self.families) if self.families else None,
+            **self.spec.to_dict(),
             "selection": {c.delay: {"approximant": c.approximant, "order": c.order,
                                     "links": c.links, "added_states": c.added_states,
                                     "tau_s": c.tau} for c in self.choices},
@@ -193,19 +198,93 @@ class Selection:
         """
         text = json.dumps({**self.to_dict(), **(extra or {})}, indent=2)
         if path is not None:
-            Path(path).write_text(text + "\n")
+            write_text(path, text + "\n")
         return text
-
-
-def json_number(x: float):
-    """JSON has no inf/nan: an unbounded value (pole on the axis) is written as null."""
-    return float(x) if math.isfinite(x) else None
 
 
 def _errors_dict(errors: Mapping[str, ChannelError]) -> dict:
     return {k: {"max": json_number(v.max), "at_hz": v.at_hz} for k, v in errors.items()}
 
 
-def key_label(key) -> str:
-    """The label of a selection-map key: ``delay`` or ``delay[variable]`` for a :class:`Link`."""
-    return f"{key.delay}[{key.variable}]" if isinstance(key, Link) else str(key)
+# --- the robust selection over engine variants ------------------------------------------
+@dataclass(frozen=True)
+class RobustChoice:
+    delay: str
+    approximant: str
+    order: int
+    links: int                # max over variants
+    added_states: int
+
+
+@dataclass(frozen=True)
+class RobustGap:
+    """The robust set on one variant, against the variant's own optimum."""
+
+    name: str
+    added_states: int         # of the robust set in this variant
+    own_added_states: int
+    max_error: float
+    own_max_error: float
+    feasible: bool
+    gain_error: Mapping[str, tuple[float, float]]     # channel -> (max, at_hz)
+
+    @property
+    def extra_states(self) -> int:
+        return self.added_states - self.own_added_states
+
+    def to_dict(self) -> dict:
+        return {"added_states": self.added_states, "own_added_states": self.own_added_states,
+                "extra_states": self.extra_states, "max_error": json_number(self.max_error),
+                "own_max_error": json_number(self.own_max_error), "feasible": self.feasible,
+                "gain_error": {k: {"max": json_number(m), "at_hz": f}
+                               for k, (m, f) in self.gain_error.items()}}
+
+
+@dataclass(frozen=True)
+class RobustSelection:
+    """The fewest-state combination meeting the tolerance on every variant at once.
+
+    Attributes
+    ----------
+    choices : tuple of RobustChoice
+        One per delay name (``delay[variable]`` with ``per_link``) over all variants.
+    added_states : int
+        ``sum order x max_v links``; every variant's own count when they share structure.
+    feasible : bool
+    max_error : float
+        Max over variants and channels (the best found when infeasible).
+    worst_variant : str
+    gaps : tuple of RobustGap
+        Per variant: the robust set's states and error against the variant's own optimum.
+    evaluated : int
+        Combinations scored; levels below ``searched_from`` were skipped on proof.
+    searched_up_to : int or None
+        Every combination up to this cost fails on some variant (scored here, or proved by the
+        variants' own searches); None: every level was decided.
+    """
+
+    choices: tuple[RobustChoice, ...]
+    added_states: int
+    feasible: bool
+    max_error: float
+    worst_variant: str
+    gaps: tuple[RobustGap, ...]
+    evaluated: int = 0
+    searched_from: int = 0
+    searched_up_to: int | None = None
+    elapsed_s: float = 0.0
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def names(self) -> dict[str, str]:
+        return {c.delay: c.approximant for c in self.choices}
+
+    def to_dict(self) -> dict:
+        return {"selection": {c.delay: {"approximant": c.approximant, "order": c.order,
+                                        "links": c.links, "added_states": c.added_states}
+                              for c in self.choices},
+                "added_states": self.added_states, "feasible": self.feasible,
+                "max_error": json_number(self.max_error), "worst_variant": self.worst_variant,
+                "evaluated": self.evaluated, "searched_from": self.searched_from,
+                "searched_up_to": self.searched_up_to, "elapsed_s": self.elapsed_s,
+                "warnings": list(self.warnings)}

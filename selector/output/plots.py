@@ -24,23 +24,24 @@ from __future__ import annotations
 
 import json
 import math
-import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
-os.environ.setdefault("MPLBACKEND", "Agg")
-import matplotlib  # noqa: E402
-from matplotlib import ticker  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402  (Agg canvas, never a GUI window)
+import matplotlib
+from matplotlib import ticker
+from matplotlib.figure import Figure       # a bare Figure: no pyplot, no GUI backend involved
 
-from .errors import InputError, SelectorError  # noqa: E402
+from ..approximants import approximant, families as FAMILY_NAMES
+from ..approximants.accuracy import error_curves
+from ..approximants.names import family_members
+from ..errors import InputError
+from ..selection.exhibits import Exhibits, curve_kind
 
-__all__ = ["STYLE", "Curve", "selection_curves", "plot_gains", "plot_gain_errors",
-           "plot_spectrum", "plot_pareto", "plot_accuracy", "write_plots",
-           "write_accuracy_plots", "spectrum_points", "spectrum_for", "accuracy_members", "pointwise_error"]
+__all__ = ["STYLE", "plot_gains", "plot_gain_errors", "plot_spectrum", "plot_pareto",
+           "plot_accuracy", "write_plots", "write_accuracy_plots", "spectrum_points",
+           "accuracy_members"]
 
 #: rcParams of every figure of the tool.
 STYLE = {
@@ -102,78 +103,6 @@ def _names(sel: Mapping) -> str:
     return ", ".join(f"{k}={v}" for k, v in sel.items())
 
 
-# --- the gain curves -----------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class Curve:
-    """Gains of one approximant set on a frequency grid (``gains[channel]`` complex)."""
-
-    kind: str              # "exact", "all none", "all P1,1", "all T0,1", "preliminary", "selected"
-    label: str             # legend text, with the approximant names
-    selection: Mapping     # selection map (empty for exact)
-    added_states: int
-    gains: Mapping[str, np.ndarray]
-
-
-def _kind(label: str) -> str:
-    return "preliminary" if label.startswith("preliminary") else label
-
-
-def _reference_map(engine, selection) -> dict | None:
-    from .evaluate import parse_reference
-
-    ref = parse_reference(getattr(selection, "reference", None))
-    return None if ref is None else {d: ref.name for d in engine.delays if engine.links_of(d)}
-
-
-def default_grid(fmax: float, n: int = 1500) -> np.ndarray:
-    """Linear plotting grid on ``(0, fmax]`` Hz (the paper's axes are linear in f)."""
-    return np.linspace(fmax / n, fmax, n)
-
-
-def selection_curves(engine, selection, f_hz=None) -> tuple[np.ndarray, list[Curve], list[str]]:
-    """Gains of the exact model, the comparison sets and the selected set.
-
-    Returns ``(f_hz, curves, notes)``; a comparison whose gains cannot be computed (an
-    approximant pole on the axis makes ``M(jw)`` singular) is left out and named in ``notes``.
-    """
-    from .frequency import gains
-
-    f = default_grid(selection.fmax_hz) if f_hz is None else np.asarray(f_hz, float).ravel()
-    notes: list[str] = []
-    curves = [Curve("exact", "exact (delays kept)", {}, 0, gains(engine, f))]
-    for c in selection.comparisons:
-        kind = _kind(c.label)
-        if kind not in _LOOK:
-            continue
-        sel = dict(c.selection)
-        label = {"all none": "delays dropped (all none)"}.get(kind, c.label)
-        if kind == "preliminary":
-            label += ": " + _names(sel)
-        try:
-            g = gains(engine, f, sel)
-        except SelectorError as exc:
-            notes.append(f"{c.label} not drawn: {exc}")
-            continue
-        curves.append(Curve(kind, f"{label} ({c.added_states} states)", sel, c.added_states, g))
-    chosen = {c.delay: c.approximant for c in selection.choices}
-    tag = "selected" if selection.feasible else "best found (infeasible)"
-    curves.append(Curve("selected", f"{tag}: {_names(chosen)} ({selection.added_states} states)",
-                        chosen, selection.added_states,
-                        gains(engine, f, selection.selection_map)))
-    return f, curves, notes
-
-
-def pointwise_error(Wa: np.ndarray, We: np.ndarray, metric: str = "modulus",
-                    floor: float = 0.0) -> np.ndarray:
-    """The selector's gain error at each frequency (see :class:`selector.evaluate.LowRankEvaluator`):
-    ``||Wa| - |We|| / d`` (modulus) or ``|Wa - We| / d`` (complex), ``d = max(|We|, floor max|We|)``."""
-    mag = np.abs(We)
-    den = np.maximum(mag, floor * mag.max())
-    num = np.abs(np.abs(Wa) - mag) if metric == "modulus" else np.abs(Wa - We)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return num / den
-
-
 def _log_axis(ax, data=None):
     """Log y with plain numbers (``0.5``, ``20``) instead of ``5x10^-1``; linear when the range
     is narrow (a log axis would show no major tick)."""
@@ -205,8 +134,7 @@ def _fig_height(rows: int, n_legend: int) -> float:
     return 2.6 * rows + 0.22 * n_legend + 0.5
 
 
-def plot_gains(engine, selection, f_hz=None, path="gains.png", *, formats=None,
-               curves=None) -> list[Path]:
+def plot_gains(ex: Exhibits, path="gains.png", *, formats=None) -> list[Path]:
     """Gain modulus and phase versus frequency, one column per channel (paper Fig. 7).
 
     Curves: exact delayed model, all delays dropped, all ``P1,1``, all ``T0,1``, the preliminary
@@ -214,20 +142,17 @@ def plot_gains(engine, selection, f_hz=None, path="gains.png", *, formats=None,
 
     Parameters
     ----------
-    engine : Engine
-    selection : Selection
-    f_hz : array_like, optional
-        Frequencies (Hz); default a linear grid on ``(0, fmax]``.
+    ex : Exhibits
+        :func:`selector.selection.exhibits.exhibits` of the selection.
     path : path
         Output file; its suffix is the format unless ``formats`` is given.
-    curves : tuple, optional
-        ``selection_curves(engine, selection, f_hz)`` already computed.
 
     Returns
     -------
     list of Path
     """
-    f, cs, _ = curves or selection_curves(engine, selection, f_hz)
+    engine, selection = ex.engine, ex.selection
+    f, cs = ex.curves.f_hz, ex.curves.curves
     chans = list(engine.channels)
     fig = _figure(max(4.2 * len(chans), 6.0), _fig_height(2, len(cs)))
     axes = _channel_axes(fig, len(chans), 2)
@@ -252,27 +177,24 @@ def plot_gains(engine, selection, f_hz=None, path="gains.png", *, formats=None,
         fig.clear()
 
 
-def plot_gain_errors(engine, selection, f_hz=None, path="gain_errors.png", *, formats=None,
-                     curves=None) -> list[Path]:
+def plot_gain_errors(ex: Exhibits, path="gain_errors.png", *, formats=None) -> list[Path]:
     """Pointwise gain error of the curves of :func:`plot_gains`, with the tolerance line.
 
     The error is the selection's metric against its reference (the exact model, or all
     ``PN,N`` for ``reference = pade:N``), in percent on a log axis.
     """
-    from .frequency import gains
-
-    f, cs, _ = curves or selection_curves(engine, selection, f_hz)
-    ref_map = _reference_map(engine, selection)
-    ref = cs[0].gains if ref_map is None else gains(engine, f, ref_map)
+    engine, selection = ex.engine, ex.selection
+    f, cs = ex.curves.f_hz, ex.curves.curves
+    exact_ref = ex.curves.reference == "exact"
     chans = list(engine.channels)
-    shown = [c for c in cs if c.kind != "exact" or ref_map is not None]
+    shown = [c for c in cs if c.kind != "exact" or not exact_ref]
     fig = _figure(max(4.2 * len(chans), 6.0), _fig_height(1, len(shown) + 1) + 0.6)
     axes = _channel_axes(fig, len(chans), 1)
     lo = 1e-3                                                 # percent: below this is noise
     for j, ch in enumerate(chans):
         ax = axes[0, j]
         for c in shown:
-            e = 100 * pointwise_error(c.gains[ch], ref[ch], selection.metric, selection.floor)
+            e = 100 * c.errors[ch]
             ax.plot(f, np.clip(e, lo, None), label=c.label, **_LOOK[c.kind])
         ax.axhline(100 * selection.tolerance, color="tab:red", lw=1.2, ls="-", zorder=7,
                    label=f"tolerance {100 * selection.tolerance:g} %")
@@ -283,7 +205,7 @@ def plot_gain_errors(engine, selection, f_hz=None, path="gain_errors.png", *, fo
         ax.set_xlabel("frequency f (Hz)")
         what = "||Wa| − |We|| / |We|" if selection.metric == "modulus" else "|Wa − We| / |We|"
         ax.set_ylabel(f"gain error {what} (%)")
-    reftxt = "exact model" if ref_map is None else f"reference {selection.reference}"
+    reftxt = "exact model" if exact_ref else f"reference {selection.reference}"
     fig.suptitle(f"{selection.engine}: gain error against the {reftxt}")
     _legend_below(fig, axes)
     try:
@@ -402,7 +324,7 @@ def plot_pareto(selection, path="pareto.png", *, formats=None) -> list[Path]:
                 label="Pareto front (fewest states per error level)")
     marks = {"all none": "s", "all P1,1": "D", "all T0,1": "v", "preliminary": "P"}
     for c in selection.comparisons:
-        kind = _kind(c.label)
+        kind = curve_kind(c.label)
         if kind in marks and math.isfinite(c.max_error):
             ax.plot(c.added_states, 100 * c.max_error, marks[kind], ms=7, mfc="none", mew=1.4,
                     color=_LOOK[kind]["color"], label=f"{c.label}")
@@ -431,8 +353,6 @@ def plot_pareto(selection, path="pareto.png", *, formats=None) -> list[Path]:
 def accuracy_members(family: str, max_order: int) -> list[str]:
     """Members drawn per family by :func:`write_accuracy_plots`: orders 1..max_order, and for
     Pade the diagonal ``Pn,n`` (the paper's Figs. 2-6)."""
-    from .approximants.names import family_members
-
     if family == "P":
         return [f"P{n},{n}" for n in range(1, max_order + 1)]
     return family_members(family, max_order)
@@ -463,9 +383,6 @@ def plot_accuracy(approximants: Iterable, x_max: float | None = None, path="accu
     marks : mapping label -> wt, optional
         Further marks.
     """
-    from .approximants import approximant
-    from .approximants.accuracy import error_curves
-
     aps = [approximant(a) if isinstance(a, str) else a for a in approximants]
     m = _marks(taus, fmax, marks)
     if x_max is None:
@@ -504,18 +421,17 @@ def plot_accuracy(approximants: Iterable, x_max: float | None = None, path="accu
         fig.clear()
 
 
-def write_accuracy_plots(directory, families: Iterable[str] | str | None = None,
+def write_accuracy_plots(directory, families: Iterable[str] | None = None,
                          max_order: int = 4, *, taus: Mapping[str, float] | None = None,
                          fmax: float | None = None, x_max: float | None = None,
                          formats: Sequence[str] = ("png",)) -> list[Path]:
     """One accuracy figure per family, orders 1..``max_order`` (``table --plots DIR``).
 
+    ``families``: closed-form family names (:attr:`selector.spec.Families.closed`; None: all).
     Files ``accuracy_<family>.<fmt>`` (``R(T0,1)`` is spelled ``R_T0_1``).
     """
-    from .approximants.names import _family_arg
-
     out = []
-    for fam in _family_arg(families):
+    for fam in (FAMILY_NAMES if families is None else families):
         if fam == "none":
             continue
         members = accuracy_members(fam, max_order)
@@ -529,56 +445,32 @@ def write_accuracy_plots(directory, families: Iterable[str] | str | None = None,
 
 
 # --- everything for one selection ---------------------------------------------------------------
-def spectrum_for(engine, selection, notes: list[str], spectrum=None):
-    """The spectrum report of the selected set from :mod:`selector.spectrum`, or None (why is
-    appended to ``notes``) when that module is missing or fails on this model."""
-    if spectrum is not None:
-        return spectrum
-    try:
-        from .spectrum import analyze_spectrum
-    except ImportError:
-        notes.append("δ–f plane not drawn: the spectrum module (selector.spectrum) is not "
-                     "available")
-        return None
-    try:
-        return analyze_spectrum(engine, selection.selection_map, selection.fmax_hz)
-    except SelectorError as exc:
-        notes.append(f"δ–f plane not drawn: {exc}")
-        return None
-
-
-def write_plots(engine, selection, directory, spectrum=None, formats: Sequence[str] = ("png",),
-                *, notes: list[str] | None = None, compute_spectrum: bool = True) -> list[Path]:
+def write_plots(ex: Exhibits, directory, formats: Sequence[str] = ("png",)) -> list[Path]:
     """Write the figures of a selection into ``directory``; returns the files written.
 
     ``gains``, ``gain_errors``, ``pareto``, ``accuracy`` (the selected approximants with each
-    delay's ``(wt)max``) and, when a spectrum report is given (or ``compute_spectrum`` and
-    :mod:`selector.spectrum` can compute it), ``spectrum``.  Why a figure is missing is
-    appended to ``notes``.
+    delay's ``(wt)max``) and, when the exhibits hold a spectrum report, ``spectrum``.
     """
-    notes = [] if notes is None else notes
+    selection = ex.selection
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
-    curves = selection_curves(engine, selection)
-    notes.extend(curves[2])
-    out = plot_gains(engine, selection, path=d / "gains.png", formats=formats, curves=curves)
-    out += plot_gain_errors(engine, selection, path=d / "gain_errors.png", formats=formats,
-                            curves=curves)
+    out = plot_gains(ex, path=d / "gains.png", formats=formats)
+    out += plot_gain_errors(ex, path=d / "gain_errors.png", formats=formats)
     if selection.pareto:
         out += plot_pareto(selection, d / "pareto.png", formats=formats)
-    chosen = list(dict.fromkeys(c.approximant for c in selection.choices
-                                if c.approximant != "none"))
+    chosen = list(dict.fromkeys(c.function if c.function is not None else c.approximant
+                                for c in selection.choices if c.approximant != "none"))
+    names = {getattr(a, "name", a) for a in chosen}
     for extra in ("P1,1", "T0,1"):
-        if extra not in chosen:
+        if extra not in names:
             chosen.append(extra)
     taus = {c.delay: c.tau for c in selection.choices}
     out += plot_accuracy(chosen, None, d / "accuracy.png", taus=taus, fmax=selection.fmax_hz,
                          formats=formats,
                          title="accuracy of the selected approximants (and P1,1, T0,1)")
-    if compute_spectrum or spectrum is not None:
-        sp = spectrum_for(engine, selection, notes, spectrum)
-        if sp is not None:
-            out += plot_spectrum(sp, d / "spectrum.png", fmax=selection.fmax_hz, formats=formats,
-                                 title=f"{selection.engine}: δ–f plane, exact roots and "
-                                       "eigenvalues of the selected set")
+    if ex.spectrum is not None:
+        out += plot_spectrum(ex.spectrum, d / "spectrum.png", fmax=selection.fmax_hz,
+                             formats=formats,
+                             title=f"{selection.engine}: δ–f plane, exact roots and "
+                                   "eigenvalues of the selected set")
     return out

@@ -13,18 +13,19 @@ and the exact gains are ``X = M(s)^-1 E U``.  Because the delays enter only thro
 scalars ``exp(-s tau_l)``, every approximation ``exp(-s tau_l) -> F_l(s tau_l)`` is a rank-``L``
 change of ``M``; the selector exploits that.
 
-This module holds the immutable data objects; ``load_engine`` reads YAML (see
-:mod:`selector.parser`) or matrix files (``.npz``/``.mat``).
+This module holds the immutable data objects; :func:`selector.model.load_engine` reads them
+from YAML (:mod:`selector.model.yaml_file`) or matrix files (:mod:`selector.model.matrices`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Mapping, NamedTuple
 
 import numpy as np
+
+from ..linalg import characteristic_matrix
 
 
 class Link(NamedTuple):
@@ -152,11 +153,11 @@ class Engine:
         return np.any(self.D != 0, axis=1)
 
     def characteristic_matrix(self, s) -> np.ndarray:
-        """Exact ``M(s) = sD + B + C diag(e^{-s tau}) S`` for an array of ``s``; shape (..., N, N)."""
+        """Exact ``M(s) = sD + B + C diag(e^{-s tau}) S`` for an array of ``s``; shape (..., N, N)
+        (:func:`selector.linalg.characteristic_matrix`)."""
         s = np.asarray(s, dtype=complex)
-        phase = np.exp(-s[..., None] * self.link_tau)[..., None, :]   # (..., 1, L)
-        delayed = (self.C * phase) @ self.S                           # (..., N, N)
-        return s[..., None, None] * self.D + self.B + delayed
+        return characteristic_matrix(s, self.D, self.B, self.C, self.S,
+                                     np.exp(-s[..., None] * self.link_tau))
 
     def with_delays(self, **taus: float) -> "Engine":
         """A copy with some delays changed (seconds)."""
@@ -165,27 +166,4 @@ class Engine:
             raise KeyError(f"unknown delay(s): {', '.join(sorted(unknown))}")
         d = dict(self.delays)
         d.update(taus)
-        return _replace(self, delays=d)
-
-
-def _replace(engine: Engine, **changes) -> Engine:
-    from dataclasses import replace
-    return replace(engine, **changes)
-
-
-def load_engine(path: str | Path) -> Engine:
-    """Read an engine model from a YAML file (``.yaml``/``.yml``) or matrices (``.npz``/``.mat``)."""
-    from .parser import load_matrices, load_yaml
-
-    path = Path(path)
-    if path.suffix.lower() in (".npz", ".mat"):
-        return load_matrices(path)
-    return load_yaml(path)
-
-
-def save_matrices(engine: Engine, path: str | Path) -> Path:
-    """Write ``engine`` as a ``.npz``/``.mat`` matrix model readable by :func:`load_engine`
-    (format: :mod:`selector.parser`)."""
-    from .parser import save_matrices as _save
-
-    return _save(engine, path)
+        return replace(self, delays=d)

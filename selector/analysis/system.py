@@ -24,9 +24,11 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .errors import InputError, NumericalError
+from ..errors import InputError, NumericalError
+from ..linalg import RCOND_MIN, equilibrated_rcond
+from ..model import Engine
+from ..model.matrices import decode_strings
 from .frequency import resolve_links
-from .model import Engine
 
 __all__ = ["DescriptorSystem", "ExplicitSystem", "assemble", "load_system"]
 
@@ -35,19 +37,6 @@ def _frozen(a) -> np.ndarray:
     a = np.array(a, dtype=float)
     a.setflags(write=False)
     return a
-
-
-def _equilibrated_rcond(M: np.ndarray) -> float:
-    """Reciprocal 2-norm condition of ``M`` after max-abs row and column scaling."""
-    if M.size == 0:
-        return 1.0
-    r = np.abs(M).max(axis=1, keepdims=True)
-    r[r == 0] = 1.0
-    Ms = M / r
-    c = np.abs(Ms).max(axis=0, keepdims=True)
-    c[c == 0] = 1.0
-    sv = np.linalg.svd(Ms / c, compute_uv=False)
-    return float(sv[-1] / sv[0]) if sv[0] > 0 else 0.0
 
 
 def _freeze_system(system, arrays: tuple[str, ...]) -> None:
@@ -167,7 +156,7 @@ class DescriptorSystem:
         return self.C @ X + self.D
 
     # --- explicit ODE -------------------------------------------------------------------------
-    def to_ode(self, rcond_min: float = 1e-12) -> ExplicitSystem:
+    def to_ode(self, rcond_min: float = RCOND_MIN) -> ExplicitSystem:
         """Eliminate the algebraic variables: ``x' = A x + B u, y = C x + D u``.
 
         Let ``r = rank E``, ``W E = E1`` a basis of the row space of ``E`` and ``N`` a basis of
@@ -199,7 +188,7 @@ class DescriptorSystem:
         W = ((E1 @ Vt[:r].T) / sv[:r]) @ U[:, :r].T        # E1 pinv(E), so that W E = E1
         N = U[:, r:]
         K = np.vstack([E1, N.T @ A])
-        rc = _equilibrated_rcond(K)
+        rc = float(equilibrated_rcond(K))
         if rc < rcond_min:
             alg = n - r
             raise NumericalError(
@@ -250,15 +239,14 @@ class DescriptorSystem:
 
 def load_system(path: str | Path) -> DescriptorSystem:
     """Read a system written by :meth:`DescriptorSystem.save`."""
-    from .parser import _strings
     path = Path(path)
     if path.suffix.lower() == ".npz":
         with np.load(path, allow_pickle=False) as z:
             raw = {k: z[k] for k in z.files}
     else:
-        from scipy.io import loadmat
+        from scipy.io import loadmat      # lazy: scipy.io only for MATLAB files
         raw = loadmat(str(path))
-    names = {k: _strings(raw[k]) for k in ("state_names", "input_names", "output_names")}
+    names = {k: decode_strings(raw[k]) for k in ("state_names", "input_names", "output_names")}
     n, nu, ny = (len(names[k]) for k in ("state_names", "input_names", "output_names"))
 
     def mat(k, shape):
@@ -267,8 +255,8 @@ def load_system(path: str | Path) -> DescriptorSystem:
 
     return DescriptorSystem(
         E=mat("E", (n, n)), A=mat("A", (n, n)), B=mat("B", (n, nu)), C=mat("C", (ny, n)),
-        D=mat("D", (ny, nu)), engine=" ".join(_strings(raw["engine"])),
-        selection=json.loads(" ".join(_strings(raw["selection"])) or "{}"),
+        D=mat("D", (ny, nu)), engine=" ".join(decode_strings(raw["engine"])),
+        selection=json.loads(" ".join(decode_strings(raw["selection"])) or "{}"),
         n_variables=int(np.asarray(raw["n_variables"]).ravel()[0]), **names)
 
 

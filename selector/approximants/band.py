@@ -75,10 +75,11 @@ from fractions import Fraction
 
 import numpy as np
 
-from .errors import InputError, NumericalError
+from ..errors import InputError, NumericalError
+from .core import rational
 
 __all__ = ["BandFit", "BandRow", "band_optimal", "fit_band", "band_label", "round_band",
-           "band_errors", "compare_band", "MAX_ORDER", "fit_weighted", "band_optimal_weighted",
+           "band_errors", "compare_band", "compare_orders", "MAX_ORDER", "fit_weighted", "band_optimal_weighted",
            "normalize_weights", "weights_tag", "WEIGHT_POINTS"]
 
 #: Highest denominator degree accepted (tested up to 6; 7-10 work, the error saturates).
@@ -687,7 +688,6 @@ _WEIGHTED_BY_NAME: dict = {}        # name -> Approximant, every weighted fit ma
 
 @functools.lru_cache(maxsize=1024)
 def _weighted_cached(fit):
-    from .approximants import rational
     a = rational(fit.name, fit.num, fit.den, family="Bw")
     _WEIGHTED_BY_NAME[a.name.lower()] = a
     return a
@@ -727,7 +727,6 @@ def band_optimal(m: int, n: int, band: float):
 
 @functools.lru_cache(maxsize=1024)
 def _band_optimal_cached(m, n, band):
-    from .approximants import rational      # lazy: approximants imports this module lazily
     fit = fit_band(m, n, band)
     return rational(fit.name, fit.num, fit.den, family="B")
 
@@ -793,3 +792,9 @@ def compare_band(order: int, band: float, ms=None) -> list[BandRow]:
         fit = fit_band(m, n, band)
         rows.append(_row(fit.name, "B", m, n, band, fit.num, fit.den))
     return rows
+
+
+def compare_orders(x_max: float, max_order: int) -> list[BandRow]:
+    """:func:`compare_band` rows for the orders ``1..max_order`` (capped at :data:`MAX_ORDER`)."""
+    return [r for n in range(1, min(int(max_order), MAX_ORDER) + 1)
+            for r in compare_band(n, x_max)]

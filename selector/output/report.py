@@ -1,8 +1,9 @@
 """Text reports for stdout: a selection (issue 4), an engine summary, the accuracy tables.
 
-:func:`format_selection` (per delay, per channel, totals, comparisons), :func:`format_engine`
-(``select-approximants show``), :func:`format_preliminary` and :func:`format_band_comparison`
-(``select-approximants table``, paper §4 step 1).
+:func:`format_selection` (per delay, per channel, totals, comparisons), :func:`format_spectrum`
+(exact roots, classified eigenvalues, verdicts), :func:`format_batch` (a batch study),
+:func:`format_engine` (``select-approximants show``), :func:`format_preliminary` and
+:func:`format_band_comparison` (``select-approximants table``, paper §4 step 1).
 """
 
 from __future__ import annotations
@@ -11,8 +12,9 @@ import math
 
 import numpy as np
 
-from .approximants import families as FAMILIES
-from .selection import Selection
+from ..approximants import families as FAMILIES
+from ..analysis.spectrum import SpectrumReport
+from ..selection import Selection
 
 
 def pct(x: float) -> str:
@@ -107,11 +109,12 @@ def equation_text(engine, i: int) -> str:
     return f"{_sum(lhs)} = {_sum(rhs)}"
 
 
-def format_engine(engine, fmax: float | None = None, fmax_source: str = "") -> str:
-    """The model summary printed by ``select-approximants show`` (the 10 % rule when ``fmax``)."""
-    from .errors import NumericalError
-    from .frequency import gains, gains_dropped
+def format_engine(engine, fmax: float | None = None, fmax_source: str = "",
+                  static: dict | None = None) -> str:
+    """The model summary printed by ``select-approximants show`` (the 10 % rule when ``fmax``).
 
+    ``static``: :func:`selector.analysis.frequency.static_gains` (None: ``M(0)`` singular).
+    """
     lines = [f"engine: {engine.name}" + (f"  ({engine.source})" if engine.source else "")]
     if engine.description:
         lines.append(f"  {engine.description}")
@@ -141,21 +144,17 @@ def format_engine(engine, fmax: float | None = None, fmax_source: str = "") -> s
                      f"   gas path: {path_of.get(d, '-')}{extra}")
 
     lines.append(f"channels ({len(engine.channels)}):")
-    try:
-        w0 = gains(engine, 0.0)
-        w0d = gains_dropped(engine, 0.0)
-    except NumericalError:
-        w0 = w0d = None
     for name, ch in engine.channels.items():
-        static = (f"   W(0) = {w0[name].real:.6g}" + ("" if np.isclose(w0[name], w0d[name])
-                  else f" (delays dropped: {w0d[name].real:.6g})")) if w0 else \
+        w0, w0d = static[name] if static else (None, None)
+        text = (f"   W(0) = {w0.real:.6g}" + ("" if np.isclose(w0, w0d)
+                else f" (delays dropped: {w0d.real:.6g})")) if static else \
             "   W(0): M(0) singular"
-        lines.append(f"  {name:<8} {ch.output} / {ch.input}{static}")
+        lines.append(f"  {name:<8} {ch.output} / {ch.input}{text}")
 
     if engine.gas_paths:
         lines.append("gas paths" + (f", rule of thumb tau + tau' < 0.1/fmax = {0.1 / fmax * 1e3:.4g}"
                                     f" ms (fmax = {fmax:g} Hz{fmax_source}):" if fmax else
-                                    " (give --fmax for the 10 % rule):"))
+                                    " (give fmax for the 10 % rule):"))
         for g, ds in engine.gas_paths.items():
             total = sum(engine.delays[d] for d in ds)
             text = f"  {g:<14} {' + '.join(ds)} = {total * 1e3:.4g} ms"
@@ -211,17 +210,8 @@ def format_preliminary(label: str, choice) -> str:
         lines.append(f"  lowest order per family: {fam}")
     else:
         lines.append("  preliminary choice: none of the candidates meets both tolerances; "
-                     "raise --max-order or the tolerances")
+                     "raise the maximum order or the tolerances")
     return "\n".join(lines)
-
-
-def band_comparison(x_max: float, max_order: int) -> list:
-    """:func:`~selector.band_optimal.compare_band` rows for orders ``1..max_order`` (capped at
-    :data:`~selector.band_optimal.MAX_ORDER`)."""
-    from .band_optimal import MAX_ORDER, compare_band
-
-    return [r for n in range(1, min(int(max_order), MAX_ORDER) + 1)
-            for r in compare_band(n, x_max)]
 
 
 def _objective(r) -> float:
@@ -230,7 +220,7 @@ def _objective(r) -> float:
 
 
 def format_band_comparison(rows, x_max: float, best: str | None = None) -> str:
-    """Text table of :func:`band_comparison` rows: ``B`` against Padé/Paynter of the same ``m, n``.
+    """Text table of :func:`selector.approximants.band.compare_orders` rows: ``B`` against Padé/Paynter of the same ``m, n``.
 
     ``B/best`` is the ratio of ``B``'s objective (phase error for all-pass ``m = n``,
     ``max |F - e^{-jx}|`` otherwise) to the smallest one of the closed forms of the same degrees.
@@ -254,3 +244,95 @@ def format_band_comparison(rows, x_max: float, best: str | None = None) -> str:
                      f"{_fmt(r.phase_deg, 10)} {_fmt(r.absolute, 10)} "
                      f"{r.rhp_poles:>4d}/{r.rhp_zeros:<3d} {ratio:>8s}  {mark}".rstrip())
     return "\n".join(lines)
+
+
+def _fd(z):
+    f = z.imag / (2 * np.pi)
+    return (f"{f:9.3f}", f"{-z.real / f:9.3f}") if f > 1e-12 else (f"{0.0:9.3f}", f"{'real':>9s}")
+
+
+def format_spectrum(report: SpectrumReport, all_eigenvalues: bool = False) -> str:
+    """Text tables: exact roots, approximated eigenvalues with class, error and matched root; verdicts.
+
+    ``all_eigenvalues`` lists the eigenvalues outside the band too.
+    """
+    ex = report.exact
+    lines = [f"Spectrum of '{report.engine}' (band 0..{report.band * report.fmax:g} Hz, "
+             f"lambda = -delta f + j 2 pi f)"]
+    sel = ", ".join(f"{k}: {v}" for k, v in report.selection.items())
+    lines.append(f"selection: {sel}")
+    s0, s1, w = ex.box
+    cnt = "not settled" if ex.certified_count is None else str(ex.certified_count)
+    lines.append(f"exact roots in Re s >= {s0:g}, |Im s| <= {w:.4g} rad/s: certified count {cnt} "
+                 f"(conjugates included), {'matches' if ex.count_matches else 'DOES NOT match'} "
+                 f"the {ex.expected_count()} found")
+    lines.append("")
+    lines.append("Exact roots")
+    lines.append(f"{'#':>3} {'f, Hz':>9} {'decr.':>9} {'Re s':>11} {'Im s':>11} {'mult':>4} "
+                 f"{'residual':>9}  nearest physical eigenvalue")
+    for k in np.flatnonzero(ex.in_band):
+        z = ex.roots[k]
+        f, d = _fd(z)
+        i = report.nearest[k]
+        near = "missed" if i < 0 else (
+            "f {} decr {}  (error {:.3g})".format(*[x.strip() for x in _fd(report.eigenvalues[i])],
+                                                  report.error[i]))
+        lines.append(f"{k + 1:>3} {f} {d} {z.real:11.4f} {z.imag:11.4f} {ex.multiplicities[k]:>4d} "
+                     f"{ex.residuals[k]:9.1e}  {near}")
+    lines.append("")
+    lines.append("Approximated eigenvalues")
+    lines.append(f"{'#':>3} {'f, Hz':>9} {'decr.':>9} {'Re':>11} {'Im':>11}  {'class':9} "
+                 f"{'tracking':22} {'error':>9}  matched root")
+    for i, z in enumerate(report.eigenvalues):
+        if not (all_eigenvalues or report.in_band[i]):
+            continue
+        f, d = _fd(z)
+        tr = report.tracking[i] + ("" if report.born_with[i] is None else f" ({report.born_with[i]})")
+        mark = " *" if report.classes[i] != report.tracking[i] else ""
+        er = "" if not np.isfinite(report.error[i]) else f"{report.error[i]:9.2e}"
+        mr = "" if not np.isfinite(report.matched_root[i]) else f"{report.matched_root[i]:.6g}"
+        lines.append(f"{i + 1:>3} {f} {d} {z.real:11.4f} {z.imag:11.4f}  {report.classes[i]:9} "
+                     f"{tr:22} {er:>9}  {mr}{mark}")
+    if report.disagreements.size:
+        lines.append("  * tracking and the exact test disagree (the exact test is reported)")
+    lines.append("")
+    lines.append("Verdicts")
+    cert = "" if ex.stability_certified else " (not certified)"
+    lines.append(f"  exact system:        {'STABLE' if report.stable_exact else 'UNSTABLE'}{cert}")
+    lines.append(f"  approximated system: {'STABLE' if report.stable_approximated else 'UNSTABLE'}"
+                 " (parasitic eigenvalues excluded)")
+    lines.append(f"  delay-difference part: {ex.neutral.message}")
+    for w_ in report.warnings:
+        lines.append(f"  warning: {w_}")
+    return "\n".join(lines)
+
+
+def format_batch(result) -> str:
+    """The stdout table of a :class:`~selector.batch.BatchResult`: every variant's own set, the
+    robust set and its cost on each variant, warnings."""
+    r = result.robust
+    gaps = {g.name: g for g in r.gaps}
+    tol = result.variants[0].selection.tolerance
+    s0 = result.variants[0].selection
+    out = [f"{len(result.variants)} variant(s)" + (f" of {result.sweep}" if result.sweep else "")
+           + f"; band (0, {s0.fmax_hz:g}] Hz, tolerance {pct(tol)}, metric {s0.metric}", ""]
+    rows = []
+    for v in result.variants:
+        s, g = v.selection, gaps[v.name]
+        rows.append([v.name, ", ".join(f"{k}={a}" for k, a in s.names.items()),
+                     str(s.added_states), pct(s.max_error) + ("" if s.feasible else " (!)"),
+                     pct(g.max_error), f"+{g.extra_states}"])
+    out += _table(["variant", "own minimal set", "states", "max error", "robust error",
+                   "extra states"], rows)
+    out.append("")
+    head = "robust selection" if r.feasible else "robust selection INFEASIBLE; best found"
+    out.append(f"{head}: {r.added_states} added states, max error {pct(r.max_error)} "
+               f"(worst variant {r.worst_variant})")
+    out += _table(["delay", "approximant", "order", "links", "states"],
+                  [[c.delay, c.approximant, str(c.order), str(c.links), str(c.added_states)]
+                   for c in r.choices])
+    notes = list(r.warnings) + [f"{v.name}: {w}" for v in result.variants
+                                for w in v.selection.warnings]
+    if notes:
+        out += [""] + [f"warning: {n}" for n in notes]
+    return "\n".join(out)

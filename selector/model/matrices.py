@@ -1,0 +1,235 @@
+"""The matrix model file (``.npz`` numpy, ``.mat`` MATLAB) of an engine.
+
+A ``.npz`` (numpy, no pickles) or ``.mat`` (MATLAB, via :func:`scipy.io.savemat`) file with
+
+==================  =========================  ===============================================
+key                 shape / type               meaning
+==================  =========================  ===============================================
+``D``, ``B``        (N, N) float               coefficients of ``x'`` and ``x``
+``C``               (N, L) float               column ``l`` multiplies ``x_j(l)(t - tau_l)``
+``E``               (N, K) float               input matrix, ``M(s) X = E U``
+``variables``       N strings                  unknowns (state order)
+``inputs``          K strings                  inputs
+``link_variables``  L strings                  delayed variable of each link
+``link_delays``     L strings                  delay name of each link
+``delay_names``     M strings                  named delays ...
+``taus``            M float                    ... and their values in seconds
+``equations``       N strings, optional        equation names (default ``eq1 ... eqN``)
+``channel_names``,  strings, optional          channel ``name: output / input``
+``channel_outputs``,
+``channel_inputs``
+``gas_path_names``  strings, optional          gas paths and their delays, comma-separated
+``gas_path_delays``
+``name``            string, optional           model name (default: file stem)
+``description``     string, optional
+``selection``       JSON string, optional      the ``selection:`` defaults
+==================  =========================  ===============================================
+
+Strings may be given as char matrices or cell arrays in ``.mat`` files.  Models exported from
+other tools need only ``D B C E``, the names and the link/delay arrays.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ModelError
+from .checks import check_channels, check_regular
+from .engine import Channel, Engine, Link
+
+__all__ = ["load_matrices", "save_matrices", "decode_strings"]
+
+
+_STRING_KEYS = ("variables", "inputs", "equations", "link_variables", "link_delays",
+                "delay_names", "channel_names", "channel_outputs", "channel_inputs",
+                "gas_path_names", "gas_path_delays")
+
+
+def save_matrices(engine: Engine, path: str | Path) -> Path:
+    """Write ``engine`` as a ``.npz`` or ``.mat`` matrix model (format: module docstring)."""
+    path = Path(path)
+    chans = list(engine.channels.values())
+    data: dict[str, Any] = {
+        "D": engine.D, "B": engine.B, "C": engine.C, "E": engine.E,
+        "variables": list(engine.variables), "inputs": list(engine.inputs),
+        "equations": list(engine.equations),
+        "link_variables": [l.variable for l in engine.links],
+        "link_delays": [l.delay for l in engine.links],
+        "delay_names": list(engine.delays), "taus": np.array(list(engine.delays.values()), float),
+        "channel_names": [c.name for c in chans], "channel_outputs": [c.output for c in chans],
+        "channel_inputs": [c.input for c in chans],
+        "gas_path_names": list(engine.gas_paths),
+        "gas_path_delays": [",".join(v) for v in engine.gas_paths.values()],
+        "name": engine.name, "description": engine.description,
+        "selection": json.dumps(dict(engine.defaults)),
+    }
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        arrays = {k: (np.array(v, dtype=str) if k in _STRING_KEYS or isinstance(v, str) else v)
+                  for k, v in data.items()}
+        with open(path, "wb") as fh:               # np.savez would append .npz to other names
+            np.savez(fh, **arrays)
+    elif suffix == ".mat":
+        from scipy.io import savemat
+        cells = {}
+        for k, v in data.items():
+            if k in _STRING_KEYS:
+                cell = np.empty((len(v), 1), dtype=object)
+                for i, s in enumerate(v):
+                    cell[i, 0] = s
+                cells[k] = cell
+            else:
+                cells[k] = v
+        savemat(str(path), cells, do_compression=True)
+    else:
+        raise ModelError(f"unknown matrix file type '{path.suffix}' (use .npz or .mat)",
+                         file=str(path))
+    return path
+
+
+def decode_strings(value) -> list[str]:
+    """Strings from a numpy str array, a MATLAB char matrix or a cell array."""
+    a = np.asarray(value)
+    if a.dtype == object:
+        return [s for item in a.ravel() for s in decode_strings(item)] if a.size else []
+    if a.dtype.kind in "US":                      # loadmat gives one string per char-matrix row
+        return [(x.decode() if isinstance(x, bytes) else str(x)).strip() for x in a.ravel()]
+    if a.size == 0:
+        return []
+    raise TypeError(f"not strings: {a.dtype}")
+
+
+def load_matrices(path: str | Path) -> Engine:
+    """Read a matrix model (``.npz`` or ``.mat``; format in the module docstring)."""
+    path = Path(path)
+    file = str(path)
+    try:
+        if path.suffix.lower() == ".npz":
+            with np.load(path, allow_pickle=False) as z:
+                raw = {k: z[k] for k in z.files}
+        elif path.suffix.lower() == ".mat":
+            from scipy.io import loadmat
+            raw = {k: v for k, v in loadmat(str(path)).items() if not k.startswith("__")}
+        else:
+            raise ModelError(f"unknown matrix file type '{path.suffix}'", file=file)
+    except ModelError:
+        raise
+    except Exception as exc:                       # corrupt archive, bad MATLAB header ...
+        raise ModelError(f"cannot read matrix file: {type(exc).__name__}: {exc}", file=file) \
+            from None
+
+    def strings(key, default=None):
+        if key not in raw:
+            if default is None:
+                raise ModelError(f"missing array '{key}'", file=file, equation=key)
+            return default
+        try:
+            return decode_strings(raw[key])
+        except TypeError as exc:
+            raise ModelError(f"'{key}' must hold strings ({exc})", file=file, equation=key) \
+                from None
+
+    def matrix(key, shape):
+        if key not in raw:
+            if 0 in shape:
+                return np.zeros(shape)
+            raise ModelError(f"missing array '{key}'", file=file, equation=key)
+        try:
+            a = np.asarray(raw[key], dtype=float)
+        except (TypeError, ValueError):
+            raise ModelError(f"'{key}' is not a real matrix", file=file, equation=key) from None
+        if a.size == 0 and 0 in shape:
+            a = np.zeros(shape)
+        if a.shape != shape:
+            raise ModelError(f"'{key}' has shape {a.shape}, expected {shape}", file=file,
+                             equation=key)
+        if not np.all(np.isfinite(a)):
+            raise ModelError(f"'{key}' has non-finite entries", file=file, equation=key)
+        return a
+
+    def text(key, default=""):
+        vals = strings(key, [default])
+        return " ".join(vals) if vals else default
+
+    variables, inputs = strings("variables"), strings("inputs", [])
+    n, k = len(variables), len(inputs)
+    lvars, ldelays = strings("link_variables", []), strings("link_delays", [])
+    if len(lvars) != len(ldelays):
+        raise ModelError("link_variables and link_delays differ in length", file=file)
+    dnames = strings("delay_names", [])
+    taus = np.atleast_1d(np.asarray(raw.get("taus", np.zeros(0)), dtype=float)).ravel()
+    if len(taus) != len(dnames):
+        raise ModelError("delay_names and taus differ in length", file=file, equation="taus")
+    equations = strings("equations", [f"eq{i + 1}" for i in range(n)])
+    all_names = variables + inputs
+    for group, names in (("variables/inputs", all_names), ("equations", equations),
+                         ("delay_names", dnames)):
+        dup = {x for x in names if names.count(x) > 1}
+        if dup:
+            raise ModelError(f"duplicate name(s) {', '.join(sorted(dup))}", file=file,
+                             equation=group)
+        if any(not x for x in names):
+            raise ModelError("empty name", file=file, equation=group)
+    if len(equations) != n:
+        raise ModelError(f"{len(equations)} equation names for {n} variables", file=file,
+                         equation="equations")
+    for d, tau in zip(dnames, taus):
+        if not (math.isfinite(tau) and tau > 0):
+            raise ModelError(f"delay '{d}' = {tau:g} s must be finite and > 0", file=file,
+                             equation="taus", term=d)
+    links = list(zip(lvars, ldelays))
+    if len(set(links)) != len(links):
+        raise ModelError("duplicate delay link", file=file, equation="link_variables")
+    for v, d in links:
+        if v not in variables:
+            raise ModelError(f"link variable '{v}' is not a variable", file=file,
+                             equation="link_variables", term=v)
+        if d not in dnames:
+            raise ModelError(f"link delay '{d}' is not in delay_names", file=file,
+                             equation="link_delays", term=d)
+    D, B = matrix("D", (n, n)), matrix("B", (n, n))
+    C, E = matrix("C", (n, len(links))), matrix("E", (n, k))
+    cn, co, ci = (strings(x, []) for x in ("channel_names", "channel_outputs", "channel_inputs"))
+    if not len(cn) == len(co) == len(ci):
+        raise ModelError("channel_names/outputs/inputs differ in length", file=file,
+                         equation="channels")
+    channels = {}
+    for c, o, u in zip(cn, co, ci):
+        if o not in variables:
+            raise ModelError(f"channel output '{o}' is not a variable", file=file,
+                             equation=f"channels.{c}", term=o)
+        if u not in inputs:
+            raise ModelError(f"channel input '{u}' is not an input", file=file,
+                             equation=f"channels.{c}", term=u)
+        channels[c] = Channel(c, o, u)
+    gn, gd = strings("gas_path_names", []), strings("gas_path_delays", [])
+    if len(gn) != len(gd):
+        raise ModelError("gas_path_names and gas_path_delays differ in length", file=file)
+    gas_paths = {}
+    for g, ds in zip(gn, gd):
+        ds = tuple(x for x in ds.replace(",", " ").split())
+        for d in ds:
+            if d not in dnames:
+                raise ModelError(f"unknown delay '{d}'", file=file, equation=f"gas_paths.{g}",
+                                 term=d)
+        gas_paths[g] = ds
+    try:
+        defaults = json.loads(text("selection", "{}") or "{}")
+    except json.JSONDecodeError as exc:
+        raise ModelError(f"'selection' is not JSON: {exc.msg}", file=file,
+                         equation="selection") from None
+    if not isinstance(defaults, dict):
+        raise ModelError("'selection' must be a JSON object", file=file, equation="selection")
+    engine = Engine(name=text("name", path.stem) or path.stem, variables=tuple(variables),
+                    inputs=tuple(inputs), equations=tuple(equations), D=D, B=B, C=C, E=E,
+                    links=tuple(Link(*l) for l in links), delays=dict(zip(dnames, taus)),
+                    channels=channels, gas_paths=gas_paths, defaults=defaults,
+                    description=text("description", ""), source=file)
+    check_channels(engine, file=file)
+    check_regular(engine, file=file)
+    return engine

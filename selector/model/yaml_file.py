@@ -1,0 +1,326 @@
+"""The YAML engine file: reading, validation, and the model it describes.
+
+The engine file
+---------------
+A YAML mapping with the keys (``name``, ``variables`` and ``equations`` required)::
+
+    name: gas-generator
+    description: free text
+    parameters:                 # named constants: a number, or an expression of earlier ones
+      kRTV: 160.0
+      dRT: "-1.2 * kRTV / 100"
+    delays:                     # named delays in seconds (> 0): number or expression
+      tau22: 0.011
+    gas_paths:                  # delays of one gas path (for the 10 % rule)
+      gas_generator: [tau22]
+    variables: [p22, G220, Gm]  # unknowns, in state order
+    inputs: [p1o]               # exogenous signals, undelayed
+    equations:                  # exactly one per variable, keyed by a name
+      gg_pressure: "der(p22) = kRTV * (G220(t - tau22) - Gm)"
+      ...
+    channels:
+      W_D: {output: p22, input: p1o}
+    selection: {fmax: 50, tolerance: 0.05}
+
+Equation grammar (parsed with :mod:`ast`, never evaluated): ``lhs = rhs`` or ``expr = 0``, built
+from numbers, parameter names, ``pi``, ``+ - * / **``, parentheses and ``sqrt exp log sin cos``
+of constants.  Variable factors are ``x`` (value), ``der(x)`` (derivative) and ``x(t - d)``
+(delayed value; ``d`` is a delay name, a parameter, or a positive constant).  ``x(t)`` is ``x``.
+Every term must be a constant times one variable factor or one input; products of a constant and
+a sum are distributed (``k * (a + b(t - tau))`` is fine, ``x * y`` is not).
+
+A delay given by a parameter ``p`` becomes a delay named ``p``; an anonymous numeric delay
+``x(t - 0.002)`` gets the name ``d_0.002`` (the value in ``%.12g`` format), so equal numbers are
+one delay.  A *link* is one (variable, delay) pair; links are numbered by first appearance in
+file order of the equations (left-hand side before right-hand side, left to right).
+
+All terms are moved to the left-hand side, ``D x' + B x + sum_l C[:, l] x_j(l)(t - tau_l) + F u
+= 0``, and stored with ``E = -F`` so that ``M(s) X = E U`` (paper eqs. 4-6).  Row ``i`` of every
+matrix is the ``i``-th equation in file order.
+"""
+
+from __future__ import annotations
+
+import keyword
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ..errors import ModelError, SettingError
+from ..spec import check_settings
+from .checks import check_channels, check_regular
+from .engine import Channel, Engine, Link
+from .equations import RESERVED, EquationCompiler
+
+__all__ = ["load_yaml", "parse_engine", "parameter_values", "TOP_KEYS"]
+
+TOP_KEYS = ("name", "description", "parameters", "delays", "gas_paths", "variables", "inputs",
+            "equations", "channels", "selection")
+
+
+# --- YAML ------------------------------------------------------------------------------------
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """Safe loader that refuses duplicate mapping keys (PyYAML silently keeps the last one)."""
+
+
+def _construct_mapping(loader, node, deep=False):
+    loader.flatten_mapping(node)
+    seen = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            hash(key)
+        except TypeError:
+            raise yaml.constructor.ConstructorError(
+                None, None, "unhashable mapping key", key_node.start_mark) from None
+        if key in seen:
+            raise ModelError(f"duplicate key '{key}' (line {key_node.start_mark.line + 1})",
+                             file=getattr(loader, "_selector_file", None))
+        seen[key] = True
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def load_yaml(path: str | Path) -> Engine:
+    """Read an engine file (see the module docstring for the format).
+
+    Raises
+    ------
+    ModelError
+        One-line message naming the file, the equation (or YAML key) and the term.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ModelError(f"cannot read engine file: {exc}", file=str(path)) from None
+    return parse_engine(text, file=str(path))
+
+
+def _document(text: str, file: str):
+    """The YAML document of an engine file (duplicate keys refused); errors are ModelErrors."""
+    loader = None
+    try:
+        loader = _UniqueKeyLoader(text)
+        loader._selector_file = file
+        return loader.get_single_data()
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ModelError(f"YAML syntax error{where}: {problem}", file=file) from None
+    except RecursionError:
+        raise ModelError("YAML nesting too deep", file=file) from None
+    finally:
+        if loader is not None:
+            loader.dispose()
+
+
+def parse_engine(text: str, file: str = "<string>") -> Engine:
+    """Build an :class:`~selector.model.Engine` from the text of an engine file.
+
+    Examples
+    --------
+    >>> eng = parse_engine(open("engines/gas_generator.yaml").read())    # doctest: +SKIP
+    """
+    return _Builder(_document(text, file), file).build()
+
+
+def parameter_values(text: str, file: str = "<string>") -> dict[str, float]:
+    """The evaluated ``parameters:`` of an engine file (expression entries included), after
+    the whole file has been checked."""
+    b = _Builder(_document(text, file), file)
+    b.build()
+    return dict(b.params)
+
+
+class _Builder(EquationCompiler):
+    """Validates the YAML document and turns it into matrices; every error is a ModelError."""
+
+    def __init__(self, doc, file):
+        super().__init__(file)
+        self.doc = doc
+
+    def declare(self, name, kind, where):
+        if not isinstance(name, str):
+            self.error(f"{kind} name {name!r} is not a string", equation=where)
+        if not name.isidentifier() or keyword.iskeyword(name):
+            self.error(f"{kind} name '{name}' is not a valid identifier", equation=where)
+        if name in RESERVED:
+            self.error(f"{kind} name '{name}' is reserved ({', '.join(sorted(RESERVED))})",
+                       equation=where)
+        if name in self.names:
+            self.error(f"duplicate name '{name}' (already a {self.names[name]})", equation=where)
+        self.names[name] = kind
+
+    def mapping(self, key, required=False):
+        value = self.doc.get(key)
+        if value is None:
+            if required:
+                self.error(f"missing required key '{key}'", equation=key)
+            return {}
+        if not isinstance(value, dict):
+            self.error(f"'{key}' must be a mapping", equation=key)
+        return value
+
+    def name_list(self, key, required=False):
+        value = self.doc.get(key)
+        if value is None:
+            if required:
+                self.error(f"missing required key '{key}'", equation=key)
+            return []
+        if isinstance(value, str):
+            value = value.replace(",", " ").split()
+        if not isinstance(value, list):
+            self.error(f"'{key}' must be a list of names", equation=key)
+        return value
+
+    def number_or_expr(self, value, what, where, allowed):
+        """A parameter/delay value: a number or a constant expression."""
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            self.error(f"{what} must be a number or an expression string, not {value!r}",
+                       equation=where)
+        if isinstance(value, str):
+            self.equation = where
+            node = self.parse(value, where)
+            form = self.linear(node, allowed=allowed)
+            if not form.is_const:
+                self.error(f"{what} must be constant", equation=where, term=value.strip())
+            value = form.const
+        try:
+            value = float(value)
+        except OverflowError:
+            value = math.inf
+        if not math.isfinite(value):
+            self.error(f"{what} is not finite", equation=where, term=str(value))
+        return value
+    # ----- the document -----
+    def build(self) -> Engine:
+        doc = self.doc
+        if not isinstance(doc, dict):
+            self.error("an engine file must be a YAML mapping (name:, variables:, equations: ...)")
+        for key in doc:
+            if key not in TOP_KEYS:
+                self.error(f"unknown key '{key}' (expected one of: {', '.join(TOP_KEYS)})",
+                           equation=str(key))
+        name = doc.get("name")
+        if not isinstance(name, str) or not name.strip():
+            self.error("missing or empty 'name'", equation="name")
+        description = doc.get("description") or ""
+        if not isinstance(description, str):
+            self.error("'description' must be text", equation="description")
+
+        for pname, value in self.mapping("parameters").items():
+            self.declare(pname, "parameter", f"parameters.{pname}")
+            # only earlier parameters are visible: the name is bound after evaluation
+            self.params[pname] = self.number_or_expr(value, f"parameter '{pname}'",
+                                                     f"parameters.{pname}", allowed="constants")
+        for dname, value in self.mapping("delays").items():
+            self.declare(dname, "delay", f"delays.{dname}")
+            tau = self.number_or_expr(value, f"delay '{dname}'", f"delays.{dname}",
+                                      allowed="constants+delays")
+            if tau <= 0:
+                self.error(f"delay '{dname}' = {tau:g} s must be > 0", equation=f"delays.{dname}")
+            self.delays[dname] = tau
+        for v in self.name_list("variables", required=True):
+            self.declare(v, "variable", "variables")
+            self.variables.append(v)
+        for u in self.name_list("inputs"):
+            self.declare(u, "input", "inputs")
+            self.inputs.append(u)
+        if not self.variables:
+            self.error("no variables", equation="variables")
+
+        equations = self.mapping("equations", required=True)
+        forms, eq_names = [], []
+        for ename, text in equations.items():
+            if not isinstance(ename, str) or not ename.strip():
+                self.error(f"equation name {ename!r} must be a non-empty string", equation="equations")
+            self.equation = ename
+            if isinstance(text, bool) or not isinstance(text, str):
+                self.error(f"equation must be a string 'lhs = rhs', not {text!r}")
+            forms.append(self.equation_form(text))
+            eq_names.append(ename)
+        self.equation = None
+        n = len(self.variables)
+        if len(forms) != n:
+            self.error(f"non-square system: {len(forms)} equations for {n} variables",
+                       equation="equations")
+
+        # matrices; links numbered by first appearance
+        links: dict[tuple[str, str], int] = {}
+        for form in forms:
+            for key in form.coef:
+                if key[0] == "link" and (key[1], key[2]) not in links:
+                    links[(key[1], key[2])] = len(links)
+        vi = {v: i for i, v in enumerate(self.variables)}
+        ui = {u: i for i, u in enumerate(self.inputs)}
+        D, B = np.zeros((n, n)), np.zeros((n, n))
+        C = np.zeros((n, len(links)))
+        E = np.zeros((n, len(self.inputs)))
+        for i, form in enumerate(forms):
+            for key, c in form.coef.items():
+                if key[0] == "der":
+                    D[i, vi[key[1]]] += c
+                elif key[0] == "x":
+                    B[i, vi[key[1]]] += c
+                elif key[0] == "u":
+                    E[i, ui[key[1]]] -= c            # moved to the right-hand side
+                else:
+                    C[i, links[(key[1], key[2])]] += c
+
+        used = {d for (_, d) in links}
+        for d in self.delays:
+            if d not in used:
+                self.error(f"delay '{d}' is used by no equation", equation=f"delays.{d}")
+        delays = dict(self.delays)
+        channels = self.channels()
+        gas_paths = self.gas_paths()
+        defaults = self.defaults()
+        engine = Engine(name=name.strip(), variables=tuple(self.variables),
+                        inputs=tuple(self.inputs), equations=tuple(eq_names), D=D, B=B, C=C, E=E,
+                        links=tuple(Link(*l) for l in links), delays=delays, channels=channels,
+                        gas_paths=gas_paths, defaults=defaults, description=description.strip(),
+                        source=self.file)
+        check_channels(engine, file=self.file)
+        check_regular(engine, file=self.file)
+        return engine
+
+    def channels(self):
+        out = {}
+        for cname, spec in self.mapping("channels").items():
+            where = f"channels.{cname}"
+            if not isinstance(spec, dict) or set(spec) != {"output", "input"}:
+                self.error("a channel is {output: VARIABLE, input: INPUT}", equation=where)
+            o, u = spec["output"], spec["input"]
+            if o not in self.variables:
+                self.error(f"channel output '{o}' is not a variable", equation=where, term=str(o))
+            if u not in self.inputs:
+                self.error(f"channel input '{u}' is not an input", equation=where, term=str(u))
+            out[str(cname)] = Channel(str(cname), o, u)
+        return out
+
+    def gas_paths(self):
+        out = {}
+        for gname, ds in self.mapping("gas_paths").items():
+            where = f"gas_paths.{gname}"
+            if isinstance(ds, str):
+                ds = ds.replace(",", " ").split()
+            if not isinstance(ds, list) or not ds:
+                self.error("a gas path is a non-empty list of delay names", equation=where)
+            for d in ds:
+                if d not in self.delays:
+                    self.error(f"unknown delay '{d}'", equation=where, term=str(d))
+            out[str(gname)] = tuple(ds)
+        return out
+
+    def defaults(self):
+        """The ``selection:`` block: scoring defaults, validated like every other source."""
+        try:
+            return check_settings(self.mapping("selection"))
+        except SettingError as exc:
+            self.error(exc.problem, equation=f"selection.{exc.field}")

@@ -1,0 +1,37 @@
+"""Search algorithms on a selection problem: each one file, each ``run(problem, limits)``.
+
+* :class:`LevelScan` (``"levels"``): the exact scan level by level in added states.
+
+``make(name)`` gives an algorithm by name (``"auto"``: the best available for the problem).
+"""
+
+from __future__ import annotations
+
+from ...errors import InputError
+from .base import DEFAULT_BUDGET, Algorithm, Limits, Outcome
+from .level_scan import LevelScan
+
+__all__ = ["Algorithm", "Limits", "Outcome", "LevelScan", "ALGORITHMS", "make",
+           "DEFAULT_BUDGET"]
+
+#: Algorithm names and their classes.
+ALGORITHMS = {"levels": LevelScan}
+
+
+def make(algorithm="auto", **options) -> Algorithm:
+    """An algorithm object from a name (or the object itself).
+
+    Examples
+    --------
+    >>> make("levels", exhaustive=True).exhaustive
+    True
+    """
+    if not isinstance(algorithm, str):
+        return algorithm
+    name = algorithm.strip().lower()
+    if name == "auto":
+        name = "levels"
+    if name not in ALGORITHMS:
+        raise InputError(f"unknown search algorithm {algorithm!r}; known: auto, "
+                         + ", ".join(ALGORITHMS))
+    return ALGORITHMS[name](**options)

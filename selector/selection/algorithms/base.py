@@ -1,0 +1,92 @@
+"""What every search algorithm takes and returns: :class:`Limits` and :class:`Outcome`.
+
+An algorithm is an object with a ``name`` and ``run(problem, limits, *, progress=False) ->
+Outcome`` (pymoo's ``minimize(problem, algorithm, termination)``); ``problem`` follows the
+protocol of :class:`selector.selection.problem.Problem` (single engine) and
+:class:`selector.selection.robust.RobustProblem` (many variants).  The outcome is raw -- rows of
+candidate indices, refined errors, bounds -- and :func:`selector.selection.select` turns it into
+a :class:`~selector.selection.result.Selection`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from ..result import ParetoPoint
+
+__all__ = ["Algorithm", "Limits", "Outcome", "STOPPED_BY", "DEFAULT_BUDGET"]
+
+#: Default cap on scored combinations before a search gives up (and says so).
+DEFAULT_BUDGET = 500_000
+
+#: Why a search ended: ran its course, wall-time limit, combination budget.
+STOPPED_BY = ("none", "time", "budget")
+
+
+@dataclass(frozen=True)
+class Limits:
+    """How long a search may run.
+
+    Attributes
+    ----------
+    time_limit : float or None
+        Wall-time limit, seconds (None: none).
+    budget : int
+        Most combinations scored (a level-by-level scan stops before a level that would exceed
+        it).
+    """
+
+    time_limit: float | None = None
+    budget: int = DEFAULT_BUDGET
+
+
+@dataclass(frozen=True, eq=False)
+class Outcome:
+    """The raw result of a search algorithm.
+
+    Attributes
+    ----------
+    row : ndarray of int or None
+        The answer (feasible) or the best combination found (not feasible); None when nothing
+        was scored.
+    per_channel, at_hz : ndarray
+        Refined maxima of the row's error per channel (of the problem's evaluator), and where.
+    feasible : bool
+        ``row`` meets the tolerance (and the problem's second criterion).
+    lower_bound : int
+        Proven: no feasible combination costs fewer added states.
+    lower_bound_reason : str
+        How ``lower_bound`` was proven (e.g. ``"levels 0-6 exhausted"``).
+    pareto : tuple of ParetoPoint
+        Fewest added states per error level, from the levels or sets examined.
+    evaluated : int
+        Combinations scored.
+    searched_up_to : int or None
+        Every combination of at most this cost was decided (None: every level).
+    stopped_by : {"none", "time", "budget"}
+    warnings : tuple of str
+    """
+
+    row: np.ndarray | None
+    per_channel: np.ndarray
+    at_hz: np.ndarray
+    feasible: bool
+    lower_bound: int
+    lower_bound_reason: str
+    pareto: tuple[ParetoPoint, ...] = ()
+    evaluated: int = 0
+    searched_up_to: int | None = None
+    stopped_by: str = "none"
+    warnings: tuple[str, ...] = ()
+
+
+class Algorithm(Protocol):
+    """A search algorithm on a selection problem."""
+
+    name: str
+
+    def run(self, problem, limits: Limits, *, progress: bool = False) -> Outcome:
+        ...

@@ -1,0 +1,347 @@
+"""The exact search: combinations enumerated level by level in increasing added states.
+
+Why the answer is minimal
+-------------------------
+Combinations are enumerated *level by level* in increasing total cost (the cost of a
+combination is exactly its added states, so the order sum is a valid -- and tight -- lower
+bound), every combination of a level is scored, and the search stops after the first level
+with a feasible one.  Inside a level, a combination is discarded only on proof: its error at
+some grid frequency already exceeds the tolerance (a value of the curve is a lower bound of its
+maximum), so screening on a few "witness" frequencies first and the full grid afterwards loses
+nothing.  Survivors' maxima are refined (:meth:`LowRankEvaluator.refine`) before they are
+declared feasible; among a level's feasible combinations the one with the smallest refined
+error that the problem's second criterion accepts wins.
+
+What is *not* used to eliminate candidates: per-delay dominance of link-factor errors
+``|F(jωτ) - e^{-jωτ}|``.  The engine error is not monotone in them -- the errors of two links
+enter ``W`` with complex weights and can cancel, and the modulus metric ignores phase -- so a
+candidate with a larger factor error can give a smaller engine error.  Identical functions
+(``P1,1 = T1,1 = Pi1,1 = R1(P1,1)`` ...) are merged by the approximant library, which is safe.
+``exhaustive=True`` scores every combination on the full grid, without screening or early stop;
+it must (and does, see the tests) agree.
+
+Every level the scan completes is proven infeasible (or holds the answer); a level cut short by
+the time limit proves nothing.  The same scan serves one engine and the robust problem over
+many variants (its evaluator is the worst case over the variants' evaluators).
+"""
+
+from __future__ import annotations
+
+import heapq
+import sys
+import time
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ...errors import InputError
+from ..result import ParetoPoint
+from .base import Limits, Outcome
+
+__all__ = ["LevelScan"]
+
+#: Combinations handled per numpy block.
+_CHUNK = 4096
+
+#: Witness frequencies kept for screening.
+_N_WITNESS = 12
+
+
+# --- enumeration by cost ------------------------------------------------------------------------
+class _Levels:
+    """Combinations grouped by exact total cost, enumerated in blocks (no Python loop per row)."""
+
+    def __init__(self, costs: Sequence[np.ndarray]):
+        self.costs = [np.asarray(c, int) for c in costs]
+        n = len(self.costs)
+        # group candidates of each slot by cost: {cost: candidate indices}
+        self.groups = [{int(v): np.flatnonzero(c == v) for v in np.unique(c)} for c in self.costs]
+        # count[i][r]: combinations of slots i.. with total cost r (Python ints: no overflow)
+        self.count: list[dict[int, int]] = [dict() for _ in range(n + 1)]
+        self.count[n] = {0: 1}
+        for i in range(n - 1, -1, -1):
+            acc: dict[int, int] = {}
+            for v, idx in self.groups[i].items():
+                for r, k in self.count[i + 1].items():
+                    acc[v + r] = acc.get(v + r, 0) + len(idx) * k
+            self.count[i] = acc
+        self._memo: dict[tuple[int, int], np.ndarray] = {}
+
+    @property
+    def levels(self) -> list[int]:
+        return sorted(self.count[0])
+
+    def size(self, total: int) -> int:
+        return self.count[0].get(total, 0)
+
+    def total(self) -> int:
+        return sum(self.count[0].values())
+
+    def _all(self, i: int, total: int) -> np.ndarray:
+        n = len(self.costs)
+        if i == n:
+            return np.zeros((1, 0), int)
+        key = (i, total)
+        if key in self._memo:
+            return self._memo[key]
+        parts = []
+        for v, idx in self.groups[i].items():
+            r = total - v
+            if self.count[i + 1].get(r, 0):
+                sub = self._all(i + 1, r)
+                parts.append(np.column_stack([np.repeat(idx, len(sub)),
+                                              np.tile(sub, (len(idx), 1))]))
+        out = np.concatenate(parts) if parts else np.zeros((0, n - i), int)
+        if out.size < 1 << 18:
+            self._memo[key] = out
+        return out
+
+    def blocks(self, total: int, i: int = 0, chunk: int = _CHUNK):
+        """Yield arrays of candidate-index rows (slots i..) with exact cost ``total``."""
+        k = self.count[i].get(total, 0)
+        if not k:
+            return
+        if k <= chunk or i == len(self.costs) - 1:
+            yield self._all(i, total)
+            return
+        for v, idx in self.groups[i].items():
+            r = total - v
+            if self.count[i + 1].get(r, 0):
+                for c in idx:
+                    for sub in self.blocks(r, i + 1, chunk):
+                        yield np.column_stack([np.full(len(sub), c), sub])
+
+
+# --- one level -----------------------------------------------------------------------------------
+@dataclass
+class _Scored:
+    row: np.ndarray
+    grid_max: float          # max over the full grid (lower bound of the true max)
+
+
+class _Screen:
+    """Witness frequencies: grid points where recent combinations failed (screening first)."""
+
+    def __init__(self, nf: int):
+        self.hits = np.zeros(nf)
+        self.hits[np.linspace(0, nf - 1, 6).astype(int)] = 0.5
+        self.sub = np.unique(np.concatenate([np.arange(0, nf, 6), [nf - 1]]))
+
+    def witness(self, k: int = _N_WITNESS) -> np.ndarray:
+        return np.sort(np.argsort(self.hits)[::-1][:k])
+
+    def stages(self):
+        """Frequency subsets to screen on, cheapest first."""
+        return (self.witness(2), self.witness(), self.sub)
+
+    def record(self, idx: np.ndarray):
+        np.add.at(self.hits, idx, 1.0)
+        self.hits *= 0.999
+
+
+def _score_level(ev, blocks, tol: float, screen: _Screen | None, bar, deadline=None):
+    """Score every combination of a level.
+
+    Returns ``(feasible, best, n, complete)``: grid-feasible combinations (grid max <= tol),
+    the combination with the smallest grid max, the number scored, and whether every block was
+    scored (False: the wall-clock ``deadline`` passed first; then nothing is proven).  Screening discards a row
+    only when some grid value exceeds ``tol``; the level's best is then found among the
+    discarded rows by branch and bound on the same lower bounds (for the Pareto front).
+    """
+    feasible: list[_Scored] = []
+    best = _Scored(None, np.inf)
+    pending_rows, pending_lb = [], []
+    n = 0
+
+    def full(rows):
+        nonlocal best
+        m, per, arg = ev.max_errors(rows)
+        ok = m <= tol
+        if screen is not None and (~ok).any():
+            screen.record(arg[~ok, per[~ok].argmax(axis=1)])
+        for r, v in zip(rows[ok], m[ok]):
+            feasible.append(_Scored(r, float(v)))
+        j = int(np.argmin(m))
+        if m[j] < best.grid_max:
+            best = _Scored(rows[j], float(m[j]))
+        return m
+
+    for rows in blocks:
+        if deadline is not None and time.perf_counter() > deadline:
+            return feasible, best, n, False
+        n += len(rows)
+        if bar is not None:
+            bar.update(len(rows))
+        if screen is None:
+            full(rows)
+            continue
+        lb = np.zeros(len(rows))
+        alive = np.arange(len(rows))
+        for idx in screen.stages():
+            if not len(alive):
+                break
+            m, per, arg = ev.max_errors(rows[alive], idx)
+            lb[alive] = m
+            dead = m > tol
+            if dead.any():
+                screen.record(idx[arg[dead, per[dead].argmax(axis=1)]])
+            alive = alive[~dead]
+        if len(alive):
+            full(rows[alive])
+        dead = np.ones(len(rows), bool)
+        dead[alive] = False
+        keep = dead & (lb < best.grid_max)
+        if keep.any():
+            pending_rows.append(rows[keep])
+            pending_lb.append(lb[keep])
+    if not pending_rows:
+        return feasible, best, n, True
+    # The level's best among the discarded rows: tighten lower bounds stage by stage, in
+    # increasing bound order, dropping rows whose bound reaches the best full maximum so far.
+    rows = np.concatenate(pending_rows)
+    lb = np.concatenate(pending_lb)
+    order = np.argsort(lb)
+    rows, lb = rows[order], lb[order]
+    if not np.isfinite(best.grid_max):
+        full(rows[:1])
+        rows, lb = rows[1:], lb[1:]
+    for idx in screen.stages()[1:] + (None,):
+        keep = lb < best.grid_max
+        rows, lb = rows[keep], lb[keep]
+        order = np.argsort(lb)
+        rows, lb = rows[order], lb[order]
+        step = 32 if idx is None else 512
+        for a in range(0, len(rows), step):
+            if lb[a] >= best.grid_max:
+                break
+            sl = slice(a, min(len(rows), a + step))
+            m = full(rows[sl]) if idx is None else ev.max_errors(rows[sl], idx)[0]
+            lb[sl] = np.maximum(lb[sl], m)
+    return feasible, best, n, True
+
+
+
+def _by_true_error(ev, scored: Sequence[_Scored]):
+    """Yield ``(row, per_channel, at_hz)`` in increasing refined max error.
+
+    Lazy branch and bound: the grid max is a lower bound of the refined one, so a row is
+    refined only when its grid max is below the smallest refined value not yet yielded.
+    """
+    heap = [(s.grid_max, k) for k, s in enumerate(scored)]
+    heapq.heapify(heap)
+    done: list = []                                   # (refined max, k, per, at)
+    while heap or done:
+        if heap and (not done or heap[0][0] < done[0][0]):
+            _, k = heapq.heappop(heap)
+            per, at = ev.refine(scored[k].row)
+            heapq.heappush(done, (float(per.max()), k, per, at))
+            continue
+        v, k, per, at = heapq.heappop(done)
+        yield scored[k].row, per, at
+
+
+class LevelScan:
+    """The exact level-by-level search (module docstring).
+
+    Parameters
+    ----------
+    exhaustive : bool
+        Score every combination on the full grid (no screening, no early stop) and give the
+        whole Pareto front.  Same answer, slower.
+    start : int
+        Levels below it are known to be infeasible (e.g. from the variants' own searches in a
+        robust selection) and are skipped.
+
+    Examples
+    --------
+    >>> from selector.selection import select
+    >>> from selector.selection.algorithms import LevelScan
+    >>> sel = select(engine, spec, LevelScan(exhaustive=True))          # doctest: +SKIP
+    """
+
+    name = "levels"
+
+    def __init__(self, exhaustive: bool = False, start: int = 0):
+        self.exhaustive, self.start = bool(exhaustive), int(start)
+
+    def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
+        ev, tol = problem.evaluator, problem.tolerance
+        lv = _Levels(problem.costs)
+        budget = limits.budget
+        if self.exhaustive and lv.total() > budget:
+            raise InputError(f"an exhaustive search would score {lv.total()} combinations, more "
+                             f"than the budget of {budget}; lower the maximum order or narrow "
+                             "the candidate families")
+        deadline = None if limits.time_limit is None else time.perf_counter() + limits.time_limit
+        screen = None if self.exhaustive else _Screen(len(ev.f_hz))
+        bar = None
+        if progress:
+            from tqdm import tqdm        # lazy: only when a bar is wanted
+            bar = tqdm(desc="combinations", unit="comb", delay=2.0, file=sys.stderr, leave=False)
+        winner = None                    # (row, per, at)
+        pareto: list[ParetoPoint] = []
+        best_found = None                # (refined max, row, per, at)
+        evaluated, searched_up_to, stopped_by = 0, self.start - 1, "none"
+        try:
+            for level in lv.levels:
+                if level < self.start:
+                    continue
+                if evaluated + lv.size(level) > budget:
+                    stopped_by = "budget"
+                    break
+                feasible, best, n, complete = _score_level(ev, lv.blocks(level), tol, screen,
+                                                           bar, deadline)
+                evaluated += n
+                if not complete:
+                    stopped_by = "time"
+                    break
+                searched_up_to = level
+                rep = None
+                if winner is None:
+                    for row, per, at in _by_true_error(ev, feasible):
+                        if per.max() > tol:
+                            break              # refined values increase: none left feasible
+                        if problem.accept(row):
+                            winner = rep = (row, per, at)
+                            break
+                if rep is None and best.row is not None:
+                    per, at = ev.refine(best.row)
+                    rep = (best.row, per, at)
+                if rep is not None:
+                    err = float(rep[1].max())
+                    if not pareto or err < pareto[-1].max_error:
+                        pareto.append(ParetoPoint(level, err, problem.labels(rep[0])))
+                    if best_found is None or err < best_found[0]:
+                        best_found = (err, *rep)
+                if winner is not None and not self.exhaustive:
+                    break
+            else:
+                searched_up_to = None              # every level was decided
+        finally:
+            if bar is not None:
+                bar.close()
+        warnings = []
+        if stopped_by != "none":
+            what = "budget of {} combinations".format(budget) if stopped_by == "budget" \
+                else f"time limit of {limits.time_limit:g} s"
+            warnings.append(f"search stopped at the {what}: " + (
+                f"every combination with at most {searched_up_to} added states was checked, "
+                "larger ones were not" if searched_up_to >= 0 else "no combination was checked"))
+        if winner is not None:
+            row, per, at = winner
+            lower = problem.cost(row) if searched_up_to is None or \
+                searched_up_to >= problem.cost(row) else searched_up_to + 1
+        elif best_found is not None:
+            row, per, at = best_found[1:]
+            lower = (max(lv.levels) + 1) if searched_up_to is None else searched_up_to + 1
+        else:
+            row, per, at = None, np.zeros(0), np.zeros(0)
+            lower = max(searched_up_to + 1, 0)
+        reason = ("every level exhausted" if searched_up_to is None else
+                  f"levels {self.start if self.start > 0 else 0}-{searched_up_to} exhausted"
+                  if searched_up_to >= 0 else "nothing proven")
+        return Outcome(row=row, per_channel=per, at_hz=at, feasible=winner is not None,
+                       lower_bound=int(lower), lower_bound_reason=reason, pareto=tuple(pareto),
+                       evaluated=evaluated, searched_up_to=searched_up_to,
+                       stopped_by=stopped_by, warnings=tuple(warnings))

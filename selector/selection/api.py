@@ -1,0 +1,100 @@
+"""``select(engine, spec, algorithm) -> Selection``: the minimal-order approximant set (paper §4).
+
+For every delay (or link) one candidate approximant; a combination costs ``sum(order x links)``
+added states; the answer is the cheapest combination whose gain error is within the tolerance
+on every channel over ``(0, fmax]`` (ties: the smaller error), found by a search algorithm
+(:mod:`selector.selection.algorithms`) on the :class:`~selector.selection.problem.Problem`.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import Engine
+from ..spec import ScoringSpec
+from .algorithms import Limits, make
+from .comparisons import Comparisons, compare, gas_path_rules
+from .problem import Problem
+from .result import Selection
+
+__all__ = ["select"]
+
+
+def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm="auto", *,
+           limits: Limits = Limits(), comparisons: Comparisons | None = Comparisons(),
+           progress: bool = False, accept=None) -> Selection:
+    """The combination with the fewest added states whose gain error is within tolerance.
+
+    Parameters
+    ----------
+    target : Engine or Problem
+        The engine (its problem is built from ``spec``), or a problem built already.
+    spec : ScoringSpec, optional
+        What is scored; default the engine file's ``selection:`` settings
+        (:meth:`ScoringSpec.for_engine`).  Not with a Problem (it has its own).
+    algorithm : str or algorithm object
+        ``"auto"``, ``"levels"`` or an object of :mod:`selector.selection.algorithms`.
+    limits : Limits
+        Wall-time limit and combination budget.
+    comparisons : Comparisons or None
+        Also score the paper's comparison choices (all-``none``, all-``P1,1``, all-``T0,1``,
+        the per-delay preliminary choice); None: skip them.
+    progress : bool
+        A progress bar on stderr for long searches.
+    accept : callable, optional
+        A second acceptance criterion ``accept(selection_map) -> bool`` (e.g. the spectrum's
+        modes check), asked of gain-feasible combinations in order of increasing error; when it
+        rejects all of a level the search goes on to the next.
+
+    Returns
+    -------
+    Selection
+        ``feasible=False`` (with the best combination found) when none passes.
+
+    Examples
+    --------
+    >>> from selector.model import load_engine
+    >>> from selector.spec import ScoringSpec
+    >>> eng = load_engine("engines/staged_combustion.yaml")            # doctest: +SKIP
+    >>> sel = select(eng, ScoringSpec.for_engine(eng, tolerance=0.05))   # doctest: +SKIP
+    >>> sel.added_states, round(sel.max_error, 4)                      # doctest: +SKIP
+    (7, 0.0331)
+    """
+    t0 = time.perf_counter()
+    if isinstance(target, Problem):
+        if spec is not None or accept is not None:
+            raise InputError("select(): a Problem carries its own spec and criteria")
+        problem = target
+    else:
+        problem = Problem(target, spec if spec is not None else ScoringSpec.for_engine(target),
+                          accept=accept)
+    engine = problem.engine
+    algo = make(algorithm)
+    outcome = algo.run(problem, limits, progress=progress)
+    if outcome.row is None:
+        raise InputError(f"the budget of {limits.budget} combinations does not cover a single "
+                         "level of the search")
+    warnings = list(outcome.warnings)
+    if problem.fit_seconds > 1.0:
+        n_b = sum(len(c) - len(problem.common) for c in problem.slot_candidates)
+        warnings.append(f"fitting the band-optimal candidates ({n_b} over {len(problem.slots)} "
+                        f"slots) took {problem.fit_seconds:.1f} s (cached in this process; set "
+                        "SELECTOR_CACHE_DIR to keep the fits on disk)")
+    row, per, at = outcome.row, outcome.per_channel, outcome.at_hz
+    for a in set(problem.picked(row)):
+        if a.rhp_poles:
+            warnings.append(f"{a.name} has {a.rhp_poles} right-half-plane pole(s): the "
+                            "approximated system cannot be integrated in time as is")
+    compared = compare(problem, comparisons, warnings) if comparisons is not None else ()
+    spec = problem.spec
+    return Selection(
+        engine=engine.name, source=str(engine.source), spec=spec, choices=problem.choices(row),
+        feasible=outcome.feasible, max_error=float(per.max()),
+        gain_error=problem.gain_error(per, at), base_states=int(np.linalg.matrix_rank(engine.D)),
+        pareto=outcome.pareto, evaluated=outcome.evaluated, elapsed_s=time.perf_counter() - t0,
+        exhaustive=bool(getattr(algo, "exhaustive", False)),
+        searched_up_to=outcome.searched_up_to, comparisons=compared,
+        gas_paths=gas_path_rules(engine, spec.fmax), warnings=tuple(warnings))

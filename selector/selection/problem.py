@@ -1,0 +1,176 @@
+"""The selection problem of one engine: slots, candidates per slot, costs and the evaluator.
+
+For every *slot* -- a delay (all its links), or a link with ``per_link`` -- choose one candidate
+approximant; a combination (a *row* of candidate indices, one per slot) costs ``sum(order x
+links)`` added states, and its gain error is scored by the
+:class:`~selector.selection.evaluate.LowRankEvaluator`.  A :class:`Problem` is what every
+search algorithm (:mod:`selector.selection.algorithms`) works on; the robust problem over many
+engine variants (:class:`selector.selection.robust.RobustProblem`) has the same protocol:
+
+``slots``, ``slot_candidates``, ``costs``, ``tolerance``, ``evaluator`` (``max_errors``,
+``errors``, ``gains``, ``refine``, ``f_hz``), ``labels(row)``, ``accept(row)``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ..approximants import approximant
+from ..errors import InputError
+from ..model import Engine, Link
+from ..spec import ScoringSpec
+from .candidates import band_candidates, common_candidates, sensitivity_weights, \
+    weighted_candidates
+from .evaluate import LowRankEvaluator, Slot, band_grid, slots_of
+from .result import ChannelError, Choice
+
+__all__ = ["Problem"]
+
+
+class Problem:
+    """A scoring problem: an engine, its :class:`~selector.spec.ScoringSpec`, the candidates.
+
+    Parameters
+    ----------
+    engine : Engine
+    spec : ScoringSpec
+        What is scored (:meth:`ScoringSpec.for_engine` lays settings over the file's defaults).
+    f_hz : array_like, optional
+        Scoring grid (default :func:`~selector.selection.evaluate.band_grid` of ``spec.fmax``).
+    channels : sequence of str, optional
+        Channels scored (default all of the engine's).
+    solve : callable, optional
+        Replacement of :func:`selector.selection.evaluate.reference_solve` (cached:
+        :mod:`selector.batch`).
+    accept : callable, optional
+        A second acceptance criterion ``accept(selection_map) -> bool`` (the spectrum check of
+        a modes tolerance), asked only of gain-feasible combinations.
+
+    Attributes
+    ----------
+    slots : tuple of Slot
+    common : tuple of Approximant
+        The closed-form candidates every slot is offered, ``none`` first.
+    slot_candidates : tuple of tuple of Approximant
+        Per slot: the common candidates, then the slot's band-optimal fits (``B``, ``Bw``).
+    costs : tuple of ndarray of int
+        Per slot: added states of each candidate (``order x links``).
+    evaluator : LowRankEvaluator
+    fit_seconds : float
+        Time spent fitting band-optimal candidates (0 when cached or not asked for).
+
+    Examples
+    --------
+    >>> from selector.model import load_engine
+    >>> from selector.spec import ScoringSpec
+    >>> eng = load_engine("engines/gas_generator.yaml")                 # doctest: +SKIP
+    >>> P = Problem(eng, ScoringSpec.for_engine(eng))                   # doctest: +SKIP
+    >>> [s.label for s in P.slots], P.cost([0, 0])                      # doctest: +SKIP
+    (['tau22', 'tau22r'], 0)
+    """
+
+    def __init__(self, engine: Engine, spec: ScoringSpec, *, f_hz=None,
+                 channels: Sequence[str] | None = None, solve=None, accept=None):
+        self.engine, self.spec = engine, spec
+        self.slots: tuple[Slot, ...] = slots_of(engine, spec.per_link)
+        self.common = common_candidates(spec)
+        fam = spec.families
+        t0 = time.perf_counter()
+        keys = {a.key for a in self.common}
+        fitted: dict[float, tuple] = {}       # per delay value: slots of one delay share fits
+        for s in self.slots:
+            if fam.band_fractions and s.tau not in fitted:
+                fitted[s.tau] = band_candidates(2 * np.pi * spec.fmax * s.tau, spec.max_order,
+                                                fam.band_fractions, keys)
+        self.fit_seconds = time.perf_counter() - t0
+        self.f_hz = band_grid(spec.fmax) if f_hz is None else np.asarray(f_hz, float)
+        slot_cands = [self.common + fitted.get(s.tau, ()) for s in self.slots]
+        ev = LowRankEvaluator(engine, self.f_hz, self.slots, slot_cands,
+                              reference=spec.reference_approximant, metric=spec.metric,
+                              floor=spec.floor, channels=channels, solve=solve)
+        if fam.weighted:     # per slot: its links' sensitivity (the reference solve is reused)
+            t0 = time.perf_counter()
+            for i, s in enumerate(self.slots):
+                x_max = 2 * np.pi * spec.fmax * s.tau
+                slot_cands[i] = slot_cands[i] + weighted_candidates(
+                    x_max, spec.max_order, sensitivity_weights(ev, i, x_max),
+                    {a.key for a in slot_cands[i]})
+            ev = ev.with_candidates(slot_cands)
+            self.fit_seconds += time.perf_counter() - t0
+        self.slot_candidates = tuple(slot_cands)
+        self.costs = tuple(np.array([a.order * len(s.links) for a in c], int)
+                           for s, c in zip(self.slots, self.slot_candidates))
+        self.evaluator = ev
+        self.channels = ev.channels
+        self._accept = accept
+
+    @property
+    def tolerance(self) -> float:
+        return self.spec.tolerance
+
+    # -- rows <-> maps --
+    def cost(self, row) -> int:
+        """Added states of a row."""
+        return int(sum(c[i] for c, i in zip(self.costs, row)))
+
+    def picked(self, row) -> list:
+        """The approximant objects of a row, one per slot."""
+        return [c[i] for c, i in zip(self.slot_candidates, row)]
+
+    def labels(self, row) -> dict[str, str]:
+        """``{slot label: approximant name}`` of a row."""
+        return {s.label: a.name for s, a in zip(self.slots, self.picked(row))}
+
+    def selection_map(self, row) -> dict:
+        """``{delay name or Link: approximant}`` of a row (objects: fitted ones included)."""
+        return {s.key: a for s, a in zip(self.slots, self.picked(row))}
+
+    def choices(self, row) -> tuple[Choice, ...]:
+        return self._choices(self.picked(row))
+
+    def _choices(self, picked) -> tuple[Choice, ...]:
+        return tuple(Choice(s.label, s.key, a.name, a.order, len(s.links), s.tau, a)
+                     for s, a in zip(self.slots, picked))
+
+    def accept(self, row) -> bool:
+        """The second acceptance criterion on a gain-feasible row (True without one)."""
+        return self._accept is None or bool(self._accept(self.selection_map(row)))
+
+    # -- scoring any selection map --
+    def resolve(self, selection: Mapping) -> list:
+        """The approximant of every slot from a map ``{delay or Link or label: name or object}``.
+
+        A name is looked up among the slot's own candidates first (fitted ``B``/``Bw`` ones
+        included), then by :func:`selector.approximants.approximant`.
+        """
+        picked = []
+        for s, cands in zip(self.slots, self.slot_candidates):
+            value = next((selection[k] for k in (s.key, s.label) if k in selection), None)
+            if value is None and isinstance(s.key, Link):
+                value = selection.get(s.delay)
+            if value is None:
+                raise InputError(f"no approximant given for delay '{s.label}'")
+            if isinstance(value, str):
+                own = [a for a in cands if a.name == value or value in a.aliases]
+                value = own[0] if own else approximant(value)
+            picked.append(value)
+        return picked
+
+    def score(self, selection: Mapping):
+        """Refined per-channel maxima of any selection map (see :meth:`resolve`).
+
+        Returns ``(choices, per_channel (nch,), at_hz (nch,))``; approximants need not be
+        among the candidates (lock files, comparisons).
+        """
+        picked = self.resolve(selection)
+        # the problem's reference solve and gains, one candidate per slot
+        ev = self.evaluator.with_candidates([[a] for a in picked])
+        per, at = ev.refine(np.zeros(len(self.slots), int))
+        return self._choices(picked), per, at
+
+    def gain_error(self, per, at) -> dict[str, ChannelError]:
+        """``{channel: ChannelError}`` from refined maxima and where they are."""
+        return {c: ChannelError(float(p), float(f)) for c, p, f in zip(self.channels, per, at)}

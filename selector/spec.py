@@ -1,0 +1,371 @@
+"""What a selection is scored by: the :class:`ScoringSpec`, its candidate :class:`Families`, and
+the error metric.
+
+The scoring settings -- band top ``fmax``, ``tolerance``, ``metric``, ``floor``,
+``reference``, ``max_order``, ``families``, ``per_link`` -- are declared here once.  Every
+source of settings (an engine file's ``selection:`` block, a sweep file's ``settings:``, a lock
+file, keyword arguments from Python, command-line flags) goes through :func:`check_settings`,
+and :meth:`ScoringSpec.for_engine` lays given settings over the engine file's defaults once.
+Errors are :class:`~selector.errors.SettingError` naming the file, block and field.
+
+The error of an approximated gain ``W_a`` against the reference ``W_e`` at one frequency
+(paper §4; issue 4):
+
+* ``modulus`` (the paper's): ``| |W_a| - |W_e| | / d``,
+* ``complex``: ``|W_a - W_e| / d``,
+
+with ``d = max(|W_e|, floor * max_f |W_e|)`` per channel (:func:`error_denominator`,
+:func:`relative_error`).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field, replace
+from typing import Mapping
+
+import numpy as np
+
+from .approximants import MAX_ORDER, approximant, families as FAMILY_NAMES
+from .errors import InputError, SettingError, show_value
+
+__all__ = ["ScoringSpec", "Families", "check_settings", "SETTINGS", "METRICS", "B_FRACTIONS",
+           "relative_error", "error_denominator", "reference_approximant"]
+
+#: Error metrics (module docstring).
+METRICS = ("modulus", "complex")
+
+#: The scoring settings, in the order they are recorded.
+SETTINGS = ("fmax", "tolerance", "metric", "floor", "reference", "max_order", "families",
+            "per_link")
+
+#: Default fractions of a delay's band ``x_max = 2 pi fmax tau`` its ``Bm,n`` candidates are
+#: fitted on (``+B``).  ``+B@0.5/0.75/1`` asks for narrower bands too: the engine's sensitivity
+#: to a delay may concentrate below its resonances, and the search scores every fit on the
+#: ENGINE metric, so more fits can only lower (never raise) the minimal state count -- at the
+#: price of more combinations per level.
+B_FRACTIONS = (1.0,)
+
+_TOKENS = re.compile(r"[\s;]+|,(?![^()]*\))")      # blanks, ';' or ',' outside parentheses
+
+
+# --- the metric --------------------------------------------------------------------------------
+def error_denominator(magnitude, floor: float, peak) -> np.ndarray:
+    """``d = max(|W_e|, floor * peak)`` (``peak = max_f |W_e|`` per channel, last axis).
+
+    Examples
+    --------
+    >>> error_denominator([0.001, 1.0], 0.01, 1.0)
+    array([0.01, 1.  ])
+    """
+    return np.maximum(np.asarray(magnitude, float), floor * np.asarray(peak, float))
+
+
+def relative_error(Wa, We, denominator, metric: str = "modulus") -> np.ndarray:
+    """Pointwise gain error of ``Wa`` against ``We`` (module docstring); non-finite -> ``inf``.
+
+    Examples
+    --------
+    >>> float(relative_error(1.1j, 1.0, 1.0, "modulus")), float(relative_error(1.0j, 1.0, 1.0, "complex"))
+    ... # doctest: +ELLIPSIS
+    (0.100..., 1.414...)
+    """
+    Wa, We = np.asarray(Wa), np.asarray(We)
+    with np.errstate(invalid="ignore", over="ignore"):
+        if metric == "modulus":
+            e = np.abs(np.abs(Wa) - np.abs(We)) / denominator
+        else:
+            e = np.abs(Wa - We) / denominator
+    return np.where(np.isfinite(e), e, np.inf)
+
+
+def reference_approximant(reference: str):
+    """The approximant every link is replaced by in the reference model: None for ``"exact"``,
+    ``PN,N`` for ``"pade:N"`` (the paper's high-order reference).
+
+    Examples
+    --------
+    >>> reference_approximant("pade:4").name
+    'P4,4'
+    """
+    text = _reference(reference, "reference")
+    return None if text == "exact" else approximant(f"P{text[5:]},{text[5:]}")
+
+
+# --- candidate families ------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Families:
+    """The candidate families of a search.
+
+    Attributes
+    ----------
+    closed : tuple of str or None
+        Closed-form families (:data:`selector.approximants.families`: ``none, T0, P, Tn, Pi0,
+        Pin, R(T0,1), R(T0,2), R(P1,1)``); None for all of them.  ``none`` (dropping a delay) is
+        always a candidate.
+    band_fractions : tuple of float
+        ``Bm,n`` band-optimal fits per delay on these fractions of its band ``2 pi fmax tau``;
+        empty: none.
+    weighted : bool
+        ``Bwm,n`` fits weighted by the engine's sensitivity to the delay.
+
+    The spelling (what a user writes, and what results and lock files record): names separated
+    by blanks, commas or semicolons (``R(T0,1)`` stays whole); ``B`` / ``+B`` /
+    ``B@0.5/0.75/1`` ask for band-optimal fits, ``Bw`` / ``+Bw`` for weighted ones; without
+    closed-form names, a ``+`` keeps all closed-form families and no ``+`` keeps only
+    ``none``.  ``"+B"`` = all + B, ``"B"`` = none + B, ``"P,+B"`` = ``"P B"`` = P + B.
+
+    Examples
+    --------
+    >>> Families.parse("P,+B@0.5/1")
+    Families(closed=('P',), band_fractions=(0.5, 1.0), weighted=False)
+    >>> Families.parse("+Bw").spelling()
+    ('+Bw',)
+    """
+
+    closed: tuple[str, ...] | None = None
+    band_fractions: tuple[float, ...] = ()
+    weighted: bool = False
+
+    @classmethod
+    def parse(cls, value, *, file: str | None = None, block: str | None = None) -> "Families":
+        """Families from their spelling (a string or a sequence of strings; None = default)."""
+        if value is None:
+            return cls()
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, str):
+            value = [value]
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+            raise SettingError("families", f"must be family names (text), got {show_value(value)}",
+                               file=file, block=block)
+        toks = [t for v in value for t in _TOKENS.split(v) if t]
+        weighted = [t for t in toks if re.fullmatch(r"\+?Bw", t, flags=re.IGNORECASE)]
+        band = [t for t in toks if t not in weighted
+                and re.fullmatch(r"\+?B(@.*)?", t, flags=re.IGNORECASE)]
+        rest = [t.lstrip("+") for t in toks if t not in weighted and t not in band]
+        fractions: set[float] = set()
+        for t in band:
+            spec = t.partition("@")[2]
+            if not spec:
+                fractions.update(B_FRACTIONS)
+                continue
+            try:
+                fr = [float(v) for v in re.split(r"[/:]", spec)]
+            except ValueError:
+                fr = [math.nan]
+            if not all(0 < f <= 1 for f in fr):
+                raise SettingError("families", f"{t}: band fractions after '@' must be numbers in "
+                                   "(0, 1] separated by '/', e.g. B@0.5/0.75/1",
+                                   file=file, block=block)
+            fractions.update(fr)
+        closed = None
+        if rest:
+            lookup = {f.upper(): f for f in FAMILY_NAMES}
+            bad = [t for t in rest if t.upper().replace("Π", "PI") not in lookup]
+            if bad:
+                raise SettingError("families", f"unknown family {show_value(bad[0])}; valid: "
+                                   + ", ".join(FAMILY_NAMES) + ", B, Bw", file=file, block=block)
+            closed = tuple(dict.fromkeys(lookup[t.upper().replace("Π", "PI")] for t in rest))
+        elif band or weighted:
+            closed = None if any(t.startswith("+") for t in band + weighted) else ("none",)
+        return cls(closed, tuple(sorted(fractions)), bool(weighted))
+
+    def spelling(self) -> tuple[str, ...] | None:
+        """The canonical spelling (inverse of :meth:`parse`); None for the default (all
+        closed-form families, no fits)."""
+        if self.closed is None and not self.band_fractions and not self.weighted:
+            return None
+        out = tuple(self.closed or ())
+        if self.band_fractions:
+            out += ("+B" if self.band_fractions == B_FRACTIONS else
+                    "+B@" + "/".join(f"{f:g}" for f in self.band_fractions),)
+        return out + (("+Bw",) if self.weighted else ())
+
+
+# --- the settings ------------------------------------------------------------------------------
+def _number(field, value, file, block, *, low=None, high=None, low_open=True, high_open=True,
+            what="a number") -> float:
+    bad = isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating))
+    try:
+        v = math.nan if bad else float(value)
+    except OverflowError:
+        v = math.inf
+    ok = math.isfinite(v) and (low is None or (v > low if low_open else v >= low)) and \
+        (high is None or (v < high if high_open else v <= high))
+    if not ok:
+        raise SettingError(field, f"must be {what}, got {show_value(value)}", file=file, block=block)
+    return value if isinstance(value, (int, float)) else v    # as written (records keep 50, not 50.0)
+
+
+def _reference(value, field, file=None, block=None) -> str:
+    text = value if isinstance(value, str) else None
+    m = re.fullmatch(r"\s*pade\s*:\s*(\d{1,3})\s*", text or "", flags=re.IGNORECASE)
+    if text is not None and text.strip().lower() == "exact":
+        return "exact"
+    if not m or not 1 <= int(m.group(1)) <= MAX_ORDER:
+        raise SettingError(field, f"must be 'exact' or 'pade:N' with 1 <= N <= {MAX_ORDER}, got "
+                           f"{show_value(value)}", file=file, block=block)
+    return f"pade:{int(m.group(1))}"
+
+
+def _check(field, value, file, block):
+    """One setting's value, validated and normalized to plain JSON-able data."""
+    if field == "fmax":
+        return _number(field, value, file, block, low=0, what="a positive number of Hz")
+    if field == "tolerance":
+        return _number(field, value, file, block, low=0, high=1,
+                       what="a fraction in (0, 1) (0.05 = 5 %)")
+    if field == "floor":
+        return _number(field, value, file, block, low=0, high=1, low_open=False,
+                       what="a fraction in [0, 1) of the channel's peak gain")
+    if field == "metric":
+        if value not in METRICS:
+            raise SettingError(field, f"must be one of {', '.join(METRICS)}, got "
+                               f"{show_value(value)}", file=file, block=block)
+        return value
+    if field == "reference":
+        return _reference(value, field, file, block)
+    if field == "max_order":
+        ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool) \
+            and 0 <= value <= MAX_ORDER
+        if not ok:
+            raise SettingError(field, f"must be a whole number of states 0..{MAX_ORDER}, got "
+                               f"{show_value(value)}", file=file, block=block)
+        return int(value)
+    if field == "families":
+        return Families.parse(value, file=file, block=block).spelling()
+    if field == "per_link":
+        if not isinstance(value, (bool, np.bool_)):
+            raise SettingError(field, f"must be true or false, got {show_value(value)}",
+                               file=file, block=block)
+        return bool(value)
+    raise SettingError(field, f"is not a setting (expected one of: {', '.join(SETTINGS)})",
+                       file=file, block=block)
+
+
+def check_settings(settings: Mapping | None, *, file: str | None = None,
+                   block: str | None = None) -> dict:
+    """Validate scoring settings from any source; returns them normalized (plain values).
+
+    ``None`` values mean "not given" and are dropped; unknown names are errors.
+
+    Raises
+    ------
+    SettingError
+        Naming ``file``, ``block`` and the field.
+
+    Examples
+    --------
+    >>> check_settings({"fmax": 50, "tolerance": 0.05, "families": "P,+B"})
+    {'fmax': 50.0, 'tolerance': 0.05, 'families': ('P', '+B')}
+    """
+    if settings is None:
+        return {}
+    if not isinstance(settings, Mapping):
+        raise SettingError(block or "settings", f"must be a mapping of settings, got "
+                           f"{show_value(settings)}", file=file)
+    out = {}
+    for key, value in settings.items():
+        if not isinstance(key, str):
+            raise SettingError(show_value(key), "is not a setting name", file=file, block=block)
+        if value is not None:
+            out[key] = _check(key, value, file, block)
+    return out
+
+
+@dataclass(frozen=True)
+class ScoringSpec:
+    """What a selection is scored by (frozen; see the module docstring).
+
+    Attributes
+    ----------
+    fmax : float
+        Band top, Hz: errors are scored on ``(0, fmax]``.
+    tolerance : float
+        Max gain error on every channel, a fraction (0.05 = 5 %).
+    metric : {"modulus", "complex"}
+    floor : float
+        Error denominator ``max(|W_e|, floor * max|W_e|)``.
+    reference : str
+        ``"exact"`` (the delayed model) or ``"pade:N"`` (every delay replaced by ``PN,N``).
+    max_order : int
+        Highest candidate order (states per link).
+    families : Families
+    per_link : bool
+        One choice per delay link instead of per delay.
+
+    Examples
+    --------
+    >>> ScoringSpec(fmax=50.0, tolerance=0.02).to_dict()["tolerance"]
+    0.02
+    >>> from selector.model import load_engine
+    >>> spec = ScoringSpec.for_engine(load_engine("engines/staged_combustion.yaml"),
+    ...                               tolerance=0.02)                  # doctest: +SKIP
+    """
+
+    fmax: float
+    tolerance: float = 0.05
+    metric: str = "modulus"
+    floor: float = 0.0
+    reference: str = "exact"
+    max_order: int = 6
+    families: Families = field(default_factory=Families)
+    per_link: bool = False
+
+    def __post_init__(self):
+        given = {k: getattr(self, k) for k in SETTINGS if k != "families"}
+        for k, v in check_settings(given).items():
+            object.__setattr__(self, k, float(v) if k in ("fmax", "tolerance", "floor") else v)
+        object.__setattr__(self, "families", Families.parse(self.families))
+
+    @classmethod
+    def from_settings(cls, settings: Mapping, *, file: str | None = None,
+                      block: str | None = None) -> "ScoringSpec":
+        """A spec from a mapping of settings (``fmax`` required), validated."""
+        s = check_settings(settings, file=file, block=block)
+        if "fmax" not in s:
+            raise SettingError("fmax", "no band: the band top fmax (Hz) is required",
+                               file=file, block=block)
+        return cls(**s)
+
+    @classmethod
+    def for_engine(cls, engine, settings: Mapping | None = None, **given) -> "ScoringSpec":
+        """The given settings laid over the engine file's ``selection:`` defaults, once.
+
+        ``settings`` and keyword arguments are the given values (None = not given).  Without
+        ``fmax`` anywhere this is an error that names the engine file.
+        """
+        where = getattr(engine, "source", "") or getattr(engine, "name", None)
+        merged = check_settings(engine.defaults, file=where, block="selection")
+        merged.update(check_settings({**dict(settings or {}), **given}))
+        if "fmax" not in merged:
+            raise SettingError("fmax", "no band: give fmax, or 'selection: {fmax: ...}' in the "
+                               "engine file", file=where)
+        return cls(**merged)
+
+    def replace(self, **changes) -> "ScoringSpec":
+        """A copy with some settings changed (validated)."""
+        return replace(self, **check_settings(changes))
+
+    @property
+    def reference_approximant(self):
+        """None (exact reference) or the ``PN,N`` approximant of ``pade:N``."""
+        return reference_approximant(self.reference)
+
+    def to_dict(self) -> dict:
+        """The settings as JSON-ready values (``families`` as its spelling, or None)."""
+        fam = self.families.spelling()
+        return {"fmax_hz": self.fmax, "tolerance": self.tolerance, "metric": self.metric,
+                "reference": self.reference, "floor": self.floor, "per_link": self.per_link,
+                "max_order": self.max_order, "families": list(fam) if fam else None}
+
+
+def spec_from_record(record: Mapping, *, file: str | None = None) -> ScoringSpec:
+    """A spec from :meth:`ScoringSpec.to_dict` (a lock file, a selection JSON)."""
+    if not isinstance(record, Mapping):
+        raise InputError(f"{file}: the settings must be a JSON object" if file else
+                         "the settings must be a mapping")
+    s = {("fmax" if k == "fmax_hz" else k): v for k, v in record.items()}
+    return ScoringSpec.from_settings(s, file=file)
