@@ -842,7 +842,7 @@ def _off_grid(engine: Engine, h: float) -> np.ndarray:
     return np.abs(m - np.rint(m)) > _ALIGN_RTOL * np.maximum(m, 1.0)
 
 
-def exact_step_response(engine: Engine, channels=None, t_end: float = 1.0, *, tol: float = 1e-4,
+def exact_step_response(engine: Engine, channels, t_end: float, *, tol: float = 1e-4,
                         h: float | None = None, max_steps: int = 200_000,
                         diverge_factor: float | None = 10.0) -> ExactStep:
     """Exact step responses with the step chosen by halving until the error estimate meets ``tol``.
@@ -858,8 +858,8 @@ def exact_step_response(engine: Engine, channels=None, t_end: float = 1.0, *, to
     Parameters
     ----------
     engine : Engine
-    channels : sequence of str or Channel, optional
-        Default all channels of the engine.
+    channels : sequence of str or Channel, or None
+        None: all channels of the engine.
     t_end : float
         End time (s); see :func:`default_end_time`.
     tol : float
