@@ -31,10 +31,10 @@ import numpy as np                                         # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from selector import timedomain as td                    # noqa: E402
+from selector.analysis import timedomain as td                    # noqa: E402
 from selector.model import load_engine                    # noqa: E402
-from selector.roots import exact_roots                    # noqa: E402
-from selector.system import assemble                      # noqa: E402
+from selector.analysis.roots import exact_roots                    # noqa: E402
+from selector.analysis.system import assemble                      # noqa: E402
 
 FMAX = 50.0
 SELECTIONS = {   # the search's choice at 5 % (engine file comments); P2,2 elsewhere

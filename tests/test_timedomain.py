@@ -21,10 +21,10 @@ import scipy.linalg
 from numpy.polynomial import polynomial as P
 
 from selector.errors import InputError, NumericalError
-from selector.frequency import gain
+from selector.analysis.frequency import gain
 from selector.model import Channel, Engine, load_engine
-from selector.system import assemble
-from selector import timedomain as td
+from selector.analysis.system import assemble
+from selector.analysis import timedomain as td
 
 STAGED_SELECTION = {"tau22r": "P1,1", "tau22": "Pi3,3", "tau26": "T0,1", "taukcr": "none",
                     "taukc": "P1,1"}

@@ -209,7 +209,7 @@ class DescriptorSystem:
         ode = self.to_ode()
         return control.ss(ode.A, ode.B, ode.C, ode.D, states=list(ode.state_names),
                           inputs=list(self.input_names), outputs=list(self.output_names),
-                          name=self.engine or None)
+                          name=self.engine.replace(".", "_") or None)   # python-control: no dots
 
     # --- files --------------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
