@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from .model import Engine
 from .selection import Comparisons, Limits, Selection, select
-from .selection.algorithms import DEFAULT_BUDGET, make
+from .selection.algorithms import make
 from .spec import ScoringSpec
 
 __all__ = ["search"]
@@ -16,7 +16,7 @@ __all__ = ["search"]
 def search(engine: Engine, fmax: float | None = None, *, tolerance: float | None = None,
            metric: str | None = None, floor: float | None = None, reference: str | None = None,
            max_order: int | None = None, families=None, per_link: bool = False,
-           exhaustive: bool = False, accept=None, budget: int = DEFAULT_BUDGET,
+           exhaustive: bool = False, accept=None, budget: int | None = None,
            time_limit: float | None = None, algorithm: str = "auto", progress: bool = False,
            compare: bool = True, phase_tol: float = 15.0, amp_tol: float = 0.05) -> Selection:
     """The combination with the fewest added states whose gain error is within tolerance.

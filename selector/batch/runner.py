@@ -92,8 +92,7 @@ class BatchSettings:
         if out["families"] is not None:
             out["families"] = list(out["families"])
         out["per_link"] = bool(out["per_link"])
-        budget = self.limits.budget
-        return {**out, "budget": None if budget == Limits().budget else budget}
+        return {**out, "budget": self.limits.budget}
 
 
 # --- the cached reference solve ---------------------------------------------------------------

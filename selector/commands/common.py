@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import argparse
 
-from ..selection.algorithms import DEFAULT_BUDGET, Limits
+import math
+
 from ..errors import InputError
+from ..selection.algorithms import ALGORITHMS, DEFAULT_TIME_LIMIT, Limits, make
 
 __all__ = ["FLAGS", "add_scoring_arguments", "add_search_arguments", "scoring_settings",
-           "search_limits"]
+           "search_limits", "algorithm"]
 
 #: Setting or option name -> command-line flag.
 FLAGS = {"fmax": "--fmax", "tolerance": "--tolerance", "metric": "--metric", "floor": "--floor",
@@ -49,9 +51,17 @@ def add_scoring_arguments(p: argparse.ArgumentParser, title: str) -> None:
 
 
 def add_search_arguments(g) -> None:
-    """The search limits (added to an existing argument group)."""
+    """The search algorithm and its limits (added to an existing argument group)."""
+    g.add_argument("--algorithm", default="auto", choices=("auto", *ALGORITHMS),
+                   help="auto (default): the exact level scan where it can finish, else an "
+                        "upper-bound search (milp) beside it, bounds shared; levels: the exact "
+                        "scan only; milp: the upper-bound search only")
+    g.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT, metavar="SECONDS",
+                   help=f"wall-time limit of a search (default {DEFAULT_TIME_LIMIT:g} s); the "
+                        "answer found by then is reported with its lower bound and gap")
     g.add_argument("--budget", type=int, default=None,
-                   help=f"give up after scoring this many combinations (default {DEFAULT_BUDGET})")
+                   help="also stop after the exact scan has scored this many combinations "
+                        "(default: no cap)")
 
 
 def scoring_settings(args) -> dict:
@@ -63,7 +73,20 @@ def scoring_settings(args) -> dict:
 
 def search_limits(args) -> Limits:
     """The search limits of the command line."""
-    budget = DEFAULT_BUDGET if args.budget is None else args.budget
-    if budget < 1:
-        raise InputError(f"--budget must be >= 1, got {budget}")
-    return Limits(budget=budget)
+    if args.budget is not None and args.budget < 1:
+        raise InputError(f"--budget must be >= 1, got {args.budget}")
+    t = args.time_limit
+    if not (math.isfinite(t) and t > 0):
+        raise InputError(f"--time-limit must be a positive number of seconds, got {t:g}")
+    return Limits(time_limit=t, budget=args.budget)
+
+
+def algorithm(args):
+    """The search algorithm of the command line (``--exhaustive``: the exact scan of every
+    combination)."""
+    if getattr(args, "exhaustive", False):
+        if args.algorithm not in ("auto", "levels"):
+            raise InputError(f"--exhaustive is the exact level scan; it excludes --algorithm "
+                             f"{args.algorithm}")
+        return make("levels", exhaustive=True)
+    return make(args.algorithm)

@@ -19,11 +19,12 @@ from ..model import load_engine
 from ..output.document import write_report
 from ..output.plots import write_plots
 from ..output.report import format_selection, format_spectrum
-from ..selection import Comparisons, LevelScan, select
+from ..selection import Comparisons, select
 from ..selection.exhibits import exhibits
 from ..spec import ScoringSpec
 from . import batch
-from .common import add_scoring_arguments, add_search_arguments, scoring_settings, search_limits
+from .common import add_scoring_arguments, add_search_arguments, algorithm, scoring_settings, \
+    search_limits
 
 DESCRIPTION = ("choose, for every delay of an engine model, the approximant set with the fewest "
                "added states whose gains match the exact model on (0, fmax]")
@@ -106,7 +107,7 @@ def run(args) -> int:
         accept = lambda selection_map: modes_match(          # noqa: E731
             analyze_spectrum(engine, selection_map, spec.fmax, band=args.band, roots=roots),
             df, dd)
-    sel = select(engine, spec, LevelScan(exhaustive=args.exhaustive), limits=limits,
+    sel = select(engine, spec, algorithm(args), limits=limits,
                  comparisons=Comparisons(args.phase_tol, args.amp_tol),
                  progress=not args.no_progress and sys.stderr.isatty(), accept=accept)
     print(format_selection(sel))

@@ -33,20 +33,37 @@ def _names(sel: dict) -> str:
     return ", ".join(f"{k}={v}" for k, v in sel.items()) or "-"
 
 
+def headline(s: Selection) -> str:
+    """One line: the answer, and how strong the claim about it is (proven or not, the gap)."""
+    why = f" ({s.lower_bound_reason})" if s.lower_bound_reason else ""
+    if s.feasible and s.proven:
+        return (f"minimal selection: {s.added_states} added states (max error "
+                f"{pct(s.max_error)}), proven minimal{why}")
+    if s.feasible:
+        return (f"feasible selection: {s.added_states} added states (max error "
+                f"{pct(s.max_error)}), lower bound {s.lower_bound}{why}, gap {s.gap}: "
+                "not proven minimal")
+    if s.searched_up_to is None and s.stopped_by == "none":
+        proof = "proven: no combination of the candidates does"
+    elif s.lower_bound > 0:
+        proof = (f"proven for every combination of at most {s.lower_bound - 1} added states; "
+                 + ("the search stopped at its "
+                    + ("time limit" if s.stopped_by == "time" else "budget")
+                    if s.stopped_by != "none" else "larger ones were not all checked"))
+    else:
+        proof = "nothing proven: the search stopped at its " + (
+            "time limit" if s.stopped_by == "time" else "budget")
+    return (f"INFEASIBLE: no combination meets the tolerance {pct(s.tolerance)} ({proof}); "
+            f"best found: {s.added_states} added states, max error {pct(s.max_error)}")
+
+
 def format_selection(s: Selection) -> str:
     """A readable report of a :class:`Selection`."""
     out = [f"engine: {s.engine}" + (f"  ({s.source})" if s.source else ""),
            f"band (0, {s.fmax_hz:g}] Hz, tolerance {pct(s.tolerance)}, metric {s.metric}, "
            f"reference {s.reference}" + (f", floor {s.floor:g}" if s.floor else "")
            + (", per link" if s.per_link else ""), ""]
-    if s.feasible:
-        out.append(f"minimal selection: {s.added_states} added states "
-                   f"(max error {pct(s.max_error)})")
-    else:
-        out.append(f"INFEASIBLE: no combination meets the tolerance {pct(s.tolerance)}"
-                   + (f" with at most {s.searched_up_to} added states"
-                      if s.searched_up_to is not None else "")
-                   + f"; best found: {s.added_states} added states, max error {pct(s.max_error)}")
+    out.append(headline(s))
     out += _table(["delay", "tau (s)", "approximant", "order", "links", "states"],
                   [[c.delay, f"{c.tau:.6g}", c.approximant, str(c.order), str(c.links),
                     str(c.added_states)] for c in s.choices])
@@ -57,10 +74,12 @@ def format_selection(s: Selection) -> str:
                   [[k, pct(v.max), f"{v.at_hz:.4g}"] for k, v in s.gain_error.items()])
     if s.pareto:
         out += ["", "Pareto front (fewest added states for each error level"
-                + ("" if s.exhaustive else ", levels searched") + "):"]
+                + ("" if s.exhaustive else ", levels searched")
+                + ("; * = found by the upper-bound search, not proven" if
+                   any(not p.proven for p in s.pareto) else "") + "):"]
         out += _table(["states", "max error", "selection"],
-                      [[str(p.added_states), pct(p.max_error), _names(p.selection)]
-                       for p in s.pareto])
+                      [[str(p.added_states) + ("" if p.proven else " *"), pct(p.max_error),
+                        _names(p.selection)] for p in s.pareto])
     if s.comparisons:
         out += ["", "comparisons:"]
         out += _table(["choice", "states", "max error", "passes", "selection"],

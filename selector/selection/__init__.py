@@ -15,7 +15,7 @@ Examples
 {'tau22r': 'P1,1', 'tau22': 'Pi3,3', 'tau26': 'T0,1', 'taukcr': 'none', 'taukc': 'P1,1'}
 """
 
-from .algorithms import DEFAULT_BUDGET, Limits, LevelScan
+from .algorithms import DEFAULT_TIME_LIMIT, Limits, LevelScan
 from .api import select
 from .comparisons import Comparisons, gas_path_rules, preliminary_map
 from .problem import Problem
@@ -25,5 +25,5 @@ from .robust import RobustProblem, select_robust
 
 __all__ = ["select", "select_robust", "Problem", "RobustProblem", "Selection", "RobustSelection",
            "Choice", "ChannelError", "ParetoPoint", "Comparison", "GasPathRule", "RobustChoice",
-           "RobustGap", "Comparisons", "Limits", "LevelScan", "DEFAULT_BUDGET", "json_number",
+           "RobustGap", "Comparisons", "Limits", "LevelScan", "DEFAULT_TIME_LIMIT", "json_number",
            "gas_path_rules", "preliminary_map"]

@@ -23,6 +23,12 @@ from .result import Selection
 __all__ = ["select"]
 
 
+def _limits_text(limits: Limits) -> str:
+    parts = ([f"time limit {limits.time_limit:g} s"] if limits.time_limit is not None else []) \
+        + ([f"budget {limits.budget} combinations"] if limits.budget is not None else [])
+    return ", ".join(parts) or "none"
+
+
 def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm="auto", *,
            limits: Limits = Limits(), comparisons: Comparisons | None = Comparisons(),
            progress: bool = False, accept=None) -> Selection:
@@ -75,8 +81,8 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     algo = make(algorithm)
     outcome = algo.run(problem, limits, progress=progress)
     if outcome.row is None:
-        raise InputError(f"the budget of {limits.budget} combinations does not cover a single "
-                         "level of the search")
+        raise InputError(f"the search limits ({_limits_text(limits)}) do not allow a single "
+                         "combination to be scored")
     warnings = list(outcome.warnings)
     if problem.fit_seconds > 1.0:
         n_b = sum(len(c) - len(problem.common) for c in problem.slot_candidates)
@@ -97,4 +103,6 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
         pareto=outcome.pareto, evaluated=outcome.evaluated, elapsed_s=time.perf_counter() - t0,
         exhaustive=bool(getattr(algo, "exhaustive", False)),
         searched_up_to=outcome.searched_up_to, comparisons=compared,
-        gas_paths=gas_path_rules(engine, spec.fmax), warnings=tuple(warnings))
+        gas_paths=gas_path_rules(engine, spec.fmax), warnings=tuple(warnings),
+        algorithm=algo.name, lower_bound=outcome.lower_bound,
+        lower_bound_reason=outcome.lower_bound_reason, stopped_by=outcome.stopped_by)

@@ -48,11 +48,17 @@ class Choice:
 
 @dataclass(frozen=True)
 class ParetoPoint:
-    """Fewest added states for an error level: no cheaper combination has a smaller error."""
+    """Fewest added states for an error level: no cheaper combination has a smaller error.
+
+    ``proven``: the point's level (and every cheaper one) was scanned exhaustively; otherwise it
+    is the best set an upper-bound search found at that cost (no cheaper one with a smaller
+    error is known, none is excluded).
+    """
 
     added_states: int
     max_error: float
     selection: Mapping[str, str]
+    proven: bool = True
 
 
 @dataclass(frozen=True)
@@ -110,6 +116,19 @@ class Selection:
     comparisons : tuple of Comparison
     gas_paths : tuple of GasPathRule
     warnings : tuple of str
+    algorithm : str
+        The search algorithm that ran (``levels``, ``milp``, ``auto``).
+    lower_bound : int
+        Proven: no feasible set has fewer added states (within the candidate families, up to
+        the maximum order, on the refined grid).
+    lower_bound_reason : str
+        How it was proven (``"levels 0-6 exhausted"``).
+    stopped_by : {"none", "time", "budget"}
+        Why the search ended.
+    proven : bool
+        The set is minimal: feasible and ``added_states == lower_bound``.
+    gap : int or None
+        ``added_states - lower_bound`` of a feasible set.
     """
 
     engine: str
@@ -128,6 +147,18 @@ class Selection:
     comparisons: tuple[Comparison, ...] = ()
     gas_paths: tuple[GasPathRule, ...] = ()
     warnings: tuple[str, ...] = field(default_factory=tuple)
+    algorithm: str = "levels"
+    lower_bound: int = 0
+    lower_bound_reason: str = ""
+    stopped_by: str = "none"
+
+    @property
+    def proven(self) -> bool:
+        return self.feasible and self.lower_bound >= self.added_states
+
+    @property
+    def gap(self) -> int | None:
+        return self.added_states - self.lower_bound if self.feasible else None
 
     # the scoring settings, read through to the spec
     fmax_hz = property(lambda self: self.spec.fmax)
@@ -170,7 +201,8 @@ class Selection:
             "max_error": json_number(self.max_error),
             "gain_error": _errors_dict(self.gain_error),
             "pareto": [{"added_states": p.added_states, "max_error": json_number(p.max_error),
-                        "selection": dict(p.selection)} for p in self.pareto],
+                        "selection": dict(p.selection), "proven": p.proven}
+                       for p in self.pareto],
             "comparisons": [{"label": c.label, "selection": dict(c.selection),
                              "added_states": c.added_states, "max_error": json_number(c.max_error),
                              "feasible": c.feasible, "gain_error": _errors_dict(c.gain_error)}
@@ -180,6 +212,12 @@ class Selection:
                           for g in self.gas_paths],
             "exhaustive": self.exhaustive,
             "searched_up_to": self.searched_up_to,
+            "algorithm": self.algorithm,
+            "lower_bound": self.lower_bound,
+            "lower_bound_reason": self.lower_bound_reason,
+            "proven": self.proven,
+            "gap": self.gap,
+            "stopped_by": self.stopped_by,
             "evaluated": self.evaluated,
             "elapsed_s": self.elapsed_s,
             "warnings": list(self.warnings),

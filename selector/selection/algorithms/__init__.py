@@ -8,11 +8,11 @@
 from __future__ import annotations
 
 from ...errors import InputError
-from .base import DEFAULT_BUDGET, Algorithm, Limits, Outcome
+from .base import DEFAULT_TIME_LIMIT, Algorithm, Limits, Outcome
 from .level_scan import LevelScan
 
 __all__ = ["Algorithm", "Limits", "Outcome", "LevelScan", "ALGORITHMS", "make",
-           "DEFAULT_BUDGET"]
+           "DEFAULT_TIME_LIMIT"]
 
 #: Algorithm names and their classes.
 ALGORITHMS = {"levels": LevelScan}

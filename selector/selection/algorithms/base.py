@@ -15,12 +15,13 @@ from typing import Protocol
 
 import numpy as np
 
+from ...errors import InputError
 from ..result import ParetoPoint
 
-__all__ = ["Algorithm", "Limits", "Outcome", "STOPPED_BY", "DEFAULT_BUDGET"]
+__all__ = ["Algorithm", "Limits", "Outcome", "STOPPED_BY", "DEFAULT_TIME_LIMIT"]
 
-#: Default cap on scored combinations before a search gives up (and says so).
-DEFAULT_BUDGET = 500_000
+#: Default wall-time limit of a search from the command line, seconds.
+DEFAULT_TIME_LIMIT = 60.0
 
 #: Why a search ended: ran its course, wall-time limit, combination budget.
 STOPPED_BY = ("none", "time", "budget")
@@ -34,13 +35,19 @@ class Limits:
     ----------
     time_limit : float or None
         Wall-time limit, seconds (None: none).
-    budget : int
-        Most combinations scored (a level-by-level scan stops before a level that would exceed
-        it).
+    budget : int or None
+        Most combinations scored by an exact scan (None: no cap).
     """
 
     time_limit: float | None = None
-    budget: int = DEFAULT_BUDGET
+    budget: int | None = None
+
+    def __post_init__(self):
+        t, b = self.time_limit, self.budget
+        if t is not None and not (isinstance(t, (int, float)) and t > 0 and t < float("inf")):
+            raise InputError(f"time_limit must be a positive number of seconds, got {t!r}")
+        if b is not None and not (isinstance(b, int) and not isinstance(b, bool) and b >= 1):
+            raise InputError(f"budget must be a whole number >= 1, got {b!r}")
 
 
 @dataclass(frozen=True, eq=False)

@@ -140,12 +140,14 @@ class _Screen:
         self.hits *= 0.999
 
 
-def _score_level(ev, blocks, tol: float, screen: _Screen | None, bar, deadline=None):
+def _score_level(ev, blocks, tol: float, screen: _Screen | None, bar, deadline=None,
+                 rows_left=None):
     """Score every combination of a level.
 
-    Returns ``(feasible, best, n, complete)``: grid-feasible combinations (grid max <= tol),
-    the combination with the smallest grid max, the number scored, and whether every block was
-    scored (False: the wall-clock ``deadline`` passed first; then nothing is proven).  Screening discards a row
+    Returns ``(feasible, best, n, stop)``: grid-feasible combinations (grid max <= tol),
+    the combination with the smallest grid max, the number scored, and why the level was cut
+    short (``"time"``: the wall-clock ``deadline`` passed; ``"budget"``: the next block would
+    score more than ``rows_left``; ``"none"``: complete).  A level cut short proves nothing.  Screening discards a row
     only when some grid value exceeds ``tol``; the level's best is then found among the
     discarded rows by branch and bound on the same lower bounds (for the Pareto front).
     """
@@ -169,7 +171,9 @@ def _score_level(ev, blocks, tol: float, screen: _Screen | None, bar, deadline=N
 
     for rows in blocks:
         if deadline is not None and time.perf_counter() > deadline:
-            return feasible, best, n, False
+            return feasible, best, n, "time"
+        if rows_left is not None and n + len(rows) > rows_left:
+            return feasible, best, n, "budget"
         n += len(rows)
         if bar is not None:
             bar.update(len(rows))
@@ -196,7 +200,7 @@ def _score_level(ev, blocks, tol: float, screen: _Screen | None, bar, deadline=N
             pending_rows.append(rows[keep])
             pending_lb.append(lb[keep])
     if not pending_rows:
-        return feasible, best, n, True
+        return feasible, best, n, "none"
     # The level's best among the discarded rows: tighten lower bounds stage by stage, in
     # increasing bound order, dropping rows whose bound reaches the best full maximum so far.
     rows = np.concatenate(pending_rows)
@@ -218,7 +222,7 @@ def _score_level(ev, blocks, tol: float, screen: _Screen | None, bar, deadline=N
             sl = slice(a, min(len(rows), a + step))
             m = full(rows[sl]) if idx is None else ev.max_errors(rows[sl], idx)[0]
             lb[sl] = np.maximum(lb[sl], m)
-    return feasible, best, n, True
+    return feasible, best, n, "none"
 
 
 
@@ -241,6 +245,18 @@ def _by_true_error(ev, scored: Sequence[_Scored]):
         yield scored[k].row, per, at
 
 
+def _reason(start: int, lower: int, all_levels: bool) -> str:
+    """How a level scan proved its lower bound."""
+    if all_levels:
+        return "every level exhausted"
+    if lower <= 0:
+        return "nothing cheaper exists"
+    skipped = f"; levels below {start} excluded by the variants' own searches" if start > 0 else ""
+    first = min(start, lower - 1) if start > 0 else 0
+    return f"levels {first}-{lower - 1} exhausted{skipped}" if lower - 1 >= start else \
+        f"levels below {lower} excluded by the variants' own searches"
+
+
 class LevelScan:
     """The exact level-by-level search (module docstring).
 
@@ -252,6 +268,8 @@ class LevelScan:
     start : int
         Levels below it are known to be infeasible (e.g. from the variants' own searches in a
         robust selection) and are skipped.
+    stop_at : int, optional
+        Scan no level above it (e.g. the cost of a set already known to be feasible).
 
     Examples
     --------
@@ -262,14 +280,15 @@ class LevelScan:
 
     name = "levels"
 
-    def __init__(self, exhaustive: bool = False, start: int = 0):
+    def __init__(self, exhaustive: bool = False, start: int = 0, stop_at: int | None = None):
         self.exhaustive, self.start = bool(exhaustive), int(start)
+        self.stop_at = stop_at
 
     def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
         ev, tol = problem.evaluator, problem.tolerance
         lv = _Levels(problem.costs)
         budget = limits.budget
-        if self.exhaustive and lv.total() > budget:
+        if self.exhaustive and budget is not None and lv.total() > budget:
             raise InputError(f"an exhaustive search would score {lv.total()} combinations, more "
                              f"than the budget of {budget}; lower the maximum order or narrow "
                              "the candidate families")
@@ -287,14 +306,14 @@ class LevelScan:
             for level in lv.levels:
                 if level < self.start:
                     continue
-                if evaluated + lv.size(level) > budget:
-                    stopped_by = "budget"
+                if self.stop_at is not None and level > self.stop_at:
                     break
-                feasible, best, n, complete = _score_level(ev, lv.blocks(level), tol, screen,
-                                                           bar, deadline)
+                left = None if budget is None else budget - evaluated
+                feasible, best, n, cut = _score_level(ev, lv.blocks(level), tol, screen, bar,
+                                                      deadline, left)
                 evaluated += n
-                if not complete:
-                    stopped_by = "time"
+                if cut != "none":
+                    stopped_by = cut
                     break
                 searched_up_to = level
                 rep = None
@@ -330,17 +349,15 @@ class LevelScan:
                 "larger ones were not" if searched_up_to >= 0 else "no combination was checked"))
         if winner is not None:
             row, per, at = winner
-            lower = problem.cost(row) if searched_up_to is None or \
-                searched_up_to >= problem.cost(row) else searched_up_to + 1
+            # every level below the winner's was scanned (or skipped on proof): minimal
+            lower = problem.cost(row)
         elif best_found is not None:
             row, per, at = best_found[1:]
             lower = (max(lv.levels) + 1) if searched_up_to is None else searched_up_to + 1
         else:
             row, per, at = None, np.zeros(0), np.zeros(0)
             lower = max(searched_up_to + 1, 0)
-        reason = ("every level exhausted" if searched_up_to is None else
-                  f"levels {self.start if self.start > 0 else 0}-{searched_up_to} exhausted"
-                  if searched_up_to >= 0 else "nothing proven")
+        reason = _reason(self.start, lower, searched_up_to is None and winner is None)
         return Outcome(row=row, per_channel=per, at_hz=at, feasible=winner is not None,
                        lower_bound=int(lower), lower_bound_reason=reason, pareto=tuple(pareto),
                        evaluated=evaluated, searched_up_to=searched_up_to,
