@@ -34,8 +34,8 @@ exists (``k >= 6``), ``W_DG2`` = ``pK2 / p1f`` (named after that chamber); ``sel
 Acceptance (``check=True``, the default) -- :func:`is_accepted`: (1) no notch deeper than 20 dB
 and no gain 40 dB below its maximum on ``(0, fmax]`` for every channel; (2) no root with
 ``Re s >= -0.1 fmax`` (in-band modes have decrements above 0.1), proven by the argument
-principle on a box that contains every such root (:func:`selector.roots.root_bound`,
-:func:`selector.roots.count_in_box`, on the :func:`condensed` engine, which has the same roots
+principle on a box that contains every such root (:func:`selector.analysis.roots.root_bound`,
+:func:`selector.analysis.roots.count_in_box`, on the :func:`condensed` engine, which has the same roots
 and about 40 % fewer variables).  The engines with 2, 3, ..., k delays are checked in turn; when
 one fails, only its newest unit is re-drawn (attempt 1, 2, ...: up to 12 for a unit that
 creates a device, 3 for a later delay of a device) and, if no draw is accepted, that unit is
@@ -79,9 +79,10 @@ if __name__ == "__main__":
 
 import numpy as np  # noqa: E402  (after the BLAS setting above)
 
+from .analysis.frequency import gains  # noqa: E402
+from .analysis.roots import count_in_box, root_bound  # noqa: E402
 from .errors import InputError, NumericalError  # noqa: E402
-from .model import Engine  # noqa: E402
-from .parser import parse_engine  # noqa: E402
+from .model import Engine, parse_engine  # noqa: E402
 
 __all__ = ["synthetic_yaml", "synthetic_engine", "units", "Unit", "Draw", "draws", "is_accepted",
            "condensed", "notch_depth", "main", "K_MIN", "K_MAX"]
@@ -476,8 +477,8 @@ def is_accepted(engine: Engine, fmax: float) -> bool:
     (1) every channel on 400 points of ``(0, fmax]``: no notch deeper than 20 dB
     (:func:`notch_depth` >= 0.1) and ``min |W| >= 0.01 max |W|``;
     (2) no root of ``det M(s)`` with ``Re s >= -0.1 fmax``: the argument-principle count
-    (:func:`selector.roots.count_in_box`) on the box ``[-0.1 fmax, R] x [-R, R]`` is zero, ``R``
-    a proven bound on ``|s|`` of every such root (:func:`selector.roots.root_bound`); both on the
+    (:func:`selector.analysis.roots.count_in_box`) on the box ``[-0.1 fmax, R] x [-R, R]`` is zero, ``R``
+    a proven bound on ``|s|`` of every such root (:func:`selector.analysis.roots.root_bound`); both on the
     :func:`condensed` engine, which has the same roots and fewer variables.
 
     Examples
@@ -486,9 +487,6 @@ def is_accepted(engine: Engine, fmax: float) -> bool:
     >>> is_accepted(synthetic_engine(3, seed=0), 50.0)
     True
     """
-    from .frequency import gains
-    from .roots import count_in_box, root_bound
-
     f = np.linspace(fmax / 400, fmax, 400)
     try:
         engine = condensed(engine)
@@ -576,7 +574,7 @@ def synthetic_yaml(k: int, seed: int = 0, *, fmax: float = 50.0, tolerance: floa
     Returns
     -------
     str
-        YAML text readable by :func:`selector.parser.parse_engine` and the CLI.
+        YAML text readable by :func:`selector.model.parse_engine` and the CLI.
 
     Examples
     --------
@@ -593,7 +591,7 @@ def synthetic_yaml(k: int, seed: int = 0, *, fmax: float = 50.0, tolerance: floa
 
 def synthetic_engine(k: int, seed: int = 0, *, fmax: float = 50.0, tolerance: float = 0.05,
                      check: bool = True) -> Engine:
-    """:func:`synthetic_yaml` parsed by :func:`selector.parser.parse_engine`.
+    """:func:`synthetic_yaml` parsed by :func:`selector.model.parse_engine`.
 
     Examples
     --------

@@ -21,10 +21,9 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from selector.frequency import gain, gains, gains_dropped, response
-from selector.model import Engine, load_engine
-from selector.parser import parse_engine
-from selector.roots import exact_roots
+from selector.analysis.frequency import gain, gains, gains_dropped, response
+from selector.model import Engine, load_engine, parse_engine
+from selector.analysis.roots import exact_roots
 
 FILE = Path(__file__).resolve().parent.parent / "engines" / "multi_chamber.yaml"
 FMAX = 50.0

@@ -3,7 +3,7 @@
 Independent references: the static gain ``[(B + C S)^-1 E]_{o,k}`` from the matrices by hand;
 element sub-relations read off the generated equations (a pure delay; a delay with two mixing
 lags whose time constants are read from the file's parameters); stability from
-:func:`selector.roots.exact_roots` (collocation + Newton + count, not the acceptance test's
+:func:`selector.analysis.roots.exact_roots` (collocation + Newton + count, not the acceptance test's
 box count alone); nesting as sets of names and, for a later delay of a device, the exact
 identity ``M_k(s) = M_{k+1}(s)`` with the new delay set to 0; link and variable counts from the
 unit sequence by the rules of the module docstring; the notch depth of ``|1 + a e^{-j w tau}|``
@@ -19,10 +19,9 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 import selector.synthetic as synthetic
 from selector.errors import InputError
-from selector.frequency import gain, gains, response
-from selector.model import Engine, load_engine
-from selector.parser import parse_engine
-from selector.roots import exact_roots
+from selector.analysis.frequency import gain, gains, response
+from selector.model import Engine, load_engine, parse_engine
+from selector.analysis.roots import exact_roots
 from selector.synthetic import (K_MAX, K_MIN, condensed, draws, is_accepted, notch_depth,
                                 synthetic_engine, synthetic_yaml, units)
 
