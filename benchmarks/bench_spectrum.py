@@ -8,6 +8,11 @@ the Chebyshev collocation, no refinement, no count) at the same degree, with its
 backward error over the eigenvalues in the box; and the argument-principle count with the
 dense-LU evaluator instead of the low-rank one (N >= 16 only).
 
+Second table: the ``--modes-tol 0.05,0.2`` search on the staged-combustion engine against the
+gain-only search of the same run (like for like: same spec, limits, no comparisons), with the
+number of spectrum checks the search asked for and the cost of one check (the exact test
+without tracking, as the search uses it, against the full report with the paper's tracking).
+
 Run: ``.venv/bin/python benchmarks/bench_spectrum.py``
 """
 
@@ -19,6 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from selector.analysis import roots as R
+from selector.analysis.spectrum import analyze_spectrum, modes_check
+from selector.analysis.roots import characteristic, counting
 from selector.model import Engine, load_engine
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,8 +67,8 @@ def main() -> None:
         t_col = time.perf_counter() - t0
         box = lam[(lam.real >= rs.box[0]) & (np.abs(lam.imag) <= rs.box[2])]
         col_res = R.backward_error(e, box).max() if box.size else np.nan
-        vert = R._box_vertices((rs.box[0], rs.box[1], -rs.box[2], rs.box[2]))
-        if e.n_variables >= R._FAST_MIN_N:
+        vert = counting.box_vertices((rs.box[0], rs.box[1], -rs.box[2], rs.box[2]))
+        if e.n_variables >= characteristic.FAST_MIN_N:
             t0 = time.perf_counter()
             R.winding_number(e, vert, fast=False)
             t_dense = f"{time.perf_counter() - t0:10.2f}"
@@ -79,5 +86,47 @@ def main() -> None:
           "sigma_min(M)/scale (collocation eigenvalues: unrefined, may include spurious ones)")
 
 
+def modes_search() -> None:
+    from selector.selection import LevelScan, select
+    from selector.spec import ScoringSpec
+    e = load_engine(ROOT / "engines" / "staged_combustion.yaml")
+    spec = ScoringSpec.for_engine(e)
+    rs = R.exact_roots(e, spec.fmax)
+    print(f"\n--modes-tol 0.05,0.2 on {e.name} (fmax {spec.fmax:g} Hz)")
+    head = (f"{'search':34} {'time s':>8} {'ratio':>6} {'checks':>7} {'feasible':>9} "
+            f"{'states':>7}")
+    print(head)
+    print("-" * len(head))
+    t0 = time.perf_counter()
+    base = select(e, spec, LevelScan(), comparisons=None)
+    t_gain = time.perf_counter() - t0
+    print(f"{'gain only':34} {t_gain:8.2f} {1.0:6.2f} {0:>7} {str(base.feasible):>9} "
+          f"{base.added_states:>7}")
+    for cap in (3.0, 10.0):
+        check = modes_check(e, spec.fmax, 0.05, 0.2, max_decrement=cap, roots=rs)
+        calls = [0]
+
+        def accept(m, check=check):
+            calls[0] += 1
+            return check(m)
+        t0 = time.perf_counter()
+        sel = select(e, spec, LevelScan(), comparisons=None, accept=accept)
+        t = time.perf_counter() - t0
+        print(f"{f'modes, decrement <= {cap:g}':34} {t:8.2f} {t / t_gain:6.2f} {calls[0]:>7} "
+              f"{str(sel.feasible):>9} {sel.added_states:>7}")
+    m = base.selection_map
+    n = 10
+    t0 = time.perf_counter()
+    for _ in range(n):
+        analyze_spectrum(e, m, spec.fmax, roots=rs, tracking=False)
+    t_fast = (time.perf_counter() - t0) / n
+    t0 = time.perf_counter()
+    analyze_spectrum(e, m, spec.fmax, roots=rs, tracking=True)
+    t_full = time.perf_counter() - t0
+    print(f"one check: exact test {1e3 * t_fast:.1f} ms; full report with tracking "
+          f"{1e3 * t_full:.1f} ms (ratio {t_full / t_fast:.1f})")
+
+
 if __name__ == "__main__":
     main()
+    modes_search()

@@ -6,6 +6,8 @@ at 0 of ``x' = x - x(t - 1)`` (all ../shared/REFERENCES.md), and the chugging st
 ``tau* = arccos(-alpha/beta)/sqrt(beta^2 - alpha^2)`` (../shared/DOMAIN.md section 4).
 """
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.optimize import brentq
@@ -14,6 +16,7 @@ from scipy.special import lambertw
 from selector.errors import InputError
 from selector.model import Engine
 from selector.analysis import roots as R
+from selector.analysis.roots import characteristic as CH
 from selector.analysis.roots import collocation_eigenvalues, count_in_box, exact_roots, neutral_check
 
 
@@ -202,10 +205,10 @@ def random_engine(n, L, seed, algebraic=0):
 def test_low_rank_evaluator_matches_dense():
     e = random_engine(20, 4, 3, algebraic=3)
     s = np.array([1 + 2j, -300 + 100j, 50 + 370j, -900 - 5j, 0.1j])
-    fast = R._LowRank(e)
+    fast = CH.LowRank(e)
     assert fast.ok
     ph1, t1, tp1 = fast(s, second=True)
-    ph2, t2 = R._phase_and_t(e, s, False)
+    ph2, t2 = CH.phase_and_t(e, s, False)
     M, M1, M2 = R.characteristic_derivatives(e, s)
     X1, X2 = np.linalg.solve(M, M1), np.linalg.solve(M, M2)
     tp2 = np.trace(X2, axis1=1, axis2=2) - np.einsum("pij,pji->p", X1, X1)
@@ -242,3 +245,118 @@ def test_subdivision_search_recovers_roots_a_coarse_collocation_misses(a, b, tau
     assert rs.count_matches and len(rs.roots) == len(expected)
     for z in expected:
         assert np.min(np.abs(rs.roots - z)) < 1e-9 * max(1, abs(z))
+
+
+# --- robust Newton, trustworthy range, box edges, exact stability ------------------------------
+STAGED = Path(__file__).resolve().parents[1] / "engines" / "staged_combustion.yaml"
+
+
+def test_newton_at_the_issue_root_converges_to_the_simple_root():
+    # the issue: from -304.84 the multiplicity estimate -t^2/t' rounds to 3 near a simple root and
+    # the modified Newton cycles; a plain (proven-multiplicity-only) Newton reaches -313.8104
+    if not STAGED.exists():
+        pytest.skip("engines/staged_combustion.yaml does not exist")
+    from selector.model import load_engine
+    e = load_engine(STAGED)
+    r, ok, res = R.newton_refine(e, [-304.8422672281948, -310.0])
+    assert ok.all() and np.allclose(r, -313.8104, atol=1e-4)
+    # independently: M(r) is singular (smallest singular value ~ 0 against the largest)
+    sv = np.linalg.svd(e.characteristic_matrix(r.real), compute_uv=False)
+    assert np.all(sv[:, -1] < 1e-12 * sv[:, 0])
+    # the premise (so the test is not empty): the first plain step lands at -326.8, where the
+    # estimate -t^2/t' rounds to 3 although the only root near is simple
+    t0, _ = CH.t_terms(e, np.array([-304.8422672281948 + 0j]))
+    s1 = -304.8422672281948 - 1 / t0
+    t, tp = CH.t_terms(e, s1)
+    assert abs(s1[0] + 326.78) < 0.01 and round(float((-t * t / tp)[0].real)) == 3
+
+
+def test_newton_takes_a_proven_multiplicity():
+    # x' = x - x(t - 1): det M = s - 1 + e^{-s} = s^2/2 - ...: double root at 0
+    e = scalar(1.0, -1.0, 1.0)
+    r, ok, _ = R.newton_refine(e, [0.4 + 0.3j, -0.5])
+    assert ok.all() and np.all(np.abs(r) < 1e-7)
+
+
+def test_no_overflow_far_left():
+    # |Re s| tau = 1e4: e^{-s tau} would overflow; the scaled evaluation does not
+    e = scalar(-1.0, -0.5, 5.0)
+    with np.errstate(over="raise"):
+        be = R.backward_error(e, np.array([-2000.0 + 3j, -1.0 + 0j]))
+        phase, t = CH.phase_and_t(e, np.array([-2000.0 + 3j]), False)
+    assert np.all(np.isfinite(be)) and np.isfinite(phase).all() and np.isfinite(t).all()
+    # t = d log det M / ds is unchanged by the scaling: M'/M = (1 - 2.5 E)/(s + 1 + 0.5 E),
+    # E = e^{-5 s}; divided through by E (e^{5 s} underflows to 0 here, nothing overflows)
+    s = -2000.0 + 3j
+    expected = (np.exp(5 * s) - 2.5) / ((s + 1) * np.exp(5 * s) + 0.5)
+    assert np.isclose(t[0], expected, rtol=1e-12)
+
+
+def test_long_delay_limits_the_box_and_says_so():
+    # x' = -x - 0.5 x(t - 5): default left edge -20 fmax = -20 would need |Re s| tau = 100
+    a, b, tau = -1.0, -0.5, 5.0
+    rs = exact_roots(scalar(a, b, tau), fmax=1.0)
+    assert np.isclose(rs.box[0], -R.driver.SIGMA_TAU_MAX / tau)
+    assert any("left edge Re s = -8 1/s instead of -20" in w for w in rs.warnings)
+    expected = lambert_roots(a, b, tau, rs.box)
+    assert rs.count_matches and len(rs.roots) == len(expected)
+    for z in expected:
+        assert np.min(np.abs(rs.roots - z)) < 1e-9 * max(1, abs(z))
+    assert np.all(rs.residuals < 1e-12) and rs.stable
+
+
+def test_band_too_dense_for_the_collocation_is_a_one_line_error():
+    from selector.errors import NumericalError
+    with pytest.raises(NumericalError) as exc:
+        exact_roots(scalar(-1.0, -0.5, 20.0), fmax=50.0)
+    msg = str(exc.value)
+    assert "\n" not in msg and "delay 'tau' (20 s)" in msg and "narrow the band" in msg
+
+
+def test_box_edge_moved_off_a_root_is_reported():
+    a, b, tau = -0.5, -1.0, 1.0
+    roots = lambert_roots(a, b, tau, (-40.0, 10.0, 30.0))
+    z = roots[np.argsort(roots.real)][0]                    # put the left edge on a root
+    rs = exact_roots(scalar(a, b, tau), fmax=4.0, sigma_min=z.real)
+    moved = [w for w in rs.warnings if "left edge moved" in w]
+    assert len(moved) == 1 and f"{z.real:.6g}" in moved[0]
+    assert rs.box[0] < z.real and rs.count_matches
+    assert np.min(np.abs(rs.roots - z)) < 1e-9 * abs(z)
+    clean = exact_roots(scalar(a, b, tau), fmax=4.0)
+    assert not any("moved" in w for w in clean.warnings)
+
+
+@pytest.mark.parametrize("a, b, tau", [(0.0, -1.0, 1.0), (0.5, -2.0, 0.3), (-1.0, 2.0, 0.5),
+                                       (1.0, -2.0, 0.2), (0.3, 0.5, 1.2), (0.5, -0.2, 1.0)])
+def test_exact_stability_against_lambert_w(a, b, tau):
+    k = np.arange(-40, 41)
+    s = a + lambertw(b * tau * np.exp(-a * tau), k) / tau
+    rhp = s[s.real >= 0]
+    st = R.exact_stability(scalar(a, b, tau))
+    assert st.certified and st.stable == (rhp.size == 0)
+    assert st.rhp_count == rhp.size
+    if rhp.size:
+        top = rhp[np.argmax(rhp.real)]
+        assert np.min(np.abs(st.rhp_roots - (top.conjugate() if top.imag < 0 else top))) < 1e-9
+        assert st.warning.startswith(f"exact model is UNSTABLE ({rhp.size} root(s) with Re s >= 0")
+        assert "formal measure" in st.warning
+    else:
+        assert st.warning is None
+
+
+@pytest.mark.parametrize("a", [0.0, -1.0])
+def test_exact_stability_hayes(a):
+    b = hayes_boundary(a)
+    assert R.exact_stability(scalar(a, b * 0.99, 1.0)).stable is True
+    st = R.exact_stability(scalar(a, b * 1.01, 1.0))
+    assert st.stable is False and st.rhp_count == 2 and st.warning
+
+
+def test_exact_stability_of_the_bundled_engines():
+    root = Path(__file__).resolve().parents[1] / "engines"
+    from selector.model import load_engine
+    for path in sorted(root.glob("*.yaml")):
+        e = load_engine(path)
+        st = R.exact_stability(e)
+        rs = exact_roots(e, 50.0)
+        assert st.certified and st.stable == rs.stable and st.warning is None

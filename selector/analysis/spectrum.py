@@ -1,32 +1,52 @@
-"""Spectrum of the approximated engine: physical and parasitic eigenvalues, stability verdicts.
+"""Spectrum of the approximated engine: physical and parasitic eigenvalues, matched and missed
+roots, stability verdicts, the modes criterion.
 
 Every delay replaced by an approximant of order ``n`` adds ``n`` eigenvalues to the spectrum of
 the ODE (descriptor) system; these *parasitic* eigenvalues (paper §2, after eq. 11) describe no
-physical process and must be excluded from the stability analysis.  Two classifications are
-made and compared:
+physical process and must be excluded from the stability analysis.  Eigenvalues are
+``lambda = -delta f + j 2 pi f`` (paper §4); the band is ``0 <= f <= band * fmax``; real
+eigenvalues have ``f = 0`` and no decrement.
 
-1. *Tracking* (the paper's procedure): the spectrum without delays (``F = 1``), then the
-   approximated delays introduced one at a time from the smallest; each delay is grown
-   geometrically from ``tau/2^(steps-1)`` to ``tau`` and the eigenvalues of successive spectra are
-   matched (Hungarian assignment on the scaled distance ``|l - m| / (1 + |l| + |m|)``).
-   Eigenvalues born with an approximant are parasitic.
-2. *Exact test*: Newton refinement on the exact ``M(s) = sD + B + C diag(e^{-s tau}) S``
-   (:func:`selector.roots.newton_refine`) from each eigenvalue.  It is physical when Newton
-   converges to a true root within ``rtol * max(|root|, 0.01 * 2 pi fmax)`` and no closer
-   eigenvalue claims that root (a root of multiplicity ``m`` accepts ``m``); the distance is the
-   eigenvalue's error.
+The class is a measured statement (:func:`classify_exact`).  For an eigenvalue ``lambda`` and an
+exact root ``r`` (a root of ``det M(s)``, ``M(s) = sD + B + C diag(e^{-s tau}) S``), with
+``rho = max(|r|, 0.01 * 2 pi fmax)``:
 
-The exact test is the reported class (``"class"`` in the JSON); the tracking class and the
-disagreements are kept in the report.  Eigenvalues are ``lambda = -delta f + j 2 pi f`` (paper
-§4); the band is ``0 <= f <= band * fmax``; real eigenvalues have ``f = 0`` and no decrement.
+* complex root (``Im r > 0``): frequency error ``e_f = |Im lambda - Im r| / rho`` (for a lightly
+  damped mode this is ``|f_a - f_e| / f_e``) and decrement error
+  ``e_d = |delta_a - delta_e| / max(|delta_e|, decrement_floor)`` (``inf`` for a real ``lambda``);
+* real root: ``e_f = |lambda - r| / rho`` (relative distance), no decrement error.
+
+The distance is ``d = max(e_f / frequency, e_d / decrement)`` with the tolerances of
+:class:`MatchTolerance` (defaults: 20 % in frequency, 50 % in decrement, decrement floor 0.25);
+``lambda`` *matches* ``r`` when ``d <= 1``.  The exact roots compared with are those of the box
+(:func:`selector.analysis.roots.exact_roots`) plus the root that a converged robust Newton on the
+exact ``det M`` reaches from each eigenvalue (:func:`selector.analysis.roots.newton_refine`; it
+finds roots outside the box).  Pairs are taken in order of increasing ``d``: each eigenvalue
+matches at most one root, a root of multiplicity ``m`` at most ``m`` eigenvalues.  Matched
+eigenvalues are *physical*, the others *parasitic*; an exact root in the band without an
+eigenvalue is *missed*.  Every eigenvalue carries the root it was compared with (its match, or
+the nearest root) and both errors.
+
+The paper's procedure is kept as the second opinion (:func:`track_parasitic`): the spectrum
+without delays (``F = 1``), then the approximated delays introduced one at a time from the
+smallest, each grown geometrically from ``tau/2^(steps-1)`` to ``tau``, eigenvalues of successive
+spectra matched (Hungarian assignment on ``|l - m| / (1 + |l| + |m|)``); eigenvalues born with an
+approximant are parasitic.  Disagreements are reported.
+
+The modes criterion (``--modes-tol DF,DD``, :func:`modes_verdict`) asks that every exact mode in
+the band with decrement ``<= max_decrement`` (default :data:`MODES_MAX_DECREMENT` = 3: the lightly
+damped modes, which decide stability; a mode with ``delta = 3`` loses 95 % of its amplitude per
+period) be matched by an eigenvalue within ``DF`` (relative) in frequency and ``DD`` (absolute)
+in decrement, with the same stability verdict and a certified root count.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 import scipy.linalg
@@ -38,8 +58,13 @@ from .frequency import resolve_links
 from .roots import RootSet, exact_roots, newton_refine
 from .system import assemble
 
-__all__ = ["SpectrumReport", "analyze_spectrum", "modes_match",
-           "finite_eigenvalues", "track_parasitic", "classify_exact"]
+__all__ = ["SpectrumReport", "MatchTolerance", "Matching", "ModeCheck", "ModesVerdict",
+           "analyze_spectrum", "modes_verdict", "modes_check", "modes_match",
+           "criterion_failure", "mode_errors", "finite_eigenvalues", "approximated_eigenvalues",
+           "track_parasitic", "classify_exact", "MODES_MAX_DECREMENT"]
+
+#: Default ``--modes-max-decrement``: modes more damped than this do not decide stability.
+MODES_MAX_DECREMENT = 3.0
 
 
 def finite_eigenvalues(E: np.ndarray, A: np.ndarray) -> np.ndarray:
@@ -128,57 +153,229 @@ def _match(old, born_old, new, delay):
     return new, born
 
 
-def classify_exact(engine: Engine, eigenvalues, fmax: float, rtol: float = 0.2,
-                   roots: RootSet | None = None, tol: float = 1e-9):
-    """The exact test: Newton on ``det M`` from each eigenvalue.
+def approximated_eigenvalues(engine: Engine, selection: Mapping) -> np.ndarray:
+    """All finite eigenvalues of the engine with its delays replaced by ``selection``.
 
-    Returns
-    -------
-    physical : ndarray of bool
-    root : ndarray of complex
-        The root Newton converged to (NaN when it did not).
-    error : ndarray of float
-        ``|eigenvalue - root|`` (NaN when not converged).
+    Examples
+    --------
+    >>> from selector.model import Engine
+    >>> e = Engine(name="x", variables=("x",), inputs=(), equations=("e",), D=[[1.0]],
+    ...            B=[[1.0]], C=[[0.0]], E=np.zeros((1, 0)), links=[("x", "d")], delays={"d": 1.0})
+    >>> np.sort_complex(approximated_eigenvalues(e, {"d": "P1,1"})).real.round(6).tolist()
+    [-2.0, -1.0]
     """
-    lam = np.asarray(eigenvalues, dtype=complex)
-    if lam.size == 0:
-        return np.zeros(0, bool), np.zeros(0, complex), np.zeros(0)
-    r, ok, _ = newton_refine(engine, lam, tol=tol)
-    r = np.where(ok, r, np.nan)
-    r = np.where(np.abs(r.imag) <= 1e-9 * np.maximum(1.0, np.abs(r)), r.real + 0j, r)
-    # fold conjugates consistently with the eigenvalue's half-plane
-    r = np.where((lam.imag >= 0) != (r.imag >= 0), r.conj(), r)
-    err = np.abs(lam - r)
-    near = ok & (err <= rtol * np.maximum(np.abs(r), 0.01 * 2 * np.pi * fmax))
-    phys = near.copy()
-    # one eigenvalue per root (m for a root of multiplicity m): the closest ones win
-    ref, mult = (roots.roots, roots.multiplicities) if roots is not None else (np.zeros(0), [])
-    idx = np.flatnonzero(near)
-    groups: dict[int, list[int]] = {}
-    keys = []
-    for i in idx:
-        for g, z in enumerate(keys):
-            if abs(r[i] - z) <= 1e-6 * max(1.0, abs(z)):
-                groups[g].append(i)
-                break
-        else:
-            keys.append(r[i])
-            groups[len(keys) - 1] = [i]
-    for g, members in groups.items():
-        z = keys[g]
-        m = 1
-        if len(ref):
-            d = np.abs(ref - (z.conj() if z.imag < 0 else z))
-            if d.min() <= 1e-6 * max(1.0, abs(z)):
-                m = int(mult[np.argmin(d)])
-        members = sorted(members, key=lambda i: err[i])
-        for i in members[m:]:
-            phys[i] = False
-    return phys, r, err
+    resolve_links(engine, selection)
+    return _spectrum(engine, selection)
 
 
 # --------------------------------------------------------------------------------------------
+# The exact test: distance to the exact roots
+# --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
+class MatchTolerance:
+    """When an eigenvalue is the image of an exact root (module docstring).
+
+    The defaults decide identity ("this eigenvalue is that mode"), not accuracy, which the
+    errors reported with every match and the ``--modes-tol`` criterion judge: 20 % in frequency,
+    50 % in decrement.  A mode approximated at five times its decrement (0.48 for 0.098, the
+    staged-combustion engine's 64.5 Hz root) or at 42 % of its frequency (3.50 Hz for 8.36 Hz)
+    is not a match; the staged engine's turbopump-gas-generator mode (15.57 Hz, 1.25) is matched
+    by the paper's final set (14.59 Hz, 1.64: -6 %, +31 %).
+
+    Attributes
+    ----------
+    frequency : float
+        Largest ``e_f``: ``|Im lambda - Im r| / |r|`` (complex root) or ``|lambda - r| / |r|``
+        (real root).
+    decrement : float
+        Largest ``e_d = |delta_a - delta_e| / max(|delta_e|, decrement_floor)`` (complex roots).
+    decrement_floor : float
+        Decrements below it are compared absolutely (a marginal mode's ``delta_e ~ 0`` would
+        otherwise demand an exact decrement).
+
+    Examples
+    --------
+    >>> MatchTolerance().frequency, MatchTolerance().decrement
+    (0.2, 0.5)
+    """
+
+    frequency: float = 0.2
+    decrement: float = 0.5
+    decrement_floor: float = 0.25
+
+    def __post_init__(self):
+        for k in ("frequency", "decrement", "decrement_floor"):
+            v = getattr(self, k)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"MatchTolerance.{k} must be a positive number, got {v!r}")
+
+    def describe(self) -> str:
+        """``"frequency within 20 %, decrement within 50 %, absolute below 0.25"``."""
+        return (f"frequency within {100 * self.frequency:g} %, decrement within "
+                f"{100 * self.decrement:g} %, absolute below {self.decrement_floor:g}")
+
+
+def _decrement(z) -> np.ndarray:
+    """``delta = -Re z / f``, ``f = Im z / 2 pi``; ``inf`` when ``Im z <= 0``."""
+    z = np.asarray(z, dtype=complex)
+    f = z.imag / (2 * np.pi)
+    with np.errstate(all="ignore"):
+        return np.where(f > 0, -z.real / np.where(f > 0, f, 1.0), np.inf)
+
+
+def mode_errors(eigenvalues, roots, fmax: float, tolerance: MatchTolerance = MatchTolerance()):
+    """Frequency and decrement errors of eigenvalues against roots, and the distance.
+
+    Broadcasts ``eigenvalues`` against ``roots`` (both with ``Im >= 0``).
+
+    Returns
+    -------
+    e_f, e_d, distance : ndarray
+        ``e_d`` is NaN for real roots; ``distance = max(e_f / tol_f, e_d / tol_d) <= 1`` is a match.
+
+    Examples
+    --------
+    >>> r = -0.098 * 64.5 + 2j * np.pi * 64.5             # a lightly damped 64.5 Hz root
+    >>> lam = -0.48 * 64.5 + 2j * np.pi * 64.5            # same frequency, 5 times the decrement
+    >>> e_f, e_d, d = mode_errors(lam, r, 50.0)
+    >>> float(e_f), round(float(e_d), 2), bool(d <= 1)
+    (0.0, 1.53, False)
+    """
+    lam = np.asarray(eigenvalues, dtype=complex)
+    r = np.asarray(roots, dtype=complex)
+    lam, r = np.broadcast_arrays(lam, r)
+    rho = np.maximum(np.abs(r), 0.01 * 2 * np.pi * fmax)
+    real = r.imag == 0
+    with np.errstate(all="ignore"):
+        e_f = np.where(real, np.abs(lam - r), np.abs(lam.imag - r.imag)) / rho
+        dr = _decrement(r)
+        e_d = np.abs(_decrement(lam) - dr) / np.maximum(np.abs(dr), tolerance.decrement_floor)
+    e_d = np.where(real, np.nan, np.where(np.isnan(e_d), np.inf, e_d))
+    dist = np.maximum(e_f / tolerance.frequency, np.where(real, 0.0, e_d / tolerance.decrement))
+    return e_f, e_d, dist
+
+
+@dataclass(frozen=True, eq=False)
+class Matching:
+    """Eigenvalues paired with exact roots (:func:`classify_exact`).
+
+    Attributes
+    ----------
+    roots : ndarray of complex
+        The exact roots compared with (``Im >= 0``): the box's roots first, in their order, then
+        roots Newton found outside it.
+    multiplicities : ndarray of int
+    physical : ndarray of bool
+        Per eigenvalue.
+    compared : ndarray of int
+        Per eigenvalue, index into ``roots`` of its match (physical) or of the root nearest to
+        it in the s-plane (parasitic); -1 when no root is known.
+    f_error, decrement_error, distance : ndarray of float
+        Per eigenvalue, against ``roots[compared]`` (:func:`mode_errors`; NaN without a root).
+    newton_root : ndarray of complex
+        Per eigenvalue, the root Newton converged to from it (NaN when it did not).
+    matched_by : tuple of tuple of int
+        Per root, the eigenvalues matched to it.
+    """
+
+    roots: np.ndarray
+    multiplicities: np.ndarray
+    physical: np.ndarray
+    compared: np.ndarray
+    f_error: np.ndarray
+    decrement_error: np.ndarray
+    distance: np.ndarray
+    newton_root: np.ndarray
+    matched_by: tuple
+
+
+def _fold(z):
+    z = np.asarray(z, dtype=complex)
+    z = np.where(z.imag < 0, z.conj(), z)
+    return np.where(np.abs(z.imag) <= 1e-9 * np.maximum(1.0, np.abs(z)), z.real + 0j, z)
+
+
+def classify_exact(engine: Engine, eigenvalues, fmax: float, roots: RootSet | None = None, *,
+                   tolerance: MatchTolerance = MatchTolerance(), tol: float = 1e-9) -> Matching:
+    """The exact test: pair each eigenvalue with an exact root within ``tolerance``.
+
+    Newton on the exact ``det M`` from each eigenvalue adds the root it reaches to the box's
+    roots; pairs with distance ``<= 1`` (:func:`mode_errors`) are taken nearest first, one root
+    per eigenvalue, ``m`` eigenvalues per root of multiplicity ``m``.
+
+    Parameters
+    ----------
+    engine : Engine
+    eigenvalues : array_like of complex
+        With ``Im >= 0``.
+    fmax : float
+        Band top (Hz); sets the scale floor ``0.01 * 2 pi fmax`` of the relative errors.
+    roots : RootSet, optional
+        Exact roots of a box; without it, only the roots Newton reaches.
+    tolerance : MatchTolerance
+    tol : float
+        Backward error for Newton's convergence.
+
+    Returns
+    -------
+    Matching
+
+    Examples
+    --------
+    >>> from selector.model import Engine
+    >>> e = Engine(name="x", variables=("x",), inputs=(), equations=("e",), D=[[1.0]],
+    ...            B=[[0.0]], C=[[1.0]], E=np.zeros((1, 0)), links=[("x", "d")], delays={"d": 1.0})
+    >>> lam = approximated_eigenvalues(e, {"d": "P2,2"})
+    >>> lam = lam[lam.imag >= 0]
+    >>> m = classify_exact(e, lam, 1.0)
+    >>> int(m.physical.sum()), complex(np.round(m.roots[m.compared[m.physical]][0], 4))
+    (1, (-0.3181+1.3372j))
+    """
+    lam = np.asarray(eigenvalues, dtype=complex).ravel()
+    base = np.zeros(0, complex) if roots is None else np.asarray(roots.roots, dtype=complex)
+    mult = np.zeros(0, int) if roots is None else np.asarray(roots.multiplicities, dtype=int)
+    newton = np.full(lam.shape, np.nan + 0j)
+    if lam.size:
+        r, ok, _ = newton_refine(engine, lam, tol=tol)
+        newton = np.where(ok, _fold(r), np.nan)
+    extra = []
+    for z in newton[np.isfinite(newton)]:
+        known = np.r_[base, np.array(extra, dtype=complex)]
+        if not known.size or np.min(np.abs(known - z)) > 1e-6 * max(1.0, abs(z)):
+            extra.append(z)
+    allr = np.r_[base, np.array(extra, dtype=complex)]
+    allm = np.r_[mult, np.ones(len(extra), int)]
+    nl, nr = lam.size, allr.size
+    physical = np.zeros(nl, bool)
+    compared = np.full(nl, -1)
+    ef = np.full(nl, np.nan)
+    ed = np.full(nl, np.nan)
+    dist = np.full(nl, np.nan)
+    matched_by: list[list[int]] = [[] for _ in range(nr)]
+    if nl and nr:
+        EF, ED, DD = mode_errors(lam[:, None], allr[None, :], fmax, tolerance)
+        cap = allm.copy()
+        order = np.argsort(DD, axis=None, kind="stable")
+        for flat in order:
+            i, k = divmod(int(flat), nr)
+            if DD[i, k] > 1.0:
+                break
+            if physical[i] or cap[k] == 0:
+                continue
+            physical[i], compared[i] = True, k
+            cap[k] -= 1
+            matched_by[k].append(i)
+        # a parasitic eigenvalue is compared with the root nearest in the s-plane
+        near = np.argmin(np.abs(lam[:, None] - allr[None, :]), axis=1)
+        compared = np.where(physical, compared, near)
+        rows = np.arange(nl)
+        ef, ed, dist = EF[rows, compared], ED[rows, compared], DD[rows, compared]
+    return Matching(allr, allm, physical, compared, ef, ed, dist, newton,
+                    tuple(tuple(m) for m in matched_by))
+
+
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
 class SpectrumReport:
     """Spectrum of the approximated system against the exact roots, with verdicts.
 
@@ -190,25 +387,33 @@ class SpectrumReport:
     fmax, band : float
         The band is ``0 <= f <= band * fmax`` (Hz).
     exact : RootSet
-        Exact roots (:func:`selector.roots.exact_roots`).
+        Exact roots (:func:`selector.analysis.roots.exact_roots`).
     eigenvalues : ndarray of complex
         Finite eigenvalues of the approximated system with ``Im >= 0`` (all, not only the band).
     classes : tuple of str
-        ``"physical"`` / ``"parasitic"`` by the exact test.
+        ``"physical"`` / ``"parasitic"`` by the exact test (:func:`classify_exact`).
     tracking : tuple of str
-        The same by the paper's tracking procedure.
+        The same by the paper's tracking procedure (a copy of ``classes`` when not run).
     born_with : tuple of (str or None)
         The delay whose approximant created the eigenvalue (tracking), or ``None``.
     error : ndarray of float
-        Distance to the exact root of a physical eigenvalue (NaN for parasitic).
+        ``|lambda - r|`` to the matched root of a physical eigenvalue (NaN for parasitic).
     matched_root : ndarray of complex
-        The exact root reached by Newton (NaN if none).
+        The exact root a physical eigenvalue matches (NaN for parasitic).
     nearest : ndarray of int
-        For each exact root (``exact.roots``), index into ``eigenvalues`` of its physical
-        eigenvalue, or -1 (missed).
+        For each exact root (``exact.roots``), index into ``eigenvalues`` of its (nearest)
+        matched eigenvalue, or -1 (missed).
     stable_exact, stable_approximated : bool
         Exact stability; approximated stability with the parasitic eigenvalues excluded.
     warnings : tuple of str
+    compared_root : ndarray of complex
+        Per eigenvalue, the root it was compared with: its match, or the nearest root (NaN when
+        no root is known).
+    f_error, decrement_error, distance : ndarray of float
+        Per eigenvalue, against ``compared_root`` (:func:`mode_errors`).
+    tolerance : MatchTolerance
+    tracked : bool
+        The tracking procedure was run.
     """
 
     engine: str
@@ -226,6 +431,12 @@ class SpectrumReport:
     stable_exact: bool
     stable_approximated: bool
     warnings: tuple[str, ...] = field(default=())
+    compared_root: np.ndarray = field(default_factory=lambda: np.zeros(0, complex))
+    f_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    decrement_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    distance: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    tolerance: MatchTolerance = field(default_factory=MatchTolerance)
+    tracked: bool = True
 
     @property
     def omega_band(self) -> float:
@@ -240,6 +451,8 @@ class SpectrumReport:
     @property
     def disagreements(self) -> np.ndarray:
         """Indices of eigenvalues the two classifications disagree on."""
+        if not self.tracked:
+            return np.zeros(0, int)
         return np.flatnonzero(np.array(self.classes) != np.array(self.tracking))
 
     @property
@@ -250,23 +463,92 @@ class SpectrumReport:
 
     @property
     def neutral(self) -> bool:
-        """The exact model is of neutral type (see :func:`selector.roots.neutral_check`)."""
+        """The exact model is of neutral type (see :func:`selector.analysis.roots.neutral_check`)."""
         return bool(self.exact.neutral.neutral)
 
-    def to_dict(self) -> dict:
-        """The ``"spectrum"`` block of issue 5 (band only)."""
+    @property
+    def matched(self) -> np.ndarray:
+        """Per exact root: an eigenvalue matches it."""
+        return np.asarray(self.nearest) >= 0
+
+    @property
+    def missed(self) -> np.ndarray:
+        """The exact roots in the band without a matching eigenvalue."""
         ex = self.exact
-        exact = [dict(_mode(z), multiplicity=int(m))
-                 for z, m in zip(ex.roots[ex.in_band], ex.multiplicities[ex.in_band])]
-        approx = [dict(_mode(z), **{"class": self.classes[i], "error": json_number(self.error[i])})
-                  for i, z in enumerate(self.eigenvalues) if self.in_band[i]]
+        return ex.roots[ex.in_band & ~self.matched]
+
+    def root_errors(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per exact root, ``(e_f, e_d)`` of its matched eigenvalue (NaN when missed)."""
+        ex = self.exact
+        ef = np.full(ex.roots.size, np.nan)
+        ed = np.full(ex.roots.size, np.nan)
+        for k, i in enumerate(self.nearest):
+            if i >= 0:
+                ef[k], ed[k] = self.f_error[i], self.decrement_error[i]
+        return ef, ed
+
+    @property
+    def headline(self) -> str:
+        """``"6 of 9 in-band exact roots matched (tolerance); missed: <f and decrement of each>"``."""
+        ex = self.exact
+        band = ex.in_band
+        n_in, n_ok = int(band.sum()), int((band & self.matched).sum())
+        if n_in == 0:
+            return (f"no exact root in the band 0..{self.band * self.fmax:g} Hz (box "
+                    f"Re s >= {ex.box[0]:.4g}, certified count "
+                    f"{'not settled' if ex.certified_count is None else ex.certified_count})")
+        text = f"{n_ok} of {n_in} in-band exact roots matched ({self.tolerance.describe()})"
+        miss = self.missed
+        if miss.size:
+            text += "; missed: " + describe_roots(miss)
+        return text
+
+    def to_dict(self) -> dict:
+        """The ``"spectrum"`` block of the JSON output (band only).
+
+        ``exact[*]``: ``re, im, f_hz, decrement, multiplicity, matched, eigenvalue`` (the matching
+        one, or null), ``f_error, decrement_error``; ``approximated[*]``: ``re, im, f_hz,
+        decrement, class, error`` (``|lambda - r|`` when physical), ``root`` (the root compared
+        with), ``f_error, decrement_error, tracking``; and the counts, headline, tolerance, box
+        and warnings.
+        """
+        ex = self.exact
+        ef, ed = self.root_errors()
+        exact = []
+        for k in np.flatnonzero(ex.in_band):
+            i = int(self.nearest[k])
+            exact.append(dict(_mode(ex.roots[k]), multiplicity=int(ex.multiplicities[k]),
+                              matched=bool(i >= 0),
+                              eigenvalue=None if i < 0 else _mode(self.eigenvalues[i]),
+                              f_error=json_number(ef[k]), decrement_error=json_number(ed[k])))
+        approx = []
+        for i, z in enumerate(self.eigenvalues):
+            if not self.in_band[i]:
+                continue
+            r = self.compared_root[i] if self.compared_root.size else np.nan
+            approx.append(dict(_mode(z), **{
+                "class": self.classes[i], "error": json_number(self.error[i]),
+                "root": _mode(r) if np.isfinite(r) else None,
+                "f_error": json_number(self.f_error[i]) if self.f_error.size else None,
+                "decrement_error": (json_number(self.decrement_error[i])
+                                    if self.decrement_error.size else None),
+                "tracking": self.tracking[i] if self.tracked else None}))
+        s0, s1, w = ex.box
         return {"exact": exact,
                 "certified_count": None if ex.certified_count is None else int(ex.certified_count),
                 "count_matches": bool(ex.count_matches),
                 "approximated": approx,
                 "stable_exact": bool(self.stable_exact),
                 "stable_approximated": bool(self.stable_approximated),
-                "neutral": self.neutral}
+                "neutral": self.neutral,
+                "matched": int((ex.in_band & self.matched).sum()),
+                "in_band_roots": int(ex.in_band.sum()),
+                "headline": self.headline,
+                "tolerance": {"frequency": self.tolerance.frequency,
+                              "decrement": self.tolerance.decrement,
+                              "decrement_floor": self.tolerance.decrement_floor},
+                "box": {"sigma_min": float(s0), "sigma_max": float(s1), "omega_top": float(w)},
+                "warnings": list(self.warnings)}
 
     def to_json(self, path: str | Path | None = None) -> str:
         """JSON text of :meth:`to_dict`; also written to ``path`` when given."""
@@ -274,6 +556,38 @@ class SpectrumReport:
         if path is not None:
             write_text(path, text + "\n")
         return text
+
+
+def describe_root(z: complex) -> str:
+    """``"8.36 Hz decrement 7.46"`` or ``"real -204.4 1/s"``.
+
+    Examples
+    --------
+    >>> describe_root(-62.393 + 52.5296j), describe_root(-204.35 + 0j)
+    ('8.36 Hz decrement 7.46', 'real -204.3 1/s')
+    """
+    if z.imag > 0:
+        f = z.imag / (2 * np.pi)
+        return f"{f:.4g} Hz decrement {-z.real / f:.3g}"
+    return f"real {z.real:.4g} 1/s"
+
+
+def describe_roots(roots, limit: int = 8) -> str:
+    """Up to ``limit`` roots by :func:`describe_root`, the least damped first (they decide
+    stability), then ``"and N more"``; a short list keeps its order.
+
+    Examples
+    --------
+    >>> describe_roots([-204.35 + 0j, -62.393 + 52.5296j])
+    'real -204.3 1/s, 8.36 Hz decrement 7.46'
+    """
+    z = np.asarray(roots, dtype=complex)
+    if z.size <= limit:
+        return ", ".join(describe_root(r) for r in z)
+    with np.errstate(all="ignore"):
+        order = np.argsort(np.where(z.imag > 0, _decrement(z), np.inf), kind="stable")
+    shown = ", ".join(describe_root(r) for r in z[order[:limit]])
+    return f"{shown} and {z.size - limit} more (least damped first)"
 
 
 def _mode(z: complex) -> dict:
@@ -284,8 +598,9 @@ def _mode(z: complex) -> dict:
 
 # --------------------------------------------------------------------------------------------
 def analyze_spectrum(engine: Engine, selection: Mapping, fmax: float, *, band: float = 1.0,
-                     sigma_min: float | None = None, rtol: float = 0.2, steps: int = 6,
-                     roots: RootSet | None = None) -> SpectrumReport:
+                     sigma_min: float | None = None, tolerance: MatchTolerance = MatchTolerance(),
+                     steps: int = 6, roots: RootSet | None = None,
+                     tracking: bool = True) -> SpectrumReport:
     """Spectrum of ``engine`` with the delays approximated by ``selection``, against the exact roots.
 
     Parameters
@@ -298,30 +613,45 @@ def analyze_spectrum(engine: Engine, selection: Mapping, fmax: float, *, band: f
     band : float
         Band widening factor (``--band``).
     sigma_min : float, optional
-        Left edge of the exact-root box (see :func:`selector.roots.exact_roots`).
-    rtol : float
-        Relative distance within which an eigenvalue counts as converging to a root "close by".
+        Left edge of the exact-root box (see :func:`selector.analysis.roots.exact_roots`).
+    tolerance : MatchTolerance
+        When an eigenvalue matches an exact root (module docstring).
     steps : int
         Growth steps per delay of the tracking procedure.
     roots : RootSet, optional
         Precomputed exact roots of ``engine`` (reused across selections).
+    tracking : bool
+        Also run the paper's tracking procedure (the second opinion; 6 spectra per delay).
 
     Returns
     -------
     SpectrumReport
+
+    Examples
+    --------
+    >>> from selector.model import Engine
+    >>> e = Engine(name="x", variables=("x",), inputs=(), equations=("e",), D=[[1.0]],
+    ...            B=[[0.0]], C=[[1.0]], E=np.zeros((1, 0)), links=[("x", "d")], delays={"d": 1.0})
+    >>> rep = analyze_spectrum(e, {"d": "P4,4"}, 1.0)
+    >>> rep.headline.split(" (")[0]
+    '1 of 1 in-band exact roots matched'
     """
     warnings: list[str] = []
     if roots is None:
         roots = exact_roots(engine, fmax, sigma_min=sigma_min, band=band)
     warnings.extend(roots.warnings)
-    lam_all, born_all, _ = track_parasitic(engine, selection, steps=steps)
+    if tracking:
+        lam_all, born_all, _ = track_parasitic(engine, selection, steps=steps)
+    else:
+        lam_all = approximated_eigenvalues(engine, selection)
+        born_all = [None] * lam_all.size
     up = lam_all.imag >= 0
     lam = lam_all[up]
     born = [b for b, u in zip(born_all, up) if u]
     # a real eigenvalue that splits into a complex pair passes its label to one member only:
     # a pair is continued (physical) when either member is
     low = np.flatnonzero(lam_all.imag < 0)
-    if low.size:
+    if tracking and low.size:
         for i, z in enumerate(lam):
             if z.imag > 0 and born[i] is not None:
                 j = low[np.argmin(np.abs(lam_all[low] - z.conjugate()))]
@@ -330,20 +660,22 @@ def analyze_spectrum(engine: Engine, selection: Mapping, fmax: float, *, band: f
     order = np.lexsort((lam.real, lam.imag))
     lam = lam[order]
     born = tuple(born[i] for i in order)
-    tracking = tuple("physical" if b is None else "parasitic" for b in born)
 
-    phys, root, err = classify_exact(engine, lam, fmax, rtol=rtol, roots=roots)
+    mt = classify_exact(engine, lam, fmax, roots, tolerance=tolerance)
+    phys = mt.physical
     classes = tuple("physical" if p else "parasitic" for p in phys)
-    error = np.where(phys, err, np.nan)
-    matched = np.where(phys, root, np.nan)
-
+    track = (tuple("physical" if b is None else "parasitic" for b in born) if tracking
+             else classes)
+    compared = np.where(mt.compared >= 0, mt.roots[np.maximum(mt.compared, 0)]
+                        if mt.roots.size else np.nan, np.nan)
+    matched = np.where(phys, compared, np.nan)
+    error = np.where(phys, np.abs(lam - matched), np.nan)
+    # the box's roots come first in mt.roots: their matches, nearest eigenvalue first
     nearest = np.full(roots.roots.size, -1, dtype=int)
-    for k, z in enumerate(roots.roots):
-        d = np.abs(matched - z)
-        d[~np.isfinite(d)] = np.inf
-        if d.size and d.min() <= 1e-6 * max(1.0, abs(z)):
-            cand = np.flatnonzero(d <= 1e-6 * max(1.0, abs(z)))
-            nearest[k] = cand[np.argmin(err[cand])]
+    for k in range(roots.roots.size):
+        by = mt.matched_by[k]
+        if by:
+            nearest[k] = min(by, key=lambda i: mt.distance[i])
 
     stable_approx = bool(np.all(lam[phys].real < 0))
     prhp = lam[(~phys) & (lam.real >= 0)]
@@ -351,41 +683,225 @@ def analyze_spectrum(engine: Engine, selection: Mapping, fmax: float, *, band: f
         warnings.append("parasitic eigenvalue(s) in the right half-plane ("
                         + ", ".join(f"{z:.4g}" for z in prhp)
                         + "): a time-domain simulation of the ODE system is corrupted (paper §3)")
-    missed = int(np.sum((nearest < 0) & roots.in_band))
-    if missed:
-        warnings.append(f"{missed} exact root(s) in the band have no physical eigenvalue (missed)")
-    dis = np.flatnonzero(np.array(classes) != np.array(tracking))
-    if dis.size:
-        warnings.append(f"{dis.size} eigenvalue(s) classified differently by tracking and by the exact test")
+    miss = roots.roots[roots.in_band & (nearest < 0)]
+    if miss.size:
+        warnings.append(f"{miss.size} exact root(s) in the band have no matching eigenvalue "
+                        "(missed): " + describe_roots(miss))
+    if tracking:
+        dis = np.flatnonzero(np.array(classes) != np.array(track))
+        if dis.size:
+            warnings.append(f"{dis.size} eigenvalue(s) classified differently by tracking and "
+                            "by the exact test")
     sel_names = {(f"{k.variable}(t - {k.delay})" if isinstance(k, tuple) else str(k)):
                  getattr(v, "name", str(v)) for k, v in selection.items()}
     return SpectrumReport(engine=engine.name, selection=sel_names, fmax=float(fmax),
                           band=float(band), exact=roots, eigenvalues=lam, classes=classes,
-                          tracking=tracking, born_with=born, error=error, matched_root=matched,
+                          tracking=track, born_with=born, error=error, matched_root=matched,
                           nearest=nearest, stable_exact=bool(roots.stable),
-                          stable_approximated=stable_approx, warnings=tuple(warnings))
+                          stable_approximated=stable_approx, warnings=tuple(warnings),
+                          compared_root=compared, f_error=mt.f_error,
+                          decrement_error=mt.decrement_error, distance=mt.distance,
+                          tolerance=tolerance, tracked=bool(tracking))
 
 
-def modes_match(report: SpectrumReport, df: float, dd: float) -> bool:
-    """The ``--modes-tol DF,DD`` criterion.
+# --------------------------------------------------------------------------------------------
+# The modes criterion
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ModeCheck:
+    """One exact mode under the ``--modes-tol`` criterion.
 
-    True when every exact root in the band has a physical eigenvalue within ``df`` (relative) in
-    frequency and ``dd`` (absolute) in decrement (a real root: within ``df * |root|``), the two
-    stability verdicts agree, and the exact count is certified (an uncertified count could hide a
-    root, so it never passes).
+    ``f_error = (f_a - f_e) / f_e`` (signed, relative), ``decrement_error = delta_a - delta_e``
+    (signed, absolute); NaN and ``eigenvalue = None`` when the mode is missed.
+    """
+
+    root: complex
+    f_hz: float
+    decrement: float
+    eigenvalue: complex | None
+    f_error: float
+    decrement_error: float
+    ok: bool
+
+    def describe(self, df: float, dd: float) -> str:
+        """``"15.57 Hz decrement 1.25 -> 15.79 Hz decrement 1.15 (f +1.43 %, decrement -0.103)"``,
+        with the bound a failing error exceeds."""
+        head = describe_root(self.root)
+        if self.eigenvalue is None:
+            return f"{head}: no eigenvalue matches it (missed)"
+        parts = [f"f {100 * self.f_error:+.2f} %" + (f" > {100 * df:g} %"
+                                                       if abs(self.f_error) > df else ""),
+                 f"decrement {self.decrement_error:+.3g}" + (f" > {dd:g}"
+                                                      if abs(self.decrement_error) > dd else "")]
+        return f"{head} -> {describe_root(self.eigenvalue)} ({', '.join(parts)})"
+
+
+@dataclass(frozen=True)
+class ModesVerdict:
+    """The ``--modes-tol DF,DD`` verdict on one approximated spectrum; truthy when it passes.
+
+    Attributes
+    ----------
+    ok : bool
+    df, dd, max_decrement : float
+    checked : tuple of ModeCheck
+        The exact modes the criterion applies to (in the band, ``Im > 0``,
+        ``decrement <= max_decrement``).
+    failing : tuple of ModeCheck
+    conditions : tuple of str
+        Failed global conditions (root count not certified, stability verdicts differ).
+    message : str
+        One line naming what failed and by how much, or what passed.
+    """
+
+    ok: bool
+    df: float
+    dd: float
+    max_decrement: float
+    checked: tuple[ModeCheck, ...]
+    failing: tuple[ModeCheck, ...]
+    conditions: tuple[str, ...]
+    message: str
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+    def to_dict(self) -> dict:
+        """JSON form: ``ok, message, df, dd, max_decrement, checked, failing, conditions``."""
+        def row(c: ModeCheck) -> dict:
+            return {"f_hz": float(c.f_hz), "decrement": float(c.decrement),
+                    "eigenvalue": None if c.eigenvalue is None else _mode(c.eigenvalue),
+                    "f_error": json_number(c.f_error),
+                    "decrement_error": json_number(c.decrement_error), "ok": c.ok}
+        return {"ok": self.ok, "message": self.message, "df": self.df, "dd": self.dd,
+                "max_decrement": self.max_decrement, "checked": [row(c) for c in self.checked],
+                "failing": [row(c) for c in self.failing], "conditions": list(self.conditions)}
+
+
+def modes_verdict(report: SpectrumReport, df: float, dd: float,
+                  max_decrement: float = MODES_MAX_DECREMENT) -> ModesVerdict:
+    """The ``--modes-tol DF,DD`` criterion on the modes that decide stability.
+
+    Every exact root in the band with ``Im > 0`` and decrement ``<= max_decrement`` must have a
+    matching eigenvalue (:func:`classify_exact`) with ``|f_a - f_e| <= df f_e`` and
+    ``|delta_a - delta_e| <= dd``; the exact and approximated stability verdicts must agree; and
+    the exact root count must be certified (an uncertified count could hide a root).  Real roots
+    (aperiodic modes) and heavily damped modes are not checked, beyond the stability verdicts.
+
+    Examples
+    --------
+    >>> from selector.model import Engine
+    >>> e = Engine(name="x", variables=("x",), inputs=(), equations=("e",), D=[[1.0]],
+    ...            B=[[0.5]], C=[[1.0]], E=np.zeros((1, 0)), links=[("x", "d")], delays={"d": 1.0})
+    >>> v = modes_verdict(analyze_spectrum(e, {"d": "P1,1"}, 1.0, tracking=False), 0.01, 0.01)
+    >>> bool(v), v.message.split(":")[0]
+    (False, 'modes criterion fails')
     """
     ex = report.exact
-    if not ex.count_matches or report.stable_exact != report.stable_approximated:
-        return False
-    for k in np.flatnonzero(ex.in_band):
-        i = report.nearest[k]
+    dec = ex.decrement
+    pick = np.flatnonzero(ex.in_band & (ex.roots.imag > 0) & (dec <= max_decrement))
+    checks = []
+    for k in pick:
+        z = ex.roots[k]
+        fe, de = z.imag / (2 * np.pi), float(dec[k])
+        i = int(report.nearest[k])
         if i < 0:
-            return False
-        z, lam = ex.roots[k], report.eigenvalues[i]
-        if z.imag > 0:
-            fe, fa = z.imag / (2 * np.pi), lam.imag / (2 * np.pi)
-            if fa <= 0 or abs(fa - fe) > df * fe or abs(-lam.real / fa + z.real / fe) > dd:
-                return False
-        elif abs(lam - z) > df * max(abs(z), 1e-12):
-            return False
-    return True
+            checks.append(ModeCheck(complex(z), fe, de, None, np.nan, np.nan, False))
+            continue
+        lam = complex(report.eigenvalues[i])
+        fa = lam.imag / (2 * np.pi)
+        da = -lam.real / fa if fa > 0 else np.inf
+        e_f, e_d = (fa - fe) / fe, da - de
+        checks.append(ModeCheck(complex(z), fe, de, lam, e_f, e_d,
+                                bool(abs(e_f) <= df and abs(e_d) <= dd)))
+    failing = tuple(c for c in checks if not c.ok)
+    conditions = []
+    if not ex.count_matches:
+        conditions.append("the exact root count is not certified (a root may be hidden)")
+    if report.stable_exact != report.stable_approximated:
+        conditions.append("stability verdicts differ (exact "
+                          + ("stable" if report.stable_exact else "UNSTABLE") + ", approximated "
+                          + ("stable" if report.stable_approximated else "UNSTABLE") + ")")
+    ok = not failing and not conditions
+    what = (f"{len(checks)} exact mode(s) with decrement <= {max_decrement:g} in "
+            f"0..{report.band * report.fmax:g} Hz")
+    if ok:
+        worst = max(checks, key=lambda c: max(abs(c.f_error) / max(df, 1e-300),
+                                              abs(c.decrement_error) / max(dd, 1e-300)),
+                    default=None)
+        msg = (f"modes criterion met: {what} within {100 * df:g} % in f and {dd:g} in decrement"
+               + (f" (closest to the bounds: {worst.describe(df, dd)})" if worst else ""))
+    else:
+        msg = "modes criterion fails: " + "; ".join(
+            [c.describe(df, dd) for c in failing] + conditions) + f" ({what} checked)"
+    return ModesVerdict(ok, float(df), float(dd), float(max_decrement), tuple(checks), failing,
+                        tuple(conditions), msg)
+
+
+def modes_check(engine: Engine, fmax: float, df: float, dd: float, *,
+                max_decrement: float = MODES_MAX_DECREMENT, band: float = 1.0,
+                roots: RootSet | None = None,
+                tolerance: MatchTolerance = MatchTolerance()) -> Callable[[Mapping], ModesVerdict]:
+    """The criterion as ``accept(selection_map) -> ModesVerdict`` for the search (cheap).
+
+    The exact roots are computed once; each call is one eigenvalue problem of the approximated
+    system and the exact test, without the tracking procedure.
+
+    Examples
+    --------
+    >>> from selector.model import Engine
+    >>> e = Engine(name="x", variables=("x",), inputs=(), equations=("e",), D=[[1.0]],
+    ...            B=[[0.5]], C=[[1.0]], E=np.zeros((1, 0)), links=[("x", "d")], delays={"d": 1.0})
+    >>> accept = modes_check(e, 1.0, 0.01, 0.01)
+    >>> bool(accept({"d": "P1,1"})), bool(accept({"d": "P6,6"}))
+    (False, True)
+    """
+    rs = roots if roots is not None else exact_roots(engine, fmax, band=band)
+
+    def accept(selection_map: Mapping) -> ModesVerdict:
+        rep = analyze_spectrum(engine, selection_map, fmax, band=band, roots=rs,
+                               tolerance=tolerance, tracking=False)
+        return modes_verdict(rep, df, dd, max_decrement)
+
+    return accept
+
+
+def modes_match(report: SpectrumReport, df: float, dd: float,
+                max_decrement: float = MODES_MAX_DECREMENT) -> bool:
+    """``bool(modes_verdict(report, df, dd, max_decrement))``."""
+    return bool(modes_verdict(report, df, dd, max_decrement))
+
+
+def criterion_failure(max_error: float, tolerance: float,
+                      verdict: ModesVerdict | None = None) -> str:
+    """One line naming the criterion an infeasible selection fails, and by how much.
+
+    Parameters
+    ----------
+    max_error, tolerance : float
+        The best combination's max gain error and the gain tolerance (fractions).
+    verdict : ModesVerdict, optional
+        The modes verdict on that combination (``--modes-tol``).
+
+    Examples
+    --------
+    >>> criterion_failure(0.0524, 0.05)
+    'gain criterion fails: max gain error 5.24 % > tolerance 5.00 % (by 0.24 points)'
+    """
+    gain_fails = not (max_error <= tolerance)
+    pct = lambda x: "inf" if not math.isfinite(x) else f"{100 * x:.2f} %"    # noqa: E731
+    parts = []
+    if gain_fails:
+        by = (f" (by {100 * (max_error - tolerance):.2f} points)" if math.isfinite(max_error)
+              else "")
+        parts.append(f"gain criterion fails: max gain error {pct(max_error)} > tolerance "
+                     f"{pct(tolerance)}{by}")
+    if verdict is not None and not verdict.ok:
+        if not gain_fails:
+            parts.append(f"gain criterion met (max gain error {pct(max_error)} <= "
+                         f"{pct(tolerance)})")
+        parts.append(verdict.message)
+    if not parts:
+        parts.append(f"both criteria met (max gain error {pct(max_error)} <= {pct(tolerance)}"
+                     + ("" if verdict is None else "; " + verdict.message) + ")")
+    return "; ".join(parts)

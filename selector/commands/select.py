@@ -11,7 +11,8 @@ import math
 import sys
 
 from ..analysis.roots import exact_roots
-from ..analysis.spectrum import analyze_spectrum, modes_match
+from ..analysis.spectrum import (MODES_MAX_DECREMENT, analyze_spectrum, criterion_failure,
+                                 modes_check)
 from ..analysis.system import assemble
 from ..errors import InputError
 from ..lock import check_lock, read_lock, write_lock
@@ -63,9 +64,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--band", type=float, default=1.0,
                    help="widen the spectrum band to 0..BAND*fmax (default 1)")
     g.add_argument("--modes-tol", metavar="DF,DD",
-                   help="second criterion: every exact root in the band matched by a physical "
-                        "eigenvalue within DF (relative) in frequency and DD in decrement, and "
-                        "the stability verdicts agree")
+                   help="second criterion: every exact mode in the band with decrement <= "
+                        "--modes-max-decrement matched by an eigenvalue within DF (relative) in "
+                        "frequency and DD (absolute) in decrement, the stability verdicts agree "
+                        "and the root count is certified")
+    g.add_argument("--modes-max-decrement", type=float, default=MODES_MAX_DECREMENT,
+                   metavar="DELTA",
+                   help="the modes --modes-tol applies to: decrement <= DELTA (default "
+                        f"{MODES_MAX_DECREMENT:g}: the lightly damped modes, which decide "
+                        "stability; real roots are not checked)")
     batch.add_batch_arguments(p)
 
 
@@ -74,7 +81,7 @@ def _modes_tol(text):
         df, dd = (float(x) for x in text.split(","))
     except ValueError:
         raise InputError(f"--modes-tol expects DF,DD (two numbers), got {text!r}") from None
-    if df < 0 or dd < 0:
+    if not (df >= 0 and dd >= 0):                   # also rejects nan
         raise InputError(f"--modes-tol values must be >= 0, got {text!r}")
     return df, dd
 
@@ -102,14 +109,20 @@ def run(args) -> int:
     accept, roots = None, None
     if args.modes_tol:
         df, dd = _modes_tol(args.modes_tol)
+        if not args.modes_max_decrement > 0:
+            raise InputError(f"--modes-max-decrement must be > 0, got {args.modes_max_decrement:g}")
         roots = exact_roots(engine, spec.fmax, band=args.band)
-        accept = lambda selection_map: modes_match(          # noqa: E731
-            analyze_spectrum(engine, selection_map, spec.fmax, band=args.band, roots=roots),
-            df, dd)
+        accept = modes_check(engine, spec.fmax, df, dd, max_decrement=args.modes_max_decrement,
+                             band=args.band, roots=roots)
     sel = select(engine, spec, LevelScan(exhaustive=args.exhaustive), limits=limits,
                  comparisons=Comparisons(args.phase_tol, args.amp_tol),
                  progress=not args.no_progress and sys.stderr.isatty(), accept=accept)
     print(format_selection(sel))
+    verdict = None
+    if accept is not None:
+        verdict = accept(sel.selection_map)
+        print(verdict.message if sel.feasible else
+              "infeasible: " + criterion_failure(sel.max_error, sel.tolerance, verdict))
     spectrum_report = None
     if args.spectrum or accept is not None:
         spectrum_report = analyze_spectrum(engine, sel.selection_map, sel.fmax_hz, band=args.band,
@@ -118,8 +131,10 @@ def run(args) -> int:
             print()
             print(format_spectrum(spectrum_report))
     if args.json:
-        sel.to_json(args.json, extra=None if spectrum_report is None
-                    else {"spectrum": spectrum_report.to_dict()})
+        extra = {} if spectrum_report is None else {"spectrum": spectrum_report.to_dict()}
+        if verdict is not None:
+            extra["modes"] = verdict.to_dict()
+        sel.to_json(args.json, extra=extra or None)
     if args.plots or args.report:
         ex = exhibits(engine, sel, spectrum_report)
         if args.plots:

@@ -22,7 +22,7 @@ from dataclasses import asdict
 
 from ..approximants import candidates, families as FAMILIES
 from ..approximants.accuracy import preliminary_choice
-from ..approximants.audit import paper_claim_mismatches
+from ..approximants.audit import paper_claim_mismatches, paper_preliminary_breaks
 from ..approximants.band import compare_orders
 from ..errors import InputError
 from ..model import load_engine
@@ -101,13 +101,23 @@ def run(args) -> int:
         print("\nRHP audit (computed) disagrees with the paper's §3 claim for n <= 5:")
         for m in mismatches:
             print(f"  {m}")
+    breaks = paper_preliminary_breaks()
+    if breaks:
+        print("\nThe paper's preliminary choice (§4, fmax = 50 Hz, dphi ~ 10-15 deg) breaks its "
+              "own phase rule (computed):")
+        for b in breaks:
+            print(f"  {b}")
     if args.json:
         doc = {"delays": [dict(c.to_json(), delay=label,
                                **({} if rows is None else
                                   {"band_comparison": [asdict(r) for r in rows]}))
                           for (label, c), rows in zip(choices, bands)],
                "paper_claim_mismatches": [{"name": m.name, "claim": m.claim, "found": m.found}
-                                          for m in mismatches]}
+                                          for m in mismatches],
+               "paper_rule_breaks": [{"delay": b.delay, "tau": b.tau, "name": b.name,
+                                      "x_max": b.x_max, "phase_deg": b.phase_deg,
+                                      "amplitude": b.amplitude, "rule_deg": b.rule_deg}
+                                     for b in breaks]}
         with open(args.json, "w") as fh:       # unusable path: one line from selector.cli
             json.dump(doc, fh, indent=1)
     if args.plots:

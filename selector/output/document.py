@@ -171,6 +171,8 @@ def _settings_blocks(selection, settings: Mapping | None) -> list:
 def _spectrum_blocks(spectrum) -> list:
     d = spectrum_points(spectrum)
     out = [_h(2, "Spectrum")]
+    if d.get("headline"):
+        out.append(_p(f"{d['headline']}."))
     verdict = []
     for key, what in (("stable_exact", "exact model"), ("stable_approximated",
                                                         "approximated system (parasitic excluded)")):
@@ -190,18 +192,46 @@ def _spectrum_blocks(spectrum) -> list:
         return (_g(f), _g(-re / f) if im > 0 else "real", f"{re:.5g} {'+' if im >= 0 else '-'} "
                 f"{abs(im):.5g}j")
 
+    def rel(x):
+        return "-" if x is None else f"{100 * float(x):.3g} %"
+
     ex = d.get("exact") or []
     if ex:
-        out += [_h(3, "Exact characteristic roots (delays kept)"),
-                _table(["f (Hz)", "δ", "λ (1/s)", "multiplicity"],
-                       [[*fd(r), r.get("multiplicity", 1)] for r in ex])]
+        has_match = any("matched" in r for r in ex)
+        head = ["f (Hz)", "δ", "λ (1/s)", "multiplicity"]
+        if has_match:
+            head += ["matched", "eigenvalue f (Hz)", "eigenvalue δ", "f error", "δ error"]
+        rows = []
+        for r in ex:
+            row = [*fd(r), r.get("multiplicity", 1)]
+            if has_match:
+                e = r.get("eigenvalue")
+                row += (["yes", *fd(e)[:2], rel(r.get("f_error")), rel(r.get("decrement_error"))]
+                        if r.get("matched") and e else ["**MISSED**", "-", "-", "-", "-"])
+            rows.append(row)
+        out += [_h(3, "Exact characteristic roots (delays kept)"), _table(head, rows)]
     ap = d.get("approximated") or []
     if ap:
+        def compared(r):
+            z = r.get("root")
+            if not z:
+                return "-"
+            f, dlt, _ = fd(z)
+            what = "match" if r.get("class") == "physical" else "nearest"
+            return f"{what}: " + (f"{f} Hz, δ {dlt}" if dlt != "real" else f"real {_g(z['re'])}")
         out += [_h(3, "Eigenvalues of the selected approximated system"),
-                _table(["f (Hz)", "δ", "λ (1/s)", "class", "error"],
-                       [[*fd(r), r.get("class", "-"),
-                         "-" if r.get("error") is None else _g(float(r["error"]), 3)]
-                        for r in ap])]
+                _table(["f (Hz)", "δ", "λ (1/s)", "class", "root compared with", "f error",
+                        "δ error"],
+                       [[*fd(r), r.get("class", "-"), compared(r), rel(r.get("f_error")),
+                         rel(r.get("decrement_error"))] for r in ap])]
+        tol = d.get("tolerance")
+        if tol:
+            out.append(_p(
+                "Class: an eigenvalue is physical when it matches an exact root: frequency error "
+                "|Im λ − Im r|/|r| (relative distance |λ − r|/|r| for a real root) within "
+                f"{100 * tol['frequency']:g} % and decrement error |δa − δe|/max(δe, "
+                f"{tol['decrement_floor']:g}) within {100 * tol['decrement']:g} %, nearest pairs "
+                "first; the others are parasitic."))
     for w in d.get("warnings") or []:
         out.append(_p(f"Warning: {w}"))
     return out
@@ -223,6 +253,10 @@ def report_blocks(engine, selection, spectrum=None, settings: Mapping | None = N
                           if s.searched_up_to is not None else "")
                        + f". Best found: {s.added_states} added states, max gain error "
                          f"{_pct(s.max_error)}."))
+    if spectrum is not None:
+        headline = spectrum_points(spectrum).get("headline")
+        if headline:
+            head.append(_p(f"Spectrum: {headline}."))
     sel = [_h(2, "Selected approximants"),
            _table(["delay", "τ (ms)", "approximant", "order", "links", "added states"],
                   [[c.delay, _g(1e3 * c.tau), c.approximant, c.order, c.links, c.added_states]

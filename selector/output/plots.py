@@ -41,7 +41,7 @@ from ..selection.exhibits import Exhibits, curve_kind
 
 __all__ = ["STYLE", "plot_gains", "plot_gain_errors", "plot_spectrum", "plot_pareto",
            "plot_accuracy", "write_plots", "write_accuracy_plots", "spectrum_points",
-           "accuracy_members"]
+           "accuracy_members", "scheme_spectra"]
 
 #: rcParams of every figure of the tool.
 STYLE = {
@@ -252,47 +252,111 @@ def _f_delta(rows) -> tuple[np.ndarray, np.ndarray]:
     return f, -re[keep] / f
 
 
+def _points(rows) -> np.ndarray:
+    return np.array([complex(float(r["re"]), float(r["im"])) for r in rows], dtype=complex)
+
+
+def _fd(z) -> tuple[np.ndarray, np.ndarray]:
+    """``(f, delta)`` of the complex values (Im > 0) of ``z``."""
+    z = np.asarray(z, dtype=complex)
+    z = z[z.imag > 0]
+    f = z.imag / (2 * np.pi)
+    return f, -z.real / f
+
+
+#: Markers of the compared schemes in the delta-f plane (paper Figs. 8-9), by curve kind.
+_SCHEME_LOOK = {
+    "all none": dict(marker="P", ms=6, color="0.45", ls="none"),
+    "all P1,1": dict(marker="d", ms=5, color="tab:orange", mfc="none", ls="none", mew=1.2),
+    "all T0,1": dict(marker="s", ms=5, color="tab:green", mfc="none", ls="none", mew=1.2),
+    "preliminary": dict(marker="v", ms=5, color="tab:purple", mfc="none", ls="none", mew=1.2),
+}
+
+
 def plot_spectrum(spectrum_report, path="spectrum.png", *, fmax: float | None = None,
-                  formats=None, title: str | None = None) -> list[Path]:
-    """The ``delta - f`` plane (paper Figs. 8-9): exact roots, physical and parasitic eigenvalues.
+                  formats=None, title: str | None = None,
+                  schemes: Sequence[tuple[str, str, object]] = ()) -> list[Path]:
+    """The ``delta - f`` plane (paper Figs. 8-9): exact roots, matched and missed, the selected
+    set's physical and parasitic eigenvalues, and the compared schemes' eigenvalues.
 
     An eigenvalue ``lambda = -delta f + j 2 pi f`` is drawn at ``(f, delta)``; ``delta > 0`` is
     stable (shaded).  Only ``0 < f <= band fmax`` is shown, as in the paper; real eigenvalues
-    (no decrement) are counted in the title.
+    (no decrement) are counted in the title.  Exact roots without a matching eigenvalue
+    (``exact[*].matched`` false) are ringed in red and named.  ``schemes`` are
+    ``(kind, label, eigenvalues)`` of compared approximant sets (kind ``"all none"`` = delays
+    dropped, ``"all P1,1"``, ``"all T0,1"``, ``"preliminary"``), drawn as in the paper's Fig. 9.
+    The legend lists only what is drawn; the decrement axis is sized to the exact roots and the
+    selected set, and points of the schemes beyond it are counted in the title.
+
+    Examples
+    --------
+    >>> d = {"exact": [{"re": -19.47, "im": 97.82, "matched": False}], "approximated": [],
+    ...      "fmax_hz": 50.0}
+    >>> plot_spectrum(d, "/tmp/spectrum.png")[0].name                    # doctest: +SKIP
+    'spectrum.png'
     """
+    fig = _spectrum_figure(spectrum_report, fmax=fmax, title=title, schemes=schemes)
+    try:
+        return _save(fig, path, formats)
+    finally:
+        fig.clear()
+
+
+def _spectrum_figure(spectrum_report, *, fmax=None, title=None, schemes=()) -> Figure:
+    """The figure of :func:`plot_spectrum` (not saved)."""
     d = spectrum_points(spectrum_report)
     fmax = float(fmax or d.get("fmax_hz") or d.get("fmax") or 0) or None
     band = float(d.get("band", 1.0) or 1.0)
     exact = d.get("exact") or []
     approx = d.get("approximated") or []
-    fig = _figure(9.4, 4.8)
-    ax = fig.subplots()
-    fe, de = _f_delta(exact)
+    ze = _points(exact)
+    ok = np.array([r.get("matched", True) is not False for r in exact], dtype=bool)
     groups = {"physical": [], "parasitic": [], "other": []}
     for r in approx:
         groups[r.get("class") if r.get("class") in groups else "other"].append(r)
-    fp, dp = _f_delta(groups["physical"])
-    fq, dq = _f_delta(groups["parasitic"])
-    fo, do = _f_delta(groups["other"])
-    ftop = band * fmax if fmax else max([1.0, *fe, *fp, *fq, *fo])
-    inband = lambda f_, d_: (f_[f_ <= ftop * (1 + 1e-9)], d_[f_ <= ftop * (1 + 1e-9)])
-    fe, de = inband(fe, de)
-    fp, dp = inband(fp, dp)
-    fq, dq = inband(fq, dq)
-    fo, do = inband(fo, do)
-    ds = np.concatenate([de, dp, dq, do, [0.0]])
+    zp, zq, zo = (_points(groups[k]) for k in ("physical", "parasitic", "other"))
+    ftop = band * fmax if fmax else max([1.0, *(np.r_[ze, zp, zq, zo].imag / (2 * np.pi))])
+    inband = lambda z: z[(z.imag > 0) & (z.imag / (2 * np.pi) <= ftop * (1 + 1e-9))]  # noqa: E731
+    drawn_schemes = [(kind, label, inband(np.asarray(z, dtype=complex)))
+                     for kind, label, z in schemes]
+    ds = np.concatenate([_fd(inband(z))[1] for z in (ze, zp, zq, zo)] + [[0.0]])
     ymin, ymax = min(ds.min(), 0.0), max(ds.max(), 1.0)
     pad = 0.08 * (ymax - ymin)
     ymin, ymax = ymin - pad, ymax + pad
+    hidden = sum(int(np.sum((_fd(z)[1] > ymax) | (_fd(z)[1] < ymin))) for _, _, z in drawn_schemes)
+    fig = _figure(9.4, 6.0)
+    ax = fig.subplots()
     ax.axhspan(0, ymax, color="tab:green", alpha=0.08, lw=0, label="stable (δ > 0)")
-    ax.axhspan(ymin, 0, color="tab:red", alpha=0.08, lw=0, label="unstable (δ < 0)")
+    if ymin < 0:
+        ax.axhspan(ymin, 0, color="tab:red", alpha=0.08, lw=0, label="unstable (δ < 0)")
     ax.axhline(0, color="0.3", lw=0.8)
-    ax.plot(fe, de, "o", ms=9, mfc="none", mec="black", mew=1.4, label="exact roots (delays kept)")
-    ax.plot(fp, dp, "x", ms=7, color="tab:blue", mew=1.6, label="physical eigenvalues")
-    ax.plot(fq, dq, "^", ms=6, color="tab:orange", alpha=0.85, label="parasitic eigenvalues")
-    if len(fo):
-        ax.plot(fo, do, "s", ms=5, color="tab:purple", label="eigenvalues (unclassified)")
-    if not (len(fe) or len(fp) or len(fq) or len(fo)):
+    drew = False
+
+    def plot(z, label, **kw):
+        nonlocal drew
+        f_, d_ = _fd(z)
+        if f_.size:
+            ax.plot(f_, d_, label=label, **kw)
+            drew = True
+        return f_, d_
+
+    plot(inband(ze[ok]), "exact roots (delays kept)", marker="o", ms=9, mfc="none", mec="black",
+         mew=1.4, ls="none", zorder=6)
+    fm, dm = plot(inband(ze[~ok]), "exact roots MISSED by the selected set", marker="o", ms=13,
+                  mfc="none", mec="tab:red", mew=2.2, ls="none", zorder=6)
+    for f_, d_ in zip(fm, dm):
+        ax.annotate(f"missed: {f_:.3g} Hz, δ {d_:.3g}", (f_, d_), xytext=(6, 6),
+                    textcoords="offset points", color="tab:red", fontsize=8)
+    plot(inband(zp), "selected set: physical eigenvalues (matched)", marker="x", ms=7,
+         color="tab:blue", mew=1.6, ls="none", zorder=7)
+    plot(inband(zq), "selected set: parasitic eigenvalues", marker="^", ms=6,
+         color="tab:orange", alpha=0.85, ls="none", zorder=7)
+    plot(inband(zo), "eigenvalues (unclassified)", marker="s", ms=5, color="tab:purple",
+         ls="none", zorder=7)
+    for kind, label, z in drawn_schemes:           # beneath the selected set (zorder)
+        plot(z, label, zorder=3,
+             **_SCHEME_LOOK.get(kind, dict(marker=".", ls="none", color="0.3")))
+    if not drew:
         ax.text(0.5, 0.5, f"no complex root or eigenvalue with 0 < f <= {ftop:g} Hz",
                 transform=ax.transAxes, ha="center", va="center")
     ax.set_xlim(0, ftop * 1.02)
@@ -301,14 +365,37 @@ def plot_spectrum(spectrum_report, path="spectrum.png", *, fmax: float | None = 
     ax.set_ylabel("decrement δ (–),  λ = −δ f + j 2π f")
     n_real = sum(1 for r in [*exact, *approx] if float(r["im"]) == 0)
     t = title or "δ–f plane: exact roots and eigenvalues of the selected set"
+    notes = []
     if n_real:
-        t += f"\n({n_real} real eigenvalue(s)/root(s) have no decrement and are not shown)"
+        notes.append(f"{n_real} real root(s)/eigenvalue(s) not shown (no decrement)")
+    if hidden:
+        notes.append(f"{hidden} point(s) of the compared sets off the δ axis")
+    if notes:
+        t += "\n(" + "; ".join(notes) + ")"
     ax.set_title(t)
-    fig.legend(*ax.get_legend_handles_labels(), loc="outside right upper", frameon=False)
-    try:
-        return _save(fig, path, formats)
-    finally:
-        fig.clear()
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=2,
+               frameon=False)
+    return fig
+
+
+def scheme_spectra(ex: Exhibits) -> list[tuple[str, str, np.ndarray]]:
+    """``(kind, label, eigenvalues)`` of the compared approximant sets of ``ex`` (the delays-
+    dropped model, all ``P1,1``, all ``T0,1``, the preliminary choice), for :func:`plot_spectrum`.
+    Sets whose system cannot be assembled are left out."""
+    from ..analysis.spectrum import approximated_eigenvalues
+    from ..errors import SelectorError
+    out = []
+    for c in ex.curves.curves:
+        if c.kind not in _SCHEME_LOOK:
+            continue
+        try:
+            z = approximated_eigenvalues(ex.engine, dict(c.selection))
+        except SelectorError:
+            continue
+        name = {"all none": "delays dropped", "preliminary": "preliminary choice"}.get(c.kind,
+                                                                                    c.kind)
+        out.append((c.kind, f"{name} ({c.added_states} states)", z))
+    return out
 
 
 # --- the Pareto front ---------------------------------------------------------------------------
@@ -470,7 +557,7 @@ def write_plots(ex: Exhibits, directory, formats: Sequence[str] = ("png",)) -> l
                          title="accuracy of the selected approximants (and P1,1, T0,1)")
     if ex.spectrum is not None:
         out += plot_spectrum(ex.spectrum, d / "spectrum.png", fmax=selection.fmax_hz,
-                             formats=formats,
+                             formats=formats, schemes=scheme_spectra(ex),
                              title=f"{selection.engine}: δ–f plane, exact roots and "
-                                   "eigenvalues of the selected set")
+                                   "eigenvalues of the selected and the compared sets")
     return out

@@ -251,53 +251,79 @@ def _fd(z):
     return (f"{f:9.3f}", f"{-z.real / f:9.3f}") if f > 1e-12 else (f"{0.0:9.3f}", f"{'real':>9s}")
 
 
-def format_spectrum(report: SpectrumReport, all_eigenvalues: bool = False) -> str:
-    """Text tables: exact roots, approximated eigenvalues with class, error and matched root; verdicts.
+def _rel(x) -> str:
+    return "" if not np.isfinite(x) else f"{100 * x:.3g} %"
 
-    ``all_eigenvalues`` lists the eigenvalues outside the band too.
+
+def format_spectrum(report: SpectrumReport, all_eigenvalues: bool = False) -> str:
+    """Text tables: the matched/missed headline, exact roots with their matching eigenvalue,
+    approximated eigenvalues with class, compared root and errors; verdicts.
+
+    ``all_eigenvalues`` lists the eigenvalues outside the band too.  Errors are those of
+    :func:`selector.analysis.spectrum.mode_errors`: ``f err`` relative to the root's modulus,
+    ``decr. err`` relative to its decrement.
     """
     ex = report.exact
     lines = [f"Spectrum of '{report.engine}' (band 0..{report.band * report.fmax:g} Hz, "
              f"lambda = -delta f + j 2 pi f)"]
     sel = ", ".join(f"{k}: {v}" for k, v in report.selection.items())
     lines.append(f"selection: {sel}")
+    lines.append(report.headline)
     s0, s1, w = ex.box
     cnt = "not settled" if ex.certified_count is None else str(ex.certified_count)
-    lines.append(f"exact roots in Re s >= {s0:g}, |Im s| <= {w:.4g} rad/s: certified count {cnt} "
-                 f"(conjugates included), {'matches' if ex.count_matches else 'DOES NOT match'} "
-                 f"the {ex.expected_count()} found")
+    lines.append(f"exact roots in {s0:.6g} <= Re s <= {s1:.4g}, |Im s| <= {w:.4g} rad/s: "
+                 f"certified count {cnt} (conjugates included), "
+                 f"{'matches' if ex.count_matches else 'DOES NOT match'} the "
+                 f"{ex.expected_count()} found")
     lines.append("")
     lines.append("Exact roots")
     lines.append(f"{'#':>3} {'f, Hz':>9} {'decr.':>9} {'Re s':>11} {'Im s':>11} {'mult':>4} "
-                 f"{'residual':>9}  nearest physical eigenvalue")
+                 f"{'residual':>9}  {'matched':7}  {'eigenvalue f, Hz':>16} {'decr.':>9} "
+                 f"{'f err':>9} {'decr. err':>9}")
+    ef, ed = report.root_errors()
     for k in np.flatnonzero(ex.in_band):
         z = ex.roots[k]
         f, d = _fd(z)
         i = report.nearest[k]
-        near = "missed" if i < 0 else (
-            "f {} decr {}  (error {:.3g})".format(*[x.strip() for x in _fd(report.eigenvalues[i])],
-                                                  report.error[i]))
+        if i < 0:
+            tail = f"{'MISSED':7}"
+        else:
+            fa, da = _fd(report.eigenvalues[i])
+            tail = f"{'yes':7}  {fa:>16} {da:>9} {_rel(ef[k]):>9} {_rel(ed[k]):>9}"
         lines.append(f"{k + 1:>3} {f} {d} {z.real:11.4f} {z.imag:11.4f} {ex.multiplicities[k]:>4d} "
-                     f"{ex.residuals[k]:9.1e}  {near}")
+                     f"{ex.residuals[k]:9.1e}  {tail}".rstrip())
     lines.append("")
     lines.append("Approximated eigenvalues")
     lines.append(f"{'#':>3} {'f, Hz':>9} {'decr.':>9} {'Re':>11} {'Im':>11}  {'class':9} "
-                 f"{'tracking':22} {'error':>9}  matched root")
+                 f"{'tracking':22} {'f err':>9} {'decr. err':>9}  root compared with")
     for i, z in enumerate(report.eigenvalues):
         if not (all_eigenvalues or report.in_band[i]):
             continue
         f, d = _fd(z)
-        tr = report.tracking[i] + ("" if report.born_with[i] is None else f" ({report.born_with[i]})")
-        mark = " *" if report.classes[i] != report.tracking[i] else ""
-        er = "" if not np.isfinite(report.error[i]) else f"{report.error[i]:9.2e}"
-        mr = "" if not np.isfinite(report.matched_root[i]) else f"{report.matched_root[i]:.6g}"
+        tr = ("-" if not report.tracked else report.tracking[i]
+              + ("" if report.born_with[i] is None else f" ({report.born_with[i]})"))
+        mark = " *" if report.tracked and report.classes[i] != report.tracking[i] else ""
+        r = report.compared_root[i] if report.compared_root.size else np.nan
+        if np.isfinite(r):
+            rf, rd = (x.strip() for x in _fd(r))
+            root = (f"{'match' if report.classes[i] == 'physical' else 'nearest'} "
+                    + (f"{rf} Hz decr. {rd}" if rd != "real" else f"real {r.real:.6g}"))
+        else:
+            root = "none known"
         lines.append(f"{i + 1:>3} {f} {d} {z.real:11.4f} {z.imag:11.4f}  {report.classes[i]:9} "
-                     f"{tr:22} {er:>9}  {mr}{mark}")
+                     f"{tr:22} {_rel(report.f_error[i]):>9} {_rel(report.decrement_error[i]):>9}"
+                     f"  {root}{mark}")
+    lines.append("  f err: |Im lambda - Im r|/|r| (complex root r), |lambda - r|/|r| (real root); "
+                 "decr. err: |delta_a - delta_e|/max(delta_e, "
+                 f"{report.tolerance.decrement_floor:g})")
     if report.disagreements.size:
         lines.append("  * tracking and the exact test disagree (the exact test is reported)")
     lines.append("")
     lines.append("Verdicts")
-    cert = "" if ex.stability_certified else " (not certified)"
+    if ex.stability_certified:
+        cert = " (certified: right-half-plane root count)"
+    else:
+        cert = " (NOT certified)"
     lines.append(f"  exact system:        {'STABLE' if report.stable_exact else 'UNSTABLE'}{cert}")
     lines.append(f"  approximated system: {'STABLE' if report.stable_approximated else 'UNSTABLE'}"
                  " (parasitic eigenvalues excluded)")

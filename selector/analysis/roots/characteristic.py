@@ -1,0 +1,294 @@
+"""``M(s)``, ``t(s) = (log det M)'`` and ``log |det M|`` without overflow, dense or low-rank.
+
+``M(s) = s D + B + C diag(e^{-s tau}) S`` (paper eqs. 4-6) has entries ``e^{-s tau_l}`` that
+overflow for ``Re s tau_l < -709`` and swamp the other terms long before.  Every function here
+evaluates the *column-scaled* matrix ``M(s) W(s)``, ``W = diag(w_j)``,
+
+    log w_j(s) = min(0, Re(s) taubar_j + SCALE_FROM),
+
+``taubar_j`` the largest delay of the links on variable ``j`` (``w_j = 1`` for undelayed
+variables).  Then every delayed entry has modulus ``<= e^{SCALE_FROM}`` and nothing overflows.
+The scaling is exact for what the root finder needs: ``W`` is positive diagonal, so
+``arg det(M W) = arg det M`` (the argument principle is unchanged), ``det M = 0`` iff
+``det(M W) = 0``, ``t = tr(M^-1 M') = tr((M W)^-1 (M' W))``, and
+``log|det M| = log|det(M W)| - sum_j log w_j``.  In the range ``|Re s| taubar <= SCALE_FROM``
+(every box of an ordinary engine study) ``W = I`` and the values are the unscaled ones.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from ... import linalg
+from ...model import Engine
+
+__all__ = ["SCALE_FROM", "characteristic_derivatives", "scaled_derivatives", "backward_error",
+           "log_det_and_t", "t_terms", "phase_and_t", "LowRank", "FAST_MIN_N"]
+
+#: ``|Re s| tau`` above which the delayed columns (links: rows of ``K``) are scaled down.
+SCALE_FROM = 30.0
+
+#: Smallest model size for which the low-rank evaluator (:class:`LowRank`) is used.
+FAST_MIN_N = 16
+
+
+def characteristic_derivatives(engine: Engine, s) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unscaled ``M(s)``, ``M'(s)`` and ``M''(s)`` for an array of ``s``; each ``(..., N, N)``.
+
+    ``M' = D - C diag(tau e^{-s tau}) S`` and ``M'' = C diag(tau^2 e^{-s tau}) S``
+    (:func:`selector.linalg.characteristic_derivatives`).  Overflows for ``Re s tau < -709``:
+    the root finder uses :func:`scaled_derivatives`.
+
+    Examples
+    --------
+    >>> from selector.model import Engine
+    >>> e = Engine(name="x", variables=("x",), inputs=(), equations=("e",), D=[[1.0]],
+    ...            B=[[0.0]], C=[[1.0]], E=np.zeros((1, 0)), links=[("x", "d")], delays={"d": 1.0})
+    >>> M, M1, M2 = characteristic_derivatives(e, np.array([0.0]))
+    >>> float(M[0, 0, 0].real), float(M1[0, 0, 0].real), float(M2[0, 0, 0].real)
+    (1.0, 0.0, 1.0)
+    """
+    return linalg.characteristic_derivatives(s, engine.D, engine.B, engine.C, engine.S,
+                                             engine.link_tau)
+
+
+def _taubar(engine: Engine) -> np.ndarray:
+    """Largest delay of the links on each variable (0 for undelayed ones), shape (N,)."""
+    tb = np.zeros(engine.n_variables)
+    if engine.n_links:
+        np.maximum.at(tb, engine.link_variable_index, engine.link_tau)
+    return tb
+
+
+def _log_w(engine: Engine, s: np.ndarray) -> np.ndarray:
+    """``log w_j(s) = min(0, Re(s) taubar_j + SCALE_FROM)`` (0 for undelayed variables), (..., N)."""
+    tb = _taubar(engine)
+    lw = np.minimum(0.0, s.real[..., None] * tb + SCALE_FROM)
+    return np.where(tb > 0, lw, 0.0)
+
+
+def scaled_derivatives(engine: Engine, s, order: int = 2):
+    """Column-scaled ``M W``, ``M' W`` (and ``M'' W`` for ``order=2``) and ``log w``.
+
+    Returns
+    -------
+    tuple
+        ``(MW, M1W[, M2W], logw)``; matrices ``(..., N, N)``, ``logw`` ``(..., N)``.
+
+    Examples
+    --------
+    >>> from selector.model import Engine
+    >>> e = Engine(name="x", variables=("x",), inputs=(), equations=("e",), D=[[1.0]],
+    ...            B=[[0.0]], C=[[1.0]], E=np.zeros((1, 0)), links=[("x", "d")], delays={"d": 1.0})
+    >>> MW, M1W, logw = scaled_derivatives(e, np.array([-1000.0 + 0j]), order=1)
+    >>> bool(np.isfinite(MW).all()), float(logw[0, 0])
+    (True, -970.0)
+    """
+    s = np.asarray(s, dtype=complex)
+    lw = _log_w(engine, s)                                       # (..., N)
+    w = np.exp(lw)
+    tau = engine.link_tau
+    ph = np.exp(-s[..., None] * tau + lw[..., engine.link_variable_index])   # (..., L), |.| bounded
+    Dw = engine.D * w[..., None, :]
+    Bw = engine.B * w[..., None, :]
+    M = linalg.characteristic_matrix(s, Dw, Bw, engine.C, engine.S, ph)
+    M1 = Dw - (engine.C * (tau * ph)[..., None, :]) @ engine.S
+    if order == 1:
+        return M, M1, lw
+    M2 = (engine.C * (tau ** 2 * ph)[..., None, :]) @ engine.S
+    return M, M1, M2, lw
+
+
+def _solve(M, R):
+    """``M^-1 R`` batched (:func:`selector.linalg.solve`); singular members give NaN."""
+    with np.errstate(all="ignore"):
+        return linalg.solve(M, R, condition=False)[0]
+
+
+def _scale_norms(engine: Engine):
+    nD = np.linalg.norm(engine.D)
+    nB = np.linalg.norm(engine.B)
+    nC = np.linalg.norm(engine.C, axis=0)            # |C_l S_l|_F = |C[:, l]|
+    return nD, nB, nC
+
+
+def backward_error(engine: Engine, s) -> np.ndarray:
+    """Relative backward error of ``s`` as a root: ``sigma_min(MW) / (|s||DW| + |BW| + sum_l |e^{-s tau_l} w_j(l)||C_l|)``.
+
+    Zero at a root: the smallest relative perturbation of the (column-scaled) coefficient
+    matrices that makes ``s`` an exact root; Frobenius norms.  ``W = I`` (the unscaled measure)
+    for ``|Re s| taubar <= SCALE_FROM``.  Non-finite points, or an SVD that does not converge,
+    give ``inf``.
+
+    Examples
+    --------
+    >>> from selector.model import Engine
+    >>> e = Engine(name="x", variables=("x",), inputs=(), equations=("e",), D=[[1.0]],
+    ...            B=[[1.0]], C=[[0.0]], E=np.zeros((1, 0)), links=[("x", "d")], delays={"d": 1.0})
+    >>> float(backward_error(e, np.array([-1.0]))[0])
+    0.0
+    """
+    s = np.atleast_1d(np.asarray(s, dtype=complex))
+    out = np.full(s.shape, np.inf)
+    fin = np.isfinite(s)
+    if not fin.any():
+        return out
+    z = s[fin]
+    M, _, lw = scaled_derivatives(engine, z, order=1)
+    ok = np.isfinite(M).all(axis=(-2, -1))
+    w2 = np.exp(2 * lw)
+    nD = np.sqrt(w2 @ (engine.D ** 2).sum(axis=0))
+    nB = np.sqrt(w2 @ (engine.B ** 2).sum(axis=0))
+    nC = np.linalg.norm(engine.C, axis=0)
+    ph = np.abs(np.exp(-z[:, None] * engine.link_tau + lw[:, engine.link_variable_index]))
+    scale = np.abs(z) * nD + nB + ph @ nC
+    smin = np.full(z.shape, np.inf)
+    if ok.any():
+        try:
+            smin[ok] = np.linalg.svd(M[ok], compute_uv=False)[..., -1]
+        except np.linalg.LinAlgError:
+            for i in np.flatnonzero(ok):
+                try:
+                    smin[i] = np.linalg.svd(M[i], compute_uv=False)[-1]
+                except np.linalg.LinAlgError:
+                    pass
+    with np.errstate(all="ignore"):
+        res = smin / np.where(scale > 0, scale, 1.0)
+    out[fin] = np.where(np.isfinite(res), res, np.inf)
+    return out
+
+
+def log_det_and_t(engine: Engine, s, fast=None) -> tuple[np.ndarray, np.ndarray]:
+    """``log |det M(s)|`` (up to an additive constant) and ``t = tr(M^-1 M')`` at the points ``s``.
+
+    Exactly singular points give ``-inf`` and NaN.  ``fast``: see :func:`phase_and_t`.
+    """
+    s = np.asarray(s, dtype=complex).ravel()
+    fast = _fast(engine, fast)
+    if fast is not None:
+        _, t, logabs = fast(s, logabs=True)
+        return logabs, t
+    M, M1, lw = scaled_derivatives(engine, s, order=1)
+    with np.errstate(all="ignore"):
+        _, logabs = np.linalg.slogdet(M)
+        t = np.trace(_solve(M, M1), axis1=-2, axis2=-1)
+    return logabs - lw.sum(axis=-1), t
+
+
+def t_terms(engine: Engine, s) -> tuple[np.ndarray, np.ndarray]:
+    """``t = tr(M^-1 M')`` (= (log det M)') and ``t' = tr(M^-1 M'') - tr((M^-1 M')^2)``."""
+    s = np.asarray(s, dtype=complex).ravel()
+    fast = _fast(engine, None)
+    if fast is not None:
+        return fast(s, second=True)[1:3]
+    M, M1, M2, _ = scaled_derivatives(engine, s)
+    n = M.shape[-1]
+    X = _solve(M, np.concatenate([M1, M2], axis=-1))
+    X1, X2 = X[..., :n], X[..., n:]
+    t = np.trace(X1, axis1=-2, axis2=-1)
+    tp = np.trace(X2, axis1=-2, axis2=-1) - np.einsum("...ij,...ji->...", X1, X1)
+    return t, tp
+
+
+def _fast(engine: Engine, fast):
+    """The low-rank evaluator to use (None: dense LU)."""
+    if fast is False:
+        return None
+    if fast is None:
+        if engine.n_variables < FAST_MIN_N or not engine.n_links:
+            return None
+        fast = LowRank(engine)
+    return fast if fast.ok else None
+
+
+def phase_and_t(engine: Engine, s, fast=None) -> tuple[np.ndarray, np.ndarray]:
+    """``arg det M(s)`` (up to a constant) and ``t = tr(M^-1 M')`` at the points ``s``.
+
+    ``fast``: ``None`` chooses the low-rank evaluator (:class:`LowRank`) for ``N >= 16``;
+    ``False`` forces dense LU; a ``LowRank`` instance is reused.
+    """
+    s = np.asarray(s, dtype=complex).ravel()
+    fast = _fast(engine, fast)
+    if fast is not None:
+        return fast(s)
+    M, M1, _ = scaled_derivatives(engine, s, order=1)
+    with np.errstate(all="ignore"):
+        sign, _ = np.linalg.slogdet(M)
+        t = np.trace(_solve(M, M1), axis1=-2, axis2=-1)
+    return np.angle(sign), t
+
+
+class LowRank:
+    """Fast ``arg det M``, ``log|det M|`` and ``t = (log det M)'`` for many ``s``: ``M = P(s) + C Phi(s) S``.
+
+    With the complex QZ form ``B = Q T_B Z^H``, ``D = Q T_D Z^H`` of the delay-free pencil
+    ``P(s) = s D + B`` (triangular ``T(s) = s T_D + T_B``),
+
+        det M = det P det K,   K = I_L + Phi G,   G = S P^-1 C = (S Z) T^-1 (Q^H C),
+        t = sum_i T_D,ii / T_ii(s) + tr(K^-1 K'),   K' = Phi' G - Phi (S Z) T^-1 T_D T^-1 (Q^H C),
+
+    so each point costs two batched back-substitutions, ``O(N^2 L)`` instead of ``O(N^3)``.
+    The rows of ``K`` are scaled by ``d_l = min(1, e^{Re(s) tau_l + SCALE_FROM})`` (no overflow
+    of ``Phi``); ``t`` and ``arg det`` are unchanged, ``log|det K|`` is corrected by ``-sum log d``.
+    """
+
+    def __init__(self, engine: Engine):
+        AA, BB, Q, Z = scipy.linalg.qz(engine.B.astype(complex), engine.D.astype(complex),
+                                       output="complex")
+        self.aa, self.bb = np.diag(AA).copy(), np.diag(BB).copy()
+        scale = np.abs(AA).max() + np.abs(BB).max()
+        # a singular pencil (common null vector of D and B) has no such factorization
+        self.ok = bool(np.all(np.abs(self.aa) + np.abs(self.bb) > 1e-12 * max(scale, 1e-300)))
+        self.AA, self.BB = AA, BB
+        self.Ct = Q.conj().T @ engine.C                     # (N, L)
+        self.St = engine.S @ Z                              # (L, N)
+        self.tau = engine.link_tau
+
+    def _backsolve(self, s, R):
+        """``T(s)^-1 R`` for ``T(s) = s T_D + T_B`` upper triangular; ``s`` (P,), ``R`` (N, P, L).
+
+        Layout (N, P, L) keeps each row contiguous; the sums are elementwise (einsum), not tiny
+        batched GEMMs, which oversubscribe BLAS threads on a busy machine.
+        """
+        n = self.aa.size
+        Y = np.empty_like(R)
+        diag = s[None, :] * self.bb[:, None] + self.aa[:, None]                # (N, P)
+        for i in range(n - 1, -1, -1):
+            row = s[None, :] * self.BB[i, i + 1:, None] + self.AA[i, i + 1:, None]   # (k, P)
+            Y[i] = (R[i] - np.einsum("kp,kpl->pl", row, Y[i + 1:])) / diag[i][:, None]
+        return Y, diag
+
+    def __call__(self, s, second: bool = False, logabs: bool = False):
+        """``(arg det M, t)``, with ``second`` also ``t'``, with ``logabs`` also ``log|det M|``."""
+        s = np.asarray(s, dtype=complex).ravel()
+        P, (n, L) = s.size, self.Ct.shape
+        R = np.broadcast_to(self.Ct[:, None, :], (n, P, L)).astype(complex)
+        flat = lambda X: X.reshape(n, P * L)
+        proj = lambda X: (self.St @ flat(X)).reshape(L, P, L).transpose(1, 0, 2)   # (P, L, L)
+        with np.errstate(all="ignore"):
+            Y, diag = self._backsolve(s, R)                       # T^-1 C~
+            W, _ = self._backsolve(s, (self.BB @ flat(Y)).reshape(n, P, L))   # T^-1 T_D T^-1 C~
+            G, G1 = proj(Y), -proj(W)
+            logd = np.minimum(0.0, s.real[:, None] * self.tau + SCALE_FROM)       # (P, L)
+            ph = np.exp(-s[:, None] * self.tau + logd)[:, :, None]                # d_l e^{-s tau_l}
+            tau = self.tau[:, None]
+            K = np.exp(logd)[:, :, None] * np.eye(L) + ph * G
+            K1 = -tau * ph * G + ph * G1
+            sign, lab = np.linalg.slogdet(K)
+            X1 = _solve(K, K1)
+            phase = np.angle(diag).sum(axis=0) + np.angle(sign)
+            r = self.bb[:, None] / diag
+            t = r.sum(axis=0) + np.trace(X1, axis1=-2, axis2=-1)
+            out = [phase, t]
+            if second:
+                V, _ = self._backsolve(s, (self.BB @ flat(W)).reshape(n, P, L))
+                G2 = 2 * proj(V)
+                K2 = tau ** 2 * ph * G - 2 * tau * ph * G1 + ph * G2
+                X2 = _solve(K, K2)
+                tp = (-(r ** 2).sum(axis=0) + np.trace(X2, axis1=-2, axis2=-1)
+                      - np.einsum("pij,pji->p", X1, X1))
+                out.append(tp)
+            if logabs:
+                out.append(np.log(np.abs(diag)).sum(axis=0) + lab - logd.sum(axis=1))
+        return tuple(out)
