@@ -30,15 +30,21 @@ import numpy as np
 from .approximants import MAX_ORDER, approximant, families as FAMILY_NAMES
 from .errors import InputError, SettingError, show_value
 
-__all__ = ["ScoringSpec", "Families", "check_settings", "SETTINGS", "METRICS", "B_FRACTIONS",
-           "relative_error", "error_denominator", "reference_approximant"]
+__all__ = ["ScoringSpec", "Families", "ModesTolerance", "check_settings", "SETTINGS", "METRICS",
+           "B_FRACTIONS", "MODES_MAX_DECREMENT", "relative_error", "error_denominator",
+           "reference_approximant"]
 
 #: Error metrics (module docstring).
 METRICS = ("modulus", "complex")
 
 #: The scoring settings, in the order they are recorded.
 SETTINGS = ("fmax", "tolerance", "metric", "floor", "reference", "max_order", "families",
-            "per_link")
+            "per_link", "modes")
+
+#: Default cap on the decrement of the exact roots the modes criterion asks for: the lightly
+#: damped modes decide stability, heavily damped delay-born roots do not (``delta = 3`` is an
+#: amplitude ratio e^-3 = 0.05 per period).
+MODES_MAX_DECREMENT = 3.0
 
 #: Default fractions of a delay's band ``x_max = 2 pi fmax tau`` its ``Bm,n`` candidates are
 #: fitted on (``+B``).  ``+B@0.5/0.75/1`` asks for narrower bands too: the engine's sensitivity
@@ -184,6 +190,58 @@ class Families:
         return out + (("+Bw",) if self.weighted else ())
 
 
+# --- the modes criterion -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class ModesTolerance:
+    """The second acceptance criterion: the approximated model gets the modes right.
+
+    Every exact root in the band with decrement up to ``max_decrement`` must be matched by a
+    physical eigenvalue within ``frequency`` (relative) in frequency and ``decrement``
+    (absolute) in decrement, and the stability verdicts must agree
+    (:func:`selector.analysis.spectrum.modes_verdict`).
+
+    Examples
+    --------
+    >>> ModesTolerance.parse("0.05,0.2")
+    ModesTolerance(frequency=0.05, decrement=0.2, max_decrement=3.0)
+    """
+
+    frequency: float
+    decrement: float
+    max_decrement: float = MODES_MAX_DECREMENT
+
+    @classmethod
+    def parse(cls, value, *, file=None, block=None) -> "ModesTolerance":
+        """From ``"DF,DD"``, ``[DF, DD]``, ``[DF, DD, MAX]`` or a mapping of the fields."""
+        bad = lambda why: SettingError("modes", f"{why}, got {show_value(value)}",  # noqa: E731
+                                       file=file, block=block)
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, str):
+            try:
+                value = [float(v) for v in value.split(",")]
+            except ValueError:
+                raise bad("must be DF,DD (two numbers: relative frequency and absolute "
+                          "decrement tolerances)") from None
+        if isinstance(value, Mapping):
+            unknown = set(value) - {"frequency", "decrement", "max_decrement"}
+            if unknown or not {"frequency", "decrement"} <= set(value):
+                raise bad("must have frequency, decrement (and max_decrement)")
+            value = [value["frequency"], value["decrement"],
+                     value.get("max_decrement", MODES_MAX_DECREMENT)]
+        if not isinstance(value, (list, tuple)) or len(value) not in (2, 3):
+            raise bad("must be DF,DD or [DF, DD, MAX_DECREMENT]")
+        nums = [_number("modes", v, file, block, low=0, low_open=False,
+                        what="numbers >= 0") for v in value]
+        if len(nums) == 3 and not nums[2] > 0:
+            raise bad("the decrement cap must be > 0")
+        return cls(*map(float, nums))
+
+    def to_dict(self) -> dict:
+        return {"frequency": self.frequency, "decrement": self.decrement,
+                "max_decrement": self.max_decrement}
+
+
 # --- the settings ------------------------------------------------------------------------------
 def _number(field, value, file, block, *, low=None, high=None, low_open=True, high_open=True,
             what="a number") -> float:
@@ -236,6 +294,8 @@ def _check(field, value, file, block):
         return int(value)
     if field == "families":
         return Families.parse(value, file=file, block=block).spelling()
+    if field == "modes":
+        return ModesTolerance.parse(value, file=file, block=block).to_dict()
     if field == "per_link":
         if not isinstance(value, (bool, np.bool_)):
             raise SettingError(field, f"must be true or false, got {show_value(value)}",
@@ -295,6 +355,8 @@ class ScoringSpec:
     families : Families
     per_link : bool
         One choice per delay link instead of per delay.
+    modes : ModesTolerance or None
+        The second acceptance criterion on the spectrum (None: gains only).
 
     Examples
     --------
@@ -313,12 +375,15 @@ class ScoringSpec:
     max_order: int = 6
     families: Families = field(default_factory=Families)
     per_link: bool = False
+    modes: ModesTolerance | None = None
 
     def __post_init__(self):
-        given = {k: getattr(self, k) for k in SETTINGS if k != "families"}
+        given = {k: getattr(self, k) for k in SETTINGS if k not in ("families", "modes")}
         for k, v in check_settings(given).items():
             object.__setattr__(self, k, float(v) if k in ("fmax", "tolerance", "floor") else v)
         object.__setattr__(self, "families", Families.parse(self.families))
+        if self.modes is not None:
+            object.__setattr__(self, "modes", ModesTolerance.parse(self.modes))
 
     @classmethod
     def from_settings(cls, settings: Mapping, *, file: str | None = None,
@@ -359,7 +424,8 @@ class ScoringSpec:
         fam = self.families.spelling()
         return {"fmax_hz": self.fmax, "tolerance": self.tolerance, "metric": self.metric,
                 "reference": self.reference, "floor": self.floor, "per_link": self.per_link,
-                "max_order": self.max_order, "families": list(fam) if fam else None}
+                "max_order": self.max_order, "families": list(fam) if fam else None,
+                "modes": None if self.modes is None else self.modes.to_dict()}
 
 
 def spec_from_record(record: Mapping, *, file: str | None = None) -> ScoringSpec:

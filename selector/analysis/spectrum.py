@@ -54,6 +54,7 @@ from scipy.optimize import linear_sum_assignment
 
 from ..files import json_number, write_text
 from ..model import Engine
+from ..spec import MODES_MAX_DECREMENT
 from .frequency import resolve_links
 from .roots import RootSet, exact_roots, newton_refine
 from .system import assemble
@@ -63,8 +64,6 @@ __all__ = ["SpectrumReport", "MatchTolerance", "Matching", "ModeCheck", "ModesVe
            "criterion_failure", "mode_errors", "finite_eigenvalues", "approximated_eigenvalues",
            "track_parasitic", "classify_exact", "MODES_MAX_DECREMENT"]
 
-#: Default ``--modes-max-decrement``: modes more damped than this do not decide stability.
-MODES_MAX_DECREMENT = 3.0
 
 
 def finite_eigenvalues(E: np.ndarray, A: np.ndarray) -> np.ndarray:

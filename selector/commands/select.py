@@ -11,8 +11,8 @@ import math
 import sys
 
 from ..analysis.roots import exact_roots
-from ..analysis.spectrum import (MODES_MAX_DECREMENT, analyze_spectrum, criterion_failure,
-                                 modes_check)
+from ..analysis.spectrum import analyze_spectrum
+from ..spec import MODES_MAX_DECREMENT
 from ..analysis.system import assemble
 from ..errors import InputError
 from ..lock import check_lock, read_lock, write_lock
@@ -77,14 +77,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     batch.add_batch_arguments(p)
 
 
-def _modes_tol(text):
+def _modes(args):
+    """The modes criterion of ``--modes-tol DF,DD`` and ``--modes-max-decrement`` (None: off)."""
+    if not args.modes_tol:
+        return None
     try:
-        df, dd = (float(x) for x in text.split(","))
+        df, dd = (float(x) for x in args.modes_tol.split(","))
     except ValueError:
-        raise InputError(f"--modes-tol expects DF,DD (two numbers), got {text!r}") from None
+        raise InputError(f"--modes-tol expects DF,DD (two numbers), got {args.modes_tol!r}") \
+            from None
     if not (df >= 0 and dd >= 0):                   # also rejects nan
-        raise InputError(f"--modes-tol values must be >= 0, got {text!r}")
-    return df, dd
+        raise InputError(f"--modes-tol values must be >= 0, got {args.modes_tol!r}")
+    if not args.modes_max_decrement > 0:
+        raise InputError(f"--modes-max-decrement must be > 0, got {args.modes_max_decrement:g}")
+    return [df, dd, args.modes_max_decrement]
 
 
 def run(args) -> int:
@@ -102,40 +108,26 @@ def run(args) -> int:
         if args.lock:
             raise InputError("--lock and --check exclude each other")
         result = check_lock(engine, read_lock(args.check), limits=limits,
-                            overrides=scoring_settings(args))
+                            overrides={**scoring_settings(args), "modes": _modes(args)})
         print(str(result))
         return 0 if result.ok else 1
 
-    spec = ScoringSpec.for_engine(engine, scoring_settings(args))
-    accept, roots = None, None
-    if args.modes_tol:
-        df, dd = _modes_tol(args.modes_tol)
-        if not args.modes_max_decrement > 0:
-            raise InputError(f"--modes-max-decrement must be > 0, got {args.modes_max_decrement:g}")
-        roots = exact_roots(engine, spec.fmax, band=args.band)
-        accept = modes_check(engine, spec.fmax, df, dd, max_decrement=args.modes_max_decrement,
-                             band=args.band, roots=roots)
+    spec = ScoringSpec.for_engine(engine, scoring_settings(args), modes=_modes(args))
     sel = select(engine, spec, algorithm(args), limits=limits,
                  comparisons=Comparisons(args.phase_tol, args.amp_tol),
-                 progress=not args.no_progress and sys.stderr.isatty(), accept=accept)
+                 progress=not args.no_progress and sys.stderr.isatty())
     print(format_selection(sel))
-    verdict = None
-    if accept is not None:
-        verdict = accept(sel.selection_map)
-        print(verdict.message if sel.feasible else
-              "infeasible: " + criterion_failure(sel.max_error, sel.tolerance, verdict))
     spectrum_report = None
-    if args.spectrum or accept is not None:
+    if args.spectrum or spec.modes is not None:
+        roots = exact_roots(engine, spec.fmax, band=args.band)
         spectrum_report = analyze_spectrum(engine, sel.selection_map, sel.fmax_hz, band=args.band,
                                            roots=roots)
         if args.spectrum:
             print()
             print(format_spectrum(spectrum_report))
     if args.json:
-        extra = {} if spectrum_report is None else {"spectrum": spectrum_report.to_dict()}
-        if verdict is not None:
-            extra["modes"] = verdict.to_dict()
-        sel.to_json(args.json, extra=extra or None)
+        sel.to_json(args.json, extra=None if spectrum_report is None
+                    else {"spectrum": spectrum_report.to_dict()})
     if args.plots or args.report:
         ex = exhibits(engine, sel, spectrum_report)
         if args.plots:

@@ -18,8 +18,11 @@ from ..selection import Selection
 
 
 def pct(x: float) -> str:
-    """An error as a percentage, ``inf`` when unbounded (pole on the axis)."""
-    return "inf" if not math.isfinite(x) else f"{100 * x:.2f} %"
+    """An error as a percentage (``inf`` when unbounded: a pole on the axis); beyond 10,000 %
+    in exponent form, since such a number says only "meaningless here"."""
+    if not math.isfinite(x):
+        return "inf"
+    return f"{100 * x:.2f} %" if abs(x) < 100 else f"{100 * x:.3g} %"
 
 
 def _table(header: list[str], rows: list[list[str]], indent: str = "  ") -> list[str]:
@@ -53,7 +56,9 @@ def headline(s: Selection) -> str:
     else:
         proof = "nothing proven: the search stopped at its " + (
             "time limit" if s.stopped_by == "time" else "budget")
-    return (f"INFEASIBLE: no combination meets the tolerance {pct(s.tolerance)} ({proof}); "
+    what = f"the tolerance {pct(s.tolerance)}" if s.criterion is None else \
+        f"both the gain tolerance {pct(s.tolerance)} and the modes criterion"
+    return (f"INFEASIBLE: no combination meets {what} ({proof}); "
             f"best found: {s.added_states} added states, max error {pct(s.max_error)}")
 
 
@@ -64,6 +69,10 @@ def format_selection(s: Selection) -> str:
            f"reference {s.reference}" + (f", floor {s.floor:g}" if s.floor else "")
            + (", per link" if s.per_link else ""), ""]
     out.append(headline(s))
+    if s.failure:
+        out.append(f"  {s.failure}")
+    elif s.criterion is not None:
+        out.append(f"  {s.criterion['message']}")
     out += _table(["delay", "tau (s)", "approximant", "order", "links", "states"],
                   [[c.delay, f"{c.tau:.6g}", c.approximant, str(c.order), str(c.links),
                     str(c.added_states)] for c in s.choices])

@@ -12,11 +12,14 @@ import time
 
 import numpy as np
 
+from ..analysis.roots import exact_stability
+from ..analysis.spectrum import ModesVerdict, criterion_failure
 from ..errors import InputError
 from ..model import Engine
 from ..spec import ScoringSpec
 from .algorithms import Limits, make
 from .comparisons import Comparisons, compare, gas_path_rules
+from .ground import ground_warnings
 from .problem import Problem
 from .result import Selection
 
@@ -90,19 +93,33 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
                         f"slots) took {problem.fit_seconds:.1f} s (cached in this process; set "
                         "SELECTOR_CACHE_DIR to keep the fits on disk)")
     row, per, at = outcome.row, outcome.per_channel, outcome.at_hz
+    spec = problem.spec
+    gain_error = problem.gain_error(per, at)
+    stability = exact_stability(engine)
+    if stability.warning:
+        warnings.append(stability.warning)
+    ev = problem.evaluator
+    warnings += ground_warnings(ev.f_hz, {c: ev.We[:, i] for i, c in enumerate(ev.channels)},
+                                gain_error, floor=spec.floor)
+    verdict = None                      # the second criterion on the set shown
+    if problem.has_criterion:
+        v = problem.criterion(row)
+        verdict = v if isinstance(v, ModesVerdict) else None
+    failure = "" if outcome.feasible else criterion_failure(float(per.max()), spec.tolerance,
+                                                            verdict)
     for a in set(problem.picked(row)):
         if a.rhp_poles:
             warnings.append(f"{a.name} has {a.rhp_poles} right-half-plane pole(s): the "
                             "approximated system cannot be integrated in time as is")
     compared = compare(problem, comparisons, warnings) if comparisons is not None else ()
-    spec = problem.spec
     return Selection(
         engine=engine.name, source=str(engine.source), spec=spec, choices=problem.choices(row),
         feasible=outcome.feasible, max_error=float(per.max()),
-        gain_error=problem.gain_error(per, at), base_states=int(np.linalg.matrix_rank(engine.D)),
+        gain_error=gain_error, base_states=int(np.linalg.matrix_rank(engine.D)),
         pareto=outcome.pareto, evaluated=outcome.evaluated, elapsed_s=time.perf_counter() - t0,
         exhaustive=bool(getattr(algo, "exhaustive", False)),
         searched_up_to=outcome.searched_up_to, comparisons=compared,
         gas_paths=gas_path_rules(engine, spec.fmax), warnings=tuple(warnings),
         algorithm=algo.name, lower_bound=outcome.lower_bound,
-        lower_bound_reason=outcome.lower_bound_reason, stopped_by=outcome.stopped_by)
+        lower_bound_reason=outcome.lower_bound_reason, stopped_by=outcome.stopped_by,
+        failure=failure, criterion=None if verdict is None else verdict.to_dict())

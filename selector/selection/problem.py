@@ -18,6 +18,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ..analysis.roots import exact_roots
+from ..analysis.spectrum import modes_check
 from ..approximants import approximant
 from ..errors import InputError
 from ..model import Engine, Link
@@ -46,8 +48,9 @@ class Problem:
         Replacement of :func:`selector.selection.evaluate.reference_solve` (cached:
         :mod:`selector.batch`).
     accept : callable, optional
-        A second acceptance criterion ``accept(selection_map) -> bool`` (the spectrum check of
-        a modes tolerance), asked only of gain-feasible combinations.
+        A second acceptance criterion ``accept(selection_map) -> bool``, asked only of
+        gain-feasible combinations; default the spec's modes criterion
+        (:func:`selector.analysis.spectrum.modes_check`), if any.
 
     Attributes
     ----------
@@ -105,7 +108,13 @@ class Problem:
                            for s, c in zip(self.slots, self.slot_candidates))
         self.evaluator = ev
         self.channels = ev.channels
+        if accept is None and spec.modes is not None:     # the exact roots once, here
+            m = spec.modes
+            accept = modes_check(engine, spec.fmax, m.frequency, m.decrement,
+                                 max_decrement=m.max_decrement,
+                                 roots=exact_roots(engine, spec.fmax))
         self._accept = accept
+        self._verdicts: dict = {}
 
     @property
     def tolerance(self) -> float:
@@ -135,9 +144,21 @@ class Problem:
         return tuple(Choice(s.label, s.key, a.name, a.order, len(s.links), s.tau, a)
                      for s, a in zip(self.slots, picked))
 
+    @property
+    def has_criterion(self) -> bool:
+        """A second acceptance criterion (beyond the gains) is set."""
+        return self._accept is not None
+
+    def criterion(self, row):
+        """The second criterion's verdict on a row (truthy when it passes); asked once per row."""
+        key = tuple(int(i) for i in row)
+        if key not in self._verdicts:
+            self._verdicts[key] = self._accept(self.selection_map(row))
+        return self._verdicts[key]
+
     def accept(self, row) -> bool:
         """The second acceptance criterion on a gain-feasible row (True without one)."""
-        return self._accept is None or bool(self._accept(self.selection_map(row)))
+        return self._accept is None or bool(self.criterion(row))
 
     # -- scoring any selection map --
     def resolve(self, selection: Mapping) -> list:

@@ -125,6 +125,11 @@ class Selection:
         How it was proven (``"levels 0-6 exhausted"``).
     stopped_by : {"none", "time", "budget"}
         Why the search ended.
+    failure : str
+        For an infeasible selection: which criterion its best set fails (gain or modes), and
+        by how much.
+    criterion : mapping or None
+        The second criterion's verdict on the set (the modes check, JSON-ready), if one is set.
     proven : bool
         The set is minimal: feasible and ``added_states == lower_bound``.
     gap : int or None
@@ -151,6 +156,8 @@ class Selection:
     lower_bound: int = 0
     lower_bound_reason: str = ""
     stopped_by: str = "none"
+    failure: str = ""
+    criterion: Mapping | None = None
 
     @property
     def proven(self) -> bool:
@@ -218,6 +225,8 @@ class Selection:
             "proven": self.proven,
             "gap": self.gap,
             "stopped_by": self.stopped_by,
+            "failure": self.failure or None,
+            "modes": None if self.criterion is None else dict(self.criterion),
             "evaluated": self.evaluated,
             "elapsed_s": self.elapsed_s,
             "warnings": list(self.warnings),
