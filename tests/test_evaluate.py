@@ -142,3 +142,26 @@ def test_with_candidates_reuses_the_solve_and_equals_the_full_solve(path):
     np.testing.assert_allclose(ev.gains(np.zeros(len(slots), int))[0],
                                naive_gains(eng, f, {s.key: "none" for s in slots}),
                                rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("path, per_link", [("engines/staged_combustion.yaml", False),
+                                            ("engines/staged_combustion.yaml", True),
+                                            ("engines/gas_generator.yaml", False)])
+def test_screening_through_the_dropped_reference_equals_the_exact_one(path, per_link):
+    """The sparse update of the delays-dropped model gives the same errors on a frequency subset
+    as the rank-L update of the exact reference (two algebraically equal Woodbury forms)."""
+    from selector.selection import Problem
+    from selector.spec import ScoringSpec
+
+    eng = load_engine(ROOT / path)
+    P = Problem(eng, ScoringSpec.for_engine(eng, per_link=per_link))
+    ev = P.evaluator
+    rng = np.random.default_rng(3)
+    rows = np.stack([rng.integers(0, len(c), 300) for c in P.slot_candidates], axis=1)
+    rows[:40] = 0                                   # all delays dropped: the reference itself
+    rows[40:80, 1:] = 0                             # one delay approximated
+    idx = np.array([3, 57, 301, len(ev.f_hz) - 1])
+    m, per, arg = ev.max_errors(rows, idx)
+    ms, pers, args = ev.screen_max_errors(rows, idx)
+    np.testing.assert_allclose(pers, per, rtol=1e-9, atol=1e-12)
+    np.testing.assert_array_equal(args[per.max(axis=1) > 1e-6], arg[per.max(axis=1) > 1e-6])

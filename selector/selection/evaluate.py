@@ -30,6 +30,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from .. import linalg
 from ..analysis.frequency import link_factors, response, solve as frequency_solve
 from ..errors import InputError, NumericalError
 from ..model import Engine, Link
@@ -40,6 +41,9 @@ __all__ = ["band_grid", "Slot", "slots_of", "reference_solve", "LowRankEvaluator
 
 #: elements of the largest ``(combinations, frequencies, L, L)`` block built at once.
 _BLOCK = 1 << 21
+
+#: reciprocal condition below which the delays-dropped reference is not used for screening.
+_DROPPED_RCOND = 1e-8
 
 
 # --- band grid ---------------------------------------------------------------------------------
@@ -230,6 +234,7 @@ class LowRankEvaluator:
         for i, sl in enumerate(self.slots):
             self._slot_of_link[list(sl.links)] = i
         self._free = self._slot_of_link < 0          # links not in any slot: stay exact
+        self._dropped = None                         # see _dropped_reference
 
     # -- construction helpers --
     def with_candidates(self, candidates) -> "LowRankEvaluator":
@@ -301,6 +306,80 @@ class LowRankEvaluator:
             return self._woodbury(self._delta(row[None], idx), idx)
         except np.linalg.LinAlgError:
             return np.full((1, len(self.f_hz[idx]), len(self.channels)), np.inf, complex)
+
+    # -- screening on a few frequencies: a sparse update of the delays-dropped reference --
+    def _dropped_reference(self):
+        """Woodbury quantities of the reference with every slot's delay dropped (``F = 1``).
+
+        A combination differs from it only on the links whose candidate is not ``none`` -- at
+        most ``cost`` links, usually far fewer than ``L`` at the low levels a scan proves -- so
+        its gains at a frequency cost a ``k x k`` solve instead of ``L x L``:
+
+            W = X0 - P0_S Δ''_S (I + G0_SS Δ''_S)^-1 Y0_S,   Δ''_l = F_l - 1,
+
+        with ``[X0 | P0]`` the rows of ``M0^-1 [E | C]`` (``M0``: delays dropped) from one
+        Woodbury step of the exact reference.  Where ``M0`` is ill-conditioned (a delay-free
+        root near the axis) the frequency is not screened this way (``ok`` False).
+        """
+        if getattr(self, "_dropped", None) is None:
+            d0 = np.where(self._free[None, :], 0.0, 1.0 - self._Fref)          # (nf, L)
+            A = self._G * d0[:, None, :]
+            A[..., np.arange(self.n_links), np.arange(self.n_links)] += 1.0
+            nch = self._Y.shape[2]
+            sol, rc = linalg.solve(A, np.concatenate([self._Y, self._G], axis=2))
+            AY, AG = sol[..., :nch], sol[..., nch:]
+            X0 = self._Xo - np.einsum("fcl,fl,flc->fc", self._Po, d0, AY)
+            P0 = self._Po - np.einsum("fcl,fl,flm->fcm", self._Po, d0, AG)
+            Y0 = self._Y - np.einsum("flm,fm,fmk->flk", self._G, d0, AY)
+            G0 = self._G - np.einsum("flm,fm,fmn->fln", self._G, d0, AG)
+            none = [next((c for c, a in enumerate(cands) if a.name == "none"), -1)
+                    for cands in self.candidates]
+            ok = (rc > _DROPPED_RCOND) & np.all(np.isfinite(X0), axis=1) & (min(none) >= 0)
+            self._dropped = (X0, P0, G0, Y0, ok, np.array(none))
+        return self._dropped
+
+    def screen_max_errors(self, choice, idx):
+        """:meth:`max_errors` on a frequency subset ``idx`` for screening, computed as a sparse
+        update of the delays-dropped reference (:meth:`_dropped_reference`) where that is
+        cheaper and well-conditioned; the same numbers up to rounding."""
+        choice = np.atleast_2d(np.asarray(choice, int))
+        X0, P0, G0, Y0, ok, none = self._dropped_reference()
+        idx = np.asarray(idx)
+        if not ok[idx].all() or not len(choice):
+            return self.max_errors(choice, idx)
+        sl = self._slot_of_link
+        live = (choice != none[None, :])[:, np.where(self._free, 0, sl)] & ~self._free[None, :]
+        k = live.sum(axis=1)
+        if k.mean() > 0.6 * self.n_links:
+            return self.max_errors(choice, idx)
+        We, den = self.We[idx], self.denom[idx]
+        X0, P0, G0, Y0 = X0[idx], P0[idx], G0[idx], Y0[idx]
+        dt = self._dtab[..., idx]                                                  # (ns, c, nf')
+        dt = dt - dt[np.arange(len(none)), none][:, None, :]                       # F - 1
+        e = np.empty((len(choice), len(idx), len(self.channels)))
+        for kk in np.unique(k):
+            rows = np.flatnonzero(k == kk)
+            if kk == 0:
+                e[rows] = relative_error(X0, We, den, self.metric)[None]
+                continue
+            S = np.argsort(~live[rows], axis=1, kind="stable")[:, :kk]          # (n, k) links
+            slot = sl[S]
+            d = np.swapaxes(dt[slot, choice[rows[:, None], slot]], 1, 2)           # (n, nf', k)
+            f = np.arange(len(idx))[None, :, None, None]
+            A = G0[f, S[:, None, :, None], S[:, None, None, :]] * d[:, :, None, :]
+            A[..., np.arange(kk), np.arange(kk)] += 1.0
+            Ys = Y0[np.arange(len(idx))[None, :, None], S[:, None, :]]            # (n, nf', k, nch)
+            Ps = P0[np.arange(len(idx))[None, :, None], :, S[:, None, :]]         # (n, nf', k, nch)
+            try:
+                Z = np.linalg.solve(A, Ys)
+            except np.linalg.LinAlgError:                 # a pole on the axis: exact path
+                e[rows] = self.errors(choice[rows], idx)
+                continue
+            W = X0[None] - np.einsum("nfkc,nfk,nfkc->nfc", Ps, d, Z)
+            e[rows] = relative_error(W, We[None], den[None], self.metric)
+        arg = e.argmax(axis=1)
+        per = np.take_along_axis(e, arg[:, None, :], axis=1)[:, 0, :]
+        return per.max(axis=1), per, arg
 
     def max_errors(self, choice, idx=slice(None)):
         """Grid maxima: ``(max over channels (nc,), per channel (nc, nch), argmax index (nc, nch))``.

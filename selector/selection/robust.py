@@ -62,7 +62,11 @@ class WorstCase:
         # rows each variant screened out recently: the best killers go first
         self.kills = np.arange(len(self.evs), 0, -1, dtype=float) * 1e-9
 
-    def max_errors(self, rows, idx=slice(None)):
+    def screen_max_errors(self, rows, idx):
+        """:meth:`max_errors` on a frequency subset, each variant screened its cheapest way."""
+        return self.max_errors(rows, idx, screen=True)
+
+    def max_errors(self, rows, idx=slice(None), screen: bool = False):
         rows = np.atleast_2d(rows)
         nc = len(rows)
         per = np.zeros((nc, self.off[-1]))
@@ -75,7 +79,8 @@ class WorstCase:
             if not len(sel):
                 break
             iv = np.minimum(idx, len(ev.f_hz) - 1) if subset else idx
-            m, p, a = ev.max_errors(rows[sel][:, self.cols[v]], iv)
+            fn = ev.screen_max_errors if screen and subset else ev.max_errors
+            m, p, a = fn(rows[sel][:, self.cols[v]], iv)
             per[sel, self.off[v]:self.off[v + 1]] = p * self.scale[v]
             arg[sel, self.off[v]:self.off[v + 1]] = a
             if subset:                 # a partial max is already a lower bound: stop there

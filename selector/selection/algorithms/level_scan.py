@@ -42,7 +42,7 @@ from .base import Limits, Outcome
 __all__ = ["LevelScan"]
 
 #: Combinations handled per numpy block.
-_CHUNK = 4096
+_CHUNK = 16384
 
 #: Witness frequencies kept for screening.
 _N_WITNESS = 12
@@ -133,7 +133,7 @@ class _Screen:
 
     def stages(self):
         """Frequency subsets to screen on, cheapest first."""
-        return (self.witness(2), self.witness(), self.sub)
+        return (self.witness(1), self.witness(3), self.witness(), self.sub)
 
     def record(self, idx: np.ndarray):
         np.add.at(self.hits, idx, 1.0)
@@ -185,7 +185,7 @@ def _score_level(ev, blocks, tol: float, screen: _Screen | None, bar, deadline=N
         for idx in screen.stages():
             if not len(alive):
                 break
-            m, per, arg = ev.max_errors(rows[alive], idx)
+            m, per, arg = ev.screen_max_errors(rows[alive], idx)
             lb[alive] = m
             dead = m > tol
             if dead.any():
@@ -220,7 +220,7 @@ def _score_level(ev, blocks, tol: float, screen: _Screen | None, bar, deadline=N
             if lb[a] >= best.grid_max:
                 break
             sl = slice(a, min(len(rows), a + step))
-            m = full(rows[sl]) if idx is None else ev.max_errors(rows[sl], idx)[0]
+            m = full(rows[sl]) if idx is None else ev.screen_max_errors(rows[sl], idx)[0]
             lb[sl] = np.maximum(lb[sl], m)
     return feasible, best, n, "none"
 
