@@ -1,6 +1,8 @@
 """Search algorithms on a selection problem: each one file, each ``run(problem, limits)``.
 
 * :class:`LevelScan` (``"levels"``): the exact scan level by level in added states.
+* :class:`TreeScan` (``"tree"``): the same levels, each a tree of partial choices whose
+  subtrees are cut by a rigorous bound; the same answers with far fewer rows scored.
 
 ``make(name)`` gives an algorithm by name (``"auto"``: the best available for the problem).
 """
@@ -10,12 +12,13 @@ from __future__ import annotations
 from ...errors import InputError
 from .base import DEFAULT_TIME_LIMIT, Algorithm, Limits, Outcome
 from .level_scan import LevelScan
+from .tree_scan import TreeScan
 
-__all__ = ["Algorithm", "Limits", "Outcome", "LevelScan", "ALGORITHMS", "make",
+__all__ = ["Algorithm", "Limits", "Outcome", "LevelScan", "TreeScan", "ALGORITHMS", "make",
            "DEFAULT_TIME_LIMIT"]
 
 #: Algorithm names and their classes.
-ALGORITHMS = {"levels": LevelScan}
+ALGORITHMS = {"levels": LevelScan, "tree": TreeScan}
 
 
 def make(algorithm="auto", **options) -> Algorithm:

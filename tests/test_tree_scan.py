@@ -1,0 +1,68 @@
+"""The exact search with pruning (selector.selection.algorithms.tree_scan).
+
+Two independent checks: (1) the bound never cuts a combination that is feasible at the witness
+frequencies -- every cut is justified, tested against every combination of a level scored
+exactly; (2) on every bundled engine and several settings the answer equals the level scan's.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from selector.model import load_engine
+from selector.selection import LevelScan, Problem, select
+from selector.selection.algorithms import TreeScan
+from selector.selection.algorithms.level_scan import _Levels
+from selector.selection.algorithms.tree_scan import _Bounder
+from selector.spec import ScoringSpec
+from selector.synthetic import synthetic_engine
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("k, seed, tol, metric", [(5, 0, 0.05, "modulus"), (6, 0, 0.02, "modulus"),
+                                                  (4, 1, 0.1, "complex"), (6, 3, 0.2, "modulus")])
+def test_no_cut_removes_a_combination_feasible_at_the_witnesses(k, seed, tol, metric):
+    eng = synthetic_engine(k, seed, check=False)
+    P = Problem(eng, ScoringSpec.for_engine(eng, tolerance=tol, metric=metric, max_order=3))
+    b = _Bounder(P)
+    assert b.usable
+    ts = TreeScan()
+    order = ts._order(P, b)
+    lvp = _Levels([P.costs[i] for i in order])
+    lv = _Levels(P.costs)
+    back = np.argsort(order)
+    cut_any = False
+    for level in lv.levels[1:6]:
+        kept, _, _ = ts._leaves(lvp, b, order, level, None)
+        kept = {tuple(r) for r in kept[:, back]}
+        rows = np.concatenate(list(lv.blocks(level)))
+        # exact errors at the witness frequencies, by the evaluator's own rank-L update
+        e = P.evaluator.errors(rows, b.phi).max(axis=(1, 2))
+        must = {tuple(r) for r in rows[e <= tol]}
+        assert must <= kept, f"level {level}: a cut removed a feasible combination"
+        cut_any |= len(kept) < len(rows)
+    assert cut_any, "the bound never cut anything here: the test would prove nothing"
+
+
+CASES = [("engines/staged_combustion.yaml", dict(tolerance=0.05)),
+         ("engines/staged_combustion.yaml", dict(tolerance=0.02)),
+         ("engines/staged_combustion.yaml", dict(tolerance=0.05, metric="complex")),
+         ("engines/staged_combustion.yaml", dict(tolerance=0.05, per_link=True)),
+         ("engines/gas_generator.yaml", dict(tolerance=0.02)),
+         ("engines/open_cycle.yaml", dict(tolerance=0.01))]
+
+
+@pytest.mark.parametrize("path, settings", CASES)
+def test_tree_scan_equals_the_level_scan(path, settings):
+    eng = load_engine(ROOT / path)
+    spec = ScoringSpec.for_engine(eng, **settings)
+    a = select(eng, spec, LevelScan(), comparisons=None)
+    b = select(eng, spec, TreeScan(), comparisons=None)
+    assert (a.feasible, a.added_states, a.names) == (b.feasible, b.added_states, b.names)
+    assert b.max_error == pytest.approx(a.max_error, rel=1e-12)
+    assert b.lower_bound == a.lower_bound and b.proven == a.proven
+    assert b.evaluated <= a.evaluated
