@@ -13,10 +13,13 @@ import math
 import control
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from selector.approximants import approximant
 from selector.approximants.band import (MIN_DAMPING, band_errors, band_label, band_optimal,
-                                   compare_band, fit_band, round_band, _pade, _paynter)
+                                        clear_caches, compare_band, fit_band, fit_counts,
+                                        round_band)
+from selector.approximants.band.starts import pade as start_pade, paynter as start_paynter
 from selector.errors import InputError
 
 PI2 = np.pi ** 2
@@ -63,7 +66,7 @@ def b_errors(m, n, band):
 
 @pytest.mark.parametrize("m,n", [(0, 1), (1, 1), (1, 2), (2, 2), (3, 4), (5, 6), (6, 6)])
 def test_pade_start_matches_control_pade(m, n):
-    num, den = _pade(m, n)
+    num, den = start_pade(m, n)
     pnum, pden = control.pade(1.0, n, m)
     scale = pden[-1]                         # make the peer's constant term 1
     np.testing.assert_allclose(num[::-1], np.asarray(pnum) / scale, rtol=1e-12)
@@ -72,11 +75,11 @@ def test_pade_start_matches_control_pade(m, n):
 
 def test_paynter_starts_match_paper_tables():
     for n, (tn, td) in PAYNTER_ALLPASS.items():
-        num, den = _paynter(n, n)
+        num, den = start_paynter(n, n)
         np.testing.assert_allclose(num[::-1] * td[-1], tn, rtol=1e-12)
         np.testing.assert_allclose(den[::-1] * td[-1], td, rtol=1e-12)
     for n, d in PAYNTER_LOWPASS_ASC.items():
-        num, den = _paynter(0, n)
+        num, den = start_paynter(0, n)
         np.testing.assert_allclose(den, d, rtol=1e-12)
         assert list(num) == [1.0]
 
@@ -111,7 +114,7 @@ def test_allpass_beats_best_of_pade_paynter_wherever_pade_is_inaccurate(n, band)
     p_phase, _ = pade_errors(n, n, band)
     if p_phase < math.radians(0.01):
         pytest.skip("band inside Padé's accurate range")
-    pi = _paynter(n, n)
+    pi = start_paynter(n, n)
     pi_phase, _ = desc_errors(pi[0][::-1], pi[1][::-1], band)
     b_phase, _ = b_errors(n, n, band)
     assert b_phase < min(p_phase, pi_phase) * (1 - 1e-3)
@@ -177,11 +180,12 @@ def test_allpass_has_unit_modulus(n, band):
     assert a.is_allpass
 
 
-def test_fit_is_reproducible():
+def test_fit_is_reproducible(monkeypatch):
     first = fit_band(3, 4, 10.0)
-    fit_band.cache_clear()
+    clear_caches()
+    monkeypatch.setenv("SELECTOR_CACHE_DIR", "off")     # a refit, not a read-back
     second = fit_band(3, 4, 10.0)
-    assert second is not first
+    assert second is not first and fit_counts().fitted >= 1
     np.testing.assert_array_equal(first.num, second.num)
     np.testing.assert_array_equal(first.den, second.den)
     assert first.error == second.error
@@ -232,19 +236,6 @@ def test_band_errors_closed_form_first_order():
     assert e.phase == pytest.approx(2.0 - math.atan(2.0), rel=1e-12)
 
 
-def test_disk_cache_returns_the_same_fit(tmp_path, monkeypatch):
-    import selector.approximants.band as bo
-    monkeypatch.setenv("SELECTOR_CACHE_DIR", str(tmp_path))
-    cached = bo._disk_cached(bo._fit)
-    first = cached(1, 2, 2.5)
-    assert any(tmp_path.rglob("*.pkl"))            # written to disk
-    second = cached(1, 2, 2.5)
-    np.testing.assert_array_equal(first.den, second.den)
-    np.testing.assert_array_equal(first.num, second.num)
-    _, p_abs = pade_errors(1, 2, 2.5)
-    assert second.error < p_abs
-
-
 def test_lowpass_error_does_not_grow_with_order_where_taylor_start_is_unstable():
     # P0,n = T0,n has right-half-plane poles for n >= 5 (DOMAIN.md §2), so it cannot start
     # the fit; the stable B0,n must still improve with n and beat the (unstable) Padé error.
@@ -256,3 +247,49 @@ def test_lowpass_error_does_not_grow_with_order_where_taylor_start_is_unstable()
         _, p_abs = desc_errors(pnum, pden, 1.0)
         _, b_abs = b_errors(0, n, 1.0)
         assert b_abs < p_abs
+
+
+# --- properties over random bands: never worse than the closed forms, stable, damped ---------
+
+def _poles_ok(a, starts_damping):
+    poles = control.tf(a.num[::-1], a.den[::-1]).poles()
+    zeta = np.min(-poles.real / np.abs(poles))
+    return len(poles) == a.order and zeta >= min(MIN_DAMPING, 0.5 * starts_damping) * (1 - 1e-9)
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(n=st.integers(1, 4), band=st.floats(0.3, 12.0))
+def test_allpass_property(n, band):
+    band = round_band(band)
+    p_phase, _ = pade_errors(n, n, band)                          # peer: control.pade
+    pi = start_paynter(n, n)
+    pi_phase, _ = desc_errors(pi[0][::-1], pi[1][::-1], band)
+    b_phase, _ = b_errors(n, n, band)
+    best = min(p_phase, pi_phase)
+    assert b_phase <= best * (1 + 1e-6) + 1e-13
+    if p_phase > math.radians(0.01):                              # outside Padé's good range
+        assert b_phase < best * (1 - 1e-3)
+    pd = np.roots(pi[1][::-1])
+    assert _poles_ok(band_optimal(n, n, band), np.min(-pd.real / np.abs(pd)))
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(n=st.integers(2, 4), band=st.floats(0.3, 12.0), low=st.booleans())
+def test_lowpass_property(n, band, low):
+    band = round_band(band)
+    m = 0 if low else n - 1
+    _, p_abs = pade_errors(m, n, band)
+    refs = [p_abs]
+    if m == 0:
+        d = PAYNTER_LOWPASS_ASC.get(n)
+        d = d if d is not None else start_paynter(0, n)[1]
+        x = dense(band)
+        refs.append(peer_errors(1 / np.polyval(np.asarray(d)[::-1], 1j * x), x)[1])
+    _, b_abs = b_errors(m, n, band)
+    assert b_abs <= min(refs) * (1 + 1e-6) + 1e-13
+    if p_abs > 1e-4:
+        assert b_abs < min(refs) * (1 - 1e-3)
+    dens = [np.asarray(control.pade(1.0, n, m)[1])] + \
+        ([np.asarray(start_paynter(0, n)[1])[::-1]] if m == 0 else [])
+    zetas = [np.min(-r.real / np.abs(r)) for r in map(np.roots, dens)]
+    assert _poles_ok(band_optimal(m, n, band), min(zetas))

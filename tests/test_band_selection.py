@@ -17,7 +17,7 @@ import pytest
 from scipy.optimize import brentq
 
 from selector.approximants import approximant, parse
-from selector.approximants.band import fit_band
+from selector.approximants.band import clear_caches, fit_counts
 from selector.cli import main
 from selector.errors import InputError
 from selector.lock import check_lock, read_lock
@@ -85,9 +85,9 @@ def test_b_candidates_fitted_per_delay_band_and_cached():
             assert all(a.rhp_poles == 0 for a in cands if a.family == "B")
             # the common closed-form candidates come first, identical in every slot
             assert cands[:len(P.common)] == P.common
-    misses = fit_band.cache_info().misses
+    made = fit_counts()
     Problem(TWO, ScoringSpec.for_engine(TWO, fmax=50, max_order=3, families="+B"))
-    assert fit_band.cache_info().misses == misses
+    assert fit_counts() == made                       # neither refitted nor read from disk
 
 
 @pytest.mark.parametrize("tol", [0.12, 0.1, 0.05])
@@ -138,7 +138,7 @@ def test_lock_round_trip_with_b(tmp_path, capsys):
     name = f"B1,1@{_band_label(X1)}"
     assert d["selection"] == {"tau": name} and d["families"] == ["P", "+B"]
     before = approximant(name)
-    fit_band.cache_clear()            # a fresh process: the name alone refits the same function
+    clear_caches()                    # as a fresh process: the name alone gives the same function
     after = approximant(name)
     assert after is not before and after.name == name == parse(name)[2]
     np.testing.assert_array_equal(after.num, before.num)

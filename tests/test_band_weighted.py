@@ -8,12 +8,15 @@ best 6-state set 5.3 %), and the naive full-matrix solve of :func:`naive_max_err
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from selector.approximants.band import WEIGHT_POINTS, fit_band, fit_weighted
+from selector.approximants.band import WEIGHT_POINTS, clear_caches, fit_band, fit_weighted
 from selector.errors import InputError
 from selector.selection.evaluate import band_grid, naive_gains, naive_max_error
 from selector.lock import check_lock, read_lock, write_lock
@@ -57,7 +60,7 @@ def test_weights_reduce_the_weighted_error():
     assert w.num[0] == 1 and w.den[0] == 1  # F(0) = 1
     assert np.all(np.roots(np.asarray(w.den)[::-1]).real < 0)
     # deterministic: the same weights (up to rounding noise and scale) give the same fit
-    fit_band.cache_clear()
+    clear_caches()
     again = fit_weighted(2, 3, band, 3.0 * wts * (1 + 1e-9))
     assert again.name == w.name
     np.testing.assert_array_equal(again.den, w.den)
@@ -116,19 +119,38 @@ def test_staged_combustion_needs_fewer_states_with_Bw(tmp_path):
         objs[s.key] = next(a for a in cands if a.name == c.approximant)
     err = naive_max_error(eng, band_grid(50.0), objs)
     assert err == pytest.approx(sel.max_error, abs=2e-3) and err <= 0.05
-    # the lock round-trips: the weighted fits are re-created from the engine
+    # the lock round-trips: its coefficients rebuild the very functions (bitwise), and a fresh
+    # process with no cache checks it from the engine file and the lock alone
     path = tmp_path / "staged.lock"
     write_lock(sel, path)
-    chk = check_lock(eng, read_lock(path))
+    lock = read_lock(path)
+    for c in sel.choices:
+        if c.function.family in ("B", "Bw"):
+            back = lock.functions[c.delay]
+            assert (back.name, back.family, back.key) == (c.approximant, c.function.family,
+                                                          c.function.key)
+            np.testing.assert_array_equal(back.num, c.function.num)
+            np.testing.assert_array_equal(back.den, c.function.den)
+    assert any(f.family == "Bw" for f in lock.functions.values())
+    chk = check_lock(eng, lock)
     assert chk.ok, chk.messages
+    env = dict(os.environ, SELECTOR_CACHE_DIR="off")
+    run = subprocess.run([sys.executable, "-m", "selector.cli", str(STAGED), "--check", str(path),
+                          "--no-progress"], cwd=ROOT, env=env, capture_output=True, text=True,
+                         timeout=600)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "OK" in run.stdout
     # reports, plots and gains resolve the weighted names fitted by this search
     from selector.approximants import approximant
     from selector.output.document import write_report
     from selector.selection.exhibits import exhibits
     from selector.frequency import gains
 
-    for c in sel.choices:
-        assert approximant(c.approximant).name == c.approximant
+    for c in sel.choices:       # the choices carry their functions; a Bw name alone does not
+        assert c.function.name == c.approximant
+        if c.approximant.startswith("Bw"):
+            with pytest.raises(InputError, match="defined by its coefficients"):
+                approximant(c.approximant)
     W = gains(eng, [10.0], sel.selection_map)
     assert all(np.isfinite(w).all() for w in W.values())
     md, html = write_report(exhibits(eng, sel), tmp_path / "report")

@@ -32,7 +32,7 @@ from typing import Iterable
 
 from ..errors import InputError
 from . import coefficients as cf
-from .band import band_label, band_optimal, weighted_by_name
+from .band import band_label, band_optimal
 from .core import Approximant, _frozen
 
 #: Highest order the closed forms are offered for (coefficients stay exact; realizations are
@@ -195,7 +195,10 @@ def approximant(name: str | Approximant, band: float | None = None) -> Approxima
     if isinstance(name, Approximant):
         return name
     if isinstance(name, str) and name.strip().lower().startswith("bw"):
-        return weighted_by_name(name)      # engine-weighted fits: by name, this process
+        # engine-weighted fits: the name holds a hash of the weights, not the weights
+        raise InputError(f"'{name.strip()}' is an engine-weighted band-optimal fit: it is "
+                         "defined by its coefficients, not its name; take it from the lock "
+                         "file or JSON result that records them")
     family, params, canon = parse(name)
     if family == "B":
         m, n, b = params

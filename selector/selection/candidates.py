@@ -58,10 +58,11 @@ def _distinct_fits(fit, specs, exclude=()) -> tuple:
 def band_candidates(x_max: float, max_order: int, fractions=(1.0,), exclude=()) -> tuple:
     """Band-optimal candidates ``Bm,n@(f x_max)`` of one delay, ``m in {0, n-1, n}``.
 
-    ``n = 1..min(max_order, band_optimal.MAX_ORDER)`` and ``f`` in ``fractions``: the low-pass
-    ``B0,n`` (the shape of ``T0,n``/``Pi0,n``), ``Bn-1,n`` (Padé's best low-pass numerator) and
-    the all-pass ``Bn,n``.  Every fit is Hurwitz (checked by the fit; a fit that fails is left
-    out) and cached (:func:`selector.approximants.band.fit_band`), so a search never refits.  Fits
+    ``n = 1..min(max_order, selector.approximants.band.MAX_ORDER)`` and ``f`` in
+    ``fractions``: the low-pass ``B0,n`` (the shape of ``T0,n``/``Pi0,n``), ``Bn-1,n`` (Padé's
+    best low-pass numerator) and the all-pass ``Bn,n``.  Every fit is Hurwitz (checked by the fit; a fit that fails is left
+    out) and cached in memory and on disk (:func:`selector.approximants.band.fit_band`), so a
+    search refits nothing it or an earlier process has fitted.  Fits
     equal to an ``exclude`` function (same :attr:`Approximant.key`) or to an earlier fit are
     dropped.  Ordered by order, then by fraction.
 
@@ -101,7 +102,10 @@ def weighted_candidates(x_max: float, max_order: int, weights, exclude=()) -> tu
     """Engine-weighted band-optimal candidates ``Bwm,n@x_max#tag``, ``m in {0, n-1, n}``.
 
     Like :func:`band_candidates` (full band only) with the fits of
-    :func:`selector.approximants.band.fit_weighted` for the given weight samples.
+    :func:`selector.approximants.band.fit_weighted` for the given weight samples (each also
+    started from the weighted fit of the order below).  The approximants are plain values: a
+    ``Bw`` name alone does not resolve (``approximant("Bw...")`` refuses it); keep the objects,
+    or their coefficients (locks).
     """
     band = round_band(float(x_max))
     specs = ((m, n, band) for n in _band_orders(max_order) for m in sorted({0, n - 1, n}))
