@@ -17,7 +17,7 @@ from ...errors import NumericalError
 from .labels import band_label
 from .metrics import BandErrors, band_errors, factor_phase, fine_grid, objective
 from .starts import damping, hurwitz, starts as closed_starts
-from .steps import minimax_step
+from .steps import MinimaxProblem, minimax_step
 from .weights import weight_on, weights_tag
 
 __all__ = ["BandFit", "fit", "MIN_DAMPING"]
@@ -235,25 +235,33 @@ class _Fitter:
     def trust_region(self, pt: _Point, D):
         radius, hist, its, seed = 0.5, [pt.E], 0, ()
         noise = _NOISE * max(1.0, self.band)      # rounding level of the grid error itself
+        model = None
         for its in range(1, _TR_ITERS + 1):
-            L, l = self.stability_rows(pt, D)
-            step = self._step(self.jacobian(pt) * D, pt.e, radius, seed=seed, L=L, l=l)
+            if model is None:                     # the linear model at a new iterate
+                L, l = self.stability_rows(pt, D)
+                model = MinimaxProblem(self.jacobian(pt) * D, pt.e, L=L, l=l)
+            step = model.solve(radius, seed)
             if step is None:
                 radius /= 4
                 if radius < 1e-10:
                     break
                 continue
+            self.solves += step.solves
+            seed = step.points
             pred = pt.E - step.value
             if pred <= max(_PRED_TOL * pt.E, noise):     # stationary (to a step's accuracy)
                 break
             new = self.point(pt.theta + D * step.u)
             rho = (pt.E - new.E) / pred if new.zeta > self.min_damping else -1.0
             if rho > 1e-3:
-                pt, seed = new, step.points
+                pt, model = new, None
                 hist.append(pt.E)
                 if len(hist) > 6 and hist[-7] - pt.E <= _STALL * hist[-7]:
                     break
-            radius = radius / 4 if rho < 0.25 else radius * 2 if rho > 0.75 else radius
+            if rho < 0.25:          # shrink below the step taken (a box it did not touch
+                radius = min(radius, float(np.max(np.abs(step.u)))) / 4    # repeats it)
+            elif rho > 0.75:
+                radius *= 2
             if radius < 1e-10:
                 break
         return pt, its

@@ -41,7 +41,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["Step", "minimax_step", "EXCHANGE_TOL"]
+__all__ = ["Step", "MinimaxProblem", "minimax_step", "EXCHANGE_TOL"]
 
 #: Relative excess of the model's max on the full grid over the working-set optimum accepted.
 EXCHANGE_TOL = 1e-9
@@ -135,6 +135,58 @@ def _add_peaks(mask, value, bad, count):
     return pk.size > 0
 
 
+class MinimaxProblem:
+    """``min_u max_i |c_i + M_i u|`` [s.t. ``G u >= h``, ``L u >= l``], ready for any box.
+
+    Everything but the box ``|u|_inf <= r`` is prepared once -- the orthonormal basis (see the
+    module docstring) and the constraints in it -- so a trust region that only shrinks its
+    radius re-solves without redoing it.  ``empty`` when there is nothing to minimize (``c = 0``
+    or ``M = 0``).
+    """
+
+    def __init__(self, M, c, G=None, h=None, L=None, l=None):
+        M = np.asarray(M)
+        c = np.asarray(c)
+        p = M.shape[1]
+        L = np.zeros((0, p)) if L is None else np.asarray(L, float).reshape(-1, p)
+        l = np.zeros(0) if l is None else np.asarray(l, float).ravel()
+        self.p, self.empty = p, True
+        s = float(np.max(np.abs(c)))
+        if not (np.isfinite(s) and s > 0):
+            return
+        stacked = np.vstack([M.real, M.imag]) if np.iscomplexobj(M) else M
+        U, sig, Vt = np.linalg.svd(stacked, full_matrices=False)
+        keep = sig > _RANK_TOL * sig[0] if sig.size and sig[0] > 0 else np.zeros(0, bool)
+        if not np.any(keep):
+            return
+        U, T = U[:, keep], Vt[keep].T / sig[keep] * s       # u = T w
+        self.empty, self.s, self.T, self.c = False, s, T, c / s
+        self.M = U[:M.shape[0]] + 1j * U[M.shape[0]:] if np.iscomplexobj(M) else U
+        # the box |u_k| <= r as rows of T (unit norm: bound -r / norm), L u >= l in w
+        rows = np.vstack([-T, T])
+        self.box_norm = np.maximum(np.linalg.norm(rows, axis=1), 1e-300)
+        self.box = rows / self.box_norm[:, None]
+        self.L, self.l = _unit_rows(L @ T, l)
+        self.G, self.h = (None, None) if G is None else _unit_rows(np.asarray(G) @ T,
+                                                                 np.asarray(h, float))
+
+    def solve(self, radius: float, seed=()) -> Step | None:
+        """The step within ``|u|_inf <= radius``; None when Clarabel reports no solution."""
+        if self.empty:
+            return None
+        bound = -float(radius) / self.box_norm
+        # |U w| <= |c/s| + t, so |w| stays O(sqrt K): a unit row with a bound far below
+        # -_LOOSE cannot be active (a trust region wider than the problem); Clarabel dislikes it
+        near = bound >= -_LOOSE
+        Lw = np.vstack([self.box[near], self.L])
+        lw = np.concatenate([bound[near], self.l])
+        step = _exchange(self.M, self.c, self.G, self.h, seed, Lw, lw)
+        if step is None:
+            return None
+        return Step(u=self.T @ step.u, value=self.s * step.value, points=step.points,
+                    solves=step.solves)
+
+
 def minimax_step(M, c, radius: float, G=None, h=None, seed=(), L=None, l=None) -> Step | None:
     """Solve ``min_u max_i |c_i + M_i u|``, ``|u|_inf <= radius`` [, ``G u >= h``] by exchange.
 
@@ -155,7 +207,7 @@ def minimax_step(M, c, radius: float, G=None, h=None, seed=(), L=None, l=None) -
     Returns
     -------
     Step or None
-        None when Clarabel reports no solution.
+        None when Clarabel reports no solution (or there is nothing to minimize).
 
     Examples
     --------
@@ -166,39 +218,11 @@ def minimax_step(M, c, radius: float, G=None, h=None, seed=(), L=None, l=None) -
     >>> s = minimax_step(M, np.array([-1.0, 0.0, 3.0]), 10.0, L=np.array([[-1.0]]), l=[2.0])
     >>> round(float(s.u[0]), 6), round(s.value, 6)                  # u <= -2
     (-2.0, 3.0)
+    >>> s = minimax_step(M, np.array([-1.0, 0.0, 3.0]), 0.5)       # the box: u >= -0.5
+    >>> round(float(s.u[0]), 6), round(s.value, 6)
+    (-0.5, 2.5)
     """
-    M = np.asarray(M)
-    c = np.asarray(c)
-    p = M.shape[1]
-    L = np.zeros((0, p)) if L is None else np.asarray(L, float).reshape(-1, p)
-    l = np.zeros(0) if l is None else np.asarray(l, float).ravel()
-    # Conditioning: near a minimax point the Jacobian is nearly rank-deficient and the error
-    # tiny, so the step is solved in the orthonormal basis of M's range, w = S V^T u / s with
-    # M = U S V^T (real and imaginary parts stacked) and s = max |c|: the residual is
-    # c/s + U w, O(1) and well conditioned however small s and sigma_min are.
-    s = float(np.max(np.abs(c)))
-    if not (np.isfinite(s) and s > 0):
-        return None
-    stacked = np.vstack([M.real, M.imag]) if np.iscomplexobj(M) else M
-    U, sig, Vt = np.linalg.svd(stacked, full_matrices=False)
-    keep = sig > _RANK_TOL * sig[0] if sig.size and sig[0] > 0 else np.zeros(0, bool)
-    if not np.any(keep):
-        return None
-    U, T = U[:, keep], Vt[keep].T / sig[keep] * s       # u = T w
-    Mw = U[:M.shape[0]] + 1j * U[M.shape[0]:] if np.iscomplexobj(M) else U
-    # box |u_k| <= r as rows of T (each scaled to unit norm), and the constraints in w
-    box = np.vstack([-T, T])
-    bound = -np.full(2 * p, float(radius))
-    Lw, lw = _unit_rows(np.vstack([box, L @ T]), np.concatenate([bound, l]))
-    # |U w| <= |c/s| + t, so |w| stays O(sqrt K): a unit row with a bound far below -_LOOSE
-    # cannot be active (a trust region wider than the problem), and Clarabel dislikes it
-    far = lw < -_LOOSE
-    Lw, lw = Lw[~far], lw[~far]
-    Gw, hw = (None, None) if G is None else _unit_rows(np.asarray(G) @ T, np.asarray(h, float))
-    step = _exchange(Mw, c / s, Gw, hw, seed, Lw, lw)
-    if step is None:
-        return None
-    return Step(u=T @ step.u, value=s * step.value, points=step.points, solves=step.solves)
+    return MinimaxProblem(M, c, G, h, L, l).solve(radius, seed)
 
 
 def _unit_rows(A, b):
