@@ -163,3 +163,26 @@ def test_unknown_weighted_name_is_one_line_error():
 
     with pytest.raises(InputError, match="engine-weighted"):
         approximant("Bw2,2@3.456#000000")
+
+
+# the sensitivity of a 13-delay engine's chamber delay (band 0.6283) at which the order-5 fit
+# ends on the damping floor: its raised start for order 6 sits on the floor up to rounding
+FLOOR_CASE = [1.0, 0.946, 0.826, 0.727, 0.616, 0.505, 0.401, 0.31, 0.231, 0.216, 0.245, 0.277,
+              0.301, 0.311, 0.306, 0.287, 0.26, 0.228, 0.198, 0.18, 0.182, 0.2, 0.221, 0.24,
+              0.253, 0.262, 0.267, 0.27, 0.271, 0.271, 0.27, 0.269, 0.267, 0.264, 0.262, 0.259,
+              0.256, 0.254, 0.251, 0.248, 0.245, 0.242, 0.239, 0.236, 0.233, 0.23, 0.228, 0.225,
+              0.222, 0.219, 0.217, 0.215, 0.212, 0.21, 0.208, 0.207, 0.205, 0.203, 0.202, 0.201,
+              0.2, 0.199, 0.199, 0.199, 0.199]
+
+
+def test_raising_the_order_keeps_a_start_on_the_damping_floor():
+    from selector.approximants.band import MIN_DAMPING
+    low = fit_weighted(0, 5, 0.6283, FLOOR_CASE)
+    poles = np.roots(np.asarray(low.den)[::-1])
+    assert np.min(-poles.real / np.abs(poles)) == pytest.approx(MIN_DAMPING, rel=1e-6)
+    high = fit_weighted(0, 6, 0.6283, FLOOR_CASE)
+    # never markedly worse than one order lower (it starts from that fit times a fast pole),
+    # checked here with numpy on a dense grid of its own
+    nodes = np.linspace(0.0, 0.6283, WEIGHT_POINTS)
+    assert _weighted_max(high.num, high.den, 0.6283, nodes, FLOOR_CASE) <= \
+        _weighted_max(low.num, low.den, 0.6283, nodes, FLOOR_CASE) * (1 + 1e-3)

@@ -30,6 +30,7 @@ _SCORE_MARGIN = 1.01   # candidates within this factor of the best grid error ar
 _PRED_TOL = 1e-9       # predicted relative decrease below which a point counts as stationary
 _KEEP = 0.1            # a trust-region step keeps at least this part of each coefficient of A
 _NEAR_FLOOR = 4.0      # poles with damping below this times the floor get linearized rows
+_FLOOR_SLACK = 1e-6    # a warm start's damping may be this far (relative) below the floor
 _NOISE = 1e-15         # absolute rounding level of the grid error (times max(1, band))
 #: Smallest damping ratio -Re(p)/|p| of a fitted pole (unless a start already has less).
 #: Below it the minimax buys phase with near-resonances (2 pi jumps of the phase) and adds
@@ -323,8 +324,13 @@ def fit(m: int, n: int, band: float, weights=None, warm=()) -> BandFit:
     allpass = m == n
     closed = closed_starts(m, n)
     fitter = _Fitter(m, n, band, weights)
-    fitter.min_damping = min([MIN_DAMPING] + [0.5 * damping(den) for _, _, den in closed])
-    warm = [s for s in warm if hurwitz(np.asarray(s[2]) * fitter.scale_a, fitter.min_damping)]
+    floor = min([MIN_DAMPING] + [0.5 * damping(den) for _, _, den in closed])
+    # a warm start sits on the floor where the lower fit's damping limit was active (up to
+    # rounding): keep it, and let the floor give way by that rounding so it stays feasible
+    zeta = [damping(np.asarray(den) * fitter.scale_a) for _, _, den in warm]
+    warm = [s for s, z in zip(warm, zeta) if z >= (1 - _FLOOR_SLACK) * floor]
+    fitter.min_damping = min([floor] + [(1 - 1e-9) * z for z in zeta
+                                        if z >= (1 - _FLOOR_SLACK) * floor])
     given = [(name, np.array(num, float), np.array(den, float)) for name, num, den in
              list(closed) + list(warm)]
     cands, ends, its = fitter.run(given)
