@@ -25,6 +25,7 @@ __all__ = ["BandFit", "fit", "MIN_DAMPING"]
 _SK_ITERS = 8          # weighted equation-error iterations per start
 _SK_GAIN = 1e-3        # relative decrease below which the reweighting counts as converged
 _TR_ITERS = 40         # trust-region iterations
+_PROBE_ITERS = 10      # iterations of the second trust region before it must do better
 _STALL = 1e-4          # relative decrease over 6 accepted steps that counts as converged
 _SCORE_MARGIN = 1.01   # candidates within this factor of the best grid error are verified
 _PRED_TOL = 1e-9       # predicted relative decrease below which a point counts as stationary
@@ -233,11 +234,11 @@ class _Fitter:
         return L, l
 
     # -- stage 3: trust-region linearized minimax (Madsen)
-    def trust_region(self, pt: _Point, D):
+    def trust_region(self, pt: _Point, D, iters=_TR_ITERS):
         radius, hist, its, seed = 0.5, [pt.E], 0, ()
         noise = _NOISE * max(1.0, self.band)      # rounding level of the grid error itself
         model = None
-        for its in range(1, _TR_ITERS + 1):
+        for its in range(1, iters + 1):
             if model is None:                     # the linear model at a new iterate
                 L, l = self.stability_rows(pt, D)
                 model = MinimaxProblem(self.jacobian(pt) * D, pt.e, L=L, l=l)
@@ -273,8 +274,9 @@ class _Fitter:
         Returns ``[(start name, point)]`` of every start and reweighted iterate, those of the
         trust region's ends, and the trust-region iterations.  For ``m = 0`` (no zeros) a second
         trust region starts from the best candidate of the other kind of start (closed form
-        vs. the raised lower-order fit): there the fast pole of the raised start often leaves
-        the first one at a poorer local minimum.
+        vs. the raised lower-order fit): there the fast pole of the raised start may leave the
+        first one at a poorer local minimum.  The second runs :data:`_PROBE_ITERS` iterations
+        and goes on (to :data:`_TR_ITERS` in all) only if it is ahead by then.
         """
         cands = [(name, self.point(self.pack(num, den))) for name, num, den in starts]
         # column equilibration from the first start's Jacobian
@@ -286,9 +288,12 @@ class _Fitter:
         ends = [(name, end)]
         warm = name.startswith("B")             # the raised start is named after its fit
         other = [c for c in cands if c[0].startswith("B") != warm]
-        if self.m == 0 and other:
+        if self.m == 0 and other:       # a short probe, continued where it does better
             name2, best2 = min(other, key=lambda c: c[1].E)
-            end2, its2 = self.trust_region(best2, D)
+            end2, its2 = self.trust_region(best2, D, _PROBE_ITERS)
+            if end2.E < end.E and its2 == _PROBE_ITERS:
+                end2, more = self.trust_region(end2, D, _TR_ITERS - _PROBE_ITERS)
+                its2 += more
             ends.append((name2, end2))
             its += its2
         return cands, ends, its
