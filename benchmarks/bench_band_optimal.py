@@ -138,7 +138,7 @@ def run_engine(path, old, out):
                 t0 = time.perf_counter()
                 Problem(eng, spec)
                 p_cold = time.perf_counter() - t0
-        os.environ["SELECTOR_CACHE_DIR"] = ""
+        os.environ["SELECTOR_CACHE_DIR"] = "off"
         if old is not None:
             old.fit_band.cache_clear()
             olds, o_cold, oc_cold = timed(lambda k: old_fit(old, k), keys)
@@ -216,7 +216,9 @@ def main(argv=None):
     old = None if args.no_baseline else load_baseline()
     if old is None and not args.no_baseline:
         print(f"baseline {BASELINE_REF} not available (git): new code only")
-    import clarabel  # noqa: F401  (imports are not timed)
+    os.environ["SELECTOR_CACHE_DIR"] = "off"     # the new code never touches the user's cache
+    new_fit((1, 1, 0.123, None))           # imports and first calls are not timed
+    api.clear_caches()
     if old is not None:
         old.fit_band(1, 1, 0.123)          # import cvxpy, compile one shape: not timed
         old.fit_band.cache_clear()

@@ -60,11 +60,11 @@ def band_candidates(x_max: float, max_order: int, fractions=(1.0,), exclude=()) 
 
     ``n = 1..min(max_order, selector.approximants.band.MAX_ORDER)`` and ``f`` in
     ``fractions``: the low-pass ``B0,n`` (the shape of ``T0,n``/``Pi0,n``), ``Bn-1,n`` (Padé's
-    best low-pass numerator) and the all-pass ``Bn,n``.  Every fit is Hurwitz (checked by the fit; a fit that fails is left
-    out) and cached in memory and on disk (:func:`selector.approximants.band.fit_band`), so a
-    search refits nothing it or an earlier process has fitted.  Fits
-    equal to an ``exclude`` function (same :attr:`Approximant.key`) or to an earlier fit are
-    dropped.  Ordered by order, then by fraction.
+    best low-pass numerator) and the all-pass ``Bn,n``.  Every fit is Hurwitz (checked by the
+    fit; a fit that fails is left out) and cached in memory and on disk
+    (:func:`selector.approximants.band.fit_band`), so a search refits nothing it or an earlier
+    process has fitted.  Fits equal to an ``exclude`` function (same :attr:`Approximant.key`)
+    or to an earlier fit are dropped.  Ordered by order, then by fraction.
 
     Examples
     --------
