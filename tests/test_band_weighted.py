@@ -8,12 +8,15 @@ best 6-state set 5.3 %), and the naive full-matrix solve of :func:`naive_max_err
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from selector.approximants.band import WEIGHT_POINTS, fit_band, fit_weighted
+from selector.approximants.band import WEIGHT_POINTS, clear_caches, fit_band, fit_weighted
 from selector.errors import InputError
 from selector.selection.evaluate import band_grid, naive_gains, naive_max_error
 from selector.lock import check_lock, read_lock, write_lock
@@ -57,7 +60,7 @@ def test_weights_reduce_the_weighted_error():
     assert w.num[0] == 1 and w.den[0] == 1  # F(0) = 1
     assert np.all(np.roots(np.asarray(w.den)[::-1]).real < 0)
     # deterministic: the same weights (up to rounding noise and scale) give the same fit
-    fit_band.cache_clear()
+    clear_caches()
     again = fit_weighted(2, 3, band, 3.0 * wts * (1 + 1e-9))
     assert again.name == w.name
     np.testing.assert_array_equal(again.den, w.den)
@@ -116,19 +119,38 @@ def test_staged_combustion_needs_fewer_states_with_Bw(tmp_path):
         objs[s.key] = next(a for a in cands if a.name == c.approximant)
     err = naive_max_error(eng, band_grid(50.0), objs)
     assert err == pytest.approx(sel.max_error, abs=2e-3) and err <= 0.05
-    # the lock round-trips: the weighted fits are re-created from the engine
+    # the lock round-trips: its coefficients rebuild the very functions (bitwise), and a fresh
+    # process with no cache checks it from the engine file and the lock alone
     path = tmp_path / "staged.lock"
     write_lock(sel, path)
-    chk = check_lock(eng, read_lock(path))
+    lock = read_lock(path)
+    for c in sel.choices:
+        if c.function.family in ("B", "Bw"):
+            back = lock.functions[c.delay]
+            assert (back.name, back.family, back.key) == (c.approximant, c.function.family,
+                                                          c.function.key)
+            np.testing.assert_array_equal(back.num, c.function.num)
+            np.testing.assert_array_equal(back.den, c.function.den)
+    assert any(f.family == "Bw" for f in lock.functions.values())
+    chk = check_lock(eng, lock)
     assert chk.ok, chk.messages
+    env = dict(os.environ, SELECTOR_CACHE_DIR="off")
+    run = subprocess.run([sys.executable, "-m", "selector.cli", str(STAGED), "--check", str(path),
+                          "--no-progress"], cwd=ROOT, env=env, capture_output=True, text=True,
+                         timeout=600)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "OK" in run.stdout
     # reports, plots and gains resolve the weighted names fitted by this search
     from selector.approximants import approximant
     from selector.output.document import write_report
     from selector.selection.exhibits import exhibits
     from selector.frequency import gains
 
-    for c in sel.choices:
-        assert approximant(c.approximant).name == c.approximant
+    for c in sel.choices:       # the choices carry their functions; a Bw name alone does not
+        assert c.function.name == c.approximant
+        if c.approximant.startswith("Bw"):
+            with pytest.raises(InputError, match="defined by its coefficients"):
+                approximant(c.approximant)
     W = gains(eng, [10.0], sel.selection_map)
     assert all(np.isfinite(w).all() for w in W.values())
     md, html = write_report(exhibits(eng, sel), tmp_path / "report")
@@ -141,3 +163,26 @@ def test_unknown_weighted_name_is_one_line_error():
 
     with pytest.raises(InputError, match="engine-weighted"):
         approximant("Bw2,2@3.456#000000")
+
+
+# the sensitivity of a 13-delay engine's chamber delay (band 0.6283) at which the order-5 fit
+# ends on the damping floor: its raised start for order 6 sits on the floor up to rounding
+FLOOR_CASE = [1.0, 0.946, 0.826, 0.727, 0.616, 0.505, 0.401, 0.31, 0.231, 0.216, 0.245, 0.277,
+              0.301, 0.311, 0.306, 0.287, 0.26, 0.228, 0.198, 0.18, 0.182, 0.2, 0.221, 0.24,
+              0.253, 0.262, 0.267, 0.27, 0.271, 0.271, 0.27, 0.269, 0.267, 0.264, 0.262, 0.259,
+              0.256, 0.254, 0.251, 0.248, 0.245, 0.242, 0.239, 0.236, 0.233, 0.23, 0.228, 0.225,
+              0.222, 0.219, 0.217, 0.215, 0.212, 0.21, 0.208, 0.207, 0.205, 0.203, 0.202, 0.201,
+              0.2, 0.199, 0.199, 0.199, 0.199]
+
+
+def test_raising_the_order_keeps_a_start_on_the_damping_floor():
+    from selector.approximants.band import MIN_DAMPING
+    low = fit_weighted(0, 5, 0.6283, FLOOR_CASE)
+    poles = np.roots(np.asarray(low.den)[::-1])
+    assert np.min(-poles.real / np.abs(poles)) == pytest.approx(MIN_DAMPING, rel=1e-6)
+    high = fit_weighted(0, 6, 0.6283, FLOOR_CASE)
+    # never markedly worse than one order lower (it starts from that fit times a fast pole),
+    # checked here with numpy on a dense grid of its own
+    nodes = np.linspace(0.0, 0.6283, WEIGHT_POINTS)
+    assert _weighted_max(high.num, high.den, 0.6283, nodes, FLOOR_CASE) <= \
+        _weighted_max(low.num, low.den, 0.6283, nodes, FLOOR_CASE) * (1 + 1e-3)
