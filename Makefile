@@ -24,6 +24,7 @@ test: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m pytest -q -n 2 tests
 
 bench: $(STAMP)
+	$(PY) -m pip install -q -e '.[test,dask,bench]'
 	for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 results: $(STAMP)

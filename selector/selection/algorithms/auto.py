@@ -1,0 +1,126 @@
+"""``auto``: the exact scan where it can finish; otherwise an upper-bound search beside it.
+
+1. *Probe*: the exact level scan (:class:`.level_scan.LevelScan`) up to a number of scored
+   combinations.  A small problem ends here, with exactly the level scan's answer.
+2. *Upper bound*: the upper-bound search (:class:`.milp.Milp`) finds a cheap feasible set, every
+   answer verified exactly.
+3. *Lower bound*: the exact tree scan (:class:`.tree_scan.TreeScan`) proves the levels above
+   the probe's, up to one below the upper bound's cost.  If it finds a feasible set there, that
+   is the answer, proven minimal; if it exhausts them, the upper bound is proven minimal (in
+   added states: the set's error is the upper-bound search's, not necessarily the smallest
+   among the sets of that cost); if the time runs out first, the answer is the upper bound,
+   with the lower bound and the gap.
+
+The time limit is shared: the upper-bound search gets at most half of what the probe leaves,
+the tree scan the rest.
+"""
+
+from __future__ import annotations
+
+import time
+
+from .base import Limits, Outcome
+from .level_scan import LevelScan
+from .tree_scan import TreeScan
+
+__all__ = ["Auto"]
+
+#: Combinations the probe may score before the upper-bound search starts.
+PROBE_ROWS = 400_000
+
+
+class Auto:
+    """The default search (module docstring).
+
+    Parameters
+    ----------
+    start : int
+        Levels below it are known to be infeasible (a robust problem's variants proved them).
+    probe_rows : int
+        Combinations the exact probe may score.
+    upper : algorithm, optional
+        The upper-bound search (default :class:`.milp.Milp`).
+
+    Examples
+    --------
+    >>> from selector.selection import select
+    >>> sel = select(engine, spec, Auto())                              # doctest: +SKIP
+    >>> sel.proven, sel.lower_bound, sel.gap                            # doctest: +SKIP
+    (True, 7, 0)
+    """
+
+    name = "auto"
+
+    def __init__(self, start: int = 0, probe_rows: int = PROBE_ROWS, upper=None):
+        self.start, self.probe_rows = int(start), int(probe_rows)
+        if upper is None:
+            from .milp import Milp        # the module is registered after this one
+            upper = Milp()
+        self.upper = upper
+
+    def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
+        t0 = time.perf_counter()
+
+        def left():
+            return None if limits.time_limit is None else \
+                max(limits.time_limit - (time.perf_counter() - t0), 1e-3)
+
+        probe_budget = self.probe_rows if limits.budget is None else \
+            min(self.probe_rows, limits.budget)
+        probe = LevelScan(start=self.start).run(
+            problem, Limits(time_limit=left(), budget=probe_budget), progress=progress)
+        if probe.stopped_by == "none" or (probe.stopped_by == "budget" and
+                                          limits.budget is not None and
+                                          probe_budget == limits.budget):
+            return probe                             # decided, or the user's own budget
+        if probe.stopped_by == "time":
+            return probe
+        rest = left()
+        ub_time = None if rest is None else 0.5 * rest
+        ub = self.upper.run(problem, Limits(time_limit=ub_time), progress=progress)
+        start = probe.searched_up_to + 1
+        stop_at = problem.cost(ub.row) - 1 if ub.feasible else None
+        budget = None if limits.budget is None else max(limits.budget - probe.evaluated, 1)
+        if stop_at is not None and stop_at < start:   # the probe already proves it minimal
+            lb = TreeScan(start=start, stop_at=stop_at).run(problem, Limits(time_limit=left()))
+        else:
+            lb = TreeScan(start=start, stop_at=stop_at).run(
+                problem, Limits(time_limit=left(), budget=budget), progress=progress)
+        evaluated = probe.evaluated + ub.evaluated + lb.evaluated
+        pareto = _merge(probe.pareto, lb.pareto, ub.pareto)
+        warnings = tuple(w for w in lb.warnings) + tuple(ub.warnings)
+        if lb.feasible:                              # cheaper than the upper bound: minimal
+            return Outcome(row=lb.row, per_channel=lb.per_channel, at_hz=lb.at_hz, feasible=True,
+                           lower_bound=lb.lower_bound, lower_bound_reason=lb.lower_bound_reason,
+                           pareto=pareto, evaluated=evaluated, searched_up_to=lb.searched_up_to,
+                           stopped_by="none", warnings=())
+        lower = max(lb.lower_bound, probe.lower_bound)
+        reason = lb.lower_bound_reason if lb.lower_bound >= probe.lower_bound \
+            else probe.lower_bound_reason
+        if ub.feasible:
+            proven = lower >= problem.cost(ub.row)
+            return Outcome(row=ub.row, per_channel=ub.per_channel, at_hz=ub.at_hz, feasible=True,
+                           lower_bound=min(lower, problem.cost(ub.row)), lower_bound_reason=reason,
+                           pareto=pareto, evaluated=evaluated,
+                           searched_up_to=lb.searched_up_to,
+                           stopped_by="none" if proven else lb.stopped_by,
+                           warnings=() if proven else warnings)
+        best = min((o for o in (probe, ub, lb) if o.row is not None),
+                   key=lambda o: float(o.per_channel.max()), default=probe)
+        return Outcome(row=best.row, per_channel=best.per_channel, at_hz=best.at_hz,
+                       feasible=False, lower_bound=lower, lower_bound_reason=reason,
+                       pareto=pareto, evaluated=evaluated, searched_up_to=lb.searched_up_to,
+                       stopped_by=lb.stopped_by, warnings=warnings)
+
+
+def _merge(*fronts):
+    """One Pareto front from several: fewest states per error level, proven points first."""
+    pts = sorted((p for f in fronts for p in f), key=lambda p: (p.added_states, p.max_error,
+                                                                not p.proven))
+    out = []
+    for p in pts:
+        if not out or p.max_error < out[-1].max_error:
+            if out and out[-1].added_states == p.added_states:
+                continue
+            out.append(p)
+    return tuple(out)
