@@ -90,8 +90,8 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     if problem.fit_seconds > 1.0:
         n_b = sum(len(c) - len(problem.common) for c in problem.slot_candidates)
         warnings.append(f"fitting the band-optimal candidates ({n_b} over {len(problem.slots)} "
-                        f"slots) took {problem.fit_seconds:.1f} s (cached in this process; set "
-                        "SELECTOR_CACHE_DIR to keep the fits on disk)")
+                        f"slots) took {problem.fit_seconds:.1f} s (kept in the fit cache for "
+                        "later runs)")
     row, per, at = outcome.row, outcome.per_channel, outcome.at_hz
     spec = problem.spec
     gain_error = problem.gain_error(per, at)
