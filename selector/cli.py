@@ -9,11 +9,13 @@ The CLI only parses arguments and calls the library.  Each command lives in
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import os
 import sys
+import traceback
 
-from .errors import SelectorError, SettingError
+from .errors import EXIT_INPUT, EXIT_INTERNAL, SelectorError, SettingError
 
 PROG = "select-approximants"
 COMMANDS = {
@@ -33,7 +35,10 @@ def _usage() -> str:
             continue
         lines.append(f"  {name:8s} {desc}")
     lines += ["", f"Without COMMAND, '{PROG} ENGINE ...' runs 'select'. "
-              f"'{PROG} COMMAND --help' tells more."]
+              f"'{PROG} COMMAND --help' tells more.",
+              "--debug (with any command): the traceback of an internal error.",
+              "Exit codes: 0 ok; 1 infeasible, or the lock check failed; 2 bad input; "
+              "3 numerical trouble; 4 internal error."]
     return "\n".join(lines)
 
 
@@ -48,21 +53,59 @@ def _single_threaded_blas() -> None:
         os.environ.setdefault(var, "1")
 
 
+#: Errors of a stream without a file name that mean "the output cannot be written" (the tool
+#: names every file it writes, so these come from standard output).
+_OUTPUT_ERRNOS = {errno.EPIPE, errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO}
+
+
+def _stdout_broken() -> bool:
+    """True when standard output cannot take the text printed (closed pipe, full device)."""
+    if sys.stdout is None:
+        return False
+    try:
+        sys.stdout.flush()
+    except (OSError, ValueError):
+        return True
+    return False
+
+
+def _silence_stdout() -> None:
+    """Send what is left in the stdout buffer to /dev/null, so the interpreter's last flush at
+    exit cannot fail again (and print 'Exception ignored ...')."""
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass                               # no file descriptor (captured output): nothing to do
+
+
+def _internal(exc: BaseException, debug: bool) -> int:
+    """Anything unexpected: a bug.  One line asking for a report; the traceback with --debug."""
+    if debug:
+        traceback.print_exception(exc, file=sys.stderr)
+    text = " ".join(str(exc).split())
+    text = text if len(text) <= 160 else text[:157] + "..."
+    print(f"{PROG}: internal error ({type(exc).__name__}{': ' + text if text else ''}); please "
+          f"report it with the command line and input files"
+          + ("" if debug else " (run again with --debug for the traceback)"), file=sys.stderr)
+    return EXIT_INTERNAL
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run ``select-approximants`` on ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    """Run ``select-approximants`` on ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+
+    Exit codes (:data:`selector.errors.EXIT_CODES`): 0 ok, 1 infeasible or lock check failed,
+    2 bad input, 3 numerical trouble, 4 internal error.  ``--debug`` anywhere in ``argv`` shows
+    the traceback of an internal error.
+    """
     _single_threaded_blas()
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] in ("-h", "--help"):
-        print(_usage())
-        return 0 if argv else 2
-    name = argv.pop(0) if argv[0] in COMMANDS else "select"
-    module = importlib.import_module(COMMANDS[name])
-    parser = argparse.ArgumentParser(
-        prog=f"{PROG} {name}" if name != "select" else PROG, description=module.DESCRIPTION)
-    module.add_arguments(parser)
-    args = parser.parse_args(argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
     try:
-        return int(module.run(args) or 0)
+        code = _run(argv)
+        if sys.stdout is not None:
+            sys.stdout.flush()             # a full device or a closed pipe shows here
+        return code
     except SettingError as exc:
         # a setting given by no file came from a flag: name the flag the user typed (imported
         # here, like every command module, only after the BLAS threads are set)
@@ -78,17 +121,41 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        # stdout closed early (`| head`): stay quiet, like other Unix tools
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141
     except OSError as exc:
+        if exc.filename is None and (exc.errno in _OUTPUT_ERRNOS or _stdout_broken()):
+            # stdout closed early (`| head`): stay quiet, like other Unix tools; a full device
+            # or another fault: one line
+            _silence_stdout()
+            if isinstance(exc, BrokenPipeError) or exc.errno == errno.EPIPE:
+                return 141
+            print(f"{PROG}: error: cannot write to standard output: {exc.strerror or exc}",
+                  file=sys.stderr)
+            return EXIT_INPUT
         if exc.filename is None:
-            raise
+            return _internal(exc, debug)
         # an output (or input) path the user gave cannot be used (missing, a directory, a file
-        # where a directory is wanted, no permission): one line, no traceback
+        # where a directory is wanted, no permission, a full disk): one line, no traceback
         print(f"{PROG}: error: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
-        return 2
+        return EXIT_INPUT
+    except Exception as exc:              # a bug (MemoryError and RecursionError included)
+        return _internal(exc, debug)
+
+
+def _run(argv: list[str]) -> int:
+    """Parse ``argv`` and run the command (argparse's own exit, e.g. ``--help``, is returned)."""
+    if not argv or argv[0] in ("-h", "--help"):
+        print(_usage())
+        return 0 if argv else EXIT_INPUT
+    name = argv.pop(0) if argv[0] in COMMANDS else "select"
+    module = importlib.import_module(COMMANDS[name])
+    parser = argparse.ArgumentParser(
+        prog=f"{PROG} {name}" if name != "select" else PROG, description=module.DESCRIPTION)
+    module.add_arguments(parser)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:             # usage error (2) or --help (0), already printed
+        return exc.code if isinstance(exc.code, int) else EXIT_INPUT
+    return int(module.run(args) or 0)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,12 @@
-"""Exceptions of the tool.
+"""Exceptions of the tool, and the exit codes of the command line.
 
 Every error a user can cause is a :class:`SelectorError` whose ``str`` is one line that names
 where the problem is (file, equation, term).  The CLI prints that line and exits with
 ``exit_code``; it never shows a traceback for these.
+
+Exit codes (:data:`EXIT_CODES`): 0 ok; 1 infeasible, or a lock check failed; 2 bad input
+(files, flags, an output path that cannot be written, a lost cluster); 3 numerical trouble;
+4 an internal error (a bug: one line asking for a report, the traceback under ``--debug``).
 """
 
 from __future__ import annotations
@@ -14,6 +18,12 @@ _REPR.maxlevel = 2
 _REPR.maxtuple = _REPR.maxlist = _REPR.maxarray = _REPR.maxdict = 4
 _REPR.maxset = _REPR.maxfrozenset = _REPR.maxdeque = 4
 _REPR.maxstring = _REPR.maxlong = _REPR.maxother = 40
+
+
+#: What each exit code of the command line means.
+EXIT_CODES = {0: "ok", 1: "infeasible, or the lock check failed", 2: "bad input",
+              3: "numerical trouble", 4: "internal error"}
+EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_NUMERICAL, EXIT_INTERNAL = range(5)
 
 
 def show_value(value) -> str:
@@ -29,6 +39,12 @@ def show_value(value) -> str:
         return _REPR.repr(value)
     except Exception:                       # a hostile __repr__: say what it is, not what it says
         return f"<{type(value).__name__}>"
+
+
+def _short(text, limit: int = 80) -> str:
+    """A location (equation name, term) cut to ``limit`` characters for a one-line message."""
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 class SelectorError(Exception):
@@ -61,9 +77,9 @@ class ModelError(SelectorError):
         if self.file:
             where.append(str(self.file))
         if self.equation:
-            where.append(f"equation '{self.equation}'")
+            where.append(f"equation '{_short(self.equation)}'")
         if self.term:
-            where.append(f"term '{self.term}'")
+            where.append(f"term '{_short(self.term)}'")
         text = " ".join(self.message.split())
         return f"{': '.join(where)}: {text}" if where else text
 
@@ -104,3 +120,20 @@ class SettingError(InputError):
             file, block
         where = f"{block}.{field}" if block else field
         super().__init__(f"{file}: {where}: {self.problem}" if file else f"{where}: {self.problem}")
+
+
+class ClusterError(SelectorError):
+    """A distributed batch run lost its Dask scheduler or every worker (or timed out).
+
+    Attributes
+    ----------
+    finished : tuple
+        The results of the variants that were done before
+        (:class:`selector.batch.runner.VariantResult`).
+    pending : tuple of str
+        The names of the variants that were not.
+    """
+
+    def __init__(self, message: str, *, finished: tuple = (), pending: tuple = ()):
+        self.finished, self.pending = tuple(finished), tuple(pending)
+        super().__init__(" ".join(message.split()))

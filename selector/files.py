@@ -1,18 +1,41 @@
-"""Writing the tool's output files: JSON numbers, and atomic text writes.
+"""The tool's files: bounded reads of input files, atomic writes of output files, and the checks
+of output paths that run before the work starts.
 
-Every result file (selection JSON, lock, CSV, report) is written to a temporary file in the same
-directory and renamed over the target, so a concurrent reader (a CI job, a watcher) sees the old
-file or the new one, never an empty or half-written one.
+Writing
+-------
+Every result file (selection JSON, lock, CSV, report, figures, exported matrices) is written to
+a temporary file in the same directory and renamed over the target (:func:`atomic_output`), so
+a concurrent reader (a CI job, a watcher) sees the old file or the new one, never an empty or
+half-written one, and a full disk leaves the old file in place.  The rename replaces a symbolic
+link *inside* an output directory instead of writing through it (``--plots DIR`` never
+overwrites a file outside ``DIR``); a path the user names directly is resolved first, so
+``--json results/latest.json`` -> ``run-7.json`` updates the file the link points to.  A target
+that is not a regular file (``/dev/null``, ``/dev/stdout``, a FIFO) cannot be replaced and is
+written directly.
+
+Reading
+-------
+:func:`read_text` reads at most :data:`MAX_INPUT_BYTES` and decodes UTF-8, so a corrupt or
+enormous input is a one-line error, not a ``UnicodeDecodeError`` or an exhausted memory.
 """
 
 from __future__ import annotations
 
+import errno
 import math
 import os
+import stat
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["json_number", "write_text"]
+from .errors import InputError
+
+__all__ = ["json_number", "write_text", "write_bytes", "atomic_output", "read_text",
+           "check_output_path", "check_output_dir", "MAX_INPUT_BYTES"]
+
+#: Largest input file (engine, sweep, lock) the tool reads: a 3,000-variable engine is 0.2 MB.
+MAX_INPUT_BYTES = 64 * 2 ** 20
 
 
 def json_number(x: float):
@@ -26,29 +49,203 @@ def json_number(x: float):
     return float(x) if math.isfinite(x) else None
 
 
-def write_text(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (temporary file in the same directory, then rename).
+# --- reading ----------------------------------------------------------------------------------
+def read_text(path: str | os.PathLike, *, limit: int = MAX_INPUT_BYTES) -> str:
+    """The UTF-8 text of an input file, at most ``limit`` bytes.
+
+    Raises
+    ------
+    OSError
+        The file cannot be read (missing, a directory, no permission).
+    ValueError
+        One line: larger than ``limit``, or not UTF-8 (the first bad byte and its offset).
+
+    Examples
+    --------
+    >>> read_text("engines/gas_generator.yaml")[:5]                       # doctest: +SKIP
+    'name:'
+    """
+    with open(path, "rb") as fh:
+        data = fh.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"larger than {limit // 2 ** 20} MiB; not an input file of this tool")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"not UTF-8 text (byte 0x{data[exc.start]:02x} at offset "
+                         f"{exc.start})") from None
+
+
+# --- writing ----------------------------------------------------------------------------------
+def _direct(path: Path) -> bool:
+    """True for an existing target that is not a regular file (device, FIFO, socket)."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return not stat.S_ISREG(mode) and not stat.S_ISDIR(mode)
+
+
+@contextmanager
+def atomic_output(path: str | os.PathLike, mode: str = "w", *, follow_symlinks: bool = True):
+    """A file object whose content replaces ``path`` atomically when the block ends cleanly.
+
+    The data go to a temporary file in the target's directory, are flushed to disk and renamed
+    over ``path``; on any error the temporary file is removed and ``path`` is untouched.
+    ``follow_symlinks=False`` (files inside an output directory) replaces a symbolic link named
+    ``path`` instead of writing where it points.  Errors are :class:`OSError` naming ``path``.
+
+    Parameters
+    ----------
+    path : path
+    mode : {"w", "wb"}
+        Text (UTF-8, newlines as given) or bytes.
+
+    Examples
+    --------
+    >>> with atomic_output("/tmp/selector-doc.bin", "wb") as fh:          # doctest: +SKIP
+    ...     fh.write(b"figure")
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
+    path = Path(path)
+    target = Path(os.path.realpath(path)) if follow_symlinks else path
+    if target.is_dir() and not target.is_symlink():
+        raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
+    text = dict(encoding="utf-8", newline="") if mode == "w" else {}
+    if _direct(target) or str(target).startswith("/proc/"):
+        # nothing to replace atomically (/dev/null, a pipe behind /dev/stdout)
+        try:
+            with open(target, mode, **text) as fh:
+                yield fh
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
+        return
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
+                                   dir=target.parent or ".")
+    except OSError as exc:              # name the file the user asked for, not the temporary
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
+    try:
+        with os.fdopen(fd, mode, **text) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, _mode_for(target))
+        os.replace(tmp, target)
+    except BaseException as exc:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        if isinstance(exc, OSError) and exc.filename != str(path):
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
+        raise
+
+
+def _mode_for(target: Path) -> int:
+    """The permissions of the file being replaced, or what ``open()`` would give a new one
+    (``mkstemp`` makes its files private)."""
+    try:
+        return stat.S_IMODE(os.stat(target).st_mode)
+    except OSError:
+        return 0o666 & ~_UMASK
+
+
+_UMASK = os.umask(0)                    # read once, at import (os.umask is the only getter)
+os.umask(_UMASK)
+
+
+def write_text(path: str | os.PathLike, text: str, *, follow_symlinks: bool = True) -> Path:
+    """Write ``text`` to ``path`` atomically (:func:`atomic_output`).
 
     Examples
     --------
     >>> write_text("/tmp/selector-doc.txt", "hello\\n")                  # doctest: +SKIP
     PosixPath('/tmp/selector-doc.txt')
     """
+    with atomic_output(path, "w", follow_symlinks=follow_symlinks) as fh:
+        fh.write(text)
+    return Path(path)
+
+
+def write_bytes(path: str | os.PathLike, data: bytes, *, follow_symlinks: bool = True) -> Path:
+    """Write ``data`` to ``path`` atomically (:func:`atomic_output`)."""
+    with atomic_output(path, "wb", follow_symlinks=follow_symlinks) as fh:
+        fh.write(data)
+    return Path(path)
+
+
+# --- output paths, checked before the work ----------------------------------------------------
+def _writable_dir(d: Path, path, what: str) -> None:
+    if not d.is_dir():
+        raise InputError(f"{path}: cannot write the {what}: {d} is not a directory"
+                         if d.exists() else
+                         f"{path}: cannot write the {what}: no directory {d}")
+    if not os.access(d, os.W_OK | os.X_OK):
+        raise InputError(f"{path}: cannot write the {what}: directory {d} is not writable")
+
+
+def check_output_path(path: str | os.PathLike, what: str) -> Path:
+    """Check, before any work, that the output file ``path`` can be written.
+
+    ``what`` names the file in the message (``"selection JSON"``, ``"lock file"`` ...).
+
+    Raises
+    ------
+    InputError
+        One line: the path is a directory, its directory is missing or not writable.
+
+    Examples
+    --------
+    >>> check_output_path("/tmp/sel.json", "selection JSON")              # doctest: +SKIP
+    PosixPath('/tmp/sel.json')
+    """
     path = Path(path)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    except OSError as exc:              # name the file the user asked for, not the temporary
-        raise OSError(exc.errno, exc.strerror, str(path)) from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    if not str(path).strip():
+        raise InputError(f"empty file name for the {what}")
+    target = Path(os.path.realpath(path))
+    if target.is_dir():
+        raise InputError(f"{path}: cannot write the {what}: it is a directory")
+    if _direct(target) or str(target).startswith("/proc/"):
+        if not os.access(target, os.W_OK):
+            raise InputError(f"{path}: cannot write the {what}: permission denied")
+        return path
+    _writable_dir(target.parent, path, what)
+    if target.exists() and not os.access(target, os.W_OK):
+        raise InputError(f"{path}: cannot write the {what}: the file is read-only")
     return path
+
+
+def check_output_dir(directory: str | os.PathLike, what: str) -> Path:
+    """Check, before any work, that the output directory can be created or written into.
+
+    An existing ``directory`` must be a writable directory; a missing one needs its nearest
+    existing ancestor to be one (it is created when the files are written).
+
+    Raises
+    ------
+    InputError
+        One line naming the directory.
+
+    Examples
+    --------
+    >>> check_output_dir("/tmp/figures", "figures")                       # doctest: +SKIP
+    PosixPath('/tmp/figures')
+    """
+    d = Path(directory)
+    if not str(d).strip():
+        raise InputError(f"empty directory name for the {what}")
+    if d.exists():
+        if not d.is_dir():
+            raise InputError(f"{d}: cannot write the {what}: not a directory")
+        _writable_dir(d, d, what)
+        return d
+    ancestor = Path(os.path.abspath(d)).parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise InputError(f"{d}: cannot create the {what} directory: {ancestor} is not a "
+                         "directory")
+    _writable_dir(ancestor, d, what)
+    return d

@@ -25,6 +25,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..errors import InputError, NumericalError
+from ..files import atomic_output
 from ..linalg import RCOND_MIN, equilibrated_rcond
 from ..model import Engine
 from ..model.matrices import decode_strings
@@ -223,7 +224,7 @@ class DescriptorSystem:
                 "n_variables": np.array(self.n_variables)}
         if path.suffix.lower() == ".npz":
             data.update({k: np.array(v, dtype=str) for k, v in names.items()})
-            with open(path, "wb") as fh:
+            with atomic_output(path, "wb") as fh:
                 np.savez(fh, **data)
         elif path.suffix.lower() == ".mat":
             from scipy.io import savemat
@@ -231,7 +232,8 @@ class DescriptorSystem:
                 cell = np.empty((len(v), 1), dtype=object)
                 cell[:, 0] = v if v else cell[:, 0]
                 data[k] = cell
-            savemat(str(path), data, do_compression=True)
+            with atomic_output(path, "wb") as fh:
+                savemat(fh, data, do_compression=True)
         else:
             raise InputError(f"{path}: unknown system file type (use .npz or .mat)")
         return path

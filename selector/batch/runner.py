@@ -4,8 +4,8 @@
 sweep file read by :func:`selector.batch.sweep.read_sweep`) in two stages:
 
 1. every variant's own minimal selection (:func:`selector.selection.select`), in parallel with
-   joblib -- ``loky`` processes, threads, or a Dask distributed cluster through joblib's
-   ``dask`` backend;
+   joblib (``loky`` processes, threads) or on a Dask distributed cluster (futures of
+   ``distributed.Client``, collected as they finish);
 2. the **robust selection**: the combination with the fewest added states whose gain error is
    within tolerance on every variant at once (:mod:`selector.selection.robust`).
 
@@ -19,6 +19,12 @@ The exact-reference solves ``M(jw)^-1 [E | C]`` of a variant are computed once a
 :class:`joblib.Memory` (:class:`CachedSolve`, keyed by the engine matrices and the grid): stage 2
 reads what stage 1 computed, and a ``cache`` directory keeps them for later runs.  On a remote
 Dask cluster the workers' cache directory is theirs; the client recomputes what it cannot read.
+
+Faults of a distributed run end in a one-line :class:`~selector.errors.ClusterError` that keeps
+the finished variants (``finished``) and names the others: the scheduler lost (its futures are
+cancelled: at once), no worker for :data:`LOST_AFTER` seconds, no variant finished for ten
+search time limits plus ten minutes, a variant that killed the workers running it, or a loky
+worker process that died.
 """
 
 from __future__ import annotations
@@ -26,10 +32,12 @@ from __future__ import annotations
 import csv
 import io
 import json
+import logging
 import os
 import sys
 import tempfile
 import time
+from concurrent.futures import CancelledError
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Mapping, Sequence
@@ -38,8 +46,10 @@ import joblib
 import numpy as np
 from joblib import Memory, Parallel, delayed
 
-from ..errors import InputError, NumericalError, SelectorError
+from ..errors import ClusterError, InputError, NumericalError, SelectorError, show_value
+from ..files import write_text
 from ..model import Engine
+from ..model.checks import check_delay_band
 from ..selection import Comparisons, Limits, Problem, RobustProblem, Selection, select, \
     select_robust
 from ..selection.evaluate import reference_solve
@@ -164,7 +174,9 @@ def select_variant(variant: Variant, settings: BatchSettings, solve=None):
     """
     try:
         eng = variant.engine()
-        sel = select(settings.problem(eng, solve=solve), limits=settings.limits,
+        spec = settings.spec(eng)
+        check_delay_band(eng, spec.fmax)
+        sel = select(Problem(eng, spec, solve=solve), limits=settings.limits,
                      comparisons=Comparisons() if settings.compare else None)
         return VariantResult(variant.name, dict(variant.values), sel, engine_state(eng))
     except SelectorError as exc:
@@ -177,18 +189,67 @@ def _raise(f: _Failure):
 
 
 # --- running ----------------------------------------------------------------------------------
-@contextmanager
-def _parallel(backend: str, scheduler: str | None):
-    """joblib backend context; for ``dask`` a ``distributed.Client`` on ``scheduler`` (or the
-    current default client), closed afterwards when we opened it."""
-    if backend not in BACKENDS:
-        raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    if backend != "dask":
-        if scheduler:
-            raise InputError("a scheduler address needs the dask backend")
+#: Seconds a distributed run waits without a scheduler connection or without any worker before
+#: it gives up (a restarting worker or a short network outage is shorter than this).
+LOST_AFTER = 30.0
+
+
+def _stall_timeout(settings: BatchSettings) -> float:
+    """Longest a variant may run: its search stops by ``time_limit``; building the engine,
+    fits, comparisons and the refinement are small next to ten times that (no limit: none)."""
+    t = settings.limits.time_limit
+    return float("inf") if t is None else 10.0 * t + 600.0
+
+
+def _names(names, limit: int = 6) -> str:
+    names = list(names)
+    more = f" and {len(names) - limit} more" if len(names) > limit else ""
+    return ", ".join(names[:limit]) + more if names else "none"
+
+
+def _lost(what: str, variants, results, **extra) -> ClusterError:
+    """The error of a run that lost its workers: what happened, what finished, what did not."""
+    finished = [r for r in results if r is not None]
+    pending = [v.name for v, r in zip(variants, results) if r is None]
+    done = [r.name for r in finished]
+    return ClusterError(f"{what}: {len(done)} of {len(variants)} variants finished "
+                        f"({_names(done)}); not run: {_names(pending)}",
+                        finished=tuple(r for r in finished if isinstance(r, VariantResult)),
+                        pending=tuple(pending), **extra)
+
+
+def _bar(progress: bool, total: int):
+    if not progress:
+        return None
+    from tqdm import tqdm                    # lazy: only when a bar is wanted
+    return tqdm(total=total, desc="variants", unit="variant", file=sys.stderr, leave=False)
+
+
+def _on_joblib(variants, settings, solve, jobs, backend, progress):
+    """Stage 1 with joblib (loky processes or threads), results in variant order."""
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
+    results: list = [None] * len(variants)
+    bar = _bar(progress, len(variants))
+    try:
         with joblib.parallel_config(backend=backend):
-            yield
-        return
+            tasks = (delayed(select_variant)(v, settings, solve) for v in variants)
+            for i, r in enumerate(Parallel(n_jobs=jobs, return_as="generator")(tasks)):
+                results[i] = r
+                if bar is not None:
+                    bar.update()
+    except TerminatedWorkerError:
+        raise _lost("a worker process died (killed, or out of memory)", variants, results) \
+            from None
+    finally:
+        if bar is not None:
+            bar.close()
+    return results
+
+
+@contextmanager
+def _dask_client(scheduler: str | None):
+    """A ``distributed.Client`` on ``scheduler`` (or the current default client), closed
+    afterwards when we opened it."""
     try:
         from distributed import Client, get_client      # optional dependency: lazy
     except ImportError:
@@ -199,77 +260,181 @@ def _parallel(backend: str, scheduler: str | None):
         try:
             client, own = Client(scheduler, timeout="10s"), True
         except Exception as exc:           # refused, timed out, bad address: one line
-            raise InputError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") \
-                from None
+            raise InputError(f"cannot connect to the Dask scheduler at {scheduler}: "
+                             f"{' '.join(str(exc).split())[:200]}") from None
     else:
         try:
             client = get_client()
         except ValueError:
             raise InputError("the dask backend needs a scheduler address (or a running "
                              "distributed.Client)") from None
+    # a client we opened logs its lost connection as tracebacks on stderr; the ClusterError
+    # says it in one line
+    logs = [logging.getLogger(n) for n in ("distributed", "distributed.client")]
+    levels = [log.level for log in logs]
+    if own:
+        for log in logs:
+            log.setLevel(logging.CRITICAL)
     try:
-        with client.as_current(), joblib.parallel_config(backend="dask"):
-            yield
+        yield client
     finally:
         if own:
-            client.close()
+            try:
+                client.close(timeout=5)
+            except Exception:              # the scheduler is gone: nothing left to close
+                pass
+            for log, level in zip(logs, levels):
+                log.setLevel(level)
+
+
+def _on_dask(client, variants, settings, solve, progress, lost_after: float):
+    """Stage 1 on a Dask cluster, results in variant order.
+
+    Futures are collected as they finish, so a run that loses its scheduler (the futures are
+    cancelled), every worker (for ``lost_after`` seconds) or stalls (no variant finished for
+    :func:`_stall_timeout`) ends in a :class:`ClusterError` that keeps the finished results.
+    """
+    from distributed import wait
+
+    address = getattr(getattr(client, "scheduler", None), "address", None)
+    address = f"the Dask scheduler at {address}" if address else "the Dask scheduler"
+    futures = client.map(select_variant, variants, settings=settings, solve=solve, pure=False)
+    index = {f.key: i for i, f in enumerate(futures)}
+    results: list = [None] * len(variants)
+    pending = set(futures)
+    bar = _bar(progress, len(variants))
+    now = time.monotonic()
+    seen_workers = last_done = now
+    stall = _stall_timeout(settings)
+    try:
+        while pending:
+            try:
+                done, _ = wait(list(pending), timeout=1.0, return_when="FIRST_COMPLETED")
+            except (TimeoutError, CancelledError, OSError):
+                done = set()                # nothing finished, or the connection is going
+            except ValueError:
+                if client.status == "running":
+                    raise
+                done = set()                # the client is closing: wait() has no client
+            for f in done:
+                if f.status == "finished":
+                    try:
+                        results[index[f.key]] = f.result(timeout=lost_after)
+                    except (OSError, CancelledError, TimeoutError):
+                        # the result lives on the cluster, which went away while we fetched it
+                        raise _lost(f"lost the connection to {address}", variants,
+                                    results) from None
+                    pending.discard(f)
+                    last_done = time.monotonic()
+                    if bar is not None:
+                        bar.update()
+                elif f.status == "error":
+                    exc = f.exception()
+                    if type(exc).__name__ == "KilledWorker":
+                        raise _lost(f"variant '{variants[index[f.key]].name}' killed the Dask "
+                                    "workers that ran it (out of memory?)", variants, results)
+                    raise exc
+            now = time.monotonic()
+            if client.status != "running" or any(f.status == "cancelled" for f in pending):
+                raise _lost(f"lost the connection to {address} (stopped or unreachable)",
+                            variants, results)
+            try:
+                workers = len(client.scheduler_info()["workers"])
+            except Exception:               # the scheduler went away between the two checks
+                raise _lost(f"lost the connection to {address}", variants, results) from None
+            if workers:
+                seen_workers = now
+            elif now - seen_workers > lost_after:
+                raise _lost(f"{address} has had no workers for {lost_after:g} s (all lost)",
+                            variants, results)
+            if now - last_done > stall:
+                raise _lost(f"no variant finished for {stall:g} s on {address}", variants,
+                            results)
+    except BaseException:
+        try:
+            client.cancel(list(pending))
+        except Exception:
+            pass
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    return results
 
 
 @dataclass(frozen=True)
 class BatchResult:
-    """One selection per variant and the robust selection; JSON, CSV and the stdout table."""
+    """One selection per variant and the robust selection; JSON, CSV and the stdout table.
+
+    A *partial* result (:meth:`partial`: the variants a lost cluster finished) has no robust
+    selection (``robust`` None) and names the variants not run (``not_run``).
+    """
 
     variants: tuple[VariantResult, ...]
-    robust: RobustSelection
+    robust: RobustSelection | None
     settings: BatchSettings
     sweep: str | None = None
     elapsed_s: float = 0.0
     jobs: int = 1
     backend: str = "loky"
+    not_run: tuple[str, ...] = ()
+
+    @classmethod
+    def partial(cls, error: ClusterError, settings: BatchSettings, **kw) -> "BatchResult":
+        """The finished variants of a run that ended in ``error``."""
+        return cls(tuple(error.finished), None, settings, not_run=tuple(error.pending), **kw)
 
     def to_dict(self) -> dict:
-        gaps = {g.name: g for g in self.robust.gaps}
-        return {"sweep": self.sweep, "settings": self.settings.to_dict(),
-                "variants": [{"name": v.name, "values": dict(v.values), **v.selection.to_dict(),
-                              "robust": gaps[v.name].to_dict()} for v in self.variants],
-                "robust": self.robust.to_dict(), "elapsed_s": self.elapsed_s,
-                "jobs": self.jobs, "backend": self.backend}
+        gaps = {} if self.robust is None else {g.name: g for g in self.robust.gaps}
+        out = {"sweep": self.sweep, "settings": self.settings.to_dict(),
+               "variants": [{"name": v.name, "values": dict(v.values), **v.selection.to_dict(),
+                             **({"robust": gaps[v.name].to_dict()} if gaps else {})}
+                            for v in self.variants],
+               "robust": None if self.robust is None else self.robust.to_dict(),
+               "elapsed_s": self.elapsed_s, "jobs": self.jobs, "backend": self.backend}
+        if self.robust is None:
+            out.update(partial=True, not_run=list(self.not_run))
+        return out
 
     def to_json(self, path=None) -> str:
         text = json.dumps(self.to_dict(), indent=2)
         if path is not None:
-            with open(path, "w") as fh:
-                fh.write(text + "\n")
+            write_text(path, text + "\n")
         return text
 
     def to_csv(self, path=None) -> str:
-        """One row per variant: varied values, own selection, the robust set's cost and error."""
+        """One row per variant: varied values, own selection, the robust set's cost and error
+        (empty in a partial result)."""
         keys = list(dict.fromkeys(k for v in self.variants for k in v.values))
-        delays = [c.delay for c in self.robust.choices]
-        gaps = {g.name: g for g in self.robust.gaps}
+        if self.robust is None:
+            delays = list(dict.fromkeys(d for v in self.variants for d in v.selection.names))
+            gaps = {}
+        else:
+            delays = [c.delay for c in self.robust.choices]
+            gaps = {g.name: g for g in self.robust.gaps}
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(["variant", *keys, *(f"own:{d}" for d in delays), "own_added_states",
                     "own_max_error", "own_feasible", "robust_added_states", "extra_states",
                     "robust_max_error", "robust_feasible"])
         for v in self.variants:
-            s, g = v.selection, gaps[v.name]
+            s, g = v.selection, gaps.get(v.name)
             names = s.names
+            robust = ["", "", "", ""] if g is None else \
+                [g.added_states, g.extra_states, repr(float(g.max_error)), g.feasible]
             w.writerow([v.name, *(v.values.get(k, "") for k in keys),
                         *(names.get(d, "") for d in delays), s.added_states,
-                        repr(float(s.max_error)), s.feasible, g.added_states, g.extra_states,
-                        repr(float(g.max_error)), g.feasible])
+                        repr(float(s.max_error)), s.feasible, *robust])
         text = buf.getvalue()
         if path is not None:
-            with open(path, "w", newline="") as fh:
-                fh.write(text)
+            write_text(path, text)
         return text
 
 
 def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None, *,
               jobs: int | None = None, backend: str = "loky", scheduler: str | None = None,
               cache: str | os.PathLike | None = None, progress: bool = False,
-              sweep: str | None = None) -> BatchResult:
+              sweep: str | None = None, lost_after: float = LOST_AFTER) -> BatchResult:
     """Every variant's own selection (in parallel) and the robust selection.
 
     Parameters
@@ -279,22 +444,34 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
         :func:`selector.batch.sweep.variants_from_files`.
     settings : BatchSettings
     jobs : int, optional
-        Parallel workers (joblib ``n_jobs``); default all cores.
+        Parallel workers (joblib ``n_jobs``); default all cores.  A Dask run uses the
+        cluster's workers.
     backend : {"loky", "threading", "dask"}
-        ``dask``: joblib's dask backend on the cluster of ``scheduler`` (an address such as
+        ``dask``: futures on the Dask cluster of ``scheduler`` (an address such as
         ``tcp://host:8786``), or on the current ``distributed.Client`` when not given.
     cache : path, optional
         :class:`joblib.Memory` directory of the exact-reference solves (kept); default a
         temporary directory for this run.
     progress : bool
         tqdm bars on stderr.
+    lost_after : float
+        Seconds a Dask run waits without a scheduler connection or any worker
+        (:data:`LOST_AFTER`).
 
     Raises
     ------
     SelectorError
         A variant's model or settings are bad (the message names the variant).
+    ClusterError
+        The Dask scheduler or every worker was lost (or a loky worker process died); the
+        error's ``finished`` holds the variants done before.
     """
     settings = settings or BatchSettings()
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got "
+                         f"{show_value(backend)}")
+    if scheduler and backend != "dask":
+        raise InputError("a scheduler address needs the dask backend")
     if not variants:
         raise InputError("no variants: give engine files or a sweep")
     jobs = -1 if jobs is None else int(jobs)
@@ -307,14 +484,11 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
         cache = tmp.name
     solve = CachedSolve(os.fspath(cache))
     try:
-        with _parallel(backend, scheduler):
-            tasks = (delayed(select_variant)(v, settings, solve) for v in variants)
-            gen = Parallel(n_jobs=jobs, return_as="generator")(tasks)
-            if progress:
-                from tqdm import tqdm        # lazy: only when a bar is wanted
-                gen = tqdm(gen, total=len(variants), desc="variants", unit="variant",
-                           file=sys.stderr, leave=False)
-            results = list(gen)
+        if backend == "dask":
+            with _dask_client(scheduler) as client:
+                results = _on_dask(client, variants, settings, solve, progress, lost_after)
+        else:
+            results = _on_joblib(variants, settings, solve, jobs, backend, progress)
         for r in results:
             if isinstance(r, _Failure):
                 _raise(r)

@@ -51,6 +51,7 @@ from __future__ import annotations
 import copy
 import itertools
 import math
+import unicodedata
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Mapping
@@ -58,9 +59,10 @@ from typing import Mapping
 import numpy as np
 import yaml
 
-from ..errors import InputError
+from ..errors import InputError, show_value
+from ..files import read_text
 from ..model import Engine, load_engine, parse_engine
-from ..model.yaml_file import parameter_values
+from ..model.yaml_file import load_document, parameter_values
 from ..spec import check_settings
 
 __all__ = ["Variant", "Sweep", "read_sweep", "variants_from_files", "engine_state",
@@ -175,6 +177,10 @@ class _Axis:
     draw: object                    # callable(rng, n) -> ndarray
 
 
+def _short(key: str) -> str:
+    return key if len(key) <= 60 else key[:57] + "..."
+
+
 def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
@@ -185,28 +191,44 @@ class _Reader:
         self.file = str(path)
 
     def error(self, key: str, msg: str, value=None):
-        got = "" if value is None else f", got {value!r}"
-        raise InputError(f"{self.file}: key '{key}': {msg}{got}")
+        got = "" if value is None else f", got {show_value(value)}"
+        raise InputError(f"{self.file}: key '{_short(key)}': {msg}{got}")
 
-    def number(self, key, value, *, positive=False, integer=False):
+    def number(self, key, value, *, positive=False, integer=False, most=None):
         ok = isinstance(value, (int, float)) and not isinstance(value, bool)
         if ok:
-            ok = math.isfinite(value) and (not integer or float(value).is_integer())
+            try:
+                ok = math.isfinite(value) and (not integer or float(value).is_integer())
+            except OverflowError:                   # an integer beyond float range
+                ok = False
             ok = ok and (not positive or value > 0)
         if not ok:
             what = "a positive " if positive else "a "
             self.error(key, what + ("integer" if integer else "finite number"), value)
+        if most is not None and value > most:
+            self.error(key, f"at most {most:,} (the limit on the number of variants)", value)
         return int(value) if integer else float(value)
+
+    def name(self, key, value) -> str:
+        """A parameter or delay name, in the NFKC form the engine file's names are kept in."""
+        if not isinstance(value, str):
+            self.error(key, "must be a name", value)
+        return unicodedata.normalize("NFKC", value)
 
     def numbers(self, key, value):
         if not isinstance(value, list) or not value:
             self.error(key, "must be a non-empty list of numbers", value)
+        if len(value) > MAX_VARIANTS:
+            self.error(key, f"more than {MAX_VARIANTS:,} values (the limit on the number of "
+                            "variants)", value)
         return np.array([self.number(f"{key}[{i}]", v) for i, v in enumerate(value)])
 
     def _count(self, key, spec, combine, missing: str):
         """``num`` of a range or +-% grid; None for random draws (their count is the sweep's)."""
         if "num" in spec:
-            return self.number(f"{key}.num", spec["num"], positive=True, integer=True)
+            # checked before numpy allocates it: num: 1000000000 would be 7.45 GiB
+            return self.number(f"{key}.num", spec["num"], positive=True, integer=True,
+                               most=MAX_VARIANTS)
         if combine != "random":
             self.error(key, missing, spec)
         return None
@@ -286,6 +308,7 @@ def _groups(r: _Reader, together, axes: list[_Axis], combine: str) -> list[list[
                 together)
     if not isinstance(together, list) or not all(isinstance(g, list) and g for g in together):
         r.error("together", "must be a list of lists of names, e.g. [[pKb, p22b]]", together)
+    together = [[r.name("together", n) for n in g] for g in together]
     index = {a.name: i for i, a in enumerate(axes)}
     group_of: dict[int, int] = {}
     for k, g in enumerate(together):
@@ -324,32 +347,29 @@ def read_sweep(path: str | Path) -> Sweep:
     path = Path(path)
     r = _Reader(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+        text = read_text(path)
+    except OSError as exc:
         raise InputError(f"{path}: cannot read sweep file: {exc.strerror or exc}") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise InputError(f"{path}: YAML syntax error{where}: "
-                         f"{getattr(exc, 'problem', None) or exc}") from None
+    except ValueError as exc:
+        raise InputError(f"{path}: cannot read sweep file: {exc}") from None
+    doc = load_document(text, str(path), error=lambda msg: InputError(f"{path}: {msg}"))
     if not isinstance(doc, dict):
         raise InputError(f"{path}: a sweep file must be a YAML mapping (engine:, parameters:, "
                          "delays: ...)")
     for k in doc:
         if k not in TOP_KEYS:
-            r.error(str(k), f"unknown key (expected one of: {', '.join(TOP_KEYS)})")
+            r.error(show_value(k).strip("'"), f"unknown key (expected one of: "
+                                              f"{', '.join(TOP_KEYS)})")
     name = doc.get("name", path.stem)
     if not isinstance(name, str):
         r.error("name", "must be text", name)
     eng_rel = doc.get("engine")
-    if not isinstance(eng_rel, str) or not eng_rel.strip():
+    if not isinstance(eng_rel, str) or not eng_rel.strip() or "\0" in eng_rel:
         r.error("engine", "the base engine file is required (path relative to the sweep file)",
                 eng_rel)
     eng_path = Path(eng_rel) if Path(eng_rel).is_absolute() else path.parent / eng_rel
     if not eng_path.is_file():
-        r.error("engine", f"no such engine file {str(eng_path)!r}", eng_rel)
+        r.error("engine", f"no such engine file {show_value(str(eng_path))}", eng_rel)
     base = load_engine(eng_path)              # ModelError names the engine file itself
     combine = doc.get("combine", "product")
     if combine not in COMBINE:
@@ -364,7 +384,8 @@ def read_sweep(path: str | Path) -> Sweep:
     if combine == "random":
         if "samples" not in doc:
             r.error("samples", "'combine: random' needs the number of samples")
-        samples = r.number("samples", doc["samples"], positive=True, integer=True)
+        samples = r.number("samples", doc["samples"], positive=True, integer=True,
+                           most=MAX_VARIANTS)
         seed = r.number("seed", doc.get("seed", 0), integer=True)
         if seed < 0:
             r.error("seed", "must be >= 0", seed)
@@ -378,7 +399,7 @@ def read_sweep(path: str | Path) -> Sweep:
     settings = check_settings(settings, file=r.file, block="settings")
 
     is_yaml = eng_path.suffix.lower() not in (".npz", ".mat")
-    eng_text = eng_path.read_text(encoding="utf-8") if is_yaml else None
+    eng_text = read_text(eng_path) if is_yaml else None      # load_engine read it already
     base_params = _base_parameters(eng_text, str(eng_path)) if is_yaml else {}
     axes: list[_Axis] = []
     for kind in ("parameters", "delays"):
@@ -386,7 +407,7 @@ def read_sweep(path: str | Path) -> Sweep:
         if not isinstance(block, dict):
             r.error(kind, "must be a mapping of names to values", block)
         for qname, spec in block.items():
-            qname = str(qname)
+            qname = r.name(f"{kind}.{show_value(qname)}", qname)
             if kind == "parameters":
                 if not is_yaml:
                     r.error(f"parameters.{qname}", "a matrix engine file has no parameters; "

@@ -4,7 +4,8 @@ One minimal selection per engine variant plus the robust selection (the fewest-s
 meets the tolerance on every variant at once), see :mod:`selector.batch`.  The sweep file
 format is described in :mod:`selector.sweep`.
 
-Exit codes: 0 the robust set is feasible, 1 it is not, 2 bad input, 3 numerical trouble.
+Exit codes: 0 the robust set is feasible, 1 it is not, 2 bad input (also: the Dask cluster was
+lost; ``--json``/``--csv`` then hold the finished variants), 3 numerical trouble.
 """
 
 from __future__ import annotations
@@ -13,8 +14,9 @@ import argparse
 import sys
 from dataclasses import replace
 
-from ..batch import BatchSettings, read_sweep, run_batch, variants_from_files
-from ..errors import InputError
+from ..batch import BatchResult, BatchSettings, read_sweep, run_batch, variants_from_files
+from ..errors import ClusterError, InputError
+from ..files import check_output_path
 from ..output.report import format_batch
 from ..selection import Limits
 from .common import add_scoring_arguments, add_search_arguments, scoring_settings, search_limits
@@ -85,6 +87,9 @@ def run(args) -> int:
     for opt in _SINGLE_ONLY:
         if getattr(args, opt, None):
             raise InputError(f"--{opt} works on one engine, not on a batch of variants")
+    for opt, what in (("json", "batch JSON"), ("csv", "batch CSV")):
+        if getattr(args, opt, None):
+            check_output_path(getattr(args, opt), what)
     settings = BatchSettings(scoring_settings(args), search_limits(args))
     sweep = None
     if args.sweep:
@@ -99,9 +104,24 @@ def run(args) -> int:
         variants = variants_from_files(engines)
     else:
         raise InputError("no engine files and no --sweep")
-    res = run_batch(variants, settings, jobs=args.jobs, backend=args.backend,
-                    scheduler=args.scheduler, cache=args.cache,
-                    progress=not args.no_progress and sys.stderr.isatty(), sweep=sweep)
+    try:
+        res = run_batch(variants, settings, jobs=args.jobs, backend=args.backend,
+                        scheduler=args.scheduler, cache=args.cache,
+                        progress=not args.no_progress and sys.stderr.isatty(), sweep=sweep)
+    except ClusterError as exc:
+        # keep what the lost cluster finished: the variants' own selections, no robust set
+        part = BatchResult.partial(exc, settings, sweep=sweep, backend=args.backend)
+        written = []
+        if exc.finished and args.json:
+            part.to_json(args.json)
+            written.append(args.json)
+        if exc.finished and args.csv:
+            part.to_csv(args.csv)
+            written.append(args.csv)
+        if written:
+            raise ClusterError(f"{exc}; the finished variants are in {', '.join(written)}",
+                               finished=exc.finished, pending=exc.pending) from None
+        raise
     print(format_batch(res))
     if args.json:
         res.to_json(args.json)

@@ -1,7 +1,7 @@
 """``select-approximants ENGINE --fmax 50``: the minimal-order approximant set (default command).
 
 Exit codes: 0 feasible (or lock check passed), 1 infeasible or lock check failed, 2 bad input,
-3 numerical trouble.
+3 numerical trouble, 4 internal error (:mod:`selector.cli`).
 """
 
 from __future__ import annotations
@@ -9,15 +9,18 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from pathlib import Path
 
 from ..analysis.roots import exact_roots
 from ..analysis.spectrum import analyze_spectrum, modes_match
 from ..analysis.system import assemble
 from ..errors import InputError
+from ..files import check_output_dir, check_output_path
 from ..lock import check_lock, read_lock, write_lock
 from ..model import load_engine
+from ..model.checks import check_delay_band
 from ..output.document import write_report
-from ..output.plots import write_plots
+from ..output.plots import check_formats, write_plots
 from ..output.report import format_selection, format_spectrum
 from ..selection import Comparisons, select
 from ..selection.exhibits import exhibits
@@ -80,11 +83,27 @@ def _modes_tol(text):
     return df, dd
 
 
+def _check_outputs(args) -> None:
+    """Every output path and the figure formats, before the search (not after minutes)."""
+    for opt, what in (("json", "selection JSON"), ("lock", "lock file"),
+                      ("export", "exported system")):
+        if getattr(args, opt):
+            check_output_path(getattr(args, opt), what)
+    if args.export and Path(args.export).suffix.lower() not in (".npz", ".mat"):
+        raise InputError(f"--export {args.export}: the file must end in .npz or .mat")
+    if args.plots:
+        check_output_dir(args.plots, "figures")
+        check_formats(args.plot_format)
+    if args.report:
+        check_output_dir(args.report, "report")
+
+
 def run(args) -> int:
     if batch.wants_batch(args):
         return batch.run(args)
     args.engine = args.engine[0]
     engine = load_engine(args.engine)
+    _check_outputs(args)
     limits = search_limits(args)
     for opt, value in (("--phase-tol", args.phase_tol), ("--amp-tol", args.amp_tol)):
         if not value >= 0:                              # also rejects nan
@@ -100,6 +119,7 @@ def run(args) -> int:
         return 0 if result.ok else 1
 
     spec = ScoringSpec.for_engine(engine, scoring_settings(args))
+    check_delay_band(engine, spec.fmax)
     accept, roots = None, None
     if args.modes_tol:
         df, dd = _modes_tol(args.modes_tol)
@@ -124,7 +144,7 @@ def run(args) -> int:
     if args.plots or args.report:
         ex = exhibits(engine, sel, spectrum_report)
         if args.plots:
-            write_plots(ex, args.plots, formats=tuple(f for f in args.plot_format.split(",") if f))
+            write_plots(ex, args.plots, formats=check_formats(args.plot_format))
         if args.report:
             write_report(ex, args.report,
                          settings={f"option {k}": v for k, v in vars(args).items()

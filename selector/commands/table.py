@@ -25,6 +25,7 @@ from ..approximants.accuracy import preliminary_choice
 from ..approximants.audit import paper_claim_mismatches
 from ..approximants.band import compare_orders
 from ..errors import InputError
+from ..files import write_text
 from ..model import load_engine
 from ..output.plots import write_accuracy_plots
 from ..output.report import format_band_comparison, format_preliminary
@@ -108,8 +109,7 @@ def run(args) -> int:
                           for (label, c), rows in zip(choices, bands)],
                "paper_claim_mismatches": [{"name": m.name, "claim": m.claim, "found": m.found}
                                           for m in mismatches]}
-        with open(args.json, "w") as fh:       # unusable path: one line from selector.cli
-            json.dump(doc, fh, indent=1)
+        write_text(args.json, json.dumps(doc, indent=1))   # unusable path: one line (cli)
     if args.plots:
         write_accuracy_plots(args.plots, base, min(args.max_order, 6),
                              taus=dict(delays), fmax=fmax)

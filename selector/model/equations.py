@@ -11,7 +11,7 @@ from __future__ import annotations
 import ast
 import math
 
-from ..errors import ModelError
+from ..errors import ModelError, show_value
 
 __all__ = ["LinearForm", "EquationCompiler", "RESERVED", "FUNCTIONS"]
 
@@ -133,7 +133,7 @@ class EquationCompiler:
         if isinstance(node, ast.Constant):
             v = node.value
             if isinstance(v, bool) or not isinstance(v, (int, float)):
-                self.error(f"unsupported literal {v!r}", term=self.segment(node))
+                self.error(f"unsupported literal {show_value(v)}", term=self.segment(node)[:60])
             try:
                 return self._const(float(v), node)
             except OverflowError:
@@ -144,34 +144,46 @@ class EquationCompiler:
             f = lin(node.operand, allowed)
             return f if isinstance(node.op, ast.UAdd) else f.scaled(-1.0)
         if isinstance(node, ast.BinOp):
-            a, b = lin(node.left, allowed), lin(node.right, allowed)
-            op = node.op
-            if isinstance(op, (ast.Add, ast.Sub)):
-                return a.plus(b, 1.0 if isinstance(op, ast.Add) else -1.0)
-            if isinstance(op, ast.Mult):
-                if a.is_const:
-                    return b.scaled(a.const)
-                if b.is_const:
-                    return a.scaled(b.const)
-                self.error("nonlinear term: product of two variables", term=self.segment(node))
-            if isinstance(op, ast.Div):
-                if not b.is_const:
-                    self.error("nonlinear term: division by a variable", term=self.segment(node))
-                if b.const == 0:
-                    self.error("division by zero", term=self.segment(node))
-                return a.scaled(1.0 / b.const)
-            if isinstance(op, ast.Pow):
-                if not (a.is_const and b.is_const):
-                    self.error("nonlinear term: power of a variable", term=self.segment(node))
-                try:
-                    v = math.pow(a.const, b.const)
-                except (OverflowError, ValueError, ZeroDivisionError) as exc:
-                    self.error(f"invalid power ({exc})", term=self.segment(node))
-                return self._const(v, node)
-            self.error(f"unsupported operator '{type(op).__name__}'", term=self.segment(node))
+            return self._finite(self._binop(node, allowed), node)
         if isinstance(node, ast.Call):
             return self.call_form(node, allowed)
         self.error(f"unsupported syntax ({type(node).__name__})", term=self.segment(node))
+
+    def _finite(self, form: LinearForm, node) -> LinearForm:
+        """Finite constants can overflow when combined (``1e308 * 10 * x``): every coefficient
+        of every sub-expression must stay a finite number."""
+        if not (math.isfinite(form.const) and all(map(math.isfinite, form.coef.values()))):
+            self.error("overflow: the value is not finite",
+                       term=self.segment(node)[:60])
+        return form
+
+    def _binop(self, node: ast.BinOp, allowed) -> LinearForm:
+        lin = self._linear
+        a, b = lin(node.left, allowed), lin(node.right, allowed)
+        op = node.op
+        if isinstance(op, (ast.Add, ast.Sub)):
+            return a.plus(b, 1.0 if isinstance(op, ast.Add) else -1.0)
+        if isinstance(op, ast.Mult):
+            if a.is_const:
+                return b.scaled(a.const)
+            if b.is_const:
+                return a.scaled(b.const)
+            self.error("nonlinear term: product of two variables", term=self.segment(node))
+        if isinstance(op, ast.Div):
+            if not b.is_const:
+                self.error("nonlinear term: division by a variable", term=self.segment(node))
+            if b.const == 0:
+                self.error("division by zero", term=self.segment(node))
+            return a.scaled(1.0 / b.const)
+        if isinstance(op, ast.Pow):
+            if not (a.is_const and b.is_const):
+                self.error("nonlinear term: power of a variable", term=self.segment(node))
+            try:
+                v = math.pow(a.const, b.const)
+            except (OverflowError, ValueError, ZeroDivisionError) as exc:
+                self.error(f"invalid power ({exc})", term=self.segment(node))
+            return self._const(v, node)
+        self.error(f"unsupported operator '{type(op).__name__}'", term=self.segment(node))
 
     def name_form(self, node: ast.Name, allowed) -> LinearForm:
         name = node.id

@@ -38,8 +38,10 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ModelError
-from .checks import check_channels, check_regular
+from ..errors import ModelError, SettingError
+from ..files import atomic_output
+from ..spec import check_settings
+from .checks import check_channels, check_coefficients, check_regular
 from .engine import Channel, Engine, Link
 
 __all__ = ["load_matrices", "save_matrices", "decode_strings"]
@@ -72,7 +74,7 @@ def save_matrices(engine: Engine, path: str | Path) -> Path:
     if suffix == ".npz":
         arrays = {k: (np.array(v, dtype=str) if k in _STRING_KEYS or isinstance(v, str) else v)
                   for k, v in data.items()}
-        with open(path, "wb") as fh:               # np.savez would append .npz to other names
+        with atomic_output(path, "wb") as fh:      # np.savez would append .npz to other names
             np.savez(fh, **arrays)
     elif suffix == ".mat":
         from scipy.io import savemat
@@ -85,7 +87,8 @@ def save_matrices(engine: Engine, path: str | Path) -> Path:
                 cells[k] = cell
             else:
                 cells[k] = v
-        savemat(str(path), cells, do_compression=True)
+        with atomic_output(path, "wb") as fh:
+            savemat(fh, cells, do_compression=True)
     else:
         raise ModelError(f"unknown matrix file type '{path.suffix}' (use .npz or .mat)",
                          file=str(path))
@@ -134,15 +137,20 @@ def load_matrices(path: str | Path) -> Engine:
             raise ModelError(f"'{key}' must hold strings ({exc})", file=file, equation=key) \
                 from None
 
+    def real(key, value):
+        """A real numeric array (integers or floats; not text, complex or objects)."""
+        a = np.asarray(value)
+        if a.dtype.kind not in "iuf" and not (a.size == 0 and a.dtype.kind in "iufbUSO"):
+            raise ModelError(f"'{key}' is not a real matrix (dtype {a.dtype})", file=file,
+                             equation=key)
+        return a.astype(float)
+
     def matrix(key, shape):
         if key not in raw:
             if 0 in shape:
                 return np.zeros(shape)
             raise ModelError(f"missing array '{key}'", file=file, equation=key)
-        try:
-            a = np.asarray(raw[key], dtype=float)
-        except (TypeError, ValueError):
-            raise ModelError(f"'{key}' is not a real matrix", file=file, equation=key) from None
+        a = real(key, raw[key])
         if a.size == 0 and 0 in shape:
             a = np.zeros(shape)
         if a.shape != shape:
@@ -162,7 +170,7 @@ def load_matrices(path: str | Path) -> Engine:
     if len(lvars) != len(ldelays):
         raise ModelError("link_variables and link_delays differ in length", file=file)
     dnames = strings("delay_names", [])
-    taus = np.atleast_1d(np.asarray(raw.get("taus", np.zeros(0)), dtype=float)).ravel()
+    taus = np.atleast_1d(real("taus", raw.get("taus", np.zeros(0)))).ravel()
     if len(taus) != len(dnames):
         raise ModelError("delay_names and taus differ in length", file=file, equation="taus")
     equations = strings("equations", [f"eq{i + 1}" for i in range(n)])
@@ -223,13 +231,21 @@ def load_matrices(path: str | Path) -> Engine:
     except json.JSONDecodeError as exc:
         raise ModelError(f"'selection' is not JSON: {exc.msg}", file=file,
                          equation="selection") from None
+    except (RecursionError, ValueError) as exc:        # nesting, a 5,000-digit integer
+        raise ModelError(f"'selection' is not readable JSON: {type(exc).__name__}", file=file,
+                         equation="selection") from None
     if not isinstance(defaults, dict):
         raise ModelError("'selection' must be a JSON object", file=file, equation="selection")
+    try:
+        defaults = check_settings(defaults, file=file, block="selection")
+    except SettingError as exc:
+        raise ModelError(exc.problem, file=file, equation=f"selection.{exc.field}") from None
     engine = Engine(name=text("name", path.stem) or path.stem, variables=tuple(variables),
                     inputs=tuple(inputs), equations=tuple(equations), D=D, B=B, C=C, E=E,
                     links=tuple(Link(*l) for l in links), delays=dict(zip(dnames, taus)),
                     channels=channels, gas_paths=gas_paths, defaults=defaults,
                     description=text("description", ""), source=file)
+    check_coefficients(engine, file=file)
     check_channels(engine, file=file)
     check_regular(engine, file=file)
     return engine

@@ -43,26 +43,42 @@ from __future__ import annotations
 
 import keyword
 import math
+import unicodedata
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from ..errors import ModelError, SettingError
+from ..errors import ModelError, SettingError, show_value
+from ..files import read_text
 from ..spec import check_settings
-from .checks import check_channels, check_regular
+from .checks import check_channels, check_coefficients, check_regular
 from .engine import Channel, Engine, Link
 from .equations import RESERVED, EquationCompiler
 
-__all__ = ["load_yaml", "parse_engine", "parameter_values", "TOP_KEYS"]
+__all__ = ["load_yaml", "parse_engine", "parameter_values", "load_document", "TOP_KEYS",
+           "MAX_DOCUMENT_VALUES"]
 
 TOP_KEYS = ("name", "description", "parameters", "delays", "gas_paths", "variables", "inputs",
             "equations", "channels", "selection")
 
 
 # --- YAML ------------------------------------------------------------------------------------
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """Safe loader that refuses duplicate mapping keys (PyYAML silently keeps the last one)."""
+#: Most values a YAML document may hold once its aliases are expanded.  An alias bomb (a
+#: 500-byte file of nested anchors standing for 3.5e9 strings) is refused before any of it is
+#: built or walked; a 3,000-variable engine holds ~10,000.
+MAX_DOCUMENT_VALUES = 1_000_000
+
+
+class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """Safe loader (libyaml's C parser where PyYAML has it: 7x faster on a 3,000-variable
+    engine) that refuses duplicate mapping keys (PyYAML silently keeps the last one)."""
+
+
+class _DuplicateKey(yaml.YAMLError):
+    def __init__(self, key, mark):
+        self.problem, self.problem_mark = f"duplicate key {show_value(key)}", mark
+        super().__init__(self.problem)
 
 
 def _construct_mapping(loader, node, deep=False):
@@ -76,13 +92,100 @@ def _construct_mapping(loader, node, deep=False):
             raise yaml.constructor.ConstructorError(
                 None, None, "unhashable mapping key", key_node.start_mark) from None
         if key in seen:
-            raise ModelError(f"duplicate key '{key}' (line {key_node.start_mark.line + 1})",
-                             file=getattr(loader, "_selector_file", None))
+            raise _DuplicateKey(key, key_node.start_mark)
         seen[key] = True
     return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
 
 
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def _expanded_size(root, limit: int) -> int:
+    """Number of values of the node graph with every alias expanded, counted without expanding
+    (each node once, memoized; iterative, so deep nesting cannot exhaust the stack).  Stops
+    above ``limit``; raises ValueError for a recursive alias (``&a [*a]``)."""
+    size: dict[int, int] = {}
+    active: set[int] = set()
+    stack = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        if done:
+            active.discard(key)
+            if isinstance(node, yaml.SequenceNode):
+                kids = node.value
+            elif isinstance(node, yaml.MappingNode):
+                kids = [n for pair in node.value for n in pair]
+            else:
+                kids = ()
+            size[key] = min(limit + 1, 1 + sum(size[id(k)] for k in kids))
+            continue
+        if key in size:
+            continue
+        if key in active:
+            raise ValueError("a recursive alias (an anchor used inside itself)")
+        active.add(key)
+        stack.append((node, True))
+        if isinstance(node, yaml.SequenceNode):
+            kids = node.value
+        elif isinstance(node, yaml.MappingNode):
+            kids = [n for pair in node.value for n in pair]
+        else:
+            kids = ()
+        for k in kids:
+            if id(k) in active:
+                raise ValueError("a recursive alias (an anchor used inside itself)")
+            if id(k) not in size:
+                stack.append((k, False))
+    return size[id(root)]
+
+
+def load_document(text: str, file: str, error=None):
+    """The YAML document of an input file (engine, sweep), safely.
+
+    Safe loader; duplicate keys refused; aliases may stand for at most
+    :data:`MAX_DOCUMENT_VALUES` values and may not be recursive; any defect (syntax, a
+    5,000-digit integer, nesting too deep) is one line.
+
+    Parameters
+    ----------
+    text, file : str
+        The document and its file name (for messages).
+    error : callable, optional
+        ``error(message) -> Exception`` to raise; default a :class:`ModelError` naming ``file``.
+
+    Examples
+    --------
+    >>> load_document("a: &x [1, 2]\nb: *x\n", "doc.yaml")
+    {'a': [1, 2], 'b': [1, 2]}
+    """
+    fail = error or (lambda msg: ModelError(msg, file=file))
+    loader = None
+    try:
+        loader = _UniqueKeyLoader(text)
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        n = _expanded_size(node, MAX_DOCUMENT_VALUES)
+        if n > MAX_DOCUMENT_VALUES:
+            raise fail(f"YAML aliases expand to more than {MAX_DOCUMENT_VALUES:,} values "
+                       "(nested anchors, an alias bomb?)")
+        return loader.construct_document(node)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        kind = "YAML error" if isinstance(exc, _DuplicateKey) else "YAML syntax error"
+        raise fail(f"{kind}{where}: {' '.join(str(problem).split())}") from None
+    except RecursionError:
+        raise fail("YAML nesting too deep") from None
+    except (ValueError, TypeError, OverflowError) as exc:
+        # PyYAML's int() of a 5,000-digit number, a bad date, a recursive alias ...
+        raise fail(f"cannot read the YAML document: {' '.join(str(exc).split())[:200]}") \
+            from None
+    finally:
+        if loader is not None:
+            loader.dispose()
 
 
 def load_yaml(path: str | Path) -> Engine:
@@ -95,29 +198,18 @@ def load_yaml(path: str | Path) -> Engine:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+        text = read_text(path)
+    except OSError as exc:
+        raise ModelError(f"cannot read engine file: {exc.strerror or exc}", file=str(path)) \
+            from None
+    except ValueError as exc:
         raise ModelError(f"cannot read engine file: {exc}", file=str(path)) from None
     return parse_engine(text, file=str(path))
 
 
 def _document(text: str, file: str):
-    """The YAML document of an engine file (duplicate keys refused); errors are ModelErrors."""
-    loader = None
-    try:
-        loader = _UniqueKeyLoader(text)
-        loader._selector_file = file
-        return loader.get_single_data()
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ModelError(f"YAML syntax error{where}: {problem}", file=file) from None
-    except RecursionError:
-        raise ModelError("YAML nesting too deep", file=file) from None
-    finally:
-        if loader is not None:
-            loader.dispose()
+    """The YAML document of an engine file (:func:`load_document`); errors are ModelErrors."""
+    return load_document(text, file)
 
 
 def parse_engine(text: str, file: str = "<string>") -> Engine:
@@ -138,6 +230,12 @@ def parameter_values(text: str, file: str = "<string>") -> dict[str, float]:
     return dict(b.params)
 
 
+def _key(key) -> str:
+    """A YAML key (or name) for a message's location: as written when short text, else
+    truncated (:func:`~selector.errors.show_value`)."""
+    return key if isinstance(key, str) and len(key) <= 40 else show_value(key)
+
+
 class _Builder(EquationCompiler):
     """Validates the YAML document and turns it into matrices; every error is a ModelError."""
 
@@ -145,17 +243,29 @@ class _Builder(EquationCompiler):
         super().__init__(file)
         self.doc = doc
 
-    def declare(self, name, kind, where):
+    def declare(self, name, kind, where) -> str:
+        """Declare a name; returns it in NFKC form, the form :mod:`ast` gives the same name in
+        an equation (``Ｇ220`` is ``G220`` there)."""
         if not isinstance(name, str):
-            self.error(f"{kind} name {name!r} is not a string", equation=where)
+            self.error(f"{kind} name {show_value(name)} is not a string", equation=where)
+        name = unicodedata.normalize("NFKC", name)
         if not name.isidentifier() or keyword.iskeyword(name):
-            self.error(f"{kind} name '{name}' is not a valid identifier", equation=where)
+            self.error(f"{kind} name {show_value(name)} is not a valid identifier",
+                       equation=where)
         if name in RESERVED:
             self.error(f"{kind} name '{name}' is reserved ({', '.join(sorted(RESERVED))})",
                        equation=where)
         if name in self.names:
-            self.error(f"duplicate name '{name}' (already a {self.names[name]})", equation=where)
+            self.error(f"duplicate name {show_value(name)} (already a {self.names[name]})",
+                       equation=where)
         self.names[name] = kind
+        return name
+
+    def reference(self, value, what, where) -> str:
+        """A name used outside an equation (channel, gas path), in the declared NFKC form."""
+        if not isinstance(value, str):
+            self.error(f"{what} must be a name, got {show_value(value)}", equation=where)
+        return unicodedata.normalize("NFKC", value.strip())
 
     def mapping(self, key, required=False):
         value = self.doc.get(key)
@@ -182,8 +292,8 @@ class _Builder(EquationCompiler):
     def number_or_expr(self, value, what, where, allowed):
         """A parameter/delay value: a number or a constant expression."""
         if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-            self.error(f"{what} must be a number or an expression string, not {value!r}",
-                       equation=where)
+            self.error(f"{what} must be a number or an expression string, not "
+                       f"{show_value(value)}", equation=where)
         if isinstance(value, str):
             self.equation = where
             node = self.parse(value, where)
@@ -205,8 +315,8 @@ class _Builder(EquationCompiler):
             self.error("an engine file must be a YAML mapping (name:, variables:, equations: ...)")
         for key in doc:
             if key not in TOP_KEYS:
-                self.error(f"unknown key '{key}' (expected one of: {', '.join(TOP_KEYS)})",
-                           equation=str(key))
+                self.error(f"unknown key {show_value(key)} (expected one of: "
+                           f"{', '.join(TOP_KEYS)})", equation=_key(key))
         name = doc.get("name")
         if not isinstance(name, str) or not name.strip():
             self.error("missing or empty 'name'", equation="name")
@@ -215,23 +325,21 @@ class _Builder(EquationCompiler):
             self.error("'description' must be text", equation="description")
 
         for pname, value in self.mapping("parameters").items():
-            self.declare(pname, "parameter", f"parameters.{pname}")
+            pname = self.declare(pname, "parameter", f"parameters.{_key(pname)}")
             # only earlier parameters are visible: the name is bound after evaluation
             self.params[pname] = self.number_or_expr(value, f"parameter '{pname}'",
                                                      f"parameters.{pname}", allowed="constants")
         for dname, value in self.mapping("delays").items():
-            self.declare(dname, "delay", f"delays.{dname}")
+            dname = self.declare(dname, "delay", f"delays.{_key(dname)}")
             tau = self.number_or_expr(value, f"delay '{dname}'", f"delays.{dname}",
                                       allowed="constants+delays")
             if tau <= 0:
                 self.error(f"delay '{dname}' = {tau:g} s must be > 0", equation=f"delays.{dname}")
             self.delays[dname] = tau
         for v in self.name_list("variables", required=True):
-            self.declare(v, "variable", "variables")
-            self.variables.append(v)
+            self.variables.append(self.declare(v, "variable", "variables"))
         for u in self.name_list("inputs"):
-            self.declare(u, "input", "inputs")
-            self.inputs.append(u)
+            self.inputs.append(self.declare(u, "input", "inputs"))
         if not self.variables:
             self.error("no variables", equation="variables")
 
@@ -239,10 +347,11 @@ class _Builder(EquationCompiler):
         forms, eq_names = [], []
         for ename, text in equations.items():
             if not isinstance(ename, str) or not ename.strip():
-                self.error(f"equation name {ename!r} must be a non-empty string", equation="equations")
+                self.error(f"equation name {show_value(ename)} must be a non-empty string",
+                           equation="equations")
             self.equation = ename
             if isinstance(text, bool) or not isinstance(text, str):
-                self.error(f"equation must be a string 'lhs = rhs', not {text!r}")
+                self.error(f"equation must be a string 'lhs = rhs', not {show_value(text)}")
             forms.append(self.equation_form(text))
             eq_names.append(ename)
         self.equation = None
@@ -286,6 +395,7 @@ class _Builder(EquationCompiler):
                         links=tuple(Link(*l) for l in links), delays=delays, channels=channels,
                         gas_paths=gas_paths, defaults=defaults, description=description.strip(),
                         source=self.file)
+        check_coefficients(engine, file=self.file)
         check_channels(engine, file=self.file)
         check_regular(engine, file=self.file)
         return engine
@@ -293,28 +403,33 @@ class _Builder(EquationCompiler):
     def channels(self):
         out = {}
         for cname, spec in self.mapping("channels").items():
-            where = f"channels.{cname}"
+            where = f"channels.{_key(cname)}"
             if not isinstance(spec, dict) or set(spec) != {"output", "input"}:
                 self.error("a channel is {output: VARIABLE, input: INPUT}", equation=where)
-            o, u = spec["output"], spec["input"]
+            o = self.reference(spec["output"], "a channel output", where)
+            u = self.reference(spec["input"], "a channel input", where)
             if o not in self.variables:
-                self.error(f"channel output '{o}' is not a variable", equation=where, term=str(o))
+                self.error(f"channel output {show_value(o)} is not a variable", equation=where,
+                           term=_key(o))
             if u not in self.inputs:
-                self.error(f"channel input '{u}' is not an input", equation=where, term=str(u))
+                self.error(f"channel input {show_value(u)} is not an input", equation=where,
+                           term=_key(u))
             out[str(cname)] = Channel(str(cname), o, u)
         return out
 
     def gas_paths(self):
         out = {}
         for gname, ds in self.mapping("gas_paths").items():
-            where = f"gas_paths.{gname}"
+            where = f"gas_paths.{_key(gname)}"
             if isinstance(ds, str):
                 ds = ds.replace(",", " ").split()
             if not isinstance(ds, list) or not ds:
                 self.error("a gas path is a non-empty list of delay names", equation=where)
+            ds = [self.reference(d, "a gas path's delay", where) for d in ds]
             for d in ds:
                 if d not in self.delays:
-                    self.error(f"unknown delay '{d}'", equation=where, term=str(d))
+                    self.error(f"unknown delay {show_value(d)}", equation=where,
+                               term=_key(d))
             out[str(gname)] = tuple(ds)
         return out
 

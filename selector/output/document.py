@@ -367,6 +367,8 @@ def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
     blocks = report_blocks(ex.engine, ex.selection, ex.spectrum, settings,
                            [p.name for p in figures], ex.notes)
     md, page = d / "report.md", d / "report.html"
-    write_text(md, render_markdown(blocks))
-    write_text(page, render_html(blocks, d, title=f"Approximant selection: {ex.selection.engine}"))
+    # inside the report directory a symbolic link named report.md is replaced, not followed
+    write_text(md, render_markdown(blocks), follow_symlinks=False)
+    write_text(page, render_html(blocks, d, title=f"Approximant selection: {ex.selection.engine}"),
+               follow_symlinks=False)
     return md, page

@@ -36,10 +36,11 @@ from matplotlib.figure import Figure       # a bare Figure: no pyplot, no GUI ba
 from ..approximants import approximant, families as FAMILY_NAMES
 from ..approximants.accuracy import error_curves
 from ..approximants.names import family_members
-from ..errors import InputError
+from ..errors import InputError, show_value
+from ..files import atomic_output
 from ..selection.exhibits import Exhibits, curve_kind
 
-__all__ = ["STYLE", "plot_gains", "plot_gain_errors", "plot_spectrum", "plot_pareto",
+__all__ = ["STYLE", "check_formats", "plot_gains", "plot_gain_errors", "plot_spectrum", "plot_pareto",
            "plot_accuracy", "write_plots", "write_accuracy_plots", "spectrum_points",
            "accuracy_members"]
 
@@ -81,20 +82,45 @@ def _figure(width: float, height: float) -> Figure:
     return fig
 
 
+def check_formats(formats: Sequence[str] | str) -> tuple[str, ...]:
+    """Figure formats, validated before anything is drawn or written: lower case, each once,
+    at least one, every one of :data:`_FORMATS` (``"png,svg"`` may be given as one string).
+
+    Examples
+    --------
+    >>> check_formats("PNG,svg,png")
+    ('png', 'svg')
+    """
+    if isinstance(formats, str):
+        formats = formats.split(",")
+    if not isinstance(formats, (list, tuple)) or not all(isinstance(f, str) for f in formats):
+        raise InputError(f"plot formats must be names ({', '.join(_FORMATS)}), got "
+                         f"{show_value(formats)}")
+    out = tuple(dict.fromkeys(f.strip().lower() for f in formats if f.strip()))
+    if not out:
+        raise InputError(f"no plot format given (one or more of {', '.join(_FORMATS)})")
+    for fmt in out:
+        if fmt not in _FORMATS:
+            raise InputError(f"plot format must be one of {', '.join(_FORMATS)}, got "
+                             f"{show_value(fmt)}")
+    return out
+
+
 def _save(fig: Figure, path, formats: Sequence[str] | None = None) -> list[Path]:
-    """Save ``fig`` as ``path`` (its suffix, or each of ``formats`` replacing it)."""
+    """Save ``fig`` as ``path`` (its suffix, or each of ``formats`` replacing it).
+
+    Every format is checked before the first file is written; each file is written atomically
+    and a symbolic link in its place is replaced, not written through
+    (:func:`selector.files.atomic_output`), so a figure never lands outside its directory.
+    """
     path = Path(path)
-    if formats is None:
-        formats = (path.suffix.lstrip(".").lower() or "png",)
+    formats = check_formats((path.suffix.lstrip(".") or "png",) if formats is None else formats)
     out = []
     for fmt in formats:
-        fmt = fmt.lower()
-        if fmt not in _FORMATS:
-            raise InputError(f"plot format must be one of {', '.join(_FORMATS)}, got {fmt!r}")
         p = path.with_suffix("." + fmt)
         p.parent.mkdir(parents=True, exist_ok=True)
-        with matplotlib.rc_context(STYLE):
-            fig.savefig(p, format=fmt)
+        with matplotlib.rc_context(STYLE), atomic_output(p, "wb", follow_symlinks=False) as fh:
+            fig.savefig(fh, format=fmt)
         out.append(p)
     return out
 
@@ -452,6 +478,7 @@ def write_plots(ex: Exhibits, directory, formats: Sequence[str] = ("png",)) -> l
     delay's ``(wt)max``) and, when the exhibits hold a spectrum report, ``spectrum``.
     """
     selection = ex.selection
+    formats = check_formats(formats)
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     out = plot_gains(ex, path=d / "gains.png", formats=formats)
