@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import unicodedata
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -198,9 +199,15 @@ class _Reader:
                 for k, v in enumerate(c):
                     self.number(f"{field}.{part}[{k}]", v, low=-1e100, high=1e100)
             try:
-                out[label] = rational(r["name"], r["num"], r["den"], family=r["family"])
+                a = rational(r["name"], r["num"], r["den"], family=r["family"])
             except SelectorError as exc:
                 self.fail(field, f"bad coefficients ({exc})")
+            m = re.fullmatch(r"(Bw?)(\d+),(\d+)@.+", r["name"])
+            if not (m and m.group(1) == r["family"] and int(m.group(3)) == a.order
+                    and a.m <= int(m.group(2)) <= a.order):
+                self.fail(f"{field}.name", f"is not a {r['family']}m,n@band name of the "
+                          f"order of its coefficients ({a.order})", r["name"])
+            out[label] = a
         for label, name in selection.items():
             if label in out:
                 continue

@@ -62,6 +62,9 @@ __all__ = ["BatchSettings", "CachedSolve", "VariantResult", "BatchResult", "run_
 
 BACKENDS = ("loky", "threading", "dask")
 
+#: Most parallel workers of a joblib run (each loky worker is a process).
+MAX_JOBS = 1024
+
 
 # --- settings ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -475,8 +478,8 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
     if not variants:
         raise InputError("no variants: give engine files or a sweep")
     jobs = -1 if jobs is None else int(jobs)
-    if jobs == 0 or jobs < -1:
-        raise InputError(f"jobs must be >= 1 (or -1: all cores), got {jobs}")
+    if jobs == 0 or jobs < -1 or jobs > MAX_JOBS:
+        raise InputError(f"jobs must be 1..{MAX_JOBS} (or -1: all cores), got {jobs}")
     t0 = time.perf_counter()
     tmp = None
     if cache is None:

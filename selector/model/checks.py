@@ -118,17 +118,22 @@ def _hall_violator(M0: sparse.csr_array, match_col: np.ndarray) -> tuple[list[in
     return sorted(rows), sorted(cols)
 
 
-def _smallest_singular(M: sparse.csc_array, rng) -> tuple[float, np.ndarray]:
+def _smallest_singular(M: sparse.csc_array, rng) -> tuple[float, np.ndarray | None]:
     """Estimate of ``sigma_min(M)`` (from above) and its left singular vector ``u`` (``u^H M``
     small: the combination of equations that vanishes), by inverse iteration on ``M M^H``
-    through one sparse LU.  An exactly singular factor is shifted by ``1e-14`` to find ``u``."""
+    through one sparse LU.  An exactly singular ``M`` has ``sigma_min = 0``; its ``u`` comes
+    from ``M + delta I`` for the first small ``delta`` that factors (None if none does)."""
     n = M.shape[0]
-    try:
-        lu = splu(M)
-        shift = 0.0
-    except RuntimeError:                       # "Factor is exactly singular"
-        lu = splu((M + 1e-14 * sparse.eye_array(n, format="csc")).tocsc())
-        shift = 1e-14
+    shift = 0.0
+    for delta in (0.0, 1e-12, 1e-8, 1e-4):
+        try:
+            lu = splu((M + delta * sparse.eye_array(n, format="csc")).tocsc() if delta else M)
+            shift = delta
+            break
+        except RuntimeError:                   # "Factor is exactly singular"
+            continue
+    else:
+        return 0.0, None
     u = rng.standard_normal(n) + 1j * rng.standard_normal(n)
     u /= np.linalg.norm(u)
     growth = 0.0
@@ -139,8 +144,7 @@ def _smallest_singular(M: sparse.csc_array, rng) -> tuple[float, np.ndarray]:
             if not (np.isfinite(growth) and growth > 0):
                 return 0.0, u
             u = v / growth
-    sigma = 1.0 / math.sqrt(growth)
-    return (0.0 if shift else sigma), u
+    return (0.0 if shift else 1.0 / math.sqrt(growth)), u
 
 
 def check_regular(engine: Engine, file: str | None = None, rtol: float = 1e-11) -> None:
@@ -208,7 +212,7 @@ def check_regular(engine: Engine, file: str | None = None, rtol: float = 1e-11) 
         sigma_min, u = _smallest_singular(Mc, rng)
         if sigma_min >= rtol * sigma_max:
             return
-    w = np.abs(u)
+    w = np.abs(u) if u is not None else np.ones(engine.n_variables)
     rows = [engine.equations[i] for i in np.flatnonzero(w > 0.05 * w.max())]
     raise ModelError("structurally singular system: det(sD + B + C e^{-s tau}) = 0 for all "
                      f"s; dependent equations: {_names(rows)}", file=file)
