@@ -1,0 +1,198 @@
+"""Fuzzing the command line: mutated engine, sweep and lock files through ``selector.cli.main``.
+
+Each case starts from a valid file, applies one or two random mutations (a value replaced by
+a nasty one -- wrong types, nested structures, huge or non-finite numbers, fullwidth names,
+overflowing expressions --, a key removed or added) and sometimes a raw edit of the text (YAML
+anchors and tags, cut-off documents, non-UTF-8 bytes), then runs the command in a forked child
+with a memory limit (1 GiB more than the parent) and a time limit (40 s).  A case fails on any
+traceback: an exception escaping ``main``, exit code 4 (internal error), a "Traceback" on
+stderr, an error that is not one line, a child killed for time or memory.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import selector.commands.batch  # noqa: F401 -- loaded before the children fork
+import selector.commands.select  # noqa: F401
+import selector.commands.show  # noqa: F401
+
+ENGINE = {
+    "name": "fuzz",
+    "parameters": {"T": 0.01, "k": "2 * T"},
+    "delays": {"tau": 0.002, "tau2": "T / 2"},
+    "gas_paths": {"g": ["tau", "tau2"]},
+    "variables": ["z", "y", "w"],
+    "inputs": ["u"],
+    "equations": {"lag": "T * der(z) + z = u", "out": "y = z(t - tau)",
+                  "mix": "w = 0.5 * y(t - tau2) + k * z"},
+    "channels": {"W": {"output": "w", "input": "u"}},
+    "selection": {"fmax": 50, "tolerance": 0.05, "max_order": 2},
+}
+SWEEP = {
+    "engine": "engine.yaml",
+    "combine": "product",
+    "together": [["T", "tau"]],
+    "settings": {"fmax": 50, "max_order": 2},
+    "parameters": {"T": [0.01, 0.02]},
+    "delays": {"tau": {"start": 0.001, "stop": 0.003, "num": 2},
+               "tau2": {"percent": 10, "num": 2}},
+}
+
+SPECIAL = [None, True, False, 0, -1, 1, 2, 3, 10 ** 6, 10 ** 9, 10 ** 30, 10 ** 400, 0.0, -0.0,
+           0.5, 2.9, 1e-300, 1e300, 1e308, float("inf"), float("-inf"), float("nan"), "", " ",
+           "z", "tau", "u", "T", "P1,1", "B2,3@0.6", "+B", "exact", "pade:3", "random", "zip",
+           "1e308 * 10 * z", "z(t - tau)", "der(z)", "Ｇ220", "ｚ", "\x00", "a" * 300,
+           "1" * 5000, "[", "{", "false", "0.002", "50", "x = 0"]
+KEYS = ["name", "parameters", "delays", "gas_paths", "variables", "inputs", "equations",
+        "channels", "selection", "output", "input", "fmax", "tolerance", "floor", "metric",
+        "max_order", "families", "per_link", "reference", "engine", "combine", "together",
+        "include_base", "samples", "seed", "settings", "start", "stop", "num", "percent",
+        "uniform", "normal", "budget", "selection", "added_states", "max_error", "gain_error",
+        "approximants", "max", "at_hz", "format", "source", "tau", "T", "zzz"]
+SNIPPETS = ["&a [*a]", "*a", "!!python/object:os.system ", "- ", ": :", "\t", "{", "]",
+            "<<: *b", "? [a, b]\n: 1\n", "\n  ", "%YAML 1.1\n---\n", "---\n", "\"", "'",
+            "[" * 2000, "1" * 5000]
+
+ATOMS = st.one_of(st.sampled_from(SPECIAL), st.integers(-5, 20), st.floats(-20, 20),
+                  st.text(max_size=8))
+NESTED = st.recursive(ATOMS, lambda inner: st.lists(inner, max_size=3)
+                      | st.dictionaries(st.one_of(st.sampled_from(KEYS), st.text(max_size=5)),
+                                        inner, max_size=3), max_leaves=8)
+VALUES = st.one_of(ATOMS, ATOMS, ATOMS, NESTED)        # mostly a scalar: the file stays close
+
+
+def _paths(doc, prefix=()):
+    """Every path into a document of dicts and lists (the root excluded)."""
+    items = doc.items() if isinstance(doc, dict) else enumerate(doc) \
+        if isinstance(doc, list) else ()
+    for k, v in items:
+        yield prefix + (k,)
+        yield from _paths(v, prefix + (k,))
+
+
+def _mutate(data, doc):
+    """One to three random edits of a copy of ``doc``."""
+    doc = json.loads(json.dumps(doc))
+    for _ in range(data.draw(st.integers(1, 2), label="edits")):
+        paths = list(_paths(doc))
+        if not paths:
+            break
+        path = data.draw(st.sampled_from(paths), label="path")
+        parent = doc
+        for k in path[:-1]:
+            parent = parent[k]
+        op = data.draw(st.sampled_from(["replace", "replace", "replace", "delete", "add",
+                                        "wrap"]), label="op")
+        if op == "replace":
+            parent[path[-1]] = data.draw(VALUES, label="value")
+        elif op == "delete":
+            del parent[path[-1]]
+        elif op == "wrap":
+            parent[path[-1]] = [parent[path[-1]]]
+        elif isinstance(parent, dict):
+            parent[data.draw(st.sampled_from(KEYS), label="key")] = data.draw(VALUES,
+                                                                                label="value")
+    return doc
+
+
+def _raw(data, text: str) -> bytes:
+    """Sometimes a raw edit of the serialized text: a snippet inserted, a cut, a bad byte."""
+    raw = text.encode("utf-8")
+    op = data.draw(st.sampled_from(["none"] * 9 + ["snippet", "cut", "byte"]), label="raw")
+    at = data.draw(st.integers(0, len(raw)), label="at")
+    if op == "snippet":
+        raw = raw[:at] + data.draw(st.sampled_from(SNIPPETS)).encode() + raw[at:]
+    elif op == "cut":
+        raw = raw[:at]
+    elif op == "byte":
+        raw = raw[:at] + bytes([data.draw(st.sampled_from([0x00, 0x80, 0xff, 0xc3]))]) + raw[at:]
+    return raw
+
+
+def _dump_yaml(doc) -> str:
+    return yaml.safe_dump(doc, allow_unicode=True, sort_keys=False)
+
+
+def check_case(bounded, cli, argv):
+    """Run ``argv`` in a bounded child and fail on any sign of a traceback."""
+    kind, value = bounded(cli, argv, seconds=40, memory=1 << 30)
+    assert kind == "ok", (kind, value, argv)
+    code, out, err = value
+    assert code in (0, 1, 2, 3), (code, err[-3000:])
+    assert "Traceback" not in err, err[-3000:]
+    if code >= 2:
+        errors = [ln for ln in err.splitlines() if ln.startswith("select-approximants")]
+        assert len(errors) == 1 and errors[0].startswith("select-approximants: error: "), err
+        assert len(errors[0]) < 2000, errors[0][:300]        # truncated, never expanded
+
+
+FUZZ = settings(max_examples=100, deadline=None, database=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                       HealthCheck.function_scoped_fixture])
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    """A directory with the valid engine and its lock file."""
+    from conftest import run_cli                    # a module fixture cannot ask for `cli`
+    d = tmp_path_factory.mktemp("fuzz")
+    (d / "engine.yaml").write_text(_dump_yaml(ENGINE))
+    code, _, err = run_cli([str(d / "engine.yaml"), "--no-progress", "--lock",
+                            str(d / "base.lock.json")])
+    assert code == 0, err
+    return d
+
+
+@FUZZ
+@given(st.data())
+def test_fuzz_engine_files(base, bounded, cli, data):
+    text = _raw(data, _dump_yaml(_mutate(data, ENGINE)))
+    f = base / "mutated.yaml"
+    f.write_bytes(text)
+    command = data.draw(st.sampled_from(["show", "select", "json", "lock"]), label="command")
+    argv = ["show", str(f)] if command == "show" else \
+        [str(f), "--no-progress", "--time-limit", "5"]
+    if command in ("json", "lock"):
+        argv += [f"--{command}", str(base / f"out.{command}")]
+    check_case(bounded, cli, argv)
+
+
+@FUZZ
+@given(st.data())
+def test_fuzz_sweep_files(base, bounded, cli, data):
+    text = _raw(data, _dump_yaml(_mutate(data, SWEEP)))
+    f = base / "sweep.yaml"
+    f.write_bytes(text)
+    check_case(bounded, cli, ["--sweep", str(f), "--no-progress", "--jobs", "1",
+                              "--time-limit", "5"])
+
+
+@FUZZ
+@given(st.data())
+def test_fuzz_lock_files(base, bounded, cli, data):
+    lock = json.loads((base / "base.lock.json").read_text())
+    text = _raw(data, json.dumps(_mutate(data, lock)))
+    f = base / "mutated.lock.json"
+    f.write_bytes(text)
+    check_case(bounded, cli, [str(base / "engine.yaml"), "--no-progress", "--check", str(f),
+                              "--time-limit", "5"])
+
+
+def test_fuzz_base_files_are_valid(base, cli):
+    """The starting points pass: what the fuzz finds is due to its mutations."""
+    code, _, err = cli(["--sweep", _sweep_file(base), "--no-progress", "--jobs", "1"])
+    assert code in (0, 1), err
+    code, out, err = cli([str(base / "engine.yaml"), "--no-progress", "--check",
+                              str(base / "base.lock.json")])
+    assert code == 0 and "OK" in out, (out, err)
+
+
+def _sweep_file(base: Path) -> str:
+    (base / "base_sweep.yaml").write_text(_dump_yaml(SWEEP))
+    return str(base / "base_sweep.yaml")
