@@ -1,4 +1,4 @@
-"""Benchmark of the regularity check of a loaded model (:func:`selector.model.checks.check_regular`).
+"""Benchmark of the regularity check of a loaded model (``selector.model.checks.check_regular``).
 
 Chain models of N first-order lags with a delay every 500 links and an algebraic mixing row every
 700 (the generator of tests/test_hardening.py).  Baseline, measured in the same run: the dense

@@ -77,13 +77,14 @@ def read_text(path: str | os.PathLike, *, limit: int = MAX_INPUT_BYTES) -> str:
 
 
 # --- writing ----------------------------------------------------------------------------------
-def _direct(path: Path) -> bool:
-    """True for an existing target that is not a regular file (device, FIFO, socket)."""
+def _direct(path: Path, follow_symlinks: bool = True) -> bool:
+    """True for an existing target that is not a regular file (device, FIFO, socket); a
+    symbolic link not to be followed is never one (it is replaced)."""
     try:
-        mode = os.stat(path).st_mode
+        mode = os.stat(path, follow_symlinks=follow_symlinks).st_mode
     except OSError:
         return False
-    return not stat.S_ISREG(mode) and not stat.S_ISDIR(mode)
+    return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode) or stat.S_ISLNK(mode))
 
 
 @contextmanager
@@ -113,7 +114,7 @@ def atomic_output(path: str | os.PathLike, mode: str = "w", *, follow_symlinks: 
     if target.is_dir() and not target.is_symlink():
         raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
     text = dict(encoding="utf-8", newline="") if mode == "w" else {}
-    if _direct(target) or str(target).startswith("/proc/"):
+    if _direct(target, follow_symlinks) or (follow_symlinks and str(target).startswith("/proc/")):
         # nothing to replace atomically (/dev/null, a pipe behind /dev/stdout)
         try:
             with open(target, mode, **text) as fh:

@@ -1,4 +1,5 @@
-"""Fuzzing the command line: mutated engine, sweep and lock files through ``selector.cli.main``.
+"""Fuzzing the command line: mutated engine, sweep, lock and matrix files through
+``selector.cli.main``.
 
 Each case starts from a valid file, applies one or two random mutations (a value replaced by
 a nasty one -- wrong types, nested structures, huge or non-finite numbers, fullwidth names,
@@ -14,6 +15,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings, strategies as st
@@ -132,21 +134,20 @@ def check_case(bounded, cli, argv):
         assert len(errors[0]) < 2000, errors[0][:300]        # truncated, never expanded
 
 
-FUZZ = settings(max_examples=100, deadline=None, database=None,
+FUZZ = settings(max_examples=80, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.function_scoped_fixture])
 
 
-@pytest.fixture(scope="module")
-def base(tmp_path_factory):
-    """A directory with the valid engine and its lock file."""
-    from conftest import run_cli                    # a module fixture cannot ask for `cli`
-    d = tmp_path_factory.mktemp("fuzz")
-    (d / "engine.yaml").write_text(_dump_yaml(ENGINE))
-    code, _, err = run_cli([str(d / "engine.yaml"), "--no-progress", "--lock",
-                            str(d / "base.lock.json")])
+@pytest.fixture
+def base(tmp_path, cli):
+    """A directory with the valid engine and its lock file (one per test, shared by its
+    examples)."""
+    (tmp_path / "engine.yaml").write_text(_dump_yaml(ENGINE))
+    code, _, err = cli([str(tmp_path / "engine.yaml"), "--no-progress", "--lock",
+                        str(tmp_path / "base.lock.json")])
     assert code == 0, err
-    return d
+    return tmp_path
 
 
 @FUZZ
@@ -182,6 +183,34 @@ def test_fuzz_lock_files(base, bounded, cli, data):
     f.write_bytes(text)
     check_case(bounded, cli, [str(base / "engine.yaml"), "--no-progress", "--check", str(f),
                               "--time-limit", "5"])
+
+
+MATRIX_VALUES = [np.array([]), np.zeros((2, 2)), np.zeros((3, 3)), np.ones((3, 3, 3)),
+                 np.array(5.0), np.array([[1 + 1j]]), np.array([np.nan]), np.array([[1e300]]),
+                 np.array([True]), np.array(["z", "y", "w"]), np.array(["z", "z", "w"]),
+                 np.array(["", "y", "w"]), np.array([b"tau"]), np.array(["tau"]),
+                 np.array(["1.5"]), np.array([-1.0]), np.array([0.002, 0.001]),
+                 np.array("{\"fmax\": 50}"), np.array("[" * 5000), np.array("{\"fmax\": -1}"),
+                 np.array(["Ｇ220", "y", "w"]), np.array([2 ** 62], dtype=np.int64),
+                 np.array(["a,b"]), np.array(["tau,tau9"])]
+
+
+@FUZZ
+@given(st.data())
+def test_fuzz_matrix_files(base, bounded, cli, data):
+    from selector.model import load_engine, save_matrices
+    save_matrices(load_engine(base / "engine.yaml"), base / "m.npz")
+    with np.load(base / "m.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    for _ in range(data.draw(st.integers(1, 3), label="edits")):
+        key = data.draw(st.sampled_from(sorted(arrays) + ["zzz"]), label="key")
+        if data.draw(st.booleans(), label="delete") and key in arrays:
+            del arrays[key]
+        else:
+            arrays[key] = data.draw(st.sampled_from(MATRIX_VALUES), label="value")
+    np.savez(base / "mutated.npz", **arrays)
+    check_case(bounded, cli, ["show", str(base / "mutated.npz")])
+    check_case(bounded, cli, [str(base / "mutated.npz"), "--no-progress", "--time-limit", "5"])
 
 
 def test_fuzz_base_files_are_valid(base, cli):

@@ -19,12 +19,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from selector.errors import ClusterError, InputError, ModelError
 from selector.files import atomic_output, check_output_dir, check_output_path, write_text
-from selector.model import load_engine, parse_engine, save_matrices
+from selector.model import load_engine, save_matrices
 from selector.model.checks import BAND_LIMIT, check_delay_band, check_regular
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -192,6 +191,15 @@ def test_fullwidth_names_are_the_names_ast_sees(write):
     np.testing.assert_array_equal(eng.characteristic_matrix(2j), ascii_eng.characteristic_matrix(2j))
     with pytest.raises(ModelError, match="duplicate name 'G220'"):
         load_engine(write("dup.yaml", text.replace("[Ｇ220, y]", "[Ｇ220, G220, y]")))
+
+
+def test_fullwidth_names_in_a_sweep(write):
+    from selector.batch.sweep import read_sweep
+    write("lag.yaml", engine_text(GG))
+    sw = read_sweep(write("sw.yaml", "engine: lag.yaml\nparameters: {ｋＲＴＶ: [150.0, 170.0]}\n"
+                                     "delays: {ｔａｕ２２: [0.01]}\n"))
+    assert [v.parameters for v in sw.variants] == [{"kRTV": 150.0}, {"kRTV": 170.0}]
+    assert sw.variants[0].delays == {"tau22": 0.01}
 
 
 # --- regularity: a check whose cost grows gently ---------------------------------------------
@@ -481,9 +489,13 @@ def test_atomic_writes(tmp_path):
     link.symlink_to(real)
     write_text(link, "new")
     assert link.is_symlink() and real.read_text() == "new"
-    # inside an output directory the link itself is replaced
+    # inside an output directory the link itself is replaced, also a link to a device
     write_text(link, "newer", follow_symlinks=False)
     assert not link.is_symlink() and real.read_text() == "new"
+    dev = tmp_path / "gains.png"
+    dev.symlink_to("/dev/null")
+    write_text(dev, "figure", follow_symlinks=False)
+    assert not dev.is_symlink() and dev.read_text() == "figure"
     # permissions follow the file replaced
     real.chmod(0o640)
     write_text(real, "x")
@@ -530,6 +542,25 @@ def test_too_many_jobs(write, cli):
 
 
 # --- distributed faults --------------------------------------------------------------------------
+class _Killer:
+    """A variant whose engine kills the worker process building it (out of memory, kill -9)."""
+
+    name, values = "killer", {}
+
+    def engine(self):
+        import signal
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+def test_a_loky_worker_that_dies(tmp_path, sweep_variants):
+    from selector.batch import BatchSettings, run_batch
+    variants = list(sweep_variants[:2]) + [_Killer()]
+    with pytest.raises(ClusterError, match="a worker process died") as info:
+        run_batch(variants, BatchSettings(), jobs=2, backend="loky")
+    assert "killer" in info.value.pending and "\n" not in str(info.value)
+
+
+
 SLOW_SWEEP = textwrap.dedent("""\
     engine: one.yaml
     settings: {metric: complex, tolerance: 0.01}

@@ -33,6 +33,7 @@ import csv
 import io
 import json
 import logging
+import math
 import os
 import sys
 import tempfile
@@ -210,7 +211,7 @@ def _names(names, limit: int = 6) -> str:
     return ", ".join(names[:limit]) + more if names else "none"
 
 
-def _lost(what: str, variants, results, **extra) -> ClusterError:
+def _lost(what: str, variants, results) -> ClusterError:
     """The error of a run that lost its workers: what happened, what finished, what did not."""
     finished = [r for r in results if r is not None]
     pending = [v.name for v, r in zip(variants, results) if r is None]
@@ -218,7 +219,7 @@ def _lost(what: str, variants, results, **extra) -> ClusterError:
     return ClusterError(f"{what}: {len(done)} of {len(variants)} variants finished "
                         f"({_names(done)}); not run: {_names(pending)}",
                         finished=tuple(r for r in finished if isinstance(r, VariantResult)),
-                        pending=tuple(pending), **extra)
+                        pending=tuple(pending))
 
 
 def _bar(progress: bool, total: int):
@@ -308,6 +309,7 @@ def _on_dask(client, variants, settings, solve, progress, lost_after: float):
     bar = _bar(progress, len(variants))
     now = time.monotonic()
     seen_workers = last_done = now
+    checked = -math.inf
     stall = _stall_timeout(settings)
     try:
         while pending:
@@ -341,6 +343,9 @@ def _on_dask(client, variants, settings, solve, progress, lost_after: float):
             if client.status != "running" or any(f.status == "cancelled" for f in pending):
                 raise _lost(f"lost the connection to {address} (stopped or unreachable)",
                             variants, results)
+            if now - checked < 1.0:
+                continue                    # ask the scheduler about its workers once a second
+            checked = now
             try:
                 workers = len(client.scheduler_info()["workers"])
             except Exception:               # the scheduler went away between the two checks

@@ -368,7 +368,11 @@ def read_sweep(path: str | Path) -> Sweep:
         r.error("engine", "the base engine file is required (path relative to the sweep file)",
                 eng_rel)
     eng_path = Path(eng_rel) if Path(eng_rel).is_absolute() else path.parent / eng_rel
-    if not eng_path.is_file():
+    try:
+        found = eng_path.is_file()
+    except OSError as exc:                      # a name too long for the file system ...
+        r.error("engine", f"cannot use the path ({exc.strerror})", eng_rel)
+    if not found:
         r.error("engine", f"no such engine file {show_value(str(eng_path))}", eng_rel)
     base = load_engine(eng_path)              # ModelError names the engine file itself
     combine = doc.get("combine", "product")

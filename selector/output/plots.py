@@ -40,9 +40,9 @@ from ..errors import InputError, show_value
 from ..files import atomic_output
 from ..selection.exhibits import Exhibits, curve_kind
 
-__all__ = ["STYLE", "check_formats", "plot_gains", "plot_gain_errors", "plot_spectrum", "plot_pareto",
-           "plot_accuracy", "write_plots", "write_accuracy_plots", "spectrum_points",
-           "accuracy_members"]
+__all__ = ["STYLE", "check_formats", "plot_gains", "plot_gain_errors", "plot_spectrum",
+           "plot_pareto", "plot_accuracy", "write_plots", "write_accuracy_plots",
+           "spectrum_points", "accuracy_members"]
 
 #: rcParams of every figure of the tool.
 STYLE = {
