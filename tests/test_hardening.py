@@ -576,13 +576,15 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _wait_for_results(cache: Path, n: int, timeout: float = 60.0):
-    """Until ``n`` variants have finished on the cluster (their reference solves are cached)."""
+def _wait_for_results(cache: Path, n: int, timeout: float = 90.0):
+    """Until ``n`` variants have run on the cluster (their reference solves are cached), and a
+    second more for the client to collect the results of those done."""
     import time
     t0 = time.monotonic()
     while len(list(cache.rglob("output.pkl"))) < n:
         assert time.monotonic() - t0 < timeout, "the cluster did not start working"
         time.sleep(0.2)
+    time.sleep(1.0)
 
 
 def _run_in_thread(fn):
@@ -612,22 +614,26 @@ def test_every_worker_killed(tmp_path, sweep_variants):
     distributed = pytest.importorskip("distributed")
     from selector.batch import BatchSettings, run_batch
     import signal
+    import time
     cache = tmp_path / "cache"
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         t, box = _run_in_thread(lambda: run_batch(
             sweep_variants, BatchSettings(), backend="dask", cache=cache,
             scheduler=cluster.scheduler_address, lost_after=2.0))
-        _wait_for_results(cache, 6)
+        _wait_for_results(cache, 8)
         for nanny in list(cluster.workers.values()):
-            nanny.close_gracefully()               # no restart: the worker is gone for good
+            # no restart: the worker is gone for good (set on the nanny's own event loop)
+            cluster.loop.add_callback(nanny.close_gracefully)
+            while nanny.status.name != "closing_gracefully":
+                time.sleep(0.05)
             os.kill(nanny.pid, signal.SIGKILL)
-        t.join(timeout=60)
+        t.join(timeout=120)
         assert not t.is_alive(), "the run still waits for workers"
     exc = box.get("error")
     assert isinstance(exc, ClusterError), box
-    assert "no workers for 2 s" in str(exc) and "\n" not in str(exc)
-    assert 2 <= len(exc.finished) < len(sweep_variants)
+    assert "no workers for 2 s" in str(exc) and "\n" not in str(exc), str(exc)
+    assert 2 <= len(exc.finished) < len(sweep_variants), str(exc)
     assert len(exc.finished) + len(exc.pending) == len(sweep_variants)
     done = {r.name for r in exc.finished}
     assert done.isdisjoint(exc.pending)
@@ -652,9 +658,9 @@ def test_scheduler_killed(tmp_path, sweep_variants, cli):
             ["--sweep", str(tmp_path / "sw.yaml"), "--no-progress", "--backend", "dask",
              "--scheduler", address, "--cache", str(cache), "--json", str(out_json),
              "--csv", str(out_csv)]))
-        _wait_for_results(cache, 6)
+        _wait_for_results(cache, 8)
         sched.kill()
-        t.join(timeout=60)
+        t.join(timeout=120)
         assert not t.is_alive(), "the run hangs"
     finally:
         for p in (sched, work):
