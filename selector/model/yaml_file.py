@@ -156,7 +156,7 @@ def load_document(text: str, file: str, error=None):
 
     Examples
     --------
-    >>> load_document("a: &x [1, 2]\nb: *x\n", "doc.yaml")
+    >>> load_document("a: &x [1, 2]\\nb: *x\\n", "doc.yaml")
     {'a': [1, 2], 'b': [1, 2]}
     """
     fail = error or (lambda msg: ModelError(msg, file=file))
