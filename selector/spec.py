@@ -30,7 +30,8 @@ import numpy as np
 from .approximants import MAX_ORDER, approximant, families as FAMILY_NAMES
 from .errors import InputError, SettingError, show_value
 
-__all__ = ["ScoringSpec", "Families", "ModesTolerance", "check_settings", "SETTINGS", "METRICS",
+__all__ = ["ScoringSpec", "Families", "ModesTolerance", "check_settings", "SETTINGS",
+           "RECORD_KEYS", "METRICS",
            "B_FRACTIONS", "MODES_MAX_DECREMENT", "relative_error", "error_denominator",
            "reference_approximant"]
 
@@ -40,6 +41,9 @@ METRICS = ("modulus", "complex")
 #: The scoring settings, in the order they are recorded.
 SETTINGS = ("fmax", "tolerance", "metric", "floor", "reference", "max_order", "families",
             "per_link", "modes")
+
+#: The settings' keys in records (JSON, lock files): ``fmax`` is written ``fmax_hz``.
+RECORD_KEYS = tuple("fmax_hz" if k == "fmax" else k for k in SETTINGS)
 
 #: Default cap on the decrement of the exact roots the modes criterion asks for: the lightly
 #: damped modes decide stability, heavily damped delay-born roots do not (``delta = 3`` is an

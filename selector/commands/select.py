@@ -1,7 +1,7 @@
 """``select-approximants ENGINE --fmax 50``: the minimal-order approximant set (default command).
 
 Exit codes: 0 feasible (or lock check passed), 1 infeasible or lock check failed, 2 bad input,
-3 numerical trouble.
+3 numerical trouble, 4 internal error (:mod:`selector.cli`).
 """
 
 from __future__ import annotations
@@ -9,16 +9,19 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from pathlib import Path
 
 from ..analysis.roots import exact_roots
 from ..analysis.spectrum import analyze_spectrum
 from ..spec import MODES_MAX_DECREMENT
 from ..analysis.system import assemble
 from ..errors import InputError
+from ..files import check_output_dir, check_output_path
 from ..lock import check_lock, read_lock, write_lock
 from ..model import load_engine
+from ..model.checks import check_delay_band
 from ..output.document import write_report
-from ..output.plots import write_plots
+from ..output.plots import check_formats, write_plots
 from ..output.report import format_selection, format_spectrum
 from ..selection import Comparisons, select
 from ..selection.exhibits import exhibits
@@ -93,11 +96,27 @@ def _modes(args):
     return [df, dd, args.modes_max_decrement]
 
 
+def _check_outputs(args) -> None:
+    """Every output path and the figure formats, before the search (not after minutes)."""
+    for opt, what in (("json", "selection JSON"), ("lock", "lock file"),
+                      ("export", "exported system")):
+        if getattr(args, opt):
+            check_output_path(getattr(args, opt), what)
+    if args.export and Path(args.export).suffix.lower() not in (".npz", ".mat"):
+        raise InputError(f"--export {args.export}: the file must end in .npz or .mat")
+    if args.plots:
+        check_output_dir(args.plots, "figures")
+        check_formats(args.plot_format)
+    if args.report:
+        check_output_dir(args.report, "report")
+
+
 def run(args) -> int:
     if batch.wants_batch(args):
         return batch.run(args)
     args.engine = args.engine[0]
     engine = load_engine(args.engine)
+    _check_outputs(args)
     limits = search_limits(args)
     for opt, value in (("--phase-tol", args.phase_tol), ("--amp-tol", args.amp_tol)):
         if not value >= 0:                              # also rejects nan
@@ -113,6 +132,7 @@ def run(args) -> int:
         return 0 if result.ok else 1
 
     spec = ScoringSpec.for_engine(engine, scoring_settings(args), modes=_modes(args))
+    check_delay_band(engine, spec.fmax)
     sel = select(engine, spec, algorithm(args), limits=limits,
                  comparisons=Comparisons(args.phase_tol, args.amp_tol),
                  progress=not args.no_progress and sys.stderr.isatty())
@@ -131,7 +151,7 @@ def run(args) -> int:
     if args.plots or args.report:
         ex = exhibits(engine, sel, spectrum_report)
         if args.plots:
-            write_plots(ex, args.plots, formats=tuple(f for f in args.plot_format.split(",") if f))
+            write_plots(ex, args.plots, formats=check_formats(args.plot_format))
         if args.report:
             write_report(ex, args.report,
                          settings={f"option {k}": v for k, v in vars(args).items()

@@ -25,6 +25,7 @@ from ..approximants.accuracy import preliminary_choice
 from ..approximants.audit import paper_claim_mismatches, paper_preliminary_breaks
 from ..approximants.band import compare_orders
 from ..errors import InputError
+from ..files import write_text
 from ..model import load_engine
 from ..output.plots import write_accuracy_plots
 from ..output.report import format_band_comparison, format_preliminary
@@ -118,8 +119,7 @@ def run(args) -> int:
                                       "x_max": b.x_max, "phase_deg": b.phase_deg,
                                       "amplitude": b.amplitude, "rule_deg": b.rule_deg}
                                      for b in breaks]}
-        with open(args.json, "w") as fh:       # unusable path: one line from selector.cli
-            json.dump(doc, fh, indent=1)
+        write_text(args.json, json.dumps(doc, indent=1))   # unusable path: one line (cli)
     if args.plots:
         write_accuracy_plots(args.plots, base, min(args.max_order, 6),
                              taus=dict(delays), fmax=fmax)
