@@ -30,7 +30,8 @@ import numpy as np
 from .approximants import MAX_ORDER, approximant, families as FAMILY_NAMES
 from .errors import InputError, SettingError, show_value
 
-__all__ = ["ScoringSpec", "Families", "ModesTolerance", "check_settings", "SETTINGS",
+__all__ = ["ScoringSpec", "Families", "ModesTolerance", "StepTolerance", "check_settings",
+           "SETTINGS",
            "RECORD_KEYS", "METRICS",
            "B_FRACTIONS", "MODES_MAX_DECREMENT", "relative_error", "error_denominator",
            "reference_approximant"]
@@ -40,7 +41,7 @@ METRICS = ("modulus", "complex")
 
 #: The scoring settings, in the order they are recorded.
 SETTINGS = ("fmax", "tolerance", "metric", "floor", "reference", "max_order", "families",
-            "per_link", "modes")
+            "per_link", "modes", "step")
 
 #: The settings' keys in records (JSON, lock files): ``fmax`` is written ``fmax_hz``.
 RECORD_KEYS = tuple("fmax_hz" if k == "fmax" else k for k in SETTINGS)
@@ -246,6 +247,47 @@ class ModesTolerance:
                 "max_decrement": self.max_decrement}
 
 
+@dataclass(frozen=True)
+class StepTolerance:
+    """The time-domain acceptance criterion: step responses close to the exact ones.
+
+    Every channel's response to a unit step of its input, approximated against exact (the
+    delayed model integrated in time), within ``tolerance`` of the exact response's range on
+    ``[0, t_end]`` (``t_end`` None: from the slowest in-band mode,
+    :func:`selector.analysis.timedomain.default_end_time`).
+
+    Examples
+    --------
+    >>> StepTolerance.parse(0.1)
+    StepTolerance(tolerance=0.1, t_end=None)
+    """
+
+    tolerance: float
+    t_end: float | None = None
+
+    @classmethod
+    def parse(cls, value, *, file=None, block=None) -> "StepTolerance":
+        """From a number (the tolerance) or a mapping ``{tolerance, t_end}``."""
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, Mapping):
+            unknown = set(value) - {"tolerance", "t_end"}
+            if unknown or "tolerance" not in value:
+                raise SettingError("step", f"must have tolerance (and t_end), got "
+                                   f"{show_value(value)}", file=file, block=block)
+            tol, t_end = value["tolerance"], value.get("t_end")
+        else:
+            tol, t_end = value, None
+        tol = _number("step", tol, file, block, low=0, high=1,
+                      what="a fraction in (0, 1) of the exact response's range")
+        if t_end is not None:
+            t_end = _number("step", t_end, file, block, low=0, what="an end time > 0 s")
+        return cls(float(tol), None if t_end is None else float(t_end))
+
+    def to_dict(self) -> dict:
+        return {"tolerance": self.tolerance, "t_end": self.t_end}
+
+
 # --- the settings ------------------------------------------------------------------------------
 def _number(field, value, file, block, *, low=None, high=None, low_open=True, high_open=True,
             what="a number") -> float:
@@ -300,6 +342,8 @@ def _check(field, value, file, block):
         return Families.parse(value, file=file, block=block).spelling()
     if field == "modes":
         return ModesTolerance.parse(value, file=file, block=block).to_dict()
+    if field == "step":
+        return StepTolerance.parse(value, file=file, block=block).to_dict()
     if field == "per_link":
         if not isinstance(value, (bool, np.bool_)):
             raise SettingError(field, f"must be true or false, got {show_value(value)}",
@@ -360,7 +404,9 @@ class ScoringSpec:
     per_link : bool
         One choice per delay link instead of per delay.
     modes : ModesTolerance or None
-        The second acceptance criterion on the spectrum (None: gains only).
+        An acceptance criterion on the spectrum (None: none).
+    step : StepTolerance or None
+        An acceptance criterion on the step responses (None: none).
 
     Examples
     --------
@@ -380,14 +426,17 @@ class ScoringSpec:
     families: Families = field(default_factory=Families)
     per_link: bool = False
     modes: ModesTolerance | None = None
+    step: StepTolerance | None = None
 
     def __post_init__(self):
-        given = {k: getattr(self, k) for k in SETTINGS if k not in ("families", "modes")}
+        given = {k: getattr(self, k) for k in SETTINGS if k not in ("families", "modes", "step")}
         for k, v in check_settings(given).items():
             object.__setattr__(self, k, float(v) if k in ("fmax", "tolerance", "floor") else v)
         object.__setattr__(self, "families", Families.parse(self.families))
         if self.modes is not None:
             object.__setattr__(self, "modes", ModesTolerance.parse(self.modes))
+        if self.step is not None:
+            object.__setattr__(self, "step", StepTolerance.parse(self.step))
 
     @classmethod
     def from_settings(cls, settings: Mapping, *, file: str | None = None,
@@ -429,7 +478,8 @@ class ScoringSpec:
         return {"fmax_hz": self.fmax, "tolerance": self.tolerance, "metric": self.metric,
                 "reference": self.reference, "floor": self.floor, "per_link": self.per_link,
                 "max_order": self.max_order, "families": list(fam) if fam else None,
-                "modes": None if self.modes is None else self.modes.to_dict()}
+                "modes": None if self.modes is None else self.modes.to_dict(),
+                "step": None if self.step is None else self.step.to_dict()}
 
 
 def spec_from_record(record: Mapping, *, file: str | None = None) -> ScoringSpec:

@@ -632,7 +632,9 @@ def test_every_worker_killed(tmp_path, sweep_variants):
         assert not t.is_alive(), "the run still waits for workers"
     exc = box.get("error")
     assert isinstance(exc, ClusterError), box
-    assert "no workers for 2 s" in str(exc) and "\n" not in str(exc), str(exc)
+    # which fault the client sees first depends on timing: both are one line naming the rest
+    assert ("no workers for 2 s" in str(exc) or "lost the connection" in str(exc)) \
+        and "\n" not in str(exc), str(exc)
     assert 2 <= len(exc.finished) < len(sweep_variants), str(exc)
     assert len(exc.finished) + len(exc.pending) == len(sweep_variants)
     done = {r.name for r in exc.finished}

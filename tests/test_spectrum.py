@@ -20,7 +20,8 @@ from selector.errors import InputError
 from selector.model import Engine, load_engine
 from selector.analysis.roots import backward_error, exact_roots
 from selector.output.report import format_spectrum
-from selector.analysis.spectrum import (MatchTolerance, analyze_spectrum, criterion_failure,
+from selector.selection.api import failure_line
+from selector.analysis.spectrum import (MatchTolerance, analyze_spectrum,
                                         finite_eigenvalues, mode_errors, modes_check,
                                         modes_match, modes_verdict, track_parasitic)
 
@@ -205,10 +206,10 @@ def test_modes_verdict_scalar(scalar_roots):
 def test_criterion_failure_names_the_criterion(scalar_roots):
     e = scalar(A, B, TAU)
     v = modes_verdict(analyze_spectrum(e, {"d": "P1,1"}, 1.0, tracking=False), 0.01, 0.01)
-    text = criterion_failure(0.0219, 0.05, v)
+    text = failure_line(0.0219, 0.05, {"modes": v.to_dict()})
     assert text.startswith("gain criterion met (max gain error 2.19 % <= 5.00 %)")
     assert "modes criterion fails" in text
-    text = criterion_failure(0.0524, 0.05)
+    text = failure_line(0.0524, 0.05, {})
     assert text == "gain criterion fails: max gain error 5.24 % > tolerance 5.00 % (by 0.24 points)"
 
 

@@ -96,7 +96,7 @@ def test_modes_tol_on_the_staged_engine(staged_selection, tmp_path, capsys):
     rc = main([str(STAGED), "--modes-tol", "0.05,0.2", "--no-progress", "--json", str(out)])
     text = capsys.readouterr().out
     assert rc == 0 and "modes criterion met" in text
-    modes = json.loads(out.read_text())["modes"]
+    modes = json.loads(out.read_text())["criteria"]["modes"]
     assert modes["ok"] and modes["max_decrement"] == 3.0 and not modes["failing"]
     # the checked modes are the exact roots with decrement <= 3 in the band
     e, sel = staged_selection

@@ -61,7 +61,7 @@ from .system import assemble
 
 __all__ = ["SpectrumReport", "MatchTolerance", "Matching", "ModeCheck", "ModesVerdict",
            "analyze_spectrum", "modes_verdict", "modes_check", "modes_match",
-           "criterion_failure", "mode_errors", "finite_eigenvalues", "approximated_eigenvalues",
+           "mode_errors", "finite_eigenvalues", "approximated_eigenvalues",
            "track_parasitic", "classify_exact", "MODES_MAX_DECREMENT"]
 
 
@@ -869,38 +869,3 @@ def modes_match(report: SpectrumReport, df: float, dd: float,
                 max_decrement: float = MODES_MAX_DECREMENT) -> bool:
     """``bool(modes_verdict(report, df, dd, max_decrement))``."""
     return bool(modes_verdict(report, df, dd, max_decrement))
-
-
-def criterion_failure(max_error: float, tolerance: float,
-                      verdict: ModesVerdict | None = None) -> str:
-    """One line naming the criterion an infeasible selection fails, and by how much.
-
-    Parameters
-    ----------
-    max_error, tolerance : float
-        The best combination's max gain error and the gain tolerance (fractions).
-    verdict : ModesVerdict, optional
-        The modes verdict on that combination (``--modes-tol``).
-
-    Examples
-    --------
-    >>> criterion_failure(0.0524, 0.05)
-    'gain criterion fails: max gain error 5.24 % > tolerance 5.00 % (by 0.24 points)'
-    """
-    gain_fails = not (max_error <= tolerance)
-    pct = lambda x: "inf" if not math.isfinite(x) else f"{100 * x:.2f} %"    # noqa: E731
-    parts = []
-    if gain_fails:
-        by = (f" (by {100 * (max_error - tolerance):.2f} points)" if math.isfinite(max_error)
-              else "")
-        parts.append(f"gain criterion fails: max gain error {pct(max_error)} > tolerance "
-                     f"{pct(tolerance)}{by}")
-    if verdict is not None and not verdict.ok:
-        if not gain_fails:
-            parts.append(f"gain criterion met (max gain error {pct(max_error)} <= "
-                         f"{pct(tolerance)})")
-        parts.append(verdict.message)
-    if not parts:
-        parts.append(f"both criteria met (max gain error {pct(max_error)} <= {pct(tolerance)}"
-                     + ("" if verdict is None else "; " + verdict.message) + ")")
-    return "; ".join(parts)

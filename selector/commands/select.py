@@ -77,7 +77,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the modes --modes-tol applies to: decrement <= DELTA (default "
                         f"{MODES_MAX_DECREMENT:g}: the lightly damped modes, which decide "
                         "stability; real roots are not checked)")
+    g = p.add_argument_group("time domain (selector.analysis.timedomain)")
+    g.add_argument("--step-tol", type=float, metavar="X",
+                   help="further criterion: every channel's step response within X (fraction of "
+                        "the exact response's range) of the exact delayed model's on [0, T]")
+    g.add_argument("--t-end", type=float, metavar="T",
+                   help="end time of the step responses, s (default: a few time constants of "
+                        "the slowest in-band mode)")
     batch.add_batch_arguments(p)
+
+
+def _step(args):
+    """The step criterion of ``--step-tol`` (None: off)."""
+    if args.step_tol is None:
+        return None
+    return {"tolerance": args.step_tol, "t_end": args.t_end}
 
 
 def _modes(args):
@@ -127,11 +141,13 @@ def run(args) -> int:
         if args.lock:
             raise InputError("--lock and --check exclude each other")
         result = check_lock(engine, read_lock(args.check), limits=limits,
-                            overrides={**scoring_settings(args), "modes": _modes(args)})
+                            overrides={**scoring_settings(args), "modes": _modes(args),
+                                       "step": _step(args)})
         print(str(result))
         return 0 if result.ok else 1
 
-    spec = ScoringSpec.for_engine(engine, scoring_settings(args), modes=_modes(args))
+    spec = ScoringSpec.for_engine(engine, scoring_settings(args), modes=_modes(args),
+                                  step=_step(args))
     check_delay_band(engine, spec.fmax)
     sel = select(engine, spec, algorithm(args), limits=limits,
                  comparisons=Comparisons(args.phase_tol, args.amp_tol),

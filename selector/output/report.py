@@ -56,8 +56,9 @@ def headline(s: Selection) -> str:
     else:
         proof = "nothing proven: the search stopped at its " + (
             "time limit" if s.stopped_by == "time" else "budget")
-    what = f"the tolerance {pct(s.tolerance)}" if s.criterion is None else \
-        f"both the gain tolerance {pct(s.tolerance)} and the modes criterion"
+    what = f"the tolerance {pct(s.tolerance)}" if not s.criteria else \
+        f"the gain tolerance {pct(s.tolerance)} and the {' and '.join(s.criteria)} " \
+        + ("criterion" if len(s.criteria) == 1 else "criteria")
     return (f"INFEASIBLE: no combination meets {what} ({proof}); "
             f"best found: {s.added_states} added states, max error {pct(s.max_error)}")
 
@@ -71,8 +72,8 @@ def format_selection(s: Selection) -> str:
     out.append(headline(s))
     if s.failure:
         out.append(f"  {s.failure}")
-    elif s.criterion is not None:
-        out.append(f"  {s.criterion['message']}")
+    else:
+        out += [f"  {v['message']}" for v in s.criteria.values()]
     out += _table(["delay", "tau (s)", "approximant", "order", "links", "states"],
                   [[c.delay, f"{c.tau:.6g}", c.approximant, str(c.order), str(c.links),
                     str(c.added_states)] for c in s.choices])

@@ -8,12 +8,12 @@ on every channel over ``(0, fmax]`` (ties: the smaller error), found by a search
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
 from ..analysis.roots import exact_stability
-from ..analysis.spectrum import ModesVerdict, criterion_failure
 from ..errors import InputError
 from ..model import Engine
 from ..spec import ScoringSpec
@@ -24,6 +24,26 @@ from .problem import Problem
 from .result import Selection
 
 __all__ = ["select"]
+
+
+def failure_line(max_error: float, tolerance: float, verdicts: dict) -> str:
+    """One line naming the criteria an infeasible selection's best set fails, and by how much.
+
+    Examples
+    --------
+    >>> failure_line(0.0524, 0.05, {})
+    'gain criterion fails: max gain error 5.24 % > tolerance 5.00 % (by 0.24 points)'
+    """
+    pct = lambda x: "inf" if not math.isfinite(x) else f"{100 * x:.2f} %"    # noqa: E731
+    if max_error <= tolerance:
+        parts = [f"gain criterion met (max gain error {pct(max_error)} <= {pct(tolerance)})"]
+    else:
+        by = f" (by {100 * (max_error - tolerance):.2f} points)" if math.isfinite(max_error) \
+            else ""
+        parts = [f"gain criterion fails: max gain error {pct(max_error)} > tolerance "
+                 f"{pct(tolerance)}{by}"]
+    parts += [v["message"] for v in verdicts.values() if not v.get("ok")]
+    return "; ".join(parts)
 
 
 def _limits_text(limits: Limits) -> str:
@@ -101,12 +121,9 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     ev = problem.evaluator
     warnings += ground_warnings(ev.f_hz, {c: ev.We[:, i] for i, c in enumerate(ev.channels)},
                                 gain_error, floor=spec.floor)
-    verdict = None                      # the second criterion on the set shown
-    if problem.has_criterion:
-        v = problem.criterion(row)
-        verdict = v if isinstance(v, ModesVerdict) else None
-    failure = "" if outcome.feasible else criterion_failure(float(per.max()), spec.tolerance,
-                                                            verdict)
+    verdicts = problem.verdicts(row)    # the further criteria on the set shown
+    failure = "" if outcome.feasible else failure_line(float(per.max()), spec.tolerance,
+                                                       verdicts)
     for a in set(problem.picked(row)):
         if a.rhp_poles:
             warnings.append(f"{a.name} has {a.rhp_poles} right-half-plane pole(s): the "
@@ -122,4 +139,4 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
         gas_paths=gas_path_rules(engine, spec.fmax), warnings=tuple(warnings),
         algorithm=algo.name, lower_bound=outcome.lower_bound,
         lower_bound_reason=outcome.lower_bound_reason, stopped_by=outcome.stopped_by,
-        failure=failure, criterion=None if verdict is None else verdict.to_dict())
+        failure=failure, criteria=verdicts)

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..analysis.roots import exact_roots
 from ..analysis.spectrum import modes_check
+from ..analysis.timedomain import step_check
 from ..approximants import approximant
 from ..errors import InputError
 from ..model import Engine, Link
@@ -48,9 +49,10 @@ class Problem:
         Replacement of :func:`selector.selection.evaluate.reference_solve` (cached:
         :mod:`selector.batch`).
     accept : callable, optional
-        A second acceptance criterion ``accept(selection_map) -> bool``, asked only of
-        gain-feasible combinations; default the spec's modes criterion
-        (:func:`selector.analysis.spectrum.modes_check`), if any.
+        A further acceptance criterion ``accept(selection_map) -> bool``, asked only of
+        gain-feasible combinations; default the spec's criteria, if any: the modes
+        (:func:`selector.analysis.spectrum.modes_check`) and the step responses
+        (:func:`selector.analysis.timedomain.step_check`).
 
     Attributes
     ----------
@@ -108,11 +110,8 @@ class Problem:
                            for s, c in zip(self.slots, self.slot_candidates))
         self.evaluator = ev
         self.channels = ev.channels
-        if accept is None and spec.modes is not None:     # the exact roots once, here
-            m = spec.modes
-            accept = modes_check(engine, spec.fmax, m.frequency, m.decrement,
-                                 max_decrement=m.max_decrement,
-                                 roots=exact_roots(engine, spec.fmax))
+        if accept is None and (spec.modes is not None or spec.step is not None):
+            accept = Criteria(engine, spec)
         self._accept = accept
         self._verdicts: dict = {}
 
@@ -150,11 +149,17 @@ class Problem:
         return self._accept is not None
 
     def criterion(self, row):
-        """The second criterion's verdict on a row (truthy when it passes); asked once per row."""
+        """The further criteria's verdict on a row (truthy when it passes); asked once per row."""
         key = tuple(int(i) for i in row)
         if key not in self._verdicts:
             self._verdicts[key] = self._accept(self.selection_map(row))
         return self._verdicts[key]
+
+    def verdicts(self, row) -> dict:
+        """Every criterion of the spec on a row (JSON-ready, by name), for the report."""
+        if not isinstance(self._accept, Criteria):
+            return {}
+        return self._accept(self.selection_map(row), every=True).to_dict()
 
     def accept(self, row) -> bool:
         """The second acceptance criterion on a gain-feasible row (True without one)."""
@@ -195,3 +200,52 @@ class Problem:
     def gain_error(self, per, at) -> dict[str, ChannelError]:
         """``{channel: ChannelError}`` from refined maxima and where they are."""
         return {c: ChannelError(float(p), float(f)) for c, p, f in zip(self.channels, per, at)}
+
+
+class Criteria:
+    """The spec's acceptance criteria beyond the gains, asked in turn (cheapest first).
+
+    ``criteria(selection_map)`` returns a :class:`Verdict`: truthy when every criterion passes,
+    with each one's verdict (the ones not reached after a failure are not computed).  The exact
+    references (roots, step responses) are computed once, here.
+    """
+
+    def __init__(self, engine: Engine, spec: ScoringSpec):
+        self.checks = []
+        roots = None
+        if spec.modes is not None or (spec.step is not None and spec.step.t_end is None):
+            roots = exact_roots(engine, spec.fmax)
+        if spec.modes is not None:
+            m = spec.modes
+            self.checks.append(("modes", modes_check(engine, spec.fmax, m.frequency, m.decrement,
+                                                     max_decrement=m.max_decrement,
+                                                     roots=roots)))
+        if spec.step is not None:
+            self.checks.append(("step", step_check(engine, spec.fmax, spec.step.tolerance,
+                                                   t_end=spec.step.t_end, roots=roots)))
+
+    def __call__(self, selection_map, *, every: bool = False) -> "Verdict":
+        """The verdict; ``every``: ask every criterion, also after one fails (for reports)."""
+        parts = {}
+        for name, check in self.checks:
+            parts[name] = check(selection_map)
+            if not parts[name] and not every:
+                break
+        return Verdict(parts)
+
+
+class Verdict:
+    """The verdicts of several criteria on one set; truthy when all pass."""
+
+    def __init__(self, parts: Mapping):
+        self.parts = dict(parts)
+
+    def __bool__(self) -> bool:
+        return all(bool(v) for v in self.parts.values())
+
+    @property
+    def message(self) -> str:
+        return "; ".join(v.message for v in self.parts.values())
+
+    def to_dict(self) -> dict:
+        return {name: v.to_dict() for name, v in self.parts.items()}

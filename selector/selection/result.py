@@ -128,8 +128,9 @@ class Selection:
     failure : str
         For an infeasible selection: which criterion its best set fails (gain or modes), and
         by how much.
-    criterion : mapping or None
-        The second criterion's verdict on the set (the modes check, JSON-ready), if one is set.
+    criteria : mapping
+        The further acceptance criteria's verdicts on the set, by name (``modes``, ``step``;
+        JSON-ready; empty without criteria).
     proven : bool
         The set is minimal: feasible and ``added_states == lower_bound``.
     gap : int or None
@@ -157,7 +158,7 @@ class Selection:
     lower_bound_reason: str = ""
     stopped_by: str = "none"
     failure: str = ""
-    criterion: Mapping | None = None
+    criteria: Mapping = field(default_factory=dict)
 
     @property
     def proven(self) -> bool:
@@ -226,7 +227,7 @@ class Selection:
             "gap": self.gap,
             "stopped_by": self.stopped_by,
             "failure": self.failure or None,
-            "modes": None if self.criterion is None else dict(self.criterion),
+            "criteria": dict(self.criteria) or None,
             "evaluated": self.evaluated,
             "elapsed_s": self.elapsed_s,
             "warnings": list(self.warnings),

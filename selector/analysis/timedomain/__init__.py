@@ -6,11 +6,12 @@ responses of the exact and the approximated models and the time-domain errors.
 
 from .method import GAMMA, Trajectory, commensurate_step, discontinuity_orders, grid_links, \
     integrate, plot_range_time
-from .steps import Accuracy, EndTime, ExactStep, StepResponse, TimeDomain, TimeError, \
-    approximate_step_response, comparison_selections, default_end_time, exact_step_response, \
-    step_responses, time_error
+from .steps import Accuracy, EndTime, ExactStep, StepResponse, StepVerdict, TimeDomain, \
+    TimeError, approximate_step_response, comparison_selections, default_end_time, \
+    exact_step_response, step_check, step_responses, time_error
 
 __all__ = ["GAMMA", "Trajectory", "commensurate_step", "discontinuity_orders", "grid_links",
            "integrate", "plot_range_time", "Accuracy", "EndTime", "ExactStep", "StepResponse",
            "TimeDomain", "TimeError", "approximate_step_response", "comparison_selections",
-           "default_end_time", "exact_step_response", "step_responses", "time_error"]
+           "default_end_time", "exact_step_response", "step_responses", "time_error",
+           "StepVerdict", "step_check"]

@@ -257,6 +257,20 @@ def _reason(start: int, lower: int, all_levels: bool) -> str:
         f"levels below {lower} excluded by the variants' own searches"
 
 
+def _first_accepted(ev, feasible, tol: float, accept, deadline):
+    """The grid-feasible row of a level with the smallest refined error that is within the
+    tolerance and that ``accept`` takes: ``(row, per, at)`` or None, and whether the level
+    was decided (False: the ``deadline`` passed while the criteria were being asked)."""
+    for row, per, at in _by_true_error(ev, feasible):
+        if per.max() > tol:
+            break                              # refined values increase: none left feasible
+        if deadline is not None and time.perf_counter() > deadline:
+            return None, False
+        if accept(row):
+            return (row, per, at), True
+    return None, True
+
+
 class LevelScan:
     """The exact level-by-level search (module docstring).
 
@@ -315,15 +329,14 @@ class LevelScan:
                 if cut != "none":
                     stopped_by = cut
                     break
-                searched_up_to = level
                 rep = None
                 if winner is None:
-                    for row, per, at in _by_true_error(ev, feasible):
-                        if per.max() > tol:
-                            break              # refined values increase: none left feasible
-                        if problem.accept(row):
-                            winner = rep = (row, per, at)
-                            break
+                    winner, done = _first_accepted(ev, feasible, tol, problem.accept, deadline)
+                    if not done:                       # the criteria ran out of time
+                        stopped_by = "time"
+                        break
+                    rep = winner
+                searched_up_to = level
                 if rep is None and best.row is not None:
                     per, at = ev.refine(best.row)
                     rep = (best.row, per, at)

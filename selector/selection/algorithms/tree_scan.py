@@ -49,7 +49,7 @@ import time
 import numpy as np
 
 from .base import Limits, Outcome
-from .level_scan import LevelScan, _Levels, _Screen, _by_true_error, _reason, _score_level
+from .level_scan import LevelScan, _first_accepted, _Levels, _reason, _Screen, _score_level
 from ..result import ParetoPoint
 
 __all__ = ["TreeScan"]
@@ -285,13 +285,11 @@ class TreeScan:
                 if cut != "none":
                     stopped_by = cut
                     break
+                winner, done = _first_accepted(ev, feasible, tol, problem.accept, deadline)
+                if not done:
+                    stopped_by = "time"
+                    break
                 searched_up_to = level
-                for row, per, at in _by_true_error(ev, feasible):
-                    if per.max() > tol:
-                        break
-                    if problem.accept(row):
-                        winner = (row, per, at)
-                        break
                 if winner is not None:
                     err = float(winner[1].max())
                     pareto.append(ParetoPoint(level, err, problem.labels(winner[0])))
