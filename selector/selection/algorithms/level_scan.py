@@ -118,6 +118,11 @@ class _Levels:
 class _Scored:
     row: np.ndarray
     grid_max: float          # max over the full grid (lower bound of the true max)
+    exact: bool = True       # for a level's best: it is the smallest grid max of the level
+
+#: Rows a level keeps to look for its best among the rows it discarded (the Pareto point);
+#: beyond it the smallest bounds are kept and the point is marked not proven.
+_BEST_CAP = 200_000
 
 
 class _Screen:
@@ -154,7 +159,7 @@ def _score_level(ev, blocks, tol: float, screen: _Screen | None, bar, deadline=N
     feasible: list[_Scored] = []
     best = _Scored(None, np.inf)
     pending_rows, pending_lb = [], []
-    n = 0
+    n, held, exact = 0, 0, True
 
     def full(rows):
         nonlocal best
@@ -199,14 +204,18 @@ def _score_level(ev, blocks, tol: float, screen: _Screen | None, bar, deadline=N
         if keep.any():
             pending_rows.append(rows[keep])
             pending_lb.append(lb[keep])
+            held += int(keep.sum())
+            if held > 2 * _BEST_CAP:               # keep the smallest bounds only (memory)
+                pending_rows, pending_lb = _smallest(pending_rows, pending_lb, _BEST_CAP)
+                held, exact = _BEST_CAP, False
     if not pending_rows:
         return feasible, best, n, "none"
     # The level's best among the discarded rows: tighten lower bounds stage by stage, in
     # increasing bound order, dropping rows whose bound reaches the best full maximum so far.
-    rows = np.concatenate(pending_rows)
-    lb = np.concatenate(pending_lb)
-    order = np.argsort(lb)
-    rows, lb = rows[order], lb[order]
+    # (The proof of the level is complete here: the time limit only shortens this search.)
+    rows, lb = _smallest(pending_rows, pending_lb, _BEST_CAP)
+    rows, lb = rows[0], lb[0]
+    exact &= held <= _BEST_CAP
     if not np.isfinite(best.grid_max):
         full(rows[:1])
         rows, lb = rows[1:], lb[1:]
@@ -219,10 +228,24 @@ def _score_level(ev, blocks, tol: float, screen: _Screen | None, bar, deadline=N
         for a in range(0, len(rows), step):
             if lb[a] >= best.grid_max:
                 break
+            if deadline is not None and time.perf_counter() > deadline:
+                best.exact = False
+                return feasible, best, n, "none"
             sl = slice(a, min(len(rows), a + step))
             m = full(rows[sl]) if idx is None else ev.screen_max_errors(rows[sl], idx)[0]
             lb[sl] = np.maximum(lb[sl], m)
+    best.exact = exact
     return feasible, best, n, "none"
+
+
+def _smallest(rows_list, lb_list, cap: int):
+    """The ``cap`` rows with the smallest bounds, sorted, as one-element lists."""
+    rows, lb = np.concatenate(rows_list), np.concatenate(lb_list)
+    if len(lb) > cap:
+        keep = np.argpartition(lb, cap - 1)[:cap]
+        rows, lb = rows[keep], lb[keep]
+    order = np.argsort(lb, kind="stable")
+    return [rows[order]], [lb[order]]
 
 
 
@@ -343,7 +366,8 @@ class LevelScan:
                 if rep is not None:
                     err = float(rep[1].max())
                     if not pareto or err < pareto[-1].max_error:
-                        pareto.append(ParetoPoint(level, err, problem.labels(rep[0])))
+                        pareto.append(ParetoPoint(level, err, problem.labels(rep[0]),
+                                                  proven=rep is winner or best.exact))
                     if best_found is None or err < best_found[0]:
                         best_found = (err, *rep)
                 if winner is not None and not self.exhaustive:

@@ -359,7 +359,12 @@ class TreeScan:
             if not len(front) or m == n:
                 break
             nodes += len(front)
-            alive = ~b.cut(front, order, m, r)
+            alive = np.ones(len(front), bool)
+            for a in range(0, len(front), 8 * _NODE_CHUNK):
+                if deadline is not None and time.perf_counter() > deadline:
+                    return np.zeros((0, n), int), nodes, "time"
+                sl = slice(a, a + 8 * _NODE_CHUNK)
+                alive[sl] = ~b.cut(front[sl], order, m, r[sl])
             front, spent, r = front[alive], spent[alive], r[alive]
             # expand by the next slot's candidates within the budget
             cost = np.asarray(lvp.costs[m])
