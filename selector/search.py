@@ -37,7 +37,7 @@ def search(engine: Engine, fmax: float | None = None, *, tolerance: float | None
     spec = ScoringSpec.for_engine(engine, fmax=fmax, tolerance=tolerance, metric=metric,
                                   floor=floor, reference=reference, max_order=max_order,
                                   families=families, per_link=per_link or None)
-    algo = make(algorithm, exhaustive=True) if exhaustive else make(algorithm)
+    algo = make("levels", exhaustive=True) if exhaustive else make(algorithm)
     return select(engine, spec, algo, limits=Limits(time_limit=time_limit, budget=budget),
                   comparisons=Comparisons(phase_tol, amp_tol) if compare else None,
                   progress=progress, accept=accept)

@@ -66,3 +66,21 @@ def test_tree_scan_equals_the_level_scan(path, settings):
     assert b.max_error == pytest.approx(a.max_error, rel=1e-12)
     assert b.lower_bound == a.lower_bound and b.proven == a.proven
     assert b.evaluated <= a.evaluated
+
+
+@pytest.mark.parametrize("path, settings", CASES[:4] + [("engines/multi_chamber.yaml",
+                                                          dict(tolerance=0.2))])
+def test_auto_beyond_its_probe_proves_the_same_minimum(path, settings):
+    """With a probe too small to finish, auto runs the upper-bound search and the tree scan:
+    the answer has the level scan's cost, and it is proven minimal."""
+    from selector.selection.algorithms import Auto, Limits
+
+    eng = load_engine(ROOT / path)
+    spec = ScoringSpec.for_engine(eng, **settings)
+    sel = select(eng, spec, Auto(probe_rows=50), limits=Limits(time_limit=120), comparisons=None)
+    if path.endswith("multi_chamber.yaml"):
+        cost = 8              # levels 0-7 infeasible (the level scan proves it in ~1 minute)
+    else:
+        cost = select(eng, spec, LevelScan(), comparisons=None).added_states
+    assert sel.feasible and sel.proven and sel.added_states == cost == sel.lower_bound
+    assert sel.max_error <= spec.tolerance

@@ -52,10 +52,12 @@ def add_scoring_arguments(p: argparse.ArgumentParser, title: str) -> None:
 
 def add_search_arguments(g) -> None:
     """The search algorithm and its limits (added to an existing argument group)."""
-    g.add_argument("--algorithm", default="auto", choices=("auto", *ALGORITHMS),
+    g.add_argument("--algorithm", default="auto", choices=tuple(ALGORITHMS),
                    help="auto (default): the exact level scan where it can finish, else an "
-                        "upper-bound search (milp) beside it, bounds shared; levels: the exact "
-                        "scan only; milp: the upper-bound search only")
+                        "upper-bound search (milp) beside the exact tree scan, bounds shared; "
+                        "levels: the exact scan of every combination level by level; tree: the "
+                        "same levels with subtrees cut by a rigorous bound; milp: the "
+                        "upper-bound search only (proves nothing)")
     g.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT, metavar="SECONDS",
                    help=f"wall-time limit of a search (default {DEFAULT_TIME_LIMIT:g} s); the "
                         "answer found by then is reported with its lower bound and gap")

@@ -40,7 +40,7 @@ import numpy as np
 
 from ..approximants import approximant
 from ..errors import InputError
-from .algorithms import LevelScan, Limits
+from .algorithms import Auto, Limits
 from .candidates import band_candidates
 from .result import RobustChoice, RobustGap, RobustSelection, Selection
 
@@ -246,7 +246,8 @@ def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Li
     ----------
     problem : RobustProblem
     algorithm : algorithm object, optional
-        Default the exact level scan from the variants' own bound (:attr:`RobustProblem.start`).
+        Default :class:`~selector.selection.algorithms.Auto` from the variants' own bound
+        (:attr:`RobustProblem.start`).
     limits : Limits
     progress : bool
 
@@ -267,7 +268,8 @@ def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Li
         best = R.own_best(R.hopeless[0])
         searched_up_to = None
     else:
-        algo = algorithm if algorithm is not None else LevelScan(start=R.start)
+        algo = algorithm if algorithm is not None else \
+            Auto(start=R.start, excluded_by="the variants' own searches")
         out = algo.run(R, limits, progress=progress)
         evaluated, searched_up_to = out.evaluated, out.searched_up_to
         warnings += [("robust " + w) if w.startswith("search stopped") else w

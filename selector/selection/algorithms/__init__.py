@@ -3,6 +3,10 @@
 * :class:`LevelScan` (``"levels"``): the exact scan level by level in added states.
 * :class:`TreeScan` (``"tree"``): the same levels, each a tree of partial choices whose
   subtrees are cut by a rigorous bound; the same answers with far fewer rows scored.
+* :class:`Milp` (``"milp"``): the upper-bound search (sequential MILP, every answer verified
+  exactly); it proves nothing about minimality.
+* :class:`Auto` (``"auto"``, the default): the level scan where it can finish, else the
+  upper-bound search beside the tree scan, bounds shared.
 
 ``make(name)`` gives an algorithm by name (``"auto"``: the best available for the problem).
 """
@@ -11,14 +15,17 @@ from __future__ import annotations
 
 from ...errors import InputError
 from .base import DEFAULT_TIME_LIMIT, Algorithm, Limits, Outcome
+from .auto import Auto
 from .level_scan import LevelScan
+from .milp import Milp
 from .tree_scan import TreeScan
 
-__all__ = ["Algorithm", "Limits", "Outcome", "LevelScan", "TreeScan", "ALGORITHMS", "make",
+__all__ = ["Algorithm", "Limits", "Outcome", "Auto", "LevelScan", "TreeScan", "Milp",
+           "ALGORITHMS", "make",
            "DEFAULT_TIME_LIMIT"]
 
 #: Algorithm names and their classes.
-ALGORITHMS = {"levels": LevelScan, "tree": TreeScan}
+ALGORITHMS = {"auto": Auto, "levels": LevelScan, "tree": TreeScan, "milp": Milp}
 
 
 def make(algorithm="auto", **options) -> Algorithm:
@@ -32,9 +39,7 @@ def make(algorithm="auto", **options) -> Algorithm:
     if not isinstance(algorithm, str):
         return algorithm
     name = algorithm.strip().lower()
-    if name == "auto":
-        name = "levels"
     if name not in ALGORITHMS:
-        raise InputError(f"unknown search algorithm {algorithm!r}; known: auto, "
+        raise InputError(f"unknown search algorithm {algorithm!r}; known: "
                          + ", ".join(ALGORITHMS))
     return ALGORITHMS[name](**options)

@@ -21,6 +21,7 @@ import time
 
 from .base import Limits, Outcome
 from .level_scan import LevelScan
+from .milp import Milp
 from .tree_scan import TreeScan
 
 __all__ = ["Auto"]
@@ -40,6 +41,8 @@ class Auto:
         Combinations the exact probe may score.
     upper : algorithm, optional
         The upper-bound search (default :class:`.milp.Milp`).
+    excluded_by : str, optional
+        What proved the levels below ``start``.
 
     Examples
     --------
@@ -51,12 +54,17 @@ class Auto:
 
     name = "auto"
 
-    def __init__(self, start: int = 0, probe_rows: int = PROBE_ROWS, upper=None):
-        self.start, self.probe_rows = int(start), int(probe_rows)
-        if upper is None:
-            from .milp import Milp        # the module is registered after this one
-            upper = Milp()
-        self.upper = upper
+    def __init__(self, start: int = 0, probe_rows: int = PROBE_ROWS, upper=None,
+                 excluded_by: str | None = None):
+        self.start, self.probe_rows, self.excluded_by = int(start), int(probe_rows), excluded_by
+        self.upper = Milp() if upper is None else upper
+
+    def _below(self, start: int) -> str | None:
+        """What proved the levels below the tree scan's ``start``: the probe (an exact scan
+        from ``self.start``), itself after ``excluded_by`` below ``self.start``."""
+        if self.excluded_by is None or start <= self.start:
+            return self.excluded_by
+        return f"{self.excluded_by} and the exact scan of levels {self.start}-{start - 1}"
 
     def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
         t0 = time.perf_counter()
@@ -67,7 +75,7 @@ class Auto:
 
         probe_budget = self.probe_rows if limits.budget is None else \
             min(self.probe_rows, limits.budget)
-        probe = LevelScan(start=self.start).run(
+        probe = LevelScan(start=self.start, excluded_by=self.excluded_by).run(
             problem, Limits(time_limit=left(), budget=probe_budget), progress=progress)
         if probe.stopped_by == "none" or (probe.stopped_by == "budget" and
                                           limits.budget is not None and
@@ -82,9 +90,10 @@ class Auto:
         stop_at = problem.cost(ub.row) - 1 if ub.feasible else None
         budget = None if limits.budget is None else max(limits.budget - probe.evaluated, 1)
         if stop_at is not None and stop_at < start:   # the probe already proves it minimal
-            lb = TreeScan(start=start, stop_at=stop_at).run(problem, Limits(time_limit=left()))
+            lb = TreeScan(start=start, stop_at=stop_at,
+                          excluded_by=self._below(start)).run(problem, Limits(time_limit=left()))
         else:
-            lb = TreeScan(start=start, stop_at=stop_at).run(
+            lb = TreeScan(start=start, stop_at=stop_at, excluded_by=self._below(start)).run(
                 problem, Limits(time_limit=left(), budget=budget), progress=progress)
         evaluated = probe.evaluated + ub.evaluated + lb.evaluated
         pareto = _merge(probe.pareto, lb.pareto, ub.pareto)

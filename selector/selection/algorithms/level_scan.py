@@ -268,16 +268,18 @@ def _by_true_error(ev, scored: Sequence[_Scored]):
         yield scored[k].row, per, at
 
 
-def _reason(start: int, lower: int, all_levels: bool) -> str:
-    """How a level scan proved its lower bound."""
+def _reason(start: int, lower: int, all_levels: bool, excluded_by: str | None = None) -> str:
+    """How a level scan proved its lower bound.  The levels below ``start`` were proven by
+    ``excluded_by`` (e.g. the variants' own searches), or else by an earlier exact scan."""
     if all_levels:
         return "every level exhausted"
     if lower <= 0:
         return "nothing cheaper exists"
-    skipped = f"; levels below {start} excluded by the variants' own searches" if start > 0 else ""
-    first = min(start, lower - 1) if start > 0 else 0
-    return f"levels {first}-{lower - 1} exhausted{skipped}" if lower - 1 >= start else \
-        f"levels below {lower} excluded by the variants' own searches"
+    if excluded_by is None or start <= 0:
+        return f"levels 0-{lower - 1} exhausted"
+    if lower - 1 < start:
+        return f"levels below {lower} excluded by {excluded_by}"
+    return f"levels {start}-{lower - 1} exhausted; levels below {start} excluded by {excluded_by}"
 
 
 def _first_accepted(ev, feasible, tol: float, accept, deadline):
@@ -307,6 +309,8 @@ class LevelScan:
         robust selection) and are skipped.
     stop_at : int, optional
         Scan no level above it (e.g. the cost of a set already known to be feasible).
+    excluded_by : str, optional
+        What proved the levels below ``start`` (said in the result; default: an earlier scan).
 
     Examples
     --------
@@ -317,9 +321,10 @@ class LevelScan:
 
     name = "levels"
 
-    def __init__(self, exhaustive: bool = False, start: int = 0, stop_at: int | None = None):
+    def __init__(self, exhaustive: bool = False, start: int = 0, stop_at: int | None = None,
+                 excluded_by: str | None = None):
         self.exhaustive, self.start = bool(exhaustive), int(start)
-        self.stop_at = stop_at
+        self.stop_at, self.excluded_by = stop_at, excluded_by
 
     def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
         ev, tol = problem.evaluator, problem.tolerance
@@ -394,7 +399,8 @@ class LevelScan:
         else:
             row, per, at = None, np.zeros(0), np.zeros(0)
             lower = max(searched_up_to + 1, 0)
-        reason = _reason(self.start, lower, searched_up_to is None and winner is None)
+        reason = _reason(self.start, lower, searched_up_to is None and winner is None,
+                         self.excluded_by)
         return Outcome(row=row, per_channel=per, at_hz=at, feasible=winner is not None,
                        lower_bound=int(lower), lower_bound_reason=reason, pareto=tuple(pareto),
                        evaluated=evaluated, searched_up_to=searched_up_to,

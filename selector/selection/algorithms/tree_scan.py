@@ -234,6 +234,8 @@ class TreeScan:
         Levels below it are known to be infeasible and are skipped.
     stop_at : int, optional
         Scan no level above it.
+    excluded_by : str, optional
+        What proved the levels below ``start`` (default: an earlier scan).
 
     Examples
     --------
@@ -243,17 +245,18 @@ class TreeScan:
 
     name = "tree"
 
-    def __init__(self, start: int = 0, stop_at: int | None = None):
-        self.start, self.stop_at = int(start), stop_at
+    def __init__(self, start: int = 0, stop_at: int | None = None,
+                 excluded_by: str | None = None):
+        self.start, self.stop_at, self.excluded_by = int(start), stop_at, excluded_by
 
     def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
         if not hasattr(problem.evaluator, "_dropped_reference"):
-            return LevelScan(start=self.start, stop_at=self.stop_at).run(problem, limits,
-                                                                         progress=progress)
+            return LevelScan(start=self.start, stop_at=self.stop_at,
+                             excluded_by=self.excluded_by).run(problem, limits, progress=progress)
         bounder = _Bounder(problem)
         if not bounder.usable:
-            return LevelScan(start=self.start, stop_at=self.stop_at).run(problem, limits,
-                                                                         progress=progress)
+            return LevelScan(start=self.start, stop_at=self.stop_at,
+                             excluded_by=self.excluded_by).run(problem, limits, progress=progress)
         ev, tol = problem.evaluator, problem.tolerance
         deadline = None if limits.time_limit is None else time.perf_counter() + limits.time_limit
         order = self._order(problem, bounder)
@@ -319,7 +322,8 @@ class TreeScan:
         else:
             row, per, at = None, np.zeros(0), np.zeros(0)
             lower = max(searched_up_to + 1, 0)
-        reason = _reason(self.start, lower, searched_up_to is None and winner is None)
+        reason = _reason(self.start, lower, searched_up_to is None and winner is None,
+                         self.excluded_by)
         return Outcome(row=row, per_channel=per, at_hz=at, feasible=winner is not None,
                        lower_bound=int(lower), lower_bound_reason=reason, pareto=tuple(pareto),
                        evaluated=evaluated, searched_up_to=searched_up_to,
