@@ -373,20 +373,6 @@ def test_cli_refuses_single_engine_options_and_mixed_inputs(tmp_path, capsys):
     assert "--lock works on one engine" in err and "not both" in err and "Dask scheduler" in err
 
 
-def test_engine_files_matched_by_delay_name(tmp_path):
-    """Different models share the delay 'tau' by name; a delay only one has is still chosen."""
-    (tmp_path / "lag.yaml").write_text(LAG)
-    (tmp_path / "s.yaml").write_text(SERIES)
-    vs = variants_from_files([tmp_path / "lag.yaml", tmp_path / "s.yaml"])
-    res = run_batch(vs, Settings(metric="complex", families="P", max_order=3), jobs=1)
-    assert [c.delay for c in res.robust.choices] == ["tau", "ta", "tb"]
-    gaps = {g.name: g for g in res.robust.gaps}
-    assert gaps["lag"].added_states == order_of(res.robust.names["tau"])
-    assert gaps["s"].added_states == order_of(res.robust.names["ta"]) + order_of(
-        res.robust.names["tb"])
-    assert res.robust.feasible
-
-
 @pytest.mark.parametrize("budget, proven", [(1, 0), (3, 2)])
 def test_budget_stops_are_reported_not_silent(lag_sweep, budget, proven):
     """Level sizes with 'none' + P(m, n): 1, 2, 3, 4 ... combinations at 0, 1, 2, 3 states."""
@@ -471,3 +457,107 @@ def test_robust_budget_stop_shows_own_set_with_own_band_b(tmp_path):
     r = run_batch(vs, st, jobs=1).robust
     assert not r.feasible and any("budget" in w for w in r.warnings)
     assert r.max_error > 0 and all(g.max_error > 0 for g in r.gaps)
+
+
+# --- sweeps relative to the engine file (issue 15 item 4) -----------------------------------------
+ROOT = Path(__file__).resolve().parents[1]
+STAGED = ROOT / "engines" / "staged_combustion.yaml"
+THROTTLE = ("pKb", "p26b", "p22b", "ppob", "ppfb", "pkfb")
+
+
+def test_relative_forms_refer_to_the_engine_file(tmp_path):
+    """of_nominal is a percentage of the file's value; 'nominal' in a list is the value."""
+    (tmp_path / "lag.yaml").write_text(LAG)
+    (tmp_path / "sw.yaml").write_text(textwrap.dedent("""\
+        engine: lag.yaml
+        combine: zip
+        parameters:
+          T: {of_nominal: [100, 85, 70]}
+          t0: [nominal, 0.003, nominal]
+        """))
+    sw = read_sweep(tmp_path / "sw.yaml")
+    assert [v.name for v in sw.variants] == ["T=100%,t0=nominal", "T=85%,t0=0.003",
+                                             "T=70%,t0=nominal"]
+    assert [v.values["T"] for v in sw.variants] == pytest.approx([0.01, 0.0085, 0.007])
+    assert [v.engine().delays["tau"] for v in sw.variants] == pytest.approx([0.002, 0.003, 0.002])
+    assert sw.nominal == "T=100%,t0=nominal"
+    (tmp_path / "sw.yaml").write_text("engine: lag.yaml\nparameters: {T: {of_nominal: [0, 50]}}\n")
+    with pytest.raises(InputError, match=r"parameters\.T\.of_nominal.*> 0"):
+        read_sweep(tmp_path / "sw.yaml")
+
+
+def test_bundled_sweep_nominal_point_is_the_engine_file():
+    """The throttle sweep's 100 % point has the engine file's matrices and delays, bit for bit
+    (the old absolute sweep set ppob 50 / pkfb 50 against the engine's 46 / 51)."""
+    from selector.model import load_engine
+    sw = read_sweep(ROOT / "engines" / "sweeps" / "staged_throttle.yaml")
+    assert len(sw.variants) == 27 and sw.nominal is not None
+    ref = load_engine(STAGED)
+    nom = next(v for v in sw.variants if v.name == sw.nominal).engine()
+    for m in "DBCE":
+        assert np.array_equal(getattr(nom, m), getattr(ref, m))
+    assert dict(nom.delays) == dict(ref.delays)
+    # the other throttle levels are the percentages of the file's values
+    import yaml
+    params = yaml.safe_load(STAGED.read_text())["parameters"]
+    low = next(v for v in sw.variants if v.name.startswith("pKb=70%"))
+    for p in THROTTLE:
+        assert low.values[p] == pytest.approx(0.7 * params[p], rel=1e-15)
+
+
+def test_nominal_variant_error_equals_the_single_run(tmp_path):
+    """The nominal variant's own selection and the robust set's error on it are those of a
+    single run on the engine file (to 1e-12)."""
+    from selector.model import load_engine
+    from selector.selection import Problem, select
+    from selector.spec import ScoringSpec
+    (tmp_path / "sw.yaml").write_text(textwrap.dedent(f"""\
+        engine: {STAGED}
+        together: [[{', '.join(THROTTLE)}]]
+        parameters:
+        """) + "".join(f"  {p}: {{of_nominal: [100, 80]}}\n" for p in THROTTLE)
+        + "settings: {fmax: 50, tolerance: 0.05}\n")
+    sw = read_sweep(tmp_path / "sw.yaml")
+    res = run_batch(sw.variants, BatchSettings().merged(sw.settings), jobs=1)
+    own = {v.name: v.selection for v in res.variants}[sw.nominal]
+    eng = load_engine(STAGED)
+    spec = ScoringSpec.for_engine(eng, {"fmax": 50, "tolerance": 0.05})
+    single = select(eng, spec)
+    assert own.names == single.names
+    assert abs(own.max_error - single.max_error) <= 1e-12
+    _, per, _ = Problem(eng, spec).score(res.robust.names)
+    gap = {g.name: g for g in res.robust.gaps}[sw.nominal]
+    assert abs(gap.max_error - float(per.max())) <= 1e-12
+
+
+# --- unrelated engines (issue 15 item 8) -----------------------------------------------------------
+def test_unrelated_engines_sharing_a_delay_name_are_refused(tmp_path, capsys):
+    """'tau' of the lag model and of another model are different delays: refused, said plainly,
+    before any search (library and CLI, exit 2, one line)."""
+    (tmp_path / "lag.yaml").write_text(LAG)
+    (tmp_path / "other.yaml").write_text(SERIES.replace("ta", "tau").replace("tauu", "tau"))
+    with pytest.raises(InputError) as exc:
+        variants_from_files([tmp_path / "lag.yaml", tmp_path / "other.yaml"])
+    msg = str(exc.value)
+    assert "other.yaml' is not a variant of" in msg and "variables differ" in msg
+    assert "only in the second: w" in msg
+    code = main([str(tmp_path / "lag.yaml"), str(tmp_path / "other.yaml"), "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "not a variant of" in err[0]
+
+
+def test_related_engine_files_are_batched(tmp_path):
+    """Variants of one model (other numbers, same structure) are accepted, and one with another
+    link structure (the same names, the delay on another variable) is not."""
+    from selector.selection.robust import structure_difference
+    from selector.model import load_engine
+    (tmp_path / "a.yaml").write_text(SERIES)
+    (tmp_path / "b.yaml").write_text(SERIES.replace("ta: 0.008", "ta: 0.006")
+                                     .replace("T: 0.01", "T: 0.02"))
+    (tmp_path / "c.yaml").write_text(SERIES.replace('"y = w(t - tb)"', '"y = z(t - tb)"'))
+    vs = variants_from_files([tmp_path / "a.yaml", tmp_path / "b.yaml"])
+    assert [v.name for v in vs] == ["a", "b"]
+    a, c = load_engine(tmp_path / "a.yaml"), load_engine(tmp_path / "c.yaml")
+    assert "delay links differ" in structure_difference(a, c)
+    with pytest.raises(InputError, match="delay links differ"):
+        variants_from_files([tmp_path / "a.yaml", tmp_path / "c.yaml"])

@@ -9,17 +9,21 @@
 # parameters are re-evaluated, so everything derived from them (turbine pressure ratio piT,
 # its slope a_pi, the nozzle coefficient kpsi ...) follows.  The delays are varied under
 # 'delays:' (the delay only); varying the parameter t22 instead would move the same delay.
+#
+# Every level is a percentage of the engine file's own value (of_nominal), so the 100 % point
+# IS engines/staged_combustion.yaml (variant 'pKb=100%,tau22+0%,tau26+0%') and follows any
+# re-tuning of it.  See docs/sweep-file.md.
 name: staged-combustion throttle line x delay tolerances
 engine: ../staged_combustion.yaml
 combine: product
 together: [[pKb, p26b, p22b, ppob, ppfb, pkfb]]     # one throttle axis
 parameters:
-  pKb:  [16.0, 13.6, 11.2]
-  p26b: [19.0, 16.15, 13.3]
-  p22b: [32.0, 27.2, 22.4]
-  ppob: [50.0, 42.5, 35.0]
-  ppfb: [24.0, 20.4, 16.8]
-  pkfb: [50.0, 42.5, 35.0]
+  pKb:  {of_nominal: [100, 85, 70]}
+  p26b: {of_nominal: [100, 85, 70]}
+  p22b: {of_nominal: [100, 85, 70]}
+  ppob: {of_nominal: [100, 85, 70]}
+  ppfb: {of_nominal: [100, 85, 70]}
+  pkfb: {of_nominal: [100, 85, 70]}
 delays:
   tau22: {percent: 10, num: 3}
   tau26: {percent: 10, num: 3}

@@ -13,7 +13,8 @@ A YAML mapping (paths relative to the sweep file)::
     seed: 1                                   # random only: generator seed (default 0)
     settings: {fmax: 50, tolerance: 0.05}     # optional scoring settings; CLI flags win
     parameters:                               # YAML engines only: entries of 'parameters:'
-      p22b: [30.0, 32.0, 34.0]                #   a list of values
+      pKb: {of_nominal: [100, 85, 70]}        #   percent of the engine file's value
+      p22b: [nominal, 30.0, 34.0]             #   a list of values; 'nominal': the file's own
       ppob: {start: 36.0, stop: 40.0, num: 3} #   a range, end points included (numpy.linspace)
       Treg: {percent: 20, num: 3}             #   base value +-20 % in num steps
     delays:                                   # named delays (s)
@@ -34,6 +35,11 @@ A YAML mapping (paths relative to the sweep file)::
     (seed)``: a list -> one of its values, ``{start, stop}`` -> uniform on the interval,
     ``{percent: p}`` -> base x (1 + U(-p, p)/100), ``{percent: [..]}`` -> one of the offsets,
     ``{uniform: [lo, hi]}`` or ``{normal: [mean, std]}`` (random only).
+
+Relative forms (``of_nominal``, ``nominal``, ``percent``) refer to the engine file, so its
+edits carry over to the sweep: ``of_nominal: 100``, ``nominal`` and a 0 % offset are the file's
+value exactly, so a variant at the nominal value of everything it varies is the engine file
+(``Sweep.nominal`` names it).  The full reference: ``docs/sweep-file.md``.
 
 A parameter override replaces the entry of the file's ``parameters:`` block and the model is
 re-evaluated, so every later expression using it (other parameters, delays, coefficients)
@@ -63,6 +69,7 @@ from ..errors import InputError, show_value
 from ..files import read_text
 from ..model import Engine, load_engine, parse_engine
 from ..model.yaml_file import load_document, parameter_values
+from ..selection.robust import check_related
 from ..spec import check_settings
 
 __all__ = ["Variant", "Sweep", "read_sweep", "variants_from_files", "engine_state",
@@ -71,6 +78,10 @@ __all__ = ["Variant", "Sweep", "read_sweep", "variants_from_files", "engine_stat
 TOP_KEYS = ("name", "engine", "combine", "together", "include_base", "samples", "seed",
             "settings", "parameters", "delays")
 COMBINE = ("product", "zip", "random")
+#: ``{of_nominal: [100, 85, 70]}``: percent of the engine file's value.
+OF_NOMINAL = "of_nominal"
+#: ``[nominal, 40.0]``: the engine file's own value in a list.
+NOMINAL = "nominal"
 
 #: A sweep larger than this is refused (a typo in a range should not start a week-long run).
 MAX_VARIANTS = 100_000
@@ -141,21 +152,34 @@ def _with_source(engine: Engine, source: str) -> Engine:
 
 
 def variants_from_files(paths) -> list[Variant]:
-    """One variant per engine file, named by its path stem (made unique)."""
-    out, seen = [], {}
+    """One variant per engine file, named by its path stem (made unique).
+
+    Raises
+    ------
+    InputError
+        The files are not variants of one model
+        (:func:`selector.selection.robust.check_related`), checked before any work.
+    """
+    out, seen, engines = [], {}, []
     for p in paths:
         eng = load_engine(p)
+        engines.append(eng)
         stem = Path(p).stem
         seen[stem] = seen.get(stem, 0) + 1
         name = stem if seen[stem] == 1 else f"{stem}#{seen[stem]}"
         out.append(Variant(name=name, state=engine_state(eng), file=str(p)))
+    check_related(engines, [str(p) for p in paths])
     return out
 
 
 # --- the sweep file ----------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Sweep:
-    """A parsed sweep file: its variants, scoring settings and search budget."""
+    """A parsed sweep file: its variants, scoring settings and search budget.
+
+    ``nominal`` names the first variant at every varied quantity's nominal value, bit for bit
+    (the engine file itself), None when no variant is.
+    """
 
     file: str
     name: str
@@ -164,6 +188,7 @@ class Sweep:
     settings: Mapping[str, object]
     variants: tuple[Variant, ...]
     budget: int | None = None
+    nominal: str | None = None
 
 
 @dataclass(frozen=True)
@@ -237,15 +262,19 @@ class _Reader:
         key = f"{kind}.{name}"
         label = lambda v: f"{name}={_fmt(v)}"
         if isinstance(spec, list):
-            vals = self.numbers(key, spec)
-            return _Axis(kind, name, vals, tuple(map(label, vals)),
-                         lambda rng, n, v=vals: rng.choice(v, n))
+            # 'nominal' in a list: the engine file's own value (so it cannot drift from it)
+            is_nom = [isinstance(v, str) and v.strip().lower() == NOMINAL for v in spec]
+            if any(is_nom) and base is None:
+                self.error(key, "'nominal' needs a numeric value in the engine file", spec)
+            vals = self.numbers(key, [base if n else v for v, n in zip(spec, is_nom)])
+            labels = tuple(f"{name}=nominal" if n else label(v) for v, n in zip(vals, is_nom))
+            return _Axis(kind, name, vals, labels, lambda rng, n, v=vals: rng.choice(v, n))
         if isinstance(spec, (int, float)) and not isinstance(spec, bool):
             vals = np.array([self.number(key, spec)])
             return _Axis(kind, name, vals, (label(vals[0]),), lambda rng, n, v=vals: np.repeat(v, n))
         if not isinstance(spec, dict) or not spec:
-            self.error(key, "must be a list, {start, stop, num}, {percent: ...}, {uniform: [lo, hi]}"
-                            " or {normal: [mean, std]}", spec)
+            self.error(key, "must be a list, {of_nominal: [..]}, {start, stop, num}, "
+                            "{percent: ...}, {uniform: [lo, hi]} or {normal: [mean, std]}", spec)
         keys = set(spec)
         if keys <= {"start", "stop", "num"} and {"start", "stop"} <= keys:
             a = self.number(f"{key}.start", spec["start"])
@@ -278,6 +307,18 @@ class _Reader:
             vals = None if offs is None else base * (1 + offs / 100)
             labels = None if offs is None else tuple(f"{name}{o:+.4g}%" for o in offs)
             return _Axis(kind, name, vals, labels, draw)
+        if keys == {OF_NOMINAL}:
+            # percent of the engine file's value: 100 is the engine itself, exactly
+            if base is None:
+                self.error(key, f"'{OF_NOMINAL}' needs a numeric value in the engine file", spec)
+            raw = spec[OF_NOMINAL]
+            pcts = self.numbers(f"{key}.{OF_NOMINAL}", raw if isinstance(raw, list) else [raw])
+            if np.any(pcts <= 0):
+                self.error(f"{key}.{OF_NOMINAL}", "percentages of the nominal value must be > 0",
+                           raw)
+            vals = np.array([base if p == 100 else base * (p / 100) for p in pcts])
+            return _Axis(kind, name, vals, tuple(f"{name}={p:.4g}%" for p in pcts),
+                         lambda rng, n, v=vals: rng.choice(v, n))
         if keys == {"uniform"} or keys == {"normal"}:
             (dist, arg), = spec.items()
             if combine != "random":
@@ -290,8 +331,9 @@ class _Reader:
             draw = ((lambda rng, n: rng.uniform(min(a, b), max(a, b), n)) if dist == "uniform"
                     else (lambda rng, n: rng.normal(a, b, n)))
             return _Axis(kind, name, None, None, draw)
-        self.error(key, "unknown form; use a list, {start, stop, num}, {percent: p, num: n}, "
-                        "{percent: [..]}, {uniform: [lo, hi]} or {normal: [mean, std]}", spec)
+        self.error(key, "unknown form; use a list (numbers or 'nominal'), {of_nominal: [..]}, "
+                        "{start, stop, num}, {percent: p, num: n}, {percent: [..]}, "
+                        "{uniform: [lo, hi]} or {normal: [mean, std]}", spec)
 
 
 def _base_parameters(text: str, file: str) -> dict[str, float]:
@@ -406,6 +448,7 @@ def read_sweep(path: str | Path) -> Sweep:
     eng_text = read_text(eng_path) if is_yaml else None      # load_engine read it already
     base_params = _base_parameters(eng_text, str(eng_path)) if is_yaml else {}
     axes: list[_Axis] = []
+    base_of: dict[int, float | None] = {}       # axis -> the engine file's own value
     for kind in ("parameters", "delays"):
         block = doc.get(kind) or {}
         if not isinstance(block, dict):
@@ -426,6 +469,7 @@ def read_sweep(path: str | Path) -> Sweep:
                             f"(delays: {', '.join(base.delays) or 'none'})")
                 bval = base.delays[qname]
             ax = r.axis(kind, qname, spec, bval, combine)
+            base_of[len(axes)] = bval
             if kind == "delays" and ax.values is not None and np.any(ax.values <= 0):
                 r.error(f"delays.{qname}", "delays must be > 0 s", spec)
             axes.append(ax)
@@ -468,6 +512,7 @@ def read_sweep(path: str | Path) -> Sweep:
     common = dict(text=eng_text, file=str(eng_path), state=state)
     variants = [Variant(name="base", **common)] if include_base else []
     seen: dict[str, int] = {"base": 1} if include_base else {}
+    nominal = "base" if include_base else None
     for vals, vname in rows:
         seen[vname] = seen.get(vname, 0) + 1
         if seen[vname] > 1:
@@ -475,7 +520,11 @@ def read_sweep(path: str | Path) -> Sweep:
         params = {axes[i].name: float(v) for i, v in vals.items() if axes[i].kind == "parameters"}
         delays = {axes[i].name: float(v) for i, v in vals.items() if axes[i].kind == "delays"}
         values = {axes[i].name: float(v) for i, v in vals.items()}
+        # every value the engine file's own (bit for bit): this variant IS the engine
+        if nominal is None and all(float(v) == base_of[i] for i, v in vals.items()):
+            nominal = vname
         variants.append(Variant(name=vname, values=values, parameters=params, delays=delays,
                                 **common))
     return Sweep(file=str(path), name=name, engine_file=str(eng_path), combine=combine,
-                 settings=dict(settings), variants=tuple(variants), budget=budget)
+                 settings=dict(settings), variants=tuple(variants), budget=budget,
+                 nominal=nominal)

@@ -2,8 +2,11 @@
 
 Why the robust answer is minimal
 --------------------------------
-Delays are matched by name across variants (per-link choices by ``delay[variable]``); one robust
-combination picks one candidate per name.  Its cost is ``sum_d order_d x max_v links_v(d)`` --
+The variants must be *related* -- variants of one model: the same variables, inputs, equations,
+delay names, delay links and channels (:func:`structure_difference`); engines that merely share
+delay names are refused (:func:`check_related`), never merged.  Delays are matched by name
+across variants (per-link choices by ``delay[variable]``); one robust combination picks one
+candidate per name.  Its cost is ``sum_d order_d x max_v links_v(d)`` --
 the added states of every variant when the variants share their structure, an upper bound of
 each variant's added states otherwise.  A combination's error is the max over variants of its
 error there, every variant scored by its own evaluator (:class:`WorstCase`), so the
@@ -44,7 +47,7 @@ from .algorithms import Auto, Limits
 from .candidates import band_candidates
 from .result import RobustChoice, RobustGap, RobustSelection, Selection
 
-__all__ = ["WorstCase", "RobustProblem", "select_robust"]
+__all__ = ["WorstCase", "RobustProblem", "select_robust", "structure_difference", "check_related"]
 
 
 class WorstCase:
@@ -109,6 +112,59 @@ class WorstCase:
                           for ev, c in zip(self.evs, self.cols)], self.cols, self.scale, self.tol)
 
 
+def structure_difference(a, b) -> str | None:
+    """How engine ``b`` differs in structure from ``a``, or None when they are *related*.
+
+    Two engines are related -- variants of one model, which a robust set can serve -- when they
+    have the same variables, inputs and equations (names, in order), the same delay names and
+    the same delay links (which variable each delay acts on) and the same channels; their numbers
+    (coefficients, delay values) may differ.  Delays of unrelated engines that merely share a
+    name are different physical delays: one approximant per name would mean nothing.
+
+    Examples
+    --------
+    >>> structure_difference(eng, eng.with_delays(tau22=0.012)) is None   # doctest: +SKIP
+    True
+    """
+    def listed(x) -> str:
+        x = list(x)
+        return ", ".join(map(str, x[:6])) + (f" ... ({len(x)} in all)" if len(x) > 6 else "")
+
+    for what, get in (("variables", lambda e: tuple(e.variables)),
+                      ("inputs", lambda e: tuple(e.inputs)),
+                      ("equations", lambda e: tuple(e.equations)),
+                      ("delays", lambda e: tuple(e.delays)),
+                      ("delay links", lambda e: tuple(f"{l.delay}[{l.variable}]" for l in e.links)),
+                      ("channels", lambda e: tuple(e.channels))):
+        x, y = get(a), get(b)
+        if x != y:
+            only_a = [v for v in x if v not in y]
+            only_b = [v for v in y if v not in x]
+            detail = "; ".join(p for p in (
+                f"only in the first: {listed(only_a)}" if only_a else "",
+                f"only in the second: {listed(only_b)}" if only_b else "") if p) \
+                or "the same names in another order"
+            return f"their {what} differ ({detail})"
+    return None
+
+
+def check_related(engines, names) -> None:
+    """Refuse engines that are not variants of one model (:func:`structure_difference`).
+
+    Raises
+    ------
+    InputError
+        One line naming the first unrelated engine, the reference one and what differs.
+    """
+    engines, names = list(engines), list(names)
+    for e, n in zip(engines[1:], names[1:]):
+        why = structure_difference(engines[0], e)
+        if why is not None:
+            raise InputError(f"'{n}' is not a variant of '{names[0]}': {why}; a robust set is "
+                             "for variants of one model (same variables, equations, delays and "
+                             "links); run unrelated engines separately")
+
+
 def _same(a, b) -> bool:
     return len(a) == len(b) and all(x.key == y.key for x, y in zip(a, b))
 
@@ -141,6 +197,7 @@ class RobustProblem:
         if not problems:
             raise InputError("no variants to select for")
         P0 = problems[0]
+        check_related([P.engine for P in problems], names)
         for P, n in zip(problems, names):
             if ([a.name for a in P.common] != [a.name for a in P0.common]
                     or P.spec.families != P0.spec.families or P.spec.max_order != P0.spec.max_order):
