@@ -20,6 +20,8 @@ import numpy as np
 import pytest
 
 from selector.batch import BatchSettings, CachedSolve, run_batch
+from selector.batch.runner import ScoringPool
+from selector.selection.robust import RobustProblem, select_robust
 from selector.selection import Limits
 from selector.cli import main
 from selector.errors import InputError
@@ -561,3 +563,50 @@ def test_related_engine_files_are_batched(tmp_path):
     assert "delay links differ" in structure_difference(a, c)
     with pytest.raises(InputError, match="delay links differ"):
         variants_from_files([tmp_path / "a.yaml", tmp_path / "c.yaml"])
+
+
+# --- the robust search scored in parallel (issue 12) -----------------------------------------------
+def test_parallel_robust_scoring_identical_to_serial(tmp_path):
+    """Stage 2 on 1, 2 and 3 threads (the problems of stage 1 reused, or rebuilt as after a
+    loky stage 1) gives the same robust set, errors and per-variant gaps; a second method written here scores
+    the robust set on every variant with its own single-engine Problem."""
+    from selector.selection import Problem
+    (tmp_path / "sw.yaml").write_text(textwrap.dedent(f"""\
+        engine: {STAGED}
+        combine: random
+        samples: 5
+        seed: 11
+        delays:
+          tau22: {{percent: 12}}
+          tau26: {{percent: 12}}
+        settings: {{fmax: 50, tolerance: 0.04}}
+        """))
+    sw = read_sweep(tmp_path / "sw.yaml")
+    st = BatchSettings(compare=False).merged(sw.settings)
+    first = run_batch(sw.variants, st, jobs=1, stage2_jobs=1, cache=tmp_path / "c")
+    ref = _strip(first.robust.to_dict())
+    gaps = _strip([g.to_dict() for g in first.robust.gaps])
+    solve = CachedSolve(tmp_path / "c")
+    for k in (2, 3):               # problems rebuilt (as after a loky stage 1), k threads
+        with ScoringPool(k) as pool:
+            R = RobustProblem([st.problem(r.engine(), solve=solve) for r in first.variants],
+                              [r.name for r in first.variants],
+                              [r.selection for r in first.variants], pool=pool)
+            assert len(R.evaluator.groups) == k
+            again = select_robust(R, limits=st.limits)
+        assert _strip(again.to_dict()) == ref
+        assert _strip([g.to_dict() for g in again.gaps]) == gaps
+    runs = [first]
+    robust = runs[0].robust
+    for v, g in zip(sw.variants, robust.gaps):
+        eng = v.engine()
+        _, per, _ = Problem(eng, st.spec(eng)).score(robust.names)
+        assert g.max_error == pytest.approx(float(per.max()), rel=1e-12)
+        assert g.feasible == (float(per.max()) <= 0.04)
+
+
+def test_scoring_pool_maps_in_order():
+    with ScoringPool(3) as pool:
+        assert pool.map(lambda x: x ** 2, range(10)) == [x ** 2 for x in range(10)]
+    with ScoringPool(1) as pool:
+        assert pool.map(str, [1, 2]) == ["1", "2"]

@@ -9,11 +9,16 @@ sweep file read by :func:`selector.batch.sweep.read_sweep`) in two stages:
 2. the **robust selection**: the combination with the fewest added states whose gain error is
    within tolerance on every variant at once (:mod:`selector.selection.robust`).
 
-Stage 2 runs in the parent, serially, on purpose: its screening asks one variant after the
-other and stops at the first that rejects a row (most rows die at the first variant), so the
-variants of a level block are not independent work; and shipping the evaluators (the reference
-solves, megabytes per variant) to joblib workers for each block would cost more than scoring it
-(on ``engines/sweeps/staged_throttle.yaml``: stage 2 is 0.8 s of a 17 s batch of 27 variants).
+Stage 2 runs in parallel too, on ``jobs`` threads of this process (:class:`ScoringPool`):
+building every variant's problem (Δ tables; the reference solves come from the cache), and
+every block of rows the search scores, split into groups of variants scored concurrently
+(:class:`selector.selection.robust.WorstCase`; numpy releases the GIL in the solves and the
+array arithmetic).  Threads, not processes, whatever the stage-1 backend: the evaluators (the
+reference solves and Δ tables, megabytes per variant) stay in one memory, shared -- shipping them
+to worker processes or to Dask workers for every block would cost more than scoring it, and the
+MILP upper-bound search linearizes across all variants at once.  The answer does not depend on
+the number of threads.  With a joblib backend that runs in this process (``threading``, or one
+job) stage 2 reuses the problems stage 1 built.
 
 The exact-reference solves ``M(jw)^-1 [E | C]`` of a variant are computed once and cached with
 :class:`joblib.Memory` (:class:`CachedSolve`, keyed by the engine matrices and the grid): stage 2
@@ -59,7 +64,7 @@ from ..spec import SETTINGS, ScoringSpec, check_settings
 from .sweep import Variant, engine_from_state, engine_state
 
 __all__ = ["BatchSettings", "CachedSolve", "VariantResult", "BatchResult", "run_batch",
-           "select_variant", "BACKENDS"]
+           "select_variant", "ScoringPool", "BACKENDS"]
 
 BACKENDS = ("loky", "threading", "dask")
 
@@ -152,12 +157,17 @@ class CachedSolve:
 # --- stage 1: one variant ---------------------------------------------------------------------
 @dataclass(frozen=True)
 class VariantResult:
-    """A variant's own minimal selection (and its engine, to score the robust set on)."""
+    """A variant's own minimal selection (and its engine, to score the robust set on).
+
+    ``problem`` is the variant's :class:`Problem` when stage 1 ran in this process (reused by
+    stage 2), else None (a process cannot send it back cheaply).
+    """
 
     name: str
     values: Mapping[str, float]
     selection: Selection
     state: dict = field(repr=False, compare=False)
+    problem: object = field(default=None, repr=False, compare=False)
 
     def engine(self) -> Engine:
         return engine_from_state(self.state)
@@ -170,19 +180,22 @@ class _Failure:
     message: str
 
 
-def select_variant(variant: Variant, settings: BatchSettings, solve=None):
+def select_variant(variant: Variant, settings: BatchSettings, solve=None, keep: bool = False):
     """Stage 1 for one variant: build its engine and run the single-engine search.
 
-    Returns a :class:`VariantResult`, or a failure record that :func:`run_batch` raises as a
-    one-line error naming the variant (worker processes cannot print for us).
+    Returns a :class:`VariantResult` (with its problem when ``keep``: in-process runs), or a
+    failure record that :func:`run_batch` raises as a one-line error naming the variant (worker
+    processes cannot print for us).
     """
     try:
         eng = variant.engine()
         spec = settings.spec(eng)
         check_delay_band(eng, spec.fmax)
-        sel = select(Problem(eng, spec, solve=solve), limits=settings.limits,
+        problem = Problem(eng, spec, solve=solve)
+        sel = select(problem, limits=settings.limits,
                      comparisons=Comparisons() if settings.compare else None)
-        return VariantResult(variant.name, dict(variant.values), sel, engine_state(eng))
+        return VariantResult(variant.name, dict(variant.values), sel, engine_state(eng),
+                             problem if keep else None)
     except SelectorError as exc:
         return _Failure(variant.name, type(exc).__name__, str(exc))
 
@@ -190,6 +203,48 @@ def select_variant(variant: Variant, settings: BatchSettings, solve=None):
 def _raise(f: _Failure):
     cls = NumericalError if f.kind == "NumericalError" else InputError
     raise cls(f"variant '{f.name}': {f.message}")
+
+
+# --- stage 2 in parallel ---------------------------------------------------------------------
+class ScoringPool:
+    """Threads for stage 2 (module docstring): ``map(fn, items)`` on ``n_jobs`` joblib threads,
+    one thread pool for the whole robust search (a context manager); ``n_jobs`` 1 runs inline.
+
+    Examples
+    --------
+    >>> with ScoringPool(2) as pool:
+    ...     pool.map(lambda x: x * x, [1, 2, 3])
+    [1, 4, 9]
+    """
+
+    def __init__(self, n_jobs: int):
+        self.n_jobs = max(1, int(n_jobs))
+        self._parallel = None
+
+    def __enter__(self) -> "ScoringPool":
+        if self.n_jobs > 1:
+            self._parallel = Parallel(n_jobs=self.n_jobs, backend="threading")
+            self._parallel.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self._parallel is not None:
+            self._parallel.__exit__(*exc)
+            self._parallel = None
+
+    def map(self, fn, items) -> list:
+        items = list(items)
+        if self._parallel is None or len(items) < 2:
+            return [fn(x) for x in items]
+        return self._parallel(delayed(fn)(x) for x in items)
+
+
+def _stage2_jobs(jobs: int, backend: str) -> int:
+    """Threads of stage 2: the stage-1 jobs (all cores for -1 and for a Dask run, whose workers
+    are elsewhere)."""
+    if backend == "dask" or jobs == -1:
+        return os.cpu_count() or 1
+    return jobs
 
 
 # --- running ----------------------------------------------------------------------------------
@@ -235,8 +290,9 @@ def _on_joblib(variants, settings, solve, jobs, backend, progress):
     results: list = [None] * len(variants)
     bar = _bar(progress, len(variants))
     try:
+        keep = backend == "threading" or jobs == 1          # in this process: keep problems
         with joblib.parallel_config(backend=backend):
-            tasks = (delayed(select_variant)(v, settings, solve) for v in variants)
+            tasks = (delayed(select_variant)(v, settings, solve, keep) for v in variants)
             for i, r in enumerate(Parallel(n_jobs=jobs, return_as="generator")(tasks)):
                 results[i] = r
                 if bar is not None:
@@ -442,7 +498,8 @@ class BatchResult:
 def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None, *,
               jobs: int | None = None, backend: str = "loky", scheduler: str | None = None,
               cache: str | os.PathLike | None = None, progress: bool = False,
-              sweep: str | None = None, lost_after: float = LOST_AFTER) -> BatchResult:
+              sweep: str | None = None, lost_after: float = LOST_AFTER,
+              stage2_jobs: int | None = None) -> BatchResult:
     """Every variant's own selection (in parallel) and the robust selection.
 
     Parameters
@@ -465,6 +522,9 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
     lost_after : float
         Seconds a Dask run waits without a scheduler connection or any worker
         (:data:`LOST_AFTER`).
+    stage2_jobs : int, optional
+        Threads of the robust search (default ``jobs``; all cores for ``-1`` and Dask): 1 is
+        the serial baseline the benchmark compares with.  The answer is the same.
 
     Raises
     ------
@@ -500,10 +560,15 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
         for r in results:
             if isinstance(r, _Failure):
                 _raise(r)
-        problems = [settings.problem(r.engine(), solve=solve) for r in results]
-        robust = select_robust(RobustProblem(problems, [r.name for r in results],
-                                             [r.selection for r in results]),
-                               limits=settings.limits, progress=progress)
+        with ScoringPool(_stage2_jobs(jobs, backend) if stage2_jobs is None
+                         else stage2_jobs) as pool:
+            problems = pool.map(lambda r: r.problem if r.problem is not None
+                                else settings.problem(r.engine(), solve=solve), results)
+            robust = select_robust(RobustProblem(problems, [r.name for r in results],
+                                                 [r.selection for r in results], pool=pool),
+                                   limits=settings.limits, progress=progress)
+        # the problems hold megabytes per variant: not kept in the result
+        results = [replace(r, problem=None) for r in results]
     finally:
         if tmp is not None:
             tmp.cleanup()

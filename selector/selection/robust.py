@@ -55,28 +55,43 @@ class WorstCase:
 
     Combination rows index the union of slot labels; ``cols[v]`` picks variant ``v``'s slots.
     Errors are scaled by ``tol / tol_v`` so that one tolerance applies (1 when all agree).
+
+    Parallel scoring
+    ----------------
+    With ``pool`` (an object with ``n_jobs`` and ``map(fn, items) -> list``, e.g.
+    :class:`selector.batch.runner.ScoringPool`) the variants are dealt round-robin into
+    ``pool.n_jobs`` groups (the most demanding variants first in each) and every call scores the
+    groups concurrently.  Full scoring is per variant, so its answer does not depend on the
+    grouping; screening stops a row at the first variant of *its group* that rejects it, and a
+    row lives on only if every group keeps it -- the same surviving rows as one group, only the
+    lower bounds of the rows screened out may be larger (more variants saw them).
     """
 
-    def __init__(self, evaluators, cols, scale, tol):
+    def __init__(self, evaluators, cols, scale, tol, pool=None):
         self.evs, self.cols, self.scale, self.tol = list(evaluators), list(cols), list(scale), tol
+        self.pool = pool
         self.nch = [len(ev.channels) for ev in self.evs]
         self.off = np.concatenate([[0], np.cumsum(self.nch)])
         self.f_hz = max((ev.f_hz for ev in self.evs), key=len)
         # rows each variant screened out recently: the best killers go first
         self.kills = np.arange(len(self.evs), 0, -1, dtype=float) * 1e-9
+        k = 1 if pool is None else max(1, min(int(pool.n_jobs), len(self.evs)))
+        self.groups = [np.arange(g, len(self.evs), k) for g in range(k)]
 
     def screen_max_errors(self, rows, idx):
         """:meth:`max_errors` on a frequency subset, each variant screened its cheapest way."""
         return self.max_errors(rows, idx, screen=True)
 
-    def max_errors(self, rows, idx=slice(None), screen: bool = False):
-        rows = np.atleast_2d(rows)
+    def _score_group(self, group, rows, idx, screen: bool):
+        """Scores of one group of variants: ``(per, arg, kills)`` over that group's columns."""
         nc = len(rows)
         per = np.zeros((nc, self.off[-1]))
         arg = np.zeros((nc, self.off[-1]), int)
+        kills = np.zeros(len(self.evs))
         subset = not isinstance(idx, slice)
         alive = np.ones(nc, bool)
-        for v in (np.argsort(-self.kills, kind="stable") if subset else range(len(self.evs))):
+        order = group[np.argsort(-self.kills[group], kind="stable")] if subset else group
+        for v in order:
             ev = self.evs[v]
             sel = np.flatnonzero(alive)
             if not len(sel):
@@ -88,19 +103,34 @@ class WorstCase:
             arg[sel, self.off[v]:self.off[v + 1]] = a
             if subset:                 # a partial max is already a lower bound: stop there
                 ok = m * self.scale[v] <= self.tol
-                self.kills *= 0.99
-                self.kills[v] += np.count_nonzero(~ok)
+                kills[v] = np.count_nonzero(~ok)
                 alive[sel] = ok
+        return per, arg, kills
+
+    def max_errors(self, rows, idx=slice(None), screen: bool = False):
+        rows = np.atleast_2d(rows)
+        if len(self.groups) == 1:
+            parts = [self._score_group(self.groups[0], rows, idx, screen)]
+        else:
+            parts = self.pool.map(lambda g: self._score_group(g, rows, idx, screen), self.groups)
+        # the groups own disjoint columns (zeros elsewhere): their sum is the whole table
+        per = parts[0][0] if len(parts) == 1 else np.sum([p[0] for p in parts], axis=0)
+        arg = parts[0][1] if len(parts) == 1 else np.sum([p[1] for p in parts], axis=0)
+        if not isinstance(idx, slice):
+            self.kills *= 0.99 ** len(self.evs)
+            self.kills += np.sum([p[2] for p in parts], axis=0)
         return per.max(axis=1), per, arg
 
     def refine(self, row):
         row = np.asarray(row, int)
-        per, at = [], []
-        for v, ev in enumerate(self.evs):
-            p, a = ev.refine(row[self.cols[v]])
-            per.append(p * self.scale[v])
-            at.append(a)
-        return np.concatenate(per), np.concatenate(at)
+
+        def one(v):
+            p, a = self.evs[v].refine(row[self.cols[v]])
+            return p * self.scale[v], a
+
+        done = [one(v) for v in range(len(self.evs))] if self.pool is None or len(self.evs) < 2 \
+            else self.pool.map(one, range(len(self.evs)))
+        return np.concatenate([p for p, _ in done]), np.concatenate([a for _, a in done])
 
     def split(self, per):
         """Per-variant parts of a concatenated per-channel vector, unscaled."""
@@ -109,7 +139,8 @@ class WorstCase:
     def with_candidates(self, candidates) -> "WorstCase":
         """The same worst case with other candidate lists (union slots)."""
         return WorstCase([ev.with_candidates([candidates[i] for i in c])
-                          for ev, c in zip(self.evs, self.cols)], self.cols, self.scale, self.tol)
+                          for ev, c in zip(self.evs, self.cols)], self.cols, self.scale, self.tol,
+                         pool=self.pool)
 
 
 def structure_difference(a, b) -> str | None:
@@ -184,6 +215,8 @@ class RobustProblem:
     own : sequence of Selection, optional
         The variants' own selections: they order the variants (most demanding first, for
         screening) and give the first level to search (:attr:`start`).
+    pool : optional
+        Score the variants in parallel groups (:class:`WorstCase`); the answer is the same.
 
     Examples
     --------
@@ -193,7 +226,7 @@ class RobustProblem:
     """
 
     def __init__(self, problems: Sequence, names: Sequence[str],
-                 own: Sequence[Selection] | None = None):
+                 own: Sequence[Selection] | None = None, *, pool=None):
         if not problems:
             raise InputError("no variants to select for")
         P0 = problems[0]
@@ -219,9 +252,14 @@ class RobustProblem:
                            for c, k in zip(self.slot_candidates, self.links))
         cands = self.slot_candidates
         # each variant scored on the robust candidates: no new reference solve, only Δ tables
-        evaluators = [P.evaluator if all(_same(cands[i], sc) for i, sc in zip(c, P.slot_candidates))
-                      else P.evaluator.with_candidates([cands[i] for i in c])
-                      for P, c in zip(problems, self.cols)]
+        def scored(v):
+            P, c = problems[v], self.cols[v]
+            if all(_same(cands[i], sc) for i, sc in zip(c, P.slot_candidates)):
+                return P.evaluator
+            return P.evaluator.with_candidates([cands[i] for i in c])
+
+        evaluators = [scored(v) for v in range(len(problems))] if pool is None \
+            else pool.map(scored, range(len(problems)))
         # a variant's own search proved its levels only if its candidates include the robust ones
         self.covered = [all({a.key for a in cands[i]} <= {a.key for a in sc}
                             for i, sc in zip(c, P.slot_candidates))
@@ -244,7 +282,8 @@ class RobustProblem:
             self.start = max(bounds, default=0)
         scale = [self.tolerance / problems[v].tolerance for v in self.order]
         self.evaluator = WorstCase([evaluators[v] for v in self.order],
-                                   [self.cols[v] for v in self.order], scale, self.tolerance)
+                                   [self.cols[v] for v in self.order], scale, self.tolerance,
+                                   pool=pool)
 
     def _candidates(self) -> list[tuple]:
         """Candidates of each union slot: the common ones, then ``Bm,n`` fitted on the SHARED
