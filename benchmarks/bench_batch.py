@@ -15,7 +15,14 @@ search of stage 2, which runs in the parent process (shown separately).  Process
 part of the parallel times: with few, short variants it eats the gain -- use ``--variants`` to
 see the steady state.  Results must agree exactly; the script checks it.
 
-Run: ``.venv/bin/python benchmarks/bench_batch.py [--variants N]``
+A second part times **stage 2 alone** (the robust search, issue 12) like for like: a Monte Carlo
+sweep of the staged-combustion engine (``--mc N`` random variants, +-10 % on tau22, tau26,
+tau22r; tolerance 4 %), stage 1 run once, then stage 2 -- building every variant's problem from
+the same cache and the robust search -- on 1 thread (the serial baseline) and on 2 threads
+(:class:`selector.batch.runner.ScoringPool`), in this run; the answers must be identical and
+the ratio is printed.  The machine may be shared: the ratio is what it is under that load.
+
+Run: ``.venv/bin/python benchmarks/bench_batch.py [--variants N] [--mc N]``
 """
 
 from __future__ import annotations
@@ -31,8 +38,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from selector.batch import BatchSettings, run_batch  # noqa: E402
-from selector.batch.sweep import read_sweep                # noqa: E402
+from selector.batch import BatchSettings, CachedSolve, run_batch  # noqa: E402
+from selector.batch.runner import ScoringPool                      # noqa: E402
+from selector.batch.sweep import read_sweep                        # noqa: E402
+from selector.selection.robust import RobustProblem, select_robust  # noqa: E402
 
 
 def sweep_file(directory: Path, n_k: int, n_pct: int) -> Path:
@@ -57,11 +66,72 @@ def strip(d):
     return d
 
 
+def mc_sweep(directory: Path, samples: int) -> Path:
+    p = directory / "bench_mc.yaml"
+    p.write_text(textwrap.dedent(f"""\
+        engine: {ROOT / 'engines' / 'staged_combustion.yaml'}
+        combine: random
+        samples: {samples}
+        seed: 1
+        delays:
+          tau22: {{percent: 10}}
+          tau26: {{percent: 10}}
+          tau22r: {{percent: 10}}
+        settings: {{fmax: 50, tolerance: 0.04}}
+        """))
+    return p
+
+
+def stage2(samples: int, repeats: int = 2):
+    """Stage 2 on 1 and 2 threads, the same variants and cache; best of ``repeats``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        sw = read_sweep(mc_sweep(tmp, samples))
+        st = BatchSettings(compare=False).merged(sw.settings)
+        t = time.perf_counter()
+        first = run_batch(sw.variants, st, jobs=2, cache=tmp / "c", stage2_jobs=1)
+        t1 = time.perf_counter() - t
+        solve = CachedSolve(tmp / "c")
+        times, answers = {}, {}
+        for _ in range(repeats):
+            for k in (1, 2):
+                t = time.perf_counter()
+                with ScoringPool(k) as pool:
+                    problems = pool.map(lambda r: st.problem(r.engine(), solve=solve),
+                                        first.variants)
+                    t_build = time.perf_counter() - t
+                    R = RobustProblem(problems, [r.name for r in first.variants],
+                                      [r.selection for r in first.variants], pool=pool)
+                    rob = select_robust(R, limits=st.limits)
+                dt = time.perf_counter() - t
+                old = times.get(k)
+                if old is None or dt < old[0]:
+                    times[k] = (dt, t_build)
+                answers[k] = strip(rob.to_dict())
+        rob = answers[1]
+        if answers[1] != answers[2]:
+            raise SystemExit("stage 2: the 2-thread answer differs from the serial one")
+    print(f"\nstage 2 (robust search) alone: {samples} random variants of "
+          f"engines/staged_combustion.yaml, tolerance 4 %; robust set "
+          f"{', '.join(f'{k}={v}' for k, v in rob['selection'].items() if v['order'])} "
+          f"({rob['added_states']} states, {rob['evaluated']} combinations scored); "
+          f"stage 1 (2 loky jobs, once) {t1:.1f} s")
+    print(f"{'stage 2':32s} {'wall (s)':>9s} {'build (s)':>10s} {'speed-up':>9s}")
+    for k in (1, 2):
+        print(f"{f'{k} thread' + ('s' if k > 1 else ''):32s} {times[k][0]:9.2f} "
+              f"{times[k][1]:10.2f} {times[1][0] / times[k][0]:8.2f}x")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", type=int, default=27, choices=(12, 27, 48, 75),
                     help="3 k22 values x n x n delay values (default 27)")
+    ap.add_argument("--mc", type=int, default=40, metavar="N",
+                    help="random variants of the stage-2 timing (default 40; 0: skip it)")
+    ap.add_argument("--stage2-only", action="store_true", help="only the stage-2 timing")
     a = ap.parse_args()
+    if a.stage2_only:
+        return stage2(a.mc)
     n_pct = int(round((a.variants / 3) ** 0.5))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -104,6 +174,8 @@ def main():
     print(f"{'run':32s} {'wall (s)':>9s} {'variants/s':>11s} {'speed-up':>9s} {'stage 2 (s)':>12s}")
     for label, dt, robust_s in rows:
         print(f"{label:32s} {dt:9.2f} {n / dt:11.2f} {base / dt:8.2f}x {robust_s:12.2f}")
+    if a.mc:
+        stage2(a.mc)
 
 
 if __name__ == "__main__":

@@ -86,11 +86,14 @@ class BatchSettings:
         Per search (each variant's own, and the robust one).
     compare : bool
         Score the comparison choices of each variant.
+    comparisons : Comparisons
+        Their settings (the preliminary choice's phase and amplitude tolerances).
     """
 
     scoring: Mapping = field(default_factory=dict)
     limits: Limits = Limits()
     compare: bool = True
+    comparisons: Comparisons = Comparisons()
 
     def __post_init__(self):
         object.__setattr__(self, "scoring", check_settings(self.scoring))
@@ -193,7 +196,7 @@ def select_variant(variant: Variant, settings: BatchSettings, solve=None, keep: 
         check_delay_band(eng, spec.fmax)
         problem = Problem(eng, spec, solve=solve)
         sel = select(problem, limits=settings.limits,
-                     comparisons=Comparisons() if settings.compare else None)
+                     comparisons=settings.comparisons if settings.compare else None)
         return VariantResult(variant.name, dict(variant.values), sel, engine_state(eng),
                              problem if keep else None)
     except SelectorError as exc:
@@ -460,8 +463,9 @@ class BatchResult:
             out.update(partial=True, not_run=list(self.not_run))
         return out
 
-    def to_json(self, path=None) -> str:
-        text = json.dumps(self.to_dict(), indent=2)
+    def to_json(self, path=None, extra: Mapping | None = None) -> str:
+        """JSON of :meth:`to_dict` (with ``extra`` top-level blocks, e.g. ``spectrum``)."""
+        text = json.dumps({**self.to_dict(), **(extra or {})}, indent=2)
         if path is not None:
             write_text(path, text + "\n")
         return text

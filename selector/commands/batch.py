@@ -2,7 +2,10 @@
 
 One minimal selection per engine variant plus the robust selection (the fewest-state set that
 meets the tolerance on every variant at once), see :mod:`selector.batch`.  The sweep file
-format is described in :mod:`selector.sweep`.
+format is described in ``docs/sweep-file.md``.  The robust set gets a single run's outputs on
+the nominal engine (:mod:`selector.batch.outputs`): ``--plots``, ``--report`` (with the variants
+table), ``--export``, ``--spectrum`` (and a worst-case summary over the variants).  Options of
+``select`` that a batch cannot honour are errors naming the flag, never ignored.
 
 Exit codes: 0 the robust set is feasible, 1 it is not, 2 bad input (also: the Dask cluster was
 lost; ``--json``/``--csv`` then hold the finished variants), 3 numerical trouble.
@@ -11,21 +14,39 @@ lost; ``--json``/``--csv`` then hold the finished variants), 3 numerical trouble
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 from dataclasses import replace
+from pathlib import Path
 
-from ..batch import BatchResult, BatchSettings, read_sweep, run_batch, variants_from_files
+from ..batch import BatchResult, BatchSettings, outputs, read_sweep, run_batch, \
+    variants_from_files
 from ..errors import ClusterError, InputError
-from ..files import check_output_path
-from ..output.report import format_batch
-from ..selection import Limits
+from ..files import check_output_dir, check_output_path
+from ..model import load_engine
+from ..output.plots import check_formats
+from ..output.report import format_batch, format_spectrum
+from ..selection import Comparisons, Limits
+from ..spec import MODES_MAX_DECREMENT
 from .common import add_scoring_arguments, add_search_arguments, scoring_settings, search_limits
 
 DESCRIPTION = ("select for several engine files or a sweep of variants at once, and the robust "
                "set that meets the tolerance on all of them")
 
-#: Options of the single-engine command that make no sense for several engines.
-_SINGLE_ONLY = ("export", "lock", "check", "plots", "report", "exhaustive")
+#: Options of the single-engine command that do not apply to a batch (flag, why): errors,
+#: never silently ignored.  ``default`` is the value when not given.
+_NOT_FOR_BATCH = (
+    ("exhaustive", False, "--exhaustive", "the robust search is the auto search over the "
+                                          "variants"),
+    ("algorithm", "auto", "--algorithm", "a batch searches every variant and the robust set "
+                                         "with auto"),
+    ("modes_tol", None, "--modes-tol", "the modes criterion is not applied over variants"),
+    ("modes_max_decrement", MODES_MAX_DECREMENT, "--modes-max-decrement",
+     "the modes criterion is not applied over variants"),
+    ("step_tol", None, "--step-tol", "the step criterion is not applied over variants"),
+    ("t_end", None, "--t-end", "the step criterion is not applied over variants"),
+)
 
 
 def _jobs(text: str) -> int:
@@ -59,13 +80,40 @@ def add_batch_arguments(p: argparse.ArgumentParser) -> None:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("engines", nargs="*", metavar="ENGINE",
-                   help="engine files (.yaml, .npz/.mat), one variant each")
+                   help="engine files (.yaml, .npz/.mat) of one model, one variant each (the "
+                        "first is the nominal engine)")
     add_scoring_arguments(p, "scoring (defaults: the sweep's 'settings:', then each file's "
                              "'selection:' block)")
     g = p.add_argument_group("search")
     add_search_arguments(g)
+    g.add_argument("--phase-tol", type=float, default=15.0,
+                   help="phase tolerance (deg) of each variant's preliminary per-delay choice "
+                        "(default 15)")
+    g.add_argument("--amp-tol", type=float, default=0.05,
+                   help="amplitude tolerance of the preliminary per-delay choice (default 0.05)")
     g.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
+    g = p.add_argument_group("output (the robust set on the nominal engine: the sweep's engine "
+                             "file, or the first engine file)")
     g.add_argument("--json", metavar="FILE", help="write every selection and the robust one")
+    g.add_argument("--plots", metavar="DIR",
+                   help="figures: DIR/robust/ (the robust set) and DIR/variants/NAME/ (each "
+                        "variant's own selection)")
+    g.add_argument("--report", metavar="DIR",
+                   help="report.md and report.html of the robust set, with the variants table "
+                        "and the robust set's figures")
+    g.add_argument("--plot-format", default="png", metavar="png[,svg]",
+                   help="formats of --plots figures (default png)")
+    g.add_argument("--export", metavar="FILE.npz|.mat",
+                   help="write the approximated system of the robust set on the nominal engine")
+    g.add_argument("--lock", metavar="FILE", help="write the robust selection as a lock file")
+    g.add_argument("--check", metavar="FILE",
+                   help="check a lock file over the variants; exit 1 if the locked set fails "
+                        "on one of them")
+    g.add_argument("--spectrum", action="store_true",
+                   help="the robust set's spectrum on the nominal engine, and a worst-case "
+                        "summary over the variants")
+    g.add_argument("--band", type=float, default=1.0,
+                   help="widen the --spectrum band to 0..BAND*fmax (default 1)")
     add_batch_arguments(p)
 
 
@@ -82,15 +130,86 @@ def wants_batch(args) -> bool:
     return bool(getattr(args, "sweep", None)) or len(_engine_files(args)) != 1
 
 
-def run(args) -> int:
-    engines = _engine_files(args)
-    for opt in _SINGLE_ONLY:
-        if getattr(args, opt, None):
-            raise InputError(f"--{opt} works on one engine, not on a batch of variants")
-    for opt, what in (("json", "batch JSON"), ("csv", "batch CSV")):
+def _refuse_not_applicable(args) -> None:
+    """Options of ``select`` that a batch cannot honour: an error naming the flag."""
+    for dest, default, flag, why in _NOT_FOR_BATCH:
+        value = getattr(args, dest, default)
+        if value is not None and value != default:
+            raise InputError(f"{flag} does not apply to a batch of variants ({why})")
+    if getattr(args, "band", 1.0) != 1.0 and not getattr(args, "spectrum", False):
+        raise InputError("--band applies to --spectrum (the spectrum band), which is not given")
+    if getattr(args, "plot_format", "png") != "png" and not getattr(args, "plots", None) \
+            and not getattr(args, "report", None):
+        raise InputError("--plot-format applies to --plots, which is not given")
+
+
+def _check_outputs(args) -> None:
+    """Every output path and format, before any variant is run."""
+    for opt, what in (("json", "batch JSON"), ("csv", "batch CSV"), ("lock", "lock file"),
+                      ("export", "exported system")):
         if getattr(args, opt, None):
             check_output_path(getattr(args, opt), what)
-    settings = BatchSettings(scoring_settings(args), search_limits(args))
+    if getattr(args, "export", None) and \
+            Path(args.export).suffix.lower() not in (".npz", ".mat"):
+        raise InputError(f"--export {args.export}: the file must end in .npz or .mat")
+    if getattr(args, "plots", None):
+        check_output_dir(args.plots, "figures")
+        check_formats(args.plot_format)
+    if getattr(args, "report", None):
+        check_output_dir(args.report, "report")
+    if getattr(args, "lock", None) and getattr(args, "check", None):
+        raise InputError("--lock and --check exclude each other")
+    band = getattr(args, "band", 1.0)
+    if not (math.isfinite(band) and band > 0):
+        raise InputError(f"--band must be a positive number, got {band:g}")
+    for opt, value in (("--phase-tol", getattr(args, "phase_tol", 15.0)),
+                       ("--amp-tol", getattr(args, "amp_tol", 0.05))):
+        if not value >= 0:                              # also rejects nan
+            raise InputError(f"{opt} must be >= 0, got {value:g}")
+
+
+def _outputs(args, res, nominal, solve_dir=None) -> None:
+    """The robust set's spectrum, figures, report and export (after the tables)."""
+    want = [getattr(args, k, None) for k in ("spectrum", "plots", "report", "export")]
+    if not any(want):
+        return
+    spec = res.settings.spec(nominal)
+    sel = outputs.robust_on(nominal, res.robust, spec, comparisons=res.settings.comparisons)
+    rep = None
+    if getattr(args, "spectrum", False):
+        rep = outputs.nominal_spectrum(res, nominal, band=args.band)
+        from ..batch.runner import ScoringPool
+        with ScoringPool(args.jobs if args.jobs and args.jobs > 0 else (os.cpu_count() or 1)) \
+                as pool:
+            summary = outputs.spectrum_summary(res, band=args.band, pool=pool)
+        print()
+        print(f"robust set on the nominal engine {nominal.name} ({nominal.source}):")
+        print(format_spectrum(rep))
+        print()
+        print(outputs.format_spectrum_summary(summary))
+        args._spectrum_json = {"nominal": rep.to_dict(),
+                               "variants": [dict(vars(r), agrees=r.agrees) for r in summary]}
+    if getattr(args, "plots", None):
+        outputs.write_batch_plots(res, nominal, args.plots, formats=check_formats(args.plot_format),
+                                  spectrum=rep, robust_selection=sel)
+    if getattr(args, "report", None):
+        outputs.write_batch_report(res, nominal, args.report, spectrum=rep, robust_selection=sel,
+                                   settings={f"option {k}": v for k, v in vars(args).items()
+                                             if v not in (None, False) and not k.startswith("_")})
+    if getattr(args, "export", None):
+        outputs.export_robust(res, nominal, args.export)
+
+
+def run(args) -> int:
+    engines = _engine_files(args)
+    _refuse_not_applicable(args)
+    for opt in ("lock", "check"):
+        if getattr(args, opt, None):        # until robust locks land (selector.lock)
+            raise InputError(f"--{opt}: locks of a robust selection are not available yet")
+    _check_outputs(args)
+    settings = BatchSettings(scoring_settings(args), search_limits(args),
+                             comparisons=Comparisons(getattr(args, "phase_tol", 15.0),
+                                                     getattr(args, "amp_tol", 0.05)))
     sweep = None
     if args.sweep:
         if engines:
@@ -100,10 +219,15 @@ def run(args) -> int:
         settings = settings.merged(sw.settings, file=sw.file)
         if sw.budget is not None and args.budget is None:
             settings = replace(settings, limits=Limits(budget=sw.budget))
+        nominal_of = (lambda: next(v for v in variants if v.name == sw.nominal).engine()) \
+            if sw.nominal is not None else (lambda: load_engine(sw.engine_file))
     elif engines:
         variants = variants_from_files(engines)
+        nominal_of = variants[0].engine
     else:
         raise InputError("no engine files and no --sweep")
+    if getattr(args, "check", None):
+        return _check(args, variants, settings, nominal_of)
     try:
         res = run_batch(variants, settings, jobs=args.jobs, backend=args.backend,
                         scheduler=args.scheduler, cache=args.cache,
@@ -123,8 +247,21 @@ def run(args) -> int:
                                finished=exc.finished, pending=exc.pending) from None
         raise
     print(format_batch(res))
+    nominal = nominal_of()
+    _outputs(args, res, nominal)
     if args.json:
-        res.to_json(args.json)
+        extra = getattr(args, "_spectrum_json", None)
+        res.to_json(args.json, extra=None if extra is None else {"spectrum": extra})
     if args.csv:
         res.to_csv(args.csv)
+    if getattr(args, "lock", None):
+        _write_lock(args, res)
     return 0 if res.robust.feasible else 1
+
+
+def _write_lock(args, res) -> None:
+    raise InputError("--lock: locks of a robust selection are not available yet")
+
+
+def _check(args, variants, settings, nominal_of) -> int:
+    raise InputError("--check: checking a lock over variants is not available yet")

@@ -374,8 +374,17 @@ def render_html(blocks, directory: str | Path, title: str = "report") -> str:
     return "\n".join(out)
 
 
+def section_blocks(sections) -> list:
+    """Extra sections ``(heading, paragraph, header, rows)`` as blocks (a batch study's variants
+    table)."""
+    out = []
+    for heading, text, header, rows in sections:
+        out += [_h(2, heading)] + ([_p(text)] if text else []) + [_table(header, rows)]
+    return out
+
+
 def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
-                 plots: bool = True) -> tuple[Path, Path]:
+                 plots: bool = True, sections=()) -> tuple[Path, Path]:
     """Write ``report.md``, ``report.html`` and the PNG figures into ``directory``.
 
     Parameters
@@ -389,6 +398,8 @@ def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
         Further run settings to list (e.g. the command-line flags).
     plots : bool
         Write the figures (:func:`selector.output.plots.write_plots`).
+    sections : sequence of (heading, paragraph, header, rows)
+        Further sections placed after the headline (a batch study's variants table).
 
     Returns
     -------
@@ -400,6 +411,9 @@ def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
     figures = write_plots(ex, d) if plots else []
     blocks = report_blocks(ex.engine, ex.selection, ex.spectrum, settings,
                            [p.name for p in figures], ex.notes)
+    if sections:                     # after the headline paragraphs, before the first section
+        at = next((i for i, b in enumerate(blocks) if b[0] == "h" and b[1] == 2), len(blocks))
+        blocks[at:at] = section_blocks(sections)
     md, page = d / "report.md", d / "report.html"
     # inside the report directory a symbolic link named report.md is replaced, not followed
     write_text(md, render_markdown(blocks), follow_symlinks=False)

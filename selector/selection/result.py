@@ -257,11 +257,15 @@ def _errors_dict(errors: Mapping[str, ChannelError]) -> dict:
 # --- the robust selection over engine variants ------------------------------------------
 @dataclass(frozen=True)
 class RobustChoice:
+    """The robust set's approximant for one delay; ``function`` the approximant object (a
+    ``Bm,n`` fitted on the shared band included)."""
+
     delay: str
     approximant: str
     order: int
     links: int                # max over variants
     added_states: int
+    function: object = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -326,6 +330,12 @@ class RobustSelection:
     @property
     def names(self) -> dict[str, str]:
         return {c.delay: c.approximant for c in self.choices}
+
+    @property
+    def selection_map(self) -> dict:
+        """``{label: approximant}`` (objects where known, else names), for any variant."""
+        return {c.delay: (c.function if c.function is not None else c.approximant)
+                for c in self.choices}
 
     def to_dict(self) -> dict:
         return {"selection": {c.delay: {"approximant": c.approximant, "order": c.order,

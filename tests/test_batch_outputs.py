@@ -1,0 +1,161 @@
+"""A batch study's outputs (issue 15 item 8): the robust set gets a single run's figures,
+report, export and spectrum; options that do not apply are errors.
+
+Known answers are closed forms of the lag model ``T z' + z = u, y = z(t - tau)``: its only
+characteristic root is ``-1/T`` (the delay is outside the loop), and with the complex metric the
+error of an approximant ``F`` is ``|F(j w tau) - exp(-j w tau)|`` (the lag cancels), which
+python-control's Padé approximants (``control.pade``) give independently.
+"""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+import control
+import numpy as np
+import pytest
+
+from selector.cli import main
+
+LAG = """\
+name: lag-delay
+parameters: {T: 0.01, t0: 0.002}
+delays: {tau: t0}
+variables: [z, y]
+inputs: [u]
+equations:
+  lag: "T * der(z) + z = u"
+  out: "y = z(t - tau)"
+channels:
+  W: {output: y, input: u}
+selection: {fmax: 50, tolerance: 0.05}
+"""
+
+FMAX, TOL = 50.0, 0.05
+F_DENSE = np.linspace(FMAX / 20000, FMAX, 20000)
+
+
+@pytest.fixture
+def sweep(tmp_path):
+    """Three related variants: T at 100 / 150 % of the file's value, tau -> 3 ms, 6 ms."""
+    (tmp_path / "lag.yaml").write_text(LAG)
+    (tmp_path / "sw.yaml").write_text(textwrap.dedent("""\
+        engine: lag.yaml
+        combine: zip
+        parameters:
+          T: {of_nominal: [100, 150, 100]}
+        delays:
+          tau: [nominal, 0.003, 0.006]
+        settings: {metric: complex, families: P, max_order: 5}
+        """))
+    return tmp_path / "sw.yaml"
+
+
+def pade_error(name: str, tau: float) -> float:
+    """``max |F(j w tau) - e^{-j w tau}|`` of ``Pm,n`` on the dense grid (control.pade)."""
+    m, n = (int(x) for x in name[1:].split(","))
+    num, den = control.pade(tau, n, numdeg=m)
+    s = 2j * np.pi * F_DENSE
+    return float(np.abs(np.polyval(num, s) / np.polyval(den, s) - np.exp(-s * tau)).max())
+
+
+def test_batch_plots_report_export_spectrum(sweep, tmp_path, capsys):
+    from selector.analysis.system import load_system
+    plots, report, npz, js = (tmp_path / "plots", tmp_path / "report", tmp_path / "robust.npz",
+                              tmp_path / "out.json")
+    code = main(["--sweep", str(sweep), "--jobs", "1", "--no-progress", "--spectrum",
+                 "--plots", str(plots), "--report", str(report), "--export", str(npz),
+                 "--json", str(js)])
+    out = capsys.readouterr().out
+    assert code == 0
+    doc = json.loads(js.read_text())
+    robust = doc["robust"]["selection"]["tau"]["approximant"]
+    assert robust.startswith("P")
+    names = [v["name"] for v in doc["variants"]]
+    assert names == ["T=100%,tau=nominal", "T=150%,tau=0.003", "T=100%,tau=0.006"]
+    # the robust set's error on each variant: the closed form from control.pade
+    for v, tau in zip(doc["variants"], (0.002, 0.003, 0.006)):
+        assert v["robust"]["max_error"] == pytest.approx(pade_error(robust, tau), rel=1e-3)
+
+    # --export: the robust set on the nominal engine (tau 2 ms, T 10 ms); its frequency response
+    # computed here from E, A, B, C, D against the exact e^{-s tau} / (1 + s T)
+    sysd = load_system(npz)
+    s = 2j * np.pi * F_DENSE[::50]
+    E, A, B, C, D = (np.asarray(getattr(sysd, k)) for k in "EABCD")
+    yi, ui = list(sysd.output_names).index("y"), list(sysd.input_names).index("u")
+    W = np.array([(C @ np.linalg.solve(x * E - A, B) + D)[yi, ui] for x in s])
+    exact = np.exp(-s * 0.002) / (1 + s * 0.01)
+    err = np.abs(W - exact) / np.abs(exact)
+    assert err.max() == pytest.approx(pade_error(robust, 0.002), rel=2e-2)
+
+    # --plots: the robust set's figures and each variant's own
+    assert {p.name for p in (plots / "robust").iterdir()} >= {"gains.png", "gain_errors.png",
+                                                             "accuracy.png", "spectrum.png"}
+    assert sorted(p.name for p in (plots / "variants").iterdir()) == sorted(names)
+    for n in names:
+        assert (plots / "variants" / n / "gains.png").stat().st_size > 1000
+
+    # --report: the variants table (worst error, binding channel, pass/fail) and the figures
+    md = (report / "report.md").read_text()
+    assert "## Variants" in md and "![" in md
+    rows = [line for line in md.splitlines() if line.startswith("| T=")]
+    assert len(rows) == 3
+    for row, v in zip(rows, doc["variants"]):
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert cells[0] == v["name"] and cells[3] == "W" and cells[5] == "passes"
+        assert float(cells[2].rstrip(" %")) == pytest.approx(100 * v["robust"]["max_error"],
+                                                            rel=1e-2)
+    assert "data:image/png;base64," in (report / "report.html").read_text()
+
+    # --spectrum: the nominal engine's root -1/T, and a summary over the variants
+    spec = doc["spectrum"]
+    (root,) = spec["nominal"]["exact"]
+    assert root["re"] == pytest.approx(-1 / 0.01, rel=1e-9) and root["matched"]
+    assert [r["name"] for r in spec["variants"]] == names
+    assert all(r["matched"] == r["in_band"] == 1 and r["agrees"] for r in spec["variants"])
+    assert "spectrum over the variants (worst case)" in out
+    assert "fewest in-band exact roots matched: 1 of 1" in out
+
+
+@pytest.mark.parametrize("extra, flag", [
+    (["--exhaustive"], "--exhaustive"),
+    (["--algorithm", "levels"], "--algorithm"),
+    (["--modes-tol", "0.1,0.1"], "--modes-tol"),
+    (["--step-tol", "0.1"], "--step-tol"),
+    (["--band", "2"], "--band"),
+    (["--plot-format", "svg"], "--plot-format"),
+])
+def test_options_that_do_not_apply_are_errors(sweep, capsys, extra, flag):
+    """Exit 2, one line naming the flag, before any variant runs (no stdout)."""
+    code = main(["--sweep", str(sweep), "--jobs", "1", "--no-progress", *extra])
+    cap = capsys.readouterr()
+    err = cap.err.strip().splitlines()
+    assert code == 2 and cap.out == "" and len(err) == 1 and flag in err[0]
+
+
+def test_output_paths_checked_before_the_work(sweep, tmp_path, capsys):
+    for extra, what in ((["--export", str(tmp_path / "x.csv")], ".npz or .mat"),
+                        (["--plots", str(tmp_path / "plots"), "--plot-format", "jpg"], "jpg"),
+                        (["--json", str(tmp_path / "no" / "x.json")], "x.json")):
+        code = main(["--sweep", str(sweep), "--jobs", "1", "--no-progress", *extra])
+        cap = capsys.readouterr()
+        assert code == 2 and cap.out == "" and what in cap.err
+
+
+def test_batch_command_takes_the_same_outputs(sweep, tmp_path, capsys):
+    """``select-approximants batch`` offers the output flags too (not only the default
+    command); the lag engines given as files: the first is the nominal engine."""
+    (tmp_path / "lag.yaml").write_text(LAG)
+    (tmp_path / "lag_long.yaml").write_text(LAG.replace("t0: 0.002", "t0: 0.006"))
+    npz, js = tmp_path / "r.npz", tmp_path / "r.json"
+    code = main(["batch", str(tmp_path / "lag.yaml"), str(tmp_path / "lag_long.yaml"),
+                 "--metric", "complex", "--families", "P", "--jobs", "1", "--no-progress",
+                 "--export", str(npz), "--json", str(js)])
+    assert code == 0
+    from selector.analysis.system import load_system
+    robust = json.loads(js.read_text())["robust"]
+    # the delay-free lag has one state; the robust approximant adds its order
+    assert load_system(npz).order == robust["added_states"] > 0
+    assert main(["batch", str(tmp_path / "lag.yaml"), str(tmp_path / "lag_long.yaml"),
+                 "--exhaustive"]) == 2
