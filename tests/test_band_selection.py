@@ -136,7 +136,7 @@ def test_lock_round_trip_with_b(tmp_path, capsys):
     assert main(args + ["--lock", str(lock)]) == 0
     d = json.loads(lock.read_text())
     name = f"B1,1@{_band_label(X1)}"
-    assert d["selection"] == {"tau": name} and d["families"] == ["P", "+B"]
+    assert d["selection"]["tau"]["approximant"] == name and d["families"] == ["P", "+B"]
     before = approximant(name)
     clear_caches()                    # as a fresh process: the name alone gives the same function
     after = approximant(name)

@@ -28,7 +28,7 @@ def test_lock_then_check_passes(tmp_path, capsys):
     lock = tmp_path / "two.lock.json"
     assert main([str(TWO), "--max-order", "3", "--lock", str(lock)]) == 0
     d = json.loads(lock.read_text())
-    assert d["format"] == "selector-lock/1" and set(d["selection"]) == {"t1", "t2"}
+    assert d["format"] == "selector-lock/2" and set(d["selection"]) == {"t1", "t2"}
     capsys.readouterr()
     assert main([str(TWO), "--check", str(lock)]) == 0
     assert "OK" in capsys.readouterr().out
@@ -42,7 +42,7 @@ def test_check_fails_when_model_change_breaks_tolerance(tmp_path, capsys):
     assert E_NONE < 0.65 < 2 * np.sin(np.pi * 50 * 0.0025)
     assert main([_with_tau(tmp_path, 0.002), "--metric", "complex", "--tolerance", tol,
                  "--lock", str(lock)]) == 0
-    assert json.loads(lock.read_text())["selection"] == {"tau": "none"}
+    assert json.loads(lock.read_text())["selection"]["tau"]["approximant"] == "none"
     capsys.readouterr()
     assert main([_with_tau(tmp_path, 0.0025), "--check", str(lock)]) == 1
     out = capsys.readouterr().out
@@ -56,7 +56,7 @@ def test_check_fails_when_cheaper_selection_passes(tmp_path, capsys):
     tol = str(E_NONE * 0.999)
     assert main([_with_tau(tmp_path, 0.002), "--metric", "complex", "--tolerance", tol,
                  "--lock", str(lock)]) == 0
-    assert json.loads(lock.read_text())["selection"] == {"tau": "P1,1"}
+    assert json.loads(lock.read_text())["selection"]["tau"]["approximant"] == "P1,1"
     capsys.readouterr()
     assert main([_with_tau(tmp_path, 0.0015), "--check", str(lock)]) == 1
     out = capsys.readouterr().out

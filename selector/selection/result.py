@@ -1,8 +1,10 @@
 """The result of a selection (paper §4, automated): chosen approximants, errors, Pareto front.
 
-Small frozen dataclasses; :meth:`Selection.to_dict` / :meth:`Selection.to_json` give the JSON of
-issue 4 (plus a few more keys).  Keys of ``selection`` are delay names, or ``delay[variable]``
-for per-link choices.
+Small frozen dataclasses; :meth:`Selection.to_dict` / :meth:`Selection.to_json` give the
+selection JSON, format :data:`SELECTION_FORMAT` (``docs/json.md``, JSON Schema
+``docs/selection.schema.json``).  Keys of ``selection`` are delay names, or ``delay[variable]``
+for per-link choices; :func:`selection_record` is the one shape of that ``selection`` object
+everywhere (``--json``, lock files, the robust block of a batch).
 """
 
 from __future__ import annotations
@@ -12,9 +14,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
+from ..approximants import approximant
+from ..errors import SelectorError
 from ..files import json_number, write_text
+from ..provenance import Provenance
 from ..spec import ScoringSpec
 
+__all__ = ["SELECTION_FORMAT", "FITTED_FAMILIES", "selection_record", "ChannelError", "Choice", "ParetoPoint",
+           "Comparison", "GasPathRule", "Selection", "RobustChoice", "RobustGap",
+           "RobustSelection"]
+
+#: Format tag of the selection JSON (``docs/json.md``); bumped when a field changes meaning or
+#: goes away (new fields do not bump it).
+SELECTION_FORMAT = "selector-selection/1"
 
 
 @dataclass(frozen=True)
@@ -194,15 +206,21 @@ class Selection:
         """``{label: approximant name}``."""
         return {c.delay: c.approximant for c in self.choices}
 
-    def to_dict(self) -> dict:
-        """The selection as JSON-ready dict (issue 4); unbounded errors are ``None``."""
+    def to_dict(self, provenance: Provenance | None = None) -> dict:
+        """The selection as a JSON-ready dict (``docs/json.md``); unbounded errors are ``None``.
+
+        ``provenance`` (tool version, date, input digests) is included when given;
+        :meth:`to_json` always gives it.
+        """
+        head = {"format": SELECTION_FORMAT}
+        if provenance is not None:
+            head["provenance"] = provenance.to_dict()
         return {
+            **head,
             "engine": self.engine,
             "source": self.source,
             **self.spec.to_dict(),
-            "selection": {c.delay: {"approximant": c.approximant, "order": c.order,
-                                    "links": c.links, "added_states": c.added_states,
-                                    "tau_s": c.tau} for c in self.choices},
+            "selection": selection_record(self.choices),
             "added_states": self.added_states,
             "base_states": self.base_states,
             "feasible": self.feasible,
@@ -233,8 +251,9 @@ class Selection:
             "warnings": list(self.warnings),
         }
 
-    def to_json(self, path: str | Path | None = None, extra: Mapping | None = None) -> str:
-        """JSON text of :meth:`to_dict`; also written to ``path`` when given.
+    def to_json(self, path: str | Path | None = None, extra: Mapping | None = None,
+                provenance: Provenance | None = None) -> str:
+        """JSON text of :meth:`to_dict` with its provenance; also written to ``path`` when given.
 
         Parameters
         ----------
@@ -243,11 +262,69 @@ class Selection:
         extra : mapping, optional
             More top-level blocks merged in before the one write, e.g.
             ``{"spectrum": SpectrumReport.to_dict()}`` (issue 5).
+        provenance : Provenance, optional
+            Default: this tool's version, now, and the digest of the engine file ``source``.
+
+        Examples
+        --------
+        >>> import json                                                          # doctest: +SKIP
+        >>> json.loads(sel.to_json())["format"]                                  # doctest: +SKIP
+        'selector-selection/1'
         """
-        text = json.dumps({**self.to_dict(), **(extra or {})}, indent=2)
+        prov = provenance if provenance is not None else Provenance.of(engine=self.source or None)
+        text = json.dumps({**self.to_dict(prov), **(extra or {})}, indent=2)
         if path is not None:
             write_text(path, text + "\n")
         return text
+
+
+#: Families whose functions are fitted, not closed forms: only their coefficients define them.
+FITTED_FAMILIES = ("B", "Bw")
+
+
+def selection_record(choices) -> dict:
+    """The ``selection`` object of every JSON the tool writes: label -> the chosen function.
+
+    One entry per :class:`Choice` (or :class:`RobustChoice`)::
+
+        {"approximant": "P2,2", "family": "P", "order": 2, "links": 1, "added_states": 2,
+         "tau_s": 0.011, "num": [1.0, -0.5, 0.0833], "den": [1.0, 0.5, 0.0833]}
+
+    ``num``/``den``: ascending coefficients in ``z = s tau`` (``F(z) = num(z)/den(z)``), given
+    for every choice whose function is known (always for a fitted ``B``/``Bw``, which its
+    name alone does not define); ``tau_s`` is None for a robust choice (the delay may differ
+    between the variants).  The batch helper's robust block and the lock file use this too.
+
+    Examples
+    --------
+    >>> from selector.approximants import approximant
+    >>> c = Choice("tau", "tau", "P1,1", 1, 1, 0.002, approximant("P1,1"))
+    >>> selection_record([c])["tau"]["num"]
+    [1.0, -0.5]
+    """
+    out = {}
+    for c in choices:
+        fn = getattr(c, "function", None)
+        if fn is None:
+            fn = _named(c.approximant)
+        tau = getattr(c, "tau", None)
+        out[c.delay] = {
+            "approximant": c.approximant,
+            "family": getattr(fn, "family", None),
+            "order": c.order, "links": c.links, "added_states": c.added_states,
+            "tau_s": None if tau is None else float(tau),
+            "num": None if fn is None else [float(v) for v in fn.num],
+            "den": None if fn is None else [float(v) for v in fn.den],
+        }
+    return out
+
+
+def _named(name: str):
+    """The function of a closed-form (or ``B``) name; None for one only coefficients define."""
+    try:
+        return approximant(name)
+    except SelectorError:
+        return None
 
 
 def _errors_dict(errors: Mapping[str, ChannelError]) -> dict:
@@ -257,11 +334,15 @@ def _errors_dict(errors: Mapping[str, ChannelError]) -> dict:
 # --- the robust selection over engine variants ------------------------------------------
 @dataclass(frozen=True)
 class RobustChoice:
+    """The robust set's approximant for one delay name; ``function`` the object (fitted ones
+    included, their coefficients go to the lock)."""
+
     delay: str
     approximant: str
     order: int
     links: int                # max over variants
     added_states: int
+    function: object = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -328,9 +409,7 @@ class RobustSelection:
         return {c.delay: c.approximant for c in self.choices}
 
     def to_dict(self) -> dict:
-        return {"selection": {c.delay: {"approximant": c.approximant, "order": c.order,
-                                        "links": c.links, "added_states": c.added_states}
-                              for c in self.choices},
+        return {"selection": selection_record(self.choices),
                 "added_states": self.added_states, "feasible": self.feasible,
                 "max_error": json_number(self.max_error), "worst_variant": self.worst_variant,
                 "evaluated": self.evaluated, "searched_from": self.searched_from,

@@ -283,7 +283,7 @@ def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Li
         warnings.append("shown: the own best set of the variant with the largest error")
         best = R.own_best(max(range(len(own)), key=lambda v: own[v].max_error))
     picked, per, at = best
-    choices = tuple(RobustChoice(lab, a.name, a.order, int(k), a.order * int(k))
+    choices = tuple(RobustChoice(lab, a.name, a.order, int(k), a.order * int(k), a)
                     for lab, a, k in zip(R.slot_labels, picked, R.links))
     W = R.evaluator
     parts = W.split(per)

@@ -1,0 +1,311 @@
+"""Checking lock files: :func:`check_lock` (one engine) and :func:`check_variants` (a robust
+lock on its variants) re-score the locked functions and search for a cheaper set."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ..approximants import approximant
+from ..errors import InputError, SelectorError
+from ..model import Engine
+from ..model.checks import check_delay_band
+from ..output.report import pct
+from ..provenance import file_sha256
+from ..selection import Limits, Problem, RobustProblem, RobustSelection, Selection, select, \
+    select_robust
+from ..spec import Families, ScoringSpec
+from .read import Lock
+
+__all__ = ["LockCheck", "check_lock", "check_variants", "ERROR_DRIFT"]
+
+#: The recorded gain errors must reproduce, on the unchanged model and scoring, to within this
+#: fraction of the tolerance (5e-4 at 5 %): a lock whose errors were edited, or whose model
+#: changed enough to move them, fails the check.
+ERROR_DRIFT = 0.01
+
+
+@dataclass(frozen=True)
+class LockCheck:
+    """Outcome of :func:`check_lock`: ``ok``, and one message line per problem found
+    (``note:`` lines inform and do not fail)."""
+
+    ok: bool
+    messages: tuple[str, ...]
+    max_error: float | None = None
+    cheaper: Selection | RobustSelection | None = None
+
+    def __str__(self) -> str:
+        return "\n".join(self.messages)
+
+
+class _Exact:
+    """Pseudo-approximant: the link kept exact (``F = e^{-jx}``), to see which delay matters."""
+
+    name, order, rhp_poles, aliases = "exact", 0, 0, ()
+
+    @staticmethod
+    def response(x):
+        return np.exp(-1j * np.asarray(x, float))
+
+
+@dataclass(frozen=True)
+class _Rescore:
+    """The locked functions re-scored on one engine."""
+
+    messages: tuple[str, ...]
+    matched: bool                     # the model's delays are the lock's
+    max_error: float = math.nan
+    links: Mapping[str, int] = field(default_factory=dict)     # label -> links in this model
+
+
+def _scoring_spec(spec: ScoringSpec) -> ScoringSpec:
+    """The spec without fitted families or criteria: re-scoring the locked functions fits
+    nothing and needs no exact roots."""
+    return dataclasses.replace(spec, families=Families(spec.families.closed), modes=None,
+                               step=None)
+
+
+def _rescore(engine: Engine, spec: ScoringSpec, lock: Lock, recorded, recorded_spec,
+             where: str, *, variant: str | None = None) -> _Rescore:
+    """Re-score ``lock``'s functions on ``engine``: structure, tolerance, recorded errors."""
+    pre = f"{where}: " if variant is None else f"{where}: variant '{variant}': "
+    check_delay_band(engine, spec.fmax)
+    P = Problem(engine, _scoring_spec(spec))
+    labels = {s.label: s.key for s in P.slots}
+    missing = [k for k in labels if k not in lock.selection]
+    extra = [k for k in lock.selection if k not in labels] if variant is None else []
+    if missing or extra:
+        msgs = []
+        if extra:
+            msgs.append(f"{pre}the lock names delay(s) the model no longer has: {', '.join(extra)}")
+        if missing:
+            msgs.append(f"{pre}the model has delay(s) the lock does not cover: "
+                        f"{', '.join(missing)}")
+        return _Rescore(tuple(msgs), False)
+    locked = {labels[k]: lock.functions.get(k, lock.selection[k]) for k in labels}
+    try:
+        choices, per, at = P.score(locked)
+    except SelectorError as exc:
+        raise type(exc)(f"{where}: {exc}") from None
+    err = float(per.max())
+    msgs = _recorded_errors(recorded, recorded_spec, spec, P.channels, per, at, pre)
+    if err > P.tolerance:
+        bad = [f"{c} {pct(p)} at {f:.4g} Hz" for c, p, f in zip(P.channels, per, at)
+               if p > P.tolerance]
+        names = {k: lock.selection[k] for k in labels}
+        msgs.append(f"{pre}the locked selection ({_names(names)}) no longer meets "
+                    f"the tolerance {pct(P.tolerance)}: " + "; ".join(bad))
+        # which delay's approximant matters: the error with that one delay kept exact
+        sens = []
+        for s in P.slots:
+            if lock.selection[s.label] == "exact":
+                continue
+            trial = dict(locked)
+            trial[s.key] = _Exact()
+            sens.append((float(P.score(trial)[1].max()), s.label, lock.selection[s.label]))
+        sens.sort()
+        if sens:
+            msgs.append("  with one delay kept exact the error would be: "
+                        + ", ".join(f"{lab} ({name} -> exact) {pct(e)}" for e, lab, name in sens))
+    return _Rescore(tuple(msgs), True, err, {c.delay: c.links for c in choices})
+
+
+def _spec_now(spec: ScoringSpec, overrides: Mapping | None) -> ScoringSpec:
+    return spec.replace(**{k: v for k, v in (overrides or {}).items() if v is not None})
+
+
+def _provenance_notes(lock: Lock, sources: Sequence[str], where: str) -> list[str]:
+    """Informative lines: the input files' digests against the recorded ones."""
+    if lock.provenance is None:
+        return [f"note: {where}: a lock of format {lock.format} (no provenance); write it again "
+                "to record the tool version and the engine file's digest"]
+    engines = [i for i in lock.provenance.inputs
+               if i.role == "engine" or i.role.startswith("variant:")]
+    out = []
+    for src in dict.fromkeys(sources):
+        now = file_sha256(src)
+        same = [i for i in engines if i.path == src]
+        was = same[0] if same else (engines[0] if len(engines) == 1 else None)
+        if now is None or was is None or was.sha256 is None or now == was.sha256:
+            continue
+        if was.path == src:
+            out.append(f"note: {where}: the engine file {src} changed since the lock was "
+                       f"written (sha256 {was.sha256[:12]}... then, {now[:12]}... now)")
+        else:
+            out.append(f"note: {where}: the engine file {src} (sha256 {now[:12]}...) is not the "
+                       f"one the lock was written from ({was.path}, sha256 "
+                       f"{was.sha256[:12]}...)")
+    return out
+
+
+def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
+               overrides: Mapping | None = None, cheaper: bool = True) -> LockCheck:
+    """Re-score a locked selection on ``engine``; see the module docstring for what fails.
+
+    ``overrides`` replaces settings of the lock's spec (names of
+    :data:`selector.spec.SETTINGS`; None values are ignored), e.g. a tolerance given now.
+    The locked functions are re-scored from their recorded coefficients (nothing is fitted);
+    ``cheaper=False`` also skips the search for a cheaper selection (which fits the changed
+    model's band-optimal candidates when the lock's families ask for them).
+
+    Examples
+    --------
+    >>> from selector.model import load_engine
+    >>> res = check_lock(load_engine("engines/staged_combustion.yaml"),
+    ...                  read_lock("results/staged_combustion.lock.json"))   # doctest: +SKIP
+    >>> res.ok                                                                # doctest: +SKIP
+    True
+    """
+    where = lock.path or "lock"
+    if lock.robust:
+        raise InputError(f"{where}: the lock of a robust set over {len(lock.variants)} "
+                         "variants: check it on the variants (all the engine files, or the "
+                         "sweep)")
+    spec = _spec_now(lock.spec, overrides)
+    notes = _provenance_notes(lock, [engine.source], where)
+    msgs: list[str] = []
+    if lock.engine != engine.name:
+        msgs.append(f"{where}: the lock is for engine '{lock.engine}', the model is '{engine.name}'")
+    r = _rescore(engine, spec, lock, lock.gain_error, lock.spec, where)
+    msgs += r.messages
+    if not r.matched:
+        return LockCheck(False, tuple(msgs + notes))
+    states = sum(r.links[k] * lock.functions[k].order if k in lock.functions
+                 else r.links[k] * approximant(lock.selection[k]).order for k in r.links)
+    if states != lock.added_states:
+        msgs.append(f"{where}: the locked selection now adds {states} states, "
+                    f"the lock says {lock.added_states} (links changed)")
+    found = None
+    if cheaper:
+        best = select(Problem(engine, spec), limits=limits, comparisons=None)
+        if best.feasible and best.added_states < states:
+            found = best
+            msgs.append(f"{where}: a selection with fewer states now meets the tolerance: "
+                        f"{_names(best.names)} ({best.added_states} added states, max error "
+                        f"{pct(best.max_error)}) instead of the locked {states}")
+    if not msgs:
+        msgs.append(f"{where}: OK: the locked selection ({_names(lock.selection)}, {states} added "
+                    f"states) meets the tolerance {pct(spec.tolerance)} (max error "
+                    f"{pct(r.max_error)})" + (" and no selection with fewer states does"
+                                              if cheaper else "; cheaper sets not searched"))
+        return LockCheck(True, tuple(msgs + notes), r.max_error, None)
+    return LockCheck(False, tuple(msgs + notes), r.max_error, found)
+
+
+def check_variants(engines: Sequence[Engine], lock: Lock, *,
+                   names: Sequence[str] | None = None, limits: Limits = Limits(),
+                   overrides: Mapping | None = None, cheaper: bool = True) -> LockCheck:
+    """Re-score a robust lock on its variants (the engines of a batch or a sweep).
+
+    Parameters
+    ----------
+    engines : sequence of Engine
+        The variants now, one per variant of the lock.
+    lock : Lock
+        A robust lock (:func:`write_lock` of a :class:`~selector.selection.RobustSelection`).
+    names : sequence of str, optional
+        The variants' names, matched with the lock's by name; default: by position.
+    limits, overrides, cheaper
+        As for :func:`check_lock`; the search for a cheaper robust set is the batch's: every
+        variant's own selection, then :func:`~selector.selection.select_robust`.
+
+    Examples
+    --------
+    >>> res = check_variants([load_engine(f) for f in files],
+    ...                      read_lock("robust.lock.json"))                  # doctest: +SKIP
+    """
+    where = lock.path or "lock"
+    if not lock.robust:
+        raise InputError(f"{where}: the lock of one engine ('{lock.engine}'), not of a robust "
+                         "set: check it on that engine")
+    engines = list(engines)
+    locked = {v.name: v for v in lock.variants}
+    if names is None:
+        if len(engines) != len(lock.variants):
+            return LockCheck(False, (f"{where}: the lock has {len(lock.variants)} variants, "
+                                     f"{len(engines)} given",))
+        names = [v.name for v in lock.variants]
+    names = list(names)
+    if len(names) != len(engines):
+        raise InputError(f"{len(names)} variant names for {len(engines)} engines")
+    gone = [n for n in locked if n not in names]
+    new = [n for n in names if n not in locked]
+    if gone or new:
+        msgs = []
+        if gone:
+            msgs.append(f"{where}: the lock's variant(s) {', '.join(gone)} are not given")
+        if new:
+            msgs.append(f"{where}: variant(s) {', '.join(new)} are not in the lock")
+        return LockCheck(False, tuple(msgs))
+    msgs, specs, worst, links, matched = [], [], 0.0, {}, True
+    notes = _provenance_notes(lock, [e.source for e in engines], where)
+    for eng, name in zip(engines, names):
+        lv = locked[name]
+        spec = _spec_now(lv.spec, overrides)
+        specs.append(spec)
+        r = _rescore(eng, spec, lock, lv.gain_error, lv.spec, where, variant=name)
+        msgs += r.messages
+        matched = matched and r.matched
+        if r.matched:       # errors as fractions of each variant's tolerance, like the batch's
+            worst = max(worst, r.max_error * lock.spec.tolerance / spec.tolerance)
+            for k, n in r.links.items():
+                links[k] = max(links.get(k, 0), n)
+    unused = [k for k in lock.selection if k not in links]
+    if matched and unused:
+        msgs.append(f"{where}: no variant has the locked delay(s) {', '.join(unused)}")
+    if not matched or unused:
+        return LockCheck(False, tuple(msgs + notes))
+    states = sum(n * lock.functions[k].order for k, n in links.items())
+    if states != lock.added_states:
+        msgs.append(f"{where}: the locked robust set now adds {states} states, the lock says "
+                    f"{lock.added_states} (links changed)")
+    found = None
+    if cheaper:
+        problems = [Problem(e, s) for e, s in zip(engines, specs)]
+        own = [select(P, limits=limits, comparisons=None) for P in problems]
+        best = select_robust(RobustProblem(problems, names, own), limits=limits)
+        if best.feasible and best.added_states < states:
+            found = best
+            msgs.append(f"{where}: a robust set with fewer states now meets the tolerance on "
+                        f"every variant: {_names(best.names)} ({best.added_states} added "
+                        f"states, max error {pct(best.max_error)}) instead of the locked "
+                        f"{states}")
+    if not msgs:
+        msgs.append(f"{where}: OK: the locked robust set ({_names(lock.selection)}, {states} "
+                    f"added states) meets the tolerance on all {len(engines)} variants (max "
+                    f"error {pct(worst)})" + (" and no set with fewer states does" if cheaper
+                                              else "; cheaper sets not searched"))
+        return LockCheck(True, tuple(msgs + notes), worst, None)
+    return LockCheck(False, tuple(msgs + notes), worst, found)
+
+
+def _recorded_errors(recorded: Mapping, recorded_spec: ScoringSpec, spec: ScoringSpec,
+                     channels, per, at, pre: str) -> list[str]:
+    """Failures of the recorded gain errors against the re-scored ones: other channels, or
+    errors that moved by more than :data:`ERROR_DRIFT` of the tolerance.  Not compared when
+    the check scores differently from the lock (another fmax, metric, floor or reference)."""
+    same = all(getattr(spec, k) == getattr(recorded_spec, k)
+               for k in ("fmax", "metric", "floor", "reference"))
+    if not recorded or not same:
+        return []
+    if set(recorded) != set(channels):
+        return [f"{pre}the lock records the channels {', '.join(recorded)}; the "
+                f"model scores {', '.join(channels)}"]
+    limit = ERROR_DRIFT * spec.tolerance
+    moved = [f"{c} {pct(recorded[c][0])} recorded, {pct(p)} now (at {f:.4g} Hz)"
+             for c, p, f in zip(channels, per, at) if abs(p - recorded[c][0]) > limit]
+    if not moved:
+        return []
+    return [f"{pre}the recorded gain errors do not reproduce (by more than "
+            f"{pct(limit)}): " + "; ".join(moved) + " -- the model or the scoring changed "
+            "since the lock was written; write the lock again"]
+
+
+def _names(sel: Mapping) -> str:
+    return ", ".join(f"{k}={v}" for k, v in sel.items())
+
