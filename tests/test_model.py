@@ -95,7 +95,7 @@ def test_engine_structure():
 def test_show_command(capsys, tmp_path):
     from selector.cli import main
     path = DATA / "chugging.yaml"
-    assert main(["show", str(path), "--fmax", "50", "--export", str(tmp_path / "m.npz")]) == 0
+    assert main(["show", str(path), "--fmax", "50", "--save-model", str(tmp_path / "m.npz")]) == 0
     out = capsys.readouterr().out
     # tau = 3 ms > 0.1/50 Hz = 2 ms: the 10 % rule fails; static gain 1/(1 + a) = 1/1.8
     assert "chamber        tau = 3 ms   fails (= 0.15/fmax)" in out

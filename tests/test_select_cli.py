@@ -93,4 +93,4 @@ def test_export_npz(tmp_path, capsys):
     out = tmp_path / "sys.npz"
     assert main([TWO, "--max-order", "2", "--export", str(out)]) == 0
     with np.load(out, allow_pickle=False) as z:
-        assert {"A", "E"} <= set(z.files)
+        assert {"A", "B", "C", "D", "form"} <= set(z.files) and str(z["form"]) == "ss"

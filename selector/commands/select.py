@@ -20,7 +20,9 @@ from ..files import check_output_dir, check_output_path
 from ..lock import check_lock, read_lock, write_lock
 from ..model import load_engine
 from ..model.checks import check_delay_band
+from ..provenance import Provenance
 from ..output.document import write_report
+from ..output.export import EXPORT_SUFFIXES, export_system
 from ..output.plots import check_formats, write_plots
 from ..output.report import format_selection, format_spectrum
 from ..selection import Comparisons, select
@@ -50,7 +52,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("output")
     g.add_argument("--json", metavar="FILE", help="write the selection as JSON")
     g.add_argument("--export", metavar="FILE.npz|.mat",
-                   help="write the approximated system of the chosen set")
+                   help="write the approximated system of the chosen set: an explicit state "
+                        "space A, B, C, D with state/input/output names (form 'ss'), or the "
+                        "descriptor E, A, B, C, D (form 'dss') when the algebraic part does not "
+                        "allow an explicit one (docs/export.md)")
     g.add_argument("--lock", metavar="FILE", help="write the selection as a lock file")
     g.add_argument("--plots", metavar="DIR",
                    help="write the figures (gains, gain errors, delta-f plane, Pareto, accuracy)")
@@ -116,7 +121,7 @@ def _check_outputs(args) -> None:
                       ("export", "exported system")):
         if getattr(args, opt):
             check_output_path(getattr(args, opt), what)
-    if args.export and Path(args.export).suffix.lower() not in (".npz", ".mat"):
+    if args.export and Path(args.export).suffix.lower() not in EXPORT_SUFFIXES:
         raise InputError(f"--export {args.export}: the file must end in .npz or .mat")
     if args.plots:
         check_output_dir(args.plots, "figures")
@@ -175,7 +180,11 @@ def run(args) -> int:
         for n in dict.fromkeys(ex.notes):
             print(f"note: {n}", file=sys.stderr)
     if args.export:
-        assemble(engine, sel.selection_map).save(args.export)
+        ex = export_system(assemble(engine, sel.selection_map), args.export,
+                           provenance=Provenance.of(engine=args.engine))
+        if ex.form == "dss":
+            print(f"note: {args.export}: descriptor form (dss) written: {ex.reason}",
+                  file=sys.stderr)
     if args.lock:
         if sel.feasible:
             write_lock(sel, args.lock)

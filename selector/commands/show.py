@@ -9,11 +9,13 @@ file's ``selection:`` block), the rule of thumb ``tau + tau' < 0.1/fmax`` per ga
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
 
 from ..analysis.frequency import static_gains
 from ..errors import InputError
+from ..files import check_output_path
 from ..model import load_engine, save_matrices
 from ..output.report import format_engine
 
@@ -24,8 +26,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("engine", help="engine file (.yaml, or matrices .npz/.mat)")
     p.add_argument("--fmax", type=float,
                    help="band top, Hz, for the 10%% rule and w*tau (default: the file's)")
-    p.add_argument("--export", metavar="FILE.npz|.mat",
-                   help="also write the model's matrices D, B, C, E (see selector.model.matrices)")
+    p.add_argument("--save-model", metavar="FILE.npz|.mat",
+                   help="also write the engine model's own matrices D, B, C, E of "
+                        "D x' + B x + C y = E u (selector.model.matrices; readable as an engine "
+                        "file); not the approximated state space, see select --export")
+    p.add_argument("--export", metavar="FILE.npz|.mat", dest="old_export",
+                   help=argparse.SUPPRESS)     # deprecated spelling of --save-model
 
 
 def run(args) -> int:
@@ -35,8 +41,17 @@ def run(args) -> int:
         fmax, src = float(engine.defaults["fmax"]), ", from the file"
     if fmax is not None and not (np.isfinite(fmax) and fmax > 0):
         raise InputError(f"--fmax must be a positive number of Hz, got {fmax:g}")
+    target = args.save_model
+    if args.old_export:
+        if target:
+            raise InputError("show: give --save-model only (--export is its old name)")
+        print("note: show --export is deprecated, it is now --save-model (the model's D, B, C, "
+              "E; the approximated state space is select --export)", file=sys.stderr)
+        target = args.old_export
+    if target:
+        check_output_path(target, "model matrices")
     print(format_engine(engine, fmax, src, static_gains(engine)))
-    if args.export:
-        path = save_matrices(engine, args.export)
-        print(f"matrices written to {path}")
+    if target:
+        path = save_matrices(engine, target)
+        print(f"model matrices D, B, C, E written to {path}")
     return 0
