@@ -366,13 +366,13 @@ def test_cli_several_engines_json_csv(tmp_path, capsys):
 def test_cli_refuses_single_engine_options_and_mixed_inputs(tmp_path, capsys):
     (tmp_path / "lag.yaml").write_text(LAG)
     e = str(tmp_path / "lag.yaml")
-    assert main([e, e, "--lock", str(tmp_path / "x.lock"), "--no-progress"]) == 2
+    assert main([e, e, "--exhaustive", "--no-progress"]) == 2
     (tmp_path / "sw.yaml").write_text("engine: lag.yaml\ndelays: {tau: [0.001]}\n")
     assert main([e, "--sweep", str(tmp_path / "sw.yaml"), "--no-progress"]) == 2
     assert main(["--sweep", str(tmp_path / "sw.yaml"), "--backend", "dask",
                  "--scheduler", "bogus://nowhere", "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert "--lock works on one engine" in err and "not both" in err and "Dask scheduler" in err
+    assert "--exhaustive does not apply to a batch" in err and "not both" in err and "Dask scheduler" in err
 
 
 @pytest.mark.parametrize("budget, proven", [(1, 0), (3, 2)])

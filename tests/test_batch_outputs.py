@@ -159,3 +159,27 @@ def test_batch_command_takes_the_same_outputs(sweep, tmp_path, capsys):
     assert load_system(npz).order == robust["added_states"] > 0
     assert main(["batch", str(tmp_path / "lag.yaml"), str(tmp_path / "lag_long.yaml"),
                  "--exhaustive"]) == 2
+
+
+def test_robust_lock_written_and_checked_over_the_variants(sweep, tmp_path, capsys):
+    """--lock writes the robust set's lock; --check re-scores it on every variant (exit 0);
+    after the sweep widens to a delay the locked set cannot meet, exit 1 naming the variant."""
+    lock = tmp_path / "robust.lock.json"
+    assert main(["--sweep", str(sweep), "--jobs", "1", "--no-progress", "--lock", str(lock)]) == 0
+    data = json.loads(lock.read_text())
+    assert data["kind"] == "robust" and len(data["variants"]) == 3
+    robust = data["selection"]["tau"]["approximant"]
+    capsys.readouterr()
+    assert main(["--sweep", str(sweep), "--jobs", "1", "--no-progress", "--check", str(lock)]) == 0
+    out = capsys.readouterr().out
+    assert "OK" in out and "no robust set with fewer states" in out
+    # the engine file is re-tuned: its delay grows to 12 ms, so the variant 'tau=nominal' moves
+    # with it; the locked approximant's closed-form error there exceeds the tolerance
+    # (control.pade), so the check must fail, on that variant
+    assert pade_error(robust, 0.012) > TOL
+    eng = tmp_path / "lag.yaml"
+    eng.write_text(eng.read_text().replace("t0: 0.002", "t0: 0.012"))
+    code = main(["--sweep", str(sweep), "--jobs", "1", "--no-progress", "--check", str(lock)])
+    out = capsys.readouterr().out
+    assert code == 1 and "T=100%,tau=nominal" in out and "no longer meets" in out
+    assert "T=150%,tau=0.003" not in out

@@ -24,6 +24,7 @@ from ..batch import BatchResult, BatchSettings, outputs, read_sweep, run_batch, 
     variants_from_files
 from ..errors import ClusterError, InputError
 from ..files import check_output_dir, check_output_path
+from ..lock import check_variants, read_lock, write_lock
 from ..model import load_engine
 from ..output.plots import check_formats
 from ..output.report import format_batch, format_spectrum
@@ -203,9 +204,6 @@ def _outputs(args, res, nominal, solve_dir=None) -> None:
 def run(args) -> int:
     engines = _engine_files(args)
     _refuse_not_applicable(args)
-    for opt in ("lock", "check"):
-        if getattr(args, opt, None):        # until robust locks land (selector.lock)
-            raise InputError(f"--{opt}: locks of a robust selection are not available yet")
     _check_outputs(args)
     settings = BatchSettings(scoring_settings(args), search_limits(args),
                              comparisons=Comparisons(getattr(args, "phase_tol", 15.0),
@@ -260,8 +258,37 @@ def run(args) -> int:
 
 
 def _write_lock(args, res) -> None:
-    raise InputError("--lock: locks of a robust selection are not available yet")
+    """The robust set's lock (with every variant's own selection and settings)."""
+    if not res.robust.feasible:
+        print(f"no lock written to {args.lock}: the robust selection is infeasible",
+              file=sys.stderr)
+        return
+    write_lock(res.robust, args.lock, variants=[v.selection for v in res.variants])
 
 
 def _check(args, variants, settings, nominal_of) -> int:
-    raise InputError("--check: checking a lock over variants is not available yet")
+    """``--check LOCK`` over the batch's variants: the locked robust set re-scored on every
+    variant (no refit), then the batch itself (in parallel) for a cheaper robust set."""
+    lock = read_lock(args.check)
+    engines = [v.engine() for v in variants]
+    overrides = {k: v for k, v in settings.scoring.items() if v is not None}
+    result = check_variants(engines, lock, names=[v.name for v in variants],
+                            limits=settings.limits, overrides=overrides, cheaper=False)
+    lines, ok = list(result.messages), result.ok
+    if ok:
+        res = run_batch(variants, settings, jobs=args.jobs, backend=args.backend,
+                        scheduler=args.scheduler, cache=args.cache,
+                        progress=not args.no_progress and sys.stderr.isatty())
+        r = res.robust
+        if r.feasible and r.added_states < lock.added_states:
+            ok = False
+            lines = [f"{args.check}: a robust set with fewer states now meets the tolerance "
+                     "on every variant: " + ", ".join(f"{k}={v}" for k, v in r.names.items())
+                     + f" ({r.added_states} added states, max error {100 * r.max_error:.3g} %) "
+                     f"instead of the locked {lock.added_states}"]
+        else:
+            lines.append(f"{args.check}: no robust set with fewer states meets the tolerance on "
+                         f"every variant (the batch's search: {r.added_states} states"
+                         + (")" if r.feasible else ", none feasible)"))
+    print("\n".join(lines))
+    return 0 if ok else 1
