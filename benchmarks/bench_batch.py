@@ -111,9 +111,10 @@ def stage2(samples: int, repeats: int = 2):
         rob = answers[1]
         if answers[1] != answers[2]:
             raise SystemExit("stage 2: the 2-thread answer differs from the serial one")
+    names = ", ".join(f"{k}={v['approximant']}" for k, v in rob["selection"].items())
     print(f"\nstage 2 (robust search) alone: {samples} random variants of "
           f"engines/staged_combustion.yaml, tolerance 4 %; robust set "
-          f"{', '.join(f"{k}={v['approximant']}" for k, v in rob['selection'].items())} "
+          f"{names} "
           f"({rob['added_states']} states, {rob['evaluated']} combinations scored); "
           f"stage 1 (2 loky jobs, once) {t1:.1f} s")
     print(f"{'stage 2':32s} {'wall (s)':>9s} {'build (s)':>10s} {'speed-up':>9s}")

@@ -592,7 +592,7 @@ def test_parallel_robust_scoring_identical_to_serial(tmp_path):
             R = RobustProblem([st.problem(r.engine(), solve=solve) for r in first.variants],
                               [r.name for r in first.variants],
                               [r.selection for r in first.variants], pool=pool)
-            assert len(R.evaluator.groups) == k
+            R.evaluator.MIN_ROWS = 4          # slice even small blocks
             again = select_robust(R, limits=st.limits)
         assert _strip(again.to_dict()) == ref
         assert _strip([g.to_dict() for g in again.gaps]) == gaps

@@ -11,9 +11,9 @@ sweep file read by :func:`selector.batch.sweep.read_sweep`) in two stages:
 
 Stage 2 runs in parallel too, on ``jobs`` threads of this process (:class:`ScoringPool`):
 building every variant's problem (Δ tables; the reference solves come from the cache), and
-every block of rows the search scores, split into groups of variants scored concurrently
-(:class:`selector.selection.robust.WorstCase`; numpy releases the GIL in the solves and the
-array arithmetic).  Threads, not processes, whatever the stage-1 backend: the evaluators (the
+every block of rows the search scores, split into slices of rows scored concurrently through
+every variant (:class:`selector.selection.robust.WorstCase`; numpy releases the GIL in the
+batched solves and the array arithmetic).  Threads, not processes, whatever the stage-1 backend: the evaluators (the
 reference solves and Δ tables, megabytes per variant) stay in one memory, shared -- shipping them
 to worker processes or to Dask workers for every block would cost more than scoring it, and the
 MILP upper-bound search linearizes across all variants at once.  The answer does not depend on

@@ -59,13 +59,15 @@ class WorstCase:
     Parallel scoring
     ----------------
     With ``pool`` (an object with ``n_jobs`` and ``map(fn, items) -> list``, e.g.
-    :class:`selector.batch.runner.ScoringPool`) the variants are dealt round-robin into
-    ``pool.n_jobs`` groups (the most demanding variants first in each) and every call scores the
-    groups concurrently.  Full scoring is per variant, so its answer does not depend on the
-    grouping; screening stops a row at the first variant of *its group* that rejects it, and a
-    row lives on only if every group keeps it -- the same surviving rows as one group, only the
-    lower bounds of the rows screened out may be larger (more variants saw them).
+    :class:`selector.batch.runner.ScoringPool`) a block of rows is split into ``pool.n_jobs``
+    slices scored concurrently, each through every variant.  A row's scores do not depend on
+    the rows beside it (screening stops a row at the first variant that rejects it, the variant
+    order fixed for the whole call), so the answer is the same as serially, bit for bit, and no
+    work is repeated.
     """
+
+    #: Blocks with fewer rows than this per slice are scored inline (thread hand-off costs more).
+    MIN_ROWS = 64
 
     def __init__(self, evaluators, cols, scale, tol, pool=None):
         self.evs, self.cols, self.scale, self.tol = list(evaluators), list(cols), list(scale), tol
@@ -75,22 +77,19 @@ class WorstCase:
         self.f_hz = max((ev.f_hz for ev in self.evs), key=len)
         # rows each variant screened out recently: the best killers go first
         self.kills = np.arange(len(self.evs), 0, -1, dtype=float) * 1e-9
-        k = 1 if pool is None else max(1, min(int(pool.n_jobs), len(self.evs)))
-        self.groups = [np.arange(g, len(self.evs), k) for g in range(k)]
 
     def screen_max_errors(self, rows, idx):
         """:meth:`max_errors` on a frequency subset, each variant screened its cheapest way."""
         return self.max_errors(rows, idx, screen=True)
 
-    def _score_group(self, group, rows, idx, screen: bool):
-        """Scores of one group of variants: ``(per, arg, kills)`` over that group's columns."""
+    def _score(self, rows, idx, screen: bool, order):
+        """Scores of a slice of rows over the variants in ``order``: ``(per, arg, kills)``."""
         nc = len(rows)
         per = np.zeros((nc, self.off[-1]))
         arg = np.zeros((nc, self.off[-1]), int)
         kills = np.zeros(len(self.evs))
         subset = not isinstance(idx, slice)
         alive = np.ones(nc, bool)
-        order = group[np.argsort(-self.kills[group], kind="stable")] if subset else group
         for v in order:
             ev = self.evs[v]
             sel = np.flatnonzero(alive)
@@ -109,16 +108,19 @@ class WorstCase:
 
     def max_errors(self, rows, idx=slice(None), screen: bool = False):
         rows = np.atleast_2d(rows)
-        if len(self.groups) == 1:
-            parts = [self._score_group(self.groups[0], rows, idx, screen)]
+        subset = not isinstance(idx, slice)
+        order = np.argsort(-self.kills, kind="stable") if subset else range(len(self.evs))
+        k = 1 if self.pool is None else min(int(self.pool.n_jobs), len(rows) // self.MIN_ROWS)
+        if k <= 1:
+            per, arg, kills = self._score(rows, idx, screen, order)
         else:
-            parts = self.pool.map(lambda g: self._score_group(g, rows, idx, screen), self.groups)
-        # the groups own disjoint columns (zeros elsewhere): their sum is the whole table
-        per = parts[0][0] if len(parts) == 1 else np.sum([p[0] for p in parts], axis=0)
-        arg = parts[0][1] if len(parts) == 1 else np.sum([p[1] for p in parts], axis=0)
-        if not isinstance(idx, slice):
-            self.kills *= 0.99 ** len(self.evs)
-            self.kills += np.sum([p[2] for p in parts], axis=0)
+            parts = self.pool.map(lambda r: self._score(r, idx, screen, order),
+                                  np.array_split(rows, k))
+            per = np.concatenate([p[0] for p in parts])
+            arg = np.concatenate([p[1] for p in parts])
+            kills = np.sum([p[2] for p in parts], axis=0)
+        if subset:                     # the recent killers first in the next call
+            self.kills = self.kills * 0.99 ** len(self.evs) + kills
         return per.max(axis=1), per, arg
 
     def refine(self, row):
@@ -216,7 +218,7 @@ class RobustProblem:
         The variants' own selections: they order the variants (most demanding first, for
         screening) and give the first level to search (:attr:`start`).
     pool : optional
-        Score the variants in parallel groups (:class:`WorstCase`); the answer is the same.
+        Score blocks of rows in parallel slices (:class:`WorstCase`); the answer is the same.
 
     Examples
     --------
