@@ -302,6 +302,8 @@ BAD = [
     ("engine: lag.yaml\ndelays: {tau: {uniform: [0.001, 0.002]}}\n", "needs 'combine: random'"),
     ("engine: lag.yaml\nsettings: {fmx: 50}\ndelays: {tau: [0.001]}\n", "settings.fmx: is not a setting"),
     ("engine: lag.yaml\nvary: {}\n", "key 'vary': unknown key"),
+    ("engine: lag.yaml\nsettings: {step: {tolerance: 0.1}}\ndelays: {tau: [0.001]}\n",
+     "key 'settings.step': the further criteria"),
     ("engine: lag.yaml\n", "nothing to vary"),
     ("engine: lag.yaml\ndelays: [tau\n", "YAML syntax error"),
 ]

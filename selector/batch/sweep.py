@@ -442,6 +442,11 @@ def read_sweep(path: str | Path) -> Sweep:
     budget = settings.pop("budget", None)
     if budget is not None:
         budget = r.number("settings.budget", budget, positive=True, integer=True)
+    for k in ("modes", "step"):
+        if settings.get(k) is not None:
+            r.error(f"settings.{k}", "the further criteria (modes, step) are not applied to a "
+                                     "robust set over variants; leave them out of a sweep",
+                    settings[k])
     settings = check_settings(settings, file=r.file, block="settings")
 
     is_yaml = eng_path.suffix.lower() not in (".npz", ".mat")
