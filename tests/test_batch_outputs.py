@@ -183,3 +183,14 @@ def test_robust_lock_written_and_checked_over_the_variants(sweep, tmp_path, caps
     out = capsys.readouterr().out
     assert code == 1 and "T=100%,tau=nominal" in out and "no longer meets" in out
     assert "T=150%,tau=0.003" not in out
+
+
+def test_phase_and_amplitude_tolerances_reach_the_variants(sweep, tmp_path):
+    """--phase-tol / --amp-tol (ignored by a batch before) set each variant's preliminary
+    choice: its label carries them."""
+    js = tmp_path / "o.json"
+    assert main(["--sweep", str(sweep), "--jobs", "1", "--no-progress", "--phase-tol", "5",
+                 "--amp-tol", "0.01", "--json", str(js)]) == 0
+    for v in json.loads(js.read_text())["variants"]:
+        labels = [c["label"] for c in v["comparisons"]]
+        assert "preliminary (5 deg, 0.01)" in labels

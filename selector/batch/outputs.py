@@ -185,7 +185,7 @@ def format_spectrum_summary(rows: Sequence[VariantSpectrum]) -> str:
         lines.append(f"  largest decrement error of a matched mode: {_pct(r.decrement_error)} "
                      f"({r.name})")
     rhp = [r.name for r in rows if r.parasitic_rhp]
-    lines.append(f"  parasitic right-half-plane eigenvalues: "
+    lines.append("  parasitic right-half-plane eigenvalues: "
                  + (", ".join(rhp) if rhp else "none"))
     bad = [r.name for r in rows if not r.agrees]
     lines.append("  stability verdict (exact vs approximated) disagrees: "

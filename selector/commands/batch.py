@@ -65,7 +65,8 @@ def add_batch_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("batch studies (several engines or --sweep)")
     g.add_argument("--sweep", metavar="FILE",
                    help="sweep file: base engine and the parameters/delays to vary "
-                        "(percent of nominal, lists, ranges, +-%% grids, random samples; see docs/sweep-file.md)")
+                        "(percent of nominal, lists, ranges, +-%% grids, random samples; see "
+                        "docs/sweep-file.md)")
     g.add_argument("--jobs", type=_jobs, default=None, metavar="N",
                    help="parallel workers (default all cores; 1 = serial)")
     g.add_argument("--backend", choices=("loky", "threading", "dask"), default="loky",
