@@ -95,7 +95,7 @@ def stage2(samples: int, repeats: int = 2):
         times, answers = {}, {}
         for _ in range(repeats):
             for k in (1, 2):
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.process_time()
                 with ScoringPool(k) as pool:
                     problems = pool.map(lambda r: st.problem(r.engine(), solve=solve),
                                         first.variants)
@@ -103,10 +103,10 @@ def stage2(samples: int, repeats: int = 2):
                     R = RobustProblem(problems, [r.name for r in first.variants],
                                       [r.selection for r in first.variants], pool=pool)
                     rob = select_robust(R, limits=st.limits)
-                dt = time.perf_counter() - t
+                dt, cpu = time.perf_counter() - t, time.process_time() - c
                 old = times.get(k)
                 if old is None or dt < old[0]:
-                    times[k] = (dt, t_build)
+                    times[k] = (dt, t_build, cpu)
                 answers[k] = strip(rob.to_dict())
         rob = answers[1]
         if answers[1] != answers[2]:
@@ -117,10 +117,13 @@ def stage2(samples: int, repeats: int = 2):
           f"{names} "
           f"({rob['added_states']} states, {rob['evaluated']} combinations scored); "
           f"stage 1 (2 loky jobs, once) {t1:.1f} s")
-    print(f"{'stage 2':32s} {'wall (s)':>9s} {'build (s)':>10s} {'speed-up':>9s}")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (a shared machine: "
+          "the ratio is under that load); cpu/wall: cores this process kept busy")
+    print(f"{'stage 2':32s} {'wall (s)':>9s} {'build (s)':>10s} {'cpu/wall':>9s} {'speed-up':>9s}")
     for k in (1, 2):
         print(f"{f'{k} thread' + ('s' if k > 1 else ''):32s} {times[k][0]:9.2f} "
-              f"{times[k][1]:10.2f} {times[1][0] / times[k][0]:8.2f}x")
+              f"{times[k][1]:10.2f} {times[k][2] / times[k][0]:9.2f} "
+              f"{times[1][0] / times[k][0]:8.2f}x")
 
 
 def main():
