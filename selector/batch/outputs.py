@@ -25,6 +25,7 @@ import numpy as np
 
 from ..analysis.spectrum import SpectrumReport, analyze_spectrum
 from ..analysis.system import assemble
+from ..files import json_number
 from ..model import Engine
 from ..selection import Comparisons, Problem, Selection
 from ..selection.comparisons import compare, gas_path_rules
@@ -130,6 +131,15 @@ class VariantSpectrum:
     @property
     def agrees(self) -> bool:
         return self.stable_exact == self.stable_approximated
+
+    def to_dict(self) -> dict:
+        """JSON-ready (undefined errors are ``None``)."""
+        return {"name": self.name, "matched": self.matched, "in_band": self.in_band,
+                "f_error": json_number(self.f_error),
+                "decrement_error": json_number(self.decrement_error),
+                "parasitic_rhp": self.parasitic_rhp, "stable_exact": self.stable_exact,
+                "stable_approximated": self.stable_approximated, "agrees": self.agrees,
+                "headline": self.headline}
 
 
 def _summary(name: str, rep: SpectrumReport) -> VariantSpectrum:

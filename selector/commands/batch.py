@@ -22,6 +22,7 @@ from pathlib import Path
 
 from ..batch import BatchResult, BatchSettings, outputs, read_sweep, run_batch, \
     variants_from_files
+from ..batch.runner import ScoringPool
 from ..errors import ClusterError, InputError
 from ..files import check_output_dir, check_output_path
 from ..lock import check_variants, read_lock, write_lock
@@ -170,17 +171,17 @@ def _check_outputs(args) -> None:
             raise InputError(f"{opt} must be >= 0, got {value:g}")
 
 
-def _outputs(args, res, nominal, solve_dir=None) -> None:
-    """The robust set's spectrum, figures, report and export (after the tables)."""
+def _outputs(args, res, nominal) -> dict | None:
+    """The robust set's spectrum, figures, report and export (after the tables); returns the
+    JSON ``spectrum`` block (None without ``--spectrum``)."""
     want = [getattr(args, k, None) for k in ("spectrum", "plots", "report", "export")]
     if not any(want):
-        return
+        return None
     spec = res.settings.spec(nominal)
     sel = outputs.robust_on(nominal, res.robust, spec, comparisons=res.settings.comparisons)
-    rep = None
+    rep = block = None
     if getattr(args, "spectrum", False):
         rep = outputs.nominal_spectrum(res, nominal, band=args.band)
-        from ..batch.runner import ScoringPool
         with ScoringPool(args.jobs if args.jobs and args.jobs > 0 else (os.cpu_count() or 1)) \
                 as pool:
             summary = outputs.spectrum_summary(res, band=args.band, pool=pool)
@@ -189,17 +190,18 @@ def _outputs(args, res, nominal, solve_dir=None) -> None:
         print(format_spectrum(rep))
         print()
         print(outputs.format_spectrum_summary(summary))
-        args._spectrum_json = {"nominal": rep.to_dict(),
-                               "variants": [dict(vars(r), agrees=r.agrees) for r in summary]}
+        block = {"nominal": rep.to_dict(),
+                 "variants": [r.to_dict() for r in summary]}
     if getattr(args, "plots", None):
         outputs.write_batch_plots(res, nominal, args.plots, formats=check_formats(args.plot_format),
                                   spectrum=rep, robust_selection=sel)
     if getattr(args, "report", None):
         outputs.write_batch_report(res, nominal, args.report, spectrum=rep, robust_selection=sel,
                                    settings={f"option {k}": v for k, v in vars(args).items()
-                                             if v not in (None, False) and not k.startswith("_")})
+                                             if v not in (None, False)})
     if getattr(args, "export", None):
         outputs.export_robust(res, nominal, args.export)
+    return block
 
 
 def run(args) -> int:
@@ -246,11 +248,9 @@ def run(args) -> int:
                                finished=exc.finished, pending=exc.pending) from None
         raise
     print(format_batch(res))
-    nominal = nominal_of()
-    _outputs(args, res, nominal)
+    spectrum = _outputs(args, res, nominal_of())
     if args.json:
-        extra = getattr(args, "_spectrum_json", None)
-        res.to_json(args.json, extra=None if extra is None else {"spectrum": extra})
+        res.to_json(args.json, extra=None if spectrum is None else {"spectrum": spectrum})
     if args.csv:
         res.to_csv(args.csv)
     if getattr(args, "lock", None):
