@@ -99,6 +99,7 @@ def test_batch_plots_report_export_spectrum(sweep, tmp_path, capsys):
     # --report: the variants table (worst error, binding channel, pass/fail) and the figures
     md = (report / "report.md").read_text()
     assert "## Variants" in md and "![" in md
+    assert "Robust selection over the variants below" in md and "Minimal selection" not in md
     rows = [line for line in md.splitlines() if line.startswith("| T=")]
     assert len(rows) == 3
     for row, v in zip(rows, doc["variants"]):

@@ -57,6 +57,7 @@ from __future__ import annotations
 import copy
 import itertools
 import math
+import os
 import unicodedata
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -409,7 +410,8 @@ def read_sweep(path: str | Path) -> Sweep:
     if not isinstance(eng_rel, str) or not eng_rel.strip() or "\0" in eng_rel:
         r.error("engine", "the base engine file is required (path relative to the sweep file)",
                 eng_rel)
-    eng_path = Path(eng_rel) if Path(eng_rel).is_absolute() else path.parent / eng_rel
+    eng_path = Path(os.path.normpath(eng_rel if Path(eng_rel).is_absolute()
+                                     else path.parent / eng_rel))
     try:
         found = eng_path.is_file()
     except OSError as exc:                      # a name too long for the file system ...

@@ -242,7 +242,12 @@ def report_blocks(engine, selection, spectrum=None, settings: Mapping | None = N
     """The report as blocks; ``figures`` are the figure file names present beside it."""
     s = selection
     head = [_h(1, f"Approximant selection: {s.engine}")]
-    if s.feasible:
+    if s.algorithm == "robust":     # a batch's robust set shown on its nominal engine
+        head.append(_p(f"Robust selection over the variants below, on this engine: "
+                       f"{s.added_states} added states (delay-free model {s.base_states} states "
+                       f"→ {s.base_states + s.added_states}); max gain error {_pct(s.max_error)} "
+                       f"on (0, {s.fmax_hz:g}] Hz, tolerance {_pct(s.tolerance)}."))
+    elif s.feasible:
         head.append(_p(f"Minimal selection: {s.added_states} added states (delay-free model "
                        f"{s.base_states} states → {s.base_states + s.added_states}); max gain "
                        f"error {_pct(s.max_error)} on (0, {s.fmax_hz:g}] Hz, tolerance "
