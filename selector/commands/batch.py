@@ -3,7 +3,7 @@
 One minimal selection per engine variant plus the robust selection (the fewest-state set that
 meets the tolerance on every variant at once), see :mod:`selector.batch`.  The sweep file
 format is described in ``docs/sweep-file.md``.  The robust set gets a single run's outputs on
-the nominal engine (:mod:`selector.batch.outputs`): ``--plots``, ``--report`` (with the variants
+the nominal engine (:mod:`selector.batch.outputs`, drawn by :mod:`selector.output.batch`): ``--plots``, ``--report`` (with the variants
 table), ``--export``, ``--spectrum`` (and a worst-case summary over the variants).  Options of
 ``select`` that a batch cannot honour are errors naming the flag, never ignored.
 
@@ -27,6 +27,7 @@ from ..errors import ClusterError, InputError
 from ..files import check_output_dir, check_output_path
 from ..lock import check_variants, read_lock, write_lock
 from ..model import load_engine
+from ..output.batch import format_spectrum_summary, write_batch_plots, write_batch_report
 from ..output.plots import check_formats
 from ..output.report import format_batch, format_spectrum
 from ..selection import Comparisons, Limits
@@ -189,16 +190,16 @@ def _outputs(args, res, nominal) -> dict | None:
         print(f"robust set on the nominal engine {nominal.name} ({nominal.source}):")
         print(format_spectrum(rep))
         print()
-        print(outputs.format_spectrum_summary(summary))
+        print(format_spectrum_summary(summary))
         block = {"nominal": rep.to_dict(),
                  "variants": [r.to_dict() for r in summary]}
     if getattr(args, "plots", None):
-        outputs.write_batch_plots(res, nominal, args.plots, formats=check_formats(args.plot_format),
-                                  spectrum=rep, robust_selection=sel)
+        write_batch_plots(res, nominal, sel, args.plots, formats=check_formats(args.plot_format),
+                          spectrum=rep)
     if getattr(args, "report", None):
-        outputs.write_batch_report(res, nominal, args.report, spectrum=rep, robust_selection=sel,
-                                   settings={f"option {k}": v for k, v in vars(args).items()
-                                             if v not in (None, False)})
+        write_batch_report(res, nominal, sel, args.report, spectrum=rep,
+                           settings={f"option {k}": v for k, v in vars(args).items()
+                                     if v not in (None, False)})
     if getattr(args, "export", None):
         outputs.export_robust(res, nominal, args.export)
     return block

@@ -1,0 +1,148 @@
+"""A batch study's robust set through the single-run writers: figures, the report with a
+variants section, the worst-case spectrum summary (text).
+
+The batch result and the robust set's :class:`~selector.selection.Selection` on the nominal
+engine (:func:`selector.batch.outputs.robust_on`) come in; this module only formats and draws,
+with :func:`selector.output.plots.write_plots` and :func:`selector.output.document.write_report`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Mapping, Sequence
+
+from ..analysis.spectrum import SpectrumReport
+from ..selection import Selection
+from ..selection.exhibits import exhibits
+from .document import write_report
+from .plots import write_plots
+
+__all__ = ["variants_table", "format_spectrum_summary", "write_batch_plots",
+           "write_batch_report", "file_name"]
+
+
+def _g(x: float) -> str:
+    return f"{x:.4g}"
+
+
+def _pct(x: float) -> str:
+    return "-" if math.isnan(x) else "inf" if not math.isfinite(x) else f"{100 * x:.3g} %"
+
+
+def variants_table(result) -> tuple[list[str], list[list[str]]]:
+    """The variants section: variant, varied parameters, the robust set's worst error there,
+    the binding channel and frequency, pass/fail, and the variant's own optimum.
+
+    Examples
+    --------
+    >>> header, rows = variants_table(res)                              # doctest: +SKIP
+    >>> header[:3]                                                      # doctest: +SKIP
+    ['variant', 'parameters', 'worst error']
+    """
+    gaps = {g.name: g for g in result.robust.gaps}
+    header = ["variant", "parameters", "worst error", "binding channel", "at (Hz)", "robust set",
+              "own optimum (states, error)"]
+    rows = []
+    for v in result.variants:
+        g = gaps[v.name]
+        ch, (m, f) = max(g.gain_error.items(), key=lambda kv: kv[1][0])
+        params = ", ".join(f"{k}={_g(x)}" for k, x in v.values.items()) or "-"
+        own = v.selection
+        rows.append([v.name, params, _pct(g.max_error), ch, _g(f),
+                     "passes" if g.feasible else "FAILS",
+                     f"{own.added_states}, {_pct(own.max_error)}"
+                     + ("" if own.feasible else " (infeasible)")])
+    return header, rows
+
+
+def format_spectrum_summary(rows: Sequence) -> str:
+    """The worst case over the variants, then one line per variant (tabulate); ``rows``:
+    :func:`selector.batch.outputs.spectrum_summary`."""
+    from tabulate import tabulate
+    if not rows:
+        return "no variants"
+    lines = []
+    fe = [r for r in rows if math.isfinite(r.f_error)]
+    de = [r for r in rows if math.isfinite(r.decrement_error)]
+    least = min(rows, key=lambda r: (r.matched - r.in_band, r.name))
+    lines.append("robust set, spectrum over the variants (worst case):")
+    lines.append(f"  fewest in-band exact roots matched: {least.matched} of {least.in_band} "
+                 f"({least.name})")
+    if fe:
+        r = max(fe, key=lambda r: r.f_error)
+        lines.append(f"  largest frequency error of a matched mode: {_pct(r.f_error)} ({r.name})")
+    if de:
+        r = max(de, key=lambda r: r.decrement_error)
+        lines.append(f"  largest decrement error of a matched mode: {_pct(r.decrement_error)} "
+                     f"({r.name})")
+    rhp = [r.name for r in rows if r.parasitic_rhp]
+    lines.append("  parasitic right-half-plane eigenvalues: "
+                 + (", ".join(rhp) if rhp else "none"))
+    bad = [r.name for r in rows if not r.agrees]
+    lines.append("  stability verdict (exact vs approximated) disagrees: "
+                 + (", ".join(bad) if bad else "nowhere"))
+    table = tabulate([[r.name, f"{r.matched}/{r.in_band}", _pct(r.f_error),
+                       _pct(r.decrement_error), r.parasitic_rhp,
+                       "stable" if r.stable_exact else "UNSTABLE",
+                       "agrees" if r.agrees else "DISAGREES"] for r in rows],
+                     headers=["variant", "matched", "max f error", "max decrement error",
+                              "parasitic RHP", "exact", "approximated"], tablefmt="simple")
+    return "\n".join(lines) + "\n\n" + table
+
+
+# --- files --------------------------------------------------------------------------------------
+def file_name(name: str) -> str:
+    """A variant name as one directory name (``pKb=85%,tau22-10%`` stays readable)."""
+    out = re.sub(r"[^A-Za-z0-9=%+,._-]", "_", name).strip("._") or "variant"
+    return out[:120]
+
+
+def write_batch_plots(result, nominal, robust: Selection, directory, *, formats=("png",),
+                      spectrum: SpectrumReport | None = None) -> list[Path]:
+    """``directory/robust/``: the robust set's figures on the nominal engine (``robust``, its
+    :class:`Selection` there); ``directory/variants/NAME/``: every variant's own selection's
+    figures.  Returns the files written.
+
+    Examples
+    --------
+    >>> write_batch_plots(res, engine, robust_on(engine, res.robust, spec),
+    ...                   "results/throttle_plots")                      # doctest: +SKIP
+    """
+    d = Path(directory)
+    out = write_plots(exhibits(nominal, robust, spectrum), d / "robust", formats=formats)
+    used: set[str] = set()
+    for v in result.variants:
+        name = file_name(v.name)
+        while name in used:
+            name += "_"
+        used.add(name)
+        ex = exhibits(v.engine(), v.selection, with_spectrum=False)
+        out += write_plots(ex, d / "variants" / name, formats=formats)
+    return out
+
+
+def write_batch_report(result, nominal, robust: Selection, directory, *,
+                       settings: Mapping | None = None,
+                       spectrum: SpectrumReport | None = None):
+    """``report.md`` and ``report.html`` of the robust set on the nominal engine (``robust``,
+    its :class:`Selection` there), with the variants section and the robust set's figures.
+
+    Examples
+    --------
+    >>> write_batch_report(res, engine, robust_on(engine, res.robust, spec),
+    ...                    "results/throttle_report")                     # doctest: +SKIP
+    """
+    r = result.robust
+    header, rows = variants_table(result)
+    n_fail = sum(1 for g in r.gaps if not g.feasible)
+    text = (f"The robust set ({', '.join(f'{k}={v}' for k, v in r.names.items())}; "
+            f"{r.added_states} added states) "
+            + (f"meets the tolerance on all {len(r.gaps)} variants" if r.feasible
+               else f"is infeasible: it fails on {n_fail} of {len(r.gaps)} variants")
+            + f"; worst variant {r.worst_variant} ({_pct(r.max_error)}). The sections below "
+              f"show it on the nominal engine {nominal.name} ({nominal.source}).")
+    section = ("Variants" + (f" of {result.sweep}" if result.sweep else ""), text, header, rows)
+    return write_report(exhibits(nominal, robust, spectrum), directory, settings=settings,
+                        sections=(section,))
