@@ -3,9 +3,11 @@
 One minimal selection per engine variant plus the robust selection (the fewest-state set that
 meets the tolerance on every variant at once), see :mod:`selector.batch`.  The sweep file
 format is described in ``docs/sweep-file.md``.  The robust set gets a single run's outputs on
-the nominal engine (:mod:`selector.batch.outputs`, drawn by :mod:`selector.output.batch`): ``--plots``, ``--report`` (with the variants
-table), ``--export``, ``--spectrum`` (and a worst-case summary over the variants).  Options of
-``select`` that a batch cannot honour are errors naming the flag, never ignored.
+the nominal engine (computed by :mod:`selector.batch.outputs`, drawn by
+:mod:`selector.output.batch`): ``--plots``, ``--report`` (with the variants table),
+``--export``, ``--spectrum`` (and a worst-case summary over the variants), ``--lock`` and
+``--check``.  Options of ``select`` that a batch cannot honour are errors naming the flag, never
+ignored.
 
 Exit codes: 0 the robust set is feasible, 1 it is not, 2 bad input (also: the Dask cluster was
 lost; ``--json``/``--csv`` then hold the finished variants), 3 numerical trouble.
