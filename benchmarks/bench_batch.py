@@ -18,9 +18,10 @@ see the steady state.  Results must agree exactly; the script checks it.
 A second part times **stage 2 alone** (the robust search, issue 12) like for like: a Monte Carlo
 sweep of the staged-combustion engine (``--mc N`` random variants, +-10 % on tau22, tau26,
 tau22r; tolerance 4 %), stage 1 run once, then stage 2 -- building every variant's problem from
-the same cache and the robust search -- on 1 thread (the serial baseline) and on 2 threads
-(:class:`selector.batch.runner.ScoringPool`), in this run; the answers must be identical and
-the ratio is printed.  The machine may be shared: the ratio is what it is under that load.
+the same cache and the robust search -- on 1 thread (the serial baseline), on 2 threads
+(:class:`selector.batch.runner.ScoringPool`, what ``--backend threading``/``dask`` use) and on 2
+loky worker processes (:class:`selector.batch.runner.ProcessScoring`, what ``--backend loky``
+uses), in this run; the answers must be identical and the ratios are printed.  The machine may be shared: the ratio is what it is under that load.
 
 Run: ``.venv/bin/python benchmarks/bench_batch.py [--variants N] [--mc N]``
 """
@@ -39,7 +40,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from selector.batch import BatchSettings, CachedSolve, run_batch  # noqa: E402
-from selector.batch.runner import ScoringPool                      # noqa: E402
+from selector.batch.runner import ProcessScoring, ScoringPool      # noqa: E402
 from selector.batch.sweep import read_sweep                        # noqa: E402
 from selector.selection.robust import RobustProblem, select_robust  # noqa: E402
 
@@ -83,7 +84,8 @@ def mc_sweep(directory: Path, samples: int) -> Path:
 
 
 def stage2(samples: int, repeats: int = 2):
-    """Stage 2 on 1 and 2 threads, the same variants and cache; best of ``repeats``."""
+    """Stage 2 serially, on 2 threads and on 2 loky processes, the same variants and cache;
+    best of ``repeats``."""
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         sw = read_sweep(mc_sweep(tmp, samples))
@@ -92,11 +94,14 @@ def stage2(samples: int, repeats: int = 2):
         first = run_batch(sw.variants, st, jobs=2, cache=tmp / "c", stage2_jobs=1)
         t1 = time.perf_counter() - t
         solve = CachedSolve(tmp / "c")
+        runs = {"serial (1 thread)": lambda: ScoringPool(1),
+                "2 threads": lambda: ScoringPool(2),
+                "2 loky processes": lambda: ProcessScoring(2, first.variants, st, solve)}
         times, answers = {}, {}
         for _ in range(repeats):
-            for k in (1, 2):
+            for label, make in runs.items():
                 t, c = time.perf_counter(), time.process_time()
-                with ScoringPool(k) as pool:
+                with make() as pool:
                     problems = pool.map(lambda r: st.problem(r.engine(), solve=solve),
                                         first.variants)
                     t_build = time.perf_counter() - t
@@ -104,26 +109,28 @@ def stage2(samples: int, repeats: int = 2):
                                       [r.selection for r in first.variants], pool=pool)
                     rob = select_robust(R, limits=st.limits)
                 dt, cpu = time.perf_counter() - t, time.process_time() - c
-                old = times.get(k)
+                old = times.get(label)
                 if old is None or dt < old[0]:
-                    times[k] = (dt, t_build, cpu)
-                answers[k] = strip(rob.to_dict())
-        rob = answers[1]
-        if answers[1] != answers[2]:
-            raise SystemExit("stage 2: the 2-thread answer differs from the serial one")
-    names = ", ".join(f"{k}={v['approximant']}" for k, v in rob["selection"].items())
+                    times[label] = (dt, t_build, cpu)
+                answers[label] = strip(rob.to_dict())
+        ref = answers["serial (1 thread)"]
+        for label, got in answers.items():
+            if got != ref:
+                raise SystemExit(f"stage 2: the answer on {label} differs from the serial one")
+    names = ", ".join(f"{k}={v['approximant']}" for k, v in ref["selection"].items())
     print(f"\nstage 2 (robust search) alone: {samples} random variants of "
-          f"engines/staged_combustion.yaml, tolerance 4 %; robust set "
-          f"{names} "
-          f"({rob['added_states']} states, {rob['evaluated']} combinations scored); "
+          f"engines/staged_combustion.yaml, tolerance 4 %; robust set {names} "
+          f"({ref['added_states']} states, {ref['evaluated']} combinations scored); "
           f"stage 1 (2 loky jobs, once) {t1:.1f} s")
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (a shared machine: "
-          "the ratio is under that load); cpu/wall: cores this process kept busy")
+          "the ratios are under that load); cpu/wall: cores this process kept busy (not its "
+          "worker processes)")
     print(f"{'stage 2':32s} {'wall (s)':>9s} {'build (s)':>10s} {'cpu/wall':>9s} {'speed-up':>9s}")
-    for k in (1, 2):
-        print(f"{f'{k} thread' + ('s' if k > 1 else ''):32s} {times[k][0]:9.2f} "
-              f"{times[k][1]:10.2f} {times[k][2] / times[k][0]:9.2f} "
-              f"{times[1][0] / times[k][0]:8.2f}x")
+    base = times["serial (1 thread)"][0]
+    for label, (dt, build, cpu) in times.items():
+        print(f"{label:32s} {dt:9.2f} {build:10.2f} {cpu / dt:9.2f} {base / dt:8.2f}x")
+    print("(the process pool's wall time includes starting 2 workers, each building the robust "
+          "problem once)")
 
 
 def main():

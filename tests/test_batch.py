@@ -612,3 +612,41 @@ def test_scoring_pool_maps_in_order():
         assert pool.map(lambda x: x ** 2, range(10)) == [x ** 2 for x in range(10)]
     with ScoringPool(1) as pool:
         assert pool.map(str, [1, 2]) == ["1", "2"]
+
+
+def test_process_scoring_identical_to_serial(tmp_path):
+    """Stage 2 on 2 loky worker processes (each rebuilds the robust problem; rows travel)
+    gives the serial answer bit for bit."""
+    from selector.batch.runner import ProcessScoring
+    (tmp_path / "sw.yaml").write_text(textwrap.dedent(f"""\
+        engine: {STAGED}
+        combine: random
+        samples: 4
+        seed: 5
+        delays:
+          tau22: {{percent: 12}}
+          tau26: {{percent: 12}}
+        settings: {{fmax: 50, tolerance: 0.04}}
+        """))
+    sw = read_sweep(tmp_path / "sw.yaml")
+    st = BatchSettings(compare=False).merged(sw.settings)
+    first = run_batch(sw.variants, st, jobs=1, cache=tmp_path / "c")
+    solve = CachedSolve(tmp_path / "c")
+    with ProcessScoring(2, first.variants, st, solve) as pool:
+        pool.min_rows = 8
+        R = RobustProblem([st.problem(r.engine(), solve=solve) for r in first.variants],
+                          [r.name for r in first.variants],
+                          [r.selection for r in first.variants], pool=pool)
+        rows = np.array(list(itertools.product(*(range(len(c)) for c in R.slot_candidates[:3]),
+                                               [0], [0]))[:400])
+        idx = np.arange(0, len(R.evaluator.f_hz), 7)
+        for args in ((rows,), (rows, idx, True)):
+            kills = R.evaluator.kills.copy()
+            got = R.evaluator.max_errors(*args)
+            R.evaluator.pool, R.evaluator.kills = None, kills     # the same call, serially
+            want = R.evaluator.max_errors(*args)
+            R.evaluator.pool = pool
+            for g, w in zip(got, want):
+                assert np.array_equal(g, w)
+        again = select_robust(R, limits=st.limits)
+    assert _strip(again.to_dict()) == _strip(first.robust.to_dict())

@@ -9,16 +9,16 @@ sweep file read by :func:`selector.batch.sweep.read_sweep`) in two stages:
 2. the **robust selection**: the combination with the fewest added states whose gain error is
    within tolerance on every variant at once (:mod:`selector.selection.robust`).
 
-Stage 2 runs in parallel too, on ``jobs`` threads of this process (:class:`ScoringPool`):
-building every variant's problem (Δ tables; the reference solves come from the cache), and
-every block of rows the search scores, split into slices of rows scored concurrently through
-every variant (:class:`selector.selection.robust.WorstCase`; numpy releases the GIL in the
-batched solves and the array arithmetic).  Threads, not processes, whatever the stage-1 backend: the evaluators (the
-reference solves and Δ tables, megabytes per variant) stay in one memory, shared -- shipping them
-to worker processes or to Dask workers for every block would cost more than scoring it, and the
-MILP upper-bound search linearizes across all variants at once.  The answer does not depend on
-the number of threads.  With a joblib backend that runs in this process (``threading``, or one
-job) stage 2 reuses the problems stage 1 built.
+Stage 2 runs in parallel too: every block of rows the search scores is split into slices of
+rows scored concurrently through every variant (:class:`selector.selection.robust.WorstCase`),
+bit for bit the serial answer.  With the ``loky`` backend the slices go to ``jobs`` worker
+processes (:class:`ProcessScoring`), each of which builds the robust problem once from the
+engines, the cached reference solves and the variants' own selections -- rows travel, the
+evaluators (megabytes per variant) do not; with ``threading`` and ``dask`` they run on threads
+of this process (:class:`ScoringPool`; the Dask workers are elsewhere, and the robust search's
+evaluators live here: the MILP upper-bound search linearizes across all variants at once).
+The problems of this process are built on the same pool; with a backend that ran stage 1 here
+(``threading``, or one job) stage 2 reuses them.
 
 The exact-reference solves ``M(jw)^-1 [E | C]`` of a variant are computed once and cached with
 :class:`joblib.Memory` (:class:`CachedSolve`, keyed by the engine matrices and the grid): stage 2
@@ -64,7 +64,7 @@ from ..spec import SETTINGS, ScoringSpec, check_settings
 from .sweep import Variant, engine_from_state, engine_state
 
 __all__ = ["BatchSettings", "CachedSolve", "VariantResult", "BatchResult", "run_batch",
-           "select_variant", "ScoringPool", "BACKENDS"]
+           "select_variant", "ScoringPool", "ProcessScoring", "BACKENDS"]
 
 BACKENDS = ("loky", "threading", "dask")
 
@@ -240,6 +240,69 @@ class ScoringPool:
         if self._parallel is None or len(items) < 2:
             return [fn(x) for x in items]
         return self._parallel(delayed(fn)(x) for x in items)
+
+
+#: The robust problem's worst case, in a stage-2 worker process (:func:`_init_stage2`).
+_WORKER_CASE = None
+
+
+def _init_stage2(states, settings, solve, names, own):
+    """A stage-2 worker process builds the robust problem once, from what stage 1 left (the
+    engines, the cached reference solves, the variants' own selections): the same evaluators
+    as the parent's, bit for bit, so rows need no evaluator shipped with them."""
+    global _WORKER_CASE
+    problems = [settings.problem(engine_from_state(s), solve=solve) for s in states]
+    _WORKER_CASE = RobustProblem(problems, names, own).evaluator
+
+
+def _score_in_worker(rows, idx, screen, order):
+    return _WORKER_CASE._score(rows, idx, screen, order)
+
+
+class ProcessScoring(ScoringPool):
+    """Stage 2 on ``n_jobs`` loky worker processes: each builds the robust problem once
+    (:func:`_init_stage2`), then scores the slices of rows it is sent
+    (:meth:`score_slices`, used by :class:`~selector.selection.robust.WorstCase`); ``map`` (the
+    problems, the refinement) runs on threads here.  For the loky backend, where threads would
+    hold each other up on the interpreter lock.
+
+    Examples
+    --------
+    >>> with ProcessScoring(2, variants, settings, solve) as pool:       # doctest: +SKIP
+    ...     robust = select_robust(RobustProblem(problems, names, own, pool=pool))
+    """
+
+    #: Rows per slice below which a block is scored here (a round trip costs more).
+    min_rows = 512
+
+    def __init__(self, n_jobs: int, results, settings, solve):
+        super().__init__(n_jobs)
+        self._init = ([r.state for r in results], settings, solve, [r.name for r in results],
+                      [r.selection for r in results])
+        self._executor = None
+
+    def __enter__(self) -> "ProcessScoring":
+        super().__enter__()
+        from joblib.externals.loky import ProcessPoolExecutor
+        self._executor = ProcessPoolExecutor(max_workers=self.n_jobs, initializer=_init_stage2,
+                                             initargs=self._init)
+        return self
+
+    def __exit__(self, *exc):
+        if self._executor is not None:
+            self._executor.shutdown(wait=True)
+            self._executor = None
+        super().__exit__(*exc)
+
+    @property
+    def local(self) -> ScoringPool:
+        """The thread pool alone (for worst cases with other candidates than the workers')."""
+        return ScoringPool(1)
+
+    def score_slices(self, slices, idx, screen, order) -> list:
+        futures = [self._executor.submit(_score_in_worker, r, idx, screen, np.asarray(order))
+                   for r in slices]
+        return [f.result() for f in futures]
 
 
 def _stage2_jobs(jobs: int, backend: str) -> int:
@@ -564,8 +627,9 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
         for r in results:
             if isinstance(r, _Failure):
                 _raise(r)
-        with ScoringPool(_stage2_jobs(jobs, backend) if stage2_jobs is None
-                         else stage2_jobs) as pool:
+        n2 = _stage2_jobs(jobs, backend) if stage2_jobs is None else stage2_jobs
+        with (ProcessScoring(n2, results, settings, solve) if backend == "loky" and n2 > 1
+              else ScoringPool(n2)) as pool:
             problems = pool.map(lambda r: r.problem if r.problem is not None
                                 else settings.problem(r.engine(), solve=solve), results)
             robust = select_robust(RobustProblem(problems, [r.name for r in results],

@@ -59,8 +59,10 @@ class WorstCase:
     Parallel scoring
     ----------------
     With ``pool`` (an object with ``n_jobs`` and ``map(fn, items) -> list``, e.g.
-    :class:`selector.batch.runner.ScoringPool`) a block of rows is split into ``pool.n_jobs``
-    slices scored concurrently, each through every variant.  A row's scores do not depend on
+    :class:`selector.batch.runner.ScoringPool`; with ``score_slices(slices, idx, screen,
+    order)`` too when worker processes hold a copy of this worst case,
+    :class:`selector.batch.runner.ProcessScoring`) a block of rows is split into
+    ``pool.n_jobs`` slices scored concurrently, each through every variant.  A row's scores do not depend on
     the rows beside it (screening stops a row at the first variant that rejects it, the variant
     order fixed for the whole call), so the answer is the same as serially, bit for bit, and no
     work is repeated.
@@ -110,12 +112,17 @@ class WorstCase:
         rows = np.atleast_2d(rows)
         subset = not isinstance(idx, slice)
         order = np.argsort(-self.kills, kind="stable") if subset else range(len(self.evs))
-        k = 1 if self.pool is None else min(int(self.pool.n_jobs), len(rows) // self.MIN_ROWS)
+        k = 1 if self.pool is None else min(int(self.pool.n_jobs),
+                                            len(rows) // getattr(self.pool, "min_rows",
+                                                                 self.MIN_ROWS))
         if k <= 1:
             per, arg, kills = self._score(rows, idx, screen, order)
         else:
-            parts = self.pool.map(lambda r: self._score(r, idx, screen, order),
-                                  np.array_split(rows, k))
+            slices = np.array_split(rows, k)
+            if hasattr(self.pool, "score_slices"):     # processes holding this worst case
+                parts = self.pool.score_slices(slices, idx, screen, list(order))
+            else:
+                parts = self.pool.map(lambda r: self._score(r, idx, screen, order), slices)
             per = np.concatenate([p[0] for p in parts])
             arg = np.concatenate([p[1] for p in parts])
             kills = np.sum([p[2] for p in parts], axis=0)
@@ -140,9 +147,10 @@ class WorstCase:
 
     def with_candidates(self, candidates) -> "WorstCase":
         """The same worst case with other candidate lists (union slots)."""
+        # worker processes hold THIS worst case: another one is scored here
         return WorstCase([ev.with_candidates([candidates[i] for i in c])
                           for ev, c in zip(self.evs, self.cols)], self.cols, self.scale, self.tol,
-                         pool=self.pool)
+                         pool=getattr(self.pool, "local", self.pool))
 
 
 def structure_difference(a, b) -> str | None:
