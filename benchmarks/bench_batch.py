@@ -140,9 +140,10 @@ def main():
     ap.add_argument("--mc", type=int, default=40, metavar="N",
                     help="random variants of the stage-2 timing (default 40; 0: skip it)")
     ap.add_argument("--stage2-only", action="store_true", help="only the stage-2 timing")
+    ap.add_argument("--repeats", type=int, default=2, help="stage-2 runs of each kind (best)")
     a = ap.parse_args()
     if a.stage2_only:
-        return stage2(a.mc)
+        return stage2(a.mc, a.repeats)
     n_pct = int(round((a.variants / 3) ** 0.5))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -186,7 +187,7 @@ def main():
     for label, dt, robust_s in rows:
         print(f"{label:32s} {dt:9.2f} {n / dt:11.2f} {base / dt:8.2f}x {robust_s:12.2f}")
     if a.mc:
-        stage2(a.mc)
+        stage2(a.mc, a.repeats)
 
 
 if __name__ == "__main__":

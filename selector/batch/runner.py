@@ -261,7 +261,8 @@ def _score_in_worker(rows, idx, screen, order):
 
 class ProcessScoring(ScoringPool):
     """Stage 2 on ``n_jobs`` loky worker processes: each builds the robust problem once
-    (:func:`_init_stage2`), then scores the slices of rows it is sent
+    (:func:`_init_stage2`; started on the first block large enough to split), then scores the
+    slices of rows it is sent
     (:meth:`score_slices`, used by :class:`~selector.selection.robust.WorstCase`); ``map`` (the
     problems, the refinement) runs on threads here.  For the loky backend, where threads would
     hold each other up on the interpreter lock.
@@ -283,9 +284,6 @@ class ProcessScoring(ScoringPool):
 
     def __enter__(self) -> "ProcessScoring":
         super().__enter__()
-        from joblib.externals.loky import ProcessPoolExecutor
-        self._executor = ProcessPoolExecutor(max_workers=self.n_jobs, initializer=_init_stage2,
-                                             initargs=self._init)
         return self
 
     def __exit__(self, *exc):
@@ -300,9 +298,19 @@ class ProcessScoring(ScoringPool):
         return ScoringPool(1)
 
     def score_slices(self, slices, idx, screen, order) -> list:
-        futures = [self._executor.submit(_score_in_worker, r, idx, screen, np.asarray(order))
-                   for r in slices]
-        return [f.result() for f in futures]
+        if self._executor is None:      # started on the first block large enough to split
+            from joblib.externals.loky import ProcessPoolExecutor
+            self._executor = ProcessPoolExecutor(max_workers=self.n_jobs,
+                                                 initializer=_init_stage2, initargs=self._init)
+        from joblib.externals.loky.process_executor import BrokenProcessPool
+        try:
+            futures = [self._executor.submit(_score_in_worker, r, idx, screen,
+                                             np.asarray(order)) for r in slices]
+            return [f.result() for f in futures]
+        except BrokenProcessPool:
+            raise ClusterError("a worker process of the robust search died (killed, or out of "
+                               "memory); with one job or the threading backend it runs in this process") \
+                from None
 
 
 def _stage2_jobs(jobs: int, backend: str) -> int:
