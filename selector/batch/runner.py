@@ -9,16 +9,21 @@ sweep file read by :func:`selector.batch.sweep.read_sweep`) in two stages:
 2. the **robust selection**: the combination with the fewest added states whose gain error is
    within tolerance on every variant at once (:mod:`selector.selection.robust`).
 
-Stage 2 runs in parallel too: every block of rows the search scores is split into slices of
-rows scored concurrently through every variant (:class:`selector.selection.robust.WorstCase`),
-bit for bit the serial answer.  With the ``loky`` backend the slices go to ``jobs`` worker
-processes (:class:`ProcessScoring`), each of which builds the robust problem once from the
-engines, the cached reference solves and the variants' own selections -- rows travel, the
-evaluators (megabytes per variant) do not; with ``threading`` and ``dask`` they run on threads
-of this process (:class:`ScoringPool`; the Dask workers are elsewhere, and the robust search's
-evaluators live here: the MILP upper-bound search linearizes across all variants at once).
-The problems of this process are built on the same pool; with a backend that ran stage 1 here
-(``threading``, or one job) stage 2 reuses them.
+Stage 2 can run in parallel too (``stage2_jobs``): every block of rows the search scores is
+split into slices of rows scored concurrently through every variant
+(:class:`selector.selection.robust.WorstCase`), bit for bit the serial answer -- on threads of
+this process (:class:`ScoringPool`) or, with the ``loky`` backend, on worker processes
+(:class:`ProcessScoring`) that each build the robust problem once from the engines, the cached
+reference solves and the variants' own selections, so that rows travel and the evaluators
+(megabytes per variant) do not.  It is **serial by default**: measured like for like
+(``benchmarks/bench_batch.py``, 40 and 200 random variants of the staged engine on a shared
+2-core machine) the threads are slower (0.72-0.78x: the many small array operations hold the
+interpreter lock, one core busy) and the processes much slower (0.27-0.28x: starting them,
+their own build of every problem, and the per-channel score tables sent back for every block);
+stage 2 is 11.6 s of a 250 s batch of 200 variants.  The robust search's evaluators live in
+this process in every case (the MILP upper-bound search linearizes across all variants at
+once); a Dask run's workers do stage 1 only.  With a backend that ran stage 1 here
+(``threading``, or one job) stage 2 reuses the problems it built.
 
 The exact-reference solves ``M(jw)^-1 [E | C]`` of a variant are computed once and cached with
 :class:`joblib.Memory` (:class:`CachedSolve`, keyed by the engine matrices and the grid): stage 2
@@ -314,11 +319,10 @@ class ProcessScoring(ScoringPool):
 
 
 def _stage2_jobs(jobs: int, backend: str) -> int:
-    """Threads of stage 2: the stage-1 jobs (all cores for -1 and for a Dask run, whose workers
-    are elsewhere)."""
-    if backend == "dask" or jobs == -1:
-        return os.cpu_count() or 1
-    return jobs
+    """Workers of stage 2 (``-1``: all cores of this machine)."""
+    if jobs == 0 or jobs < -1 or jobs > MAX_JOBS:
+        raise InputError(f"stage-2 jobs must be 1..{MAX_JOBS} (or -1: all cores), got {jobs}")
+    return (os.cpu_count() or 1) if jobs == -1 else jobs
 
 
 # --- running ----------------------------------------------------------------------------------
@@ -598,8 +602,9 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
         Seconds a Dask run waits without a scheduler connection or any worker
         (:data:`LOST_AFTER`).
     stage2_jobs : int, optional
-        Threads of the robust search (default ``jobs``; all cores for ``-1`` and Dask): 1 is
-        the serial baseline the benchmark compares with.  The answer is the same.
+        Parallel workers of the robust search (module docstring): threads, or loky processes
+        with the loky backend; ``-1`` all cores.  Default 1 (serial: measured faster at 40 and
+        200 variants).  The answer is the same.
 
     Raises
     ------
@@ -635,7 +640,7 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
         for r in results:
             if isinstance(r, _Failure):
                 _raise(r)
-        n2 = _stage2_jobs(jobs, backend) if stage2_jobs is None else stage2_jobs
+        n2 = 1 if stage2_jobs is None else _stage2_jobs(int(stage2_jobs), backend)
         with (ProcessScoring(n2, results, settings, solve) if backend == "loky" and n2 > 1
               else ScoringPool(n2)) as pool:
             problems = pool.map(lambda r: r.problem if r.problem is not None
