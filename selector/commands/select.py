@@ -24,7 +24,8 @@ from ..output.document import write_report
 from ..output.plots import check_formats, write_plots
 from ..output.report import format_selection, format_spectrum
 from ..selection import Comparisons, select
-from ..selection.exhibits import exhibits
+from ..selection.exhibits import exhibits, step_responses
+from ..output.steps import format_step_responses
 from ..spec import ScoringSpec
 from . import batch
 from .common import add_scoring_arguments, add_search_arguments, algorithm, scoring_settings, \
@@ -81,9 +82,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--step-tol", type=float, metavar="X",
                    help="further criterion: every channel's step response within X (fraction of "
                         "the exact response's range) of the exact delayed model's on [0, T]")
+    g.add_argument("--step", action="store_true",
+                   help="step responses per channel: the exact delayed model (method of steps, "
+                        "accuracy by step halving) against the selected set and the comparison "
+                        "sets; their time-domain errors in the text, JSON ('time_domain'), "
+                        "report and step.png")
     g.add_argument("--t-end", type=float, metavar="T",
-                   help="end time of the step responses, s (default: a few time constants of "
-                        "the slowest in-band mode)")
+                   help="end time of the step responses, s (default: 5 time constants of "
+                        "the slowest in-band exact root, at least 5 tau_max and 5/fmax, at "
+                        "most 100/fmax)")
     batch.add_batch_arguments(p)
 
 
@@ -137,6 +144,12 @@ def run(args) -> int:
             raise InputError(f"{opt} must be >= 0, got {value:g}")
     if not (math.isfinite(args.band) and args.band > 0):
         raise InputError(f"--band must be a positive number, got {args.band:g}")
+    if args.t_end is not None:
+        if not (math.isfinite(args.t_end) and args.t_end > 0):
+            raise InputError(f"--t-end must be a positive number of seconds, got {args.t_end:g}")
+        if not (args.step or args.step_tol is not None):
+            raise InputError("--t-end sets the end time of the step responses: give --step or "
+                             "--step-tol with it")
     if args.check:
         if args.lock:
             raise InputError("--lock and --check exclude each other")
@@ -153,7 +166,7 @@ def run(args) -> int:
                  comparisons=Comparisons(args.phase_tol, args.amp_tol),
                  progress=not args.no_progress and sys.stderr.isatty())
     print(format_selection(sel))
-    spectrum_report = None
+    spectrum_report = roots = None
     if args.spectrum or spec.modes is not None:
         roots = exact_roots(engine, spec.fmax, band=args.band)
         spectrum_report = analyze_spectrum(engine, sel.selection_map, sel.fmax_hz, band=args.band,
@@ -161,11 +174,20 @@ def run(args) -> int:
         if args.spectrum:
             print()
             print(format_spectrum(spectrum_report))
+    steps = None
+    if args.step:
+        steps = step_responses(engine, sel, t_end=args.t_end, roots=roots)
+        print()
+        print(format_step_responses(steps))
     if args.json:
-        sel.to_json(args.json, extra=None if spectrum_report is None
-                    else {"spectrum": spectrum_report.to_dict()})
+        extra = {}
+        if spectrum_report is not None:
+            extra["spectrum"] = spectrum_report.to_dict()
+        if steps is not None:
+            extra["time_domain"] = steps.to_dict()
+        sel.to_json(args.json, extra=extra or None)
     if args.plots or args.report:
-        ex = exhibits(engine, sel, spectrum_report)
+        ex = exhibits(engine, sel, spectrum_report, step=steps)
         if args.plots:
             write_plots(ex, args.plots, formats=check_formats(args.plot_format))
         if args.report:

@@ -14,6 +14,8 @@ function                   what                                                 
 :func:`plot_spectrum`      ``delta - f`` plane, ``lambda = -delta f + j 2 pi f``   Figs. 8-9
 :func:`plot_pareto`        added states vs max gain error, selected point
 :func:`plot_accuracy`      ``dA(wt)``, ``dphi(wt)`` with ``(wt)max`` of delays      Figs. 2-6
+:func:`plot_step`          step responses per channel: exact delayed model,
+                           selected set, comparison sets
 =========================  =====================================================  ===========
 
 :func:`write_plots` writes the selection's figures into a directory, :func:`write_accuracy_plots`
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import json
 import math
+import textwrap
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
@@ -39,10 +42,11 @@ from ..approximants.names import family_members
 from ..errors import InputError, show_value
 from ..files import atomic_output
 from ..selection.exhibits import Exhibits, curve_kind
+from .steps import error_text, scheme_name
 
 __all__ = ["STYLE", "check_formats", "plot_gains", "plot_gain_errors", "plot_spectrum",
            "plot_pareto", "plot_accuracy", "write_plots", "write_accuracy_plots",
-           "spectrum_points", "accuracy_members", "scheme_spectra"]
+           "spectrum_points", "accuracy_members", "scheme_spectra", "plot_step"]
 
 #: rcParams of every figure of the tool.
 STYLE = {
@@ -557,12 +561,106 @@ def write_accuracy_plots(directory, families: Iterable[str] | None = None,
     return out
 
 
+# --- step responses -------------------------------------------------------------------------------
+def _step_limits(exact: np.ndarray, selected: np.ndarray | None) -> tuple[float, float]:
+    """The y range of a step axis: the exact response and the selected set's, padded; the
+    comparison sets may leave it (a diverging one would flatten everything else)."""
+    d = [exact] + ([selected] if selected is not None else [])
+    d = np.concatenate([v[np.isfinite(v)] for v in d] + [np.zeros(1)])
+    lo, hi = float(d.min()), float(d.max())
+    pad = 0.08 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.1
+    return lo - pad, hi + pad
+
+
+def plot_step(step, path="step.png", *, labels: Mapping[str, str] | None = None,
+              formats=None, title: str | None = None) -> list[Path]:
+    """Step responses, one axis per channel: the exact delayed model, the selected set and the
+    comparison sets (delays dropped, all ``P1,1``, all ``T0,1``, preliminary).
+
+    The y axis is sized to the exact and the selected responses; a comparison set that leaves
+    it is cut at the frame.  For an unstable exact model the responses end where the exact one
+    left the plot range; the axes say so and mark the time.
+
+    Parameters
+    ----------
+    step : TimeDomain
+        :func:`selector.selection.exhibits.step_responses` (or
+        :func:`selector.analysis.timedomain.step_responses` with the same labels).
+    path : path
+        Output file; its suffix is the format unless ``formats`` is given.
+    labels : mapping label -> legend text, optional
+        Default the set names of :mod:`selector.output.steps`.
+    formats : sequence of str, optional
+    title : str, optional
+
+    Returns
+    -------
+    list of Path
+
+    Examples
+    --------
+    >>> plot_step(td, "/tmp/step.png")[0].name                           # doctest: +SKIP
+    'step.png'
+    """
+    chans = list(step.channels.values())
+    if not chans:
+        raise InputError(f"no step responses to draw for '{step.engine}'")
+    labels = dict(labels or {})
+    order = list(dict.fromkeys(k for c in chans for k in c.approximations))
+    order = [k for k in order if k != "selected"] + (["selected"] if "selected" in order else [])
+    ncol = 2 if len(chans) == 4 else min(len(chans), 3)
+    nrow = math.ceil(len(chans) / ncol)
+    width = max(4.4 * ncol, 6.0)
+    # long legend texts (every delay's approximant) wrapped to the figure's width
+    wrap = max(int(width * 13), 60)
+    n_lines = sum(len(textwrap.wrap(labels.get(k, k), wrap)) for k in ["exact", *order])
+    fig = _figure(width, _fig_height(nrow, n_lines) + 0.3)
+    axes = fig.subplots(nrow, ncol, squeeze=False)
+    for ax in axes.flat[len(chans):]:
+        ax.set_visible(False)
+    for ax, c in zip(axes.flat, chans):
+        ax.plot(c.t, c.exact, label=labels.get("exact", "exact (delays kept)"), **_LOOK["exact"])
+        for k in order:
+            look = _LOOK.get(curve_kind(k), dict(color="0.3", lw=1.0))
+            ax.plot(c.t, c.approximations[k], label=labels.get(k, scheme_name(k)), **look)
+        ax.set_ylim(*_step_limits(c.exact, c.approximations.get("selected")))
+        ax.set_xlim(0, c.t[-1])
+        sub = ""
+        if "selected" in c.errors:
+            sub = f"\nselected: error {error_text(c.errors['selected'])}"
+        ax.set_title(f"{c.channel} = {c.output} / step of {c.input}{sub}")
+        ax.set_xlabel("time t (s)")
+        ax.set_ylabel(f"{c.output} (normalized, –)")
+        if c.diverged:
+            ax.axvline(c.t[-1], color="tab:red", lw=1.0, ls="--")
+            ax.text(0.02, 0.97, f"exact model unstable: leaves the plot\nrange at "
+                    f"t = {c.t[-1]:.4g} s", transform=ax.transAxes, va="top", ha="left",
+                    color="tab:red", fontsize=8)
+    T = step.end_time.t_end
+    fig.suptitle(title or f"{step.engine}: step responses on [0, {T:.4g} s], exact delayed "
+                 "model and approximated sets")
+    handles, texts = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, [textwrap.fill(t, wrap) for t in texts], loc="outside lower center",
+               ncol=1, frameon=False)
+    try:
+        return _save(fig, path, formats)
+    finally:
+        fig.clear()
+
+
+def step_labels(ex: Exhibits) -> dict[str, str]:
+    """Legend texts of the step responses: those of the gain curves of the same sets (with the
+    approximant names and added states)."""
+    return {c.kind: c.label for c in ex.curves.curves}
+
+
 # --- everything for one selection ---------------------------------------------------------------
 def write_plots(ex: Exhibits, directory, formats: Sequence[str] = ("png",)) -> list[Path]:
     """Write the figures of a selection into ``directory``; returns the files written.
 
     ``gains``, ``gain_errors``, ``pareto``, ``accuracy`` (the selected approximants with each
-    delay's ``(wt)max``) and, when the exhibits hold a spectrum report, ``spectrum``.
+    delay's ``(wt)max``), when the exhibits hold a spectrum report ``spectrum``, and when they
+    hold step responses ``step``.
     """
     selection = ex.selection
     formats = check_formats(formats)
@@ -587,4 +685,6 @@ def write_plots(ex: Exhibits, directory, formats: Sequence[str] = ("png",)) -> l
                              formats=formats, schemes=scheme_spectra(ex),
                              title=f"{selection.engine}: δ–f plane, exact roots and "
                                    "eigenvalues of the selected and the compared sets")
+    if ex.step is not None and ex.step.channels:
+        out += plot_step(ex.step, d / "step.png", labels=step_labels(ex), formats=formats)
     return out

@@ -1,10 +1,11 @@
-"""What a design review shows of a selection, computed once: gain curves and the spectrum.
+"""What a design review shows of a selection, computed once: gain curves, spectrum, steps.
 
 :func:`exhibits` gathers, for a :class:`~selector.selection.result.Selection`, the gains on a
 plotting grid of the exact model, the paper's comparison sets and the selected set, their
-pointwise errors against the reference, and the classified spectrum.  The figures
-(:mod:`selector.output.plots`) and the report (:mod:`selector.output.document`) only draw and
-format these.
+pointwise errors against the reference, the classified spectrum and, when asked, the step
+responses (:func:`step_responses`: exact delayed model, selected set, comparison sets).  The
+figures (:mod:`selector.output.plots`) and the report (:mod:`selector.output.document`) only
+draw and format these.
 """
 
 from __future__ import annotations
@@ -14,13 +15,17 @@ from typing import Mapping
 
 import numpy as np
 
-from ..analysis.frequency import gains
+from ..analysis import timedomain
+from ..analysis.frequency import gains, resolve_links
 from ..analysis.spectrum import SpectrumReport, analyze_spectrum
-from ..errors import SelectorError
+from ..analysis.timedomain import TimeDomain
+from ..errors import InputError, SelectorError
+from ..model import Link
 from ..spec import error_denominator, relative_error
 from .result import Selection
 
-__all__ = ["Curve", "GainCurves", "Exhibits", "gain_curves", "exhibits", "default_grid"]
+__all__ = ["Curve", "GainCurves", "Exhibits", "gain_curves", "exhibits", "default_grid",
+           "step_responses", "STEP_LABELS"]
 
 #: Curve kinds, in drawing order.
 KINDS = ("exact", "all none", "all P1,1", "all T0,1", "preliminary", "selected")
@@ -75,6 +80,7 @@ class Exhibits:
     curves: GainCurves
     spectrum: SpectrumReport | None = None
     notes: tuple[str, ...] = ()
+    step: TimeDomain | None = None
 
 
 def default_grid(fmax: float, n: int = 1500) -> np.ndarray:
@@ -137,10 +143,23 @@ def gain_curves(engine, selection: Selection, f_hz=None) -> GainCurves:
 
 
 def exhibits(engine, selection: Selection, spectrum: SpectrumReport | None = None, *,
-             with_spectrum: bool = True) -> Exhibits:
-    """The gain curves and (given, or computed when ``with_spectrum``) the spectrum report.
+             with_spectrum: bool = True, step: TimeDomain | None = None) -> Exhibits:
+    """The gain curves, (given, or computed when ``with_spectrum``) the spectrum report and
+    the step responses ``step`` when given (:func:`step_responses`).
 
-    A spectrum that cannot be computed on this model is left out, and ``notes`` says why.
+    A spectrum that cannot be computed on this model is left out, and ``notes`` says why; so
+    are the notes of the step responses (approximations not simulated, divergence).
+
+    Examples
+    --------
+    >>> from selector.model import load_engine
+    >>> from selector.selection import select
+    >>> from selector.spec import ScoringSpec
+    >>> eng = load_engine("tests/data/chugging.yaml")
+    >>> sel = select(eng, ScoringSpec.for_engine(eng, fmax=100.0))
+    >>> ex = exhibits(eng, sel, with_spectrum=False, step=step_responses(eng, sel))
+    >>> [c.kind for c in ex.curves.curves][-1], list(ex.step.channels)
+    ('selected', ['W', 'W_mu'])
     """
     notes: list[str] = []
     curves = gain_curves(engine, selection)
@@ -150,4 +169,115 @@ def exhibits(engine, selection: Selection, spectrum: SpectrumReport | None = Non
             spectrum = analyze_spectrum(engine, selection.selection_map, selection.fmax_hz)
         except SelectorError as exc:
             notes.append(f"δ–f plane not drawn: {exc}")
-    return Exhibits(engine, selection, curves, spectrum, tuple(notes))
+    if step is not None:
+        notes += [f"step responses: {n}" for n in step.notes]
+    return Exhibits(engine, selection, curves, spectrum, tuple(notes), step)
+
+
+# --- step responses ------------------------------------------------------------------------------
+#: Labels of the step responses of :func:`step_responses`, in drawing order (the curve kinds
+#: of the gain figures: ``"all none"`` is the model with the delays dropped).
+STEP_LABELS = ("all none", "all P1,1", "all T0,1", "preliminary", "selected")
+
+
+def _link_keys(engine, sel: Mapping) -> dict:
+    """Selection labels ``delay[variable]`` (per-link choices) as :class:`Link` keys."""
+    out = {}
+    for k, v in sel.items():
+        if isinstance(k, str) and k not in engine.delays and k.endswith("]") and "[" in k:
+            d, var = k[:-1].split("[", 1)
+            k = Link(var, d)
+        out[k] = v
+    return out
+
+
+def step_responses(engine, selection, *, t_end: float | None = None, roots=None,
+                   tol: float = 1e-4, n_points: int | None = 1001,
+                   comparisons: Mapping[str, Mapping] | None = None) -> TimeDomain:
+    """Step responses of a selection: the exact delayed model, the selected set and the
+    paper's comparison sets, on every channel, with the time-domain errors.
+
+    The exact model (``D x' + B x + sum C_l x_j(l)(t - tau_l) = E u``) is integrated by the
+    method of steps with its accuracy checked by step halving
+    (:func:`selector.analysis.timedomain.exact_step_response`); the approximated ones are
+    simulated by :func:`control.step_response` on the assembled system
+    (:func:`selector.analysis.timedomain.approximate_step_response`).  The response of a
+    channel is that to a unit step of its input, from rest.
+
+    Parameters
+    ----------
+    engine : Engine
+    selection : Selection or mapping
+        A :class:`Selection` (its set and its comparisons: delays dropped, all ``P1,1``, all
+        ``T0,1``, the preliminary choice), or a selection map (delay name or ``Link`` ->
+        approximant; the comparisons then are the three fixed sets, e.g. the robust set of a
+        batch on its nominal engine).
+    t_end : float, optional
+        End time ``T`` (s).  Default :func:`selector.analysis.timedomain.default_end_time`:
+        five time constants ``5/|Re s*|`` of the slowest in-band exact root ``s*`` (the one with
+        the smallest ``|Re s|`` and ``|Im s| <= 2 pi fmax``), clamped to
+        ``[max(5 tau_max, 5/fmax), max(that, 100/fmax)]``.
+    roots : RootSet, optional
+        Exact roots already computed (:func:`selector.analysis.roots.exact_roots`).
+    tol : float
+        Accuracy target of the exact responses (relative to their range).
+    n_points : int or None
+        Points per returned array (errors are measured on the whole integration grid).
+    comparisons : mapping label -> selection map, optional
+        Replaces the comparison sets.
+
+    Returns
+    -------
+    TimeDomain
+        Labels ``"selected"`` and those of :data:`STEP_LABELS`; a set that cannot be simulated
+        (no explicit ODE, a key the engine does not know) is left out and named in ``notes``.
+        An unstable exact model stops where its response leaves the plot range
+        (``diverged_at``).
+
+    Examples
+    --------
+    >>> from selector.model import load_engine
+    >>> from selector.selection import select
+    >>> from selector.spec import ScoringSpec
+    >>> eng = load_engine("tests/data/chugging.yaml")
+    >>> sel = select(eng, ScoringSpec.for_engine(eng, fmax=100.0))
+    >>> td = step_responses(eng, sel)
+    >>> td.end_time.t_end, td.accuracy.converged
+    (0.05, True)
+    >>> e = td.channels["W"].errors
+    >>> bool(e["selected"].max < e["all P1,1"].max < e["all none"].max)
+    True
+    """
+    if isinstance(selection, Selection):
+        chosen, fmax = selection.selection_map, selection.fmax_hz
+        fixed = {curve_kind(c.label): dict(c.selection) for c in selection.comparisons}
+    elif isinstance(selection, Mapping):
+        chosen, fmax = dict(selection), engine.defaults.get("fmax")
+        fixed = {}
+    else:
+        raise InputError(f"step responses need a Selection or a selection map, got "
+                         f"{type(selection).__name__}")
+    if comparisons is not None:
+        fixed = dict(comparisons)
+    elif not fixed:
+        fixed = {k: v for k, v in timedomain.comparison_selections(engine, chosen).items()
+                 if k != "selected"}
+    sets, notes = {}, []
+    for label, sel in [*((k, fixed[k]) for k in STEP_LABELS if k in fixed),
+                       *((k, v) for k, v in fixed.items() if k not in STEP_LABELS),
+                       ("selected", chosen)]:
+        sel = _link_keys(engine, sel)
+        try:
+            resolve_links(engine, sel)
+        except InputError as exc:
+            notes.append(f"approximation '{label}' not simulated: {exc}")
+            continue
+        sets[label] = sel
+    if t_end is None and fmax is None:
+        raise InputError(f"engine '{engine.name}': step responses need an end time or fmax")
+    td = timedomain.step_responses(engine, sets, t_end=t_end, fmax=fmax, tol=tol,
+                                   n_points=n_points, roots=roots)
+    if notes:
+        td = TimeDomain(td.engine, td.end_time, td.channels, td.accuracy, td.stable,
+                        td.diverged_at, (*notes, *td.notes))
+    return td
