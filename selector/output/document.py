@@ -9,10 +9,15 @@ The report holds the model summary (variables, delays, channels, gas paths), the
 the chosen approximant of every delay with its ODE replacement equations (paper eqs. 10-11),
 the gain error per channel, the comparisons (all ``none``, all ``P1,1``, all ``T0,1``,
 preliminary), the Pareto front, the 10 % rule per gas path, the spectrum tables when a spectrum
-report is available, and the figures.
+report is available, the step responses when computed (exact delayed model against the
+approximated sets, :func:`selector.selection.exhibits.step_responses`), and the figures; a table
+of contents after the headline.
 
-Both files are rendered from one list of blocks (heading, paragraph, table, code, image), so
-they always say the same thing.
+Both files are rendered from one list of blocks (heading, paragraph, table, code, image,
+contents), so they always say the same thing.  Text between backticks is inline code (``<code>``
+in the HTML).  File paths are shown relative to the report directory when the file and the
+report both lie under the working directory, else by their name only: a report handed on does
+not carry the author's directory layout.
 """
 
 from __future__ import annotations
@@ -20,6 +25,8 @@ from __future__ import annotations
 import base64
 import html
 import math
+import os
+import re
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -30,8 +37,10 @@ from ..files import write_text
 from ..model import Link
 from ..selection.exhibits import Exhibits
 from .plots import spectrum_points, write_plots
+from .steps import step_summary, step_table
 
-__all__ = ["write_report", "report_blocks", "render_markdown", "render_html"]
+__all__ = ["write_report", "report_blocks", "render_markdown", "render_html", "slug",
+           "display_path"]
 
 _FIGURES = (
     ("gains", "Gain modulus and phase per channel (cf. paper Fig. 7)"),
@@ -70,6 +79,9 @@ def _code(text):
 
 def _img(name, caption):
     return ("img", name, caption)
+
+
+_CONTENTS = ("toc",)
 
 
 def _delayed_name(link) -> str:
@@ -147,8 +159,19 @@ def _model_blocks(engine, selection) -> list:
     return out
 
 
-def _settings_blocks(selection, settings: Mapping | None) -> list:
-    rows = [["engine file", selection.source or "-"],
+def _is_path(v) -> bool:
+    """A setting value naming a file or directory (existing, or in an existing directory)."""
+    if not isinstance(v, (str, os.PathLike)) or not os.fspath(v) or os.fspath(v) == "-":
+        return False
+    v = os.fspath(v)
+    return os.path.exists(v) or ("/" in v and os.path.isdir(os.path.dirname(v) or "."))
+
+
+def _settings_blocks(selection, settings: Mapping | None, directory=None) -> list:
+    def show(v):
+        return display_path(v, directory) if directory is not None and _is_path(v) else str(v)
+
+    rows = [["engine file", show(selection.source) if selection.source else "-"],
             ["band", f"(0, {selection.fmax_hz:g}] Hz"],
             ["tolerance (max gain error, every channel)", _pct(selection.tolerance)],
             ["metric", selection.metric],
@@ -164,7 +187,8 @@ def _settings_blocks(selection, settings: Mapping | None) -> list:
             ["combinations scored", str(selection.evaluated)]]
     for k, v in (settings or {}).items():
         if v is not None and v is not False:
-            rows.append([str(k), str(v)])
+            rows.append([str(k), ", ".join(show(x) for x in v) if isinstance(v, (list, tuple))
+                         else show(v)])
     return [_h(2, "Run settings"), _table(["setting", "value"], rows)]
 
 
@@ -237,9 +261,34 @@ def _spectrum_blocks(spectrum) -> list:
     return out
 
 
+_STEP_CAPTION = ("Step responses per channel: exact delayed model, selected set and the "
+                 "comparison sets")
+
+
+def _step_blocks(step, figures: Mapping[str, str]) -> list:
+    """The step-response section: how they were made, the error table, the figure."""
+    header, rows = step_table(step)
+    out = [_h(2, "Step responses"),
+           _p(f"Response of every channel to a unit step of its input, from rest, on "
+              f"[0, {step.end_time.t_end:.4g}] s: the exact delayed model against the selected "
+              "set and the comparison sets (simulated by python-control on the assembled "
+              "system).")]
+    out += [_p(s) for s in step_summary(step)]
+    out.append(_table(["set", *header[1:]], rows))
+    if step.notes:
+        out.append(("list", [f"Note: {n}" for n in step.notes]))
+    if "step" in figures:
+        out.append(_img(figures["step"], _STEP_CAPTION))
+    return out
+
+
 def report_blocks(engine, selection, spectrum=None, settings: Mapping | None = None,
-                  figures: Sequence[str] = (), notes: Sequence[str] = ()) -> list:
-    """The report as blocks; ``figures`` are the figure file names present beside it."""
+                  figures: Sequence[str] = (), notes: Sequence[str] = (), step=None,
+                  directory=None) -> list:
+    """The report as blocks; ``figures`` are the figure file names present beside it;
+    ``step``: the step responses (:class:`~selector.analysis.timedomain.TimeDomain`);
+    ``directory``: the report's, to show the file settings relative to it
+    (:func:`display_path`)."""
     s = selection
     head = [_h(1, f"Approximant selection: {s.engine}")]
     if s.feasible:
@@ -291,16 +340,125 @@ def report_blocks(engine, selection, spectrum=None, settings: Mapping | None = N
     odes = [_h(2, "ODE replacement of the delays")] + _ode_blocks(engine, s)
     figs = []
     present = {Path(f).stem: Path(f).name for f in figures}
-    if present:
+    if any(stem in present for stem, _ in _FIGURES):
         figs.append(_h(2, "Figures"))
         for stem, caption in _FIGURES:
             if stem in present:
                 figs.append(_img(present[stem], caption))
     spec = _spectrum_blocks(spectrum) if spectrum is not None else []
+    steps = _step_blocks(step, present) if step is not None else []
     warn = [*s.warnings, *notes]
     tail = [_h(2, "Warnings and notes"), ("list", list(warn))] if warn else []
-    return (head + sel + odes + spec + figs + _model_blocks(engine, s)
-            + _settings_blocks(s, settings) + tail)
+    return (head + [_CONTENTS] + sel + steps + odes + spec + figs + _model_blocks(engine, s)
+            + _settings_blocks(s, settings, directory) + tail)
+
+
+# --- anchors, contents, inline code, paths ----------------------------------------------------
+def slug(text: str) -> str:
+    """The anchor of a heading as GitHub makes it: lower case, punctuation dropped, blanks to
+    hyphens (``"Gain error per channel"`` -> ``gain-error-per-channel``).
+
+    Examples
+    --------
+    >>> slug("10 % rule of thumb (τ + τ' < 0.1/fmax)")
+    '10--rule-of-thumb-τ--τ--01fmax'
+    """
+    return re.sub(r"[^\w\- ]", "", text.strip().lower()).replace(" ", "-")
+
+
+def _anchors(blocks) -> list[tuple[int, str, str]]:
+    """``(level, text, anchor)`` of the level-2 and level-3 headings, anchors made unique as
+    GitHub does (``-1``, ``-2`` ... on repeats)."""
+    seen: dict[str, int] = {}
+    out = []
+    for b in blocks:
+        if b[0] != "h":
+            continue
+        a = slug(b[2])
+        n = seen.get(a, 0)
+        seen[a] = n + 1
+        if b[1] in (2, 3):
+            out.append((b[1], b[2], a if n == 0 else f"{a}-{n}"))
+    return out
+
+
+def _heading_ids(blocks) -> list[str | None]:
+    """The anchor of every block that is a heading (None for other blocks)."""
+    seen: dict[str, int] = {}
+    out = []
+    for b in blocks:
+        if b[0] != "h":
+            out.append(None)
+            continue
+        a = slug(b[2])
+        n = seen.get(a, 0)
+        seen[a] = n + 1
+        out.append(a if n == 0 else f"{a}-{n}")
+    return out
+
+
+def _plain(text: str) -> str:
+    """Heading text without the backticks of inline code (for the contents)."""
+    return text.replace("`", "")
+
+
+_CODE = re.compile(r"`([^`\n]+)`")
+
+
+def _inline_html(text: str) -> str:
+    """Escaped text with ```x``` rendered as ``<code>x</code>``."""
+    out, last = [], 0
+    for m in _CODE.finditer(text):
+        out.append(html.escape(text[last:m.start()]))
+        out.append(f"<code>{html.escape(m.group(1))}</code>")
+        last = m.end()
+    out.append(html.escape(text[last:]))
+    return "".join(out)
+
+
+def display_path(path, directory) -> str:
+    """A file path as the report shows it: relative to the report ``directory`` when both lie
+    under the working directory, else the file name only.
+
+    Examples
+    --------
+    >>> import os
+    >>> display_path(os.path.abspath("engines/x.yaml"), "results/x")
+    '../../engines/x.yaml'
+    >>> display_path("/somewhere/else/x.yaml", "results/x")
+    'x.yaml'
+    """
+    cwd = Path.cwd().resolve()
+    p = Path(os.path.abspath(os.fspath(path)))
+    d = Path(os.path.abspath(os.fspath(directory)))
+    if p.is_relative_to(cwd) and d.is_relative_to(cwd):
+        return Path(os.path.relpath(p, d)).as_posix()
+    return p.name or str(path)
+
+
+# an absolute path that starts at a top directory of this machine: /tmp/x, /home/u/y ...
+_ABSOLUTE = re.compile(r"(?<![\w.~/-])/[\w.+-]+(?:/[\w.+-]+)+/?")
+
+
+def _strip_paths(text: str, directory) -> str:
+    """``text`` with every absolute path (one whose first directory exists) as
+    :func:`display_path` shows it."""
+    def repl(m):
+        top = m.group(0).split("/")[1]
+        return display_path(m.group(0), directory) if os.path.isdir("/" + top) else m.group(0)
+    return _ABSOLUTE.sub(repl, text)
+
+
+def _relative_blocks(blocks, directory) -> list:
+    """Every text of ``blocks`` with absolute paths shortened (:func:`_strip_paths`)."""
+    def fix(x):
+        if isinstance(x, str):
+            return _strip_paths(x, directory)
+        if isinstance(x, list):
+            return [fix(v) for v in x]
+        return x
+    return [tuple(fix(v) if i > 0 and b[0] != "img" else v for i, v in enumerate(b))
+            for b in blocks]
 
 
 # --- rendering ---------------------------------------------------------------------------------
@@ -313,7 +471,12 @@ def render_markdown(blocks) -> str:
     out = []
     for b in blocks:
         kind = b[0]
-        if kind == "h":
+        if kind == "toc":
+            toc = _anchors(blocks)
+            if toc:
+                out.append("**Contents**\n\n" + "\n".join(
+                    f"{'  ' * (level - 2)}- [{_plain(text)}](#{a})" for level, text, a in toc))
+        elif kind == "h":
             out.append("#" * b[1] + " " + b[2])
         elif kind == "p":
             out.append(b[1])
@@ -342,24 +505,32 @@ th { background: #f0f0f0; } tr:nth-child(even) td { background: #fafafa; }
 pre { background: #f6f6f6; border: 1px solid #ddd; padding: 0.6em; overflow-x: auto;
       font-size: 0.85em; }
 figure { margin: 1em 0; } img { max-width: 100%; } figcaption { font-style: italic; }
+code { background: #f3f3f3; border-radius: 3px; padding: 0 0.25em; font-size: 0.92em; }
+nav.contents { border: 1px solid #ddd; background: #fbfbfb; padding: 0.4em 1em;
+               margin: 1em 0; } nav.contents ul { margin: 0.2em 0; }
 """
 
 
 def render_html(blocks, directory: str | Path, title: str = "report") -> str:
     """A single self-contained HTML page: images read from ``directory`` and embedded (base64)."""
-    e = html.escape
+    e, i = html.escape, _inline_html
     out = ["<!DOCTYPE html>", "<html lang=\"en\"><head><meta charset=\"utf-8\">",
-           f"<title>{e(title)}</title><style>{_CSS}</style></head><body>"]
-    for b in blocks:
+           f"<title>{e(_plain(title))}</title><style>{_CSS}</style></head><body>"]
+    ids = _heading_ids(blocks)
+    for b, anchor in zip(blocks, ids):
         kind = b[0]
-        if kind == "h":
-            out.append(f"<h{b[1]}>{e(b[2])}</h{b[1]}>")
+        if kind == "toc":
+            toc = _anchors(blocks)
+            if toc:
+                out.append(_html_contents(toc))
+        elif kind == "h":
+            out.append(f"<h{b[1]} id=\"{e(anchor)}\">{i(b[2])}</h{b[1]}>")
         elif kind == "p":
-            out.append(f"<p>{e(b[1])}</p>")
+            out.append(f"<p>{i(b[1])}</p>")
         elif kind == "table":
-            out.append("<table><thead><tr>" + "".join(f"<th>{e(h)}</th>" for h in b[1])
+            out.append("<table><thead><tr>" + "".join(f"<th>{i(h)}</th>" for h in b[1])
                        + "</tr></thead><tbody>")
-            out += ["<tr>" + "".join(f"<td>{e(c)}</td>" for c in r) + "</tr>" for r in b[2]]
+            out += ["<tr>" + "".join(f"<td>{i(c)}</td>" for c in r) + "</tr>" for r in b[2]]
             out.append("</tbody></table>")
         elif kind == "code":
             out.append(f"<pre>{e(b[1])}</pre>")
@@ -369,9 +540,30 @@ def render_html(blocks, directory: str | Path, title: str = "report") -> str:
             out.append(f"<figure><img src=\"data:{mime};base64,{data}\" alt=\"{e(b[2])}\">"
                        f"<figcaption>{e(b[2])}</figcaption></figure>")
         elif kind == "list":
-            out.append("<ul>" + "".join(f"<li>{e(x)}</li>" for x in b[1]) + "</ul>")
+            out.append("<ul>" + "".join(f"<li>{i(x)}</li>" for x in b[1]) + "</ul>")
     out.append("</body></html>")
     return "\n".join(out)
+
+
+def _html_contents(toc) -> str:
+    """The contents as nested lists: level-3 headings inside their level-2 item."""
+    out, open3 = ["<nav class=\"contents\"><p><strong>Contents</strong></p><ul>"], False
+    for n, (level, text, a) in enumerate(toc):
+        link = f"<a href=\"#{html.escape(a)}\">{html.escape(_plain(text))}</a>"
+        if level == 2:
+            if open3:
+                out.append("</ul>")
+                open3 = False
+            if n:
+                out.append("</li>")
+            out.append(f"<li>{link}")
+        else:
+            if not open3:
+                out.append("<ul>")
+                open3 = True
+            out.append(f"<li>{link}</li>")
+    out.append(("</ul>" if open3 else "") + ("</li>" if toc else "") + "</ul></nav>")
+    return "".join(out)
 
 
 def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
@@ -398,8 +590,8 @@ def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     figures = write_plots(ex, d) if plots else []
-    blocks = report_blocks(ex.engine, ex.selection, ex.spectrum, settings,
-                           [p.name for p in figures], ex.notes)
+    blocks = _relative_blocks(report_blocks(ex.engine, ex.selection, ex.spectrum, settings,
+                                            [p.name for p in figures], ex.notes, ex.step, d), d)
     md, page = d / "report.md", d / "report.html"
     # inside the report directory a symbolic link named report.md is replaced, not followed
     write_text(md, render_markdown(blocks), follow_symlinks=False)
