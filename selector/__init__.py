@@ -13,3 +13,12 @@ Examples
 """
 
 __version__ = "0.2.0"
+
+
+def __getattr__(name):
+    # lazy (PEP 562): importing the package must not import numpy before the CLI has set the
+    # BLAS thread count (selector.cli._single_threaded_blas)
+    if name == "step_responses":          # the step responses of a Selection (issue 16)
+        from .selection.exhibits import step_responses
+        return step_responses
+    raise AttributeError(f"module 'selector' has no attribute {name!r}")

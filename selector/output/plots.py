@@ -602,6 +602,15 @@ def plot_step(step, path="step.png", *, labels: Mapping[str, str] | None = None,
     >>> plot_step(td, "/tmp/step.png")[0].name                           # doctest: +SKIP
     'step.png'
     """
+    fig = _step_figure(step, labels=labels, title=title)
+    try:
+        return _save(fig, path, formats)
+    finally:
+        fig.clear()
+
+
+def _step_figure(step, *, labels=None, title=None) -> Figure:
+    """The figure of :func:`plot_step` (not saved)."""
     chans = list(step.channels.values())
     if not chans:
         raise InputError(f"no step responses to draw for '{step.engine}'")
@@ -632,9 +641,10 @@ def plot_step(step, path="step.png", *, labels: Mapping[str, str] | None = None,
         ax.set_xlabel("time t (s)")
         ax.set_ylabel(f"{c.output} (normalized, –)")
         if c.diverged:
-            ax.axvline(c.t[-1], color="tab:red", lw=1.0, ls="--")
+            at = step.diverged_at if step.diverged_at is not None else c.t[-1]
+            ax.axvline(at, color="tab:red", lw=1.0, ls="--")
             ax.text(0.02, 0.97, f"exact model unstable: leaves the plot\nrange at "
-                    f"t = {c.t[-1]:.4g} s", transform=ax.transAxes, va="top", ha="left",
+                    f"t = {at:.4g} s", transform=ax.transAxes, va="top", ha="left",
                     color="tab:red", fontsize=8)
     T = step.end_time.t_end
     fig.suptitle(title or f"{step.engine}: step responses on [0, {T:.4g} s], exact delayed "
@@ -642,10 +652,7 @@ def plot_step(step, path="step.png", *, labels: Mapping[str, str] | None = None,
     handles, texts = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, [textwrap.fill(t, wrap) for t in texts], loc="outside lower center",
                ncol=1, frameon=False)
-    try:
-        return _save(fig, path, formats)
-    finally:
-        fig.clear()
+    return fig
 
 
 def step_labels(ex: Exhibits) -> dict[str, str]:
