@@ -2,9 +2,11 @@
 
 Per engine ``NAME``, through the ordinary CLI (``select-approximants ENGINE ...``):
 
-    RESULTS/NAME/selection.txt      the stdout table
-    RESULTS/NAME/selection.json     --json
-    RESULTS/NAME/report.md, .html   --report (with the PNG figures beside them)
+    RESULTS/NAME/selection.txt      the stdout table (with the step responses, --step)
+    RESULTS/NAME/selection.json     --json (with the 'time_domain' block)
+    RESULTS/NAME/report.md, .html   --report (with the PNG figures beside them, step.png
+                                    included: exact delayed model against the selected and
+                                    the comparison sets)
     RESULTS/NAME.lock.json          --lock (only written when the selection is feasible)
     RESULTS/NAME/accuracy/          table --engine ENGINE --plots (paper Figs. 2-6)
 
@@ -53,8 +55,9 @@ def main(argv=None) -> int:
         lock.unlink(missing_ok=True)          # an infeasible run must not leave a stale lock
         band = ["--fmax", str(args.fmax)] if args.fmax else []
         print(f"== {eng} -> {d}", flush=True)
-        rc = _run([str(eng), *band, "--no-progress", "--json", str(d / "selection.json"),
-                   "--lock", str(lock), "--report", str(d)], d / "selection.txt")
+        rc = _run([str(eng), *band, "--no-progress", "--step", "--json",
+                   str(d / "selection.json"), "--lock", str(lock), "--report", str(d)],
+                  d / "selection.txt")
         if rc not in (0, 1):
             print(f"make_results: select failed on {eng} (exit {rc})", file=sys.stderr)
             return rc
