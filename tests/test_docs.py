@@ -1,0 +1,283 @@
+"""The documentation runs: the files, commands and Python of docs/tutorial.md, docs/engine-file.md
+and README.md, with their quoted output, and a few of the printed numbers checked against
+independent closed forms.
+
+Conventions of the documents (what this test reads):
+
+* a ```yaml block whose first line is ``# file: NAME`` is saved as ``NAME`` in the working
+  directory (other ```yaml blocks must at least be valid YAML);
+* a ```console block holds commands after ``$ ``; ``select-approximants ...`` runs in-process
+  (:func:`selector.cli.main`), ``sed -i 's/OLD/NEW/' FILE`` is applied literally, nothing else is
+  allowed; a trailing ``# exit N`` is the expected exit code (default 0);
+* a ```text block right after a console or python block quotes its output: every line of it,
+  blanks collapsed, must be part of a line of the output;
+* a ```python block runs from the repository's root, its printed output quoted like a command's.
+
+The commands of a document run in order in one temporary directory (README: with ``engines``
+linked to the repository's engines).  ```sh blocks are shown, never run (slow examples).
+"""
+
+from __future__ import annotations
+
+import cmath
+import contextlib
+import io
+import math
+import os
+import re
+import shlex
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from selector.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = {"tutorial": ROOT / "docs" / "tutorial.md", "engine-file": ROOT / "docs" / "engine-file.md",
+        "readme": ROOT / "README.md"}
+TUTORIAL_ENGINE = ROOT / "engines" / "tutorial" / "pressure_fed.yaml"
+
+_FENCE = re.compile(r"^```(\w*)[^\n]*\n(.*?)^```", re.MULTILINE | re.DOTALL)
+
+
+def blocks(path: Path) -> list[tuple[str, str]]:
+    """The fenced blocks of a Markdown file: (language, text)."""
+    return [(m.group(1), m.group(2)) for m in _FENCE.finditer(path.read_text(encoding="utf-8"))]
+
+
+def _norm(line: str) -> str:
+    return " ".join(line.split())
+
+
+def _run_command(line: str, workdir: Path) -> tuple[int, str]:
+    argv = shlex.split(line, comments=True)
+    if argv[0] == "select-approximants":
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main(argv[1:])
+        return code, out.getvalue() + err.getvalue()
+    if argv[0] == "sed" and len(argv) == 4 and argv[1] == "-i":
+        _, old, new, _ = argv[2].split("/")
+        target = workdir / argv[3]
+        text = target.read_text(encoding="utf-8")
+        assert old in text, f"{line}: '{old}' is not in {argv[3]}"
+        target.write_text(text.replace(old, new, 1), encoding="utf-8")
+        return 0, ""
+    raise AssertionError(f"the documents may run select-approximants and sed -i only: {line}")
+
+
+def run_document(path: Path, workdir: Path) -> list[tuple[str, int, str]]:
+    """Run a document's blocks in order (module docstring); returns (command, exit, output)."""
+    ran: list[tuple[str, int, str]] = []
+    last_output = None
+    cwd = os.getcwd()
+    os.chdir(workdir)
+    try:
+        for lang, text in blocks(path):
+            if lang == "yaml":
+                first, _, body = text.partition("\n")
+                m = re.fullmatch(r"#\s*file:\s*(\S+)\s*", first)
+                if m:
+                    (workdir / m.group(1)).write_text(body, encoding="utf-8")
+                else:
+                    yaml.safe_load(text)
+                last_output = None
+            elif lang == "console":
+                outputs = []
+                for line in text.splitlines():
+                    if not line.startswith("$ "):
+                        continue
+                    command = line[2:]
+                    m = re.search(r"#\s*exit\s+(\d+)\s*$", command)
+                    expected = int(m.group(1)) if m else 0
+                    code, output = _run_command(command, workdir)
+                    assert code == expected, f"{path.name}: `{command}` exited {code}, " \
+                        f"expected {expected}:\n{output[-2000:]}"
+                    ran.append((command, code, output))
+                    outputs.append(output)
+                last_output = "\n".join(outputs)
+            elif lang == "python":
+                out = io.StringIO()
+                os.chdir(ROOT)
+                try:
+                    with contextlib.redirect_stdout(out):
+                        exec(compile(text, f"{path.name}:python", "exec"), {"__name__": "__doc__"})
+                finally:
+                    os.chdir(workdir)
+                ran.append(("python", 0, out.getvalue()))
+                last_output = out.getvalue()
+            elif lang == "text" and last_output is not None:
+                have = [_norm(l) for l in last_output.splitlines()]
+                for want in text.splitlines():
+                    w = _norm(want)
+                    if not w or w == "...":
+                        continue
+                    assert any(w in h for h in have), \
+                        f"{path.name}: quoted output line not printed: {want!r}\n" \
+                        f"printed:\n{last_output[-3000:]}"
+                last_output = None
+            else:
+                last_output = None
+    finally:
+        os.chdir(cwd)
+    return ran
+
+
+@pytest.fixture(scope="module")
+def tutorial(tmp_path_factory):
+    return run_document(DOCS["tutorial"], tmp_path_factory.mktemp("tutorial"))
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    return run_document(DOCS["engine-file"], tmp_path_factory.mktemp("engine_file"))
+
+
+def _output(ran, command: str) -> str:
+    outs = [o for c, _, o in ran if c.split("#")[0].strip() == command]
+    assert outs, f"no command `{command}` in the document"
+    return outs[0]
+
+
+# --- the tutorial --------------------------------------------------------------------------------
+def test_tutorial_runs(tutorial):
+    assert len(tutorial) >= 10
+
+
+def test_tutorial_engine_is_the_committed_one():
+    files = [t.partition("\n")[2] for lang, t in blocks(DOCS["tutorial"])
+             if lang == "yaml" and t.startswith("# file: pressure_fed.yaml")]
+    assert files == [TUTORIAL_ENGINE.read_text(encoding="utf-8")]
+
+
+def _tutorial_numbers():
+    doc = yaml.safe_load(TUTORIAL_ENGINE.read_text(encoding="utf-8"))
+    return doc, doc["parameters"], doc["delays"], float(doc["selection"]["fmax"])
+
+
+def test_tutorial_show_bands_and_static_gains(tutorial):
+    """(omega tau)max = 2 pi fmax tau per delay, and the static gains W(0) from the steady
+    state of the equations transcribed here (at s = 0 every delay is 1)."""
+    out = _output(tutorial, "select-approximants show pressure_fed.yaml")
+    _, p, delays, fmax = _tutorial_numbers()
+    for name, tau in delays.items():
+        x = 2 * math.pi * fmax * tau
+        assert re.search(rf"^\s*{name}\s.*\(w\*tau\)max = {x:.3g}$", out, re.MULTILINE), name
+    dl, di, df = p["ptob"] - p["pmob"], p["pmob"] - p["pcb"], p["ptfb"] - p["pcb"]
+    gO, gF = p["km"] / (1 + p["km"]), 1 / (1 + p["km"])
+    # unknowns Go, pmo, Goi, Gf, pc, RT, Gn; right-hand side per unit tank pressure
+    A = np.array([[2, p["pmob"] / dl, 0, 0, 0, 0, 0],
+                  [1, 0, -1, 0, 0, 0, 0],
+                  [0, -p["pmob"] / di, 2, 0, p["pcb"] / di, 0, 0],
+                  [0, 0, 0, 2, p["pcb"] / df, 0, 0],
+                  [0, 0, gO, gF, 0, 0, -1],
+                  [0, 0, -p["chi"], p["chi"], 0, 1, 0],
+                  [0, 0, 0, 0, -1, 0.5, 1]], float)
+    W_PO = np.linalg.solve(A, [p["ptob"] / dl, 0, 0, 0, 0, 0, 0])[4]
+    W_PF = np.linalg.solve(A, [0, 0, 0, p["ptfb"] / df, 0, 0, 0])[4]
+    assert f"W_PO     pc / pto   W(0) = {W_PO:.6g}" in out
+    assert f"W_PF     pc / ptf   W(0) = {W_PF:.6g}" in out
+
+
+def test_tutorial_table_pade_phase_error(tutorial):
+    """P1,1's phase error on [0, x] is x - 2 atan(x/2) (closed form), in degrees."""
+    out = _output(tutorial, "select-approximants table --engine pressure_fed.yaml")
+    _, _, delays, fmax = _tutorial_numbers()
+    sections = out.split("\n\n")
+    for name, tau in delays.items():
+        x = 2 * math.pi * fmax * tau
+        err = math.degrees(x - 2 * math.atan(x / 2))
+        head = [i for i, s in enumerate(sections) if s.startswith(f"delay {name}:")][0]
+        rows = "\n".join(sections[head:head + 4])
+        m = re.search(r"^\s*P\s+P1,1\s+1\s+\S+\s+(\S+)", rows, re.MULTILINE)
+        assert m and float(m.group(1)) == pytest.approx(err, abs=0.051), name
+
+
+def test_tutorial_selection_counts_states(tutorial):
+    """The total printed equals the sum of order x links over the rows printed."""
+    out = _output(tutorial, "select-approximants pressure_fed.yaml")
+    rows = re.findall(r"^  (tau_\w+)\s+\S+\s+\S+\s+(\d+)\s+(\d+)\s+(\d+)$", out, re.MULTILINE)
+    assert len(rows) == 3
+    assert all(int(o) * int(l) == int(s) for _, o, l, s in rows)
+    total = sum(int(s) for *_, s in rows)
+    assert f"total: {total} added states" in out and f"minimal selection: {total} added" in out
+
+
+# --- the engine-file reference -------------------------------------------------------------------
+def test_reference_runs(reference):
+    assert len(reference) >= 4
+
+
+def _lag():
+    doc = yaml.safe_load([t for lang, t in blocks(DOCS["engine-file"])
+                          if lang == "yaml" and t.startswith("# file: lag.yaml")][0])
+    return doc["parameters"]["theta"], doc["parameters"]["kinj"], doc["delays"]["tau"], \
+        float(doc["selection"]["fmax"])
+
+
+def test_reference_example_closed_form(reference):
+    """W(s) = e^{-s tau} / (theta s + 1 + k e^{-s tau}): the static gain, the band, and the
+    Pareto front's errors of none, P1,1 and P2,2 (dense-grid maxima of the closed forms)."""
+    theta, k, tau, fmax = _lag()
+    show = _output(reference, "select-approximants show lag.yaml")
+    assert f"W(0) = {1 / (1 + k):.6g}" in show
+    assert f"(w*tau)max = {2 * math.pi * fmax * tau:.3g}" in show
+    out = _output(reference, "select-approximants lag.yaml")
+    f = np.linspace(fmax / 200000, fmax, 200000)
+    s = 2j * np.pi * f
+    z = s * tau
+    exact = np.exp(-z) / (theta * s + 1 + k * np.exp(-z))
+    for name, F in (("none", np.ones_like(z)), ("P1,1", (1 - z / 2) / (1 + z / 2)),
+                    ("P2,2", (1 - z / 2 + z**2 / 12) / (1 + z / 2 + z**2 / 12))):
+        approx = F / (theta * s + 1 + k * F)
+        err = 100 * np.max(np.abs(np.abs(approx) - np.abs(exact)) / np.abs(exact))
+        m = re.search(rf"^\s*\d+\s+([\d.]+) %\s+tau={re.escape(name)}$", out, re.MULTILINE)
+        assert m and float(m.group(1)) == pytest.approx(err, abs=0.006), name
+
+
+def test_reference_error_table(tmp_path):
+    """Each row of the Errors table: the minimal example with that line changed gives that
+    message (after 'select-approximants: error: '), exit 2."""
+    text = DOCS["engine-file"].read_text(encoding="utf-8")
+    section = text.split("## Errors", 1)[1]
+    rows = re.findall(r"^\| `([^`]+)` \| `([^`]+)` \|$", section, re.MULTILINE)
+    assert len(rows) >= 8
+    lag = [t for lang, t in blocks(DOCS["engine-file"])
+           if lang == "yaml" and t.startswith("# file: lag.yaml")][0].partition("\n")[2]
+    for written, message in rows:
+        key = written.split(":", 1)[0]
+        lines = lag.splitlines()
+        hit = [i for i, l in enumerate(lines) if l.strip().startswith(key + ":")]
+        assert hit, written
+        i = hit[0]
+        indent = lines[i][:len(lines[i]) - len(lines[i].lstrip())]
+        lines[i] = indent + written
+        (tmp_path / "lag.yaml").write_text("\n".join(lines) + "\n", encoding="utf-8")
+        err = io.StringIO()
+        cwd = os.getcwd()
+        os.chdir(tmp_path)
+        try:
+            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+                code = main(["show", "lag.yaml"])
+        finally:
+            os.chdir(cwd)
+        assert code == 2, written
+        assert err.getvalue().strip() == f"select-approximants: error: {message}", written
+
+
+# --- README --------------------------------------------------------------------------------------
+def test_readme_runs(tmp_path):
+    (tmp_path / "engines").symlink_to(ROOT / "engines")
+    ran = run_document(DOCS["readme"], tmp_path)
+    assert ran
+
+
+def test_readme_is_self_contained():
+    """No link or path outside the repository (the README travels with the code)."""
+    text = DOCS["readme"].read_text(encoding="utf-8")
+    assert "../" not in text
+    for target in re.findall(r"\]\(([^)#]+)", text):
+        if not re.match(r"https?://", target):
+            assert (ROOT / target).exists(), target
