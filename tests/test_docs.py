@@ -19,7 +19,6 @@ linked to the repository's engines).  ```sh blocks are shown, never run (slow ex
 
 from __future__ import annotations
 
-import cmath
 import contextlib
 import io
 import math
@@ -271,7 +270,13 @@ def test_reference_error_table(tmp_path):
 def test_readme_runs(tmp_path):
     (tmp_path / "engines").symlink_to(ROOT / "engines")
     ran = run_document(DOCS["readme"], tmp_path)
-    assert ran
+    # the table's band and P1,1's phase error there, from the closed forms
+    out = _output(ran, "select-approximants table --tau 0.011 --fmax 50")
+    x = 2 * math.pi * 50 * 0.011
+    assert f"(omega*tau)max = {x:.3f}" in out
+    m = re.search(r"^\s*P\s+P1,1\s+1\s+\S+\s+(\S+)", out, re.MULTILINE)
+    assert m and float(m.group(1)) == pytest.approx(math.degrees(x - 2 * math.atan(x / 2)),
+                                                    abs=0.051)
 
 
 def test_readme_is_self_contained():
