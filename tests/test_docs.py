@@ -180,6 +180,64 @@ def test_tutorial_show_bands_and_static_gains(tutorial):
     assert f"W_PF     pc / ptf   W(0) = {W_PF:.6g}" in out
 
 
+def _tutorial_M(s, p, delays):
+    """M(s) of the tutorial engine, transcribed here from its equations (unknowns Go, pmo, Goi,
+    Gf, pc, RT, Gn), for a second computation of its roots."""
+    dl, di, df = p["ptob"] - p["pmob"], p["pmob"] - p["pcb"], p["ptfb"] - p["pcb"]
+    gO, gF = p["km"] / (1 + p["km"]), 1 / (1 + p["km"])
+    eo, ef, er = (np.exp(-s * delays[d]) if d in delays else 1.0
+                  for d in ("tau_o", "tau_f", "tau_r"))
+    return np.array([[p["Tlo"] * s + 2, p["pmob"] / dl, 0, 0, 0, 0, 0],
+                     [-1, p["Tmo"] * s, 1, 0, 0, 0, 0],
+                     [0, -p["pmob"] / di, 2, 0, p["pcb"] / di, 0, 0],
+                     [0, 0, 0, p["Tlf"] * s + 2, p["pcb"] / df, 0, 0],
+                     [0, 0, -gO * eo, -gF * ef, p["theta"] * s, 0, 1],
+                     [0, 0, -p["chi"] * eo, p["chi"] * ef, 0, 1, 0],
+                     [0, 0, 0, 0, -1, 0.5 * er, 1]], complex)
+
+
+def _mode(s):
+    """(f Hz, decrement) of lambda = -delta f + j 2 pi f."""
+    f = s.imag / (2 * math.pi)
+    return f, -s.real / f
+
+
+def test_tutorial_spectrum_numbers(tutorial):
+    """The chugging root quoted (152.615 Hz, decrement 1.404) is a root of det M(s) found here
+    by the secant method on the transcribed M(s); the text's delay-free mode (43.8 Hz) is an
+    eigenvalue of the transcribed delay-free pencil; with tau_o = 0.1 ms the root moves to a
+    decrement of 7.7 (as the text says)."""
+    from scipy.linalg import eigvals
+    from scipy.optimize import newton
+    out = _output(tutorial, "select-approximants pressure_fed.yaml --spectrum")
+    assert re.search(r"^\s*3\s+152\.615\s+1\.404\s", out, re.MULTILINE)
+    _, p, delays, _ = _tutorial_numbers()
+    det = lambda s: np.linalg.det(_tutorial_M(s, p, delays))          # noqa: E731
+    root = newton(det, complex(-200, 2 * math.pi * 150), tol=1e-10, maxiter=200)
+    f, d = _mode(root)
+    assert f == pytest.approx(152.615, abs=5e-4) and d == pytest.approx(1.404, abs=5e-4)
+    text = DOCS["tutorial"].read_text(encoding="utf-8")
+    # delay-free: M(s) = s E + A, eigenvalues of the pencil (-A, E), finite ones
+    E = (_tutorial_M(1.0, p, {}) - _tutorial_M(0.0, p, {})).real
+    lam = eigvals(-_tutorial_M(0.0, p, {}).real, E)
+    lam = lam[np.isfinite(lam)]
+    assert np.sum(np.isfinite(lam)) == 4 and "delay-free model (4 states)" in text
+    f0 = max(_mode(z)[0] for z in lam if z.imag > 0)
+    assert f"{f0:.1f} Hz mode" in text
+    for tau_o in np.geomspace(delays["tau_o"], 1e-4, 40)[1:]:      # continuation in tau_o
+        fast = dict(delays, tau_o=tau_o)
+        root = newton(lambda s: np.linalg.det(_tutorial_M(s, p, fast)), root, tol=1e-10,
+                      maxiter=200)
+    assert f"its decrement is {_mode(root)[1]:.1f} instead of 1.4" in text
+    root = newton(det, complex(-200, 2 * math.pi * 150), tol=1e-10, maxiter=200)
+    for Tmo in np.geomspace(p["Tmo"], 1e-4, 40)[1:]:                 # continuation in Tmo
+        q = dict(p, Tmo=Tmo)
+        root = newton(lambda s: np.linalg.det(_tutorial_M(s, q, delays)), root, tol=1e-10,
+                      maxiter=200)
+    f, d = _mode(root)
+    assert f"it moves to {f:.0f} Hz, decrement {d:.1f}" in text
+
+
 def test_tutorial_table_pade_phase_error(tutorial):
     """P1,1's phase error on [0, x] is x - 2 atan(x/2) (closed form), in degrees."""
     out = _output(tutorial, "select-approximants table --engine pressure_fed.yaml")
