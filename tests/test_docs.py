@@ -238,6 +238,19 @@ def test_tutorial_spectrum_numbers(tutorial):
     assert f"it moves to {f:.0f} Hz, decrement {d:.1f}" in text
 
 
+def test_tutorial_exact_gain():
+    """The exact gain W_PO(j 2 pi 50 Hz) the tool computes equals the solve of the transcribed
+    M(s) (a check of the engine file as read)."""
+    from selector.analysis.frequency import gain
+    from selector.model import load_engine
+    _, p, delays, _ = _tutorial_numbers()
+    s = 2j * math.pi * 50.0
+    rhs = np.zeros(7)
+    rhs[0] = p["ptob"] / (p["ptob"] - p["pmob"])
+    W = np.linalg.solve(_tutorial_M(s, p, delays), rhs)[4]
+    assert gain(load_engine(TUTORIAL_ENGINE), "W_PO", [50.0])[0] == pytest.approx(W, rel=1e-12)
+
+
 def test_tutorial_table_pade_phase_error(tutorial):
     """P1,1's phase error on [0, x] is x - 2 atan(x/2) (closed form), in degrees."""
     out = _output(tutorial, "select-approximants table --engine pressure_fed.yaml")
