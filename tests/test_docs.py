@@ -113,6 +113,7 @@ def run_document(path: Path, workdir: Path) -> list[tuple[str, int, str]]:
                     w = _norm(want)
                     if not w or w == "...":
                         continue
+                    w = w.removesuffix("...").rstrip()      # "evaluated 11 combinations ..."
                     assert any(w in h for h in have), \
                         f"{path.name}: quoted output line not printed: {want!r}\n" \
                         f"printed:\n{last_output[-3000:]}"
