@@ -358,3 +358,18 @@ def test_readme_is_self_contained():
     for target in re.findall(r"\]\(([^)#]+)", text):
         if not re.match(r"https?://", target):
             assert (ROOT / target).exists(), target
+
+
+def test_reference_lists_every_key_and_setting():
+    """Every top-level key of an engine file, every scoring setting and every reserved name
+    is in the reference (a key added to the code must be documented)."""
+    from selector.model.equations import RESERVED
+    from selector.model.yaml_file import TOP_KEYS
+    from selector.spec import SETTINGS
+    text = DOCS["engine-file"].read_text(encoding="utf-8")
+    keys = text.split("## Top-level keys", 1)[1].split("\n## ", 1)[0]
+    assert set(re.findall(r"^\| `(\w+)` \|", keys, re.MULTILINE)) == set(TOP_KEYS)
+    settings = text.split("## `selection`", 1)[1].split("\n## ", 1)[0]
+    assert set(re.findall(r"^\| `(\w+)` \|", settings, re.MULTILINE)) == set(SETTINGS)
+    names = text.split("## Names", 1)[1].split("\n## ", 1)[0]
+    assert all(f"`{r}`" in names for r in RESERVED)
