@@ -10,7 +10,8 @@ Conventions of the documents (what this test reads):
   (:func:`selector.cli.main`), ``sed -i 's/OLD/NEW/' FILE`` is applied literally, nothing else is
   allowed; a trailing ``# exit N`` is the expected exit code (default 0);
 * a ```text block right after a console or python block quotes its output: every line of it,
-  blanks collapsed, must be part of a line of the output;
+  blanks collapsed (and a trailing ``...`` cut, a line of ``...`` skipped), must be part of a
+  line of the output; a ```text block after prose is an example, not checked;
 * a ```python block runs from the repository's root, its printed output quoted like a command's.
 
 The commands of a document run in order in one temporary directory (README: with ``engines``
