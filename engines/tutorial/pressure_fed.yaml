@@ -8,7 +8,8 @@
 # Assumptions:
 #  - liquid lines: lumped inertance + quadratic loss (no acoustics; fine well below the first
 #    organ-pipe mode of the line, several hundred Hz for lines of a few metres);
-#  - the oxidizer manifold has a compliance (a lumped capacitance); the fuel side has none;
+#  - the oxidizer manifold has a compliance (a lumped capacitance; 3 ms is more than a manifold
+#    full of liquid gives: it stands for trapped gas or soft walls); the fuel side has none;
 #  - combustion: propellant injected at t burns at t + tau (a pure conversion delay, Crocco's
 #    time lag), tau_o for the oxidizer, tau_f for the fuel;
 #  - the chamber stores gas at a nearly constant RT (the dRT/dt term of the storage is
