@@ -313,6 +313,15 @@ def test_band_too_dense_for_the_collocation_is_a_one_line_error():
     assert "\n" not in msg and "delay 'tau' (20 s)" in msg and "narrow the band" in msg
 
 
+@pytest.mark.parametrize("band", [1e6, 1e308])
+def test_a_huge_band_factor_is_a_one_line_error_not_an_overflow(band):
+    # 1e308 * fmax overflows to inf: the message must still be formatted (it was int(inf))
+    from selector.errors import NumericalError
+    with pytest.raises(NumericalError) as exc:
+        exact_roots(scalar(-1.0, -0.5, 0.01), fmax=50.0, band=band)
+    assert "\n" not in str(exc.value) and "narrow the band" in str(exc.value)
+
+
 def test_box_edge_moved_off_a_root_is_reported():
     a, b, tau = -0.5, -1.0, 1.0
     roots = lambert_roots(a, b, tau, (-40.0, 10.0, 30.0))

@@ -340,13 +340,13 @@ def _check_resolvable(engine: Engine, radius, omega_top, sigma_min, f_top):
     q = int(np.argmax(need))
     name = _delay_names(engine)[int(J[q])]
     tau = engine.delays[name]
-    limit = (f"{int(need.max())} collocation nodes needed, at most {NODES_MAX}"
-             if need.max() > NODES_MAX else f"collocation pencil {int(size)} > {PENCIL_MAX}")
+    limit = (f"{need.max():.3g} collocation nodes needed, at most {NODES_MAX}"
+             if need.max() > NODES_MAX else f"collocation pencil {size:.3g} > {PENCIL_MAX}")
     raise NumericalError(
         f"spectrum: the root box (0..{f_top:g} Hz, Re s >= {sigma_min:.4g}) spans |s| tau up to "
         f"{radius * tau:.0f} for delay '{name}' ({tau:g} s), about "
-        f"{int(omega_top * tau / np.pi)} delay-born roots per root chain ({limit}): "
-        "narrow the band (--fmax, --band)")
+        f"{omega_top * tau / np.pi:.3g} delay-born roots per root chain ({limit}): "
+        "narrow the band (fmax, band factor)")
 
 
 def _total(c, m) -> int:
