@@ -203,7 +203,7 @@ class ModesTolerance:
     Every exact root in the band with decrement up to ``max_decrement`` must be matched by a
     physical eigenvalue within ``frequency`` (relative) in frequency and ``decrement``
     (absolute) in decrement, and the stability verdicts must agree
-    (:func:`selector.analysis.spectrum.modes_verdict`).
+    (:func:`selector.analysis.modes.modes_verdict`).
 
     Examples
     --------

@@ -21,9 +21,9 @@ from selector.model import Engine, load_engine
 from selector.analysis.roots import backward_error, exact_roots
 from selector.output.report import format_spectrum
 from selector.selection.api import failure_line
+from selector.analysis.modes import modes_check, modes_match, modes_verdict
 from selector.analysis.spectrum import (MatchTolerance, analyze_spectrum,
-                                        finite_eigenvalues, mode_errors, modes_check,
-                                        modes_match, modes_verdict, track_parasitic)
+                                        finite_eigenvalues, mode_errors, track_parasitic)
 
 ROOT = Path(__file__).resolve().parents[1]
 STAGED = ROOT / "engines" / "staged_combustion.yaml"

@@ -91,7 +91,8 @@ def test_report_headline_and_root_table_name_the_missed_roots(staged_selection, 
 def test_modes_tol_on_the_staged_engine(staged_selection, tmp_path, capsys):
     from selector.cli import main
     from selector.analysis.roots import exact_roots
-    from selector.analysis.spectrum import analyze_spectrum, modes_verdict
+    from selector.analysis.modes import modes_verdict
+    from selector.analysis.spectrum import analyze_spectrum
     out = tmp_path / "sel.json"
     rc = main([str(STAGED), "--modes-tol", "0.05,0.2", "--no-progress", "--json", str(out)])
     text = capsys.readouterr().out

@@ -19,7 +19,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..analysis.roots import exact_roots
-from ..analysis.spectrum import modes_check
+from ..analysis.modes import modes_check
 from ..analysis.timedomain import step_check
 from ..approximants import approximant
 from ..errors import InputError
@@ -51,7 +51,7 @@ class Problem:
     accept : callable, optional
         A further acceptance criterion ``accept(selection_map) -> bool``, asked only of
         gain-feasible combinations; default the spec's criteria, if any: the modes
-        (:func:`selector.analysis.spectrum.modes_check`) and the step responses
+        (:func:`selector.analysis.modes.modes_check`) and the step responses
         (:func:`selector.analysis.timedomain.step_check`).
 
     Attributes
