@@ -14,7 +14,9 @@ import importlib
 import os
 import sys
 import traceback
+import warnings
 
+from . import __version__
 from .errors import EXIT_INPUT, EXIT_INTERNAL, SelectorError, SettingError
 
 PROG = "select-approximants"
@@ -36,7 +38,12 @@ def _usage() -> str:
         lines.append(f"  {name:8s} {desc}")
     lines += ["", f"Without COMMAND, '{PROG} ENGINE ...' runs 'select'. "
               f"'{PROG} COMMAND --help' tells more.",
-              "--debug (with any command): the traceback of an internal error.",
+              "--debug (with any command): the traceback of an internal error; --version: "
+              "the tool's version; -q/--quiet: only the headline and errors; -v/--verbose: "
+              "also the time of each phase.",
+              "Conventions: fractions as 0.05 or 5% (a bare number >= 1 is refused); '-' as "
+              "the engine file reads it from stdin, '--json -' writes the JSON to stdout (the "
+              "text report then goes to stderr); warnings, notes and progress on stderr.",
               "Exit codes: 0 ok; 1 infeasible, or the lock check failed; 2 bad input; "
               "3 numerical trouble; 4 internal error."]
     return "\n".join(lines)
@@ -88,6 +95,20 @@ def _internal(exc: BaseException, debug: bool) -> int:
           f"report it with the command line and input files"
           + ("" if debug else " (run again with --debug for the traceback)"), file=sys.stderr)
     return EXIT_INTERNAL
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line usage errors (exit 2), like every other error of the tool."""
+
+    def error(self, message: str):
+        print(f"{PROG}: error: {' '.join(message.split())} (usage: {self.prog} --help)",
+              file=sys.stderr)
+        raise SystemExit(EXIT_INPUT)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Python warnings (numpy, scipy, a library ``warnings.warn``): one line on stderr."""
+    print(f"warning: {' '.join(str(message).split())}", file=sys.stderr)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -146,16 +167,26 @@ def _run(argv: list[str]) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         print(_usage())
         return 0 if argv else EXIT_INPUT
+    if argv[0] == "--version":
+        print(f"{PROG} {__version__}")
+        return 0
     name = argv.pop(0) if argv[0] in COMMANDS else "select"
     module = importlib.import_module(COMMANDS[name])
-    parser = argparse.ArgumentParser(
-        prog=f"{PROG} {name}" if name != "select" else PROG, description=module.DESCRIPTION)
+    parser = _Parser(prog=f"{PROG} {name}" if name != "select" else PROG,
+                     description=module.DESCRIPTION)
     module.add_arguments(parser)
+    from .commands.common import add_verbosity_arguments
+    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    add_verbosity_arguments(parser)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:             # usage error (2) or --help (0), already printed
         return exc.code if isinstance(exc.code, int) else EXIT_INPUT
-    return int(module.run(args) or 0)
+    with warnings.catch_warnings():        # restored afterwards (main() runs in tests too)
+        warnings.showwarning = _show_warning
+        if args.quiet:
+            warnings.simplefilter("ignore")
+        return int(module.run(args) or 0)
 
 
 if __name__ == "__main__":

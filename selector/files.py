@@ -17,6 +17,12 @@ Reading
 -------
 :func:`read_text` reads at most :data:`MAX_INPUT_BYTES` and decodes UTF-8, so a corrupt or
 enormous input is a one-line error, not a ``UnicodeDecodeError`` or an exhausted memory.
+
+Standard streams
+----------------
+The path :data:`STDIO` (``-``) reads standard input (:func:`read_text`, same limits) and
+writes standard output (:func:`atomic_output`, only where :func:`check_output_path` was told
+``stdout=True``: one output at most can take the stream).
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ import errno
 import math
 import os
 import stat
+import sys
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -32,7 +39,21 @@ from pathlib import Path
 from .errors import InputError
 
 __all__ = ["json_number", "write_text", "write_bytes", "atomic_output", "read_text",
-           "check_output_path", "check_output_dir", "MAX_INPUT_BYTES"]
+           "check_output_path", "check_output_dir", "is_stdio", "MAX_INPUT_BYTES", "STDIO"]
+
+#: The path that means standard input (reading) or standard output (writing).
+STDIO = "-"
+
+
+def is_stdio(path) -> bool:
+    """True for the path ``-`` (standard input or output).
+
+    Examples
+    --------
+    >>> is_stdio("-"), is_stdio("./-"), is_stdio(None)
+    (True, False, False)
+    """
+    return path is not None and os.fspath(path) == STDIO
 
 #: Largest input file (engine, sweep, lock) the tool reads: a 3,000-variable engine is 0.2 MB.
 MAX_INPUT_BYTES = 64 * 2 ** 20
@@ -53,6 +74,8 @@ def json_number(x: float):
 def read_text(path: str | os.PathLike, *, limit: int = MAX_INPUT_BYTES) -> str:
     """The UTF-8 text of an input file, at most ``limit`` bytes.
 
+    ``path`` ``-`` reads standard input.
+
     Raises
     ------
     OSError
@@ -65,8 +88,15 @@ def read_text(path: str | os.PathLike, *, limit: int = MAX_INPUT_BYTES) -> str:
     >>> read_text("engines/gas_generator.yaml")[:5]                       # doctest: +SKIP
     'name:'
     """
-    with open(path, "rb") as fh:
-        data = fh.read(limit + 1)
+    if is_stdio(path):                      # '-': standard input, the same bound
+        stream = sys.stdin
+        if stream is None:
+            raise OSError(errno.EBADF, "no standard input", STDIO)
+        data = stream.buffer.read(limit + 1) if hasattr(stream, "buffer") else \
+            stream.read(limit + 1).encode("utf-8")
+    else:
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
     if len(data) > limit:
         raise ValueError(f"larger than {limit // 2 ** 20} MiB; not an input file of this tool")
     try:
@@ -95,6 +125,7 @@ def atomic_output(path: str | os.PathLike, mode: str = "w", *, follow_symlinks: 
     over ``path``; on any error the temporary file is removed and ``path`` is untouched.
     ``follow_symlinks=False`` (files inside an output directory) replaces a symbolic link named
     ``path`` instead of writing where it points.  Errors are :class:`OSError` naming ``path``.
+    ``path`` ``-`` is standard output (not atomic: a stream).
 
     Parameters
     ----------
@@ -109,6 +140,11 @@ def atomic_output(path: str | os.PathLike, mode: str = "w", *, follow_symlinks: 
     """
     if mode not in ("w", "wb"):
         raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
+    if is_stdio(path):                      # '-': standard output, written as it comes
+        stream = sys.stdout.buffer if mode == "wb" else sys.stdout
+        yield stream
+        stream.flush()
+        return
     path = Path(path)
     target = Path(os.path.realpath(path)) if follow_symlinks else path
     if target.is_dir() and not target.is_symlink():
@@ -187,10 +223,12 @@ def _writable_dir(d: Path, path, what: str) -> None:
         raise InputError(f"{path}: cannot write the {what}: directory {d} is not writable")
 
 
-def check_output_path(path: str | os.PathLike, what: str) -> Path:
+def check_output_path(path: str | os.PathLike, what: str, *, stdout: bool = False) -> Path:
     """Check, before any work, that the output file ``path`` can be written.
 
     ``what`` names the file in the message (``"selection JSON"``, ``"lock file"`` ...).
+    ``stdout``: ``-`` (standard output) is allowed for this file; otherwise it is refused
+    (``./-`` names a file called ``-``).
 
     Raises
     ------
@@ -202,6 +240,11 @@ def check_output_path(path: str | os.PathLike, what: str) -> Path:
     >>> check_output_path("/tmp/sel.json", "selection JSON")              # doctest: +SKIP
     PosixPath('/tmp/sel.json')
     """
+    if is_stdio(path):
+        if not stdout:
+            raise InputError(f"-: the {what} cannot go to standard output (name a file; "
+                             "./- for a file called '-')")
+        return Path(STDIO)
     path = Path(path)
     if not str(path).strip():
         raise InputError(f"empty file name for the {what}")

@@ -93,9 +93,10 @@ def test_bad_preliminary_tolerances_in_select(capsys, option):
 
 
 def test_nan_amp_tol_in_table(capsys):
-    # used to print a table in which nothing is ever within tolerance, exit 0
+    # used to print a table in which nothing is ever within tolerance, exit 0; now refused by
+    # the fraction parser of the flag
     _one_line_error(capsys, ["table", "--tau", "0.01", "--fmax", "50", "--amp-tol", "nan"],
-                    "amp_tol=nan")
+                    "--amp-tol", "nan")
 
 
 def test_bad_band_in_library_speaks_its_own_vocabulary():

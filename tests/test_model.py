@@ -97,13 +97,14 @@ def test_show_command(capsys, tmp_path):
     path = DATA / "chugging.yaml"
     assert main(["show", str(path), "--fmax", "50", "--export", str(tmp_path / "m.npz")]) == 0
     out = capsys.readouterr().out
+    rows = [line.split() for line in out.splitlines()]
     # tau = 3 ms > 0.1/50 Hz = 2 ms: the 10 % rule fails; static gain 1/(1 + a) = 1/1.8
-    assert "chamber        tau = 3 ms   fails (= 0.15/fmax)" in out
-    assert "W(0) = 0.555556 (delays dropped: 0.555556)" not in out     # same: printed once
-    assert "W(0) = 0.555556" in out
+    assert ["chamber", "tau", "3", "fails", "(=", "0.15/fmax):", "keep", "these", "delays"] \
+        in rows
+    assert ["W", "phi", "/", "v", "0.555556", "same"] in rows           # delays dropped: same
     assert "0.002*der(phi) + phi - mu(t - tau) = 0" in out
     assert "0.8*phi + mu = v" in out
-    assert "(w*tau)max = 0.942" in out                                  # 2 pi 50 0.003
+    assert ["tau", "3", "1", "chamber", "0.942"] in rows                # 2 pi 50 0.003
     assert (tmp_path / "m.npz").exists()
     assert main(["show", str(path), "--fmax", "20"]) == 0
     assert "holds" in capsys.readouterr().out                          # 3 ms < 5 ms

@@ -35,7 +35,6 @@ import json
 import logging
 import math
 import os
-import sys
 import tempfile
 import time
 from concurrent.futures import CancelledError
@@ -51,6 +50,7 @@ from ..errors import ClusterError, InputError, NumericalError, SelectorError, sh
 from ..files import write_text
 from ..model import Engine
 from ..model.checks import check_delay_band
+from ..progress import as_progress
 from ..selection import Comparisons, Limits, Problem, RobustProblem, Selection, select, \
     select_robust
 from ..selection.evaluate import reference_solve
@@ -222,11 +222,8 @@ def _lost(what: str, variants, results) -> ClusterError:
                         pending=tuple(pending))
 
 
-def _bar(progress: bool, total: int):
-    if not progress:
-        return None
-    from tqdm import tqdm                    # lazy: only when a bar is wanted
-    return tqdm(total=total, desc="variants", unit="variant", file=sys.stderr, leave=False)
+def _bar(progress, total: int):
+    return as_progress(progress).task("variants", total=total, unit="variants")
 
 
 def _on_joblib(variants, settings, solve, jobs, backend, progress):
@@ -441,7 +438,7 @@ class BatchResult:
 
 def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None, *,
               jobs: int | None = None, backend: str = "loky", scheduler: str | None = None,
-              cache: str | os.PathLike | None = None, progress: bool = False,
+              cache: str | os.PathLike | None = None, progress=False,
               sweep: str | None = None, lost_after: float = LOST_AFTER) -> BatchResult:
     """Every variant's own selection (in parallel) and the robust selection.
 
@@ -460,8 +457,9 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
     cache : path, optional
         :class:`joblib.Memory` directory of the exact-reference solves (kept); default a
         temporary directory for this run.
-    progress : bool
-        tqdm bars on stderr.
+    progress : Progress or bool
+        Reports the variants and the robust search (:class:`selector.progress.Progress`;
+        ``True``: bars on stderr in a terminal).
     lost_after : float
         Seconds a Dask run waits without a scheduler connection or any worker
         (:data:`LOST_AFTER`).

@@ -11,15 +11,15 @@ lost; ``--json``/``--csv`` then hold the finished variants), 3 numerical trouble
 from __future__ import annotations
 
 import argparse
-import sys
 from dataclasses import replace
 
 from ..batch import BatchResult, BatchSettings, read_sweep, run_batch, variants_from_files
 from ..errors import ClusterError, InputError
 from ..files import check_output_path
-from ..output.report import format_batch
+from ..output.report import batch_warnings, format_batch
 from ..selection import Limits
-from .common import add_scoring_arguments, add_search_arguments, scoring_settings, search_limits
+from .common import Console, add_progress_arguments, add_scoring_arguments, \
+    add_search_arguments, progress_of, scoring_settings, search_limits
 
 DESCRIPTION = ("select for several engine files or a sweep of variants at once, and the robust "
                "set that meets the tolerance on all of them")
@@ -64,7 +64,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                              "'selection:' block)")
     g = p.add_argument_group("search")
     add_search_arguments(g)
-    g.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
+    add_progress_arguments(g)
     g.add_argument("--json", metavar="FILE", help="write every selection and the robust one")
     add_batch_arguments(p)
 
@@ -104,10 +104,11 @@ def run(args) -> int:
         variants = variants_from_files(engines)
     else:
         raise InputError("no engine files and no --sweep")
+    progress = progress_of(args)
     try:
         res = run_batch(variants, settings, jobs=args.jobs, backend=args.backend,
                         scheduler=args.scheduler, cache=args.cache,
-                        progress=not args.no_progress and sys.stderr.isatty(), sweep=sweep)
+                        progress=progress, sweep=sweep)
     except ClusterError as exc:
         # keep what the lost cluster finished: the variants' own selections, no robust set
         part = BatchResult.partial(exc, settings, sweep=sweep, backend=args.backend)
@@ -122,7 +123,10 @@ def run(args) -> int:
             raise ClusterError(f"{exc}; the finished variants are in {', '.join(written)}",
                                finished=exc.finished, pending=exc.pending) from None
         raise
-    print(format_batch(res))
+    console = Console(args)
+    console.report(format_batch(res), headline=format_batch(res, headline_only=True))
+    console.warn(batch_warnings(res))
+    console.timings(progress)
     if args.json:
         res.to_json(args.json)
     if args.csv:

@@ -9,14 +9,76 @@ flag not given) that :meth:`selector.spec.ScoringSpec.for_engine` lays over an e
 from __future__ import annotations
 
 import argparse
-
 import math
+import re
+import sys
 
 from ..errors import InputError
+from ..progress import MODES, Progress
 from ..selection.algorithms import ALGORITHMS, DEFAULT_TIME_LIMIT, Limits, make
 
-__all__ = ["FLAGS", "add_scoring_arguments", "add_search_arguments", "scoring_settings",
-           "search_limits", "algorithm"]
+__all__ = ["FLAGS", "fraction", "fraction_pair", "add_scoring_arguments",
+           "add_search_arguments", "add_progress_arguments", "add_verbosity_arguments",
+           "families_text", "progress_of", "Console", "scoring_settings", "search_limits",
+           "algorithm"]
+
+_PERCENT = re.compile(r"\s*([^%\s]+)\s*%\s*")
+
+
+def fraction(text: str) -> float:
+    """A fraction flag's value: ``0.05`` or ``5%``; a bare number >= 1 is refused (it reads
+    as a percentage typed without its sign: ``5`` would be 500 %).
+
+    The range the setting allows (>= 0, < 1 ...) is checked by the library.
+
+    Examples
+    --------
+    >>> fraction("0.05"), fraction("5%"), fraction("12.5 %")
+    (0.05, 0.05, 0.125)
+    >>> fraction("5")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: 5 is not a fraction (>= 1 would be 500 %); did you mean 5%?
+    """
+    m = _PERCENT.fullmatch(text)
+    try:
+        value = float(m.group(1) if m else text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a fraction such as 0.05 or a percentage such as 5%, got "
+            f"{text[:40]!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text[:40]!r}")
+    if m:
+        return value / 100
+    if value >= 1:
+        raise argparse.ArgumentTypeError(
+            f"{text.strip()} is not a fraction (>= 1 would be {100 * value:g} %); did you mean "
+            f"{text.strip()}%?")
+    return value
+
+
+def fraction_pair(text: str) -> tuple[float, float]:
+    """``DF,DD`` where each may be a fraction or a percentage (:func:`fraction`).
+
+    Examples
+    --------
+    >>> fraction_pair("5%,0.02")
+    (0.05, 0.02)
+    """
+    parts = text.split(",")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"expected DF,DD (two numbers), got {text[:40]!r}")
+    df, dd = (fraction(p) for p in parts)
+    return df, dd
+
+
+def families_text(tokens) -> str | None:
+    """The ``--families`` tokens (``P,T0`` or ``P T0``, or both) as one spelling for
+    :meth:`selector.spec.Families.parse`, which splits blanks, commas and semicolons."""
+    if tokens is None:
+        return None
+    return tokens if isinstance(tokens, str) else " ".join(tokens)
 
 #: Setting or option name -> command-line flag.
 FLAGS = {"fmax": "--fmax", "tolerance": "--tolerance", "metric": "--metric", "floor": "--floor",
@@ -28,18 +90,20 @@ def add_scoring_arguments(p: argparse.ArgumentParser, title: str) -> None:
     """The scoring settings (defaults: each engine file's ``selection:`` block)."""
     g = p.add_argument_group(title)
     g.add_argument("--fmax", type=float, help="band top, Hz: errors are scored on (0, fmax]")
-    g.add_argument("--tolerance", type=float,
-                   help="max gain error on every channel (default 0.05)")
+    g.add_argument("--tolerance", type=fraction, metavar="X|X%",
+                   help="max gain error on every channel: a fraction or a percentage, 0.05 or "
+                        "5%% (default 5%%; a bare number >= 1 is refused)")
     g.add_argument("--metric", choices=("modulus", "complex"),
                    help="modulus: ||Wa|-|We||/|We| (default, the paper's); complex: |Wa-We|/|We|")
-    g.add_argument("--floor", type=float,
+    g.add_argument("--floor", type=fraction, metavar="X|X%",
                    help="divide by max(|We|, FLOOR*max|We|) so that a deep notch cannot dominate "
-                        "(default 0)")
+                        "(a fraction or a percentage; default 0)")
     g.add_argument("--reference", metavar="exact|pade:N",
                    help="score against the exact delayed model (default) or all-PN,N")
     g.add_argument("--max-order", type=int, help="highest candidate order per link (default 6)")
-    g.add_argument("--families",
-                   help="candidate families, e.g. 'P,T0,Pi0' (none, T0, P, Tn, Pi0, Pin, R(T0,1), "
+    g.add_argument("--families", nargs="+", metavar="FAMILY",
+                   help="candidate families, 'P,T0,Pi0' or 'P T0 Pi0' (give them after the "
+                        "engine file) (none, T0, P, Tn, Pi0, Pin, R(T0,1), "
                         "R(T0,2), R(P1,1)); 'none' is always a candidate.  B: band-optimal "
                         "Bm,n (m = 0, n-1, n) fitted per delay on its band 2*pi*fmax*tau: "
                         "'+B' = all families + B, 'B' = none + B only, 'P,+B' = P + B; "
@@ -70,7 +134,8 @@ def scoring_settings(args) -> dict:
     """The scoring settings given on the command line (None: not given)."""
     return {"fmax": args.fmax, "tolerance": args.tolerance, "metric": args.metric,
             "floor": args.floor, "reference": args.reference, "max_order": args.max_order,
-            "families": args.families, "per_link": True if args.per_link else None}
+            "families": families_text(args.families),
+            "per_link": True if args.per_link else None}
 
 
 def search_limits(args) -> Limits:
@@ -92,3 +157,80 @@ def algorithm(args):
                              f"{args.algorithm}")
         return make("levels", exhaustive=True)
     return make(args.algorithm)
+
+
+# --- progress and verbosity ---------------------------------------------------------------------
+def add_progress_arguments(g) -> None:
+    """``--progress auto|always|never`` and its alias ``--no-progress``."""
+    g.add_argument("--progress", choices=MODES, default="auto",
+                   help="progress of the long phases (band fits, search, roots, variants) on "
+                        "stderr: auto (default) a bar in a terminal, nothing otherwise; always: "
+                        "a bar in a terminal, else a status line every 10 s (CI logs); never")
+    g.add_argument("--no-progress", dest="progress", action="store_const", const="never",
+                   help="the same as --progress never")
+
+
+def add_verbosity_arguments(p: argparse.ArgumentParser) -> None:
+    """``-q``/``-v`` (every command)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("-q", "--quiet", action="store_true",
+                   help="print only the headline (the answer in one line) on stdout, and "
+                        "nothing but errors on stderr (no warnings, notes or progress)")
+    g.add_argument("-v", "--verbose", action="store_true",
+                   help="also print the wall time of each phase (band fits, search, roots, "
+                        "variants) on stderr")
+
+
+def progress_of(args) -> Progress:
+    """The :class:`~selector.progress.Progress` of the command line (``-q``: never)."""
+    mode = getattr(args, "progress", "never") or "never"
+    return Progress("never" if getattr(args, "quiet", False) else mode)
+
+
+class Console:
+    """Where a command's text goes: the report on stdout (on stderr when stdout carries the
+    JSON, ``--json -``), warnings and notes on stderr; ``-q`` keeps only the headline and the
+    errors, ``-v`` adds the time per phase.
+
+    Examples
+    --------
+    >>> import argparse
+    >>> c = Console(argparse.Namespace(quiet=True, verbose=False, json=None))
+    >>> c.report("long text", headline="the answer")
+    the answer
+    """
+
+    def __init__(self, args):
+        self.quiet = bool(getattr(args, "quiet", False))
+        self.verbose = bool(getattr(args, "verbose", False))
+        self.json_to_stdout = getattr(args, "json", None) == "-"
+
+    @property
+    def out(self):
+        """The stream of the report (stderr when stdout carries the JSON)."""
+        return sys.stderr if self.json_to_stdout else sys.stdout
+
+    def report(self, text: str, headline: str | None = None) -> None:
+        """The report (``-q``: only ``headline``, or nothing without one)."""
+        if self.quiet:
+            if headline is not None:
+                print(headline, file=self.out)
+            return
+        print(text, file=self.out)
+
+    def warn(self, lines, kind: str = "warning") -> None:
+        """``warning: ...`` lines on stderr, each once (not with ``-q``)."""
+        if self.quiet:
+            return
+        for line in dict.fromkeys(lines):
+            print(f"{kind}: {line}", file=sys.stderr)
+
+    def timings(self, progress: Progress) -> None:
+        """``-v``: the wall time of each phase (summed over its tasks) on stderr."""
+        if not self.verbose:
+            return
+        total: dict[str, float] = {}
+        for name, seconds in progress.timings:
+            total[name] = total.get(name, 0.0) + seconds
+        for name, seconds in total.items():
+            print(f"time: {name}: {seconds:.2f} s", file=sys.stderr)

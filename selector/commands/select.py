@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from pathlib import Path
 
 from ..analysis.roots import exact_roots
@@ -22,12 +21,13 @@ from ..model import load_engine
 from ..model.checks import check_delay_band
 from ..output.document import write_report
 from ..output.plots import check_formats, write_plots
-from ..output.report import format_selection, format_spectrum
+from ..output.report import format_selection, format_spectrum, headline
 from ..selection import Comparisons, select
 from ..selection.exhibits import exhibits
 from ..spec import ScoringSpec
 from . import batch
-from .common import add_scoring_arguments, add_search_arguments, algorithm, scoring_settings, \
+from .common import Console, add_progress_arguments, add_scoring_arguments, \
+    add_search_arguments, algorithm, fraction, fraction_pair, progress_of, scoring_settings, \
     search_limits
 
 DESCRIPTION = ("choose, for every delay of an engine model, the approximant set with the fewest "
@@ -35,8 +35,9 @@ DESCRIPTION = ("choose, for every delay of an engine model, the approximant set 
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("engine", nargs="*", help="engine file (.yaml, or matrices .npz/.mat); "
-                   "several files or --sweep: a batch study (selector.commands.batch)")
+    p.add_argument("engine", nargs="*", help="engine file (.yaml, or matrices .npz/.mat; '-': "
+                   "YAML from stdin); several files or --sweep: a batch study "
+                   "(selector.commands.batch)")
     add_scoring_arguments(p, "scoring (defaults: the file's 'selection:' block)")
     g = p.add_argument_group("candidates and search")
     g.add_argument("--exhaustive", action="store_true",
@@ -44,11 +45,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_search_arguments(g)
     g.add_argument("--phase-tol", type=float, default=15.0,
                    help="phase tolerance (deg) of the preliminary per-delay choice (default 15)")
-    g.add_argument("--amp-tol", type=float, default=0.05,
-                   help="amplitude tolerance of the preliminary per-delay choice (default 0.05)")
-    g.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    g.add_argument("--amp-tol", type=fraction, default=0.05, metavar="X|X%",
+                   help="amplitude tolerance of the preliminary per-delay choice (default 5%%)")
+    add_progress_arguments(g)
     g = p.add_argument_group("output")
-    g.add_argument("--json", metavar="FILE", help="write the selection as JSON")
+    g.add_argument("--json", metavar="FILE",
+                   help="write the selection as JSON; '-': to stdout, and the text report "
+                        "goes to stderr instead")
     g.add_argument("--export", metavar="FILE.npz|.mat",
                    help="write the approximated system of the chosen set")
     g.add_argument("--lock", metavar="FILE", help="write the selection as a lock file")
@@ -67,18 +70,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "error and matched root, stability verdicts")
     g.add_argument("--band", type=float, default=1.0,
                    help="widen the spectrum band to 0..BAND*fmax (default 1)")
-    g.add_argument("--modes-tol", metavar="DF,DD",
+    g.add_argument("--modes-tol", metavar="DF,DD", type=fraction_pair,
                    help="second criterion: every exact mode in the band with decrement <= "
                         "--modes-max-decrement matched by an eigenvalue within DF (relative) in "
-                        "frequency and DD (absolute) in decrement, the stability verdicts agree "
-                        "and the root count is certified")
+                        "frequency and DD (absolute) in decrement (each a fraction or a "
+                        "percentage: 0.05 or 5%%), the stability verdicts agree and the root "
+                        "count is certified")
     g.add_argument("--modes-max-decrement", type=float, default=MODES_MAX_DECREMENT,
                    metavar="DELTA",
                    help="the modes --modes-tol applies to: decrement <= DELTA (default "
                         f"{MODES_MAX_DECREMENT:g}: the lightly damped modes, which decide "
                         "stability; real roots are not checked)")
     g = p.add_argument_group("time domain (selector.analysis.timedomain)")
-    g.add_argument("--step-tol", type=float, metavar="X",
+    g.add_argument("--step-tol", type=fraction, metavar="X|X%",
                    help="further criterion: every channel's step response within X (fraction of "
                         "the exact response's range) of the exact delayed model's on [0, T]")
     g.add_argument("--t-end", type=float, metavar="T",
@@ -98,11 +102,7 @@ def _modes(args):
     """The modes criterion of ``--modes-tol DF,DD`` and ``--modes-max-decrement`` (None: off)."""
     if not args.modes_tol:
         return None
-    try:
-        df, dd = (float(x) for x in args.modes_tol.split(","))
-    except ValueError:
-        raise InputError(f"--modes-tol expects DF,DD (two numbers), got {args.modes_tol!r}") \
-            from None
+    df, dd = args.modes_tol                         # parsed by common.fraction_pair
     if not (df >= 0 and dd >= 0):                   # also rejects nan
         raise InputError(f"--modes-tol values must be >= 0, got {args.modes_tol!r}")
     if not args.modes_max_decrement > 0:
@@ -115,7 +115,7 @@ def _check_outputs(args) -> None:
     for opt, what in (("json", "selection JSON"), ("lock", "lock file"),
                       ("export", "exported system")):
         if getattr(args, opt):
-            check_output_path(getattr(args, opt), what)
+            check_output_path(getattr(args, opt), what, stdout=opt == "json")
     if args.export and Path(args.export).suffix.lower() not in (".npz", ".mat"):
         raise InputError(f"--export {args.export}: the file must end in .npz or .mat")
     if args.plots:
@@ -143,24 +143,25 @@ def run(args) -> int:
         result = check_lock(engine, read_lock(args.check), limits=limits,
                             overrides={**scoring_settings(args), "modes": _modes(args),
                                        "step": _step(args)})
-        print(str(result))
+        Console(args).report(str(result), headline=str(result).splitlines()[0])
         return 0 if result.ok else 1
 
     spec = ScoringSpec.for_engine(engine, scoring_settings(args), modes=_modes(args),
                                   step=_step(args))
     check_delay_band(engine, spec.fmax)
+    console, progress = Console(args), progress_of(args)
     sel = select(engine, spec, algorithm(args), limits=limits,
-                 comparisons=Comparisons(args.phase_tol, args.amp_tol),
-                 progress=not args.no_progress and sys.stderr.isatty())
-    print(format_selection(sel))
+                 comparisons=Comparisons(args.phase_tol, args.amp_tol), progress=progress)
+    console.report(format_selection(sel, timing=console.verbose), headline=headline(sel))
+    console.warn(sel.warnings)
     spectrum_report = None
     if args.spectrum or spec.modes is not None:
-        roots = exact_roots(engine, spec.fmax, band=args.band)
+        roots = exact_roots(engine, spec.fmax, band=args.band, progress=progress)
         spectrum_report = analyze_spectrum(engine, sel.selection_map, sel.fmax_hz, band=args.band,
                                            roots=roots)
         if args.spectrum:
-            print()
-            print(format_spectrum(spectrum_report))
+            console.report("\n" + format_spectrum(spectrum_report))
+            console.warn(spectrum_report.warnings)
     if args.json:
         sel.to_json(args.json, extra=None if spectrum_report is None
                     else {"spectrum": spectrum_report.to_dict()})
@@ -172,13 +173,13 @@ def run(args) -> int:
             write_report(ex, args.report,
                          settings={f"option {k}": v for k, v in vars(args).items()
                                    if v not in (None, False)})
-        for n in dict.fromkeys(ex.notes):
-            print(f"note: {n}", file=sys.stderr)
+        console.warn(ex.notes, kind="note")
     if args.export:
         assemble(engine, sel.selection_map).save(args.export)
     if args.lock:
         if sel.feasible:
             write_lock(sel, args.lock)
         else:
-            print(f"no lock written to {args.lock}: the selection is infeasible", file=sys.stderr)
+            console.warn([f"no lock written to {args.lock}: the selection is infeasible"])
+    console.timings(progress)
     return 0 if sel.feasible else 1

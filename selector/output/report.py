@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from tabulate import tabulate
 
 from ..approximants import families as FAMILIES
 from ..analysis.spectrum import SpectrumReport
@@ -25,11 +26,38 @@ def pct(x: float) -> str:
     return f"{100 * x:.2f} %" if abs(x) < 100 else f"{100 * x:.3g} %"
 
 
-def _table(header: list[str], rows: list[list[str]], indent: str = "  ") -> list[str]:
-    cols = [header] + rows
-    w = [max(len(str(r[i])) for r in cols) for i in range(len(header))]
-    line = lambda r: indent + "  ".join(str(v).ljust(w[i]) for i, v in enumerate(r)).rstrip()
-    return [line(header), indent + "  ".join("-" * x for x in w)] + [line(r) for r in rows]
+def pct_cell(x: float) -> str:
+    """An error in a table column headed ``(%)``: :func:`pct` without the sign.
+
+    Examples
+    --------
+    >>> pct_cell(0.0331), pct_cell(float("inf"))
+    ('3.31', 'inf')
+    """
+    return pct(x).removesuffix(" %")
+
+
+def text_table(header: list[str], rows: list[list], indent: str = "  ",
+               align: str | None = None) -> list[str]:
+    """The lines of one text table (:mod:`tabulate`, ``simple`` style): the header, a rule, the
+    rows; an all-blank row is an empty separator line.  Every header that has a unit names it.
+
+    ``align``: one letter per column, ``l`` or ``r`` (default: all left).
+
+    Examples
+    --------
+    >>> print("\\n".join(text_table(["delay", "tau (s)"], [["t1", "0.002"]], align="lr")))
+      delay      tau (s)
+      -------  ---------
+      t1           0.002
+    """
+    colalign = None if align is None else tuple({"l": "left", "r": "right"}[a] for a in align)
+    text = tabulate([[str(v) for v in r] for r in rows], headers=header, tablefmt="simple",
+                    disable_numparse=True, colalign=colalign)
+    return [(indent + line).rstrip() if line.strip() else "" for line in text.splitlines()]
+
+
+_table = text_table
 
 
 def _names(sel: dict) -> str:
@@ -63,8 +91,12 @@ def headline(s: Selection) -> str:
             f"best found: {s.added_states} added states, max error {pct(s.max_error)}")
 
 
-def format_selection(s: Selection) -> str:
-    """A readable report of a :class:`Selection`."""
+def format_selection(s: Selection, timing: bool = False) -> str:
+    """A readable report of a :class:`Selection`.
+
+    Its warnings are not in the report (``s.warnings``: the CLI prints them on stderr); the
+    wall time only with ``timing`` (the text must not depend on timing otherwise).
+    """
     out = [f"engine: {s.engine}" + (f"  ({s.source})" if s.source else ""),
            f"band (0, {s.fmax_hz:g}] Hz, tolerance {pct(s.tolerance)}, metric {s.metric}, "
            f"reference {s.reference}" + (f", floor {s.floor:g}" if s.floor else "")
@@ -74,38 +106,39 @@ def format_selection(s: Selection) -> str:
         out.append(f"  {s.failure}")
     else:
         out += [f"  {v['message']}" for v in s.criteria.values()]
-    out += _table(["delay", "tau (s)", "approximant", "order", "links", "states"],
+    out += _table(["delay", "tau (s)", "approximant", "order", "links", "added states"],
                   [[c.delay, f"{c.tau:.6g}", c.approximant, str(c.order), str(c.links),
-                    str(c.added_states)] for c in s.choices])
+                    str(c.added_states)] for c in s.choices], align="lrlrrr")
     out.append(f"  total: {s.added_states} added states; delay-free model {s.base_states} states "
                f"-> {s.base_states + s.added_states}")
     out.append("")
-    out += _table(["channel", "max error", "at (Hz)"],
-                  [[k, pct(v.max), f"{v.at_hz:.4g}"] for k, v in s.gain_error.items()])
+    out += _table(["channel", "max error (%)", "at (Hz)"],
+                  [[k, pct_cell(v.max), f"{v.at_hz:.4g}"] for k, v in s.gain_error.items()],
+                  align="lrr")
     if s.pareto:
         out += ["", "Pareto front (fewest added states for each error level"
                 + ("" if s.exhaustive else ", levels searched")
                 + ("; * = found by the upper-bound search, not proven" if
                    any(not p.proven for p in s.pareto) else "") + "):"]
-        out += _table(["states", "max error", "selection"],
-                      [[str(p.added_states) + ("" if p.proven else " *"), pct(p.max_error),
-                        _names(p.selection)] for p in s.pareto])
+        out += _table(["added states", "max error (%)", "selection"],
+                      [[str(p.added_states) + ("" if p.proven else " *"), pct_cell(p.max_error),
+                        _names(p.selection)] for p in s.pareto], align="rrl")
     if s.comparisons:
         out += ["", "comparisons:"]
-        out += _table(["choice", "states", "max error", "passes", "selection"],
-                      [[c.label, str(c.added_states), pct(c.max_error),
+        out += _table(["choice", "added states", "max error (%)", "passes", "selection"],
+                      [[c.label, str(c.added_states), pct_cell(c.max_error),
                         "yes" if c.feasible else "no", _names(c.selection)]
-                       for c in s.comparisons])
+                       for c in s.comparisons], align="lrrll")
     if s.gas_paths:
         lim = s.gas_paths[0].limit_s
         out += ["", f"10 % rule (tau + tau' < 0.1/fmax = {1e3 * lim:.4g} ms):"]
         out += _table(["gas path", "delays", "sum (ms)", "rule"],
                       [[g.path, " + ".join(g.delays), f"{1e3 * g.total_s:.4g}",
-                        "passes (may drop)" if g.passes else "fails"] for g in s.gas_paths])
-    out += ["", f"evaluated {s.evaluated} combinations in {s.elapsed_s:.2f} s"
+                        "passes (may drop)" if g.passes else "fails"] for g in s.gas_paths],
+                      align="llrl")
+    out += ["", f"evaluated {s.evaluated} combinations"
+            + (f" in {s.elapsed_s:.2f} s" if timing else "")
             + (" (exhaustive)" if s.exhaustive else "")]
-    for w in s.warnings:
-        out.append(f"warning: {w}")
     return "\n".join(out)
 
 
@@ -152,46 +185,53 @@ def format_engine(engine, fmax: float | None = None, fmax_source: str = "",
     lines.append(f"inputs ({len(engine.inputs)}): {', '.join(engine.inputs) or '-'}")
     lines.append(f"equations ({len(engine.equations)}: {int(diff.sum())} differential, "
                  f"{int((~diff).sum())} algebraic), normalized as D x' + B x + C y = E u:")
-    width = max(len(e) for e in engine.equations)
-    for i, name in enumerate(engine.equations):
-        kind = "d" if diff[i] else "a"
-        lines.append(f"  {name:<{width}} [{kind}]  {equation_text(engine, i)}")
+    lines += _table(["equation", "kind", "D x' + B x + C y = E u"],
+                    [[name, "differential" if diff[i] else "algebraic", equation_text(engine, i)]
+                     for i, name in enumerate(engine.equations)])
 
     lines.append(f"delay links ({engine.n_links}):")
-    for l, link in enumerate(engine.links):
-        rows = [engine.equations[i] for i in np.flatnonzero(engine.C[:, l])]
-        lines.append(f"  {l + 1:2d}  {link.variable}(t - {link.delay})   in: {', '.join(rows)}")
+    lines += _table(["#", "delayed variable", "in equations"],
+                    [[l + 1, f"{link.variable}(t - {link.delay})",
+                      ", ".join(engine.equations[i] for i in np.flatnonzero(engine.C[:, l]))]
+                     for l, link in enumerate(engine.links)], align="rll")
 
     path_of = {d: g for g, ds in engine.gas_paths.items() for d in ds}
     head = f"delays ({len(engine.delays)}):"
     if fmax:
         head += f"   (w*tau)max = 2 pi fmax tau at fmax = {fmax:g} Hz{fmax_source}"
     lines.append(head)
-    for d, tau in sorted(engine.delays.items(), key=lambda kv: kv[1]):
-        extra = f"   (w*tau)max = {2 * np.pi * fmax * tau:.3g}" if fmax else ""
-        lines.append(f"  {d:<10} {tau * 1e3:8.4g} ms   links: {len(engine.links_of(d))}"
-                     f"   gas path: {path_of.get(d, '-')}{extra}")
+    lines += _table(["delay", "tau (ms)", "links", "gas path"]
+                    + (["(w*tau)max (rad)"] if fmax else []),
+                    [[d, f"{tau * 1e3:.4g}", len(engine.links_of(d)), path_of.get(d, "-")]
+                     + ([f"{2 * np.pi * fmax * tau:.3g}"] if fmax else [])
+                     for d, tau in sorted(engine.delays.items(), key=lambda kv: kv[1])],
+                    align="lrrlr")
 
     lines.append(f"channels ({len(engine.channels)}):")
+    rows = []
     for name, ch in engine.channels.items():
         w0, w0d = static[name] if static else (None, None)
-        text = (f"   W(0) = {w0.real:.6g}" + ("" if np.isclose(w0, w0d)
-                else f" (delays dropped: {w0d.real:.6g})")) if static else \
-            "   W(0): M(0) singular"
-        lines.append(f"  {name:<8} {ch.output} / {ch.input}{text}")
+        rows.append([name, f"{ch.output} / {ch.input}",
+                     f"{w0.real:.6g}" if static else "M(0) singular",
+                     ("same" if np.isclose(w0, w0d) else f"{w0d.real:.6g}") if static else "-"])
+    lines += _table(["channel", "output / input", "W(0)", "W(0), delays dropped"], rows,
+                    align="llrr")
 
     if engine.gas_paths:
         lines.append("gas paths" + (f", rule of thumb tau + tau' < 0.1/fmax = {0.1 / fmax * 1e3:.4g}"
                                     f" ms (fmax = {fmax:g} Hz{fmax_source}):" if fmax else
                                     " (give fmax for the 10 % rule):"))
+        rows = []
         for g, ds in engine.gas_paths.items():
             total = sum(engine.delays[d] for d in ds)
-            text = f"  {g:<14} {' + '.join(ds)} = {total * 1e3:.4g} ms"
+            row = [g, " + ".join(ds), f"{total * 1e3:.4g}"]
             if fmax:
-                ok = total < 0.1 / fmax
-                text += ("   holds: the rule says these delays may be dropped" if ok
-                         else f"   fails (= {total * fmax:.3g}/fmax): keep these delays")
-            lines.append(text)
+                row.append("holds: the rule says these delays may be dropped"
+                           if total < 0.1 / fmax else
+                           f"fails (= {total * fmax:.3g}/fmax): keep these delays")
+            rows.append(row)
+        lines += _table(["gas path", "delays", "sum (ms)"] + (["10 % rule"] if fmax else []),
+                        rows, align="llrl")
         if fmax:
             lines.append("  (the rule ignores the engine's sensitivity; paper §4: unreliable for "
                          "staged-combustion engines, check the gains with 'select')")
@@ -199,26 +239,24 @@ def format_engine(engine, fmax: float | None = None, fmax_source: str = "",
 
 
 # --- select-approximants table ---------------------------------------------------------------
-def _fmt(v: float, width: int) -> str:
+def _fmt(v: float) -> str:
+    """A table number: 3 significant digits, exponent form outside [1e-3, 1e4)."""
     if v == 0:
-        return f"{0:>{width}.3g}"
-    return f"{v:>{width}.3g}" if 1e-3 <= abs(v) < 1e4 else f"{v:>{width}.2e}"
+        return f"{0:.3g}"
+    return f"{v:.3g}" if 1e-3 <= abs(v) < 1e4 else f"{v:.2e}"
 
 
 def format_preliminary(label: str, choice) -> str:
     """The text table of one :class:`PreliminaryChoice`."""
-    w = max([10] + [len(r.name) for r in choice.rows])
     lines = [f"delay {label}: tau = {choice.tau:g} s, fmax = {choice.fmax:g} Hz, "
              f"(omega*tau)max = {choice.x_max:.4g};  tolerances max|dA| <= {choice.amp_tol:g}, "
-             f"max|dphi| <= {choice.phase_tol:g} deg",
-             f"  {'family':8s} {'name':{w}s} {'n':>3s} {'max|dA|':>10s} {'max|dphi|':>10s} "
-             f"{'RHP p/z':>8s}  mark"]
+             f"max|dphi| <= {choice.phase_tol:g} deg"]
     family_best = {n for names in choice.per_family.values() for n in names[:1]}
-    last = None
+    rows, last = [], None
     for r in sorted(choice.rows, key=lambda r: (FAMILIES.index(r.family)
                                                 if r.family in FAMILIES else 99, r.order)):
         if r.family != last and last is not None:
-            lines.append("")
+            rows.append([""] * 7)
         last = r.family
         mark = ""
         if r.name in choice.feasible:
@@ -229,8 +267,10 @@ def format_preliminary(label: str, choice) -> str:
                 mark = "<== CHOICE"
         elif r.name in choice.rejected:
             mark = f"accurate, rejected: {choice.rejected[r.name]}"
-        lines.append(f"  {r.family:8s} {r.name:{w}s} {r.order:3d} {_fmt(r.max_amp, 10)} "
-                     f"{_fmt(r.max_phase, 10)} {r.rhp_poles:>4d}/{r.rhp_zeros:<3d}  {mark}")
+        rows.append([r.family, r.name, r.order, _fmt(r.max_amp), _fmt(r.max_phase),
+                     f"{r.rhp_poles}/{r.rhp_zeros}", mark])
+    lines += _table(["family", "name", "n", "max|dA| (-)", "max|dphi| (deg)", "RHP p/z", "mark"],
+                    rows, align="llrrrrl")
     if choice.best:
         fam = ", ".join(f"{f}: {v[0]}" for f, v in choice.per_family.items())
         lines.append(f"  preliminary choice: {choice.best} (order "
@@ -254,34 +294,33 @@ def format_band_comparison(rows, x_max: float, best: str | None = None) -> str:
     ``B/best`` is the ratio of ``B``'s objective (phase error for all-pass ``m = n``,
     ``max |F - e^{-jx}|`` otherwise) to the smallest one of the closed forms of the same degrees.
     """
-    w = max([10] + [len(r.name) for r in rows])
-    lines = [f"  band-optimal against Pade/Paynter of the same order on [0, {x_max:.4g}]:",
-             f"  {'n':>3s} {'m':>3s} {'name':{w}s} {'max|dA|':>10s} {'max|dphi|':>10s} "
-             f"{'max|F-e|':>10s} {'RHP p/z':>8s} {'B/best':>8s}  mark"]
-    last = None
+    lines = [f"  band-optimal against Pade/Paynter of the same order on [0, {x_max:.4g}]:"]
+    out, last = [], None
     for r in rows:
         if (r.m, r.n) != last and last is not None:
-            lines.append("")
+            out.append([""] * 9)
         last = (r.m, r.n)
         ratio = ""
         if r.family == "B":
             ref = min((_objective(q) for q in rows
                        if (q.m, q.n) == (r.m, r.n) and q.family != "B"), default=math.nan)
-            ratio = _fmt(_objective(r) / ref, 8) if ref > 0 else "-"
-        mark = "<== CHOICE" if r.name == best else ""
-        lines.append(f"  {r.n:3d} {r.m:3d} {r.name:{w}s} {_fmt(r.amplitude, 10)} "
-                     f"{_fmt(r.phase_deg, 10)} {_fmt(r.absolute, 10)} "
-                     f"{r.rhp_poles:>4d}/{r.rhp_zeros:<3d} {ratio:>8s}  {mark}".rstrip())
+            ratio = _fmt(_objective(r) / ref) if ref > 0 else "-"
+        out.append([r.n, r.m, r.name, _fmt(r.amplitude), _fmt(r.phase_deg), _fmt(r.absolute),
+                    f"{r.rhp_poles}/{r.rhp_zeros}", ratio, "<== CHOICE" if r.name == best else ""])
+    lines += _table(["n", "m", "name", "max|dA| (-)", "max|dphi| (deg)", "max|F-e| (-)",
+                     "RHP p/z", "B/best (-)", "mark"], out, align="rrlrrrrrl")
     return "\n".join(lines)
 
 
-def _fd(z):
+def _fd(z) -> tuple[str, str]:
+    """Frequency (Hz) and decrement of ``lambda = -delta f + j 2 pi f`` (a real root: 'real')."""
     f = z.imag / (2 * np.pi)
-    return (f"{f:9.3f}", f"{-z.real / f:9.3f}") if f > 1e-12 else (f"{0.0:9.3f}", f"{'real':>9s}")
+    return (f"{f:.3f}", f"{-z.real / f:.3f}") if f > 1e-12 else (f"{0.0:.3f}", "real")
 
 
 def _rel(x) -> str:
-    return "" if not np.isfinite(x) else f"{100 * x:.3g} %"
+    """A relative error in a column headed ``(%)``; blank when there is none."""
+    return "" if not np.isfinite(x) else f"{100 * x:.3g}"
 
 
 def format_spectrum(report: SpectrumReport, all_eigenvalues: bool = False) -> str:
@@ -290,7 +329,8 @@ def format_spectrum(report: SpectrumReport, all_eigenvalues: bool = False) -> st
 
     ``all_eigenvalues`` lists the eigenvalues outside the band too.  Errors are those of
     :func:`selector.analysis.spectrum.mode_errors`: ``f err`` relative to the root's modulus,
-    ``decr. err`` relative to its decrement.
+    ``decr. err`` relative to its decrement.  The report's warnings are not in the text
+    (``report.warnings``: the CLI prints them on stderr).
     """
     ex = report.exact
     lines = [f"Spectrum of '{report.engine}' (band 0..{report.band * report.fmax:g} Hz, "
@@ -306,25 +346,25 @@ def format_spectrum(report: SpectrumReport, all_eigenvalues: bool = False) -> st
                  f"{ex.expected_count()} found")
     lines.append("")
     lines.append("Exact roots")
-    lines.append(f"{'#':>3} {'f, Hz':>9} {'decr.':>9} {'Re s':>11} {'Im s':>11} {'mult':>4} "
-                 f"{'residual':>9}  {'matched':7}  {'eigenvalue f, Hz':>16} {'decr.':>9} "
-                 f"{'f err':>9} {'decr. err':>9}")
     ef, ed = report.root_errors()
+    rows = []
     for k in np.flatnonzero(ex.in_band):
         z = ex.roots[k]
         f, d = _fd(z)
         i = report.nearest[k]
         if i < 0:
-            tail = f"{'MISSED':7}"
+            tail = ["MISSED", "", "", "", ""]
         else:
             fa, da = _fd(report.eigenvalues[i])
-            tail = f"{'yes':7}  {fa:>16} {da:>9} {_rel(ef[k]):>9} {_rel(ed[k]):>9}"
-        lines.append(f"{k + 1:>3} {f} {d} {z.real:11.4f} {z.imag:11.4f} {ex.multiplicities[k]:>4d} "
-                     f"{ex.residuals[k]:9.1e}  {tail}".rstrip())
+            tail = ["yes", fa, da, _rel(ef[k]), _rel(ed[k])]
+        rows.append([k + 1, f, d, f"{z.real:.4f}", f"{z.imag:.4f}", ex.multiplicities[k],
+                     f"{ex.residuals[k]:.1e}", *tail])
+    lines += _table(["#", "f (Hz)", "decr. (-)", "Re s (1/s)", "Im s (rad/s)", "mult",
+                     "residual (-)", "matched", "eigenvalue f (Hz)", "decr. (-)", "f err (%)",
+                     "decr. err (%)"], rows, indent="", align="rrrrrrrlrrrr")
     lines.append("")
     lines.append("Approximated eigenvalues")
-    lines.append(f"{'#':>3} {'f, Hz':>9} {'decr.':>9} {'Re':>11} {'Im':>11}  {'class':9} "
-                 f"{'tracking':22} {'f err':>9} {'decr. err':>9}  root compared with")
+    rows = []
     for i, z in enumerate(report.eigenvalues):
         if not (all_eigenvalues or report.in_band[i]):
             continue
@@ -334,14 +374,16 @@ def format_spectrum(report: SpectrumReport, all_eigenvalues: bool = False) -> st
         mark = " *" if report.tracked and report.classes[i] != report.tracking[i] else ""
         r = report.compared_root[i] if report.compared_root.size else np.nan
         if np.isfinite(r):
-            rf, rd = (x.strip() for x in _fd(r))
+            rf, rd = _fd(r)
             root = (f"{'match' if report.classes[i] == 'physical' else 'nearest'} "
                     + (f"{rf} Hz decr. {rd}" if rd != "real" else f"real {r.real:.6g}"))
         else:
             root = "none known"
-        lines.append(f"{i + 1:>3} {f} {d} {z.real:11.4f} {z.imag:11.4f}  {report.classes[i]:9} "
-                     f"{tr:22} {_rel(report.f_error[i]):>9} {_rel(report.decrement_error[i]):>9}"
-                     f"  {root}{mark}")
+        rows.append([i + 1, f, d, f"{z.real:.4f}", f"{z.imag:.4f}", report.classes[i], tr,
+                     _rel(report.f_error[i]), _rel(report.decrement_error[i]), root + mark])
+    lines += _table(["#", "f (Hz)", "decr. (-)", "Re (1/s)", "Im (rad/s)", "class", "tracking",
+                     "f err (%)", "decr. err (%)", "root compared with"], rows, indent="",
+                    align="rrrrrllrrl")
     lines.append("  f err: |Im lambda - Im r|/|r| (complex root r), |lambda - r|/|r| (real root); "
                  "decr. err: |delta_a - delta_e|/max(delta_e, "
                  f"{report.tolerance.decrement_floor:g})")
@@ -357,15 +399,31 @@ def format_spectrum(report: SpectrumReport, all_eigenvalues: bool = False) -> st
     lines.append(f"  approximated system: {'STABLE' if report.stable_approximated else 'UNSTABLE'}"
                  " (parasitic eigenvalues excluded)")
     lines.append(f"  delay-difference part: {ex.neutral.message}")
-    for w_ in report.warnings:
-        lines.append(f"  warning: {w_}")
     return "\n".join(lines)
 
 
-def format_batch(result) -> str:
+def _batch_headline(r) -> str:
+    head = "robust selection" if r.feasible else "robust selection INFEASIBLE; best found"
+    return (f"{head}: {r.added_states} added states, max error {pct(r.max_error)} "
+            f"(worst variant {r.worst_variant})")
+
+
+def batch_warnings(result) -> list[str]:
+    """The warnings of a :class:`~selector.batch.BatchResult`: the robust set's, then each
+    variant's (named), for stderr."""
+    return list(result.robust.warnings) + [f"{v.name}: {w}" for v in result.variants
+                                           for w in v.selection.warnings]
+
+
+def format_batch(result, headline_only: bool = False) -> str:
     """The stdout table of a :class:`~selector.batch.BatchResult`: every variant's own set, the
-    robust set and its cost on each variant, warnings."""
+    robust set and its cost on each variant (warnings: :func:`batch_warnings`).
+
+    ``headline_only``: the robust set's one line.
+    """
     r = result.robust
+    if headline_only:
+        return _batch_headline(r)
     gaps = {g.name: g for g in r.gaps}
     tol = result.variants[0].selection.tolerance
     s0 = result.variants[0].selection
@@ -375,19 +433,13 @@ def format_batch(result) -> str:
     for v in result.variants:
         s, g = v.selection, gaps[v.name]
         rows.append([v.name, ", ".join(f"{k}={a}" for k, a in s.names.items()),
-                     str(s.added_states), pct(s.max_error) + ("" if s.feasible else " (!)"),
-                     pct(g.max_error), f"+{g.extra_states}"])
-    out += _table(["variant", "own minimal set", "states", "max error", "robust error",
-                   "extra states"], rows)
+                     str(s.added_states), pct_cell(s.max_error) + ("" if s.feasible else " (!)"),
+                     pct_cell(g.max_error), f"+{g.extra_states}"])
+    out += _table(["variant", "own minimal set", "added states", "max error (%)",
+                   "robust error (%)", "extra states"], rows, align="llrrrr")
     out.append("")
-    head = "robust selection" if r.feasible else "robust selection INFEASIBLE; best found"
-    out.append(f"{head}: {r.added_states} added states, max error {pct(r.max_error)} "
-               f"(worst variant {r.worst_variant})")
-    out += _table(["delay", "approximant", "order", "links", "states"],
+    out.append(_batch_headline(r))
+    out += _table(["delay", "approximant", "order", "links", "added states"],
                   [[c.delay, c.approximant, str(c.order), str(c.links), str(c.added_states)]
-                   for c in r.choices])
-    notes = list(r.warnings) + [f"{v.name}: {w}" for v in result.variants
-                                for w in v.selection.warnings]
-    if notes:
-        out += [""] + [f"warning: {n}" for n in notes]
+                   for c in r.choices], align="llrrr")
     return "\n".join(out)

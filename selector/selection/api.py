@@ -54,7 +54,7 @@ def _limits_text(limits: Limits) -> str:
 
 def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm="auto", *,
            limits: Limits = Limits(), comparisons: Comparisons | None = Comparisons(),
-           progress: bool = False, accept=None) -> Selection:
+           progress=False, accept=None) -> Selection:
     """The combination with the fewest added states whose gain error is within tolerance.
 
     Parameters
@@ -71,8 +71,9 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     comparisons : Comparisons or None
         Also score the paper's comparison choices (all-``none``, all-``P1,1``, all-``T0,1``,
         the per-delay preliminary choice); None: skip them.
-    progress : bool
-        A progress bar on stderr for long searches.
+    progress : Progress or bool
+        Reports the band fits and the search (:class:`selector.progress.Progress`; ``True``:
+        a bar on stderr in a terminal) and records their wall times.
     accept : callable, optional
         A second acceptance criterion ``accept(selection_map) -> bool`` (e.g. the spectrum's
         modes check), asked of gain-feasible combinations in order of increasing error; when it
@@ -99,19 +100,16 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
         problem = target
     else:
         problem = Problem(target, spec if spec is not None else ScoringSpec.for_engine(target),
-                          accept=accept)
+                          accept=accept, progress=progress)
     engine = problem.engine
     algo = make(algorithm)
     outcome = algo.run(problem, limits, progress=progress)
     if outcome.row is None:
         raise InputError(f"the search limits ({_limits_text(limits)}) do not allow a single "
                          "combination to be scored")
+    # no note on the fits' time: the text report must not depend on timing; the time per
+    # phase is in ``progress.timings`` (the CLI's -v)
     warnings = list(outcome.warnings)
-    if problem.fit_seconds > 1.0:
-        n_b = sum(len(c) - len(problem.common) for c in problem.slot_candidates)
-        warnings.append(f"fitting the band-optimal candidates ({n_b} over {len(problem.slots)} "
-                        f"slots) took {problem.fit_seconds:.1f} s (kept in the fit cache for "
-                        "later runs)")
     row, per, at = outcome.row, outcome.per_channel, outcome.at_hz
     spec = problem.spec
     gain_error = problem.gain_error(per, at)

@@ -24,6 +24,7 @@ from ..analysis.timedomain import step_check
 from ..approximants import approximant
 from ..errors import InputError
 from ..model import Engine, Link
+from ..progress import as_progress
 from ..spec import ScoringSpec
 from .candidates import band_candidates, common_candidates, sensitivity_weights, \
     weighted_candidates
@@ -53,6 +54,8 @@ class Problem:
         gain-feasible combinations; default the spec's criteria, if any: the modes
         (:func:`selector.analysis.spectrum.modes_check`) and the step responses
         (:func:`selector.analysis.timedomain.step_check`).
+    progress : Progress or bool, optional
+        Reports the band-optimal fits (:mod:`selector.progress`).
 
     Attributes
     ----------
@@ -78,7 +81,8 @@ class Problem:
     """
 
     def __init__(self, engine: Engine, spec: ScoringSpec, *, f_hz=None,
-                 channels: Sequence[str] | None = None, solve=None, accept=None):
+                 channels: Sequence[str] | None = None, solve=None, accept=None,
+                 progress=None):
         self.engine, self.spec = engine, spec
         self.slots: tuple[Slot, ...] = slots_of(engine, spec.per_link)
         self.common = common_candidates(spec)
@@ -86,10 +90,14 @@ class Problem:
         t0 = time.perf_counter()
         keys = {a.key for a in self.common}
         fitted: dict[float, tuple] = {}       # per delay value: slots of one delay share fits
-        for s in self.slots:
-            if fam.band_fractions and s.tau not in fitted:
-                fitted[s.tau] = band_candidates(2 * np.pi * spec.fmax * s.tau, spec.max_order,
-                                                fam.band_fractions, keys)
+        progress = as_progress(progress)
+        if fam.band_fractions:
+            taus = list(dict.fromkeys(s.tau for s in self.slots))
+            with progress.task("band fits", total=len(taus), unit="delays") as bar:
+                for tau in taus:
+                    fitted[tau] = band_candidates(2 * np.pi * spec.fmax * tau, spec.max_order,
+                                                  fam.band_fractions, keys)
+                    bar.update()
         self.fit_seconds = time.perf_counter() - t0
         self.f_hz = band_grid(spec.fmax) if f_hz is None else np.asarray(f_hz, float)
         slot_cands = [self.common + fitted.get(s.tau, ()) for s in self.slots]
@@ -98,11 +106,13 @@ class Problem:
                               floor=spec.floor, channels=channels, solve=solve)
         if fam.weighted:     # per slot: its links' sensitivity (the reference solve is reused)
             t0 = time.perf_counter()
-            for i, s in enumerate(self.slots):
-                x_max = 2 * np.pi * spec.fmax * s.tau
-                slot_cands[i] = slot_cands[i] + weighted_candidates(
-                    x_max, spec.max_order, sensitivity_weights(ev, i, x_max),
-                    {a.key for a in slot_cands[i]})
+            with progress.task("weighted band fits", total=len(self.slots), unit="slots") as bar:
+                for i, s in enumerate(self.slots):
+                    x_max = 2 * np.pi * spec.fmax * s.tau
+                    slot_cands[i] = slot_cands[i] + weighted_candidates(
+                        x_max, spec.max_order, sensitivity_weights(ev, i, x_max),
+                        {a.key for a in slot_cands[i]})
+                    bar.update()
             ev = ev.with_candidates(slot_cands)
             self.fit_seconds += time.perf_counter() - t0
         self.slot_candidates = tuple(slot_cands)

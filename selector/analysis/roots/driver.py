@@ -25,6 +25,7 @@ from scipy.sparse.csgraph import connected_components
 
 from ...errors import InputError, NumericalError
 from ...model import Engine
+from ...progress import as_progress
 from .bounds import NeutralInfo, neutral_check, root_bound, sigma_max as proven_sigma_max
 from .characteristic import backward_error, t_terms
 from .collocation import NODES_MAX, collocation_eigenvalues, default_nodes, required_nodes
@@ -176,7 +177,7 @@ def _delay_names(engine: Engine) -> dict[int, str]:
 
 def exact_roots(engine: Engine, fmax: float, sigma_min: float | None = None, band: float = 1.0,
                 *, decrement_max: float = 20.0, nodes=None, tol: float = 1e-9,
-                max_depth: int = 4) -> RootSet:
+                max_depth: int = 4, progress=None) -> RootSet:
     """All roots of ``det M(s) = 0`` in the box, to near machine precision, with a certified count.
 
     Parameters
@@ -198,6 +199,8 @@ def exact_roots(engine: Engine, fmax: float, sigma_min: float | None = None, ban
         Backward-error threshold for accepting a root.
     max_depth : int
         Subdivision depth of the search where the count exceeds the roots found.
+    progress : Progress or bool, optional
+        Reports the four steps (candidates, box, count, stability): :mod:`selector.progress`.
 
     Returns
     -------
@@ -262,7 +265,16 @@ def exact_roots(engine: Engine, fmax: float, sigma_min: float | None = None, ban
             keep &= lam.real <= proven + 0.2 * span
         return lam[keep]
 
+    with as_progress(progress).task("exact roots", total=4, unit="steps") as bar:
+        return _roots_in_box(engine, fmax, band, warnings, omega_top, sigma_min, proven, nodes,
+                             candidates, neutral, tol, max_depth, bar)
+
+
+def _roots_in_box(engine, fmax, band, warnings, omega_top, sigma_min, proven, nodes,
+                  candidates, neutral, tol, max_depth, bar) -> RootSet:
+    """The steps of :func:`exact_roots` after its box is set, each ticking ``bar``."""
     cand = candidates(nodes)
+    bar.update()
     if proven is not None:
         sigma_max = proven
     else:
@@ -290,6 +302,7 @@ def exact_roots(engine: Engine, fmax: float, sigma_min: float | None = None, ban
             box[0] -= 3e-4 * span
 
     c, m, notes = finder.known(box)
+    bar.update()
     count, raw, _ = winding_number(engine, box_vertices(box))
     if count is None or count != _total(c, m):
         # 1) finer collocation
@@ -322,8 +335,10 @@ def exact_roots(engine: Engine, fmax: float, sigma_min: float | None = None, ban
     order = np.lexsort((c.real, c.imag))
     c, m = c[order], m[order]
     res = backward_error(engine, c) if c.size else np.zeros(0)
+    bar.update()
 
     st = _stability(engine, c, proven, box[3])
+    bar.update()
     warnings.extend(st.notes)
     return RootSet(c, m, res, (box[0], box[1], box[3]), count, bool(matches),
                    proven is not None, neutral, bool(st.stable), st.certified, float(fmax),

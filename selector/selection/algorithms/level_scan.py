@@ -28,7 +28,6 @@ many variants (its evaluator is the worst case over the variants' evaluators).
 from __future__ import annotations
 
 import heapq
-import sys
 import time
 from dataclasses import dataclass
 from typing import Sequence
@@ -36,6 +35,7 @@ from typing import Sequence
 import numpy as np
 
 from ...errors import InputError
+from ...progress import as_progress
 from ..result import ParetoPoint
 from .base import Limits, Outcome
 
@@ -336,10 +336,7 @@ class LevelScan:
                              "the candidate families")
         deadline = None if limits.time_limit is None else time.perf_counter() + limits.time_limit
         screen = None if self.exhaustive else _Screen(len(ev.f_hz))
-        bar = None
-        if progress:
-            from tqdm import tqdm        # lazy: only when a bar is wanted
-            bar = tqdm(desc="combinations", unit="comb", delay=2.0, file=sys.stderr, leave=False)
+        bar = as_progress(progress).task("search", unit="combinations")
         winner = None                    # (row, per, at)
         pareto: list[ParetoPoint] = []
         best_found = None                # (refined max, row, per, at)
@@ -380,8 +377,7 @@ class LevelScan:
             else:
                 searched_up_to = None              # every level was decided
         finally:
-            if bar is not None:
-                bar.close()
+            bar.close()
         warnings = []
         if stopped_by != "none":
             what = "budget of {} combinations".format(budget) if stopped_by == "budget" \

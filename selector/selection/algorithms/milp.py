@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...progress import as_progress
 from ..result import ParetoPoint
 from .base import Limits, Outcome
 from .milp_search import MilpSettings, milp_search
@@ -44,7 +45,9 @@ class Milp:
 
     def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
         t = DEFAULT_MILP_TIME if limits.time_limit is None else limits.time_limit
-        out = milp_search(problem, time_limit=t, seed=self.seed, settings=self.settings)
+        with as_progress(progress).task("search (upper bound)", unit="bounds") as bar:
+            out = milp_search(problem, time_limit=t, seed=self.seed, settings=self.settings,
+                              progress=lambda bound: bar.update())
         if out.row is None:
             return Outcome(row=None, per_channel=np.zeros(0), at_hz=np.zeros(0), feasible=False,
                            lower_bound=0, lower_bound_reason="nothing proven",

@@ -43,11 +43,11 @@ the witness frequencies are searched by the plain level scan.
 
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
 
+from ...progress import as_progress
 from .base import Limits, Outcome
 from .level_scan import LevelScan, _first_accepted, _Levels, _reason, _Screen, _score_level
 from ..result import ParetoPoint
@@ -263,10 +263,7 @@ class TreeScan:
         back = np.argsort(order)                         # permuted columns -> slot order
         lvp = _Levels([problem.costs[i] for i in order])
         screen = _Screen(len(ev.f_hz))
-        bar = None
-        if progress:
-            from tqdm import tqdm        # lazy: only when a bar is wanted
-            bar = tqdm(desc="combinations", unit="comb", delay=2.0, file=sys.stderr, leave=False)
+        bar = as_progress(progress).task("search", unit="combinations")
         winner, best_found, pareto = None, None, []
         evaluated, searched_up_to, stopped_by = 0, self.start - 1, "none"
         try:
@@ -304,8 +301,7 @@ class TreeScan:
             else:
                 searched_up_to = None
         finally:
-            if bar is not None:
-                bar.close()
+            bar.close()
         warnings = []
         if stopped_by != "none":
             what = f"budget of {limits.budget} combinations" if stopped_by == "budget" \
