@@ -187,6 +187,11 @@ def progress_of(args) -> Progress:
     return Progress("never" if getattr(args, "quiet", False) else mode)
 
 
+def _flush_stdout() -> None:
+    if sys.stdout is not None:
+        sys.stdout.flush()
+
+
 class Console:
     """Where a command's text goes: the report on stdout (on stderr when stdout carries the
     JSON, ``--json -``), warnings and notes on stderr; ``-q`` keeps only the headline and the
@@ -222,6 +227,7 @@ class Console:
         """``warning: ...`` lines on stderr, each once (not with ``-q``)."""
         if self.quiet:
             return
+        _flush_stdout()                     # keep the order of the two streams on a terminal
         for line in dict.fromkeys(lines):
             print(f"{kind}: {line}", file=sys.stderr)
 
@@ -229,6 +235,7 @@ class Console:
         """``-v``: the wall time of each phase (summed over its tasks) on stderr."""
         if not self.verbose:
             return
+        _flush_stdout()
         total: dict[str, float] = {}
         for name, seconds in progress.timings:
             total[name] = total.get(name, 0.0) + seconds
