@@ -29,13 +29,15 @@ COMMANDS = {
 
 
 def _usage() -> str:
-    lines = [f"usage: {PROG} [COMMAND] ...", "", "commands:"]
+    from tabulate import tabulate          # no numpy: safe before the BLAS threads are set
+    rows = []
     for name, modname in COMMANDS.items():
         try:
-            desc = importlib.import_module(modname).DESCRIPTION
+            rows.append(["", name, importlib.import_module(modname).DESCRIPTION])
         except ImportError:
             continue
-        lines.append(f"  {name:8s} {desc}")
+    lines = [f"usage: {PROG} [COMMAND] ...", "", "commands:",
+             tabulate(rows, tablefmt="plain", disable_numparse=True)]
     lines += ["", f"Without COMMAND, '{PROG} ENGINE ...' runs 'select'. "
               f"'{PROG} COMMAND --help' tells more.",
               "--debug (with any command): the traceback of an internal error; --version: "

@@ -16,12 +16,14 @@ from ..analysis.frequency import static_gains
 from ..errors import InputError
 from ..model import load_engine, save_matrices
 from ..output.report import format_engine
+from .common import Console
 
 DESCRIPTION = "print an engine model's variables, equations, delay links, delays and channels"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("engine", help="engine file (.yaml, or matrices .npz/.mat)")
+    p.add_argument("engine", help="engine file (.yaml, or matrices .npz/.mat; '-': YAML from "
+                   "stdin)")
     p.add_argument("--fmax", type=float,
                    help="band top, Hz, for the 10%% rule and w*tau (default: the file's)")
     p.add_argument("--export", metavar="FILE.npz|.mat",
@@ -35,8 +37,9 @@ def run(args) -> int:
         fmax, src = float(engine.defaults["fmax"]), ", from the file"
     if fmax is not None and not (np.isfinite(fmax) and fmax > 0):
         raise InputError(f"--fmax must be a positive number of Hz, got {fmax:g}")
-    print(format_engine(engine, fmax, src, static_gains(engine)))
+    console = Console(args)
+    console.report(format_engine(engine, fmax, src, static_gains(engine)))
     if args.export:
         path = save_matrices(engine, args.export)
-        print(f"matrices written to {path}")
+        console.warn([f"matrices written to {path}"], kind="note")
     return 0
