@@ -389,3 +389,14 @@ def test_families_both_spellings_in_table(capsys):
         outs.append(capsys.readouterr().out)
     assert outs[0] == outs[1] == outs[2]
     assert np.all(["R(P1,1)" not in o.split("RHP audit")[0] for o in outs])
+
+
+def test_families_before_the_engine_file(capsys):
+    # 'P T0 engine.yaml' cannot tell the families from the engine: one line saying so, and
+    # '--' ends the families
+    assert main(["--families", "P", "T0", ONE, "--no-progress"]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert "--families" in line and ONE in line and "--" in line
+    assert main(["--no-progress", "--families", "P", "T0", "--", ONE]) == 0
+    assert main(["table", "--tau", "0.002", "--fmax", "50", "--families", "P", ONE]) == 2
+    assert "engine file" in _one_line(capsys.readouterr().err)

@@ -78,7 +78,12 @@ def families_text(tokens) -> str | None:
     :meth:`selector.spec.Families.parse`, which splits blanks, commas and semicolons."""
     if tokens is None:
         return None
-    return tokens if isinstance(tokens, str) else " ".join(tokens)
+    tokens = [tokens] if isinstance(tokens, str) else list(tokens)
+    for t in tokens:                        # '--families P T0 engine.yaml' took the engine
+        if t == "-" or t.lower().endswith((".yaml", ".yml", ".npz", ".mat")):
+            raise InputError(f"--families: {t} is an engine file, not a family; give the "
+                             "engine file first, or end the families with --")
+    return " ".join(tokens)
 
 #: Setting or option name -> command-line flag.
 FLAGS = {"fmax": "--fmax", "tolerance": "--tolerance", "metric": "--metric", "floor": "--floor",

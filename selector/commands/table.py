@@ -31,7 +31,7 @@ from ..output.plots import write_accuracy_plots
 from ..output.report import format_band_comparison, format_preliminary
 from ..selection.candidates import band_candidates
 from ..spec import Families
-from .common import Console, add_progress_arguments, fraction, progress_of
+from .common import Console, add_progress_arguments, families_text, fraction, progress_of
 
 DESCRIPTION = "accuracy table of the approximants and the preliminary choice per delay (paper §4)"
 
@@ -95,7 +95,7 @@ def run(args) -> int:
     for label, tau in delays:
         if not (tau > 0 and math.isfinite(tau)):
             raise InputError(f"table: delay {label} must be a positive number of seconds, got {tau:g}")
-    fam = Families.parse(args.families)
+    fam = Families.parse(families_text(args.families))
     base, fractions = fam.closed, fam.band_fractions
     band = bool(fractions)
     common = list(candidates(args.max_order, base))
