@@ -27,7 +27,7 @@ def test_binding_at_a_negligible_gain_is_flagged_with_the_floor_to_use():
     assert len(w) == 1
     assert w[0].startswith("W_D: the largest gain error (3.30 %) is at 50 Hz, where |W| is "
                            f"{100 * ratio:.2g} % of its peak")
-    assert f"--floor {WEAK:g}" in w[0]
+    assert f"floor setting {WEAK:g}" in w[0]
     # where the error binds at the resonance there is nothing to say
     assert ground_warnings(F, {"W_D": W}, {"W_D": (0.033, 0.5)}) == ()
     # a floor at the threshold covers the weak end: no warning

@@ -103,7 +103,7 @@ def ground_warnings(f_hz, exact: Mapping[str, np.ndarray], binding: Mapping[str,
                                                    f" ({100 * err:.2f} %)")
                 out.append(f"{ch}: {what} is at {at:.4g} Hz, where |W| is {100 * ratio:.2g} % "
                            f"of its peak ({peak:.4g} at {f_peak:.4g} Hz): the criterion is "
-                           "decided by a negligible response; consider --floor "
+                           "decided by a negligible response; consider the floor setting "
                            f"{weak:g} (errors relative to {weak:g} x the peak where |W| is "
                            "smaller)")
         k_min = int(np.nanargmin(mag))
@@ -111,6 +111,6 @@ def ground_warnings(f_hz, exact: Mapping[str, np.ndarray], binding: Mapping[str,
         if max(low, floor) < notch:
             out.append(f"{ch}: the exact gain nearly vanishes at {f[k_min]:.4g} Hz (|W| = "
                        f"{mag[k_min]:.3g}, {low:.2g} of its peak): relative errors near it are "
-                       f"amplified up to {1 / max(low, 1e-300):.2g} times and meaningless; use "
-                       f"--floor (e.g. {weak:g})")
+                       f"amplified up to {1 / max(low, 1e-300):.2g} times and meaningless; set "
+                       f"a floor (e.g. floor {weak:g})")
     return tuple(out)
