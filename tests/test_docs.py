@@ -165,7 +165,7 @@ def test_tutorial_show_bands_and_static_gains(tutorial):
     _, p, delays, fmax = _tutorial_numbers()
     for name, tau in delays.items():
         x = 2 * math.pi * fmax * tau
-        assert re.search(rf"^\s*{name}\s.*\(w\*tau\)max = {x:.3g}$", out, re.MULTILINE), name
+        assert re.search(rf"^\s*{name}\s.*\s{x:.3g}$", out, re.MULTILINE), name        # last column
     dl, di, df = p["ptob"] - p["pmob"], p["pmob"] - p["pcb"], p["ptfb"] - p["pcb"]
     gO, gF = p["km"] / (1 + p["km"]), 1 / (1 + p["km"])
     # unknowns Go, pmo, Goi, Gf, pc, RT, Gn; right-hand side per unit tank pressure
@@ -178,8 +178,9 @@ def test_tutorial_show_bands_and_static_gains(tutorial):
                   [0, 0, 0, 0, -1, 0.5, 1]], float)
     W_PO = np.linalg.solve(A, [p["ptob"] / dl, 0, 0, 0, 0, 0, 0])[4]
     W_PF = np.linalg.solve(A, [0, 0, 0, p["ptfb"] / df, 0, 0, 0])[4]
-    assert f"W_PO     pc / pto   W(0) = {W_PO:.6g}" in out
-    assert f"W_PF     pc / ptf   W(0) = {W_PF:.6g}" in out
+    lines = [_norm(l) for l in out.splitlines()]
+    assert f"W_PO pc / pto {W_PO:.6g} same" in lines
+    assert f"W_PF pc / ptf {W_PF:.6g} same" in lines
 
 
 def _tutorial_M(s, p, delays):
@@ -255,7 +256,7 @@ def test_tutorial_exact_gain():
 
 def test_tutorial_table_pade_phase_error(tutorial):
     """P1,1's phase error on [0, x] is x - 2 atan(x/2) (closed form), in degrees."""
-    out = _output(tutorial, "select-approximants table --engine pressure_fed.yaml")
+    out = _output(tutorial, "select-approximants table pressure_fed.yaml")
     _, _, delays, fmax = _tutorial_numbers()
     sections = out.split("\n\n")
     for name, tau in delays.items():
@@ -294,8 +295,10 @@ def test_reference_example_closed_form(reference):
     Pareto front's errors of none, P1,1 and P2,2 (dense-grid maxima of the closed forms)."""
     theta, k, tau, fmax = _lag()
     show = _output(reference, "select-approximants show lag.yaml")
-    assert f"W(0) = {1 / (1 + k):.6g}" in show
-    assert f"(w*tau)max = {2 * math.pi * fmax * tau:.3g}" in show
+    lines = [_norm(l) for l in show.splitlines()]
+    assert f"W p / pt {1 / (1 + k):.6g} same" in lines
+    assert any(l.startswith("tau ") and l.endswith(f" {2 * math.pi * fmax * tau:.3g}")
+               for l in lines)
     out = _output(reference, "select-approximants lag.yaml")
     f = np.linspace(fmax / 200000, fmax, 200000)
     s = 2j * np.pi * f
@@ -305,7 +308,7 @@ def test_reference_example_closed_form(reference):
                     ("P2,2", (1 - z / 2 + z**2 / 12) / (1 + z / 2 + z**2 / 12))):
         approx = F / (theta * s + 1 + k * F)
         err = 100 * np.max(np.abs(np.abs(approx) - np.abs(exact)) / np.abs(exact))
-        m = re.search(rf"^\s*\d+\s+([\d.]+) %\s+tau={re.escape(name)}$", out, re.MULTILINE)
+        m = re.search(rf"^\s*\d+\s+([\d.]+)\s+tau={re.escape(name)}$", out, re.MULTILINE)
         assert m and float(m.group(1)) == pytest.approx(err, abs=0.006), name
 
 
