@@ -227,7 +227,7 @@ def test_text_summary(cli_run):
     assert "[0, 0.05] s" in words and "method of steps" in words and "step halving" in words
     assert "The exact model is stable." in words
     header = next(ln for ln in text.splitlines() if "W_mu" in ln)
-    assert header.split() == list(block["channels"])       # one column per channel
+    assert header.split() == ["set", *block["channels"]]   # one column per channel
     rows = {"selected": "selected", "preliminary": "preliminary choice",
             "all none": "delays dropped (all none)", "all P1,1": "all P1,1",
             "all T0,1": "all T0,1"}

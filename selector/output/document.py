@@ -274,7 +274,7 @@ def _step_blocks(step, figures: Mapping[str, str]) -> list:
               "set and the comparison sets (simulated by python-control on the assembled "
               "system).")]
     out += [_p(s) for s in step_summary(step)]
-    out.append(_table(["set", *header[1:]], rows))
+    out.append(_table(header, rows))
     if step.notes:
         out.append(("list", [f"Note: {n}" for n in step.notes]))
     if "step" in figures:

@@ -23,9 +23,8 @@ from __future__ import annotations
 import math
 import textwrap
 
-from tabulate import tabulate
-
 from ..analysis.timedomain import TimeDomain
+from .report import text_table
 
 __all__ = ["SCHEME_NAMES", "scheme_name", "error_text", "step_summary", "step_table",
            "format_step_responses"]
@@ -89,22 +88,23 @@ def step_table(td: TimeDomain) -> tuple[list[str], list[list[str]]]:
     labels = list(dict.fromkeys(k for c in chans for k in c.approximations))
     labels = [k for k in labels if k != "selected"] + (["selected"] if "selected" in labels
                                                        else [])
-    header = ["", *(c.channel for c in chans)]
+    header = ["set", *(c.channel for c in chans)]
     rows = [["exact: estimated error", *(_accuracy(c.accuracy) for c in chans)]]
     rows += [[scheme_name(k), *(error_text(c.errors.get(k)) for c in chans)] for k in labels]
     return header, rows
 
 
-def format_step_responses(td: TimeDomain) -> str:
-    """The text block of ``select --step``: the summary, the error table, the notes."""
+def format_step_responses(td: TimeDomain, notes: bool = True) -> str:
+    """The text block of ``select --step``: the summary, the error table and (``notes``) the
+    notes (the command line prints those on stderr instead)."""
     out = [f"step responses of '{td.engine}' (unit step of each channel's input, from rest) on "
            f"[0, {td.end_time.t_end:.4g}] s"]
     out += [textwrap.fill(s, 100, initial_indent="  ", subsequent_indent="    ")
             for s in step_summary(td)]
     header, rows = step_table(td)
     out.append("")
-    out += ["  " + line for line in tabulate(rows, header, tablefmt="simple",
-                                             disable_numparse=True).splitlines()]
-    out += [textwrap.fill(f"note: {n}", 100, initial_indent="  ", subsequent_indent="    ")
-            for n in td.notes]
+    out += text_table(header, rows)
+    if notes:
+        out += [textwrap.fill(f"note: {n}", 100, initial_indent="  ",
+                              subsequent_indent="    ") for n in td.notes]
     return "\n".join(out)

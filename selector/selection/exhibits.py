@@ -17,10 +17,12 @@ import numpy as np
 
 from ..analysis import timedomain
 from ..analysis.frequency import gains, resolve_links
+from ..analysis.roots import exact_roots
 from ..analysis.spectrum import SpectrumReport, analyze_spectrum
 from ..analysis.timedomain import TimeDomain
 from ..errors import InputError, SelectorError
 from ..model import Link
+from ..progress import as_progress
 from ..spec import error_denominator, relative_error
 from .result import Selection
 
@@ -147,8 +149,8 @@ def exhibits(engine, selection: Selection, spectrum: SpectrumReport | None = Non
     """The gain curves, (given, or computed when ``with_spectrum``) the spectrum report and
     the step responses ``step`` when given (:func:`step_responses`).
 
-    A spectrum that cannot be computed on this model is left out, and ``notes`` says why; so
-    are the notes of the step responses (approximations not simulated, divergence).
+    A spectrum that cannot be computed on this model is left out, and ``notes`` says why (the
+    step responses keep their own notes, :attr:`TimeDomain.notes`).
 
     Examples
     --------
@@ -169,8 +171,6 @@ def exhibits(engine, selection: Selection, spectrum: SpectrumReport | None = Non
             spectrum = analyze_spectrum(engine, selection.selection_map, selection.fmax_hz)
         except SelectorError as exc:
             notes.append(f"δ–f plane not drawn: {exc}")
-    if step is not None:
-        notes += [f"step responses: {n}" for n in step.notes]
     return Exhibits(engine, selection, curves, spectrum, tuple(notes), step)
 
 
@@ -193,7 +193,8 @@ def _link_keys(engine, sel: Mapping) -> dict:
 
 def step_responses(engine, selection, *, t_end: float | None = None, roots=None,
                    tol: float = 1e-4, n_points: int | None = 1001,
-                   comparisons: Mapping[str, Mapping] | None = None) -> TimeDomain:
+                   comparisons: Mapping[str, Mapping] | None = None,
+                   progress=None) -> TimeDomain:
     """Step responses of a selection: the exact delayed model, the selected set and the
     paper's comparison sets, on every channel, with the time-domain errors.
 
@@ -225,6 +226,9 @@ def step_responses(engine, selection, *, t_end: float | None = None, roots=None,
         Points per returned array (errors are measured on the whole integration grid).
     comparisons : mapping label -> selection map, optional
         Replaces the comparison sets.
+    progress : Progress or bool, optional
+        Reports the exact roots (for the default end time) and the simulations
+        (:mod:`selector.progress`).
 
     Returns
     -------
@@ -275,8 +279,13 @@ def step_responses(engine, selection, *, t_end: float | None = None, roots=None,
         sets[label] = sel
     if t_end is None and fmax is None:
         raise InputError(f"engine '{engine.name}': step responses need an end time or fmax")
-    td = timedomain.step_responses(engine, sets, t_end=t_end, fmax=fmax, tol=tol,
-                                   n_points=n_points, roots=roots)
+    progress = as_progress(progress)
+    if t_end is None and roots is None:
+        roots = exact_roots(engine, float(fmax), progress=progress)
+    with progress.task("step responses", total=1, unit="run") as bar:
+        td = timedomain.step_responses(engine, sets, t_end=t_end, fmax=fmax, tol=tol,
+                                       n_points=n_points, roots=roots)
+        bar.update()
     if notes:
         td = TimeDomain(td.engine, td.end_time, td.channels, td.accuracy, td.stable,
                         td.diverged_at, (*notes, *td.notes))
