@@ -266,3 +266,87 @@ def test_robust_lock_through_the_single_engine_check_is_one_line(robust_lock, cl
     files, lock = robust_lock
     code, out, err = cli([files[0], "--check", str(lock), "--no-progress"])
     assert code == 2 and "robust set" in err and len(err.strip().splitlines()) == 1
+
+
+# --- the JSON Schema (docs/selection.schema.json) against real outputs ----------------------------
+SCHEMA = ROOT / "docs" / "selection.schema.json"
+
+
+@pytest.fixture(scope="module")
+def validator():
+    jsonschema = pytest.importorskip("jsonschema", reason="the test extra installs jsonschema")
+    schema = json.loads(SCHEMA.read_text())
+    jsonschema.Draft202012Validator.check_schema(schema)
+    return jsonschema.Draft202012Validator(schema)
+
+
+def _errors(validator, doc):
+    return [f"{'/'.join(map(str, e.absolute_path))}: {e.message[:200]}"
+            for e in validator.iter_errors(doc)]
+
+
+@pytest.fixture(scope="module")
+def staged_json(tmp_path_factory):
+    p = tmp_path_factory.mktemp("json") / "staged.json"
+    assert main([str(ROOT / "engines" / "staged_combustion.yaml"), "--spectrum", "--json",
+                 str(p), "--no-progress"]) == 0
+    return json.loads(p.read_text())
+
+
+def test_real_outputs_match_the_schema(validator, staged_json, gg_bw_lock, robust_lock,
+                                       tmp_path):
+    d = staged_json
+    assert d["format"] == "selector-selection/1" and "spectrum" in d
+    assert _errors(validator, d) == []
+    assert _errors(validator, json.loads(gg_bw_lock[0].read_text())) == []
+    assert _errors(validator, json.loads(robust_lock[1].read_text())) == []
+    # an infeasible result with a criterion: nulls and the criteria block
+    p = tmp_path / "one.json"
+    assert main([str(ONE), "--metric", "complex", "--tolerance", "0.01", "--max-order", "1",
+                 "--json", str(p), "--no-progress"]) == 1
+    one = json.loads(p.read_text())
+    assert one["feasible"] is False and one["gap"] is None
+    assert _errors(validator, one) == []
+
+
+@pytest.mark.parametrize("change", [
+    lambda d: d.pop("format"),
+    lambda d: d.update(format="selector-selection/0"),
+    lambda d: d.update(zzz=1),                                      # unknown top-level key
+    lambda d: d["selection"]["tau22"].pop("approximant"),
+    lambda d: d["selection"]["tau22"].update(order=-1),
+    lambda d: d.update(tolerance="5%"),
+    lambda d: d["provenance"].update(created_utc="yesterday"),
+    lambda d: d["gain_error"]["W_D"].update(at_hz="high"),
+    lambda d: d["pareto"][0].update(selection={}),                  # the old key: 'names' now
+    lambda d: d.update(stopped_by="tired"),
+])
+def test_the_schema_rejects_what_it_should(validator, staged_json, change):
+    d = json.loads(json.dumps(staged_json))
+    change(d)
+    assert _errors(validator, d)
+
+
+def test_lock_without_coefficients_fails_the_schema(validator, gg_bw_lock):
+    d = json.loads(gg_bw_lock[0].read_text())
+    d["selection"]["tau22r"]["num"] = None
+    assert _errors(validator, d)
+
+
+def test_every_schema_field_is_documented():
+    """docs/json.md names every property the schema defines."""
+    doc = (ROOT / "docs" / "json.md").read_text()
+    schema = json.loads(SCHEMA.read_text())
+    names = set()
+
+    def walk(node):
+        if isinstance(node, dict):
+            names.update(node.get("properties", {}))
+            for v in node.values():
+                walk(v)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v)
+    walk(schema)
+    missing = sorted(n for n in names if f"`{n}`" not in doc and f"`{n}[]`" not in doc)
+    assert not missing, missing

@@ -227,9 +227,9 @@ class Selection:
             "max_error": json_number(self.max_error),
             "gain_error": _errors_dict(self.gain_error),
             "pareto": [{"added_states": p.added_states, "max_error": json_number(p.max_error),
-                        "selection": dict(p.selection), "proven": p.proven}
+                        "names": dict(p.selection), "proven": p.proven}
                        for p in self.pareto],
-            "comparisons": [{"label": c.label, "selection": dict(c.selection),
+            "comparisons": [{"label": c.label, "names": dict(c.selection),
                              "added_states": c.added_states, "max_error": json_number(c.max_error),
                              "feasible": c.feasible, "gain_error": _errors_dict(c.gain_error)}
                             for c in self.comparisons],
