@@ -350,3 +350,17 @@ def test_every_schema_field_is_documented():
     walk(schema)
     missing = sorted(n for n in names if f"`{n}`" not in doc and f"`{n}[]`" not in doc)
     assert not missing, missing
+
+
+def test_check_asks_the_locked_criteria(tmp_path, cli):
+    """A lock with the modes criterion: the check asks it of the locked set too (a tolerance
+    of 1e-4 on frequency and decrement no approximated mode meets)."""
+    lock = tmp_path / "ggm.lock.json"
+    code, _, _ = cli([str(GG), "--modes-tol", "0.05,0.05", "--lock", str(lock), "--no-progress"])
+    assert code == 0
+    assert json.loads(lock.read_text())["modes"]["frequency"] == 0.05
+    code, out, _ = cli([str(GG), "--check", str(lock), "--no-progress"])
+    assert code == 0 and "OK" in out
+    code, out, _ = cli([str(GG), "--check", str(lock), "--modes-tol", "0.0001,0.0001",
+                        "--no-progress"])
+    assert code == 1 and "fails the further criteria" in out and "modes" in out

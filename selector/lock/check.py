@@ -18,6 +18,7 @@ from ..output.report import pct
 from ..provenance import file_sha256
 from ..selection import Limits, Problem, RobustProblem, RobustSelection, Selection, select, \
     select_robust
+from ..selection.problem import Criteria
 from ..spec import Families, ScoringSpec
 from .read import Lock
 
@@ -61,6 +62,7 @@ class _Rescore:
     matched: bool                     # the model's delays are the lock's
     max_error: float = math.nan
     links: Mapping[str, int] = field(default_factory=dict)     # label -> links in this model
+    selection_map: Mapping = field(default_factory=dict)       # slot key -> locked function
 
 
 def _scoring_spec(spec: ScoringSpec) -> ScoringSpec:
@@ -112,7 +114,7 @@ def _rescore(engine: Engine, spec: ScoringSpec, lock: Lock, recorded, recorded_s
         if sens:
             msgs.append("  with one delay kept exact the error would be: "
                         + ", ".join(f"{lab} ({name} -> exact) {pct(e)}" for e, lab, name in sens))
-    return _Rescore(tuple(msgs), True, err, {c.delay: c.links for c in choices})
+    return _Rescore(tuple(msgs), True, err, {c.delay: c.links for c in choices}, locked)
 
 
 def _spec_now(spec: ScoringSpec, overrides: Mapping | None) -> ScoringSpec:
@@ -180,6 +182,11 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
     if states != lock.added_states:
         msgs.append(f"{where}: the locked selection now adds {states} states, "
                     f"the lock says {lock.added_states} (links changed)")
+    if spec.modes is not None or spec.step is not None:
+        verdict = Criteria(engine, spec)(r.selection_map, every=True)
+        if not verdict:
+            msgs.append(f"{where}: the locked selection fails the further criteria: "
+                        f"{verdict.message}")
     found = None
     if cheaper:
         best = select(Problem(engine, spec), limits=limits, comparisons=None)
