@@ -57,6 +57,14 @@ def file_sha256(path: str | os.PathLike | None) -> str | None:
         return None
 
 
+def _source_date() -> _dt.datetime | None:
+    """``$SOURCE_DATE_EPOCH`` as a UTC time (None: unset or not a whole number of seconds)."""
+    value = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    if not value.isdigit() or len(value) > 12:
+        return None
+    return _dt.datetime.fromtimestamp(int(value), _dt.timezone.utc)
+
+
 @dataclass(frozen=True)
 class InputFile:
     """One input of a result: its role (``engine``, ``sweep``, ``variant``), path as given,
@@ -111,7 +119,9 @@ class Provenance:
         variants : mapping name -> path, optional
             The engine files of a batch of files (role ``variant:<name>``).
         now : datetime, optional
-            The time to record (default: the current UTC time).
+            The time to record; default ``$SOURCE_DATE_EPOCH`` (seconds since 1970, the
+            reproducible-builds convention: regenerated results then differ only where the
+            results do), else the current UTC time.
         """
         inputs = []
         if engine is not None:
@@ -120,7 +130,8 @@ class Provenance:
             inputs.append(InputFile("sweep", str(sweep), file_sha256(sweep)))
         for name, path in (variants or {}).items():
             inputs.append(InputFile(f"variant:{name}", str(path), file_sha256(path)))
-        t = (now or _dt.datetime.now(_dt.timezone.utc)).astimezone(_dt.timezone.utc)
+        t = (now or _source_date() or _dt.datetime.now(_dt.timezone.utc)).astimezone(
+            _dt.timezone.utc)
         return cls(__version__, t.strftime("%Y-%m-%dT%H:%M:%SZ"), tuple(inputs))
 
     def digest(self, role: str = "engine") -> str | None:

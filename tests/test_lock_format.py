@@ -364,3 +364,17 @@ def test_check_asks_the_locked_criteria(tmp_path, cli):
     code, out, _ = cli([str(GG), "--check", str(lock), "--modes-tol", "0.0001,0.0001",
                         "--no-progress"])
     assert code == 1 and "fails the further criteria" in out and "modes" in out
+
+
+def test_source_date_epoch_fixes_the_recorded_time(tmp_path, monkeypatch):
+    """Reproducible results: SOURCE_DATE_EPOCH (here 2001-09-09T01:46:40Z) is the recorded time."""
+    from selector.provenance import Provenance
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1000000000")
+    assert Provenance.of().created_utc == "2001-09-09T01:46:40Z"
+    lock = tmp_path / "one.lock.json"
+    assert main([str(ONE), "--metric", "complex", "--tolerance", "0.65", "--lock", str(lock),
+                 "--no-progress"]) == 0
+    assert json.loads(lock.read_text())["provenance"]["created_utc"] == "2001-09-09T01:46:40Z"
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "not a number")       # ignored: the time now
+    year = int(Provenance.of().created_utc[:4])
+    assert year >= 2024
