@@ -215,7 +215,9 @@ class DescriptorSystem:
     # --- files --------------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
         """Write to ``.npz`` or ``.mat``: ``E A B C D``, ``state_names``, ``input_names``,
-        ``output_names``, ``engine``, ``selection`` (JSON) and ``n_variables``."""
+        ``output_names``, ``engine``, ``selection`` (JSON) and ``n_variables``; read back by
+        :func:`load_system`.  The user-facing export (``--export``: an explicit ``ss`` where the
+        descriptor is regular, else ``dss``) is :func:`selector.output.export.export_system`."""
         path = Path(path)
         names = {k: list(getattr(self, k)) for k in ("state_names", "input_names",
                                                       "output_names")}
