@@ -255,6 +255,9 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
         lv = locked[name]
         spec = _spec_now(lv.spec, overrides)
         specs.append(spec)
+        if lv.engine != eng.name:
+            msgs.append(f"{where}: variant '{name}': the lock is for engine '{lv.engine}', the "
+                        f"model is '{eng.name}'")
         r = _rescore(eng, spec, lock, lv.gain_error, lv.spec, where, variant=name)
         msgs += r.messages
         matched = matched and r.matched
