@@ -378,3 +378,25 @@ def test_source_date_epoch_fixes_the_recorded_time(tmp_path, monkeypatch):
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "not a number")       # ignored: the time now
     year = int(Provenance.of().created_utc[:4])
     assert year >= 2024
+
+
+def test_robust_lock_keeps_band_optimal_coefficients(tmp_path):
+    """A robust B fit (on the shared band of the variants) goes into the lock with its
+    coefficients; the check rebuilds it from them and passes."""
+    files = [_one(tmp_path, "a", 0.002), _one(tmp_path, "b", 0.0025)]
+    res = run_batch(variants_from_files(files),
+                    BatchSettings({"metric": "complex", "tolerance": 0.02, "max_order": 3,
+                                   "families": "+B"}), jobs=1, backend="threading")
+    (label, name), = res.robust.names.items()
+    assert res.robust.feasible and name.startswith("B1,1@")
+    # the shared band is the longer delay's: 2 pi 50 0.0025 = 0.785
+    assert float(name.partition("@")[2]) == pytest.approx(2 * np.pi * 50 * 0.0025, abs=1e-3)
+    lock = tmp_path / "robust_b.lock.json"
+    write_lock(res.robust, lock, variants=[v.selection for v in res.variants])
+    entry = json.loads(lock.read_text())["selection"][label]
+    assert entry["family"] == "B" and len(entry["num"]) == 2
+    fn = res.robust.choices[0].function
+    np.testing.assert_array_equal(entry["num"], fn.num)
+    L = read_lock(lock)
+    np.testing.assert_array_equal(L.functions[label].den, fn.den)
+    assert check_variants([load_engine(f) for f in files], L).ok
