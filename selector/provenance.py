@@ -31,7 +31,8 @@ __all__ = ["Provenance", "InputFile", "file_sha256", "TOOL"]
 
 TOOL = "selector"
 
-#: Largest input file hashed (the tool reads no larger input, :data:`selector.files.MAX_INPUT_BYTES`).
+#: Largest input file hashed (the tool reads no larger input:
+#: :data:`selector.files.MAX_INPUT_BYTES`).
 _MAX_HASHED = 64 * 2 ** 20
 
 

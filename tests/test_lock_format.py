@@ -36,8 +36,8 @@ def _gains(engine, f_hz, functions=None):
             for link, tau in zip(engine.links, engine.link_tau):
                 a = (functions or {}).get(link.delay)
                 z = s * tau
-                f.append(np.exp(-z) if a is None else
-                         np.polyval(np.asarray(a.num)[::-1], z) / np.polyval(np.asarray(a.den)[::-1], z))
+                f.append(np.exp(-z) if a is None else np.polyval(np.asarray(a.num)[::-1], z)
+                         / np.polyval(np.asarray(a.den)[::-1], z))
             S = np.zeros((len(engine.links), engine.n_variables))
             S[np.arange(len(engine.links)), jl] = 1.0
             M = s * engine.D + engine.B + engine.C @ np.diag(f) @ S

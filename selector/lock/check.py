@@ -172,7 +172,8 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
     notes = _provenance_notes(lock, [engine.source], where)
     msgs: list[str] = []
     if lock.engine != engine.name:
-        msgs.append(f"{where}: the lock is for engine '{lock.engine}', the model is '{engine.name}'")
+        msgs.append(f"{where}: the lock is for engine '{lock.engine}', the model is "
+                    f"'{engine.name}'")
     r = _rescore(engine, spec, lock, lock.gain_error, lock.spec, where)
     msgs += r.messages
     if not r.matched:

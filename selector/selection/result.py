@@ -20,8 +20,8 @@ from ..files import json_number, write_text
 from ..provenance import Provenance
 from ..spec import ScoringSpec
 
-__all__ = ["SELECTION_FORMAT", "FITTED_FAMILIES", "selection_record", "ChannelError", "Choice", "ParetoPoint",
-           "Comparison", "GasPathRule", "Selection", "RobustChoice", "RobustGap",
+__all__ = ["SELECTION_FORMAT", "FITTED_FAMILIES", "selection_record", "ChannelError", "Choice",
+           "ParetoPoint", "Comparison", "GasPathRule", "Selection", "RobustChoice", "RobustGap",
            "RobustSelection"]
 
 #: Format tag of the selection JSON (``docs/json.md``); bumped when a field changes meaning or
