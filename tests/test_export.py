@@ -122,7 +122,7 @@ def test_higher_index_is_exported_as_dss(tmp_path, suffix):
 def test_show_save_model_and_the_old_flag(tmp_path, cli):
     path = ROOT / "tests" / "data" / "chugging.yaml"
     code, out, err = cli(["show", str(path), "--save-model", str(tmp_path / "m.npz")])
-    assert code == 0 and "D, B, C, E" in out and not err
+    assert code == 0 and "D, B, C, E written" in err and "deprecated" not in err
     back = load_engine(tmp_path / "m.npz")
     eng = load_engine(path)
     for k in "DBCE":
