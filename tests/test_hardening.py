@@ -31,7 +31,7 @@ DATA = ROOT / "tests" / "data"
 ONE = DATA / "select_one_delay.yaml"
 TWO = DATA / "select_two_delays.yaml"
 GG = ROOT / "engines" / "gas_generator.yaml"
-GG_LOCK = ROOT / "results" / "gas_generator.lock.json"
+GG_LOCK = ROOT / "tests" / "data" / "gas_generator.v1.lock.json"   # format 1, as results/ had it
 PROG = "select-approximants: error:"
 
 

@@ -177,9 +177,13 @@ def test_changed_engine_file_is_noted(tmp_path, capsys):
     assert was[:12] in out and now[:12] in out
 
 
+V1 = ROOT / "tests" / "data" / "gas_generator.v1.lock.json"    # results/ before issue 15
+
+
 def test_previous_format_is_read(capsys):
-    """results/*.lock.json are format 1: read (names, no provenance) and checked."""
-    old = ROOT / "results" / "gas_generator.lock.json"
+    """Format-1 locks (results/*.lock.json before issue 15) are read (names, no provenance)
+    and checked."""
+    old = V1
     assert json.loads(old.read_text())["format"] == "selector-lock/1"
     L = read_lock(old)
     assert L.format == "selector-lock/1" and L.provenance is None
@@ -189,7 +193,7 @@ def test_previous_format_is_read(capsys):
 
 
 def test_unknown_lock_version_is_one_line(tmp_path, cli):
-    d = json.loads((ROOT / "results" / "gas_generator.lock.json").read_text())
+    d = json.loads(V1.read_text())
     d["format"] = "selector-lock/9"
     p = tmp_path / "future.lock.json"
     p.write_text(json.dumps(d))
@@ -400,3 +404,34 @@ def test_robust_lock_keeps_band_optimal_coefficients(tmp_path):
     L = read_lock(lock)
     np.testing.assert_array_equal(L.functions[label].den, fn.den)
     assert check_variants([load_engine(f) for f in files], L).ok
+
+
+def _bw(d):
+    return next(k for k, e in d["selection"].items() if e["family"] == "Bw")
+
+
+BAD_V2 = [
+    (lambda d: d.update(kind="other"), "kind"),
+    (lambda d: d.pop("provenance"), "lacks key 'provenance'"),
+    (lambda d: d["provenance"]["inputs"][0].update(sha256="xyz"), "provenance.inputs[0].sha256"),
+    (lambda d: d["provenance"].update(created_utc="today"), "provenance.created_utc"),
+    (lambda d: d["selection"][_bw(d)].update(num=None), "coefficients num and den"),
+    (lambda d: d["selection"][_bw(d)].update(den=[1.0, "x"]), ".den[1]"),
+    (lambda d: d["selection"][_bw(d)].update(
+        approximant=d["selection"][_bw(d)]["approximant"].replace("Bw2,2", "Bw3,3")),
+     "approximant"),
+    (lambda d: d.update(selection={}), "records no delay"),
+    (lambda d: d.update(max_error=d["max_error"] / 2), "max_error"),
+    (lambda d: d.update(variants=[]), "variants: unknown key"),
+]
+
+
+@pytest.mark.parametrize("change, fragment", BAD_V2)
+def test_corrupt_format_2_locks_are_one_line(gg_bw_lock, tmp_path, cli, change, fragment):
+    d = json.loads(gg_bw_lock[0].read_text())
+    change(d)
+    p = tmp_path / "bad.lock.json"
+    p.write_text(json.dumps(d))
+    code, out, err = cli([str(GG), "--check", str(p), "--no-progress"])
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert str(p) in err and fragment in err, err
