@@ -85,9 +85,9 @@ def test_bw_lock_rescored_without_refit_after_model_change(gg_bw_lock, capsys, m
     lock, changed = gg_bw_lock
     capsys.readouterr()
     assert main([str(changed), "--check", str(lock), "--no-progress"]) == 1
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
     assert "do not reproduce" in out and "write the lock again" in out
-    assert "is not the one the lock was written from" in out      # another file
+    assert "note:" in err and "is not the one the lock was written from" in err  # another file
     # nothing is fitted when re-scoring: every fitter raises
     import selector.selection.candidates as cand
 
@@ -172,9 +172,9 @@ def test_changed_engine_file_is_noted(tmp_path, capsys):
     now = hashlib.sha256(eng.read_bytes()).hexdigest()
     capsys.readouterr()
     assert main([str(eng), "--check", str(lock), "--no-progress"]) == 0     # same model: OK
-    out = capsys.readouterr().out
-    assert "OK" in out and "changed since the lock was written" in out
-    assert was[:12] in out and now[:12] in out
+    out, err = capsys.readouterr()
+    assert "OK" in out and "note:" in err and "changed since the lock was written" in err
+    assert was[:12] in err and now[:12] in err
 
 
 V1 = ROOT / "tests" / "data" / "gas_generator.v1.lock.json"    # results/ before issue 15
@@ -189,7 +189,7 @@ def test_previous_format_is_read(capsys):
     assert L.format == "selector-lock/1" and L.provenance is None
     res = check_lock(load_engine(GG), L)
     assert res.ok, res.messages
-    assert any("format selector-lock/1" in m for m in res.messages)
+    assert any("format selector-lock/1" in m for m in res.notes)
 
 
 def test_unknown_lock_version_is_one_line(tmp_path, cli):

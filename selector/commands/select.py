@@ -148,7 +148,9 @@ def run(args) -> int:
         result = check_lock(engine, read_lock(args.check), limits=limits,
                             overrides={**scoring_settings(args), "modes": _modes(args),
                                        "step": _step(args)})
-        Console(args).report(str(result), headline=str(result).splitlines()[0])
+        console = Console(args)
+        console.report("\n".join(result.messages), headline=result.messages[0])
+        console.warn(result.notes, kind="note")
         return 0 if result.ok else 1
 
     spec = ScoringSpec.for_engine(engine, scoring_settings(args), modes=_modes(args),

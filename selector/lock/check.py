@@ -32,16 +32,17 @@ ERROR_DRIFT = 0.01
 
 @dataclass(frozen=True)
 class LockCheck:
-    """Outcome of :func:`check_lock`: ``ok``, and one message line per problem found
-    (``note:`` lines inform and do not fail)."""
+    """Outcome of :func:`check_lock`: ``ok``, one message line per problem found (or the OK
+    line), and ``notes`` that inform and do not fail (a changed engine file, an old format)."""
 
     ok: bool
     messages: tuple[str, ...]
     max_error: float | None = None
     cheaper: Selection | RobustSelection | None = None
+    notes: tuple[str, ...] = ()
 
     def __str__(self) -> str:
-        return "\n".join(self.messages)
+        return "\n".join([*self.messages, *(f"note: {n}" for n in self.notes)])
 
 
 class _Exact:
@@ -124,7 +125,7 @@ def _spec_now(spec: ScoringSpec, overrides: Mapping | None) -> ScoringSpec:
 def _provenance_notes(lock: Lock, sources: Sequence[str], where: str) -> list[str]:
     """Informative lines: the input files' digests against the recorded ones."""
     if lock.provenance is None:
-        return [f"note: {where}: a lock of format {lock.format} (no provenance); write it again "
+        return [f"{where}: a lock of format {lock.format} (no provenance); write it again "
                 "to record the tool version and the engine file's digest"]
     engines = [i for i in lock.provenance.inputs
                if i.role == "engine" or i.role.startswith("variant:")]
@@ -136,10 +137,10 @@ def _provenance_notes(lock: Lock, sources: Sequence[str], where: str) -> list[st
         if now is None or was is None or was.sha256 is None or now == was.sha256:
             continue
         if was.path == src:
-            out.append(f"note: {where}: the engine file {src} changed since the lock was "
+            out.append(f"{where}: the engine file {src} changed since the lock was "
                        f"written (sha256 {was.sha256[:12]}... then, {now[:12]}... now)")
         else:
-            out.append(f"note: {where}: the engine file {src} (sha256 {now[:12]}...) is not the "
+            out.append(f"{where}: the engine file {src} (sha256 {now[:12]}...) is not the "
                        f"one the lock was written from ({was.path}, sha256 "
                        f"{was.sha256[:12]}...)")
     return out
@@ -177,7 +178,7 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
     r = _rescore(engine, spec, lock, lock.gain_error, lock.spec, where)
     msgs += r.messages
     if not r.matched:
-        return LockCheck(False, tuple(msgs + notes))
+        return LockCheck(False, tuple(msgs), notes=tuple(notes))
     states = sum(r.links[k] * lock.functions[k].order if k in lock.functions
                  else r.links[k] * approximant(lock.selection[k]).order for k in r.links)
     if states != lock.added_states:
@@ -201,8 +202,8 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
                     f"states) meets the tolerance {pct(spec.tolerance)} (max error "
                     f"{pct(r.max_error)})" + (" and no selection with fewer states does"
                                               if cheaper else "; cheaper sets not searched"))
-        return LockCheck(True, tuple(msgs + notes), r.max_error, None)
-    return LockCheck(False, tuple(msgs + notes), r.max_error, found)
+        return LockCheck(True, tuple(msgs), r.max_error, None, tuple(notes))
+    return LockCheck(False, tuple(msgs), r.max_error, found, tuple(notes))
 
 
 def check_variants(engines: Sequence[Engine], lock: Lock, *,
@@ -270,7 +271,7 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
     if matched and unused:
         msgs.append(f"{where}: no variant has the locked delay(s) {', '.join(unused)}")
     if not matched or unused:
-        return LockCheck(False, tuple(msgs + notes))
+        return LockCheck(False, tuple(msgs), notes=tuple(notes))
     states = sum(n * lock.functions[k].order for k, n in links.items())
     if states != lock.added_states:
         msgs.append(f"{where}: the locked robust set now adds {states} states, the lock says "
@@ -291,8 +292,8 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
                     f"added states) meets the tolerance on all {len(engines)} variants (max "
                     f"error {pct(worst)})" + (" and no set with fewer states does" if cheaper
                                               else "; cheaper sets not searched"))
-        return LockCheck(True, tuple(msgs + notes), worst, None)
-    return LockCheck(False, tuple(msgs + notes), worst, found)
+        return LockCheck(True, tuple(msgs), worst, None, tuple(notes))
+    return LockCheck(False, tuple(msgs), worst, found, tuple(notes))
 
 
 def _recorded_errors(recorded: Mapping, recorded_spec: ScoringSpec, spec: ScoringSpec,
