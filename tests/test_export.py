@@ -132,3 +132,19 @@ def test_show_save_model_and_the_old_flag(tmp_path, cli):
     assert "deprecated" in err and "--save-model" in err
     code, out, err = cli(["show", str(path), "--save-model", str(tmp_path / "no" / "m.npz")])
     assert code == 2 and not out                           # checked before the summary
+
+
+def test_cli_exports_dss_with_a_note(tmp_path, cli):
+    """The command line on the index-2 model: form 'dss', a note on stderr; the channel
+    x1/u = 1 (x1 = u) at every frequency."""
+    eng = tmp_path / "index2.yaml"
+    eng.write_text(INDEX2 + "channels:\n  W: {output: x1, input: u}\nselection: {fmax: 50}\n")
+    out = tmp_path / "x.mat"
+    code, _, err = cli([str(eng), "--export", str(out), "--no-progress"])
+    assert code == 0 and "note:" in err and "dss" in err
+    z = _load(out)
+    assert z["form"] == "dss" and z["output_names"] == ["x1"]
+    for f in F_HZ:
+        s = 2j * np.pi * f
+        G = z["C"] @ np.linalg.solve(s * z["E"] - z["A"], z["B"]) + z["D"]
+        assert G[0, 0] == pytest.approx(1.0, abs=1e-12)
