@@ -19,7 +19,9 @@ from ..files import check_output_dir, check_output_path
 from ..lock import check_lock, read_lock, write_lock
 from ..model import load_engine
 from ..model.checks import check_delay_band
+from ..provenance import Provenance
 from ..output.document import write_report
+from ..output.export import EXPORT_SUFFIXES, export_system
 from ..output.plots import check_formats, write_plots
 from ..output.report import format_selection, format_spectrum, headline
 from ..selection import Comparisons, select
@@ -54,7 +56,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="write the selection as JSON; '-': to stdout, and the text report "
                         "goes to stderr instead")
     g.add_argument("--export", metavar="FILE.npz|.mat",
-                   help="write the approximated system of the chosen set")
+                   help="write the approximated system of the chosen set: an explicit state "
+                        "space A, B, C, D with state/input/output names (form 'ss'), or the "
+                        "descriptor E, A, B, C, D (form 'dss') when the algebraic part does not "
+                        "allow an explicit one (docs/export.md)")
     g.add_argument("--lock", metavar="FILE", help="write the selection as a lock file")
     g.add_argument("--plots", metavar="DIR",
                    help="write the figures (gains, gain errors, delta-f plane, Pareto, accuracy)")
@@ -123,7 +128,7 @@ def _check_outputs(args) -> None:
                       ("export", "exported system")):
         if getattr(args, opt):
             check_output_path(getattr(args, opt), what, stdout=opt == "json")
-    if args.export and Path(args.export).suffix.lower() not in (".npz", ".mat"):
+    if args.export and Path(args.export).suffix.lower() not in EXPORT_SUFFIXES:
         raise InputError(f"--export {args.export}: the file must end in .npz or .mat")
     if args.plots:
         check_output_dir(args.plots, "figures")
@@ -156,7 +161,9 @@ def run(args) -> int:
         result = check_lock(engine, read_lock(args.check), limits=limits,
                             overrides={**scoring_settings(args), "modes": _modes(args),
                                        "step": _step(args)})
-        Console(args).report(str(result), headline=str(result).splitlines()[0])
+        console = Console(args)
+        console.report("\n".join(result.messages), headline=result.messages[0])
+        console.warn(result.notes, kind="note")
         return 0 if result.ok else 1
 
     spec = ScoringSpec.for_engine(engine, scoring_settings(args), modes=_modes(args),
@@ -197,7 +204,11 @@ def run(args) -> int:
                                    if v not in (None, False)})
         console.warn(ex.notes, kind="note")
     if args.export:
-        assemble(engine, sel.selection_map).save(args.export)
+        exported = export_system(assemble(engine, sel.selection_map), args.export,
+                                 provenance=Provenance.of(engine=args.engine))
+        if exported.form == "dss":
+            console.warn([f"{args.export}: descriptor form (dss) written: {exported.reason}"],
+                         kind="note")
     if args.lock:
         if sel.feasible:
             write_lock(sel, args.lock)
