@@ -127,6 +127,19 @@ def test_paths_relative_to_the_report(tmp_path, monkeypatch):
     assert display_path("/elsewhere/x/y.yaml", out) == "y.yaml"
 
 
+def test_header_records_version_date_and_input_digest(step_report):
+    import hashlib
+    import selector
+    _, _, _, _, md, page = step_report
+    digest = hashlib.sha256((DATA / "chugging.yaml").read_bytes()).hexdigest()
+    line = next(ln for ln in md.splitlines() if ln.startswith("Written by selector"))
+    assert f"selector {selector.__version__} on " in line
+    assert re.search(r" on \d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ from ", line)
+    assert f"engine file `chugging.yaml` (SHA-256 `{digest}`)" in line
+    assert f"<code>{digest}</code>" in page
+    assert md.index("Written by") < md.index("**Contents**")
+
+
 def test_table_of_contents(step_report):
     _, _, _, _, md, page = step_report
     # markdown: GitHub's anchors (lower case, punctuation dropped, blanks to hyphens)

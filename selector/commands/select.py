@@ -201,7 +201,8 @@ def run(args) -> int:
         if args.report:
             write_report(ex, args.report,
                          settings={f"option {k}": v for k, v in vars(args).items()
-                                   if v not in (None, False)})
+                                   if v not in (None, False)},
+                         provenance=Provenance.of(engine=args.engine))
         console.warn(ex.notes, kind="note")
     if args.export:
         exported = export_system(assemble(engine, sel.selection_map), args.export,

@@ -35,6 +35,7 @@ import numpy as np
 from ..approximants import approximant
 from ..files import write_text
 from ..model import Link
+from ..provenance import Provenance
 from ..selection.exhibits import Exhibits
 from .plots import spectrum_points, write_plots
 from .steps import step_summary, step_table
@@ -282,15 +283,29 @@ def _step_blocks(step, figures: Mapping[str, str]) -> list:
     return out
 
 
+def _provenance_text(provenance: Provenance, directory) -> str:
+    """One line: tool, version, time of writing, each input with its SHA-256 digest."""
+    def where(path):
+        return display_path(path, directory) if directory is not None and _is_path(path) \
+            else str(path)
+    inputs = "; ".join(f"{i.role} file `{where(i.path)}` (SHA-256 `{i.sha256 or 'n/a'}`)"
+                       for i in provenance.inputs)
+    return (f"Written by {provenance.tool} {provenance.version} on {provenance.created_utc}"
+            + (f" from {inputs}" if inputs else "") + ".")
+
+
 def report_blocks(engine, selection, spectrum=None, settings: Mapping | None = None,
                   figures: Sequence[str] = (), notes: Sequence[str] = (), step=None,
-                  directory=None) -> list:
+                  directory=None, provenance: Provenance | None = None) -> list:
     """The report as blocks; ``figures`` are the figure file names present beside it;
     ``step``: the step responses (:class:`~selector.analysis.timedomain.TimeDomain`);
     ``directory``: the report's, to show the file settings relative to it
-    (:func:`display_path`)."""
+    (:func:`display_path`); ``provenance``: who wrote it, when, from which input (a line
+    under the title)."""
     s = selection
     head = [_h(1, f"Approximant selection: {s.engine}")]
+    if provenance is not None:
+        head.append(_p(_provenance_text(provenance, directory)))
     if s.feasible:
         head.append(_p(f"Minimal selection: {s.added_states} added states (delay-free model "
                        f"{s.base_states} states → {s.base_states + s.added_states}); max gain "
@@ -567,7 +582,7 @@ def _html_contents(toc) -> str:
 
 
 def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
-                 plots: bool = True) -> tuple[Path, Path]:
+                 plots: bool = True, provenance: Provenance | None = None) -> tuple[Path, Path]:
     """Write ``report.md``, ``report.html`` and the PNG figures into ``directory``.
 
     Parameters
@@ -581,6 +596,9 @@ def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
         Further run settings to list (e.g. the command-line flags).
     plots : bool
         Write the figures (:func:`selector.output.plots.write_plots`).
+    provenance : Provenance, optional
+        Tool version, date and input digests shown under the title; default those of now and
+        the selection's engine file (:meth:`selector.provenance.Provenance.of`).
 
     Returns
     -------
@@ -590,8 +608,11 @@ def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     figures = write_plots(ex, d) if plots else []
+    if provenance is None:
+        provenance = Provenance.of(engine=ex.selection.source or None)
     blocks = _relative_blocks(report_blocks(ex.engine, ex.selection, ex.spectrum, settings,
-                                            [p.name for p in figures], ex.notes, ex.step, d), d)
+                                            [p.name for p in figures], ex.notes, ex.step, d,
+                                            provenance), d)
     md, page = d / "report.md", d / "report.html"
     # inside the report directory a symbolic link named report.md is replaced, not followed
     write_text(md, render_markdown(blocks), follow_symlinks=False)
