@@ -159,6 +159,17 @@ def test_table_of_contents(step_report):
     assert page.index("<nav") < page.index("<h2")            # before the first section
 
 
+def test_extra_sections_after_the_contents(tmp_path):
+    eng = load_engine(DATA / "two_var.yaml")
+    sel = search(eng, 50.0)
+    md, _ = write_report(exhibits(eng, sel, with_spectrum=False), tmp_path, plots=False,
+                         sections=[("Variants", "Two `made-up` rows.", ["variant", "states"],
+                                    [["a", "1"], ["b", "2"]])])
+    md = md.read_text(encoding="utf-8")
+    assert md.index("**Contents**") < md.index("## Variants") < md.index("## Selected")
+    assert "- [Variants](#variants)" in md and "| a | 1 |" in md
+
+
 def test_step_section(step_report):
     eng, ex, _, out, md, page = step_report
     td = ex.step

@@ -306,7 +306,12 @@ def report_blocks(engine, selection, spectrum=None, settings: Mapping | None = N
     head = [_h(1, f"Approximant selection: {s.engine}")]
     if provenance is not None:
         head.append(_p(_provenance_text(provenance, directory)))
-    if s.feasible:
+    if s.algorithm == "robust":     # a batch's robust set shown on its nominal engine
+        head.append(_p(f"Robust selection over the variants below, on this engine: "
+                       f"{s.added_states} added states (delay-free model {s.base_states} states "
+                       f"→ {s.base_states + s.added_states}); max gain error {_pct(s.max_error)} "
+                       f"on (0, {s.fmax_hz:g}] Hz, tolerance {_pct(s.tolerance)}."))
+    elif s.feasible:
         head.append(_p(f"Minimal selection: {s.added_states} added states (delay-free model "
                        f"{s.base_states} states → {s.base_states + s.added_states}); max gain "
                        f"error {_pct(s.max_error)} on (0, {s.fmax_hz:g}] Hz, tolerance "
@@ -581,8 +586,18 @@ def _html_contents(toc) -> str:
     return "".join(out)
 
 
+def section_blocks(sections) -> list:
+    """Extra sections ``(heading, paragraph, header, rows)`` as blocks (a batch study's variants
+    table)."""
+    out = []
+    for heading, text, header, rows in sections:
+        out += [_h(2, heading)] + ([_p(text)] if text else []) + [_table(header, rows)]
+    return out
+
+
 def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
-                 plots: bool = True, provenance: Provenance | None = None) -> tuple[Path, Path]:
+                 plots: bool = True, provenance: Provenance | None = None,
+                 sections=()) -> tuple[Path, Path]:
     """Write ``report.md``, ``report.html`` and the PNG figures into ``directory``.
 
     Parameters
@@ -599,6 +614,8 @@ def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
     provenance : Provenance, optional
         Tool version, date and input digests shown under the title; default those of now and
         the selection's engine file (:meth:`selector.provenance.Provenance.of`).
+    sections : sequence of (heading, paragraph, header, rows)
+        Further sections placed after the headline (a batch study's variants table).
 
     Returns
     -------
@@ -613,6 +630,9 @@ def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
     blocks = _relative_blocks(report_blocks(ex.engine, ex.selection, ex.spectrum, settings,
                                             [p.name for p in figures], ex.notes, ex.step, d,
                                             provenance), d)
+    if sections:                # after the headline and the contents, before the first section
+        at = next((i for i, b in enumerate(blocks) if b[0] == "h" and b[1] == 2), len(blocks))
+        blocks[at:at] = _relative_blocks(section_blocks(sections), d)
     md, page = d / "report.md", d / "report.html"
     # inside the report directory a symbolic link named report.md is replaced, not followed
     write_text(md, render_markdown(blocks), follow_symlinks=False)
