@@ -14,6 +14,7 @@ import numpy as np
 
 from ..analysis.frequency import static_gains
 from ..errors import InputError
+from ..files import check_output_path
 from ..model import load_engine, save_matrices
 from ..output.report import format_engine
 from .common import Console
@@ -26,8 +27,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "stdin)")
     p.add_argument("--fmax", type=float,
                    help="band top, Hz, for the 10%% rule and w*tau (default: the file's)")
-    p.add_argument("--export", metavar="FILE.npz|.mat",
-                   help="also write the model's matrices D, B, C, E (see selector.model.matrices)")
+    p.add_argument("--save-model", metavar="FILE.npz|.mat",
+                   help="also write the engine model's own matrices D, B, C, E of "
+                        "D x' + B x + C y = E u (selector.model.matrices; readable as an engine "
+                        "file); not the approximated state space, see select --export")
+    p.add_argument("--export", metavar="FILE.npz|.mat", dest="old_export",
+                   help=argparse.SUPPRESS)     # deprecated spelling of --save-model
 
 
 def run(args) -> int:
@@ -38,8 +43,17 @@ def run(args) -> int:
     if fmax is not None and not (np.isfinite(fmax) and fmax > 0):
         raise InputError(f"--fmax must be a positive number of Hz, got {fmax:g}")
     console = Console(args)
+    target = args.save_model
+    if args.old_export:
+        if target:
+            raise InputError("show: give --save-model only (--export is its old name)")
+        console.warn(["show --export is deprecated, it is now --save-model (the model's D, B, "
+                      "C, E; the approximated state space is select --export)"], kind="note")
+        target = args.old_export
+    if target:
+        check_output_path(target, "model matrices")
     console.report(format_engine(engine, fmax, src, static_gains(engine)))
-    if args.export:
-        path = save_matrices(engine, args.export)
-        console.warn([f"matrices written to {path}"], kind="note")
+    if target:
+        path = save_matrices(engine, target)
+        console.warn([f"model matrices D, B, C, E written to {path}"], kind="note")
     return 0
