@@ -41,6 +41,10 @@ def show_value(value) -> str:
         return f"<{type(value).__name__}>"
 
 
+MESSAGE_LIMIT = 400
+"""Longest message text of a :class:`ModelError` (the location is cut separately)."""
+
+
 def _short(text, limit: int = 80) -> str:
     """A location (equation name, term) cut to ``limit`` characters for a one-line message."""
     text = " ".join(str(text).split())
@@ -80,7 +84,8 @@ class ModelError(SelectorError):
             where.append(f"equation '{_short(self.equation)}'")
         if self.term:
             where.append(f"term '{_short(self.term)}'")
-        text = " ".join(self.message.split())
+        # names quoted from a file may be arbitrarily long: the line stays readable
+        text = _short(self.message, MESSAGE_LIMIT)
         return f"{': '.join(where)}: {text}" if where else text
 
 

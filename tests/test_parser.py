@@ -265,3 +265,11 @@ def test_garbage_files_raise_only_selector_errors(text):
         parse_engine(text, file="g.yaml")
     except SelectorError as exc:
         assert "\n" not in str(exc)
+
+
+def test_a_huge_name_in_a_model_error_stays_one_short_line():
+    # a name quoted from a file (here 5,000 characters) must not make a 5,000-character line
+    from selector.errors import MESSAGE_LIMIT, ModelError
+    e = ModelError(f"channel output '{'x' * 5000}' is not a variable", file="m.npz",
+                   equation="channels.c", term="x" * 5000)
+    assert "\n" not in str(e) and len(str(e)) < MESSAGE_LIMIT + 200
