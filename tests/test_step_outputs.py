@@ -333,3 +333,15 @@ def test_doctests_of_the_step_outputs():
     for mod in (exhibits_module, step_text, document):
         res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
         assert res.failed == 0 and res.attempted > 0, mod.__name__
+
+
+def test_time_domain_block_matches_the_schema(cli_run):
+    jsonschema = pytest.importorskip("jsonschema", reason="the test extra installs jsonschema")
+    schema = json.loads((ROOT / "docs" / "selection.schema.json").read_text())
+    _, _, _, js = cli_run
+    errors = [f"{'/'.join(map(str, e.absolute_path))}: {e.message[:200]}"
+              for e in jsonschema.Draft202012Validator(schema).iter_errors(js)]
+    assert errors == []
+    bad = json.loads(json.dumps(js))
+    bad["time_domain"]["channels"]["W"]["errors"]["selected"]["where"] = 1.0
+    assert list(jsonschema.Draft202012Validator(schema).iter_errors(bad))
