@@ -323,7 +323,8 @@ def test_t_end_flag(tmp_path, capsys):
     assert block["channels"]["W"]["t"][-1] == pytest.approx(0.02)
     for argv, flag in (([eng, "--t-end", "0.02"], "--t-end"),
                        ([eng, "--step", "--t-end", "0"], "--t-end"),
-                       ([eng, "--step", "--t-end", "nan"], "--t-end")):
+                       ([eng, "--step", "--t-end", "nan"], "--t-end"),
+                       ([eng, "--step", "--check", tmp_path / "x.lock.json"], "--step")):
         rc, out, err = run_cli(argv, capsys)
         assert rc == 2 and flag in err and "Traceback" not in err and out == ""
 

@@ -158,6 +158,9 @@ def run(args) -> int:
     if args.check:
         if args.lock:
             raise InputError("--lock and --check exclude each other")
+        if args.step:
+            raise InputError("--step shows the step responses of a new selection; --check "
+                             "re-scores a locked one (use --step-tol to check them)")
         result = check_lock(engine, read_lock(args.check), limits=limits,
                             overrides={**scoring_settings(args), "modes": _modes(args),
                                        "step": _step(args)})
