@@ -12,9 +12,10 @@ definition of the time-domain error recomputed from the JSON arrays.
 
 from __future__ import annotations
 
+import contextlib
 import doctest
+import io
 import json
-import math
 import re
 from dataclasses import replace
 from pathlib import Path
@@ -32,7 +33,6 @@ from selector.cli import main
 from selector.errors import InputError
 from selector.model import load_engine
 from selector.output import plots, steps as step_text
-from selector.output.document import write_report
 from selector.selection import select
 from selector.selection import exhibits as exhibits_module
 from selector.selection.exhibits import STEP_LABELS, exhibits, step_responses
@@ -105,8 +105,6 @@ def unstable(chugging):
 def cli_run(tmp_path_factory):
     """``select --step`` on the chugging chamber with every output, run once."""
     d = tmp_path_factory.mktemp("cli")
-    import contextlib
-    import io
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
         rc = main([str(DATA / "chugging.yaml"), "--no-progress", "--step", "--json",
