@@ -647,8 +647,10 @@ def _step_figure(step, *, labels=None, title=None) -> Figure:
                     f"t = {at:.4g} s", transform=ax.transAxes, va="top", ha="left",
                     color="tab:red", fontsize=8)
     T = step.end_time.t_end
-    fig.suptitle(title or f"{step.engine}: step responses on [0, {T:.4g} s], exact delayed "
-                 "model and approximated sets")
+    span = f"[0, {T:.4g}] s" if not step.diverged else \
+        f"[0, {chans[0].t[-1]:.4g}] s (of T = {T:.4g} s: the exact model diverges)"
+    fig.suptitle(title or f"{step.engine}: step responses on {span}, exact delayed model and "
+                 "approximated sets")
     handles, texts = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, [textwrap.fill(t, wrap) for t in texts], loc="outside lower center",
                ncol=1, frameon=False)
