@@ -159,6 +159,23 @@ def test_table_of_contents(step_report):
     assert page.index("<nav") < page.index("<h2")            # before the first section
 
 
+def test_contents_with_per_link_labels(tmp_path):
+    """Per-link choices put ``delay[variable]`` in headings: the link text escapes the
+    brackets, the anchor drops them (GitHub), and the step responses take the per-link set."""
+    eng = load_engine(DATA / "two_var.yaml")
+    sel = search(eng, 50.0, per_link=True)
+    assert any("[" in c.delay for c in sel.choices)          # precondition
+    td = step_responses(eng, sel, t_end=0.05)
+    assert "selected" in td.channels["W"].approximations and not td.notes
+    md, page = write_report(exhibits(eng, sel, with_spectrum=False, step=td), tmp_path)
+    md, page = md.read_text(encoding="utf-8"), page.read_text(encoding="utf-8")
+    c = next(c for c in sel.choices if "[" in c.delay)
+    d, var = c.delay[:-1].split("[")
+    line = next(ln for ln in md.splitlines() if ln.lstrip().startswith(f"- [{d}\\[{var}\\]"))
+    anchor = re.search(r"\]\(#([^)]+)\)$", line).group(1)
+    assert anchor.startswith(f"{d}{var}".lower()) and f'id="{anchor}"' in page
+
+
 def test_extra_sections_after_the_contents(tmp_path):
     eng = load_engine(DATA / "two_var.yaml")
     sel = search(eng, 50.0)

@@ -422,6 +422,11 @@ def _plain(text: str) -> str:
     return text.replace("`", "")
 
 
+def _md_link_text(text: str) -> str:
+    """Heading text as the text of a Markdown link (brackets of per-link labels escaped)."""
+    return _plain(text).replace("[", "\\[").replace("]", "\\]")
+
+
 _CODE = re.compile(r"`([^`\n]+)`")
 
 
@@ -495,7 +500,8 @@ def render_markdown(blocks) -> str:
             toc = _anchors(blocks)
             if toc:
                 out.append("**Contents**\n\n" + "\n".join(
-                    f"{'  ' * (level - 2)}- [{_plain(text)}](#{a})" for level, text, a in toc))
+                    f"{'  ' * (level - 2)}- [{_md_link_text(text)}](#{a})"
+                    for level, text, a in toc))
         elif kind == "h":
             out.append("#" * b[1] + " " + b[2])
         elif kind == "p":
