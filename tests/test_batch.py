@@ -20,6 +20,8 @@ import numpy as np
 import pytest
 
 from selector.batch import BatchSettings, CachedSolve, run_batch
+from selector.batch.runner import ScoringPool
+from selector.selection.robust import RobustProblem, select_robust
 from selector.selection import Limits
 from selector.cli import main
 from selector.errors import InputError
@@ -300,6 +302,8 @@ BAD = [
     ("engine: lag.yaml\ndelays: {tau: {uniform: [0.001, 0.002]}}\n", "needs 'combine: random'"),
     ("engine: lag.yaml\nsettings: {fmx: 50}\ndelays: {tau: [0.001]}\n", "settings.fmx: is not a setting"),
     ("engine: lag.yaml\nvary: {}\n", "key 'vary': unknown key"),
+    ("engine: lag.yaml\nsettings: {step: {tolerance: 0.1}}\ndelays: {tau: [0.001]}\n",
+     "key 'settings.step': the further criteria"),
     ("engine: lag.yaml\n", "nothing to vary"),
     ("engine: lag.yaml\ndelays: [tau\n", "YAML syntax error"),
 ]
@@ -364,27 +368,13 @@ def test_cli_several_engines_json_csv(tmp_path, capsys):
 def test_cli_refuses_single_engine_options_and_mixed_inputs(tmp_path, capsys):
     (tmp_path / "lag.yaml").write_text(LAG)
     e = str(tmp_path / "lag.yaml")
-    assert main([e, e, "--lock", str(tmp_path / "x.lock"), "--no-progress"]) == 2
+    assert main([e, e, "--exhaustive", "--no-progress"]) == 2
     (tmp_path / "sw.yaml").write_text("engine: lag.yaml\ndelays: {tau: [0.001]}\n")
     assert main([e, "--sweep", str(tmp_path / "sw.yaml"), "--no-progress"]) == 2
     assert main(["--sweep", str(tmp_path / "sw.yaml"), "--backend", "dask",
                  "--scheduler", "bogus://nowhere", "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert "--lock works on one engine" in err and "not both" in err and "Dask scheduler" in err
-
-
-def test_engine_files_matched_by_delay_name(tmp_path):
-    """Different models share the delay 'tau' by name; a delay only one has is still chosen."""
-    (tmp_path / "lag.yaml").write_text(LAG)
-    (tmp_path / "s.yaml").write_text(SERIES)
-    vs = variants_from_files([tmp_path / "lag.yaml", tmp_path / "s.yaml"])
-    res = run_batch(vs, Settings(metric="complex", families="P", max_order=3), jobs=1)
-    assert [c.delay for c in res.robust.choices] == ["tau", "ta", "tb"]
-    gaps = {g.name: g for g in res.robust.gaps}
-    assert gaps["lag"].added_states == order_of(res.robust.names["tau"])
-    assert gaps["s"].added_states == order_of(res.robust.names["ta"]) + order_of(
-        res.robust.names["tb"])
-    assert res.robust.feasible
+    assert "--exhaustive does not apply to a batch" in err and "not both" in err and "Dask scheduler" in err
 
 
 @pytest.mark.parametrize("budget, proven", [(1, 0), (3, 2)])
@@ -471,3 +461,192 @@ def test_robust_budget_stop_shows_own_set_with_own_band_b(tmp_path):
     r = run_batch(vs, st, jobs=1).robust
     assert not r.feasible and any("budget" in w for w in r.warnings)
     assert r.max_error > 0 and all(g.max_error > 0 for g in r.gaps)
+
+
+# --- sweeps relative to the engine file (issue 15 item 4) -----------------------------------------
+ROOT = Path(__file__).resolve().parents[1]
+STAGED = ROOT / "engines" / "staged_combustion.yaml"
+THROTTLE = ("pKb", "p26b", "p22b", "ppob", "ppfb", "pkfb")
+
+
+def test_relative_forms_refer_to_the_engine_file(tmp_path):
+    """of_nominal is a percentage of the file's value; 'nominal' in a list is the value."""
+    (tmp_path / "lag.yaml").write_text(LAG)
+    (tmp_path / "sw.yaml").write_text(textwrap.dedent("""\
+        engine: lag.yaml
+        combine: zip
+        parameters:
+          T: {of_nominal: [100, 85, 70]}
+          t0: [nominal, 0.003, nominal]
+        """))
+    sw = read_sweep(tmp_path / "sw.yaml")
+    assert [v.name for v in sw.variants] == ["T=100%,t0=nominal", "T=85%,t0=0.003",
+                                             "T=70%,t0=nominal"]
+    assert [v.values["T"] for v in sw.variants] == pytest.approx([0.01, 0.0085, 0.007])
+    assert [v.engine().delays["tau"] for v in sw.variants] == pytest.approx([0.002, 0.003, 0.002])
+    assert sw.nominal == "T=100%,t0=nominal"
+    (tmp_path / "sw.yaml").write_text("engine: lag.yaml\nparameters: {T: {of_nominal: [0, 50]}}\n")
+    with pytest.raises(InputError, match=r"parameters\.T\.of_nominal.*> 0"):
+        read_sweep(tmp_path / "sw.yaml")
+
+
+def test_bundled_sweep_nominal_point_is_the_engine_file():
+    """The throttle sweep's 100 % point has the engine file's matrices and delays, bit for bit
+    (the old absolute sweep set ppob 50 / pkfb 50 against the engine's 46 / 51)."""
+    from selector.model import load_engine
+    sw = read_sweep(ROOT / "engines" / "sweeps" / "staged_throttle.yaml")
+    assert len(sw.variants) == 27 and sw.nominal is not None
+    ref = load_engine(STAGED)
+    nom = next(v for v in sw.variants if v.name == sw.nominal).engine()
+    for m in "DBCE":
+        assert np.array_equal(getattr(nom, m), getattr(ref, m))
+    assert dict(nom.delays) == dict(ref.delays)
+    # the other throttle levels are the percentages of the file's values
+    import yaml
+    params = yaml.safe_load(STAGED.read_text())["parameters"]
+    low = next(v for v in sw.variants if v.name.startswith("pKb=70%"))
+    for p in THROTTLE:
+        assert low.values[p] == pytest.approx(0.7 * params[p], rel=1e-15)
+
+
+def test_nominal_variant_error_equals_the_single_run(tmp_path):
+    """The nominal variant's own selection and the robust set's error on it are those of a
+    single run on the engine file (to 1e-12)."""
+    from selector.model import load_engine
+    from selector.selection import Problem, select
+    from selector.spec import ScoringSpec
+    (tmp_path / "sw.yaml").write_text(textwrap.dedent(f"""\
+        engine: {STAGED}
+        together: [[{', '.join(THROTTLE)}]]
+        parameters:
+        """) + "".join(f"  {p}: {{of_nominal: [100, 80]}}\n" for p in THROTTLE)
+        + "settings: {fmax: 50, tolerance: 0.05}\n")
+    sw = read_sweep(tmp_path / "sw.yaml")
+    res = run_batch(sw.variants, BatchSettings().merged(sw.settings), jobs=1)
+    own = {v.name: v.selection for v in res.variants}[sw.nominal]
+    eng = load_engine(STAGED)
+    spec = ScoringSpec.for_engine(eng, {"fmax": 50, "tolerance": 0.05})
+    single = select(eng, spec)
+    assert own.names == single.names
+    assert abs(own.max_error - single.max_error) <= 1e-12
+    _, per, _ = Problem(eng, spec).score(res.robust.names)
+    gap = {g.name: g for g in res.robust.gaps}[sw.nominal]
+    assert abs(gap.max_error - float(per.max())) <= 1e-12
+
+
+# --- unrelated engines (issue 15 item 8) -----------------------------------------------------------
+def test_unrelated_engines_sharing_a_delay_name_are_refused(tmp_path, capsys):
+    """'tau' of the lag model and of another model are different delays: refused, said plainly,
+    before any search (library and CLI, exit 2, one line)."""
+    (tmp_path / "lag.yaml").write_text(LAG)
+    (tmp_path / "other.yaml").write_text(SERIES.replace("ta", "tau").replace("tauu", "tau"))
+    with pytest.raises(InputError) as exc:
+        variants_from_files([tmp_path / "lag.yaml", tmp_path / "other.yaml"])
+    msg = str(exc.value)
+    assert "other.yaml' is not a variant of" in msg and "variables differ" in msg
+    assert "only in the second: w" in msg
+    code = main([str(tmp_path / "lag.yaml"), str(tmp_path / "other.yaml"), "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "not a variant of" in err[0]
+
+
+def test_related_engine_files_are_batched(tmp_path):
+    """Variants of one model (other numbers, same structure) are accepted, and one with another
+    link structure (the same names, the delay on another variable) is not."""
+    from selector.selection.robust import structure_difference
+    from selector.model import load_engine
+    (tmp_path / "a.yaml").write_text(SERIES)
+    (tmp_path / "b.yaml").write_text(SERIES.replace("ta: 0.008", "ta: 0.006")
+                                     .replace("T: 0.01", "T: 0.02"))
+    (tmp_path / "c.yaml").write_text(SERIES.replace('"y = w(t - tb)"', '"y = z(t - tb)"'))
+    vs = variants_from_files([tmp_path / "a.yaml", tmp_path / "b.yaml"])
+    assert [v.name for v in vs] == ["a", "b"]
+    a, c = load_engine(tmp_path / "a.yaml"), load_engine(tmp_path / "c.yaml")
+    assert "delay links differ" in structure_difference(a, c)
+    with pytest.raises(InputError, match="delay links differ"):
+        variants_from_files([tmp_path / "a.yaml", tmp_path / "c.yaml"])
+
+
+# --- the robust search scored in parallel (issue 12) -----------------------------------------------
+def test_parallel_robust_scoring_identical_to_serial(tmp_path):
+    """Stage 2 on 1, 2 and 3 threads (the problems of stage 1 reused, or rebuilt as after a
+    loky stage 1) gives the same robust set, errors and per-variant gaps; a second method written here scores
+    the robust set on every variant with its own single-engine Problem."""
+    from selector.selection import Problem
+    (tmp_path / "sw.yaml").write_text(textwrap.dedent(f"""\
+        engine: {STAGED}
+        combine: random
+        samples: 5
+        seed: 11
+        delays:
+          tau22: {{percent: 12}}
+          tau26: {{percent: 12}}
+        settings: {{fmax: 50, tolerance: 0.04}}
+        """))
+    sw = read_sweep(tmp_path / "sw.yaml")
+    st = BatchSettings(compare=False).merged(sw.settings)
+    first = run_batch(sw.variants, st, jobs=1, stage2_jobs=1, cache=tmp_path / "c")
+    ref = _strip(first.robust.to_dict())
+    gaps = _strip([g.to_dict() for g in first.robust.gaps])
+    solve = CachedSolve(tmp_path / "c")
+    for k in (2, 3):               # problems rebuilt (as after a loky stage 1), k threads
+        with ScoringPool(k) as pool:
+            R = RobustProblem([st.problem(r.engine(), solve=solve) for r in first.variants],
+                              [r.name for r in first.variants],
+                              [r.selection for r in first.variants], pool=pool)
+            R.evaluator.MIN_ROWS = 4          # slice even small blocks
+            again = select_robust(R, limits=st.limits)
+        assert _strip(again.to_dict()) == ref
+        assert _strip([g.to_dict() for g in again.gaps]) == gaps
+    runs = [first]
+    robust = runs[0].robust
+    for v, g in zip(sw.variants, robust.gaps):
+        eng = v.engine()
+        _, per, _ = Problem(eng, st.spec(eng)).score(robust.names)
+        assert g.max_error == pytest.approx(float(per.max()), rel=1e-12)
+        assert g.feasible == (float(per.max()) <= 0.04)
+
+
+def test_scoring_pool_maps_in_order():
+    with ScoringPool(3) as pool:
+        assert pool.map(lambda x: x ** 2, range(10)) == [x ** 2 for x in range(10)]
+    with ScoringPool(1) as pool:
+        assert pool.map(str, [1, 2]) == ["1", "2"]
+
+
+def test_process_scoring_identical_to_serial(tmp_path):
+    """Stage 2 on 2 loky worker processes (each rebuilds the robust problem; rows travel)
+    gives the serial answer bit for bit."""
+    from selector.batch.runner import ProcessScoring
+    (tmp_path / "sw.yaml").write_text(textwrap.dedent(f"""\
+        engine: {STAGED}
+        combine: random
+        samples: 4
+        seed: 5
+        delays:
+          tau22: {{percent: 12}}
+          tau26: {{percent: 12}}
+        settings: {{fmax: 50, tolerance: 0.04}}
+        """))
+    sw = read_sweep(tmp_path / "sw.yaml")
+    st = BatchSettings(compare=False).merged(sw.settings)
+    first = run_batch(sw.variants, st, jobs=1, cache=tmp_path / "c")
+    solve = CachedSolve(tmp_path / "c")
+    with ProcessScoring(2, first.variants, st, solve) as pool:
+        pool.min_rows = 8
+        R = RobustProblem([st.problem(r.engine(), solve=solve) for r in first.variants],
+                          [r.name for r in first.variants],
+                          [r.selection for r in first.variants], pool=pool)
+        rows = np.array(list(itertools.product(*(range(len(c)) for c in R.slot_candidates[:3]),
+                                               [0], [0]))[:400])
+        idx = np.arange(0, len(R.evaluator.f_hz), 7)
+        for args in ((rows,), (rows, idx, True)):
+            kills = R.evaluator.kills.copy()
+            got = R.evaluator.max_errors(*args)
+            R.evaluator.pool, R.evaluator.kills = None, kills     # the same call, serially
+            want = R.evaluator.max_errors(*args)
+            R.evaluator.pool = pool
+            for g, w in zip(got, want):
+                assert np.array_equal(g, w)
+        again = select_robust(R, limits=st.limits)
+    assert _strip(again.to_dict()) == _strip(first.robust.to_dict())

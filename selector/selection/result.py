@@ -408,6 +408,12 @@ class RobustSelection:
     def names(self) -> dict[str, str]:
         return {c.delay: c.approximant for c in self.choices}
 
+    @property
+    def selection_map(self) -> dict:
+        """``{label: approximant}`` (objects where known, else names), for any variant."""
+        return {c.delay: (c.function if c.function is not None else c.approximant)
+                for c in self.choices}
+
     def to_dict(self) -> dict:
         return {"selection": selection_record(self.choices),
                 "added_states": self.added_states, "feasible": self.feasible,

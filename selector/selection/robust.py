@@ -2,8 +2,11 @@
 
 Why the robust answer is minimal
 --------------------------------
-Delays are matched by name across variants (per-link choices by ``delay[variable]``); one robust
-combination picks one candidate per name.  Its cost is ``sum_d order_d x max_v links_v(d)`` --
+The variants must be *related* -- variants of one model: the same variables, inputs, equations,
+delay names, delay links and channels (:func:`structure_difference`); engines that merely share
+delay names are refused (:func:`check_related`), never merged.  Delays are matched by name
+across variants (per-link choices by ``delay[variable]``); one robust combination picks one
+candidate per name.  Its cost is ``sum_d order_d x max_v links_v(d)`` --
 the added states of every variant when the variants share their structure, an upper bound of
 each variant's added states otherwise.  A combination's error is the max over variants of its
 error there, every variant scored by its own evaluator (:class:`WorstCase`), so the
@@ -44,7 +47,7 @@ from .algorithms import Auto, Limits
 from .candidates import band_candidates
 from .result import RobustChoice, RobustGap, RobustSelection, Selection
 
-__all__ = ["WorstCase", "RobustProblem", "select_robust"]
+__all__ = ["WorstCase", "RobustProblem", "select_robust", "structure_difference", "check_related"]
 
 
 class WorstCase:
@@ -52,10 +55,25 @@ class WorstCase:
 
     Combination rows index the union of slot labels; ``cols[v]`` picks variant ``v``'s slots.
     Errors are scaled by ``tol / tol_v`` so that one tolerance applies (1 when all agree).
+
+    Parallel scoring
+    ----------------
+    With ``pool`` (an object with ``n_jobs`` and ``map(fn, items) -> list``, e.g.
+    :class:`selector.batch.runner.ScoringPool`; with ``score_slices(slices, idx, screen,
+    order)`` too when worker processes hold a copy of this worst case,
+    :class:`selector.batch.runner.ProcessScoring`) a block of rows is split into
+    ``pool.n_jobs`` slices scored concurrently, each through every variant.  A row's scores do not depend on
+    the rows beside it (screening stops a row at the first variant that rejects it, the variant
+    order fixed for the whole call), so the answer is the same as serially, bit for bit, and no
+    work is repeated.
     """
 
-    def __init__(self, evaluators, cols, scale, tol):
+    #: Blocks with fewer rows than this per slice are scored inline (thread hand-off costs more).
+    MIN_ROWS = 64
+
+    def __init__(self, evaluators, cols, scale, tol, pool=None):
         self.evs, self.cols, self.scale, self.tol = list(evaluators), list(cols), list(scale), tol
+        self.pool = pool
         self.nch = [len(ev.channels) for ev in self.evs]
         self.off = np.concatenate([[0], np.cumsum(self.nch)])
         self.f_hz = max((ev.f_hz for ev in self.evs), key=len)
@@ -66,14 +84,15 @@ class WorstCase:
         """:meth:`max_errors` on a frequency subset, each variant screened its cheapest way."""
         return self.max_errors(rows, idx, screen=True)
 
-    def max_errors(self, rows, idx=slice(None), screen: bool = False):
-        rows = np.atleast_2d(rows)
+    def _score(self, rows, idx, screen: bool, order):
+        """Scores of a slice of rows over the variants in ``order``: ``(per, arg, kills)``."""
         nc = len(rows)
         per = np.zeros((nc, self.off[-1]))
         arg = np.zeros((nc, self.off[-1]), int)
+        kills = np.zeros(len(self.evs))
         subset = not isinstance(idx, slice)
         alive = np.ones(nc, bool)
-        for v in (np.argsort(-self.kills, kind="stable") if subset else range(len(self.evs))):
+        for v in order:
             ev = self.evs[v]
             sel = np.flatnonzero(alive)
             if not len(sel):
@@ -85,19 +104,42 @@ class WorstCase:
             arg[sel, self.off[v]:self.off[v + 1]] = a
             if subset:                 # a partial max is already a lower bound: stop there
                 ok = m * self.scale[v] <= self.tol
-                self.kills *= 0.99
-                self.kills[v] += np.count_nonzero(~ok)
+                kills[v] = np.count_nonzero(~ok)
                 alive[sel] = ok
+        return per, arg, kills
+
+    def max_errors(self, rows, idx=slice(None), screen: bool = False):
+        rows = np.atleast_2d(rows)
+        subset = not isinstance(idx, slice)
+        order = np.argsort(-self.kills, kind="stable") if subset else range(len(self.evs))
+        k = 1 if self.pool is None else min(int(self.pool.n_jobs),
+                                            len(rows) // getattr(self.pool, "min_rows",
+                                                                 self.MIN_ROWS))
+        if k <= 1:
+            per, arg, kills = self._score(rows, idx, screen, order)
+        else:
+            slices = np.array_split(rows, k)
+            if hasattr(self.pool, "score_slices"):     # processes holding this worst case
+                parts = self.pool.score_slices(slices, idx, screen, list(order))
+            else:
+                parts = self.pool.map(lambda r: self._score(r, idx, screen, order), slices)
+            per = np.concatenate([p[0] for p in parts])
+            arg = np.concatenate([p[1] for p in parts])
+            kills = np.sum([p[2] for p in parts], axis=0)
+        if subset:                     # the recent killers first in the next call
+            self.kills = self.kills * 0.99 ** len(self.evs) + kills
         return per.max(axis=1), per, arg
 
     def refine(self, row):
         row = np.asarray(row, int)
-        per, at = [], []
-        for v, ev in enumerate(self.evs):
-            p, a = ev.refine(row[self.cols[v]])
-            per.append(p * self.scale[v])
-            at.append(a)
-        return np.concatenate(per), np.concatenate(at)
+
+        def one(v):
+            p, a = self.evs[v].refine(row[self.cols[v]])
+            return p * self.scale[v], a
+
+        done = [one(v) for v in range(len(self.evs))] if self.pool is None or len(self.evs) < 2 \
+            else self.pool.map(one, range(len(self.evs)))
+        return np.concatenate([p for p, _ in done]), np.concatenate([a for _, a in done])
 
     def split(self, per):
         """Per-variant parts of a concatenated per-channel vector, unscaled."""
@@ -105,8 +147,63 @@ class WorstCase:
 
     def with_candidates(self, candidates) -> "WorstCase":
         """The same worst case with other candidate lists (union slots)."""
+        # worker processes hold THIS worst case: another one is scored here
         return WorstCase([ev.with_candidates([candidates[i] for i in c])
-                          for ev, c in zip(self.evs, self.cols)], self.cols, self.scale, self.tol)
+                          for ev, c in zip(self.evs, self.cols)], self.cols, self.scale, self.tol,
+                         pool=getattr(self.pool, "local", self.pool))
+
+
+def structure_difference(a, b) -> str | None:
+    """How engine ``b`` differs in structure from ``a``, or None when they are *related*.
+
+    Two engines are related -- variants of one model, which a robust set can serve -- when they
+    have the same variables, inputs and equations (names, in order), the same delay names and
+    the same delay links (which variable each delay acts on) and the same channels; their numbers
+    (coefficients, delay values) may differ.  Delays of unrelated engines that merely share a
+    name are different physical delays: one approximant per name would mean nothing.
+
+    Examples
+    --------
+    >>> structure_difference(eng, eng.with_delays(tau22=0.012)) is None   # doctest: +SKIP
+    True
+    """
+    def listed(x) -> str:
+        x = list(x)
+        return ", ".join(map(str, x[:6])) + (f" ... ({len(x)} in all)" if len(x) > 6 else "")
+
+    for what, get in (("variables", lambda e: tuple(e.variables)),
+                      ("inputs", lambda e: tuple(e.inputs)),
+                      ("equations", lambda e: tuple(e.equations)),
+                      ("delays", lambda e: tuple(e.delays)),
+                      ("delay links", lambda e: tuple(f"{l.delay}[{l.variable}]" for l in e.links)),
+                      ("channels", lambda e: tuple(e.channels))):
+        x, y = get(a), get(b)
+        if x != y:
+            only_a = [v for v in x if v not in y]
+            only_b = [v for v in y if v not in x]
+            detail = "; ".join(p for p in (
+                f"only in the first: {listed(only_a)}" if only_a else "",
+                f"only in the second: {listed(only_b)}" if only_b else "") if p) \
+                or "the same names in another order"
+            return f"their {what} differ ({detail})"
+    return None
+
+
+def check_related(engines, names) -> None:
+    """Refuse engines that are not variants of one model (:func:`structure_difference`).
+
+    Raises
+    ------
+    InputError
+        One line naming the first unrelated engine, the reference one and what differs.
+    """
+    engines, names = list(engines), list(names)
+    for e, n in zip(engines[1:], names[1:]):
+        why = structure_difference(engines[0], e)
+        if why is not None:
+            raise InputError(f"'{n}' is not a variant of '{names[0]}': {why}; a robust set is "
+                             "for variants of one model (same variables, equations, delays and "
+                             "links); run unrelated engines separately")
 
 
 def _same(a, b) -> bool:
@@ -128,6 +225,8 @@ class RobustProblem:
     own : sequence of Selection, optional
         The variants' own selections: they order the variants (most demanding first, for
         screening) and give the first level to search (:attr:`start`).
+    pool : optional
+        Score blocks of rows in parallel slices (:class:`WorstCase`); the answer is the same.
 
     Examples
     --------
@@ -137,10 +236,11 @@ class RobustProblem:
     """
 
     def __init__(self, problems: Sequence, names: Sequence[str],
-                 own: Sequence[Selection] | None = None):
+                 own: Sequence[Selection] | None = None, *, pool=None):
         if not problems:
             raise InputError("no variants to select for")
         P0 = problems[0]
+        check_related([P.engine for P in problems], names)
         for P, n in zip(problems, names):
             if ([a.name for a in P.common] != [a.name for a in P0.common]
                     or P.spec.families != P0.spec.families or P.spec.max_order != P0.spec.max_order):
@@ -162,9 +262,14 @@ class RobustProblem:
                            for c, k in zip(self.slot_candidates, self.links))
         cands = self.slot_candidates
         # each variant scored on the robust candidates: no new reference solve, only Δ tables
-        evaluators = [P.evaluator if all(_same(cands[i], sc) for i, sc in zip(c, P.slot_candidates))
-                      else P.evaluator.with_candidates([cands[i] for i in c])
-                      for P, c in zip(problems, self.cols)]
+        def scored(v):
+            P, c = problems[v], self.cols[v]
+            if all(_same(cands[i], sc) for i, sc in zip(c, P.slot_candidates)):
+                return P.evaluator
+            return P.evaluator.with_candidates([cands[i] for i in c])
+
+        evaluators = [scored(v) for v in range(len(problems))] if pool is None \
+            else pool.map(scored, range(len(problems)))
         # a variant's own search proved its levels only if its candidates include the robust ones
         self.covered = [all({a.key for a in cands[i]} <= {a.key for a in sc}
                             for i, sc in zip(c, P.slot_candidates))
@@ -187,7 +292,8 @@ class RobustProblem:
             self.start = max(bounds, default=0)
         scale = [self.tolerance / problems[v].tolerance for v in self.order]
         self.evaluator = WorstCase([evaluators[v] for v in self.order],
-                                   [self.cols[v] for v in self.order], scale, self.tolerance)
+                                   [self.cols[v] for v in self.order], scale, self.tolerance,
+                                   pool=pool)
 
     def _candidates(self) -> list[tuple]:
         """Candidates of each union slot: the common ones, then ``Bm,n`` fitted on the SHARED
