@@ -12,13 +12,21 @@ Examples
 >>> sel = select(load_engine("engines/staged_combustion.yaml"))          # doctest: +SKIP
 """
 
-__version__ = "0.2.0"
+from ._version import __version__
+
+__all__ = ["__version__", "load_engine", "ScoringSpec", "select", "step_responses"]
+
+_LAZY = {"load_engine": ("selector.model", "load_engine"),
+         "ScoringSpec": ("selector.spec", "ScoringSpec"),
+         "select": ("selector.selection", "select"),
+         "step_responses": ("selector.selection.exhibits", "step_responses")}
 
 
 def __getattr__(name):
     # lazy (PEP 562): importing the package must not import numpy before the CLI has set the
     # BLAS thread count (selector.cli._single_threaded_blas)
-    if name == "step_responses":          # the step responses of a Selection (issue 16)
-        from .selection.exhibits import step_responses
-        return step_responses
+    if name in _LAZY:
+        import importlib
+        module, attr = _LAZY[name]
+        return getattr(importlib.import_module(module), attr)
     raise AttributeError(f"module 'selector' has no attribute {name!r}")

@@ -16,7 +16,7 @@ import sys
 import traceback
 import warnings
 
-from . import __version__
+from ._version import __version__
 from .errors import EXIT_INPUT, EXIT_INTERNAL, SelectorError, SettingError
 
 PROG = "select-approximants"

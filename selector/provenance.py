@@ -9,7 +9,7 @@ report writer (floor 7) share it.
 
 JSON form (``Provenance.to_dict``)::
 
-    {"tool": "selector", "version": "0.2.0", "created_utc": "2026-12-18T20:40:00Z",
+    {"tool": "selector", "version": "0.3.0", "created_utc": "2026-12-18T20:40:00Z",
      "inputs": [{"role": "engine", "path": "engines/gas_generator.yaml",
                  "sha256": "3f5c..."}]}
 
@@ -25,7 +25,7 @@ import os
 from dataclasses import dataclass
 from typing import Mapping
 
-from . import __version__
+from ._version import __version__
 
 __all__ = ["Provenance", "InputFile", "file_sha256", "TOOL"]
 
