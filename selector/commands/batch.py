@@ -52,6 +52,8 @@ _NOT_FOR_BATCH = (
      "the modes criterion is not applied over variants"),
     ("step_tol", None, "--step-tol", "the step criterion is not applied over variants"),
     ("t_end", None, "--t-end", "the step criterion is not applied over variants"),
+    ("step", False, "--step", "not drawn for a robust set yet; run select --step on the "
+                              "nominal engine"),
 )
 
 
