@@ -28,6 +28,7 @@ writes standard output (:func:`atomic_output`, only where :func:`check_output_pa
 from __future__ import annotations
 
 import errno
+import json
 import math
 import os
 import stat
@@ -68,6 +69,43 @@ def json_number(x: float):
     (0.5, None)
     """
     return float(x) if math.isfinite(x) else None
+
+
+def json_text(data, indent: int = 2) -> str:
+    """``json.dumps(data, indent=indent)``, but a list of numbers (or strings) on one line.
+
+    Step responses and curves are arrays of thousands of numbers: one per line made the
+    selection JSON ten times longer to read and to diff.
+
+    Examples
+    --------
+    >>> print(json_text({"t": [0.0, 0.5], "rows": [{"a": 1}]}))
+    {
+      "t": [0.0, 0.5],
+      "rows": [
+        {
+          "a": 1
+        }
+      ]
+    }
+    """
+    def scalar(x):
+        return x is None or isinstance(x, (bool, int, float, str))
+
+    def enc(obj, level: int) -> str:
+        pad, inner = " " * (indent * level), " " * (indent * (level + 1))
+        if isinstance(obj, dict):
+            if not obj:
+                return "{}"
+            return "{\n" + ",\n".join(f"{inner}{json.dumps(str(k))}: {enc(v, level + 1)}"
+                                       for k, v in obj.items()) + f"\n{pad}}}"
+        if isinstance(obj, (list, tuple)):
+            if all(scalar(x) for x in obj):
+                return json.dumps(list(obj))
+            return "[\n" + ",\n".join(f"{inner}{enc(v, level + 1)}" for v in obj) + f"\n{pad}]"
+        return json.dumps(obj)
+
+    return enc(data, 0)
 
 
 # --- reading ----------------------------------------------------------------------------------

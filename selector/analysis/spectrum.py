@@ -42,7 +42,6 @@ in decrement, with the same stability verdict and a certified root count.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,7 +51,7 @@ import numpy as np
 import scipy.linalg
 from scipy.optimize import linear_sum_assignment
 
-from ..files import json_number, write_text
+from ..files import json_number, json_text, write_text
 from ..model import Engine
 from ..spec import MODES_MAX_DECREMENT
 from .frequency import resolve_links
@@ -549,7 +548,7 @@ class SpectrumReport:
 
     def to_json(self, path: str | Path | None = None) -> str:
         """JSON text of :meth:`to_dict`; also written to ``path`` when given."""
-        text = json.dumps(self.to_dict(), indent=2)
+        text = json_text(self.to_dict())
         if path is not None:
             write_text(path, text + "\n")
         return text

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import logging
 import math
 import os
@@ -52,7 +51,7 @@ import numpy as np
 from joblib import Memory, Parallel, delayed
 
 from ..errors import ClusterError, InputError, NumericalError, SelectorError, show_value
-from ..files import write_text
+from ..files import json_text, write_text
 from ..model import Engine
 from ..model.checks import check_delay_band
 from ..progress import as_progress
@@ -525,7 +524,7 @@ class BatchResult:
 
     def to_json(self, path=None, extra: Mapping | None = None) -> str:
         """JSON of :meth:`to_dict` (with ``extra`` top-level blocks, e.g. ``spectrum``)."""
-        text = json.dumps({**self.to_dict(), **(extra or {})}, indent=2)
+        text = json_text({**self.to_dict(), **(extra or {})})
         if path is not None:
             write_text(path, text + "\n")
         return text

@@ -9,14 +9,13 @@ everywhere (``--json``, lock files, the robust block of a batch).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
 from ..approximants import approximant
 from ..errors import SelectorError
-from ..files import json_number, write_text
+from ..files import json_number, json_text, write_text
 from ..provenance import Provenance
 from ..spec import ScoringSpec
 
@@ -272,7 +271,7 @@ class Selection:
         'selector-selection/1'
         """
         prov = provenance if provenance is not None else Provenance.of(engine=self.source or None)
-        text = json.dumps({**self.to_dict(prov), **(extra or {})}, indent=2)
+        text = json_text({**self.to_dict(prov), **(extra or {})})
         if path is not None:
             write_text(path, text + "\n")
         return text
