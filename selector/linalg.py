@@ -14,7 +14,10 @@ mathematics on arrays: nothing here knows an engine.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
+import scipy.linalg
 
 __all__ = ["RCOND_MIN", "characteristic_matrix", "characteristic_derivatives", "solve",
            "equilibrated_rcond"]
@@ -22,6 +25,11 @@ __all__ = ["RCOND_MIN", "characteristic_matrix", "characteristic_derivatives", "
 #: Smallest acceptable reciprocal 1-norm condition number of an equilibrated ``M``: below it a
 #: solve is untrustworthy (a characteristic root on or next to the point).
 RCOND_MIN = 1e-12
+
+#: From this size on, :func:`solve` factors each member once (LAPACK ``getrf``) and estimates
+#: its condition number (``gecon``) instead of forming the inverse: a 3,000-variable model's
+#: static gains in about a second instead of a minute.
+LARGE_N = 256
 
 
 def characteristic_matrix(s, D, B, C, S, factors) -> np.ndarray:
@@ -105,6 +113,34 @@ def _batched(Ms, rhs):
         return out
 
 
+def _solve_large(Ms, R, condition: bool):
+    """:func:`solve` member by member for large ``N``: one LU each, the 1-norm condition number
+    estimated by LAPACK ``gecon`` (Hager-Higham; within a small factor of the exact value the
+    batched path computes), real arithmetic where a member is real (``s = 0``)."""
+    batch = np.broadcast_shapes(Ms.shape[:-2], R.shape[:-2])
+    n, k = Ms.shape[-1], R.shape[-1]
+    X = np.full(batch + (n, k), np.nan, dtype=np.result_type(Ms, R))
+    rcond = np.zeros(batch)
+    Mb, Rb = np.broadcast_to(Ms, batch + (n, n)), np.broadcast_to(R, batch + (n, k))
+    for i in np.ndindex(batch):
+        A = Mb[i]
+        if np.iscomplexobj(A) and not A.imag.any():
+            A = A.real                          # 4x cheaper, the same numbers
+        if not np.isfinite(A).all():
+            continue
+        with warnings.catch_warnings():         # an exactly singular member: NaN, rcond 0
+            warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+            lu, piv = scipy.linalg.lu_factor(A, check_finite=False)
+        if not np.all(np.diag(lu)):
+            continue
+        X[i] = scipy.linalg.lu_solve((lu, piv), Rb[i], check_finite=False)
+        if condition:
+            gecon, = scipy.linalg.get_lapack_funcs(("gecon",), (lu,))
+            rc, info = gecon(lu, np.abs(A).sum(axis=0).max(), norm="1")
+            rcond[i] = rc if info == 0 and np.isfinite(rc) else 0.0
+    return X, rcond
+
+
 def solve(M, R, *, condition: bool = True):
     """``X = M^-1 R`` for a stack of matrices, rows and columns equilibrated.
 
@@ -122,7 +158,8 @@ def solve(M, R, *, condition: bool = True):
         NaN for exactly singular members.
     rcond : ndarray, shape (...), or None
         ``1 / (||Ms||_1 ||Ms^-1||_1)``, 0 for singular members; None unless ``condition``.
-        Compare with :data:`RCOND_MIN`.
+        Compare with :data:`RCOND_MIN`.  From ``N >=`` :data:`LARGE_N` on, LAPACK's estimate
+        of the same number (one LU per member, no inverse).
 
     Examples
     --------
@@ -135,6 +172,9 @@ def solve(M, R, *, condition: bool = True):
     Ms, r, c = _equilibrate(M)
     R = np.asarray(R)
     k = R.shape[-1]
+    if M.shape[-1] >= LARGE_N:
+        X, rcond = _solve_large(Ms, R / r, condition)
+        return X / np.swapaxes(c, -1, -2), (rcond if condition else None)
     if not condition:
         return _batched(Ms, R / r) / np.swapaxes(c, -1, -2), None
     n = M.shape[-1]

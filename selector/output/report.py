@@ -163,11 +163,13 @@ def _sum(terms: list[tuple[float, str]]) -> str:
 
 def equation_text(engine, i: int) -> str:
     """Row ``i`` as ``D x' + B x + C y = E u`` with the variable names."""
-    lhs = [(engine.D[i, j], f"der({v})") for j, v in enumerate(engine.variables) if engine.D[i, j]]
-    lhs += [(engine.B[i, j], v) for j, v in enumerate(engine.variables) if engine.B[i, j]]
-    lhs += [(engine.C[i, l], f"{link.variable}(t - {link.delay})")
-            for l, link in enumerate(engine.links) if engine.C[i, l]]
-    rhs = [(engine.E[i, k], u) for k, u in enumerate(engine.inputs) if engine.E[i, k]]
+    # the nonzero columns only: a row of a 3,000-variable model has a handful of terms
+    v, links, u = engine.variables, engine.links, engine.inputs
+    lhs = [(engine.D[i, j], f"der({v[j]})") for j in np.flatnonzero(engine.D[i])]
+    lhs += [(engine.B[i, j], v[j]) for j in np.flatnonzero(engine.B[i])]
+    lhs += [(engine.C[i, l], f"{links[l].variable}(t - {links[l].delay})")
+            for l in np.flatnonzero(engine.C[i])]
+    rhs = [(engine.E[i, k], u[k]) for k in np.flatnonzero(engine.E[i])]
     return f"{_sum(lhs)} = {_sum(rhs)}"
 
 
