@@ -9,7 +9,7 @@ report writer (floor 7) share it.
 
 JSON form (``Provenance.to_dict``)::
 
-    {"tool": "selector", "version": "0.2.0", "created_utc": "2026-12-18T20:40:00Z",
+    {"tool": "selector", "version": "0.3.0", "created_utc": "2026-12-18T20:40:00Z",
      "inputs": [{"role": "engine", "path": "engines/gas_generator.yaml",
                  "sha256": "3f5c..."}]}
 
@@ -25,13 +25,14 @@ import os
 from dataclasses import dataclass
 from typing import Mapping
 
-from . import __version__
+from ._version import __version__
 
 __all__ = ["Provenance", "InputFile", "file_sha256", "TOOL"]
 
 TOOL = "selector"
 
-#: Largest input file hashed (the tool reads no larger input, :data:`selector.files.MAX_INPUT_BYTES`).
+#: Largest input file hashed (the tool reads no larger input:
+#: :data:`selector.files.MAX_INPUT_BYTES`).
 _MAX_HASHED = 64 * 2 ** 20
 
 
@@ -55,6 +56,14 @@ def file_sha256(path: str | os.PathLike | None) -> str | None:
             return hashlib.file_digest(fh, "sha256").hexdigest()
     except OSError:
         return None
+
+
+def _source_date() -> _dt.datetime | None:
+    """``$SOURCE_DATE_EPOCH`` as a UTC time (None: unset or not a whole number of seconds)."""
+    value = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    if not value.isdigit() or len(value) > 12:
+        return None
+    return _dt.datetime.fromtimestamp(int(value), _dt.timezone.utc)
 
 
 @dataclass(frozen=True)
@@ -111,7 +120,9 @@ class Provenance:
         variants : mapping name -> path, optional
             The engine files of a batch of files (role ``variant:<name>``).
         now : datetime, optional
-            The time to record (default: the current UTC time).
+            The time to record; default ``$SOURCE_DATE_EPOCH`` (seconds since 1970, the
+            reproducible-builds convention: regenerated results then differ only where the
+            results do), else the current UTC time.
         """
         inputs = []
         if engine is not None:
@@ -120,7 +131,8 @@ class Provenance:
             inputs.append(InputFile("sweep", str(sweep), file_sha256(sweep)))
         for name, path in (variants or {}).items():
             inputs.append(InputFile(f"variant:{name}", str(path), file_sha256(path)))
-        t = (now or _dt.datetime.now(_dt.timezone.utc)).astimezone(_dt.timezone.utc)
+        t = (now or _source_date() or _dt.datetime.now(_dt.timezone.utc)).astimezone(
+            _dt.timezone.utc)
         return cls(__version__, t.strftime("%Y-%m-%dT%H:%M:%SZ"), tuple(inputs))
 
     def digest(self, role: str = "engine") -> str | None:

@@ -36,8 +36,8 @@ def _gains(engine, f_hz, functions=None):
             for link, tau in zip(engine.links, engine.link_tau):
                 a = (functions or {}).get(link.delay)
                 z = s * tau
-                f.append(np.exp(-z) if a is None else
-                         np.polyval(np.asarray(a.num)[::-1], z) / np.polyval(np.asarray(a.den)[::-1], z))
+                f.append(np.exp(-z) if a is None else np.polyval(np.asarray(a.num)[::-1], z)
+                         / np.polyval(np.asarray(a.den)[::-1], z))
             S = np.zeros((len(engine.links), engine.n_variables))
             S[np.arange(len(engine.links)), jl] = 1.0
             M = s * engine.D + engine.B + engine.C @ np.diag(f) @ S
@@ -85,9 +85,9 @@ def test_bw_lock_rescored_without_refit_after_model_change(gg_bw_lock, capsys, m
     lock, changed = gg_bw_lock
     capsys.readouterr()
     assert main([str(changed), "--check", str(lock), "--no-progress"]) == 1
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
     assert "do not reproduce" in out and "write the lock again" in out
-    assert "is not the one the lock was written from" in out      # another file
+    assert "note:" in err and "is not the one the lock was written from" in err  # another file
     # nothing is fitted when re-scoring: every fitter raises
     import selector.selection.candidates as cand
 
@@ -172,24 +172,28 @@ def test_changed_engine_file_is_noted(tmp_path, capsys):
     now = hashlib.sha256(eng.read_bytes()).hexdigest()
     capsys.readouterr()
     assert main([str(eng), "--check", str(lock), "--no-progress"]) == 0     # same model: OK
-    out = capsys.readouterr().out
-    assert "OK" in out and "changed since the lock was written" in out
-    assert was[:12] in out and now[:12] in out
+    out, err = capsys.readouterr()
+    assert "OK" in out and "note:" in err and "changed since the lock was written" in err
+    assert was[:12] in err and now[:12] in err
+
+
+V1 = ROOT / "tests" / "data" / "gas_generator.v1.lock.json"    # results/ before issue 15
 
 
 def test_previous_format_is_read(capsys):
-    """results/*.lock.json are format 1: read (names, no provenance) and checked."""
-    old = ROOT / "results" / "gas_generator.lock.json"
+    """Format-1 locks (results/*.lock.json before issue 15) are read (names, no provenance)
+    and checked."""
+    old = V1
     assert json.loads(old.read_text())["format"] == "selector-lock/1"
     L = read_lock(old)
     assert L.format == "selector-lock/1" and L.provenance is None
     res = check_lock(load_engine(GG), L)
     assert res.ok, res.messages
-    assert any("format selector-lock/1" in m for m in res.messages)
+    assert any("format selector-lock/1" in m for m in res.notes)
 
 
 def test_unknown_lock_version_is_one_line(tmp_path, cli):
-    d = json.loads((ROOT / "results" / "gas_generator.lock.json").read_text())
+    d = json.loads(V1.read_text())
     d["format"] = "selector-lock/9"
     p = tmp_path / "future.lock.json"
     p.write_text(json.dumps(d))
@@ -266,3 +270,168 @@ def test_robust_lock_through_the_single_engine_check_is_one_line(robust_lock, cl
     files, lock = robust_lock
     code, out, err = cli([files[0], "--check", str(lock), "--no-progress"])
     assert code == 2 and "robust set" in err and len(err.strip().splitlines()) == 1
+
+
+# --- the JSON Schema (docs/selection.schema.json) against real outputs ----------------------------
+SCHEMA = ROOT / "docs" / "selection.schema.json"
+
+
+@pytest.fixture(scope="module")
+def validator():
+    jsonschema = pytest.importorskip("jsonschema", reason="the test extra installs jsonschema")
+    schema = json.loads(SCHEMA.read_text())
+    jsonschema.Draft202012Validator.check_schema(schema)
+    return jsonschema.Draft202012Validator(schema)
+
+
+def _errors(validator, doc):
+    return [f"{'/'.join(map(str, e.absolute_path))}: {e.message[:200]}"
+            for e in validator.iter_errors(doc)]
+
+
+@pytest.fixture(scope="module")
+def staged_json(tmp_path_factory):
+    p = tmp_path_factory.mktemp("json") / "staged.json"
+    assert main([str(ROOT / "engines" / "staged_combustion.yaml"), "--spectrum", "--json",
+                 str(p), "--no-progress"]) == 0
+    return json.loads(p.read_text())
+
+
+def test_real_outputs_match_the_schema(validator, staged_json, gg_bw_lock, robust_lock,
+                                       tmp_path):
+    d = staged_json
+    assert d["format"] == "selector-selection/1" and "spectrum" in d
+    assert _errors(validator, d) == []
+    assert _errors(validator, json.loads(gg_bw_lock[0].read_text())) == []
+    assert _errors(validator, json.loads(robust_lock[1].read_text())) == []
+    # an infeasible result with a criterion: nulls and the criteria block
+    p = tmp_path / "one.json"
+    assert main([str(ONE), "--metric", "complex", "--tolerance", "0.01", "--max-order", "1",
+                 "--json", str(p), "--no-progress"]) == 1
+    one = json.loads(p.read_text())
+    assert one["feasible"] is False and one["gap"] is None
+    assert _errors(validator, one) == []
+
+
+@pytest.mark.parametrize("change", [
+    lambda d: d.pop("format"),
+    lambda d: d.update(format="selector-selection/0"),
+    lambda d: d.update(zzz=1),                                      # unknown top-level key
+    lambda d: d["selection"]["tau22"].pop("approximant"),
+    lambda d: d["selection"]["tau22"].update(order=-1),
+    lambda d: d.update(tolerance="5%"),
+    lambda d: d["provenance"].update(created_utc="yesterday"),
+    lambda d: d["gain_error"]["W_D"].update(at_hz="high"),
+    lambda d: d["pareto"][0].update(selection={}),                  # the old key: 'names' now
+    lambda d: d.update(stopped_by="tired"),
+])
+def test_the_schema_rejects_what_it_should(validator, staged_json, change):
+    d = json.loads(json.dumps(staged_json))
+    change(d)
+    assert _errors(validator, d)
+
+
+def test_lock_without_coefficients_fails_the_schema(validator, gg_bw_lock):
+    d = json.loads(gg_bw_lock[0].read_text())
+    d["selection"]["tau22r"]["num"] = None
+    assert _errors(validator, d)
+
+
+def test_every_schema_field_is_documented():
+    """docs/json.md names every property the schema defines."""
+    doc = (ROOT / "docs" / "json.md").read_text()
+    schema = json.loads(SCHEMA.read_text())
+    names = set()
+
+    def walk(node):
+        if isinstance(node, dict):
+            names.update(node.get("properties", {}))
+            for v in node.values():
+                walk(v)
+        elif isinstance(node, list):
+            for v in node:
+                walk(v)
+    walk(schema)
+    missing = sorted(n for n in names if f"`{n}`" not in doc and f"`{n}[]`" not in doc)
+    assert not missing, missing
+
+
+def test_check_asks_the_locked_criteria(tmp_path, cli):
+    """A lock with the modes criterion: the check asks it of the locked set too (a tolerance
+    of 1e-4 on frequency and decrement no approximated mode meets)."""
+    lock = tmp_path / "ggm.lock.json"
+    code, _, _ = cli([str(GG), "--modes-tol", "0.05,0.05", "--lock", str(lock), "--no-progress"])
+    assert code == 0
+    assert json.loads(lock.read_text())["modes"]["frequency"] == 0.05
+    code, out, _ = cli([str(GG), "--check", str(lock), "--no-progress"])
+    assert code == 0 and "OK" in out
+    code, out, _ = cli([str(GG), "--check", str(lock), "--modes-tol", "0.0001,0.0001",
+                        "--no-progress"])
+    assert code == 1 and "fails the further criteria" in out and "modes" in out
+
+
+def test_source_date_epoch_fixes_the_recorded_time(tmp_path, monkeypatch):
+    """Reproducible results: SOURCE_DATE_EPOCH (here 2001-09-09T01:46:40Z) is the recorded time."""
+    from selector.provenance import Provenance
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1000000000")
+    assert Provenance.of().created_utc == "2001-09-09T01:46:40Z"
+    lock = tmp_path / "one.lock.json"
+    assert main([str(ONE), "--metric", "complex", "--tolerance", "0.65", "--lock", str(lock),
+                 "--no-progress"]) == 0
+    assert json.loads(lock.read_text())["provenance"]["created_utc"] == "2001-09-09T01:46:40Z"
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "not a number")       # ignored: the time now
+    year = int(Provenance.of().created_utc[:4])
+    assert year >= 2024
+
+
+def test_robust_lock_keeps_band_optimal_coefficients(tmp_path):
+    """A robust B fit (on the shared band of the variants) goes into the lock with its
+    coefficients; the check rebuilds it from them and passes."""
+    files = [_one(tmp_path, "a", 0.002), _one(tmp_path, "b", 0.0025)]
+    res = run_batch(variants_from_files(files),
+                    BatchSettings({"metric": "complex", "tolerance": 0.02, "max_order": 3,
+                                   "families": "+B"}), jobs=1, backend="threading")
+    (label, name), = res.robust.names.items()
+    assert res.robust.feasible and name.startswith("B1,1@")
+    # the shared band is the longer delay's: 2 pi 50 0.0025 = 0.785
+    assert float(name.partition("@")[2]) == pytest.approx(2 * np.pi * 50 * 0.0025, abs=1e-3)
+    lock = tmp_path / "robust_b.lock.json"
+    write_lock(res.robust, lock, variants=[v.selection for v in res.variants])
+    entry = json.loads(lock.read_text())["selection"][label]
+    assert entry["family"] == "B" and len(entry["num"]) == 2
+    fn = res.robust.choices[0].function
+    np.testing.assert_array_equal(entry["num"], fn.num)
+    L = read_lock(lock)
+    np.testing.assert_array_equal(L.functions[label].den, fn.den)
+    assert check_variants([load_engine(f) for f in files], L).ok
+
+
+def _bw(d):
+    return next(k for k, e in d["selection"].items() if e["family"] == "Bw")
+
+
+BAD_V2 = [
+    (lambda d: d.update(kind="other"), "kind"),
+    (lambda d: d.pop("provenance"), "lacks key 'provenance'"),
+    (lambda d: d["provenance"]["inputs"][0].update(sha256="xyz"), "provenance.inputs[0].sha256"),
+    (lambda d: d["provenance"].update(created_utc="today"), "provenance.created_utc"),
+    (lambda d: d["selection"][_bw(d)].update(num=None), "coefficients num and den"),
+    (lambda d: d["selection"][_bw(d)].update(den=[1.0, "x"]), ".den[1]"),
+    (lambda d: d["selection"][_bw(d)].update(
+        approximant=d["selection"][_bw(d)]["approximant"].replace("Bw2,2", "Bw3,3")),
+     "approximant"),
+    (lambda d: d.update(selection={}), "records no delay"),
+    (lambda d: d.update(max_error=d["max_error"] / 2), "max_error"),
+    (lambda d: d.update(variants=[]), "variants: unknown key"),
+]
+
+
+@pytest.mark.parametrize("change, fragment", BAD_V2)
+def test_corrupt_format_2_locks_are_one_line(gg_bw_lock, tmp_path, cli, change, fragment):
+    d = json.loads(gg_bw_lock[0].read_text())
+    change(d)
+    p = tmp_path / "bad.lock.json"
+    p.write_text(json.dumps(d))
+    code, out, err = cli([str(GG), "--check", str(p), "--no-progress"])
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert str(p) in err and fragment in err, err

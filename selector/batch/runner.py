@@ -41,11 +41,9 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import logging
 import math
 import os
-import sys
 import tempfile
 import time
 from concurrent.futures import CancelledError
@@ -58,9 +56,10 @@ import numpy as np
 from joblib import Memory, Parallel, delayed
 
 from ..errors import ClusterError, InputError, NumericalError, SelectorError, show_value
-from ..files import write_text
+from ..files import json_text, write_text
 from ..model import Engine
 from ..model.checks import check_delay_band
+from ..progress import as_progress
 from ..selection import Comparisons, Limits, Problem, RobustProblem, Selection, select, \
     select_robust
 from ..selection.evaluate import reference_solve
@@ -355,11 +354,8 @@ def _lost(what: str, variants, results) -> ClusterError:
                         pending=tuple(pending))
 
 
-def _bar(progress: bool, total: int):
-    if not progress:
-        return None
-    from tqdm import tqdm                    # lazy: only when a bar is wanted
-    return tqdm(total=total, desc="variants", unit="variant", file=sys.stderr, leave=False)
+def _bar(progress, total: int):
+    return as_progress(progress).task("variants", total=total, unit="variants")
 
 
 def _on_joblib(variants, settings, solve, jobs, backend, progress):
@@ -540,7 +536,7 @@ class BatchResult:
 
     def to_json(self, path=None, extra: Mapping | None = None) -> str:
         """JSON of :meth:`to_dict` (with ``extra`` top-level blocks, e.g. ``spectrum``)."""
-        text = json.dumps({**self.to_dict(), **(extra or {})}, indent=2)
+        text = json_text({**self.to_dict(), **(extra or {})})
         if path is not None:
             write_text(path, text + "\n")
         return text
@@ -576,7 +572,7 @@ class BatchResult:
 
 def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None, *,
               jobs: int | None = None, backend: str = "loky", scheduler: str | None = None,
-              cache: str | os.PathLike | None = None, progress: bool = False,
+              cache: str | os.PathLike | None = None, progress=False,
               sweep: str | None = None, lost_after: float = LOST_AFTER,
               stage2_jobs: int | None = None) -> BatchResult:
     """Every variant's own selection (in parallel) and the robust selection.
@@ -596,8 +592,9 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
     cache : path, optional
         :class:`joblib.Memory` directory of the exact-reference solves (kept); default a
         temporary directory for this run.
-    progress : bool
-        tqdm bars on stderr.
+    progress : Progress or bool
+        Reports the variants and the robust search (:class:`selector.progress.Progress`;
+        ``True``: bars on stderr in a terminal).
     lost_after : float
         Seconds a Dask run waits without a scheduler connection or any worker
         (:data:`LOST_AFTER`).

@@ -31,10 +31,11 @@ from ..lock import check_variants, read_lock, write_lock
 from ..model import load_engine
 from ..output.batch import format_spectrum_summary, write_batch_plots, write_batch_report
 from ..output.plots import check_formats
-from ..output.report import format_batch, format_spectrum
+from ..output.report import batch_warnings, format_batch, format_spectrum
 from ..selection import Comparisons, Limits
 from ..spec import MODES_MAX_DECREMENT
-from .common import add_scoring_arguments, add_search_arguments, scoring_settings, search_limits
+from .common import Console, add_progress_arguments, add_scoring_arguments, \
+    add_search_arguments, fraction, progress_of, scoring_settings, search_limits
 
 DESCRIPTION = ("select for several engine files or a sweep of variants at once, and the robust "
                "set that meets the tolerance on all of them")
@@ -51,6 +52,8 @@ _NOT_FOR_BATCH = (
      "the modes criterion is not applied over variants"),
     ("step_tol", None, "--step-tol", "the step criterion is not applied over variants"),
     ("t_end", None, "--t-end", "the step criterion is not applied over variants"),
+    ("step", False, "--step", "not drawn for a robust set yet; run select --step on the "
+                              "nominal engine"),
 )
 
 
@@ -95,9 +98,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--phase-tol", type=float, default=15.0,
                    help="phase tolerance (deg) of each variant's preliminary per-delay choice "
                         "(default 15)")
-    g.add_argument("--amp-tol", type=float, default=0.05,
-                   help="amplitude tolerance of the preliminary per-delay choice (default 0.05)")
-    g.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
+    g.add_argument("--amp-tol", type=fraction, default=0.05, metavar="X|X%",
+                   help="amplitude tolerance of the preliminary per-delay choice (default 5%%)")
+    add_progress_arguments(g)
     g = p.add_argument_group("output (the robust set on the nominal engine: the sweep's engine "
                              "file, or the first engine file)")
     g.add_argument("--json", metavar="FILE", help="write every selection and the robust one")
@@ -174,7 +177,7 @@ def _check_outputs(args) -> None:
             raise InputError(f"{opt} must be >= 0, got {value:g}")
 
 
-def _outputs(args, res, nominal) -> dict | None:
+def _outputs(args, res, nominal, console: Console) -> dict | None:
     """The robust set's spectrum, figures, report and export (after the tables); returns the
     JSON ``spectrum`` block (None without ``--spectrum``)."""
     want = [getattr(args, k, None) for k in ("spectrum", "plots", "report", "export")]
@@ -188,11 +191,8 @@ def _outputs(args, res, nominal) -> dict | None:
         with ScoringPool(args.jobs if args.jobs and args.jobs > 0 else (os.cpu_count() or 1)) \
                 as pool:
             summary = outputs.spectrum_summary(res, band=args.band, pool=pool)
-        print()
-        print(f"robust set on the nominal engine {nominal.name} ({nominal.source}):")
-        print(format_spectrum(rep))
-        print()
-        print(format_spectrum_summary(summary))
+        console.report(f"\nrobust set on the nominal engine {nominal.name} ({nominal.source}):\n"
+                       f"{format_spectrum(rep)}\n\n{format_spectrum_summary(summary)}")
         block = {"nominal": rep.to_dict(),
                  "variants": [r.to_dict() for r in summary]}
     if getattr(args, "plots", None):
@@ -230,12 +230,13 @@ def run(args) -> int:
         nominal_of = variants[0].engine
     else:
         raise InputError("no engine files and no --sweep")
+    progress = progress_of(args)
     if getattr(args, "check", None):
-        return _check(args, variants, settings, nominal_of)
+        return _check(args, variants, settings, progress)
     try:
         res = run_batch(variants, settings, jobs=args.jobs, backend=args.backend,
                         scheduler=args.scheduler, cache=args.cache,
-                        progress=not args.no_progress and sys.stderr.isatty(), sweep=sweep)
+                        progress=progress, sweep=sweep)
     except ClusterError as exc:
         # keep what the lost cluster finished: the variants' own selections, no robust set
         part = BatchResult.partial(exc, settings, sweep=sweep, backend=args.backend)
@@ -250,8 +251,11 @@ def run(args) -> int:
             raise ClusterError(f"{exc}; the finished variants are in {', '.join(written)}",
                                finished=exc.finished, pending=exc.pending) from None
         raise
-    print(format_batch(res))
-    spectrum = _outputs(args, res, nominal_of())
+    console = Console(args)
+    console.report(format_batch(res), headline=format_batch(res, headline_only=True))
+    console.warn(batch_warnings(res))
+    console.timings(progress)
+    spectrum = _outputs(args, res, nominal_of(), console)
     if args.json:
         res.to_json(args.json, extra=None if spectrum is None else {"spectrum": spectrum})
     if args.csv:
@@ -270,7 +274,7 @@ def _write_lock(args, res) -> None:
     write_lock(res.robust, args.lock, variants=[v.selection for v in res.variants])
 
 
-def _check(args, variants, settings, nominal_of) -> int:
+def _check(args, variants, settings, progress) -> int:
     """``--check LOCK`` over the batch's variants: the locked robust set re-scored on every
     variant (no refit), then the batch itself (in parallel) for a cheaper robust set."""
     lock = read_lock(args.check)
@@ -282,7 +286,7 @@ def _check(args, variants, settings, nominal_of) -> int:
     if ok:
         res = run_batch(variants, settings, jobs=args.jobs, backend=args.backend,
                         scheduler=args.scheduler, cache=args.cache,
-                        progress=not args.no_progress and sys.stderr.isatty())
+                        progress=progress)
         r = res.robust
         if r.feasible and r.added_states < lock.added_states:
             ok = False

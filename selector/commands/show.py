@@ -9,7 +9,6 @@ file's ``selection:`` block), the rule of thumb ``tau + tau' < 0.1/fmax`` per ga
 from __future__ import annotations
 
 import argparse
-import sys
 
 import numpy as np
 
@@ -18,12 +17,14 @@ from ..errors import InputError
 from ..files import check_output_path
 from ..model import load_engine, save_matrices
 from ..output.report import format_engine
+from .common import Console
 
 DESCRIPTION = "print an engine model's variables, equations, delay links, delays and channels"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("engine", help="engine file (.yaml, or matrices .npz/.mat)")
+    p.add_argument("engine", help="engine file (.yaml, or matrices .npz/.mat; '-': YAML from "
+                   "stdin)")
     p.add_argument("--fmax", type=float,
                    help="band top, Hz, for the 10%% rule and w*tau (default: the file's)")
     p.add_argument("--save-model", metavar="FILE.npz|.mat",
@@ -41,17 +42,18 @@ def run(args) -> int:
         fmax, src = float(engine.defaults["fmax"]), ", from the file"
     if fmax is not None and not (np.isfinite(fmax) and fmax > 0):
         raise InputError(f"--fmax must be a positive number of Hz, got {fmax:g}")
+    console = Console(args)
     target = args.save_model
     if args.old_export:
         if target:
             raise InputError("show: give --save-model only (--export is its old name)")
-        print("note: show --export is deprecated, it is now --save-model (the model's D, B, C, "
-              "E; the approximated state space is select --export)", file=sys.stderr)
+        console.warn(["show --export is deprecated, it is now --save-model (the model's D, B, "
+                      "C, E; the approximated state space is select --export)"], kind="note")
         target = args.old_export
     if target:
         check_output_path(target, "model matrices")
-    print(format_engine(engine, fmax, src, static_gains(engine)))
+    console.report(format_engine(engine, fmax, src, static_gains(engine)))
     if target:
         path = save_matrices(engine, target)
-        print(f"model matrices D, B, C, E written to {path}")
+        console.warn([f"model matrices D, B, C, E written to {path}"], kind="note")
     return 0

@@ -9,19 +9,18 @@ everywhere (``--json``, lock files, the robust block of a batch).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
 from ..approximants import approximant
 from ..errors import SelectorError
-from ..files import json_number, write_text
+from ..files import json_number, json_text, write_text
 from ..provenance import Provenance
 from ..spec import ScoringSpec
 
-__all__ = ["SELECTION_FORMAT", "FITTED_FAMILIES", "selection_record", "ChannelError", "Choice", "ParetoPoint",
-           "Comparison", "GasPathRule", "Selection", "RobustChoice", "RobustGap",
+__all__ = ["SELECTION_FORMAT", "FITTED_FAMILIES", "selection_record", "ChannelError", "Choice",
+           "ParetoPoint", "Comparison", "GasPathRule", "Selection", "RobustChoice", "RobustGap",
            "RobustSelection"]
 
 #: Format tag of the selection JSON (``docs/json.md``); bumped when a field changes meaning or
@@ -227,9 +226,9 @@ class Selection:
             "max_error": json_number(self.max_error),
             "gain_error": _errors_dict(self.gain_error),
             "pareto": [{"added_states": p.added_states, "max_error": json_number(p.max_error),
-                        "selection": dict(p.selection), "proven": p.proven}
+                        "names": dict(p.selection), "proven": p.proven}
                        for p in self.pareto],
-            "comparisons": [{"label": c.label, "selection": dict(c.selection),
+            "comparisons": [{"label": c.label, "names": dict(c.selection),
                              "added_states": c.added_states, "max_error": json_number(c.max_error),
                              "feasible": c.feasible, "gain_error": _errors_dict(c.gain_error)}
                             for c in self.comparisons],
@@ -272,7 +271,7 @@ class Selection:
         'selector-selection/1'
         """
         prov = provenance if provenance is not None else Provenance.of(engine=self.source or None)
-        text = json.dumps({**self.to_dict(prov), **(extra or {})}, indent=2)
+        text = json_text({**self.to_dict(prov), **(extra or {})})
         if path is not None:
             write_text(path, text + "\n")
         return text
