@@ -260,13 +260,13 @@ def _init_stage2(states, settings, solve, names, own):
 
 
 def _score_in_worker(rows, idx, screen, order):
-    return _WORKER_CASE._score(rows, idx, screen, order)
+    return _WORKER_CASE._score_blocks(rows, idx, screen, order)
 
 
 class ProcessScoring(ScoringPool):
     """Stage 2 on ``n_jobs`` loky worker processes: each builds the robust problem once
-    (:func:`_init_stage2`; started on the first block large enough to split), then scores the
-    slices of rows it is sent
+    (:func:`_init_stage2`; started on entry, so they build while this process does), then
+    scores the slices of rows it is sent
     (:meth:`score_slices`, used by :class:`~selector.selection.robust.WorstCase`); ``map`` (the
     problems, the refinement) runs on threads here.  For the loky backend, where threads would
     hold each other up on the interpreter lock.
@@ -288,7 +288,16 @@ class ProcessScoring(ScoringPool):
 
     def __enter__(self) -> "ProcessScoring":
         super().__enter__()
+        self._start()                   # the workers build while this process builds
         return self
+
+    def _start(self):
+        from joblib.externals.loky import ProcessPoolExecutor
+        self._executor = ProcessPoolExecutor(max_workers=self.n_jobs, initializer=_init_stage2,
+                                             initargs=self._init)
+        # one trivial task per worker, so that every worker starts (and builds) now
+        for _ in range(self.n_jobs):
+            self._executor.submit(int)
 
     def __exit__(self, *exc):
         if self._executor is not None:
@@ -302,10 +311,8 @@ class ProcessScoring(ScoringPool):
         return ScoringPool(1)
 
     def score_slices(self, slices, idx, screen, order) -> list:
-        if self._executor is None:      # started on the first block large enough to split
-            from joblib.externals.loky import ProcessPoolExecutor
-            self._executor = ProcessPoolExecutor(max_workers=self.n_jobs,
-                                                 initializer=_init_stage2, initargs=self._init)
+        if self._executor is None:
+            self._start()
         from joblib.externals.loky.process_executor import BrokenProcessPool
         try:
             futures = [self._executor.submit(_score_in_worker, r, idx, screen,

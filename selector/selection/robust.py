@@ -84,11 +84,12 @@ class WorstCase:
         """:meth:`max_errors` on a frequency subset, each variant screened its cheapest way."""
         return self.max_errors(rows, idx, screen=True)
 
-    def _score(self, rows, idx, screen: bool, order):
-        """Scores of a slice of rows over the variants in ``order``: ``(per, arg, kills)``."""
+    def _score_blocks(self, rows, idx, screen: bool, order):
+        """Scores of a slice of rows over the variants in ``order``, as the blocks computed:
+        ``([(v, rows scored, per-channel (scaled), argmax)], kills)`` -- small when most rows
+        die at the first variants (what a worker process sends back)."""
         nc = len(rows)
-        per = np.zeros((nc, self.off[-1]))
-        arg = np.zeros((nc, self.off[-1]), int)
+        blocks = []
         kills = np.zeros(len(self.evs))
         subset = not isinstance(idx, slice)
         alive = np.ones(nc, bool)
@@ -100,13 +101,26 @@ class WorstCase:
             iv = np.minimum(idx, len(ev.f_hz) - 1) if subset else idx
             fn = ev.screen_max_errors if screen and subset else ev.max_errors
             m, p, a = fn(rows[sel][:, self.cols[v]], iv)
-            per[sel, self.off[v]:self.off[v + 1]] = p * self.scale[v]
-            arg[sel, self.off[v]:self.off[v + 1]] = a
+            blocks.append((int(v), sel, p * self.scale[v], a))
             if subset:                 # a partial max is already a lower bound: stop there
                 ok = m * self.scale[v] <= self.tol
                 kills[v] = np.count_nonzero(~ok)
                 alive[sel] = ok
-        return per, arg, kills
+        return blocks, kills
+
+    def _tables(self, nc: int, blocks):
+        """The ``(per, arg)`` tables of :meth:`_score_blocks` (zeros where not scored)."""
+        per = np.zeros((nc, self.off[-1]))
+        arg = np.zeros((nc, self.off[-1]), int)
+        for v, sel, p, a in blocks:
+            per[sel, self.off[v]:self.off[v + 1]] = p
+            arg[sel, self.off[v]:self.off[v + 1]] = a
+        return per, arg
+
+    def _score(self, rows, idx, screen: bool, order):
+        """Scores of a slice of rows over the variants in ``order``: ``(per, arg, kills)``."""
+        blocks, kills = self._score_blocks(rows, idx, screen, order)
+        return (*self._tables(len(rows), blocks), kills)
 
     def max_errors(self, rows, idx=slice(None), screen: bool = False):
         rows = np.atleast_2d(rows)
@@ -120,7 +134,8 @@ class WorstCase:
         else:
             slices = np.array_split(rows, k)
             if hasattr(self.pool, "score_slices"):     # processes holding this worst case
-                parts = self.pool.score_slices(slices, idx, screen, list(order))
+                parts = [(*self._tables(len(r), blocks), kills) for r, (blocks, kills) in
+                         zip(slices, self.pool.score_slices(slices, idx, screen, list(order)))]
             else:
                 parts = self.pool.map(lambda r: self._score(r, idx, screen, order), slices)
             per = np.concatenate([p[0] for p in parts])
