@@ -18,9 +18,9 @@ reference solves and the variants' own selections, so that rows travel and the e
 (megabytes per variant) do not.  It is **serial by default**: measured like for like
 (``benchmarks/bench_batch.py``, 40 and 200 random variants of the staged engine on a shared
 2-core machine) the threads are slower (0.72-0.78x: the many small array operations hold the
-interpreter lock, one core busy) and the processes much slower (0.27-0.28x: starting them,
-their own build of every problem, and the per-channel score tables sent back for every block);
-stage 2 is 11.6 s of a 250 s batch of 200 variants.  The robust search's evaluators live in
+interpreter lock, one core busy) and the processes too (0.42x at 200 variants: starting them,
+their own build of every problem competing with this process's for the cores, a round trip per
+block); stage 2 is 12 s of a 145-250 s batch of 200 variants.  The robust search's evaluators live in
 this process in every case (the MILP upper-bound search linearizes across all variants at
 once); a Dask run's workers do stage 1 only.  With a backend that ran stage 1 here
 (``threading``, or one job) stage 2 reuses the problems it built.
