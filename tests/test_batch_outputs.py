@@ -195,3 +195,33 @@ def test_phase_and_amplitude_tolerances_reach_the_variants(sweep, tmp_path):
     for v in json.loads(js.read_text())["variants"]:
         labels = [c["label"] for c in v["comparisons"]]
         assert "preliminary (5 deg, 0.01)" in labels
+
+
+def test_batch_step_responses_of_the_robust_set_on_the_nominal_engine(sweep, tmp_path, capsys):
+    # --step in a batch: the robust set on the nominal engine (T = 0.01, tau = 0.002).  Exact:
+    # y(t) = 1 - exp(-(t - tau)/T) after the delay, 0 before; selected: control.pade's Pm,n
+    # over the lag, simulated by python-control -- both independent of the tool.
+    js, plots = tmp_path / "out.json", tmp_path / "plots"
+    code = main(["--sweep", str(sweep), "--jobs", "1", "--no-progress", "--step",
+                 "--t-end", "0.05", "--plots", str(plots), "--json", str(js)])
+    out = capsys.readouterr().out
+    assert code == 0 and "step" in out.lower()
+    doc = json.loads(js.read_text())
+    robust = doc["robust"]["selection"]["tau"]["approximant"]
+    ch = doc["time_domain"]["channels"]["W"]
+    t, exact, selected = (np.asarray(ch[k], dtype=float) for k in ("t", "exact", "selected"))
+    assert doc["time_domain"]["end_time_s"] == pytest.approx(0.05)
+    closed = np.where(t > 0.002, 1 - np.exp(-(t - 0.002) / 0.01), 0.0)
+    assert np.abs(exact - closed).max() < 1e-3
+    m, n = (int(x) for x in robust[1:].split(","))
+    num, den = control.pade(0.002, n, numdeg=m)
+    sys = control.tf(num, den) * control.tf([1.0], [0.01, 1.0])
+    _, y = control.step_response(sys, T=t)
+    assert np.abs(selected - y).max() < 1e-6
+    assert (plots / "robust" / "step.png").is_file()
+
+
+def test_batch_t_end_needs_step(sweep, capsys):
+    assert main(["--sweep", str(sweep), "--t-end", "0.05"]) == 2
+    err = capsys.readouterr().err
+    assert "--t-end" in err and "--step" in err and "\n" not in err.strip()

@@ -32,7 +32,9 @@ from ..model import load_engine
 from ..output.batch import format_spectrum_summary, write_batch_plots, write_batch_report
 from ..output.plots import check_formats
 from ..output.report import batch_warnings, format_batch, format_spectrum
+from ..output.steps import format_step_responses
 from ..selection import Comparisons, Limits
+from ..selection.exhibits import step_responses
 from ..spec import MODES_MAX_DECREMENT
 from .common import Console, add_progress_arguments, add_scoring_arguments, \
     add_search_arguments, fraction, progress_of, scoring_settings, search_limits
@@ -51,9 +53,6 @@ _NOT_FOR_BATCH = (
     ("modes_max_decrement", MODES_MAX_DECREMENT, "--modes-max-decrement",
      "the modes criterion is not applied over variants"),
     ("step_tol", None, "--step-tol", "the step criterion is not applied over variants"),
-    ("t_end", None, "--t-end", "the step criterion is not applied over variants"),
-    ("step", False, "--step", "not drawn for a robust set yet; run select --step on the "
-                              "nominal engine"),
 )
 
 
@@ -145,6 +144,9 @@ def _refuse_not_applicable(args) -> None:
         value = getattr(args, dest, default)
         if value is not None and value != default:
             raise InputError(f"{flag} does not apply to a batch of variants ({why})")
+    if getattr(args, "t_end", None) is not None and not getattr(args, "step", False):
+        raise InputError("--t-end sets the end time of the step responses: give --step with it "
+                         "(the step criterion is not applied over variants)")
     if getattr(args, "band", 1.0) != 1.0 and not getattr(args, "spectrum", False):
         raise InputError("--band applies to --spectrum (the spectrum band), which is not given")
     if getattr(args, "plot_format", "png") != "png" and not getattr(args, "plots", None) \
@@ -177,15 +179,15 @@ def _check_outputs(args) -> None:
             raise InputError(f"{opt} must be >= 0, got {value:g}")
 
 
-def _outputs(args, res, nominal, console: Console) -> dict | None:
-    """The robust set's spectrum, figures, report and export (after the tables); returns the
-    JSON ``spectrum`` block (None without ``--spectrum``)."""
-    want = [getattr(args, k, None) for k in ("spectrum", "plots", "report", "export")]
+def _outputs(args, res, nominal, console: Console, progress) -> dict:
+    """The robust set's spectrum, step responses, figures, report and export (after the
+    tables); returns the JSON blocks (``spectrum``, ``time_domain``) of those asked for."""
+    want = [getattr(args, k, None) for k in ("spectrum", "step", "plots", "report", "export")]
     if not any(want):
-        return None
+        return {}
     spec = res.settings.spec(nominal)
     sel = outputs.robust_on(nominal, res.robust, spec, comparisons=res.settings.comparisons)
-    rep = block = None
+    rep, block = None, {}
     if getattr(args, "spectrum", False):
         rep = outputs.nominal_spectrum(res, nominal, band=args.band)
         with ScoringPool(args.jobs if args.jobs and args.jobs > 0 else (os.cpu_count() or 1)) \
@@ -193,13 +195,21 @@ def _outputs(args, res, nominal, console: Console) -> dict | None:
             summary = outputs.spectrum_summary(res, band=args.band, pool=pool)
         console.report(f"\nrobust set on the nominal engine {nominal.name} ({nominal.source}):\n"
                        f"{format_spectrum(rep)}\n\n{format_spectrum_summary(summary)}")
-        block = {"nominal": rep.to_dict(),
-                 "variants": [r.to_dict() for r in summary]}
+        block["spectrum"] = {"nominal": rep.to_dict(),
+                             "variants": [r.to_dict() for r in summary]}
+    steps = None
+    if getattr(args, "step", False):     # the robust set on the nominal engine
+        steps = step_responses(nominal, sel, t_end=args.t_end,
+                               roots=None if rep is None else rep.exact, progress=progress)
+        console.report(f"\nrobust set on the nominal engine {nominal.name}:\n"
+                       + format_step_responses(steps, notes=False))
+        console.warn([f"step responses: {n}" for n in steps.notes], kind="note")
+        block["time_domain"] = steps.to_dict()
     if getattr(args, "plots", None):
         write_batch_plots(res, nominal, sel, args.plots, formats=check_formats(args.plot_format),
-                          spectrum=rep)
+                          spectrum=rep, step=steps)
     if getattr(args, "report", None):
-        write_batch_report(res, nominal, sel, args.report, spectrum=rep,
+        write_batch_report(res, nominal, sel, args.report, spectrum=rep, step=steps,
                            settings={f"option {k}": v for k, v in vars(args).items()
                                      if v not in (None, False)})
     if getattr(args, "export", None):
@@ -255,9 +265,9 @@ def run(args) -> int:
     console.report(format_batch(res), headline=format_batch(res, headline_only=True))
     console.warn(batch_warnings(res))
     console.timings(progress)
-    spectrum = _outputs(args, res, nominal_of(), console)
+    blocks = _outputs(args, res, nominal_of(), console, progress)
     if args.json:
-        res.to_json(args.json, extra=None if spectrum is None else {"spectrum": spectrum})
+        res.to_json(args.json, extra=blocks or None)
     if args.csv:
         res.to_csv(args.csv)
     if getattr(args, "lock", None):

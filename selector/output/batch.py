@@ -100,7 +100,7 @@ def file_name(name: str) -> str:
 
 
 def write_batch_plots(result, nominal, robust: Selection, directory, *, formats=("png",),
-                      spectrum: SpectrumReport | None = None) -> list[Path]:
+                      spectrum: SpectrumReport | None = None, step=None) -> list[Path]:
     """``directory/robust/``: the robust set's figures on the nominal engine (``robust``, its
     :class:`Selection` there); ``directory/variants/NAME/``: every variant's own selection's
     figures.  Returns the files written.
@@ -111,7 +111,8 @@ def write_batch_plots(result, nominal, robust: Selection, directory, *, formats=
     ...                   "results/throttle_plots")                      # doctest: +SKIP
     """
     d = Path(directory)
-    out = write_plots(exhibits(nominal, robust, spectrum), d / "robust", formats=formats)
+    out = write_plots(exhibits(nominal, robust, spectrum, step=step), d / "robust",
+                      formats=formats)
     used: set[str] = set()
     for v in result.variants:
         name = file_name(v.name)
@@ -125,7 +126,7 @@ def write_batch_plots(result, nominal, robust: Selection, directory, *, formats=
 
 def write_batch_report(result, nominal, robust: Selection, directory, *,
                        settings: Mapping | None = None,
-                       spectrum: SpectrumReport | None = None):
+                       spectrum: SpectrumReport | None = None, step=None):
     """``report.md`` and ``report.html`` of the robust set on the nominal engine (``robust``,
     its :class:`Selection` there), with the variants section and the robust set's figures.
 
@@ -144,5 +145,6 @@ def write_batch_report(result, nominal, robust: Selection, directory, *,
             + f"; worst variant {r.worst_variant} ({_pct(r.max_error)}). The sections below "
               f"show it on the nominal engine {nominal.name} ({nominal.source}).")
     section = ("Variants" + (f" of {result.sweep}" if result.sweep else ""), text, header, rows)
-    return write_report(exhibits(nominal, robust, spectrum), directory, settings=settings,
+    return write_report(exhibits(nominal, robust, spectrum, step=step), directory,
+                        settings=settings,
                         sections=(section,))
