@@ -100,7 +100,9 @@ def run_document(path: Path, workdir: Path) -> list[tuple[str, int, str]]:
                 last_output = "\n".join(outputs)
             elif lang == "python":
                 out = io.StringIO()
-                os.chdir(ROOT)
+                # beside the files the document's commands wrote when the engines are linked in
+                # (the README), else in the repository (the tutorial reads its committed files)
+                os.chdir(workdir if (workdir / "engines").exists() else ROOT)
                 try:
                     with contextlib.redirect_stdout(out):
                         exec(compile(text, f"{path.name}:python", "exec"), {"__name__": "__doc__"})
