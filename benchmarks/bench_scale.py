@@ -30,6 +30,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+# one BLAS thread, as the CLI (selector.cli._single_threaded_blas) and the tests: BLAS threads
+# on small batched systems only add contention (set before numpy loads)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 from tabulate import tabulate  # noqa: E402
 
 from selector.model import load_engine  # noqa: E402

@@ -1,7 +1,8 @@
 """``auto``: the exact scan where it can finish; otherwise an upper-bound search beside it.
 
 1. *Probe*: the exact level scan (:class:`.level_scan.LevelScan`) up to a number of scored
-   combinations.  A small problem ends here, with exactly the level scan's answer.
+   combinations and a share of the time limit.  A small problem ends here, with exactly the
+   level scan's answer.
 2. *Upper bound*: the upper-bound search (:class:`.milp.Milp`) finds a cheap feasible set, every
    answer verified exactly.
 3. *Lower bound*: the exact tree scan (:class:`.tree_scan.TreeScan`) proves the levels above
@@ -11,8 +12,10 @@
    among the sets of that cost); if the time runs out first, the answer is the upper bound,
    with the lower bound and the gap.
 
-The time limit is shared: the upper-bound search gets at most half of what the probe leaves,
-the tree scan the rest.
+The time limit is shared: the probe gets at most a quarter (many delays make even the first
+levels slow to score), the upper-bound search at most two thirds of what the probe leaves (it
+returns as soon as none of its steps improves, and each level the tree scan adds costs several
+times the one before, so the gap narrows more from the upper side), the tree scan the rest.
 """
 
 from __future__ import annotations
@@ -28,6 +31,12 @@ __all__ = ["Auto"]
 
 #: Combinations the probe may score before the upper-bound search starts.
 PROBE_ROWS = 400_000
+
+#: Share of the time limit the probe may take.
+PROBE_SHARE = 0.25
+
+#: Share of the time left after the probe that the upper-bound search may take.
+UPPER_SHARE = 2.0 / 3.0
 
 
 class Auto:
@@ -75,16 +84,15 @@ class Auto:
 
         probe_budget = self.probe_rows if limits.budget is None else \
             min(self.probe_rows, limits.budget)
+        probe_time = None if limits.time_limit is None else PROBE_SHARE * limits.time_limit
         probe = LevelScan(start=self.start, excluded_by=self.excluded_by).run(
-            problem, Limits(time_limit=left(), budget=probe_budget), progress=progress)
+            problem, Limits(time_limit=probe_time, budget=probe_budget), progress=progress)
         if probe.stopped_by == "none" or (probe.stopped_by == "budget" and
                                           limits.budget is not None and
                                           probe_budget == limits.budget):
             return probe                             # decided, or the user's own budget
-        if probe.stopped_by == "time":
-            return probe
         rest = left()
-        ub_time = None if rest is None else 0.5 * rest
+        ub_time = None if rest is None else UPPER_SHARE * rest
         ub = self.upper.run(problem, Limits(time_limit=ub_time), progress=progress)
         start = probe.searched_up_to + 1
         stop_at = problem.cost(ub.row) - 1 if ub.feasible else None
