@@ -13,8 +13,10 @@ scored three ways on the same frequencies and must give the same errors:
   of the delays-dropped reference on the links a row approximates (``k x k``), which the scans
   use to screen on witness frequencies.
 
-Frequencies: the full scoring grid, and a 12-point subset (the level scan's witness count).
-Each ratio divides rows/s by the naive rows/s *on the same frequencies*.  (An earlier version
+Frequencies: the full scoring grid, and a 12-point subset (the level scan's witness count);
+rows: random ones, and rows of a low level (two slots approximated, the others ``none``: where
+the sparse update pays).  Each ratio divides rows/s by the naive rows/s *on the same
+frequencies and rows*.  (An earlier version
 of this script divided the search's screened rows/s -- most rows decided on one to twelve
 witness frequencies -- by the naive full-grid rows/s, a "1811x" that compared different work.)
 The search's own rows/s and the CLI's wall time are printed beside, without a ratio.
@@ -86,10 +88,18 @@ def main() -> int:
         P = Problem(eng, ScoringSpec.for_engine(eng, fmax=50.0))
         ev = P.evaluator
         sizes = np.array([len(c) for c in P.slot_candidates])
-        rows = rng.integers(0, sizes, (N_FAST, len(sizes)))
+        rand = rng.integers(0, sizes, (N_FAST, len(sizes)))
         nf = len(P.f_hz)
         witness = np.unique(np.linspace(0, nf - 1, N_WITNESS).astype(int))
-        for label, idx in (("full grid", np.arange(nf)), ("12 witnesses", witness)):
+        # a low level: two slots approximated, the others "none" (what the scans screen first)
+        none = np.array([[a.name for a in c].index("none") for c in P.slot_candidates])
+        low = np.repeat(none[None], N_FAST, axis=0)
+        for r in low:
+            two = rng.choice(len(sizes), size=min(2, len(sizes)), replace=False)
+            r[two] = rng.integers(0, sizes[two])
+        for label, rows, idx in (("full grid", rand, np.arange(nf)),
+                                 ("12 witnesses", rand, witness),
+                                 ("12 witnesses, 2 slots", low, witness)):
             mn, rn = naive_errors(P, rows[:N_NAIVE], idx)
             ml, rl = timed(ev.max_errors, rows, idx)
             ms, rs = timed(ev.screen_max_errors, rows, idx)
@@ -99,10 +109,10 @@ def main() -> int:
             table.append([eng.name, eng.n_variables, eng.n_links, label, len(idx), f"{rn:.0f}",
                           f"{rl:.0f}", f"{rl / rn:.1f}", f"{rs:.0f}", f"{rs / rn:.1f}",
                           "yes" if agree else "NO"])
-        print(tabulate([table[-2], table[-1]], tablefmt="plain"), flush=True)
+        print(tabulate(table[-3:], tablefmt="plain"), flush=True)
 
     print("\nRows/s on the same frequencies (ratios against the naive solve there):")
-    print(tabulate(table, ["engine", "N", "L", "frequencies", "nf", "naive rows/s",
+    print(tabulate(table, ["engine", "N", "L", "rows, frequencies", "nf", "naive rows/s",
                            "low-rank rows/s", "low-rank / naive", "sparse rows/s",
                            "sparse / naive", "same errors"], tablefmt="github"))
 

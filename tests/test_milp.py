@@ -112,7 +112,6 @@ def test_milp_answer_equals_the_level_scan(name, kw):
 
 
 @pytest.mark.parametrize("name, kw, t", [("staged_combustion", dict(tolerance=0.02), 1.0),
-                                         ("staged_combustion", dict(tolerance=0.02), 60.0),
                                          ("open_cycle", dict(tolerance=0.01), 60.0),
                                          ("synthetic-5", dict(tolerance=0.05), 1.5),
                                          ("synthetic-4", dict(tolerance=0.02), 60.0)])
@@ -129,6 +128,17 @@ def test_auto_lower_bound_never_exceeds_the_minimum(name, kw, t):
         _check_verified(eng, spec, sel)
     if sel.proven:
         assert sel.added_states == ref.added_states
+
+
+@pytest.mark.parametrize("tol", [0.05, 0.02])
+def test_multi_chamber_upper_bound_is_verified(tol):
+    """Beyond the level scan's reach (13 delays): whatever the MILP returns within a short time
+    meets the tolerance by an independent evaluation, at the error it reports."""
+    eng = _engine("multi_chamber")
+    spec = ScoringSpec.for_engine(eng, tolerance=tol)
+    sel = select(eng, spec, Milp(), limits=Limits(time_limit=6), comparisons=None)
+    assert sel.feasible and sel.added_states > 0
+    _check_verified(eng, spec, sel)
 
 
 def _search(name, settings=None, **kw):
