@@ -7,8 +7,10 @@ One run measures, each with the same wall-time limit for both algorithms:
 * the bundled 13-delay multi-chamber engine (``engines/multi_chamber.yaml``) at 20, 5 and 2 %;
 * the selection of ``make demo`` (``engines/staged_combustion.yaml``, fmax 50, default
   settings, through :func:`selector.selection.select`): its wall time is the baseline, and the
-  multi-chamber engine is run once more with a time limit of 10x that baseline (the issue's
-  goal: a verified answer at 5 % and 2 % in under 10x the demo's time).
+  multi-chamber engine is run once more so that the whole selection takes 10x that baseline
+  (the issue's goal: a verified answer at 5 % and 2 % in under 10x the demo's time): auto's
+  time limit is 10x the baseline less what ``select`` adds outside the algorithm (building
+  the problem, the comparisons), measured in the run with the common limit.
 
 Every run goes through ``select`` with its default comparisons (as the demo does), so the times
 are like for like.  Columns: wall time (s), the answer (added states, max error), the lower
@@ -96,24 +98,32 @@ def main(argv=None) -> int:
     mc_rows, goal = [], []
     for tol in args.tolerances:
         spec = ScoringSpec.for_engine(mc, fmax=50.0, tolerance=tol)
-        for alg, limit in ((Auto(), T), (LevelScan(), T), (Auto(), 10 * t_demo)):
-            sel, r, dt = run(mc, spec, alg, limit)
+        for alg in (Auto(), LevelScan()):
+            _, r, dt = run(mc, spec, alg, T)
             mc_rows.append(["multi_chamber", len(mc.delays), 100 * tol] + r)
             print(tabulate([mc_rows[-1]], tablefmt="plain"), flush=True)
-            if alg.name == "auto" and limit == 10 * t_demo:
-                goal.append([100 * tol, f"{dt:.1f}", f"{dt / t_demo:.1f}",
-                             sel.added_states if sel.feasible else "none",
-                             sel.lower_bound, sel.gap if sel.feasible else "-", sel.proven])
+            if alg.name == "auto":
+                # what select adds to the algorithm's limit (the problem, the comparisons)
+                overhead = max(dt - T, 0.0)
+        # the goal run: the whole selection in 10x the demo's time
+        limit = max(10 * t_demo - overhead, 0.1 * t_demo)
+        sel, r, dt = run(mc, spec, Auto(), limit)
+        mc_rows.append(["multi_chamber", len(mc.delays), 100 * tol] + r)
+        print(tabulate([mc_rows[-1]], tablefmt="plain"), flush=True)
+        goal.append([100 * tol, f"{limit:.1f}", f"{dt:.1f}", f"{dt / t_demo:.1f}",
+                     sel.added_states if sel.feasible else "none",
+                     f"{100 * sel.max_error:.2f}", sel.lower_bound,
+                     sel.gap if sel.feasible else "-", sel.proven])
 
     print("\nSynthetic engines (seed 0, fmax 50 Hz, tolerance 5 %), same time limit for both:")
     print(tabulate(rows, HEAD, tablefmt="github"))
     print("\nMulti-chamber engine (13 delays, fmax 50 Hz):")
     print(tabulate(mc_rows, HEAD, tablefmt="github"))
     print(f"\nGoal (issue 12): a verified answer on the multi-chamber engine in under 10x make "
-          f"demo's selection ({t_demo:.2f} s in this run), i.e. auto with a time limit of "
-          f"{10 * t_demo:.1f} s:")
-    print(tabulate(goal, ["tol %", "time s", "time / demo", "states", "lower bound", "gap",
-                          "proven"], tablefmt="github"))
+          f"demo's selection ({t_demo:.2f} s in this run): auto with a time limit of 10x that "
+          f"less what select adds (measured in the runs above):")
+    print(tabulate(goal, ["tol %", "limit s", "time s", "time / demo", "states", "error %",
+                          "lower bound", "gap", "proven"], tablefmt="github"))
     print(f"\nload average at the end: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
     return 0
 
