@@ -122,6 +122,10 @@ class MilpSettings:
         Relative MIP gap of HiGHS (a proposal need not be the model's optimum).
     milp_time : float
         Time cap of one MILP solve (s).
+    milp_share : float
+        Also cap one MILP solve at this share of the search's time limit: with many slots
+        HiGHS finds good solutions of the model long before it proves the gap, and a
+        solution verified early (the MILP's incumbent at its cap) moves the center sooner.
     max_fail : int
         Model failures (proposals failing where the model had the frequency) at one center
         before it is given up.
@@ -150,6 +154,7 @@ class MilpSettings:
     merge: float = 0.02
     gap: float = 0.1
     milp_time: float = 20.0
+    milp_share: float = 0.1
     max_fail: int = 5
     max_repairs: int = 8
     repair_k: int = 4
@@ -170,6 +175,8 @@ class _Search(Proposals, Descent):
     def __init__(self, problem, time_limit: float, seed: int, progress, cfg: "MilpSettings"):
         self.t0 = _clock()
         self.deadline = self.t0 + float(time_limit)
+        #: time cap of one MILP solve
+        self.solve_cap = min(cfg.milp_time, cfg.milp_share * float(time_limit))
         self.P = problem
         self.parts = parts_of(problem)
         self.tol = float(problem.tolerance)

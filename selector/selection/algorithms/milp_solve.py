@@ -35,7 +35,7 @@ ENUMERATE_MAX = 400_000
 class Proposals:
     """The MILP step, a part of the search state :class:`~.milp_search._Search` (which holds
     ``n``, ``cost``, ``tol``, ``metric``, ``parts``, ``cfg``, ``learned``, ``cut_pool``,
-    ``milps`` and ``left()``)."""
+    ``milps``, ``solve_cap`` and ``left()``)."""
 
     def propose(self, model: LinearModel, cuts: dict, cap: float, K: int, nogoods: list,
                 rounds: int = 40):
@@ -91,7 +91,7 @@ class Proposals:
             if left <= 0:
                 return None
             self.milps += 1
-            xs = _solve(c, integrality, bounds, cons, max(0.05, min(self.cfg.milp_time, left)),
+            xs = _solve(c, integrality, bounds, cons, max(0.05, min(self.solve_cap, left)),
                         gap, self.cfg.presolve)
             if xs is None:
                 return None
