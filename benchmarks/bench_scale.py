@@ -98,13 +98,14 @@ def main(argv=None) -> int:
     mc_rows, goal = [], []
     for tol in args.tolerances:
         spec = ScoringSpec.for_engine(mc, fmax=50.0, tolerance=tol)
+        overhead = 0.0
         for alg in (Auto(), LevelScan()):
             _, r, dt = run(mc, spec, alg, T)
             mc_rows.append(["multi_chamber", len(mc.delays), 100 * tol] + r)
             print(tabulate([mc_rows[-1]], tablefmt="plain"), flush=True)
-            if alg.name == "auto":
-                # what select adds to the algorithm's limit (the problem, the comparisons)
-                overhead = max(dt - T, 0.0)
+            # what select adds to the algorithm's limit (the problem, the comparisons), from
+            # the runs that used all of it
+            overhead = max(overhead, dt - T)
         # the goal run: the whole selection in 10x the demo's time
         limit = max(10 * t_demo - overhead, 0.1 * t_demo)
         sel, r, dt = run(mc, spec, Auto(), limit)
