@@ -21,7 +21,7 @@ demo: $(STAMP)
 	$(VENV)/bin/select-approximants $(ENGINE) --fmax 50
 
 test: $(STAMP)
-	MPLBACKEND=Agg $(PY) -m pytest -q -n 2 tests
+	MPLBACKEND=Agg $(PY) -m pytest -q -n 2 tests --doctest-modules selector
 
 bench: $(STAMP)
 	$(PY) -m pip install -q -e '.[test,dask,bench]'

@@ -32,6 +32,13 @@ RCOND_MIN = 1e-12
 LARGE_N = 256
 
 
+def _right_times(X, S):
+    """``X @ S`` for a stack ``X`` (..., N, L) as ONE 2-D product: the batched form is a Python-
+    level loop of small GEMMs that a multi-threaded BLAS runs 100x slower (20 delays: 12.5 s
+    instead of 0.1 s)."""
+    return (X.reshape(-1, X.shape[-1]) @ S).reshape(X.shape[:-1] + (S.shape[-1],))
+
+
 def characteristic_matrix(s, D, B, C, S, factors) -> np.ndarray:
     """``M(s) = s D + B + C diag(f) S`` for a stack of points.
 
@@ -53,13 +60,13 @@ def characteristic_matrix(s, D, B, C, S, factors) -> np.ndarray:
     --------
     >>> import numpy as np
     >>> D, B, C, S = np.eye(1), np.eye(1), np.array([[0.5]]), np.eye(1)
-    >>> characteristic_matrix([1j], D, B, C, S, np.exp(-1j * 0.1)[None, None])[0, 0, 0]
-    ... # doctest: +ELLIPSIS
-    (1.497...+0.950...j)
+    >>> z = characteristic_matrix([1j], D, B, C, S, np.exp(-1j * 0.1)[None, None])[0, 0, 0]
+    >>> print(f"{z:.4f}")
+    1.4975+0.9501j
     """
     s = np.asarray(s, dtype=complex)
     f = np.asarray(factors, dtype=complex)
-    delayed = (C * f[..., None, :]) @ S
+    delayed = _right_times(C * f[..., None, :], S)
     return s[..., None, None] * D + B + delayed
 
 
@@ -80,8 +87,8 @@ def characteristic_derivatives(s, D, B, C, S, tau):
     tau = np.asarray(tau, dtype=float)
     phase = np.exp(-s[..., None] * tau)                                   # (..., L)
     M = characteristic_matrix(s, D, B, C, S, phase)
-    M1 = D - (C * (tau * phase)[..., None, :]) @ S
-    M2 = (C * (tau ** 2 * phase)[..., None, :]) @ S
+    M1 = D - _right_times(C * (tau * phase)[..., None, :], S)
+    M2 = _right_times(C * (tau ** 2 * phase)[..., None, :], S)
     return M, M1, M2
 
 
@@ -165,8 +172,8 @@ def solve(M, R, *, condition: bool = True):
     --------
     >>> import numpy as np
     >>> X, rc = solve(np.array([[[2.0, 0.0], [0.0, 1e-3]]]), np.ones((1, 2, 1)))
-    >>> X[0, :, 0], float(rc[0])
-    (array([  0.5, 1000. ]), 1.0)
+    >>> X[0, :, 0].tolist(), float(rc[0])
+    ([0.5, 1000.0], 1.0)
     """
     M = np.asarray(M)
     Ms, r, c = _equilibrate(M)
@@ -195,8 +202,8 @@ def equilibrated_rcond(M) -> np.ndarray:
     Examples
     --------
     >>> import numpy as np
-    >>> float(equilibrated_rcond(np.array([[1.0, 1.0], [1.0, 1.0 + 1e-14]])))  # doctest: +ELLIPSIS
-    2.5...e-15
+    >>> print(f"{float(equilibrated_rcond(np.array([[1.0, 1.0], [1.0, 1.0 + 1e-14]]))):.2g}")
+    2.5e-15
     """
     M = np.asarray(M, dtype=float if np.isrealobj(M) else complex)
     if M.size == 0:

@@ -367,7 +367,7 @@ def check_settings(settings: Mapping | None, *, file: str | None = None,
     Examples
     --------
     >>> check_settings({"fmax": 50, "tolerance": 0.05, "families": "P,+B"})
-    {'fmax': 50.0, 'tolerance': 0.05, 'families': ('P', '+B')}
+    {'fmax': 50, 'tolerance': 0.05, 'families': ('P', '+B')}
     """
     if settings is None:
         return {}
