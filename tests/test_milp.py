@@ -257,3 +257,14 @@ def test_milp_search_history_is_verified_and_decreasing():
     assert h and out.cost == h[-1].cost and out.max_error == pytest.approx(h[-1].max_error)
     assert all((b.cost, b.max_error) < (a.cost, a.max_error) for a, b in zip(h, h[1:]))
     assert all(b.max_error <= P.tolerance for b in h)
+
+
+def test_auto_stop_warning_names_the_users_time_limit():
+    # the tree scan runs on what the probe and the upper bound left of the limit: the warning
+    # must quote the limit the user gave (it quoted the inner share, e.g. 0.605066 s for 3 s)
+    eng = synthetic_engine(8, 0, check=False)
+    spec = ScoringSpec.for_engine(eng, tolerance=0.05)
+    sel = select(eng, spec, Auto(probe_rows=50), limits=Limits(time_limit=1.5), comparisons=None)
+    stops = [w for w in sel.warnings if w.startswith("search stopped at")]
+    assert not sel.proven and len(stops) == 1
+    assert stops[0].startswith("search stopped at the time limit of 1.5 s")

@@ -105,7 +105,17 @@ class Auto:
                 problem, Limits(time_limit=left(), budget=budget), progress=progress)
         evaluated = probe.evaluated + ub.evaluated + lb.evaluated
         pareto = _merge(probe.pareto, lb.pareto, ub.pareto)
-        warnings = tuple(w for w in lb.warnings) + tuple(ub.warnings)
+        # the tree scan's stop is stated against the user's limit, not its own share of it
+        warnings = tuple(w for w in lb.warnings if not w.startswith("search stopped at")) \
+            + tuple(ub.warnings)
+        if lb.stopped_by != "none":
+            what = f"budget of {limits.budget} combinations" if lb.stopped_by == "budget" \
+                else f"time limit of {limits.time_limit:g} s"
+            done = (f"every combination with at most {lb.searched_up_to} added states was "
+                    "checked, larger ones were not" if lb.searched_up_to >= 0
+                    else "no combination was checked")
+            warnings = (f"search stopped at the {what} (probe, upper-bound search and tree "
+                        f"scan together): {done}",) + warnings
         if lb.feasible:                              # cheaper than the upper bound: minimal
             return Outcome(row=lb.row, per_channel=lb.per_channel, at_hz=lb.at_hz, feasible=True,
                            lower_bound=lb.lower_bound, lower_bound_reason=lb.lower_bound_reason,
