@@ -120,6 +120,14 @@ def test_only_the_json_may_go_to_stdout(capsys):
     assert "standard output" in _one_line(capsys.readouterr().err)
 
 
+def test_batch_json_to_stdout_and_the_report_to_stderr(capsys):
+    assert main([TWO, TWO, "--no-progress", "--max-order", "2", "--json", "-"]) == 0
+    cap = capsys.readouterr()
+    doc = json.loads(cap.out)                       # stdout is the JSON, nothing else
+    assert len(doc["variants"]) == 2 and doc["robust"]["selection"]
+    assert "robust" in cap.err
+
+
 def test_engine_from_stdin_is_the_file(monkeypatch, capsys):
     assert main([TWO, "--no-progress", "--max-order", "2", "--json", "-"]) == 0
     from_file = json.loads(capsys.readouterr().out)

@@ -323,7 +323,7 @@ def test_t_end_flag(tmp_path, capsys):
                        ([eng, "--step", "--t-end", "0"], "--t-end"),
                        ([eng, "--step", "--t-end", "nan"], "--t-end"),
                        ([eng, "--step", "--check", tmp_path / "x.lock.json"], "--step"),
-                       ([eng, eng, "--step"], "--step")):          # a batch: not (yet) drawn
+                       ([eng, eng, "--t-end", "0.02"], "--t-end")):   # a batch without --step
         rc, out, err = run_cli(argv, capsys)
         assert rc == 2 and flag in err and "Traceback" not in err and out == ""
 

@@ -159,7 +159,7 @@ def _check_outputs(args) -> None:
     for opt, what in (("json", "batch JSON"), ("csv", "batch CSV"), ("lock", "lock file"),
                       ("export", "exported system")):
         if getattr(args, opt, None):
-            check_output_path(getattr(args, opt), what)
+            check_output_path(getattr(args, opt), what, stdout=opt == "json")
     if getattr(args, "export", None) and \
             Path(args.export).suffix.lower() not in (".npz", ".mat"):
         raise InputError(f"--export {args.export}: the file must end in .npz or .mat")

@@ -1,14 +1,16 @@
 """Time-domain check: step responses of the exact delayed engine beside the approximated model.
 
 :mod:`.method` integrates the exact DDAE (method of steps, SDIRK2); :mod:`.steps` gives the step
-responses of the exact and the approximated models and the time-domain errors.
+responses of the exact and the approximated models and the time-domain errors; :mod:`.criterion`
+the step criterion of the search.
 """
 
 from .method import GAMMA, Trajectory, commensurate_step, discontinuity_orders, grid_links, \
     integrate, plot_range_time
-from .steps import Accuracy, EndTime, ExactStep, StepResponse, StepVerdict, TimeDomain, \
+from .criterion import StepVerdict, step_check
+from .steps import Accuracy, EndTime, ExactStep, StepResponse, TimeDomain, \
     TimeError, approximate_step_response, comparison_selections, default_end_time, \
-    exact_step_response, step_check, step_responses, time_error
+    exact_step_response, step_responses, time_error
 
 __all__ = ["GAMMA", "Trajectory", "commensurate_step", "discontinuity_orders", "grid_links",
            "integrate", "plot_range_time", "Accuracy", "EndTime", "ExactStep", "StepResponse",
