@@ -28,7 +28,7 @@ bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 results: $(STAMP)
-	MPLBACKEND=Agg $(PY) scripts/make_results.py --out $(RESULTS) $(ENGINES) $(addprefix --sweep ,$(SWEEPS))
+	SOURCE_DATE_EPOCH=$$(git log -1 --format=%ct 2>/dev/null || date +%s) MPLBACKEND=Agg $(PY) scripts/make_results.py --out $(RESULTS) $(ENGINES) $(addprefix --sweep ,$(SWEEPS))
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info

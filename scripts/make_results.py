@@ -31,7 +31,8 @@ def _run(argv: list[str], log: Path | None = None) -> int:
     from selector.cli import main
 
     buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
+    # the log is what a terminal shows: the report and, in order, its warnings and notes
+    with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
         rc = main(argv)
     if log is not None:
         log.write_text(buf.getvalue())

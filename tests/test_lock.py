@@ -80,17 +80,10 @@ def test_bad_lock_file_exit_2(tmp_path, capsys):
     assert main([str(TWO), "--check", str(bad)]) == 2
 
 
-# Example engines the level scan cannot answer within its budget (13 delays: it stops at its
-# budget, so no lock can be written); the scaling search is to lift this, then lock them too.
-NO_LOCK = {"multi_chamber"}
-ENGINES = sorted(p for p in (ROOT / "engines").glob("*.yaml") if p.stem not in NO_LOCK)
-
-
-@pytest.mark.parametrize("stem", sorted(NO_LOCK))
-def test_engines_exempt_from_the_lock_gate_have_no_lock(stem):
-    """An exemption ends when its lock exists: then the engine must be gated like the others."""
-    assert (ROOT / "engines" / f"{stem}.yaml").exists()
-    assert not (ROOT / "results" / f"{stem}.lock.json").exists()
+ENGINES = sorted((ROOT / "engines").glob("*.yaml"))
+# the 13-delay engine's lock is not proven minimal: its search for a cheaper set runs to a time
+# limit (short here; it can only fail by finding a cheaper set, which a slow machine won't)
+CHECK_LIMIT = {"multi_chamber": ["--time-limit", "5"]}
 
 
 @pytest.mark.parametrize("engine", ENGINES, ids=lambda p: p.stem)
@@ -98,5 +91,14 @@ def test_project_engines_match_committed_locks(engine, capsys):
     """The CI gate: every example engine still selects what results/<stem>.lock.json says."""
     lock = ROOT / "results" / f"{engine.stem}.lock.json"
     assert lock.exists(), f"missing {lock}: run select-approximants {engine} --lock {lock}"
-    code = main([str(engine), "--check", str(lock), "--no-progress"])
-    assert code == 0, capsys.readouterr().out
+    code = main([str(engine), "--check", str(lock), "--no-progress",
+                 *CHECK_LIMIT.get(engine.stem, [])])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    if engine.stem in CHECK_LIMIT:
+        # a lock that is not proven minimal must not be called minimal by the check
+        assert "no selection with fewer states was found (none with at most" in out
+        assert "the search stopped at its time limit" in out
+        assert "no selection with fewer states does" not in out
+    else:
+        assert "and no selection with fewer states does" in out

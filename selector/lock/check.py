@@ -189,7 +189,7 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
         if not verdict:
             msgs.append(f"{where}: the locked selection fails the further criteria: "
                         f"{verdict.message}")
-    found = None
+    found = best = None
     if cheaper:
         best = select(Problem(engine, spec), limits=limits, comparisons=None)
         if best.feasible and best.added_states < states:
@@ -200,10 +200,25 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
     if not msgs:
         msgs.append(f"{where}: OK: the locked selection ({_names(lock.selection)}, {states} added "
                     f"states) meets the tolerance {pct(spec.tolerance)} (max error "
-                    f"{pct(r.max_error)})" + (" and no selection with fewer states does"
+                    f"{pct(r.max_error)})" + (_cheaper_text(best, states, "selection")
                                               if cheaper else "; cheaper sets not searched"))
         return LockCheck(True, tuple(msgs), r.max_error, None, tuple(notes))
     return LockCheck(False, tuple(msgs), r.max_error, found, tuple(notes))
+
+
+def _cheaper_text(best, states: int, what: str) -> str:
+    """What the search for a cheaper set proved: nothing cheaper exists (its lower bound reaches
+    the locked cost), or none was found within its limits (a claim only up to its bound)."""
+    lower = getattr(best, "lower_bound", None)
+    if lower is not None and lower >= states:
+        return f" and no {what} with fewer states does"
+    if lower is None:
+        return f"; the search found no {what} with fewer states"
+    why = {"time": "the search stopped at its time limit",
+           "budget": "the search stopped at its budget"}.get(best.stopped_by, "not searched")
+    return (f"; no {what} with fewer states was found (none with at most {lower - 1} added "
+            f"states, proven; {lower} to {states - 1}: {why})" if lower > 0 else
+            f"; no {what} with fewer states was found ({why}; nothing proven)")
 
 
 def check_variants(engines: Sequence[Engine], lock: Lock, *,
@@ -276,7 +291,7 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
     if states != lock.added_states:
         msgs.append(f"{where}: the locked robust set now adds {states} states, the lock says "
                     f"{lock.added_states} (links changed)")
-    found = None
+    found = best = None
     if cheaper:
         problems = [Problem(e, s) for e, s in zip(engines, specs)]
         own = [select(P, limits=limits, comparisons=None) for P in problems]
@@ -290,7 +305,7 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
     if not msgs:
         msgs.append(f"{where}: OK: the locked robust set ({_names(lock.selection)}, {states} "
                     f"added states) meets the tolerance on all {len(engines)} variants (max "
-                    f"error {pct(worst)})" + (" and no set with fewer states does" if cheaper
+                    f"error {pct(worst)})" + (_cheaper_text(best, states, "set") if cheaper
                                               else "; cheaper sets not searched"))
         return LockCheck(True, tuple(msgs), worst, None, tuple(notes))
     return LockCheck(False, tuple(msgs), worst, found, tuple(notes))
