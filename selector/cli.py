@@ -102,6 +102,12 @@ def _internal(exc: BaseException, debug: bool) -> int:
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line usage errors (exit 2), like every other error of the tool."""
 
+    def __init__(self, *args, **kwargs):
+        # no prefix matching: '--step' must never be read as '--step-tol' (or any flag added
+        # later), and a typo is an error naming the flag, not a silent other option
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str):
         print(f"{PROG}: error: {' '.join(message.split())} (usage: {self.prog} --help)",
               file=sys.stderr)

@@ -408,3 +408,14 @@ def test_families_before_the_engine_file(capsys):
     assert main(["--no-progress", "--families", "P", "T0", "--", ONE]) == 0
     assert main(["table", "--tau", "0.002", "--fmax", "50", "--families", "P", ONE]) == 2
     assert "engine file" in _one_line(capsys.readouterr().err)
+
+
+def test_progress_of_the_lock_check_search():
+    # --check searches for a cheaper set: that search reports like the selection's own
+    from selector.lock import check_lock, read_lock
+    from selector.model import load_engine
+    stream = io.StringIO()
+    p = Progress("always", stream=stream, interval=0, delay=0)
+    res = check_lock(load_engine(ROOT / "engines" / "gas_generator.yaml"),
+                     read_lock(ROOT / "results" / "gas_generator.lock.json"), progress=p)
+    assert res.ok and "progress: search:" in stream.getvalue()

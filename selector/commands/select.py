@@ -163,7 +163,7 @@ def run(args) -> int:
                              "re-scores a locked one (use --step-tol to check them)")
         result = check_lock(engine, read_lock(args.check), limits=limits,
                             overrides={**scoring_settings(args), "modes": _modes(args),
-                                       "step": _step(args)})
+                                       "step": _step(args)}, progress=progress_of(args))
         console = Console(args)
         console.report("\n".join(result.messages), headline=result.messages[0])
         console.warn(result.notes, kind="note")

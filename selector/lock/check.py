@@ -147,14 +147,16 @@ def _provenance_notes(lock: Lock, sources: Sequence[str], where: str) -> list[st
 
 
 def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
-               overrides: Mapping | None = None, cheaper: bool = True) -> LockCheck:
+               overrides: Mapping | None = None, cheaper: bool = True,
+               progress=False) -> LockCheck:
     """Re-score a locked selection on ``engine``; see the module docstring for what fails.
 
     ``overrides`` replaces settings of the lock's spec (names of
     :data:`selector.spec.SETTINGS`; None values are ignored), e.g. a tolerance given now.
     The locked functions are re-scored from their recorded coefficients (nothing is fitted);
     ``cheaper=False`` also skips the search for a cheaper selection (which fits the changed
-    model's band-optimal candidates when the lock's families ask for them).
+    model's band-optimal candidates when the lock's families ask for them).  ``progress``
+    (:class:`selector.progress.Progress` or bool) reports that search and its fits.
 
     Examples
     --------
@@ -191,7 +193,8 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
                         f"{verdict.message}")
     found = best = None
     if cheaper:
-        best = select(Problem(engine, spec), limits=limits, comparisons=None)
+        best = select(Problem(engine, spec, progress=progress), limits=limits,
+                      comparisons=None, progress=progress)
         if best.feasible and best.added_states < states:
             found = best
             msgs.append(f"{where}: a selection with fewer states now meets the tolerance: "
