@@ -28,6 +28,7 @@ writes standard output (:func:`atomic_output`, only where :func:`check_output_pa
 from __future__ import annotations
 
 import errno
+import hashlib
 import json
 import math
 import os
@@ -109,10 +110,19 @@ def json_text(data, indent: int = 2) -> str:
 
 
 # --- reading ----------------------------------------------------------------------------------
+_STDIN_SHA256: list[str] = []       # standard input can be read once: its digest, once read
+
+
+def stdin_sha256() -> str | None:
+    """SHA-256 of what :func:`read_text` read from standard input (None: nothing read), for the
+    provenance of an engine given as ``-``."""
+    return _STDIN_SHA256[-1] if _STDIN_SHA256 else None
+
+
 def read_text(path: str | os.PathLike, *, limit: int = MAX_INPUT_BYTES) -> str:
     """The UTF-8 text of an input file, at most ``limit`` bytes.
 
-    ``path`` ``-`` reads standard input.
+    ``path`` ``-`` reads standard input (its digest is kept: :func:`stdin_sha256`).
 
     Raises
     ------
@@ -132,6 +142,7 @@ def read_text(path: str | os.PathLike, *, limit: int = MAX_INPUT_BYTES) -> str:
             raise OSError(errno.EBADF, "no standard input", STDIO)
         data = stream.buffer.read(limit + 1) if hasattr(stream, "buffer") else \
             stream.read(limit + 1).encode("utf-8")
+        _STDIN_SHA256.append(hashlib.sha256(data).hexdigest())
     else:
         with open(path, "rb") as fh:
             data = fh.read(limit + 1)

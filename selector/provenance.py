@@ -13,7 +13,7 @@ JSON form (``Provenance.to_dict``)::
      "inputs": [{"role": "engine", "path": "engines/gas_generator.yaml",
                  "sha256": "3f5c..."}]}
 
-``sha256`` is null when the input is no readable file (standard input, an engine built in
+``sha256`` is null when the input is no readable file (an engine built in
 memory).
 """
 
@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Mapping
 
 from ._version import __version__
+from .files import stdin_sha256
 
 __all__ = ["Provenance", "InputFile", "file_sha256", "TOOL"]
 
@@ -37,18 +38,21 @@ _MAX_HASHED = 64 * 2 ** 20
 
 
 def file_sha256(path: str | os.PathLike | None) -> str | None:
-    """Hex SHA-256 of a file's bytes; None when ``path`` is empty, ``-`` or not a readable
-    regular file (standard input, an engine built in memory).
+    """Hex SHA-256 of a file's bytes; for ``-``, of what was read from standard input
+    (:func:`selector.files.stdin_sha256`); None when ``path`` is empty or not a readable regular
+    file (an engine built in memory), or nothing was read from standard input.
 
     Examples
     --------
-    >>> file_sha256(None) is None and file_sha256("-") is None
+    >>> file_sha256(None) is None
     True
     >>> len(file_sha256(__file__))
     64
     """
-    if not path or str(path) == "-":
+    if not path:
         return None
+    if str(path) == "-":
+        return stdin_sha256()
     try:
         if not os.path.isfile(path) or os.path.getsize(path) > _MAX_HASHED:
             return None

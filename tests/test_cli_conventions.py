@@ -419,3 +419,13 @@ def test_progress_of_the_lock_check_search():
     res = check_lock(load_engine(ROOT / "engines" / "gas_generator.yaml"),
                      read_lock(ROOT / "results" / "gas_generator.lock.json"), progress=p)
     assert res.ok and "progress: search:" in stream.getvalue()
+
+
+def test_engine_from_stdin_records_the_digest_of_what_was_read(monkeypatch, capsys):
+    import hashlib
+    data = Path(TWO).read_bytes()
+    _stdin(monkeypatch, data)
+    assert main(["-", "--no-progress", "--max-order", "2", "--json", "-"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    (entry,) = [i for i in doc["provenance"]["inputs"] if i["role"] == "engine"]
+    assert entry["sha256"] == hashlib.sha256(data).hexdigest()
