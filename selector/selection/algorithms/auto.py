@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import time
 
-from .base import Limits, Outcome
+from .base import Limits, Outcome, stop_warning
 from .level_scan import LevelScan
 from .milp import Milp
 from .tree_scan import TreeScan
@@ -109,13 +109,9 @@ class Auto:
         warnings = tuple(w for w in lb.warnings if not w.startswith("search stopped at")) \
             + tuple(ub.warnings)
         if lb.stopped_by != "none":
-            what = f"budget of {limits.budget} combinations" if lb.stopped_by == "budget" \
-                else f"time limit of {limits.time_limit:g} s"
-            done = (f"every combination with at most {lb.searched_up_to} added states was "
-                    "checked, larger ones were not" if lb.searched_up_to >= 0
-                    else "no combination was checked")
-            warnings = (f"search stopped at the {what} (probe, upper-bound search and tree "
-                        f"scan together): {done}",) + warnings
+            warnings = (stop_warning(lb.stopped_by, limits, lb.searched_up_to,
+                                     by="probe, upper-bound search and tree scan together"),) \
+                + warnings
         if lb.feasible:                              # cheaper than the upper bound: minimal
             return Outcome(row=lb.row, per_channel=lb.per_channel, at_hz=lb.at_hz, feasible=True,
                            lower_bound=lb.lower_bound, lower_bound_reason=lb.lower_bound_reason,

@@ -18,7 +18,7 @@ import numpy as np
 from ...errors import InputError
 from ..result import ParetoPoint
 
-__all__ = ["Algorithm", "Limits", "Outcome", "STOPPED_BY", "DEFAULT_TIME_LIMIT"]
+__all__ = ["Algorithm", "Limits", "Outcome", "STOPPED_BY", "DEFAULT_TIME_LIMIT", "stop_warning"]
 
 #: Default wall-time limit of a search from the command line, seconds.
 DEFAULT_TIME_LIMIT = 60.0
@@ -88,6 +88,22 @@ class Outcome:
     searched_up_to: int | None = None
     stopped_by: str = "none"
     warnings: tuple[str, ...] = ()
+
+
+def stop_warning(stopped_by: str, limits: Limits, searched_up_to: int, by: str = "") -> str:
+    """The one line of a search cut short by its limit: which limit, and up to which cost every
+    combination was checked (``by``: who shared the limit, e.g. auto's three stages).
+
+    Examples
+    --------
+    >>> stop_warning("time", Limits(time_limit=3), 5)
+    'search stopped at the time limit of 3 s: every combination with at most 5 added states was checked, larger ones were not'
+    """
+    what = f"budget of {limits.budget} combinations" if stopped_by == "budget" \
+        else f"time limit of {limits.time_limit:g} s"
+    done = (f"every combination with at most {searched_up_to} added states was checked, larger "
+            "ones were not" if searched_up_to >= 0 else "no combination was checked")
+    return f"search stopped at the {what}{f' ({by})' if by else ''}: {done}"
 
 
 class Algorithm(Protocol):

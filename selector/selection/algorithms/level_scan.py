@@ -37,7 +37,7 @@ import numpy as np
 from ...errors import InputError
 from ...progress import as_progress
 from ..result import ParetoPoint
-from .base import Limits, Outcome
+from .base import Limits, Outcome, stop_warning
 
 __all__ = ["LevelScan"]
 
@@ -380,11 +380,7 @@ class LevelScan:
             bar.close()
         warnings = []
         if stopped_by != "none":
-            what = "budget of {} combinations".format(budget) if stopped_by == "budget" \
-                else f"time limit of {limits.time_limit:g} s"
-            warnings.append(f"search stopped at the {what}: " + (
-                f"every combination with at most {searched_up_to} added states was checked, "
-                "larger ones were not" if searched_up_to >= 0 else "no combination was checked"))
+            warnings.append(stop_warning(stopped_by, limits, searched_up_to))
         if winner is not None:
             row, per, at = winner
             # every level below the winner's was scanned (or skipped on proof): minimal

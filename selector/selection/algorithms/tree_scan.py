@@ -48,7 +48,7 @@ import time
 import numpy as np
 
 from ...progress import as_progress
-from .base import Limits, Outcome
+from .base import Limits, Outcome, stop_warning
 from .level_scan import LevelScan, _first_accepted, _Levels, _reason, _Screen, _score_level
 from ..result import ParetoPoint
 
@@ -304,11 +304,7 @@ class TreeScan:
             bar.close()
         warnings = []
         if stopped_by != "none":
-            what = f"budget of {limits.budget} combinations" if stopped_by == "budget" \
-                else f"time limit of {limits.time_limit:g} s"
-            warnings.append(f"search stopped at the {what}: " + (
-                f"every combination with at most {searched_up_to} added states was checked, "
-                "larger ones were not" if searched_up_to >= 0 else "no combination was checked"))
+            warnings.append(stop_warning(stopped_by, limits, searched_up_to))
         if winner is not None:
             row, per, at = winner
             lower = problem.cost(row)
