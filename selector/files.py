@@ -41,7 +41,8 @@ from pathlib import Path
 from .errors import InputError
 
 __all__ = ["json_number", "write_text", "write_bytes", "atomic_output", "read_text",
-           "check_output_path", "check_output_dir", "is_stdio", "MAX_INPUT_BYTES", "STDIO"]
+           "check_output_path", "check_output_dir", "is_stdio", "MAX_INPUT_BYTES", "STDIO",
+           "json_text", "stdin_sha256"]
 
 #: The path that means standard input (reading) or standard output (writing).
 STDIO = "-"

@@ -14,6 +14,7 @@ mathematics on arrays: nothing here knows an engine.
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
@@ -120,6 +121,12 @@ def _batched(Ms, rhs):
         return out
 
 
+@functools.lru_cache(maxsize=None)
+def _gecon(dtype):
+    """LAPACK's condition estimator for ``dtype`` (looked up once, not per member)."""
+    return scipy.linalg.get_lapack_funcs(("gecon",), dtype=dtype)[0]
+
+
 def _solve_large(Ms, R, condition: bool):
     """:func:`solve` member by member for large ``N``: one LU each, the 1-norm condition number
     estimated by LAPACK ``gecon`` (Hager-Higham; within a small factor of the exact value the
@@ -142,8 +149,7 @@ def _solve_large(Ms, R, condition: bool):
             continue
         X[i] = scipy.linalg.lu_solve((lu, piv), Rb[i], check_finite=False)
         if condition:
-            gecon, = scipy.linalg.get_lapack_funcs(("gecon",), (lu,))
-            rc, info = gecon(lu, np.abs(A).sum(axis=0).max(), norm="1")
+            rc, info = _gecon(lu.dtype)(lu, np.abs(A).sum(axis=0).max(), norm="1")
             rcond[i] = rc if info == 0 and np.isfinite(rc) else 0.0
     return X, rcond
 

@@ -26,15 +26,11 @@ from dataclasses import dataclass
 from typing import Mapping
 
 from ._version import __version__
-from .files import stdin_sha256
+from .files import MAX_INPUT_BYTES, is_stdio, stdin_sha256
 
 __all__ = ["Provenance", "InputFile", "file_sha256", "TOOL"]
 
 TOOL = "selector"
-
-#: Largest input file hashed (the tool reads no larger input:
-#: :data:`selector.files.MAX_INPUT_BYTES`).
-_MAX_HASHED = 64 * 2 ** 20
 
 
 def file_sha256(path: str | os.PathLike | None) -> str | None:
@@ -51,10 +47,10 @@ def file_sha256(path: str | os.PathLike | None) -> str | None:
     """
     if not path:
         return None
-    if str(path) == "-":
+    if is_stdio(path):
         return stdin_sha256()
     try:
-        if not os.path.isfile(path) or os.path.getsize(path) > _MAX_HASHED:
+        if not os.path.isfile(path) or os.path.getsize(path) > MAX_INPUT_BYTES:
             return None
         with open(path, "rb") as fh:
             return hashlib.file_digest(fh, "sha256").hexdigest()
@@ -147,8 +143,3 @@ class Provenance:
         return {"tool": self.tool, "version": self.version, "created_utc": self.created_utc,
                 "inputs": [i.to_dict() for i in self.inputs]}
 
-    def lines(self) -> list[str]:
-        """Human-readable lines for a report: version and date, then one line per input."""
-        out = [f"{self.tool} {self.version}, written {self.created_utc}"]
-        out += [f"{i.role}: {i.path} (sha256 {i.sha256 or 'n/a'})" for i in self.inputs]
-        return out

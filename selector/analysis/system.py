@@ -224,21 +224,30 @@ class DescriptorSystem:
         data = {"E": self.E, "A": self.A, "B": self.B, "C": self.C, "D": self.D,
                 "engine": self.engine, "selection": json.dumps(self.selection),
                 "n_variables": np.array(self.n_variables)}
-        if path.suffix.lower() == ".npz":
-            data.update({k: np.array(v, dtype=str) for k, v in names.items()})
-            with atomic_output(path, "wb") as fh:
-                np.savez(fh, **data)
-        elif path.suffix.lower() == ".mat":
-            from scipy.io import savemat
-            for k, v in names.items():
-                cell = np.empty((len(v), 1), dtype=object)
-                cell[:, 0] = v if v else cell[:, 0]
-                data[k] = cell
-            with atomic_output(path, "wb") as fh:
-                savemat(fh, data, do_compression=True)
-        else:
+        if path.suffix.lower() not in (".npz", ".mat"):
             raise InputError(f"{path}: unknown system file type (use .npz or .mat)")
+        write_arrays(path, data, names)
         return path
+
+
+def write_arrays(path: Path, data: dict, names: dict) -> None:
+    """Write ``data`` (arrays, strings) and the name lists ``names`` to ``.npz`` (names as
+    string arrays) or ``.mat`` (names as column cell arrays of char, what MATLAB's ``ss`` takes),
+    atomically; the one writer of the system files."""
+    data = dict(data)
+    if path.suffix.lower() == ".npz":
+        data.update({k: np.array(list(v), dtype=str) for k, v in names.items()})
+        with atomic_output(path, "wb") as fh:
+            np.savez(fh, **data)
+        return
+    from scipy.io import savemat              # lazy: scipy.io only for MATLAB files
+    for k, v in names.items():
+        cell = np.empty((len(v), 1), dtype=object)
+        for i, name in enumerate(v):
+            cell[i, 0] = name
+        data[k] = cell
+    with atomic_output(path, "wb") as fh:
+        savemat(fh, data, do_compression=True)
 
 
 def load_system(path: str | Path) -> DescriptorSystem:

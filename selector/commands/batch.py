@@ -16,17 +16,13 @@ lost; ``--json``/``--csv`` then hold the finished variants), 3 numerical trouble
 from __future__ import annotations
 
 import argparse
-import math
-import os
 import sys
 from dataclasses import replace
-from pathlib import Path
 
 from ..batch import BatchResult, BatchSettings, outputs, read_sweep, run_batch, \
     variants_from_files
 from ..batch.runner import ScoringPool
 from ..errors import ClusterError, InputError
-from ..files import check_output_dir, check_output_path
 from ..lock import check_variants, read_lock, write_lock
 from ..model import load_engine
 from ..output.batch import format_spectrum_summary, write_batch_plots, write_batch_report
@@ -37,7 +33,8 @@ from ..selection import Comparisons, Limits
 from ..selection.exhibits import step_responses
 from ..spec import MODES_MAX_DECREMENT
 from .common import Console, add_progress_arguments, add_scoring_arguments, \
-    add_search_arguments, fraction, progress_of, scoring_settings, search_limits
+    add_search_arguments, check_comparison_options, check_outputs, fraction, progress_of, \
+    scoring_settings, search_limits
 
 DESCRIPTION = ("select for several engine files or a sweep of variants at once, and the robust "
                "set that meets the tolerance on all of them")
@@ -156,27 +153,11 @@ def _refuse_not_applicable(args) -> None:
 
 def _check_outputs(args) -> None:
     """Every output path and format, before any variant is run."""
-    for opt, what in (("json", "batch JSON"), ("csv", "batch CSV"), ("lock", "lock file"),
-                      ("export", "exported system")):
-        if getattr(args, opt, None):
-            check_output_path(getattr(args, opt), what, stdout=opt == "json")
-    if getattr(args, "export", None) and \
-            Path(args.export).suffix.lower() not in (".npz", ".mat"):
-        raise InputError(f"--export {args.export}: the file must end in .npz or .mat")
-    if getattr(args, "plots", None):
-        check_output_dir(args.plots, "figures")
-        check_formats(args.plot_format)
-    if getattr(args, "report", None):
-        check_output_dir(args.report, "report")
-    if getattr(args, "lock", None) and getattr(args, "check", None):
+    check_outputs(args, {"json": "batch JSON", "csv": "batch CSV", "lock": "lock file",
+                         "export": "exported system"})
+    if args.lock and args.check:
         raise InputError("--lock and --check exclude each other")
-    band = getattr(args, "band", 1.0)
-    if not (math.isfinite(band) and band > 0):
-        raise InputError(f"--band must be a positive number, got {band:g}")
-    for opt, value in (("--phase-tol", getattr(args, "phase_tol", 15.0)),
-                       ("--amp-tol", getattr(args, "amp_tol", 0.05))):
-        if not value >= 0:                              # also rejects nan
-            raise InputError(f"{opt} must be >= 0, got {value:g}")
+    check_comparison_options(args)
 
 
 def _outputs(args, res, nominal, console: Console, progress) -> dict:
@@ -185,13 +166,15 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
     want = [getattr(args, k, None) for k in ("spectrum", "step", "plots", "report", "export")]
     if not any(want):
         return {}
-    spec = res.settings.spec(nominal)
-    sel = outputs.robust_on(nominal, res.robust, spec, comparisons=res.settings.comparisons)
+    # the robust set as a Selection on the nominal engine (a problem, the comparisons): only for
+    # what draws or simulates it
+    sel = outputs.robust_on(nominal, res.robust, res.settings.spec(nominal),
+                            comparisons=res.settings.comparisons) \
+        if getattr(args, "step", False) or args.plots or args.report else None
     rep, block = None, {}
     if getattr(args, "spectrum", False):
         rep = outputs.nominal_spectrum(res, nominal, band=args.band)
-        with ScoringPool(args.jobs if args.jobs and args.jobs > 0 else (os.cpu_count() or 1)) \
-                as pool:
+        with ScoringPool(res.jobs) as pool:
             summary = outputs.spectrum_summary(res, band=args.band, pool=pool)
         console.report(f"\nrobust set on the nominal engine {nominal.name} ({nominal.source}):\n"
                        f"{format_spectrum(rep)}\n\n{format_spectrum_summary(summary)}")
@@ -264,8 +247,8 @@ def run(args) -> int:
     console = Console(args)
     console.report(format_batch(res), headline=format_batch(res, headline_only=True))
     console.warn(batch_warnings(res))
-    console.timings(progress)
     blocks = _outputs(args, res, nominal_of(), console, progress)
+    console.timings(progress)             # after the outputs: their phases are timed too
     if args.json:
         res.to_json(args.json, extra=blocks or None)
     if args.csv:

@@ -12,15 +12,20 @@ import argparse
 import math
 import re
 import sys
+from pathlib import Path
+from typing import Mapping
 
 from ..errors import InputError
+from ..files import check_output_dir, check_output_path
+from ..output.export import EXPORT_SUFFIXES
+from ..output.plots import check_formats
 from ..progress import MODES, Progress
 from ..selection.algorithms import ALGORITHMS, DEFAULT_TIME_LIMIT, Limits, make
 
 __all__ = ["FLAGS", "fraction", "fraction_pair", "add_scoring_arguments",
            "add_search_arguments", "add_progress_arguments", "add_verbosity_arguments",
            "families_text", "progress_of", "Console", "scoring_settings", "search_limits",
-           "algorithm"]
+           "algorithm", "check_outputs", "check_comparison_options"]
 
 _PERCENT = re.compile(r"\s*([^%\s]+)\s*%\s*")
 
@@ -246,3 +251,30 @@ class Console:
             total[name] = total.get(name, 0.0) + seconds
         for name, seconds in total.items():
             print(f"time: {name}: {seconds:.2f} s", file=sys.stderr)
+
+
+def check_outputs(args, files: Mapping[str, str]) -> None:
+    """Every output path and the figure formats, before any work (not after minutes of it).
+
+    ``files``: the file options of the command and what each holds (``{"json": "selection
+    JSON", ...}``, the name in the message); ``--json`` may be ``-`` (standard output).
+    """
+    for opt, what in files.items():
+        if getattr(args, opt, None):
+            check_output_path(getattr(args, opt), what, stdout=opt == "json")
+    if args.export and Path(args.export).suffix.lower() not in EXPORT_SUFFIXES:
+        raise InputError(f"--export {args.export}: the file must end in .npz or .mat")
+    if args.plots:
+        check_output_dir(args.plots, "figures")
+        check_formats(args.plot_format)
+    if args.report:
+        check_output_dir(args.report, "report")
+
+
+def check_comparison_options(args) -> None:
+    """``--phase-tol``, ``--amp-tol`` (the preliminary choice) and ``--band`` (the spectrum)."""
+    for opt, value in (("--phase-tol", args.phase_tol), ("--amp-tol", args.amp_tol)):
+        if not value >= 0:                              # also rejects nan
+            raise InputError(f"{opt} must be >= 0, got {value:g}")
+    if not (math.isfinite(args.band) and args.band > 0):
+        raise InputError(f"--band must be a positive number, got {args.band:g}")

@@ -8,20 +8,18 @@ from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 
 from ..analysis.roots import exact_roots
 from ..analysis.spectrum import analyze_spectrum
 from ..spec import MODES_MAX_DECREMENT
 from ..analysis.system import assemble
 from ..errors import InputError
-from ..files import check_output_dir, check_output_path
 from ..lock import check_lock, read_lock, write_lock
 from ..model import load_engine
 from ..model.checks import check_delay_band
 from ..provenance import Provenance
 from ..output.document import write_report
-from ..output.export import EXPORT_SUFFIXES, export_system
+from ..output.export import export_system
 from ..output.plots import check_formats, write_plots
 from ..output.report import format_selection, format_spectrum, headline
 from ..selection import Comparisons, select
@@ -30,8 +28,8 @@ from ..output.steps import format_step_responses
 from ..spec import ScoringSpec
 from . import batch
 from .common import Console, add_progress_arguments, add_scoring_arguments, \
-    add_search_arguments, algorithm, fraction, fraction_pair, progress_of, scoring_settings, \
-    search_limits
+    add_search_arguments, algorithm, check_comparison_options, check_outputs, fraction, \
+    fraction_pair, progress_of, scoring_settings, search_limits
 
 DESCRIPTION = ("choose, for every delay of an engine model, the approximant set with the fewest "
                "added states whose gains match the exact model on (0, fmax]")
@@ -122,33 +120,15 @@ def _modes(args):
     return [df, dd, args.modes_max_decrement]
 
 
-def _check_outputs(args) -> None:
-    """Every output path and the figure formats, before the search (not after minutes)."""
-    for opt, what in (("json", "selection JSON"), ("lock", "lock file"),
-                      ("export", "exported system")):
-        if getattr(args, opt):
-            check_output_path(getattr(args, opt), what, stdout=opt == "json")
-    if args.export and Path(args.export).suffix.lower() not in EXPORT_SUFFIXES:
-        raise InputError(f"--export {args.export}: the file must end in .npz or .mat")
-    if args.plots:
-        check_output_dir(args.plots, "figures")
-        check_formats(args.plot_format)
-    if args.report:
-        check_output_dir(args.report, "report")
-
-
 def run(args) -> int:
     if batch.wants_batch(args):
         return batch.run(args)
     args.engine = args.engine[0]
     engine = load_engine(args.engine)
-    _check_outputs(args)
+    check_outputs(args, {"json": "selection JSON", "lock": "lock file",
+                         "export": "exported system"})
     limits = search_limits(args)
-    for opt, value in (("--phase-tol", args.phase_tol), ("--amp-tol", args.amp_tol)):
-        if not value >= 0:                              # also rejects nan
-            raise InputError(f"{opt} must be >= 0, got {value:g}")
-    if not (math.isfinite(args.band) and args.band > 0):
-        raise InputError(f"--band must be a positive number, got {args.band:g}")
+    check_comparison_options(args)
     if args.t_end is not None:
         if not (math.isfinite(args.t_end) and args.t_end > 0):
             raise InputError(f"--t-end must be a positive number of seconds, got {args.t_end:g}")

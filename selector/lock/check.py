@@ -10,7 +10,6 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..approximants import approximant
 from ..errors import InputError, SelectorError
 from ..model import Engine
 from ..model.checks import check_delay_band
@@ -90,7 +89,7 @@ def _rescore(engine: Engine, spec: ScoringSpec, lock: Lock, recorded, recorded_s
             msgs.append(f"{pre}the model has delay(s) the lock does not cover: "
                         f"{', '.join(missing)}")
         return _Rescore(tuple(msgs), False)
-    locked = {labels[k]: lock.functions.get(k, lock.selection[k]) for k in labels}
+    locked = {labels[k]: lock.functions[k] for k in labels}
     try:
         choices, per, at = P.score(locked)
     except SelectorError as exc:
@@ -181,8 +180,7 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
     msgs += r.messages
     if not r.matched:
         return LockCheck(False, tuple(msgs), notes=tuple(notes))
-    states = sum(r.links[k] * lock.functions[k].order if k in lock.functions
-                 else r.links[k] * approximant(lock.selection[k]).order for k in r.links)
+    states = sum(n * lock.functions[k].order for k, n in r.links.items())
     if states != lock.added_states:
         msgs.append(f"{where}: the locked selection now adds {states} states, "
                     f"the lock says {lock.added_states} (links changed)")

@@ -59,7 +59,7 @@ class Lock:
     max_error : float or None
     functions : mapping label -> Approximant
         The approximants of the selection, rebuilt from their recorded coefficients (format
-        1: the fitted ones only).
+        1: the fitted ones; the closed forms from their names).
     path : str
     gain_error : mapping channel -> (max, at_hz)
         The recorded per-channel maxima (compared by :func:`check_lock`).
@@ -291,7 +291,7 @@ class _Reader:
             if label in out:
                 continue
             try:
-                approximant(name)
+                out[label] = approximant(name)   # closed forms resolve from their names
             except SelectorError:
                 self.fail(f"selection.{label}", "unknown approximant (a fitted one needs its "
                           "coefficients under 'approximants')", name)

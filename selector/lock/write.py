@@ -8,10 +8,10 @@ from pathlib import Path
 from typing import Sequence
 
 from ..errors import InputError
-from ..files import write_text
+from ..files import json_number, write_text
 from ..provenance import Provenance
 from ..selection import RobustSelection, Selection
-from ..selection.result import selection_record
+from ..selection.result import errors_record, selection_record
 from .read import LOCK_FORMAT
 
 __all__ = ["lock_record", "write_lock"]
@@ -59,13 +59,13 @@ def lock_record(selection: Selection | RobustSelection, *,
                                              for c, (m, f) in g.gain_error.items()},
                               **v.spec.to_dict()}
                              for g, v in zip(selection.gaps, variants)]}
-    d = selection.to_dict()
     if provenance is None:
         provenance = Provenance.of(engine=selection.source or None)
     return {"format": LOCK_FORMAT, "kind": "selection", "provenance": provenance.to_dict(),
             "engine": selection.engine, "source": selection.source, "selection": record,
-            "added_states": selection.added_states, "max_error": d["max_error"],
-            "gain_error": d["gain_error"], **selection.spec.to_dict()}
+            "added_states": selection.added_states,
+            "max_error": json_number(selection.max_error),
+            "gain_error": errors_record(selection.gain_error), **selection.spec.to_dict()}
 
 
 def write_lock(selection: Selection | RobustSelection, path: str | Path, *,

@@ -389,17 +389,8 @@ def slug(text: str) -> str:
 def _anchors(blocks) -> list[tuple[int, str, str]]:
     """``(level, text, anchor)`` of the level-2 and level-3 headings, anchors made unique as
     GitHub does (``-1``, ``-2`` ... on repeats)."""
-    seen: dict[str, int] = {}
-    out = []
-    for b in blocks:
-        if b[0] != "h":
-            continue
-        a = slug(b[2])
-        n = seen.get(a, 0)
-        seen[a] = n + 1
-        if b[1] in (2, 3):
-            out.append((b[1], b[2], a if n == 0 else f"{a}-{n}"))
-    return out
+    return [(b[1], b[2], a) for b, a in zip(blocks, _heading_ids(blocks))
+            if a is not None and b[1] in (2, 3)]
 
 
 def _heading_ids(blocks) -> list[str | None]:

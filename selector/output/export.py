@@ -36,11 +36,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
-from ..analysis.system import DescriptorSystem, ExplicitSystem
+from ..analysis.system import DescriptorSystem, ExplicitSystem, write_arrays
 from ..errors import InputError, NumericalError
-from ..files import atomic_output
 from ..provenance import Provenance
 
 __all__ = ["EXPORT_FORMAT", "EXPORT_SUFFIXES", "Export", "export_form", "export_system"]
@@ -113,17 +110,5 @@ def export_system(system: DescriptorSystem, path: str | Path, *,
         data["E"] = sys.E
     names = {"state_names": sys.state_names, "input_names": sys.input_names,
              "output_names": sys.output_names}
-    if suffix == ".npz":
-        data.update({k: np.array(v, dtype=str) for k, v in names.items()})
-        with atomic_output(path, "wb") as fh:
-            np.savez(fh, **data)
-    else:
-        from scipy.io import savemat          # lazy: scipy.io only for MATLAB files
-        for k, v in names.items():
-            cell = np.empty((len(v), 1), dtype=object)   # a column cell array of char
-            for i, name in enumerate(v):
-                cell[i, 0] = name
-            data[k] = cell
-        with atomic_output(path, "wb") as fh:
-            savemat(fh, data, do_compression=True)
+    write_arrays(path, data, names)
     return Export(path, form, sys, reason)

@@ -16,6 +16,7 @@ import numpy as np
 from ..analysis.roots import exact_stability
 from ..errors import InputError
 from ..model import Engine
+from ..progress import as_progress
 from ..spec import ScoringSpec
 from .algorithms import Limits, make
 from .comparisons import Comparisons, compare, gas_path_rules
@@ -94,6 +95,7 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     (7, 0.0331)
     """
     t0 = time.perf_counter()
+    progress = as_progress(progress)        # one recorder: the fits' and the search's timings
     if isinstance(target, Problem):
         if spec is not None or accept is not None:
             raise InputError("select(): a Problem carries its own spec and criteria")

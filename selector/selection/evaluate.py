@@ -143,6 +143,21 @@ def reference_solve(engine: Engine, f_hz, check: bool = True) -> np.ndarray:
 
 
 # --- the evaluator ----------------------------------------------------------------------------
+def local_maxima(ec: np.ndarray, level: float, top: int) -> np.ndarray:
+    """Grid positions of the local maxima of the curve ``ec`` above ``level``, the ``top``
+    highest first.
+
+    Examples
+    --------
+    >>> local_maxima(np.array([0., 2., 1., 3., 0.]), 0.5, 5).tolist()
+    [3, 1]
+    """
+    left = np.concatenate([[-np.inf], ec[:-1]])
+    right = np.concatenate([ec[1:], [-np.inf]])
+    loc = np.flatnonzero((ec >= left) & (ec >= right) & (ec > level))
+    return loc[np.argsort(ec[loc])[::-1][:top]]
+
+
 class LowRankEvaluator:
     """Channel gains and errors of many approximant combinations at once (rank-L update).
 
@@ -416,10 +431,7 @@ class LowRankEvaluator:
             ec = e[:, c]
             if not np.isfinite(ec).all():
                 continue
-            left = np.concatenate([[-np.inf], ec[:-1]])
-            right = np.concatenate([ec[1:], [-np.inf]])
-            loc = np.flatnonzero((ec >= left) & (ec >= right))
-            loc = loc[np.argsort(ec[loc])[::-1][:peaks]]
+            loc = local_maxima(ec, -np.inf, peaks)
             for i in loc:
                 lo = f[i - 1] if i > 0 else 0.5 * f[0]
                 hi = f[i + 1] if i + 1 < len(f) else f[-1]

@@ -13,7 +13,6 @@ engine variants (:class:`selector.selection.robust.RobustProblem`) has the same 
 
 from __future__ import annotations
 
-import time
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -67,8 +66,6 @@ class Problem:
     costs : tuple of ndarray of int
         Per slot: added states of each candidate (``order x links``).
     evaluator : LowRankEvaluator
-    fit_seconds : float
-        Time spent fitting band-optimal candidates (0 when cached or not asked for).
 
     Examples
     --------
@@ -87,7 +84,6 @@ class Problem:
         self.slots: tuple[Slot, ...] = slots_of(engine, spec.per_link)
         self.common = common_candidates(spec)
         fam = spec.families
-        t0 = time.perf_counter()
         keys = {a.key for a in self.common}
         fitted: dict[float, tuple] = {}       # per delay value: slots of one delay share fits
         progress = as_progress(progress)
@@ -98,14 +94,12 @@ class Problem:
                     fitted[tau] = band_candidates(2 * np.pi * spec.fmax * tau, spec.max_order,
                                                   fam.band_fractions, keys)
                     bar.update()
-        self.fit_seconds = time.perf_counter() - t0
         self.f_hz = band_grid(spec.fmax) if f_hz is None else np.asarray(f_hz, float)
         slot_cands = [self.common + fitted.get(s.tau, ()) for s in self.slots]
         ev = LowRankEvaluator(engine, self.f_hz, self.slots, slot_cands,
                               reference=spec.reference_approximant, metric=spec.metric,
                               floor=spec.floor, channels=channels, solve=solve)
         if fam.weighted:     # per slot: its links' sensitivity (the reference solve is reused)
-            t0 = time.perf_counter()
             with progress.task("weighted band fits", total=len(self.slots), unit="slots") as bar:
                 for i, s in enumerate(self.slots):
                     x_max = 2 * np.pi * spec.fmax * s.tau
@@ -114,7 +108,6 @@ class Problem:
                         {a.key for a in slot_cands[i]})
                     bar.update()
             ev = ev.with_candidates(slot_cands)
-            self.fit_seconds += time.perf_counter() - t0
         self.slot_candidates = tuple(slot_cands)
         self.costs = tuple(np.array([a.order * len(s.links) for a in c], int)
                            for s, c in zip(self.slots, self.slot_candidates))

@@ -224,13 +224,13 @@ class Selection:
             "base_states": self.base_states,
             "feasible": self.feasible,
             "max_error": json_number(self.max_error),
-            "gain_error": _errors_dict(self.gain_error),
+            "gain_error": errors_record(self.gain_error),
             "pareto": [{"added_states": p.added_states, "max_error": json_number(p.max_error),
                         "names": dict(p.selection), "proven": p.proven}
                        for p in self.pareto],
             "comparisons": [{"label": c.label, "names": dict(c.selection),
                              "added_states": c.added_states, "max_error": json_number(c.max_error),
-                             "feasible": c.feasible, "gain_error": _errors_dict(c.gain_error)}
+                             "feasible": c.feasible, "gain_error": errors_record(c.gain_error)}
                             for c in self.comparisons],
             "gas_paths": [{"path": g.path, "delays": list(g.delays), "total_s": g.total_s,
                            "limit_s": g.limit_s, "passes_10_percent_rule": g.passes}
@@ -326,7 +326,8 @@ def _named(name: str):
         return None
 
 
-def _errors_dict(errors: Mapping[str, ChannelError]) -> dict:
+def errors_record(errors: Mapping[str, ChannelError]) -> dict:
+    """``{channel: {"max", "at_hz"}}``: the per-channel errors in JSON and locks."""
     return {k: {"max": json_number(v.max), "at_hz": v.at_hz} for k, v in errors.items()}
 
 

@@ -97,17 +97,15 @@ class Auto:
         start = probe.searched_up_to + 1
         stop_at = problem.cost(ub.row) - 1 if ub.feasible else None
         budget = None if limits.budget is None else max(limits.budget - probe.evaluated, 1)
-        if stop_at is not None and stop_at < start:   # the probe already proves it minimal
-            lb = TreeScan(start=start, stop_at=stop_at,
-                          excluded_by=self._below(start)).run(problem, Limits(time_limit=left()))
-        else:
-            lb = TreeScan(start=start, stop_at=stop_at, excluded_by=self._below(start)).run(
-                problem, Limits(time_limit=left(), budget=budget), progress=progress)
+        proved = stop_at is not None and stop_at < start   # the probe already proves it minimal
+        lb = TreeScan(start=start, stop_at=stop_at, excluded_by=self._below(start),
+                      stop_note=False).run(
+            problem, Limits(time_limit=left(), budget=None if proved else budget),
+            progress=False if proved else progress)
         evaluated = probe.evaluated + ub.evaluated + lb.evaluated
         pareto = _merge(probe.pareto, lb.pareto, ub.pareto)
         # the tree scan's stop is stated against the user's limit, not its own share of it
-        warnings = tuple(w for w in lb.warnings if not w.startswith("search stopped at")) \
-            + tuple(ub.warnings)
+        warnings = tuple(lb.warnings) + tuple(ub.warnings)
         if lb.stopped_by != "none":
             warnings = (stop_warning(lb.stopped_by, limits, lb.searched_up_to,
                                      by="probe, upper-bound search and tree scan together"),) \

@@ -21,7 +21,9 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["Part", "parts_of", "Exact", "Verdict", "local_maxima", "peaks_above", "CHUNK"]
+from ..evaluate import local_maxima
+
+__all__ = ["Part", "parts_of", "Exact", "Verdict", "peaks_above", "CHUNK"]
 
 #: Single-change and screening rows per evaluator call.
 CHUNK = 2048
@@ -71,21 +73,6 @@ def parts_of(problem) -> tuple[Part, ...]:
         return tuple(Part(e, np.asarray(c, int), float(s))
                      for e, c, s in zip(ev.evs, ev.cols, ev.scale))
     return (Part(ev, np.arange(len(problem.slot_candidates)), 1.0),)
-
-
-def local_maxima(ec: np.ndarray, level: float, top: int) -> np.ndarray:
-    """Grid positions of the local maxima of the curve ``ec`` above ``level``, the ``top``
-    highest first.
-
-    Examples
-    --------
-    >>> local_maxima(np.array([0., 2., 1., 3., 0.]), 0.5, 5).tolist()
-    [3, 1]
-    """
-    left = np.concatenate([[-np.inf], ec[:-1]])
-    right = np.concatenate([ec[1:], [-np.inf]])
-    loc = np.flatnonzero((ec >= left) & (ec >= right) & (ec > level))
-    return loc[np.argsort(ec[loc])[::-1][:top]]
 
 
 def peaks_above(e: np.ndarray, level: float, top: int) -> list[tuple[int, int]]:

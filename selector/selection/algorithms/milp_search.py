@@ -42,7 +42,8 @@ from typing import Callable
 import numpy as np
 
 from .milp_descent import Descent
-from .milp_exact import Exact, Verdict, local_maxima, parts_of, peaks_above
+from ..evaluate import local_maxima
+from .milp_exact import Exact, Verdict, parts_of, peaks_above
 from .milp_linear import LinearModel
 from .milp_solve import Proposals
 

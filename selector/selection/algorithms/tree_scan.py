@@ -236,6 +236,9 @@ class TreeScan:
         Scan no level above it.
     excluded_by : str, optional
         What proved the levels below ``start`` (default: an earlier scan).
+    stop_note : bool
+        Add the stop line (:func:`~.base.stop_warning`) when a limit cuts the scan short; off
+        when the caller shares the limit and states it itself (``auto``).
 
     Examples
     --------
@@ -246,8 +249,9 @@ class TreeScan:
     name = "tree"
 
     def __init__(self, start: int = 0, stop_at: int | None = None,
-                 excluded_by: str | None = None):
+                 excluded_by: str | None = None, stop_note: bool = True):
         self.start, self.stop_at, self.excluded_by = int(start), stop_at, excluded_by
+        self.stop_note = stop_note
 
     def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
         if not hasattr(problem.evaluator, "_dropped_reference"):
@@ -303,7 +307,7 @@ class TreeScan:
         finally:
             bar.close()
         warnings = []
-        if stopped_by != "none":
+        if stopped_by != "none" and self.stop_note:
             warnings.append(stop_warning(stopped_by, limits, searched_up_to))
         if winner is not None:
             row, per, at = winner
