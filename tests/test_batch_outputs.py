@@ -61,7 +61,6 @@ def pade_error(name: str, tau: float) -> float:
 
 
 def test_batch_plots_report_export_spectrum(sweep, tmp_path, capsys):
-    from selector.analysis.system import load_system
     plots, report, npz, js = (tmp_path / "plots", tmp_path / "report", tmp_path / "robust.npz",
                               tmp_path / "out.json")
     code = main(["--sweep", str(sweep), "--jobs", "1", "--no-progress", "--spectrum",
@@ -78,13 +77,15 @@ def test_batch_plots_report_export_spectrum(sweep, tmp_path, capsys):
     for v, tau in zip(doc["variants"], (0.002, 0.003, 0.006)):
         assert v["robust"]["max_error"] == pytest.approx(pade_error(robust, tau), rel=1e-3)
 
-    # --export: the robust set on the nominal engine (tau 2 ms, T 10 ms); its frequency response
-    # computed here from E, A, B, C, D against the exact e^{-s tau} / (1 + s T)
-    sysd = load_system(npz)
+    # --export: the robust set on the nominal engine (tau 2 ms, T 10 ms), the same file as
+    # select --export (explicit ss here); its frequency response by python-control against the
+    # exact e^{-s tau} / (1 + s T)
+    z = np.load(npz)
+    assert str(z["form"]) == "ss"
+    sysd = control.ss(z["A"], z["B"], z["C"], z["D"])
     s = 2j * np.pi * F_DENSE[::50]
-    E, A, B, C, D = (np.asarray(getattr(sysd, k)) for k in "EABCD")
-    yi, ui = list(sysd.output_names).index("y"), list(sysd.input_names).index("u")
-    W = np.array([(C @ np.linalg.solve(x * E - A, B) + D)[yi, ui] for x in s])
+    yi, ui = list(z["output_names"]).index("y"), list(z["input_names"]).index("u")
+    W = np.array([np.atleast_2d(sysd(x))[yi, ui] for x in s])
     exact = np.exp(-s * 0.002) / (1 + s * 0.01)
     err = np.abs(W - exact) / np.abs(exact)
     assert err.max() == pytest.approx(pade_error(robust, 0.002), rel=2e-2)
@@ -154,10 +155,9 @@ def test_batch_command_takes_the_same_outputs(sweep, tmp_path, capsys):
                  "--metric", "complex", "--families", "P", "--jobs", "1", "--no-progress",
                  "--export", str(npz), "--json", str(js)])
     assert code == 0
-    from selector.analysis.system import load_system
     robust = json.loads(js.read_text())["robust"]
     # the delay-free lag has one state; the robust approximant adds its order
-    assert load_system(npz).order == robust["added_states"] > 0
+    assert np.load(npz)["A"].shape[0] == 1 + robust["added_states"] > 1
     assert main(["batch", str(tmp_path / "lag.yaml"), str(tmp_path / "lag_long.yaml"),
                  "--exhaustive"]) == 2
 

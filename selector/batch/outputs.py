@@ -15,12 +15,10 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from ..analysis.spectrum import SpectrumReport, analyze_spectrum
-from ..analysis.system import assemble
 from ..files import json_number
 from ..model import Engine
 from ..selection import Comparisons, Problem, Selection
@@ -28,8 +26,7 @@ from ..selection.comparisons import compare, gas_path_rules
 from ..selection.evaluate import slots_of
 from ..selection.result import RobustSelection
 
-__all__ = ["robust_on", "robust_map", "VariantSpectrum", "spectrum_summary", "nominal_spectrum",
-           "export_robust"]
+__all__ = ["robust_on", "robust_map", "VariantSpectrum", "spectrum_summary", "nominal_spectrum"]
 
 
 def robust_map(engine: Engine, robust: RobustSelection) -> dict:
@@ -133,17 +130,6 @@ def spectrum_summary(result, band: float = 1.0, pool=None) -> list[VariantSpectr
 
     variants = list(result.variants)
     return pool.map(one, variants) if pool is not None else [one(v) for v in variants]
-
-
-def export_robust(result, nominal: Engine, path) -> Path:
-    """The robust set's approximated system of the nominal engine
-    (:meth:`selector.analysis.system.DescriptorSystem.save`).
-
-    Examples
-    --------
-    >>> export_robust(res, nominal_engine, "robust.npz")                # doctest: +SKIP
-    """
-    return assemble(nominal, robust_map(nominal, result.robust)).save(path)
 
 
 def nominal_spectrum(result, nominal: Engine, band: float = 1.0) -> SpectrumReport:

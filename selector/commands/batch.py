@@ -26,7 +26,10 @@ from ..errors import ClusterError, InputError
 from ..lock import check_variants, read_lock, write_lock
 from ..model import load_engine
 from ..output.batch import format_spectrum_summary, write_batch_plots, write_batch_report
+from ..analysis.system import assemble
+from ..output.export import export_system
 from ..output.plots import check_formats
+from ..provenance import Provenance
 from ..output.report import batch_warnings, format_batch, format_spectrum
 from ..output.steps import format_step_responses
 from ..selection import Comparisons, Limits
@@ -196,7 +199,12 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
                            settings={f"option {k}": v for k, v in vars(args).items()
                                      if v not in (None, False)})
     if getattr(args, "export", None):
-        outputs.export_robust(res, nominal, args.export)
+        # the same file as select --export: ss where the descriptor is regular, else dss
+        exported = export_system(assemble(nominal, outputs.robust_map(nominal, res.robust)),
+                                 args.export, provenance=Provenance.of(engine=nominal.source))
+        if exported.form == "dss":
+            console.warn([f"{args.export}: descriptor form (dss) written: {exported.reason}"],
+                         kind="note")
     return block
 
 
