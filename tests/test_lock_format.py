@@ -248,6 +248,15 @@ def test_robust_lock_round_trip(robust_lock):
         check_lock(load_engine(files[0]), L)
 
 
+def test_robust_check_at_another_tolerance_reports_the_true_error(robust_lock):
+    # the locked P1,1 checked at 0.4 instead of 0.3: the worst error is still P1,1's at 2.5 ms
+    # (the closed form), not scaled by the ratio of the two tolerances
+    files, lock = robust_lock
+    res = check_variants([load_engine(f) for f in files], read_lock(lock),
+                         overrides={"tolerance": 0.4}, cheaper=False)
+    assert res.ok and res.max_error == pytest.approx(_p11_error(0.0025), rel=1e-6)
+
+
 def test_robust_lock_fails_on_a_changed_variant(robust_lock, tmp_path):
     files, lock = robust_lock
     L = read_lock(lock)

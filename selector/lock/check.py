@@ -268,6 +268,7 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
             msgs.append(f"{where}: variant(s) {', '.join(new)} are not in the lock")
         return LockCheck(False, tuple(msgs))
     msgs, specs, worst, links, matched = [], [], 0.0, {}, True
+    tol_ref = _spec_now(lock.spec, overrides).tolerance    # the robust set's error is in its units
     notes = _provenance_notes(lock, [e.source for e in engines], where)
     for eng, name in zip(engines, names):
         lv = locked[name]
@@ -280,7 +281,7 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
         msgs += r.messages
         matched = matched and r.matched
         if r.matched:       # errors as fractions of each variant's tolerance, like the batch's
-            worst = max(worst, r.max_error * lock.spec.tolerance / spec.tolerance)
+            worst = max(worst, r.max_error * tol_ref / spec.tolerance)
             for k, n in r.links.items():
                 links[k] = max(links.get(k, 0), n)
     unused = [k for k in lock.selection if k not in links]
