@@ -30,7 +30,7 @@ from ..analysis.system import assemble
 from ..output.export import export_system
 from ..output.plots import check_formats
 from ..provenance import Provenance
-from ..output.report import batch_warnings, format_batch, format_spectrum
+from ..output.report import batch_warnings, format_batch, format_spectrum, pct
 from ..output.steps import format_step_responses
 from ..selection import Comparisons, Limits
 from ..selection.exhibits import step_responses
@@ -293,11 +293,13 @@ def _check(args, variants, settings, progress) -> int:
             ok = False
             lines = [f"{args.check}: a robust set with fewer states now meets the tolerance "
                      "on every variant: " + ", ".join(f"{k}={v}" for k, v in r.names.items())
-                     + f" ({r.added_states} added states, max error {100 * r.max_error:.3g} %) "
+                     + f" ({r.added_states} added states, max error {pct(r.max_error)}) "
                      f"instead of the locked {lock.added_states}"]
-        else:
-            lines.append(f"{args.check}: no robust set with fewer states meets the tolerance on "
-                         f"every variant (the batch's search: {r.added_states} states"
+        else:                # the robust search bounds nothing from below: "found", not "exists"
+            lines.append(f"{args.check}: no robust set with fewer states was found on every "
+                         f"variant (the batch's search: {r.added_states} states"
                          + (")" if r.feasible else ", none feasible)"))
-    print("\n".join(lines))
+    console = Console(args)
+    console.report("\n".join(lines), headline=lines[0])
+    console.warn(result.notes, kind="note")
     return 0 if ok else 1
