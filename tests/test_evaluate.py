@@ -165,3 +165,26 @@ def test_screening_through_the_dropped_reference_equals_the_exact_one(path, per_
     ms, pers, args = ev.screen_max_errors(rows, idx)
     np.testing.assert_allclose(pers, per, rtol=1e-9, atol=1e-12)
     np.testing.assert_array_equal(args[per.max(axis=1) > 1e-6], arg[per.max(axis=1) > 1e-6])
+
+
+@pytest.mark.parametrize("path", [ROOT / "engines/staged_combustion.yaml",
+                                  ROOT / "engines/multi_chamber.yaml",
+                                  DATA / "select_loop.yaml"], ids=lambda p: p.stem)
+@pytest.mark.parametrize("per_link", [False, True])
+def test_slot_errors_equal_full_solves_with_one_delay_approximated(path, per_link):
+    """slot_errors: slot i by candidate c, every other delay exact -- against the full N x N
+    solve of selector.frequency with only that delay (or link) approximated."""
+    eng = load_engine(path)
+    f = band_grid(50.0, 80, 40)
+    slots = slots_of(eng, per_link)
+    cands = candidates(4)
+    ev = LowRankEvaluator(eng, f, slots, [cands] * len(slots))
+    E = ev.slot_errors()
+    assert E.shape == (len(slots), len(cands))
+    exact = _stack(frequency.gains(eng, f), ev.channels)
+    rng = np.random.default_rng(3)
+    for i in rng.choice(len(slots), min(3, len(slots)), replace=False):
+        for c in rng.choice(len(cands), 4, replace=False):
+            W = _stack(frequency.gains(eng, f, {slots[i].key: cands[c].name}), ev.channels)
+            e = np.abs(np.abs(W) - np.abs(exact)) / np.abs(exact)
+            assert E[i, c] == pytest.approx(e.max(), rel=1e-8, abs=1e-12)

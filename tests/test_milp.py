@@ -268,3 +268,20 @@ def test_auto_stop_warning_names_the_users_time_limit():
     stops = [w for w in sel.warnings if w.startswith("search stopped at")]
     assert not sel.proven and len(stops) == 1
     assert stops[0].startswith("search stopped at the time limit of 1.5 s")
+
+
+def test_error_budget_start_is_cheaper_than_every_uniform_set_and_verified():
+    """Multi-chamber at 2 %: the error-budget start (per delay the cheapest candidate within a
+    share of the tolerance alone) beats the cheapest uniform set that meets the tolerance, and
+    it meets the tolerance by an independent evaluation."""
+    eng, spec, P, S = _search("multi_chamber", tolerance=0.02)
+    uniform = S.uniform_rows()
+    m = S.exact.max_errors(uniform)
+    cheapest_uniform = min(S.row_cost(r) for r, e in zip(uniform, m) if e <= 0.02)
+    budget = S.budget_rows()
+    assert len(budget) >= 3
+    row = S.start_row()
+    assert S.history[0].how == "start (error budget)"
+    assert S.row_cost(row) < cheapest_uniform
+    e = independent_error(eng, spec, P.selection_map(row))
+    assert e <= 0.02 * (1 + 1e-9)

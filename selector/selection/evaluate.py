@@ -279,14 +279,53 @@ class LowRankEvaluator:
             d[:, self._free, :] = 0.0
         return np.swapaxes(d, 1, 2)
 
-    def _woodbury(self, delta: np.ndarray, idx) -> np.ndarray:
-        """``W = X_o - P_o Δ (I + G Δ)^-1 Y`` for Δ of shape (nc, nf', L) -> (nc, nf', nch)."""
+    def _woodbury(self, delta: np.ndarray, idx, links=None) -> np.ndarray:
+        """``W = X_o - P_o Δ (I + G Δ)^-1 Y`` for Δ of shape (nc, nf', L) -> (nc, nf', nch).
+
+        With ``links`` (k indices) Δ is (nc, nf', k), nonzero on those links only (the others
+        at their exact delay): the same formula on the k x k block."""
         G, Y, Xo, Po = self._G[idx], self._Y[idx], self._Xo[idx], self._Po[idx]
+        if links is not None:
+            links = np.asarray(links, int)
+            G, Y, Po = G[:, links][:, :, links], Y[:, links], Po[:, :, links]
         nc, nf, L = delta.shape
         A = G[None] * delta[:, :, None, :]                       # G Δ (scales columns)
         A[..., np.arange(L), np.arange(L)] += 1.0
         Z = np.linalg.solve(A, np.broadcast_to(Y[None], (nc,) + Y.shape))   # (nc, nf', L, nch)
         return Xo[None] - np.einsum("fcl,nflc->nfc", Po, delta[..., None] * Z)
+
+    def slot_errors(self, idx=slice(None)) -> np.ndarray:
+        """Error of every slot's candidates alone: slot ``i`` approximated by candidate ``c``,
+        every other link at its exact delay.
+
+        The maximum over channels and the frequencies ``idx`` of the metric's error, shape
+        (n_slots, cmax) (inf for padding and where the gains are not finite).  A heuristic
+        input of the upper-bound search (an error budget per delay,
+        :mod:`.algorithms.milp_search`): errors of several slots need not add up.
+        """
+        tab = self._dtab[..., idx]
+        We, den = self.We[idx][None], self.denom[idx][None]
+        out = np.full(tab.shape[:2], np.inf)
+        for i, sl in enumerate(self.slots):
+            nc, links = len(self.candidates[i]), list(sl.links)
+            if not nc or not links:
+                continue
+            d = np.repeat(tab[i, :nc, :, None], len(links), axis=2)        # (nc, nf', k)
+            try:
+                e = relative_error(self._woodbury(d, idx, links), We, den, self.metric)
+                e = e.reshape(nc, -1).max(axis=1)
+            except np.linalg.LinAlgError:       # some candidate has a pole on the axis: inf
+                e = np.array([self._slot_error(d[c:c + 1], idx, links, We, den)
+                              for c in range(nc)])
+            out[i, :nc] = np.where(np.isfinite(e), e, np.inf)
+        return out
+
+    def _slot_error(self, d, idx, links, We, den) -> float:
+        try:
+            return float(relative_error(self._woodbury(d, idx, links), We, den,
+                                        self.metric).max())
+        except np.linalg.LinAlgError:
+            return np.inf
 
     def _chunks(self, n: int, nf: int):
         step = max(1, _BLOCK // max(1, nf * self.n_links * self.n_links))

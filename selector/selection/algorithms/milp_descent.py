@@ -49,8 +49,8 @@ class Descent:
             blk = rows[a:a + 256]
             g = self.exact.screen(blk, stages)
             for j in np.lexsort((g, costs[a:a + 256])):
-                if not np.isfinite(g[j]):
-                    break
+                if not np.isfinite(g[j]):      # screened out; a costlier row may pass
+                    continue
                 if self.verify(blk[j], how).ok:
                     return True
         return False

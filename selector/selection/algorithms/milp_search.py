@@ -14,12 +14,15 @@ the loop.
 
 The loop
 --------
-1. Start: the cheapest feasible *uniform* set (one family, numerator and denominator order on
-   every slot), else the uniform set closest to feasible (the MILP then looks for any set).
+1. Start: the cheapest feasible set among the *uniform* sets (one family, numerator and
+   denominator order on every slot) and the *error-budget* sets (on every delay the cheapest
+   candidate whose error alone, the other delays exact, is within a share of the tolerance:
+   :meth:`_Search.budget_rows`), else the one closest to feasible (the MILP then looks for
+   any set).
 2. Around the center, the linear model at the witness frequencies (a coarse subgrid, the
    center's error peaks, every frequency where an earlier proposal failed); propose (the MILP
-   step), verify exactly.  Feasible: the new incumbent and center, the trust region ``K``
-   doubled (at least 3).  Failing at frequencies the model did not have: add them, re-solve.
+   step) within a trust region of ``K`` changed slots (first ``start_k``), verify exactly.
+   Feasible: the new incumbent and center, ``K`` doubled (at least 3).  Failing at frequencies the model did not have: add them, re-solve.
    Failing where the model had them (the interactions): no-good cut, ``K`` halved.  Nothing
    cheaper within a small ``K``: once more with every slot free.
 3. Stuck: *repair* rounds centered on the cheaper failed proposals closest to feasible (the
@@ -148,6 +151,13 @@ class MilpSettings:
     probe : int
         Witness frequencies on which near-duplicate candidates (the ``merge`` rule) are found
         before the others are scored for one candidate of each group (0: score all).
+    budget_shares : int
+        Error-budget starts tried beside the uniform sets (:meth:`_Search.budget_rows`; 0:
+        uniform starts only).
+    start_k : int
+        First trust region (slots changed); it doubles with each step that improves.  A
+        small one first: the linear model is blind to the interactions of changed slots, and
+        wide proposals from a good start fail the exact check more often than they improve.
     """
 
     margin: float = 0.0
@@ -168,6 +178,8 @@ class MilpSettings:
     lp_rows: bool = True
     probe: int = 16
     presolve: bool = True
+    budget_shares: int = 12
+    start_k: int = 3
 
 
 class _Search(Proposals, Descent):
@@ -317,18 +329,41 @@ class _Search(Proposals, Descent):
         common = [k for k in first[0] if all(k in f for f in first)]
         return np.array([[f[k] for f in first] for k in common], int).reshape(-1, self.n)
 
+    def budget_rows(self) -> np.ndarray:
+        """Error-budget sets: on every slot the cheapest candidate whose error alone (the
+        other delays exact, :meth:`~selector.selection.evaluate.LowRankEvaluator.slot_errors`)
+        is within ``s tol``, for shares ``s`` from ``1/n`` (errors that add up stay within
+        the tolerance) to 1 (errors that never add up); ties go to the smaller error."""
+        E = np.zeros(self.valid.shape)
+        for p in self.parts:
+            e = p.evaluator.slot_errors() * p.scale
+            E[p.cols, :e.shape[1]] = np.maximum(E[p.cols, :e.shape[1]], e)
+        E[~self.valid] = np.inf
+        rows = []
+        for share in np.geomspace(1.0 / self.n, 1.0, self.cfg.budget_shares):
+            ok = E <= share * self.tol
+            if not ok.any(axis=1).all():
+                continue                    # some delay has no candidate that good alone
+            key = np.where(ok, self.cost + 0.5 * E / (share * self.tol), np.inf)
+            rows.append(np.argmin(key, axis=1))
+        return np.unique(np.array(rows, int).reshape(-1, self.n), axis=0)
+
     def start_row(self, start=None):
-        """The given start, else the cheapest feasible uniform set (verified), else the
-        uniform set with the smallest grid error (an infeasible center)."""
+        """The given start, else the cheapest feasible set (verified) among the uniform ones
+        and the error-budget ones, else the one with the smallest grid error (an infeasible
+        center)."""
         if start is not None:
             row = np.asarray(start, int)
             self.verify(row, "start (given)")
             return row
-        rows = self.uniform_rows()
+        uniform = self.uniform_rows()
+        budget = self.budget_rows() if self.cfg.budget_shares else np.zeros((0, self.n), int)
+        rows = np.concatenate([uniform, budget])
+        how = ["start (uniform)"] * len(uniform) + ["start (error budget)"] * len(budget)
         m = self.exact.max_errors(rows)
         costs = np.array([self.row_cost(r) for r in rows])
         for j in np.lexsort((m, costs)):
-            if m[j] <= self.tol and self.verify(rows[j], "start (uniform)").ok:
+            if m[j] <= self.tol and self.verify(rows[j], how[j]).ok:
                 return rows[j]
         return rows[int(np.argmin(m))]
 
@@ -336,7 +371,7 @@ class _Search(Proposals, Descent):
     def run(self, start=None) -> str:
         """The loop of the module docstring; returns ``stopped_by``."""
         center = self.start_row(start)
-        K, seen = self.n, {tuple(center)}
+        K, seen = min(self.n, self.cfg.start_k), {tuple(center)}
         while self.left() > 0:
             # descend: MILP rounds from the incumbent, the trust region adapting
             status, k = self.milp_round(center, K)
