@@ -52,7 +52,7 @@ class LinearModel:
     def __init__(self, search, center, fidx):
         self.S = search
         self.center = np.asarray(center, int)
-        self._offer(search.valid)
+        self._offer(search.offer())
         probe = search.cfg.probe
         if probe and any(len(f) > probe for f in fidx):
             # near-duplicate candidates (high orders all but exact on a short delay's band)

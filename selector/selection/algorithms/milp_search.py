@@ -22,6 +22,8 @@ The loop
 2. Around the center, the linear model at the witness frequencies (a coarse subgrid, the
    center's error peaks, every frequency where an earlier proposal failed); propose (the MILP
    step) within a trust region of ``K`` changed slots (first ``start_k``), verify exactly.
+   The first descent offers a few candidates per slot and cost (the most accurate alone);
+   when it is stuck, the descent goes on with all of them.
    Feasible: the new incumbent and center, ``K`` doubled (at least 3).  Failing at frequencies the model did not have: add them, re-solve.
    Failing where the model had them (the interactions): no-good cut, ``K`` halved.  Nothing
    cheaper within a small ``K``: once more with every slot free.
@@ -154,6 +156,12 @@ class MilpSettings:
     budget_shares : int
         Error-budget starts tried beside the uniform sets (:meth:`_Search.budget_rows`; 0:
         uniform starts only).
+    offer_per_cost, offer_tol : int, float
+        The first descent offers on every slot, of each cost, the ``offer_per_cost``
+        candidates with the smallest error alone among those within ``offer_tol`` tol alone
+        (:meth:`_Search.offer`: a fraction of the candidates, so the linear model costs a
+        fraction); when it is stuck, the descent goes on with every candidate (0: every
+        candidate from the start).
     start_k : int
         First trust region (slots changed); it doubles with each step that improves.  A
         small one first: the linear model is blind to the interactions of changed slots, and
@@ -180,6 +188,8 @@ class MilpSettings:
     presolve: bool = True
     budget_shares: int = 12
     start_k: int = 3
+    offer_per_cost: int = 2
+    offer_tol: float = 1.5
 
 
 class _Search(Proposals, Descent):
@@ -206,6 +216,8 @@ class _Search(Proposals, Descent):
             self.cost[i, :len(c)] = np.asarray(k, int)
         self.cost[~self.valid] = 1 << 30
         self.n = n
+        self._alone = None
+        self.pruned = bool(cfg.offer_per_cost)           # the pruned offer first (offer())
         self.accept = getattr(problem, "accept", None)
         self.exact = Exact(self.parts, self.tol)
         self.verdicts: dict[tuple, Verdict] = {}
@@ -329,16 +341,41 @@ class _Search(Proposals, Descent):
         common = [k for k in first[0] if all(k in f for f in first)]
         return np.array([[f[k] for f in first] for k in common], int).reshape(-1, self.n)
 
+    def alone_errors(self) -> np.ndarray:
+        """Error of each slot's candidates alone, the other delays exact (worst over parts,
+        scaled; inf for padding), (n_slots, cmax): computed once."""
+        if self._alone is None:
+            E = np.zeros(self.valid.shape)
+            for p in self.parts:
+                e = p.evaluator.slot_errors() * p.scale
+                E[p.cols, :e.shape[1]] = np.maximum(E[p.cols, :e.shape[1]], e)
+            E[~self.valid] = np.inf
+            self._alone = E
+        return self._alone
+
+    def offer(self) -> np.ndarray:
+        """Candidates the linear model and the MILP consider, (n_slots, cmax) bool: on every
+        slot, of each cost the ``offer_per_cost`` with the smallest error alone among those
+        within ``offer_tol`` tol alone (a heuristic: errors of several delays may cancel; the
+        upper-bound search proves nothing anyway); every valid one once the descent on that
+        offer is stuck (:meth:`run`), or when ``offer_per_cost`` is 0."""
+        if not self.pruned:
+            return self.valid
+        E = self.alone_errors()
+        out = np.zeros(self.valid.shape, bool)
+        for i in range(self.n):
+            ok = np.flatnonzero(E[i] <= self.cfg.offer_tol * self.tol)
+            for c in np.unique(self.cost[i, ok]):
+                m = ok[self.cost[i, ok] == c]
+                out[i, m[np.argsort(E[i, m], kind="stable")[:self.cfg.offer_per_cost]]] = True
+        return out
+
     def budget_rows(self) -> np.ndarray:
         """Error-budget sets: on every slot the cheapest candidate whose error alone (the
         other delays exact, :meth:`~selector.selection.evaluate.LowRankEvaluator.slot_errors`)
         is within ``s tol``, for shares ``s`` from ``1/n`` (errors that add up stay within
         the tolerance) to 1 (errors that never add up); ties go to the smaller error."""
-        E = np.zeros(self.valid.shape)
-        for p in self.parts:
-            e = p.evaluator.slot_errors() * p.scale
-            E[p.cols, :e.shape[1]] = np.maximum(E[p.cols, :e.shape[1]], e)
-        E[~self.valid] = np.inf
+        E = self.alone_errors()
         rows = []
         for share in np.geomspace(1.0 / self.n, 1.0, self.cfg.budget_shares):
             ok = E <= share * self.tol
@@ -360,12 +397,17 @@ class _Search(Proposals, Descent):
         budget = self.budget_rows() if self.cfg.budget_shares else np.zeros((0, self.n), int)
         rows = np.concatenate([uniform, budget])
         how = ["start (uniform)"] * len(uniform) + ["start (error budget)"] * len(budget)
-        m = self.exact.max_errors(rows)
+        # screened on a coarse subgrid first (most uniform sets fail there: cheap at 40 delays)
+        coarse = [np.unique(np.linspace(0, len(p.evaluator.f_hz) - 1, 32).astype(int))
+                  for p in self.parts]
+        m = self.exact.screen(rows, [coarse])
         costs = np.array([self.row_cost(r) for r in rows])
         for j in np.lexsort((m, costs)):
             if m[j] <= self.tol and self.verify(rows[j], how[j]).ok:
                 return rows[j]
-        return rows[int(np.argmin(m))]
+        if np.isfinite(m).any():
+            return rows[int(np.argmin(m))]
+        return rows[int(np.argmin(self.exact.max_errors(rows)))]
 
     # -- exact neighbourhoods --
     def run(self, start=None) -> str:
@@ -388,6 +430,12 @@ class _Search(Proposals, Descent):
                 if status == "improved":
                     center, K = self.best[0], min(self.n, max(3, 2 * k))
                     continue
+            if self.pruned:
+                # stuck on the pruned offer: the same descent with every candidate
+                self.pruned = False
+                center = center if self.best is None else self.best[0]
+                K = min(self.n, self.cfg.start_k)
+                continue
             if self.best is None and not self.pool:
                 return "time" if self.left() <= 0 else "none"
             if self.escape(seen):
