@@ -71,6 +71,11 @@ def test_resolve_links_and_overrides():
     z = s * 0.002
     np.testing.assert_allclose(fac[1], (1 - z / 2) / (1 + z / 2), rtol=1e-14)
     np.testing.assert_allclose(fac[0], np.exp(-s * 0.005), rtol=1e-14)
+    # the per-link label delay[variable] names the link, as the selection's labels do
+    assert resolve_links(eng, {"taur[G]": "T0,1", "taur": "P1,1"}) == \
+        resolve_links(eng, {Link("G", "taur"): "T0,1", "taur": "P1,1"})
+    with pytest.raises(InputError, match="no delay 'taur\\[X\\]'"):
+        resolve_links(eng, {"taur[X]": "P1,1"})
     with pytest.raises(InputError, match="no delay 'tau9'"):
         resolve_links(eng, {"tau9": "P1,1"})
     with pytest.raises(InputError, match="no delay link"):

@@ -192,3 +192,22 @@ def test_accuracy_plots_per_family(tmp_path):
     assert plots.accuracy_members("P", 3) == ["P1,1", "P2,2", "P3,3"]
     with pytest.raises(InputError):
         plots.plot_accuracy(["P1,1"], None, tmp_path / "a.png", taus={"t": 0.01})  # no fmax
+
+
+def test_per_link_selection_draws_every_comparison_curve():
+    """A per-link selection (labels ``delay[variable]``): the comparison sets are drawn too,
+    each equal to the full solve of its own map with delay-name keys (the same sets)."""
+    from selector.analysis.frequency import gains
+    from selector.selection import select
+    from selector.spec import ScoringSpec
+
+    eng = load_engine(Path(__file__).parents[1] / "engines" / "staged_combustion.yaml")
+    sel = select(eng, ScoringSpec.for_engine(eng, fmax=50.0, per_link=True))
+    f = np.linspace(1.0, 50.0, 60)
+    gc = gain_curves(eng, sel, f)
+    assert gc.notes == ()
+    by = {c.kind: c for c in gc.curves}
+    assert {"all none", "all P1,1", "all T0,1", "preliminary", "selected"} <= set(by)
+    W = gains(eng, f, {d: "P1,1" for d in eng.delays if eng.links_of(d)})
+    for ch, w in W.items():
+        np.testing.assert_allclose(by["all P1,1"].gains[ch], w, rtol=1e-12)

@@ -59,7 +59,7 @@ def resolve_links(engine: Engine, selection: Mapping | None = None) -> tuple:
     engine : Engine
     selection : mapping, optional
         Keys are delay names (all links of that delay) or :class:`~selector.model.Link`
-        (one link; wins over its delay); values are approximant names (``"P2,2"``, ``"none"``)
+        or its label ``"delay[variable]"`` (one link; wins over its delay); values are approximant names (``"P2,2"``, ``"none"``)
         or approximant objects, or ``None`` for exact.  Delays not in the map stay exact.
 
     Returns
@@ -80,6 +80,8 @@ def resolve_links(engine: Engine, selection: Mapping | None = None) -> tuple:
             if len(key) != 2 or Link(*key) not in engine.links:
                 raise InputError(f"engine '{engine.name}' has no delay link {tuple(key)!r}")
             by_link[Link(*key)] = _approximant(value)
+        elif isinstance(key, str) and key not in engine.delays and _link_label(engine, key):
+            by_link[_link_label(engine, key)] = _approximant(value)
         elif isinstance(key, str):
             if key not in engine.delays:
                 known = ", ".join(engine.delays) or "none"
@@ -88,6 +90,15 @@ def resolve_links(engine: Engine, selection: Mapping | None = None) -> tuple:
         else:
             raise InputError(f"selection key {key!r} is neither a delay name nor a link")
     return tuple(by_link[l] if l in by_link else by_delay.get(l.delay) for l in engine.links)
+
+
+def _link_label(engine: Engine, key: str):
+    """The :class:`Link` of a per-link label ``delay[variable]``, or None."""
+    if not (key.endswith("]") and "[" in key):
+        return None
+    d, var = key[:-1].split("[", 1)
+    link = Link(var, d)
+    return link if link in engine.links else None
 
 
 def link_factors(engine: Engine, s, selection: Mapping | None = None) -> np.ndarray:

@@ -21,7 +21,6 @@ from ..analysis.roots import exact_roots
 from ..analysis.spectrum import SpectrumReport, analyze_spectrum
 from ..analysis.timedomain import TimeDomain
 from ..errors import InputError, SelectorError
-from ..model import Link
 from ..progress import as_progress
 from ..spec import error_denominator, relative_error
 from .result import Selection
@@ -180,17 +179,6 @@ def exhibits(engine, selection: Selection, spectrum: SpectrumReport | None = Non
 STEP_LABELS = ("all none", "all P1,1", "all T0,1", "preliminary", "selected")
 
 
-def _link_keys(engine, sel: Mapping) -> dict:
-    """Selection labels ``delay[variable]`` (per-link choices) as :class:`Link` keys."""
-    out = {}
-    for k, v in sel.items():
-        if isinstance(k, str) and k not in engine.delays and k.endswith("]") and "[" in k:
-            d, var = k[:-1].split("[", 1)
-            k = Link(var, d)
-        out[k] = v
-    return out
-
-
 def step_responses(engine, selection, *, t_end: float | None = None, roots=None,
                    tol: float = 1e-4, n_points: int | None = 1001,
                    comparisons: Mapping[str, Mapping] | None = None,
@@ -270,7 +258,6 @@ def step_responses(engine, selection, *, t_end: float | None = None, roots=None,
     for label, sel in [*((k, fixed[k]) for k in STEP_LABELS if k in fixed),
                        *((k, v) for k, v in fixed.items() if k not in STEP_LABELS),
                        ("selected", chosen)]:
-        sel = _link_keys(engine, sel)
         try:
             resolve_links(engine, sel)
         except InputError as exc:
