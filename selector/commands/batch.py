@@ -33,7 +33,7 @@ from ..provenance import Provenance
 from ..output.report import batch_warnings, format_batch, format_spectrum, pct
 from ..output.steps import format_step_responses
 from ..selection import Comparisons, Limits
-from ..selection.exhibits import step_responses
+from ..selection.exhibits import exhibits, step_responses
 from ..spec import MODES_MAX_DECREMENT
 from .common import Console, add_progress_arguments, add_scoring_arguments, \
     add_search_arguments, check_comparison_options, check_outputs, fraction, progress_of, \
@@ -191,11 +191,12 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
                        + format_step_responses(steps, notes=False))
         console.warn([f"step responses: {n}" for n in steps.notes], kind="note")
         block["time_domain"] = steps.to_dict()
+    # the figures and the report show the same exhibits: computed once
+    ex = exhibits(nominal, sel, rep, step=steps) if args.plots or args.report else None
     if getattr(args, "plots", None):
-        write_batch_plots(res, nominal, sel, args.plots, formats=check_formats(args.plot_format),
-                          spectrum=rep, step=steps)
+        write_batch_plots(res, ex, args.plots, formats=check_formats(args.plot_format))
     if getattr(args, "report", None):
-        write_batch_report(res, nominal, sel, args.report, spectrum=rep, step=steps,
+        write_batch_report(res, ex, args.report,
                            settings={f"option {k}": v for k, v in vars(args).items()
                                      if v not in (None, False)})
     if getattr(args, "export", None):

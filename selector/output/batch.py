@@ -1,8 +1,9 @@
 """A batch study's robust set through the single-run writers: figures, the report with a
 variants section, the worst-case spectrum summary (text).
 
-The batch result and the robust set's :class:`~selector.selection.Selection` on the nominal
-engine (:func:`selector.batch.outputs.robust_on`) come in; this module only formats and draws,
+The batch result and the robust set's exhibits on the nominal engine (of its
+:class:`~selector.selection.Selection` there, :func:`selector.batch.outputs.robust_on`) come in;
+this module only formats and draws,
 with :func:`selector.output.plots.write_plots` and :func:`selector.output.document.write_report`.
 """
 
@@ -13,9 +14,7 @@ import re
 from pathlib import Path
 from typing import Mapping, Sequence
 
-from ..analysis.spectrum import SpectrumReport
-from ..selection import Selection
-from ..selection.exhibits import exhibits
+from ..selection.exhibits import Exhibits, exhibits
 from .document import write_report
 from .plots import write_plots
 
@@ -99,20 +98,19 @@ def file_name(name: str) -> str:
     return out[:120]
 
 
-def write_batch_plots(result, nominal, robust: Selection, directory, *, formats=("png",),
-                      spectrum: SpectrumReport | None = None, step=None) -> list[Path]:
+def write_batch_plots(result, robust: Exhibits, directory, *, formats=("png",)) -> list[Path]:
     """``directory/robust/``: the robust set's figures on the nominal engine (``robust``, its
-    :class:`Selection` there); ``directory/variants/NAME/``: every variant's own selection's
-    figures.  Returns the files written.
+    exhibits there, :func:`~selector.selection.exhibits.exhibits` of the robust set's
+    :class:`~selector.selection.Selection`); ``directory/variants/NAME/``: every variant's own selection's figures.
+    Returns the files written.
 
     Examples
     --------
-    >>> write_batch_plots(res, engine, robust_on(engine, res.robust, spec),
-    ...                   "results/throttle_plots")                      # doctest: +SKIP
+    >>> ex = exhibits(engine, robust_on(engine, res.robust, spec))      # doctest: +SKIP
+    >>> write_batch_plots(res, ex, "results/throttle_plots")             # doctest: +SKIP
     """
     d = Path(directory)
-    out = write_plots(exhibits(nominal, robust, spectrum, step=step), d / "robust",
-                      formats=formats)
+    out = write_plots(robust, d / "robust", formats=formats)
     used: set[str] = set()
     for v in result.variants:
         name = file_name(v.name)
@@ -124,17 +122,17 @@ def write_batch_plots(result, nominal, robust: Selection, directory, *, formats=
     return out
 
 
-def write_batch_report(result, nominal, robust: Selection, directory, *,
-                       settings: Mapping | None = None,
-                       spectrum: SpectrumReport | None = None, step=None):
+def write_batch_report(result, robust: Exhibits, directory, *,
+                       settings: Mapping | None = None):
     """``report.md`` and ``report.html`` of the robust set on the nominal engine (``robust``,
-    its :class:`Selection` there), with the variants section and the robust set's figures.
+    its exhibits there), with the variants section and the robust set's figures.
 
     Examples
     --------
-    >>> write_batch_report(res, engine, robust_on(engine, res.robust, spec),
-    ...                    "results/throttle_report")                     # doctest: +SKIP
+    >>> ex = exhibits(engine, robust_on(engine, res.robust, spec))      # doctest: +SKIP
+    >>> write_batch_report(res, ex, "results/throttle_report")           # doctest: +SKIP
     """
+    nominal = robust.engine
     r = result.robust
     header, rows = variants_table(result)
     n_fail = sum(1 for g in r.gaps if not g.feasible)
@@ -145,6 +143,4 @@ def write_batch_report(result, nominal, robust: Selection, directory, *,
             + f"; worst variant {r.worst_variant} ({_pct(r.max_error)}). The sections below "
               f"show it on the nominal engine {nominal.name} ({nominal.source}).")
     section = ("Variants" + (f" of {result.sweep}" if result.sweep else ""), text, header, rows)
-    return write_report(exhibits(nominal, robust, spectrum, step=step), directory,
-                        settings=settings,
-                        sections=(section,))
+    return write_report(robust, directory, settings=settings, sections=(section,))
