@@ -9,8 +9,9 @@ One run measures, each with the same wall-time limit for both algorithms:
   settings, through :func:`selector.selection.select`): its wall time is the baseline, and the
   multi-chamber engine is run once more so that the whole selection takes 10x that baseline
   (the issue's goal: a verified answer at 5 % and 2 % in under 10x the demo's time): auto's
-  time limit is 10x the baseline less what ``select`` adds outside the algorithm (building
-  the problem, the comparisons), measured in the run with the common limit.
+  time limit is 10x the baseline less 1.5x what ``select`` adds outside the algorithm
+  (building the problem, the comparisons, the stability verdict), measured in the runs with
+  the common limit.
 
 Every run goes through ``select`` with its default comparisons (as the demo does), so the times
 are like for like.  Columns: wall time (s), the answer (added states, max error), the lower
@@ -106,8 +107,9 @@ def main(argv=None) -> int:
             # what select adds to the algorithm's limit (the problem, the comparisons), from
             # the runs that used all of it
             overhead = max(overhead, dt - T)
-        # the goal run: the whole selection in 10x the demo's time
-        limit = max(10 * t_demo - overhead, 0.1 * t_demo)
+        # the goal run: the whole selection in 10x the demo's time (what select adds varies
+        # from run to run: a margin of half of it)
+        limit = max(10 * t_demo - 1.5 * overhead, 0.1 * t_demo)
         sel, r, dt = run(mc, spec, Auto(), limit)
         mc_rows.append(["multi_chamber", len(mc.delays), 100 * tol] + r)
         print(tabulate([mc_rows[-1]], tablefmt="plain"), flush=True)
@@ -122,7 +124,7 @@ def main(argv=None) -> int:
     print(tabulate(mc_rows, HEAD, tablefmt="github"))
     print(f"\nGoal (issue 12): a verified answer on the multi-chamber engine in under 10x make "
           f"demo's selection ({t_demo:.2f} s in this run): auto with a time limit of 10x that "
-          f"less what select adds (measured in the runs above):")
+          f"less 1.5x what select adds (measured in the runs above):")
     print(tabulate(goal, ["tol %", "limit s", "time s", "time / demo", "states", "error %",
                           "lower bound", "gap", "proven"], tablefmt="github"))
     print(f"\nload average at the end: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")

@@ -485,11 +485,13 @@ class LowRankEvaluator:
         zero = np.zeros_like(row)
         for _ in range(rounds):
             pts = lo[:, None] + (hi - lo)[:, None] * t[None, :]   # (nb, points)
-            sub = LowRankEvaluator(self.engine, pts.ravel(), self.slots, only,
+            # channels peak at the same frequencies: each distinct point solved once
+            fu, inv = np.unique(pts.ravel(), return_inverse=True)
+            sub = LowRankEvaluator(self.engine, fu, self.slots, only,
                                    reference=self.reference, metric=self.metric,
                                    floor=self.floor, channels=self.channels, peak=self.peak,
                                    check=False)
-            ep = sub.errors(zero)[0].reshape(len(ch), points, -1)[np.arange(len(ch)), :, ch]
+            ep = sub.errors(zero)[0][inv].reshape(len(ch), points, -1)[np.arange(len(ch)), :, ch]
             k = ep.argmax(axis=1)
             val = ep[np.arange(len(ch)), k]
             fk = pts[np.arange(len(ch)), k]
