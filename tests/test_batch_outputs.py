@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import textwrap
+from pathlib import Path
 
 import control
 import numpy as np
@@ -33,6 +34,7 @@ selection: {fmax: 50, tolerance: 0.05}
 """
 
 FMAX, TOL = 50.0, 0.05
+ROOT = Path(__file__).resolve().parents[1]
 F_DENSE = np.linspace(FMAX / 20000, FMAX, 20000)
 
 
@@ -225,3 +227,30 @@ def test_batch_t_end_needs_step(sweep, capsys):
     assert main(["--sweep", str(sweep), "--t-end", "0.05"]) == 2
     err = capsys.readouterr().err
     assert "--t-end" in err and "--step" in err and "\n" not in err.strip()
+
+
+def test_robust_set_on_the_nominal_engine_warns_as_a_single_run(tmp_path):
+    """The robust set shown on the nominal engine says what select() says of the same set
+    there: open_cycle's W_DG error binds where |W_DG| is 0.24 % of its peak (a ground
+    warning); two variants that differ by 1 % in taug keep the nominal's own set."""
+    from selector.batch import BatchSettings, run_batch
+    from selector.batch.outputs import robust_on
+    from selector.batch.sweep import read_sweep
+    from selector.model import load_engine
+    from selector.selection import select
+
+    engine = ROOT / "engines" / "open_cycle.yaml"
+    (tmp_path / "sw.yaml").write_text(textwrap.dedent(f"""\
+        engine: {engine}
+        delays:
+          taug: {{of_nominal: [100, 101]}}
+        """))
+    sw = read_sweep(tmp_path / "sw.yaml")
+    settings = BatchSettings(compare=False).merged(sw.settings)
+    res = run_batch(sw.variants, settings, jobs=1)
+    nominal = load_engine(engine)
+    own = select(nominal, settings.spec(nominal), comparisons=None)
+    assert res.robust.names == own.names          # precondition: the same set
+    sel = robust_on(nominal, res.robust, settings.spec(nominal), comparisons=None)
+    ground = [w for w in own.warnings if "of its peak" in w]
+    assert ground and all(w in sel.warnings for w in ground)

@@ -22,6 +22,7 @@ from ..analysis.spectrum import SpectrumReport, analyze_spectrum
 from ..files import json_number
 from ..model import Engine
 from ..selection import Comparisons, Problem, Selection
+from ..selection.api import set_warnings
 from ..selection.comparisons import compare, gas_path_rules
 from ..selection.evaluate import slots_of
 from ..selection.result import RobustSelection
@@ -58,12 +59,16 @@ def robust_on(engine: Engine, robust: RobustSelection, spec, *, solve=None,
     t0 = time.perf_counter()
     P = Problem(engine, spec, solve=solve)
     choices, per, at = P.score(robust_map(engine, robust))
-    warnings = [f"the robust set of {len(robust.gaps)} variants, scored on this engine"]
+    gain_error = P.gain_error(per, at)
+    # the robust search's own warnings (the RHP poles among them) come with the robust set
+    warnings = [f"the robust set of {len(robust.gaps)} variants, scored on this engine"] + [
+        w for w in set_warnings(P, [c.function for c in choices], gain_error)
+        if w not in robust.warnings]
     compared = compare(P, comparisons, warnings) if comparisons is not None else ()
     err = float(per.max())
     return Selection(
         engine=engine.name, source=str(engine.source), spec=spec, choices=tuple(choices),
-        feasible=bool(err <= P.tolerance), max_error=err, gain_error=P.gain_error(per, at),
+        feasible=bool(err <= P.tolerance), max_error=err, gain_error=gain_error,
         base_states=int(np.linalg.matrix_rank(engine.D)), comparisons=compared,
         gas_paths=gas_path_rules(engine, spec.fmax), elapsed_s=time.perf_counter() - t0,
         warnings=tuple(warnings) + tuple(robust.warnings), algorithm="robust",

@@ -24,7 +24,7 @@ from .ground import ground_warnings
 from .problem import Problem
 from .result import Selection
 
-__all__ = ["select"]
+__all__ = ["select", "set_warnings"]
 
 
 def failure_line(max_error: float, tolerance: float, verdicts: dict) -> str:
@@ -51,6 +51,38 @@ def _limits_text(limits: Limits) -> str:
     parts = ([f"time limit {limits.time_limit:g} s"] if limits.time_limit is not None else []) \
         + ([f"budget {limits.budget} combinations"] if limits.budget is not None else [])
     return ", ".join(parts) or "none"
+
+
+def set_warnings(problem: Problem, picked, gain_error) -> list[str]:
+    """What a selection says of its set beside the errors: the exact model's stability warning,
+    the ground warnings of the gain error (a channel whose gain is near zero) and the
+    approximants with right-half-plane poles.
+
+    Parameters
+    ----------
+    problem : Problem
+    picked : sequence of approximants
+        One per slot.
+    gain_error : mapping
+        :meth:`Problem.gain_error` of the set.
+
+    Examples
+    --------
+    >>> set_warnings(P, P.picked(row), P.gain_error(per, at))           # doctest: +SKIP
+    []
+    """
+    out = []
+    stability = exact_stability(problem.engine)
+    if stability.warning:
+        out.append(stability.warning)
+    ev = problem.evaluator
+    out += ground_warnings(ev.f_hz, {c: ev.We[:, i] for i, c in enumerate(ev.channels)},
+                           gain_error, floor=problem.spec.floor)
+    for a in {a.name: a for a in picked}.values():
+        if getattr(a, "rhp_poles", 0):
+            out.append(f"{a.name} has {a.rhp_poles} right-half-plane pole(s): the "
+                       "approximated system cannot be integrated in time as is")
+    return out
 
 
 def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm="auto", *,
@@ -115,19 +147,10 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     row, per, at = outcome.row, outcome.per_channel, outcome.at_hz
     spec = problem.spec
     gain_error = problem.gain_error(per, at)
-    stability = exact_stability(engine)
-    if stability.warning:
-        warnings.append(stability.warning)
-    ev = problem.evaluator
-    warnings += ground_warnings(ev.f_hz, {c: ev.We[:, i] for i, c in enumerate(ev.channels)},
-                                gain_error, floor=spec.floor)
+    warnings += set_warnings(problem, problem.picked(row), gain_error)
     verdicts = problem.verdicts(row)    # the further criteria on the set shown
     failure = "" if outcome.feasible else failure_line(float(per.max()), spec.tolerance,
                                                        verdicts)
-    for a in set(problem.picked(row)):
-        if a.rhp_poles:
-            warnings.append(f"{a.name} has {a.rhp_poles} right-half-plane pole(s): the "
-                            "approximated system cannot be integrated in time as is")
     compared = compare(problem, comparisons, warnings) if comparisons is not None else ()
     return Selection(
         engine=engine.name, source=str(engine.source), spec=spec, choices=problem.choices(row),
