@@ -254,3 +254,18 @@ def test_robust_set_on_the_nominal_engine_warns_as_a_single_run(tmp_path):
     sel = robust_on(nominal, res.robust, settings.spec(nominal), comparisons=None)
     ground = [w for w in own.warnings if "of its peak" in w]
     assert ground and all(w in sel.warnings for w in ground)
+
+
+def test_batch_json_and_robust_lock_record_the_sweep_and_engine_digests(sweep, tmp_path):
+    """Provenance of a batch: the sweep file and its engine file, with their SHA-256 (hashlib
+    on the bytes here), in the batch JSON and in the robust lock."""
+    import hashlib
+
+    js, lock = tmp_path / "b.json", tmp_path / "b.lock.json"
+    assert main(["--sweep", str(sweep), "--jobs", "1", "--no-progress", "--json", str(js),
+                 "--lock", str(lock)]) == 0
+    want = {("sweep", hashlib.sha256(sweep.read_bytes()).hexdigest()),
+            ("engine", hashlib.sha256((tmp_path / "lag.yaml").read_bytes()).hexdigest())}
+    for doc in (json.loads(js.read_text()), json.loads(lock.read_text())):
+        got = {(i["role"], i["sha256"]) for i in doc["provenance"]["inputs"]}
+        assert got == want

@@ -227,9 +227,12 @@ def run(args) -> int:
             settings = replace(settings, limits=Limits(budget=sw.budget))
         nominal_of = (lambda: next(v for v in variants if v.name == sw.nominal).engine()) \
             if sw.nominal is not None else (lambda: load_engine(sw.engine_file))
+        # digests now, as the files are read (not when the outputs are written)
+        provenance = Provenance.of(engine=sw.engine_file, sweep=sw.file)
     elif engines:
         variants = variants_from_files(engines)
         nominal_of = variants[0].engine
+        provenance = Provenance.of(variants={v.name: f for v, f in zip(variants, engines)})
     else:
         raise InputError("no engine files and no --sweep")
     progress = progress_of(args)
@@ -259,21 +262,23 @@ def run(args) -> int:
     blocks = _outputs(args, res, nominal_of(), console, progress)
     console.timings(progress)             # after the outputs: their phases are timed too
     if args.json:
-        res.to_json(args.json, extra=blocks or None)
+        res.to_json(args.json, extra={"provenance": provenance.to_dict(), **blocks})
     if args.csv:
         res.to_csv(args.csv)
     if getattr(args, "lock", None):
-        _write_lock(args, res)
+        _write_lock(args, res, provenance)
     return 0 if res.robust.feasible else 1
 
 
-def _write_lock(args, res) -> None:
-    """The robust set's lock (with every variant's own selection and settings)."""
+def _write_lock(args, res, provenance) -> None:
+    """The robust set's lock (with every variant's own selection and settings, and the input
+    files' digests)."""
     if not res.robust.feasible:
         print(f"no lock written to {args.lock}: the robust selection is infeasible",
               file=sys.stderr)
         return
-    write_lock(res.robust, args.lock, variants=[v.selection for v in res.variants])
+    write_lock(res.robust, args.lock, variants=[v.selection for v in res.variants],
+               provenance=provenance)
 
 
 def _check(args, variants, settings, progress) -> int:
