@@ -268,6 +268,29 @@ def _by_true_error(ev, scored: Sequence[_Scored]):
         yield scored[k].row, per, at
 
 
+def _scan_outcome(scan, problem, winner, best_found, levels, searched_up_to, stopped_by: str,
+                  pareto, evaluated: int, warnings) -> Outcome:
+    """The :class:`Outcome` of an exact scan (level or tree, ``scan`` with ``start`` and
+    ``excluded_by``): the winner (every level below it scanned or excluded: minimal), else the
+    best set found with the levels proven, else nothing.  ``levels`` are the levels there
+    are; ``searched_up_to`` None when every level was decided."""
+    if winner is not None:
+        row, per, at = winner
+        lower = problem.cost(row)
+    elif best_found is not None:
+        row, per, at = best_found[1:]
+        lower = max(levels) + 1 if searched_up_to is None else searched_up_to + 1
+    else:
+        row, per, at = None, np.zeros(0), np.zeros(0)
+        lower = max(searched_up_to + 1, 0)
+    reason = _reason(scan.start, lower, searched_up_to is None and winner is None,
+                     scan.excluded_by)
+    return Outcome(row=row, per_channel=per, at_hz=at, feasible=winner is not None,
+                   lower_bound=int(lower), lower_bound_reason=reason, pareto=tuple(pareto),
+                   evaluated=evaluated, searched_up_to=searched_up_to,
+                   stopped_by=stopped_by, warnings=tuple(warnings))
+
+
 def _reason(start: int, lower: int, all_levels: bool, excluded_by: str | None = None) -> str:
     """How a level scan proved its lower bound.  The levels below ``start`` were proven by
     ``excluded_by`` (e.g. the variants' own searches), or else by an earlier exact scan."""
@@ -378,22 +401,7 @@ class LevelScan:
                 searched_up_to = None              # every level was decided
         finally:
             bar.close()
-        warnings = []
-        if stopped_by != "none":
-            warnings.append(stop_warning(stopped_by, limits, searched_up_to))
-        if winner is not None:
-            row, per, at = winner
-            # every level below the winner's was scanned (or skipped on proof): minimal
-            lower = problem.cost(row)
-        elif best_found is not None:
-            row, per, at = best_found[1:]
-            lower = (max(lv.levels) + 1) if searched_up_to is None else searched_up_to + 1
-        else:
-            row, per, at = None, np.zeros(0), np.zeros(0)
-            lower = max(searched_up_to + 1, 0)
-        reason = _reason(self.start, lower, searched_up_to is None and winner is None,
-                         self.excluded_by)
-        return Outcome(row=row, per_channel=per, at_hz=at, feasible=winner is not None,
-                       lower_bound=int(lower), lower_bound_reason=reason, pareto=tuple(pareto),
-                       evaluated=evaluated, searched_up_to=searched_up_to,
-                       stopped_by=stopped_by, warnings=tuple(warnings))
+        warnings = [stop_warning(stopped_by, limits, searched_up_to)] \
+            if stopped_by != "none" else []
+        return _scan_outcome(self, problem, winner, best_found, lv.levels, searched_up_to,
+                             stopped_by, pareto, evaluated, warnings)

@@ -49,7 +49,7 @@ import numpy as np
 
 from ...progress import as_progress
 from .base import Limits, Outcome, stop_warning
-from .level_scan import LevelScan, _first_accepted, _Levels, _reason, _Screen, _score_level
+from .level_scan import LevelScan, _first_accepted, _Levels, _scan_outcome, _Screen, _score_level
 from ..result import ParetoPoint
 
 __all__ = ["TreeScan"]
@@ -306,24 +306,10 @@ class TreeScan:
                 searched_up_to = None
         finally:
             bar.close()
-        warnings = []
-        if stopped_by != "none" and self.stop_note:
-            warnings.append(stop_warning(stopped_by, limits, searched_up_to))
-        if winner is not None:
-            row, per, at = winner
-            lower = problem.cost(row)
-        elif best_found is not None:
-            row, per, at = best_found[1:]
-            lower = (max(lvp.levels) + 1) if searched_up_to is None else searched_up_to + 1
-        else:
-            row, per, at = None, np.zeros(0), np.zeros(0)
-            lower = max(searched_up_to + 1, 0)
-        reason = _reason(self.start, lower, searched_up_to is None and winner is None,
-                         self.excluded_by)
-        return Outcome(row=row, per_channel=per, at_hz=at, feasible=winner is not None,
-                       lower_bound=int(lower), lower_bound_reason=reason, pareto=tuple(pareto),
-                       evaluated=evaluated, searched_up_to=searched_up_to,
-                       stopped_by=stopped_by, warnings=tuple(warnings))
+        warnings = [stop_warning(stopped_by, limits, searched_up_to)] \
+            if stopped_by != "none" and self.stop_note else []
+        return _scan_outcome(self, problem, winner, best_found, lvp.levels,
+                             searched_up_to, stopped_by, pareto, evaluated, warnings)
 
     @staticmethod
     def _order(problem, b: _Bounder) -> np.ndarray:
