@@ -202,8 +202,9 @@ def random_engine(n, L, seed, algebraic=0):
                   C=C, E=np.zeros((n, 0)), links=links, delays=delays)
 
 
-def test_low_rank_evaluator_matches_dense():
-    e = random_engine(20, 4, 3, algebraic=3)
+@pytest.mark.parametrize("n", [20, 53])          # 2 and 4 blocks of the back-substitution
+def test_low_rank_evaluator_matches_dense(n):
+    e = random_engine(n, 4, 3, algebraic=3)
     s = np.array([1 + 2j, -300 + 100j, 50 + 370j, -900 - 5j, 0.1j])
     fast = CH.LowRank(e)
     assert fast.ok

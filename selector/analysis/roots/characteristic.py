@@ -219,6 +219,10 @@ def phase_and_t(engine: Engine, s, fast=None) -> tuple[np.ndarray, np.ndarray]:
     return np.angle(sign), t
 
 
+#: Rows per block of the low-rank back-substitution (:meth:`LowRank._backsolve`).
+_BLOCK_ROWS = 16
+
+
 class LowRank:
     """Fast ``arg det M``, ``log|det M|`` and ``t = (log det M)'`` for many ``s``: ``M = P(s) + C Phi(s) S``.
 
@@ -251,12 +255,23 @@ class LowRank:
         Layout (N, P, L) keeps each row contiguous; the sums are elementwise (einsum), not tiny
         batched GEMMs, which oversubscribe BLAS threads on a busy machine.
         """
-        n = self.aa.size
-        Y = np.empty_like(R)
+        n, P, L = R.shape
+        Y = np.array(R, dtype=complex)          # overwritten bottom-up: R - (solved rows' terms)
         diag = s[None, :] * self.bb[:, None] + self.aa[:, None]                # (N, P)
-        for i in range(n - 1, -1, -1):
-            row = s[None, :] * self.BB[i, i + 1:, None] + self.AA[i, i + 1:, None]   # (k, P)
-            Y[i] = (R[i] - np.einsum("kp,kpl->pl", row, Y[i + 1:])) / diag[i][:, None]
+        # blocks of rows from the bottom: inside a block row by row (few terms), then the
+        # rows above take the block's terms in two matrix products, s T_D[:, b] Y_b + T_B[:, b]
+        # Y_b (the sums over the block as GEMMs, not row-by-row einsums)
+        for hi in range(n, 0, -_BLOCK_ROWS):
+            lo = max(0, hi - _BLOCK_ROWS)
+            for i in range(hi - 1, lo - 1, -1):
+                if i + 1 < hi:
+                    row = s[None, :] * self.BB[i, i + 1:hi, None] + self.AA[i, i + 1:hi, None]
+                    Y[i] -= np.einsum("kp,kpl->pl", row, Y[i + 1:hi])
+                Y[i] /= diag[i][:, None]
+            if lo:
+                Yb = Y[lo:hi].reshape(hi - lo, P * L)
+                Y[:lo] -= (self.AA[:lo, lo:hi] @ Yb).reshape(lo, P, L) \
+                    + s[None, :, None] * (self.BB[:lo, lo:hi] @ Yb).reshape(lo, P, L)
         return Y, diag
 
     def __call__(self, s, second: bool = False, logabs: bool = False):
