@@ -37,17 +37,20 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Sequence
+from dataclasses import dataclass, replace
+from typing import Mapping, Sequence
 
 import numpy as np
 
 from ..approximants import approximant
+from ..approximants.band import round_band
 from ..errors import InputError
 from .algorithms import Auto, Limits
-from .candidates import band_candidates
+from .candidates import band_candidates, common_candidates
 from .result import RobustChoice, RobustGap, RobustSelection, Selection
 
-__all__ = ["WorstCase", "RobustProblem", "select_robust", "structure_difference", "check_related"]
+__all__ = ["WorstCase", "RobustFrame", "RobustProblem", "VariantCheck", "select_robust",
+           "robust_selection", "structure_difference", "check_related"]
 
 
 class WorstCase:
@@ -225,6 +228,162 @@ def _same(a, b) -> bool:
     return len(a) == len(b) and all(x.key == y.key for x, y in zip(a, b))
 
 
+def _demand(s: Selection):
+    """Sort key of a variant's own selection: most demanding first (infeasible, then most
+    added states, then the largest error)."""
+    return (s.feasible, -s.added_states if s.feasible else 0, -s.max_error)
+
+
+@dataclass(frozen=True, eq=False)
+class RobustFrame:
+    """What a robust search over a set of variants is, from their slots and settings alone (no
+    evaluator, no reference solve): the union slots, their links and robust candidates, the
+    common tolerance, which variants' own searches bound the search, and the first level.
+
+    Built once over ALL the variants (:meth:`of`): the active-set search
+    (:mod:`.robust_active`) searches subsets of the variants in this same frame, so that its
+    combinations, costs and bounds are those of the search over all of them.
+
+    Attributes
+    ----------
+    labels : tuple of str
+        Union slot labels (first appearance).
+    links : ndarray of int
+        Per union slot: most links over the variants.
+    candidates : tuple of tuple of Approximant
+        Per union slot: the common candidates, then ``Bm,n`` on the shared band (module
+        docstring).
+    tolerance : float
+        The first variant's; errors are compared as fractions of each variant's own.
+    cols, slot_links : tuple of ndarray of int
+        Per variant: the union slot of each of its slots, and that slot's links.
+    tolerances : tuple of float
+    covered : tuple of bool
+        Per variant: the robust candidates are among its own (its own search bounds the robust
+        one): true when it has no ``B`` candidates or every band of its slots rounds (the fits'
+        :func:`~selector.approximants.band.round_band`) to the shared band's -- the same fits.
+    own : tuple of Selection or None
+    start : int
+        ``max_v L_v`` over the covered variants (module docstring); 0 without ``own``.
+    """
+
+    labels: tuple
+    links: np.ndarray
+    candidates: tuple
+    tolerance: float
+    cols: tuple
+    slot_links: tuple
+    tolerances: tuple
+    covered: tuple
+    own: tuple | None
+    start: int
+
+    @classmethod
+    def of(cls, slots: Sequence, specs: Sequence, own: Sequence[Selection] | None = None,
+           names: Sequence[str] | None = None) -> "RobustFrame":
+        """The frame of variants given by their slots (:func:`~.evaluate.slots_of`) and
+        :class:`~selector.spec.ScoringSpec` (and own selections, in the same order).
+
+        Examples
+        --------
+        >>> F = RobustFrame.of([P.slots for P in problems], [P.spec for P in problems],
+        ...                    own)                                     # doctest: +SKIP
+        >>> F.start, F.labels                                           # doctest: +SKIP
+        (7, ('tau22', 'tau26', 'tau22r'))
+        """
+        if not specs:
+            raise InputError("no variants to select for")
+        s0 = specs[0]
+        names = list(names) if names is not None else [f"#{v + 1}" for v in range(len(specs))]
+        for sp, n in zip(specs, names):
+            if sp.families != s0.families or sp.max_order != s0.max_order:
+                raise InputError(f"variant '{n}' has other candidates than '{names[0]}' "
+                                 "(max_order/families differ between the engine files)")
+        index: dict[str, int] = {}
+        for ss in slots:
+            for sl in ss:
+                index.setdefault(sl.label, len(index))
+        cols = tuple(np.array([index[sl.label] for sl in ss], int) for ss in slots)
+        slot_links = tuple(np.array([len(sl.links) for sl in ss], int) for ss in slots)
+        links = np.zeros(len(index), int)
+        for c, k in zip(cols, slot_links):
+            links[c] = np.maximum(links[c], k)
+        common = common_candidates(s0)
+        fractions = s0.families.band_fractions
+        if not fractions:
+            candidates = (common,) * len(index)
+            covered = (True,) * len(specs)
+        else:
+            # the shared band of each union slot: max over variants of 2 pi fmax tau
+            # (the expression Problem fits its own candidates on, so equal bands fit alike)
+            bands = [np.array([2 * np.pi * sp.fmax * sl.tau for sl in ss]) for ss, sp in
+                     zip(slots, specs)]
+            band = np.zeros(len(index))
+            for c, x in zip(cols, bands):
+                band[c] = np.maximum(band[c], x)
+            keys = {a.key for a in common}
+            candidates = tuple(common + band_candidates(x, s0.max_order, fractions, keys)
+                               for x in band)
+            rounded = {float(x): [round_band(float(f) * float(x)) for f in fractions]
+                       for x in band}
+            covered = tuple(all(len(candidates[ci]) == len(common) or
+                                [round_band(float(f) * float(xi)) for f in fractions]
+                                == rounded[float(band[ci])] for ci, xi in zip(c, x))
+                            for c, x in zip(cols, bands))
+        start = 0
+        if own is not None:
+            bounds = [s.added_states if s.feasible else s.searched_up_to + 1
+                      for s, ok in zip(own, covered)
+                      if ok and (s.feasible or s.searched_up_to is not None)]
+            start = max(bounds, default=0)
+        return cls(labels=tuple(index), links=links, candidates=candidates,
+                   tolerance=float(s0.tolerance), cols=cols, slot_links=slot_links,
+                   tolerances=tuple(float(sp.tolerance) for sp in specs), covered=covered,
+                   own=None if own is None else tuple(own), start=int(start))
+
+    def restrict(self, variants: Sequence[int]) -> "RobustFrame":
+        """The same search (slots, candidates, tolerance, start) over some of the variants."""
+        v = list(variants)
+        return replace(self, cols=tuple(self.cols[i] for i in v),
+                       slot_links=tuple(self.slot_links[i] for i in v),
+                       tolerances=tuple(self.tolerances[i] for i in v),
+                       covered=tuple(self.covered[i] for i in v),
+                       own=None if self.own is None else tuple(self.own[i] for i in v))
+
+    @property
+    def order(self) -> list[int]:
+        """The variants, most demanding first by their own selections (else as given)."""
+        order = list(range(len(self.cols)))
+        if self.own is not None:
+            order.sort(key=lambda v: _demand(self.own[v]))
+        return order
+
+    @property
+    def hopeless(self) -> list[int]:
+        """Variants whose own search proved that no set at all meets the tolerance there."""
+        if self.own is None:
+            return []
+        return [v for v, s in enumerate(self.own)
+                if self.covered[v] and not s.feasible and s.searched_up_to is None]
+
+    @property
+    def warnings(self) -> list[str]:
+        if all(t == self.tolerance for t in self.tolerances):
+            return []
+        return ["the variants have different tolerances: errors are compared as fractions of "
+                f"each variant's own, shown scaled to {self.tolerance:g}"]
+
+    def own_picked(self, v: int) -> list:
+        """Variant ``v``'s own (best found) set on the union slots (``none`` elsewhere).  Its
+        ``B`` fits (on v's own band) need not be robust candidates: kept as objects."""
+        picked = [approximant("none")] * len(self.labels)
+        for c, ch in zip(self.cols[v], self.own[v].choices):
+            picked[c] = ch.function if ch.function is not None else next(
+                (a for a in self.candidates[c] if a.name == ch.approximant), None) \
+                or approximant(ch.approximant)
+        return picked
+
+
 class RobustProblem:
     """One combination for many variants' problems (module docstring); the protocol of
     :class:`~selector.selection.problem.Problem`.
@@ -242,6 +401,9 @@ class RobustProblem:
         screening) and give the first level to search (:attr:`start`).
     pool : optional
         Score blocks of rows in parallel slices (:class:`WorstCase`); the answer is the same.
+    frame : RobustFrame, optional
+        The search these problems are part of (:meth:`RobustFrame.restrict` of the frame over
+        more variants: the active-set search); default the frame of these problems.
 
     Examples
     --------
@@ -251,7 +413,8 @@ class RobustProblem:
     """
 
     def __init__(self, problems: Sequence, names: Sequence[str],
-                 own: Sequence[Selection] | None = None, *, pool=None):
+                 own: Sequence[Selection] | None = None, *, pool=None,
+                 frame: RobustFrame | None = None):
         if not problems:
             raise InputError("no variants to select for")
         P0 = problems[0]
@@ -261,18 +424,15 @@ class RobustProblem:
                     or P.spec.families != P0.spec.families or P.spec.max_order != P0.spec.max_order):
                 raise InputError(f"variant '{n}' has other candidates than '{names[0]}' "
                                  "(max_order/families differ between the engine files)")
+        if frame is None:
+            frame = RobustFrame.of([P.slots for P in problems], [P.spec for P in problems], own,
+                                   names)
+        self.frame = frame
         self.problems, self.names, self.own = list(problems), list(names), own
-        labels: list[str] = []
-        for P in problems:
-            for s in P.slots:
-                if s.label not in labels:
-                    labels.append(s.label)
-        self.slot_labels = labels
-        self.cols = [np.array([labels.index(s.label) for s in P.slots], int) for P in problems]
-        self.links = np.zeros(len(labels), int)
-        for P, c in zip(problems, self.cols):
-            self.links[c] = np.maximum(self.links[c], [len(s.links) for s in P.slots])
-        self.slot_candidates = tuple(self._candidates())
+        self.slot_labels = list(frame.labels)
+        self.cols = list(frame.cols)
+        self.links = frame.links
+        self.slot_candidates = frame.candidates
         self.costs = tuple(np.array([a.order for a in c], int) * k
                            for c, k in zip(self.slot_candidates, self.links))
         cands = self.slot_candidates
@@ -285,51 +445,20 @@ class RobustProblem:
 
         evaluators = [scored(v) for v in range(len(problems))] if pool is None \
             else pool.map(scored, range(len(problems)))
-        # a variant's own search proved its levels only if its candidates include the robust ones
-        self.covered = [all({a.key for a in cands[i]} <= {a.key for a in sc}
-                            for i, sc in zip(c, P.slot_candidates))
-                        for P, c in zip(problems, self.cols)]
-        self.tolerance = P0.tolerance
-        self.warnings: list[str] = []
-        if any(P.tolerance != self.tolerance for P in problems):
-            self.warnings.append("the variants have different tolerances: errors are compared as "
-                                 f"fractions of each variant's own, shown scaled to "
-                                 f"{self.tolerance:g}")
-        self.order = list(range(len(problems)))
-        self.start = 0
-        if own is not None:
-            key = lambda v: (own[v].feasible, -own[v].added_states if own[v].feasible else 0,
-                             -own[v].max_error)
-            self.order.sort(key=key)
-            bounds = [s.added_states if s.feasible else s.searched_up_to + 1
-                      for s, ok in zip(own, self.covered)
-                      if ok and (s.feasible or s.searched_up_to is not None)]
-            self.start = max(bounds, default=0)
+        self.covered = list(frame.covered)
+        self.tolerance = frame.tolerance
+        self.warnings: list[str] = frame.warnings
+        self.order = frame.order
+        self.start = frame.start
         scale = [self.tolerance / problems[v].tolerance for v in self.order]
         self.evaluator = WorstCase([evaluators[v] for v in self.order],
                                    [self.cols[v] for v in self.order], scale, self.tolerance,
                                    pool=pool)
 
-    def _candidates(self) -> list[tuple]:
-        """Candidates of each union slot: the common ones, then ``Bm,n`` fitted on the SHARED
-        band ``max_v 2 pi fmax_v tau_v`` of that delay (module docstring)."""
-        P0 = self.problems[0]
-        fractions = P0.spec.families.band_fractions
-        if not fractions:
-            return [P0.common] * len(self.slot_labels)
-        band = np.zeros(len(self.slot_labels))
-        for P, c in zip(self.problems, self.cols):
-            band[c] = np.maximum(band[c], [2 * np.pi * P.spec.fmax * s.tau for s in P.slots])
-        keys = {a.key for a in P0.common}
-        return [P0.common + band_candidates(x, P0.spec.max_order, fractions, keys) for x in band]
-
     @property
     def hopeless(self) -> list[int]:
         """Variants whose own search proved that no set at all meets the tolerance there."""
-        if self.own is None:
-            return []
-        return [v for v, s in enumerate(self.own)
-                if self.covered[v] and not s.feasible and s.searched_up_to is None]
+        return self.frame.hopeless
 
     # -- the problem protocol --
     def cost(self, row) -> int:
@@ -344,24 +473,88 @@ class RobustProblem:
     def accept(self, row) -> bool:
         return True
 
-    # -- scoring one variant's own best set --
-    def own_best(self, v):
-        """Variant ``v``'s own (best found) set on the union slots (``none`` elsewhere), scored
-        on every variant.  Its ``B`` fits (on v's own band) need not be robust candidates:
-        scored by object."""
-        picked = [approximant("none")] * len(self.slot_labels)
-        for c, ch in zip(self.cols[v], self.own[v].choices):
-            picked[c] = ch.function if ch.function is not None else next(
-                (a for a in self.slot_candidates[c] if a.name == ch.approximant), None) \
-                or approximant(ch.approximant)
+    # -- scoring any set on every variant --
+    def checks(self, picked) -> list["VariantCheck"]:
+        """Refined per-channel maxima of a set (one approximant per union slot) on every
+        variant, unscaled, in variant order (:meth:`WorstCase.refine` of the one-candidate
+        evaluators)."""
         one = self.evaluator.with_candidates([[a] for a in picked])
         per, at = one.refine(np.zeros(len(self.slot_labels), int))
-        return picked, per, at
+        W = self.evaluator
+        parts, at_parts = W.split(per), np.split(at, W.off[1:-1])
+        out = [None] * len(self.problems)
+        for j, v in enumerate(self.order):
+            out[v] = VariantCheck(tuple(self.problems[v].channels), parts[j], at_parts[j])
+        return out
+
+    def own_best(self, v):
+        """Variant ``v``'s own (best found) set on the union slots (``none`` elsewhere), scored
+        on every variant (:meth:`RobustFrame.own_picked`, :meth:`checks`)."""
+        picked = self.frame.own_picked(v)
+        return picked, self.checks(picked)
+
+
+@dataclass(frozen=True, eq=False)
+class VariantCheck:
+    """A set's refined error on one variant: per channel (unscaled: in the variant's own
+    tolerance's terms) the maximum and where (Hz)."""
+
+    channels: tuple
+    per_channel: np.ndarray
+    at_hz: np.ndarray
+
+    @property
+    def max_error(self) -> float:
+        return float(np.max(self.per_channel))
+
+
+def robust_selection(frame: RobustFrame, names: Sequence[str], picked, checks, *,
+                     feasible: bool, evaluated: int, searched_up_to, warnings, t0: float,
+                     searched_from: int | None = None) -> RobustSelection:
+    """The :class:`RobustSelection` of a set (``picked``: one approximant per union slot of
+    ``frame``) from its :class:`VariantCheck` on every variant of the frame.
+
+    Examples
+    --------
+    >>> robust_selection(F, names, picked, checks, feasible=True, evaluated=120,
+    ...                  searched_up_to=6, warnings=[], t0=t0).added_states  # doctest: +SKIP
+    7
+    """
+    warnings = list(warnings)
+    own = frame.own
+    choices = tuple(RobustChoice(lab, a.name, a.order, int(k), a.order * int(k), a)
+                    for lab, a, k in zip(frame.labels, picked, frame.links))
+    gaps = []
+    for v, chk in enumerate(checks):
+        states = int(sum(picked[c].order * int(k)
+                         for c, k in zip(frame.cols[v], frame.slot_links[v])))
+        own_sel = own[v] if own is not None else None
+        err = chk.max_error
+        gaps.append(RobustGap(names[v], states, own_sel.added_states if own_sel else -1,
+                              err, own_sel.max_error if own_sel else math.nan,
+                              bool(err <= frame.tolerances[v]),
+                              {c: (float(m), float(f))
+                               for c, m, f in zip(chk.channels, chk.per_channel, chk.at_hz)}))
+    worst = max(range(len(gaps)), key=lambda v: gaps[v].max_error / frame.tolerances[v])
+    if feasible:
+        for a in {a.name: a for a in picked}.values():
+            if getattr(a, "rhp_poles", 0):
+                warnings.append(f"{a.name} has {a.rhp_poles} right-half-plane pole(s): the "
+                                "approximated system cannot be integrated in time as is")
+    return RobustSelection(
+        choices=choices, added_states=int(sum(c.added_states for c in choices)),
+        feasible=bool(feasible), max_error=float(max(g.max_error for g in gaps)),
+        worst_variant=names[worst], gaps=tuple(gaps), evaluated=int(evaluated),
+        searched_from=frame.start if searched_from is None else int(searched_from),
+        searched_up_to=searched_up_to, elapsed_s=time.perf_counter() - t0,
+        warnings=tuple(warnings))
 
 
 def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Limits(),
                   progress: bool = False) -> RobustSelection:
-    """The robust selection of a :class:`RobustProblem` (module docstring).
+    """The robust selection of a :class:`RobustProblem` (module docstring): the search over
+    every variant's evaluator at once (:func:`.robust_active.select_robust_active` searches a
+    few and verifies on the others: the same minimal cost).
 
     Parameters
     ----------
@@ -375,13 +568,18 @@ def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Li
     Returns
     -------
     RobustSelection
+
+    Examples
+    --------
+    >>> select_robust(RobustProblem(problems, names, own)).feasible       # doctest: +SKIP
+    True
     """
     t0 = time.perf_counter()
     R = problem
     warnings = list(R.warnings)
     names, own = R.names, R.own
-    evaluated, searched_up_to, winner = 0, R.start - 1, None
-    best = None                                    # (picked, per, at)
+    evaluated, searched_up_to, winner = 0, R.start - 1, False
+    best = None                                    # (picked, checks)
     if R.hopeless:
         warnings.append(f"variant(s) {', '.join(names[v] for v in R.hopeless)} have no "
                         "feasible set at all: no robust set exists; shown: the worst "
@@ -396,39 +594,18 @@ def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Li
         warnings += [("robust " + w) if w.startswith("search stopped") else w
                      for w in out.warnings]
         if out.row is not None:
-            best = (R.picked(out.row), out.per_channel, out.at_hz)
-            winner = best if out.feasible else None
+            W = R.evaluator
+            parts, at_parts = W.split(out.per_channel), np.split(out.at_hz, W.off[1:-1])
+            checks = [None] * len(R.problems)
+            for j, v in enumerate(R.order):
+                checks[v] = VariantCheck(tuple(R.problems[v].channels), parts[j], at_parts[j])
+            best, winner = (R.picked(out.row), checks), bool(out.feasible)
     if best is None:
         if own is None:
             raise InputError("robust search: the budget does not cover a single level")
         warnings.append("shown: the own best set of the variant with the largest error")
         best = R.own_best(max(range(len(own)), key=lambda v: own[v].max_error))
-    picked, per, at = best
-    choices = tuple(RobustChoice(lab, a.name, a.order, int(k), a.order * int(k), a)
-                    for lab, a, k in zip(R.slot_labels, picked, R.links))
-    W = R.evaluator
-    parts = W.split(per)
-    at_parts = np.split(at, W.off[1:-1])
-    gaps = [None] * len(R.problems)
-    for j, v in enumerate(R.order):
-        P = R.problems[v]
-        states = int(sum(picked[c].order * len(s.links) for c, s in zip(R.cols[v], P.slots)))
-        own_sel = own[v] if own is not None else None
-        gaps[v] = RobustGap(names[v], states,
-                            own_sel.added_states if own_sel else -1,
-                            float(parts[j].max()), own_sel.max_error if own_sel else math.nan,
-                            bool(parts[j].max() <= P.tolerance),
-                            {c: (float(m), float(f))
-                             for c, m, f in zip(P.channels, parts[j], at_parts[j])})
-    worst = max(range(len(R.problems)), key=lambda v: gaps[v].max_error / R.problems[v].tolerance)
-    if winner is not None:
-        for a in {a.name: a for a in picked}.values():
-            if getattr(a, "rhp_poles", 0):
-                warnings.append(f"{a.name} has {a.rhp_poles} right-half-plane pole(s): the "
-                                "approximated system cannot be integrated in time as is")
-    return RobustSelection(
-        choices=choices, added_states=int(sum(c.added_states for c in choices)),
-        feasible=winner is not None, max_error=float(max(g.max_error for g in gaps)),
-        worst_variant=names[worst], gaps=tuple(gaps), evaluated=evaluated,
-        searched_from=R.start, searched_up_to=searched_up_to,
-        elapsed_s=time.perf_counter() - t0, warnings=tuple(warnings))
+    picked, checks = best
+    return robust_selection(R.frame, names, picked, checks, feasible=winner,
+                            evaluated=evaluated, searched_up_to=searched_up_to,
+                            warnings=warnings, t0=t0)
