@@ -47,7 +47,7 @@ import os
 import tempfile
 import time
 from concurrent.futures import CancelledError
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Mapping, Sequence
 
@@ -62,13 +62,15 @@ from ..model.checks import check_delay_band
 from ..progress import as_progress
 from ..selection import Comparisons, Limits, Problem, RobustProblem, Selection, select, \
     select_robust
-from ..selection.evaluate import reference_solve
+from ..selection.evaluate import reference_solve, slots_of
 from ..selection.result import RobustSelection
+from ..selection.robust import RobustFrame, VariantCheck, check_related
+from ..selection.robust_active import score_variant, select_robust_active
 from ..spec import SETTINGS, ScoringSpec, check_settings
 from .sweep import Variant, engine_from_state, engine_state
 
 __all__ = ["BatchSettings", "CachedSolve", "VariantResult", "BatchResult", "run_batch",
-           "select_variant", "ScoringPool", "ProcessScoring", "BACKENDS"]
+           "select_variant", "ScoringPool", "ProcessScoring", "Verification", "BACKENDS"]
 
 BACKENDS = ("loky", "threading", "dask")
 
@@ -324,6 +326,97 @@ class ProcessScoring(ScoringPool):
                 from None
 
 
+# --- stage 2: the robust set verified on every variant ---------------------------------------
+def _check_chunk(items, settings: BatchSettings, solve, selection) -> list[VariantCheck]:
+    """A set's :class:`VariantCheck` on a chunk of variants ``(engine state, problem or
+    None)``: from the problem's evaluator when this process has it, else from the engine and
+    the cached reference solve (a worker process or a Dask worker)."""
+    out = []
+    for state, problem in items:
+        if problem is not None:
+            out.append(score_variant(problem.engine, problem.spec, selection,
+                                     evaluator=problem.evaluator))
+        else:
+            eng = engine_from_state(state)
+            out.append(score_variant(eng, settings.spec(eng), selection, solve=solve))
+    return out
+
+
+class Verification:
+    """``verify(selection)`` of the active-set robust search
+    (:func:`selector.selection.robust_active.select_robust_active`): the set scored on every
+    variant, in chunks -- on joblib workers (``loky`` processes or threads, the stage-1
+    backend and jobs) or as Dask tasks on the cluster's workers (the engine states are
+    scattered there once; each task returns only the per-channel maxima and where).  A context
+    manager (the workers are kept for every round).
+
+    Examples
+    --------
+    >>> with Verification(results, settings, solve, jobs=2) as verify:     # doctest: +SKIP
+    ...     checks = verify({"tau22": approximant("P2,2")})
+    """
+
+    #: Chunks per worker (balances uneven variants, few round trips).
+    CHUNKS_PER_WORKER = 4
+
+    def __init__(self, results, settings: BatchSettings, solve, jobs: int = 1,
+                 backend: str = "loky", client=None):
+        self.results, self.settings, self.solve = list(results), settings, solve
+        self.jobs = max(1, (os.cpu_count() or 1) if jobs == -1 else int(jobs))
+        self.backend, self.client = backend, client
+        self._parallel = self._scattered = None
+        items = [(r.state, r.problem) for r in self.results]
+        workers = self.jobs
+        if client is not None:
+            workers = max(1, len(client.scheduler_info().get("workers", {})))
+        k = max(1, min(len(items), workers * self.CHUNKS_PER_WORKER))
+        bounds = np.linspace(0, len(items), k + 1).astype(int)
+        self.chunks = [items[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+    def __enter__(self) -> "Verification":
+        if self.client is not None:
+            # engines (not problems: None on a cluster) travel once, not every round
+            self._scattered = self.client.scatter(
+                [[(st, None) for st, _ in c] for c in self.chunks], hash=False)
+        elif self.jobs > 1 and len(self.chunks) > 1:
+            self._parallel = Parallel(n_jobs=self.jobs, backend=self.backend)
+            self._parallel.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self._parallel is not None:
+            self._parallel.__exit__(*exc)
+            self._parallel = None
+        if self._scattered is not None:
+            try:
+                self.client.cancel(self._scattered)
+            except Exception:                  # the cluster is gone: nothing to release
+                pass
+            self._scattered = None
+
+    def __call__(self, selection) -> list[VariantCheck]:
+        if self._scattered is not None:
+            parts = self._on_dask(selection)
+        elif self._parallel is not None:
+            parts = self._parallel(delayed(_check_chunk)(c, self.settings, self.solve, selection)
+                                   for c in self.chunks)
+        else:
+            parts = [_check_chunk(c, self.settings, self.solve, selection) for c in self.chunks]
+        return [chk for part in parts for chk in part]
+
+    def _on_dask(self, selection) -> list:
+        try:
+            futures = self.client.map(_check_chunk, self._scattered, settings=self.settings,
+                                      solve=self.solve, selection=selection, pure=False)
+            return self.client.gather(futures)
+        except SelectorError:
+            raise
+        except Exception as exc:               # lost workers or scheduler: one line
+            raise ClusterError(f"the robust set's verification on the Dask cluster failed "
+                               f"({type(exc).__name__}: {' '.join(str(exc).split())[:200]})",
+                               finished=tuple(r for r in self.results), pending=()) from None
+
+
 def _stage2_jobs(jobs: int, backend: str) -> int:
     """Workers of stage 2 (``-1``: all cores of this machine)."""
     if jobs == 0 or jobs < -1 or jobs > MAX_JOBS:
@@ -577,6 +670,38 @@ class BatchResult:
         return text
 
 
+def _stage2(results, settings: BatchSettings, solve, jobs: int, backend: str, client, n2: int,
+            progress) -> RobustSelection:
+    """The robust set by the active-set search: its frame over every variant (slots and
+    settings only), the active variants' problems built here (or stage 1's, kept), the answer
+    verified on every variant by :class:`Verification`."""
+    names = [r.name for r in results]
+    slots, specs, first = [], [], None
+    for r in results:                 # one engine at a time: states are small, problems not
+        eng = r.problem.engine if r.problem is not None else r.engine()
+        if first is None:
+            first = eng
+        else:
+            check_related([first, eng], [names[0], r.name])
+        spec = r.problem.spec if r.problem is not None else settings.spec(eng)
+        slots.append(slots_of(eng, spec.per_link))
+        specs.append(spec)
+    frame = RobustFrame.of(slots, specs, [r.selection for r in results], names)
+    built: dict[int, Problem] = {}
+
+    def build(v: int) -> Problem:
+        if v not in built:
+            r = results[v]
+            built[v] = r.problem if r.problem is not None else \
+                settings.problem(r.engine(), solve=solve)
+        return built[v]
+
+    with ScoringPool(n2) as pool, \
+            Verification(results, settings, solve, jobs, backend, client) as verify:
+        return select_robust_active(frame, names, build, verify, limits=settings.limits,
+                                    progress=progress, pool=pool)
+
+
 def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None, *,
               jobs: int | None = None, backend: str = "loky", scheduler: str | None = None,
               cache: str | os.PathLike | None = None, progress=False,
@@ -636,22 +761,18 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
         cache = tmp.name
     solve = CachedSolve(os.fspath(cache))
     try:
-        if backend == "dask":
-            with _dask_client(scheduler) as client:
+        with ExitStack() as stack:
+            client = None
+            if backend == "dask":
+                client = stack.enter_context(_dask_client(scheduler))
                 results = _on_dask(client, variants, settings, solve, progress, lost_after)
-        else:
-            results = _on_joblib(variants, settings, solve, jobs, backend, progress)
-        for r in results:
-            if isinstance(r, _Failure):
-                _raise(r)
-        n2 = 1 if stage2_jobs is None else _stage2_jobs(int(stage2_jobs), backend)
-        with (ProcessScoring(n2, results, settings, solve) if backend == "loky" and n2 > 1
-              else ScoringPool(n2)) as pool:
-            problems = pool.map(lambda r: r.problem if r.problem is not None
-                                else settings.problem(r.engine(), solve=solve), results)
-            robust = select_robust(RobustProblem(problems, [r.name for r in results],
-                                                 [r.selection for r in results], pool=pool),
-                                   limits=settings.limits, progress=progress)
+            else:
+                results = _on_joblib(variants, settings, solve, jobs, backend, progress)
+            for r in results:
+                if isinstance(r, _Failure):
+                    _raise(r)
+            n2 = 1 if stage2_jobs is None else _stage2_jobs(int(stage2_jobs), backend)
+            robust = _stage2(results, settings, solve, jobs, backend, client, n2, progress)
         # the problems hold megabytes per variant: not kept in the result
         results = [replace(r, problem=None) for r in results]
     finally:

@@ -1,0 +1,276 @@
+"""The active-set robust search: search a few variants, verify the answer on all (issue 12).
+
+The robust search of :func:`.robust.select_robust` scores every combination on every variant:
+its evaluators (megabytes per variant) and their builds grow with the number of variants, in
+one process.  But the answer is usually decided by a few variants -- the most demanding ones.
+:func:`select_robust_active` searches those (the *active set* ``A``) and checks the answer on
+every other variant exactly (scenario generation, as in robust optimization):
+
+1. ``A`` = the :data:`ACTIVE` most demanding variants by their own selections (infeasible
+   first, then most added states, then the largest error: :attr:`.robust.RobustFrame.order`)
+   and the first variant (a sweep's base or nominal engine, usually).
+2. The robust search (:class:`~.algorithms.Auto` on the :class:`.robust.RobustProblem` of the
+   variants of ``A``) in the frame of ALL the variants (:class:`.robust.RobustFrame`): the same
+   union slots, links (costs) and candidates -- the ``B`` fits on the band shared by all
+   variants, not by the active ones -- and the same first level ``max_v L_v`` over every
+   covered variant's own bound (the argument of :mod:`.robust` holds for each variant, active
+   or not).
+3. The answer is scored on EVERY variant (``verify``: :func:`score_variant` on each, in
+   parallel where the caller says so): the refined per-channel maxima :meth:`.robust.WorstCase.
+   refine` gives for that variant (one candidate per slot: the same reference solve and grid,
+   so the same numbers), the errors scaled as there.
+4. If it fails on some variants, the :data:`GROW` worst (error over tolerance) join ``A`` and
+   the search starts again at the level of its proven lower bound: a combination feasible on
+   all variants is feasible on every subset, so a level proven infeasible on ``A`` (a
+   relaxation: fewer constraints) is infeasible on all of them.  The cheaper levels are then
+   "excluded by the variants' own searches and the exact search of levels ... on k of the N
+   variants".
+
+It ends when the answer passes on every variant (it is feasible, and minimal exactly when the
+last subset search proved it minimal: a lower bound on a subset is one on all), when a subset
+search finds no feasible combination (none exists on all either; proven as far as that search
+went), or when the time limit or budget (:class:`~.algorithms.Limits`, shared by the rounds) is
+used up (said in a warning, as the full search does).  Each round adds variants, so at most
+``N / GROW`` rounds.  The answer's cost is the full search's whenever both are proven; among
+sets of that cost it may be another one (ties).  The :class:`~.result.RobustSelection` is the
+full search's kind: the per-variant ``gaps`` (from the verification), ``evaluated`` (summed over
+the rounds), ``searched_from`` (the frame's start), ``searched_up_to``.
+
+This module sits on the selection floor: it knows nothing of processes or clusters; the caller
+(:mod:`selector.batch.runner`) passes ``build`` (a variant's :class:`~.problem.Problem`) and
+``verify`` (a set -> its :class:`.robust.VariantCheck` on every variant, e.g. on Dask workers).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from ..errors import InputError, NumericalError
+from ..model import Engine
+from ..spec import ScoringSpec
+from .algorithms import Auto, Limits
+from .algorithms.base import stop_warning
+from .evaluate import LowRankEvaluator, band_grid, slots_of
+from .robust import RobustFrame, RobustProblem, VariantCheck, robust_selection
+from .result import RobustSelection
+
+__all__ = ["ACTIVE", "GROW", "score_variant", "Verifier", "select_robust_active"]
+
+#: Variants in the first active set (the most demanding by their own selections), besides
+#: the first variant.
+ACTIVE = 4
+
+#: Failing variants added to the active set per round (the worst first).
+GROW = 4
+
+
+def score_variant(engine: Engine, spec: ScoringSpec, selection: Mapping, *, solve=None,
+                  evaluator: LowRankEvaluator | None = None) -> VariantCheck:
+    """A set's refined per-channel error on one variant: the numbers its
+    :class:`~.problem.Problem` evaluator's ``refine`` gives, from an evaluator with one
+    candidate per slot (no other Δ tables, no fits).
+
+    Parameters
+    ----------
+    engine : Engine
+    spec : ScoringSpec
+        The variant's (grid ``band_grid(fmax)``, metric, floor, reference, ``per_link``).
+    selection : mapping
+        ``{slot label: Approximant}`` (the robust set's objects, fitted ones included).
+    solve : callable, optional
+        The reference solve (:class:`selector.batch.runner.CachedSolve`).
+    evaluator : LowRankEvaluator, optional
+        The variant's problem evaluator when at hand: its reference solve is reused.
+
+    Examples
+    --------
+    >>> score_variant(eng, spec, {"tau22": approximant("P2,2")}).max_error  # doctest: +SKIP
+    0.031
+    """
+    slots = slots_of(engine, spec.per_link) if evaluator is None else evaluator.slots
+    try:
+        one = [[selection[s.label]] for s in slots]
+    except KeyError as exc:
+        raise InputError(f"no approximant given for delay {exc}") from None
+    if evaluator is not None:
+        ev = evaluator.with_candidates(one)
+    else:
+        ev = LowRankEvaluator(engine, band_grid(spec.fmax), slots, one,
+                              reference=spec.reference_approximant, metric=spec.metric,
+                              floor=spec.floor, solve=solve)
+    per, at = ev.refine(np.zeros(len(slots), int))
+    return VariantCheck(tuple(ev.channels), per, at)
+
+
+class Verifier:
+    """``verify(selection) -> [VariantCheck]`` on every variant, serially in this process
+    (:func:`score_variant`); the batch runner has parallel ones.
+
+    Parameters
+    ----------
+    engines, specs : sequences
+        One per variant.
+    solve : callable, optional
+    evaluators : sequence, optional
+        The variants' problem evaluators (reused: no reference solve), or None each.
+
+    Examples
+    --------
+    >>> Verifier([P.engine for P in problems], [P.spec for P in problems])(picked)  # doctest: +SKIP
+    [VariantCheck(...), ...]
+    """
+
+    def __init__(self, engines: Sequence[Engine], specs: Sequence[ScoringSpec], *, solve=None,
+                 evaluators: Sequence | None = None):
+        self.engines, self.specs, self.solve = list(engines), list(specs), solve
+        self.evaluators = list(evaluators) if evaluators is not None else [None] * len(engines)
+
+    def __call__(self, selection: Mapping) -> list[VariantCheck]:
+        return [score_variant(e, s, selection, solve=self.solve, evaluator=ev)
+                for e, s, ev in zip(self.engines, self.specs, self.evaluators)]
+
+
+def _excluded(start: int, level: int, k: int, n: int) -> str:
+    """What proved the levels below ``level`` (honest about the subset)."""
+    own = "the variants' own searches"
+    if level <= start:
+        return own
+    subset = f"the exact search of levels {start}-{level - 1} on {k} of the {n} variants"
+    return f"{own} and {subset}" if start > 0 else subset
+
+
+def _round_warnings(out, rounds: int, limits: Limits) -> list[str]:
+    """The last round's warnings; a stop is stated against the user's limits."""
+    got = []
+    for w in out.warnings:
+        if not w.startswith("search stopped"):
+            got.append(w)
+        elif rounds == 1:
+            got.append("robust " + w)
+        else:
+            got.append("robust " + stop_warning(out.stopped_by, limits, out.searched_up_to,
+                                                by=f"{rounds} rounds of the active-set search "
+                                                   "together"))
+    return got
+
+
+def select_robust_active(frame: RobustFrame, names: Sequence[str],
+                         build: Callable[[int], object],
+                         verify: Callable[[Mapping], Sequence[VariantCheck]], *,
+                         limits: Limits = Limits(), progress=False, active: int = ACTIVE,
+                         grow: int = GROW, pool=None) -> RobustSelection:
+    """The robust selection by the active-set search (module docstring).
+
+    Parameters
+    ----------
+    frame : RobustFrame
+        Of ALL the variants (:meth:`RobustFrame.of`, with their own selections).
+    names : sequence of str
+    build : callable
+        ``build(v)`` -> variant ``v``'s :class:`~.problem.Problem` (asked for the active ones).
+    verify : callable
+        ``verify({label: Approximant})`` -> the set's :class:`VariantCheck` on every variant, in
+        order (:class:`Verifier`, or a parallel one).
+    limits : Limits
+        For the whole search (every round).
+    progress : Progress or bool
+    active, grow : int
+        First active set's size (besides the first variant), variants added per round.
+    pool : optional
+        Scores the subset search's rows in parallel slices (:class:`.robust.WorstCase`).
+
+    Returns
+    -------
+    RobustSelection
+
+    Examples
+    --------
+    >>> F = RobustFrame.of([P.slots for P in problems], [P.spec for P in problems], own)
+    ...                                                                 # doctest: +SKIP
+    >>> r = select_robust_active(F, names, problems.__getitem__,
+    ...                          Verifier(engines, specs))             # doctest: +SKIP
+    >>> r.added_states == select_robust(RobustProblem(problems, names, own)).added_states
+    ...                                                                 # doctest: +SKIP
+    True
+    """
+    if active < 1 or grow < 1:
+        raise InputError(f"active and grow must be >= 1, got {active} and {grow}")
+    t0 = time.perf_counter()
+    n = len(names)
+    own = frame.own
+    warnings = list(frame.warnings)
+    labels = frame.labels
+
+    def checked(picked):
+        checks = list(verify(dict(zip(labels, picked))))
+        if len(checks) != n:
+            raise NumericalError(f"robust search: the verification scored {len(checks)} of "
+                                 f"{n} variants")
+        return checks
+
+    def finish(picked, checks, feasible, evaluated, searched_up_to):
+        return robust_selection(frame, names, picked, checks, feasible=feasible,
+                                evaluated=evaluated, searched_up_to=searched_up_to,
+                                warnings=warnings, t0=t0)
+
+    if frame.hopeless:
+        warnings.append(f"variant(s) {', '.join(names[v] for v in frame.hopeless)} have no "
+                        "feasible set at all: no robust set exists; shown: the worst "
+                        "variant's best set")
+        picked = frame.own_picked(frame.hopeless[0])
+        return finish(picked, checked(picked), False, 0, None)
+
+    A = sorted(set(frame.order[:active]) | {0})
+    level, evaluated, rounds = frame.start, 0, 0
+    last = None                                  # (picked, checks) of the last failed answer
+    searched_up_to = frame.start - 1
+    while True:
+        spent = time.perf_counter() - t0
+        left_time = None if limits.time_limit is None else limits.time_limit - spent
+        left_budget = None if limits.budget is None else limits.budget - evaluated
+        if rounds and ((left_time is not None and left_time <= 0) or
+                       (left_budget is not None and left_budget < 1)):
+            kind = "time" if left_time is not None and left_time <= 0 else "budget"
+            warnings.append("robust " + stop_warning(kind, limits, level - 1,
+                                                     by=f"{rounds} rounds of the active-set "
+                                                        "search together"))
+            picked, checks = last
+            return finish(picked, checks, False, evaluated, level - 1)
+        round_limits = limits if not rounds else Limits(time_limit=left_time,
+                                                        budget=left_budget)
+        rounds += 1
+        R = RobustProblem([build(v) for v in A], [names[v] for v in A],
+                          None if own is None else [own[v] for v in A],
+                          pool=pool, frame=frame.restrict(A))
+        out = Auto(start=level, excluded_by=_excluded(frame.start, level, len(A), n)).run(
+            R, round_limits, progress=progress)
+        evaluated += out.evaluated
+        searched_up_to = out.searched_up_to
+        if out.row is None or not out.feasible:
+            warnings += _round_warnings(out, rounds, limits)
+            if out.row is None:
+                if own is None:
+                    raise InputError("robust search: the budget does not cover a single level")
+                warnings.append("shown: the own best set of the variant with the largest error")
+                picked = frame.own_picked(max(range(n), key=lambda v: own[v].max_error))
+            else:
+                picked = R.picked(out.row)
+            return finish(picked, checked(picked), False, evaluated, searched_up_to)
+        picked = R.picked(out.row)
+        checks = checked(picked)
+        ratio = np.array([c.max_error / t for c, t in zip(checks, frame.tolerances)])
+        failing = [int(v) for v in np.argsort(-ratio, kind="stable")
+                   if checks[v].max_error > frame.tolerances[v]]
+        if not failing:
+            warnings += _round_warnings(out, rounds, limits)
+            return finish(picked, checks, True, evaluated, searched_up_to)
+        new = [v for v in failing if v not in A][:grow]
+        if not new:                              # an active variant failed its own check
+            raise NumericalError(f"robust search: a set passed the search but not the "
+                                 f"verification on variant '{names[int(failing[0])]}'")
+        A = sorted(set(A) | set(new))
+        level = max(level, int(out.lower_bound))
+        last = (picked, checks)
