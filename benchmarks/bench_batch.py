@@ -17,11 +17,15 @@ see the steady state.  Results must agree exactly; the script checks it.
 
 A second part times **stage 2 alone** (the robust search, issue 12) like for like: a Monte Carlo
 sweep of the staged-combustion engine (``--mc N`` random variants, +-10 % on tau22, tau26,
-tau22r; tolerance 4 %), stage 1 run once, then stage 2 -- building every variant's problem from
-the same cache and the robust search -- on 1 thread (the serial baseline), on 2 threads
-(:class:`selector.batch.runner.ScoringPool`, what ``--backend threading``/``dask`` use) and on 2
-loky worker processes (:class:`selector.batch.runner.ProcessScoring`, what ``--backend loky``
-uses), in this run; the answers must be identical and the ratios are printed.  The machine may be shared: the ratio is what it is under that load.
+tau22r; tolerance 4 %), stage 1 run once, then stage 2 from the same cache: the full search
+(every variant's problem built here, the robust search over all of them; serially: the
+baseline, measured in this run) against the active-set search that :func:`run_batch` runs
+(:func:`selector.batch.runner.robust_stage`: a few variants searched, the answer verified on
+all, serially or on 2 loky workers); ``--full-parallel`` adds the full search's rows on 2
+threads (:class:`~selector.batch.runner.ScoringPool`) and 2 loky processes
+(:class:`~selector.batch.runner.ProcessScoring`).  The answers must have the same cost, proof
+and first level (the sets may differ between ties), and the same errors when the sets agree;
+the ratios are printed.  The machine may be shared: the ratio is what it is under that load.
 
 Run: ``.venv/bin/python benchmarks/bench_batch.py [--variants N] [--mc N]``
 """
@@ -29,6 +33,7 @@ Run: ``.venv/bin/python benchmarks/bench_batch.py [--variants N] [--mc N]``
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import tempfile
@@ -40,7 +45,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from selector.batch import BatchSettings, CachedSolve, run_batch  # noqa: E402
-from selector.batch.runner import ProcessScoring, ScoringPool      # noqa: E402
+from selector.batch.runner import ProcessScoring, ScoringPool, robust_stage  # noqa: E402
 from selector.batch.sweep import read_sweep                        # noqa: E402
 from selector.selection.robust import RobustProblem, select_robust  # noqa: E402
 
@@ -83,9 +88,16 @@ def mc_sweep(directory: Path, samples: int) -> Path:
     return p
 
 
-def stage2(samples: int, repeats: int = 2):
-    """Stage 2 serially, on 2 threads and on 2 loky processes, the same variants and cache;
-    best of ``repeats``."""
+def proven(r) -> bool:
+    return r.feasible and (r.searched_up_to is None or r.searched_up_to >= r.added_states - 1)
+
+
+def stage2(samples: int, repeats: int = 2, full_parallel: bool = False):
+    """Stage 2 like for like, the same variants and cache, best of ``repeats``: the full search
+    (every variant's problem built here, :func:`select_robust`) serially -- the baseline -- and
+    the active-set search (:func:`selector.batch.runner.robust_stage`, what :func:`run_batch` runs)
+    with its verification serial and on 2 loky workers; with ``full_parallel`` also the full
+    search's rows on 2 threads and on 2 loky processes."""
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         sw = read_sweep(mc_sweep(tmp, samples))
@@ -94,43 +106,67 @@ def stage2(samples: int, repeats: int = 2):
         first = run_batch(sw.variants, st, jobs=2, cache=tmp / "c", stage2_jobs=1)
         t1 = time.perf_counter() - t
         solve = CachedSolve(tmp / "c")
-        runs = {"serial (1 thread)": lambda: ScoringPool(1),
-                "2 threads": lambda: ScoringPool(2),
-                "2 loky processes": lambda: ProcessScoring(2, first.variants, st, solve)}
+        res = first.variants
+        names, own = [r.name for r in res], [r.selection for r in res]
+
+        def full(make):
+            with make() as pool:
+                t = time.perf_counter()
+                problems = pool.map(lambda r: st.problem(r.engine(), solve=solve), res)
+                t_build = time.perf_counter() - t
+                rob = select_robust(RobustProblem(problems, names, own, pool=pool),
+                                    limits=st.limits)
+            return rob, t_build
+
+        def active(jobs):
+            return robust_stage(res, st, solve, jobs, "loky", None, 1, False), math.nan
+
+        runs = {"full, serial (baseline)": lambda: full(lambda: ScoringPool(1)),
+                "active set, verify serially": lambda: active(1),
+                "active set, verify on 2 loky": lambda: active(2)}
+        if full_parallel:
+            runs["full, 2 threads"] = lambda: full(lambda: ScoringPool(2))
+            runs["full, 2 loky processes"] = lambda: full(
+                lambda: ProcessScoring(2, res, st, solve))
         times, answers = {}, {}
         for _ in range(repeats):
-            for label, make in runs.items():
+            for label, run in runs.items():
                 t, c = time.perf_counter(), time.process_time()
-                with make() as pool:
-                    problems = pool.map(lambda r: st.problem(r.engine(), solve=solve),
-                                        first.variants)
-                    t_build = time.perf_counter() - t
-                    R = RobustProblem(problems, [r.name for r in first.variants],
-                                      [r.selection for r in first.variants], pool=pool)
-                    rob = select_robust(R, limits=st.limits)
+                rob, t_build = run()
                 dt, cpu = time.perf_counter() - t, time.process_time() - c
                 old = times.get(label)
                 if old is None or dt < old[0]:
                     times[label] = (dt, t_build, cpu)
-                answers[label] = strip(rob.to_dict())
-        ref = answers["serial (1 thread)"]
+                answers[label] = rob
+        ref = answers["full, serial (baseline)"]
         for label, got in answers.items():
-            if got != ref:
-                raise SystemExit(f"stage 2: the answer on {label} differs from the serial one")
-    names = ", ".join(f"{k}={v['approximant']}" for k, v in ref["selection"].items())
+            same = (got.added_states, got.feasible, proven(got), got.searched_from) == \
+                (ref.added_states, ref.feasible, proven(ref), ref.searched_from)
+            if not same:
+                raise SystemExit(f"stage 2: the answer of '{label}' differs from the full "
+                                 "search's")
+            for g, h in zip(got.gaps, ref.gaps):
+                if got.names == ref.names and abs(g.max_error - h.max_error) > 1e-12:
+                    raise SystemExit(f"stage 2: '{label}' scores variant {g.name} otherwise")
+    act = answers["active set, verify serially"]
+    fmt = lambda r: ", ".join(f"{k}={v}" for k, v in r.names.items())
     print(f"\nstage 2 (robust search) alone: {samples} random variants of "
-          f"engines/staged_combustion.yaml, tolerance 4 %; robust set {names} "
-          f"({ref['added_states']} states, {ref['evaluated']} combinations scored); "
-          f"stage 1 (2 loky jobs, once) {t1:.1f} s")
+          f"engines/staged_combustion.yaml, tolerance 4 %; stage 1 (2 loky jobs, once) "
+          f"{t1:.1f} s")
+    print(f"full search: {fmt(ref)} ({ref.added_states} states, proven {proven(ref)}, "
+          f"{ref.evaluated} combinations scored)")
+    print(f"active set:  {fmt(act)} ({act.added_states} states, proven {proven(act)}, "
+          f"{act.evaluated} combinations scored over the rounds)")
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (a shared machine: "
           "the ratios are under that load); cpu/wall: cores this process kept busy (not its "
           "worker processes)")
     print(f"{'stage 2':32s} {'wall (s)':>9s} {'build (s)':>10s} {'cpu/wall':>9s} {'speed-up':>9s}")
-    base = times["serial (1 thread)"][0]
+    base = times["full, serial (baseline)"][0]
     for label, (dt, build, cpu) in times.items():
-        print(f"{label:32s} {dt:9.2f} {build:10.2f} {cpu / dt:9.2f} {base / dt:8.2f}x")
-    print("(the process pool's wall time includes starting 2 workers, each building the robust "
-          "problem once)")
+        b = "" if math.isnan(build) else f"{build:.2f}"
+        print(f"{label:32s} {dt:9.2f} {b:>10s} {cpu / dt:9.2f} {base / dt:8.2f}x")
+    print("(build: every variant's problem, in the full search; the active set builds only the "
+          "problems of its variants, inside its time)")
 
 
 def main():
@@ -141,9 +177,11 @@ def main():
                     help="random variants of the stage-2 timing (default 40; 0: skip it)")
     ap.add_argument("--stage2-only", action="store_true", help="only the stage-2 timing")
     ap.add_argument("--repeats", type=int, default=2, help="stage-2 runs of each kind (best)")
+    ap.add_argument("--full-parallel", action="store_true",
+                    help="also the full search's rows on 2 threads and 2 loky processes")
     a = ap.parse_args()
     if a.stage2_only:
-        return stage2(a.mc, a.repeats)
+        return stage2(a.mc, a.repeats, a.full_parallel)
     n_pct = int(round((a.variants / 3) ** 0.5))
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -187,7 +225,7 @@ def main():
     for label, dt, robust_s in rows:
         print(f"{label:32s} {dt:9.2f} {n / dt:11.2f} {base / dt:8.2f}x {robust_s:12.2f}")
     if a.mc:
-        stage2(a.mc, a.repeats)
+        stage2(a.mc, a.repeats, a.full_parallel)
 
 
 if __name__ == "__main__":

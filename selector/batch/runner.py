@@ -9,21 +9,21 @@ sweep file read by :func:`selector.batch.sweep.read_sweep`) in two stages:
 2. the **robust selection**: the combination with the fewest added states whose gain error is
    within tolerance on every variant at once (:mod:`selector.selection.robust`).
 
-Stage 2 can run in parallel too (``stage2_jobs``): every block of rows the search scores is
-split into slices of rows scored concurrently through every variant
-(:class:`selector.selection.robust.WorstCase`), bit for bit the serial answer -- on threads of
-this process (:class:`ScoringPool`) or, with the ``loky`` backend, on worker processes
-(:class:`ProcessScoring`) that each build the robust problem once from the engines, the cached
-reference solves and the variants' own selections, so that rows travel and the evaluators
-(megabytes per variant) do not.  It is **serial by default**: measured like for like
-(``benchmarks/bench_batch.py``, 40 and 200 random variants of the staged engine on a shared
-2-core machine) the threads are slower (0.72-0.78x: the many small array operations hold the
-interpreter lock, one core busy) and the processes too (0.42x at 200 variants: starting them,
-their own build of every problem competing with this process's for the cores, a round trip per
-block); stage 2 is 12 s of a 145-250 s batch of 200 variants.  The robust search's evaluators live in
-this process in every case (the MILP upper-bound search linearizes across all variants at
-once); a Dask run's workers do stage 1 only.  With a backend that ran stage 1 here
-(``threading``, or one job) stage 2 reuses the problems it built.
+Stage 2 is the **active-set search** (:mod:`selector.selection.robust_active`): the robust
+search runs on a few variants -- the most demanding by their own selections, in the frame of all
+of them (the same slots, shared-band candidates and first level) -- and its answer is verified
+exactly on EVERY variant (:class:`Verification`: chunks of variants on the stage-1 joblib
+workers, or Dask tasks on the cluster's workers, each scoring the set from the engine states and
+the cached reference solves and sending back the per-channel maxima); the variants it fails on
+join the search, which starts again from its proven level.  The answer's cost is the search over
+all variants' (:func:`~selector.selection.robust.select_robust`, still there for a
+:class:`~selector.selection.robust.RobustProblem`) and so is its proof; the client holds the
+evaluators of the active variants only (a few MB each), not of all.  ``stage2_jobs`` threads
+score the subset search's rows (:class:`ScoringPool`; serial by default: the threads were
+measured slower on 2 cores, the many small array operations hold the interpreter lock).
+:class:`ProcessScoring` scores the full search's rows on loky processes (not used by
+:func:`run_batch`; measured slower too).  Timings: ``benchmarks/bench_batch.py``.  With a backend
+that ran stage 1 here (``threading``, or one job) stage 2 reuses the problems it built.
 
 The exact-reference solves ``M(jw)^-1 [E | C]`` of a variant are computed once and cached with
 :class:`joblib.Memory` (:class:`CachedSolve`, keyed by the engine matrices and the grid): stage 2
@@ -70,7 +70,8 @@ from ..spec import SETTINGS, ScoringSpec, check_settings
 from .sweep import Variant, engine_from_state, engine_state
 
 __all__ = ["BatchSettings", "CachedSolve", "VariantResult", "BatchResult", "run_batch",
-           "select_variant", "ScoringPool", "ProcessScoring", "Verification", "BACKENDS"]
+           "select_variant", "robust_stage", "ScoringPool", "ProcessScoring", "Verification",
+           "BACKENDS"]
 
 BACKENDS = ("loky", "threading", "dask")
 
@@ -670,11 +671,18 @@ class BatchResult:
         return text
 
 
-def _stage2(results, settings: BatchSettings, solve, jobs: int, backend: str, client, n2: int,
-            progress) -> RobustSelection:
-    """The robust set by the active-set search: its frame over every variant (slots and
-    settings only), the active variants' problems built here (or stage 1's, kept), the answer
-    verified on every variant by :class:`Verification`."""
+def robust_stage(results, settings: BatchSettings, solve, jobs: int = 1, backend: str = "loky",
+                 client=None, n2: int = 1, progress=False) -> RobustSelection:
+    """Stage 2 of :func:`run_batch`: the robust set by the active-set search -- its frame over
+    every variant (slots and settings only), the active variants' problems built here (or stage
+    1's, kept), the answer verified on every variant by :class:`Verification` (``jobs`` workers
+    of ``backend``, or the Dask ``client``'s); ``n2`` threads score the search's rows.
+
+    Examples
+    --------
+    >>> robust_stage(batch.variants, settings, CachedSolve(cache), jobs=2)  # doctest: +SKIP
+    RobustSelection(...)
+    """
     names = [r.name for r in results]
     slots, specs, first = [], [], None
     for r in results:                 # one engine at a time: states are small, problems not
@@ -731,9 +739,10 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
         Seconds a Dask run waits without a scheduler connection or any worker
         (:data:`LOST_AFTER`).
     stage2_jobs : int, optional
-        Parallel workers of the robust search (module docstring): threads, or loky processes
-        with the loky backend; ``-1`` all cores.  Default 1 (serial: measured faster at 40 and
-        200 variants).  The answer is the same.
+        Threads scoring the rows of the robust (subset) search (module docstring); ``-1`` all
+        cores.  Default 1 (serial: measured faster on 2 cores).  The answer is the same.  The
+        verification on every variant runs on ``jobs`` workers of ``backend`` (or the Dask
+        cluster).
 
     Raises
     ------
@@ -772,7 +781,7 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
                 if isinstance(r, _Failure):
                     _raise(r)
             n2 = 1 if stage2_jobs is None else _stage2_jobs(int(stage2_jobs), backend)
-            robust = _stage2(results, settings, solve, jobs, backend, client, n2, progress)
+            robust = robust_stage(results, settings, solve, jobs, backend, client, n2, progress)
         # the problems hold megabytes per variant: not kept in the result
         results = [replace(r, problem=None) for r in results]
     finally:

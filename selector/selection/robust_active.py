@@ -251,13 +251,15 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
         searched_up_to = out.searched_up_to
         if out.row is None or not out.feasible:
             warnings += _round_warnings(out, rounds, limits)
-            if out.row is None:
-                if own is None:
-                    raise InputError("robust search: the budget does not cover a single level")
+            if out.row is not None:
+                picked = R.picked(out.row)
+            elif last is not None:               # the last round's answer (failed on some)
+                return finish(*last, False, evaluated, searched_up_to)
+            elif own is None:
+                raise InputError("robust search: the budget does not cover a single level")
+            else:
                 warnings.append("shown: the own best set of the variant with the largest error")
                 picked = frame.own_picked(max(range(n), key=lambda v: own[v].max_error))
-            else:
-                picked = R.picked(out.row)
             return finish(picked, checked(picked), False, evaluated, searched_up_to)
         picked = R.picked(out.row)
         checks = checked(picked)
