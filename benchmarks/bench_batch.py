@@ -20,10 +20,10 @@ sweep of the staged-combustion engine (``--mc N`` random variants, +-10 % on tau
 tau22r; tolerance 4 %), stage 1 run once, then stage 2 from the same cache: the full search
 (every variant's problem built here, the robust search over all of them; serially: the
 baseline, measured in this run) against the active-set search that :func:`run_batch` runs
-(:func:`selector.batch.runner.robust_stage`: a few variants searched, the answer verified on
+(:func:`selector.batch.stage2.robust_stage`: a few variants searched, the answer verified on
 all, serially or on 2 loky workers); ``--full-parallel`` adds the full search's rows on 2
-threads (:class:`~selector.batch.runner.ScoringPool`) and 2 loky processes
-(:class:`~selector.batch.runner.ProcessScoring`).  The answers must have the same cost, proof
+threads (:class:`~selector.batch.stage2.ScoringPool`) and 2 loky processes
+(:class:`~selector.batch.stage2.ProcessScoring`).  The answers must have the same cost, proof
 and first level (the sets may differ between ties), and the same errors when the sets agree;
 the ratios are printed.  The machine may be shared: the ratio is what it is under that load.
 
@@ -95,7 +95,7 @@ def proven(r) -> bool:
 def stage2(samples: int, repeats: int = 2, full_parallel: bool = False):
     """Stage 2 like for like, the same variants and cache, best of ``repeats``: the full search
     (every variant's problem built here, :func:`select_robust`) serially -- the baseline -- and
-    the active-set search (:func:`selector.batch.runner.robust_stage`, what :func:`run_batch` runs)
+    the active-set search (:func:`selector.batch.stage2.robust_stage`, what :func:`run_batch` runs)
     with its verification serial and on 2 loky workers; with ``full_parallel`` also the full
     search's rows on 2 threads and on 2 loky processes."""
     with tempfile.TemporaryDirectory() as tmp:

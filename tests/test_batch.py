@@ -586,9 +586,18 @@ def test_parallel_robust_scoring_identical_to_serial(tmp_path):
     sw = read_sweep(tmp_path / "sw.yaml")
     st = BatchSettings(compare=False).merged(sw.settings)
     first = run_batch(sw.variants, st, jobs=1, stage2_jobs=1, cache=tmp_path / "c")
-    ref = _strip(first.robust.to_dict())
-    gaps = _strip([g.to_dict() for g in first.robust.gaps])
     solve = CachedSolve(tmp_path / "c")
+    # the full search (every variant's evaluator) serially: the reference
+    serial = select_robust(RobustProblem([st.problem(r.engine(), solve=solve)
+                                          for r in first.variants],
+                                         [r.name for r in first.variants],
+                                         [r.selection for r in first.variants]),
+                           limits=st.limits)
+    ref = _strip(serial.to_dict())
+    gaps = _strip([g.to_dict() for g in serial.gaps])
+    # run_batch's active-set search: the same set cost (and here the same set and errors)
+    assert (first.robust.added_states, first.robust.feasible) == \
+        (serial.added_states, serial.feasible)
     for k in (2, 3):               # problems rebuilt (as after a loky stage 1), k threads
         with ScoringPool(k) as pool:
             R = RobustProblem([st.problem(r.engine(), solve=solve) for r in first.variants],
@@ -649,4 +658,9 @@ def test_process_scoring_identical_to_serial(tmp_path):
             for g, w in zip(got, want):
                 assert np.array_equal(g, w)
         again = select_robust(R, limits=st.limits)
-    assert _strip(again.to_dict()) == _strip(first.robust.to_dict())
+    serial = select_robust(RobustProblem([st.problem(r.engine(), solve=solve)
+                                          for r in first.variants],
+                                         [r.name for r in first.variants],
+                                         [r.selection for r in first.variants]),
+                           limits=st.limits)
+    assert _strip(again.to_dict()) == _strip(serial.to_dict())

@@ -156,6 +156,7 @@ def test_staged_monte_carlo_same_cost_as_full_search(staged):
         got, built = s.active(active=k, grow=grow)
         assert_same_answer(got, s.full)
         assert len(built) < len(s.res)                # the point: not every variant searched
+        assert got.searched_variants == len(built) and got.rounds >= 1
         assert got.max_error <= 0.04 and all(g.feasible for g in got.gaps)
     assert_same_answer(s.batch.robust, s.full)
 
@@ -181,6 +182,8 @@ def test_second_round_when_the_first_answer_fails_elsewhere(series):
     got, built = s.active(active=1, grow=1)
     assert_same_answer(got, s.full)
     assert proven(got) and len(built) > len({first, 0})
+    assert got.rounds >= 2 and got.searched_variants == len(built)
+    assert s.full.searched_variants is None and s.full.rounds == 1
 
 
 # --- (b) the verification numbers ------------------------------------------------------------------
@@ -284,3 +287,47 @@ def test_hopeless_variant_no_robust_set(tmp_path):
     assert any("no robust set exists" in w for w in got.warnings)
     assert got.names == s.full.names
     assert got.max_error == pytest.approx(s.full.max_error, rel=1e-12)
+
+
+# --- stage 1: the base engine file parsed once per process ----------------------------------------
+def test_variants_parse_the_base_file_once_and_equal_a_fresh_parse(tmp_path):
+    """Delay-only variants share one parse of the base text (the same Engine object before
+    their delays change); parameter variants start from the same document; an edited text is
+    another key.  Every variant equals the one built by parsing its file afresh."""
+    from selector.batch import sweep as sweep_module
+    from selector.model import load_engine
+
+    (tmp_path / "gg.yaml").write_text(GAS.read_text())
+    sw = read_sweep(write(tmp_path / "sw.yaml", """\
+        engine: gg.yaml
+        combine: zip
+        parameters:
+          k22: [nominal, 30.0, nominal]
+        delays:
+          tau22: {percent: [0, 5, -5]}
+        """))
+    delays_only = read_sweep(write(tmp_path / "d.yaml", """\
+        engine: gg.yaml
+        delays:
+          tau22: {percent: [-5, 5]}
+        """))
+    sweep_module._base_engine.cache_clear()
+    engines = [v.engine() for v in delays_only.variants]
+    assert sweep_module._base_engine.cache_info().misses == 1
+    assert sweep_module._base_engine.cache_info().hits == len(engines) - 1
+    fresh = load_engine(tmp_path / "gg.yaml")
+    for v, e in zip(delays_only.variants, engines):
+        want = fresh.with_delays(**v.delays)
+        for m in "DBCE":
+            assert np.array_equal(getattr(e, m), getattr(want, m))
+        assert dict(e.delays) == dict(want.delays) and e.source == str(tmp_path / "gg.yaml")
+    # a parameter override: the document copied, not changed for the next variant
+    hot = sw.variants[1].engine()
+    nominal = sw.variants[2].engine()
+    assert not all(np.array_equal(getattr(hot, m), getattr(nominal, m)) for m in "DBCE")
+    for m in "DBCE":
+        assert np.array_equal(getattr(nominal, m), getattr(fresh, m))
+    # an edited file: another text, another parse
+    (tmp_path / "gg.yaml").write_text(GAS.read_text().replace("k22: 40.0", "k22: 20.0"))
+    edited = read_sweep(tmp_path / "d.yaml").variants[0].engine()
+    assert not all(np.array_equal(getattr(edited, m), getattr(engines[0], m)) for m in "DBCE")

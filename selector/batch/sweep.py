@@ -55,6 +55,7 @@ key and the value.
 from __future__ import annotations
 
 import copy
+import functools
 import itertools
 import math
 import os
@@ -134,14 +135,14 @@ class Variant:
         """Build the variant's engine (raises the parser's ``ModelError`` for a bad model)."""
         if self.state is not None:
             eng = engine_from_state(self.state)
+        elif not self.parameters:
+            eng = _base_engine(self.text, self.file)
         else:
-            doc = yaml.safe_load(self.text)
-            if self.parameters:
-                doc = copy.deepcopy(doc)
-                doc["parameters"] = {**(doc.get("parameters") or {}),
-                                     **{k: float(v) for k, v in self.parameters.items()}}
-            where = f"{self.file} [{self.name}]" if self.parameters else self.file
-            eng = parse_engine(yaml.safe_dump(doc, sort_keys=False), file=where)
+            doc = copy.deepcopy(_base_document(self.text))
+            doc["parameters"] = {**(doc.get("parameters") or {}),
+                                 **{k: float(v) for k, v in self.parameters.items()}}
+            eng = parse_engine(yaml.safe_dump(doc, sort_keys=False),
+                               file=f"{self.file} [{self.name}]")
             eng = _with_source(eng, self.file)
         if self.delays:
             eng = eng.with_delays(**{k: float(v) for k, v in self.delays.items()})
@@ -150,6 +151,22 @@ class Variant:
 
 def _with_source(engine: Engine, source: str) -> Engine:
     return replace(engine, source=source)
+
+
+# Every variant of a sweep carries the same base text: each process parses it once (keyed by the
+# text itself, so an edited file is another key).  Engines are immutable; the document is
+# copied before a variant changes it.
+@functools.lru_cache(maxsize=4)
+def _base_document(text: str):
+    return yaml.safe_load(text)
+
+
+@functools.lru_cache(maxsize=4)
+def _base_engine(text: str, file: str) -> Engine:
+    """The base engine as a variant without parameter overrides builds it (the text's document
+    written back and parsed, as with overrides)."""
+    eng = parse_engine(yaml.safe_dump(_base_document(text), sort_keys=False), file=file)
+    return _with_source(eng, file)
 
 
 def variants_from_files(paths) -> list[Variant]:

@@ -390,6 +390,11 @@ class RobustSelection:
     searched_up_to : int or None
         Every combination up to this cost fails on some variant (scored here, or proved by the
         variants' own searches); None: every level was decided.
+    searched_variants : int or None
+        Variants the search scored combinations on, the others only verified (the active-set
+        search, :mod:`selector.selection.robust_active`); None: all of them.
+    rounds : int
+        Searches run (the active-set search: one per growth of its variants).
     """
 
     choices: tuple[RobustChoice, ...]
@@ -403,6 +408,8 @@ class RobustSelection:
     searched_up_to: int | None = None
     elapsed_s: float = 0.0
     warnings: tuple[str, ...] = ()
+    searched_variants: int | None = None
+    rounds: int = 1
 
     @property
     def names(self) -> dict[str, str]:
@@ -419,5 +426,6 @@ class RobustSelection:
                 "added_states": self.added_states, "feasible": self.feasible,
                 "max_error": json_number(self.max_error), "worst_variant": self.worst_variant,
                 "evaluated": self.evaluated, "searched_from": self.searched_from,
-                "searched_up_to": self.searched_up_to, "elapsed_s": self.elapsed_s,
+                "searched_up_to": self.searched_up_to, "searched_variants":
+                self.searched_variants, "rounds": self.rounds, "elapsed_s": self.elapsed_s,
                 "warnings": list(self.warnings)}

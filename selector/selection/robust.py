@@ -29,8 +29,19 @@ choice -- a robust ``Bm,n`` meaning "refit on each variant's band" -- would give
 different function under one name and no single model to ship.)  When a delay is the same in
 every variant the shared band is its band and the robust candidates are the variants' own.
 A variant's own bound (above) only holds if the robust candidates are among its own: for a
-variant whose band is narrower than the shared one for some delay it is not used (and its
-"no feasible set" verdict does not end the search), so such levels are searched.
+variant whose band rounds (:func:`~selector.approximants.band.round_band`, the band a fit is
+made on) to another than the shared one for some delay it is not used (and its "no feasible
+set" verdict does not end the search), so such levels are searched.
+
+The frame and the search over a few variants
+---------------------------------------------
+All of the above -- union slots, their links (costs), the shared-band candidates, which
+variants' own searches bound the search, the first level -- depends on the variants' slots and
+settings only, not on their evaluators: :class:`RobustFrame` is computed once over ALL the
+variants.  A :class:`RobustProblem` over some of them in that frame searches the same
+combinations with fewer constraints (a relaxation): what it proves infeasible is infeasible on
+all.  The active-set search (:mod:`.robust_active`, what a batch runs) searches a few variants
+so and verifies its answer on every one; :func:`select_robust` searches all at once.
 """
 
 from __future__ import annotations
@@ -38,7 +49,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, replace
-from typing import Mapping, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -62,9 +73,9 @@ class WorstCase:
     Parallel scoring
     ----------------
     With ``pool`` (an object with ``n_jobs`` and ``map(fn, items) -> list``, e.g.
-    :class:`selector.batch.runner.ScoringPool`; with ``score_slices(slices, idx, screen,
+    :class:`selector.batch.stage2.ScoringPool`; with ``score_slices(slices, idx, screen,
     order)`` too when worker processes hold a copy of this worst case,
-    :class:`selector.batch.runner.ProcessScoring`) a block of rows is split into
+    :class:`selector.batch.stage2.ProcessScoring`) a block of rows is split into
     ``pool.n_jobs`` slices scored concurrently, each through every variant.  A row's scores do not depend on
     the rows beside it (screening stops a row at the first variant that rejects it, the variant
     order fixed for the whole call), so the answer is the same as serially, bit for bit, and no
@@ -510,7 +521,7 @@ class VariantCheck:
 
 def robust_selection(frame: RobustFrame, names: Sequence[str], picked, checks, *,
                      feasible: bool, evaluated: int, searched_up_to, warnings, t0: float,
-                     searched_from: int | None = None) -> RobustSelection:
+                     searched_variants: int | None = None, rounds: int = 1) -> RobustSelection:
     """The :class:`RobustSelection` of a set (``picked``: one approximant per union slot of
     ``frame``) from its :class:`VariantCheck` on every variant of the frame.
 
@@ -545,9 +556,9 @@ def robust_selection(frame: RobustFrame, names: Sequence[str], picked, checks, *
         choices=choices, added_states=int(sum(c.added_states for c in choices)),
         feasible=bool(feasible), max_error=float(max(g.max_error for g in gaps)),
         worst_variant=names[worst], gaps=tuple(gaps), evaluated=int(evaluated),
-        searched_from=frame.start if searched_from is None else int(searched_from),
-        searched_up_to=searched_up_to, elapsed_s=time.perf_counter() - t0,
-        warnings=tuple(warnings))
+        searched_from=frame.start, searched_up_to=searched_up_to,
+        elapsed_s=time.perf_counter() - t0, warnings=tuple(warnings),
+        searched_variants=searched_variants, rounds=int(rounds))
 
 
 def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Limits(),
@@ -608,4 +619,4 @@ def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Li
     picked, checks = best
     return robust_selection(R.frame, names, picked, checks, feasible=winner,
                             evaluated=evaluated, searched_up_to=searched_up_to,
-                            warnings=warnings, t0=t0)
+                            warnings=warnings, t0=t0, rounds=0 if R.hopeless else 1)

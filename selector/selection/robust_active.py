@@ -214,8 +214,10 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
     def finish(picked, checks, feasible, evaluated, searched_up_to):
         return robust_selection(frame, names, picked, checks, feasible=feasible,
                                 evaluated=evaluated, searched_up_to=searched_up_to,
-                                warnings=warnings, t0=t0)
+                                warnings=warnings, t0=t0, rounds=rounds,
+                                searched_variants=searched)
 
+    rounds = searched = 0                        # searches run, variants of the last one
     if frame.hopeless:
         warnings.append(f"variant(s) {', '.join(names[v] for v in frame.hopeless)} have no "
                         "feasible set at all: no robust set exists; shown: the worst "
@@ -224,7 +226,7 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
         return finish(picked, checked(picked), False, 0, None)
 
     A = sorted(set(frame.order[:active]) | {0})
-    level, evaluated, rounds = frame.start, 0, 0
+    level, evaluated = frame.start, 0
     last = None                                  # (picked, checks) of the last failed answer
     searched_up_to = frame.start - 1
     while True:
@@ -241,7 +243,7 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
             return finish(picked, checks, False, evaluated, level - 1)
         round_limits = limits if not rounds else Limits(time_limit=left_time,
                                                         budget=left_budget)
-        rounds += 1
+        rounds, searched = rounds + 1, len(A)
         R = RobustProblem([build(v) for v in A], [names[v] for v in A],
                           None if own is None else [own[v] for v in A],
                           pool=pool, frame=frame.restrict(A))
