@@ -30,11 +30,15 @@ It ends when the answer passes on every variant (it is feasible, and minimal exa
 last subset search proved it minimal: a lower bound on a subset is one on all), when a subset
 search finds no feasible combination (none exists on all either; proven as far as that search
 went), or when the time limit or budget (:class:`~.algorithms.Limits`, shared by the rounds) is
-used up (said in a warning, as the full search does).  Each round adds variants, so at most
-``N / GROW`` rounds.  The answer's cost is the full search's whenever both are proven; among
-sets of that cost it may be another one (ties).  The :class:`~.result.RobustSelection` is the
-full search's kind: the per-variant ``gaps`` (from the verification), ``evaluated`` (summed over
-the rounds), ``searched_from`` (the frame's start), ``searched_up_to``.
+used up (said in a warning, as the full search does).  Each round adds at least one variant,
+so it ends.  Why the cost is the full search's whenever both are proven: the subset search's
+minimal cost ``c_A`` is at most the full one ``c*`` (a relaxation), and the verified answer is
+feasible on all, so ``c_A >= c*``; among sets of that cost it may pick another one (ties).  The
+:class:`~.result.RobustSelection` is the full search's kind: the per-variant ``gaps`` (from the
+verification), ``evaluated`` (summed over the rounds), ``searched_from`` (the frame's start),
+``searched_up_to``, and ``searched_variants`` (the last search's) and ``rounds``.  The
+process holds the evaluators of the searched variants only; the verification needs a variant's
+engine, settings and reference solve, one at a time.
 
 This module sits on the selection floor: it knows nothing of processes or clusters; the caller
 (:mod:`selector.batch.runner`) passes ``build`` (a variant's :class:`~.problem.Problem`) and
