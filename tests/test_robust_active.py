@@ -331,3 +331,35 @@ def test_variants_parse_the_base_file_once_and_equal_a_fresh_parse(tmp_path):
     (tmp_path / "gg.yaml").write_text(GAS.read_text().replace("k22: 40.0", "k22: 20.0"))
     edited = read_sweep(tmp_path / "d.yaml").variants[0].engine()
     assert not all(np.array_equal(getattr(edited, m), getattr(engines[0], m)) for m in "DBCE")
+
+
+def test_run_batch_threading_and_loky_verification_equal_serial(tmp_path):
+    """Stage 2 verified on threads (stage 1's problems reused) and on loky processes (engines
+    and cached solves) gives the serial run's JSON."""
+    (tmp_path / "s.yaml").write_text(SERIES)
+    sw = read_sweep(write(tmp_path / "sw.yaml", """\
+        engine: s.yaml
+        combine: zip
+        settings: {metric: complex, families: "P,+B", max_order: 2}
+        delays:
+          ta: [0.008, 0.001, 0.004, 0.006, 0.002, 0.007]
+          tb: [0.001, 0.008, 0.004, 0.002, 0.006, 0.003]
+        """))
+    st = BatchSettings(compare=False).merged(sw.settings)
+
+    def strip(d):
+        if isinstance(d, dict):
+            return {k: strip(v) for k, v in d.items() if k not in ("elapsed_s", "jobs", "backend")}
+        return [strip(v) for v in d] if isinstance(d, list) else d
+
+    serial = run_batch(sw.variants, st, jobs=1)
+    assert serial.robust.searched_variants < len(sw.variants)     # some variants only verified
+    # B fits on the band shared by ALL variants: the full search's cost and first level
+    res = serial.variants
+    full = select_robust(RobustProblem([st.problem(r.engine()) for r in res],
+                                       [r.name for r in res], [r.selection for r in res]))
+    assert_same_answer(serial.robust, full)
+    ref = strip(serial.to_dict())
+    for backend in ("threading", "loky"):
+        got = run_batch(sw.variants, st, jobs=2, backend=backend, cache=tmp_path / backend)
+        assert strip(got.to_dict()) == ref
