@@ -363,3 +363,35 @@ def test_run_batch_threading_and_loky_verification_equal_serial(tmp_path):
     for backend in ("threading", "loky"):
         got = run_batch(sw.variants, st, jobs=2, backend=backend, cache=tmp_path / backend)
         assert strip(got.to_dict()) == ref
+
+
+def test_shared_band_from_a_variant_not_searched(tmp_path):
+    """The widest band of ``ta`` belongs to a variant outside the first active set: the robust
+    B candidates are still fitted on it (the frame of all variants), the bounds ('covered')
+    are those the candidates' keys give, and the answer costs what the full search's does."""
+    (tmp_path / "s.yaml").write_text(SERIES)
+    sw = write(tmp_path / "sw.yaml", """\
+        engine: s.yaml
+        combine: zip
+        settings: {metric: complex, families: "P,+B", max_order: 3, tolerance: 0.03}
+        delays:
+          ta: [0.004, 0.005, 0.007]
+          tb: [0.001, 0.008, 0.0005]
+        """)
+    s = Study(sw, tmp_path / "c")
+    frame = s.frame()
+    searched = sorted(set(frame.order[:1]) | {0})
+    assert 2 not in searched                                 # the widest ta is not searched
+    R = RobustProblem(s.problems, s.names, s.own)
+    # the frame's candidates are the full problem's, fitted on 2 pi fmax max(ta)
+    for mine, full in zip(frame.candidates, R.slot_candidates):
+        assert [a.key for a in mine] == [a.key for a in full]
+    band = round(2 * np.pi * 50 * 0.007, 3)
+    assert any(a.name.endswith(f"@{band:g}") for a in frame.candidates[0])
+    # covered by the candidates' keys (the robust ones among each variant's own)
+    by_keys = [all({a.key for a in frame.candidates[c]} <= {a.key for a in own}
+                   for c, own in zip(frame.cols[v], P.slot_candidates))
+               for v, P in enumerate(s.problems)]
+    assert list(frame.covered) == by_keys and not all(by_keys)
+    got, built = s.active(active=1, grow=1)
+    assert_same_answer(got, s.full)
