@@ -22,8 +22,12 @@ evaluators of the active variants only (a few MB each), not of all.  ``stage2_jo
 score the subset search's rows (:class:`ScoringPool`; serial by default: the threads were
 measured slower on 2 cores, the many small array operations hold the interpreter lock).
 :class:`ProcessScoring` scores the full search's rows on loky processes (not used by
-:func:`run_batch`; measured slower too).  Timings: ``benchmarks/bench_batch.py``.  With a backend
-that ran stage 1 here (``threading``, or one job) stage 2 reuses the problems it built.
+:func:`run_batch`; measured slower too).  Measured (``benchmarks/bench_batch.py --mc 200``, 200
+random variants of the staged engine, a shared 2-core machine at load 2.9): stage 2 took 14.6 s
+as the full search (6.1 s of it building every variant's problem), 4.3 s as the active-set
+search verified serially and 2.4 s verified on 2 loky workers (6.0x), the same set; the whole
+batch is then stage 1 (0.7-0.9 s of CPU per variant).  With a backend that ran stage 1 here
+(``threading``, or one job) stage 2 reuses the problems it built.
 
 The exact-reference solves ``M(jw)^-1 [E | C]`` of a variant are computed once and cached with
 :class:`joblib.Memory` (:class:`CachedSolve`, keyed by the engine matrices and the grid): stage 2

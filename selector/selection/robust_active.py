@@ -64,7 +64,10 @@ from .result import RobustSelection
 __all__ = ["ACTIVE", "GROW", "score_variant", "Verifier", "select_robust_active"]
 
 #: Variants in the first active set (the most demanding by their own selections), besides
-#: the first variant.
+#: the first variant.  Measured on 200 random variants of the staged engine (``bench_batch``):
+#: 1 to 16 all passed the verification in the first round (4.4-5.4 s, verification on 2
+#: workers); a failed round costs a verification of every variant, a few more variants
+#: searched up front cost little.
 ACTIVE = 4
 
 #: Failing variants added to the active set per round (the worst first).
