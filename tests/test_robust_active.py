@@ -395,3 +395,19 @@ def test_shared_band_from_a_variant_not_searched(tmp_path):
     assert list(frame.covered) == by_keys and not all(by_keys)
     got, built = s.active(active=1, grow=1)
     assert_same_answer(got, s.full)
+
+
+def test_variants_with_other_candidates_are_refused(tmp_path):
+    """Engine files whose selection blocks offer other candidates: one line, by both searches."""
+    from selector.batch.sweep import variants_from_files
+    from selector.errors import InputError
+    (tmp_path / "a.yaml").write_text(SERIES)
+    (tmp_path / "b.yaml").write_text(SERIES.replace("tolerance: 0.05}",
+                                                    "tolerance: 0.05, max_order: 2}"))
+    vs = variants_from_files([tmp_path / "a.yaml", tmp_path / "b.yaml"])
+    st = BatchSettings(compare=False)
+    with pytest.raises(InputError, match="variant 'b' has other candidates than 'a'"):
+        run_batch(vs, st, jobs=1)
+    problems = [st.problem(v.engine()) for v in vs]
+    with pytest.raises(InputError, match="other candidates"):
+        RobustProblem(problems, ["a", "b"])

@@ -428,14 +428,8 @@ class RobustProblem:
                  frame: RobustFrame | None = None):
         if not problems:
             raise InputError("no variants to select for")
-        P0 = problems[0]
         check_related([P.engine for P in problems], names)
-        for P, n in zip(problems, names):
-            if ([a.name for a in P.common] != [a.name for a in P0.common]
-                    or P.spec.families != P0.spec.families or P.spec.max_order != P0.spec.max_order):
-                raise InputError(f"variant '{n}' has other candidates than '{names[0]}' "
-                                 "(max_order/families differ between the engine files)")
-        if frame is None:
+        if frame is None:          # (checks that the variants have the same candidates)
             frame = RobustFrame.of([P.slots for P in problems], [P.spec for P in problems], own,
                                    names)
         self.frame = frame
