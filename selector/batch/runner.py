@@ -9,20 +9,24 @@ sweep file read by :func:`selector.batch.sweep.read_sweep`) in two stages:
 2. the **robust selection**: the combination with the fewest added states whose gain error is
    within tolerance on every variant at once (:mod:`selector.selection.robust`).
 
-Stage 2 can run in parallel too (``stage2_jobs``): every block of rows the search scores is
-split into slices of rows scored concurrently through every variant
-(:class:`selector.selection.robust.WorstCase`), bit for bit the serial answer -- on threads of
-this process (:class:`ScoringPool`) or, with the ``loky`` backend, on worker processes
-(:class:`ProcessScoring`) that each build the robust problem once from the engines, the cached
-reference solves and the variants' own selections, so that rows travel and the evaluators
-(megabytes per variant) do not.  It is **serial by default**: measured like for like
-(``benchmarks/bench_batch.py``, 40 and 200 random variants of the staged engine on a shared
-2-core machine) the threads are slower (0.72-0.78x: the many small array operations hold the
-interpreter lock, one core busy) and the processes too (0.42x at 200 variants: starting them,
-their own build of every problem competing with this process's for the cores, a round trip per
-block); stage 2 is 12 s of a 145-250 s batch of 200 variants.  The robust search's evaluators live in
-this process in every case (the MILP upper-bound search linearizes across all variants at
-once); a Dask run's workers do stage 1 only.  With a backend that ran stage 1 here
+Stage 2 is the **active-set search** (:mod:`selector.selection.robust_active`): the robust
+search runs on a few variants -- the most demanding by their own selections, in the frame of all
+of them (the same slots, shared-band candidates and first level) -- and its answer is verified
+exactly on EVERY variant (:class:`Verification`: chunks of variants on the stage-1 joblib
+workers, or Dask tasks on the cluster's workers, each scoring the set from the engine states and
+the cached reference solves and sending back the per-channel maxima); the variants it fails on
+join the search, which starts again from its proven level.  The answer's cost is the search over
+all variants' (:func:`~selector.selection.robust.select_robust`, still there for a
+:class:`~selector.selection.robust.RobustProblem`) and so is its proof; the client holds the
+evaluators of the active variants only (a few MB each), not of all.  ``stage2_jobs`` threads
+score the subset search's rows (:class:`ScoringPool`; serial by default: the threads were
+measured slower on 2 cores, the many small array operations hold the interpreter lock).
+:class:`ProcessScoring` scores the full search's rows on loky processes (not used by
+:func:`run_batch`; measured slower too).  Measured (``benchmarks/bench_batch.py --mc 200``, 200
+random variants of the staged engine, a shared 2-core machine at load 2.9): stage 2 took 14.6 s
+as the full search (6.1 s of it building every variant's problem), 4.3 s as the active-set
+search verified serially and 2.4 s verified on 2 loky workers (6.0x), the same set; the whole
+batch is then stage 1 (0.7-0.9 s of CPU per variant).  With a backend that ran stage 1 here
 (``threading``, or one job) stage 2 reuses the problems it built.
 
 The exact-reference solves ``M(jw)^-1 [E | C]`` of a variant are computed once and cached with
@@ -47,7 +51,7 @@ import os
 import tempfile
 import time
 from concurrent.futures import CancelledError
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Mapping, Sequence
 
@@ -60,15 +64,16 @@ from ..files import json_text, write_text
 from ..model import Engine
 from ..model.checks import check_delay_band
 from ..progress import as_progress
-from ..selection import Comparisons, Limits, Problem, RobustProblem, Selection, select, \
-    select_robust
+from ..selection import Comparisons, Limits, Problem, Selection, select
 from ..selection.evaluate import reference_solve
 from ..selection.result import RobustSelection
 from ..spec import SETTINGS, ScoringSpec, check_settings
+from .stage2 import ProcessScoring, ScoringPool, Verification, robust_stage
 from .sweep import Variant, engine_from_state, engine_state
 
 __all__ = ["BatchSettings", "CachedSolve", "VariantResult", "BatchResult", "run_batch",
-           "select_variant", "ScoringPool", "ProcessScoring", "BACKENDS"]
+           "select_variant", "robust_stage", "ScoringPool", "ProcessScoring", "Verification",
+           "BACKENDS"]
 
 BACKENDS = ("loky", "threading", "dask")
 
@@ -210,118 +215,6 @@ def select_variant(variant: Variant, settings: BatchSettings, solve=None, keep: 
 def _raise(f: _Failure):
     cls = NumericalError if f.kind == "NumericalError" else InputError
     raise cls(f"variant '{f.name}': {f.message}")
-
-
-# --- stage 2 in parallel ---------------------------------------------------------------------
-class ScoringPool:
-    """Threads for stage 2 (module docstring): ``map(fn, items)`` on ``n_jobs`` joblib threads,
-    one thread pool for the whole robust search (a context manager); ``n_jobs`` 1 runs inline.
-
-    Examples
-    --------
-    >>> with ScoringPool(2) as pool:
-    ...     pool.map(lambda x: x * x, [1, 2, 3])
-    [1, 4, 9]
-    """
-
-    def __init__(self, n_jobs: int):
-        self.n_jobs = max(1, int(n_jobs))
-        self._parallel = None
-
-    def __enter__(self) -> "ScoringPool":
-        if self.n_jobs > 1:
-            self._parallel = Parallel(n_jobs=self.n_jobs, backend="threading")
-            self._parallel.__enter__()
-        return self
-
-    def __exit__(self, *exc):
-        if self._parallel is not None:
-            self._parallel.__exit__(*exc)
-            self._parallel = None
-
-    def map(self, fn, items) -> list:
-        items = list(items)
-        if self._parallel is None or len(items) < 2:
-            return [fn(x) for x in items]
-        return self._parallel(delayed(fn)(x) for x in items)
-
-
-#: The robust problem's worst case, in a stage-2 worker process (:func:`_init_stage2`).
-_WORKER_CASE = None
-
-
-def _init_stage2(states, settings, solve, names, own):
-    """A stage-2 worker process builds the robust problem once, from what stage 1 left (the
-    engines, the cached reference solves, the variants' own selections): the same evaluators
-    as the parent's, bit for bit, so rows need no evaluator shipped with them."""
-    global _WORKER_CASE
-    problems = [settings.problem(engine_from_state(s), solve=solve) for s in states]
-    _WORKER_CASE = RobustProblem(problems, names, own).evaluator
-
-
-def _score_in_worker(rows, idx, screen, order):
-    return _WORKER_CASE._score_blocks(rows, idx, screen, order)
-
-
-class ProcessScoring(ScoringPool):
-    """Stage 2 on ``n_jobs`` loky worker processes: each builds the robust problem once
-    (:func:`_init_stage2`; started on entry, so they build while this process does), then
-    scores the slices of rows it is sent
-    (:meth:`score_slices`, used by :class:`~selector.selection.robust.WorstCase`); ``map`` (the
-    problems, the refinement) runs on threads here.  For the loky backend, where threads would
-    hold each other up on the interpreter lock.
-
-    Examples
-    --------
-    >>> with ProcessScoring(2, variants, settings, solve) as pool:       # doctest: +SKIP
-    ...     robust = select_robust(RobustProblem(problems, names, own, pool=pool))
-    """
-
-    #: Rows per slice below which a block is scored here (a round trip costs more).
-    min_rows = 512
-
-    def __init__(self, n_jobs: int, results, settings, solve):
-        super().__init__(n_jobs)
-        self._init = ([r.state for r in results], settings, solve, [r.name for r in results],
-                      [r.selection for r in results])
-        self._executor = None
-
-    def __enter__(self) -> "ProcessScoring":
-        super().__enter__()
-        self._start()                   # the workers build while this process builds
-        return self
-
-    def _start(self):
-        from joblib.externals.loky import ProcessPoolExecutor
-        self._executor = ProcessPoolExecutor(max_workers=self.n_jobs, initializer=_init_stage2,
-                                             initargs=self._init)
-        # one trivial task per worker, so that every worker starts (and builds) now
-        for _ in range(self.n_jobs):
-            self._executor.submit(int)
-
-    def __exit__(self, *exc):
-        if self._executor is not None:
-            self._executor.shutdown(wait=True)
-            self._executor = None
-        super().__exit__(*exc)
-
-    @property
-    def local(self) -> ScoringPool:
-        """The thread pool alone (for worst cases with other candidates than the workers')."""
-        return ScoringPool(1)
-
-    def score_slices(self, slices, idx, screen, order) -> list:
-        if self._executor is None:
-            self._start()
-        from joblib.externals.loky.process_executor import BrokenProcessPool
-        try:
-            futures = [self._executor.submit(_score_in_worker, r, idx, screen,
-                                             np.asarray(order)) for r in slices]
-            return [f.result() for f in futures]
-        except BrokenProcessPool:
-            raise ClusterError("a worker process of the robust search died (killed, or out of "
-                               "memory); with one job or the threading backend it runs in this process") \
-                from None
 
 
 def _stage2_jobs(jobs: int, backend: str) -> int:
@@ -606,9 +499,10 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
         Seconds a Dask run waits without a scheduler connection or any worker
         (:data:`LOST_AFTER`).
     stage2_jobs : int, optional
-        Parallel workers of the robust search (module docstring): threads, or loky processes
-        with the loky backend; ``-1`` all cores.  Default 1 (serial: measured faster at 40 and
-        200 variants).  The answer is the same.
+        Threads scoring the rows of the robust (subset) search (module docstring); ``-1`` all
+        cores.  Default 1 (serial: measured faster on 2 cores).  The answer is the same.  The
+        verification on every variant runs on ``jobs`` workers of ``backend`` (or the Dask
+        cluster).
 
     Raises
     ------
@@ -636,22 +530,18 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
         cache = tmp.name
     solve = CachedSolve(os.fspath(cache))
     try:
-        if backend == "dask":
-            with _dask_client(scheduler) as client:
+        with ExitStack() as stack:
+            client = None
+            if backend == "dask":
+                client = stack.enter_context(_dask_client(scheduler))
                 results = _on_dask(client, variants, settings, solve, progress, lost_after)
-        else:
-            results = _on_joblib(variants, settings, solve, jobs, backend, progress)
-        for r in results:
-            if isinstance(r, _Failure):
-                _raise(r)
-        n2 = 1 if stage2_jobs is None else _stage2_jobs(int(stage2_jobs), backend)
-        with (ProcessScoring(n2, results, settings, solve) if backend == "loky" and n2 > 1
-              else ScoringPool(n2)) as pool:
-            problems = pool.map(lambda r: r.problem if r.problem is not None
-                                else settings.problem(r.engine(), solve=solve), results)
-            robust = select_robust(RobustProblem(problems, [r.name for r in results],
-                                                 [r.selection for r in results], pool=pool),
-                                   limits=settings.limits, progress=progress)
+            else:
+                results = _on_joblib(variants, settings, solve, jobs, backend, progress)
+            for r in results:
+                if isinstance(r, _Failure):
+                    _raise(r)
+            n2 = 1 if stage2_jobs is None else _stage2_jobs(int(stage2_jobs), backend)
+            robust = robust_stage(results, settings, solve, jobs, backend, client, n2, progress)
         # the problems hold megabytes per variant: not kept in the result
         results = [replace(r, problem=None) for r in results]
     finally:
