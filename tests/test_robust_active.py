@@ -85,6 +85,10 @@ def assert_same_answer(a, b):
     assert a.feasible == b.feasible and a.added_states == b.added_states
     assert a.searched_from == b.searched_from and proven(a) == proven(b)
     assert len(a.gaps) == len(b.gaps)
+    # the result's own statement agrees with the levels it checked
+    for r in (a, b):
+        assert r.proven == proven(r)
+        assert r.to_dict()["proven"] == r.proven and r.to_dict()["lower_bound"] == r.lower_bound
 
 
 # --- sweeps ------------------------------------------------------------------------------------
@@ -252,12 +256,14 @@ def test_checked_levels_are_true_and_proven_only_when_proven(series):
     s = series
     got, _ = s.active(active=1, grow=1)
     assert proven(got) and _brute_force_checked(s, got.added_states - 1)
+    assert got.proven and got.lower_bound == got.added_states and got.gap == 0
     assert not _brute_force_checked(s, got.added_states)       # the answer's level has one
     # a budget that ends in the first round: not feasible on all, not proven, said so
     # budgets that end in the first round, and (55, 75) in the second
     for budget in (1, 8, 55, 75):
         cut, _ = s.active(limits=Limits(budget=budget), active=1, grow=1)
         assert not proven(cut) and cut.evaluated <= budget
+        assert not cut.proven and _brute_force_checked(s, cut.lower_bound - 1)
         if not cut.feasible:
             assert any(f"budget of {budget} combinations" in w for w in cut.warnings)
         if budget > 50:

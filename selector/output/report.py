@@ -406,8 +406,16 @@ def format_spectrum(report: SpectrumReport, all_eigenvalues: bool = False) -> st
 
 def _batch_headline(r) -> str:
     head = "robust selection" if r.feasible else "robust selection INFEASIBLE; best found"
-    return (f"{head}: {r.added_states} added states, max error {pct(r.max_error)} "
+    line = (f"{head}: {r.added_states} added states, max error {pct(r.max_error)} "
             f"(worst variant {r.worst_variant})")
+    if r.feasible:
+        line += (f", proven minimal ({r.lower_bound_reason})" if r.proven else
+                 f", lower bound {r.lower_bound} ({r.lower_bound_reason}), gap {r.gap}: "
+                 "not proven minimal")
+    if r.searched_variants is not None and r.searched_variants < len(r.gaps):
+        line += (f"; searched on {r.searched_variants} of {len(r.gaps)} variants, verified on "
+                 f"all ({r.rounds} round{'s' if r.rounds != 1 else ''})")
+    return line
 
 
 def batch_warnings(result) -> list[str]:

@@ -395,6 +395,10 @@ class RobustSelection:
         search, :mod:`selector.selection.robust_active`); None: all of them.
     rounds : int
         Searches run (the active-set search: one per growth of its variants).
+    lower_bound : int
+        No robust combination with fewer added states exists (proven as
+        ``lower_bound_reason`` says; on a subset of the variants it holds on all).
+    lower_bound_reason : str
     """
 
     choices: tuple[RobustChoice, ...]
@@ -410,10 +414,22 @@ class RobustSelection:
     warnings: tuple[str, ...] = ()
     searched_variants: int | None = None
     rounds: int = 1
+    lower_bound: int = 0
+    lower_bound_reason: str = "nothing proven"
 
     @property
     def names(self) -> dict[str, str]:
         return {c.delay: c.approximant for c in self.choices}
+
+    @property
+    def proven(self) -> bool:
+        """Feasible and proven to have the fewest added states."""
+        return self.feasible and self.lower_bound >= self.added_states
+
+    @property
+    def gap(self) -> int | None:
+        """Added states over the lower bound (None when infeasible)."""
+        return self.added_states - self.lower_bound if self.feasible else None
 
     @property
     def selection_map(self) -> dict:
@@ -426,6 +442,8 @@ class RobustSelection:
                 "added_states": self.added_states, "feasible": self.feasible,
                 "max_error": json_number(self.max_error), "worst_variant": self.worst_variant,
                 "evaluated": self.evaluated, "searched_from": self.searched_from,
-                "searched_up_to": self.searched_up_to, "searched_variants":
+                "searched_up_to": self.searched_up_to, "lower_bound": self.lower_bound,
+                "lower_bound_reason": self.lower_bound_reason, "proven": self.proven,
+                "gap": self.gap, "searched_variants":
                 self.searched_variants, "rounds": self.rounds, "elapsed_s": self.elapsed_s,
                 "warnings": list(self.warnings)}

@@ -515,9 +515,12 @@ class VariantCheck:
 
 def robust_selection(frame: RobustFrame, names: Sequence[str], picked, checks, *,
                      feasible: bool, evaluated: int, searched_up_to, warnings, t0: float,
-                     searched_variants: int | None = None, rounds: int = 1) -> RobustSelection:
+                     searched_variants: int | None = None, rounds: int = 1,
+                     lower_bound: int = 0, lower_bound_reason: str = "nothing proven"
+                     ) -> RobustSelection:
     """The :class:`RobustSelection` of a set (``picked``: one approximant per union slot of
-    ``frame``) from its :class:`VariantCheck` on every variant of the frame.
+    ``frame``) from its :class:`VariantCheck` on every variant of the frame; ``lower_bound``
+    (with what proved it) is the search's (:attr:`~.algorithms.base.Outcome.lower_bound`).
 
     Examples
     --------
@@ -552,7 +555,8 @@ def robust_selection(frame: RobustFrame, names: Sequence[str], picked, checks, *
         worst_variant=names[worst], gaps=tuple(gaps), evaluated=int(evaluated),
         searched_from=frame.start, searched_up_to=searched_up_to,
         elapsed_s=time.perf_counter() - t0, warnings=tuple(warnings),
-        searched_variants=searched_variants, rounds=int(rounds))
+        searched_variants=searched_variants, rounds=int(rounds),
+        lower_bound=int(lower_bound), lower_bound_reason=lower_bound_reason)
 
 
 def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Limits(),
@@ -584,6 +588,7 @@ def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Li
     warnings = list(R.warnings)
     names, own = R.names, R.own
     evaluated, searched_up_to, winner = 0, R.start - 1, False
+    bound = (0, "nothing proven")
     best = None                                    # (picked, checks)
     if R.hopeless:
         warnings.append(f"variant(s) {', '.join(names[v] for v in R.hopeless)} have no "
@@ -596,6 +601,7 @@ def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Li
             Auto(start=R.start, excluded_by="the variants' own searches")
         out = algo.run(R, limits, progress=progress)
         evaluated, searched_up_to = out.evaluated, out.searched_up_to
+        bound = (out.lower_bound, out.lower_bound_reason)
         warnings += [("robust " + w) if w.startswith("search stopped") else w
                      for w in out.warnings]
         if out.row is not None:
@@ -613,4 +619,5 @@ def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Li
     picked, checks = best
     return robust_selection(R.frame, names, picked, checks, feasible=winner,
                             evaluated=evaluated, searched_up_to=searched_up_to,
-                            warnings=warnings, t0=t0, rounds=0 if R.hopeless else 1)
+                            warnings=warnings, t0=t0, rounds=0 if R.hopeless else 1,
+                            lower_bound=bound[0], lower_bound_reason=bound[1])

@@ -222,9 +222,11 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
         return robust_selection(frame, names, picked, checks, feasible=feasible,
                                 evaluated=evaluated, searched_up_to=searched_up_to,
                                 warnings=warnings, t0=t0, rounds=rounds,
-                                searched_variants=searched)
+                                searched_variants=searched, lower_bound=bound[0],
+                                lower_bound_reason=bound[1])
 
     rounds = searched = 0                        # searches run, variants of the last one
+    bound = (0, "nothing proven")                # the last search's lower bound (on all)
     if frame.hopeless:
         warnings.append(f"variant(s) {', '.join(names[v] for v in frame.hopeless)} have no "
                         "feasible set at all: no robust set exists; shown: the worst "
@@ -258,6 +260,8 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
             R, round_limits, progress=progress)
         evaluated += out.evaluated
         searched_up_to = out.searched_up_to
+        # proven on a subset of the variants, so on all of them (module docstring)
+        bound = (int(out.lower_bound), out.lower_bound_reason)
         if out.row is None or not out.feasible:
             warnings += _round_warnings(out, rounds, limits)
             if out.row is not None:
