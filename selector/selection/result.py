@@ -388,8 +388,9 @@ class RobustSelection:
     evaluated : int
         Combinations scored; levels below ``searched_from`` were skipped on proof.
     searched_up_to : int or None
-        Every combination up to this cost fails on some variant (scored here, or proved by the
-        variants' own searches); None: every level was decided.
+        Every level up to this cost was searched (scored here, or excluded by the variants'
+        own searches): below the answer's cost every combination fails on some variant
+        (:attr:`lower_bound` says what is proven); None: every level was decided.
     searched_variants : int or None
         Variants the search scored combinations on, the others only verified (the active-set
         search, :mod:`selector.selection.robust_active`); None: all of them.
