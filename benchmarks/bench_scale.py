@@ -6,7 +6,8 @@ One run measures, each with the same wall-time limit for both algorithms:
   k = 2, 3, 5, 8, 13, 20, 30, 40 delays;
 * the bundled 13-delay multi-chamber engine (``engines/multi_chamber.yaml``) at 20, 5 and 2 %;
 * the selection of ``make demo`` (``engines/staged_combustion.yaml``, fmax 50, default
-  settings, through :func:`selector.selection.select`): its wall time is the baseline, and the
+  settings, through :func:`selector.selection.select`): its wall time (best of three) is the
+  baseline, and the
   multi-chamber engine is run once more so that the whole selection takes 10x that baseline
   (the issue's goal: a verified answer at 5 % and 2 % in under 10x the demo's time): auto's
   time limit is 10x the baseline less 1.5x what ``select`` adds outside the algorithm
@@ -79,9 +80,11 @@ def main(argv=None) -> int:
     demo = load_engine(ROOT / "engines/staged_combustion.yaml")
     dspec = ScoringSpec.for_engine(demo, fmax=50.0)
     select(demo, dspec)                                        # warm-up (imports, caches)
-    t = time.perf_counter()
-    dsel = select(demo, dspec)
-    t_demo = time.perf_counter() - t
+    t_demo = float("inf")
+    for _ in range(3):                   # the best of three: the stricter baseline
+        t = time.perf_counter()
+        dsel = select(demo, dspec)
+        t_demo = min(t_demo, time.perf_counter() - t)
     print(f"\nmake demo's selection (staged_combustion, fmax 50, default settings): "
           f"{t_demo:.2f} s, {dsel.added_states} states, {100 * dsel.max_error:.2f} %, "
           f"proven {dsel.proven}")
