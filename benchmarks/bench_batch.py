@@ -27,7 +27,11 @@ threads (:class:`~selector.batch.stage2.ScoringPool`) and 2 loky processes
 and first level (the sets may differ between ties), and the same errors when the sets agree;
 the ratios are printed.  The machine may be shared: the ratio is what it is under that load.
 
-Run: ``.venv/bin/python benchmarks/bench_batch.py [--variants N] [--mc N]``
+A third part (``--dask-scale N ...``) runs random sweeps of the gas-generator engine of those
+sizes on a 2-worker ``distributed.LocalCluster`` (the ``--backend dask`` path): time per
+variant, the robust stage's time and the client's memory growth as the sweep grows.
+
+Run: ``.venv/bin/python benchmarks/bench_batch.py [--variants N] [--mc N] [--dask-scale N ...]``
 """
 
 from __future__ import annotations
@@ -169,6 +173,55 @@ def stage2(samples: int, repeats: int = 2, full_parallel: bool = False):
           "problems of its variants, inside its time)")
 
 
+def gg_random(directory: Path, samples: int) -> Path:
+    p = directory / f"bench_gg_{samples}.yaml"
+    p.write_text(textwrap.dedent(f"""\
+        engine: {ROOT / 'engines' / 'gas_generator.yaml'}
+        combine: random
+        samples: {samples}
+        seed: 2
+        parameters:
+          k22: {{percent: 20}}
+        delays:
+          tau22: {{percent: 10}}
+          tau22r: {{percent: 10}}
+        settings: {{fmax: 50, tolerance: 0.05}}
+        """))
+    return p
+
+
+def dask_scale(sizes):
+    """Random sweeps of the gas-generator engine of the given sizes on one in-process
+    ``distributed.LocalCluster`` (2 worker processes): what ``--backend dask`` does on a real
+    cluster, at 2 workers.  Per size: wall time, variants/s, the robust stage's time, and the
+    client's resident memory growth (stage-1 results and the stage-2 frame live there; the
+    searched variants' evaluators only)."""
+    import resource
+
+    from distributed import Client, LocalCluster
+    from selector.batch.sweep import read_sweep as _read
+
+    print(f"\ndask LocalCluster, 2 workers ({os.cpu_count()} cores, load average "
+          f"{os.getloadavg()[0]:.1f}): random variants of engines/gas_generator.yaml")
+    print(f"{'variants':>9s} {'wall (s)':>9s} {'variants/s':>11s} {'stage 2 (s)':>12s} "
+          f"{'searched':>9s} {'client RSS growth (MB)':>23s}")
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster), \
+            tempfile.TemporaryDirectory() as tmp:
+        for n in sizes:
+            sw = _read(gg_random(Path(tmp), n))
+            st = BatchSettings(compare=False).merged(sw.settings)
+            rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+            t = time.perf_counter()
+            res = run_batch(sw.variants, st, backend="dask", scheduler=cluster.scheduler_address,
+                            cache=Path(tmp) / f"c{n}")
+            dt = time.perf_counter() - t
+            rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 - rss0
+            r = res.robust
+            print(f"{n:9d} {dt:9.1f} {n / dt:11.1f} {r.elapsed_s:12.2f} "
+                  f"{r.searched_variants or n:9d} {rss:23.0f}", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variants", type=int, default=27, choices=(12, 27, 48, 75),
@@ -179,7 +232,11 @@ def main():
     ap.add_argument("--repeats", type=int, default=2, help="stage-2 runs of each kind (best)")
     ap.add_argument("--full-parallel", action="store_true",
                     help="also the full search's rows on 2 threads and 2 loky processes")
+    ap.add_argument("--dask-scale", type=int, nargs="*", metavar="N",
+                    help="only the Dask scaling part: random sweeps of these sizes")
     a = ap.parse_args()
+    if a.dask_scale:
+        return dask_scale(a.dask_scale)
     if a.stage2_only:
         return stage2(a.mc, a.repeats, a.full_parallel)
     n_pct = int(round((a.variants / 3) ** 0.5))

@@ -224,6 +224,9 @@ def _stage2_jobs(jobs: int, backend: str) -> int:
     return (os.cpu_count() or 1) if jobs == -1 else jobs
 
 
+#: Seconds between two looks at the finished futures of a distributed run.
+_POLL_S = 0.02
+
 # --- running ----------------------------------------------------------------------------------
 #: Seconds a distributed run waits without a scheduler connection or without any worker before
 #: it gives up (a restarting worker or a short network outage is shorter than this).
@@ -328,7 +331,7 @@ def _on_dask(client, variants, settings, solve, progress, lost_after: float):
     cancelled), every worker (for ``lost_after`` seconds) or stalls (no variant finished for
     :func:`_stall_timeout`) ends in a :class:`ClusterError` that keeps the finished results.
     """
-    from distributed import wait
+    from distributed import as_completed
 
     address = getattr(getattr(client, "scheduler", None), "address", None)
     address = f"the Dask scheduler at {address}" if address else "the Dask scheduler"
@@ -341,16 +344,14 @@ def _on_dask(client, variants, settings, solve, progress, lost_after: float):
     seen_workers = last_done = now
     checked = -math.inf
     stall = _stall_timeout(settings)
+    # one tracker for all the futures: each finished one is queued once (a wait() over the
+    # pending ones per poll costs O(pending) each time: quadratic in the variants)
+    tracker = as_completed(futures, raise_errors=False)
     try:
         while pending:
-            try:
-                done, _ = wait(list(pending), timeout=1.0, return_when="FIRST_COMPLETED")
-            except (TimeoutError, CancelledError, OSError):
-                done = set()                # nothing finished, or the connection is going
-            except ValueError:
-                if client.status == "running":
-                    raise
-                done = set()                # the client is closing: wait() has no client
+            done = tracker.next_batch(block=False)
+            if not done:
+                time.sleep(_POLL_S)
             for f in done:
                 if f.status == "finished":
                     try:
@@ -369,13 +370,19 @@ def _on_dask(client, variants, settings, solve, progress, lost_after: float):
                         raise _lost(f"variant '{variants[index[f.key]].name}' killed the Dask "
                                     "workers that ran it (out of memory?)", variants, results)
                     raise exc
+                elif f.status == "cancelled":
+                    raise _lost(f"lost the connection to {address} (stopped or unreachable)",
+                                variants, results)
             now = time.monotonic()
-            if client.status != "running" or any(f.status == "cancelled" for f in pending):
+            if client.status != "running":
                 raise _lost(f"lost the connection to {address} (stopped or unreachable)",
                             variants, results)
             if now - checked < 1.0:
                 continue                    # ask the scheduler about its workers once a second
             checked = now
+            if any(f.status == "cancelled" for f in pending):
+                raise _lost(f"lost the connection to {address} (stopped or unreachable)",
+                            variants, results)
             try:
                 workers = len(client.scheduler_info()["workers"])
             except Exception:               # the scheduler went away between the two checks
