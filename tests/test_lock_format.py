@@ -444,3 +444,26 @@ def test_corrupt_format_2_locks_are_one_line(gg_bw_lock, tmp_path, cli, change, 
     code, out, err = cli([str(GG), "--check", str(p), "--no-progress"])
     assert code == 2 and len(err.strip().splitlines()) == 1, err
     assert str(p) in err and fragment in err, err
+
+
+def test_batch_json_matches_the_schema(validator, tmp_path):
+    """The batch JSON of a sweep (format selector-batch/1): every variant's selection fields,
+    the robust block with its proof, the provenance; a partial result's shape too."""
+    p = tmp_path / "batch.json"
+    assert main(["--sweep", str(ROOT / "engines" / "sweeps" / "staged_throttle.yaml"),
+                 "--jobs", "1", "--no-progress", "--json", str(p)]) == 0
+    d = json.loads(p.read_text())
+    assert d["format"] == "selector-batch/1" and d["robust"]["proven"] in (True, False)
+    assert _errors(validator, d) == []
+    bad = json.loads(json.dumps(d))
+    bad["robust"]["rounds"] = "one"
+    assert _errors(validator, bad)
+    bad = json.loads(json.dumps(d))
+    bad["variants"][0]["zzz"] = 1                               # unknown key in a variant
+    assert _errors(validator, bad)
+    # a partial result (a lost cluster): no robust set, the variants not run
+    part = json.loads(json.dumps(d))
+    for v in part["variants"]:
+        v.pop("robust")
+    part.update(robust=None, partial=True, not_run=["x"])
+    assert _errors(validator, part) == []

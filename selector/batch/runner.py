@@ -61,6 +61,7 @@ from joblib import Memory, Parallel, delayed
 
 from ..errors import ClusterError, InputError, NumericalError, SelectorError, show_value
 from ..files import json_text, write_text
+from ..provenance import Provenance
 from ..model import Engine
 from ..model.checks import check_delay_band
 from ..progress import as_progress
@@ -76,6 +77,9 @@ __all__ = ["BatchSettings", "CachedSolve", "VariantResult", "BatchResult", "run_
            "BACKENDS"]
 
 BACKENDS = ("loky", "threading", "dask")
+
+#: ``format`` of the batch JSON (:meth:`BatchResult.to_json`; docs/selection.schema.json).
+BATCH_FORMAT = "selector-batch/1"
 
 #: Most parallel workers of a joblib run (each loky worker is a process).
 MAX_JOBS = 1024
@@ -431,7 +435,7 @@ class BatchResult:
 
     def to_dict(self) -> dict:
         gaps = {} if self.robust is None else {g.name: g for g in self.robust.gaps}
-        out = {"sweep": self.sweep, "settings": self.settings.to_dict(),
+        out = {"format": BATCH_FORMAT, "sweep": self.sweep, "settings": self.settings.to_dict(),
                "variants": [{"name": v.name, "values": dict(v.values), **v.selection.to_dict(),
                              **({"robust": gaps[v.name].to_dict()} if gaps else {})}
                             for v in self.variants],
@@ -442,8 +446,15 @@ class BatchResult:
         return out
 
     def to_json(self, path=None, extra: Mapping | None = None) -> str:
-        """JSON of :meth:`to_dict` (with ``extra`` top-level blocks, e.g. ``spectrum``)."""
-        text = json_text({**self.to_dict(), **(extra or {})})
+        """JSON of :meth:`to_dict` (with ``extra`` top-level blocks, e.g. ``spectrum``, and
+        a ``provenance``: given in ``extra``, else the sweep file or the variants' engine
+        files read now)."""
+        extra = dict(extra or {})
+        if "provenance" not in extra:
+            prov = Provenance.of(sweep=self.sweep) if self.sweep else Provenance.of(
+                variants={v.name: v.selection.source for v in self.variants})
+            extra["provenance"] = prov.to_dict()
+        text = json_text({**self.to_dict(), **extra})
         if path is not None:
             write_text(path, text + "\n")
         return text
