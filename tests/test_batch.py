@@ -44,20 +44,7 @@ channels:
 selection: {fmax: 50, tolerance: 0.05}
 """
 
-SERIES = """\
-name: two-delays
-parameters: {T: 0.01}
-delays: {ta: 0.008, tb: 0.001}
-variables: [z, w, y]
-inputs: [u]
-equations:
-  lag: "T * der(z) + z = u"
-  first: "w = z(t - ta)"
-  second: "y = w(t - tb)"
-channels:
-  W: {output: y, input: u}
-selection: {fmax: 50, tolerance: 0.05}
-"""
+SERIES = (Path(__file__).parent / "data" / "two_delays_series.yaml").read_text()
 
 
 # --- independent reference: control.pade --------------------------------------------------------

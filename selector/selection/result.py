@@ -98,8 +98,22 @@ class GasPathRule:
         return self.total_s < self.limit_s
 
 
+class _Bounded:
+    """``proven`` and ``gap`` of a result with ``feasible``, ``added_states``, ``lower_bound``."""
+
+    @property
+    def proven(self) -> bool:
+        """Feasible and proven to have the fewest added states."""
+        return self.feasible and self.lower_bound >= self.added_states
+
+    @property
+    def gap(self) -> int | None:
+        """Added states over the lower bound (None when infeasible)."""
+        return self.added_states - self.lower_bound if self.feasible else None
+
+
 @dataclass(frozen=True)
-class Selection:
+class Selection(_Bounded):
     """The chosen approximant set of an engine and how it scored.
 
     Attributes
@@ -170,14 +184,6 @@ class Selection:
     stopped_by: str = "none"
     failure: str = ""
     criteria: Mapping = field(default_factory=dict)
-
-    @property
-    def proven(self) -> bool:
-        return self.feasible and self.lower_bound >= self.added_states
-
-    @property
-    def gap(self) -> int | None:
-        return self.added_states - self.lower_bound if self.feasible else None
 
     # the scoring settings, read through to the spec
     fmax_hz = property(lambda self: self.spec.fmax)
@@ -370,7 +376,7 @@ class RobustGap:
 
 
 @dataclass(frozen=True)
-class RobustSelection:
+class RobustSelection(_Bounded):
     """The fewest-state combination meeting the tolerance on every variant at once.
 
     Attributes
@@ -421,16 +427,6 @@ class RobustSelection:
     @property
     def names(self) -> dict[str, str]:
         return {c.delay: c.approximant for c in self.choices}
-
-    @property
-    def proven(self) -> bool:
-        """Feasible and proven to have the fewest added states."""
-        return self.feasible and self.lower_bound >= self.added_states
-
-    @property
-    def gap(self) -> int | None:
-        """Added states over the lower bound (None when infeasible)."""
-        return self.added_states - self.lower_bound if self.feasible else None
 
     @property
     def selection_map(self) -> dict:
