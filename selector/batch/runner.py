@@ -70,7 +70,7 @@ from ..selection.evaluate import reference_solve
 from ..selection.result import RobustSelection
 from ..spec import SETTINGS, ScoringSpec, check_settings
 from .stage2 import ProcessScoring, ScoringPool, Verification, robust_stage
-from .sweep import Variant, engine_from_state, engine_state
+from .sweep import Variant, batch_provenance, engine_from_state, engine_state
 
 __all__ = ["BatchSettings", "CachedSolve", "VariantResult", "BatchResult", "run_batch",
            "select_variant", "robust_stage", "ScoringPool", "ProcessScoring", "Verification",
@@ -427,6 +427,8 @@ class BatchResult:
     jobs: int = 1
     backend: str = "loky"
     not_run: tuple[str, ...] = ()
+    #: the input files and their digests when the batch started (:func:`.sweep.batch_provenance`)
+    provenance: Provenance | None = field(default=None, compare=False)
 
     @classmethod
     def partial(cls, error: ClusterError, settings: BatchSettings, **kw) -> "BatchResult":
@@ -446,15 +448,10 @@ class BatchResult:
         return out
 
     def to_json(self, path=None, extra: Mapping | None = None) -> str:
-        """JSON of :meth:`to_dict` (with ``extra`` top-level blocks, e.g. ``spectrum``, and
-        a ``provenance``: given in ``extra``, else the sweep file or the variants' engine
-        files read now)."""
-        extra = dict(extra or {})
-        if "provenance" not in extra:
-            prov = Provenance.of(sweep=self.sweep) if self.sweep else Provenance.of(
-                variants={v.name: v.selection.source for v in self.variants})
-            extra["provenance"] = prov.to_dict()
-        text = json_text({**self.to_dict(), **extra})
+        """JSON of :meth:`to_dict` with its :attr:`provenance` (the sweep file alone when
+        none was recorded) and ``extra`` top-level blocks, e.g. ``spectrum``."""
+        prov = self.provenance or Provenance.of(sweep=self.sweep)
+        text = json_text({**self.to_dict(), "provenance": prov.to_dict(), **(extra or {})})
         if path is not None:
             write_text(path, text + "\n")
         return text
@@ -542,6 +539,7 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
     if jobs == 0 or jobs < -1 or jobs > MAX_JOBS:
         raise InputError(f"jobs must be 1..{MAX_JOBS} (or -1: all cores), got {jobs}")
     t0 = time.perf_counter()
+    provenance = batch_provenance(variants, sweep)   # the digests of the files as read
     tmp = None
     if cache is None:
         tmp = tempfile.TemporaryDirectory(prefix="selector-cache-")
@@ -565,6 +563,6 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
     finally:
         if tmp is not None:
             tmp.cleanup()
-    return BatchResult(tuple(results), robust, settings, sweep=sweep,
+    return BatchResult(tuple(results), robust, settings, sweep=sweep, provenance=provenance,
                        elapsed_s=time.perf_counter() - t0,
                        jobs=jobs if jobs > 0 else (os.cpu_count() or 1), backend=backend)

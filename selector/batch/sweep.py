@@ -71,10 +71,12 @@ from ..errors import InputError, show_value
 from ..files import read_text
 from ..model import Engine, load_engine, parse_engine
 from ..model.yaml_file import load_document, parameter_values
+from ..provenance import Provenance
 from ..selection.robust import check_related
 from ..spec import check_settings
 
-__all__ = ["Variant", "Sweep", "read_sweep", "variants_from_files", "engine_state",
+__all__ = ["Variant", "Sweep", "read_sweep", "variants_from_files", "batch_provenance",
+           "engine_state",
            "engine_from_state", "MAX_VARIANTS"]
 
 TOP_KEYS = ("name", "engine", "combine", "together", "include_base", "samples", "seed",
@@ -167,6 +169,21 @@ def _base_engine(text: str, file: str) -> Engine:
     written back and parsed, as with overrides)."""
     eng = parse_engine(yaml.safe_dump(_base_document(text), sort_keys=False), file=file)
     return _with_source(eng, file)
+
+
+def batch_provenance(variants, sweep: str | None = None) -> Provenance:
+    """The inputs of a batch study, digests read now: the sweep file and its engine file, or
+    the engine file of every variant (role ``variant:<name>``).
+
+    Examples
+    --------
+    >>> batch_provenance(variants_from_files(["engines/gas_generator.yaml"])).inputs[0].role
+    'variant:gas_generator'
+    """
+    files = [getattr(v, "file", "") or None for v in variants]     # None: built in memory
+    if sweep is not None:
+        return Provenance.of(engine=files[0] if files else None, sweep=sweep)
+    return Provenance.of(variants={v.name: f for v, f in zip(variants, files) if f})
 
 
 def variants_from_files(paths) -> list[Variant]:

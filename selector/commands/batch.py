@@ -22,6 +22,7 @@ from dataclasses import replace
 from ..batch import BatchResult, BatchSettings, outputs, read_sweep, run_batch, \
     variants_from_files
 from ..batch.runner import ScoringPool
+from ..batch.sweep import batch_provenance
 from ..errors import ClusterError, InputError
 from ..lock import check_variants, read_lock, write_lock
 from ..model import load_engine
@@ -227,12 +228,9 @@ def run(args) -> int:
             settings = replace(settings, limits=Limits(budget=sw.budget))
         nominal_of = (lambda: next(v for v in variants if v.name == sw.nominal).engine()) \
             if sw.nominal is not None else (lambda: load_engine(sw.engine_file))
-        # digests now, as the files are read (not when the outputs are written)
-        provenance = Provenance.of(engine=sw.engine_file, sweep=sw.file)
     elif engines:
         variants = variants_from_files(engines)
         nominal_of = variants[0].engine
-        provenance = Provenance.of(variants={v.name: f for v, f in zip(variants, engines)})
     else:
         raise InputError("no engine files and no --sweep")
     progress = progress_of(args)
@@ -244,7 +242,8 @@ def run(args) -> int:
                         progress=progress, sweep=sweep)
     except ClusterError as exc:
         # keep what the lost cluster finished: the variants' own selections, no robust set
-        part = BatchResult.partial(exc, settings, sweep=sweep, backend=args.backend)
+        part = BatchResult.partial(exc, settings, sweep=sweep, backend=args.backend,
+                                   provenance=batch_provenance(variants, sweep))
         written = []
         if exc.finished and args.json:
             part.to_json(args.json)
@@ -262,15 +261,15 @@ def run(args) -> int:
     blocks = _outputs(args, res, nominal_of(), console, progress)
     console.timings(progress)             # after the outputs: their phases are timed too
     if args.json:
-        res.to_json(args.json, extra={"provenance": provenance.to_dict(), **blocks})
+        res.to_json(args.json, extra=blocks)
     if args.csv:
         res.to_csv(args.csv)
     if getattr(args, "lock", None):
-        _write_lock(args, res, provenance)
+        _write_lock(args, res)
     return 0 if res.robust.feasible else 1
 
 
-def _write_lock(args, res, provenance) -> None:
+def _write_lock(args, res) -> None:
     """The robust set's lock (with every variant's own selection and settings, and the input
     files' digests)."""
     if not res.robust.feasible:
@@ -278,7 +277,7 @@ def _write_lock(args, res, provenance) -> None:
               file=sys.stderr)
         return
     write_lock(res.robust, args.lock, variants=[v.selection for v in res.variants],
-               provenance=provenance)
+               provenance=res.provenance)
 
 
 def _check(args, variants, settings, progress) -> int:
