@@ -7,6 +7,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import os
 
 import numpy as np
@@ -24,8 +26,9 @@ __all__ = ["ScoringPool", "ProcessScoring", "Verification", "robust_stage"]
 
 # --- stage 2 in parallel ---------------------------------------------------------------------
 class ScoringPool:
-    """Threads for stage 2 (module docstring): ``map(fn, items)`` on ``n_jobs`` joblib threads,
-    one thread pool for the whole robust search (a context manager); ``n_jobs`` 1 runs inline.
+    """Workers for stage 2 (module docstring): ``map(fn, items)`` on ``n_jobs`` joblib workers
+    of ``backend`` (threads by default), one pool for the whole robust search (a context
+    manager); ``n_jobs`` 1 runs inline.
 
     Examples
     --------
@@ -34,13 +37,13 @@ class ScoringPool:
     [1, 4, 9]
     """
 
-    def __init__(self, n_jobs: int):
-        self.n_jobs = max(1, int(n_jobs))
+    def __init__(self, n_jobs: int, backend: str = "threading"):
+        self.n_jobs, self.backend = max(1, int(n_jobs)), backend
         self._parallel = None
 
     def __enter__(self) -> "ScoringPool":
         if self.n_jobs > 1:
-            self._parallel = Parallel(n_jobs=self.n_jobs, backend="threading")
+            self._parallel = Parallel(n_jobs=self.n_jobs, backend=self.backend)
             self._parallel.__enter__()
         return self
 
@@ -172,7 +175,7 @@ class Verification:
         self.results, self.settings, self.solve = list(results), settings, solve
         self.jobs = max(1, (os.cpu_count() or 1) if jobs == -1 else int(jobs))
         self.backend, self.client = backend, client
-        self._parallel = self._scattered = None
+        self._scattered = None
         items = [(r.state, r.problem) for r in self.results]
         workers = self.jobs
         if client is not None:
@@ -180,21 +183,20 @@ class Verification:
         k = max(1, min(len(items), workers * self.CHUNKS_PER_WORKER))
         bounds = np.linspace(0, len(items), k + 1).astype(int)
         self.chunks = [items[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+        # no pool on a cluster, or for one chunk
+        self._pool = ScoringPool(self.jobs if client is None and len(self.chunks) > 1 else 1,
+                                 backend)
 
     def __enter__(self) -> "Verification":
         if self.client is not None:
             # engines (not problems: None on a cluster) travel once, not every round
             self._scattered = self.client.scatter(
                 [[(st, None) for st, _ in c] for c in self.chunks], hash=False)
-        elif self.jobs > 1 and len(self.chunks) > 1:
-            self._parallel = Parallel(n_jobs=self.jobs, backend=self.backend)
-            self._parallel.__enter__()
+        self._pool.__enter__()
         return self
 
     def __exit__(self, *exc):
-        if self._parallel is not None:
-            self._parallel.__exit__(*exc)
-            self._parallel = None
+        self._pool.__exit__(*exc)
         if self._scattered is not None:
             try:
                 self.client.cancel(self._scattered)
@@ -205,11 +207,10 @@ class Verification:
     def __call__(self, selection) -> list[VariantCheck]:
         if self._scattered is not None:
             parts = self._on_dask(selection)
-        elif self._parallel is not None:
-            parts = self._parallel(delayed(_check_chunk)(c, self.settings, self.solve, selection)
-                                   for c in self.chunks)
         else:
-            parts = [_check_chunk(c, self.settings, self.solve, selection) for c in self.chunks]
+            parts = self._pool.map(functools.partial(_check_chunk, settings=self.settings,
+                                                     solve=self.solve, selection=selection),
+                                   self.chunks)
         return [chk for part in parts for chk in part]
 
     def _on_dask(self, selection) -> list:

@@ -216,7 +216,7 @@ class _Search(Proposals, Descent):
             self.cost[i, :len(c)] = np.asarray(k, int)
         self.cost[~self.valid] = 1 << 30
         self.n = n
-        self._alone = None
+        self._alone = self._pruned_offer = None
         self.pruned = bool(cfg.offer_per_cost)           # the pruned offer first (offer())
         self.accept = getattr(problem, "accept", None)
         self.exact = Exact(self.parts, self.tol)
@@ -361,14 +361,21 @@ class _Search(Proposals, Descent):
         offer is stuck (:meth:`run`), or when ``offer_per_cost`` is 0."""
         if not self.pruned:
             return self.valid
-        E = self.alone_errors()
-        out = np.zeros(self.valid.shape, bool)
-        for i in range(self.n):
-            ok = np.flatnonzero(E[i] <= self.cfg.offer_tol * self.tol)
-            for c in np.unique(self.cost[i, ok]):
-                m = ok[self.cost[i, ok] == c]
-                out[i, m[np.argsort(E[i, m], kind="stable")[:self.cfg.offer_per_cost]]] = True
-        return out
+        if self._pruned_offer is None:
+            E = self.alone_errors()
+            ok = E <= self.cfg.offer_tol * self.tol
+            # per slot by (cost, error alone), the ones within offer_tol first in each cost
+            order = np.lexsort((np.where(ok, E, np.inf), self.cost))
+            cost = np.take_along_axis(self.cost, order, axis=1)
+            pos = np.broadcast_to(np.arange(cost.shape[1]), cost.shape)
+            first = np.ones(cost.shape, bool)
+            first[:, 1:] = cost[:, 1:] != cost[:, :-1]
+            rank = pos - np.maximum.accumulate(np.where(first, pos, 0), axis=1)  # within a cost
+            out = np.zeros(self.valid.shape, bool)
+            np.put_along_axis(out, order, np.take_along_axis(ok, order, axis=1)
+                              & (rank < self.cfg.offer_per_cost), axis=1)
+            self._pruned_offer = out
+        return self._pruned_offer
 
     def budget_rows(self) -> np.ndarray:
         """Error-budget sets: on every slot the cheapest candidate whose error alone (the
