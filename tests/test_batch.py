@@ -30,19 +30,7 @@ from selector.batch.sweep import read_sweep, variants_from_files
 FMAX, TOL, MAX_ORDER = 50.0, 0.05, 5
 F_DENSE = np.linspace(FMAX / 40000, FMAX, 40000)
 
-LAG = """\
-name: lag-delay
-parameters: {T: 0.01, t0: 0.002}
-delays: {tau: t0}
-variables: [z, y]
-inputs: [u]
-equations:
-  lag: "T * der(z) + z = u"
-  out: "y = z(t - tau)"
-channels:
-  W: {output: y, input: u}
-selection: {fmax: 50, tolerance: 0.05}
-"""
+LAG = (Path(__file__).parent / "data" / "lag_delay.yaml").read_text()
 
 SERIES = (Path(__file__).parent / "data" / "two_delays_series.yaml").read_text()
 
@@ -453,6 +441,21 @@ def test_robust_budget_stop_shows_own_set_with_own_band_b(tmp_path):
 # --- sweeps relative to the engine file (issue 15 item 4) -----------------------------------------
 ROOT = Path(__file__).resolve().parents[1]
 STAGED = ROOT / "engines" / "staged_combustion.yaml"
+
+
+def _staged_mc(tmp_path, samples: int, seed: int):
+    """A random sweep of the staged engine (+-12 % on tau22 and tau26, tolerance 4 %)."""
+    (tmp_path / "sw.yaml").write_text(textwrap.dedent(f"""\
+        engine: {STAGED}
+        combine: random
+        samples: {samples}
+        seed: {seed}
+        delays:
+          tau22: {{percent: 12}}
+          tau26: {{percent: 12}}
+        settings: {{fmax: 50, tolerance: 0.04}}
+        """))
+    return read_sweep(tmp_path / "sw.yaml")
 THROTTLE = ("pKb", "p26b", "p22b", "ppob", "ppfb", "pkfb")
 
 
@@ -560,17 +563,7 @@ def test_parallel_robust_scoring_identical_to_serial(tmp_path):
     loky stage 1) gives the same robust set, errors and per-variant gaps; a second method written here scores
     the robust set on every variant with its own single-engine Problem."""
     from selector.selection import Problem
-    (tmp_path / "sw.yaml").write_text(textwrap.dedent(f"""\
-        engine: {STAGED}
-        combine: random
-        samples: 5
-        seed: 11
-        delays:
-          tau22: {{percent: 12}}
-          tau26: {{percent: 12}}
-        settings: {{fmax: 50, tolerance: 0.04}}
-        """))
-    sw = read_sweep(tmp_path / "sw.yaml")
+    sw = _staged_mc(tmp_path, samples=5, seed=11)
     st = BatchSettings(compare=False).merged(sw.settings)
     first = run_batch(sw.variants, st, jobs=1, stage2_jobs=1, cache=tmp_path / "c")
     solve = CachedSolve(tmp_path / "c")
@@ -614,17 +607,7 @@ def test_process_scoring_identical_to_serial(tmp_path):
     """Stage 2 on 2 loky worker processes (each rebuilds the robust problem; rows travel)
     gives the serial answer bit for bit."""
     from selector.batch.runner import ProcessScoring
-    (tmp_path / "sw.yaml").write_text(textwrap.dedent(f"""\
-        engine: {STAGED}
-        combine: random
-        samples: 4
-        seed: 5
-        delays:
-          tau22: {{percent: 12}}
-          tau26: {{percent: 12}}
-        settings: {{fmax: 50, tolerance: 0.04}}
-        """))
-    sw = read_sweep(tmp_path / "sw.yaml")
+    sw = _staged_mc(tmp_path, samples=4, seed=5)
     st = BatchSettings(compare=False).merged(sw.settings)
     first = run_batch(sw.variants, st, jobs=1, cache=tmp_path / "c")
     solve = CachedSolve(tmp_path / "c")

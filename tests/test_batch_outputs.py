@@ -19,19 +19,7 @@ import pytest
 
 from selector.cli import main
 
-LAG = """\
-name: lag-delay
-parameters: {T: 0.01, t0: 0.002}
-delays: {tau: t0}
-variables: [z, y]
-inputs: [u]
-equations:
-  lag: "T * der(z) + z = u"
-  out: "y = z(t - tau)"
-channels:
-  W: {output: y, input: u}
-selection: {fmax: 50, tolerance: 0.05}
-"""
+LAG = (Path(__file__).parent / "data" / "lag_delay.yaml").read_text()
 
 FMAX, TOL = 50.0, 0.05
 ROOT = Path(__file__).resolve().parents[1]
