@@ -57,6 +57,7 @@ from ..approximants import approximant
 from ..approximants.band import round_band
 from ..errors import InputError
 from .algorithms import Auto, Limits
+from .algorithms.base import stop_warning
 from .candidates import band_candidates, common_candidates
 from .result import RobustChoice, RobustGap, RobustSelection, Selection
 
@@ -559,6 +560,42 @@ def robust_selection(frame: RobustFrame, names: Sequence[str], picked, checks, *
         lower_bound=int(lower_bound), lower_bound_reason=lower_bound_reason)
 
 
+#: What a robust result shows when its search scored no combination (:func:`worst_own`).
+SHOWN_OWN = "shown: the own best set of the variant with the largest error"
+
+
+def hopeless_warning(names: Sequence[str], hopeless: Sequence[int]) -> str:
+    """The warning of a robust search that some variant makes hopeless
+    (:attr:`RobustFrame.hopeless`)."""
+    return (f"variant(s) {', '.join(names[v] for v in hopeless)} have no feasible set at all: "
+            "no robust set exists; shown: the worst variant's best set")
+
+
+def worst_own(own) -> int:
+    """The variant whose own best set is shown when the search scored no combination: the
+    one with the largest error (an InputError without own selections: nothing to show)."""
+    if own is None:
+        raise InputError("robust search: the budget does not cover a single level")
+    return max(range(len(own)), key=lambda v: own[v].max_error)
+
+
+def round_warnings(out, rounds: int, limits: Limits) -> list[str]:
+    """A robust search round's warnings (:class:`~.algorithms.base.Outcome`): a stop is the
+    robust search's, stated against the user's ``limits`` (after several rounds, for all of
+    them together)."""
+    got = []
+    for w in out.warnings:
+        if not w.startswith("search stopped"):
+            got.append(w)
+        elif rounds == 1:
+            got.append("robust " + w)
+        else:
+            got.append("robust " + stop_warning(out.stopped_by, limits, out.searched_up_to,
+                                                by=f"{rounds} rounds of the active-set search "
+                                                   "together"))
+    return got
+
+
 def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Limits(),
                   progress: bool = False) -> RobustSelection:
     """The robust selection of a :class:`RobustProblem` (module docstring): the search over
@@ -591,9 +628,7 @@ def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Li
     bound = (0, "nothing proven")
     best = None                                    # (picked, checks)
     if R.hopeless:
-        warnings.append(f"variant(s) {', '.join(names[v] for v in R.hopeless)} have no "
-                        "feasible set at all: no robust set exists; shown: the worst "
-                        "variant's best set")
+        warnings.append(hopeless_warning(names, R.hopeless))
         best = R.own_best(R.hopeless[0])
         searched_up_to = None
     else:
@@ -602,8 +637,7 @@ def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Li
         out = algo.run(R, limits, progress=progress)
         evaluated, searched_up_to = out.evaluated, out.searched_up_to
         bound = (out.lower_bound, out.lower_bound_reason)
-        warnings += [("robust " + w) if w.startswith("search stopped") else w
-                     for w in out.warnings]
+        warnings += round_warnings(out, 1, limits)
         if out.row is not None:
             W = R.evaluator
             parts, at_parts = W.split(out.per_channel), np.split(out.at_hz, W.off[1:-1])
@@ -612,10 +646,8 @@ def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Li
                 checks[v] = VariantCheck(tuple(R.problems[v].channels), parts[j], at_parts[j])
             best, winner = (R.picked(out.row), checks), bool(out.feasible)
     if best is None:
-        if own is None:
-            raise InputError("robust search: the budget does not cover a single level")
-        warnings.append("shown: the own best set of the variant with the largest error")
-        best = R.own_best(max(range(len(own)), key=lambda v: own[v].max_error))
+        best = R.own_best(worst_own(own))
+        warnings.append(SHOWN_OWN)
     picked, checks = best
     return robust_selection(R.frame, names, picked, checks, feasible=winner,
                             evaluated=evaluated, searched_up_to=searched_up_to,

@@ -58,7 +58,8 @@ from ..spec import ScoringSpec
 from .algorithms import Auto, Limits
 from .algorithms.base import stop_warning
 from .evaluate import LowRankEvaluator, band_grid, slots_of
-from .robust import RobustFrame, RobustProblem, VariantCheck, robust_selection
+from .robust import (SHOWN_OWN, RobustFrame, RobustProblem, VariantCheck, hopeless_warning,
+                     robust_selection, round_warnings, worst_own)
 from .result import RobustSelection
 
 __all__ = ["ACTIVE", "GROW", "score_variant", "Verifier", "select_robust_active"]
@@ -149,21 +150,6 @@ def _excluded(start: int, level: int, k: int, n: int) -> str:
     return f"{own} and {subset}" if start > 0 else subset
 
 
-def _round_warnings(out, rounds: int, limits: Limits) -> list[str]:
-    """The last round's warnings; a stop is stated against the user's limits."""
-    got = []
-    for w in out.warnings:
-        if not w.startswith("search stopped"):
-            got.append(w)
-        elif rounds == 1:
-            got.append("robust " + w)
-        else:
-            got.append("robust " + stop_warning(out.stopped_by, limits, out.searched_up_to,
-                                                by=f"{rounds} rounds of the active-set search "
-                                                   "together"))
-    return got
-
-
 def select_robust_active(frame: RobustFrame, names: Sequence[str],
                          build: Callable[[int], object],
                          verify: Callable[[Mapping], Sequence[VariantCheck]], *,
@@ -228,9 +214,7 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
     rounds = searched = 0                        # searches run, variants of the last one
     bound = (0, "nothing proven")                # the last search's lower bound (on all)
     if frame.hopeless:
-        warnings.append(f"variant(s) {', '.join(names[v] for v in frame.hopeless)} have no "
-                        "feasible set at all: no robust set exists; shown: the worst "
-                        "variant's best set")
+        warnings.append(hopeless_warning(names, frame.hopeless))
         picked = frame.own_picked(frame.hopeless[0])
         return finish(picked, checked(picked), False, 0, None)
 
@@ -263,16 +247,15 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
         # proven on a subset of the variants, so on all of them (module docstring)
         bound = (int(out.lower_bound), out.lower_bound_reason)
         if out.row is None or not out.feasible:
-            warnings += _round_warnings(out, rounds, limits)
+            warnings += round_warnings(out, rounds, limits)
             if out.row is not None:
                 picked = R.picked(out.row)
             elif last is not None:               # the last round's answer (failed on some)
                 return finish(*last, False, evaluated, searched_up_to)
-            elif own is None:
-                raise InputError("robust search: the budget does not cover a single level")
             else:
-                warnings.append("shown: the own best set of the variant with the largest error")
-                picked = frame.own_picked(max(range(n), key=lambda v: own[v].max_error))
+                v = worst_own(own)
+                warnings.append(SHOWN_OWN)
+                picked = frame.own_picked(v)
             return finish(picked, checked(picked), False, evaluated, searched_up_to)
         picked = R.picked(out.row)
         checks = checked(picked)
@@ -280,7 +263,7 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
         failing = [int(v) for v in np.argsort(-ratio, kind="stable")
                    if checks[v].max_error > frame.tolerances[v]]
         if not failing:
-            warnings += _round_warnings(out, rounds, limits)
+            warnings += round_warnings(out, rounds, limits)
             return finish(picked, checks, True, evaluated, searched_up_to)
         new = [v for v in failing if v not in A][:grow]
         if not new:                              # an active variant failed its own check
