@@ -19,6 +19,7 @@ from ..model import Engine
 from ..progress import as_progress
 from ..spec import ScoringSpec
 from .algorithms import Limits, make
+from .candidates import rhp_warnings
 from .comparisons import Comparisons, compare, gas_path_rules
 from .ground import ground_warnings
 from .problem import Problem
@@ -78,11 +79,7 @@ def set_warnings(problem: Problem, picked, gain_error) -> list[str]:
     ev = problem.evaluator
     out += ground_warnings(ev.f_hz, {c: ev.We[:, i] for i, c in enumerate(ev.channels)},
                            gain_error, floor=problem.spec.floor)
-    for a in {a.name: a for a in picked}.values():
-        if getattr(a, "rhp_poles", 0):
-            out.append(f"{a.name} has {a.rhp_poles} right-half-plane pole(s): the "
-                       "approximated system cannot be integrated in time as is")
-    return out
+    return out + rhp_warnings(picked)
 
 
 def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm="auto", *,

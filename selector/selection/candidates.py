@@ -17,7 +17,23 @@ from ..approximants.band import MAX_ORDER as BAND_MAX_ORDER, WEIGHT_POINTS, band
 from ..errors import NumericalError
 from ..spec import ScoringSpec
 
-__all__ = ["common_candidates", "band_candidates", "weighted_candidates", "sensitivity_weights"]
+__all__ = ["common_candidates", "band_candidates", "weighted_candidates", "sensitivity_weights",
+           "rhp_warnings"]
+
+
+def rhp_warnings(picked) -> list[str]:
+    """One warning per distinct approximant of a set with right-half-plane poles (the
+    approximated system cannot be simulated as is).
+
+    Examples
+    --------
+    >>> from selector.approximants import approximant
+    >>> rhp_warnings([approximant("P1,1"), approximant("T0,5")])[0][:32]
+    'T0,5 has 2 right-half-plane pole'
+    """
+    return [f"{a.name} has {a.rhp_poles} right-half-plane pole(s): the approximated system "
+            "cannot be integrated in time as is"
+            for a in {a.name: a for a in picked}.values() if getattr(a, "rhp_poles", 0)]
 
 
 def common_candidates(spec: ScoringSpec) -> tuple:

@@ -58,7 +58,7 @@ from ..approximants.band import round_band
 from ..errors import InputError
 from .algorithms import Auto, Limits
 from .algorithms.base import stop_warning
-from .candidates import band_candidates, common_candidates
+from .candidates import band_candidates, common_candidates, rhp_warnings
 from .result import RobustChoice, RobustGap, RobustSelection, Selection
 
 __all__ = ["WorstCase", "RobustFrame", "RobustProblem", "VariantCheck", "select_robust",
@@ -546,10 +546,7 @@ def robust_selection(frame: RobustFrame, names: Sequence[str], picked, checks, *
                                for c, m, f in zip(chk.channels, chk.per_channel, chk.at_hz)}))
     worst = max(range(len(gaps)), key=lambda v: gaps[v].max_error / frame.tolerances[v])
     if feasible:
-        for a in {a.name: a for a in picked}.values():
-            if getattr(a, "rhp_poles", 0):
-                warnings.append(f"{a.name} has {a.rhp_poles} right-half-plane pole(s): the "
-                                "approximated system cannot be integrated in time as is")
+        warnings += rhp_warnings(picked)
     return RobustSelection(
         choices=choices, added_states=int(sum(c.added_states for c in choices)),
         feasible=bool(feasible), max_error=float(max(g.max_error for g in gaps)),
