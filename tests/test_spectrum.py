@@ -113,7 +113,8 @@ def test_json_block_schema_and_matched_roots(scalar_roots):
     rep = analyze_spectrum(scalar(A, B, TAU), {"d": "P3,3"}, 2.0, roots=scalar_roots)
     d = json.loads(rep.to_json())
     assert set(d) == {"exact", "certified_count", "count_matches", "approximated",
-                      "stable_exact", "stable_approximated", "neutral", "matched",
+                      "stable_exact", "stable_approximated", "exact_verdict",
+                      "approximated_verdict", "neutral", "matched",
                       "in_band_roots", "headline", "tolerance", "box", "warnings"}
     assert all(set(r) == {"re", "im", "f_hz", "decrement", "multiplicity", "matched",
                           "eigenvalue", "f_error", "decrement_error"} for r in d["exact"])

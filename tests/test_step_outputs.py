@@ -223,7 +223,7 @@ def test_text_summary(cli_run):
     block = js["time_domain"]
     words = " ".join(text.split())                 # the sentences are wrapped
     assert "[0, 0.05] s" in words and "method of steps" in words and "step halving" in words
-    assert "The exact model is stable." in words
+    assert "The exact model is STABLE (certified: " in words
     header = next(ln for ln in text.splitlines() if "W_mu" in ln)
     assert header.split() == ["set", *block["channels"]]   # one column per channel
     rows = {"selected": "selected", "preliminary": "preliminary choice",

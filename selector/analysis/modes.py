@@ -17,7 +17,8 @@ from ..files import json_number
 from ..model import Engine
 from ..spec import MODES_MAX_DECREMENT
 from .roots import RootSet, exact_roots
-from .spectrum import MatchTolerance, SpectrumReport, _mode, analyze_spectrum, describe_root
+from .spectrum import MatchTolerance, SpectrumReport, _mode, analyze_spectrum, describe_root, \
+    verdict_word
 
 
 @dataclass(frozen=True)
@@ -131,10 +132,14 @@ def modes_verdict(report: SpectrumReport, df: float, dd: float,
     conditions = []
     if not ex.count_matches:
         conditions.append("the exact root count is not certified (a root may be hidden)")
-    if report.stable_exact != report.stable_approximated:
-        conditions.append("stability verdicts differ (exact "
-                          + ("stable" if report.stable_exact else "UNSTABLE") + ", approximated "
-                          + ("stable" if report.stable_approximated else "UNSTABLE") + ")")
+    if report.stable_exact is None or report.stable_approximated is None:
+        conditions.append(f"a stability verdict is not decided (exact "
+                          f"{verdict_word(report.stable_exact)}, approximated "
+                          f"{verdict_word(report.stable_approximated)})")
+    elif report.stable_exact != report.stable_approximated:
+        conditions.append(f"stability verdicts differ (exact "
+                          f"{verdict_word(report.stable_exact)}, approximated "
+                          f"{verdict_word(report.stable_approximated)})")
     ok = not failing and not conditions
     what = (f"{len(checks)} exact mode(s) with decrement <= {max_decrement:g} in "
             f"0..{report.band * report.fmax:g} Hz")

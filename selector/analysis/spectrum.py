@@ -55,11 +55,13 @@ from ..files import json_number, json_text, write_text
 from ..model import Engine
 from ..spec import MODES_MAX_DECREMENT
 from .frequency import resolve_links
-from .roots import RootSet, exact_roots, newton_refine
+from .roots import NOT_DECIDED, STABLE, UNSTABLE, RootSet, exact_roots, newton_refine
+from .roots.certify import on_axis
 from .system import assemble
 
 __all__ = ["SpectrumReport", "MatchTolerance", "Matching", "analyze_spectrum", "mode_errors", "finite_eigenvalues", "approximated_eigenvalues",
-           "track_parasitic", "classify_exact", "MODES_MAX_DECREMENT"]
+           "track_parasitic", "classify_exact", "MODES_MAX_DECREMENT", "verdict_word",
+           "approximated_stability"]
 
 
 
@@ -399,8 +401,10 @@ class SpectrumReport:
     nearest : ndarray of int
         For each exact root (``exact.roots``), index into ``eigenvalues`` of its (nearest)
         matched eigenvalue, or -1 (missed).
-    stable_exact, stable_approximated : bool
-        Exact stability; approximated stability with the parasitic eigenvalues excluded.
+    stable_exact, stable_approximated : bool or None
+        Exact stability (:class:`~selector.analysis.roots.Stability`: True STABLE, False
+        UNSTABLE, None NOT DECIDED); approximated stability with the parasitic eigenvalues
+        excluded (None: a physical eigenvalue within ``AXIS_RTOL`` of the imaginary axis).
     warnings : tuple of str
     compared_root : ndarray of complex
         Per eigenvalue, the root it was compared with: its match, or the nearest root (NaN when
@@ -424,8 +428,8 @@ class SpectrumReport:
     error: np.ndarray
     matched_root: np.ndarray
     nearest: np.ndarray
-    stable_exact: bool
-    stable_approximated: bool
+    stable_exact: bool | None
+    stable_approximated: bool | None
     warnings: tuple[str, ...] = field(default=())
     compared_root: np.ndarray = field(default_factory=lambda: np.zeros(0, complex))
     f_error: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -433,6 +437,20 @@ class SpectrumReport:
     distance: np.ndarray = field(default_factory=lambda: np.zeros(0))
     tolerance: MatchTolerance = field(default_factory=MatchTolerance)
     tracked: bool = True
+
+    @property
+    def exact_verdict(self) -> str:
+        """The exact model's verdict with its evidence (:meth:`Stability.describe`)."""
+        st = self.exact.stability
+        if st is not None:
+            return st.describe()
+        return verdict_word(self.stable_exact)
+
+    @property
+    def approximated_verdict(self) -> str:
+        """``"STABLE"``, ``"UNSTABLE"`` (a physical eigenvalue with Re > 0) or ``"NOT DECIDED"``
+        (one on the imaginary axis), parasitic eigenvalues excluded."""
+        return verdict_word(self.stable_approximated)
 
     @property
     def omega_band(self) -> float:
@@ -534,8 +552,12 @@ class SpectrumReport:
                 "certified_count": None if ex.certified_count is None else int(ex.certified_count),
                 "count_matches": bool(ex.count_matches),
                 "approximated": approx,
-                "stable_exact": bool(self.stable_exact),
-                "stable_approximated": bool(self.stable_approximated),
+                "stable_exact": self.stable_exact,
+                "stable_approximated": self.stable_approximated,
+                "exact_verdict": (self.exact.stability.to_dict()
+                                  if self.exact.stability is not None else
+                                  {"verdict": verdict_word(self.stable_exact).lower()}),
+                "approximated_verdict": verdict_word(self.stable_approximated).lower(),
                 "neutral": self.neutral,
                 "matched": int((ex.in_band & self.matched).sum()),
                 "in_band_roots": int(ex.in_band.sum()),
@@ -552,6 +574,34 @@ class SpectrumReport:
         if path is not None:
             write_text(path, text + "\n")
         return text
+
+
+def verdict_word(stable: bool | None) -> str:
+    """``True`` -> ``"STABLE"``, ``False`` -> ``"UNSTABLE"``, ``None`` -> ``"NOT DECIDED"``.
+
+    Examples
+    --------
+    >>> [verdict_word(v) for v in (True, False, None)]
+    ['STABLE', 'UNSTABLE', 'NOT DECIDED']
+    """
+    return NOT_DECIDED if stable is None else STABLE if stable else UNSTABLE
+
+
+def approximated_stability(eigenvalues) -> bool | None:
+    """Stability of a finite spectrum: False with an eigenvalue clearly in ``Re > 0``, None with
+    one within :data:`~selector.analysis.roots.certify.AXIS_RTOL` of the imaginary axis (not
+    decided), else True.
+
+    Examples
+    --------
+    >>> approximated_stability([-1 + 2j, -0.1]), approximated_stability([1e-14 + 1j])
+    (True, None)
+    """
+    lam = np.asarray(eigenvalues, dtype=complex)
+    axis = on_axis(lam)
+    if np.any((lam.real > 0) & ~axis):
+        return False
+    return None if axis.any() else True
 
 
 def describe_root(z: complex) -> str:
@@ -673,7 +723,7 @@ def analyze_spectrum(engine: Engine, selection: Mapping, fmax: float, *, band: f
         if by:
             nearest[k] = min(by, key=lambda i: mt.distance[i])
 
-    stable_approx = bool(np.all(lam[phys].real < 0))
+    stable_approx = approximated_stability(lam[phys])
     prhp = lam[(~phys) & (lam.real >= 0)]
     if prhp.size:
         warnings.append("parasitic eigenvalue(s) in the right half-plane ("
@@ -693,7 +743,7 @@ def analyze_spectrum(engine: Engine, selection: Mapping, fmax: float, *, band: f
     return SpectrumReport(engine=engine.name, selection=sel_names, fmax=float(fmax),
                           band=float(band), exact=roots, eigenvalues=lam, classes=classes,
                           tracking=track, born_with=born, error=error, matched_root=matched,
-                          nearest=nearest, stable_exact=bool(roots.stable),
+                          nearest=nearest, stable_exact=roots.stable,
                           stable_approximated=stable_approx, warnings=tuple(warnings),
                           compared_root=compared, f_error=mt.f_error,
                           decrement_error=mt.decrement_error, distance=mt.distance,

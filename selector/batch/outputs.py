@@ -86,12 +86,15 @@ class VariantSpectrum:
     f_error: float             # max over matched in-band exact roots
     decrement_error: float
     parasitic_rhp: int
-    stable_exact: bool
-    stable_approximated: bool
+    stable_exact: bool | None          # None: not decided
+    stable_approximated: bool | None
     headline: str
 
     @property
-    def agrees(self) -> bool:
+    def agrees(self) -> bool | None:
+        """The verdicts agree (None: one of them is not decided)."""
+        if self.stable_exact is None or self.stable_approximated is None:
+            return None
         return self.stable_exact == self.stable_approximated
 
     def to_dict(self) -> dict:
@@ -113,8 +116,8 @@ def _summary(name: str, rep: SpectrumReport) -> VariantSpectrum:
         x = x[np.isfinite(x)]
         return float(x.max()) if x.size else math.nan
     return VariantSpectrum(name, int(ok.sum()), int(band.sum()), worst(ef), worst(ed),
-                           int(rep.parasitic_rhp.size), bool(rep.stable_exact),
-                           bool(rep.stable_approximated), rep.headline)
+                           int(rep.parasitic_rhp.size), rep.stable_exact,
+                           rep.stable_approximated, rep.headline)
 
 
 def spectrum_summary(result, band: float = 1.0, pool=None) -> list[VariantSpectrum]:

@@ -79,13 +79,14 @@ def format_spectrum_summary(rows: Sequence) -> str:
     rhp = [r.name for r in rows if r.parasitic_rhp]
     lines.append("  parasitic right-half-plane eigenvalues: "
                  + (", ".join(rhp) if rhp else "none"))
-    bad = [r.name for r in rows if not r.agrees]
+    bad = [r.name for r in rows if r.agrees is False]
     lines.append("  stability verdict (exact vs approximated) disagrees: "
                  + (", ".join(bad) if bad else "nowhere"))
     table = tabulate([[r.name, f"{r.matched}/{r.in_band}", _pct(r.f_error),
                        _pct(r.decrement_error), r.parasitic_rhp,
-                       "stable" if r.stable_exact else "UNSTABLE",
-                       "agrees" if r.agrees else "DISAGREES"] for r in rows],
+                       {True: "stable", False: "UNSTABLE"}.get(r.stable_exact, "NOT DECIDED"),
+                       {True: "agrees", False: "DISAGREES"}.get(r.agrees, "not decided")]
+                      for r in rows],
                      headers=["variant", "matched", "max f error", "max decrement error",
                               "parasitic RHP", "exact", "approximated"], tablefmt="simple")
     return "\n".join(lines) + "\n\n" + table

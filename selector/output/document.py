@@ -202,7 +202,8 @@ def _spectrum_blocks(spectrum) -> list:
     for key, what in (("stable_exact", "exact model"), ("stable_approximated",
                                                         "approximated system (parasitic excluded)")):
         if key in d:
-            verdict.append(f"{what}: {'stable' if d[key] else 'UNSTABLE'}")
+            verdict.append(f"{what}: " + {True: "stable", False: "UNSTABLE"}.get(d[key],
+                                                                            "NOT DECIDED"))
     if "certified_count" in d:
         verdict.append(f"certified root count {d['certified_count']}"
                        + (" (matches)" if d.get("count_matches") else " (does NOT match)"))

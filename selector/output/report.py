@@ -393,12 +393,8 @@ def format_spectrum(report: SpectrumReport, all_eigenvalues: bool = False) -> st
         lines.append("  * tracking and the exact test disagree (the exact test is reported)")
     lines.append("")
     lines.append("Verdicts")
-    if ex.stability_certified:
-        cert = " (certified: right-half-plane root count)"
-    else:
-        cert = " (NOT certified)"
-    lines.append(f"  exact system:        {'STABLE' if report.stable_exact else 'UNSTABLE'}{cert}")
-    lines.append(f"  approximated system: {'STABLE' if report.stable_approximated else 'UNSTABLE'}"
+    lines.append(f"  exact system:        {report.exact_verdict}")
+    lines.append(f"  approximated system: {report.approximated_verdict}"
                  " (parasitic eigenvalues excluded)")
     lines.append(f"  delay-difference part: {ex.neutral.message}")
     return "\n".join(lines)

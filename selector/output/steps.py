@@ -72,10 +72,14 @@ def step_summary(td: TimeDomain) -> list[str]:
                    f"t = {td.diverged_at:.4g} s (of T = {td.end_time.t_end:.4g} s); every "
                    "response is shown and compared up to there.")
     elif td.stable is False:
-        out.append("The exact model is UNSTABLE (a root in the right half-plane), although its "
-                   f"response stays in the plot range up to T = {td.end_time.t_end:.4g} s.")
+        out.append("The exact model is UNSTABLE (a root in the right half-plane, verified), "
+                   "although its response stays in the plot range up to "
+                   f"T = {td.end_time.t_end:.4g} s.")
     elif td.stable:
-        out.append("The exact model is stable.")
+        out.append(f"The exact model is {td.verdict}." if td.verdict else
+                   "The exact model is stable.")
+    elif td.verdict is not None:
+        out.append(f"The exact model's stability is {td.verdict}.")
     out.append("Time-domain error: max over [0, T] of |y − y_exact| / (max y_exact − "
                "min y_exact), and the time where it is reached.")
     return out

@@ -10,6 +10,7 @@ draw and format these.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Mapping
 
@@ -274,6 +275,5 @@ def step_responses(engine, selection, *, t_end: float | None = None, roots=None,
                                        n_points=n_points, roots=roots)
         bar.update()
     if notes:
-        td = TimeDomain(td.engine, td.end_time, td.channels, td.accuracy, td.stable,
-                        td.diverged_at, (*notes, *td.notes))
+        td = dataclasses.replace(td, notes=(*notes, *td.notes))
     return td

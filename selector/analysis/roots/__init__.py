@@ -41,10 +41,12 @@ from .bounds import NeutralInfo, neutral_check, root_bound, sigma_max
 from .characteristic import backward_error, characteristic_derivatives
 from .collocation import collocation_eigenvalues
 from .counting import count_in_box, winding_number
-from .driver import RootSet, Stability, exact_roots, exact_stability
+from .driver import NOT_DECIDED, STABLE, UNSTABLE, RootSet, Stability, exact_roots, \
+    exact_stability
 from .newton import newton_refine
 
-__all__ = ["RootSet", "NeutralInfo", "Stability", "exact_roots", "exact_stability",
+__all__ = ["RootSet", "NeutralInfo", "Stability", "STABLE", "UNSTABLE", "NOT_DECIDED",
+           "exact_roots", "exact_stability",
            "newton_refine", "backward_error", "winding_number", "collocation_eigenvalues",
            "neutral_check", "root_bound", "sigma_max", "characteristic_derivatives",
            "count_in_box"]

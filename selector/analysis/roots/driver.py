@@ -26,6 +26,7 @@ from scipy.sparse.csgraph import connected_components
 from ...errors import InputError, NumericalError
 from ...model import Engine
 from ...progress import as_progress
+from .certify import AXIS_RTOL, delay_independent, on_axis, verified_rhp_root
 from .bounds import NeutralInfo, neutral_check, root_bound, sigma_max as proven_sigma_max
 from .characteristic import backward_error, t_terms
 from .collocation import NODES_MAX, collocation_eigenvalues, default_nodes, required_nodes
@@ -33,7 +34,7 @@ from .counting import box_vertices, count_in_box, winding_number
 from .newton import newton_refine
 
 __all__ = ["RootSet", "Stability", "exact_roots", "exact_stability", "SIGMA_TAU_MAX",
-           "PENCIL_MAX"]
+           "PENCIL_MAX", "STABLE", "UNSTABLE", "NOT_DECIDED"]
 
 #: Largest ``|Re s| tau_max`` of the box's left edge (``e^40 ~ 2e17 > 1/eps``).
 SIGMA_TAU_MAX = 40.0
@@ -105,15 +106,18 @@ class RootSet:
     sigma_max_proven : bool
         The right edge is a proven root bound (:func:`root_bound`).
     neutral : NeutralInfo
-    stable : bool
-        No root with ``Re s >= 0`` (certified by a count in the right half-plane box when
-        ``stability_certified``).
+    stable : bool or None
+        The exact verdict (:class:`Stability`): True (STABLE), False (UNSTABLE), None (NOT
+        DECIDED); given only where certified.
     stability_certified : bool
+        A verdict was given (``stable is not None``).
     fmax, band : float
         The band is ``0 <= f <= band * fmax`` (Hz); the box top is 1.2 times that.
     n_nodes : int
         Total Chebyshev degree used.
     warnings : tuple of str
+    stability : Stability
+        The verdict with its evidence.
     """
 
     roots: np.ndarray
@@ -124,12 +128,13 @@ class RootSet:
     count_matches: bool
     sigma_max_proven: bool
     neutral: NeutralInfo
-    stable: bool
+    stable: bool | None
     stability_certified: bool
     fmax: float
     band: float
     n_nodes: int
     warnings: tuple[str, ...] = field(default=())
+    stability: "Stability | None" = None
 
     @property
     def f_hz(self) -> np.ndarray:
@@ -337,12 +342,12 @@ def _roots_in_box(engine, fmax, band, warnings, omega_top, sigma_min, proven, no
     res = backward_error(engine, c) if c.size else np.zeros(0)
     bar.update()
 
-    st = _stability(engine, c, proven, box[3])
+    st = _decide(engine, c)
     bar.update()
     warnings.extend(st.notes)
     return RootSet(c, m, res, (box[0], box[1], box[3]), count, bool(matches),
-                   proven is not None, neutral, bool(st.stable), st.certified, float(fmax),
-                   float(band), int(nodes.sum()) if nodes.size else 0, tuple(warnings))
+                   proven is not None, neutral, st.stable, st.certified, float(fmax),
+                   float(band), int(nodes.sum()) if nodes.size else 0, tuple(warnings), st)
 
 
 def _check_resolvable(engine: Engine, radius, omega_top, sigma_min, f_top):
@@ -429,28 +434,38 @@ def _split(a, b, coords):
 
 
 
+# Exact stability: three verdicts
 # --------------------------------------------------------------------------------------------
-# Exact stability
-# --------------------------------------------------------------------------------------------
+#: The three verdicts, as written in reports (JSON: lower case).
+STABLE, UNSTABLE, NOT_DECIDED = "STABLE", "UNSTABLE", "NOT DECIDED"
+
+
 @dataclass(frozen=True)
 class Stability:
-    """Exact stability of the delay model: are there roots with ``Re s >= 0``?
+    """Exact stability of the delay model: STABLE, UNSTABLE or NOT DECIDED, with the evidence.
+
+    A verdict is given only where it is certified: STABLE by a delay-independent small-gain
+    bound (:func:`.certify.delay_independent`) or by an argument-principle count of zero roots
+    in the region ``Re s >= 0``, ``|s| <= R(0)`` that holds every right-half-plane root
+    (:func:`.bounds.root_bound`); UNSTABLE only with a root in the right half-plane found and
+    verified by its own count (:func:`.certify.verified_rhp_root`).  Otherwise NOT DECIDED, with
+    the reason (a root within :data:`.certify.AXIS_RTOL` of the imaginary axis, a count that did
+    not settle, no proven bound and no root found, a count no root was located for).
 
     Attributes
     ----------
     stable : bool or None
-        ``None``: not decided (the right-half-plane count did not settle, e.g. a root on the
-        imaginary axis).
+        ``None``: not decided.
     certified : bool
-        Decided by the argument-principle count in the box ``Re s >= 0``, ``|s| <= R(0)``
-        (:func:`.bounds.root_bound`), which holds every right-half-plane root; otherwise by the
-        roots found only.
+        A verdict was given (``stable is not None``).
     rhp_count : int or None
         Roots with ``Re s >= 0``, multiplicities and conjugates included (``None``: not counted).
     rhp_roots : ndarray of complex
-        Those found (``Im >= 0``), rightmost first.
+        The verified roots with ``Re s > 0`` found (``Im >= 0``), rightmost first.
     notes : tuple of str
-        Why the verdict is not certified, or not complete.
+        Why the verdict is not decided (empty when it is).
+    how : str
+        How the verdict was reached (one phrase; empty when not decided).
     """
 
     stable: bool | None
@@ -458,6 +473,26 @@ class Stability:
     rhp_count: int | None
     rhp_roots: np.ndarray
     notes: tuple[str, ...] = ()
+    how: str = ""
+
+    @property
+    def verdict(self) -> str:
+        """``"STABLE"``, ``"UNSTABLE"`` or ``"NOT DECIDED"``."""
+        return NOT_DECIDED if self.stable is None else STABLE if self.stable else UNSTABLE
+
+    def describe(self) -> str:
+        """The verdict with its evidence: ``"STABLE (certified: ...)"``, ``"NOT DECIDED (...)"``."""
+        if self.stable is None:
+            return f"{NOT_DECIDED} ({'; '.join(self.notes) or 'no certificate'})"
+        return f"{self.verdict} (certified: {self.how})"
+
+    def to_dict(self) -> dict:
+        """JSON form: ``verdict`` (``stable``, ``unstable``, ``not decided``), ``how``,
+        ``reason``, ``rhp_count`` and the verified ``rhp_roots``."""
+        return {"verdict": self.verdict.lower(), "how": self.how or None,
+                "reason": "; ".join(self.notes) or None, "rhp_count": self.rhp_count,
+                "rhp_roots": [{"re": float(z.real), "im": float(z.imag)}
+                              for z in self.rhp_roots]}
 
     @property
     def warning(self) -> str | None:
@@ -472,15 +507,9 @@ class Stability:
         formal = ("its gains W(j omega) are a formal measure (no steady frequency response "
                   "exists), not a measurable response")
         if self.stable is None:
-            return "exact model: stability not decided (" + "; ".join(self.notes) + "); " \
+            return "exact model: stability NOT DECIDED (" + "; ".join(self.notes) + "); " \
                 + "if it is unstable, " + formal
-        what = (f"{self.rhp_count} root(s)" if self.rhp_count is not None else "roots") \
-            + " with Re s >= 0"
-        if self.rhp_roots.size:
-            z = self.rhp_roots[0]
-            what += f", rightmost s = {_fmt_root(z)}"
-        return f"exact model is UNSTABLE ({what}" + \
-            ("" if self.certified else ", not certified") + f"): {formal}"
+        return f"exact model is UNSTABLE ({self.how}): {formal}"
 
 
 def _fmt_root(z: complex) -> str:
@@ -498,46 +527,75 @@ def _rhp_count(engine: Engine, proven, scale: float, fast=None):
     eps = 1e-9 * max(1.0, scale)
     cnt = count_in_box(engine, (-eps, proven, -(R0 + 1.0), R0 + 1.0), fast=fast)
     if cnt is None:
-        return None, R0, "right-half-plane count did not settle: a root on the imaginary axis?"
+        return None, R0, "the right-half-plane count did not settle (a root on or near the " \
+            "imaginary axis?)"
     return cnt, R0, ""
 
 
-def _stability(engine: Engine, c: np.ndarray, proven, scale: float):
-    """Verdict from the roots found in the box and the right-half-plane count."""
-    found = c[c.real >= 0]
-    found = found[np.argsort(-found.real)]
-    if found.size:
-        return _Verdict(False, True, (), None, found)
+def _locate_rhp(engine: Engine, R0) -> np.ndarray:
+    """Candidate roots with ``Re s >= -small``: collocation on the bound's disc, then Newton."""
+    radius = min(R0 + 1.0, 1e4) if R0 is not None else 1e3
+    if engine.n_links:
+        need = required_nodes(engine, radius)
+        nodes = np.clip(need, 12, NODES_MAX).astype(int)
+        lam = collocation_eigenvalues(engine, nodes, radius=radius)
+    else:
+        lam = collocation_eigenvalues(engine)
+    lam = lam[np.isfinite(lam) & (lam.real > -0.05 * max(radius, 1.0))]
+    if not lam.size:
+        return np.zeros(0, complex)
+    r, ok, _ = newton_refine(engine, np.where(lam.imag < 0, lam.conj(), lam))
+    return r[ok]
+
+
+def _decide(engine: Engine, found: np.ndarray, *, locate: bool = True) -> Stability:
+    """The verdict from the certificates (class docstring); ``found``: roots known already."""
+    sg = delay_independent(engine)
+    if sg.proven:
+        return Stability(True, True, 0, np.zeros(0, complex), (), sg.reason)
+    proven = proven_sigma_max(engine)
+    R0 = root_bound(engine, 0.0)
+    scale = max(1.0, R0 or 1.0)
     cnt, _, note = _rhp_count(engine, proven, scale)
-    if cnt is None and "settle" in note:
-        return _Verdict(False, False, (note,), None, found)
-    if cnt is None:
-        return _Verdict(True, False, ("exact stability not certified (" + note + ")",), None,
-                        found)
-    if cnt > 0:
-        return _Verdict(False, True, (f"{cnt} root(s) with Re s >= 0 outside the search box",),
-                        cnt, found)
-    return _Verdict(True, True, (), 0, found)
-
-
-@dataclass(frozen=True)
-class _Verdict:
-    stable: bool
-    certified: bool
-    notes: tuple[str, ...]
-    count: int | None
-    found: np.ndarray
+    found = np.asarray(found, dtype=complex)
+    if locate and (cnt is None or cnt > 0):
+        found = np.r_[found, _locate_rhp(engine, R0)]
+    c, _ = _cluster(found[found.real >= -AXIS_RTOL * np.maximum(1.0, np.abs(found))])
+    axis = c[on_axis(c)]
+    right = c[~on_axis(c) & (c.real > 0)]
+    right = right[np.argsort(-right.real)]
+    verified = np.array([z for z in right if verified_rhp_root(engine, z)], dtype=complex)
+    if verified.size:
+        z = verified[0]
+        how = ((f"{cnt} root(s) with Re s >= 0" if cnt else "a root with Re s > 0")
+               + f", rightmost s = {_fmt_root(z)}, verified by an argument-principle count")
+        return Stability(False, True, cnt, verified, (), how)
+    if axis.size:
+        return Stability(None, False, cnt, verified, (
+            f"a root on the imaginary axis (s = {_fmt_root(axis[0])}, within a relative "
+            f"{AXIS_RTOL:g}): marginal",))
+    if cnt == 0:
+        return Stability(True, True, 0, verified, (), "no root with Re s >= 0 (argument-"
+                         f"principle count over |s| <= {R0:.4g}, which holds every such root)")
+    if cnt is not None:
+        return Stability(None, False, cnt, verified, (
+            f"the count finds {cnt} root(s) with Re s >= 0, none of which was located and "
+            "verified",))
+    why = note if proven is None else note
+    return Stability(None, False, None, verified, (
+        why + ("; " if why else "") + "no right-half-plane root found; the small-gain test "
+        f"does not apply ({sg.reason})",))
 
 
 def exact_stability(engine: Engine) -> Stability:
-    """Exact stability of the delay model, certified where a root bound exists (cheap).
+    """Exact stability of the delay model: STABLE, UNSTABLE or NOT DECIDED (:class:`Stability`).
 
-    The count of roots in ``0 <= Re s <= sigma_max``, ``|Im s| <= R(0) + 1`` by the argument
+    First the delay-independent small-gain test (:func:`.certify.delay_independent`); then the
+    count of roots in ``0 <= Re s <= sigma_max``, ``|Im s| <= R(0) + 1`` by the argument
     principle (:func:`.counting.count_in_box`), where :func:`.bounds.root_bound` proves that every
     root with ``Re s >= 0`` has ``|s| <= R(0)`` and :func:`.bounds.sigma_max` bounds ``Re s``
-    (ODE-type and index-1 DDAE models).  Roots found with ``Re s >= 0`` are refined by Newton from
-    the collocation eigenvalues.  Without a bound (neutral not strongly stable, index > 1) the
-    verdict is the collocation's rightmost eigenvalues refined by Newton, not certified.
+    (ODE-type and index-1 DDAE models); right-half-plane roots are located by collocation and
+    Newton and each one verified by a count of its own.
 
     Examples
     --------
@@ -546,34 +604,12 @@ def exact_stability(engine: Engine) -> Stability:
     ...     return Engine(name="x", variables=("x",), inputs=(), equations=("e",), D=[[1.0]],
     ...                   B=[[-a]], C=[[-b]], E=np.zeros((1, 0)), links=[("x", "d")],
     ...                   delays={"d": 1.0})
-    >>> exact_stability(scalar(0.0, -1.0)).stable       # s + e^{-s}: stable
-    True
-    >>> st = exact_stability(scalar(0.5, -0.2))         # a real root in (0, 0.5)
-    >>> st.stable, st.certified, st.rhp_count
-    (False, True, 1)
+    >>> exact_stability(scalar(0.0, -1.0)).verdict       # s + e^{-s}: stable
+    'STABLE'
+    >>> st = exact_stability(scalar(0.5, -0.2))         # s - 0.5 + 0.2 e^{-s} = 0 at s = 0.36054
+    >>> st.verdict, st.rhp_count, round(float(st.rhp_roots[0].real), 5)
+    ('UNSTABLE', 1, 0.36054)
+    >>> exact_stability(scalar(0.0, 0.0)).describe()     # s = 0: marginal
+    'NOT DECIDED (a root on the imaginary axis (s = 0, within a relative 1e-08): marginal)'
     """
-    proven = proven_sigma_max(engine)
-    R0 = root_bound(engine, 0.0)
-    scale = max(1.0, R0 or 1.0)
-    cnt, _, note = _rhp_count(engine, proven, scale)
-    found = np.zeros(0, complex)
-    if cnt is None or cnt > 0:
-        # locate the right-half-plane roots: collocation candidates on the bound's disc
-        radius = min(R0 + 1.0, 1e4) if R0 is not None else 1e3
-        if engine.n_links:
-            need = required_nodes(engine, radius)
-            nodes = np.clip(need, 12, NODES_MAX).astype(int)
-            lam = collocation_eigenvalues(engine, nodes, radius=radius)
-        else:
-            lam = collocation_eigenvalues(engine)
-        lam = lam[np.isfinite(lam) & (lam.real > -0.05 * max(radius, 1.0))]
-        if lam.size:
-            r, ok, _ = newton_refine(engine, np.where(lam.imag < 0, lam.conj(), lam))
-            r = r[ok & (r.real >= -1e-9 * max(1.0, scale))]
-            c, _ = _cluster(r)
-            found = c[np.argsort(-c.real)] if c.size else c
-    if cnt is None:
-        if "settle" in note:
-            return Stability(None, False, None, found, (note,))
-        return Stability(not found.size, False, None, found, (note,))
-    return Stability(cnt == 0, True, cnt, found, ())
+    return _decide(engine, np.zeros(0, complex))

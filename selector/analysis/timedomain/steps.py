@@ -217,7 +217,8 @@ class TimeDomain:
     accuracy : Accuracy
         Of the exact simulation (all channels).
     stable : bool or None
-        Exact stability from :func:`selector.analysis.roots.exact_roots` when it was computed.
+        Exact stability from :func:`selector.analysis.roots.exact_roots` when it was computed
+        (None: not computed, or NOT DECIDED).
     diverged_at : float or None
         The exact response left the plot range there (the run stopped).
     notes : tuple of str
@@ -231,6 +232,7 @@ class TimeDomain:
     stable: bool | None = None
     diverged_at: float | None = None
     notes: tuple[str, ...] = field(default_factory=tuple)
+    verdict: str | None = None      # the exact verdict with its evidence, when computed
 
     def __post_init__(self):
         object.__setattr__(self, "channels", dict(self.channels))
@@ -243,7 +245,7 @@ class TimeDomain:
     def to_dict(self) -> dict:
         """The ``time_domain`` JSON block: settings, accuracy and, per channel, the arrays."""
         return {"end_time_s": self.end_time.t_end, "end_time_basis": self.end_time.basis,
-                "stable": self.stable, "diverged": self.diverged,
+                "stable": self.stable, "verdict": self.verdict, "diverged": self.diverged,
                 "diverged_at_s": _num(self.diverged_at), "accuracy": self.accuracy.to_dict(),
                 "channels": {k: v.to_dict() for k, v in self.channels.items()},
                 "notes": list(self.notes)}
@@ -649,7 +651,7 @@ def step_responses(engine: Engine, approximations: Mapping[str, object], channel
     chans = _channels(engine, channels)
     if fmax is None:
         fmax = engine.defaults.get("fmax")
-    stable = None
+    stable = verdict = None
     if t_end is None:
         if fmax is None:
             raise InputError(f"engine '{engine.name}': no end time and no fmax to derive it")
@@ -659,7 +661,9 @@ def step_responses(engine: Engine, approximations: Mapping[str, object], channel
     else:
         end = EndTime(float(t_end), "given")
     if roots is not None:
-        stable = bool(roots.stable)
+        stable = roots.stable            # None: not decided
+        if roots.stability is not None:
+            verdict = roots.stability.describe()
     ex = exact_step_response(engine, chans, end.t_end, tol=tol, max_steps=max_steps,
                              diverge_factor=diverge_factor)
     notes = []
@@ -685,4 +689,5 @@ def step_responses(engine: Engine, approximations: Mapping[str, object], channel
         out[c.name] = StepResponse(c.name, c.output, c.input, ex.t[keep], y[keep],
                                    {k: v[c.name][keep] for k, v in approx.items()}, errs,
                                    ex.accuracy.estimate[c.name], ex.diverged)
-    return TimeDomain(engine.name, end, out, ex.accuracy, stable, ex.diverged_at, tuple(notes))
+    return TimeDomain(engine.name, end, out, ex.accuracy, stable, ex.diverged_at, tuple(notes),
+                      verdict)
