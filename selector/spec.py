@@ -41,7 +41,7 @@ METRICS = ("modulus", "complex")
 
 #: The scoring settings, in the order they are recorded.
 SETTINGS = ("fmax", "tolerance", "metric", "floor", "reference", "max_order", "families",
-            "per_link", "modes", "step")
+            "per_link", "modes", "step", "stability")
 
 #: The settings' keys in records (JSON, lock files): ``fmax`` is written ``fmax_hz``.
 RECORD_KEYS = tuple("fmax_hz" if k == "fmax" else k for k in SETTINGS)
@@ -344,7 +344,7 @@ def _check(field, value, file, block):
         return ModesTolerance.parse(value, file=file, block=block).to_dict()
     if field == "step":
         return StepTolerance.parse(value, file=file, block=block).to_dict()
-    if field == "per_link":
+    if field in ("per_link", "stability"):
         if not isinstance(value, (bool, np.bool_)):
             raise SettingError(field, f"must be true or false, got {show_value(value)}",
                                file=file, block=block)
@@ -407,6 +407,9 @@ class ScoringSpec:
         An acceptance criterion on the spectrum (None: none).
     step : StepTolerance or None
         An acceptance criterion on the step responses (None: none).
+    stability : bool
+        The stability-agreement criterion (:mod:`selector.analysis.agreement`): the approximated
+        model must reach the exact model's stability verdict (default on).
 
     Examples
     --------
@@ -427,6 +430,7 @@ class ScoringSpec:
     per_link: bool = False
     modes: ModesTolerance | None = None
     step: StepTolerance | None = None
+    stability: bool = True
 
     def __post_init__(self):
         given = {k: getattr(self, k) for k in SETTINGS if k not in ("families", "modes", "step")}
@@ -479,7 +483,8 @@ class ScoringSpec:
                 "reference": self.reference, "floor": self.floor, "per_link": self.per_link,
                 "max_order": self.max_order, "families": list(fam) if fam else None,
                 "modes": None if self.modes is None else self.modes.to_dict(),
-                "step": None if self.step is None else self.step.to_dict()}
+                "step": None if self.step is None else self.step.to_dict(),
+                "stability": self.stability}
 
 
 def spec_from_record(record: Mapping, *, file: str | None = None) -> ScoringSpec:

@@ -93,7 +93,8 @@ def families_text(tokens) -> str | None:
 #: Setting or option name -> command-line flag.
 FLAGS = {"fmax": "--fmax", "tolerance": "--tolerance", "metric": "--metric", "floor": "--floor",
          "reference": "--reference", "max_order": "--max-order", "families": "--families",
-         "per_link": "--per-link", "budget": "--budget", "time_limit": "--time-limit"}
+         "per_link": "--per-link", "budget": "--budget", "time_limit": "--time-limit",
+         "stability": "--no-stability-agreement"}
 
 
 def add_scoring_arguments(p: argparse.ArgumentParser, title: str) -> None:
@@ -122,6 +123,12 @@ def add_scoring_arguments(p: argparse.ArgumentParser, title: str) -> None:
                         "sensitivity to each delay")
     g.add_argument("--per-link", action="store_true",
                    help="choose per delay link instead of per delay")
+    g.add_argument("--no-stability-agreement", dest="stability", action="store_false",
+                   default=None,
+                   help="drop the stability-agreement criterion (default on: the approximated "
+                        "model, parasitic eigenvalues excluded, must reach the exact model's "
+                        "stability verdict, and no approximant may make an unstable parasitic "
+                        "mode of a stable model); the gain tolerance alone decides")
 
 
 def add_search_arguments(g) -> None:
@@ -145,7 +152,8 @@ def scoring_settings(args) -> dict:
     return {"fmax": args.fmax, "tolerance": args.tolerance, "metric": args.metric,
             "floor": args.floor, "reference": args.reference, "max_order": args.max_order,
             "families": families_text(args.families),
-            "per_link": True if args.per_link else None}
+            "per_link": True if args.per_link else None,
+            "stability": getattr(args, "stability", None)}
 
 
 def search_limits(args) -> Limits:

@@ -14,6 +14,7 @@ from ..analysis.spectrum import analyze_spectrum
 from ..spec import MODES_MAX_DECREMENT
 from ..analysis.system import assemble
 from ..errors import InputError
+from ..files import json_text, write_text
 from ..lock import check_lock, read_lock, write_lock
 from ..model import load_engine
 from ..model.checks import check_delay_band
@@ -141,12 +142,28 @@ def run(args) -> int:
         if args.step:
             raise InputError("--step shows the step responses of a new selection; --check "
                              "re-scores a locked one (use --step-tol to check them)")
-        result = check_lock(engine, read_lock(args.check), limits=limits,
+        for flag in ("plots", "report", "export"):
+            if getattr(args, flag):
+                raise InputError(f"--{flag} draws or exports a new selection; --check re-scores "
+                                 "a locked one (its text, --spectrum and --json apply)")
+        lock = read_lock(args.check)
+        result = check_lock(engine, lock, limits=limits,
                             overrides={**scoring_settings(args), "modes": _modes(args),
                                        "step": _step(args)}, progress=progress_of(args))
         console = Console(args)
         console.report("\n".join(result.messages), headline=result.messages[0])
         console.warn(result.notes, kind="note")
+        extra = {}
+        if args.spectrum and result.selection_map:
+            rep = analyze_spectrum(engine, result.selection_map, lock.spec.fmax, band=args.band)
+            console.report("\n" + format_spectrum(rep))
+            console.warn(rep.warnings)
+            extra["spectrum"] = rep.to_dict()
+        if args.json:
+            doc = {**result.to_dict(), "lock": args.check,
+                   "provenance": Provenance.of(engine=args.engine).to_dict(),
+                   **extra}
+            write_text(args.json, json_text(doc) + "\n")
         return 0 if result.ok else 1
 
     spec = ScoringSpec.for_engine(engine, scoring_settings(args), modes=_modes(args),

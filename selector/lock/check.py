@@ -1,5 +1,19 @@
 """Checking lock files: :func:`check_lock` (one engine) and :func:`check_variants` (a robust
-lock on its variants) re-score the locked functions and search for a cheaper set."""
+lock on its variants) re-score the locked functions and search for a cheaper set.
+
+The check is a gate for model changes.  It passes (``ok``) when, on the model as it is now,
+
+* the locked functions meet the tolerance on every channel,
+* the stability agreement holds (:mod:`selector.analysis.agreement`; unless the lock's spec
+  turns it off), and
+* no set with fewer added states meets the tolerance (proven, or searched up to what the
+  message says).
+
+The gain errors' drift since the lock was written (recorded -> now, per channel) is a note.  It
+fails the check only when the engine file is byte-identical to the one the lock records (same
+SHA-256) and the scoring too: then the errors cannot have moved unless the scoring code
+changed, and "the scoring changed" is its own message.
+"""
 
 from __future__ import annotations
 
@@ -15,17 +29,20 @@ from ..model import Engine
 from ..model.checks import check_delay_band
 from ..output.report import pct
 from ..provenance import file_sha256
+from ..analysis.agreement import stability_agreement
 from ..selection import Limits, Problem, RobustProblem, RobustSelection, Selection, select, \
     select_robust
+from ..selection.candidates import rhp_warnings
 from ..selection.problem import Criteria
 from ..spec import Families, ScoringSpec
 from .read import Lock
 
 __all__ = ["LockCheck", "check_lock", "check_variants", "ERROR_DRIFT"]
 
-#: The recorded gain errors must reproduce, on the unchanged model and scoring, to within this
-#: fraction of the tolerance (5e-4 at 5 %): a lock whose errors were edited, or whose model
-#: changed enough to move them, fails the check.
+#: The recorded gain errors must reproduce, on a byte-identical engine file and the same
+#: scoring, to within this fraction of the tolerance (5e-4 at 5 %): otherwise the scoring
+#: changed (or the lock was edited) and the check fails.  After a model change the drift is a
+#: note.
 ERROR_DRIFT = 0.01
 
 
@@ -39,9 +56,23 @@ class LockCheck:
     max_error: float | None = None
     cheaper: Selection | RobustSelection | None = None
     notes: tuple[str, ...] = ()
+    stability: Mapping | None = None     # the stability agreement's verdict (JSON form)
+    selection_map: Mapping | None = None  # slot key -> locked function (one engine)
 
     def __str__(self) -> str:
         return "\n".join([*self.messages, *(f"note: {n}" for n in self.notes)])
+
+    def to_dict(self) -> dict:
+        """The check as JSON-ready data (``format: selector-check/1``, docs/json.md)."""
+        return {"format": "selector-check/1", "ok": self.ok, "messages": list(self.messages),
+                "notes": list(self.notes),
+                "max_error": None if self.max_error is None or not math.isfinite(self.max_error)
+                else float(self.max_error),
+                "stability_agreement": None if self.stability is None else dict(self.stability),
+                "cheaper": None if self.cheaper is None else
+                {"added_states": int(self.cheaper.added_states),
+                 "max_error": float(self.cheaper.max_error),
+                 "selection": dict(self.cheaper.names)}}
 
 
 class _Exact:
@@ -63,17 +94,19 @@ class _Rescore:
     max_error: float = math.nan
     links: Mapping[str, int] = field(default_factory=dict)     # label -> links in this model
     selection_map: Mapping = field(default_factory=dict)       # slot key -> locked function
+    drift: tuple[str, ...] = ()                                # notes: recorded -> now
 
 
 def _scoring_spec(spec: ScoringSpec) -> ScoringSpec:
     """The spec without fitted families or criteria: re-scoring the locked functions fits
     nothing and needs no exact roots."""
     return dataclasses.replace(spec, families=Families(spec.families.closed), modes=None,
-                               step=None)
+                               step=None, stability=False)
 
 
 def _rescore(engine: Engine, spec: ScoringSpec, lock: Lock, recorded, recorded_spec,
-             where: str, *, variant: str | None = None) -> _Rescore:
+             where: str, *, variant: str | None = None,
+             identical: bool = False) -> _Rescore:
     """Re-score ``lock``'s functions on ``engine``: structure, tolerance, recorded errors."""
     pre = f"{where}: " if variant is None else f"{where}: variant '{variant}': "
     check_delay_band(engine, spec.fmax)
@@ -95,7 +128,8 @@ def _rescore(engine: Engine, spec: ScoringSpec, lock: Lock, recorded, recorded_s
     except SelectorError as exc:
         raise type(exc)(f"{where}: {exc}") from None
     err = float(per.max())
-    msgs = _recorded_errors(recorded, recorded_spec, spec, P.channels, per, at, pre)
+    msgs, drift = _recorded_errors(recorded, recorded_spec, spec, P.channels, per, at, pre,
+                                   identical)
     if err > P.tolerance:
         bad = [f"{c} {pct(p)} at {f:.4g} Hz" for c, p, f in zip(P.channels, per, at)
                if p > P.tolerance]
@@ -114,11 +148,36 @@ def _rescore(engine: Engine, spec: ScoringSpec, lock: Lock, recorded, recorded_s
         if sens:
             msgs.append("  with one delay kept exact the error would be: "
                         + ", ".join(f"{lab} ({name} -> exact) {pct(e)}" for e, lab, name in sens))
-    return _Rescore(tuple(msgs), True, err, {c.delay: c.links for c in choices}, locked)
+    return _Rescore(tuple(msgs), True, err, {c.delay: c.links for c in choices}, locked,
+                    tuple(drift))
 
 
 def _spec_now(spec: ScoringSpec, overrides: Mapping | None) -> ScoringSpec:
     return spec.replace(**{k: v for k, v in (overrides or {}).items() if v is not None})
+
+
+def _identical(lock: Lock, source: str) -> bool:
+    """The engine file is byte-identical to the one the lock was written from (same path or
+    the lock's only engine, same SHA-256)."""
+    if lock.provenance is None:
+        return False
+    engines = [i for i in lock.provenance.inputs
+               if i.role == "engine" or i.role.startswith("variant:")]
+    same = [i for i in engines if i.path == source]
+    was = same[0] if same else (engines[0] if len(engines) == 1 else None)
+    now = file_sha256(source)
+    return was is not None and was.sha256 is not None and now is not None and now == was.sha256
+
+
+def _stability_check(engine: Engine, spec: ScoringSpec, selection_map, pre: str):
+    """``(messages, notes, verdict dict)`` of the stability agreement on the locked set."""
+    if not spec.stability:
+        return [], [], None
+    v = stability_agreement(engine, spec.fmax)(selection_map)
+    if not v:
+        return [f"{pre}the locked selection breaks the stability agreement: {v.message}"], \
+            [], v.to_dict()
+    return [], [f"{pre}{v.message}"], v.to_dict()
 
 
 def _provenance_notes(lock: Lock, sources: Sequence[str], where: str) -> list[str]:
@@ -176,10 +235,16 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
     if lock.engine != engine.name:
         msgs.append(f"{where}: the lock is for engine '{lock.engine}', the model is "
                     f"'{engine.name}'")
-    r = _rescore(engine, spec, lock, lock.gain_error, lock.spec, where)
+    r = _rescore(engine, spec, lock, lock.gain_error, lock.spec, where,
+                 identical=_identical(lock, str(engine.source)))
     msgs += r.messages
     if not r.matched:
         return LockCheck(False, tuple(msgs), notes=tuple(notes))
+    notes += list(r.drift)
+    notes += [f"{where}: {w}" for w in rhp_warnings(list(r.selection_map.values()))]
+    bad, ok_notes, stab = _stability_check(engine, spec, r.selection_map, f"{where}: ")
+    msgs += bad
+    notes += ok_notes
     states = sum(n * lock.functions[k].order for k, n in r.links.items())
     if states != lock.added_states:
         msgs.append(f"{where}: the locked selection now adds {states} states, "
@@ -203,8 +268,9 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
                     f"states) meets the tolerance {pct(spec.tolerance)} (max error "
                     f"{pct(r.max_error)})" + (_cheaper_text(best, states, "selection")
                                               if cheaper else "; cheaper sets not searched"))
-        return LockCheck(True, tuple(msgs), r.max_error, None, tuple(notes))
-    return LockCheck(False, tuple(msgs), r.max_error, found, tuple(notes))
+        return LockCheck(True, tuple(msgs), r.max_error, None, tuple(notes), stab,
+                         r.selection_map)
+    return LockCheck(False, tuple(msgs), r.max_error, found, tuple(notes), stab, r.selection_map)
 
 
 def _cheaper_text(best, states: int, what: str) -> str:
@@ -277,9 +343,15 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
         if lv.engine != eng.name:
             msgs.append(f"{where}: variant '{name}': the lock is for engine '{lv.engine}', the "
                         f"model is '{eng.name}'")
-        r = _rescore(eng, spec, lock, lv.gain_error, lv.spec, where, variant=name)
+        r = _rescore(eng, spec, lock, lv.gain_error, lv.spec, where, variant=name,
+                     identical=_identical(lock, str(eng.source)))
         msgs += r.messages
         matched = matched and r.matched
+        if r.matched:
+            notes += list(r.drift)
+            bad, _, _ = _stability_check(eng, spec, r.selection_map,
+                                         f"{where}: variant '{name}': ")
+            msgs += bad
         if r.matched:       # errors as fractions of each variant's tolerance, like the batch's
             worst = max(worst, r.max_error * tol_ref / spec.tolerance)
             for k, n in r.links.items():
@@ -314,25 +386,33 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
 
 
 def _recorded_errors(recorded: Mapping, recorded_spec: ScoringSpec, spec: ScoringSpec,
-                     channels, per, at, pre: str) -> list[str]:
-    """Failures of the recorded gain errors against the re-scored ones: other channels, or
-    errors that moved by more than :data:`ERROR_DRIFT` of the tolerance.  Not compared when
+                     channels, per, at, pre: str,
+                     identical: bool) -> tuple[list[str], list[str]]:
+    """``(failures, notes)`` of the recorded gain errors against the re-scored ones.
+
+    Other channels fail.  Errors that moved by more than :data:`ERROR_DRIFT` of the tolerance
+    fail only when the engine file is byte-identical (``identical``): the scoring changed;
+    after a model change the drift per channel (recorded -> now) is a note.  Not compared when
     the check scores differently from the lock (another fmax, metric, floor or reference)."""
     same = all(getattr(spec, k) == getattr(recorded_spec, k)
                for k in ("fmax", "metric", "floor", "reference"))
     if not recorded or not same:
-        return []
+        return [], []
     if set(recorded) != set(channels):
         return [f"{pre}the lock records the channels {', '.join(recorded)}; the "
-                f"model scores {', '.join(channels)}"]
+                f"model scores {', '.join(channels)}"], []
     limit = ERROR_DRIFT * spec.tolerance
-    moved = [f"{c} {pct(recorded[c][0])} recorded, {pct(p)} now (at {f:.4g} Hz)"
+    moved = [f"{c} {pct(recorded[c][0])} -> {pct(p)} (at {f:.4g} Hz)"
              for c, p, f in zip(channels, per, at) if abs(p - recorded[c][0]) > limit]
     if not moved:
-        return []
-    return [f"{pre}the recorded gain errors do not reproduce (by more than "
-            f"{pct(limit)}): " + "; ".join(moved) + " -- the model or the scoring changed "
-            "since the lock was written; write the lock again"]
+        return [], []
+    if identical:
+        return [f"{pre}the scoring changed: the engine file is byte-identical to the one the "
+                f"lock was written from (same SHA-256), yet the gain errors moved by more than "
+                f"{pct(limit)}: " + "; ".join(moved) + " -- a change of the tool's scoring, or "
+                "an edited lock; write the lock again"], []
+    return [], [f"{pre}gain errors since the lock was written (recorded -> now): "
+                + "; ".join(moved)]
 
 
 def _names(sel: Mapping) -> str:

@@ -394,8 +394,12 @@ def format_spectrum(report: SpectrumReport, all_eigenvalues: bool = False) -> st
     lines.append("")
     lines.append("Verdicts")
     lines.append(f"  exact system:        {report.exact_verdict}")
+    prhp = report.parasitic_rhp
     lines.append(f"  approximated system: {report.approximated_verdict}"
-                 " (parasitic eigenvalues excluded)")
+                 " (parasitic eigenvalues excluded)"
+                 + (f"; but {prhp.size} parasitic eigenvalue(s) in the right half-plane "
+                    f"(rightmost Re s = {prhp.real.max():.4g} 1/s): the ODE system itself is "
+                    "unstable" if prhp.size else ""))
     lines.append(f"  delay-difference part: {ex.neutral.message}")
     return "\n".join(lines)
 

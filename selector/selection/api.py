@@ -13,7 +13,6 @@ import time
 
 import numpy as np
 
-from ..analysis.roots import exact_stability
 from ..errors import InputError
 from ..model import Engine
 from ..progress import as_progress
@@ -73,7 +72,7 @@ def set_warnings(problem: Problem, picked, gain_error) -> list[str]:
     []
     """
     out = []
-    stability = exact_stability(problem.engine)
+    stability = problem.exact_stability
     if stability.warning:
         out.append(stability.warning)
     ev = problem.evaluator

@@ -17,7 +17,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..analysis.roots import exact_roots
+from ..analysis.agreement import stability_agreement
+from ..analysis.roots import Stability, exact_roots, exact_stability
 from ..analysis.modes import modes_check
 from ..analysis.timedomain import step_check
 from ..approximants import approximant
@@ -50,9 +51,10 @@ class Problem:
         :mod:`selector.batch`).
     accept : callable, optional
         A further acceptance criterion ``accept(selection_map) -> bool``, asked only of
-        gain-feasible combinations; default the spec's criteria, if any: the modes
-        (:func:`selector.analysis.modes.modes_check`) and the step responses
-        (:func:`selector.analysis.timedomain.step_check`).
+        gain-feasible combinations; default the spec's criteria, if any: the stability
+        agreement (:func:`selector.analysis.agreement.stability_agreement`, on unless
+        ``spec.stability`` is False), the modes (:func:`selector.analysis.modes.modes_check`)
+        and the step responses (:func:`selector.analysis.timedomain.step_check`).
     progress : Progress or bool, optional
         Reports the band-optimal fits (:mod:`selector.progress`).
 
@@ -113,10 +115,19 @@ class Problem:
                            for s, c in zip(self.slots, self.slot_candidates))
         self.evaluator = ev
         self.channels = ev.channels
-        if accept is None and (spec.modes is not None or spec.step is not None):
-            accept = Criteria(engine, spec)
+        self._stability: Stability | None = None
+        if accept is None and (spec.modes is not None or spec.step is not None
+                               or spec.stability):
+            accept = Criteria(engine, spec, stability=lambda: self.exact_stability)
         self._accept = accept
         self._verdicts: dict = {}
+
+    @property
+    def exact_stability(self) -> Stability:
+        """The exact model's verdict (:func:`~selector.analysis.roots.exact_stability`), once."""
+        if self._stability is None:
+            self._stability = exact_stability(self.engine)
+        return self._stability
 
     @property
     def tolerance(self) -> float:
@@ -213,9 +224,13 @@ class Criteria:
     references (roots, step responses) are computed once, here.
     """
 
-    def __init__(self, engine: Engine, spec: ScoringSpec):
+    def __init__(self, engine: Engine, spec: ScoringSpec, *, stability=None):
         self.checks = []
         roots = None
+        if spec.stability:       # first: cheap for a stable exact model (eigenvalues only)
+            st = stability() if callable(stability) else stability
+            self.checks.append(("stability", stability_agreement(engine, spec.fmax,
+                                                                 stability=st)))
         if spec.modes is not None or (spec.step is not None and spec.step.t_end is None):
             roots = exact_roots(engine, spec.fmax)
         if spec.modes is not None:
