@@ -280,6 +280,12 @@ def _scan_outcome(scan, problem, winner, best_found, levels, searched_up_to, sto
     elif best_found is not None:
         row, per, at = best_found[1:]
         lower = max(levels) + 1 if searched_up_to is None else searched_up_to + 1
+    elif searched_up_to is None:
+        # every level from ``start`` on was decided without a row scored (all excluded, or no
+        # level left): no combination is feasible; show the cheapest one, scored
+        row = np.zeros(len(problem.costs), int)
+        per, at = problem.evaluator.refine(row)
+        lower = max(levels) + 1 if len(levels) else 0
     else:
         row, per, at = None, np.zeros(0), np.zeros(0)
         lower = max(searched_up_to + 1, 0)
