@@ -8,6 +8,7 @@ on every channel over ``(0, fmax]`` (ties: the smaller error), found by a search
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -45,12 +46,6 @@ def failure_line(max_error: float, tolerance: float, verdicts: dict) -> str:
                  f"{pct(tolerance)}{by}"]
     parts += [v["message"] for v in verdicts.values() if not v.get("ok")]
     return "; ".join(parts)
-
-
-def _limits_text(limits: Limits) -> str:
-    parts = ([f"time limit {limits.time_limit:g} s"] if limits.time_limit is not None else []) \
-        + ([f"budget {limits.budget} combinations"] if limits.budget is not None else [])
-    return ", ".join(parts) or "none"
 
 
 def set_warnings(problem: Problem, picked, gain_error) -> list[str]:
@@ -135,8 +130,12 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     algo = make(algorithm)
     outcome = algo.run(problem, limits, progress=progress)
     if outcome.row is None:
-        raise InputError(f"the search limits ({_limits_text(limits)}) do not allow a single "
-                         "combination to be scored")
+        # the algorithm found no set to show (an upper-bound search that found nothing feasible
+        # in its time): the cheapest combination, scored, is the best found
+        row = np.zeros(len(problem.slots), int)
+        per, at = problem.evaluator.refine(row)
+        outcome = dataclasses.replace(outcome, row=row, per_channel=per, at_hz=at,
+                                      feasible=False)
     # no note on the fits' time: the text report must not depend on timing; the time per
     # phase is in ``progress.timings`` (the CLI's -v)
     warnings = list(outcome.warnings)

@@ -138,7 +138,8 @@ def delay_independent(engine: Engine) -> SmallGain:
     if mu.size and np.any(np.abs(mu.real) <= 1e-7 * np.maximum(1.0, np.abs(mu))):
         return SmallGain(False, peak, "the loop gain through the delays reaches 1 at some "
                          "frequency")
-    return SmallGain(True, peak, "delay-independent: sD + B is stable and the loop gain through "
+    return SmallGain(True, peak, "delay-independent: the delay-free model has no root in Re s >= 0 "
+                     "and the loop gain through "
                      f"the delays is below 1 at every frequency ({peak:.3g} at s = 0)")
 
 
