@@ -97,6 +97,9 @@ def test_check_with_spectrum_and_json(tmp_path):
     assert rc == 1
     assert "Verdicts" in out and "parasitic eigenvalue(s) in the right half-plane" in out
     doc = json.loads(js.read_text())
+    import jsonschema
+    schema = json.loads((Path(__file__).parents[1] / "docs" / "selection.schema.json").read_text())
+    jsonschema.Draft202012Validator(schema).validate(doc)
     assert doc["format"] == "selector-check/1" and doc["ok"] is False
     assert doc["stability_agreement"]["ok"] is False
     assert doc["stability_agreement"]["exact"] == "stable"
