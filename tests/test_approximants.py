@@ -235,7 +235,9 @@ def test_bad_names_one_line_error(bad):
     with pytest.raises(InputError) as exc:
         approximant(bad)
     msg = str(exc.value)
-    assert "\n" not in msg and "valid spellings" in msg or "band" in msg
+    # one line, naming the spelling given, and saying what is valid (a band for a Bm,n)
+    assert "\n" not in msg and f"'{bad}'" in msg
+    assert ("needs a band" in msg) if bad.startswith("B") else ("valid spellings" in msg)
     assert isinstance(exc.value, SelectorError)
 
 

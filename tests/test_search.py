@@ -143,6 +143,10 @@ def test_per_link():
 
 
 def test_accept_hook_called_in_order_and_can_reject():
+    """The hook is asked of the sets within the tolerance only, each once, cheapest level
+    first and by increasing error within a level; every set it rejects is passed over, and
+    the first it takes is the answer: so it was asked of every set within the tolerance of the
+    levels below the answer's, and of those of the answer's level with a smaller error."""
     calls = []
 
     def accept(m):           # the map holds the approximant objects themselves
@@ -152,11 +156,30 @@ def test_accept_hook_called_in_order_and_can_reject():
     free = search(TWO, tolerance=0.05, max_order=3, compare=False)
     s = search(TWO, tolerance=0.05, max_order=3, compare=False, accept=accept)
     assert calls and all(set(c) == {"t1", "t2"} for c in calls)
-    assert "P1,1" not in s.names.values() and s.added_states >= free.added_states
+    assert "P1,1" not in s.names.values() and s.added_states > free.added_states
+    assert calls[-1] == s.names and all("P1,1" in c.values() for c in calls[:-1])
+    keys = [tuple(sorted(c.items())) for c in calls]
+    assert len(set(keys)) == len(keys)                        # never asked twice
     P = Problem(TWO, ScoringSpec.for_engine(TWO, tolerance=0.05, max_order=3))
-    errs = [P.score(c)[1].max() for c in calls]
-    assert all(e <= 0.05 for e in errs[:-1])
-    assert errs == sorted(errs) or len(set(tuple(c.items()) for c in calls)) == len(calls)
+    cost = [P.cost([next(i for i, a in enumerate(cands) if a.name == c[sl.label])
+                    for sl, cands in zip(P.slots, P.slot_candidates)]) for c in calls]
+    errs = [float(P.score(c)[1].max()) for c in calls]
+    assert all(e <= 0.05 for e in errs) and cost[-1] == s.added_states
+    assert cost == sorted(cost)
+    for k in set(cost):                                        # within a level: by error
+        e = [x for x, c in zip(errs, cost) if c == k]
+        assert all(b >= a * (1 - 1e-9) for a, b in zip(e, e[1:]))
+    # every set of the levels up to the answer's within the tolerance (by the problem's own
+    # refined score) and below the answer's error on its level: asked, no other
+    due = set()
+    for row in itertools.product(*(range(len(c)) for c in P.slot_candidates)):
+        k = P.cost(row)
+        if k > s.added_states:
+            continue
+        e = float(P.score(P.selection_map(row))[1].max())
+        if e <= 0.05 and (k < s.added_states or e < s.max_error * (1 - 1e-9)):
+            due.add(tuple(sorted(P.labels(row).items())))
+    assert set(keys[:-1]) == due
 
 
 def test_bad_settings():
