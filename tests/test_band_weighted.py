@@ -107,7 +107,9 @@ def test_sensitivity_is_the_first_order_gain_change():
 def test_staged_combustion_needs_fewer_states_with_Bw(tmp_path):
     eng = load_engine(STAGED)
     base = search(eng, 50.0, tolerance=0.05, compare=False)
-    assert base.feasible and base.added_states == 7             # documented in the yaml
+    # the minimum (documented in the yaml) is proven independently of the search by the
+    # oracle of test_minimality_oracle.py, and so is the 6 below
+    assert base.feasible and base.added_states == 7
     sel = search(eng, 50.0, tolerance=0.05, max_order=2, families="+Bw", compare=False)
     assert sel.feasible and sel.added_states == 6
     assert any(c.approximant.startswith("Bw") for c in sel.choices)

@@ -3,7 +3,9 @@
 Independent checks:
 
 * on every engine where the exact level scan finishes, the MILP's answer has the level scan's
-  cost (the minimum), and ``auto`` with a tiny probe never claims a lower bound above it;
+  cost (the minimum), and ``auto`` with a tiny probe never claims a lower bound above it,
+  while a budget of combinations that covers the levels up to ``k`` (counted by
+  ``tests/oracle.py``'s generating function) gets it a lower bound of at least ``k + 1``;
 * every answer is re-scored here without the search's evaluator: the gains of the exact and of
   the approximated model by :func:`selector.analysis.frequency.gains` (a full solve of
   ``M(jω) X = E`` per frequency) on a dense grid of its own;
@@ -28,6 +30,8 @@ from selector.selection.algorithms.milp_linear import LinearModel
 from selector.selection.algorithms.milp_search import MilpSettings, _Search, milp_search
 from selector.spec import ScoringSpec
 from selector.synthetic import synthetic_engine
+
+from oracle import count_below
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -111,23 +115,33 @@ def test_milp_answer_equals_the_level_scan(name, kw):
     _check_verified(eng, spec, sel)
 
 
-@pytest.mark.parametrize("name, kw, t", [("staged_combustion", dict(tolerance=0.02), 1.0),
-                                         ("open_cycle", dict(tolerance=0.01), 60.0),
-                                         ("synthetic-5", dict(tolerance=0.05), 1.5),
-                                         ("synthetic-4", dict(tolerance=0.02), 60.0)])
-def test_auto_lower_bound_never_exceeds_the_minimum(name, kw, t):
-    """Auto beyond its probe: the tree scan's lower bound, however far it got in the time
-    given, is at most the level scan's minimum, and an answer said proven is that minimum."""
+@pytest.mark.parametrize("name, kw, below", [
+    pytest.param("staged_combustion", dict(tolerance=0.02), 3, marks=pytest.mark.slow),
+    ("open_cycle", dict(tolerance=0.01), 1),
+    ("open_cycle", dict(tolerance=0.01), 3),
+    ("synthetic-5", dict(tolerance=0.05), 3),
+    ("synthetic-4", dict(tolerance=0.02), 1)])
+def test_auto_lower_bound_never_exceeds_the_minimum(name, kw, below):
+    """Auto beyond its probe, limited by a budget of combinations instead of seconds (the
+    same run on any machine): the budget covers the probe and every row of levels 0..k,
+    ``k = minimum - below``, so the exact scans decide at least those levels.  The lower bound
+    is then at least ``k + 1`` and at most the level scan's minimum; with ``k`` one below the
+    minimum the answer is the minimum, proven; an answer said proven is the minimum."""
     ref = _level_scan(name, kw)
     eng = _engine(name)
     spec = ScoringSpec.for_engine(eng, **kw)
-    sel = select(eng, spec, Auto(probe_rows=50), limits=Limits(time_limit=t), comparisons=None)
-    assert sel.lower_bound <= ref.added_states
-    if sel.feasible:
-        assert sel.added_states >= ref.added_states
-        _check_verified(eng, spec, sel)
+    k = ref.added_states - below
+    probe = 50
+    budget = count_below(Problem(eng, spec).costs, k + 1) + probe
+    sel = select(eng, spec, Auto(probe_rows=probe), limits=Limits(budget=budget),
+                 comparisons=None)
+    assert k + 1 <= sel.lower_bound <= ref.added_states
+    assert sel.feasible and sel.added_states >= ref.added_states
+    _check_verified(eng, spec, sel)
+    if below == 1:
+        assert sel.proven
     if sel.proven:
-        assert sel.added_states == ref.added_states
+        assert sel.added_states == sel.lower_bound == ref.added_states
 
 
 @pytest.mark.parametrize("tol", [0.05, 0.02])

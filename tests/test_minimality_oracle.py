@@ -28,7 +28,6 @@ from selector.approximants import candidates
 from selector.model import load_engine
 from selector.model.engine import Channel, Engine
 from selector.selection import Problem, select
-from selector.selection.algorithms import Limits, Milp
 from selector.selection.evaluate import band_grid
 from selector.spec import ScoringSpec
 
@@ -285,33 +284,39 @@ def test_staged_engine_with_weighted_fits_six_states_is_minimal():
     assert np.sum(_cost(o, rows) < 6) == count_below(o.costs, 6)
 
 
+#: An 8-state set of the multi-chamber engine at 20 % (the upper-bound search's answer, README
+#: "Scale"; 13.59 %): the oracle checks that it passes, whoever found it.
+MULTI_8 = {"tauAr": "P1,1", "tauA": "P2,2", "tauBr": "P1,1", "tauB": "Pi2,2"}
+
+
 @pytest.mark.slow
 def test_multi_chamber_eight_states_at_20_percent_partial():
     """PARTIAL, by design: the 9,012,848 rows below 8 states are too many for full 54 x 54
-    solves in a test (about 100 us each: some 15 minutes on one core).  Checked: the set of 8
-    states the selector returns passes; EVERY row of levels 0-5 (235,656) fails; 1,500 rows
-    drawn uniformly from each of levels 6 and 7 fail."""
+    solves in a test (about 0.1 ms each on this machine: 15 minutes or more).  Checked: an
+    8-state set passes (on the grid and a denser one, at the error the selector computes for
+    it); EVERY row of levels 0-5 (235,656) fails; 1,500 rows drawn uniformly from each of
+    levels 6 and 7 fail."""
     eng = _engine("multi_chamber")
     spec = ScoringSpec.for_engine(eng, tolerance=0.2)
-    sel = select(eng, spec, Milp(), limits=Limits(time_limit=20), comparisons=None)
-    assert sel.feasible and sel.added_states == 8
     o = Oracle(eng, spec.fmax, spec.tolerance)
+    names = {d: MULTI_8.get(d, "none") for d, _ in o.slots}
+    assert int(_cost(o, o.index(names)[None])[0]) == 8
+    error = float(Problem(eng, spec).score(names)[1].max())     # the selector's refined error
     assert count_below(o.costs, 8) == 9012848
     rows = rows_below(o.costs, 6)
     assert len(rows) == 235656
     rng = np.random.default_rng(2026)
     rows = np.concatenate([rows, sample_level(o.costs, 6, 1500, rng),
                            sample_level(o.costs, 7, 1500, rng)])
-    sel = _Claimed(sel, 8)
-    _prove(eng, spec, sel, o, level_too=False, rows=rows)
+    _prove(eng, spec, _Claimed(names, error, 8), o, level_too=False, rows=rows)
 
 
 class _Claimed:
-    """A selection whose minimality is the claim under test (the upper-bound search proves
-    none): its names, cost and error, with the claim as its lower bound."""
+    """A set whose minimality is the claim under test: its names, error and cost, with the
+    claim as its lower bound."""
 
-    def __init__(self, sel, cost):
-        self.names, self.max_error, self.feasible = sel.names, sel.max_error, sel.feasible
+    def __init__(self, names, max_error, cost):
+        self.names, self.max_error, self.feasible = dict(names), float(max_error), True
         self.added_states = self.lower_bound = cost
         self.proven = True
 
@@ -329,4 +334,4 @@ def test_oracle_rejects_a_claim_one_state_too_high():
     assert len(r.passing) > 0 and set(_cost(o, rows[r.passing])) == {6}
     assert any(np.array_equal(rows[i], o.index(sel.names)) for i in r.passing)
     with pytest.raises(AssertionError, match="a cheaper set passes"):
-        _prove(eng, spec, _Claimed(sel, 7), o, level_too=False)
+        _prove(eng, spec, _Claimed(sel.names, sel.max_error, 7), o, level_too=False)

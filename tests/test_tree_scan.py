@@ -79,7 +79,9 @@ def test_auto_beyond_its_probe_proves_the_same_minimum(path, settings):
     spec = ScoringSpec.for_engine(eng, **settings)
     sel = select(eng, spec, Auto(probe_rows=50), limits=Limits(time_limit=120), comparisons=None)
     if path.endswith("multi_chamber.yaml"):
-        cost = 8              # levels 0-7 infeasible (the level scan proves it in ~1 minute)
+        # levels 0-7 infeasible: the level scan proves it in ~1 minute; the oracle of
+        # test_minimality_oracle.py refutes every row of levels 0-5 and a sample of 6-7
+        cost = 8
     else:
         cost = select(eng, spec, LevelScan(), comparisons=None).added_states
     assert sel.feasible and sel.proven and sel.added_states == cost == sel.lower_bound
