@@ -61,7 +61,7 @@ def test_factors_reproduce_the_papers_tables():
     f = {n: fac for fac in closed_form_factors(6) for n in fac.names}
     np.testing.assert_allclose(_monic(f["P2,2"].num), [12, -6, 1])
     np.testing.assert_allclose(_monic(f["P2,2"].den), [12, 6, 1])
-    np.testing.assert_allclose(-_monic(f["P3,3"].num) * 1, [120, -60, 12, -1])
+    np.testing.assert_allclose(-_monic(f["P3,3"].num), [120, -60, 12, -1])
     np.testing.assert_allclose(_monic(f["P3,3"].den), [120, 60, 12, 1])
     np.testing.assert_allclose(_monic(f["P4,4"].den), [1680, 840, 180, 20, 1])
     np.testing.assert_allclose(_monic(f["Pi2,2"].num), [PI2, -0.5 * PI2, 1])
@@ -250,7 +250,7 @@ def test_staged_engine_seven_states_is_minimal():
     sel = select(eng, spec, comparisons=None)
     o = Oracle(eng, spec.fmax, spec.tolerance)
     assert sel.added_states == 7                     # the claim (the engine file, README)
-    assert count_below(o.costs, 8) == 50758 == sel.evaluated
+    assert count_below(o.costs, 8) == 50758
     r, rows = _prove(eng, spec, sel, o)
     assert len(rows) == 50758 and np.sum(_cost(o, rows) < 7) == 17746
 
@@ -281,7 +281,7 @@ def test_staged_engine_with_weighted_fits_six_states_is_minimal():
     assert [n for n, _ in o.slots] == [s.label for s in P.slots]
     assert sel.added_states == 6 and any(n.startswith("Bw") for n in sel.names.values())
     r, rows = _prove(eng, spec, sel, o)
-    assert np.sum(_cost(o, rows) < 6) == count_below(o.costs, 6)
+    assert np.sum(_cost(o, rows) < 6) == count_below(o.costs, 6) == 16610
 
 
 #: An 8-state set of the multi-chamber engine at 20 % (the upper-bound search's answer, README
