@@ -39,7 +39,8 @@ __all__ = ["Factor", "closed_form_factors", "scoring_grid", "Oracle", "Refutatio
            "rows_below", "count_below", "sample_level", "pade_coefficients",
            "paynter_polynomial"]
 
-#: matrices ``(N x N)`` solved in one numpy call (memory: 16 N^2 bytes each)
+#: (row, frequency) pairs scored per call in the survivors' stages; rows per block of the
+#: witness stage: 8 times as many (:meth:`Oracle.gains` solves them a few MB at a time)
 _MATRICES = 4096
 
 
@@ -377,12 +378,12 @@ class Oracle:
         for the survivors every ``coarse``-th grid point; then the whole grid.  A row is
         refuted at the grid point of its largest error in the stage that refuted it."""
         rows = np.asarray(rows)
-        nf, N = len(self.f_hz), self.D.shape[0]
+        nf = len(self.f_hz)
         witness = np.full(len(rows), -1)
         worst = np.full(len(rows), np.nan)
         kills: dict[int, int] = {int(i): 0 for i in np.abs(self.We).argmax(axis=0)}
         full, solves = 0, 0
-        chunk = max(1, min(8 * _MATRICES, (1 << 26) // (16 * N * N)))
+        chunk = 8 * _MATRICES
         grids = [np.unique(np.r_[np.arange(0, nf, coarse), nf - 1]), np.arange(nf)]
         for a in range(0, len(rows), chunk):
             open_ = np.arange(a, min(a + chunk, len(rows)))
