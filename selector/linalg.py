@@ -37,6 +37,8 @@ def _right_times(X, S):
     """``X @ S`` for a stack ``X`` (..., N, L) as ONE 2-D product: the batched form is a Python-
     level loop of small GEMMs that a multi-threaded BLAS runs 100x slower (20 delays: 12.5 s
     instead of 0.1 s)."""
+    if X.shape[-1] == 0:                    # no links: reshape(-1, 0) is ambiguous
+        return np.zeros(X.shape[:-1] + (S.shape[-1],), np.result_type(X, S))
     return (X.reshape(-1, X.shape[-1]) @ S).reshape(X.shape[:-1] + (S.shape[-1],))
 
 

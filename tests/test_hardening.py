@@ -353,13 +353,24 @@ def test_corrupt_lock_files(tmp_path, cli, change, text, fragment):
 
 
 def test_zeroed_recorded_errors_fail_the_check(tmp_path, cli):
-    """Recorded errors were never compared: zeroing them passed the gate."""
+    """Recorded errors were never compared: zeroing them passed the gate.  On the engine file
+    the lock was written from (same SHA-256) they must reproduce: 'the scoring changed'."""
+    lock = tmp_path / "gg.lock.json"
+    assert cli([str(GG), "--no-progress", "--lock", str(lock)])[0] == 0
+    d = json.loads(lock.read_text())
+    d["max_error"] = 0.0
+    for v in d["gain_error"].values():
+        v["max"] = 0.0
+    lock.write_text(json.dumps(d))
+    code, out, err = cli([str(GG), "--no-progress", "--check", str(lock)])
+    assert code == 1 and "the scoring changed" in out and "W_GO 0.00 % -> " in out
+    # a lock without provenance (format 1) cannot tell: the drift is a note
     def zero(d):
         d["max_error"] = 0.0
         for v in d["gain_error"].values():
             v["max"] = 0.0
     code, out, err = cli([str(GG), "--no-progress", "--check", _lock_variant(tmp_path, zero)])
-    assert code == 1 and "do not reproduce" in out and "W_GO 0.00 % recorded" in out
+    assert code == 0 and "gain errors since the lock was written" in err
     # the untouched lock still passes: its errors reproduce
     code, out, _ = cli([str(GG), "--no-progress", "--check", str(GG_LOCK)])
     assert code == 0 and "OK" in out

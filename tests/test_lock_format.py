@@ -80,14 +80,16 @@ def test_bw_lock_stores_every_function(gg_bw_lock):
 
 
 def test_bw_lock_rescored_without_refit_after_model_change(gg_bw_lock, capsys, monkeypatch):
-    """t22 0.011 -> 0.0115: the check gives exit 1 with the reason (not exit 2), and the
-    re-scored error is that of the recorded coefficients on the changed model."""
+    """t22 0.011 -> 0.0115: the locked set still meets the tolerance, so the gate passes (exit
+    0) with the drift as a note, and the re-scored error is that of the recorded coefficients on
+    the changed model."""
     lock, changed = gg_bw_lock
     capsys.readouterr()
-    assert main([str(changed), "--check", str(lock), "--no-progress"]) == 1
+    assert main([str(changed), "--check", str(lock), "--no-progress"]) == 0
     out, err = capsys.readouterr()
-    assert "do not reproduce" in out and "write the lock again" in out
+    assert "OK: the locked selection" in out
     assert "note:" in err and "is not the one the lock was written from" in err  # another file
+    assert "gain errors since the lock was written (recorded -> now)" in err
     # nothing is fitted when re-scoring: every fitter raises
     import selector.selection.candidates as cand
 
@@ -103,7 +105,7 @@ def test_bw_lock_rescored_without_refit_after_model_change(gg_bw_lock, capsys, m
     L = read_lock(lock)
     eng = load_engine(changed)
     res = check_lock(eng, L, cheaper=False)
-    assert not res.ok and "do not reproduce" in str(res)
+    assert res.ok and "gain errors since the lock was written" in str(res)
     ref = _modulus_error(eng, L.functions, 50.0)
     assert ref <= res.max_error <= ref * (1 + 2e-3)
     # on the unchanged model the recorded errors reproduce
@@ -123,7 +125,8 @@ def test_changed_coefficients_are_what_is_checked(gg_bw_lock, tmp_path, capsys):
     edited.write_text(json.dumps(d))
     capsys.readouterr()
     assert main([str(GG), "--check", str(edited), "--no-progress"]) == 1
-    assert "do not reproduce" in capsys.readouterr().out
+    out = capsys.readouterr().out                  # the engine file is the one locked
+    assert "the scoring changed: the engine file is byte-identical" in out
 
 
 @pytest.mark.parametrize("field, change, fragment", [

@@ -84,9 +84,9 @@ def headline(s: Selection) -> str:
     else:
         proof = "nothing proven: the search stopped at its " + (
             "time limit" if s.stopped_by == "time" else "budget")
-    what = f"the tolerance {pct(s.tolerance)}" if not s.criteria else \
-        f"the gain tolerance {pct(s.tolerance)} and the {' and '.join(s.criteria)} " \
-        + ("criterion" if len(s.criteria) == 1 else "criteria")
+    what = f"the tolerance {pct(s.tolerance)}" + "".join(
+        f" and the {'stability agreement' if c == 'stability' else c + ' criterion'}"
+        for c in s.criteria)
     return (f"INFEASIBLE: no combination meets {what} ({proof}); "
             f"best found: {s.added_states} added states, max error {pct(s.max_error)}")
 

@@ -84,6 +84,9 @@ class Problem:
                  progress=None):
         self.engine, self.spec = engine, spec
         self.slots: tuple[Slot, ...] = slots_of(engine, spec.per_link)
+        if not self.slots:
+            raise InputError(f"{engine.source or engine.name}: the model has no delay link (no "
+                             "term x(t - tau) in its equations): there is nothing to approximate")
         self.common = common_candidates(spec)
         fam = spec.families
         keys = {a.key for a in self.common}

@@ -177,7 +177,7 @@ def root_bound(engine: Engine, sigma: float = 0.0) -> float | None:
     B22i = np.linalg.inv(B22)
     # |(I - sum H_l e^{-s tau_l})^-1| <= (I - H_sigma)^-1 entrywise (Neumann series) when
     # rho(H_sigma) < 1, H_sigma = sum_l |B22^-1 C22_l| e^{-sigma tau_l}; nilpotent H -> rho = 0
-    Hs = sum(np.abs(B22i @ c[r:, r:]) * e for c, e in zip(b.C, ex))
+    Hs = sum((np.abs(B22i @ c[r:, r:]) * e for c, e in zip(b.C, ex)), np.zeros((n - r, n - r)))
     if np.max(np.abs(np.linalg.eigvals(Hs))) >= 1.0 - 1e-9:
         return None
     g = nrm(B22i) * nrm(np.linalg.inv(np.eye(n - r) - Hs))

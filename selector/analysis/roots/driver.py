@@ -575,8 +575,8 @@ def _decide(engine: Engine, found: np.ndarray, *, locate: bool = True) -> Stabil
             f"a root on the imaginary axis (s = {_fmt_root(axis[0])}, within a relative "
             f"{AXIS_RTOL:g}): marginal",))
     if cnt == 0:
-        return Stability(True, True, 0, verified, (), "no root with Re s >= 0 (argument-"
-                         f"principle count over |s| <= {R0:.4g}, which holds every such root)")
+        return Stability(True, True, 0, verified, (), "argument-principle count 0 in Re s >= 0, "
+                         f"|s| <= {R0:.4g} (every such root lies there)")
     if cnt is not None:
         return Stability(None, False, cnt, verified, (
             f"the count finds {cnt} root(s) with Re s >= 0, none of which was located and "
