@@ -2,7 +2,7 @@
 
 One run measures, each with the same wall-time limit for both algorithms:
 
-* synthetic engines (:func:`selector.synthetic.synthetic_engine`, seed 0, fmax 50 Hz, 5 %) with
+* synthetic engines (``tests/synthetic.py`` :func:`synthetic_engine`, seed 0, fmax 50 Hz, 5 %) with
   k = 2, 3, 5, 8, 13, 20, 30, 40 delays;
 * the bundled 13-delay multi-chamber engine (``engines/multi_chamber.yaml``) at 20, 5 and 2 %;
 * the selection of ``make demo`` (``engines/staged_combustion.yaml``, fmax 50, default
@@ -33,6 +33,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))           # the synthetic engine family
 
 # one BLAS thread, as the CLI (selector.cli._single_threaded_blas) and the tests: BLAS threads
 # on small batched systems only add contention (set before numpy loads)
@@ -45,7 +46,7 @@ from selector.model import load_engine  # noqa: E402
 from selector.selection import select  # noqa: E402
 from selector.selection.algorithms import Auto, Limits, LevelScan  # noqa: E402
 from selector.spec import ScoringSpec  # noqa: E402
-from selector.synthetic import synthetic_engine  # noqa: E402
+from synthetic import synthetic_engine  # noqa: E402
 
 HEAD = ["engine", "delays", "tol %", "algorithm", "limit s", "time s", "states", "error %",
         "lower bound", "gap", "proven", "stopped by", "rows scored"]

@@ -1,4 +1,4 @@
-"""The synthetic engine family of :mod:`selector.synthetic`.
+"""The synthetic engine family of ``tests/synthetic.py`` (and ``scripts/synthetic_engine.py``).
 
 Independent references: the static gain ``[(B + C S)^-1 E]_{o,k}`` from the matrices by hand;
 element sub-relations read off the generated equations (a pure delay; a delay with two mixing
@@ -12,18 +12,21 @@ in closed form.
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-import selector.synthetic as synthetic
+import synthetic
 from selector.errors import InputError
 from selector.analysis.frequency import gain, gains, response
 from selector.model import Engine, load_engine, parse_engine
 from selector.analysis.roots import exact_roots
-from selector.synthetic import (K_MAX, K_MIN, condensed, draws, is_accepted, notch_depth,
-                                synthetic_engine, synthetic_yaml, units)
+from synthetic import (K_MAX, K_MIN, condensed, draws, is_accepted, notch_depth,
+                       synthetic_engine, synthetic_yaml, units)
 
 FMAX = 50.0
 JUNCTIONS = {"pump_o_flow", "kick_flow", "turbine_torque", "turbine_exit_temperature",
@@ -239,12 +242,21 @@ def test_acceptance_rejects_an_unstable_engine():
 
 
 # --- command line ----------------------------------------------------------------------------
+def _script():
+    path = Path(__file__).resolve().parents[1] / "scripts" / "synthetic_engine.py"
+    spec = importlib.util.spec_from_file_location("synthetic_engine", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def test_cli_prints_the_engine_file(capsys, tmp_path):
-    assert synthetic.main(["5", "--seed", "3", "--no-check"]) == 0
+    script = _script()
+    assert script.main(["5", "--seed", "3", "--no-check"]) == 0
     out = capsys.readouterr().out
     assert out == synthetic_yaml(5, 3, check=False)
     path = tmp_path / "s.yaml"
     path.write_text(out)
     assert load_engine(path).delays == synthetic_engine(5, 3, check=False).delays
-    assert synthetic.main(["1", "--no-check"]) == 2
+    assert script.main(["1", "--no-check"]) == 2
     assert "k must be an integer" in capsys.readouterr().err
