@@ -49,7 +49,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from selector.batch import BatchSettings, CachedSolve, run_batch  # noqa: E402
-from selector.batch.runner import ProcessScoring, ScoringPool, robust_stage  # noqa: E402
+from selector.batch.stage2 import ProcessScoring, ScoringPool, robust_stage  # noqa: E402
 from selector.batch.sweep import read_sweep                        # noqa: E402
 from selector.selection.robust import RobustProblem, select_robust  # noqa: E402
 

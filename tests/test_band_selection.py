@@ -22,7 +22,7 @@ from selector.cli import main
 from selector.errors import InputError
 from selector.lock import check_lock, read_lock
 from selector.model import load_engine
-from selector.search import search
+from keyword_select import search
 from selector.selection import Problem
 from selector.spec import Families, ScoringSpec
 

@@ -21,7 +21,7 @@ from selector.errors import InputError
 from selector.selection.evaluate import band_grid, naive_gains, naive_max_error
 from selector.lock import check_lock, read_lock, write_lock
 from selector.model import load_engine
-from selector.search import search
+from keyword_select import search
 from selector.selection import Problem
 from selector.selection.candidates import sensitivity_weights
 from selector.spec import Families, ScoringSpec
@@ -144,7 +144,7 @@ def test_staged_combustion_needs_fewer_states_with_Bw(tmp_path):
     from selector.approximants import approximant
     from selector.output.document import write_report
     from selector.selection.exhibits import exhibits
-    from selector.frequency import gains
+    from selector.analysis.frequency import gains
 
     for c in sel.choices:       # the choices carry their functions; a Bw name alone does not
         assert c.function.name == c.approximant

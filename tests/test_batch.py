@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from selector.batch import BatchSettings, CachedSolve, run_batch
-from selector.batch.runner import ScoringPool
+from selector.batch.stage2 import ScoringPool
 from selector.selection.robust import RobustProblem, select_robust
 from selector.selection import Limits
 from selector.cli import main
@@ -606,7 +606,7 @@ def test_scoring_pool_maps_in_order():
 def test_process_scoring_identical_to_serial(tmp_path):
     """Stage 2 on 2 loky worker processes (each rebuilds the robust problem; rows travel)
     gives the serial answer bit for bit."""
-    from selector.batch.runner import ProcessScoring
+    from selector.batch.stage2 import ProcessScoring
     sw = _staged_mc(tmp_path, samples=4, seed=5)
     st = BatchSettings(compare=False).merged(sw.settings)
     first = run_batch(sw.variants, st, jobs=1, cache=tmp_path / "c")

@@ -14,7 +14,7 @@ import pytest
 
 from selector.output.document import display_path, slug, write_report
 from selector.model import load_engine
-from selector.search import search
+from keyword_select import search
 from selector.selection.exhibits import exhibits, step_responses
 
 ROOT = Path(__file__).resolve().parents[1]

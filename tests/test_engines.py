@@ -8,8 +8,8 @@ Every check is independent of the numbers written in the files' comments:
   ../shared/DOMAIN.md section 4), cross-checked against :func:`selector.roots.exact_roots`;
 * the turbopump-GG mode is followed by Newton continuation from the delay-free eigenvalue
   (generalized eigenvalues of ``(-(B + C S), D)``) as every delay grows from 0 to its value;
-* gains from :func:`selector.frequency.gain` (exact ``M(jw)^-1 E``, or with a selection map)
-  and :func:`selector.frequency.gains_dropped`: the delays' effect, the absence of gain notches,
+* gains from :func:`selector.analysis.frequency.gain` (exact ``M(jw)^-1 E``, or with a selection map)
+  and :func:`selector.analysis.frequency.gains_dropped`: the delays' effect, the absence of gain notches,
   and approximation errors scored directly, not through the selector's evaluator;
 * the 10 % rule ``tau + tau' < 0.1/fmax`` from the files' ``gas_paths``.
 """
@@ -23,7 +23,7 @@ import pytest
 import scipy.linalg
 from scipy.special import lambertw
 
-from selector.frequency import gain, gains_dropped
+from selector.analysis.frequency import gain, gains_dropped
 from selector.model import Engine, load_engine
 from selector.analysis.roots import exact_roots
 

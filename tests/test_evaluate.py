@@ -25,7 +25,7 @@ def _stack(g, names):
 @pytest.mark.parametrize("path", ENGINES + SMALL, ids=lambda p: p.stem)
 @pytest.mark.parametrize("per_link", [False, True])
 def test_low_rank_equals_full_solve(path, per_link):
-    """W = X_o - P_o Δ (I + GΔ)^-1 Y equals selector.frequency's full solve to 1e-10."""
+    """W = X_o - P_o Δ (I + GΔ)^-1 Y equals selector.analysis.frequency's full solve to 1e-10."""
     eng = load_engine(path)
     f = band_grid(50.0, 120, 60)
     slots = slots_of(eng, per_link)
@@ -173,7 +173,7 @@ def test_screening_through_the_dropped_reference_equals_the_exact_one(path, per_
 @pytest.mark.parametrize("per_link", [False, True])
 def test_slot_errors_equal_full_solves_with_one_delay_approximated(path, per_link):
     """slot_errors: slot i by candidate c, every other delay exact -- against the full N x N
-    solve of selector.frequency with only that delay (or link) approximated."""
+    solve of selector.analysis.frequency with only that delay (or link) approximated."""
     eng = load_engine(path)
     f = band_grid(50.0, 80, 40)
     slots = slots_of(eng, per_link)

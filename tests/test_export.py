@@ -12,7 +12,7 @@ from scipy.io import loadmat
 
 from selector.analysis.system import assemble
 from selector.cli import main
-from selector.frequency import gains
+from selector.analysis.frequency import gains
 from selector.model import load_engine, parse_engine
 from selector.output.export import export_system
 

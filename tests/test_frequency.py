@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from selector.errors import InputError, NumericalError
-from selector.frequency import (gain, gains, gains_dropped, link_factors, resolve_links,
+from selector.analysis.frequency import (gain, gains, gains_dropped, link_factors, resolve_links,
                                 response, solve)
 from selector.model import Link, load_engine
 

@@ -7,7 +7,7 @@ import pytest
 from scipy.io import savemat
 
 from selector.errors import ModelError
-from selector.frequency import gains
+from selector.analysis.frequency import gains
 from selector.model import Link, load_engine
 from selector.model import save_matrices
 

@@ -13,7 +13,7 @@ from scipy.special import lambertw
 from selector.output import plots
 from selector.errors import InputError
 from selector.model import load_engine
-from selector.search import search
+from keyword_select import search
 from selector.selection.exhibits import Exhibits, exhibits, gain_curves
 from selector.spec import relative_error
 
@@ -128,7 +128,7 @@ def test_svg_on_request(chugging, tmp_path):
 
 
 def _chugging_spectrum(fmax=400.0):
-    """Issue-5 JSON of the chugging chamber, built independently of selector.spectrum:
+    """Issue-5 JSON of the chugging chamber, built independently of selector.analysis.spectrum:
     exact roots s_k = -alpha + W_k(-beta tau e^{alpha tau})/tau (DOMAIN.md §4) and the
     eigenvalues of the P2,2 model, roots of (theta s + 1) den(s tau) + a num(s tau)."""
     alpha, beta = 1 / THETA, A / THETA

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from selector.batch import BatchSettings, CachedSolve, run_batch
-from selector.batch.runner import Verification
+from selector.batch.stage2 import Verification
 from selector.batch.sweep import read_sweep
 from selector.selection import Limits, Problem
 from selector.selection.robust import RobustFrame, RobustProblem, select_robust

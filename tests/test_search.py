@@ -11,7 +11,7 @@ from selector.approximants import approximant, candidates
 from selector.errors import InputError
 from selector.selection.evaluate import naive_gains
 from selector.model import Link, load_engine
-from selector.search import search
+from keyword_select import search
 from selector.selection import Problem
 from selector.spec import ScoringSpec
 

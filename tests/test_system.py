@@ -1,4 +1,4 @@
-"""Assembled descriptor system vs the rational-substitution gains of selector.frequency."""
+"""Assembled descriptor system vs the rational-substitution gains of selector.analysis.frequency."""
 
 from pathlib import Path
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from selector.errors import InputError, NumericalError
-from selector.frequency import response
+from selector.analysis.frequency import response
 from selector.model import Link, load_engine
 from selector.model import parse_engine
 from selector.analysis.system import assemble, load_system

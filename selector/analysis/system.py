@@ -297,7 +297,7 @@ def assemble(engine: Engine, selection: Mapping, outputs: Sequence[str] | str | 
     engine : Engine
     selection : mapping
         Delay name or :class:`~selector.model.Link` -> approximant name or object (see
-        :func:`selector.frequency.resolve_links`).  Every link must be covered; ``"none"``
+        :func:`selector.analysis.frequency.resolve_links`).  Every link must be covered; ``"none"``
         drops the delay (``F = 1``).
     outputs : sequence of str, "all" or None
         Output variables; default the channels' outputs (all variables if there are none).
@@ -306,7 +306,7 @@ def assemble(engine: Engine, selection: Mapping, outputs: Sequence[str] | str | 
     -------
     DescriptorSystem
         Its frequency response equals the rational-substitution gains of
-        :func:`selector.frequency.response` with the same selection.
+        :func:`selector.analysis.frequency.response` with the same selection.
 
     Raises
     ------

@@ -69,12 +69,11 @@ from ..selection import Comparisons, Limits, Problem, Selection, select
 from ..selection.evaluate import reference_solve
 from ..selection.result import RobustSelection
 from ..spec import SETTINGS, ScoringSpec, check_settings
-from .stage2 import ProcessScoring, ScoringPool, Verification, robust_stage
+from .stage2 import robust_stage
 from .sweep import Variant, batch_provenance, engine_from_state, engine_state
 
 __all__ = ["BatchSettings", "CachedSolve", "VariantResult", "BatchResult", "run_batch",
-           "select_variant", "robust_stage", "ScoringPool", "ProcessScoring", "Verification",
-           "BACKENDS"]
+           "select_variant", "BACKENDS"]
 
 BACKENDS = ("loky", "threading", "dask")
 

@@ -248,7 +248,7 @@ def plot_gain_errors(ex: Exhibits, path="gain_errors.png", *, formats=None) -> l
 def spectrum_points(report) -> dict:
     """Normalize a spectrum report to the JSON of issue 5.
 
-    Accepts a :class:`selector.spectrum.SpectrumReport` (through its ``to_json``/``to_dict``), the
+    Accepts a :class:`selector.analysis.spectrum.SpectrumReport` (through its ``to_json``/``to_dict``), the
     dict it gives (optionally wrapped in ``{"spectrum": ...}``) or a JSON string.  Returns
     ``{"exact": [...], "approximated": [...], ...}`` with ``re, im, f_hz, decrement`` (and
     ``class``) per eigenvalue.

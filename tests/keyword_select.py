@@ -1,16 +1,13 @@
-"""Compatibility: ``selector.search.search``, the keyword form of :func:`selector.selection.select`.
-
-New code: ``select(engine, ScoringSpec.for_engine(engine, tolerance=...), algorithm)``.
-"""
+"""The keyword form of :func:`selector.selection.select` that the tests use (not part of the
+library): scoring settings as keywords (``None``: the engine file's ``selection:`` defaults)
+make the :class:`~selector.spec.ScoringSpec`; the rest are :func:`select`'s options."""
 
 from __future__ import annotations
 
-from .model import Engine
-from .selection import Comparisons, Limits, Selection, select
-from .selection.algorithms import make
-from .spec import ScoringSpec
-
-__all__ = ["search"]
+from selector.model import Engine
+from selector.selection import Comparisons, Limits, Selection, select
+from selector.selection.algorithms import make
+from selector.spec import ScoringSpec
 
 
 def search(engine: Engine, fmax: float | None = None, *, tolerance: float | None = None,
@@ -19,21 +16,8 @@ def search(engine: Engine, fmax: float | None = None, *, tolerance: float | None
            exhaustive: bool = False, accept=None, budget: int | None = None,
            time_limit: float | None = None, algorithm: str = "auto", progress: bool = False,
            compare: bool = True, phase_tol: float = 15.0, amp_tol: float = 0.05) -> Selection:
-    """The combination with the fewest added states whose gain error is within tolerance.
-
-    The scoring settings (``None``: the engine file's ``selection:`` defaults) make a
-    :class:`~selector.spec.ScoringSpec`; the rest are the options of
-    :func:`selector.selection.select`.
-
-    Examples
-    --------
-    >>> from selector.model import load_engine
-    >>> from selector.search import search
-    >>> sel = search(load_engine("engines/staged_combustion.yaml"), 50.0,
-    ...              tolerance=0.05)                                     # doctest: +SKIP
-    >>> sel.added_states                                                 # doctest: +SKIP
-    7
-    """
+    """``select(engine, ScoringSpec.for_engine(engine, ...), algorithm, ...)``;
+    ``exhaustive`` is the level scan without its cuts."""
     spec = ScoringSpec.for_engine(engine, fmax=fmax, tolerance=tolerance, metric=metric,
                                   floor=floor, reference=reference, max_order=max_order,
                                   families=families, per_link=per_link or None)
