@@ -27,7 +27,7 @@ from selector.selection.algorithms import Auto, Limits, Milp
 from selector.selection.algorithms.milp_linear import LinearModel
 from selector.selection.algorithms.milp_search import MilpSettings, _Search, milp_search
 from selector.spec import ScoringSpec
-from selector.synthetic import synthetic_engine
+from synthetic import synthetic_engine
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -18,7 +18,7 @@ from selector.selection.algorithms import TreeScan
 from selector.selection.algorithms.level_scan import _Levels
 from selector.selection.algorithms.tree_scan import _Bounder
 from selector.spec import ScoringSpec
-from selector.synthetic import synthetic_engine
+from synthetic import synthetic_engine
 
 ROOT = Path(__file__).resolve().parents[1]
 
