@@ -18,12 +18,12 @@ see the steady state.  Results must agree exactly; the script checks it.
 A second part times **stage 2 alone** (the robust search, issue 12) like for like: a Monte Carlo
 sweep of the staged-combustion engine (``--mc N`` random variants, +-10 % on tau22, tau26,
 tau22r; tolerance 4 %), stage 1 run once, then stage 2 from the same cache: the full search
-(every variant's problem built here, the robust search over all of them; serially: the
-baseline, measured in this run) against the active-set search that :func:`run_batch` runs
+(every variant's problem built here, the robust search with every variant active,
+:func:`selector.selection.robust_active.select_robust`; serially: the baseline, measured in this
+run) against the active-set search that :func:`run_batch` runs
 (:func:`selector.batch.stage2.robust_stage`: a few variants searched, the answer verified on
 all, serially or on 2 loky workers); ``--full-parallel`` adds the full search's rows on 2
-threads (:class:`~selector.batch.stage2.ScoringPool`) and 2 loky processes
-(:class:`~selector.batch.stage2.ProcessScoring`).  The answers must have the same cost, proof
+threads (:class:`~selector.batch.executor.JoblibPool`).  The answers must have the same cost, proof
 and first level (the sets may differ between ties), and the same errors when the sets agree;
 the ratios are printed.  The machine may be shared: the ratio is what it is under that load.
 
@@ -49,9 +49,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from selector.batch import BatchSettings, CachedSolve, run_batch  # noqa: E402
-from selector.batch.stage2 import ProcessScoring, ScoringPool, robust_stage  # noqa: E402
+from selector.batch.executor import JoblibPool                     # noqa: E402
+from selector.batch.stage2 import robust_stage                     # noqa: E402
 from selector.batch.sweep import read_sweep                        # noqa: E402
-from selector.selection.robust import RobustProblem, select_robust  # noqa: E402
+from selector.selection.robust_active import select_robust        # noqa: E402
 
 
 def sweep_file(directory: Path, n_k: int, n_pct: int) -> Path:
@@ -101,7 +102,7 @@ def stage2(samples: int, repeats: int = 2, full_parallel: bool = False):
     (every variant's problem built here, :func:`select_robust`) serially -- the baseline -- and
     the active-set search (:func:`selector.batch.stage2.robust_stage`, what :func:`run_batch` runs)
     with its verification serial and on 2 loky workers; with ``full_parallel`` also the full
-    search's rows on 2 threads and on 2 loky processes."""
+    search's rows on 2 threads."""
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         sw = read_sweep(mc_sweep(tmp, samples))
@@ -118,20 +119,17 @@ def stage2(samples: int, repeats: int = 2, full_parallel: bool = False):
                 t = time.perf_counter()
                 problems = pool.map(lambda r: st.problem(r.engine(), solve=solve), res)
                 t_build = time.perf_counter() - t
-                rob = select_robust(RobustProblem(problems, names, own, pool=pool),
-                                    limits=st.limits)
+                rob = select_robust(problems, names, own, limits=st.limits, pool=pool)
             return rob, t_build
 
         def active(jobs):
             return robust_stage(res, st, solve, jobs, "loky", None, 1, False), math.nan
 
-        runs = {"full, serial (baseline)": lambda: full(lambda: ScoringPool(1)),
+        runs = {"full, serial (baseline)": lambda: full(lambda: JoblibPool(1)),
                 "active set, verify serially": lambda: active(1),
                 "active set, verify on 2 loky": lambda: active(2)}
         if full_parallel:
-            runs["full, 2 threads"] = lambda: full(lambda: ScoringPool(2))
-            runs["full, 2 loky processes"] = lambda: full(
-                lambda: ProcessScoring(2, res, st, solve))
+            runs["full, 2 threads"] = lambda: full(lambda: JoblibPool(2))
         times, answers = {}, {}
         for _ in range(repeats):
             for label, run in runs.items():
@@ -231,7 +229,7 @@ def main():
     ap.add_argument("--stage2-only", action="store_true", help="only the stage-2 timing")
     ap.add_argument("--repeats", type=int, default=2, help="stage-2 runs of each kind (best)")
     ap.add_argument("--full-parallel", action="store_true",
-                    help="also the full search's rows on 2 threads and 2 loky processes")
+                    help="also the full search's rows on 2 threads")
     ap.add_argument("--dask-scale", type=int, nargs="*", metavar="N",
                     help="only the Dask scaling part: random sweeps of these sizes")
     a = ap.parse_args()

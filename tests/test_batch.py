@@ -20,8 +20,9 @@ import numpy as np
 import pytest
 
 from selector.batch import BatchSettings, CachedSolve, run_batch
-from selector.batch.stage2 import ScoringPool
-from selector.selection.robust import RobustProblem, select_robust
+from selector.batch.executor import JoblibPool
+from selector.selection.robust import WorstCase
+from selector.selection.robust_active import select_robust
 from selector.selection import Limits
 from selector.cli import main
 from selector.errors import InputError
@@ -558,7 +559,7 @@ def test_related_engine_files_are_batched(tmp_path):
 
 
 # --- the robust search scored in parallel (issue 12) -----------------------------------------------
-def test_parallel_robust_scoring_identical_to_serial(tmp_path):
+def test_parallel_robust_scoring_identical_to_serial(tmp_path, monkeypatch):
     """Stage 2 on 1, 2 and 3 threads (the problems of stage 1 reused, or rebuilt as after a
     loky stage 1) gives the same robust set, errors and per-variant gaps; a second method written here scores
     the robust set on every variant with its own single-engine Problem."""
@@ -567,24 +568,20 @@ def test_parallel_robust_scoring_identical_to_serial(tmp_path):
     st = BatchSettings(compare=False).merged(sw.settings)
     first = run_batch(sw.variants, st, jobs=1, stage2_jobs=1, cache=tmp_path / "c")
     solve = CachedSolve(tmp_path / "c")
-    # the full search (every variant's evaluator) serially: the reference
-    serial = select_robust(RobustProblem([st.problem(r.engine(), solve=solve)
-                                          for r in first.variants],
-                                         [r.name for r in first.variants],
-                                         [r.selection for r in first.variants]),
-                           limits=st.limits)
+    names, own = [r.name for r in first.variants], [r.selection for r in first.variants]
+    # the full search (every variant active) serially: the reference
+    serial = select_robust([st.problem(r.engine(), solve=solve) for r in first.variants],
+                           names, own, limits=st.limits)
     ref = _strip(serial.to_dict())
     gaps = _strip([g.to_dict() for g in serial.gaps])
     # run_batch's active-set search: the same set cost (and here the same set and errors)
     assert (first.robust.added_states, first.robust.feasible) == \
         (serial.added_states, serial.feasible)
+    monkeypatch.setattr(WorstCase, "MIN_ROWS", 4)          # slice even small blocks
     for k in (2, 3):               # problems rebuilt (as after a loky stage 1), k threads
-        with ScoringPool(k) as pool:
-            R = RobustProblem([st.problem(r.engine(), solve=solve) for r in first.variants],
-                              [r.name for r in first.variants],
-                              [r.selection for r in first.variants], pool=pool)
-            R.evaluator.MIN_ROWS = 4          # slice even small blocks
-            again = select_robust(R, limits=st.limits)
+        with JoblibPool(k) as pool:
+            again = select_robust([st.problem(r.engine(), solve=solve) for r in first.variants],
+                                  names, own, limits=st.limits, pool=pool)
         assert _strip(again.to_dict()) == ref
         assert _strip([g.to_dict() for g in again.gaps]) == gaps
     runs = [first]
@@ -596,41 +593,9 @@ def test_parallel_robust_scoring_identical_to_serial(tmp_path):
         assert g.feasible == (float(per.max()) <= 0.04)
 
 
-def test_scoring_pool_maps_in_order():
-    with ScoringPool(3) as pool:
+def test_joblib_pool_maps_in_order():
+    with JoblibPool(3) as pool:
         assert pool.map(lambda x: x ** 2, range(10)) == [x ** 2 for x in range(10)]
-    with ScoringPool(1) as pool:
+    with JoblibPool(1) as pool:
         assert pool.map(str, [1, 2]) == ["1", "2"]
-
-
-def test_process_scoring_identical_to_serial(tmp_path):
-    """Stage 2 on 2 loky worker processes (each rebuilds the robust problem; rows travel)
-    gives the serial answer bit for bit."""
-    from selector.batch.stage2 import ProcessScoring
-    sw = _staged_mc(tmp_path, samples=4, seed=5)
-    st = BatchSettings(compare=False).merged(sw.settings)
-    first = run_batch(sw.variants, st, jobs=1, cache=tmp_path / "c")
-    solve = CachedSolve(tmp_path / "c")
-    with ProcessScoring(2, first.variants, st, solve) as pool:
-        pool.min_rows = 8
-        R = RobustProblem([st.problem(r.engine(), solve=solve) for r in first.variants],
-                          [r.name for r in first.variants],
-                          [r.selection for r in first.variants], pool=pool)
-        rows = np.array(list(itertools.product(*(range(len(c)) for c in R.slot_candidates[:3]),
-                                               [0], [0]))[:400])
-        idx = np.arange(0, len(R.evaluator.f_hz), 7)
-        for args in ((rows,), (rows, idx, True)):
-            kills = R.evaluator.kills.copy()
-            got = R.evaluator.max_errors(*args)
-            R.evaluator.pool, R.evaluator.kills = None, kills     # the same call, serially
-            want = R.evaluator.max_errors(*args)
-            R.evaluator.pool = pool
-            for g, w in zip(got, want):
-                assert np.array_equal(g, w)
-        again = select_robust(R, limits=st.limits)
-    serial = select_robust(RobustProblem([st.problem(r.engine(), solve=solve)
-                                          for r in first.variants],
-                                         [r.name for r in first.variants],
-                                         [r.selection for r in first.variants]),
-                           limits=st.limits)
-    assert _strip(again.to_dict()) == _strip(serial.to_dict())
+    assert list(JoblibPool(2).imap(abs, [-3, 1, -2])) == [3, 1, 2]

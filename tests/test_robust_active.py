@@ -1,10 +1,10 @@
 """The active-set robust search (issue 12): a few variants searched, the answer verified on all.
 
-Its answer is checked against the full search over every variant's evaluator
-(:func:`selector.selection.robust.select_robust`, the other method), its verification numbers
-against :meth:`WorstCase.refine` of the full problem and against each variant's own
-single-engine :class:`Problem`, and its "checked up to" claims by brute force over every
-combination of a small problem.
+Its answer with a few variants active is checked against the search with every variant active
+(:func:`selector.selection.robust_active.select_robust`: one round over all), its verification
+numbers against :meth:`WorstCase.refine` of the full problem (:func:`refined`, written here)
+and against each variant's own single-engine :class:`Problem`, and its "checked up to" claims
+by brute force over every combination of a small problem.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ from selector.batch import BatchSettings, CachedSolve, run_batch
 from selector.batch.stage2 import Verification
 from selector.batch.sweep import read_sweep
 from selector.selection import Limits, Problem
-from selector.selection.robust import RobustFrame, RobustProblem, select_robust
-from selector.selection.robust_active import Verifier, score_variant, select_robust_active
+from selector.selection.robust import RobustFrame, RobustProblem, VariantCheck
+from selector.selection.robust_active import score_variant, select_robust, select_robust_active
 
 ROOT = Path(__file__).resolve().parents[1]
 STAGED = ROOT / "engines" / "staged_combustion.yaml"
@@ -42,8 +42,7 @@ class Study:
         self.names = [r.name for r in self.res]
         self.own = [r.selection for r in self.res]
         self.problems = [self.st.problem(r.engine(), solve=self.solve) for r in self.res]
-        self.full = select_robust(RobustProblem(self.problems, self.names, self.own),
-                                  limits=self.st.limits)
+        self.full = select_robust(self.problems, self.names, self.own, limits=self.st.limits)
 
     def frame(self):
         return RobustFrame.of([P.slots for P in self.problems], [P.spec for P in self.problems],
@@ -56,11 +55,23 @@ class Study:
             built.append(v)
             return self.problems[v]
 
-        verify = Verifier([P.engine for P in self.problems], [P.spec for P in self.problems],
-                          solve=self.solve)
-        out = select_robust_active(self.frame(), self.names, build, verify,
-                                   limits=limits or self.st.limits, **kw)
+        # every variant scored from its engine and the cached solve (as on a worker)
+        with Verification(self.res, self.st, self.solve) as verify:
+            out = select_robust_active(self.frame(), self.names, build, verify,
+                                       limits=limits or self.st.limits, **kw)
         return out, sorted(set(built))
+
+
+def refined(R: RobustProblem, picked) -> list[VariantCheck]:
+    """A set's refined per-channel maxima on every variant, unscaled, in variant order, from
+    :meth:`WorstCase.refine` of the full problem with one candidate per slot."""
+    W = R.evaluator.with_candidates([[a] for a in picked])
+    per, at = W.refine(np.zeros(len(R.slot_labels), int))
+    out = [None] * len(R.problems)
+    for j, v in enumerate(R.order):
+        a, b = W.off[j], W.off[j + 1]
+        out[v] = VariantCheck(tuple(R.problems[v].channels), per[a:b] / W.scale[j], at[a:b])
+    return out
 
 
 def proven(r) -> bool:
@@ -160,21 +171,19 @@ def test_second_round_when_the_first_answer_fails_elsewhere(series):
     frame = s.frame()
     first = frame.order[0]
     # the answer of the first active set alone, checked by the full problem: it fails somewhere
-    R1 = RobustProblem([s.problems[v] for v in sorted({first, 0})],
-                       [s.names[v] for v in sorted({first, 0})],
-                       [s.own[v] for v in sorted({first, 0})], frame=frame.restrict(
-                           sorted({first, 0})))
-    one = select_robust(R1)
+    A = sorted({first, 0})
+    one = select_robust_active(frame.restrict(A), [s.names[v] for v in A],
+                               lambda i: s.problems[A[i]], active=len(A))
     Rall = RobustProblem(s.problems, s.names, s.own)
     picked = [next(a for a in c if a.name == one.names[lab])
               for lab, c in zip(Rall.slot_labels, Rall.slot_candidates)]
-    errs = [chk.max_error for chk in Rall.checks(picked)]
+    errs = [chk.max_error for chk in refined(Rall, picked)]
     assert one.feasible and max(errs) > 0.05                 # a second round is needed
     got, built = s.active(active=1, grow=1)
     assert_same_answer(got, s.full)
     assert proven(got) and len(built) > len({first, 0})
     assert got.rounds >= 2 and got.searched_variants == len(built)
-    assert s.full.searched_variants is None and s.full.rounds == 1
+    assert s.full.searched_variants == len(s.res) and s.full.rounds == 1
 
 
 # --- (b) the verification numbers ------------------------------------------------------------------
@@ -185,7 +194,7 @@ def test_verification_equals_worst_case_refine_and_single_runs(staged):
     picked = [next(a for a in c if a.name == got.names[lab])
               for lab, c in zip(R.slot_labels, R.slot_candidates)]
     # WorstCase.refine of the full problem, split per variant (the full search's numbers)
-    ref = R.checks(picked)
+    ref = refined(R, picked)
     for g, chk in zip(got.gaps, ref):
         want = dict(zip(chk.channels, zip(chk.per_channel, chk.at_hz)))
         assert set(g.gain_error) == set(want)
@@ -208,7 +217,7 @@ def test_parallel_verification_loky_and_dask_equal_serial(series, tmp_path):
     R = RobustProblem(s.problems, s.names, s.own)
     picked = [c[min(3, len(c) - 1)] for c in R.slot_candidates]
     sel = dict(zip(R.slot_labels, picked))
-    want = R.checks(picked)
+    want = refined(R, picked)
     res = s.res
     with Verification(res, s.st, s.solve, jobs=2, backend="loky") as verify:
         verify.chunks = [[x] for c in verify.chunks for x in c]      # one task per variant
@@ -349,8 +358,8 @@ def test_run_batch_threading_and_loky_verification_equal_serial(tmp_path):
     assert serial.robust.searched_variants < len(sw.variants)     # some variants only verified
     # B fits on the band shared by ALL variants: the full search's cost and first level
     res = serial.variants
-    full = select_robust(RobustProblem([st.problem(r.engine()) for r in res],
-                                       [r.name for r in res], [r.selection for r in res]))
+    full = select_robust([st.problem(r.engine()) for r in res], [r.name for r in res],
+                         [r.selection for r in res])
     assert_same_answer(serial.robust, full)
     ref = strip(serial.to_dict())
     for backend in ("threading", "loky"):

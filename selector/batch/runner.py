@@ -15,17 +15,16 @@ of them (the same slots, shared-band candidates and first level) -- and its answ
 exactly on EVERY variant (:class:`Verification`: chunks of variants on the stage-1 joblib
 workers, or Dask tasks on the cluster's workers, each scoring the set from the engine states and
 the cached reference solves and sending back the per-channel maxima); the variants it fails on
-join the search, which starts again from its proven level.  The answer's cost is the search over
-all variants' (:func:`~selector.selection.robust.select_robust`, still there for a
-:class:`~selector.selection.robust.RobustProblem`) and so is its proof; the client holds the
-evaluators of the active variants only (a few MB each), not of all.  ``stage2_jobs`` threads
-score the subset search's rows (:class:`ScoringPool`; serial by default: the threads were
-measured slower on 2 cores, the many small array operations hold the interpreter lock).
-:class:`ProcessScoring` scores the full search's rows on loky processes (not used by
-:func:`run_batch`; measured slower too).  Measured (``benchmarks/bench_batch.py --mc 200``, 200
-random variants of the staged engine, a shared 2-core machine at load 2.9): stage 2 took 14.6 s
-as the full search (6.1 s of it building every variant's problem), 4.3 s as the active-set
-search verified serially and 2.4 s verified on 2 loky workers (6.0x), the same set; the whole
+join the search, which starts again from its proven level.  The answer's cost is the search's
+with every variant active (:func:`~selector.selection.robust_active.select_robust`) and so is
+its proof; the client holds the evaluators of the active variants only (a few MB each), not of
+all.  ``stage2_jobs`` threads score the subset search's rows (:class:`.executor.JoblibPool`;
+serial by default: the threads were measured slower on 2 cores, the many small array
+operations hold the interpreter lock; so were loky processes, each holding a copy of the
+problem).  Measured (``benchmarks/bench_batch.py --mc 200``, 200 random variants of the staged
+engine, a shared 2-core machine at load 2.9): stage 2 took 14.6 s with every variant active
+(6.1 s of it building every variant's problem), 4.3 s as the active-set search verified
+serially and 2.4 s verified on 2 loky workers (6.0x), the same set; the whole
 batch is then stage 1 (0.7-0.9 s of CPU per variant).  With a backend that ran stage 1 here
 (``threading``, or one job) stage 2 reuses the problems it built.
 
@@ -44,20 +43,19 @@ worker process that died.
 from __future__ import annotations
 
 import csv
+import functools
 import io
-import logging
 import math
 import os
 import tempfile
 import time
 from concurrent.futures import CancelledError
-from contextlib import ExitStack, contextmanager
+from contextlib import ExitStack
 from dataclasses import dataclass, field, replace
 from typing import Mapping, Sequence
 
-import joblib
 import numpy as np
-from joblib import Memory, Parallel, delayed
+from joblib import Memory
 
 from ..errors import ClusterError, InputError, NumericalError, SelectorError, show_value
 from ..files import json_text, write_text
@@ -69,6 +67,7 @@ from ..selection import Comparisons, Limits, Problem, Selection, select
 from ..selection.evaluate import reference_solve
 from ..selection.result import RobustSelection
 from ..spec import SETTINGS, ScoringSpec, check_settings
+from .executor import JoblibPool, dask_client
 from .stage2 import robust_stage
 from .sweep import Variant, batch_provenance, engine_from_state, engine_state
 
@@ -271,12 +270,13 @@ def _on_joblib(variants, settings, solve, jobs, backend, progress):
     bar = _bar(progress, len(variants))
     try:
         keep = backend == "threading" or jobs == 1          # in this process: keep problems
-        with joblib.parallel_config(backend=backend):
-            tasks = (delayed(select_variant)(v, settings, solve, keep) for v in variants)
-            for i, r in enumerate(Parallel(n_jobs=jobs, return_as="generator")(tasks)):
-                results[i] = r
-                if bar is not None:
-                    bar.update()
+        run = JoblibPool(jobs, backend).imap(
+            functools.partial(select_variant, settings=settings, solve=solve, keep=keep),
+            variants)
+        for i, r in enumerate(run):
+            results[i] = r
+            if bar is not None:
+                bar.update()
     except TerminatedWorkerError:
         raise _lost("a worker process died (killed, or out of memory)", variants, results) \
             from None
@@ -284,47 +284,6 @@ def _on_joblib(variants, settings, solve, jobs, backend, progress):
         if bar is not None:
             bar.close()
     return results
-
-
-@contextmanager
-def _dask_client(scheduler: str | None):
-    """A ``distributed.Client`` on ``scheduler`` (or the current default client), closed
-    afterwards when we opened it."""
-    try:
-        from distributed import Client, get_client      # optional dependency: lazy
-    except ImportError:
-        raise InputError("the dask backend needs dask.distributed (pip install 'selector[dask]')") \
-            from None
-    client, own = None, False
-    if scheduler:
-        try:
-            client, own = Client(scheduler, timeout="10s"), True
-        except Exception as exc:           # refused, timed out, bad address: one line
-            raise InputError(f"cannot connect to the Dask scheduler at {scheduler}: "
-                             f"{' '.join(str(exc).split())[:200]}") from None
-    else:
-        try:
-            client = get_client()
-        except ValueError:
-            raise InputError("the dask backend needs a scheduler address (or a running "
-                             "distributed.Client)") from None
-    # a client we opened logs its lost connection as tracebacks on stderr; the ClusterError
-    # says it in one line
-    logs = [logging.getLogger(n) for n in ("distributed", "distributed.client")]
-    levels = [log.level for log in logs]
-    if own:
-        for log in logs:
-            log.setLevel(logging.CRITICAL)
-    try:
-        yield client
-    finally:
-        if own:
-            try:
-                client.close(timeout=5)
-            except Exception:              # the scheduler is gone: nothing left to close
-                pass
-            for log, level in zip(logs, levels):
-                log.setLevel(level)
 
 
 def _on_dask(client, variants, settings, solve, progress, lost_after: float):
@@ -548,7 +507,7 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
         with ExitStack() as stack:
             client = None
             if backend == "dask":
-                client = stack.enter_context(_dask_client(scheduler))
+                client = stack.enter_context(dask_client(scheduler))
                 results = _on_dask(client, variants, settings, solve, progress, lost_after)
             else:
                 results = _on_joblib(variants, settings, solve, jobs, backend, progress)

@@ -21,7 +21,7 @@ from dataclasses import replace
 
 from ..batch import BatchResult, BatchSettings, outputs, read_sweep, run_batch, \
     variants_from_files
-from ..batch.stage2 import ScoringPool
+from ..batch.executor import JoblibPool
 from ..batch.sweep import batch_provenance
 from ..errors import ClusterError, InputError
 from ..lock import check_variants, read_lock, write_lock
@@ -178,7 +178,7 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
     rep, block = None, {}
     if getattr(args, "spectrum", False):
         rep = outputs.nominal_spectrum(res, nominal, band=args.band)
-        with ScoringPool(res.jobs) as pool:
+        with JoblibPool(res.jobs) as pool:
             summary = outputs.spectrum_summary(res, band=args.band, pool=pool)
         console.report(f"\nrobust set on the nominal engine {nominal.name} ({nominal.source}):\n"
                        f"{format_spectrum(rep)}\n\n{format_spectrum_summary(summary)}")

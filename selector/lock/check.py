@@ -15,8 +15,7 @@ from ..model import Engine
 from ..model.checks import check_delay_band
 from ..output.report import pct
 from ..provenance import file_sha256
-from ..selection import Limits, Problem, RobustProblem, RobustSelection, Selection, select, \
-    select_robust
+from ..selection import Limits, Problem, RobustSelection, Selection, select, select_robust
 from ..selection.problem import Criteria
 from ..spec import Families, ScoringSpec
 from .read import Lock
@@ -237,7 +236,8 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
         The variants' names, matched with the lock's by name; default: by position.
     limits, overrides, cheaper
         As for :func:`check_lock`; the search for a cheaper robust set is the batch's: every
-        variant's own selection, then :func:`~selector.selection.select_robust`.
+        variant's own selection, then :func:`~selector.selection.select_robust` (the active-set
+        search with every variant active).
 
     Examples
     --------
@@ -297,7 +297,7 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
     if cheaper:
         problems = [Problem(e, s) for e, s in zip(engines, specs)]
         own = [select(P, limits=limits, comparisons=None) for P in problems]
-        best = select_robust(RobustProblem(problems, names, own), limits=limits)
+        best = select_robust(problems, names, own, limits=limits)
         if best.feasible and best.added_states < states:
             found = best
             msgs.append(f"{where}: a robust set with fewer states now meets the tolerance on "

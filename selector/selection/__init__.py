@@ -21,7 +21,8 @@ from .comparisons import Comparisons, gas_path_rules, preliminary_map
 from .problem import Problem
 from .result import (ChannelError, Choice, Comparison, GasPathRule, ParetoPoint, RobustChoice,
                      RobustGap, RobustSelection, Selection, json_number)
-from .robust import RobustProblem, select_robust
+from .robust import RobustProblem
+from .robust_active import select_robust
 
 __all__ = ["select", "select_robust", "Problem", "RobustProblem", "Selection", "RobustSelection",
            "Choice", "ChannelError", "ParetoPoint", "Comparison", "GasPathRule", "RobustChoice",

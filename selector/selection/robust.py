@@ -40,8 +40,9 @@ variants' own searches bound the search, the first level -- depends on the varia
 settings only, not on their evaluators: :class:`RobustFrame` is computed once over ALL the
 variants.  A :class:`RobustProblem` over some of them in that frame searches the same
 combinations with fewer constraints (a relaxation): what it proves infeasible is infeasible on
-all.  The active-set search (:mod:`.robust_active`, what a batch runs) searches a few variants
-so and verifies its answer on every one; :func:`select_robust` searches all at once.
+all.  The one robust search, the active-set search of :mod:`.robust_active`, searches a few
+variants so and verifies its answer on every one; with every variant active
+(:func:`.robust_active.select_robust`) it is one search over all of them.
 """
 
 from __future__ import annotations
@@ -56,13 +57,13 @@ import numpy as np
 from ..approximants import approximant
 from ..approximants.band import round_band
 from ..errors import InputError
-from .algorithms import Auto, Limits
+from .algorithms import Limits
 from .algorithms.base import stop_warning
 from .candidates import band_candidates, common_candidates, rhp_warnings
 from .result import RobustChoice, RobustGap, RobustSelection, Selection
 
-__all__ = ["WorstCase", "RobustFrame", "RobustProblem", "VariantCheck", "select_robust",
-           "robust_selection", "structure_difference", "check_related"]
+__all__ = ["WorstCase", "RobustFrame", "RobustProblem", "VariantCheck", "robust_selection",
+           "structure_difference", "check_related"]
 
 
 class WorstCase:
@@ -74,9 +75,7 @@ class WorstCase:
     Parallel scoring
     ----------------
     With ``pool`` (an object with ``n_jobs`` and ``map(fn, items) -> list``, e.g.
-    :class:`selector.batch.stage2.ScoringPool`; with ``score_slices(slices, idx, screen,
-    order)`` too when worker processes hold a copy of this worst case,
-    :class:`selector.batch.stage2.ProcessScoring`) a block of rows is split into
+    :class:`selector.batch.executor.JoblibPool` on threads) a block of rows is split into
     ``pool.n_jobs`` slices scored concurrently, each through every variant.  A row's scores do not depend on
     the rows beside it (screening stops a row at the first variant that rejects it, the variant
     order fixed for the whole call), so the answer is the same as serially, bit for bit, and no
@@ -99,12 +98,12 @@ class WorstCase:
         """:meth:`max_errors` on a frequency subset, each variant screened its cheapest way."""
         return self.max_errors(rows, idx, screen=True)
 
-    def _score_blocks(self, rows, idx, screen: bool, order):
-        """Scores of a slice of rows over the variants in ``order``, as the blocks computed:
-        ``([(v, rows scored, per-channel (scaled), argmax)], kills)`` -- small when most rows
-        die at the first variants (what a worker process sends back)."""
+    def _score(self, rows, idx, screen: bool, order):
+        """Scores of a slice of rows over the variants in ``order``: ``(per, arg, kills)``
+        (zeros where a row was not scored: it died at an earlier variant)."""
         nc = len(rows)
-        blocks = []
+        per = np.zeros((nc, self.off[-1]))
+        arg = np.zeros((nc, self.off[-1]), int)
         kills = np.zeros(len(self.evs))
         subset = not isinstance(idx, slice)
         alive = np.ones(nc, bool)
@@ -116,43 +115,24 @@ class WorstCase:
             iv = np.minimum(idx, len(ev.f_hz) - 1) if subset else idx
             fn = ev.screen_max_errors if screen and subset else ev.max_errors
             m, p, a = fn(rows[sel][:, self.cols[v]], iv)
-            blocks.append((int(v), sel, p * self.scale[v], a))
+            per[sel, self.off[v]:self.off[v + 1]] = p * self.scale[v]
+            arg[sel, self.off[v]:self.off[v + 1]] = a
             if subset:                 # a partial max is already a lower bound: stop there
                 ok = m * self.scale[v] <= self.tol
                 kills[v] = np.count_nonzero(~ok)
                 alive[sel] = ok
-        return blocks, kills
-
-    def _tables(self, nc: int, blocks):
-        """The ``(per, arg)`` tables of :meth:`_score_blocks` (zeros where not scored)."""
-        per = np.zeros((nc, self.off[-1]))
-        arg = np.zeros((nc, self.off[-1]), int)
-        for v, sel, p, a in blocks:
-            per[sel, self.off[v]:self.off[v + 1]] = p
-            arg[sel, self.off[v]:self.off[v + 1]] = a
-        return per, arg
-
-    def _score(self, rows, idx, screen: bool, order):
-        """Scores of a slice of rows over the variants in ``order``: ``(per, arg, kills)``."""
-        blocks, kills = self._score_blocks(rows, idx, screen, order)
-        return (*self._tables(len(rows), blocks), kills)
+        return per, arg, kills
 
     def max_errors(self, rows, idx=slice(None), screen: bool = False):
         rows = np.atleast_2d(rows)
         subset = not isinstance(idx, slice)
         order = np.argsort(-self.kills, kind="stable") if subset else range(len(self.evs))
-        k = 1 if self.pool is None else min(int(self.pool.n_jobs),
-                                            len(rows) // getattr(self.pool, "min_rows",
-                                                                 self.MIN_ROWS))
+        k = 1 if self.pool is None else min(int(self.pool.n_jobs), len(rows) // self.MIN_ROWS)
         if k <= 1:
             per, arg, kills = self._score(rows, idx, screen, order)
         else:
-            slices = np.array_split(rows, k)
-            if hasattr(self.pool, "score_slices"):     # processes holding this worst case
-                parts = [(*self._tables(len(r), blocks), kills) for r, (blocks, kills) in
-                         zip(slices, self.pool.score_slices(slices, idx, screen, list(order)))]
-            else:
-                parts = self.pool.map(lambda r: self._score(r, idx, screen, order), slices)
+            parts = self.pool.map(lambda r: self._score(r, idx, screen, order),
+                                  np.array_split(rows, k))
             per = np.concatenate([p[0] for p in parts])
             arg = np.concatenate([p[1] for p in parts])
             kills = np.sum([p[2] for p in parts], axis=0)
@@ -171,16 +151,11 @@ class WorstCase:
             else self.pool.map(one, range(len(self.evs)))
         return np.concatenate([p for p, _ in done]), np.concatenate([a for _, a in done])
 
-    def split(self, per):
-        """Per-variant parts of a concatenated per-channel vector, unscaled."""
-        return [per[self.off[v]:self.off[v + 1]] / self.scale[v] for v in range(len(self.evs))]
-
     def with_candidates(self, candidates) -> "WorstCase":
         """The same worst case with other candidate lists (union slots)."""
-        # worker processes hold THIS worst case: another one is scored here
         return WorstCase([ev.with_candidates([candidates[i] for i in c])
                           for ev, c in zip(self.evs, self.cols)], self.cols, self.scale, self.tol,
-                         pool=getattr(self.pool, "local", self.pool))
+                         pool=self.pool)
 
 
 def structure_difference(a, b) -> str | None:
@@ -420,8 +395,8 @@ class RobustProblem:
     Examples
     --------
     >>> R = RobustProblem([P1, P2], ["nominal", "hot"])                 # doctest: +SKIP
-    >>> select_robust(R).added_states                                   # doctest: +SKIP
-    7
+    >>> R.cost(np.zeros(len(R.slot_labels), int))                       # doctest: +SKIP
+    0
     """
 
     def __init__(self, problems: Sequence, names: Sequence[str],
@@ -478,26 +453,6 @@ class RobustProblem:
 
     def accept(self, row) -> bool:
         return True
-
-    # -- scoring any set on every variant --
-    def checks(self, picked) -> list["VariantCheck"]:
-        """Refined per-channel maxima of a set (one approximant per union slot) on every
-        variant, unscaled, in variant order (:meth:`WorstCase.refine` of the one-candidate
-        evaluators)."""
-        one = self.evaluator.with_candidates([[a] for a in picked])
-        per, at = one.refine(np.zeros(len(self.slot_labels), int))
-        W = self.evaluator
-        parts, at_parts = W.split(per), np.split(at, W.off[1:-1])
-        out = [None] * len(self.problems)
-        for j, v in enumerate(self.order):
-            out[v] = VariantCheck(tuple(self.problems[v].channels), parts[j], at_parts[j])
-        return out
-
-    def own_best(self, v):
-        """Variant ``v``'s own (best found) set on the union slots (``none`` elsewhere), scored
-        on every variant (:meth:`RobustFrame.own_picked`, :meth:`checks`)."""
-        picked = self.frame.own_picked(v)
-        return picked, self.checks(picked)
 
 
 @dataclass(frozen=True, eq=False)
@@ -591,62 +546,3 @@ def round_warnings(out, rounds: int, limits: Limits) -> list[str]:
                                                 by=f"{rounds} rounds of the active-set search "
                                                    "together"))
     return got
-
-
-def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Limits(),
-                  progress: bool = False) -> RobustSelection:
-    """The robust selection of a :class:`RobustProblem` (module docstring): the search over
-    every variant's evaluator at once (:func:`.robust_active.select_robust_active` searches a
-    few and verifies on the others: the same minimal cost).
-
-    Parameters
-    ----------
-    problem : RobustProblem
-    algorithm : algorithm object, optional
-        Default :class:`~selector.selection.algorithms.Auto` from the variants' own bound
-        (:attr:`RobustProblem.start`).
-    limits : Limits
-    progress : bool
-
-    Returns
-    -------
-    RobustSelection
-
-    Examples
-    --------
-    >>> select_robust(RobustProblem(problems, names, own)).feasible       # doctest: +SKIP
-    True
-    """
-    t0 = time.perf_counter()
-    R = problem
-    warnings = list(R.warnings)
-    names, own = R.names, R.own
-    evaluated, searched_up_to, winner = 0, R.start - 1, False
-    bound = (0, "nothing proven")
-    best = None                                    # (picked, checks)
-    if R.hopeless:
-        warnings.append(hopeless_warning(names, R.hopeless))
-        best = R.own_best(R.hopeless[0])
-        searched_up_to = None
-    else:
-        algo = algorithm if algorithm is not None else \
-            Auto(start=R.start, excluded_by="the variants' own searches")
-        out = algo.run(R, limits, progress=progress)
-        evaluated, searched_up_to = out.evaluated, out.searched_up_to
-        bound = (out.lower_bound, out.lower_bound_reason)
-        warnings += round_warnings(out, 1, limits)
-        if out.row is not None:
-            W = R.evaluator
-            parts, at_parts = W.split(out.per_channel), np.split(out.at_hz, W.off[1:-1])
-            checks = [None] * len(R.problems)
-            for j, v in enumerate(R.order):
-                checks[v] = VariantCheck(tuple(R.problems[v].channels), parts[j], at_parts[j])
-            best, winner = (R.picked(out.row), checks), bool(out.feasible)
-    if best is None:
-        best = R.own_best(worst_own(own))
-        warnings.append(SHOWN_OWN)
-    picked, checks = best
-    return robust_selection(R.frame, names, picked, checks, feasible=winner,
-                            evaluated=evaluated, searched_up_to=searched_up_to,
-                            warnings=warnings, t0=t0, rounds=0 if R.hopeless else 1,
-                            lower_bound=bound[0], lower_bound_reason=bound[1])

@@ -1,10 +1,11 @@
-"""The active-set robust search: search a few variants, verify the answer on all (issue 12).
+"""The robust search: search a few variants, verify the answer on all (issue 12).
 
-The robust search of :func:`.robust.select_robust` scores every combination on every variant:
-its evaluators (megabytes per variant) and their builds grow with the number of variants, in
-one process.  But the answer is usually decided by a few variants -- the most demanding ones.
-:func:`select_robust_active` searches those (the *active set* ``A``) and checks the answer on
-every other variant exactly (scenario generation, as in robust optimization):
+A search that scores every combination on every variant needs every variant's evaluator
+(megabytes per variant, built in one process).  But the answer is usually decided by a few
+variants -- the most demanding ones.  :func:`select_robust_active` searches those (the *active
+set* ``A``) and checks the answer on every other variant exactly (scenario generation, as in
+robust optimization); :func:`select_robust` is the same search with every variant active (one
+round over all of them):
 
 1. ``A`` = the :data:`ACTIVE` most demanding variants by their own selections (infeasible
    first, then most added states, then the largest error: :attr:`.robust.RobustFrame.order`)
@@ -41,8 +42,10 @@ process holds the evaluators of the searched variants only; the verification nee
 engine, settings and reference solve, one at a time.
 
 This module sits on the selection floor: it knows nothing of processes or clusters; the caller
-(:mod:`selector.batch.runner`) passes ``build`` (a variant's :class:`~.problem.Problem`) and
-``verify`` (a set -> its :class:`.robust.VariantCheck` on every variant, e.g. on Dask workers).
+(:mod:`selector.batch.stage2`) passes ``build`` (a variant's :class:`~.problem.Problem`) and
+``verify`` (a set -> its :class:`.robust.VariantCheck` on every variant, e.g. on Dask workers:
+:class:`selector.batch.stage2.Verification`); without ``verify`` every variant's problem scores
+the set here.
 """
 
 from __future__ import annotations
@@ -58,11 +61,11 @@ from ..spec import ScoringSpec
 from .algorithms import Auto, Limits
 from .algorithms.base import stop_warning
 from .evaluate import LowRankEvaluator, band_grid, slots_of
-from .robust import (SHOWN_OWN, RobustFrame, RobustProblem, VariantCheck, hopeless_warning,
-                     robust_selection, round_warnings, worst_own)
+from .robust import (SHOWN_OWN, RobustFrame, RobustProblem, VariantCheck, check_related,
+                     hopeless_warning, robust_selection, round_warnings, worst_own)
 from .result import RobustSelection
 
-__all__ = ["ACTIVE", "GROW", "score_variant", "Verifier", "select_robust_active"]
+__all__ = ["ACTIVE", "GROW", "score_variant", "select_robust_active", "select_robust"]
 
 #: Variants in the first active set (the most demanding by their own selections), besides
 #: the first variant.  Measured on 200 random variants of the staged engine (``bench_batch``):
@@ -113,34 +116,6 @@ def score_variant(engine: Engine, spec: ScoringSpec, selection: Mapping, *, solv
     return VariantCheck(tuple(ev.channels), per, at)
 
 
-class Verifier:
-    """``verify(selection) -> [VariantCheck]`` on every variant, serially in this process
-    (:func:`score_variant`); the batch runner has parallel ones.
-
-    Parameters
-    ----------
-    engines, specs : sequences
-        One per variant.
-    solve : callable, optional
-    evaluators : sequence, optional
-        The variants' problem evaluators (reused: no reference solve), or None each.
-
-    Examples
-    --------
-    >>> Verifier([P.engine for P in problems], [P.spec for P in problems])(picked)  # doctest: +SKIP
-    [VariantCheck(...), ...]
-    """
-
-    def __init__(self, engines: Sequence[Engine], specs: Sequence[ScoringSpec], *, solve=None,
-                 evaluators: Sequence | None = None):
-        self.engines, self.specs, self.solve = list(engines), list(specs), solve
-        self.evaluators = list(evaluators) if evaluators is not None else [None] * len(engines)
-
-    def __call__(self, selection: Mapping) -> list[VariantCheck]:
-        return [score_variant(e, s, selection, solve=self.solve, evaluator=ev)
-                for e, s, ev in zip(self.engines, self.specs, self.evaluators)]
-
-
 def _excluded(start: int, level: int, k: int, n: int) -> str:
     """What proved the levels below ``level`` (honest about the subset)."""
     own = "the variants' own searches"
@@ -152,7 +127,7 @@ def _excluded(start: int, level: int, k: int, n: int) -> str:
 
 def select_robust_active(frame: RobustFrame, names: Sequence[str],
                          build: Callable[[int], object],
-                         verify: Callable[[Mapping], Sequence[VariantCheck]], *,
+                         verify: Callable[[Mapping], Sequence[VariantCheck]] | None = None, *,
                          limits: Limits = Limits(), progress=False, active: int = ACTIVE,
                          grow: int = GROW, pool=None) -> RobustSelection:
     """The robust selection by the active-set search (module docstring).
@@ -164,9 +139,10 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
     names : sequence of str
     build : callable
         ``build(v)`` -> variant ``v``'s :class:`~.problem.Problem` (asked for the active ones).
-    verify : callable
+    verify : callable, optional
         ``verify({label: Approximant})`` -> the set's :class:`VariantCheck` on every variant, in
-        order (:class:`Verifier`, or a parallel one).
+        order (:class:`selector.batch.stage2.Verification`: in parallel); default
+        :func:`score_variant` of every variant's problem (``build``), in this process.
     limits : Limits
         For the whole search (every round).
     progress : Progress or bool
@@ -183,10 +159,8 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
     --------
     >>> F = RobustFrame.of([P.slots for P in problems], [P.spec for P in problems], own)
     ...                                                                 # doctest: +SKIP
-    >>> r = select_robust_active(F, names, problems.__getitem__,
-    ...                          Verifier(engines, specs))             # doctest: +SKIP
-    >>> r.added_states == select_robust(RobustProblem(problems, names, own)).added_states
-    ...                                                                 # doctest: +SKIP
+    >>> r = select_robust_active(F, names, problems.__getitem__)        # doctest: +SKIP
+    >>> r.added_states == select_robust(problems, names, own).added_states  # doctest: +SKIP
     True
     """
     if active < 1 or grow < 1:
@@ -196,6 +170,10 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
     own = frame.own
     warnings = list(frame.warnings)
     labels = frame.labels
+    if verify is None:
+        def verify(selection):
+            return [score_variant(P.engine, P.spec, selection, evaluator=P.evaluator)
+                    for P in map(build, range(n))]
 
     def checked(picked):
         checks = list(verify(dict(zip(labels, picked))))
@@ -272,3 +250,39 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
         A = sorted(set(A) | set(new))
         level = max(level, int(out.lower_bound))
         last = (picked, checks)
+
+
+def select_robust(problems: Sequence, names: Sequence[str],
+                  own: Sequence | None = None, *, limits: Limits = Limits(),
+                  progress=False, pool=None) -> RobustSelection:
+    """The robust selection of variants' problems by :func:`select_robust_active` with every
+    variant active: one search over all of them, its answer checked by every problem.
+
+    Parameters
+    ----------
+    problems : sequence of Problem
+        One per variant, built with the same candidate settings.
+    names : sequence of str
+    own : sequence of Selection, optional
+        The variants' own selections (the order of screening, the first level).
+    limits : Limits
+    progress : Progress or bool
+    pool : optional
+        Scores rows in parallel slices (:class:`.robust.WorstCase`).
+
+    Returns
+    -------
+    RobustSelection
+
+    Examples
+    --------
+    >>> select_robust(problems, names, own).feasible                    # doctest: +SKIP
+    True
+    """
+    problems, names = list(problems), list(names)
+    if not problems:
+        raise InputError("no variants to select for")
+    check_related([P.engine for P in problems], names)
+    frame = RobustFrame.of([P.slots for P in problems], [P.spec for P in problems], own, names)
+    return select_robust_active(frame, names, problems.__getitem__, limits=limits,
+                                progress=progress, active=len(problems), pool=pool)
