@@ -1,4 +1,4 @@
-"""The upper-bound search (selector.selection.algorithms.milp_*).
+"""The upper-bound search (the package selector.selection.algorithms.milp).
 
 Independent checks:
 
@@ -24,8 +24,11 @@ from selector.analysis.frequency import gains
 from selector.model import load_engine
 from selector.selection import LevelScan, Problem, select
 from selector.selection.algorithms import Auto, Limits, Milp
-from selector.selection.algorithms.milp_linear import LinearModel
-from selector.selection.algorithms.milp_search import MilpSettings, _Search, milp_search
+from selector.selection.algorithms.milp import MilpSettings, State
+from selector.selection.algorithms.milp.linear import LinearModel
+from selector.selection.algorithms.milp.search import (budget_rows, run, start_row,
+                                                       uniform_rows, witness)
+from selector.selection.algorithms.milp.solve import propose
 from selector.spec import ScoringSpec
 from synthetic import synthetic_engine
 
@@ -145,15 +148,15 @@ def _search(name, settings=None, **kw):
     eng = _engine(name)
     spec = ScoringSpec.for_engine(eng, **kw)
     P = Problem(eng, spec)
-    return eng, spec, P, _Search(P, 120.0, 0, None, settings or MilpSettings())
+    return eng, spec, P, State(P, 120.0, 0, None, settings or MilpSettings())
 
 
 @pytest.mark.parametrize("metric", ["modulus", "complex"])
 def test_linear_model_is_the_finite_differences_of_the_exact_gains(metric):
     eng, spec, P, S = _search("staged_combustion", tolerance=0.05, metric=metric)
-    uniform = S.uniform_rows()
+    uniform = uniform_rows(S)
     center = uniform[len(uniform) // 2]                 # a mid-order uniform set
-    model = LinearModel(S, center, S.witness(center))
+    model = LinearModel(S, center, witness(S, center))
     f = P.f_hz[model.fidx[0]]
     chans = list(P.evaluator.channels)
 
@@ -202,7 +205,7 @@ def test_linear_model_is_first_order_for_close_candidates():
                               families="P", max_order=6)      # probe=0: every candidate on offer
     names = [[a.name for a in c] for c in P.slot_candidates]
     center = np.array([n.index("P5,5") for n in names])
-    model = LinearModel(S, center, S.witness(center))
+    model = LinearModel(S, center, witness(S, center))
     checked = 0
     for i in range(S.n):
         for j in range(i + 1, S.n):
@@ -223,13 +226,13 @@ def test_linear_model_is_first_order_for_close_candidates():
 def test_no_good_cut_excludes_a_proposal():
     """A proposal cut by a no-good is never proposed again; the next one is no cheaper."""
     eng, spec, P, S = _search("staged_combustion", MilpSettings(gap=0.0), tolerance=0.02)
-    center = S.start_row()
-    model = LinearModel(S, center, S.witness(center))
-    first, _ = S.propose(model, {}, np.inf, S.n, [])
-    second, _ = S.propose(model, {}, np.inf, S.n, [first])
+    center = start_row(S)
+    model = LinearModel(S, center, witness(S, center))
+    first, _ = propose(S, model, {}, np.inf, S.n, [])
+    second, _ = propose(S, model, {}, np.inf, S.n, [first])
     assert not np.array_equal(first, second)
     assert S.row_cost(second) >= S.row_cost(first)      # first was the model's optimum
-    third, _ = S.propose(model, {}, np.inf, S.n, [first, second])
+    third, _ = propose(S, model, {}, np.inf, S.n, [first, second])
     assert {tuple(third)}.isdisjoint({tuple(first), tuple(second)})
 
 
@@ -238,7 +241,7 @@ def test_no_good_path_in_a_run():
     frequency: each is cut by a no-good (and is infeasible by an independent evaluation), and
     the answer is still verified exactly."""
     eng, spec, P, S = _search("staged_combustion", MilpSettings(margin=-0.5), tolerance=0.02)
-    S.run()
+    run(S)
     assert S.nogoods, "no proposal was cut: the no-good path was not exercised"
     for row in S.nogoods[:3]:
         assert independent_error(eng, spec, P.selection_map(row)) > spec.tolerance
@@ -247,14 +250,16 @@ def test_no_good_path_in_a_run():
     assert e <= spec.tolerance * (1 + 1e-9) and e >= 0.98 * per.max()
 
 
-def test_milp_search_history_is_verified_and_decreasing():
+def test_milp_history_is_verified_and_decreasing():
     """Every improvement of the upper bound is cheaper (or as cheap with a smaller error), and
     the outcome is the last one."""
     eng = _engine("synthetic-5")
     P = Problem(eng, ScoringSpec.for_engine(eng, tolerance=0.02))
-    out = milp_search(P, time_limit=60)
-    h = out.history
-    assert h and out.cost == h[-1].cost and out.max_error == pytest.approx(h[-1].max_error)
+    S = State(P, 60.0)
+    run(S)
+    h = S.history
+    row, per, at, cost = S.best
+    assert h and cost == h[-1].cost and float(per.max()) == pytest.approx(h[-1].max_error)
     assert all((b.cost, b.max_error) < (a.cost, a.max_error) for a, b in zip(h, h[1:]))
     assert all(b.max_error <= P.tolerance for b in h)
 
@@ -275,12 +280,12 @@ def test_error_budget_start_is_cheaper_than_every_uniform_set_and_verified():
     share of the tolerance alone) beats the cheapest uniform set that meets the tolerance, and
     it meets the tolerance by an independent evaluation."""
     eng, spec, P, S = _search("multi_chamber", tolerance=0.02)
-    uniform = S.uniform_rows()
+    uniform = uniform_rows(S)
     m = S.exact.max_errors(uniform)
     cheapest_uniform = min(S.row_cost(r) for r, e in zip(uniform, m) if e <= 0.02)
-    budget = S.budget_rows()
+    budget = budget_rows(S)
     assert len(budget) >= 3
-    row = S.start_row()
+    row = start_row(S)
     assert S.history[0].how == "start (error budget)"
     assert S.row_cost(row) < cheapest_uniform
     e = independent_error(eng, spec, P.selection_map(row))

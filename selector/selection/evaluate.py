@@ -301,7 +301,7 @@ class LowRankEvaluator:
         The maximum over channels and the frequencies ``idx`` of the metric's error, shape
         (n_slots, cmax) (inf for padding and where the gains are not finite).  A heuristic
         input of the upper-bound search (an error budget per delay,
-        :mod:`.algorithms.milp_search`): errors of several slots need not add up.
+        :mod:`.algorithms.milp.search`): errors of several slots need not add up.
         """
         tab = self._dtab[..., idx]
         We, den = self.We[idx][None], self.denom[idx][None]

@@ -1,20 +1,25 @@
-"""``milp``: the upper-bound search as an algorithm of the protocol (:mod:`.milp_search`).
+"""``milp``: the upper-bound search (sequential MILP, every proposal verified exactly).
 
-It returns the cheapest exactly verified set it finds within the time limit and proves nothing
-about minimality: its lower bound is 0 ("nothing proven"); :mod:`.auto` pairs it with the exact
-tree scan for that.
+One concept in a package: the state of a run (:mod:`.state`: :class:`State`,
+:class:`MilpSettings`), the loop over it (:mod:`.search`), the MILP step (:mod:`.solve`), the
+linear model of the error around a center (:mod:`.linear`), exact scoring (:mod:`.exact`) and
+the exact neighbourhoods (:mod:`.descent`).  :class:`Milp` is the algorithm of the protocol:
+it returns the cheapest exactly verified set the loop found within the time limit and proves
+nothing about minimality (its lower bound is 0, "nothing proven"); :mod:`..auto` pairs it
+with the exact tree scan for that.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ...progress import as_progress
-from ..result import ParetoPoint
-from .base import Limits, Outcome
-from .milp_search import MilpSettings, milp_search
+from ....progress import as_progress
+from ...result import ParetoPoint
+from ..base import Limits, Outcome
+from .search import run
+from .state import Bound, MilpSettings, State
 
-__all__ = ["Milp", "DEFAULT_MILP_TIME"]
+__all__ = ["Milp", "MilpSettings", "State", "Bound", "DEFAULT_MILP_TIME"]
 
 #: Time limit of the upper-bound search when the limits give none, seconds.
 DEFAULT_MILP_TIME = 60.0
@@ -46,16 +51,16 @@ class Milp:
     def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
         t = DEFAULT_MILP_TIME if limits.time_limit is None else limits.time_limit
         with as_progress(progress).task("search (upper bound)", unit="bounds") as bar:
-            out = milp_search(problem, time_limit=t, seed=self.seed, settings=self.settings,
-                              progress=lambda bound: bar.update())
-        if out.row is None:
+            S = State(problem, t, self.seed, lambda bound: bar.update(), self.settings)
+            stopped = run(S)
+        evaluated = S.exact.evaluated
+        if S.best is None:
             return Outcome(row=None, per_channel=np.zeros(0), at_hz=np.zeros(0), feasible=False,
                            lower_bound=0, lower_bound_reason="nothing proven",
-                           evaluated=out.evaluated, searched_up_to=-1,
-                           stopped_by=out.stopped_by)
-        pareto = (ParetoPoint(int(out.cost), float(out.max_error), problem.labels(out.row),
-                              proven=False),)
-        return Outcome(row=out.row, per_channel=out.per_channel, at_hz=out.at_hz, feasible=True,
-                       lower_bound=0, lower_bound_reason="nothing proven (an upper-bound search)",
-                       pareto=pareto, evaluated=out.evaluated, searched_up_to=-1,
-                       stopped_by=out.stopped_by)
+                           evaluated=evaluated, searched_up_to=-1, stopped_by=stopped)
+        row, per, at, cost = S.best
+        pareto = (ParetoPoint(int(cost), float(per.max()), problem.labels(row), proven=False),)
+        return Outcome(row=row, per_channel=per, at_hz=at, feasible=True, lower_bound=0,
+                       lower_bound_reason="nothing proven (an upper-bound search)",
+                       pareto=pareto, evaluated=evaluated, searched_up_to=-1,
+                       stopped_by=stopped)

@@ -1,5 +1,5 @@
-"""Exact neighbourhoods of the upper-bound search (:mod:`.milp_search`): descent, large
-neighbourhoods, kicks.
+"""Exact neighbourhoods of the upper-bound search (:mod:`.search`): descent, large
+neighbourhoods, kicks, functions of the search's :class:`~.state.State`.
 
 When the MILP step finds nothing cheaper (the linear model's interactions hide it), these
 steps score candidates of the incumbent EXACTLY, ranked by the linear model:
@@ -22,92 +22,92 @@ import itertools
 
 import numpy as np
 
-from .milp_linear import LinearModel
+from .linear import LinearModel
+from .solve import changes, rows_of
+from .state import State
 
-__all__ = ["Descent", "subsets"]
+__all__ = ["pairs", "lns", "kick", "subsets"]
 
 
-class Descent:
-    """The exact neighbourhood steps, a part of the search state
-    :class:`~.milp_search._Search` (which holds ``n``, ``cost``, ``tol``, ``cfg``, ``rng``,
-    ``exact``, ``verify``, ``bound``, ``row_cost``, ``left``, ``_changes``, ``_rows``)."""
-
-    def _screen_ranked(self, rows, pred, model: LinearModel, budget: int, how: str) -> bool:
-        """Screen ``rows`` exactly in order of (cost, predicted error), at most ``budget`` of
-        them; the first one verified feasible becomes the incumbent.  True on improvement."""
-        if not len(rows):
+def screen_ranked(S: State, rows, pred, model: LinearModel, budget: int, how: str) -> bool:
+    """Screen ``rows`` exactly in order of (cost, predicted error), at most ``budget`` of
+    them; the first one verified feasible becomes the incumbent.  True on improvement."""
+    if not len(rows):
+        return False
+    costs = S.cost[np.arange(S.n)[None, :], rows].sum(axis=1)
+    order = np.lexsort((pred, costs))[:budget]
+    rows, costs = rows[order], costs[order]
+    stages = [[f[np.argsort(-np.abs(b).max(axis=1) / d.max(axis=1))[:8]]
+               for f, b, d in zip(model.fidx, model.base, model.den)],
+              list(model.fidx)]
+    for a in range(0, len(rows), 256):
+        if S.left() <= 0:
             return False
-        costs = self.cost[np.arange(self.n)[None, :], rows].sum(axis=1)
-        order = np.lexsort((pred, costs))[:budget]
-        rows, costs = rows[order], costs[order]
-        stages = [[f[np.argsort(-np.abs(b).max(axis=1) / d.max(axis=1))[:8]]
-                   for f, b, d in zip(model.fidx, model.base, model.den)],
-                  list(model.fidx)]
-        for a in range(0, len(rows), 256):
-            if self.left() <= 0:
-                return False
-            blk = rows[a:a + 256]
-            g = self.exact.screen(blk, stages)
-            for j in np.lexsort((g, costs[a:a + 256])):
-                if not np.isfinite(g[j]):      # screened out; a costlier row may pass
-                    continue
-                if self.verify(blk[j], how).ok:
-                    return True
-        return False
-
-    def pairs(self, model: LinearModel) -> bool:
-        """Exact 2-slot descent around the incumbent: every pair of slot changes that lowers the
-        cost, ranked by the model, screened exactly (at most ``pair_rows`` rows)."""
-        s, c, _ = self._changes(model, self.bound() - 1, 2)
-        pred = model.changes_max(s, c)
-        ok = pred <= self.tol * 1.5
-        return self._screen_ranked(self._rows(model.center, s[ok], c[ok]), pred[ok], model,
-                                   self.cfg.pair_rows, "pair descent")
-
-    def lns(self, model: LinearModel, tried: set) -> bool:
-        """Large neighbourhood: free ``lns_slots`` slots, screen their cheaper combinations
-        exactly with the other slots fixed (model-ranked, at most ``lns_rows`` per subset).
-
-        Subsets not tried since the last improvement, the ones holding the most states first
-        (only they can get cheaper), ties in a seeded random order; ``lns_subsets`` per call."""
-        x = model.center
-        room = self.bound() - 1 - self.row_cost(x)            # cost change needed: <= room
-        here = self.cost[np.arange(self.n), x]
-        free = [q for q in subsets(self.n, self.cfg.lns_slots, self.rng)
-                if q not in tried and here[list(q)].sum() > 0]
-        free.sort(key=lambda q: -here[list(q)].sum())          # stable: seeded order in ties
-        for q in free[:self.cfg.lns_subsets]:
-            if self.left() <= 0:
-                return False
-            tried.add(q)
-            q = list(q)
-            grids = np.meshgrid(*[np.flatnonzero(model.avail[i]) for i in q], indexing="ij")
-            combo = np.stack([g.ravel() for g in grids], axis=1)
-            dc = self.cost[q, combo].sum(axis=1) - here[q].sum()
-            combo = combo[dc <= room]
-            if not len(combo):
+        blk = rows[a:a + 256]
+        g = S.exact.screen(blk, stages)
+        for j in np.lexsort((g, costs[a:a + 256])):
+            if not np.isfinite(g[j]):      # screened out; a costlier row may pass
                 continue
-            pred = model.changes_max(np.broadcast_to(np.array(q), combo.shape), combo)
-            ok = pred <= self.tol * 1.5
-            rows = np.repeat(x[None], int(ok.sum()), axis=0)
-            rows[:, q] = combo[ok]
-            if self._screen_ranked(rows, pred[ok], model, self.cfg.lns_rows,
-                                   f"large neighbourhood {tuple(q)}"):
+            if S.verify(blk[j], how).ok:
                 return True
-        return False
+    return False
 
-    def kick(self, model: LinearModel) -> np.ndarray:
-        """The center with ``kick_slots`` random slots (seeded) moved to the candidate of at
-        most two more states per link with the smallest predicted error."""
-        x = model.center.copy()
-        room = 2 * np.where(self.cost > 0, self.cost, 1 << 30).min(axis=1)   # 2 x links
-        for i in self.rng.choice(self.n, size=min(self.cfg.kick_slots, self.n), replace=False):
-            c = np.flatnonzero(model.avail[i] & (self.cost[i] <= self.cost[i, x[i]] + room[i]))
-            c = c[c != x[i]]
-            if len(c):
-                pred = model.changes_max(np.full((len(c), 1), i), c[:, None])
-                x[i] = c[int(np.argmin(pred))]
-        return x
+
+def pairs(S: State, model: LinearModel) -> bool:
+    """Exact 2-slot descent around the incumbent: every pair of slot changes that lowers the
+    cost, ranked by the model, screened exactly (at most ``pair_rows`` rows)."""
+    s, c, _ = changes(S, model, S.bound() - 1, 2)
+    pred = model.changes_max(s, c)
+    ok = pred <= S.tol * 1.5
+    return screen_ranked(S, rows_of(model.center, s[ok], c[ok]), pred[ok], model,
+                         S.cfg.pair_rows, "pair descent")
+
+
+def lns(S: State, model: LinearModel, tried: set) -> bool:
+    """Large neighbourhood: free ``lns_slots`` slots, screen their cheaper combinations
+    exactly with the other slots fixed (model-ranked, at most ``lns_rows`` per subset).
+
+    Subsets not tried since the last improvement, the ones holding the most states first
+    (only they can get cheaper), ties in a seeded random order; ``lns_subsets`` per call."""
+    x = model.center
+    room = S.bound() - 1 - S.row_cost(x)            # cost change needed: <= room
+    here = S.cost[np.arange(S.n), x]
+    free = [q for q in subsets(S.n, S.cfg.lns_slots, S.rng)
+            if q not in tried and here[list(q)].sum() > 0]
+    free.sort(key=lambda q: -here[list(q)].sum())          # stable: seeded order in ties
+    for q in free[:S.cfg.lns_subsets]:
+        if S.left() <= 0:
+            return False
+        tried.add(q)
+        q = list(q)
+        grids = np.meshgrid(*[np.flatnonzero(model.avail[i]) for i in q], indexing="ij")
+        combo = np.stack([g.ravel() for g in grids], axis=1)
+        dc = S.cost[q, combo].sum(axis=1) - here[q].sum()
+        combo = combo[dc <= room]
+        if not len(combo):
+            continue
+        pred = model.changes_max(np.broadcast_to(np.array(q), combo.shape), combo)
+        ok = pred <= S.tol * 1.5
+        rows = np.repeat(x[None], int(ok.sum()), axis=0)
+        rows[:, q] = combo[ok]
+        if screen_ranked(S, rows, pred[ok], model, S.cfg.lns_rows,
+                         f"large neighbourhood {tuple(q)}"):
+            return True
+    return False
+
+
+def kick(S: State, model: LinearModel) -> np.ndarray:
+    """The center with ``kick_slots`` random slots (seeded) moved to the candidate of at
+    most two more states per link with the smallest predicted error."""
+    x = model.center.copy()
+    room = 2 * np.where(S.cost > 0, S.cost, 1 << 30).min(axis=1)   # 2 x links
+    for i in S.rng.choice(S.n, size=min(S.cfg.kick_slots, S.n), replace=False):
+        c = np.flatnonzero(model.avail[i] & (S.cost[i] <= S.cost[i, x[i]] + room[i]))
+        c = c[c != x[i]]
+        if len(c):
+            pred = model.changes_max(np.full((len(c), 1), i), c[:, None])
+            x[i] = c[int(np.argmin(pred))]
+    return x
 
 
 def subsets(n: int, k: int, rng) -> list[tuple[int, ...]]:

@@ -1,4 +1,4 @@
-"""Exact scoring for the upper-bound search (:mod:`.milp_search`): parts, verdicts, peaks.
+"""Exact scoring for the upper-bound search (:mod:`.search`): parts, verdicts, peaks.
 
 Every set the search returns or records is judged here, never by the linear model: the
 evaluator's rank-L update on its full grid (``W = X_o - P_o Δ (I + G Δ)^{-1} Y``, exact for
@@ -21,7 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..evaluate import local_maxima
+from ...evaluate import local_maxima
 
 __all__ = ["Part", "parts_of", "Exact", "Verdict", "peaks_above", "CHUNK"]
 

@@ -1,4 +1,4 @@
-"""The linear model of the upper-bound search (:mod:`.milp_search`): the error around a center.
+"""The linear model of the upper-bound search (:mod:`.search`): the error around a center.
 
 Around a *center* set ``x0`` (gains ``W0``), every single-slot change ``(i, c)`` (slot ``i`` set
 to candidate ``c``, the others kept) is scored EXACTLY at the *witness* frequencies in one
@@ -14,14 +14,14 @@ witness grid) and blind to the interactions of changed slots (the off-diagonal `
 of the Woodbury update): a first-order expansion in the changed ``Δ_i`` whose coefficients are
 finite differences of the exact ``W``, not derivatives.  With one-hot binary variables
 ``x_ic`` it is linear: ``z(x) = z0 + sum_ic dz_ic x_ic``, and the error constraint
-``|z| <= tol d`` becomes the linear rows of :mod:`.milp_solve`.
+``|z| <= tol d`` becomes the linear rows of :mod:`.solve`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .milp_exact import CHUNK
+from .exact import CHUNK
 
 __all__ = ["LinearModel"]
 
@@ -31,9 +31,9 @@ class LinearModel:
 
     Parameters
     ----------
-    search : _Search
-        The search state: ``parts``, ``valid`` and ``cost`` tables (n_slots, cmax), ``n``,
-        ``metric``, ``tol``, ``cfg`` (:class:`~.milp_search.MilpSettings`), ``exact``.
+    search : State
+        The search state (:class:`~.state.State`): ``parts``, ``valid`` and ``cost`` tables
+        (n_slots, cmax), ``n``, ``metric``, ``tol``, ``cfg``, ``exact``, ``offer()``.
     center : array_like of int
         The center set ``x0`` (one candidate index per slot).
     fidx : list of ndarray of int
