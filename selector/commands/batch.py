@@ -32,7 +32,7 @@ from ..output.export import export_system
 from ..output.plots import check_formats
 from ..provenance import Provenance
 from ..output.report import batch_warnings, format_batch, format_spectrum, pct
-from ..output.steps import format_step_responses
+from ..output.step_text import format_step_responses
 from ..selection import Comparisons, Limits
 from ..selection.exhibits import exhibits, step_responses
 from ..spec import MODES_MAX_DECREMENT

@@ -24,7 +24,7 @@ from ..output.plots import check_formats, write_plots
 from ..output.report import format_selection, format_spectrum, headline
 from ..selection import Comparisons, select
 from ..selection.exhibits import exhibits, step_responses
-from ..output.steps import format_step_responses
+from ..output.step_text import format_step_responses
 from ..spec import ScoringSpec
 from . import batch
 from .common import Console, add_progress_arguments, add_scoring_arguments, \

@@ -38,7 +38,7 @@ from ..model import Link
 from ..provenance import Provenance
 from ..selection.exhibits import Exhibits
 from .plots import spectrum_points, write_plots
-from .steps import step_summary, step_table
+from .step_text import step_summary, step_table
 
 __all__ = ["write_report", "report_blocks", "render_markdown", "render_html", "slug",
            "display_path"]

@@ -42,7 +42,7 @@ from ..approximants.names import family_members
 from ..errors import InputError, show_value
 from ..files import atomic_output
 from ..selection.exhibits import Exhibits, curve_kind
-from .steps import error_text, scheme_name
+from .step_text import error_text, scheme_name
 
 __all__ = ["STYLE", "check_formats", "plot_gains", "plot_gain_errors", "plot_spectrum",
            "plot_pareto", "plot_accuracy", "write_plots", "write_accuracy_plots",
@@ -589,7 +589,7 @@ def plot_step(step, path="step.png", *, labels: Mapping[str, str] | None = None,
     path : path
         Output file; its suffix is the format unless ``formats`` is given.
     labels : mapping label -> legend text, optional
-        Default the set names of :mod:`selector.output.steps`.
+        Default the set names of :mod:`selector.output.step_text`.
     formats : sequence of str, optional
     title : str, optional
 

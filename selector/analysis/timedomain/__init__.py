@@ -1,14 +1,14 @@
 """Time-domain check: step responses of the exact delayed engine beside the approximated model.
 
-:mod:`.method` integrates the exact DDAE (method of steps, SDIRK2); :mod:`.steps` gives the step
+:mod:`.method_of_steps` integrates the exact DDAE (SDIRK2); :mod:`.step_response` gives the step
 responses of the exact and the approximated models and the time-domain errors; :mod:`.criterion`
 the step criterion of the search.
 """
 
-from .method import GAMMA, Trajectory, commensurate_step, discontinuity_orders, grid_links, \
+from .method_of_steps import GAMMA, Trajectory, commensurate_step, discontinuity_orders, grid_links, \
     integrate, plot_range_time
 from .criterion import StepVerdict, step_check
-from .steps import Accuracy, EndTime, ExactStep, StepResponse, TimeDomain, \
+from .step_response import Accuracy, EndTime, ExactStep, StepResponse, TimeDomain, \
     TimeError, approximate_step_response, comparison_selections, default_end_time, \
     exact_step_response, step_responses, time_error
 

@@ -10,7 +10,7 @@ from typing import Mapping
 from ...errors import NumericalError
 from ...model import Engine
 from ..system import assemble
-from .steps import TimeError, _channels, _num, approximate_step_response, default_end_time, \
+from .step_response import TimeError, _channels, _num, approximate_step_response, default_end_time, \
     exact_step_response, time_error
 
 __all__ = ["StepVerdict", "step_check"]

@@ -33,7 +33,7 @@ from ...errors import InputError, NumericalError
 from ...model import Channel, Engine
 from ..roots import exact_roots
 from ..system import assemble
-from .method import _ALIGN_RTOL, _columns, _frozen, commensurate_step, grid_links, integrate, \
+from .method_of_steps import _ALIGN_RTOL, _columns, _frozen, commensurate_step, grid_links, integrate, \
     plot_range_time
 
 __all__ = ["Accuracy", "ExactStep", "EndTime", "TimeError", "StepResponse", "TimeDomain",

@@ -20,8 +20,8 @@ The unknowns are the coefficients in the scaled variable ``w = z / x_max`` (the 
 ``w in [0, 1]``, which keeps the monomial basis well conditioned up to order ~10), with the
 columns equilibrated at the start.  Every step is a small convex problem, ``min max_i |c_i +
 M_i u|`` over the fitting grid (an LP for the all-pass phase, an SOCP for the complex error),
-solved by :func:`.steps.minimax_step`: Clarabel called directly on an exchanged working set of
-grid points, in the orthonormal basis of ``M``'s range (see :mod:`.steps`).
+solved by :func:`.minimax_step.minimax_step`: Clarabel called directly on an exchanged working set of
+grid points, in the orthonormal basis of ``M``'s range (see :mod:`.minimax_step`).
 
 1. *Starts*: the Padé and (where it exists, ``m = 0`` or ``m = n``) Paynter approximant of the
    same order (paper eqs. 15-17, the exact coefficients of :mod:`..coefficients`), and the fit

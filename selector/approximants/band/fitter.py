@@ -17,7 +17,7 @@ from ...errors import NumericalError
 from .labels import band_label
 from .metrics import BandErrors, band_errors, factor_phase, fine_grid, objective
 from .starts import damping, hurwitz, starts as closed_starts
-from .steps import MinimaxProblem, minimax_step
+from .minimax_step import MinimaxProblem, minimax_step
 from .weights import weight_on, weights_tag
 
 __all__ = ["BandFit", "fit", "MIN_DAMPING"]
