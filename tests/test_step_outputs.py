@@ -32,7 +32,7 @@ from selector.analysis.timedomain import TimeDomain
 from selector.cli import main
 from selector.errors import InputError
 from selector.model import load_engine
-from selector.output import plots, steps as step_text
+from selector.output import plots, step_text
 from selector.selection import select
 from selector.selection import exhibits as exhibits_module
 from selector.selection.exhibits import STEP_LABELS, exhibits, step_responses
