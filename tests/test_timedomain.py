@@ -167,7 +167,7 @@ def test_work_cap_is_reported(staged):
 def test_unstable_chamber_diverges(chugging):
     # a = 3 > 1 and tau = 3 ms > tau* = theta arccos(-1/3)/sqrt(8) = 1.35 ms: unstable
     eng = chugging_with(chugging, 3.0)
-    res = td.step_responses(eng, {"selected": {"tau": "P2,2"}}, ["W"], t_end=0.2)
+    res = td.simulate_steps(eng, {"selected": {"tau": "P2,2"}}, ["W"], t_end=0.2)
     assert res.diverged and res.channels["W"].diverged
     ch = res.channels["W"]
     assert ch.t[-1] < 0.05                              # stopped well before T
@@ -198,7 +198,7 @@ def expm_step(ode, t, k):
 
 
 def test_approximations_agree_with_control_and_expm(staged):
-    res = td.step_responses(staged, td.comparison_selections(staged, STAGED_SELECTION),
+    res = td.simulate_steps(staged, td.comparison_selections(staged, STAGED_SELECTION),
                             t_end=0.2, n_points=201)
     assert set(res.channels["W_D"].approximations) == {"selected", "all none", "all P1,1",
                                                         "all T0,1"}
@@ -219,7 +219,7 @@ def test_approximations_agree_with_control_and_expm(staged):
 
 
 def test_time_error_definition_and_ordering(staged):
-    res = td.step_responses(staged, td.comparison_selections(staged, STAGED_SELECTION),
+    res = td.simulate_steps(staged, td.comparison_selections(staged, STAGED_SELECTION),
                             t_end=0.2, n_points=None)
     for name, st in res.channels.items():
         rng = st.exact.max() - st.exact.min()
@@ -258,7 +258,7 @@ def test_default_end_time_rule(staged):
 
 
 def test_to_dict_block(chugging):
-    res = td.step_responses(chugging, td.comparison_selections(chugging, {"tau": "P2,2"}),
+    res = td.simulate_steps(chugging, td.comparison_selections(chugging, {"tau": "P2,2"}),
                             n_points=101)
     block = json.loads(json.dumps(res.to_dict()))
     assert block["end_time_s"] == pytest.approx(0.05)      # no in-band root: lower bound 5/fmax
@@ -277,7 +277,7 @@ def test_descriptor_without_ode_is_noted():
     eng = Engine(name="stairs", variables=("z",), inputs=("u",), equations=("e",), D=[[0.0]],
                  B=[[1.0]], C=[[-1.0]], E=[[1.0]], links=[("z", "tau")], delays={"tau": 0.01},
                  channels={"Z": Channel("Z", "z", "u")})
-    res = td.step_responses(eng, {"none": {"tau": "none"}, "pade": {"tau": "P1,1"}},
+    res = td.simulate_steps(eng, {"none": {"tau": "none"}, "pade": {"tau": "P1,1"}},
                             t_end=0.05, diverge_factor=1e9)
     assert set(res.channels["Z"].approximations) == {"pade"}
     assert any("'none' not simulated" in n for n in res.notes)

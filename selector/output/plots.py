@@ -585,7 +585,7 @@ def plot_step(step, path="step.png", *, labels: Mapping[str, str] | None = None,
     ----------
     step : TimeDomain
         :func:`selector.selection.exhibits.step_responses` (or
-        :func:`selector.analysis.timedomain.step_responses` with the same labels).
+        :func:`selector.analysis.timedomain.simulate_steps` with the same labels).
     path : path
         Output file; its suffix is the format unless ``formats`` is given.
     labels : mapping label -> legend text, optional

@@ -270,7 +270,7 @@ def step_responses(engine, selection, *, t_end: float | None = None, roots=None,
     if t_end is None and roots is None:
         roots = exact_roots(engine, float(fmax), progress=progress)
     with progress.task("step responses", total=1, unit="run") as bar:
-        td = timedomain.step_responses(engine, sets, t_end=t_end, fmax=fmax, tol=tol,
+        td = timedomain.simulate_steps(engine, sets, t_end=t_end, fmax=fmax, tol=tol,
                                        n_points=n_points, roots=roots)
         bar.update()
     if notes:

@@ -11,11 +11,11 @@ where it is reached.
 Examples
 --------
 >>> from selector.model import load_engine
->>> from selector.analysis.timedomain import comparison_selections, step_responses
+>>> from selector.analysis.timedomain import comparison_selections, simulate_steps
 >>> eng = load_engine("engines/staged_combustion.yaml")                       # doctest: +SKIP
 >>> sel = {"tau22r": "P1,1", "tau22": "Pi3,3", "tau26": "T0,1", "taukcr": "none",
 ...        "taukc": "P1,1"}
->>> td = step_responses(eng, comparison_selections(eng, sel))                  # doctest: +SKIP
+>>> td = simulate_steps(eng, comparison_selections(eng, sel))                  # doctest: +SKIP
 >>> e = td.channels["W_D"].errors                                              # doctest: +SKIP
 >>> e["selected"].max, e["selected"].at_s, e["all P1,1"].max                 # doctest: +SKIP
 (0.0365..., 0.1229..., 0.1637...)
@@ -38,7 +38,7 @@ from .method_of_steps import _ALIGN_RTOL, _columns, _frozen, commensurate_step, 
 
 __all__ = ["Accuracy", "ExactStep", "EndTime", "TimeError", "StepResponse", "TimeDomain",
            "exact_step_response", "default_end_time", "approximate_step_response", "time_error",
-           "comparison_selections", "step_responses"]
+           "comparison_selections", "simulate_steps"]
 
 
 @dataclass(frozen=True)
@@ -598,11 +598,13 @@ def _subsample(n_t: int, n_points: int) -> np.ndarray:
     return idx if idx[-1] == n_t - 1 else np.r_[idx, n_t - 1]
 
 
-def step_responses(engine: Engine, approximations: Mapping[str, object], channels=None, *,
+def simulate_steps(engine: Engine, approximations: Mapping[str, object], channels=None, *,
                    t_end: float | None = None, fmax: float | None = None, tol: float = 1e-4,
                    max_steps: int = 200_000, n_points: int | None = 1001, roots=None,
                    diverge_factor: float = 10.0) -> TimeDomain:
-    """Step responses of every channel, exact and approximated, and the time-domain errors.
+    """Step responses of every channel, exact and of each given approximation, and the
+    time-domain errors (the kernel of :func:`selector.selection.exhibits.step_responses`,
+    which takes a selection and its comparison sets).
 
     Parameters
     ----------
@@ -638,7 +640,7 @@ def step_responses(engine: Engine, approximations: Mapping[str, object], channel
     --------
     >>> from selector.model import load_engine
     >>> eng = load_engine("tests/data/chugging.yaml")
-    >>> td = step_responses(eng, comparison_selections(eng, {"tau": "P2,2"}), ["W"])
+    >>> td = simulate_steps(eng, comparison_selections(eng, {"tau": "P2,2"}), ["W"])
     >>> td.end_time.t_end, td.accuracy.converged
     (0.05, True)
     >>> e = td.channels["W"].errors
