@@ -19,7 +19,7 @@ __all__ = ["__version__", "load_engine", "ScoringSpec", "select", "step_response
 _LAZY = {"load_engine": ("selector.model", "load_engine"),
          "ScoringSpec": ("selector.spec", "ScoringSpec"),
          "select": ("selector.selection", "select"),
-         "step_responses": ("selector.selection.exhibits", "step_responses")}
+         "step_responses": ("selector.analysis.exhibits", "step_responses")}
 
 
 def __getattr__(name):

@@ -143,7 +143,7 @@ def test_staged_combustion_needs_fewer_states_with_Bw(tmp_path):
     # reports, plots and gains resolve the weighted names fitted by this search
     from selector.approximants import approximant
     from selector.output.document import write_report
-    from selector.selection.exhibits import exhibits
+    from selector.analysis.exhibits import exhibits
     from selector.analysis.frequency import gains
 
     for c in sel.choices:       # the choices carry their functions; a Bw name alone does not

@@ -15,7 +15,7 @@ import pytest
 from selector.output.document import display_path, slug, write_report
 from selector.model import load_engine
 from keyword_select import search
-from selector.selection.exhibits import exhibits, step_responses
+from selector.analysis.exhibits import exhibits, step_responses
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).parent / "data"

@@ -14,7 +14,7 @@ from selector.output import plots
 from selector.errors import InputError
 from selector.model import load_engine
 from keyword_select import search
-from selector.selection.exhibits import Exhibits, exhibits, gain_curves
+from selector.analysis.exhibits import Exhibits, exhibits, gain_curves
 from selector.spec import relative_error
 
 DATA = Path(__file__).parent / "data"

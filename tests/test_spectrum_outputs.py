@@ -82,7 +82,7 @@ def test_report_headline_and_root_table_name_the_missed_roots(staged_selection, 
     table = md.split("### Exact characteristic roots")[1].split("###")[0]
     assert table.count("**MISSED**") == missed.size
     # the figure of the written report carries the compared sets
-    from selector.selection.exhibits import exhibits
+    from selector.analysis.exhibits import exhibits
     ex = exhibits(e, sel, rep)
     kinds = [k for k, _, _ in plots.scheme_spectra(ex)]
     assert {"all none", "all P1,1", "all T0,1", "preliminary"} <= set(kinds)

@@ -34,8 +34,8 @@ from selector.errors import InputError
 from selector.model import load_engine
 from selector.output import plots, step_text
 from selector.selection import select
-from selector.selection import exhibits as exhibits_module
-from selector.selection.exhibits import STEP_LABELS, exhibits, step_responses
+from selector.analysis import exhibits as exhibits_module
+from selector.analysis.exhibits import STEP_LABELS, exhibits, step_responses
 from selector.spec import ScoringSpec
 
 ROOT = Path(__file__).resolve().parents[1]

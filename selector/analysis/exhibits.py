@@ -5,7 +5,9 @@ plotting grid of the exact model, the paper's comparison sets and the selected s
 pointwise errors against the reference, the classified spectrum and, when asked, the step
 responses (:func:`step_responses`: exact delayed model, selected set, comparison sets).  The
 figures (:mod:`selector.output.plots`) and the report (:mod:`selector.output.document`) only
-draw and format these.
+draw and format these.  A selection here is any object with the attributes of a
+:class:`~selector.selection.result.Selection` (its set, comparisons, settings): this floor
+computes on it and does not import the selection layer.
 """
 
 from __future__ import annotations
@@ -15,15 +17,14 @@ from typing import Mapping
 
 import numpy as np
 
-from ..analysis import timedomain
-from ..analysis.frequency import gains, resolve_links
-from ..analysis.roots import exact_roots
-from ..analysis.spectrum import SpectrumReport, analyze_spectrum
-from ..analysis.timedomain import TimeDomain
+from . import timedomain
 from ..errors import InputError, SelectorError
 from ..progress import as_progress
 from ..spec import error_denominator, relative_error
-from .result import Selection
+from .frequency import gains, resolve_links
+from .roots import exact_roots
+from .spectrum import SpectrumReport, analyze_spectrum
+from .timedomain import TimeDomain
 
 __all__ = ["Curve", "GainCurves", "Exhibits", "gain_curves", "exhibits", "default_grid",
            "step_responses", "STEP_LABELS"]
@@ -77,7 +78,7 @@ class Exhibits:
     """Everything the figures and the report of one selection show."""
 
     engine: object
-    selection: Selection
+    selection: object                  # a Selection (module docstring)
     curves: GainCurves
     spectrum: SpectrumReport | None = None
     notes: tuple[str, ...] = ()
@@ -98,7 +99,7 @@ def curve_kind(label: str) -> str:
     return "preliminary" if label.startswith("preliminary") else label
 
 
-def gain_curves(engine, selection: Selection, f_hz=None) -> GainCurves:
+def gain_curves(engine, selection, f_hz=None) -> GainCurves:
     """Gains and pointwise errors of the exact model, the comparison sets and the selected set.
 
     Examples
@@ -143,7 +144,7 @@ def gain_curves(engine, selection: Selection, f_hz=None) -> GainCurves:
     return GainCurves(f, tuple(curves), selection.reference, tuple(notes))
 
 
-def exhibits(engine, selection: Selection, spectrum: SpectrumReport | None = None, *,
+def exhibits(engine, selection, spectrum: SpectrumReport | None = None, *,
              with_spectrum: bool = True, step: TimeDomain | None = None) -> Exhibits:
     """The gain curves, (given, or computed when ``with_spectrum``) the spectrum report and
     the step responses ``step`` when given (:func:`step_responses`).
@@ -240,7 +241,7 @@ def step_responses(engine, selection, *, t_end: float | None = None, roots=None,
     >>> bool(e["selected"].max < e["all P1,1"].max < e["all none"].max)
     True
     """
-    if isinstance(selection, Selection):
+    if hasattr(selection, "fmax_hz"):                # a Selection (not a RobustSelection)
         chosen, fmax = selection.selection_map, selection.fmax_hz
         fixed = {curve_kind(c.label): dict(c.selection) for c in selection.comparisons}
     elif isinstance(selection, Mapping):

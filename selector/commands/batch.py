@@ -34,7 +34,7 @@ from ..provenance import Provenance
 from ..output.report import batch_warnings, format_batch, format_spectrum, pct
 from ..output.step_text import format_step_responses
 from ..selection import Comparisons, Limits
-from ..selection.exhibits import exhibits, step_responses
+from ..analysis.exhibits import exhibits, step_responses
 from ..spec import MODES_MAX_DECREMENT
 from .common import Console, add_progress_arguments, add_scoring_arguments, \
     add_search_arguments, check_comparison_options, check_outputs, fraction, progress_of, \

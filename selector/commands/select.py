@@ -23,7 +23,7 @@ from ..output.export import export_system
 from ..output.plots import check_formats, write_plots
 from ..output.report import format_selection, format_spectrum, headline
 from ..selection import Comparisons, select
-from ..selection.exhibits import exhibits, step_responses
+from ..analysis.exhibits import exhibits, step_responses
 from ..output.step_text import format_step_responses
 from ..spec import ScoringSpec
 from . import batch

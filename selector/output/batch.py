@@ -14,7 +14,7 @@ import re
 from pathlib import Path
 from typing import Mapping, Sequence
 
-from ..selection.exhibits import Exhibits, exhibits
+from ..analysis.exhibits import Exhibits, exhibits
 from .document import write_report
 from .plots import write_plots
 
@@ -100,7 +100,7 @@ def file_name(name: str) -> str:
 
 def write_batch_plots(result, robust: Exhibits, directory, *, formats=("png",)) -> list[Path]:
     """``directory/robust/``: the robust set's figures on the nominal engine (``robust``, its
-    exhibits there, :func:`~selector.selection.exhibits.exhibits` of the robust set's
+    exhibits there, :func:`~selector.analysis.exhibits.exhibits` of the robust set's
     :class:`~selector.selection.Selection`); ``directory/variants/NAME/``: every variant's own selection's figures.
     Returns the files written.
 

@@ -10,7 +10,7 @@ the chosen approximant of every delay with its ODE replacement equations (paper 
 the gain error per channel, the comparisons (all ``none``, all ``P1,1``, all ``T0,1``,
 preliminary), the Pareto front, the 10 % rule per gas path, the spectrum tables when a spectrum
 report is available, the step responses when computed (exact delayed model against the
-approximated sets, :func:`selector.selection.exhibits.step_responses`), and the figures; a table
+approximated sets, :func:`selector.analysis.exhibits.step_responses`), and the figures; a table
 of contents after the headline.
 
 Both files are rendered from one list of blocks (heading, paragraph, table, code, image,
@@ -36,7 +36,7 @@ from ..approximants import approximant
 from ..files import write_text
 from ..model import Link
 from ..provenance import Provenance
-from ..selection.exhibits import Exhibits
+from ..analysis.exhibits import Exhibits
 from .plots import spectrum_points, write_plots
 from .step_text import step_summary, step_table
 
@@ -600,7 +600,7 @@ def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
     Parameters
     ----------
     ex : Exhibits
-        :func:`selector.selection.exhibits.exhibits` of the selection (with its spectrum report,
+        :func:`selector.analysis.exhibits.exhibits` of the selection (with its spectrum report,
         if any: the spectrum tables and the δ–f figure).
     directory : path
         Created if needed.

@@ -41,7 +41,7 @@ from ..approximants.accuracy import error_curves
 from ..approximants.names import family_members
 from ..errors import InputError, show_value
 from ..files import atomic_output
-from ..selection.exhibits import Exhibits, curve_kind
+from ..analysis.exhibits import Exhibits, curve_kind
 from .step_text import error_text, scheme_name
 
 __all__ = ["STYLE", "check_formats", "plot_gains", "plot_gain_errors", "plot_spectrum",
@@ -173,7 +173,7 @@ def plot_gains(ex: Exhibits, path="gains.png", *, formats=None) -> list[Path]:
     Parameters
     ----------
     ex : Exhibits
-        :func:`selector.selection.exhibits.exhibits` of the selection.
+        :func:`selector.analysis.exhibits.exhibits` of the selection.
     path : path
         Output file; its suffix is the format unless ``formats`` is given.
 
@@ -584,7 +584,7 @@ def plot_step(step, path="step.png", *, labels: Mapping[str, str] | None = None,
     Parameters
     ----------
     step : TimeDomain
-        :func:`selector.selection.exhibits.step_responses` (or
+        :func:`selector.analysis.exhibits.step_responses` (or
         :func:`selector.analysis.timedomain.simulate_steps` with the same labels).
     path : path
         Output file; its suffix is the format unless ``formats`` is given.

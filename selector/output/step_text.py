@@ -10,7 +10,7 @@ Examples
 --------
 >>> from selector.model import load_engine
 >>> from selector.selection import select
->>> from selector.selection.exhibits import step_responses
+>>> from selector.analysis.exhibits import step_responses
 >>> from selector.spec import ScoringSpec
 >>> eng = load_engine("tests/data/chugging.yaml")
 >>> td = step_responses(eng, select(eng, ScoringSpec.for_engine(eng, fmax=100.0)))
@@ -29,7 +29,7 @@ from .report import text_table
 __all__ = ["SCHEME_NAMES", "scheme_name", "error_text", "step_summary", "step_table",
            "format_step_responses"]
 
-#: How the approximated sets of :func:`selector.selection.exhibits.step_responses` are named.
+#: How the approximated sets of :func:`selector.analysis.exhibits.step_responses` are named.
 SCHEME_NAMES = {"all none": "delays dropped (all none)", "preliminary": "preliminary choice",
                 "selected": "selected"}
 

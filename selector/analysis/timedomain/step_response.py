@@ -603,7 +603,7 @@ def simulate_steps(engine: Engine, approximations: Mapping[str, object], channel
                    max_steps: int = 200_000, n_points: int | None = 1001, roots=None,
                    diverge_factor: float = 10.0) -> TimeDomain:
     """Step responses of every channel, exact and of each given approximation, and the
-    time-domain errors (the kernel of :func:`selector.selection.exhibits.step_responses`,
+    time-domain errors (the kernel of :func:`selector.analysis.exhibits.step_responses`,
     which takes a selection and its comparison sets).
 
     Parameters
