@@ -31,7 +31,8 @@ from ..analysis.system import assemble
 from ..output.export import export_system
 from ..output.plots import check_formats
 from ..provenance import Provenance
-from ..output.report import batch_warnings, format_batch, format_spectrum, pct
+from ..output.format import pct
+from ..output.report import batch_warnings, format_batch, format_spectrum
 from ..output.step_text import format_step_responses
 from ..selection import Comparisons, Limits
 from ..analysis.exhibits import exhibits, step_responses

@@ -13,7 +13,7 @@ import numpy as np
 from ..errors import InputError, SelectorError
 from ..model import Engine
 from ..model.checks import check_delay_band
-from ..output.report import pct
+from ..output.format import pct, set_text
 from ..provenance import file_sha256
 from ..selection import Limits, Problem, RobustSelection, Selection, select, select_robust
 from ..selection.problem import Criteria
@@ -99,7 +99,7 @@ def _rescore(engine: Engine, spec: ScoringSpec, lock: Lock, recorded, recorded_s
         bad = [f"{c} {pct(p)} at {f:.4g} Hz" for c, p, f in zip(P.channels, per, at)
                if p > P.tolerance]
         names = {k: lock.selection[k] for k in labels}
-        msgs.append(f"{pre}the locked selection ({_names(names)}) no longer meets "
+        msgs.append(f"{pre}the locked selection ({set_text(names)}) no longer meets "
                     f"the tolerance {pct(P.tolerance)}: " + "; ".join(bad))
         # which delay's approximant matters: the error with that one delay kept exact
         sens = []
@@ -195,10 +195,10 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
         if best.feasible and best.added_states < states:
             found = best
             msgs.append(f"{where}: a selection with fewer states now meets the tolerance: "
-                        f"{_names(best.names)} ({best.added_states} added states, max error "
+                        f"{set_text(best.names)} ({best.added_states} added states, max error "
                         f"{pct(best.max_error)}) instead of the locked {states}")
     if not msgs:
-        msgs.append(f"{where}: OK: the locked selection ({_names(lock.selection)}, {states} added "
+        msgs.append(f"{where}: OK: the locked selection ({set_text(lock.selection)}, {states} added "
                     f"states) meets the tolerance {pct(spec.tolerance)} (max error "
                     f"{pct(r.max_error)})" + (_cheaper_text(best, states, "selection")
                                               if cheaper else "; cheaper sets not searched"))
@@ -301,11 +301,11 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
         if best.feasible and best.added_states < states:
             found = best
             msgs.append(f"{where}: a robust set with fewer states now meets the tolerance on "
-                        f"every variant: {_names(best.names)} ({best.added_states} added "
+                        f"every variant: {set_text(best.names)} ({best.added_states} added "
                         f"states, max error {pct(best.max_error)}) instead of the locked "
                         f"{states}")
     if not msgs:
-        msgs.append(f"{where}: OK: the locked robust set ({_names(lock.selection)}, {states} "
+        msgs.append(f"{where}: OK: the locked robust set ({set_text(lock.selection)}, {states} "
                     f"added states) meets the tolerance on all {len(engines)} variants (max "
                     f"error {pct(worst)})" + (_cheaper_text(best, states, "set") if cheaper
                                               else "; cheaper sets not searched"))
@@ -334,7 +334,4 @@ def _recorded_errors(recorded: Mapping, recorded_spec: ScoringSpec, spec: Scorin
             f"{pct(limit)}): " + "; ".join(moved) + " -- the model or the scoring changed "
             "since the lock was written; write the lock again"]
 
-
-def _names(sel: Mapping) -> str:
-    return ", ".join(f"{k}={v}" for k, v in sel.items())
 

@@ -16,18 +16,11 @@ from typing import Mapping, Sequence
 
 from ..analysis.exhibits import Exhibits, exhibits
 from .document import write_report
+from .format import num, pct_short
 from .plots import write_plots
 
 __all__ = ["variants_table", "format_spectrum_summary", "write_batch_plots",
            "write_batch_report", "file_name"]
-
-
-def _g(x: float) -> str:
-    return f"{x:.4g}"
-
-
-def _pct(x: float) -> str:
-    return "-" if math.isnan(x) else "inf" if not math.isfinite(x) else f"{100 * x:.3g} %"
 
 
 def variants_table(result) -> tuple[list[str], list[list[str]]]:
@@ -47,11 +40,11 @@ def variants_table(result) -> tuple[list[str], list[list[str]]]:
     for v in result.variants:
         g = gaps[v.name]
         ch, (m, f) = max(g.gain_error.items(), key=lambda kv: kv[1][0])
-        params = ", ".join(f"{k}={_g(x)}" for k, x in v.values.items()) or "-"
+        params = ", ".join(f"{k}={num(x)}" for k, x in v.values.items()) or "-"
         own = v.selection
-        rows.append([v.name, params, _pct(g.max_error), ch, _g(f),
+        rows.append([v.name, params, pct_short(g.max_error), ch, num(f),
                      "passes" if g.feasible else "FAILS",
-                     f"{own.added_states}, {_pct(own.max_error)}"
+                     f"{own.added_states}, {pct_short(own.max_error)}"
                      + ("" if own.feasible else " (infeasible)")])
     return header, rows
 
@@ -71,10 +64,10 @@ def format_spectrum_summary(rows: Sequence) -> str:
                  f"({least.name})")
     if fe:
         r = max(fe, key=lambda r: r.f_error)
-        lines.append(f"  largest frequency error of a matched mode: {_pct(r.f_error)} ({r.name})")
+        lines.append(f"  largest frequency error of a matched mode: {pct_short(r.f_error)} ({r.name})")
     if de:
         r = max(de, key=lambda r: r.decrement_error)
-        lines.append(f"  largest decrement error of a matched mode: {_pct(r.decrement_error)} "
+        lines.append(f"  largest decrement error of a matched mode: {pct_short(r.decrement_error)} "
                      f"({r.name})")
     rhp = [r.name for r in rows if r.parasitic_rhp]
     lines.append("  parasitic right-half-plane eigenvalues: "
@@ -82,8 +75,8 @@ def format_spectrum_summary(rows: Sequence) -> str:
     bad = [r.name for r in rows if not r.agrees]
     lines.append("  stability verdict (exact vs approximated) disagrees: "
                  + (", ".join(bad) if bad else "nowhere"))
-    table = tabulate([[r.name, f"{r.matched}/{r.in_band}", _pct(r.f_error),
-                       _pct(r.decrement_error), r.parasitic_rhp,
+    table = tabulate([[r.name, f"{r.matched}/{r.in_band}", pct_short(r.f_error),
+                       pct_short(r.decrement_error), r.parasitic_rhp,
                        "stable" if r.stable_exact else "UNSTABLE",
                        "agrees" if r.agrees else "DISAGREES"] for r in rows],
                      headers=["variant", "matched", "max f error", "max decrement error",
@@ -140,7 +133,7 @@ def write_batch_report(result, robust: Exhibits, directory, *,
             f"{r.added_states} added states) "
             + (f"meets the tolerance on all {len(r.gaps)} variants" if r.feasible
                else f"is infeasible: it fails on {n_fail} of {len(r.gaps)} variants")
-            + f"; worst variant {r.worst_variant} ({_pct(r.max_error)}). The sections below "
+            + f"; worst variant {r.worst_variant} ({pct_short(r.max_error)}). The sections below "
               f"show it on the nominal engine {nominal.name} ({nominal.source}).")
     section = ("Variants" + (f" of {result.sweep}" if result.sweep else ""), text, header, rows)
     return write_report(robust, directory, settings=settings, sections=(section,))

@@ -37,11 +37,17 @@ from ..files import write_text
 from ..model import Link
 from ..provenance import Provenance
 from ..analysis.exhibits import Exhibits
+from .format import num, pct_short
 from .plots import spectrum_points, write_plots
 from .step_text import step_summary, step_table
 
 __all__ = ["write_report", "report_blocks", "render_markdown", "render_html", "slug",
            "display_path"]
+
+
+def _pct(x) -> str:
+    """:func:`.format.pct_short`; the document writes an error it has none of as ``inf``."""
+    return pct_short(x, missing="inf")
 
 _FIGURES = (
     ("gains", "Gain modulus and phase per channel (cf. paper Fig. 7)"),
@@ -51,14 +57,6 @@ _FIGURES = (
     ("accuracy", "Accuracy ΔA(ωτ), Δφ(ωτ) of the selected approximants with (ωτ)max of each delay "
                  "(cf. paper Figs. 2–6)"),
 )
-
-
-def _pct(x) -> str:
-    return "inf" if x is None or not math.isfinite(x) else f"{100 * x:.3g} %"
-
-
-def _g(x, digits: int = 4) -> str:
-    return f"{x:.{digits}g}"
 
 
 # --- blocks ------------------------------------------------------------------------------------
@@ -146,9 +144,9 @@ def _model_blocks(engine, selection) -> list:
            _p("Inputs: " + (", ".join(engine.inputs) or "none") + "."),
            _h(3, "Delays"),
            _table(["delay", "τ (ms)", "delayed variables (links)", "(ωτ)max = 2π fmax τ (rad)"],
-                  [[d, _g(1e3 * t), ", ".join(engine.links[i].variable
+                  [[d, num(1e3 * t), ", ".join(engine.links[i].variable
                                               for i in engine.links_of(d)) or "unused",
-                    _g(2 * math.pi * selection.fmax_hz * t, 3)]
+                    num(2 * math.pi * selection.fmax_hz * t, 3)]
                    for d, t in engine.delays.items()]),
            _h(3, "Channels"),
            _table(["channel", "gain W = output / input"],
@@ -214,7 +212,7 @@ def _spectrum_blocks(spectrum) -> list:
     def fd(r):
         im, re = float(r["im"]), float(r["re"])
         f = im / (2 * math.pi)
-        return (_g(f), _g(-re / f) if im > 0 else "real", f"{re:.5g} {'+' if im >= 0 else '-'} "
+        return (num(f), num(-re / f) if im > 0 else "real", f"{re:.5g} {'+' if im >= 0 else '-'} "
                 f"{abs(im):.5g}j")
 
     def rel(x):
@@ -243,7 +241,7 @@ def _spectrum_blocks(spectrum) -> list:
                 return "-"
             f, dlt, _ = fd(z)
             what = "match" if r.get("class") == "physical" else "nearest"
-            return f"{what}: " + (f"{f} Hz, δ {dlt}" if dlt != "real" else f"real {_g(z['re'])}")
+            return f"{what}: " + (f"{f} Hz, δ {dlt}" if dlt != "real" else f"real {num(z['re'])}")
         out += [_h(3, "Eigenvalues of the selected approximated system"),
                 _table(["f (Hz)", "δ", "λ (1/s)", "class", "root compared with", "f error",
                         "δ error"],
@@ -328,12 +326,12 @@ def report_blocks(engine, selection, spectrum=None, settings: Mapping | None = N
             head.append(_p(f"Spectrum: {headline}."))
     sel = [_h(2, "Selected approximants"),
            _table(["delay", "τ (ms)", "approximant", "order", "links", "added states"],
-                  [[c.delay, _g(1e3 * c.tau), c.approximant, c.order, c.links, c.added_states]
+                  [[c.delay, num(1e3 * c.tau), c.approximant, c.order, c.links, c.added_states]
                    for c in s.choices]),
            _p(f"Total: {s.added_states} added states."),
            _h(3, "Gain error per channel"),
            _table(["channel", "max error", "at (Hz)"],
-                  [[k, _pct(v.max), _g(v.at_hz)] for k, v in s.gain_error.items()])]
+                  [[k, _pct(v.max), num(v.at_hz)] for k, v in s.gain_error.items()])]
     if s.comparisons:
         sel += [_h(3, "Comparisons"),
                 _table(["choice", "added states", "max error", "meets tolerance", "selection"],
@@ -355,7 +353,7 @@ def report_blocks(engine, selection, spectrum=None, settings: Mapping | None = N
                 _p(f"0.1/fmax = {1e3 * lim:.4g} ms. The rule is not reliable for "
                    "staged-combustion engines (paper §4); the selection above does not use it."),
                 _table(["gas path", "delays", "sum (ms)", "rule"],
-                       [[g.path, " + ".join(g.delays), _g(1e3 * g.total_s),
+                       [[g.path, " + ".join(g.delays), num(1e3 * g.total_s),
                          "passes (may drop)" if g.passes else "fails"] for g in s.gas_paths])]
     odes = [_h(2, "ODE replacement of the delays")] + _ode_blocks(engine, s)
     figs = []

@@ -129,10 +129,6 @@ def _save(fig: Figure, path, formats: Sequence[str] | None = None) -> list[Path]
     return out
 
 
-def _names(sel: Mapping) -> str:
-    return ", ".join(f"{k}={v}" for k, v in sel.items())
-
-
 def _log_axis(ax, data=None):
     """Log y with plain numbers (``0.5``, ``20``) instead of ``5x10^-1``; linear when the range
     is narrow (a log axis would show no major tick)."""

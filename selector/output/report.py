@@ -16,25 +16,7 @@ from tabulate import tabulate
 from ..approximants import families as FAMILIES
 from ..analysis.spectrum import SpectrumReport
 from ..selection import Selection
-
-
-def pct(x: float) -> str:
-    """An error as a percentage (``inf`` when unbounded: a pole on the axis); beyond 10,000 %
-    in exponent form, since such a number says only "meaningless here"."""
-    if not math.isfinite(x):
-        return "inf"
-    return f"{100 * x:.2f} %" if abs(x) < 100 else f"{100 * x:.3g} %"
-
-
-def pct_cell(x: float) -> str:
-    """An error in a table column headed ``(%)``: :func:`pct` without the sign.
-
-    Examples
-    --------
-    >>> pct_cell(0.0331), pct_cell(float("inf"))
-    ('3.31', 'inf')
-    """
-    return pct(x).removesuffix(" %")
+from .format import pct, pct_cell, set_text
 
 
 def text_table(header: list[str], rows: list[list], indent: str = "  ",
@@ -58,10 +40,6 @@ def text_table(header: list[str], rows: list[list], indent: str = "  ",
 
 
 _table = text_table
-
-
-def _names(sel: dict) -> str:
-    return ", ".join(f"{k}={v}" for k, v in sel.items()) or "-"
 
 
 def headline(s: Selection) -> str:
@@ -122,12 +100,12 @@ def format_selection(s: Selection, timing: bool = False) -> str:
                    any(not p.proven for p in s.pareto) else "") + "):"]
         out += _table(["added states", "max error (%)", "selection"],
                       [[str(p.added_states) + ("" if p.proven else " *"), pct_cell(p.max_error),
-                        _names(p.selection)] for p in s.pareto], align="rrl")
+                        set_text(p.selection, "-")] for p in s.pareto], align="rrl")
     if s.comparisons:
         out += ["", "comparisons:"]
         out += _table(["choice", "added states", "max error (%)", "passes", "selection"],
                       [[c.label, str(c.added_states), pct_cell(c.max_error),
-                        "yes" if c.feasible else "no", _names(c.selection)]
+                        "yes" if c.feasible else "no", set_text(c.selection, "-")]
                        for c in s.comparisons], align="lrrll")
     if s.gas_paths:
         lim = s.gas_paths[0].limit_s
