@@ -2,24 +2,37 @@
 
 :class:`JoblibPool` (``loky`` processes or threads) and :class:`DaskPool` (the workers of a
 ``distributed.Client``) have one protocol: a context manager with ``n_jobs`` and ``map(fn,
-items) -> list`` in item order.  Stage 1 (:mod:`.runner`) runs the variants' own searches on
-them (``JoblibPool.imap`` for its progress bar; on Dask it collects futures as they finish, to
-tell lost workers from slow variants); stage 2 (:mod:`.stage2`) scores the robust search's rows
-on threads and verifies its answer on every variant on either.  :func:`dask_client` opens (or
-finds) the client.  ``distributed`` is imported only by a Dask run.
+items) -> list`` in item order, and ``imap(fn, items)`` yielding ``(index, result)`` as the
+work finishes.  Stage 1 (:mod:`.runner`) runs the variants' own searches through ``imap`` (its
+progress bar, and on Dask the futures collected as they finish, to tell lost workers from slow
+variants); stage 2 (:mod:`.stage2`) scores the robust search's rows on threads and verifies
+its answer on every variant on either.  Workers that went away end ``imap`` in :class:`Lost`
+(the caller says what finished).  :func:`dask_client` opens (or finds) the client;
+``distributed`` is imported only by a Dask run.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import os
+import time
+from concurrent.futures import CancelledError
 from contextlib import contextmanager
 
 from joblib import Parallel, delayed
 
 from ..errors import ClusterError, InputError, SelectorError
 
-__all__ = ["JoblibPool", "DaskPool", "dask_client"]
+__all__ = ["JoblibPool", "DaskPool", "Lost", "dask_client"]
+
+#: Seconds between two looks at the finished futures of a Dask ``imap``.
+POLL_S = 0.02
+
+
+class Lost(Exception):
+    """The workers of an ``imap`` went away (a process killed, the cluster lost or stalled);
+    the message says how, in one line."""
 
 
 class JoblibPool:
@@ -56,9 +69,14 @@ class JoblibPool:
         return self._parallel(delayed(fn)(x) for x in items)
 
     def imap(self, fn, items):
-        """``fn(x)`` for each item, yielded in item order as the workers finish them."""
-        yield from Parallel(n_jobs=self.n_jobs, backend=self.backend,
-                            return_as="generator")(delayed(fn)(x) for x in items)
+        """``(i, fn(items[i]))``, in item order as the workers finish them; :class:`Lost` when
+        a worker process dies."""
+        from joblib.externals.loky.process_executor import TerminatedWorkerError
+        run = Parallel(n_jobs=self.n_jobs, backend=self.backend, return_as="generator")
+        try:
+            yield from enumerate(run(delayed(fn)(x) for x in items))
+        except TerminatedWorkerError:
+            raise Lost("a worker process died (killed, or out of memory)") from None
 
 
 class DaskPool:
@@ -97,6 +115,83 @@ class DaskPool:
         futures = self.client.scatter(list(items), hash=False)
         self._scattered += futures
         return futures
+
+    def imap(self, fn, items, *, names=None, what: str = "task", lost_after: float = 30.0,
+             stall_after: float = math.inf):
+        """``(i, fn(items[i]))`` as the tasks finish, collected by one
+        ``distributed.as_completed`` (a wait over the pending futures at each poll costs
+        O(pending) each time).  :class:`Lost` when the scheduler is lost (the futures are
+        cancelled: at once), no worker is there for ``lost_after`` seconds, no task finished
+        for ``stall_after`` seconds (``what``: the tasks' name in that message), or a task
+        killed the workers that ran it (``names[i]`` says which); the pending tasks are
+        cancelled then.
+
+        Examples
+        --------
+        >>> with DaskPool(client) as pool:                               # doctest: +SKIP
+        ...     dict(pool.imap(abs, [-1, 2]))
+        {0: 1, 1: 2}
+        """
+        from distributed import as_completed
+
+        client = self.client
+        address = getattr(getattr(client, "scheduler", None), "address", None)
+        address = f"the Dask scheduler at {address}" if address else "the Dask scheduler"
+        gone = f"lost the connection to {address} (stopped or unreachable)"
+        futures = client.map(fn, list(items), pure=False)
+        names = names or [f"task {i}" for i in range(len(futures))]
+        index = {f.key: i for i, f in enumerate(futures)}
+        pending = set(futures)
+        seen_workers = last_done = time.monotonic()
+        checked = -math.inf
+        tracker = as_completed(futures, raise_errors=False)
+        try:
+            while pending:
+                done = tracker.next_batch(block=False)
+                if not done:
+                    time.sleep(POLL_S)
+                for f in done:
+                    if f.status == "finished":
+                        try:
+                            result = f.result(timeout=lost_after)
+                        except (OSError, CancelledError, TimeoutError):
+                            # the result lives on the cluster, which went away while fetched
+                            raise Lost(f"lost the connection to {address}") from None
+                        pending.discard(f)
+                        last_done = time.monotonic()
+                        yield index[f.key], result
+                    elif f.status == "error":
+                        exc = f.exception()
+                        if type(exc).__name__ == "KilledWorker":
+                            raise Lost(f"{names[index[f.key]]} killed the Dask workers that "
+                                       "ran it (out of memory?)")
+                        raise exc
+                    elif f.status == "cancelled":
+                        raise Lost(gone)
+                now = time.monotonic()
+                if client.status != "running":
+                    raise Lost(gone)
+                if now - checked < 1.0:
+                    continue                # ask the scheduler about its workers once a second
+                checked = now
+                if any(f.status == "cancelled" for f in pending):
+                    raise Lost(gone)
+                try:
+                    workers = len(client.scheduler_info()["workers"])
+                except Exception:           # the scheduler went away between the two checks
+                    raise Lost(f"lost the connection to {address}") from None
+                if workers:
+                    seen_workers = now
+                elif now - seen_workers > lost_after:
+                    raise Lost(f"{address} has had no workers for {lost_after:g} s (all lost)")
+                if now - last_done > stall_after:
+                    raise Lost(f"no {what} finished for {stall_after:g} s on {address}")
+        finally:
+            if pending:
+                try:
+                    client.cancel(list(pending))
+                except Exception:
+                    pass
 
     def map(self, fn, items, **kwargs) -> list:
         try:

@@ -45,11 +45,9 @@ from __future__ import annotations
 import csv
 import functools
 import io
-import math
 import os
 import tempfile
 import time
-from concurrent.futures import CancelledError
 from contextlib import ExitStack
 from dataclasses import dataclass, field, replace
 from typing import Mapping, Sequence
@@ -67,7 +65,7 @@ from ..selection import Comparisons, Limits, Problem, Selection, select
 from ..selection.evaluate import reference_solve
 from ..selection.result import RobustSelection
 from ..spec import SETTINGS, ScoringSpec, check_settings
-from .executor import JoblibPool, dask_client
+from .executor import DaskPool, JoblibPool, Lost, dask_client
 from .stage2 import robust_stage
 from .sweep import Variant, batch_provenance, engine_from_state, engine_state
 
@@ -226,9 +224,6 @@ def _stage2_jobs(jobs: int, backend: str) -> int:
     return (os.cpu_count() or 1) if jobs == -1 else jobs
 
 
-#: Seconds between two looks at the finished futures of a distributed run.
-_POLL_S = 0.02
-
 # --- running ----------------------------------------------------------------------------------
 #: Seconds a distributed run waits without a scheduler connection or without any worker before
 #: it gives up (a restarting worker or a short network outage is shorter than this).
@@ -263,106 +258,19 @@ def _bar(progress, total: int):
     return as_progress(progress).task("variants", total=total, unit="variants")
 
 
-def _on_joblib(variants, settings, solve, jobs, backend, progress):
-    """Stage 1 with joblib (loky processes or threads), results in variant order."""
-    from joblib.externals.loky.process_executor import TerminatedWorkerError
+def _stage1(variants, finished, progress) -> list:
+    """Stage 1's results in variant order from ``finished`` (``(index, result)`` as the
+    executor's ``imap`` yields them); workers that went away (:class:`~.executor.Lost`) end it
+    in a :class:`ClusterError` that keeps the finished variants."""
     results: list = [None] * len(variants)
     bar = _bar(progress, len(variants))
     try:
-        keep = backend == "threading" or jobs == 1          # in this process: keep problems
-        run = JoblibPool(jobs, backend).imap(
-            functools.partial(select_variant, settings=settings, solve=solve, keep=keep),
-            variants)
-        for i, r in enumerate(run):
+        for i, r in finished:
             results[i] = r
             if bar is not None:
                 bar.update()
-    except TerminatedWorkerError:
-        raise _lost("a worker process died (killed, or out of memory)", variants, results) \
-            from None
-    finally:
-        if bar is not None:
-            bar.close()
-    return results
-
-
-def _on_dask(client, variants, settings, solve, progress, lost_after: float):
-    """Stage 1 on a Dask cluster, results in variant order.
-
-    Futures are collected as they finish, so a run that loses its scheduler (the futures are
-    cancelled), every worker (for ``lost_after`` seconds) or stalls (no variant finished for
-    :func:`_stall_timeout`) ends in a :class:`ClusterError` that keeps the finished results.
-    """
-    from distributed import as_completed
-
-    address = getattr(getattr(client, "scheduler", None), "address", None)
-    address = f"the Dask scheduler at {address}" if address else "the Dask scheduler"
-    futures = client.map(select_variant, variants, settings=settings, solve=solve, pure=False)
-    index = {f.key: i for i, f in enumerate(futures)}
-    results: list = [None] * len(variants)
-    pending = set(futures)
-    bar = _bar(progress, len(variants))
-    now = time.monotonic()
-    seen_workers = last_done = now
-    checked = -math.inf
-    stall = _stall_timeout(settings)
-    # one tracker for all the futures: each finished one is queued once (a wait() over the
-    # pending ones per poll costs O(pending) each time: quadratic in the variants)
-    tracker = as_completed(futures, raise_errors=False)
-    try:
-        while pending:
-            done = tracker.next_batch(block=False)
-            if not done:
-                time.sleep(_POLL_S)
-            for f in done:
-                if f.status == "finished":
-                    try:
-                        results[index[f.key]] = f.result(timeout=lost_after)
-                    except (OSError, CancelledError, TimeoutError):
-                        # the result lives on the cluster, which went away while we fetched it
-                        raise _lost(f"lost the connection to {address}", variants,
-                                    results) from None
-                    pending.discard(f)
-                    last_done = time.monotonic()
-                    if bar is not None:
-                        bar.update()
-                elif f.status == "error":
-                    exc = f.exception()
-                    if type(exc).__name__ == "KilledWorker":
-                        raise _lost(f"variant '{variants[index[f.key]].name}' killed the Dask "
-                                    "workers that ran it (out of memory?)", variants, results)
-                    raise exc
-                elif f.status == "cancelled":
-                    raise _lost(f"lost the connection to {address} (stopped or unreachable)",
-                                variants, results)
-            now = time.monotonic()
-            if client.status != "running":
-                raise _lost(f"lost the connection to {address} (stopped or unreachable)",
-                            variants, results)
-            if now - checked < 1.0:
-                continue                    # ask the scheduler about its workers once a second
-            checked = now
-            if any(f.status == "cancelled" for f in pending):
-                raise _lost(f"lost the connection to {address} (stopped or unreachable)",
-                            variants, results)
-            try:
-                workers = len(client.scheduler_info()["workers"])
-            except Exception:               # the scheduler went away between the two checks
-                raise _lost(f"lost the connection to {address}", variants, results) from None
-            if workers:
-                seen_workers = now
-            elif now - seen_workers > lost_after:
-                raise _lost(f"{address} has had no workers for {lost_after:g} s (all lost)",
-                            variants, results)
-            if now - last_done > stall:
-                raise _lost(f"no variant finished for {stall:g} s on {address}", variants,
-                            results)
-    except BaseException:
-        try:
-            client.cancel(list(pending))
-        except Exception:
-            pass
-        raise
+    except Lost as exc:
+        raise _lost(str(exc), variants, results) from None
     finally:
         if bar is not None:
             bar.close()
@@ -506,11 +414,18 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
     try:
         with ExitStack() as stack:
             client = None
+            task = functools.partial(select_variant, settings=settings, solve=solve)
             if backend == "dask":
                 client = stack.enter_context(dask_client(scheduler))
-                results = _on_dask(client, variants, settings, solve, progress, lost_after)
+                finished = DaskPool(client).imap(
+                    task, variants, names=[f"variant '{v.name}'" for v in variants],
+                    what="variant", lost_after=lost_after, stall_after=_stall_timeout(settings))
             else:
-                results = _on_joblib(variants, settings, solve, jobs, backend, progress)
+                # in this process (threads, one job): keep the problems for stage 2
+                keep = backend == "threading" or jobs == 1
+                finished = JoblibPool(jobs, backend).imap(functools.partial(task, keep=keep),
+                                                          variants)
+            results = _stage1(variants, finished, progress)
             for r in results:
                 if isinstance(r, _Failure):
                     _raise(r)
