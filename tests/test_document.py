@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from selector.output.document import display_path, slug, write_report
+from selector.output.document import display_path, write_report
+from selector.output.markup import slug
 from selector.model import load_engine
 from keyword_select import search
 from selector.analysis.exhibits import exhibits, step_responses

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from selector.output import plots
-from selector.output.document import report_blocks, render_markdown
+from selector.output.document import report_blocks
+from selector.output.markup import render_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 STAGED = ROOT / "engines" / "staged_combustion.yaml"

@@ -13,17 +13,14 @@ report is available, the step responses when computed (exact delayed model again
 approximated sets, :func:`selector.analysis.exhibits.step_responses`), and the figures; a table
 of contents after the headline.
 
-Both files are rendered from one list of blocks (heading, paragraph, table, code, image,
-contents), so they always say the same thing.  Text between backticks is inline code (``<code>``
-in the HTML).  File paths are shown relative to the report directory when the file and the
-report both lie under the working directory, else by their name only: a report handed on does
-not carry the author's directory layout.
+Both files are rendered from one list of blocks (:mod:`.markup`: heading, paragraph, table,
+code, image, contents), so they always say the same thing. File paths are shown relative to the
+report directory when the file and the report both lie under the working directory, else by
+their name only: a report handed on does not carry the author's directory layout.
 """
 
 from __future__ import annotations
 
-import base64
-import html
 import math
 import os
 import re
@@ -38,11 +35,11 @@ from ..model import Link
 from ..provenance import Provenance
 from ..analysis.exhibits import Exhibits
 from .format import num, pct_short
+from .markup import CONTENTS, code, heading, image, paragraph, render_html, render_markdown, table
 from .plots import spectrum_points, write_plots
 from .step_text import step_summary, step_table
 
-__all__ = ["write_report", "report_blocks", "render_markdown", "render_html", "slug",
-           "display_path"]
+__all__ = ["write_report", "report_blocks", "section_blocks", "display_path"]
 
 
 def _pct(x) -> str:
@@ -59,37 +56,13 @@ _FIGURES = (
 )
 
 
-# --- blocks ------------------------------------------------------------------------------------
-def _h(level, text):
-    return ("h", level, text)
-
-
-def _p(text):
-    return ("p", text)
-
-
-def _table(header, rows):
-    return ("table", list(header), [[str(v) for v in r] for r in rows])
-
-
-def _code(text):
-    return ("code", text)
-
-
-def _img(name, caption):
-    return ("img", name, caption)
-
-
-_CONTENTS = ("toc",)
-
-
 def _delayed_name(link) -> str:
     return f"{link.variable}_{link.delay}"
 
 
 def _ode_blocks(engine, selection) -> list:
     """The replacement ODE of every delay link (paper eqs. 10-11)."""
-    out = [_p("Each delay link y = x(t − τ) is replaced by the ODE of its approximant "
+    out = [paragraph("Each delay link y = x(t − τ) is replaced by the ODE of its approximant "
               "F(pτ) = B(pτ)/A(pτ), paper eq. (10): A(pτ) y = B(pτ) x, i.e. "
               "a0 y + a1 τ y' + … + an τ^n y^(n) = b0 x + b1 τ x' + … + bm τ^m x^(m); eq. (11) "
               "writes the same with the intermediate variable z: A(pτ) z = x, y = B(pτ) z. "
@@ -106,7 +79,7 @@ def _ode_blocks(engine, selection) -> list:
             links = [engine.links[i] for i in engine.links_of(c.delay)]
         title = (f"{c.delay} = {1e3 * c.tau:.4g} ms: {a.name} (order {a.order}, "
                  f"{len(links)} link(s), {c.added_states} added states)")
-        out.append(_h(3, title))
+        out.append(heading(3, title))
         lines = []
         for link in links:
             x, y = link.variable, _delayed_name(link)
@@ -124,36 +97,36 @@ def _ode_blocks(engine, selection) -> list:
                 lines += ["  " + s for s in
                           a.ode_text(x=x, y=y, tau=link.delay, form="cascade",
                                      digits=6).splitlines()]
-        out.append(_code("\n".join(lines)))
+        out.append(code("\n".join(lines)))
     return out
 
 
 def _model_blocks(engine, selection) -> list:
     n_diff = int(np.count_nonzero(engine.differential_rows))
-    out = [_h(2, "Model"),
-           _p(f"{engine.name}" + (f" — {' '.join(engine.description.split())}"
+    out = [heading(2, "Model"),
+           paragraph(f"{engine.name}" + (f" — {' '.join(engine.description.split())}"
                                   if engine.description else "")),
-           _p(f"{engine.n_variables} variables ({n_diff} differential, "
+           paragraph(f"{engine.n_variables} variables ({n_diff} differential, "
               f"{engine.n_variables - n_diff} algebraic equations), {len(engine.inputs)} "
               f"input(s), {len(engine.delays)} delay(s) in {engine.n_links} delay link(s); "
               f"the delay-free model has {selection.base_states} states (rank of D)."),
-           _table(["variable", "equation", "kind"],
+           table(["variable", "equation", "kind"],
                   [[v, e, "differential" if d else "algebraic"]
                    for v, e, d in zip(engine.variables, engine.equations,
                                       engine.differential_rows)]),
-           _p("Inputs: " + (", ".join(engine.inputs) or "none") + "."),
-           _h(3, "Delays"),
-           _table(["delay", "τ (ms)", "delayed variables (links)", "(ωτ)max = 2π fmax τ (rad)"],
+           paragraph("Inputs: " + (", ".join(engine.inputs) or "none") + "."),
+           heading(3, "Delays"),
+           table(["delay", "τ (ms)", "delayed variables (links)", "(ωτ)max = 2π fmax τ (rad)"],
                   [[d, num(1e3 * t), ", ".join(engine.links[i].variable
                                               for i in engine.links_of(d)) or "unused",
                     num(2 * math.pi * selection.fmax_hz * t, 3)]
                    for d, t in engine.delays.items()]),
-           _h(3, "Channels"),
-           _table(["channel", "gain W = output / input"],
+           heading(3, "Channels"),
+           table(["channel", "gain W = output / input"],
                   [[n, f"{c.output} / {c.input}"] for n, c in engine.channels.items()])]
     if engine.gas_paths:
-        out += [_h(3, "Gas paths"),
-                _table(["gas path", "delays"],
+        out += [heading(3, "Gas paths"),
+                table(["gas path", "delays"],
                        [[p, ", ".join(ds)] for p, ds in engine.gas_paths.items()])]
     return out
 
@@ -188,14 +161,14 @@ def _settings_blocks(selection, settings: Mapping | None, directory=None) -> lis
         if v is not None and v is not False:
             rows.append([str(k), ", ".join(show(x) for x in v) if isinstance(v, (list, tuple))
                          else show(v)])
-    return [_h(2, "Run settings"), _table(["setting", "value"], rows)]
+    return [heading(2, "Run settings"), table(["setting", "value"], rows)]
 
 
 def _spectrum_blocks(spectrum) -> list:
     d = spectrum_points(spectrum)
-    out = [_h(2, "Spectrum")]
+    out = [heading(2, "Spectrum")]
     if d.get("headline"):
-        out.append(_p(f"{d['headline']}."))
+        out.append(paragraph(f"{d['headline']}."))
     verdict = []
     for key, what in (("stable_exact", "exact model"), ("stable_approximated",
                                                         "approximated system (parasitic excluded)")):
@@ -207,7 +180,7 @@ def _spectrum_blocks(spectrum) -> list:
     if d.get("neutral"):
         verdict.append("neutral-type system: infinite root chains")
     if verdict:
-        out.append(_p("; ".join(verdict) + "."))
+        out.append(paragraph("; ".join(verdict) + "."))
 
     def fd(r):
         im, re = float(r["im"]), float(r["re"])
@@ -232,7 +205,7 @@ def _spectrum_blocks(spectrum) -> list:
                 row += (["yes", *fd(e)[:2], rel(r.get("f_error")), rel(r.get("decrement_error"))]
                         if r.get("matched") and e else ["**MISSED**", "-", "-", "-", "-"])
             rows.append(row)
-        out += [_h(3, "Exact characteristic roots (delays kept)"), _table(head, rows)]
+        out += [heading(3, "Exact characteristic roots (delays kept)"), table(head, rows)]
     ap = d.get("approximated") or []
     if ap:
         def compared(r):
@@ -242,21 +215,21 @@ def _spectrum_blocks(spectrum) -> list:
             f, dlt, _ = fd(z)
             what = "match" if r.get("class") == "physical" else "nearest"
             return f"{what}: " + (f"{f} Hz, δ {dlt}" if dlt != "real" else f"real {num(z['re'])}")
-        out += [_h(3, "Eigenvalues of the selected approximated system"),
-                _table(["f (Hz)", "δ", "λ (1/s)", "class", "root compared with", "f error",
+        out += [heading(3, "Eigenvalues of the selected approximated system"),
+                table(["f (Hz)", "δ", "λ (1/s)", "class", "root compared with", "f error",
                         "δ error"],
                        [[*fd(r), r.get("class", "-"), compared(r), rel(r.get("f_error")),
                          rel(r.get("decrement_error"))] for r in ap])]
         tol = d.get("tolerance")
         if tol:
-            out.append(_p(
+            out.append(paragraph(
                 "Class: an eigenvalue is physical when it matches an exact root: frequency error "
                 "|Im λ − Im r|/|r| (relative distance |λ − r|/|r| for a real root) within "
                 f"{100 * tol['frequency']:g} % and decrement error |δa − δe|/max(δe, "
                 f"{tol['decrement_floor']:g}) within {100 * tol['decrement']:g} %, nearest pairs "
                 "first; the others are parasitic."))
     for w in d.get("warnings") or []:
-        out.append(_p(f"Warning: {w}"))
+        out.append(paragraph(f"Warning: {w}"))
     return out
 
 
@@ -267,17 +240,17 @@ _STEP_CAPTION = ("Step responses per channel: exact delayed model, selected set 
 def _step_blocks(step, figures: Mapping[str, str]) -> list:
     """The step-response section: how they were made, the error table, the figure."""
     header, rows = step_table(step)
-    out = [_h(2, "Step responses"),
-           _p(f"Response of every channel to a unit step of its input, from rest, on "
+    out = [heading(2, "Step responses"),
+           paragraph(f"Response of every channel to a unit step of its input, from rest, on "
               f"[0, {step.end_time.t_end:.4g}] s: the exact delayed model against the selected "
               "set and the comparison sets (simulated by python-control on the assembled "
               "system).")]
-    out += [_p(s) for s in step_summary(step)]
-    out.append(_table(header, rows))
+    out += [paragraph(s) for s in step_summary(step)]
+    out.append(table(header, rows))
     if step.notes:
         out.append(("list", [f"Note: {n}" for n in step.notes]))
     if "step" in figures:
-        out.append(_img(figures["step"], _STEP_CAPTION))
+        out.append(image(figures["step"], _STEP_CAPTION))
     return out
 
 
@@ -301,21 +274,21 @@ def report_blocks(engine, selection, spectrum=None, settings: Mapping | None = N
     (:func:`display_path`); ``provenance``: who wrote it, when, from which input (a line
     under the title)."""
     s = selection
-    head = [_h(1, f"Approximant selection: {s.engine}")]
+    head = [heading(1, f"Approximant selection: {s.engine}")]
     if provenance is not None:
-        head.append(_p(_provenance_text(provenance, directory)))
+        head.append(paragraph(_provenance_text(provenance, directory)))
     if s.algorithm == "robust":     # a batch's robust set shown on its nominal engine
-        head.append(_p(f"Robust selection over the variants below, on this engine: "
+        head.append(paragraph(f"Robust selection over the variants below, on this engine: "
                        f"{s.added_states} added states (delay-free model {s.base_states} states "
                        f"→ {s.base_states + s.added_states}); max gain error {_pct(s.max_error)} "
                        f"on (0, {s.fmax_hz:g}] Hz, tolerance {_pct(s.tolerance)}."))
     elif s.feasible:
-        head.append(_p(f"Minimal selection: {s.added_states} added states (delay-free model "
+        head.append(paragraph(f"Minimal selection: {s.added_states} added states (delay-free model "
                        f"{s.base_states} states → {s.base_states + s.added_states}); max gain "
                        f"error {_pct(s.max_error)} on (0, {s.fmax_hz:g}] Hz, tolerance "
                        f"{_pct(s.tolerance)}."))
     else:
-        head.append(_p(f"INFEASIBLE: no combination meets the tolerance {_pct(s.tolerance)}"
+        head.append(paragraph(f"INFEASIBLE: no combination meets the tolerance {_pct(s.tolerance)}"
                        + (f" with at most {s.searched_up_to} added states"
                           if s.searched_up_to is not None else "")
                        + f". Best found: {s.added_states} added states, max gain error "
@@ -323,111 +296,52 @@ def report_blocks(engine, selection, spectrum=None, settings: Mapping | None = N
     if spectrum is not None:
         headline = spectrum_points(spectrum).get("headline")
         if headline:
-            head.append(_p(f"Spectrum: {headline}."))
-    sel = [_h(2, "Selected approximants"),
-           _table(["delay", "τ (ms)", "approximant", "order", "links", "added states"],
+            head.append(paragraph(f"Spectrum: {headline}."))
+    sel = [heading(2, "Selected approximants"),
+           table(["delay", "τ (ms)", "approximant", "order", "links", "added states"],
                   [[c.delay, num(1e3 * c.tau), c.approximant, c.order, c.links, c.added_states]
                    for c in s.choices]),
-           _p(f"Total: {s.added_states} added states."),
-           _h(3, "Gain error per channel"),
-           _table(["channel", "max error", "at (Hz)"],
+           paragraph(f"Total: {s.added_states} added states."),
+           heading(3, "Gain error per channel"),
+           table(["channel", "max error", "at (Hz)"],
                   [[k, _pct(v.max), num(v.at_hz)] for k, v in s.gain_error.items()])]
     if s.comparisons:
-        sel += [_h(3, "Comparisons"),
-                _table(["choice", "added states", "max error", "meets tolerance", "selection"],
+        sel += [heading(3, "Comparisons"),
+                table(["choice", "added states", "max error", "meets tolerance", "selection"],
                        [[c.label, c.added_states, _pct(c.max_error),
                          "yes" if c.feasible else "no",
                          ", ".join(f"{k}={v}" for k, v in c.selection.items())]
                         for c in s.comparisons])]
     if s.pareto:
-        sel += [_h(3, "Pareto front"),
-                _p("Fewest added states for each error level"
+        sel += [heading(3, "Pareto front"),
+                paragraph("Fewest added states for each error level"
                    + ("." if s.exhaustive else " (over the levels searched).")),
-                _table(["added states", "max error", "selection"],
+                table(["added states", "max error", "selection"],
                        [[p.added_states, _pct(p.max_error),
                          ", ".join(f"{k}={v}" for k, v in p.selection.items())]
                         for p in s.pareto])]
     if s.gas_paths:
         lim = s.gas_paths[0].limit_s
-        sel += [_h(3, "10 % rule of thumb (τ + τ' < 0.1/fmax)"),
-                _p(f"0.1/fmax = {1e3 * lim:.4g} ms. The rule is not reliable for "
+        sel += [heading(3, "10 % rule of thumb (τ + τ' < 0.1/fmax)"),
+                paragraph(f"0.1/fmax = {1e3 * lim:.4g} ms. The rule is not reliable for "
                    "staged-combustion engines (paper §4); the selection above does not use it."),
-                _table(["gas path", "delays", "sum (ms)", "rule"],
+                table(["gas path", "delays", "sum (ms)", "rule"],
                        [[g.path, " + ".join(g.delays), num(1e3 * g.total_s),
                          "passes (may drop)" if g.passes else "fails"] for g in s.gas_paths])]
-    odes = [_h(2, "ODE replacement of the delays")] + _ode_blocks(engine, s)
+    odes = [heading(2, "ODE replacement of the delays")] + _ode_blocks(engine, s)
     figs = []
     present = {Path(f).stem: Path(f).name for f in figures}
     if any(stem in present for stem, _ in _FIGURES):
-        figs.append(_h(2, "Figures"))
+        figs.append(heading(2, "Figures"))
         for stem, caption in _FIGURES:
             if stem in present:
-                figs.append(_img(present[stem], caption))
+                figs.append(image(present[stem], caption))
     spec = _spectrum_blocks(spectrum) if spectrum is not None else []
     steps = _step_blocks(step, present) if step is not None else []
     warn = [*s.warnings, *notes]
-    tail = [_h(2, "Warnings and notes"), ("list", list(warn))] if warn else []
-    return (head + [_CONTENTS] + sel + steps + odes + spec + figs + _model_blocks(engine, s)
+    tail = [heading(2, "Warnings and notes"), ("list", list(warn))] if warn else []
+    return (head + [CONTENTS] + sel + steps + odes + spec + figs + _model_blocks(engine, s)
             + _settings_blocks(s, settings, directory) + tail)
-
-
-# --- anchors, contents, inline code, paths ----------------------------------------------------
-def slug(text: str) -> str:
-    """The anchor of a heading as GitHub makes it: lower case, punctuation dropped, blanks to
-    hyphens (``"Gain error per channel"`` -> ``gain-error-per-channel``).
-
-    Examples
-    --------
-    >>> slug("10 % rule of thumb (τ + τ' < 0.1/fmax)")
-    '10--rule-of-thumb-τ--τ--01fmax'
-    """
-    return re.sub(r"[^\w\- ]", "", text.strip().lower()).replace(" ", "-")
-
-
-def _anchors(blocks) -> list[tuple[int, str, str]]:
-    """``(level, text, anchor)`` of the level-2 and level-3 headings, anchors made unique as
-    GitHub does (``-1``, ``-2`` ... on repeats)."""
-    return [(b[1], b[2], a) for b, a in zip(blocks, _heading_ids(blocks))
-            if a is not None and b[1] in (2, 3)]
-
-
-def _heading_ids(blocks) -> list[str | None]:
-    """The anchor of every block that is a heading (None for other blocks)."""
-    seen: dict[str, int] = {}
-    out = []
-    for b in blocks:
-        if b[0] != "h":
-            out.append(None)
-            continue
-        a = slug(b[2])
-        n = seen.get(a, 0)
-        seen[a] = n + 1
-        out.append(a if n == 0 else f"{a}-{n}")
-    return out
-
-
-def _plain(text: str) -> str:
-    """Heading text without the backticks of inline code (for the contents)."""
-    return text.replace("`", "")
-
-
-def _md_link_text(text: str) -> str:
-    """Heading text as the text of a Markdown link (brackets of per-link labels escaped)."""
-    return _plain(text).replace("[", "\\[").replace("]", "\\]")
-
-
-_CODE = re.compile(r"`([^`\n]+)`")
-
-
-def _inline_html(text: str) -> str:
-    """Escaped text with ```x``` rendered as ``<code>x</code>``."""
-    out, last = [], 0
-    for m in _CODE.finditer(text):
-        out.append(html.escape(text[last:m.start()]))
-        out.append(f"<code>{html.escape(m.group(1))}</code>")
-        last = m.end()
-    out.append(html.escape(text[last:]))
-    return "".join(out)
 
 
 def display_path(path, directory) -> str:
@@ -475,118 +389,12 @@ def _relative_blocks(blocks, directory) -> list:
             for b in blocks]
 
 
-# --- rendering ---------------------------------------------------------------------------------
-def _md_cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
-def render_markdown(blocks) -> str:
-    """GitHub-flavoured Markdown; images are referenced by file name (beside report.md)."""
-    out = []
-    for b in blocks:
-        kind = b[0]
-        if kind == "toc":
-            toc = _anchors(blocks)
-            if toc:
-                out.append("**Contents**\n\n" + "\n".join(
-                    f"{'  ' * (level - 2)}- [{_md_link_text(text)}](#{a})"
-                    for level, text, a in toc))
-        elif kind == "h":
-            out.append("#" * b[1] + " " + b[2])
-        elif kind == "p":
-            out.append(b[1])
-        elif kind == "table":
-            header, rows = b[1], b[2]
-            out.append("| " + " | ".join(_md_cell(h) for h in header) + " |")
-            out.append("|" + "|".join("---" for _ in header) + "|")
-            out += ["| " + " | ".join(_md_cell(c) for c in r) + " |" for r in rows]
-        elif kind == "code":
-            out.append("```text\n" + b[1] + "\n```")
-        elif kind == "img":
-            out.append(f"![{b[2]}]({b[1]})\n\n*{b[2]}*")
-        elif kind == "list":
-            out.append("\n".join(f"- {x}" for x in b[1]))
-        out.append("")
-    return "\n".join(out)
-
-
-_CSS = """
-body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; max-width: 1100px;
-       margin: 2em auto; padding: 0 1em; color: #222; line-height: 1.45; }
-h1 { border-bottom: 2px solid #444; } h2 { border-bottom: 1px solid #bbb; margin-top: 1.6em; }
-table { border-collapse: collapse; margin: 0.6em 0; font-size: 0.92em; }
-th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: left; }
-th { background: #f0f0f0; } tr:nth-child(even) td { background: #fafafa; }
-pre { background: #f6f6f6; border: 1px solid #ddd; padding: 0.6em; overflow-x: auto;
-      font-size: 0.85em; }
-figure { margin: 1em 0; } img { max-width: 100%; } figcaption { font-style: italic; }
-code { background: #f3f3f3; border-radius: 3px; padding: 0 0.25em; font-size: 0.92em; }
-nav.contents { border: 1px solid #ddd; background: #fbfbfb; padding: 0.4em 1em;
-               margin: 1em 0; } nav.contents ul { margin: 0.2em 0; }
-"""
-
-
-def render_html(blocks, directory: str | Path, title: str = "report") -> str:
-    """A single self-contained HTML page: images read from ``directory`` and embedded (base64)."""
-    e, i = html.escape, _inline_html
-    out = ["<!DOCTYPE html>", "<html lang=\"en\"><head><meta charset=\"utf-8\">",
-           f"<title>{e(_plain(title))}</title><style>{_CSS}</style></head><body>"]
-    ids = _heading_ids(blocks)
-    for b, anchor in zip(blocks, ids):
-        kind = b[0]
-        if kind == "toc":
-            toc = _anchors(blocks)
-            if toc:
-                out.append(_html_contents(toc))
-        elif kind == "h":
-            out.append(f"<h{b[1]} id=\"{e(anchor)}\">{i(b[2])}</h{b[1]}>")
-        elif kind == "p":
-            out.append(f"<p>{i(b[1])}</p>")
-        elif kind == "table":
-            out.append("<table><thead><tr>" + "".join(f"<th>{i(h)}</th>" for h in b[1])
-                       + "</tr></thead><tbody>")
-            out += ["<tr>" + "".join(f"<td>{i(c)}</td>" for c in r) + "</tr>" for r in b[2]]
-            out.append("</tbody></table>")
-        elif kind == "code":
-            out.append(f"<pre>{e(b[1])}</pre>")
-        elif kind == "img":
-            data = base64.b64encode((Path(directory) / b[1]).read_bytes()).decode("ascii")
-            mime = "image/svg+xml" if b[1].endswith(".svg") else "image/png"
-            out.append(f"<figure><img src=\"data:{mime};base64,{data}\" alt=\"{e(b[2])}\">"
-                       f"<figcaption>{e(b[2])}</figcaption></figure>")
-        elif kind == "list":
-            out.append("<ul>" + "".join(f"<li>{i(x)}</li>" for x in b[1]) + "</ul>")
-    out.append("</body></html>")
-    return "\n".join(out)
-
-
-def _html_contents(toc) -> str:
-    """The contents as nested lists: level-3 headings inside their level-2 item."""
-    out, open3 = ["<nav class=\"contents\"><p><strong>Contents</strong></p><ul>"], False
-    for n, (level, text, a) in enumerate(toc):
-        link = f"<a href=\"#{html.escape(a)}\">{html.escape(_plain(text))}</a>"
-        if level == 2:
-            if open3:
-                out.append("</ul>")
-                open3 = False
-            if n:
-                out.append("</li>")
-            out.append(f"<li>{link}")
-        else:
-            if not open3:
-                out.append("<ul>")
-                open3 = True
-            out.append(f"<li>{link}</li>")
-    out.append(("</ul>" if open3 else "") + ("</li>" if toc else "") + "</ul></nav>")
-    return "".join(out)
-
-
 def section_blocks(sections) -> list:
     """Extra sections ``(heading, paragraph, header, rows)`` as blocks (a batch study's variants
     table)."""
     out = []
     for heading, text, header, rows in sections:
-        out += [_h(2, heading)] + ([_p(text)] if text else []) + [_table(header, rows)]
+        out += [heading(2, heading)] + ([paragraph(text)] if text else []) + [table(header, rows)]
     return out
 
 
