@@ -598,4 +598,4 @@ def test_joblib_pool_maps_in_order():
         assert pool.map(lambda x: x ** 2, range(10)) == [x ** 2 for x in range(10)]
     with JoblibPool(1) as pool:
         assert pool.map(str, [1, 2]) == ["1", "2"]
-    assert list(JoblibPool(2).imap(abs, [-3, 1, -2])) == [3, 1, 2]
+    assert list(JoblibPool(2).imap(abs, [-3, 1, -2])) == [(0, 3), (1, 1), (2, 2)]
