@@ -47,8 +47,6 @@ variants so and verifies its answer on every one; with every variant active
 
 from __future__ import annotations
 
-import math
-import time
 from dataclasses import dataclass, replace
 from typing import Sequence
 
@@ -57,13 +55,11 @@ import numpy as np
 from ..approximants import approximant
 from ..approximants.band import round_band
 from ..errors import InputError
-from .algorithms import Limits
-from .algorithms.base import stop_warning
-from .candidates import band_candidates, common_candidates, rhp_warnings
-from .result import RobustChoice, RobustGap, RobustSelection, Selection
+from .candidates import band_candidates, common_candidates
+from .result import Selection
 
-__all__ = ["WorstCase", "RobustFrame", "RobustProblem", "VariantCheck", "robust_selection",
-           "structure_difference", "check_related"]
+__all__ = ["WorstCase", "RobustFrame", "RobustProblem", "VariantCheck", "structure_difference",
+           "check_related"]
 
 
 class WorstCase:
@@ -76,10 +72,10 @@ class WorstCase:
     ----------------
     With ``pool`` (an object with ``n_jobs`` and ``map(fn, items) -> list``, e.g.
     :class:`selector.batch.executor.JoblibPool` on threads) a block of rows is split into
-    ``pool.n_jobs`` slices scored concurrently, each through every variant.  A row's scores do not depend on
-    the rows beside it (screening stops a row at the first variant that rejects it, the variant
-    order fixed for the whole call), so the answer is the same as serially, bit for bit, and no
-    work is repeated.
+    ``pool.n_jobs`` slices scored concurrently, each through every variant. A row's scores do
+    not depend on the rows beside it (screening stops a row at the first variant that rejects
+    it, the variant order fixed for the whole call), so the answer is the same as serially, bit
+    for bit, and no work is repeated.
     """
 
     #: Blocks with fewer rows than this per slice are scored inline (thread hand-off costs more).
@@ -467,82 +463,3 @@ class VariantCheck:
     @property
     def max_error(self) -> float:
         return float(np.max(self.per_channel))
-
-
-def robust_selection(frame: RobustFrame, names: Sequence[str], picked, checks, *,
-                     feasible: bool, evaluated: int, searched_up_to, warnings, t0: float,
-                     searched_variants: int | None = None, rounds: int = 1,
-                     lower_bound: int = 0, lower_bound_reason: str = "nothing proven"
-                     ) -> RobustSelection:
-    """The :class:`RobustSelection` of a set (``picked``: one approximant per union slot of
-    ``frame``) from its :class:`VariantCheck` on every variant of the frame; ``lower_bound``
-    (with what proved it) is the search's (:attr:`~.algorithms.base.Outcome.lower_bound`).
-
-    Examples
-    --------
-    >>> robust_selection(F, names, picked, checks, feasible=True, evaluated=120,
-    ...                  searched_up_to=6, warnings=[], t0=t0).added_states  # doctest: +SKIP
-    7
-    """
-    warnings = list(warnings)
-    own = frame.own
-    choices = tuple(RobustChoice(lab, a.name, a.order, int(k), a.order * int(k), a)
-                    for lab, a, k in zip(frame.labels, picked, frame.links))
-    gaps = []
-    for v, chk in enumerate(checks):
-        states = int(sum(picked[c].order * int(k)
-                         for c, k in zip(frame.cols[v], frame.slot_links[v])))
-        own_sel = own[v] if own is not None else None
-        err = chk.max_error
-        gaps.append(RobustGap(names[v], states, own_sel.added_states if own_sel else -1,
-                              err, own_sel.max_error if own_sel else math.nan,
-                              bool(err <= frame.tolerances[v]),
-                              {c: (float(m), float(f))
-                               for c, m, f in zip(chk.channels, chk.per_channel, chk.at_hz)}))
-    worst = max(range(len(gaps)), key=lambda v: gaps[v].max_error / frame.tolerances[v])
-    if feasible:
-        warnings += rhp_warnings(picked)
-    return RobustSelection(
-        choices=choices, added_states=int(sum(c.added_states for c in choices)),
-        feasible=bool(feasible), max_error=float(max(g.max_error for g in gaps)),
-        worst_variant=names[worst], gaps=tuple(gaps), evaluated=int(evaluated),
-        searched_from=frame.start, searched_up_to=searched_up_to,
-        elapsed_s=time.perf_counter() - t0, warnings=tuple(warnings),
-        searched_variants=searched_variants, rounds=int(rounds),
-        lower_bound=int(lower_bound), lower_bound_reason=lower_bound_reason)
-
-
-#: What a robust result shows when its search scored no combination (:func:`worst_own`).
-SHOWN_OWN = "shown: the own best set of the variant with the largest error"
-
-
-def hopeless_warning(names: Sequence[str], hopeless: Sequence[int]) -> str:
-    """The warning of a robust search that some variant makes hopeless
-    (:attr:`RobustFrame.hopeless`)."""
-    return (f"variant(s) {', '.join(names[v] for v in hopeless)} have no feasible set at all: "
-            "no robust set exists; shown: the worst variant's best set")
-
-
-def worst_own(own) -> int:
-    """The variant whose own best set is shown when the search scored no combination: the
-    one with the largest error (an InputError without own selections: nothing to show)."""
-    if own is None:
-        raise InputError("robust search: the budget does not cover a single level")
-    return max(range(len(own)), key=lambda v: own[v].max_error)
-
-
-def round_warnings(out, rounds: int, limits: Limits) -> list[str]:
-    """A robust search round's warnings (:class:`~.algorithms.base.Outcome`): a stop is the
-    robust search's, stated against the user's ``limits`` (after several rounds, for all of
-    them together)."""
-    got = []
-    for w in out.warnings:
-        if not w.startswith("search stopped"):
-            got.append(w)
-        elif rounds == 1:
-            got.append("robust " + w)
-        else:
-            got.append("robust " + stop_warning(out.stopped_by, limits, out.searched_up_to,
-                                                by=f"{rounds} rounds of the active-set search "
-                                                   "together"))
-    return got

@@ -50,6 +50,7 @@ the set here.
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Callable, Mapping, Sequence
 
@@ -60,12 +61,13 @@ from ..model import Engine
 from ..spec import ScoringSpec
 from .algorithms import Auto, Limits
 from .algorithms.base import stop_warning
+from .candidates import rhp_warnings
 from .evaluate import LowRankEvaluator, band_grid, slots_of
-from .robust import (SHOWN_OWN, RobustFrame, RobustProblem, VariantCheck, check_related,
-                     hopeless_warning, robust_selection, round_warnings, worst_own)
-from .result import RobustSelection
+from .result import RobustChoice, RobustGap, RobustSelection
+from .robust import RobustFrame, RobustProblem, VariantCheck, check_related
 
-__all__ = ["ACTIVE", "GROW", "score_variant", "select_robust_active", "select_robust"]
+__all__ = ["ACTIVE", "GROW", "score_variant", "robust_selection", "select_robust_active",
+           "select_robust"]
 
 #: Variants in the first active set (the most demanding by their own selections), besides
 #: the first variant.  Measured on 200 random variants of the staged engine (``bench_batch``):
@@ -116,6 +118,86 @@ def score_variant(engine: Engine, spec: ScoringSpec, selection: Mapping, *, solv
     return VariantCheck(tuple(ev.channels), per, at)
 
 
+def robust_selection(frame: RobustFrame, names: Sequence[str], picked, checks, *,
+                     feasible: bool, evaluated: int, searched_up_to, warnings, t0: float,
+                     searched_variants: int | None = None, rounds: int = 1,
+                     lower_bound: int = 0, lower_bound_reason: str = "nothing proven"
+                     ) -> RobustSelection:
+    """The :class:`RobustSelection` of a set (``picked``: one approximant per union slot of
+    ``frame``) from its :class:`.robust.VariantCheck` on every variant of the frame;
+    ``lower_bound`` (with what proved it) is the search's
+    (:attr:`~.algorithms.base.Outcome.lower_bound`).
+
+    Examples
+    --------
+    >>> robust_selection(F, names, picked, checks, feasible=True, evaluated=120,
+    ...                  searched_up_to=6, warnings=[], t0=t0).added_states  # doctest: +SKIP
+    7
+    """
+    warnings = list(warnings)
+    own = frame.own
+    choices = tuple(RobustChoice(lab, a.name, a.order, int(k), a.order * int(k), a)
+                    for lab, a, k in zip(frame.labels, picked, frame.links))
+    gaps = []
+    for v, chk in enumerate(checks):
+        states = int(sum(picked[c].order * int(k)
+                         for c, k in zip(frame.cols[v], frame.slot_links[v])))
+        own_sel = own[v] if own is not None else None
+        err = chk.max_error
+        gaps.append(RobustGap(names[v], states, own_sel.added_states if own_sel else -1,
+                              err, own_sel.max_error if own_sel else math.nan,
+                              bool(err <= frame.tolerances[v]),
+                              {c: (float(m), float(f))
+                               for c, m, f in zip(chk.channels, chk.per_channel, chk.at_hz)}))
+    worst = max(range(len(gaps)), key=lambda v: gaps[v].max_error / frame.tolerances[v])
+    if feasible:
+        warnings += rhp_warnings(picked)
+    return RobustSelection(
+        choices=choices, added_states=int(sum(c.added_states for c in choices)),
+        feasible=bool(feasible), max_error=float(max(g.max_error for g in gaps)),
+        worst_variant=names[worst], gaps=tuple(gaps), evaluated=int(evaluated),
+        searched_from=frame.start, searched_up_to=searched_up_to,
+        elapsed_s=time.perf_counter() - t0, warnings=tuple(warnings),
+        searched_variants=searched_variants, rounds=int(rounds),
+        lower_bound=int(lower_bound), lower_bound_reason=lower_bound_reason)
+
+
+#: What a robust result shows when its search scored no combination (:func:`worst_own`).
+SHOWN_OWN = "shown: the own best set of the variant with the largest error"
+
+
+def hopeless_warning(names: Sequence[str], hopeless: Sequence[int]) -> str:
+    """The warning of a robust search that some variant makes hopeless
+    (:attr:`.robust.RobustFrame.hopeless`)."""
+    return (f"variant(s) {', '.join(names[v] for v in hopeless)} have no feasible set at all: "
+            "no robust set exists; shown: the worst variant's best set")
+
+
+def worst_own(own) -> int:
+    """The variant whose own best set is shown when the search scored no combination: the
+    one with the largest error (an InputError without own selections: nothing to show)."""
+    if own is None:
+        raise InputError("robust search: the budget does not cover a single level")
+    return max(range(len(own)), key=lambda v: own[v].max_error)
+
+
+def round_warnings(out, rounds: int, limits: Limits) -> list[str]:
+    """A robust search round's warnings (:class:`~.algorithms.base.Outcome`): a stop is the
+    robust search's, stated against the user's ``limits`` (after several rounds, for all of
+    them together)."""
+    got = []
+    for w in out.warnings:
+        if not w.startswith("search stopped"):
+            got.append(w)
+        elif rounds == 1:
+            got.append("robust " + w)
+        else:
+            got.append("robust " + stop_warning(out.stopped_by, limits, out.searched_up_to,
+                                                by=f"{rounds} rounds of the active-set search "
+                                                   "together"))
+    return got
+
+
 def _excluded(start: int, level: int, k: int, n: int) -> str:
     """What proved the levels below ``level`` (honest about the subset)."""
     own = "the variants' own searches"
@@ -135,13 +217,13 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
     Parameters
     ----------
     frame : RobustFrame
-        Of ALL the variants (:meth:`RobustFrame.of`, with their own selections).
+        Of ALL the variants (:meth:`.robust.RobustFrame.of`, with their own selections).
     names : sequence of str
     build : callable
         ``build(v)`` -> variant ``v``'s :class:`~.problem.Problem` (asked for the active ones).
     verify : callable, optional
-        ``verify({label: Approximant})`` -> the set's :class:`VariantCheck` on every variant, in
-        order (:class:`selector.batch.stage2.Verification`: in parallel); default
+        ``verify({label: Approximant})`` -> the set's :class:`.robust.VariantCheck` on every
+        variant, in order (:class:`selector.batch.stage2.Verification`: in parallel); default
         :func:`score_variant` of every variant's problem (``build``), in this process.
     limits : Limits
         For the whole search (every round).
