@@ -393,8 +393,8 @@ def section_blocks(sections) -> list:
     """Extra sections ``(heading, paragraph, header, rows)`` as blocks (a batch study's variants
     table)."""
     out = []
-    for heading, text, header, rows in sections:
-        out += [heading(2, heading)] + ([paragraph(text)] if text else []) + [table(header, rows)]
+    for title, text, header, rows in sections:
+        out += [heading(2, title)] + ([paragraph(text)] if text else []) + [table(header, rows)]
     return out
 
 
