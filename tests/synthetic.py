@@ -77,7 +77,7 @@ from selector.errors import InputError, NumericalError
 from selector.model import Engine, parse_engine
 
 __all__ = ["synthetic_yaml", "synthetic_engine", "units", "Unit", "Draw", "draws", "is_accepted",
-           "condensed", "notch_depth", "main", "K_MIN", "K_MAX"]
+           "condensed", "notch_depth", "K_MIN", "K_MAX"]
 
 K_MIN, K_MAX = 2, 40
 _MAX_ATTEMPTS = 40
