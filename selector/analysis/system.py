@@ -24,6 +24,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ..arrays import frozen
 from ..errors import InputError, NumericalError
 from ..files import atomic_output
 from ..linalg import RCOND_MIN, equilibrated_rcond
@@ -34,17 +35,11 @@ from .frequency import resolve_links
 __all__ = ["DescriptorSystem", "ExplicitSystem", "assemble", "load_system"]
 
 
-def _frozen(a) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
-
-
 def _freeze_system(system, arrays: tuple[str, ...]) -> None:
     """Read-only matrices, tuple names, and shapes that agree with the names (``E``/``A``:
     states x states, ``B``: states x inputs, ``C``: outputs x states, ``D``: outputs x inputs)."""
     for k in arrays:
-        object.__setattr__(system, k, _frozen(getattr(system, k)))
+        object.__setattr__(system, k, frozen(getattr(system, k)))
     for k in ("state_names", "input_names", "output_names"):
         object.__setattr__(system, k, tuple(str(x) for x in getattr(system, k)))
     n, nu, ny = len(system.state_names), len(system.input_names), len(system.output_names)

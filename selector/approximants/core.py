@@ -14,6 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ..arrays import frozen
 from ..errors import InputError, NumericalError
 from . import realization
 
@@ -21,12 +22,6 @@ _CHUNK = 1 << 16      # elements per temporary in the vectorized evaluations (ev
 
 # A root whose imaginary part is below this (relative) is taken as real.
 _REAL_TOL = 1e-9
-
-
-def _frozen(a) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
 
 
 def _trim(c: np.ndarray) -> np.ndarray:
@@ -178,7 +173,7 @@ def _pair_sections(zeros: np.ndarray, poles: np.ndarray, gain: float):
     if not sections:
         sections = [(np.array([1.0]), np.array([1.0]))]
     sections[0] = (sections[0][0] * gain, sections[0][1])
-    return tuple((_frozen(n), _frozen(d)) for n, d in sections)
+    return tuple((frozen(n), frozen(d)) for n, d in sections)
 
 
 def _polyval(c: np.ndarray, z):
@@ -229,8 +224,8 @@ class Approximant:
 
     def __post_init__(self):
         set_ = object.__setattr__
-        set_(self, "num", _frozen(self.num))
-        set_(self, "den", _frozen(self.den))
+        set_(self, "num", frozen(self.num))
+        set_(self, "den", frozen(self.den))
         if self.sections is None:
             zeros = polyroots(self.num) if len(self.num) > 1 else np.zeros(0, complex)
             poles = polyroots(self.den) if len(self.den) > 1 else np.zeros(0, complex)
@@ -238,7 +233,7 @@ class Approximant:
         else:
             # known factors (chains): roots of each low-order factor, not of the expanded
             # polynomial, whose repeated roots are ill-conditioned
-            set_(self, "sections", tuple((_frozen(n), _frozen(d)) for n, d in self.sections))
+            set_(self, "sections", tuple((frozen(n), frozen(d)) for n, d in self.sections))
             zeros = np.concatenate([_low_roots(n) for n, _ in self.sections] or [np.zeros(0)])
             poles = np.concatenate([_low_roots(d) for _, d in self.sections] or [np.zeros(0)])
             zeros, poles = zeros.astype(complex), poles.astype(complex)
@@ -247,7 +242,7 @@ class Approximant:
         set_(self, "_zeros_z", zeros)
         set_(self, "_poles_z", poles)
         secs = self.sections or ((np.array([1.0]), np.array([1.0])),)
-        sec3 = tuple(_frozen([np.pad(p[i], (0, 3 - len(p[i]))) for p in secs]) for i in (0, 1))
+        sec3 = tuple(frozen([np.pad(p[i], (0, 3 - len(p[i]))) for p in secs]) for i in (0, 1))
         set_(self, "_sec3", sec3)
         if self.key is None:
             set_(self, "key", function_key(self.num, self.den))

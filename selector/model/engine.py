@@ -25,6 +25,7 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 
+from ..arrays import frozen
 from ..linalg import characteristic_matrix
 
 
@@ -42,12 +43,6 @@ class Channel:
     name: str
     output: str
     input: str
-
-
-def _frozen(a) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,7 +97,7 @@ class Engine:
     def __post_init__(self):
         set_ = object.__setattr__
         for name in ("D", "B", "C", "E"):
-            set_(self, name, _frozen(getattr(self, name)))
+            set_(self, name, frozen(getattr(self, name)))
         set_(self, "variables", tuple(self.variables))
         set_(self, "inputs", tuple(self.inputs))
         set_(self, "equations", tuple(self.equations))

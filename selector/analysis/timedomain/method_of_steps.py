@@ -58,6 +58,7 @@ from fractions import Fraction
 import numpy as np
 import scipy.linalg
 
+from ...arrays import frozen
 from ...errors import InputError, NumericalError
 from ...model import Engine
 
@@ -73,12 +74,6 @@ _ALIGN_RTOL = 1e-6                  # tau/h closer than this to an integer: grid
 # --------------------------------------------------------------------------------------------
 # results
 # --------------------------------------------------------------------------------------------
-def _frozen(a, dtype=float) -> np.ndarray:
-    a = np.array(a, dtype=dtype)
-    a.setflags(write=False)
-    return a
-
-
 
 @dataclass(frozen=True, eq=False)
 class Trajectory:
@@ -110,8 +105,8 @@ class Trajectory:
     diverged_at: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "t", _frozen(self.t))
-        object.__setattr__(self, "y", _frozen(self.y))
+        object.__setattr__(self, "t", frozen(self.t))
+        object.__setattr__(self, "y", frozen(self.y))
 
     @property
     def steps(self) -> int:

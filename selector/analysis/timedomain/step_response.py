@@ -29,11 +29,12 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ...arrays import frozen
 from ...errors import InputError, NumericalError
 from ...model import Channel, Engine
 from ..roots import exact_roots
 from ..system import assemble
-from .method_of_steps import _ALIGN_RTOL, _columns, _frozen, commensurate_step, grid_links, integrate, \
+from .method_of_steps import _ALIGN_RTOL, _columns, commensurate_step, grid_links, integrate, \
     plot_range_time
 
 __all__ = ["Accuracy", "ExactStep", "EndTime", "TimeError", "StepResponse", "TimeDomain",
@@ -113,8 +114,8 @@ class ExactStep:
     diverged_at: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "t", _frozen(self.t))
-        object.__setattr__(self, "responses", {k: _frozen(v) for k, v in self.responses.items()})
+        object.__setattr__(self, "t", frozen(self.t))
+        object.__setattr__(self, "responses", {k: frozen(v) for k, v in self.responses.items()})
 
     @property
     def diverged(self) -> bool:
@@ -183,10 +184,10 @@ class StepResponse:
     diverged: bool
 
     def __post_init__(self):
-        object.__setattr__(self, "t", _frozen(self.t))
-        object.__setattr__(self, "exact", _frozen(self.exact))
+        object.__setattr__(self, "t", frozen(self.t))
+        object.__setattr__(self, "exact", frozen(self.exact))
         object.__setattr__(self, "approximations",
-                           {k: _frozen(v) for k, v in self.approximations.items()})
+                           {k: frozen(v) for k, v in self.approximations.items()})
         object.__setattr__(self, "errors", dict(self.errors))
 
     def to_dict(self) -> dict:
