@@ -30,10 +30,11 @@ from fractions import Fraction
 from functools import lru_cache
 from typing import Iterable
 
+from ..arrays import frozen
 from ..errors import InputError
 from . import coefficients as cf
 from .band import band_label, band_optimal
-from .core import Approximant, _frozen
+from .core import Approximant
 
 #: Highest order the closed forms are offered for (coefficients stay exact; realizations are
 #: checked to order 20).
@@ -168,7 +169,7 @@ def _build(family: str, params: tuple, name: str) -> Approximant:
     order = len(den) - 1
     sections = None
     if element is not None:
-        enum, eden = (_frozen(_floats(p)) for p in element)
+        enum, eden = (frozen(_floats(p)) for p in element)
         sections = ((enum, eden),) * params[0]
     return Approximant(name=name, family=family, order=order, m=len(num) - 1,
                        num=_floats(num), den=_floats(den), sections=sections,
