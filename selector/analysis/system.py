@@ -24,6 +24,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ..arrays import frozen
 from ..errors import InputError, NumericalError
 from ..files import atomic_output
 from ..linalg import RCOND_MIN, equilibrated_rcond
@@ -34,17 +35,11 @@ from .frequency import resolve_links
 __all__ = ["DescriptorSystem", "ExplicitSystem", "assemble", "load_system"]
 
 
-def _frozen(a) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
-
-
 def _freeze_system(system, arrays: tuple[str, ...]) -> None:
     """Read-only matrices, tuple names, and shapes that agree with the names (``E``/``A``:
     states x states, ``B``: states x inputs, ``C``: outputs x states, ``D``: outputs x inputs)."""
     for k in arrays:
-        object.__setattr__(system, k, _frozen(getattr(system, k)))
+        object.__setattr__(system, k, frozen(getattr(system, k)))
     for k in ("state_names", "input_names", "output_names"):
         object.__setattr__(system, k, tuple(str(x) for x in getattr(system, k)))
     n, nu, ny = len(system.state_names), len(system.input_names), len(system.output_names)
@@ -297,7 +292,7 @@ def assemble(engine: Engine, selection: Mapping, outputs: Sequence[str] | str | 
     engine : Engine
     selection : mapping
         Delay name or :class:`~selector.model.Link` -> approximant name or object (see
-        :func:`selector.frequency.resolve_links`).  Every link must be covered; ``"none"``
+        :func:`selector.analysis.frequency.resolve_links`).  Every link must be covered; ``"none"``
         drops the delay (``F = 1``).
     outputs : sequence of str, "all" or None
         Output variables; default the channels' outputs (all variables if there are none).
@@ -306,7 +301,7 @@ def assemble(engine: Engine, selection: Mapping, outputs: Sequence[str] | str | 
     -------
     DescriptorSystem
         Its frequency response equals the rational-substitution gains of
-        :func:`selector.frequency.response` with the same selection.
+        :func:`selector.analysis.frequency.response` with the same selection.
 
     Raises
     ------

@@ -27,11 +27,10 @@ import numpy as np
 from ..errors import InputError, SelectorError
 from ..model import Engine
 from ..model.checks import check_delay_band
-from ..output.report import pct
+from ..output.format import pct, set_text
 from ..provenance import file_sha256
 from ..analysis.agreement import stability_agreement
-from ..selection import Limits, Problem, RobustProblem, RobustSelection, Selection, select, \
-    select_robust
+from ..selection import Limits, Problem, RobustSelection, Selection, select, select_robust
 from ..selection.candidates import rhp_warnings
 from ..selection.problem import Criteria
 from ..spec import Families, ScoringSpec
@@ -134,7 +133,7 @@ def _rescore(engine: Engine, spec: ScoringSpec, lock: Lock, recorded, recorded_s
         bad = [f"{c} {pct(p)} at {f:.4g} Hz" for c, p, f in zip(P.channels, per, at)
                if p > P.tolerance]
         names = {k: lock.selection[k] for k in labels}
-        msgs.append(f"{pre}the locked selection ({_names(names)}) no longer meets "
+        msgs.append(f"{pre}the locked selection ({set_text(names)}) no longer meets "
                     f"the tolerance {pct(P.tolerance)}: " + "; ".join(bad))
         # which delay's approximant matters: the error with that one delay kept exact
         sens = []
@@ -261,10 +260,10 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
         if best.feasible and best.added_states < states:
             found = best
             msgs.append(f"{where}: a selection with fewer states now meets the tolerance: "
-                        f"{_names(best.names)} ({best.added_states} added states, max error "
+                        f"{set_text(best.names)} ({best.added_states} added states, max error "
                         f"{pct(best.max_error)}) instead of the locked {states}")
     if not msgs:
-        msgs.append(f"{where}: OK: the locked selection ({_names(lock.selection)}, {states} added "
+        msgs.append(f"{where}: OK: the locked selection ({set_text(lock.selection)}, {states} added "
                     f"states) meets the tolerance {pct(spec.tolerance)} (max error "
                     f"{pct(r.max_error)})" + (_cheaper_text(best, states, "selection")
                                               if cheaper else "; cheaper sets not searched"))
@@ -303,7 +302,8 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
         The variants' names, matched with the lock's by name; default: by position.
     limits, overrides, cheaper
         As for :func:`check_lock`; the search for a cheaper robust set is the batch's: every
-        variant's own selection, then :func:`~selector.selection.select_robust`.
+        variant's own selection, then :func:`~selector.selection.select_robust` (the active-set
+        search with every variant active).
 
     Examples
     --------
@@ -369,15 +369,15 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
     if cheaper:
         problems = [Problem(e, s) for e, s in zip(engines, specs)]
         own = [select(P, limits=limits, comparisons=None) for P in problems]
-        best = select_robust(RobustProblem(problems, names, own), limits=limits)
+        best = select_robust(problems, names, own, limits=limits)
         if best.feasible and best.added_states < states:
             found = best
             msgs.append(f"{where}: a robust set with fewer states now meets the tolerance on "
-                        f"every variant: {_names(best.names)} ({best.added_states} added "
+                        f"every variant: {set_text(best.names)} ({best.added_states} added "
                         f"states, max error {pct(best.max_error)}) instead of the locked "
                         f"{states}")
     if not msgs:
-        msgs.append(f"{where}: OK: the locked robust set ({_names(lock.selection)}, {states} "
+        msgs.append(f"{where}: OK: the locked robust set ({set_text(lock.selection)}, {states} "
                     f"added states) meets the tolerance on all {len(engines)} variants (max "
                     f"error {pct(worst)})" + (_cheaper_text(best, states, "set") if cheaper
                                               else "; cheaper sets not searched"))
@@ -414,7 +414,4 @@ def _recorded_errors(recorded: Mapping, recorded_spec: ScoringSpec, spec: Scorin
     return [], [f"{pre}gain errors since the lock was written (recorded -> now): "
                 + "; ".join(moved)]
 
-
-def _names(sel: Mapping) -> str:
-    return ", ".join(f"{k}={v}" for k, v in sel.items())
 

@@ -41,8 +41,8 @@ from ..approximants.accuracy import error_curves
 from ..approximants.names import family_members
 from ..errors import InputError, show_value
 from ..files import atomic_output
-from ..selection.exhibits import Exhibits, curve_kind
-from .steps import error_text, scheme_name
+from ..analysis.exhibits import Exhibits, curve_kind
+from .step_text import error_text, scheme_name
 
 __all__ = ["STYLE", "check_formats", "plot_gains", "plot_gain_errors", "plot_spectrum",
            "plot_pareto", "plot_accuracy", "write_plots", "write_accuracy_plots",
@@ -129,10 +129,6 @@ def _save(fig: Figure, path, formats: Sequence[str] | None = None) -> list[Path]
     return out
 
 
-def _names(sel: Mapping) -> str:
-    return ", ".join(f"{k}={v}" for k, v in sel.items())
-
-
 def _log_axis(ax, data=None):
     """Log y with plain numbers (``0.5``, ``20``) instead of ``5x10^-1``; linear when the range
     is narrow (a log axis would show no major tick)."""
@@ -173,7 +169,7 @@ def plot_gains(ex: Exhibits, path="gains.png", *, formats=None) -> list[Path]:
     Parameters
     ----------
     ex : Exhibits
-        :func:`selector.selection.exhibits.exhibits` of the selection.
+        :func:`selector.analysis.exhibits.exhibits` of the selection.
     path : path
         Output file; its suffix is the format unless ``formats`` is given.
 
@@ -248,7 +244,7 @@ def plot_gain_errors(ex: Exhibits, path="gain_errors.png", *, formats=None) -> l
 def spectrum_points(report) -> dict:
     """Normalize a spectrum report to the JSON of issue 5.
 
-    Accepts a :class:`selector.spectrum.SpectrumReport` (through its ``to_json``/``to_dict``), the
+    Accepts a :class:`selector.analysis.spectrum.SpectrumReport` (through its ``to_json``/``to_dict``), the
     dict it gives (optionally wrapped in ``{"spectrum": ...}``) or a JSON string.  Returns
     ``{"exact": [...], "approximated": [...], ...}`` with ``re, im, f_hz, decrement`` (and
     ``class``) per eigenvalue.
@@ -584,12 +580,12 @@ def plot_step(step, path="step.png", *, labels: Mapping[str, str] | None = None,
     Parameters
     ----------
     step : TimeDomain
-        :func:`selector.selection.exhibits.step_responses` (or
-        :func:`selector.analysis.timedomain.step_responses` with the same labels).
+        :func:`selector.analysis.exhibits.step_responses` (or
+        :func:`selector.analysis.timedomain.simulate_steps` with the same labels).
     path : path
         Output file; its suffix is the format unless ``formats`` is given.
     labels : mapping label -> legend text, optional
-        Default the set names of :mod:`selector.output.steps`.
+        Default the set names of :mod:`selector.output.step_text`.
     formats : sequence of str, optional
     title : str, optional
 
