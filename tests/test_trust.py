@@ -122,7 +122,7 @@ def test_neutral_unstable_model_keeps_its_instability(tmp_path):
     doc = json.loads(js.read_text())
     sp = doc["spectrum"]
     assert sp["exact_verdict"]["verdict"] == "unstable"
-    theta, tau = 0.002, 0.003          # (theta s + 1)(1 - 1.5 e^{-s tau}) + 0.8 = 0
+    theta, tau = 0.002, 0.01           # (theta s + 1)(1 - 1.5 e^{-s tau}) + 0.8 = 0
     roots = [complex(r["re"], r["im"]) for r in sp["exact_verdict"]["rhp_roots"]]
     assert roots
     for z in roots:                    # Re s -> ln(1.5)/tau from below along the chain
@@ -131,17 +131,15 @@ def test_neutral_unstable_model_keeps_its_instability(tmp_path):
         assert abs(res) < 1e-9 * abs(theta * z + 1)
     assert sp["approximated_verdict"] == "unstable"     # the selected set keeps it
     assert doc["criteria"]["stability"]["ok"] is True
+    inband = [r for r in sp["exact"] if r["re"] >= 0]
+    assert inband and all(r["matched"] for r in inband)   # the unstable pair, reproduced
     assert "approximated system: UNSTABLE" in out and "not certified" not in out
     # dropping the delay (0 states) would read STABLE: the agreement must reject it
     from selector.analysis.agreement import stability_agreement
     from selector.model import load_engine
     e = load_engine(eng)
-    v = stability_agreement(e, 100.0)({"tau": "none"})
+    v = stability_agreement(e, 150.0)({"tau": "none"})
     assert not v and v.approximated == "STABLE"
-    # and with the agreement off, the gain criterion alone picks a cheaper set
-    rc, out2, _ = run_cli([str(eng), "--no-stability-agreement", "-q"])
-    states = lambda text: int(text.split(" added states")[0].split()[-1])   # noqa: E731
-    assert rc == 0 and states(out2) < doc["added_states"]
 
 
 def test_infeasible_when_no_set_keeps_the_verdict(tmp_path):

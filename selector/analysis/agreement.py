@@ -7,10 +7,12 @@ asked after the gain tolerance.  With the exact verdict of
 * exact **STABLE**: every eigenvalue of the approximated system, parasitic ones included, has
   ``Re < 0`` (an approximant pole in the right half-plane that makes an unstable parasitic mode
   breaks the agreement as surely as a physical one);
-* exact **UNSTABLE**: the approximated model is UNSTABLE by its physical eigenvalues
-  (:func:`~selector.analysis.spectrum.classify_exact`: matched to exact roots, in the band or
-  beyond it), and in the band the physical eigenvalues with ``Re >= 0`` are as many as the exact
-  roots with ``Re >= 0`` (conjugates and multiplicities counted); parasitic ones may be anywhere;
+* exact **UNSTABLE**: in the band, the physical eigenvalues
+  (:func:`~selector.analysis.spectrum.classify_exact`) with ``Re >= 0`` are as many as the exact
+  roots with ``Re >= 0`` (conjugates and multiplicities counted), so the approximated model is
+  UNSTABLE whenever an unstable exact root is in the band; parasitic ones may be anywhere.  An
+  instability wholly above the band is not asked of the approximated model (the band is what the
+  user chose to model); the verdict says so and suggests widening ``fmax``;
 * exact **NOT DECIDED**: the agreement cannot be checked; the verdict passes, says so and why.
 
 An eigenvalue within :data:`~selector.analysis.roots.certify.AXIS_RTOL` of the imaginary axis
@@ -135,10 +137,14 @@ def stability_agreement(engine: Engine, fmax: float, *, band: float = 1.0,
         rhp = phys & (rep.eigenvalues.real >= 0)
         k_appr = _count(rep.eigenvalues[rhp & rep.in_band])
         k_all = _count(rep.eigenvalues[rhp])
-        ok = k_appr == k_exact and k_all > 0 and rep.stable_approximated is False
+        ok = k_appr == k_exact
         what = (f"{k_exact} exact root(s) with Re s >= 0 in the band and {k_appr} physical "
                 f"eigenvalue(s) there ({k_all} at any frequency): the approximated model is "
                 f"{rep.approximated_verdict}")
+        if ok and k_exact == 0:
+            top = rs.band * rs.fmax
+            what += (f"; the exact instability lies above the band (0..{top:g} Hz), which the "
+                     "approximated model is not asked to reproduce: widen fmax to include it")
         return AgreementVerdict(bool(ok), True, "UNSTABLE", rep.approximated_verdict,
                                 ("stability agreement met: " if ok else
                                  "stability agreement fails: ") + f"the exact model is UNSTABLE "

@@ -426,6 +426,7 @@ class RobustProblem:
         self.tolerance = frame.tolerance
         self.warnings: list[str] = frame.warnings
         self.order = frame.order
+        self._accepted: dict = {}
         self.start = frame.start
         scale = [self.tolerance / problems[v].tolerance for v in self.order]
         self.evaluator = WorstCase([evaluators[v] for v in self.order],
@@ -448,7 +449,21 @@ class RobustProblem:
         return {lab: a.name for lab, a in zip(self.slot_labels, self.picked(row))}
 
     def accept(self, row) -> bool:
-        return True
+        """The stability agreement (:mod:`selector.analysis.agreement`) on every variant of
+        this problem, where its spec asks for it; asked once per row.  The variants' other
+        criteria (modes, step) are not asked of a robust set."""
+        key = tuple(int(i) for i in row)
+        if key not in self._accepted:
+            picked = self.picked(row)
+            ok = True
+            for P, c in zip(self.problems, self.cols):
+                check = dict(getattr(getattr(P, "_accept", None), "checks", ())).get("stability")
+                if check is not None and not check({s.key: picked[i]
+                                                    for s, i in zip(P.slots, c)}):
+                    ok = False
+                    break
+            self._accepted[key] = ok
+        return self._accepted[key]
 
 
 @dataclass(frozen=True, eq=False)
@@ -459,6 +474,12 @@ class VariantCheck:
     channels: tuple
     per_channel: np.ndarray
     at_hz: np.ndarray
+    agreement: dict | None = None     # the stability agreement's verdict (JSON form), if asked
+
+    @property
+    def agrees(self) -> bool | None:
+        """The set keeps this variant's stability verdict (None: not asked)."""
+        return None if self.agreement is None else bool(self.agreement["ok"])
 
     @property
     def max_error(self) -> float:

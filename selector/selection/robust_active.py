@@ -52,10 +52,12 @@ from __future__ import annotations
 
 import math
 import time
+import weakref
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
+from ..analysis.agreement import stability_agreement
 from ..errors import InputError, NumericalError
 from ..model import Engine
 from ..spec import ScoringSpec
@@ -115,7 +117,23 @@ def score_variant(engine: Engine, spec: ScoringSpec, selection: Mapping, *, solv
                               reference=spec.reference_approximant, metric=spec.metric,
                               floor=spec.floor, solve=solve)
     per, at = ev.refine(np.zeros(len(slots), int))
-    return VariantCheck(tuple(ev.channels), per, at)
+    agreement = None
+    if spec.stability and float(np.max(per)) <= spec.tolerance:    # asked of passing sets only
+        verdict = _agreement(engine, spec.fmax)({s.key: selection[s.label] for s in slots})
+        agreement = verdict.to_dict()
+    return VariantCheck(tuple(ev.channels), per, at, agreement)
+
+
+_AGREEMENT: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _agreement(engine: Engine, fmax: float):
+    """The stability-agreement criterion of one variant, built once per engine object (its exact
+    verdict is computed once, however many rounds verify a set there)."""
+    per = _AGREEMENT.setdefault(engine, {})
+    if fmax not in per:
+        per[fmax] = stability_agreement(engine, fmax)
+    return per[fmax]
 
 
 def robust_selection(frame: RobustFrame, names: Sequence[str], picked, checks, *,
@@ -322,6 +340,7 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
         ratio = np.array([c.max_error / t for c, t in zip(checks, frame.tolerances)])
         failing = [int(v) for v in np.argsort(-ratio, kind="stable")
                    if checks[v].max_error > frame.tolerances[v]]
+        failing += [v for v in range(n) if checks[v].agrees is False and v not in failing]
         if not failing:
             warnings += round_warnings(out, rounds, limits)
             return finish(picked, checks, True, evaluated, searched_up_to)

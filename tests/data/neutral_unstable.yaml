@@ -1,8 +1,9 @@
 # Neutral type, exact model UNSTABLE (issue 21): the delayed algebraic coupling 1.5 g(t - tau) has
-# difference-operator spectral radius 1.5: root chains at Re s = ln(1.5)/tau > 0.
+# difference-operator spectral radius 1.5: root chains at Re s = ln(1.5)/tau > 0, the first pair in
+# the band 0..150 Hz.
 name: neutral-unstable
 parameters: {theta: 0.002, kinj: 0.8}
-delays: {tau: 0.003}
+delays: {tau: 0.01}
 variables: [p, g]
 inputs: [pt]
 equations:
@@ -10,4 +11,4 @@ equations:
   injector: "g = pt - kinj * p + 1.5 * g(t - tau)"
 channels:
   W: {output: p, input: pt}
-selection: {fmax: 100, tolerance: 0.05}
+selection: {fmax: 150, tolerance: 0.05}
