@@ -9,7 +9,7 @@ ENGINES ?= $(wildcard engines/*.yaml)
 SWEEPS  ?= $(wildcard engines/sweeps/*.yaml)
 RESULTS ?= results
 
-.PHONY: demo test bench results clean
+.PHONY: demo test test-all test-slow bench results clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -20,8 +20,19 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/select-approximants $(ENGINE) --fmax 50
 
+# `make test`: everything but the tests marked slow (> ~5 s each), hypothesis profile `ci`.
+# `make test-all`: every test and doctest, hypothesis profile `nightly` (10x the examples).
+# `make test-slow`: only the slow tests (nightly profile): CI runs `make test` then this one.
+PYTEST := MPLBACKEND=Agg $(PY) -m pytest -q -n 2 --dist worksteal
+
 test: $(STAMP)
-	MPLBACKEND=Agg $(PY) -m pytest -q -n 2 tests --doctest-modules selector
+	$(PYTEST) -m "not slow" tests --doctest-modules selector
+
+test-all: $(STAMP)
+	HYPOTHESIS_PROFILE=nightly $(PYTEST) tests --doctest-modules selector
+
+test-slow: $(STAMP)
+	HYPOTHESIS_PROFILE=nightly $(PYTEST) -m slow tests
 
 bench: $(STAMP)
 	$(PY) -m pip install -q -e '.[test,dask,bench]'

@@ -1,30 +1,51 @@
 """Test-session settings and helpers shared by every test module."""
 
-import atexit
 import contextlib
 import io
 import os
 import pickle
 import resource
-import shutil
 import signal
-import tempfile
 
 import pytest
+from hypothesis import HealthCheck, settings
 
-# Same as the CLI (selector.cli._single_threaded_blas): the suite solves many small systems in
-# batches, and BLAS threads on 2 cores shared by two xdist workers only add contention.
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+# The environment of the test processes (BLAS threads, matplotlib backend, a temporary cache of
+# band-optimal fits) is set by the repository's conftest.py, which the doctests share.
 
-os.environ.setdefault("MPLBACKEND", "Agg")
 
-# The persistent cache of band-optimal fits (selector.approximants.band.store) goes to a
-# temporary folder of this test process: the suite never reads or writes the user's cache, and
-# every session starts cold.  Subprocesses started by tests inherit it.
-_CACHE = tempfile.mkdtemp(prefix="selector-test-cache-")
-os.environ["SELECTOR_CACHE_DIR"] = _CACHE
-atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
+# --- hypothesis profiles ------------------------------------------------------------------------
+# ``ci`` (the default, `make test`): 30 examples per property; ``nightly`` (`make test-all`,
+# HYPOTHESIS_PROFILE=nightly): ten times as many.  They set the count of the properties that
+# leave it open (the fuzz tests: each example a bounded child process); cheap properties (the
+# parser, the approximants) and costly ones (band fits, synthetic engines) keep their own.
+settings.register_profile("ci", max_examples=30, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("nightly", max_examples=300, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+# --- answers several test modules compare with ---------------------------------------------------
+_LEVEL_SCANS: dict = {}
+
+
+@pytest.fixture(scope="session")
+def level_scan():
+    """``level_scan(engine, label, **settings)``: the level scan's (proven minimal) answer on
+    ``engine`` under ``ScoringSpec.for_engine(engine, **settings)``, computed once per test
+    process for each ``(label, settings)`` -- the MILP, tree-scan and auto tests compare their
+    answers with the same minima."""
+    from selector.selection import LevelScan, select
+    from selector.spec import ScoringSpec
+
+    def run(engine, label: str, **kw):
+        key = (label, tuple(sorted(kw.items())))
+        if key not in _LEVEL_SCANS:
+            spec = ScoringSpec.for_engine(engine, **kw)
+            _LEVEL_SCANS[key] = select(engine, spec, LevelScan(), comparisons=None)
+        return _LEVEL_SCANS[key]
+    return run
 
 
 # --- running a case in a bounded child ---------------------------------------------------------

@@ -603,6 +603,7 @@ def test_scoring_pool_maps_in_order():
         assert pool.map(str, [1, 2]) == ["1", "2"]
 
 
+@pytest.mark.slow
 def test_process_scoring_identical_to_serial(tmp_path):
     """Stage 2 on 2 loky worker processes (each rebuilds the robust problem; rows travel)
     gives the serial answer bit for bit."""

@@ -134,7 +134,9 @@ def check_case(bounded, cli, argv):
         assert len(errors[0]) < 2000, errors[0][:300]        # truncated, never expanded
 
 
-FUZZ = settings(max_examples=80, deadline=None, database=None,
+# max_examples from the hypothesis profile (tests/conftest.py): 30 per property in `make test`,
+# 300 in `make test-all`; no database, so every run draws new cases
+FUZZ = settings(deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.function_scoped_fixture])
 

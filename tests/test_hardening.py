@@ -609,6 +609,7 @@ def sweep_variants(tmp_path):
     return read_sweep(tmp_path / "sw.yaml").variants
 
 
+@pytest.mark.slow
 def test_every_worker_killed(tmp_path, sweep_variants):
     """All workers killed used to leave the CLI waiting forever with no output."""
     distributed = pytest.importorskip("distributed")
@@ -642,6 +643,7 @@ def test_every_worker_killed(tmp_path, sweep_variants):
     assert all(r.selection.feasible for r in exc.finished)
 
 
+@pytest.mark.slow
 def test_scheduler_killed(tmp_path, sweep_variants, cli):
     """A killed scheduler ended in a 64-line FutureCancelledError traceback."""
     pytest.importorskip("distributed")

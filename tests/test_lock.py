@@ -86,7 +86,10 @@ ENGINES = sorted((ROOT / "engines").glob("*.yaml"))
 CHECK_LIMIT = {"multi_chamber": ["--time-limit", "5"]}
 
 
-@pytest.mark.parametrize("engine", ENGINES, ids=lambda p: p.stem)
+# multi_chamber (its cheaper-set search runs to its time limit) in `make test-all` and CI
+@pytest.mark.parametrize("engine", [pytest.param(p, id=p.stem, marks=pytest.mark.slow
+                                                 if p.stem == "multi_chamber" else [])
+                                    for p in ENGINES])
 def test_project_engines_match_committed_locks(engine, capsys):
     """The CI gate: every example engine still selects what results/<stem>.lock.json says."""
     lock = ROOT / "results" / f"{engine.stem}.lock.json"

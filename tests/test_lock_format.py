@@ -79,6 +79,7 @@ def test_bw_lock_stores_every_function(gg_bw_lock):
         np.testing.assert_array_equal(back.functions[label].den, e["den"])
 
 
+@pytest.mark.slow
 def test_bw_lock_rescored_without_refit_after_model_change(gg_bw_lock, capsys, monkeypatch):
     """t22 0.011 -> 0.0115: the check gives exit 1 with the reason (not exit 2), and the
     re-scored error is that of the recorded coefficients on the changed model."""
@@ -446,6 +447,7 @@ def test_corrupt_format_2_locks_are_one_line(gg_bw_lock, tmp_path, cli, change, 
     assert str(p) in err and fragment in err, err
 
 
+@pytest.mark.slow
 def test_batch_json_matches_the_schema(validator, tmp_path):
     """The batch JSON of a sweep (format selector-batch/1): every variant's selection fields,
     the robust block with its proof, the provenance; a partial result's shape too."""

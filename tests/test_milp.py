@@ -22,7 +22,7 @@ import pytest
 
 from selector.analysis.frequency import gains
 from selector.model import load_engine
-from selector.selection import LevelScan, Problem, select
+from selector.selection import Problem, select
 from selector.selection.algorithms import Auto, Limits, Milp
 from selector.selection.algorithms.milp_linear import LinearModel
 from selector.selection.algorithms.milp_search import MilpSettings, _Search, milp_search
@@ -31,10 +31,12 @@ from selector.synthetic import synthetic_engine
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# the slow cases (level scan and MILP each several seconds) run in `make test-all` and CI
+SLOW = pytest.mark.slow
 CASES = [("staged_combustion", dict(tolerance=0.1)),
          ("staged_combustion", dict(tolerance=0.05)),
-         ("staged_combustion", dict(tolerance=0.02)),
-         ("staged_combustion", dict(tolerance=0.05, metric="complex")),
+         pytest.param("staged_combustion", dict(tolerance=0.02), marks=SLOW),
+         pytest.param("staged_combustion", dict(tolerance=0.05, metric="complex"), marks=SLOW),
          ("staged_combustion", dict(tolerance=0.05, per_link=True)),
          ("gas_generator", dict(tolerance=0.05)),
          ("gas_generator", dict(tolerance=0.02)),
@@ -53,21 +55,8 @@ def _engine(name):
 
 
 def _id(case):
-    name, kw = case
+    name, kw = case.values if hasattr(case, "values") else case
     return name + "-" + "-".join(f"{k}={v}" for k, v in kw.items())
-
-
-_MINIMA: dict = {}
-
-
-def _level_scan(name, kw):
-    """The level scan's answer (cached: several tests compare with it)."""
-    key = _id((name, kw))
-    if key not in _MINIMA:
-        eng = _engine(name)
-        spec = ScoringSpec.for_engine(eng, **kw)
-        _MINIMA[key] = select(eng, spec, LevelScan(), comparisons=None)
-    return _MINIMA[key]
 
 
 def independent_error(engine, spec, selection_map) -> float:
@@ -99,10 +88,10 @@ def _check_verified(eng, spec, sel):
 
 
 @pytest.mark.parametrize("name, kw", CASES, ids=[_id(c) for c in CASES])
-def test_milp_answer_equals_the_level_scan(name, kw):
-    ref = _level_scan(name, kw)
-    assert ref.feasible and ref.proven
+def test_milp_answer_equals_the_level_scan(level_scan, name, kw):
     eng = _engine(name)
+    ref = level_scan(eng, name, **kw)
+    assert ref.feasible and ref.proven
     spec = ScoringSpec.for_engine(eng, **kw)
     sel = select(eng, spec, Milp(), limits=Limits(time_limit=120), comparisons=None)
     assert sel.feasible and sel.added_states == ref.added_states
@@ -111,15 +100,17 @@ def test_milp_answer_equals_the_level_scan(name, kw):
     _check_verified(eng, spec, sel)
 
 
-@pytest.mark.parametrize("name, kw, t", [("staged_combustion", dict(tolerance=0.02), 1.0),
+@pytest.mark.parametrize("name, kw, t", [pytest.param("staged_combustion", dict(tolerance=0.02),
+                                                      1.0, marks=SLOW),
                                          ("open_cycle", dict(tolerance=0.01), 60.0),
                                          ("synthetic-5", dict(tolerance=0.05), 1.5),
-                                         ("synthetic-4", dict(tolerance=0.02), 60.0)])
-def test_auto_lower_bound_never_exceeds_the_minimum(name, kw, t):
+                                         pytest.param("synthetic-4", dict(tolerance=0.02),
+                                                      60.0, marks=SLOW)])
+def test_auto_lower_bound_never_exceeds_the_minimum(level_scan, name, kw, t):
     """Auto beyond its probe: the tree scan's lower bound, however far it got in the time
     given, is at most the level scan's minimum, and an answer said proven is that minimum."""
-    ref = _level_scan(name, kw)
     eng = _engine(name)
+    ref = level_scan(eng, name, **kw)
     spec = ScoringSpec.for_engine(eng, **kw)
     sel = select(eng, spec, Auto(probe_rows=50), limits=Limits(time_limit=t), comparisons=None)
     assert sel.lower_bound <= ref.added_states
@@ -130,6 +121,7 @@ def test_auto_lower_bound_never_exceeds_the_minimum(name, kw, t):
         assert sel.added_states == ref.added_states
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tol", [0.05, 0.02])
 def test_multi_chamber_upper_bound_is_verified(tol):
     """Beyond the level scan's reach (13 delays): whatever the MILP returns within a short time
@@ -233,6 +225,7 @@ def test_no_good_cut_excludes_a_proposal():
     assert {tuple(third)}.isdisjoint({tuple(first), tuple(second)})
 
 
+@pytest.mark.slow
 def test_no_good_path_in_a_run():
     """With the model's tolerance loosened to 1.5 tol, proposals fail where the model had the
     frequency: each is cut by a no-good (and is infeasible by an independent evaluation), and
@@ -270,6 +263,7 @@ def test_auto_stop_warning_names_the_users_time_limit():
     assert stops[0].startswith("search stopped at the time limit of 1.5 s")
 
 
+@pytest.mark.slow
 def test_error_budget_start_is_cheaper_than_every_uniform_set_and_verified():
     """Multi-chamber at 2 %: the error-budget start (per delay the cheapest candidate within a
     share of the tolerance alone) beats the cheapest uniform set that meets the tolerance, and

@@ -155,6 +155,7 @@ def test_chamber_delays_act_on_their_own_chamber(mc):
 
 
 # --- stability and modes -----------------------------------------------------------------------
+@pytest.mark.slow
 def test_exact_model_is_stable(mc):
     assert _rhp_count(mc) == 0
     rs = exact_roots(mc, 60.0)

@@ -140,6 +140,7 @@ def test_gas_generator_sweep_same_cost_as_full_search(tmp_path):
     assert_same_answer(s.batch.robust, s.full)
 
 
+@pytest.mark.slow
 def test_staged_monte_carlo_same_cost_as_full_search(staged):
     s = staged
     assert proven(s.full)
@@ -178,6 +179,7 @@ def test_second_round_when_the_first_answer_fails_elsewhere(series):
 
 
 # --- (b) the verification numbers ------------------------------------------------------------------
+@pytest.mark.slow
 def test_verification_equals_worst_case_refine_and_single_runs(staged):
     s = staged
     got, _ = s.active()
@@ -326,6 +328,7 @@ def test_variants_parse_the_base_file_once_and_equal_a_fresh_parse(tmp_path):
     assert not all(np.array_equal(getattr(edited, m), getattr(engines[0], m)) for m in "DBCE")
 
 
+@pytest.mark.slow
 def test_run_batch_threading_and_loky_verification_equal_serial(tmp_path):
     """Stage 2 verified on threads (stage 1's problems reused) and on loky processes (engines
     and cached solves) gives the serial run's JSON."""

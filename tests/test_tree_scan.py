@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from selector.model import load_engine
-from selector.selection import LevelScan, Problem, select
+from selector.selection import Problem, select
 from selector.selection.algorithms import TreeScan
 from selector.selection.algorithms.level_scan import _Levels
 from selector.selection.algorithms.tree_scan import _Bounder
@@ -48,8 +48,10 @@ def test_no_cut_removes_a_combination_feasible_at_the_witnesses(k, seed, tol, me
     assert cut_any, "the bound never cut anything here: the test would prove nothing"
 
 
+# the slow case (level and tree scan each several seconds) runs in `make test-all` and CI
 CASES = [("engines/staged_combustion.yaml", dict(tolerance=0.05)),
-         ("engines/staged_combustion.yaml", dict(tolerance=0.02)),
+         pytest.param("engines/staged_combustion.yaml", dict(tolerance=0.02),
+                      marks=pytest.mark.slow),
          ("engines/staged_combustion.yaml", dict(tolerance=0.05, metric="complex")),
          ("engines/staged_combustion.yaml", dict(tolerance=0.05, per_link=True)),
          ("engines/gas_generator.yaml", dict(tolerance=0.02)),
@@ -57,10 +59,10 @@ CASES = [("engines/staged_combustion.yaml", dict(tolerance=0.05)),
 
 
 @pytest.mark.parametrize("path, settings", CASES)
-def test_tree_scan_equals_the_level_scan(path, settings):
+def test_tree_scan_equals_the_level_scan(level_scan, path, settings):
     eng = load_engine(ROOT / path)
     spec = ScoringSpec.for_engine(eng, **settings)
-    a = select(eng, spec, LevelScan(), comparisons=None)
+    a = level_scan(eng, Path(path).stem, **settings)
     b = select(eng, spec, TreeScan(), comparisons=None)
     assert (a.feasible, a.added_states, a.names) == (b.feasible, b.added_states, b.names)
     assert b.max_error == pytest.approx(a.max_error, rel=1e-12)
@@ -68,9 +70,9 @@ def test_tree_scan_equals_the_level_scan(path, settings):
     assert b.evaluated <= a.evaluated
 
 
-@pytest.mark.parametrize("path, settings", CASES[:4] + [("engines/multi_chamber.yaml",
-                                                          dict(tolerance=0.2))])
-def test_auto_beyond_its_probe_proves_the_same_minimum(path, settings):
+@pytest.mark.parametrize("path, settings", CASES[:4] + [pytest.param(
+    "engines/multi_chamber.yaml", dict(tolerance=0.2), marks=pytest.mark.slow)])
+def test_auto_beyond_its_probe_proves_the_same_minimum(level_scan, path, settings):
     """With a probe too small to finish, auto runs the upper-bound search and the tree scan:
     the answer has the level scan's cost, and it is proven minimal."""
     from selector.selection.algorithms import Auto, Limits
@@ -81,6 +83,6 @@ def test_auto_beyond_its_probe_proves_the_same_minimum(path, settings):
     if path.endswith("multi_chamber.yaml"):
         cost = 8              # levels 0-7 infeasible (the level scan proves it in ~1 minute)
     else:
-        cost = select(eng, spec, LevelScan(), comparisons=None).added_states
+        cost = level_scan(eng, Path(path).stem, **settings).added_states
     assert sel.feasible and sel.proven and sel.added_states == cost == sel.lower_bound
     assert sel.max_error <= spec.tolerance
