@@ -49,7 +49,6 @@ from typing import Mapping
 
 import numpy as np
 import scipy.linalg
-from scipy.optimize import linear_sum_assignment
 
 from ..files import json_number, json_text, write_text
 from ..model import Engine
@@ -142,6 +141,7 @@ def _match(old, born_old, new, delay):
     """Carry labels from ``old`` to ``new`` (Hungarian on scaled distance); unmatched are born."""
     born = [delay] * new.size
     if old.size and new.size:
+        from scipy.optimize import linear_sum_assignment    # lazy: scipy.optimize only here
         cost = np.abs(old[:, None] - new[None, :]) / (1 + np.abs(old[:, None]) + np.abs(new[None, :]))
         r, c = linear_sum_assignment(cost)
         for i, j in zip(r, c):

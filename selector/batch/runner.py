@@ -55,9 +55,7 @@ from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Mapping, Sequence
 
-import joblib
 import numpy as np
-from joblib import Memory, Parallel, delayed
 
 from ..errors import ClusterError, InputError, NumericalError, SelectorError, show_value
 from ..files import json_text, write_text
@@ -163,6 +161,7 @@ class CachedSolve:
 
     def __call__(self, engine: Engine, f_hz, check: bool = True) -> np.ndarray:
         if self._fn is None:
+            from joblib import Memory          # lazy: joblib loads when a batch runs
             self._fn = Memory(self.location, verbose=0).cache(_solve_arrays, ignore=["source"])
         return self._fn(np.asarray(engine.D), np.asarray(engine.B), np.asarray(engine.C),
                         np.asarray(engine.E), engine.link_variable_index, engine.link_tau,
@@ -267,6 +266,8 @@ def _bar(progress, total: int):
 
 def _on_joblib(variants, settings, solve, jobs, backend, progress):
     """Stage 1 with joblib (loky processes or threads), results in variant order."""
+    import joblib                              # lazy: a single selection never loads joblib
+    from joblib import Parallel, delayed
     from joblib.externals.loky.process_executor import TerminatedWorkerError
     results: list = [None] * len(variants)
     bar = _bar(progress, len(variants))

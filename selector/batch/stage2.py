@@ -12,7 +12,6 @@ import functools
 import os
 
 import numpy as np
-from joblib import Parallel, delayed
 
 from ..errors import ClusterError, SelectorError
 from ..selection.evaluate import slots_of
@@ -43,6 +42,7 @@ class ScoringPool:
 
     def __enter__(self) -> "ScoringPool":
         if self.n_jobs > 1:
+            from joblib import Parallel                # lazy: only a parallel pool loads joblib
             self._parallel = Parallel(n_jobs=self.n_jobs, backend=self.backend)
             self._parallel.__enter__()
         return self
@@ -56,6 +56,7 @@ class ScoringPool:
         items = list(items)
         if self._parallel is None or len(items) < 2:
             return [fn(x) for x in items]
+        from joblib import delayed
         return self._parallel(delayed(fn)(x) for x in items)
 
 
@@ -86,8 +87,14 @@ class ProcessScoring(ScoringPool):
 
     Examples
     --------
-    >>> with ProcessScoring(2, variants, settings, solve) as pool:       # doctest: +SKIP
+    ``res``: a batch study of three variants of the gas generator (``tau22`` +-10 %);
+    ``problems``, ``names``, ``own``: its variants' problems, names and own selections.
+
+    >>> from selector.selection.robust import RobustProblem, select_robust
+    >>> with ProcessScoring(2, res.variants, res.settings, solve) as pool:
     ...     robust = select_robust(RobustProblem(problems, names, own, pool=pool))
+    >>> robust.added_states, robust.proven
+    (6, True)
     """
 
     #: Rows per slice below which a block is scored here (a round trip costs more).
@@ -163,8 +170,14 @@ class Verification:
 
     Examples
     --------
-    >>> with Verification(results, settings, solve, jobs=2) as verify:     # doctest: +SKIP
-    ...     checks = verify({"tau22": approximant("P2,2")})
+    ``res``: a batch study of three variants of the gas generator (``tau22`` +-10 %).
+
+    >>> from selector.approximants import approximant
+    >>> with Verification(res.variants, res.settings, solve, jobs=2,
+    ...                   backend="threading") as verify:
+    ...     checks = verify({"tau22": approximant("P2,2"), "tau22r": approximant("P2,2")})
+    >>> [round(c.max_error, 4) for c in checks]
+    [0.0667, 0.0816, 0.0971]
     """
 
     #: Chunks per worker (balances uneven variants, few round trips).
@@ -235,8 +248,11 @@ def robust_stage(results, settings, solve, jobs: int = 1, backend: str = "loky",
 
     Examples
     --------
-    >>> robust_stage(batch.variants, settings, CachedSolve(cache), jobs=2)  # doctest: +SKIP
-    RobustSelection(...)
+    ``res``: a batch study of three variants of the gas generator (``tau22`` +-10 %).
+
+    >>> r = robust_stage(res.variants, res.settings, solve, jobs=1)
+    >>> type(r).__name__, r.added_states, r.proven, r.searched_variants
+    ('RobustSelection', 6, True, 3)
     """
     names = [r.name for r in results]
     slots, specs, first = [], [], None

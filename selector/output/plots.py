@@ -1,6 +1,7 @@
 """Pictures of a selection: the paper's Figs. 2-9 from any engine (issue 6).
 
-Headless (matplotlib's Agg canvas through :class:`matplotlib.figure.Figure`, no pyplot state),
+Headless (matplotlib's Agg canvas through :class:`matplotlib.figure.Figure`, no pyplot state;
+matplotlib is imported by the functions that draw, so importing this module does not load it),
 one style for every figure (:data:`STYLE`), labelled axes with units, legends that use the
 approximant names.
 
@@ -28,13 +29,9 @@ import json
 import math
 import textwrap
 from pathlib import Path
-from typing import Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Iterable, Mapping, Sequence
 
 import numpy as np
-
-import matplotlib
-from matplotlib import ticker
-from matplotlib.figure import Figure       # a bare Figure: no pyplot, no GUI backend involved
 
 from ..approximants import approximant, families as FAMILY_NAMES
 from ..approximants.accuracy import error_curves
@@ -43,6 +40,9 @@ from ..errors import InputError, show_value
 from ..files import atomic_output
 from ..selection.exhibits import Exhibits, curve_kind
 from .steps import error_text, scheme_name
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["STYLE", "check_formats", "plot_gains", "plot_gain_errors", "plot_spectrum",
            "plot_pareto", "plot_accuracy", "write_plots", "write_accuracy_plots",
@@ -81,6 +81,9 @@ _FORMATS = ("png", "svg")
 
 
 def _figure(width: float, height: float) -> Figure:
+    # matplotlib loads only when something is drawn (a bare Figure: no pyplot, no GUI backend)
+    import matplotlib
+    from matplotlib.figure import Figure
     with matplotlib.rc_context(STYLE):
         fig = Figure(figsize=(width, height), layout="constrained")
     return fig
@@ -117,6 +120,7 @@ def _save(fig: Figure, path, formats: Sequence[str] | None = None) -> list[Path]
     and a symbolic link in its place is replaced, not written through
     (:func:`selector.files.atomic_output`), so a figure never lands outside its directory.
     """
+    import matplotlib
     path = Path(path)
     formats = check_formats((path.suffix.lstrip(".") or "png",) if formats is None else formats)
     out = []
@@ -136,6 +140,7 @@ def _names(sel: Mapping) -> str:
 def _log_axis(ax, data=None):
     """Log y with plain numbers (``0.5``, ``20``) instead of ``5x10^-1``; linear when the range
     is narrow (a log axis would show no major tick)."""
+    from matplotlib import ticker
     subs = (1.0,)
     if data is not None:
         d = np.asarray(data, float)
@@ -322,7 +327,7 @@ def plot_spectrum(spectrum_report, path="spectrum.png", *, fmax: float | None = 
     --------
     >>> d = {"exact": [{"re": -19.47, "im": 97.82, "matched": False}], "approximated": [],
     ...      "fmax_hz": 50.0}
-    >>> plot_spectrum(d, "/tmp/spectrum.png")[0].name                    # doctest: +SKIP
+    >>> plot_spectrum(d, "/tmp/spectrum.png")[0].name
     'spectrum.png'
     """
     fig = _spectrum_figure(spectrum_report, fmax=fmax, title=title, schemes=schemes)
@@ -508,6 +513,7 @@ def plot_accuracy(approximants: Iterable, x_max: float | None = None, path="accu
     curves = error_curves(aps, x)
     fig = _figure(8.0, 6.4 + 0.22 * math.ceil((len(aps) + len(m)) / 3))
     aa, ap = fig.subplots(2, 1, sharex=True)
+    import matplotlib                          # loaded by _figure already
     colors = matplotlib.colormaps["viridis"](np.linspace(0.0, 0.85, max(len(aps), 1)))
     for c, col in zip(curves, colors):
         aa.plot(c.x, 100 * c.amplitude, color=col, label=c.name)
@@ -599,8 +605,10 @@ def plot_step(step, path="step.png", *, labels: Mapping[str, str] | None = None,
 
     Examples
     --------
-    >>> plot_step(td, "/tmp/step.png")[0].name                           # doctest: +SKIP
-    'step.png'
+    >>> from selector.selection.exhibits import step_responses
+    >>> td = step_responses(engine, sel)          # the gas generator's selection, compared
+    >>> [p.name for p in plot_step(td, tmp / "step.png", formats=["png", "svg"])]
+    ['step.png', 'step.svg']
     """
     fig = _step_figure(step, labels=labels, title=title)
     try:
