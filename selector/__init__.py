@@ -9,7 +9,11 @@ Examples
 --------
 >>> from selector.model import load_engine
 >>> from selector.selection import select
->>> sel = select(load_engine("engines/staged_combustion.yaml"))          # doctest: +SKIP
+>>> sel = select(load_engine("engines/gas_generator.yaml"))       # its fmax, tolerance: 50 Hz, 5 %
+>>> sel.names, sel.added_states, sel.proven
+({'tau22': 'Pi2,2', 'tau22r': 'P2,2'}, 6, True)
+>>> round(sel.max_error, 4)
+0.0352
 """
 
 from ._version import __version__

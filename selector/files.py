@@ -134,8 +134,8 @@ def read_text(path: str | os.PathLike, *, limit: int = MAX_INPUT_BYTES) -> str:
 
     Examples
     --------
-    >>> read_text("engines/gas_generator.yaml")[:5]                       # doctest: +SKIP
-    'name:'
+    >>> read_text("engines/gas_generator.yaml").splitlines()[17]
+    'name: gas-generator'
     """
     if is_stdio(path):                      # '-': standard input, the same bound
         stream = sys.stdin
@@ -185,8 +185,10 @@ def atomic_output(path: str | os.PathLike, mode: str = "w", *, follow_symlinks: 
 
     Examples
     --------
-    >>> with atomic_output("/tmp/selector-doc.bin", "wb") as fh:          # doctest: +SKIP
-    ...     fh.write(b"figure")
+    >>> with atomic_output(tmp / "figure.bin", "wb") as fh:
+    ...     n = fh.write(b"figure")
+    >>> (tmp / "figure.bin").read_bytes()
+    b'figure'
     """
     if mode not in ("w", "wb"):
         raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
@@ -248,8 +250,8 @@ def write_text(path: str | os.PathLike, text: str, *, follow_symlinks: bool = Tr
 
     Examples
     --------
-    >>> write_text("/tmp/selector-doc.txt", "hello\\n")                  # doctest: +SKIP
-    PosixPath('/tmp/selector-doc.txt')
+    >>> write_text(tmp / "note.txt", "hello\\n").read_text()
+    'hello\\n'
     """
     with atomic_output(path, "w", follow_symlinks=follow_symlinks) as fh:
         fh.write(text)
@@ -287,8 +289,12 @@ def check_output_path(path: str | os.PathLike, what: str, *, stdout: bool = Fals
 
     Examples
     --------
-    >>> check_output_path("/tmp/sel.json", "selection JSON")              # doctest: +SKIP
-    PosixPath('/tmp/sel.json')
+    >>> check_output_path(tmp / "sel.json", "selection JSON").name
+    'sel.json'
+    >>> check_output_path(tmp / "missing" / "sel.json", "selection JSON")
+    Traceback (most recent call last):
+    ...
+    selector.errors.InputError: ...missing...
     """
     if is_stdio(path):
         if not stdout:
@@ -324,8 +330,8 @@ def check_output_dir(directory: str | os.PathLike, what: str) -> Path:
 
     Examples
     --------
-    >>> check_output_dir("/tmp/figures", "figures")                       # doctest: +SKIP
-    PosixPath('/tmp/figures')
+    >>> check_output_dir(tmp / "figures", "figures").name
+    'figures'
     """
     d = Path(directory)
     if not str(d).strip():

@@ -30,8 +30,8 @@ def search(engine: Engine, fmax: float | None = None, *, tolerance: float | None
     >>> from selector.model import load_engine
     >>> from selector.search import search
     >>> sel = search(load_engine("engines/staged_combustion.yaml"), 50.0,
-    ...              tolerance=0.05)                                     # doctest: +SKIP
-    >>> sel.added_states                                                 # doctest: +SKIP
+    ...              tolerance=0.05)
+    >>> sel.added_states
     7
     """
     spec = ScoringSpec.for_engine(engine, fmax=fmax, tolerance=tolerance, metric=metric,

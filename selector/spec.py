@@ -414,7 +414,9 @@ class ScoringSpec:
     0.02
     >>> from selector.model import load_engine
     >>> spec = ScoringSpec.for_engine(load_engine("engines/staged_combustion.yaml"),
-    ...                               tolerance=0.02)                  # doctest: +SKIP
+    ...                               tolerance=0.02)     # the file's fmax, a tolerance of ours
+    >>> spec.fmax, spec.tolerance, spec.metric, spec.max_order
+    (50.0, 0.02, 'modulus', 6)
     """
 
     fmax: float

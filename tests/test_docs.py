@@ -379,3 +379,27 @@ def test_reference_lists_every_key_and_setting():
     assert set(re.findall(r"^\| `(\w+)` \|", settings, re.MULTILINE)) == set(SETTINGS)
     names = text.split("## Names", 1)[1].split("\n## ", 1)[0]
     assert all(f"`{r}`" in names for r in RESERVED)
+
+
+# --- the Examples of the docstrings ----------------------------------------------------------------
+def test_every_docstring_example_runs_and_shows_something():
+    """`pytest --doctest-modules selector` runs every Example (the root conftest.py gives them
+    a namespace): none is skipped, and each shows an output or an exception it expects."""
+    import doctest
+    import importlib
+    import pkgutil
+
+    import selector
+
+    finder = doctest.DocTestFinder()
+    skipped, silent, n = [], [], 0
+    for info in pkgutil.walk_packages(selector.__path__, "selector."):
+        for test in finder.find(importlib.import_module(info.name)):
+            if not test.examples:
+                continue
+            n += 1
+            if any(ex.options.get(doctest.SKIP) for ex in test.examples):
+                skipped.append(test.name)
+            if not any(ex.want.strip() or ex.exc_msg for ex in test.examples):
+                silent.append(test.name)
+    assert n >= 150 and skipped == [] and silent == [], (n, skipped, silent)

@@ -15,9 +15,11 @@ Examples
 --------
 >>> from selector.model import load_engine
 >>> from selector.analysis.frequency import gain
->>> eng = load_engine("engines/gas_generator.yaml")                       # doctest: +SKIP
->>> gain(eng, "W_D", [1.0, 10.0])                                          # doctest: +SKIP
->>> gain(eng, "W_D", [1.0, 10.0], {"tau22": "P2,2", "tau22r": "none"})     # doctest: +SKIP
+>>> eng = load_engine("engines/gas_generator.yaml")
+>>> abs(gain(eng, "W_GO", [1.0, 10.0])).round(4)
+array([0.4051, 0.4413])
+>>> abs(gain(eng, "W_GO", [1.0, 10.0], {"tau22": "P2,2", "tau22r": "none"})).round(4)
+array([0.405 , 0.4236])
 """
 
 from __future__ import annotations
@@ -258,7 +260,11 @@ def static_gains(engine: Engine) -> dict[str, tuple[complex, complex]] | None:
     Examples
     --------
     >>> from selector.model import load_engine
-    >>> static_gains(load_engine("engines/gas_generator.yaml"))            # doctest: +SKIP
+    >>> g = static_gains(load_engine("engines/gas_generator.yaml"))
+    >>> {ch: round(exact.real, 4) for ch, (exact, dropped) in g.items()}
+    {'W_GO': 0.4049, 'W_GF': 0.3304}
+    >>> all(abs(exact - dropped) < 1e-12 for exact, dropped in g.values())
+    True
     """
     try:
         w0, w0d = gains(engine, 0.0), gains_dropped(engine, 0.0)

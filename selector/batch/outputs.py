@@ -36,8 +36,10 @@ def robust_map(engine: Engine, robust: RobustSelection) -> dict:
 
     Examples
     --------
-    >>> robust_map(engine, result.robust)                              # doctest: +SKIP
-    {'tau22r': 'P1,1', 'tau22': <Pi3,3>, ...}
+    ``res``: a batch study of three variants of the gas generator (``tau22`` +-10 %).
+
+    >>> {k: a.name for k, a in robust_map(engine, res.robust).items()}
+    {'tau22': 'Pi2,2', 'tau22r': 'P2,2'}
     """
     by_label = robust.selection_map
     per_link = any("[" in lab for lab in by_label)
@@ -51,10 +53,9 @@ def robust_on(engine: Engine, robust: RobustSelection, spec, *, solve=None,
 
     Examples
     --------
-    >>> sel = robust_on(load_engine("engines/staged_combustion.yaml"), res.robust,
-    ...                 res.settings.spec(engine))                       # doctest: +SKIP
-    >>> sel.feasible                                                    # doctest: +SKIP
-    True
+    >>> sel = robust_on(engine, res.robust, res.settings.spec(engine))   # the gas generator
+    >>> sel.feasible, sel.added_states, round(sel.max_error, 4)
+    (True, 6, 0.0352)
     """
     t0 = time.perf_counter()
     P = Problem(engine, spec, solve=solve)
@@ -123,7 +124,9 @@ def spectrum_summary(result, band: float = 1.0, pool=None) -> list[VariantSpectr
 
     Examples
     --------
-    >>> worst = max(spectrum_summary(res), key=lambda s: s.f_error)     # doctest: +SKIP
+    >>> worst = max(spectrum_summary(res), key=lambda s: s.f_error)   # three gas generators
+    >>> worst.name, worst.stable_exact, worst.stable_approximated, worst.parasitic_rhp
+    ('tau22=0.0121', True, True, 0)
     """
     fmax = result.settings.scoring.get("fmax")
 

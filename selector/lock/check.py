@@ -159,10 +159,11 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
 
     Examples
     --------
+    >>> from selector.lock import read_lock
     >>> from selector.model import load_engine
-    >>> res = check_lock(load_engine("engines/staged_combustion.yaml"),
-    ...                  read_lock("results/staged_combustion.lock.json"))   # doctest: +SKIP
-    >>> res.ok                                                                # doctest: +SKIP
+    >>> res = check_lock(load_engine("engines/gas_generator.yaml"),
+    ...                  read_lock("results/gas_generator.lock.json"))
+    >>> res.ok
     True
     """
     where = lock.path or "lock"
@@ -241,8 +242,14 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
 
     Examples
     --------
-    >>> res = check_variants([load_engine(f) for f in files],
-    ...                      read_lock("robust.lock.json"))                  # doctest: +SKIP
+    The robust set of three variants of the gas generator (``res``, a batch study), locked
+    and checked on the same variants:
+
+    >>> from selector.lock import read_lock, write_lock
+    >>> path = write_lock(res.robust, tmp / "robust.lock.json", variants=own)
+    >>> check = check_variants([v.engine() for v in res.variants], read_lock(path))
+    >>> check.ok
+    True
     """
     where = lock.path or "lock"
     if not lock.robust:

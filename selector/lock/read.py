@@ -356,8 +356,9 @@ def read_lock(path: str | Path) -> Lock:
 
     Examples
     --------
-    >>> read_lock("results/staged_combustion.lock.json").added_states    # doctest: +SKIP
-    7
+    >>> lock = read_lock("results/staged_combustion.lock.json")
+    >>> lock.added_states, lock.engine
+    (7, 'staged-combustion')
     """
     path = Path(path)
     where = str(path)

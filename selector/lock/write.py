@@ -33,7 +33,7 @@ def lock_record(selection: Selection | RobustSelection, *,
 
     Examples
     --------
-    >>> lock_record(sel)["format"]                                           # doctest: +SKIP
+    >>> lock_record(sel)["format"]
     'selector-lock/2'
     """
     if not selection.feasible:
@@ -75,9 +75,17 @@ def write_lock(selection: Selection | RobustSelection, path: str | Path, *,
 
     Examples
     --------
-    >>> write_lock(sel, "results/staged_combustion.lock.json")          # doctest: +SKIP
-    >>> write_lock(batch.robust, "robust.lock.json",
-    ...            variants=[v.selection for v in batch.variants])      # doctest: +SKIP
+    ``sel``: the gas generator's selection; ``res``: a batch study of three of its variants.
+
+    >>> write_lock(sel, tmp / "gas_generator.lock.json").name
+    'gas_generator.lock.json'
+    >>> from selector.lock import read_lock
+    >>> read_lock(tmp / "gas_generator.lock.json").added_states
+    6
+    >>> path = write_lock(res.robust, tmp / "robust.lock.json",
+    ...                   variants=[v.selection for v in res.variants])
+    >>> read_lock(path).robust, len(read_lock(path).variants)
+    (True, 3)
     """
     try:
         data = lock_record(selection, variants=variants, provenance=provenance)

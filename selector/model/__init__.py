@@ -23,8 +23,8 @@ def load_engine(path: str | Path) -> Engine:
     Examples
     --------
     >>> from selector.model import load_engine
-    >>> eng = load_engine("engines/gas_generator.yaml")          # doctest: +SKIP
-    >>> eng.delays                                                # doctest: +SKIP
+    >>> eng = load_engine("engines/gas_generator.yaml")
+    >>> eng.delays
     mappingproxy({'tau22': 0.011, 'tau22r': 0.0049})
     """
     path = Path(path)

@@ -50,8 +50,14 @@ def check_coefficients(engine: Engine, file: str | None = None) -> None:
 
     Examples
     --------
-    >>> from selector.model import load_engine
-    >>> check_coefficients(load_engine("engines/gas_generator.yaml"))     # doctest: +SKIP
+    >>> import dataclasses
+    >>> check_coefficients(engine) is None                 # the bundled gas generator
+    True
+    >>> B = engine.B.copy(); B[0, 0] = np.nan
+    >>> check_coefficients(dataclasses.replace(engine, B=B))
+    Traceback (most recent call last):
+    ...
+    selector.errors.ModelError: engines/gas_generator.yaml: equation 'ox_feed': term 'G220': coefficient nan is out of range ...
     """
     terms = (("D", "der({})", engine.variables), ("B", "{}", engine.variables),
              ("C", "{}(t - {})", engine.links), ("E", "{}", engine.inputs))
@@ -163,8 +169,13 @@ def check_regular(engine: Engine, file: str | None = None, rtol: float = 1e-11) 
 
     Examples
     --------
-    >>> from selector.model import load_engine
-    >>> check_regular(load_engine("engines/staged_combustion.yaml"))      # doctest: +SKIP
+    >>> import dataclasses
+    >>> check_regular(engine) is None                      # the bundled gas generator
+    True
+    >>> check_regular(dataclasses.replace(engine, B=0 * engine.B, D=0 * engine.D))
+    Traceback (most recent call last):
+    ...
+    selector.errors.ModelError: engines/gas_generator.yaml: term 'p22': variable 'p22' appears in no equation (structurally singular system)
     """
     file = _where(engine, file)
     M0 = _pattern(engine)
@@ -225,8 +236,12 @@ def check_delay_band(engine: Engine, fmax: float, file: str | None = None) -> No
 
     Examples
     --------
-    >>> from selector.model import load_engine
-    >>> check_delay_band(load_engine("engines/gas_generator.yaml"), 50.0)   # doctest: +SKIP
+    >>> check_delay_band(engine, 50.0) is None
+    True
+    >>> check_delay_band(engine, 1e303)
+    Traceback (most recent call last):
+    ...
+    selector.errors.ModelError: engines/gas_generator.yaml: equation 'delays.tau22': delay 'tau22' = 0.011 s has 2 pi fmax tau = 6.91e+301 rad ...
     """
     for name, tau in engine.delays.items():
         x_max = 2 * math.pi * fmax * tau

@@ -217,7 +217,13 @@ def parse_engine(text: str, file: str = "<string>") -> Engine:
 
     Examples
     --------
-    >>> eng = parse_engine(open("engines/gas_generator.yaml").read())    # doctest: +SKIP
+    >>> eng = parse_engine(open("engines/gas_generator.yaml").read())
+    >>> eng.name, eng.variables[:3], eng.n_links
+    ('gas-generator', ('G220', 'G222', 'p22'), 3)
+    >>> parse_engine("name: x\\nvariables: [a]\\nequations: {e: 'der(a) = b'}\\n")
+    Traceback (most recent call last):
+    ...
+    selector.errors.ModelError: ...'b'...
     """
     return _Builder(_document(text, file), file).build()
 

@@ -36,9 +36,11 @@ def variants_table(result) -> tuple[list[str], list[list[str]]]:
 
     Examples
     --------
-    >>> header, rows = variants_table(res)                              # doctest: +SKIP
-    >>> header[:3]                                                      # doctest: +SKIP
-    ['variant', 'parameters', 'worst error']
+    ``res``: a batch study of three variants of the gas generator (``tau22`` +-10 %).
+
+    >>> header, rows = variants_table(res)
+    >>> header[:3], rows[0][:3]
+    (['variant', 'parameters', 'worst error'], ['tau22=0.0099', 'tau22=0.0099', '3.35 %'])
     """
     gaps = {g.name: g for g in result.robust.gaps}
     header = ["variant", "parameters", "worst error", "binding channel", "at (Hz)", "robust set",
@@ -106,8 +108,14 @@ def write_batch_plots(result, robust: Exhibits, directory, *, formats=("png",)) 
 
     Examples
     --------
-    >>> ex = exhibits(engine, robust_on(engine, res.robust, spec))      # doctest: +SKIP
-    >>> write_batch_plots(res, ex, "results/throttle_plots")             # doctest: +SKIP
+    ``res``: a batch study of three variants of the gas generator (``tau22`` +-10 %).
+
+    >>> from selector.batch.outputs import robust_on
+    >>> from selector.selection.exhibits import exhibits
+    >>> ex = exhibits(engine, robust_on(engine, res.robust, spec))
+    >>> files = write_batch_plots(res, ex, tmp / "plots")
+    >>> sorted({f.parent.name for f in files}), sorted({f.name for f in files})
+    (['robust', 'tau22=0.0099', 'tau22=0.011', 'tau22=0.0121'], ['accuracy.png', 'gain_errors.png', 'gains.png', 'pareto.png', 'spectrum.png'])
     """
     d = Path(directory)
     out = write_plots(robust, d / "robust", formats=formats)
@@ -129,8 +137,12 @@ def write_batch_report(result, robust: Exhibits, directory, *,
 
     Examples
     --------
-    >>> ex = exhibits(engine, robust_on(engine, res.robust, spec))      # doctest: +SKIP
-    >>> write_batch_report(res, ex, "results/throttle_report")           # doctest: +SKIP
+    >>> from selector.batch.outputs import robust_on
+    >>> from selector.selection.exhibits import exhibits
+    >>> ex = exhibits(engine, robust_on(engine, res.robust, spec))
+    >>> md, page = write_batch_report(res, ex, tmp / "report")
+    >>> md.name, page.name, "tau22=0.0121" in md.read_text()
+    ('report.md', 'report.html', True)
     """
     nominal = robust.engine
     r = result.robust

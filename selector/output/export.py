@@ -67,9 +67,10 @@ def export_form(system: DescriptorSystem) -> tuple[str, ExplicitSystem | Descrip
 
     Examples
     --------
-    >>> form, sys, why = export_form(assemble(eng, sel.selection_map))   # doctest: +SKIP
-    >>> form                                                               # doctest: +SKIP
-    'ss'
+    >>> from selector.analysis.system import assemble
+    >>> form, system, why = export_form(assemble(engine, sel.selection_map))   # gas generator
+    >>> form, type(system).__name__, why
+    ('ss', 'ExplicitSystem', '')
     """
     try:
         return "ss", system.to_ode(), ""
@@ -93,9 +94,9 @@ def export_system(system: DescriptorSystem, path: str | Path, *,
     Examples
     --------
     >>> from selector.analysis.system import assemble
-    >>> ex = export_system(assemble(eng, sel.selection_map), "x.mat")      # doctest: +SKIP
-    >>> ex.form, ex.n_states                                                # doctest: +SKIP
-    ('ss', 13)
+    >>> ex = export_system(assemble(engine, sel.selection_map), tmp / "x.mat")   # gas generator
+    >>> ex.form, ex.n_states
+    ('ss', 10)
     """
     path = Path(path)
     suffix = path.suffix.lower()

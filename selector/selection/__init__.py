@@ -10,8 +10,8 @@ Examples
 --------
 >>> from selector.model import load_engine
 >>> from selector.selection import select
->>> sel = select(load_engine("engines/staged_combustion.yaml"))         # doctest: +SKIP
->>> sel.names                                                           # doctest: +SKIP
+>>> sel = select(load_engine("engines/staged_combustion.yaml"))
+>>> sel.names
 {'tau22r': 'P1,1', 'tau22': 'Pi3,3', 'tau26': 'T0,1', 'taukcr': 'none', 'taukc': 'P1,1'}
 """
 

@@ -69,7 +69,13 @@ def set_warnings(problem: Problem, picked, gain_error) -> list[str]:
 
     Examples
     --------
-    >>> set_warnings(P, P.picked(row), P.gain_error(per, at))           # doctest: +SKIP
+    >>> from selector.selection import Problem
+    >>> P = Problem(engine, spec)                  # the gas generator, (0, 50] Hz, 5 %
+    >>> row = [0, 0]                               # both delays dropped ("none")
+    >>> per, at = P.evaluator.refine(row)
+    >>> per.round(3)                               # far beyond the tolerance
+    array([0.785, 0.671])
+    >>> set_warnings(P, P.picked(row), P.gain_error(per, at))   # but nothing to warn about
     []
     """
     out = []
@@ -118,9 +124,9 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     --------
     >>> from selector.model import load_engine
     >>> from selector.spec import ScoringSpec
-    >>> eng = load_engine("engines/staged_combustion.yaml")            # doctest: +SKIP
-    >>> sel = select(eng, ScoringSpec.for_engine(eng, tolerance=0.05))   # doctest: +SKIP
-    >>> sel.added_states, round(sel.max_error, 4)                      # doctest: +SKIP
+    >>> eng = load_engine("engines/staged_combustion.yaml")
+    >>> sel = select(eng, ScoringSpec.for_engine(eng, tolerance=0.05))
+    >>> sel.added_states, round(sel.max_error, 4)
     (7, 0.0331)
     """
     t0 = time.perf_counter()

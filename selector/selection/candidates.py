@@ -84,7 +84,7 @@ def band_candidates(x_max: float, max_order: int, fractions=(1.0,), exclude=()) 
 
     Examples
     --------
-    >>> [a.name for a in band_candidates(1.0, 1)]                     # doctest: +SKIP
+    >>> [a.name for a in band_candidates(1.0, 1)]
     ['B0,1@1', 'B1,1@1']
     """
     specs = ((m, n, round_band(float(f) * float(x_max)))

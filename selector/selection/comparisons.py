@@ -69,7 +69,7 @@ def preliminary_map(engine: Engine, fmax: float, phase_tol: float = 15.0, amp_to
     Examples
     --------
     >>> from selector.model import load_engine
-    >>> preliminary_map(load_engine("engines/gas_generator.yaml"), 50.0)   # doctest: +SKIP
+    >>> preliminary_map(load_engine("engines/gas_generator.yaml"), 50.0)
     {'tau22': 'Pi2,2', 'tau22r': 'P1,1'}
     """
     fam = Families.parse(families)

@@ -103,8 +103,8 @@ def gain_curves(engine, selection: Selection, f_hz=None) -> GainCurves:
 
     Examples
     --------
-    >>> gc = gain_curves(engine, selection)                              # doctest: +SKIP
-    >>> [c.kind for c in gc.curves]                                      # doctest: +SKIP
+    >>> gc = gain_curves(engine, sel)               # the gas generator's selection
+    >>> [c.kind for c in gc.curves]
     ['exact', 'all none', 'all P1,1', 'all T0,1', 'preliminary', 'selected']
     """
     f = default_grid(selection.fmax_hz) if f_hz is None else np.asarray(f_hz, float).ravel()

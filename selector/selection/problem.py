@@ -71,9 +71,9 @@ class Problem:
     --------
     >>> from selector.model import load_engine
     >>> from selector.spec import ScoringSpec
-    >>> eng = load_engine("engines/gas_generator.yaml")                 # doctest: +SKIP
-    >>> P = Problem(eng, ScoringSpec.for_engine(eng))                   # doctest: +SKIP
-    >>> [s.label for s in P.slots], P.cost([0, 0])                      # doctest: +SKIP
+    >>> eng = load_engine("engines/gas_generator.yaml")
+    >>> P = Problem(eng, ScoringSpec.for_engine(eng))
+    >>> [s.label for s in P.slots], P.cost([0, 0])
     (['tau22', 'tau22r'], 0)
     """
 

@@ -272,8 +272,8 @@ class Selection(_Bounded):
 
         Examples
         --------
-        >>> import json                                                          # doctest: +SKIP
-        >>> json.loads(sel.to_json())["format"]                                  # doctest: +SKIP
+        >>> import json
+        >>> json.loads(sel.to_json())["format"]
         'selector-selection/1'
         """
         prov = provenance if provenance is not None else Provenance.of(engine=self.source or None)

@@ -194,8 +194,11 @@ def structure_difference(a, b) -> str | None:
 
     Examples
     --------
-    >>> structure_difference(eng, eng.with_delays(tau22=0.012)) is None   # doctest: +SKIP
+    >>> structure_difference(engine, engine.with_delays(tau22=0.012)) is None
     True
+    >>> from selector.model import load_engine
+    >>> structure_difference(engine, load_engine("engines/staged_combustion.yaml"))
+    'their variables differ (only in the first: G26; only in the second: G1o, ...'
     """
     def listed(x) -> str:
         x = list(x)
@@ -298,10 +301,13 @@ class RobustFrame:
 
         Examples
         --------
+        ``problems``, ``own``: three variants of the gas generator (``tau22`` +-10 %), each
+        with its own selection of 6 added states.
+
         >>> F = RobustFrame.of([P.slots for P in problems], [P.spec for P in problems],
-        ...                    own)                                     # doctest: +SKIP
-        >>> F.start, F.labels                                           # doctest: +SKIP
-        (7, ('tau22', 'tau26', 'tau22r'))
+        ...                    own)
+        >>> F.start, F.labels
+        (6, ('tau22', 'tau22r'))
         """
         if not specs:
             raise InputError("no variants to select for")
@@ -419,9 +425,11 @@ class RobustProblem:
 
     Examples
     --------
-    >>> R = RobustProblem([P1, P2], ["nominal", "hot"])                 # doctest: +SKIP
-    >>> select_robust(R).added_states                                   # doctest: +SKIP
-    7
+    ``problems``, ``names``: three variants of the gas generator (``tau22`` +-10 %).
+
+    >>> R = RobustProblem(problems, names)
+    >>> select_robust(R).added_states
+    6
     """
 
     def __init__(self, problems: Sequence, names: Sequence[str],
@@ -525,9 +533,20 @@ def robust_selection(frame: RobustFrame, names: Sequence[str], picked, checks, *
 
     Examples
     --------
-    >>> robust_selection(F, names, picked, checks, feasible=True, evaluated=120,
-    ...                  searched_up_to=6, warnings=[], t0=t0).added_states  # doctest: +SKIP
-    7
+    The gas generator's own set, checked on three of its variants (``problems``, ``names``,
+    ``own``):
+
+    >>> import time
+    >>> from selector.approximants import approximant
+    >>> from selector.selection.robust_active import Verifier
+    >>> F = RobustFrame.of([P.slots for P in problems], [P.spec for P in problems], own)
+    >>> picked = [approximant("Pi2,2"), approximant("P2,2")]
+    >>> checks = Verifier([P.engine for P in problems],
+    ...                   [P.spec for P in problems])(dict(zip(F.labels, picked)))
+    >>> r = robust_selection(F, names, picked, checks, feasible=True, evaluated=10,
+    ...                      searched_up_to=5, warnings=[], t0=time.perf_counter())
+    >>> r.added_states, round(r.max_error, 4), r.proven
+    (6, 0.0352, False)
     """
     warnings = list(warnings)
     own = frame.own
@@ -614,8 +633,9 @@ def select_robust(problem: RobustProblem, algorithm=None, *, limits: Limits = Li
 
     Examples
     --------
-    >>> select_robust(RobustProblem(problems, names, own)).feasible       # doctest: +SKIP
-    True
+    >>> r = select_robust(RobustProblem(problems, names, own))   # three gas-generator variants
+    >>> r.feasible, r.added_states, r.proven
+    (True, 6, True)
     """
     t0 = time.perf_counter()
     R = problem

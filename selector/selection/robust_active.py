@@ -95,8 +95,11 @@ def score_variant(engine: Engine, spec: ScoringSpec, selection: Mapping, *, solv
 
     Examples
     --------
-    >>> score_variant(eng, spec, {"tau22": approximant("P2,2")}).max_error  # doctest: +SKIP
-    0.031
+    >>> from selector.approximants import approximant
+    >>> check = score_variant(engine, spec, {"tau22": approximant("P2,2"),
+    ...                                      "tau22r": approximant("P2,2")})
+    >>> check.channels, round(check.max_error, 4)
+    (('W_GO', 'W_GF'), 0.0816)
     """
     slots = slots_of(engine, spec.per_link) if evaluator is None else evaluator.slots
     try:
@@ -127,8 +130,11 @@ class Verifier:
 
     Examples
     --------
-    >>> Verifier([P.engine for P in problems], [P.spec for P in problems])(picked)  # doctest: +SKIP
-    [VariantCheck(...), ...]
+    >>> from selector.approximants import approximant
+    >>> picked = {"tau22": approximant("P2,2"), "tau22r": approximant("P2,2")}
+    >>> checks = Verifier([P.engine for P in problems], [P.spec for P in problems])(picked)
+    >>> [round(c.max_error, 4) for c in checks]           # three gas-generator variants
+    [0.0667, 0.0816, 0.0971]
     """
 
     def __init__(self, engines: Sequence[Engine], specs: Sequence[ScoringSpec], *, solve=None,
@@ -181,12 +187,16 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
 
     Examples
     --------
+    ``problems``, ``names``, ``own``: three variants of the gas generator (``tau22`` +-10 %).
+
+    >>> from selector.selection.robust import RobustFrame, RobustProblem, select_robust
     >>> F = RobustFrame.of([P.slots for P in problems], [P.spec for P in problems], own)
-    ...                                                                 # doctest: +SKIP
     >>> r = select_robust_active(F, names, problems.__getitem__,
-    ...                          Verifier(engines, specs))             # doctest: +SKIP
+    ...                          Verifier([P.engine for P in problems],
+    ...                                   [P.spec for P in problems]))
+    >>> r.added_states, r.searched_variants
+    (6, 3)
     >>> r.added_states == select_robust(RobustProblem(problems, names, own)).added_states
-    ...                                                                 # doctest: +SKIP
     True
     """
     if active < 1 or grow < 1:

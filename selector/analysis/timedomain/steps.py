@@ -12,13 +12,13 @@ Examples
 --------
 >>> from selector.model import load_engine
 >>> from selector.analysis.timedomain import comparison_selections, step_responses
->>> eng = load_engine("engines/staged_combustion.yaml")                       # doctest: +SKIP
+>>> eng = load_engine("engines/staged_combustion.yaml")
 >>> sel = {"tau22r": "P1,1", "tau22": "Pi3,3", "tau26": "T0,1", "taukcr": "none",
 ...        "taukc": "P1,1"}
->>> td = step_responses(eng, comparison_selections(eng, sel))                  # doctest: +SKIP
->>> e = td.channels["W_D"].errors                                              # doctest: +SKIP
->>> e["selected"].max, e["selected"].at_s, e["all P1,1"].max                 # doctest: +SKIP
-(0.0365..., 0.1229..., 0.1637...)
+>>> td = step_responses(eng, comparison_selections(eng, sel))
+>>> e = td.channels["W_D"].errors
+>>> round(e["selected"].max, 4), e["selected"].at_s, round(e["all P1,1"].max, 4)
+(0.0365, 0.12285, 0.1637)
 """
 
 from __future__ import annotations

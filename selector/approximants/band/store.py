@@ -121,7 +121,7 @@ def save(fit: BandFit) -> bool:
     Examples
     --------
     >>> from selector.approximants.band.fitter import fit
-    >>> save(fit(1, 1, 2.0))                  # doctest: +SKIP
+    >>> save(fit(1, 1, 2.0))
     True
     """
     folder = cache_dir()

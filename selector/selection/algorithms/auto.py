@@ -56,9 +56,9 @@ class Auto:
     Examples
     --------
     >>> from selector.selection import select
-    >>> sel = select(engine, spec, Auto())                              # doctest: +SKIP
-    >>> sel.proven, sel.lower_bound, sel.gap                            # doctest: +SKIP
-    (True, 7, 0)
+    >>> sel = select(engine, spec, Auto())          # the gas generator, (0, 50] Hz, 5 %
+    >>> sel.proven, sel.lower_bound, sel.gap
+    (True, 6, 0)
     """
 
     name = "auto"

@@ -339,7 +339,9 @@ class LevelScan:
     --------
     >>> from selector.selection import select
     >>> from selector.selection.algorithms import LevelScan
-    >>> sel = select(engine, spec, LevelScan(exhaustive=True))          # doctest: +SKIP
+    >>> sel = select(engine, spec, LevelScan(exhaustive=True))   # the gas generator, 5 %
+    >>> sel.added_states, sel.proven, sel.names
+    (6, True, {'tau22': 'Pi2,2', 'tau22r': 'P2,2'})
     """
 
     name = "levels"

@@ -33,9 +33,9 @@ class Milp:
     Examples
     --------
     >>> from selector.selection import select
-    >>> sel = select(engine, spec, Milp())                              # doctest: +SKIP
-    >>> sel.proven                                                      # doctest: +SKIP
-    False
+    >>> sel = select(engine, spec, Milp())          # the gas generator, (0, 50] Hz, 5 %
+    >>> sel.feasible, sel.added_states, sel.proven   # the level scan's minimum, unproven
+    (True, 6, False)
     """
 
     name = "milp"

@@ -514,11 +514,11 @@ def milp_search(problem, *, time_limit: float = 60.0, start=None, seed: int = 0,
     >>> from selector.model import load_engine
     >>> from selector.selection import Problem
     >>> from selector.spec import ScoringSpec
-    >>> eng = load_engine("engines/staged_combustion.yaml")
+    >>> eng = load_engine("engines/gas_generator.yaml")
     >>> P = Problem(eng, ScoringSpec.for_engine(eng, tolerance=0.05))
-    >>> out = milp_search(P, time_limit=30)
+    >>> out = milp_search(P, time_limit=5)
     >>> out.cost, out.max_error <= 0.05
-    (7, True)
+    (6, True)
     """
     S = _Search(problem, time_limit, seed, progress, settings or MilpSettings())
     stopped = S.run(start)

@@ -243,7 +243,9 @@ class TreeScan:
     Examples
     --------
     >>> from selector.selection import select
-    >>> sel = select(engine, spec, TreeScan())                          # doctest: +SKIP
+    >>> sel = select(engine, spec, TreeScan())      # the gas generator, (0, 50] Hz, 5 %
+    >>> sel.added_states, sel.proven, sel.lower_bound_reason
+    (6, True, ...)
     """
 
     name = "tree"
