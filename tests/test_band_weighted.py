@@ -104,6 +104,7 @@ def test_sensitivity_is_the_first_order_gain_change():
     np.testing.assert_allclose(w[1:], rel, rtol=2e-2)
 
 
+@pytest.mark.slow
 def test_staged_combustion_needs_fewer_states_with_Bw(tmp_path):
     eng = load_engine(STAGED)
     base = search(eng, 50.0, tolerance=0.05, compare=False)

@@ -558,6 +558,7 @@ def test_related_engine_files_are_batched(tmp_path):
 
 
 # --- the robust search scored in parallel (issue 12) -----------------------------------------------
+@pytest.mark.slow
 def test_parallel_robust_scoring_identical_to_serial(tmp_path):
     """Stage 2 on 1, 2 and 3 threads (the problems of stage 1 reused, or rebuilt as after a
     loky stage 1) gives the same robust set, errors and per-variant gaps; a second method written here scores

@@ -50,6 +50,7 @@ def pade_error(name: str, tau: float) -> float:
     return float(np.abs(np.polyval(num, s) / np.polyval(den, s) - np.exp(-s * tau)).max())
 
 
+@pytest.mark.slow
 def test_batch_plots_report_export_spectrum(sweep, tmp_path, capsys):
     plots, report, npz, js = (tmp_path / "plots", tmp_path / "report", tmp_path / "robust.npz",
                               tmp_path / "out.json")

@@ -145,6 +145,7 @@ def _output(ran, command: str) -> str:
 
 
 # --- the tutorial --------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_tutorial_runs(tutorial):
     assert len(tutorial) >= 10
 
@@ -160,6 +161,7 @@ def _tutorial_numbers():
     return doc, doc["parameters"], doc["delays"], float(doc["selection"]["fmax"])
 
 
+@pytest.mark.slow
 def test_tutorial_show_bands_and_static_gains(tutorial):
     """(omega tau)max = 2 pi fmax tau per delay, and the static gains W(0) from the steady
     state of the equations transcribed here (at s = 0 every delay is 1)."""
@@ -207,6 +209,7 @@ def _mode(s):
     return f, -s.real / f
 
 
+@pytest.mark.slow
 def test_tutorial_spectrum_numbers(tutorial):
     """The chugging root quoted (152.615 Hz, decrement 1.404) is a root of det M(s) found here
     by the secant method on the transcribed M(s); the text's delay-free mode (43.8 Hz) is an
@@ -243,6 +246,7 @@ def test_tutorial_spectrum_numbers(tutorial):
     assert f"it moves to {f:.0f} Hz, decrement {d:.1f}" in text
 
 
+@pytest.mark.slow
 def test_tutorial_exact_gain():
     """The exact gain W_PO(j 2 pi 50 Hz) the tool computes equals the solve of the transcribed
     M(s) (a check of the engine file as read)."""
@@ -256,6 +260,7 @@ def test_tutorial_exact_gain():
     assert gain(load_engine(TUTORIAL_ENGINE), "W_PO", [50.0])[0] == pytest.approx(W, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_tutorial_table_pade_phase_error(tutorial):
     """P1,1's phase error on [0, x] is x - 2 atan(x/2) (closed form), in degrees."""
     out = _output(tutorial, "select-approximants table pressure_fed.yaml")
@@ -270,6 +275,7 @@ def test_tutorial_table_pade_phase_error(tutorial):
         assert m and float(m.group(1)) == pytest.approx(err, abs=0.051), name
 
 
+@pytest.mark.slow
 def test_tutorial_selection_counts_states(tutorial):
     """The total printed equals the sum of order x links over the rows printed."""
     out = _output(tutorial, "select-approximants pressure_fed.yaml")
@@ -345,6 +351,7 @@ def test_reference_error_table(tmp_path):
 
 
 # --- README --------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_readme_runs(tmp_path):
     (tmp_path / "engines").symlink_to(ROOT / "engines")
     ran = run_document(DOCS["readme"], tmp_path)

@@ -203,6 +203,7 @@ def test_step_section(step_report):
     assert base64.b64decode(step_img.group(1)) == (out / "step.png").read_bytes()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("make") is None, reason="make not installed")
 def test_make_results_one_engine(tmp_path):
     """`make results` restricted to one engine, into a temporary directory."""

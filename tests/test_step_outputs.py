@@ -125,11 +125,10 @@ def test_exact_equals_the_echo_series(chugging):
     assert np.abs(td.channels["W_mu"].exact[1:] - (1 - A * ref[1:])).max() <= 1e-4 * A * np.ptp(ref)
 
 
-# the small engine in `make test`; the three larger ones (each tens of seconds of mpmath) in
-# `make test-all` and CI
-@pytest.mark.parametrize("path", [pytest.param(p, marks=[] if p.stem == "gas_generator"
-                                               else pytest.mark.slow, id=p.stem)
-                                  for p in ENGINES])
+# mpmath's inverse Laplace transform: 5 s (gas generator) to 15 s per engine, in `make test-all`
+# and CI (the echo series checks the exact response in `make test`)
+@pytest.mark.slow
+@pytest.mark.parametrize("path", ENGINES, ids=lambda p: p.stem)
 def test_exact_agrees_with_inverse_laplace_on_every_engine(path):
     eng = load_engine(path)
     selection = {d: "P2,2" for d in eng.delays if eng.links_of(d)}

@@ -103,7 +103,10 @@ def gain_curves(engine, selection: Selection, f_hz=None) -> GainCurves:
 
     Examples
     --------
-    >>> gc = gain_curves(engine, sel)               # the gas generator's selection
+    >>> from selector.model import load_engine
+    >>> from selector.selection import select
+    >>> engine = load_engine("engines/gas_generator.yaml")
+    >>> gc = gain_curves(engine, select(engine))
     >>> [c.kind for c in gc.curves]
     ['exact', 'all none', 'all P1,1', 'all T0,1', 'preliminary', 'selected']
     """
