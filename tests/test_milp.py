@@ -24,7 +24,7 @@ import pytest
 
 from selector.analysis.frequency import gains
 from selector.model import load_engine
-from selector.selection import LevelScan, Problem, select
+from selector.selection import Problem, select
 from selector.selection.algorithms import Auto, Limits, Milp
 from selector.selection.algorithms.milp import MilpSettings, State
 from selector.selection.algorithms.milp.linear import LinearModel
@@ -38,10 +38,12 @@ from oracle import count_below
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# the slow cases (level scan and MILP each several seconds) run in `make test-all` and CI
+SLOW = pytest.mark.slow
 CASES = [("staged_combustion", dict(tolerance=0.1)),
          ("staged_combustion", dict(tolerance=0.05)),
-         ("staged_combustion", dict(tolerance=0.02)),
-         ("staged_combustion", dict(tolerance=0.05, metric="complex")),
+         pytest.param("staged_combustion", dict(tolerance=0.02), marks=SLOW),
+         pytest.param("staged_combustion", dict(tolerance=0.05, metric="complex"), marks=SLOW),
          ("staged_combustion", dict(tolerance=0.05, per_link=True)),
          ("gas_generator", dict(tolerance=0.05)),
          ("gas_generator", dict(tolerance=0.02)),
@@ -60,21 +62,8 @@ def _engine(name):
 
 
 def _id(case):
-    name, kw = case
+    name, kw = case.values if hasattr(case, "values") else case
     return name + "-" + "-".join(f"{k}={v}" for k, v in kw.items())
-
-
-_MINIMA: dict = {}
-
-
-def _level_scan(name, kw):
-    """The level scan's answer (cached: several tests compare with it)."""
-    key = _id((name, kw))
-    if key not in _MINIMA:
-        eng = _engine(name)
-        spec = ScoringSpec.for_engine(eng, **kw)
-        _MINIMA[key] = select(eng, spec, LevelScan(), comparisons=None)
-    return _MINIMA[key]
 
 
 def independent_error(engine, spec, selection_map) -> float:
@@ -106,10 +95,10 @@ def _check_verified(eng, spec, sel):
 
 
 @pytest.mark.parametrize("name, kw", CASES, ids=[_id(c) for c in CASES])
-def test_milp_answer_equals_the_level_scan(name, kw):
-    ref = _level_scan(name, kw)
-    assert ref.feasible and ref.proven
+def test_milp_answer_equals_the_level_scan(level_scan, name, kw):
     eng = _engine(name)
+    ref = level_scan(eng, name, **kw)
+    assert ref.feasible and ref.proven
     spec = ScoringSpec.for_engine(eng, **kw)
     sel = select(eng, spec, Milp(), limits=Limits(time_limit=120), comparisons=None)
     assert sel.feasible and sel.added_states == ref.added_states
@@ -124,14 +113,14 @@ def test_milp_answer_equals_the_level_scan(name, kw):
     ("open_cycle", dict(tolerance=0.01), 3),
     ("synthetic-5", dict(tolerance=0.05), 3),
     ("synthetic-4", dict(tolerance=0.02), 1)])
-def test_auto_lower_bound_never_exceeds_the_minimum(name, kw, below):
+def test_auto_lower_bound_never_exceeds_the_minimum(level_scan, name, kw, below):
     """Auto beyond its probe, limited by a budget of combinations instead of seconds (the
     same run on any machine): the budget covers the probe and every row of levels 0..k,
     ``k = minimum - below``, so the exact scans decide at least those levels.  The lower bound
     is then at least ``k + 1`` and at most the level scan's minimum; with ``k`` one below the
     minimum the answer is the minimum, proven; an answer said proven is the minimum."""
-    ref = _level_scan(name, kw)
     eng = _engine(name)
+    ref = level_scan(eng, name, **kw)
     spec = ScoringSpec.for_engine(eng, **kw)
     k = ref.added_states - below
     probe = 50
@@ -147,6 +136,7 @@ def test_auto_lower_bound_never_exceeds_the_minimum(name, kw, below):
         assert sel.added_states == sel.lower_bound == ref.added_states
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tol", [0.05, 0.02])
 def test_multi_chamber_upper_bound_is_verified(tol):
     """Beyond the level scan's reach (13 delays): whatever the MILP returns within a short time
@@ -250,6 +240,7 @@ def test_no_good_cut_excludes_a_proposal():
     assert {tuple(third)}.isdisjoint({tuple(first), tuple(second)})
 
 
+@pytest.mark.slow
 def test_no_good_path_in_a_run():
     """With the model's tolerance loosened to 1.5 tol, proposals fail where the model had the
     frequency: each is cut by a no-good (and is infeasible by an independent evaluation), and
@@ -289,6 +280,7 @@ def test_auto_stop_warning_names_the_users_time_limit():
     assert stops[0].startswith("search stopped at the time limit of 1.5 s")
 
 
+@pytest.mark.slow
 def test_error_budget_start_is_cheaper_than_every_uniform_set_and_verified():
     """Multi-chamber at 2 %: the error-budget start (per delay the cheapest candidate within a
     share of the tolerance alone) beats the cheapest uniform set that meets the tolerance, and

@@ -125,6 +125,9 @@ def test_exact_equals_the_echo_series(chugging):
     assert np.abs(td.channels["W_mu"].exact[1:] - (1 - A * ref[1:])).max() <= 1e-4 * A * np.ptp(ref)
 
 
+# mpmath's inverse Laplace transform: 5 s (gas generator) to 15 s per engine, in `make test-all`
+# and CI (the echo series checks the exact response in `make test`)
+@pytest.mark.slow
 @pytest.mark.parametrize("path", ENGINES, ids=lambda p: p.stem)
 def test_exact_agrees_with_inverse_laplace_on_every_engine(path):
     eng = load_engine(path)

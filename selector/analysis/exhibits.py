@@ -105,8 +105,11 @@ def gain_curves(engine, selection, f_hz=None) -> GainCurves:
 
     Examples
     --------
-    >>> gc = gain_curves(engine, selection)                              # doctest: +SKIP
-    >>> [c.kind for c in gc.curves]                                      # doctest: +SKIP
+    >>> from selector.model import load_engine
+    >>> from selector.selection import select
+    >>> engine = load_engine("engines/gas_generator.yaml")
+    >>> gc = gain_curves(engine, select(engine))
+    >>> [c.kind for c in gc.curves]
     ['exact', 'all none', 'all P1,1', 'all T0,1', 'preliminary', 'selected']
     """
     f = default_grid(selection.fmax_hz) if f_hz is None else np.asarray(f_hz, float).ravel()

@@ -20,7 +20,6 @@ import time
 from concurrent.futures import CancelledError
 from contextlib import contextmanager
 
-from joblib import Parallel, delayed
 
 from ..errors import ClusterError, InputError, SelectorError
 
@@ -53,6 +52,7 @@ class JoblibPool:
 
     def __enter__(self) -> "JoblibPool":
         if self.n_jobs > 1:
+            from joblib import Parallel                # lazy: only a parallel pool loads joblib
             self._parallel = Parallel(n_jobs=self.n_jobs, backend=self.backend)
             self._parallel.__enter__()
         return self
@@ -66,11 +66,13 @@ class JoblibPool:
         items = list(items)
         if self._parallel is None or len(items) < 2:
             return [fn(x) for x in items]
+        from joblib import delayed
         return self._parallel(delayed(fn)(x) for x in items)
 
     def imap(self, fn, items):
         """``(i, fn(items[i]))``, in item order as the workers finish them; :class:`Lost` when
         a worker process dies."""
+        from joblib import Parallel, delayed
         from joblib.externals.loky.process_executor import TerminatedWorkerError
         run = Parallel(n_jobs=self.n_jobs, backend=self.backend, return_as="generator")
         try:

@@ -53,7 +53,6 @@ from dataclasses import dataclass, field, replace
 from typing import Mapping, Sequence
 
 import numpy as np
-from joblib import Memory
 
 from ..errors import ClusterError, InputError, NumericalError, SelectorError, show_value
 from ..files import json_text, write_text
@@ -159,6 +158,7 @@ class CachedSolve:
 
     def __call__(self, engine: Engine, f_hz, check: bool = True) -> np.ndarray:
         if self._fn is None:
+            from joblib import Memory          # lazy: a single selection never loads joblib
             self._fn = Memory(self.location, verbose=0).cache(_solve_arrays, ignore=["source"])
         return self._fn(np.asarray(engine.D), np.asarray(engine.B), np.asarray(engine.C),
                         np.asarray(engine.E), engine.link_variable_index, engine.link_tau,

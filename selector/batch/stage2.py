@@ -48,8 +48,12 @@ class Verification:
 
     Examples
     --------
-    >>> with Verification(results, settings, solve, jobs=2) as verify:     # doctest: +SKIP
-    ...     checks = verify({"tau22": approximant("P2,2")})
+    >>> from selector.approximants import approximant
+    >>> with Verification(res.variants, res.settings, solve, jobs=2,
+    ...                   backend="threading") as verify:
+    ...     checks = verify({"tau22": approximant("P2,2"), "tau22r": approximant("P2,2")})
+    >>> [round(c.max_error, 4) for c in checks]           # three gas-generator variants
+    [0.0667, 0.0816, 0.0971]
     """
 
     #: Chunks per worker (balances uneven variants, few round trips).
@@ -97,8 +101,9 @@ def robust_stage(results, settings, solve, jobs: int = 1, backend: str = "loky",
 
     Examples
     --------
-    >>> robust_stage(batch.variants, settings, CachedSolve(cache), jobs=2)  # doctest: +SKIP
-    RobustSelection(...)
+    >>> r = robust_stage(res.variants, res.settings, solve, jobs=1)
+    >>> type(r).__name__, r.added_states, r.proven, r.searched_variants
+    ('RobustSelection', 6, True, 3)
     """
     names = [r.name for r in results]
     slots, specs, first = [], [], None

@@ -165,8 +165,12 @@ def structure_difference(a, b) -> str | None:
 
     Examples
     --------
-    >>> structure_difference(eng, eng.with_delays(tau22=0.012)) is None   # doctest: +SKIP
+    >>> structure_difference(engine, engine.with_delays(tau22=0.012)) is None
     True
+    >>> from selector.model import load_engine
+    >>> structure_difference(engine, load_engine("engines/staged_combustion.yaml"))
+    ... # doctest: +ELLIPSIS
+    'their variables differ (only in the first: G26; only in the second: G1o, ...)'
     """
     def listed(x) -> str:
         x = list(x)
@@ -270,9 +274,9 @@ class RobustFrame:
         Examples
         --------
         >>> F = RobustFrame.of([P.slots for P in problems], [P.spec for P in problems],
-        ...                    own)                                     # doctest: +SKIP
-        >>> F.start, F.labels                                           # doctest: +SKIP
-        (7, ('tau22', 'tau26', 'tau22r'))
+        ...                    own)
+        >>> F.start, F.labels
+        (6, ('tau22', 'tau22r'))
         """
         if not specs:
             raise InputError("no variants to select for")
@@ -390,9 +394,9 @@ class RobustProblem:
 
     Examples
     --------
-    >>> R = RobustProblem([P1, P2], ["nominal", "hot"])                 # doctest: +SKIP
-    >>> R.cost(np.zeros(len(R.slot_labels), int))                       # doctest: +SKIP
-    0
+    >>> R = RobustProblem(problems, names)                # three gas-generator variants
+    >>> R.slot_labels, R.cost(np.zeros(len(R.slot_labels), int))
+    (['tau22', 'tau22r'], 0)
     """
 
     def __init__(self, problems: Sequence, names: Sequence[str],

@@ -102,8 +102,11 @@ def score_variant(engine: Engine, spec: ScoringSpec, selection: Mapping, *, solv
 
     Examples
     --------
-    >>> score_variant(eng, spec, {"tau22": approximant("P2,2")}).max_error  # doctest: +SKIP
-    0.031
+    >>> from selector.approximants import approximant
+    >>> check = score_variant(engine, spec, {"tau22": approximant("P2,2"),
+    ...                                      "tau22r": approximant("P2,2")})
+    >>> check.channels, round(check.max_error, 4), check.agrees
+    (('W_GO', 'W_GF'), 0.0816, None)
     """
     slots = slots_of(engine, spec.per_link) if evaluator is None else evaluator.slots
     try:
@@ -148,9 +151,16 @@ def robust_selection(frame: RobustFrame, names: Sequence[str], picked, checks, *
 
     Examples
     --------
-    >>> robust_selection(F, names, picked, checks, feasible=True, evaluated=120,
-    ...                  searched_up_to=6, warnings=[], t0=t0).added_states  # doctest: +SKIP
-    7
+    >>> import time
+    >>> from selector.approximants import approximant
+    >>> F = RobustFrame.of([P.slots for P in problems], [P.spec for P in problems], own)
+    >>> picked = [approximant("P2,2") for _ in F.labels]
+    >>> checks = [score_variant(P.engine, P.spec, dict(zip(F.labels, picked)),
+    ...                         evaluator=P.evaluator) for P in problems]
+    >>> r = robust_selection(F, names, picked, checks, feasible=True, evaluated=10,
+    ...                      searched_up_to=5, warnings=[], t0=time.perf_counter())
+    >>> r.added_states, round(r.max_error, 4), r.proven
+    (6, 0.0971, False)
     """
     warnings = list(warnings)
     own = frame.own
@@ -258,9 +268,10 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
     Examples
     --------
     >>> F = RobustFrame.of([P.slots for P in problems], [P.spec for P in problems], own)
-    ...                                                                 # doctest: +SKIP
-    >>> r = select_robust_active(F, names, problems.__getitem__)        # doctest: +SKIP
-    >>> r.added_states == select_robust(problems, names, own).added_states  # doctest: +SKIP
+    >>> r = select_robust_active(F, names, problems.__getitem__, active=1)
+    >>> r.added_states, r.searched_variants, r.proven
+    (6, 2, True)
+    >>> r.added_states == select_robust(problems, names, own).added_states
     True
     """
     if active < 1 or grow < 1:
@@ -377,8 +388,9 @@ def select_robust(problems: Sequence, names: Sequence[str],
 
     Examples
     --------
-    >>> select_robust(problems, names, own).feasible                    # doctest: +SKIP
-    True
+    >>> r = select_robust(problems, names, own)           # three gas-generator variants
+    >>> r.feasible, r.added_states, r.proven
+    (True, 6, True)
     """
     problems, names = list(problems), list(names)
     if not problems:
