@@ -10,18 +10,31 @@ Every part of the tool builds ``M`` with :func:`characteristic_matrix` (or its d
 :func:`characteristic_derivatives`) and solves with :func:`solve`, so all of them agree to the
 last bit and flag near-singular points with the same threshold :data:`RCOND_MIN`.  Pure
 mathematics on arrays: nothing here knows an engine.
+
+Memory is proportional to the work, not to points x ``N^2``: :func:`solve_characteristic`
+builds and solves ``M`` in blocks of points sized to the memory budget (:func:`memory_budget`,
+256 MB by default), and from :data:`SPARSE_MIN_N` variables on, when ``M`` is sparse (engine
+models are: each equation touches a few variables), it factors each point with a sparse LU
+(SuperLU, :func:`scipy.sparse.linalg.splu`) on the pattern of ``D``, ``B`` and ``C S``: the
+same equilibration and the same solution as the dense path (to rounding).  Other kernels that
+stream over points size their blocks with :func:`blocks`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
+import scipy.sparse.linalg
 
 __all__ = ["RCOND_MIN", "characteristic_matrix", "characteristic_derivatives", "solve",
-           "equilibrated_rcond"]
+           "solve_characteristic", "equilibrated_rcond", "Budget", "memory_budget", "budget",
+           "blocks", "SPARSE_MIN_N", "SPARSE_DENSITY"]
 
 #: Smallest acceptable reciprocal 1-norm condition number of an equilibrated ``M``: below it a
 #: solve is untrustworthy (a characteristic root on or next to the point).
@@ -31,6 +44,76 @@ RCOND_MIN = 1e-12
 #: its condition number (``gecon``) instead of forming the inverse: a 3,000-variable model's
 #: static gains in about a second instead of a minute.
 LARGE_N = 256
+
+#: From this size on :func:`solve_characteristic` uses the sparse LU when ``M``'s pattern holds
+#: at most :data:`SPARSE_DENSITY` of its entries (below it the batched dense LU is faster).
+SPARSE_MIN_N = 64
+SPARSE_DENSITY = 0.05
+
+
+@dataclass(frozen=True)
+class Budget:
+    """What the streamed kernels may use.
+
+    Attributes
+    ----------
+    bytes : int
+        Working memory of one block of points (default 256 MB); the kernels size their blocks
+        of points to it (at least one point a block).
+    sparse : bool
+        Use the sparse LU where ``M`` is sparse (default); False: every block one dense
+        batched solve (the baseline the benchmarks compare with).
+    """
+
+    bytes: int = 256 << 20
+    sparse: bool = True
+
+    def __post_init__(self):
+        if not (isinstance(self.bytes, int) and self.bytes > 0):
+            raise ValueError(f"memory budget must be a positive number of bytes, got {self.bytes!r}")
+
+
+_BUDGET = [Budget()]
+
+
+def budget() -> Budget:
+    """The memory budget in force (:func:`memory_budget`)."""
+    return _BUDGET[-1]
+
+
+@contextlib.contextmanager
+def memory_budget(mb: float | None = None, *, sparse: bool | None = None):
+    """Run the enclosed code with another memory budget (MB) and/or sparse-LU choice.
+
+    Examples
+    --------
+    >>> with memory_budget(64):
+    ...     budget().bytes >> 20
+    64
+    >>> budget().bytes >> 20
+    256
+    """
+    old = budget()
+    new = Budget(old.bytes if mb is None else int(mb * (1 << 20)),
+                 old.sparse if sparse is None else bool(sparse))
+    _BUDGET.append(new)
+    try:
+        yield new
+    finally:
+        _BUDGET.pop()
+
+
+def blocks(n: int, bytes_per_point: float):
+    """Slices of ``range(n)`` holding as many points as the memory budget allows.
+
+    Examples
+    --------
+    >>> [(b.start, b.stop) for b in blocks(5, budget().bytes / 2)]
+    [(0, 2), (2, 4), (4, 5)]
+    """
+    step = max(1, int(budget().bytes // max(1.0, float(bytes_per_point))))
+    for a in range(0, n, step):
+        yield slice(a, min(n, a + step))
 
 
 def _right_times(X, S):
@@ -216,3 +299,150 @@ def equilibrated_rcond(M) -> np.ndarray:
         return np.ones(M.shape[:-2])
     _, rc = solve(M, np.zeros(M.shape[:-1] + (0,), dtype=M.dtype))
     return rc
+
+
+# --- streamed solve of the characteristic system -----------------------------------------------
+class _Pattern:
+    """The union sparsity pattern of ``s D + B + C diag(f) S`` in CSC order, with the values
+    of ``D`` and ``B`` and the map of the link factors onto it: ``data(s, f) = s d + b + f Cm``.
+    """
+
+    def __init__(self, D, B, C, S):
+        n = D.shape[0]
+        CS = np.abs(C) @ np.abs(S)                            # where a link's term lands
+        mask = (D != 0) | (B != 0) | (CS != 0)
+        cols, rows = np.nonzero(mask.T)                       # CSC order: by column, then row
+        self.n, self.nnz = n, rows.size
+        self.rows, self.cols = rows, cols
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=n))])
+        self.d, self.b = D[rows, cols].astype(float), B[rows, cols].astype(float)
+        # link l puts C[i, l] at (i, j(l)): the (nnz, L) map, dense in L (L is small)
+        j = np.argmax(S != 0, axis=1) if S.size else np.zeros(0, int)
+        self.Cm = (C[rows, :] * (cols[:, None] == j[None, :])).T.copy()     # (L, nnz)
+        self.by_row = np.argsort(rows, kind="stable")
+        counts = np.bincount(rows, minlength=n)
+        self.row_ptr = np.concatenate([[0], np.cumsum(counts)])[:-1]
+        self.empty_rows, self.empty_cols = counts == 0, np.diff(self.indptr) == 0
+
+    @property
+    def density(self) -> float:
+        return self.nnz / max(1, self.n * self.n)
+
+    def data(self, s, f):
+        """Entries of ``M`` at the points ``s`` (P,), factors ``f`` (P, L): (P, nnz)."""
+        return s[:, None] * self.d + self.b + f @ self.Cm
+
+    def _segmax(self, a, starts, empty):
+        out = np.maximum.reduceat(a, starts, axis=-1) if a.shape[-1] else np.zeros(
+            a.shape[:-1] + (self.n,))
+        out[..., empty] = 0.0
+        return out
+
+    def equilibrate(self, data):
+        """The max-abs row then column scaling of :func:`_equilibrate` on the entries."""
+        a = np.abs(data)
+        r = self._segmax(a[:, self.by_row], np.minimum(self.row_ptr, max(self.nnz - 1, 0)),
+                         self.empty_rows)
+        r[r == 0] = 1.0
+        ms = data / r[:, self.rows]
+        c = self._segmax(np.abs(ms), np.minimum(self.indptr[:-1], max(self.nnz - 1, 0)),
+                         self.empty_cols)
+        c[c == 0] = 1.0
+        return ms / c[:, self.cols], r, c
+
+
+def _sparse_point(pat: _Pattern, ms, rhs, condition: bool):
+    """One point: SuperLU of the equilibrated ``M`` (entries ``ms``), ``X`` and the 1-norm
+    condition estimate (Higham's block estimator of ``||Ms^-1||_1``); NaN and 0 when exactly
+    singular."""
+    real = not np.iscomplexobj(ms) or not ms.imag.any()
+    A = scipy.sparse.csc_array((ms.real if real else ms, pat.rows, pat.indptr),
+                               shape=(pat.n, pat.n))
+    try:
+        lu = scipy.sparse.linalg.splu(A, permc_spec="MMD_AT_PLUS_A")
+    except RuntimeError:                                      # exactly singular
+        return None, 0.0
+    x = lu.solve(rhs.real) if real and not np.iscomplexobj(rhs) else (
+        lu.solve(rhs.real) + 1j * lu.solve(rhs.imag) if real else lu.solve(rhs))
+    if not np.all(np.isfinite(x)):
+        return None, 0.0
+    if not condition:
+        return x, 1.0
+    dtype = A.dtype
+    op = scipy.sparse.linalg.LinearOperator(
+        A.shape, matvec=lambda v: lu.solve(np.asarray(v, dtype)),
+        rmatvec=lambda v: lu.solve(np.asarray(v, dtype), trans="H" if not real else "T"),
+        matmat=lambda v: lu.solve(np.asarray(v, dtype)),
+        rmatmat=lambda v: lu.solve(np.asarray(v, dtype), trans="H" if not real else "T"),
+        dtype=dtype)
+    with np.errstate(all="ignore"):
+        inv_norm = scipy.sparse.linalg.onenormest(op)
+        norm = np.add.reduceat(np.abs(ms), pat.indptr[:-1]).max() if pat.nnz else 0.0
+        rc = 1.0 / (norm * inv_norm)
+    return x, (float(rc) if np.isfinite(rc) else 0.0)
+
+
+def solve_characteristic(s, D, B, C, S, factors, R, *, condition: bool = True, rows=None):
+    """``X = M(s)^-1 R`` at many points, ``M(s) = s D + B + C diag(f) S``, streamed in blocks.
+
+    The one solve of the characteristic system at many points (frequency grids, refinement
+    points): each block of points is built and solved within the memory budget
+    (:func:`memory_budget`), never the whole ``(points, N, N)`` stack.  A sparse ``M``
+    (``N >=`` :data:`SPARSE_MIN_N`, pattern density ``<=`` :data:`SPARSE_DENSITY`) is factored
+    point by point with SuperLU; a dense one block by block with :func:`solve`.  Both
+    equilibrate rows and columns alike, so their solutions agree to rounding.
+
+    Parameters
+    ----------
+    s : array_like of complex, shape (P,)
+    D, B : ndarray, shape (N, N)
+    C : ndarray, shape (N, L)
+    S : ndarray, shape (L, N)
+    factors : array_like of complex, shape (P, L)
+    R : ndarray, shape (N, K)
+    condition : bool
+        Also return the reciprocal 1-norm condition number of each equilibrated ``M``
+        (:func:`solve`; an estimate on the sparse path, like the large-``N`` dense one).
+    rows : array_like of int, optional
+        Keep only these rows of ``X`` (the output memory is then ``P x len(rows) x K``).
+
+    Returns
+    -------
+    X : ndarray, shape (P, N or len(rows), K)
+        NaN at exactly singular points.
+    rcond : ndarray, shape (P,), or None
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> X, rc = solve_characteristic([1j], np.eye(1), np.eye(1), np.array([[0.5]]), np.eye(1),
+    ...                              np.exp(-1j * 0.1)[None, None], np.ones((1, 1)))
+    >>> print(f"{X[0, 0, 0]:.4f}", float(rc[0]))
+    0.4729-0.3000j 1.0
+    """
+    s = np.atleast_1d(np.asarray(s, dtype=complex)).ravel()
+    f = np.asarray(factors, dtype=complex).reshape(s.size, -1)
+    D, B, C, S = (np.asarray(a, dtype=float) for a in (D, B, C, S))
+    R = np.asarray(R)
+    n, k = D.shape[0], R.shape[-1]
+    keep = np.arange(n) if rows is None else np.asarray(rows, int)
+    X = np.empty((s.size, keep.size, k), dtype=np.result_type(R, complex))
+    rcond = np.zeros(s.size) if condition else None
+    pat = _Pattern(D, B, C, S) if budget().sparse and n >= SPARSE_MIN_N else None
+    if pat is not None and pat.density <= SPARSE_DENSITY:
+        for blk in blocks(s.size, 16.0 * (6 * pat.nnz + 3 * n * max(k, 1))):
+            ms, r, c = pat.equilibrate(pat.data(s[blk], f[blk]))
+            for i, p in enumerate(range(blk.start, blk.stop)):
+                x, rc = _sparse_point(pat, ms[i], R / r[i][:, None], condition)
+                X[p] = np.nan if x is None else (x / c[i][:, None])[keep]
+                if condition:
+                    rcond[p] = rc
+        return X, rcond
+    per_point = 16.0 * n * (n + k) * (8 if n < LARGE_N and condition else 5)
+    for blk in blocks(s.size, per_point):
+        M = characteristic_matrix(s[blk], D, B, C, S, f[blk])
+        x, rc = solve(M, np.broadcast_to(R, (M.shape[0],) + R.shape), condition=condition)
+        X[blk] = x[:, keep]
+        if condition:
+            rcond[blk] = rc
+    return X, rcond

@@ -133,11 +133,12 @@ def _where(s) -> str:
     return f"s = {s:.6g}"
 
 
-def solve(engine: Engine, s, factors, rhs=None, *, check: bool = True) -> np.ndarray:
+def solve(engine: Engine, s, factors, rhs=None, *, check: bool = True, rows=None) -> np.ndarray:
     """``X = M(s)^-1 R`` for a batch of ``s``, ``R = E`` by default; shape ``(ns, N, K)``.
 
-    One call of :func:`selector.linalg.solve` (rows and columns equilibrated, one batched LU
-    gives ``X`` and, with ``check``, the reciprocal condition that flags near-singular points).
+    One call of :func:`selector.linalg.solve_characteristic` (rows and columns equilibrated,
+    streamed in blocks of points within the memory budget, sparse LU where ``M`` is sparse; with
+    ``check``, the reciprocal condition that flags near-singular points).
 
     Parameters
     ----------
@@ -150,6 +151,8 @@ def solve(engine: Engine, s, factors, rhs=None, *, check: bool = True) -> np.nda
     check : bool
         Raise when ``M`` is ill-conditioned somewhere (reciprocal condition below
         :data:`selector.linalg.RCOND_MIN`); without it only exactly singular points raise.
+    rows : array_like of int, optional
+        Return only these rows of ``X``: shape ``(ns, len(rows), K)``.
 
     Raises
     ------
@@ -165,8 +168,8 @@ def solve(engine: Engine, s, factors, rhs=None, *, check: bool = True) -> np.nda
         raise NumericalError(f"{where}: non-finite delay-link factor at "
                              f"{_where(s[np.argmax(bad)])} (approximant pole on the axis?)")
     R = engine.E if rhs is None else np.asarray(rhs)
-    M = characteristic_matrix(engine, s, factors)
-    X, rcond = linalg.solve(M, np.broadcast_to(R, (s.size,) + R.shape), condition=check)
+    X, rcond = linalg.solve_characteristic(s, engine.D, engine.B, engine.C, engine.S, factors.T,
+                                           R, condition=check, rows=rows)
     if check:
         bad = ~(rcond >= linalg.RCOND_MIN)
     else:

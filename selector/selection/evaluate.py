@@ -129,17 +129,20 @@ def _channel_indices(engine: Engine, channels: Sequence[str] | None):
     return names, np.array(out, int), np.array(inp, int)
 
 
-def reference_solve(engine: Engine, f_hz, check: bool = True) -> np.ndarray:
+def reference_solve(engine: Engine, f_hz, check: bool = True, rows=None) -> np.ndarray:
     """``[X_ref | P_ref] = M(jw)^-1 [E | C]`` of the exact delayed model, shape (nf, N, K + L).
 
     The expensive step of :class:`LowRankEvaluator` (one :func:`selector.analysis.frequency.solve`,
-    checked for near-singular frequencies unless ``check`` is false); its ``solve=`` keyword
-    accepts a drop-in replacement with this signature (:mod:`selector.batch` passes a cached one).
+    streamed in blocks of frequencies, checked for near-singular frequencies unless ``check`` is
+    false); ``rows`` keeps only those rows (the evaluator needs the channel outputs and the
+    delayed variables: memory ``nf x rows x (K + L)``, not ``nf x N x (K + L)``).  Its
+    ``solve=`` keyword accepts a drop-in replacement ``solve(engine, f_hz, check=)`` returning
+    all ``N`` rows (:mod:`selector.batch` passes a cached one).
     """
     f = np.asarray(f_hz, dtype=float).ravel()
     s = 2j * np.pi * f
     rhs = np.concatenate([engine.E, engine.C], axis=1).astype(complex)
-    return frequency_solve(engine, s, link_factors(engine, s), rhs, check=check)
+    return frequency_solve(engine, s, link_factors(engine, s), rhs, check=check, rows=rows)
 
 
 # --- the evaluator ----------------------------------------------------------------------------
@@ -204,9 +207,14 @@ class LowRankEvaluator:
         self.n_links = engine.n_links
 
         # One exact solve per frequency: [X_ref | P_ref] = M_ref^-1 [E | C].
-        XP = (solve or reference_solve)(engine, self.f_hz, check=check)
-        X, P = XP[..., :engine.E.shape[1]], XP[..., engine.E.shape[1]:]
         j = engine.link_variable_index
+        need, pos = np.unique(np.concatenate([o, j]), return_inverse=True)
+        if solve is None:
+            XP = reference_solve(engine, self.f_hz, check=check, rows=need)
+        else:
+            XP = solve(engine, self.f_hz, check=check)[:, need]
+        o, j = pos[:len(o)], pos[len(o):]                       # rows of XP
+        X, P = XP[..., :engine.E.shape[1]], XP[..., engine.E.shape[1]:]
         self._Xo = X[:, o, k]                                   # (nf, nch)
         self._Po = P[:, o, :]                                   # (nf, nch, L)
         self._G = P[:, j, :]                                    # (nf, L, L) = S P_ref
