@@ -19,12 +19,15 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
+import scipy.sparse.csgraph
 
 from ... import linalg
 from ...model import Engine
 
 __all__ = ["SCALE_FROM", "characteristic_derivatives", "scaled_derivatives", "backward_error",
-           "log_det_and_t", "t_terms", "phase_and_t", "LowRank", "FAST_MIN_N"]
+           "log_det_and_t", "t_terms", "phase_and_t", "LowRank", "SparseLU", "fast_evaluator",
+           "FAST_MIN_N"]
 
 #: ``|Re s| tau`` above which the delayed columns (links: rows of ``K``) are scaled down.
 SCALE_FROM = 30.0
@@ -191,14 +194,23 @@ def t_terms(engine: Engine, s) -> tuple[np.ndarray, np.ndarray]:
     return t, tp
 
 
+def fast_evaluator(engine: Engine):
+    """The evaluator of ``arg det M``, ``t`` ... for many points: :class:`SparseLU` where ``M``
+    is sparse (:func:`selector.linalg.sparse_pattern`), else :class:`LowRank` for
+    ``N >=`` :data:`FAST_MIN_N` with links; None (dense LU) otherwise or when it does not apply."""
+    if engine.n_variables < FAST_MIN_N or not engine.n_links:
+        return None
+    pat = linalg.sparse_pattern(engine.D, engine.B, engine.C, engine.S)
+    fast = SparseLU(engine, pat) if pat is not None else LowRank(engine)
+    return fast if fast.ok else None
+
+
 def _fast(engine: Engine, fast):
-    """The low-rank evaluator to use (None: dense LU)."""
+    """The fast evaluator to use (None: dense LU)."""
     if fast is False:
         return None
     if fast is None:
-        if engine.n_variables < FAST_MIN_N or not engine.n_links:
-            return None
-        fast = LowRank(engine)
+        return fast_evaluator(engine)
     return fast if fast.ok else None
 
 
@@ -285,25 +297,89 @@ class LowRank:
             Y, diag = self._backsolve(s, R)                       # T^-1 C~
             W, _ = self._backsolve(s, (self.BB @ flat(Y)).reshape(n, P, L))   # T^-1 T_D T^-1 C~
             G, G1 = proj(Y), -proj(W)
-            logd = np.minimum(0.0, s.real[:, None] * self.tau + SCALE_FROM)       # (P, L)
-            ph = np.exp(-s[:, None] * self.tau + logd)[:, :, None]                # d_l e^{-s tau_l}
-            tau = self.tau[:, None]
-            K = np.exp(logd)[:, :, None] * np.eye(L) + ph * G
-            K1 = -tau * ph * G + ph * G1
-            sign, lab = np.linalg.slogdet(K)
-            X1 = _solve(K, K1)
-            phase = np.angle(diag).sum(axis=0) + np.angle(sign)
-            r = self.bb[:, None] / diag
-            t = r.sum(axis=0) + np.trace(X1, axis1=-2, axis2=-1)
-            out = [phase, t]
+            G2 = None
             if second:
                 V, _ = self._backsolve(s, (self.BB @ flat(W)).reshape(n, P, L))
                 G2 = 2 * proj(V)
-                K2 = tau ** 2 * ph * G - 2 * tau * ph * G1 + ph * G2
-                X2 = _solve(K, K2)
-                tp = (-(r ** 2).sum(axis=0) + np.trace(X2, axis1=-2, axis2=-1)
-                      - np.einsum("pij,pji->p", X1, X1))
-                out.append(tp)
-            if logabs:
-                out.append(np.log(np.abs(diag)).sum(axis=0) + lab - logd.sum(axis=1))
-        return tuple(out)
+        return _det_terms(s, diag.T, self.bb, self.tau, G, G1, G2, logabs)
+
+
+def _det_terms(s, diag, bb, tau, G, G1, G2, logabs):
+    """``arg det M``, ``t`` [, ``t'``] [, ``log|det M|``] from the delay-free pencil's factors
+    ``diag = s b_i + a_i`` (P, N) and ``G = S P^-1 C`` with its first two derivatives
+    (P, L, L) at the points ``s`` (P,): ``det M = det P det K``, ``K = I + Phi G`` (rows of
+    ``K`` scaled by ``d_l``, module docstring of :class:`LowRank`).  One implementation for
+    :class:`LowRank` and :class:`SparseLU`."""
+    L = tau.size
+    with np.errstate(all="ignore"):
+        logd = np.minimum(0.0, s.real[:, None] * tau + SCALE_FROM)       # (P, L)
+        ph = np.exp(-s[:, None] * tau + logd)[:, :, None]                # d_l e^{-s tau_l}
+        tau = tau[:, None]
+        K = np.exp(logd)[:, :, None] * np.eye(L) + ph * G
+        K1 = -tau * ph * G + ph * G1
+        sign, lab = np.linalg.slogdet(K)
+        X1 = _solve(K, K1)
+        phase = np.angle(diag).sum(axis=1) + np.angle(sign)
+        r = bb[None, :] / diag
+        t = r.sum(axis=1) + np.trace(X1, axis1=-2, axis2=-1)
+        out = [phase, t]
+        if G2 is not None:
+            K2 = tau ** 2 * ph * G - 2 * tau * ph * G1 + ph * G2
+            X2 = _solve(K, K2)
+            tp = (-(r ** 2).sum(axis=1) + np.trace(X2, axis1=-2, axis2=-1)
+                  - np.einsum("pij,pji->p", X1, X1))
+            out.append(tp)
+        if logabs:
+            out.append(np.log(np.abs(diag)).sum(axis=1) + lab - logd.sum(axis=1))
+    return tuple(out)
+
+
+class SparseLU:
+    """:class:`LowRank`'s values (``arg det M``, ``t``, ``t'``, ``log|det M|``) for a sparse
+    model: the same ``det M = det P det K``, with ``G = S P^-1 C`` and its derivatives
+    ``G' = -S P^-1 D P^-1 C``, ``G'' = 2 S P^-1 D P^-1 D P^-1 C`` from one sparse LU of the
+    delay-free ``P(s) = s D + B`` per point (SuperLU, solves with ``L`` columns) instead of
+    the dense QZ form's back-substitutions, and ``det P = c prod_i (s b_i + a_i)`` from the
+    pencil's homogeneous eigenvalues ``(a_i, b_i)`` (one real QZ, no vectors; infinite ones
+    have ``b_i = 0``).  Cost per point ``O(nnz(LU) L)`` instead of ``O(N^2 L)``; nothing is
+    stacked over more points than the memory budget holds.
+    """
+
+    def __init__(self, engine: Engine, pattern=None):
+        L = engine.n_links
+        ab = scipy.linalg.eigvals(engine.B, engine.D, homogeneous_eigvals=True)
+        self.aa, self.bb = ab[0], ab[1]
+        scale = np.abs(engine.B).max() + np.abs(engine.D).max()
+        self.ok = bool(np.all(np.abs(self.aa) + np.abs(self.bb) > 1e-12 * max(scale, 1e-300)))
+        self.pat = linalg.SparsePattern(engine.D, engine.B, np.zeros((engine.n_variables, 0)),
+                                        np.zeros((0, engine.n_variables)))
+        self.D = scipy.sparse.csr_array(engine.D)
+        self.C = engine.C.astype(complex)
+        self.j = engine.link_variable_index
+        self.tau = engine.link_tau
+        self.L = L
+
+    def __call__(self, s, second: bool = False, logabs: bool = False):
+        """``(arg det M, t)``, with ``second`` also ``t'``, with ``logabs`` also ``log|det M|``."""
+        s = np.asarray(s, dtype=complex).ravel()
+        P, L, n = s.size, self.L, self.pat.n
+        G = np.full((P, L, L), np.nan, complex)
+        G1, G2 = np.full_like(G, np.nan), (np.full_like(G, np.nan) if second else None)
+        no = np.zeros((1, 0), complex)
+        for blk in linalg.blocks(P, 16.0 * (self.pat.nnz + 4 * n * L)):
+            data = self.pat.data(s[blk], np.broadcast_to(no, (blk.stop - blk.start, 0)))
+            for i, p in enumerate(range(blk.start, blk.stop)):
+                if not np.isfinite(s[p]):
+                    continue
+                lu = linalg.splu(self.pat.matrix(data[i]))
+                if lu is None:
+                    continue
+                with np.errstate(all="ignore"):
+                    Y = linalg.lu_solve(lu, self.C)                     # P^-1 C
+                    W = linalg.lu_solve(lu, self.D @ Y)                 # P^-1 D P^-1 C
+                    G[p], G1[p] = Y[self.j], -W[self.j]
+                    if second:
+                        G2[p] = 2 * linalg.lu_solve(lu, self.D @ W)[self.j]
+        with np.errstate(all="ignore"):
+            diag = s[:, None] * self.bb[None, :] + self.aa[None, :]
+        return _det_terms(s, diag, self.bb, self.tau, G, G1, G2, logabs)

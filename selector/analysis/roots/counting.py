@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...model import Engine
-from .characteristic import FAST_MIN_N, LowRank, phase_and_t
+from .characteristic import fast_evaluator, phase_and_t
 
 __all__ = ["winding_number", "count_in_box", "box_vertices"]
 
@@ -28,8 +28,8 @@ def winding_number(engine: Engine, vertices, *, max_rounds: int = 60,
     agrees to 0.2 rad with the trapezoidal ``Im int t ds``; otherwise it is bisected.  All
     failing intervals are bisected together (vectorized).
 
-    ``fast``: ``None`` chooses the low-rank evaluator (:class:`.characteristic.LowRank`) for
-    ``N >= 16``; ``False`` forces dense LU; a ``LowRank`` instance is reused.
+    ``fast``: ``None`` chooses the sparse-LU or low-rank evaluator
+    (:func:`.characteristic.fast_evaluator`); ``False`` forces dense LU; an evaluator is reused.
 
     Returns
     -------
@@ -54,8 +54,8 @@ def winding_number(engine: Engine, vertices, *, max_rounds: int = 60,
     u = np.linspace(0.0, 1.0, per_edge, endpoint=False)
     pts = (v[:-1, None] + (v[1:] - v[:-1])[:, None] * u).ravel()
     pts = np.r_[pts, v[:1]]
-    if fast is None and engine.n_variables >= FAST_MIN_N and engine.n_links:
-        fast = LowRank(engine)
+    if fast is None:
+        fast = fast_evaluator(engine) or False
     phi, t = phase_and_t(engine, pts, fast)
     for _ in range(max_rounds):
         h = pts[1:] - pts[:-1]

@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...model import Engine
-from .characteristic import FAST_MIN_N, LowRank, backward_error, log_det_and_t
+from .characteristic import FAST_MIN_N, backward_error, fast_evaluator, log_det_and_t
 from .counting import count_in_box
 
 __all__ = ["newton_refine"]
@@ -80,9 +80,7 @@ def newton_refine(engine: Engine, s0, *, tol: float = 1e-9, maxiter: int = 60):
     s = np.array(s0, dtype=complex).ravel()
     n = s.size
     # dense LU is faster for the few points Newton has; the low-rank evaluator for large models
-    fast = LowRank(engine) if engine.n_variables >= _LOWRANK_MIN_N and engine.n_links else False
-    if fast is not False and not fast.ok:
-        fast = False
+    fast = (fast_evaluator(engine) or False) if engine.n_variables >= _LOWRANK_MIN_N else False
     ev = lambda z: log_det_and_t(engine, z, fast)                       # noqa: E731
     balance = _Balance(engine)
     active = np.isfinite(s)
