@@ -9,6 +9,8 @@ the right edge of the search box is proven (:func:`sigma_max`).
 
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,23 +56,29 @@ class NeutralInfo:
     message: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _Blocks:
     r: int
     sig_r: float
     B: np.ndarray          # U^T B V
-    C: np.ndarray          # (L, N, N): U^T C_l S_l V
+    Cu: np.ndarray         # (N, L): U^T C; the link terms U^T C_l S_l V = outer(Cu[:, l], Cv[l])
+    Cv: np.ndarray         # (L, N): S V
     tau: np.ndarray
 
+    def C22(self) -> np.ndarray:
+        """The algebraic blocks of the link terms, (L, na, na)."""
+        r = self.r
+        return self.Cu[r:, :].T[:, :, None] * self.Cv[:, None, r:]
 
+
+@functools.lru_cache(maxsize=8)
 def _blocks(engine: Engine) -> _Blocks:
     U, sig, Vt = np.linalg.svd(engine.D)
     r = int(np.sum(sig > 1e-12 * max(sig[0] if sig.size else 0.0, 1e-300)))
     V = Vt.T
     Bt = U.T @ engine.B @ V
-    S = engine.S
-    Ct = np.einsum("ni,nl,lj->lij", U, engine.C, S @ V)
-    return _Blocks(r, float(sig[r - 1]) if r else 0.0, Bt, Ct, engine.link_tau)
+    return _Blocks(r, float(sig[r - 1]) if r else 0.0, Bt, U.T @ engine.C, engine.S @ V,
+                   engine.link_tau)
 
 
 def neutral_check(engine: Engine) -> NeutralInfo:
@@ -92,7 +100,7 @@ def neutral_check(engine: Engine) -> NeutralInfo:
     if na == 0:
         return NeutralInfo(0, True, False, 0.0, 0.0, True, "ODE type (D invertible): retarded")
     B22 = b.B[b.r:, b.r:]
-    C22 = b.C[:, b.r:, b.r:]
+    C22 = b.C22()
     if np.linalg.cond(B22) > 1e12:
         return NeutralInfo(na, False, False, np.nan, np.nan, None,
                            f"{na} algebraic equation(s) with a singular algebraic block "
@@ -166,7 +174,9 @@ def root_bound(engine: Engine, sigma: float = 0.0) -> float | None:
     ex = np.exp(-sigma * b.tau)
     nrm = lambda X: np.linalg.norm(X, 2) if X.size else 0.0
     def blk(i0, i1, j0, j1):
-        return nrm(b.B[i0:i1, j0:j1]) + sum(nrm(c[i0:i1, j0:j1]) * e for c, e in zip(b.C, ex))
+        # each link term is the outer product u v^T: its 2-norm is |u| |v|
+        links = np.linalg.norm(b.Cu[i0:i1], axis=0) * np.linalg.norm(b.Cv[:, j0:j1], axis=1)
+        return nrm(b.B[i0:i1, j0:j1]) + float(links @ ex)
     n = b.B.shape[0]
     b11 = blk(0, r, 0, r)
     if r == n:
@@ -177,7 +187,8 @@ def root_bound(engine: Engine, sigma: float = 0.0) -> float | None:
     B22i = np.linalg.inv(B22)
     # |(I - sum H_l e^{-s tau_l})^-1| <= (I - H_sigma)^-1 entrywise (Neumann series) when
     # rho(H_sigma) < 1, H_sigma = sum_l |B22^-1 C22_l| e^{-sigma tau_l}; nilpotent H -> rho = 0
-    Hs = sum(np.abs(B22i @ c[r:, r:]) * e for c, e in zip(b.C, ex))
+    # |B22^-1 u_l v_l^T| = |B22^-1 u_l| |v_l|^T: the sum over links is one product
+    Hs = (np.abs(B22i @ b.Cu[r:]) * ex) @ np.abs(b.Cv[:, r:])
     if np.max(np.abs(np.linalg.eigvals(Hs))) >= 1.0 - 1e-9:
         return None
     g = nrm(B22i) * nrm(np.linalg.inv(np.eye(n - r) - Hs))
