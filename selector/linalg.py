@@ -32,6 +32,8 @@ import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
 
+from . import clock
+
 __all__ = ["RCOND_MIN", "characteristic_matrix", "characteristic_derivatives", "solve",
            "solve_characteristic", "equilibrated_rcond", "Budget", "memory_budget", "budget",
            "blocks", "SPARSE_MIN_N", "SPARSE_DENSITY", "SparsePattern", "sparse_pattern", "splu", "lu_solve"]
@@ -489,6 +491,7 @@ def solve_characteristic(s, D, B, C, S, factors, R, *, condition: bool = True, r
     pat = sparse_pattern(D, B, C, S)
     if pat is not None:
         for blk in blocks(s.size, 16.0 * (6 * pat.nnz + 3 * n * max(k, 1))):
+            clock.check()
             ms, r, c = pat.equilibrate(pat.data(s[blk], f[blk]))
             for i, p in enumerate(range(blk.start, blk.stop)):
                 x, rc = _sparse_point(pat, ms[i], R / r[i][:, None], condition)
@@ -498,6 +501,7 @@ def solve_characteristic(s, D, B, C, S, factors, R, *, condition: bool = True, r
         return X, rcond
     per_point = 16.0 * n * (n + k) * (8 if n < LARGE_N and condition else 5)
     for blk in blocks(s.size, per_point):
+        clock.check()
         M = characteristic_matrix(s[blk], D, B, C, S, f[blk])
         x, rc = solve(M, np.broadcast_to(R, (M.shape[0],) + R.shape), condition=condition)
         X[blk] = x[:, keep]

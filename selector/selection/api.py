@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from .. import clock
 from ..analysis.roots import exact_stability
 from ..errors import InputError
 from ..model import Engine
@@ -25,7 +26,15 @@ from .ground import ground_warnings
 from .problem import Problem
 from .result import Selection
 
-__all__ = ["select", "set_warnings"]
+__all__ = ["select", "set_warnings", "AFTER_SHARE", "SEARCH_MIN_SHARE"]
+
+#: Share of ``--time-limit`` kept for the phases after the search (the exact model's
+#: stability verdict, the comparisons): the search gets the limit less the time the problem
+#: took to build and less this share.
+AFTER_SHARE = 0.15
+
+#: The search gets at least this share of the limit, however long building the problem took.
+SEARCH_MIN_SHARE = 0.1
 
 
 def failure_line(max_error: float, tolerance: float, verdicts: dict) -> str:
@@ -73,9 +82,14 @@ def set_warnings(problem: Problem, picked, gain_error) -> list[str]:
     []
     """
     out = []
-    stability = exact_stability(problem.engine)
-    if stability.warning:
-        out.append(stability.warning)
+    try:
+        stability = exact_stability(problem.engine)
+    except clock.TimeUp:
+        out.append("the exact model's stability verdict was cut at the time limit: its "
+                   "stability is not proven (no certified count of right-half-plane roots)")
+    else:
+        if stability.warning:
+            out.append(stability.warning)
     ev = problem.evaluator
     out += ground_warnings(ev.f_hz, {c: ev.We[:, i] for i, c in enumerate(ev.channels)},
                            gain_error, floor=problem.spec.floor)
@@ -114,6 +128,14 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     Selection
         ``feasible=False`` (with the best combination found) when none passes.
 
+    Notes
+    -----
+    ``limits.time_limit`` bounds the whole selection: building the problem (grid solve, band
+    fits), the search, the exact stability verdict and the comparisons share it.  The search
+    gets what building the problem left, less :data:`AFTER_SHARE` of the limit (at least
+    :data:`SEARCH_MIN_SHARE` of it); the verdict and the comparisons run until the limit and
+    are cut there, with a warning naming the phase and what it leaves unproven.
+
     Examples
     --------
     >>> from selector.model import load_engine
@@ -130,10 +152,18 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
             raise InputError("select(): a Problem carries its own spec and criteria")
         problem = target
     else:
-        problem = Problem(target, spec if spec is not None else ScoringSpec.for_engine(target),
-                          accept=accept, progress=progress)
+        with progress.task("problem (grid solve, band fits)"):
+            problem = Problem(target, spec if spec is not None
+                              else ScoringSpec.for_engine(target), accept=accept,
+                              progress=progress)
     engine = problem.engine
     algo = make(algorithm)
+    limit = limits.time_limit
+    end = None if limit is None else t0 + limit
+    if limit is not None:
+        built = time.perf_counter() - t0
+        search = max(SEARCH_MIN_SHARE * limit, limit - built - AFTER_SHARE * limit)
+        limits = Limits(time_limit=search, budget=limits.budget, run_limit=limit)
     outcome = algo.run(problem, limits, progress=progress)
     if outcome.row is None:
         raise InputError(f"the search limits ({_limits_text(limits)}) do not allow a single "
@@ -144,11 +174,16 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     row, per, at = outcome.row, outcome.per_channel, outcome.at_hz
     spec = problem.spec
     gain_error = problem.gain_error(per, at)
-    warnings += set_warnings(problem, problem.picked(row), gain_error)
+    left = lambda: None if end is None else end - time.perf_counter()      # noqa: E731
+    with progress.task("stability verdict"), clock.within(left(), "stability verdict"):
+        warnings += set_warnings(problem, problem.picked(row), gain_error)
     verdicts = problem.verdicts(row)    # the further criteria on the set shown
     failure = "" if outcome.feasible else failure_line(float(per.max()), spec.tolerance,
                                                        verdicts)
-    compared = compare(problem, comparisons, warnings) if comparisons is not None else ()
+    compared = ()
+    if comparisons is not None:
+        with progress.task("comparisons"), clock.within(left(), "comparisons"):
+            compared = compare(problem, comparisons, warnings)
     return Selection(
         engine=engine.name, source=str(engine.source), spec=spec, choices=problem.choices(row),
         feasible=outcome.feasible, max_error=float(per.max()),

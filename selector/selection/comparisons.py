@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import clock
 from ..approximants import candidates as closed_form
 from ..approximants.accuracy import preliminary_choice
 from ..errors import InputError
@@ -109,9 +110,16 @@ def compare(problem, options: Comparisons, warnings: list) -> tuple[Comparison, 
     except InputError as exc:     # a delay with no approximant within tolerance
         warnings.append(f"no preliminary choice: {exc}")
     out = []
-    for label, sel in fixed:
-        choices, per, at = problem.score(sel)
-        out.append(Comparison(label, {c.delay: c.approximant for c in choices},
-                              sum(c.added_states for c in choices), float(per.max()),
-                              problem.gain_error(per, at), bool(per.max() <= problem.tolerance)))
+    try:
+        for label, sel in fixed:
+            clock.check()
+            choices, per, at = problem.score(sel)
+            out.append(Comparison(label, {c.delay: c.approximant for c in choices},
+                                  sum(c.added_states for c in choices), float(per.max()),
+                                  problem.gain_error(per, at),
+                                  bool(per.max() <= problem.tolerance)))
+    except clock.TimeUp:
+        warnings.append(f"comparisons cut at the time limit: {len(out)} of {len(fixed)} scored "
+                        f"({', '.join(label for label, _ in fixed[len(out):])} not scored; they "
+                        "bear on nothing the answer proves)")
     return tuple(out)

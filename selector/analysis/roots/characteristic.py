@@ -22,7 +22,7 @@ import scipy.linalg
 import scipy.sparse
 import scipy.sparse.csgraph
 
-from ... import linalg
+from ... import clock, linalg
 from ...model import Engine
 
 __all__ = ["SCALE_FROM", "characteristic_derivatives", "scaled_derivatives", "backward_error",
@@ -369,6 +369,7 @@ class SparseLU:
         for blk in linalg.blocks(P, 16.0 * (self.pat.nnz + 4 * n * L)):
             data = self.pat.data(s[blk], np.broadcast_to(no, (blk.stop - blk.start, 0)))
             for i, p in enumerate(range(blk.start, blk.stop)):
+                clock.check()
                 if not np.isfinite(s[p]):
                     continue
                 lu = linalg.splu(self.pat.matrix(data[i]))

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ... import clock
 from ...model import Engine
 from .characteristic import fast_evaluator, phase_and_t
 
@@ -58,6 +59,7 @@ def winding_number(engine: Engine, vertices, *, max_rounds: int = 60,
         fast = fast_evaluator(engine) or False
     phi, t = phase_and_t(engine, pts, fast)
     for _ in range(max_rounds):
+        clock.check()
         h = pts[1:] - pts[:-1]
         ta, tb = t[:-1], t[1:]
         with np.errstate(all="ignore"):

@@ -23,6 +23,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+from ... import clock
 from ...errors import InputError, NumericalError
 from ...model import Engine
 from ...progress import as_progress
@@ -557,6 +558,7 @@ def exact_stability(engine: Engine) -> Stability:
     scale = max(1.0, R0 or 1.0)
     cnt, _, note = _rhp_count(engine, proven, scale)
     found = np.zeros(0, complex)
+    clock.check()
     if cnt is None or cnt > 0:
         # locate the right-half-plane roots: collocation candidates on the bound's disc
         radius = min(R0 + 1.0, 1e4) if R0 is not None else 1e3

@@ -37,10 +37,14 @@ class Limits:
         Wall-time limit, seconds (None: none).
     budget : int or None
         Most combinations scored by an exact scan (None: no cap).
+    run_limit : float or None
+        The limit of the whole run ``time_limit`` is the search's share of (None: the same);
+        :func:`stop_warning` names both.
     """
 
     time_limit: float | None = None
     budget: int | None = None
+    run_limit: float | None = None
 
     def __post_init__(self):
         t, b = self.time_limit, self.budget
@@ -98,12 +102,19 @@ def stop_warning(stopped_by: str, limits: Limits, searched_up_to: int, by: str =
     --------
     >>> stop_warning("time", Limits(time_limit=3), 5)
     'search stopped at the time limit of 3 s: every combination with at most 5 added states was checked, larger ones were not'
+    >>> stop_warning("time", Limits(time_limit=6.21, run_limit=10), 2)[:73]
+    'search stopped at the time limit of 10 s (its share 6.2 s; the rest: build'
     """
-    what = f"budget of {limits.budget} combinations" if stopped_by == "budget" \
-        else f"time limit of {limits.time_limit:g} s"
+    what = f"the budget of {limits.budget} combinations" if stopped_by == "budget" \
+        else f"the time limit of {limits.time_limit:g} s"
+    if stopped_by != "budget" and limits.run_limit is not None \
+            and limits.run_limit != limits.time_limit:
+        what = (f"the time limit of {limits.run_limit:g} s (its share {limits.time_limit:.2g} s; "
+                "the rest: building the problem, then the stability verdict and the "
+                "comparisons)")
     done = (f"every combination with at most {searched_up_to} added states was checked, larger "
             "ones were not" if searched_up_to >= 0 else "no combination was checked")
-    return f"search stopped at the {what}{f' ({by})' if by else ''}: {done}"
+    return f"search stopped at {what}{f' ({by})' if by else ''}: {done}"
 
 
 class Algorithm(Protocol):
