@@ -26,7 +26,7 @@ from .ground import ground_warnings
 from .problem import Problem
 from .result import Selection
 
-__all__ = ["select", "set_warnings", "AFTER_SHARE", "SEARCH_MIN_SHARE"]
+__all__ = ["select", "set_warnings", "AFTER_SHARE", "SEARCH_MIN_SHARE", "AFTER_MIN_SHARE"]
 
 #: Share of ``--time-limit`` kept for the phases after the search (the exact model's
 #: stability verdict, the comparisons): the search gets the limit less the time the problem
@@ -35,6 +35,10 @@ AFTER_SHARE = 0.15
 
 #: The search gets at least this share of the limit, however long building the problem took.
 SEARCH_MIN_SHARE = 0.1
+
+#: Least share of the limit the stability verdict and the comparisons each get when the
+#: phases before them used up the limit (a search overruns by up to one scoring step).
+AFTER_MIN_SHARE = {"stability verdict": 0.1, "comparisons": 0.05}
 
 
 def failure_line(max_error: float, tolerance: float, verdicts: dict) -> str:
@@ -133,8 +137,10 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     ``limits.time_limit`` bounds the whole selection: building the problem (grid solve, band
     fits), the search, the exact stability verdict and the comparisons share it.  The search
     gets what building the problem left, less :data:`AFTER_SHARE` of the limit (at least
-    :data:`SEARCH_MIN_SHARE` of it); the verdict and the comparisons run until the limit and
-    are cut there, with a warning naming the phase and what it leaves unproven.
+    :data:`SEARCH_MIN_SHARE` of it); the verdict and the comparisons run until the limit (at
+    least their :data:`AFTER_MIN_SHARE` of it each) and are cut there, with a warning naming
+    the phase and what it leaves unproven.  The whole selection thus ends within about
+    ``1.15 x`` the limit, plus the overrun of the search's last step.
 
     Examples
     --------
@@ -174,15 +180,19 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     row, per, at = outcome.row, outcome.per_channel, outcome.at_hz
     spec = problem.spec
     gain_error = problem.gain_error(per, at)
-    left = lambda: None if end is None else end - time.perf_counter()      # noqa: E731
-    with progress.task("stability verdict"), clock.within(left(), "stability verdict"):
+    def left(phase):
+        if end is None:
+            return None
+        return max(end - time.perf_counter(), AFTER_MIN_SHARE[phase] * limit)
+    with progress.task("stability verdict"), \
+            clock.within(left("stability verdict"), "stability verdict"):
         warnings += set_warnings(problem, problem.picked(row), gain_error)
     verdicts = problem.verdicts(row)    # the further criteria on the set shown
     failure = "" if outcome.feasible else failure_line(float(per.max()), spec.tolerance,
                                                        verdicts)
     compared = ()
     if comparisons is not None:
-        with progress.task("comparisons"), clock.within(left(), "comparisons"):
+        with progress.task("comparisons"), clock.within(left("comparisons"), "comparisons"):
             compared = compare(problem, comparisons, warnings)
     return Selection(
         engine=engine.name, source=str(engine.source), spec=spec, choices=problem.choices(row),
