@@ -9,15 +9,18 @@ The CLI only parses arguments and calls the library.  Each command lives in
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import importlib
 import os
+import signal
 import sys
+import threading
 import traceback
 import warnings
 
 from ._version import __version__
-from .errors import EXIT_INPUT, EXIT_INTERNAL, SelectorError, SettingError
+from .errors import EXIT_INPUT, EXIT_INTERNAL, SelectorError, SettingError, printable
 
 PROG = "select-approximants"
 COMMANDS = {
@@ -91,7 +94,7 @@ def _internal(exc: BaseException, debug: bool) -> int:
     """Anything unexpected: a bug.  One line asking for a report; the traceback with --debug."""
     if debug:
         traceback.print_exception(exc, file=sys.stderr)
-    text = " ".join(str(exc).split())
+    text = printable(" ".join(str(exc).split()))
     text = text if len(text) <= 160 else text[:157] + "..."
     print(f"{PROG}: internal error ({type(exc).__name__}{': ' + text if text else ''}); please "
           f"report it with the command line and input files"
@@ -109,14 +112,42 @@ class _Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
 
     def error(self, message: str):
-        print(f"{PROG}: error: {' '.join(message.split())} (usage: {self.prog} --help)",
-              file=sys.stderr)
+        _error(f"{' '.join(message.split())} (usage: {self.prog} --help)")
         raise SystemExit(EXIT_INPUT)
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """Python warnings (numpy, scipy, a library ``warnings.warn``): one line on stderr."""
-    print(f"warning: {' '.join(str(message).split())}", file=sys.stderr)
+    print(f"warning: {printable(' '.join(str(message).split()))}", file=sys.stderr)
+
+
+def _error(message) -> None:
+    """The one line of an error on stderr, control characters escaped (:func:`printable`)."""
+    print(f"{PROG}: error: {printable(message)}", file=sys.stderr)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C: every ``finally`` and cleanup that an
+    interrupt runs (temporary files of atomic writes, cache directories, worker pools) runs."""
+
+
+def _on_sigterm(signum, frame):
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)      # a second one must not cut the cleanup
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM handled like SIGINT while the command runs (the main thread only; the previous
+    handler restored afterwards: ``main`` also runs inside tests)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -131,7 +162,8 @@ def main(argv: list[str] | None = None) -> int:
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
     try:
-        code = _run(argv)
+        with _sigterm_as_interrupt():
+            code = _run(argv)
         if sys.stdout is not None:
             sys.stdout.flush()             # a full device or a closed pipe shows here
         return code
@@ -140,13 +172,16 @@ def main(argv: list[str] | None = None) -> int:
         # here, like every command module, only after the BLAS threads are set)
         from .commands.common import FLAGS
         if exc.file is None and exc.field in FLAGS:
-            print(f"{PROG}: error: {FLAGS[exc.field]}: {exc.problem}", file=sys.stderr)
+            _error(f"{FLAGS[exc.field]}: {exc.problem}")
         else:
-            print(f"{PROG}: error: {exc}", file=sys.stderr)
+            _error(exc)
         return exc.exit_code
     except SelectorError as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        _error(exc)
         return exc.exit_code
+    except Terminated:
+        print(f"{PROG}: terminated (SIGTERM): temporary files removed", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
@@ -157,14 +192,13 @@ def main(argv: list[str] | None = None) -> int:
             _silence_stdout()
             if isinstance(exc, BrokenPipeError) or exc.errno == errno.EPIPE:
                 return 141
-            print(f"{PROG}: error: cannot write to standard output: {exc.strerror or exc}",
-                  file=sys.stderr)
+            _error(f"cannot write to standard output: {exc.strerror or exc}")
             return EXIT_INPUT
         if exc.filename is None:
             return _internal(exc, debug)
         # an output (or input) path the user gave cannot be used (missing, a directory, a file
         # where a directory is wanted, no permission, a full disk): one line, no traceback
-        print(f"{PROG}: error: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
+        _error(f"{exc.filename}: {exc.strerror or exc}")
         return EXIT_INPUT
     except Exception as exc:              # a bug (MemoryError and RecursionError included)
         return _internal(exc, debug)

@@ -41,6 +41,30 @@ def show_value(value) -> str:
         return f"<{type(value).__name__}>"
 
 
+def _escapes() -> dict[int, str]:
+    table = {}
+    for c in [*range(0x20), 0x7F, *range(0x80, 0xA0), 0x2028, 0x2029]:
+        table[c] = {0x09: "\\t", 0x0A: "\\n", 0x0D: "\\r"}.get(
+            c, f"\\x{c:02x}" if c < 0x100 else f"\\u{c:04x}")
+    return table
+
+
+_ESCAPES = _escapes()
+
+
+def printable(text) -> str:
+    """``text`` with its control characters (C0, DEL, C1, the Unicode line and paragraph
+    separators) escaped: a name or path quoted in a message can neither retitle a terminal
+    (ESC, BEL) nor split a one-line message (a newline).
+
+    Examples
+    --------
+    >>> printable("eq\x1b]0;pwned\x07 in a\nb.yaml")
+    'eq\\x1b]0;pwned\\x07 in a\\nb.yaml'
+    """
+    return str(text).translate(_ESCAPES)
+
+
 MESSAGE_LIMIT = 400
 """Longest message text of a :class:`ModelError` (the location is cut separately)."""
 

@@ -173,8 +173,10 @@ def atomic_output(path: str | os.PathLike, mode: str = "w", *, follow_symlinks: 
 
     The data go to a temporary file in the target's directory, are flushed to disk and renamed
     over ``path``; on any error the temporary file is removed and ``path`` is untouched.
-    ``follow_symlinks=False`` (files inside an output directory) replaces a symbolic link named
-    ``path`` instead of writing where it points.  Errors are :class:`OSError` naming ``path``.
+    ``follow_symlinks=False`` (files inside an output directory) replaces a symbolic link, FIFO
+    or device named ``path`` instead of writing where it points (or blocking on it); with
+    ``follow_symlinks`` such a target is refused (OSError), except the null device and a stream
+    behind ``/proc`` (``/dev/stdout``), which are written directly.  Errors are :class:`OSError` naming ``path``.
     ``path`` ``-`` is standard output (not atomic: a stream).
 
     Parameters
@@ -200,7 +202,11 @@ def atomic_output(path: str | os.PathLike, mode: str = "w", *, follow_symlinks: 
     if target.is_dir() and not target.is_symlink():
         raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
     text = dict(encoding="utf-8", newline="") if mode == "w" else {}
-    if _direct(target, follow_symlinks) or (follow_symlinks and str(target).startswith("/proc/")):
+    proc = follow_symlinks and str(target).startswith("/proc/")
+    if follow_symlinks and not proc and special_kind(target):
+        # a FIFO would block, a device be written through: never opened (the null device is)
+        raise OSError(errno.EINVAL, f"not a regular file ({special_kind(target)})", str(path))
+    if follow_symlinks and (_direct(target) or proc):
         # nothing to replace atomically (/dev/null, a pipe behind /dev/stdout)
         try:
             with open(target, mode, **text) as fh:
@@ -264,6 +270,66 @@ def write_bytes(path: str | os.PathLike, data: bytes, *, follow_symlinks: bool =
 
 
 # --- output paths, checked before the work ----------------------------------------------------
+_KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISSOCK, "a socket"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISCHR, "a character device"))
+
+
+def special_kind(path, follow_symlinks: bool = True) -> str | None:
+    """What ``path`` is when it exists and is neither a regular file, a directory nor the null
+    device (``"a FIFO (named pipe)"`` ...); None otherwise (also for a missing path, a
+    symbolic link not followed, and ``os.devnull``).
+
+    Examples
+    --------
+    >>> special_kind("/dev/null"), special_kind("/nonexistent")
+    (None, None)
+    """
+    try:
+        st = os.stat(path, follow_symlinks=follow_symlinks)
+    except (OSError, ValueError):
+        return None
+    if stat.S_ISCHR(st.st_mode):
+        try:
+            null = os.stat(os.devnull)
+        except OSError:
+            null = None
+        if null is not None and (st.st_dev, st.st_ino) == (null.st_dev, null.st_ino):
+            return None
+    return next((kind for test, kind in _KINDS if test(st.st_mode)), None)
+
+
+def refuse_special_output(path, what: str) -> None:
+    """Refuse, before any work, an output file that exists and is not a regular file (a FIFO
+    would block the run, a device would be written through); the null device is allowed.
+
+    Raises
+    ------
+    InputError
+        One line naming the file and what it is.
+    """
+    if is_stdio(path) or str(os.path.realpath(path)).startswith("/proc/"):
+        return
+    kind = special_kind(path)
+    if kind:
+        raise InputError(f"{path}: cannot write the {what}: it is {kind}, not a "
+                         "regular file ('-' writes to standard output)")
+
+
+def refuse_special_entries(directory, what: str) -> None:
+    """Refuse an output directory holding a FIFO, socket or device (not followed symbolic
+    links): the files written there replace what has their name, and a name the tool writes
+    must not be one of those.  Nothing is written before this check."""
+    try:
+        entries = list(os.scandir(directory))
+    except OSError:
+        return
+    for entry in sorted(entries, key=lambda e: e.name):
+        kind = special_kind(entry.path, follow_symlinks=False)
+        if kind:
+            raise InputError(f"{directory}: cannot write the {what}: "
+                             f"{entry.name!r} in it is {kind}, not a regular file")
+
+
 def _writable_dir(d: Path, path, what: str) -> None:
     if not d.is_dir():
         raise InputError(f"{path}: cannot write the {what}: {d} is not a directory"
@@ -301,6 +367,7 @@ def check_output_path(path: str | os.PathLike, what: str, *, stdout: bool = Fals
     target = Path(os.path.realpath(path))
     if target.is_dir():
         raise InputError(f"{path}: cannot write the {what}: it is a directory")
+    refuse_special_output(path, what)
     if _direct(target) or str(target).startswith("/proc/"):
         if not os.access(target, os.W_OK):
             raise InputError(f"{path}: cannot write the {what}: permission denied")
@@ -334,6 +401,7 @@ def check_output_dir(directory: str | os.PathLike, what: str) -> Path:
         if not d.is_dir():
             raise InputError(f"{d}: cannot write the {what}: not a directory")
         _writable_dir(d, d, what)
+        refuse_special_entries(d, what)
         return d
     ancestor = Path(os.path.abspath(d)).parent
     while not ancestor.exists():

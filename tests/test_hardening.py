@@ -406,10 +406,12 @@ def _is_char_device(path) -> bool:
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")
 @pytest.mark.parametrize("option", ["--json", "--lock"])
 def test_output_to_a_full_device(cli, option):
+    # a device other than the null device is refused before the work (issue 23: it used to be
+    # written through), and never replaced by a rename
     assert _is_char_device("/dev/full")
     one_line(*cli([str(ONE), "--no-progress", option, "/dev/full"]), 2, "/dev/full",
-             "No space left")
-    assert _is_char_device("/dev/full")          # written into, never replaced by a rename
+             "character device")
+    assert _is_char_device("/dev/full")
 
 
 @pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full")

@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Mapping
 
-from ..errors import InputError
+from ..errors import InputError, printable
 from ..files import check_output_dir, check_output_path
 from ..output.export import EXPORT_SUFFIXES
 from ..output.plots import check_formats
@@ -239,7 +239,7 @@ class Console:
             return
         _flush_stdout()                     # keep the order of the two streams on a terminal
         for line in dict.fromkeys(lines):
-            print(f"{kind}: {line}", file=sys.stderr)
+            print(f"{kind}: {printable(line)}", file=sys.stderr)
 
     def timings(self, progress: Progress) -> None:
         """``-v``: the wall time of each phase (summed over its tasks) on stderr."""
