@@ -11,6 +11,7 @@ import math
 
 from ..analysis.roots import exact_roots
 from ..analysis.spectrum import analyze_spectrum
+from ..analysis.timedomain import STEPS_PER_END_TIME, shortest_end_time
 from ..spec import MODES_MAX_DECREMENT
 from ..analysis.system import assemble
 from ..errors import InputError
@@ -149,6 +150,11 @@ def run(args) -> int:
         console.warn(result.notes, kind="note")
         return 0 if result.ok else 1
 
+    if args.t_end is not None and args.t_end < shortest_end_time(engine):
+        raise InputError(f"--t-end {args.t_end:.3g} s is too short for this engine: its first "
+                         f"step (--t-end/{STEPS_PER_END_TIME:g}) is below the smallest step the "
+                         "integrator takes (the longest delay over the work cap); give --t-end "
+                         f">= {shortest_end_time(engine):.3g} s")
     spec = ScoringSpec.for_engine(engine, scoring_settings(args), modes=_modes(args),
                                   step=_step(args))
     check_delay_band(engine, spec.fmax)

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import json
 import math
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -107,19 +108,92 @@ def decode_strings(value) -> list[str]:
     raise TypeError(f"not strings: {a.dtype}")
 
 
+#: Most bytes one array other than ``D B C E`` may declare (names, delays, text): the
+#: headers are read first, so a compressed member that would inflate past it is never read.
+MAX_ARRAY_BYTES = 64 * 2 ** 20
+
+_MAT_ITEMSIZE = {"double": 8, "single": 4, "int8": 1, "uint8": 1, "int16": 2, "uint16": 2,
+                 "int32": 4, "uint32": 4, "int64": 8, "uint64": 8, "logical": 1, "char": 4}
+
+
+class _Arrays:
+    """The arrays of a matrix file, read one at a time and only after their header (shape,
+    type) is known: ``shape(key)``, ``nbytes(key)``, ``key in arrays``, ``arrays[key]``."""
+
+    def __init__(self, path: Path, file: str):
+        self.path, self.file, self._cache = path, file, {}
+        suffix = path.suffix.lower()
+        if suffix == ".npz":
+            self.kind = "npz"
+            self.headers = {}
+            with zipfile.ZipFile(path) as z:
+                for name in z.namelist():
+                    if not name.endswith(".npy"):
+                        continue
+                    with z.open(name) as fh:
+                        version = np.lib.format.read_magic(fh)
+                        read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                                else np.lib.format.read_array_header_2_0)
+                        shape, _, dtype = read(fh, max_header_size=10_000)
+                    self.headers[name[:-4]] = (tuple(shape), dtype.kind,
+                                               math.prod(shape) * dtype.itemsize)
+        elif suffix == ".mat":
+            from scipy.io import whosmat
+            self.kind = "mat"
+            self.headers = {}
+            for name, shape, cls in whosmat(str(path)):
+                if name.startswith("__"):
+                    continue
+                kind = "f" if cls in _MAT_ITEMSIZE and cls not in ("char", "logical") else \
+                    ("U" if cls == "char" else ("b" if cls == "logical" else "O"))
+                self.headers[name] = (tuple(shape), kind,
+                                      math.prod(shape) * _MAT_ITEMSIZE.get(cls, 8))
+        else:
+            raise ModelError(f"unknown matrix file type '{path.suffix}'", file=file)
+
+    def __contains__(self, key) -> bool:
+        return key in self.headers
+
+    def shape(self, key) -> tuple:
+        return self.headers[key][0]
+
+    def check_size(self, key, limit: int = MAX_ARRAY_BYTES) -> None:
+        shape, _, nbytes = self.headers[key]
+        if nbytes > limit:
+            raise ModelError(f"'{key}' declares shape {shape} ({nbytes / 2 ** 20:,.0f} MiB once "
+                             f"read), more than the {limit / 2 ** 20:,.0f} MiB allowed for it",
+                             file=self.file, equation=key)
+
+    def __getitem__(self, key):
+        if key not in self._cache:
+            try:
+                if self.kind == "npz":
+                    with np.load(self.path, allow_pickle=False) as z:
+                        self._cache[key] = z[key]
+                else:
+                    from scipy.io import loadmat
+                    self._cache[key] = loadmat(str(self.path), variable_names=[key])[key]
+            except Exception as exc:               # a corrupt member, an object array ...
+                raise ModelError(f"cannot read array '{key}': {type(exc).__name__}: {exc}",
+                                 file=self.file, equation=key) from None
+        return self._cache[key]
+
+    def get(self, key, default=None):
+        return self[key] if key in self else default
+
+
 def load_matrices(path: str | Path) -> Engine:
-    """Read a matrix model (``.npz`` or ``.mat``; format in the module docstring)."""
+    """Read a matrix model (``.npz`` or ``.mat``; format in the module docstring).
+
+    Every array's header (shape, type) is read before its data: ``D B C E`` must have the
+    shapes the names give (``N = len(variables)`` ...) and every other array at most
+    :data:`MAX_ARRAY_BYTES`, so a small compressed file whose member would inflate to
+    gigabytes is refused after reading a few hundred bytes of it.
+    """
     path = Path(path)
     file = str(path)
     try:
-        if path.suffix.lower() == ".npz":
-            with np.load(path, allow_pickle=False) as z:
-                raw = {k: z[k] for k in z.files}
-        elif path.suffix.lower() == ".mat":
-            from scipy.io import loadmat
-            raw = {k: v for k, v in loadmat(str(path)).items() if not k.startswith("__")}
-        else:
-            raise ModelError(f"unknown matrix file type '{path.suffix}'", file=file)
+        raw = _Arrays(path, file)
     except ModelError:
         raise
     except Exception as exc:                       # corrupt archive, bad MATLAB header ...
@@ -131,6 +205,7 @@ def load_matrices(path: str | Path) -> Engine:
             if default is None:
                 raise ModelError(f"missing array '{key}'", file=file, equation=key)
             return default
+        raw.check_size(key)
         try:
             return decode_strings(raw[key])
         except TypeError as exc:
@@ -150,6 +225,10 @@ def load_matrices(path: str | Path) -> Engine:
             if 0 in shape:
                 return np.zeros(shape)
             raise ModelError(f"missing array '{key}'", file=file, equation=key)
+        declared = raw.shape(key)
+        if math.prod(declared) != math.prod(shape):         # before the data are read
+            raise ModelError(f"'{key}' has shape {declared}, expected {shape}", file=file,
+                             equation=key)
         a = real(key, raw[key])
         if a.size == 0 and 0 in shape:
             a = np.zeros(shape)
@@ -170,6 +249,8 @@ def load_matrices(path: str | Path) -> Engine:
     if len(lvars) != len(ldelays):
         raise ModelError("link_variables and link_delays differ in length", file=file)
     dnames = strings("delay_names", [])
+    if "taus" in raw:
+        raw.check_size("taus")
     taus = np.atleast_1d(real("taus", raw.get("taus", np.zeros(0)))).ravel()
     if len(taus) != len(dnames):
         raise ModelError("delay_names and taus differ in length", file=file, equation="taus")

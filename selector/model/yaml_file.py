@@ -64,10 +64,15 @@ TOP_KEYS = ("name", "description", "parameters", "delays", "gas_paths", "variabl
 
 
 # --- YAML ------------------------------------------------------------------------------------
-#: Most values a YAML document may hold once its aliases are expanded.  An alias bomb (a
-#: 500-byte file of nested anchors standing for 3.5e9 strings) is refused before any of it is
-#: built or walked; a 3,000-variable engine holds ~10,000.
+#: Most values the aliases of a YAML document may add when expanded (the expanded count less
+#: the values written in the file: a document without aliases is never refused by it, however
+#: large; the 64 MiB input limit bounds those).  An alias bomb (a 500-byte file of nested
+#: anchors standing for 3.5e9 strings) is refused before any of it is built or walked.
 MAX_DOCUMENT_VALUES = 1_000_000
+
+#: Cap of the memoized expanded sizes (exact below it; an alias bomb's sizes grow
+#: exponentially with the nesting).
+_SIZE_CAP = 1 << 62
 
 
 class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
@@ -100,10 +105,21 @@ def _construct_mapping(loader, node, deep=False):
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
-def _expanded_size(root, limit: int) -> int:
-    """Number of values of the node graph with every alias expanded, counted without expanding
-    (each node once, memoized; iterative, so deep nesting cannot exhaust the stack).  Stops
-    above ``limit``; raises ValueError for a recursive alias (``&a [*a]``)."""
+def _alias_values(root) -> int:
+    """Number of values the aliases of the node graph add when expanded: the expanded count
+    less the distinct nodes (the values written in the file), counted without expanding (each
+    node once, memoized; iterative, so deep nesting cannot exhaust the stack).  Raises
+    ValueError for a recursive alias (``&a [*a]``).
+
+    Examples
+    --------
+    >>> import yaml
+    >>> _alias_values(yaml.compose("a: &x [1, 2]\nb: *x\n"))
+    3
+    >>> _alias_values(yaml.compose("a: [1, 2]\nb: [1, 2]\n"))
+    0
+    """
+    limit = _SIZE_CAP
     size: dict[int, int] = {}
     active: set[int] = set()
     stack = [(root, False)]
@@ -137,14 +153,14 @@ def _expanded_size(root, limit: int) -> int:
                 raise ValueError("a recursive alias (an anchor used inside itself)")
             if id(k) not in size:
                 stack.append((k, False))
-    return size[id(root)]
+    return max(0, size[id(root)] - len(size))
 
 
 def load_document(text: str, file: str, error=None):
     """The YAML document of an input file (engine, sweep), safely.
 
-    Safe loader; duplicate keys refused; aliases may stand for at most
-    :data:`MAX_DOCUMENT_VALUES` values and may not be recursive; any defect (syntax, a
+    Safe loader; duplicate keys refused; aliases may add at most
+    :data:`MAX_DOCUMENT_VALUES` values when expanded and may not be recursive; any defect (syntax, a
     5,000-digit integer, nesting too deep) is one line.
 
     Parameters
@@ -166,8 +182,7 @@ def load_document(text: str, file: str, error=None):
         node = loader.get_single_node()
         if node is None:
             return None
-        n = _expanded_size(node, MAX_DOCUMENT_VALUES)
-        if n > MAX_DOCUMENT_VALUES:
+        if _alias_values(node) > MAX_DOCUMENT_VALUES:
             raise fail(f"YAML aliases expand to more than {MAX_DOCUMENT_VALUES:,} values "
                        "(nested anchors, an alias bomb?)")
         return loader.construct_document(node)

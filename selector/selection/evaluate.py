@@ -231,6 +231,15 @@ class LowRankEvaluator:
             dref = np.asarray(reference.response(w[:, None] * tau[None, :]), complex) - self._Fref
             self.We = self._woodbury(dref[None], slice(None))[0]
         mag = np.abs(self.We)
+        if peak is None:
+            zero = np.flatnonzero(~(mag.max(axis=0) > 0) & np.all(np.isfinite(self.We), axis=0))
+            if zero.size:
+                ch = engine.channels[self.channels[zero[0]]]
+                raise InputError(
+                    f"{engine.source or engine.name}: channel '{ch.name}' ({ch.output} / "
+                    f"{ch.input}) has a gain that is identically zero on the band: its input "
+                    f"'{ch.input}' does not reach its output '{ch.output}' (no relative error "
+                    "can be scored; remove the channel or check the equations)")
         self.peak = mag.max(axis=0) if peak is None else np.asarray(peak, float)
         #: error denominator ``d = max(|W_e|, floor * peak)`` per frequency and channel
         self.denom = error_denominator(mag, self.floor, self.peak[None, :])

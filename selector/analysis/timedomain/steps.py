@@ -38,7 +38,30 @@ from .method import _ALIGN_RTOL, _columns, _frozen, commensurate_step, grid_link
 
 __all__ = ["Accuracy", "ExactStep", "EndTime", "TimeError", "StepResponse", "TimeDomain",
            "exact_step_response", "default_end_time", "approximate_step_response", "time_error",
-           "comparison_selections", "step_responses"]
+           "comparison_selections", "step_responses", "shortest_end_time", "MAX_STEPS",
+           "STEPS_PER_END_TIME"]
+
+#: Default work cap of one integration (steps).
+MAX_STEPS = 200_000
+
+#: The first step is at most the end time over this (:func:`_initial_step`).
+STEPS_PER_END_TIME = 500.0
+
+
+def shortest_end_time(engine: Engine, max_steps: int = MAX_STEPS) -> float:
+    """The shortest end time whose first step (``t_end / 500``) is not below the smallest step
+    the integrator can take: the longest delay over the work cap (a shorter step would need a
+    history of more than ``max_steps`` steps for that delay); 0 for a model without delays.
+
+    Examples
+    --------
+    >>> from selector.model import load_engine
+    >>> e = load_engine("tests/data/chugging.yaml")
+    >>> print(f"{shortest_end_time(e) / e.link_tau.max():.4g}")
+    0.0025
+    """
+    taus = engine.link_tau
+    return float(STEPS_PER_END_TIME * taus.max() / max_steps) if taus.size else 0.0
 
 
 @dataclass(frozen=True)
@@ -301,7 +324,7 @@ def _initial_step(engine: Engine, ins, t_end: float, max_steps: int) -> float:
     """``min(tau_min/4, T/500)``, made an integer fraction of the delays' common divisor: of all
     delays if that fits the work cap, else of those that must be on the grid (:func:`grid_links`)."""
     taus = engine.link_tau
-    target = t_end / 500.0
+    target = t_end / STEPS_PER_END_TIME
     if taus.size:
         target = min(target, taus.min() / 4.0)
     h = _aligned_step(taus, target, t_end, max_steps)
@@ -316,7 +339,7 @@ def _off_grid(engine: Engine, h: float) -> np.ndarray:
 
 
 def exact_step_response(engine: Engine, channels, t_end: float, *, tol: float = 1e-4,
-                        h: float | None = None, max_steps: int = 200_000,
+                        h: float | None = None, max_steps: int = MAX_STEPS,
                         diverge_factor: float | None = 10.0) -> ExactStep:
     """Exact step responses with the step chosen by halving until the error estimate meets ``tol``.
 
@@ -370,6 +393,12 @@ def exact_step_response(engine: Engine, channels, t_end: float, *, tol: float = 
     if not (math.isfinite(t_end) and t_end > 0):
         raise InputError(f"time domain: end time must be a positive number of seconds, "
                          f"got {t_end!r}")
+    if h is None and t_end < shortest_end_time(engine, max_steps):
+        raise InputError(f"time domain: end time {t_end:.3g} s is too short: its step "
+                         f"{t_end / STEPS_PER_END_TIME:.3g} s is below the smallest step "
+                         f"{shortest_end_time(engine, max_steps) / STEPS_PER_END_TIME:.3g} s "
+                         f"(the longest delay over the work cap of {max_steps:,} steps); the "
+                         f"end time must be at least {shortest_end_time(engine, max_steps):.3g} s")
     if not (math.isfinite(tol) and tol > 0):
         raise InputError(f"time domain: tolerance must be positive, got {tol!r}")
     ins = list(dict.fromkeys(c.input for c in chans))
