@@ -31,9 +31,12 @@ other tools need only ``D B C E``, the names and the link/delay arrays.
 
 from __future__ import annotations
 
+import io
 import json
 import math
+import struct
 import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -112,8 +115,65 @@ def decode_strings(value) -> list[str]:
 #: headers are read first, so a compressed member that would inflate past it is never read.
 MAX_ARRAY_BYTES = 64 * 2 ** 20
 
-_MAT_ITEMSIZE = {"double": 8, "single": 4, "int8": 1, "uint8": 1, "int16": 2, "uint16": 2,
-                 "int32": 4, "uint32": 4, "int64": 8, "uint64": 8, "logical": 1, "char": 4}
+#: MATLAB v5 array classes: (numpy kind, bytes per element).
+_MAT_CLASSES = {1: ("O", 8), 2: ("O", 8), 3: ("O", 8), 4: ("U", 2), 5: ("f", 8), 6: ("f", 8),
+                7: ("f", 4), 8: ("i", 1), 9: ("u", 1), 10: ("i", 2), 11: ("u", 2),
+                12: ("i", 4), 13: ("u", 4), 14: ("i", 8), 15: ("u", 8)}
+
+
+def _inflated_size(body: bytes, cap: int) -> int:
+    """Bytes a zlib stream inflates to, counted in 1 MiB pieces and discarded (at most
+    ``cap + 1``: a bomb is never inflated past the cap)."""
+    d, total, view = zlib.decompressobj(), 0, memoryview(body)
+    for a in range(0, len(body), 1 << 16):
+        chunk = d.decompress(view[a:a + (1 << 16)], cap + 1 - total)
+        total += len(chunk)
+        while d.unconsumed_tail and total <= cap:
+            chunk = d.decompress(d.unconsumed_tail, cap + 1 - total)
+            total += len(chunk)
+        if total > cap:
+            return cap + 1
+    return total
+
+
+def _mat_headers(data: bytes) -> tuple[dict, dict]:
+    """``{name: (shape, kind, bytes)}`` of the variables of a MATLAB v5 file, from the first
+    bytes of each element (a compressed one is inflated only as far as its header: 4 KiB),
+    and ``{name: (start, end)}``, each variable's element in ``data``."""
+    if len(data) < 128 or not data[:10].startswith(b"MATLAB 5.0"):
+        raise ValueError("not a MATLAB 5.0 MAT-file (v4 and v7.3/HDF5 files are not read)")
+    e = "<" if data[126:128] == b"IM" else ">"
+    out, where, pos = {}, {}, 128
+
+    def tag(buf, at):
+        mtype, size = struct.unpack_from(e + "II", buf, at)
+        if mtype >> 16:                               # small data element: 4 bytes inline
+            return mtype & 0xFFFF, mtype >> 16, at + 4, at + 8
+        return mtype, size, at + 8, at + 8 + size + (-size % 8)
+
+    while pos + 8 <= len(data):
+        mtype, size = struct.unpack_from(e + "II", data, pos)
+        body = data[pos + 8:pos + 8 + size]
+        first = pos
+        pos += 8 + size + (0 if mtype == 15 else -size % 8)
+        inner = zlib.decompressobj().decompress(body, 4096) if mtype == 15 else \
+            data[pos - 8 - size - (-size % 8):pos]
+        if len(inner) < 8 or struct.unpack_from(e + "I", inner, 0)[0] != 14:   # miMATRIX
+            continue
+        _, _, start, nxt = tag(inner, 8)                          # array flags
+        cls = struct.unpack_from(e + "I", inner, start)[0] & 0xFF
+        complex_ = bool(struct.unpack_from(e + "I", inner, start)[0] & 0x800)
+        _, dsize, start, nxt = tag(inner, nxt)                    # dimensions (int32)
+        shape = struct.unpack_from(e + f"{dsize // 4}i", inner, start)
+        _, nsize, start, _ = tag(inner, nxt)                      # name
+        name = inner[start:start + nsize].decode("latin-1")
+        kind, item = _MAT_CLASSES.get(cls, ("O", 8))
+        nbytes = math.prod(shape) * item * (2 if complex_ else 1)
+        if mtype == 15 and kind in "OU":    # cells, text: what they hold is not in the header
+            nbytes = max(nbytes, _inflated_size(body, MAX_ARRAY_BYTES))
+        out[name] = (tuple(shape), "c" if complex_ else kind, nbytes)
+        where[name] = (first, min(pos, len(data)))
+    return out, where
 
 
 class _Arrays:
@@ -138,16 +198,11 @@ class _Arrays:
                     self.headers[name[:-4]] = (tuple(shape), dtype.kind,
                                                math.prod(shape) * dtype.itemsize)
         elif suffix == ".mat":
-            from scipy.io import whosmat
             self.kind = "mat"
-            self.headers = {}
-            for name, shape, cls in whosmat(str(path)):
-                if name.startswith("__"):
-                    continue
-                kind = "f" if cls in _MAT_ITEMSIZE and cls not in ("char", "logical") else \
-                    ("U" if cls == "char" else ("b" if cls == "logical" else "O"))
-                self.headers[name] = (tuple(shape), kind,
-                                      math.prod(shape) * _MAT_ITEMSIZE.get(cls, 8))
+            with open(path, "rb") as fh:
+                self._data = fh.read()
+            headers, self._where = _mat_headers(self._data)
+            self.headers = {k: v for k, v in headers.items() if not k.startswith("__")}
         else:
             raise ModelError(f"unknown matrix file type '{path.suffix}'", file=file)
 
@@ -170,9 +225,11 @@ class _Arrays:
                 if self.kind == "npz":
                     with np.load(self.path, allow_pickle=False) as z:
                         self._cache[key] = z[key]
-                else:
+                else:           # that variable's element alone (loadmat inflates every one)
                     from scipy.io import loadmat
-                    self._cache[key] = loadmat(str(self.path), variable_names=[key])[key]
+                    a, b = self._where[key]
+                    one = io.BytesIO(self._data[:128] + self._data[a:b])
+                    self._cache[key] = loadmat(one)[key]
             except Exception as exc:               # a corrupt member, an object array ...
                 raise ModelError(f"cannot read array '{key}': {type(exc).__name__}: {exc}",
                                  file=self.file, equation=key) from None
