@@ -272,18 +272,20 @@ def test_a_large_file_without_aliases_is_not_called_an_alias_bomb(tmp_path, cli)
     assert "alias" not in line
 
 
-def test_aliases_are_counted_not_nodes():
-    import yaml
-    from selector.model.yaml_file import MAX_DOCUMENT_VALUES, load_document
+def test_aliases_are_counted_not_nodes(monkeypatch):
     from selector.errors import ModelError
-    # 1.2 million nodes written out: fine (no alias adds a value)
-    node_count = yaml.compose("a: [" + ",".join(["1"] * 600_000) + "]\n")
-    assert len(node_count.value[0][1].value) == 600_000
-    # an alias standing for 600,000 values twice over: 1.2 million added values, refused
-    text = "a: &x [" + ",".join(["1"] * 600_000) + "]\nb: *x\nc: *x\n"
-    with pytest.raises(ModelError, match="aliases expand to more than"):
-        load_document(text, "d.yaml")
-    assert 2 * 600_000 > MAX_DOCUMENT_VALUES
+    from selector.model import yaml_file
+    monkeypatch.setattr(yaml_file, "MAX_DOCUMENT_VALUES", 1000)
+    # 3,000 values written out, no alias: not refused by the alias check
+    doc = yaml_file.load_document("a: [" + ",".join(["1"] * 3000) + "]\n", "d.yaml")
+    assert len(doc["a"]) == 3000
+    # an anchor of 600 values used twice: the aliases add 2 x 601 = 1,202 values > 1,000
+    text = "a: &x [" + ",".join(["1"] * 600) + "]\nb: *x\nc: *x\n"
+    with pytest.raises(ModelError, match="aliases expand to more than 1,000 values"):
+        yaml_file.load_document(text, "d.yaml")
+    # used once: 601 added values, allowed
+    assert yaml_file.load_document("a: &x [" + ",".join(["1"] * 600) + "]\nb: *x\n",
+                                   "d.yaml")["b"] == [1] * 600
 
 
 ZERO = """\
