@@ -225,3 +225,99 @@ def test_fuzz_base_files_are_valid(base, cli):
 def _sweep_file(base: Path) -> str:
     (base / "base_sweep.yaml").write_text(_dump_yaml(SWEEP))
     return str(base / "base_sweep.yaml")
+
+
+# --- issue 23: special outputs, inflated arrays, SIGTERM at random times ----------------------
+FUZZ_FEW = settings(max_examples=12, deadline=None, database=None,
+                    suppress_health_check=[HealthCheck.too_slow,
+                                           HealthCheck.function_scoped_fixture])
+
+
+def _inflate(path: Path, key: str, shape=(65536, 65536)) -> None:
+    """Rewrite member ``key`` of an ``.npz`` so that its header declares ``shape`` (32 GiB of
+    float64) over a few bytes of data: only a reader that trusts the data before the header
+    would allocate it."""
+    import zipfile
+    with zipfile.ZipFile(path) as z:
+        members = {k: z.read(k) for k in z.namelist()}
+    members.pop(f"{key}.npy", None)
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        for k, v in members.items():
+            z.writestr(k, v)
+        with z.open(f"{key}.npy", "w") as fh:
+            np.lib.format.write_array_header_1_0(
+                fh, {"descr": "<f8", "fortran_order": False, "shape": shape})
+            fh.write(bytes(64))
+
+
+@FUZZ_FEW
+@given(st.data())
+def test_fuzz_inflated_matrix_arrays(base, bounded, cli, data):
+    from selector.model import load_engine, save_matrices
+    save_matrices(load_engine(base / "engine.yaml"), base / "m.npz")
+    key = data.draw(st.sampled_from(["D", "B", "C", "E", "variables", "taus", "name", "zzz"]),
+                    label="key")
+    shape = data.draw(st.sampled_from([(65536, 65536), (1 << 31,), (3, 1 << 30), (0, 1 << 40)]),
+                      label="shape")
+    _inflate(base / "m.npz", key, shape)
+    check_case(bounded, cli, ["show", str(base / "m.npz")])
+
+
+@FUZZ_FEW
+@given(st.data())
+def test_fuzz_fifo_outputs(base, bounded, cli, data):
+    import os
+    option = data.draw(st.sampled_from(["--json", "--lock", "--export", "--plots", "--report"]),
+                       label="option")
+    import tempfile
+    run = Path(tempfile.mkdtemp(dir=base))
+    if option in ("--plots", "--report"):
+        target = run / "out"
+        target.mkdir()
+        name = data.draw(st.sampled_from(["gains.png", "report.md", "report.html", "x.svg",
+                                          "pareto.png", "notes.txt"]), label="name")
+        os.mkfifo(target / name)
+    else:
+        target = run / ("out.npz" if option == "--export" else "out.json")
+        os.mkfifo(target)
+    kind, value = bounded(cli, [str(base / "engine.yaml"), "--no-progress", "--time-limit", "5",
+                                option, str(target)], seconds=30)
+    assert kind == "ok", (kind, value)                  # a FIFO used to block the run
+    code, out, err = value
+    assert code == 2 and "FIFO" in err and out == "", (code, err)
+    assert len([ln for ln in err.splitlines() if ln.strip()]) == 1, err
+
+
+@pytest.mark.slow
+@settings(max_examples=4, deadline=None, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(after=st.floats(0.2, 4.0))
+def test_fuzz_sigterm_at_random_times(tmp_path_factory, after):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    tmp = tmp_path_factory.mktemp("term")
+    rep = tmp / "rep"
+    temp = tmp / "tmp"
+    temp.mkdir()
+    root = Path(__file__).resolve().parents[1]
+    p = subprocess.Popen([sys.executable, "-m", "selector.cli",
+                          str(root / "engines" / "staged_combustion.yaml"), "--spectrum",
+                          "--step", "--report", str(rep), "--plots", str(rep), "--no-progress",
+                          "-q", "--json", str(tmp / "sel.json")], cwd=root,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                         env=dict(os.environ, TMPDIR=str(temp)))
+    time.sleep(after)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode in (0, 1, 143), (p.returncode, err)
+    assert "Traceback" not in err
+    if p.returncode == 143:
+        assert err.strip().splitlines()[-1] == \
+            "select-approximants: terminated (SIGTERM): temporary files removed", err
+    files = [x.name for x in rep.iterdir()] if rep.exists() else []
+    assert not [x for x in files if x.endswith(".tmp")], files
+    assert not [x.name for x in tmp.iterdir() if x.name.endswith(".tmp")]
+    assert not list(temp.iterdir()), list(temp.iterdir())
