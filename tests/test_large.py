@@ -120,7 +120,7 @@ def test_the_reference_solve_of_500_variables_fits_a_small_address_space(bounded
 
 # --- the table of the issue, through the command line ----------------------------------------
 @pytest.mark.slow
-@pytest.mark.parametrize("n, delays", [(500, 30), (150, 20)])
+@pytest.mark.parametrize("n, delays", [(500, 30), (150, 30)])
 def test_large_engines_within_the_time_limit_and_1_gb(tmp_path, n, delays):
     eng = bench_large.feed_line_engine(n, delays)
     path = save_matrices(eng, tmp_path / f"feed_{n}.npz")

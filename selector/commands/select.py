@@ -166,8 +166,9 @@ def run(args) -> int:
     spectrum_report = roots = None
     if args.spectrum or spec.modes is not None:
         roots = exact_roots(engine, spec.fmax, band=args.band, progress=progress)
-        spectrum_report = analyze_spectrum(engine, sel.selection_map, sel.fmax_hz, band=args.band,
-                                           roots=roots)
+        with progress.task("spectrum"):
+            spectrum_report = analyze_spectrum(engine, sel.selection_map, sel.fmax_hz,
+                                               band=args.band, roots=roots)
         if args.spectrum:
             console.report("\n" + format_spectrum(spectrum_report))
             console.warn(spectrum_report.warnings)
@@ -184,14 +185,17 @@ def run(args) -> int:
             extra["time_domain"] = steps.to_dict()
         sel.to_json(args.json, extra=extra or None)
     if args.plots or args.report:
-        ex = exhibits(engine, sel, spectrum_report, step=steps)
+        with progress.task("exhibits"):
+            ex = exhibits(engine, sel, spectrum_report, step=steps)
         if args.plots:
-            write_plots(ex, args.plots, formats=check_formats(args.plot_format))
+            with progress.task("figures"):
+                write_plots(ex, args.plots, formats=check_formats(args.plot_format))
         if args.report:
-            write_report(ex, args.report,
-                         settings={f"option {k}": v for k, v in vars(args).items()
-                                   if v not in (None, False)},
-                         provenance=Provenance.of(engine=args.engine))
+            with progress.task("report"):
+                write_report(ex, args.report,
+                             settings={f"option {k}": v for k, v in vars(args).items()
+                                       if v not in (None, False)},
+                             provenance=Provenance.of(engine=args.engine))
         console.warn(ex.notes, kind="note")
     if args.export:
         exported = export_system(assemble(engine, sel.selection_map), args.export,
