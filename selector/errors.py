@@ -53,7 +53,7 @@ _ESCAPES = _escapes()
 
 
 def printable(text) -> str:
-    """``text`` with its control characters (C0, DEL, C1, the Unicode line and paragraph
+    r"""``text`` with its control characters (C0, DEL, C1, the Unicode line and paragraph
     separators) escaped: a name or path quoted in a message can neither retitle a terminal
     (ESC, BEL) nor split a one-line message (a newline).
 

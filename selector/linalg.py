@@ -477,8 +477,8 @@ def solve_characteristic(s, D, B, C, S, factors, R, *, condition: bool = True, r
     >>> import numpy as np
     >>> X, rc = solve_characteristic([1j], np.eye(1), np.eye(1), np.array([[0.5]]), np.eye(1),
     ...                              np.exp(-1j * 0.1)[None, None], np.ones((1, 1)))
-    >>> print(f"{X[0, 0, 0]:.4f}", float(rc[0]))
-    0.4729-0.3000j 1.0
+    >>> print(f"{X[0, 0, 0]:.4f} {rc[0]:.6f}")        # 1 / (1 + 1j + 0.5 e^{-0.1j})
+    0.4761-0.3021j 1.000000
     """
     s = np.atleast_1d(np.asarray(s, dtype=complex)).ravel()
     f = np.asarray(factors, dtype=complex).reshape(s.size, -1)

@@ -106,7 +106,7 @@ _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
 
 
 def _alias_values(root) -> int:
-    """Number of values the aliases of the node graph add when expanded: the expanded count
+    r"""Number of values the aliases of the node graph add when expanded: the expanded count
     less the distinct nodes (the values written in the file), counted without expanding (each
     node once, memoized; iterative, so deep nesting cannot exhaust the stack).  Raises
     ValueError for a recursive alias (``&a [*a]``).
