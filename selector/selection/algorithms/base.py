@@ -102,7 +102,7 @@ def stop_warning(stopped_by: str, limits: Limits, searched_up_to: int, by: str =
     --------
     >>> stop_warning("time", Limits(time_limit=3), 5)
     'search stopped at the time limit of 3 s: every combination with at most 5 added states was checked, larger ones were not'
-    >>> stop_warning("time", Limits(time_limit=6.21, run_limit=10), 2)[:72]
+    >>> stop_warning("time", Limits(time_limit=6.21, run_limit=10), 2)[:73]
     'search stopped at the time limit of 10 s (its share 6.2 s; the rest: buil'
     """
     what = f"the budget of {limits.budget} combinations" if stopped_by == "budget" \
