@@ -414,12 +414,36 @@ def lu_solve(lu, R, trans: str = "N"):
                            for a in range(0, R.shape[1], _RHS_CHUNK)], axis=1)
 
 
+def _inverse_norm1(lu, n: int, dtype) -> float:
+    """``||A^-1||_1`` estimated from the LU of ``A``: Hager's method with Higham's safeguard
+    (LAPACK ``xLACON``, what ``gecon`` of the dense path uses), a few single-vector solves."""
+    trans = "H" if np.issubdtype(dtype, np.complexfloating) else "T"
+    x = np.full(n, 1.0 / n, dtype)
+    est, last = 0.0, -1
+    for it in range(5):
+        y = lu.solve(x)
+        new = float(np.abs(y).sum())
+        if not np.isfinite(new):
+            return np.inf
+        if it and new <= est:
+            break
+        est = new
+        a = np.abs(y)
+        xi = np.where(a > 0, y / np.where(a > 0, a, 1.0), 1.0).astype(dtype)
+        z = lu.solve(xi, trans=trans)
+        j = int(np.argmax(np.abs(z)))
+        if it and j == last:
+            break
+        x, last = np.zeros(n, dtype), j
+        x[j] = 1.0
+    alt = ((-1.0) ** np.arange(n) * (1.0 + np.arange(n) / max(n - 1, 1))).astype(dtype)
+    return max(est, 2.0 * float(np.abs(lu.solve(alt)).sum()) / (3.0 * n))
+
+
 def _sparse_point(pat: SparsePattern, ms, rhs, condition: bool):
-    """One point: SuperLU of the equilibrated ``M`` (entries ``ms``), ``X`` and the 1-norm
-    condition estimate (Higham's block estimator of ``||Ms^-1||_1``); NaN and 0 when exactly
-    singular."""
+    """One point: SuperLU of the equilibrated ``M`` (entries ``ms``), ``X`` and the reciprocal
+    1-norm condition estimate (:func:`_inverse_norm1`); None and 0 when exactly singular."""
     A = pat.matrix(ms)
-    real = not np.iscomplexobj(A)
     lu = splu(A)
     if lu is None:                                            # exactly singular
         return None, 0.0
@@ -428,17 +452,9 @@ def _sparse_point(pat: SparsePattern, ms, rhs, condition: bool):
         return None, 0.0
     if not condition:
         return x, 1.0
-    dtype = A.dtype
-    op = scipy.sparse.linalg.LinearOperator(
-        A.shape, matvec=lambda v: lu.solve(np.asarray(v, dtype)),
-        rmatvec=lambda v: lu.solve(np.asarray(v, dtype), trans="H" if not real else "T"),
-        matmat=lambda v: lu.solve(np.asarray(v, dtype)),
-        rmatmat=lambda v: lu.solve(np.asarray(v, dtype), trans="H" if not real else "T"),
-        dtype=dtype)
     with np.errstate(all="ignore"):
-        inv_norm = scipy.sparse.linalg.onenormest(op)
         norm = np.add.reduceat(np.abs(ms), pat.indptr[:-1]).max() if pat.nnz else 0.0
-        rc = 1.0 / (norm * inv_norm)
+        rc = 1.0 / (norm * _inverse_norm1(lu, pat.n, A.dtype))
     return x, (float(rc) if np.isfinite(rc) else 0.0)
 
 
