@@ -20,7 +20,8 @@ One run: for each N, the engine is written as a ``.npz`` matrix model and the co
     python -m selector.cli ENGINE.npz --time-limit LIMIT -v
 
 is run twice as a child process -- the default (blocked, sparse LU where ``M`` is sparse) and
-the dense baseline (``SELECTOR_DENSE=1``: every frequency block as one dense batched solve) --
+the dense baseline (``SELECTOR_SPARSE=0``: every block of frequencies one dense batched solve,
+within the same memory budget) --
 recording the wall time, the peak resident memory of the child (``ru_maxrss`` from
 ``os.wait4``) and the exit code.  The fixed set-up cost (start-up and import of the tool, run
 on a 2-variable engine) is measured once and printed; the goal is every row within 1.5x the
@@ -167,7 +168,7 @@ def main(argv=None):
 
     from selector.model.matrices import save_matrices
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    env.pop("SELECTOR_DENSE", None)
+    env.pop("SELECTOR_SPARSE", None)
     py = sys.executable
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench-large-") as tmp:
@@ -182,7 +183,7 @@ def main(argv=None):
             cmd = [py, "-m", "selector.cli", str(path), "--time-limit", f"{a.time_limit:g}", "-v"]
             modes = [("blocked/sparse", env)]
             if not a.no_dense:
-                modes.append(("dense", dict(env, SELECTOR_DENSE="1")))
+                modes.append(("dense", dict(env, SELECTOR_SPARSE="0")))
             for label, e in modes:
                 wall, mb, code, tail = run_child(cmd, e, a.dense_cap if label == "dense"
                                                  else 10 * a.time_limit + 120,

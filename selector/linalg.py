@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import math
+import os
 import warnings
 from dataclasses import dataclass
 
@@ -33,6 +35,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 
 from . import clock
+from .errors import InputError
 
 __all__ = ["RCOND_MIN", "characteristic_matrix", "characteristic_derivatives", "solve",
            "solve_characteristic", "equilibrated_rcond", "Budget", "memory_budget", "budget",
@@ -60,11 +63,12 @@ class Budget:
     Attributes
     ----------
     bytes : int
-        Working memory of one block of points (default 256 MB); the kernels size their blocks
-        of points to it (at least one point a block).
+        Working memory of one block of points (default 256 MB, environment variable
+        ``SELECTOR_MEMORY_MB``); the kernels size their blocks of points to it (at least one
+        point a block).
     sparse : bool
-        Use the sparse LU where ``M`` is sparse (default); False: every block one dense
-        batched solve (the baseline the benchmarks compare with).
+        Use the sparse LU where ``M`` is sparse (default); False (``SELECTOR_SPARSE=0``): every
+        block one dense batched solve (the baseline the benchmarks compare with).
     """
 
     bytes: int = 256 << 20
@@ -75,11 +79,30 @@ class Budget:
             raise ValueError(f"memory budget must be a positive number of bytes, got {self.bytes!r}")
 
 
-_BUDGET = [Budget()]
+def _from_environment() -> Budget:
+    """The default budget, or the one of ``SELECTOR_MEMORY_MB`` (MB) and ``SELECTOR_SPARSE``
+    (``0``: never the sparse LU) when they are set."""
+    mb, sparse = os.environ.get("SELECTOR_MEMORY_MB", ""), os.environ.get("SELECTOR_SPARSE", "")
+    try:
+        size = float(mb) if mb.strip() else 256.0
+    except ValueError:
+        size = float("nan")
+    if not (math.isfinite(size) and size > 0):
+        raise InputError(f"SELECTOR_MEMORY_MB must be a positive number of MB, got {mb!r}")
+    if sparse.strip().lower() not in ("", "0", "1", "no", "yes", "false", "true"):
+        raise InputError(f"SELECTOR_SPARSE must be 0 or 1, got {sparse!r}")
+    return Budget(max(1, int(size * (1 << 20))),
+                  sparse.strip().lower() not in ("0", "no", "false"))
+
+
+_BUDGET: list[Budget] = []
 
 
 def budget() -> Budget:
-    """The memory budget in force (:func:`memory_budget`)."""
+    """The memory budget in force (:func:`memory_budget`; the default from the environment,
+    read once: ``SELECTOR_MEMORY_MB``, ``SELECTOR_SPARSE``)."""
+    if not _BUDGET:
+        _BUDGET.append(_from_environment())
     return _BUDGET[-1]
 
 
