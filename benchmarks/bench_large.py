@@ -28,6 +28,10 @@ on a 2-variable engine) is measured once and printed; the goal is every row with
 limit plus that cost, and peak memory under 1 GB at N = 500.  The dense baseline is stopped
 at ``--dense-cap`` seconds (default 120) or a 4 GB address space, whichever comes first.
 
+A second table measures, in this process, the peak memory (``tracemalloc``) of the reference
+solve the evaluator makes (the rows it keeps: channel outputs and delayed variables) against
+N, links and frequencies, beside the ``frequencies x N x N`` stack the unstreamed solve built.
+
 Run: ``.venv/bin/python benchmarks/bench_large.py [--n 50 150 300 500] [--time-limit 10]``
 """
 
@@ -128,6 +132,33 @@ def feed_line_engine(n: int, delays: int, seed: int = 0):
                   defaults={"fmax": 50.0, "tolerance": 0.02})
 
 
+def memory_growth(sizes=((150, 10), (150, 30), (300, 30), (500, 10), (500, 30)),
+                  grids=(373, 747)):
+    """Peak memory (``tracemalloc``: numpy's allocations) of the evaluator's reference solve
+    (the rows it keeps) against N, links and frequencies, beside the dense stack it replaces
+    (``nf x N x N`` complex); each with its wall time."""
+    import tracemalloc
+
+    from selector.selection.evaluate import reference_solve
+    rows = []
+    for n, d in sizes:
+        eng = feed_line_engine(n, d)
+        need = np.unique(np.r_[eng.link_variable_index,
+                               [eng.variables.index(c.output) for c in eng.channels.values()]])
+        for nf in grids:
+            f = np.linspace(50.0 / nf, 50.0, nf)
+            tracemalloc.start()
+            t0 = time.perf_counter()
+            XP = reference_solve(eng, f, rows=need)
+            dt = time.perf_counter() - t0
+            _, peak = tracemalloc.get_traced_memory()
+            tracemalloc.stop()
+            rows.append([eng.n_variables, eng.n_links, nf, f"{peak / 2 ** 20:.1f}",
+                         f"{XP.nbytes / 2 ** 20:.1f}", f"{nf * n * n * 16 / 2 ** 20:,.0f}",
+                         f"{dt:.2f}"])
+    return rows
+
+
 def run_child(args, env, cap_s, as_bytes=None):
     """Run ``args``; (wall s, peak RSS MB, exit code, last stderr lines)."""
     def limit():
@@ -163,6 +194,7 @@ def main(argv=None):
     ap.add_argument("--dense-cap", type=float, default=120.0)
     ap.add_argument("--no-dense", action="store_true", help="skip the dense baseline")
     ap.add_argument("--show", action="store_true", help="print each run's -v phase times")
+    ap.add_argument("--no-growth", action="store_true", help="skip the memory-growth table")
     a = ap.parse_args(argv)
     from tabulate import tabulate
 
@@ -198,6 +230,10 @@ def main(argv=None):
           f"time limit {a.time_limit:g} s; goal: wall <= {1.5 * a.time_limit + setup:.1f} s")
     print(tabulate(rows, headers=["N", "delays", "nnz %", "solve", "wall s", "peak MB", "exit",
                                   "within goal"]))
+    if not a.no_growth:
+        print("\nreference solve (the evaluator's rows), in this process:")
+        print(tabulate(memory_growth(), headers=["N", "links", "frequencies", "peak MB",
+                                                 "result MB", "dense stack MB", "time s"]))
 
 
 if __name__ == "__main__":
