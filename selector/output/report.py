@@ -393,13 +393,13 @@ def format_spectrum(report: SpectrumReport, all_eigenvalues: bool = False) -> st
         lines.append("  * tracking and the exact test disagree (the exact test is reported)")
     lines.append("")
     lines.append("Verdicts")
-    if ex.stability_certified:
-        cert = " (certified: right-half-plane root count)"
-    else:
-        cert = " (NOT certified)"
-    lines.append(f"  exact system:        {'STABLE' if report.stable_exact else 'UNSTABLE'}{cert}")
-    lines.append(f"  approximated system: {'STABLE' if report.stable_approximated else 'UNSTABLE'}"
-                 " (parasitic eigenvalues excluded)")
+    lines.append(f"  exact system:        {report.exact_verdict}")
+    prhp = report.parasitic_rhp
+    lines.append(f"  approximated system: {report.approximated_verdict}"
+                 " (parasitic eigenvalues excluded)"
+                 + (f"; but {prhp.size} parasitic eigenvalue(s) in the right half-plane "
+                    f"(rightmost Re s = {prhp.real.max():.4g} 1/s): the ODE system itself is "
+                    "unstable" if prhp.size else ""))
     lines.append(f"  delay-difference part: {ex.neutral.message}")
     return "\n".join(lines)
 
