@@ -145,6 +145,11 @@ class _Screen:
         self.hits *= 0.999
 
 
+#: Rows scored on the full grid between two looks at the deadline (``--exhaustive``: a block
+#: of 16,384 rows took 20 s on the 13-delay engine, 1,024 rows 5 s, past a 5 s limit).
+_FULL_PIECE = 256
+
+
 def _score_level(ev, blocks, tol: float, screen: _Screen | None, bar, deadline=None,
                  rows_left=None):
     """Score every combination of a level.
@@ -179,12 +184,19 @@ def _score_level(ev, blocks, tol: float, screen: _Screen | None, bar, deadline=N
             return feasible, best, n, "time"
         if rows_left is not None and n + len(rows) > rows_left:
             return feasible, best, n, "budget"
+        if screen is None:              # every row on the full grid: the deadline per piece
+            for a in range(0, len(rows), _FULL_PIECE):
+                if deadline is not None and time.perf_counter() > deadline:
+                    return feasible, best, n, "time"
+                piece = rows[a:a + _FULL_PIECE]
+                full(piece)
+                n += len(piece)
+                if bar is not None:
+                    bar.update(len(piece))
+            continue
         n += len(rows)
         if bar is not None:
             bar.update(len(rows))
-        if screen is None:
-            full(rows)
-            continue
         lb = np.zeros(len(rows))
         alive = np.arange(len(rows))
         for idx in screen.stages():
