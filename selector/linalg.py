@@ -10,18 +10,36 @@ Every part of the tool builds ``M`` with :func:`characteristic_matrix` (or its d
 :func:`characteristic_derivatives`) and solves with :func:`solve`, so all of them agree to the
 last bit and flag near-singular points with the same threshold :data:`RCOND_MIN`.  Pure
 mathematics on arrays: nothing here knows an engine.
+
+Memory is proportional to the work, not to points x ``N^2``: :func:`solve_characteristic`
+builds and solves ``M`` in blocks of points sized to the memory budget (:func:`memory_budget`,
+256 MB by default), and from :data:`SPARSE_MIN_N` variables on, when ``M`` is sparse (engine
+models are: each equation touches a few variables), it factors each point with a sparse LU
+(SuperLU, :func:`scipy.sparse.linalg.splu`) on the pattern of ``D``, ``B`` and ``C S``: the
+same equilibration and the same solution as the dense path (to rounding).  Other kernels that
+stream over points size their blocks with :func:`blocks`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import math
+import os
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
+import scipy.sparse.linalg
+
+from . import clock
+from .errors import InputError
 
 __all__ = ["RCOND_MIN", "characteristic_matrix", "characteristic_derivatives", "solve",
-           "equilibrated_rcond"]
+           "solve_characteristic", "equilibrated_rcond", "Budget", "memory_budget", "budget",
+           "blocks", "SPARSE_MIN_N", "SPARSE_DENSITY", "SparsePattern", "sparse_pattern", "splu", "lu_solve"]
 
 #: Smallest acceptable reciprocal 1-norm condition number of an equilibrated ``M``: below it a
 #: solve is untrustworthy (a characteristic root on or next to the point).
@@ -31,6 +49,96 @@ RCOND_MIN = 1e-12
 #: its condition number (``gecon``) instead of forming the inverse: a 3,000-variable model's
 #: static gains in about a second instead of a minute.
 LARGE_N = 256
+
+#: From this size on :func:`solve_characteristic` uses the sparse LU when ``M``'s pattern holds
+#: at most :data:`SPARSE_DENSITY` of its entries (below it the batched dense LU is faster).
+SPARSE_MIN_N = 64
+SPARSE_DENSITY = 0.05
+
+
+@dataclass(frozen=True)
+class Budget:
+    """What the streamed kernels may use.
+
+    Attributes
+    ----------
+    bytes : int
+        Working memory of one block of points (default 256 MB, environment variable
+        ``SELECTOR_MEMORY_MB``); the kernels size their blocks of points to it (at least one
+        point a block).
+    sparse : bool
+        Use the sparse LU where ``M`` is sparse (default); False (``SELECTOR_SPARSE=0``): every
+        block one dense batched solve (the baseline the benchmarks compare with).
+    """
+
+    bytes: int = 256 << 20
+    sparse: bool = True
+
+    def __post_init__(self):
+        if not (isinstance(self.bytes, int) and self.bytes > 0):
+            raise ValueError(f"memory budget must be a positive number of bytes, got {self.bytes!r}")
+
+
+def _from_environment() -> Budget:
+    """The default budget, or the one of ``SELECTOR_MEMORY_MB`` (MB) and ``SELECTOR_SPARSE``
+    (``0``: never the sparse LU) when they are set."""
+    mb, sparse = os.environ.get("SELECTOR_MEMORY_MB", ""), os.environ.get("SELECTOR_SPARSE", "")
+    try:
+        size = float(mb) if mb.strip() else 256.0
+    except ValueError:
+        size = float("nan")
+    if not (math.isfinite(size) and size > 0):
+        raise InputError(f"SELECTOR_MEMORY_MB must be a positive number of MB, got {mb!r}")
+    if sparse.strip().lower() not in ("", "0", "1", "no", "yes", "false", "true"):
+        raise InputError(f"SELECTOR_SPARSE must be 0 or 1, got {sparse!r}")
+    return Budget(max(1, int(size * (1 << 20))),
+                  sparse.strip().lower() not in ("0", "no", "false"))
+
+
+_BUDGET: list[Budget] = []
+
+
+def budget() -> Budget:
+    """The memory budget in force (:func:`memory_budget`; the default from the environment,
+    read once: ``SELECTOR_MEMORY_MB``, ``SELECTOR_SPARSE``)."""
+    if not _BUDGET:
+        _BUDGET.append(_from_environment())
+    return _BUDGET[-1]
+
+
+@contextlib.contextmanager
+def memory_budget(mb: float | None = None, *, sparse: bool | None = None):
+    """Run the enclosed code with another memory budget (MB) and/or sparse-LU choice.
+
+    Examples
+    --------
+    >>> with memory_budget(64):
+    ...     budget().bytes >> 20
+    64
+    >>> budget().bytes >> 20
+    256
+    """
+    old = budget()
+    new = Budget(old.bytes if mb is None else int(mb * (1 << 20)),
+                 old.sparse if sparse is None else bool(sparse))
+    _BUDGET.append(new)
+    try:
+        yield new
+    finally:
+        _BUDGET.pop()
+
+
+def blocks(n: int, bytes_per_point: float):
+    """Slices of ``range(n)`` holding as many points as the memory budget allows.
+
+    Examples
+    --------
+    >>> [(b.start, b.stop) for b in blocks(5, budget().bytes / 2)]
+    [(0, 2), (2, 4), (4, 5)]
+    """
+    step = max(1, int(budget().bytes // max(1.0, float(bytes_per_point))))
+    for a in range(0, n, step):
+        yield slice(a, min(n, a + step))
 
 
 def _right_times(X, S):
@@ -218,3 +326,226 @@ def equilibrated_rcond(M) -> np.ndarray:
         return np.ones(M.shape[:-2])
     _, rc = solve(M, np.zeros(M.shape[:-1] + (0,), dtype=M.dtype))
     return rc
+
+
+# --- streamed solve of the characteristic system -----------------------------------------------
+class SparsePattern:
+    """The union sparsity pattern of ``s D + B + C diag(f) S`` in CSC order, with the values
+    of ``D`` and ``B`` and the map of the link factors onto it: ``data(s, f) = s d + b + f Cm``.
+
+    Attributes
+    ----------
+    rows, cols, indptr : ndarray of int
+        The pattern in CSC order (``rows``: the row indices, ``indptr``: column starts).
+    d, b : ndarray (nnz,)
+        ``D`` and ``B`` on the pattern.
+    Cm : ndarray (L, nnz)
+        ``C[:, l]`` placed on column ``j(l)``: ``C diag(f) S`` on the pattern is ``f @ Cm``.
+    """
+
+    def __init__(self, D, B, C, S):
+        n = D.shape[0]
+        CS = np.abs(C) @ np.abs(S)                            # where a link's term lands
+        mask = (D != 0) | (B != 0) | (CS != 0)
+        cols, rows = np.nonzero(mask.T)                       # CSC order: by column, then row
+        self.n, self.nnz = n, rows.size
+        self.rows, self.cols = rows, cols
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(cols, minlength=n))])
+        self.d, self.b = D[rows, cols].astype(float), B[rows, cols].astype(float)
+        # link l puts C[i, l] at (i, j(l)): the (nnz, L) map, dense in L (L is small)
+        j = np.argmax(S != 0, axis=1) if S.size else np.zeros(0, int)
+        self.Cm = (C[rows, :] * (cols[:, None] == j[None, :])).T.copy()     # (L, nnz)
+        self.by_row = np.argsort(rows, kind="stable")
+        counts = np.bincount(rows, minlength=n)
+        self.row_ptr = np.concatenate([[0], np.cumsum(counts)])[:-1]
+        self.empty_rows, self.empty_cols = counts == 0, np.diff(self.indptr) == 0
+
+    @property
+    def density(self) -> float:
+        return self.nnz / max(1, self.n * self.n)
+
+    def data(self, s, f, logw=None):
+        """Entries of ``M`` at the points ``s`` (P,), factors ``f`` (P, L): (P, nnz); with
+        ``logw`` (P, N), of ``s D W + B W + C diag(f) S`` (``D`` and ``B`` columns scaled)."""
+        if logw is None:
+            return s[:, None] * self.d + self.b + f @ self.Cm
+        w = np.exp(logw[:, self.cols])
+        return (s[:, None] * self.d + self.b) * w + f @ self.Cm
+
+    def matrix(self, data):
+        """One point's entries as a CSC matrix (real when they are)."""
+        if np.iscomplexobj(data) and not data.imag.any():
+            data = data.real
+        return scipy.sparse.csc_array((data, self.rows, self.indptr), shape=(self.n, self.n))
+
+    def _segmax(self, a, starts, empty):
+        out = np.maximum.reduceat(a, starts, axis=-1) if a.shape[-1] else np.zeros(
+            a.shape[:-1] + (self.n,))
+        out[..., empty] = 0.0
+        return out
+
+    def equilibrate(self, data):
+        """The max-abs row then column scaling of :func:`_equilibrate` on the entries."""
+        a = np.abs(data)
+        r = self._segmax(a[:, self.by_row], np.minimum(self.row_ptr, max(self.nnz - 1, 0)),
+                         self.empty_rows)
+        r[r == 0] = 1.0
+        ms = data / r[:, self.rows]
+        c = self._segmax(np.abs(ms), np.minimum(self.indptr[:-1], max(self.nnz - 1, 0)),
+                         self.empty_cols)
+        c[c == 0] = 1.0
+        return ms / c[:, self.cols], r, c
+
+
+def sparse_pattern(D, B, C, S) -> SparsePattern | None:
+    """The :class:`SparsePattern` of ``M`` when the sparse LU is to be used (the budget allows
+    it, ``N >=`` :data:`SPARSE_MIN_N`, density ``<=`` :data:`SPARSE_DENSITY`), else None."""
+    if not budget().sparse or D.shape[0] < SPARSE_MIN_N:
+        return None
+    if np.count_nonzero(D) + np.count_nonzero(B) > 2 * SPARSE_DENSITY * D.size:
+        return None
+    pat = SparsePattern(np.asarray(D, float), np.asarray(B, float), np.asarray(C, float),
+                        np.asarray(S, float))
+    return pat if pat.density <= SPARSE_DENSITY else None
+
+
+def splu(A):
+    """SuperLU of a sparse matrix (the one ordering every sparse kernel uses); None when it
+    is exactly singular."""
+    try:
+        return scipy.sparse.linalg.splu(A, permc_spec="MMD_AT_PLUS_A")
+    except RuntimeError:
+        return None
+
+
+#: Right-hand sides per SuperLU solve: its solve with 64 or more columns at once is 1000x
+#: slower than in chunks (measured, scipy 1.17: 500 columns 0.9 s, in chunks of 32 4 ms).
+_RHS_CHUNK = 32
+
+
+def lu_solve(lu, R, trans: str = "N"):
+    """``A^-1 R`` (or ``A^-T``, ``A^-H``) from a SuperLU factorization, in chunks of columns."""
+    R = np.asarray(R)
+
+    def one(Rc):
+        try:
+            return lu.solve(Rc, trans=trans)
+        except TypeError:               # a real factorization, complex right-hand sides
+            return lu.solve(Rc.real.copy(), trans=trans) + 1j * lu.solve(Rc.imag.copy(),
+                                                                          trans=trans)
+    if R.ndim == 1 or R.shape[1] <= _RHS_CHUNK:
+        return one(R)
+    return np.concatenate([one(np.ascontiguousarray(R[:, a:a + _RHS_CHUNK]))
+                           for a in range(0, R.shape[1], _RHS_CHUNK)], axis=1)
+
+
+def _inverse_norm1(lu, n: int, dtype) -> float:
+    """``||A^-1||_1`` estimated from the LU of ``A``: Hager's method with Higham's safeguard
+    (LAPACK ``xLACON``, what ``gecon`` of the dense path uses), a few single-vector solves."""
+    trans = "H" if np.issubdtype(dtype, np.complexfloating) else "T"
+    x = np.full(n, 1.0 / n, dtype)
+    est, last = 0.0, -1
+    for it in range(5):
+        y = lu.solve(x)
+        new = float(np.abs(y).sum())
+        if not np.isfinite(new):
+            return np.inf
+        if it and new <= est:
+            break
+        est = new
+        a = np.abs(y)
+        xi = np.where(a > 0, y / np.where(a > 0, a, 1.0), 1.0).astype(dtype)
+        z = lu.solve(xi, trans=trans)
+        j = int(np.argmax(np.abs(z)))
+        if it and j == last:
+            break
+        x, last = np.zeros(n, dtype), j
+        x[j] = 1.0
+    alt = ((-1.0) ** np.arange(n) * (1.0 + np.arange(n) / max(n - 1, 1))).astype(dtype)
+    return max(est, 2.0 * float(np.abs(lu.solve(alt)).sum()) / (3.0 * n))
+
+
+def _sparse_point(pat: SparsePattern, ms, rhs, condition: bool):
+    """One point: SuperLU of the equilibrated ``M`` (entries ``ms``), ``X`` and the reciprocal
+    1-norm condition estimate (:func:`_inverse_norm1`); None and 0 when exactly singular."""
+    A = pat.matrix(ms)
+    lu = splu(A)
+    if lu is None:                                            # exactly singular
+        return None, 0.0
+    x = lu_solve(lu, rhs)
+    if not np.all(np.isfinite(x)):
+        return None, 0.0
+    if not condition:
+        return x, 1.0
+    with np.errstate(all="ignore"):
+        norm = np.add.reduceat(np.abs(ms), pat.indptr[:-1]).max() if pat.nnz else 0.0
+        rc = 1.0 / (norm * _inverse_norm1(lu, pat.n, A.dtype))
+    return x, (float(rc) if np.isfinite(rc) else 0.0)
+
+
+def solve_characteristic(s, D, B, C, S, factors, R, *, condition: bool = True, rows=None):
+    """``X = M(s)^-1 R`` at many points, ``M(s) = s D + B + C diag(f) S``, streamed in blocks.
+
+    The one solve of the characteristic system at many points (frequency grids, refinement
+    points): each block of points is built and solved within the memory budget
+    (:func:`memory_budget`), never the whole ``(points, N, N)`` stack.  A sparse ``M``
+    (``N >=`` :data:`SPARSE_MIN_N`, pattern density ``<=`` :data:`SPARSE_DENSITY`) is factored
+    point by point with SuperLU; a dense one block by block with :func:`solve`.  Both
+    equilibrate rows and columns alike, so their solutions agree to rounding.
+
+    Parameters
+    ----------
+    s : array_like of complex, shape (P,)
+    D, B : ndarray, shape (N, N)
+    C : ndarray, shape (N, L)
+    S : ndarray, shape (L, N)
+    factors : array_like of complex, shape (P, L)
+    R : ndarray, shape (N, K)
+    condition : bool
+        Also return the reciprocal 1-norm condition number of each equilibrated ``M``
+        (:func:`solve`; an estimate on the sparse path, like the large-``N`` dense one).
+    rows : array_like of int, optional
+        Keep only these rows of ``X`` (the output memory is then ``P x len(rows) x K``).
+
+    Returns
+    -------
+    X : ndarray, shape (P, N or len(rows), K)
+        NaN at exactly singular points.
+    rcond : ndarray, shape (P,), or None
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> X, rc = solve_characteristic([1j], np.eye(1), np.eye(1), np.array([[0.5]]), np.eye(1),
+    ...                              np.exp(-1j * 0.1)[None, None], np.ones((1, 1)))
+    >>> print(f"{X[0, 0, 0]:.4f} {rc[0]:.6f}")        # 1 / (1 + 1j + 0.5 e^{-0.1j})
+    0.4761-0.3021j 1.000000
+    """
+    s = np.atleast_1d(np.asarray(s, dtype=complex)).ravel()
+    f = np.asarray(factors, dtype=complex).reshape(s.size, -1)
+    D, B, C, S = (np.asarray(a, dtype=float) for a in (D, B, C, S))
+    R = np.asarray(R)
+    n, k = D.shape[0], R.shape[-1]
+    keep = np.arange(n) if rows is None else np.asarray(rows, int)
+    X = np.empty((s.size, keep.size, k), dtype=np.result_type(R, complex))
+    rcond = np.zeros(s.size) if condition else None
+    pat = sparse_pattern(D, B, C, S)
+    if pat is not None:
+        for blk in blocks(s.size, 16.0 * (6 * pat.nnz + 3 * n * max(k, 1))):
+            clock.check()
+            ms, r, c = pat.equilibrate(pat.data(s[blk], f[blk]))
+            for i, p in enumerate(range(blk.start, blk.stop)):
+                x, rc = _sparse_point(pat, ms[i], R / r[i][:, None], condition)
+                X[p] = np.nan if x is None else (x / c[i][:, None])[keep]
+                if condition:
+                    rcond[p] = rc
+        return X, rcond
+    per_point = 16.0 * n * (n + k) * (8 if n < LARGE_N and condition else 5)
+    for blk in blocks(s.size, per_point):
+        clock.check()
+        M = characteristic_matrix(s[blk], D, B, C, S, f[blk])
+        x, rc = solve(M, np.broadcast_to(R, (M.shape[0],) + R.shape), condition=condition)
+        X[blk] = x[:, keep]
+        if condition:
+            rcond[blk] = rc
+    return X, rcond

@@ -11,6 +11,7 @@ import math
 
 from ..analysis.roots import exact_roots
 from ..analysis.spectrum import analyze_spectrum
+from ..analysis.timedomain import STEPS_PER_END_TIME, shortest_end_time
 from ..spec import MODES_MAX_DECREMENT
 from ..analysis.system import assemble
 from ..errors import InputError
@@ -166,6 +167,11 @@ def run(args) -> int:
             write_text(args.json, json_text(doc) + "\n")
         return 0 if result.ok else 1
 
+    if args.t_end is not None and args.t_end < shortest_end_time(engine):
+        raise InputError(f"--t-end {args.t_end:.3g} s is too short for this engine: its first "
+                         f"step (--t-end/{STEPS_PER_END_TIME:g}) is below the smallest step the "
+                         "integrator takes (the longest delay over the work cap); give --t-end "
+                         f">= {shortest_end_time(engine):.3g} s")
     spec = ScoringSpec.for_engine(engine, scoring_settings(args), modes=_modes(args),
                                   step=_step(args))
     check_delay_band(engine, spec.fmax)
@@ -177,8 +183,9 @@ def run(args) -> int:
     spectrum_report = roots = None
     if args.spectrum or spec.modes is not None:
         roots = exact_roots(engine, spec.fmax, band=args.band, progress=progress)
-        spectrum_report = analyze_spectrum(engine, sel.selection_map, sel.fmax_hz, band=args.band,
-                                           roots=roots)
+        with progress.task("spectrum"):
+            spectrum_report = analyze_spectrum(engine, sel.selection_map, sel.fmax_hz,
+                                               band=args.band, roots=roots)
         if args.spectrum:
             console.report("\n" + format_spectrum(spectrum_report))
             console.warn(spectrum_report.warnings)
@@ -195,14 +202,17 @@ def run(args) -> int:
             extra["time_domain"] = steps.to_dict()
         sel.to_json(args.json, extra=extra or None)
     if args.plots or args.report:
-        ex = exhibits(engine, sel, spectrum_report, step=steps)
+        with progress.task("exhibits"):
+            ex = exhibits(engine, sel, spectrum_report, step=steps)
         if args.plots:
-            write_plots(ex, args.plots, formats=check_formats(args.plot_format))
+            with progress.task("figures"):
+                write_plots(ex, args.plots, formats=check_formats(args.plot_format))
         if args.report:
-            write_report(ex, args.report,
-                         settings={f"option {k}": v for k, v in vars(args).items()
-                                   if v not in (None, False)},
-                         provenance=Provenance.of(engine=args.engine))
+            with progress.task("report"):
+                write_report(ex, args.report,
+                             settings={f"option {k}": v for k, v in vars(args).items()
+                                       if v not in (None, False)},
+                             provenance=Provenance.of(engine=args.engine))
         console.warn(ex.notes, kind="note")
     if args.export:
         exported = export_system(assemble(engine, sel.selection_map), args.export,

@@ -31,8 +31,12 @@ other tools need only ``D B C E``, the names and the link/delay arrays.
 
 from __future__ import annotations
 
+import io
 import json
 import math
+import struct
+import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -107,19 +111,146 @@ def decode_strings(value) -> list[str]:
     raise TypeError(f"not strings: {a.dtype}")
 
 
+#: Most bytes one array other than ``D B C E`` may declare (names, delays, text): the
+#: headers are read first, so a compressed member that would inflate past it is never read.
+MAX_ARRAY_BYTES = 64 * 2 ** 20
+
+#: MATLAB v5 array classes: (numpy kind, bytes per element).
+_MAT_CLASSES = {1: ("O", 8), 2: ("O", 8), 3: ("O", 8), 4: ("U", 2), 5: ("f", 8), 6: ("f", 8),
+                7: ("f", 4), 8: ("i", 1), 9: ("u", 1), 10: ("i", 2), 11: ("u", 2),
+                12: ("i", 4), 13: ("u", 4), 14: ("i", 8), 15: ("u", 8)}
+
+
+def _inflated_size(body: bytes, cap: int) -> int:
+    """Bytes a zlib stream inflates to, counted in 1 MiB pieces and discarded (at most
+    ``cap + 1``: a bomb is never inflated past the cap)."""
+    d, total, view = zlib.decompressobj(), 0, memoryview(body)
+    for a in range(0, len(body), 1 << 16):
+        chunk = d.decompress(view[a:a + (1 << 16)], cap + 1 - total)
+        total += len(chunk)
+        while d.unconsumed_tail and total <= cap:
+            chunk = d.decompress(d.unconsumed_tail, cap + 1 - total)
+            total += len(chunk)
+        if total > cap:
+            return cap + 1
+    return total
+
+
+def _mat_headers(data: bytes) -> tuple[dict, dict]:
+    """``{name: (shape, kind, bytes)}`` of the variables of a MATLAB v5 file, from the first
+    bytes of each element (a compressed one is inflated only as far as its header: 4 KiB),
+    and ``{name: (start, end)}``, each variable's element in ``data``."""
+    if len(data) < 128 or not data[:10].startswith(b"MATLAB 5.0"):
+        raise ValueError("not a MATLAB 5.0 MAT-file (v4 and v7.3/HDF5 files are not read)")
+    e = "<" if data[126:128] == b"IM" else ">"
+    out, where, pos = {}, {}, 128
+
+    def tag(buf, at):
+        mtype, size = struct.unpack_from(e + "II", buf, at)
+        if mtype >> 16:                               # small data element: 4 bytes inline
+            return mtype & 0xFFFF, mtype >> 16, at + 4, at + 8
+        return mtype, size, at + 8, at + 8 + size + (-size % 8)
+
+    while pos + 8 <= len(data):
+        mtype, size = struct.unpack_from(e + "II", data, pos)
+        body = data[pos + 8:pos + 8 + size]
+        first = pos
+        pos += 8 + size + (0 if mtype == 15 else -size % 8)
+        inner = zlib.decompressobj().decompress(body, 4096) if mtype == 15 else \
+            data[pos - 8 - size - (-size % 8):pos]
+        if len(inner) < 8 or struct.unpack_from(e + "I", inner, 0)[0] != 14:   # miMATRIX
+            continue
+        _, _, start, nxt = tag(inner, 8)                          # array flags
+        cls = struct.unpack_from(e + "I", inner, start)[0] & 0xFF
+        complex_ = bool(struct.unpack_from(e + "I", inner, start)[0] & 0x800)
+        _, dsize, start, nxt = tag(inner, nxt)                    # dimensions (int32)
+        shape = struct.unpack_from(e + f"{dsize // 4}i", inner, start)
+        _, nsize, start, _ = tag(inner, nxt)                      # name
+        name = inner[start:start + nsize].decode("latin-1")
+        kind, item = _MAT_CLASSES.get(cls, ("O", 8))
+        nbytes = math.prod(shape) * item * (2 if complex_ else 1)
+        if mtype == 15 and kind in "OU":    # cells, text: what they hold is not in the header
+            nbytes = max(nbytes, _inflated_size(body, MAX_ARRAY_BYTES))
+        out[name] = (tuple(shape), "c" if complex_ else kind, nbytes)
+        where[name] = (first, min(pos, len(data)))
+    return out, where
+
+
+class _Arrays:
+    """The arrays of a matrix file, read one at a time and only after their header (shape,
+    type) is known: ``shape(key)``, ``nbytes(key)``, ``key in arrays``, ``arrays[key]``."""
+
+    def __init__(self, path: Path, file: str):
+        self.path, self.file, self._cache = path, file, {}
+        suffix = path.suffix.lower()
+        if suffix == ".npz":
+            self.kind = "npz"
+            self.headers = {}
+            with zipfile.ZipFile(path) as z:
+                for name in z.namelist():
+                    if not name.endswith(".npy"):
+                        continue
+                    with z.open(name) as fh:
+                        version = np.lib.format.read_magic(fh)
+                        read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                                else np.lib.format.read_array_header_2_0)
+                        shape, _, dtype = read(fh, max_header_size=10_000)
+                    self.headers[name[:-4]] = (tuple(shape), dtype.kind,
+                                               math.prod(shape) * dtype.itemsize)
+        elif suffix == ".mat":
+            self.kind = "mat"
+            with open(path, "rb") as fh:
+                self._data = fh.read()
+            headers, self._where = _mat_headers(self._data)
+            self.headers = {k: v for k, v in headers.items() if not k.startswith("__")}
+        else:
+            raise ModelError(f"unknown matrix file type '{path.suffix}'", file=file)
+
+    def __contains__(self, key) -> bool:
+        return key in self.headers
+
+    def shape(self, key) -> tuple:
+        return self.headers[key][0]
+
+    def check_size(self, key, limit: int = MAX_ARRAY_BYTES) -> None:
+        shape, _, nbytes = self.headers[key]
+        if nbytes > limit:
+            raise ModelError(f"'{key}' declares shape {shape} ({nbytes / 2 ** 20:,.0f} MiB once "
+                             f"read), more than the {limit / 2 ** 20:,.0f} MiB allowed for it",
+                             file=self.file, equation=key)
+
+    def __getitem__(self, key):
+        if key not in self._cache:
+            try:
+                if self.kind == "npz":
+                    with np.load(self.path, allow_pickle=False) as z:
+                        self._cache[key] = z[key]
+                else:           # that variable's element alone (loadmat inflates every one)
+                    from scipy.io import loadmat
+                    a, b = self._where[key]
+                    one = io.BytesIO(self._data[:128] + self._data[a:b])
+                    self._cache[key] = loadmat(one)[key]
+            except Exception as exc:               # a corrupt member, an object array ...
+                raise ModelError(f"cannot read array '{key}': {type(exc).__name__}: {exc}",
+                                 file=self.file, equation=key) from None
+        return self._cache[key]
+
+    def get(self, key, default=None):
+        return self[key] if key in self else default
+
+
 def load_matrices(path: str | Path) -> Engine:
-    """Read a matrix model (``.npz`` or ``.mat``; format in the module docstring)."""
+    """Read a matrix model (``.npz`` or ``.mat``; format in the module docstring).
+
+    Every array's header (shape, type) is read before its data: ``D B C E`` must have the
+    shapes the names give (``N = len(variables)`` ...) and every other array at most
+    :data:`MAX_ARRAY_BYTES`, so a small compressed file whose member would inflate to
+    gigabytes is refused after reading a few hundred bytes of it.
+    """
     path = Path(path)
     file = str(path)
     try:
-        if path.suffix.lower() == ".npz":
-            with np.load(path, allow_pickle=False) as z:
-                raw = {k: z[k] for k in z.files}
-        elif path.suffix.lower() == ".mat":
-            from scipy.io import loadmat
-            raw = {k: v for k, v in loadmat(str(path)).items() if not k.startswith("__")}
-        else:
-            raise ModelError(f"unknown matrix file type '{path.suffix}'", file=file)
+        raw = _Arrays(path, file)
     except ModelError:
         raise
     except Exception as exc:                       # corrupt archive, bad MATLAB header ...
@@ -131,6 +262,7 @@ def load_matrices(path: str | Path) -> Engine:
             if default is None:
                 raise ModelError(f"missing array '{key}'", file=file, equation=key)
             return default
+        raw.check_size(key)
         try:
             return decode_strings(raw[key])
         except TypeError as exc:
@@ -150,6 +282,10 @@ def load_matrices(path: str | Path) -> Engine:
             if 0 in shape:
                 return np.zeros(shape)
             raise ModelError(f"missing array '{key}'", file=file, equation=key)
+        declared = raw.shape(key)
+        if math.prod(declared) != math.prod(shape):         # before the data are read
+            raise ModelError(f"'{key}' has shape {declared}, expected {shape}", file=file,
+                             equation=key)
         a = real(key, raw[key])
         if a.size == 0 and 0 in shape:
             a = np.zeros(shape)
@@ -170,6 +306,8 @@ def load_matrices(path: str | Path) -> Engine:
     if len(lvars) != len(ldelays):
         raise ModelError("link_variables and link_delays differ in length", file=file)
     dnames = strings("delay_names", [])
+    if "taus" in raw:
+        raw.check_size("taus")
     taus = np.atleast_1d(real("taus", raw.get("taus", np.zeros(0)))).ravel()
     if len(taus) != len(dnames):
         raise ModelError("delay_names and taus differ in length", file=file, equation="taus")

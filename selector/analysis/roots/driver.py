@@ -23,6 +23,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+from ... import clock
 from ...errors import InputError, NumericalError
 from ...model import Engine
 from ...progress import as_progress
@@ -557,6 +558,7 @@ def _decide(engine: Engine, found: np.ndarray, *, locate: bool = True) -> Stabil
     R0 = root_bound(engine, 0.0)
     scale = max(1.0, R0 or 1.0)
     cnt, _, note = _rhp_count(engine, proven, scale)
+    clock.check()
     found = np.asarray(found, dtype=complex)
     if locate and (cnt is None or cnt > 0):
         found = np.r_[found, _locate_rhp(engine, R0)]
