@@ -13,6 +13,13 @@ overwrites a file outside ``DIR``); a path the user names directly is resolved f
 that is not a regular file (``/dev/null``, ``/dev/stdout``, a FIFO) cannot be replaced and is
 written directly.
 
+Output paths
+------------
+One rule for every output (``--json``, ``--csv``, ``--export``, ``--lock``, ``--plots``,
+``--report``, ``show --save-model``): missing parent directories are created when the file is
+written (:func:`make_parents`), and :func:`check_output_path` / :func:`check_output_dir` check
+before the work that they can be (the nearest existing ancestor takes a new directory).
+
 Reading
 -------
 :func:`read_text` reads at most :data:`MAX_INPUT_BYTES` and decodes UTF-8, so a corrupt or
@@ -41,7 +48,7 @@ from pathlib import Path
 from .errors import InputError
 
 __all__ = ["json_number", "write_text", "write_bytes", "atomic_output", "read_text",
-           "check_output_path", "check_output_dir", "is_stdio", "MAX_INPUT_BYTES", "STDIO",
+           "check_output_path", "check_output_dir", "make_parents", "is_stdio", "MAX_INPUT_BYTES", "STDIO",
            "json_text", "stdin_sha256"]
 
 #: The path that means standard input (reading) or standard output (writing).
@@ -209,6 +216,7 @@ def atomic_output(path: str | os.PathLike, mode: str = "w", *, follow_symlinks: 
             raise OSError(exc.errno, exc.strerror, str(path)) from None
         return
     try:
+        make_parents(target)                # the one rule of every output: parents created
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
                                    dir=target.parent or ".")
     except OSError as exc:              # name the file the user asked for, not the temporary
@@ -264,26 +272,59 @@ def write_bytes(path: str | os.PathLike, data: bytes, *, follow_symlinks: bool =
 
 
 # --- output paths, checked before the work ----------------------------------------------------
+def make_parents(path: str | os.PathLike) -> None:
+    """Create the missing parent directories of the output file ``path`` (the rule of every
+    output: ``--json out/a.json`` creates ``out/`` as ``--plots out/figures`` does).
+
+    Raises
+    ------
+    OSError
+        A parent cannot be created (naming it).
+    """
+    parent = Path(path).parent
+    if str(parent) and not parent.is_dir():
+        os.makedirs(parent, exist_ok=True)
+
+
 def _writable_dir(d: Path, path, what: str) -> None:
     if not d.is_dir():
-        raise InputError(f"{path}: cannot write the {what}: {d} is not a directory"
-                         if d.exists() else
-                         f"{path}: cannot write the {what}: no directory {d}")
+        raise InputError(f"{path}: cannot write the {what}: {d} is not a directory")
     if not os.access(d, os.W_OK | os.X_OK):
         raise InputError(f"{path}: cannot write the {what}: directory {d} is not writable")
+
+
+def _creatable_dir(d: Path, path, what: str) -> None:
+    """A missing directory ``d`` can be created: its nearest existing ancestor is a writable
+    directory that takes a new directory (probed with a temporary one, removed at once: a
+    pseudo file system such as ``/proc`` or ``/sys`` refuses it)."""
+    ancestor = Path(os.path.abspath(d)).parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise InputError(f"{path}: cannot create the directory of the {what}: {ancestor} is "
+                         "not a directory")
+    _writable_dir(ancestor, path, what)
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".selector-probe-", dir=ancestor))
+    except OSError as exc:
+        raise InputError(f"{path}: cannot create the directory of the {what} in {ancestor}: "
+                         f"{exc.strerror or exc}") from None
 
 
 def check_output_path(path: str | os.PathLike, what: str, *, stdout: bool = False) -> Path:
     """Check, before any work, that the output file ``path`` can be written.
 
-    ``what`` names the file in the message (``"selection JSON"``, ``"lock file"`` ...).
-    ``stdout``: ``-`` (standard output) is allowed for this file; otherwise it is refused
+    A missing parent directory is created when the file is written (:func:`make_parents`,
+    the rule of every output), so it needs its nearest existing ancestor to take a new
+    directory.  ``what`` names the file in the message (``"selection JSON"``, ``"lock file"``
+    ...).  ``stdout``: ``-`` (standard output) is allowed for this file; otherwise it is refused
     (``./-`` names a file called ``-``).
 
     Raises
     ------
     InputError
-        One line: the path is a directory, its directory is missing or not writable.
+        One line: the path is a directory, a parent is a file, its directory is not writable
+        or cannot be created.
 
     Examples
     --------
@@ -305,7 +346,10 @@ def check_output_path(path: str | os.PathLike, what: str, *, stdout: bool = Fals
         if not os.access(target, os.W_OK):
             raise InputError(f"{path}: cannot write the {what}: permission denied")
         return path
-    _writable_dir(target.parent, path, what)
+    if target.parent.exists():
+        _writable_dir(target.parent, path, what)
+    else:
+        _creatable_dir(target.parent, path, what)
     if target.exists() and not os.access(target, os.W_OK):
         raise InputError(f"{path}: cannot write the {what}: the file is read-only")
     return path
@@ -314,8 +358,8 @@ def check_output_path(path: str | os.PathLike, what: str, *, stdout: bool = Fals
 def check_output_dir(directory: str | os.PathLike, what: str) -> Path:
     """Check, before any work, that the output directory can be created or written into.
 
-    An existing ``directory`` must be a writable directory; a missing one needs its nearest
-    existing ancestor to be one (it is created when the files are written).
+    An existing ``directory`` must be a writable directory; a missing one (created when the
+    files are written) needs its nearest existing ancestor to take a new directory.
 
     Raises
     ------
@@ -335,11 +379,5 @@ def check_output_dir(directory: str | os.PathLike, what: str) -> Path:
             raise InputError(f"{d}: cannot write the {what}: not a directory")
         _writable_dir(d, d, what)
         return d
-    ancestor = Path(os.path.abspath(d)).parent
-    while not ancestor.exists():
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise InputError(f"{d}: cannot create the {what} directory: {ancestor} is not a "
-                         "directory")
-    _writable_dir(ancestor, d, what)
+    _creatable_dir(d, d, what)
     return d

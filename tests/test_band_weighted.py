@@ -153,7 +153,7 @@ def test_staged_combustion_needs_fewer_states_with_Bw(tmp_path):
                 approximant(c.approximant)
     W = gains(eng, [10.0], sel.selection_map)
     assert all(np.isfinite(w).all() for w in W.values())
-    md, html = write_report(exhibits(eng, sel), tmp_path / "report")
+    md, html, *_ = write_report(exhibits(eng, sel), tmp_path / "report")
     assert "Bw" in Path(md).read_text(encoding="utf-8")
 
 

@@ -27,7 +27,7 @@ def report(tmp_path_factory):
     eng = load_engine(DATA / "two_var.yaml")
     sel = search(eng, 50.0)
     d = tmp_path_factory.mktemp("report")
-    md, page = write_report(exhibits(eng, sel, with_spectrum=False), d,
+    md, page, *_ = write_report(exhibits(eng, sel, with_spectrum=False), d,
                             settings={"command": "test"})
     return eng, sel, d, md.read_text(encoding="utf-8"), page.read_text(encoding="utf-8")
 
@@ -93,7 +93,7 @@ def step_report(tmp_path_factory):
     d = tmp_path_factory.mktemp("step-report")
     out = d / "deep" / "report"
     ex = exhibits(eng, sel, with_spectrum=False, step=step_responses(eng, sel))
-    md, page = write_report(ex, out, settings={"option engine": str(DATA / "chugging.yaml"),
+    md, page, *_ = write_report(ex, out, settings={"option engine": str(DATA / "chugging.yaml"),
                                                "option json": str(d / "s.json"),
                                                "option report": str(out)})
     return eng, ex, d, out, md.read_text(encoding="utf-8"), page.read_text(encoding="utf-8")
@@ -117,7 +117,7 @@ def test_paths_relative_to_the_report(tmp_path, monkeypatch):
     eng = load_engine(eng_file)
     sel = search(eng, 50.0)
     out = tmp_path / "results" / "two_var"
-    md, page = write_report(exhibits(eng, sel, with_spectrum=False), out,
+    md, page, *_ = write_report(exhibits(eng, sel, with_spectrum=False), out,
                             settings={"option json": str(tmp_path / "results" / "s.json")})
     md = md.read_text(encoding="utf-8")
     assert "| engine file | ../../engines/two_var.yaml |" in md
@@ -167,7 +167,7 @@ def test_contents_with_per_link_labels(tmp_path):
     assert any("[" in c.delay for c in sel.choices)          # precondition
     td = step_responses(eng, sel, t_end=0.05)
     assert "selected" in td.channels["W"].approximations and not td.notes
-    md, page = write_report(exhibits(eng, sel, with_spectrum=False, step=td), tmp_path)
+    md, page, *_ = write_report(exhibits(eng, sel, with_spectrum=False, step=td), tmp_path)
     md, page = md.read_text(encoding="utf-8"), page.read_text(encoding="utf-8")
     c = next(c for c in sel.choices if "[" in c.delay)
     d, var = c.delay[:-1].split("[")
@@ -179,7 +179,7 @@ def test_contents_with_per_link_labels(tmp_path):
 def test_extra_sections_after_the_contents(tmp_path):
     eng = load_engine(DATA / "two_var.yaml")
     sel = search(eng, 50.0)
-    md, _ = write_report(exhibits(eng, sel, with_spectrum=False), tmp_path, plots=False,
+    md, *_ = write_report(exhibits(eng, sel, with_spectrum=False), tmp_path, plots=False,
                          sections=[("Variants", "Two `made-up` rows.", ["variant", "states"],
                                     [["a", "1"], ["b", "2"]])])
     md = md.read_text(encoding="utf-8")

@@ -443,7 +443,7 @@ def test_stdout_closed_early_is_quiet():
 
 def test_output_paths_are_checked_before_the_search(tmp_path, cli):
     (tmp_path / "afile").write_text("x")
-    for option, path in (("--json", tmp_path / "no" / "s.json"), ("--lock", tmp_path),
+    for option, path in (("--json", tmp_path / "afile" / "s.json"), ("--lock", tmp_path),
                          ("--plots", tmp_path / "afile"), ("--report", tmp_path / "afile" / "r"),
                          ("--export", tmp_path / "s.txt")):
         code, out, err = cli([str(TWO), "--no-progress", option, str(path)])
@@ -505,8 +505,14 @@ def test_atomic_writes(tmp_path):
 
 
 def test_output_checks():
-    with pytest.raises(InputError, match="no directory"):
-        check_output_path("/nonexistent-dir/x.json", "selection JSON")
+    # a missing parent is created when written; a file on the way or /proc cannot be one
+    assert check_output_path("/nonexistent-dir/x.json", "selection JSON") == \
+        Path("/nonexistent-dir/x.json")
+    assert not Path("/nonexistent-dir").exists()
+    with pytest.raises(InputError, match="is not a directory"):
+        check_output_path(f"{__file__}/x.json", "selection JSON")
+    with pytest.raises(InputError, match="cannot create the directory of the figures in /proc"):
+        check_output_dir("/proc/selector-figures", "figures")
     with pytest.raises(InputError, match="is a directory"):
         check_output_path("/tmp", "lock file")
     with pytest.raises(InputError, match="not a directory"):

@@ -16,8 +16,8 @@ lost; ``--json``/``--csv`` then hold the finished variants), 3 numerical trouble
 from __future__ import annotations
 
 import argparse
-import sys
 from dataclasses import replace
+from pathlib import Path
 
 from ..batch import BatchResult, BatchSettings, outputs, read_sweep, run_batch, \
     variants_from_files
@@ -194,16 +194,21 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
         block["time_domain"] = steps.to_dict()
     # the figures and the report show the same exhibits: computed once
     ex = exhibits(nominal, sel, rep, step=steps) if args.plots or args.report else None
+    figures = None
     if getattr(args, "plots", None):
-        write_batch_plots(res, ex, args.plots, formats=check_formats(args.plot_format))
+        figures = write_batch_plots(res, ex, args.plots, formats=check_formats(args.plot_format))
+        console.wrote("figures", *figures)
     if getattr(args, "report", None):
-        write_batch_report(res, ex, args.report,
-                           settings={f"option {k}": v for k, v in vars(args).items()
-                                     if v not in (None, False)})
+        robust_dir = Path(args.plots) / "robust" if figures else None
+        console.wrote("report", *write_batch_report(
+            res, ex, args.report, settings={f"option {k}": v for k, v in vars(args).items()
+                                            if v not in (None, False)},
+            figures=[f for f in figures if f.parent == robust_dir] if figures else None))
     if getattr(args, "export", None):
         # the same file as select --export: ss where the descriptor is regular, else dss
         exported = export_system(assemble(nominal, outputs.robust_map(nominal, res.robust)),
                                  args.export, provenance=Provenance.of(engine=nominal.source))
+        console.wrote(f"exported system, form {exported.form}", args.export)
         if exported.form == "dss":
             console.warn([f"{args.export}: descriptor form (dss) written: {exported.reason}"],
                          kind="note")
@@ -259,25 +264,28 @@ def run(args) -> int:
     console.report(format_batch(res), headline=format_batch(res, headline_only=True))
     console.warn(batch_warnings(res))
     blocks = _outputs(args, res, nominal_of(), console, progress)
-    console.timings(progress)             # after the outputs: their phases are timed too
     if args.json:
         res.to_json(args.json, extra=blocks)
+        console.wrote("batch JSON", args.json)
     if args.csv:
         res.to_csv(args.csv)
+        console.wrote("batch CSV", args.csv)
     if getattr(args, "lock", None):
-        _write_lock(args, res)
+        _write_lock(args, res, console)
+    console.timings(progress)             # after the outputs: their phases are timed too
+    console.files_written()
     return 0 if res.robust.feasible else 1
 
 
-def _write_lock(args, res) -> None:
+def _write_lock(args, res, console: Console) -> None:
     """The robust set's lock (with every variant's own selection and settings, and the input
     files' digests)."""
     if not res.robust.feasible:
-        print(f"no lock written to {args.lock}: the robust selection is infeasible",
-              file=sys.stderr)
+        console.warn([f"no lock written to {args.lock}: the robust selection is infeasible"])
         return
-    write_lock(res.robust, args.lock, variants=[v.selection for v in res.variants],
-               provenance=res.provenance)
+    console.wrote("lock file", write_lock(res.robust, args.lock,
+                                          variants=[v.selection for v in res.variants],
+                                          provenance=res.provenance))
 
 
 def _check(args, variants, settings, progress) -> int:

@@ -24,7 +24,7 @@ from ..selection.algorithms import ALGORITHMS, DEFAULT_TIME_LIMIT, Limits, make
 
 __all__ = ["FLAGS", "fraction", "fraction_pair", "add_scoring_arguments",
            "add_search_arguments", "add_progress_arguments", "add_verbosity_arguments",
-           "families_text", "progress_of", "Console", "scoring_settings", "search_limits",
+           "families_text", "progress_of", "Console", "check_batch_only", "scoring_settings", "search_limits",
            "algorithm", "check_outputs", "check_comparison_options"]
 
 _PERCENT = re.compile(r"\s*([^%\s]+)\s*%\s*")
@@ -219,6 +219,36 @@ class Console:
         self.quiet = bool(getattr(args, "quiet", False))
         self.verbose = bool(getattr(args, "verbose", False))
         self.json_to_stdout = getattr(args, "json", None) == "-"
+        self._written: dict[str, list[str]] = {}
+
+    def wrote(self, what: str, *paths) -> None:
+        """Record files written (``what``: the output, ``"figures"``, ``"lock file"`` ...) for
+        the closing list (:meth:`files_written`); standard output (``-``) is not a file."""
+        names = [str(p) for p in paths if p is not None and str(p) != "-"]
+        if names:
+            self._written.setdefault(what, []).extend(names)
+
+    def files_written(self) -> None:
+        """The closing line on stderr: every file written, grouped by output (a directory's
+        files counted); ``-v``: one line per file.  Nothing with ``-q`` or when none was."""
+        if self.quiet or not self._written:
+            return
+        _flush_stdout()
+        if self.verbose:
+            for what, names in self._written.items():
+                for name in dict.fromkeys(names):
+                    print(f"written: {name} ({what})", file=sys.stderr)
+            return
+        parts = []
+        for what, names in self._written.items():
+            names = list(dict.fromkeys(names))
+            if len(names) == 1:
+                parts.append(f"{names[0]} ({what})")
+                continue
+            top = _common_dir(names)
+            parts.append(f"{top}/ ({len(names)} files: {what})" if top else
+                         f"{', '.join(names)} ({what})")
+        print("written: " + "; ".join(parts), file=sys.stderr)
 
     @property
     def out(self):
@@ -251,6 +281,32 @@ class Console:
             total[name] = total.get(name, 0.0) + seconds
         for name, seconds in total.items():
             print(f"time: {name}: {seconds:.2f} s", file=sys.stderr)
+
+
+def _common_dir(names) -> str:
+    """The deepest directory holding every file of ``names`` ('' when they share none)."""
+    import os
+    try:
+        top = os.path.commonpath([os.path.dirname(n) or "." for n in names])
+    except ValueError:                      # absolute and relative paths mixed
+        return ""
+    return "" if top in ("", ".") else top
+
+
+def check_batch_only(args) -> None:
+    """Options of a batch study (several engine files or ``--sweep``) given for one engine:
+    an error naming the flag (an option either applies or is refused, never ignored)."""
+    for dest, flag, why in (("csv", "--csv", "one row per variant"),
+                            ("jobs", "--jobs", "parallel variants"),
+                            ("scheduler", "--scheduler", "the Dask cluster of the variants"),
+                            ("cache", "--cache", "the exact-reference solves of the variants")):
+        if getattr(args, dest, None) is not None:
+            raise InputError(f"{flag} applies to a batch study ({why}: several engine files "
+                             "or --sweep), not to one engine"
+                             + ("; write the selection with --json" if dest == "csv" else ""))
+    if getattr(args, "backend", "loky") != "loky":
+        raise InputError("--backend applies to a batch study (several engine files or "
+                         "--sweep), not to one engine")
 
 
 def check_outputs(args, files: Mapping[str, str]) -> None:

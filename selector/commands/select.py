@@ -28,7 +28,7 @@ from ..output.steps import format_step_responses
 from ..spec import ScoringSpec
 from . import batch
 from .common import Console, add_progress_arguments, add_scoring_arguments, \
-    add_search_arguments, algorithm, check_comparison_options, check_outputs, fraction, \
+    add_search_arguments, algorithm, check_batch_only, check_comparison_options, check_outputs, fraction, \
     fraction_pair, progress_of, scoring_settings, search_limits
 
 DESCRIPTION = ("choose, for every delay of an engine model, the approximant set with the fewest "
@@ -123,6 +123,7 @@ def _modes(args):
 def run(args) -> int:
     if batch.wants_batch(args):
         return batch.run(args)
+    check_batch_only(args)
     args.engine = args.engine[0]
     engine = load_engine(args.engine)
     check_outputs(args, {"json": "selection JSON", "lock": "lock file",
@@ -177,26 +178,31 @@ def run(args) -> int:
         if steps is not None:
             extra["time_domain"] = steps.to_dict()
         sel.to_json(args.json, extra=extra or None)
+        console.wrote("selection JSON", args.json)
     if args.plots or args.report:
         ex = exhibits(engine, sel, spectrum_report, step=steps)
+        figures = None
         if args.plots:
-            write_plots(ex, args.plots, formats=check_formats(args.plot_format))
+            figures = write_plots(ex, args.plots, formats=check_formats(args.plot_format))
+            console.wrote("figures", *figures)
         if args.report:
-            write_report(ex, args.report,
-                         settings={f"option {k}": v for k, v in vars(args).items()
-                                   if v not in (None, False)},
-                         provenance=Provenance.of(engine=args.engine))
+            console.wrote("report", *write_report(
+                ex, args.report, settings={f"option {k}": v for k, v in vars(args).items()
+                                           if v not in (None, False)},
+                provenance=Provenance.of(engine=args.engine), figures=figures))
         console.warn(ex.notes, kind="note")
     if args.export:
         exported = export_system(assemble(engine, sel.selection_map), args.export,
                                  provenance=Provenance.of(engine=args.engine))
+        console.wrote(f"exported system, form {exported.form}", args.export)
         if exported.form == "dss":
             console.warn([f"{args.export}: descriptor form (dss) written: {exported.reason}"],
                          kind="note")
     if args.lock:
         if sel.feasible:
-            write_lock(sel, args.lock)
+            console.wrote("lock file", write_lock(sel, args.lock))
         else:
             console.warn([f"no lock written to {args.lock}: the selection is infeasible"])
     console.timings(progress)
+    console.files_written()
     return 0 if sel.feasible else 1

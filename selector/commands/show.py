@@ -54,6 +54,6 @@ def run(args) -> int:
         check_output_path(target, "model matrices")
     console.report(format_engine(engine, fmax, src, static_gains(engine)))
     if target:
-        path = save_matrices(engine, target)
-        console.warn([f"model matrices D, B, C, E written to {path}"], kind="note")
+        console.wrote("model matrices D, B, C, E", save_matrices(engine, target))
+    console.files_written()
     return 0

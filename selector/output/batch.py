@@ -123,9 +123,11 @@ def write_batch_plots(result, robust: Exhibits, directory, *, formats=("png",)) 
 
 
 def write_batch_report(result, robust: Exhibits, directory, *,
-                       settings: Mapping | None = None):
+                       settings: Mapping | None = None, figures=None) -> list[Path]:
     """``report.md`` and ``report.html`` of the robust set on the nominal engine (``robust``,
-    its exhibits there), with the variants section and the robust set's figures.
+    its exhibits there), with the variants section and the robust set's figures (``figures``:
+    those already drawn by :func:`write_batch_plots`, copied instead of drawn again); returns
+    the files written.
 
     Examples
     --------
@@ -143,4 +145,5 @@ def write_batch_report(result, robust: Exhibits, directory, *,
             + f"; worst variant {r.worst_variant} ({_pct(r.max_error)}). The sections below "
               f"show it on the nominal engine {nominal.name} ({nominal.source}).")
     section = ("Variants" + (f" of {result.sweep}" if result.sweep else ""), text, header, rows)
-    return write_report(robust, directory, settings=settings, sections=(section,))
+    return write_report(robust, directory, settings=settings, sections=(section,),
+                        figures=figures)

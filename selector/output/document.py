@@ -33,7 +33,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from ..approximants import approximant
-from ..files import write_text
+from ..files import write_bytes, write_text
 from ..model import Link
 from ..provenance import Provenance
 from ..selection.exhibits import Exhibits
@@ -594,7 +594,7 @@ def section_blocks(sections) -> list:
 
 def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
                  plots: bool = True, provenance: Provenance | None = None,
-                 sections=()) -> tuple[Path, Path]:
+                 sections=(), figures: Sequence[Path] | None = None) -> list[Path]:
     """Write ``report.md``, ``report.html`` and the PNG figures into ``directory``.
 
     Parameters
@@ -613,15 +613,29 @@ def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
         the selection's engine file (:meth:`selector.provenance.Provenance.of`).
     sections : sequence of (heading, paragraph, header, rows)
         Further sections placed after the headline (a batch study's variants table).
+    figures : sequence of Path, optional
+        The figures of these exhibits already drawn (:func:`~selector.output.plots.write_plots`
+        into another directory, ``--plots``): their PNG files are copied, not drawn again.
 
     Returns
     -------
-    (Path, Path)
-        ``report.md`` and ``report.html``.
+    list of Path
+        ``report.md``, ``report.html`` and the figures in ``directory``.
     """
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
-    figures = write_plots(ex, d) if plots else []
+    drawn = [Path(f) for f in figures or () if Path(f).suffix.lower() == ".png"]
+    if not plots:
+        figures = []
+    elif drawn:                             # drawn once: the same files, copied
+        figures = []
+        for f in drawn:
+            target = d / f.name
+            if os.path.realpath(f) != os.path.realpath(target):
+                write_bytes(target, f.read_bytes(), follow_symlinks=False)
+            figures.append(target)
+    else:
+        figures = write_plots(ex, d)
     if provenance is None:
         provenance = Provenance.of(engine=ex.selection.source or None)
     blocks = _relative_blocks(report_blocks(ex.engine, ex.selection, ex.spectrum, settings,
@@ -635,4 +649,4 @@ def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
     write_text(md, render_markdown(blocks), follow_symlinks=False)
     write_text(page, render_html(blocks, d, title=f"Approximant selection: {ex.selection.engine}"),
                follow_symlinks=False)
-    return md, page
+    return [md, page, *figures]
