@@ -1,7 +1,7 @@
 """Exceptions of the tool, and the exit codes of the command line.
 
 Every error a user can cause is a :class:`SelectorError` whose ``str`` is one line that names
-where the problem is (file, equation, term).  The CLI prints that line and exits with
+where the problem is (file, equation or field, term).  The CLI prints that line and exits with
 ``exit_code``; it never shows a traceback for these.
 
 Exit codes (:data:`EXIT_CODES`): 0 ok; 1 infeasible, or a lock check failed; 2 bad input
@@ -64,15 +64,19 @@ class ModelError(SelectorError):
     ----------
     message : str
         What is wrong, in one line.
-    file, equation, term : str, optional
-        Where: the file, the equation name (or YAML key) and the offending term.
+    file, equation, field, term : str, optional
+        Where: the file, the equation (by its name) or the field (a key of the file, as a
+        path: ``delays.tau22``, ``selection.tolerance``; an array of a matrix file), and the
+        offending term.  One of ``equation`` and ``field``.
     """
 
     def __init__(self, message: str, *, file: str | None = None,
-                 equation: str | None = None, term: str | None = None):
+                 equation: str | None = None, field: str | None = None,
+                 term: str | None = None):
         self.message = message
         self.file = file
         self.equation = equation
+        self.field = field
         self.term = term
         super().__init__(self._format())
 
@@ -80,7 +84,9 @@ class ModelError(SelectorError):
         where = []
         if self.file:
             where.append(str(self.file))
-        if self.equation:
+        if self.field:
+            where.append(f"field '{_short(self.field)}'")
+        elif self.equation:
             where.append(f"equation '{_short(self.equation)}'")
         if self.term:
             where.append(f"term '{_short(self.term)}'")

@@ -224,7 +224,7 @@ class ModesTolerance:
             return value
         if isinstance(value, str):
             try:
-                value = [float(v) for v in value.split(",")]
+                value = [float(percent(v)) for v in value.split(",")]
             except ValueError:
                 raise bad("must be DF,DD (two numbers: relative frequency and absolute "
                           "decrement tolerances)") from None
@@ -236,8 +236,10 @@ class ModesTolerance:
                      value.get("max_decrement", MODES_MAX_DECREMENT)]
         if not isinstance(value, (list, tuple)) or len(value) not in (2, 3):
             raise bad("must be DF,DD or [DF, DD, MAX_DECREMENT]")
-        nums = [_number("modes", v, file, block, low=0, low_open=False,
-                        what="numbers >= 0") for v in value]
+        nums = [_fraction("modes", v, file, block, low=0, low_open=False,
+                          what="numbers >= 0 (fractions: 0.05 or 5%)") for v in value[:2]] + \
+            [_number("modes", v, file, block, low=0, low_open=False,
+                     what="numbers >= 0") for v in value[2:]]
         if len(nums) == 3 and not nums[2] > 0:
             raise bad("the decrement cap must be > 0")
         return cls(*map(float, nums))
@@ -278,8 +280,8 @@ class StepTolerance:
             tol, t_end = value["tolerance"], value.get("t_end")
         else:
             tol, t_end = value, None
-        tol = _number("step", tol, file, block, low=0, high=1,
-                      what="a fraction in (0, 1) of the exact response's range")
+        tol = _fraction("step", tol, file, block, low=0, high=1,
+                        what="a fraction in (0, 1) of the exact response's range")
         if t_end is not None:
             t_end = _number("step", t_end, file, block, low=0, what="an end time > 0 s")
         return cls(float(tol), None if t_end is None else float(t_end))
@@ -289,6 +291,50 @@ class StepTolerance:
 
 
 # --- the settings ------------------------------------------------------------------------------
+_PERCENT = re.compile(r"\s*([^%\s]+)\s*%\s*")
+
+
+def percent(value):
+    """A fraction written as a percentage, ``"5%"`` or ``"12.5 %"``, as the fraction (0.05);
+    any other value unchanged (the one reading of ``%``, for files and flags alike).
+
+    Examples
+    --------
+    >>> percent("5%"), percent(" 12.5 % "), percent(0.05), percent("0.05")
+    (0.05, 0.125, 0.05, '0.05')
+    """
+    m = _PERCENT.fullmatch(value) if isinstance(value, str) else None
+    if m is None:
+        return value
+    try:
+        return float(m.group(1)) / 100
+    except ValueError:
+        return value
+
+
+def percent_text(x: float) -> str:
+    """A fraction (an error, a tolerance) as a percentage with enough significant digits:
+    two decimals from 0.1 %, three significant digits below (a tolerance of 1e-9 is not
+    "0.00 %"), exponent form beyond 10,000 %, ``inf`` when unbounded (a pole on the axis).
+
+    Examples
+    --------
+    >>> percent_text(0.0331), percent_text(1e-9), percent_text(0.000523), percent_text(0.0)
+    ('3.31 %', '1e-07 %', '0.0523 %', '0.00 %')
+    """
+    if not math.isfinite(x):
+        return "inf"
+    v = 100 * x
+    if abs(v) >= 10_000:
+        return f"{v:.3g} %"
+    return f"{v:.2f} %" if abs(v) >= 0.1 or v == 0 else f"{v:.3g} %"
+
+
+def _fraction(field, value, file, block, **kw) -> float:
+    """A fraction setting: a number, or a percentage string (``5%``) as on the command line."""
+    return _number(field, percent(value), file, block, **kw)
+
+
 def _number(field, value, file, block, *, low=None, high=None, low_open=True, high_open=True,
             what="a number") -> float:
     bad = isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating))
@@ -319,11 +365,11 @@ def _check(field, value, file, block):
     if field == "fmax":
         return _number(field, value, file, block, low=0, what="a positive number of Hz")
     if field == "tolerance":
-        return _number(field, value, file, block, low=0, high=1,
-                       what="a fraction in (0, 1) (0.05 = 5 %)")
+        return _fraction(field, value, file, block, low=0, high=1,
+                         what="a fraction in (0, 1) (0.05 or 5%)")
     if field == "floor":
-        return _number(field, value, file, block, low=0, high=1, low_open=False,
-                       what="a fraction in [0, 1) of the channel's peak gain")
+        return _fraction(field, value, file, block, low=0, high=1, low_open=False,
+                         what="a fraction in [0, 1) of the channel's peak gain (0.01 or 1%)")
     if field == "metric":
         if value not in METRICS:
             raise SettingError(field, f"must be one of {', '.join(METRICS)}, got "

@@ -20,7 +20,8 @@ def test_no_arguments_is_a_usage_error(capsys):
 
 
 def test_unwritable_output_is_one_line_error(tmp_path, capsys):
-    target = tmp_path / "missing" / "sel.json"
+    (tmp_path / "afile").write_text("x")
+    target = tmp_path / "afile" / "sel.json"          # a file where a directory is wanted
     assert main([str(ENGINE), "--no-progress", "--json", str(target)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(target) in err[0] and "Traceback" not in err[0]

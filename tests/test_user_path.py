@@ -101,3 +101,98 @@ def test_plots_and_report_draw_the_figures_once(tmp_path, cli, monkeypatch):
     assert len(calls) == 1
     assert (tmp_path / "r" / "gains.png").read_bytes() == (tmp_path / "p" / "gains.png").read_bytes()
     assert "gains.png" in (tmp_path / "r" / "report.md").read_text()
+
+
+# --- 4. messages in the user's words --------------------------------------------------------
+ENGINE = """\
+name: one-lag
+parameters: {theta: 0.01}
+delays: {tau_c: 0.003}
+variables: [x]
+inputs: [u]
+equations:
+  lag: "theta * der(x) + x = 0.5 * x(t - tau_c) + u"
+channels:
+  W: {output: x, input: u}
+selection: {fmax: 50, tolerance: 0.05}
+"""
+
+
+def _engine(tmp_path, old=None, new=None, text=ENGINE) -> str:
+    if old is not None:
+        assert old in text
+        text = text.replace(old, new)
+    f = tmp_path / "e.yaml"
+    f.write_text(text)
+    return str(f)
+
+
+@pytest.mark.parametrize("old, new, where", [
+    ("tolerance: 0.05", "tolerance: 5", "field 'selection.tolerance'"),
+    ("tau_c: 0.003", "tau_c: -0.003", "field 'delays.tau_c'"),
+    ("inputs: [u]", "inputs: [u]\ninput: [v]", "field 'input'"),
+    ("W: {output: x, input: u}", "W: {output: x, input: q}", "field 'channels.W'"),
+    ("0.5 * x(t - tau_c)", "x * x(t - tau_c)", "equation 'lag'"),
+])
+def test_yaml_keys_are_fields_and_equations_are_equations(tmp_path, cli, old, new, where):
+    code, out, err = cli(["show", _engine(tmp_path, old, new)])
+    assert code == 2 and err.count("\n") == 1
+    assert err.startswith(f"select-approximants: error: {tmp_path / 'e.yaml'}: {where}"), err
+    other = "equation '" if where.startswith("field") else "field '"
+    assert other not in err
+
+
+def test_unknown_key_suggests_the_near_one(tmp_path, cli):
+    code, _, err = cli(["show", _engine(tmp_path, "inputs: [u]", "inputs: [u]\ninput: [v]")])
+    assert code == 2 and "did you mean 'inputs'?" in err
+
+
+def test_a_delay_in_an_expression_states_the_grammar(tmp_path, cli):
+    code, _, err = cli(["show", _engine(tmp_path, "x(t - tau_c)", "x(t - 2 * tau_c)")])
+    assert code == 2 and err.count("\n") == 1
+    assert "equation 'lag': term 'x(t - 2 * tau_c)'" in err
+    assert "d is a delay name (delays:), or a constant expression of numbers and parameters" in err
+    assert "unknown name" not in err
+    # an undeclared name inside the delay: the same grammar
+    code, _, err = cli(["show", _engine(tmp_path, "x(t - tau_c)", "x(t - 2 * tau_q)")])
+    assert code == 2 and "unknown name 'tau_q' in a delay: in x(t - d), d is a delay name" in err
+    # a constant expression of parameters is an anonymous delay: 0.3 theta = 3 ms, the same model
+    e = _engine(tmp_path, text=ENGINE.replace("delays: {tau_c: 0.003}\n", "").replace(
+        "x(t - tau_c)", "x(t - 0.3 * theta)"))
+    code, out, err = cli(["show", e])
+    assert code == 0, err
+    assert "d_0.003" in out
+
+
+def _max_error_of(out: str) -> float:
+    import re
+    m = re.search(r"max error ([\d.e+-]+) %", out)
+    return float(m.group(1))
+
+
+def test_percent_fractions_in_files_as_on_the_command_line(tmp_path, cli):
+    code, out_pct, err = cli([_engine(tmp_path, "tolerance: 0.05", "tolerance: 2%"),
+                              "--no-progress"])
+    assert code in (0, 1), err
+    code2, out_flag, _ = cli([_engine(tmp_path), "--tolerance", "0.02", "--no-progress"])
+    assert "tolerance 2.00 %" in out_pct and out_pct.splitlines()[1:] == out_flag.splitlines()[1:]
+    assert code == code2
+    # a sweep file's settings too
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text("engine: e.yaml\ndelays:\n  tau_c: [nominal, 0.0033]\n"
+                     "settings: {fmax: 50, tolerance: 2%, floor: 1%}\n")
+    code, out, err = cli(["--sweep", str(sweep), "--jobs", "1", "--no-progress", "--json",
+                          str(tmp_path / "b.json")])
+    assert code in (0, 1), err
+    d = json.loads((tmp_path / "b.json").read_text())
+    assert d["settings"]["tolerance"] == pytest.approx(0.02)
+    assert d["settings"]["floor"] == pytest.approx(0.01)
+
+
+def test_small_percentages_keep_their_digits(tmp_path, cli):
+    code, out, _ = cli([_engine(tmp_path), "--tolerance", "1e-9", "--no-progress",
+                        "--max-order", "2"])
+    assert code == 1
+    head = out.splitlines()
+    assert any("tolerance 1e-07 %" in line for line in head), out
+    assert "0.00 %" not in out.split("comparisons")[0]

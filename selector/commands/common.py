@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import re
 import sys
 from pathlib import Path
 from typing import Mapping
@@ -20,6 +19,7 @@ from ..files import check_output_dir, check_output_path
 from ..output.export import EXPORT_SUFFIXES
 from ..output.plots import check_formats
 from ..progress import MODES, Progress
+from ..spec import percent
 from ..selection.algorithms import ALGORITHMS, DEFAULT_TIME_LIMIT, Limits, make
 
 __all__ = ["FLAGS", "fraction", "fraction_pair", "add_scoring_arguments",
@@ -27,7 +27,6 @@ __all__ = ["FLAGS", "fraction", "fraction_pair", "add_scoring_arguments",
            "families_text", "progress_of", "Console", "check_batch_only", "scoring_settings", "search_limits",
            "algorithm", "check_outputs", "check_comparison_options"]
 
-_PERCENT = re.compile(r"\s*([^%\s]+)\s*%\s*")
 
 
 def fraction(text: str) -> float:
@@ -45,17 +44,17 @@ def fraction(text: str) -> float:
     ...
     argparse.ArgumentTypeError: 5 is not a fraction (>= 1 would be 500 %); did you mean 5%?
     """
-    m = _PERCENT.fullmatch(text)
+    m = percent(text)
     try:
-        value = float(m.group(1) if m else text)
+        value = float(text if m is text else m)
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"expected a fraction such as 0.05 or a percentage such as 5%, got "
             f"{text[:40]!r}") from None
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text[:40]!r}")
-    if m:
-        return value / 100
+    if m is not text:                        # a percentage, already a fraction
+        return value
     if value >= 1:
         raise argparse.ArgumentTypeError(
             f"{text.strip()} is not a fraction (>= 1 would be {100 * value:g} %); did you mean "

@@ -75,7 +75,7 @@ def check_channels(engine: Engine, file: str | None = None) -> None:
         if not np.any(engine.E[:, k]):
             raise ModelError(f"input '{ch.input}' enters no equation, so the gain is identically "
                              "zero", file=_where(engine, file),
-                             equation=f"channels.{name}", term=ch.input)
+                             field=f"channels.{name}", term=ch.input)
 
 
 # --- regularity --------------------------------------------------------------------------------
@@ -235,4 +235,4 @@ def check_delay_band(engine: Engine, fmax: float, file: str | None = None) -> No
                              f"at fmax = {fmax:g} Hz, beyond the {BAND_LIMIT:g} rad the frequency "
                              "grid and the approximants can follow; lower fmax or check the "
                              "delay's units", file=_where(engine, file),
-                             equation=f"delays.{name}")
+                             field=f"delays.{name}")

@@ -13,7 +13,11 @@ import math
 
 from ..errors import ModelError, show_value
 
-__all__ = ["LinearForm", "EquationCompiler", "RESERVED", "FUNCTIONS"]
+__all__ = ["LinearForm", "EquationCompiler", "RESERVED", "FUNCTIONS", "DELAY_GRAMMAR"]
+
+#: What ``d`` in ``x(t - d)`` may be, for the messages.
+DELAY_GRAMMAR = ("in x(t - d), d is a delay name (delays:), or a constant expression of numbers "
+                 "and parameters (an anonymous delay)")
 
 RESERVED = frozenset({"t", "der", "pi", "sqrt", "exp", "log", "sin", "cos"})
 FUNCTIONS = {"sqrt": math.sqrt, "exp": math.exp, "log": math.log, "sin": math.sin, "cos": math.cos}
@@ -59,11 +63,15 @@ class EquationCompiler:
         self.variables: list[str] = []
         self.inputs: list[str] = []
         self.equation = None                      # current equation name (for messages)
+        self.field = None                         # or current field (a key: delays.tau)
         self.source = ""                          # current expression text
 
     # ----- helpers -----
-    def error(self, msg, *, equation=None, term=None):
-        raise ModelError(msg, file=self.file, equation=equation or self.equation, term=term)
+    def error(self, msg, *, equation=None, field=None, term=None):
+        """A ModelError at ``field`` or ``equation`` (default: the current one)."""
+        if field is None and equation is None:
+            field, equation = self.field, self.equation
+        raise ModelError(msg, file=self.file, equation=equation, field=field, term=term)
 
     def segment(self, node):
         try:
@@ -77,15 +85,15 @@ class EquationCompiler:
                 seg = "?"
         return " ".join(seg.split())
 
-    def parse(self, text, where):
+    def parse(self, text):
+        """The expression node of ``text`` (errors at the current equation or field)."""
         self.source = text = text.strip()
         try:
             return ast.parse(text, mode="eval").body
         except SyntaxError as exc:
-            self.error(f"syntax error: {exc.msg}", equation=where, term=text.strip())
+            self.error(f"syntax error: {exc.msg}", term=text.strip())
         except (ValueError, RecursionError, MemoryError, OverflowError) as exc:
-            self.error(f"cannot parse expression: {type(exc).__name__}", equation=where,
-                       term=text.strip()[:60])
+            self.error(f"cannot parse expression: {type(exc).__name__}", term=text.strip()[:60])
 
     # ----- equations -----
     def equation_form(self, text: str) -> LinearForm:
@@ -93,9 +101,9 @@ class EquationCompiler:
         if len(sides) != 2 or any(s.endswith(("<", ">", "!")) for s in sides[:1]):
             self.error("an equation is 'lhs = rhs' with exactly one '='", term=text.strip())
         lhs_text, rhs_text = sides
-        lhs = self.linear(self.parse(lhs_text, self.equation))
+        lhs = self.linear(self.parse(lhs_text))
         lhs_source = lhs_text
-        rhs_node = self.parse(rhs_text, self.equation)
+        rhs_node = self.parse(rhs_text)
         rhs = self.linear(rhs_node)
         form = lhs.plus(rhs, -1.0)
         scale = max([1.0] + [abs(c) for c in form.coef.values()])
@@ -109,7 +117,7 @@ class EquationCompiler:
         return form
 
     def constant_term(self, text):
-        node = self.parse(text, self.equation)
+        node = self.parse(text)
         for term in _additive_terms(node):
             if self.linear(term).is_const and self.linear(term).const != 0:
                 return self.segment(term)
@@ -193,6 +201,10 @@ class EquationCompiler:
             return LinearForm(const=self.params[name])
         if name in self.delays and allowed == "constants+delays":
             return LinearForm(const=self.delays[name])
+        if allowed == "delay argument":
+            kind = self.names.get(name)
+            self.error((f"'{name}' (a {kind}) cannot be part of a delay" if kind else
+                        f"unknown name '{name}' in a delay") + f": {DELAY_GRAMMAR}", term=name)
         if allowed != "all":
             kind = self.names.get(name)
             why = f" (a {kind})" if kind else ""
@@ -253,7 +265,12 @@ class EquationCompiler:
         d = arg.right
         if isinstance(d, ast.Name) and d.id in self.delays:
             return LinearForm({("link", fname, d.id): 1.0})
-        value = self._linear(d, "constants").const
+        for n in ast.walk(d):                       # 2 * tau: a delay inside an expression
+            if isinstance(n, ast.Name) and n.id in self.delays:
+                self.error(f"the delay '{self.segment(d)}' uses the delay '{n.id}' in an "
+                           f"expression: {DELAY_GRAMMAR} (declare it: delays: {{{n.id}_2: "
+                           f"'{self.segment(d)}'}} and write {fname}(t - {n.id}_2))", term=term)
+        value = self._linear(d, "delay argument").const
         if isinstance(d, ast.Name):                 # a parameter: the delay takes its name
             dname = d.id
         else:

@@ -129,12 +129,12 @@ def load_matrices(path: str | Path) -> Engine:
     def strings(key, default=None):
         if key not in raw:
             if default is None:
-                raise ModelError(f"missing array '{key}'", file=file, equation=key)
+                raise ModelError(f"missing array '{key}'", file=file, field=key)
             return default
         try:
             return decode_strings(raw[key])
         except TypeError as exc:
-            raise ModelError(f"'{key}' must hold strings ({exc})", file=file, equation=key) \
+            raise ModelError(f"'{key}' must hold strings ({exc})", file=file, field=key) \
                 from None
 
     def real(key, value):
@@ -142,22 +142,22 @@ def load_matrices(path: str | Path) -> Engine:
         a = np.asarray(value)
         if a.dtype.kind not in "iuf" and not (a.size == 0 and a.dtype.kind in "iufbUSO"):
             raise ModelError(f"'{key}' is not a real matrix (dtype {a.dtype})", file=file,
-                             equation=key)
+                             field=key)
         return a.astype(float)
 
     def matrix(key, shape):
         if key not in raw:
             if 0 in shape:
                 return np.zeros(shape)
-            raise ModelError(f"missing array '{key}'", file=file, equation=key)
+            raise ModelError(f"missing array '{key}'", file=file, field=key)
         a = real(key, raw[key])
         if a.size == 0 and 0 in shape:
             a = np.zeros(shape)
         if a.shape != shape:
             raise ModelError(f"'{key}' has shape {a.shape}, expected {shape}", file=file,
-                             equation=key)
+                             field=key)
         if not np.all(np.isfinite(a)):
-            raise ModelError(f"'{key}' has non-finite entries", file=file, equation=key)
+            raise ModelError(f"'{key}' has non-finite entries", file=file, field=key)
         return a
 
     def text(key, default=""):
@@ -172,7 +172,7 @@ def load_matrices(path: str | Path) -> Engine:
     dnames = strings("delay_names", [])
     taus = np.atleast_1d(real("taus", raw.get("taus", np.zeros(0)))).ravel()
     if len(taus) != len(dnames):
-        raise ModelError("delay_names and taus differ in length", file=file, equation="taus")
+        raise ModelError("delay_names and taus differ in length", file=file, field="taus")
     equations = strings("equations", [f"eq{i + 1}" for i in range(n)])
     all_names = variables + inputs
     for group, names in (("variables/inputs", all_names), ("equations", equations),
@@ -180,40 +180,40 @@ def load_matrices(path: str | Path) -> Engine:
         dup = {x for x in names if names.count(x) > 1}
         if dup:
             raise ModelError(f"duplicate name(s) {', '.join(sorted(dup))}", file=file,
-                             equation=group)
+                             field=group)
         if any(not x for x in names):
-            raise ModelError("empty name", file=file, equation=group)
+            raise ModelError("empty name", file=file, field=group)
     if len(equations) != n:
         raise ModelError(f"{len(equations)} equation names for {n} variables", file=file,
-                         equation="equations")
+                         field="equations")
     for d, tau in zip(dnames, taus):
         if not (math.isfinite(tau) and tau > 0):
             raise ModelError(f"delay '{d}' = {tau:g} s must be finite and > 0", file=file,
-                             equation="taus", term=d)
+                             field="taus", term=d)
     links = list(zip(lvars, ldelays))
     if len(set(links)) != len(links):
-        raise ModelError("duplicate delay link", file=file, equation="link_variables")
+        raise ModelError("duplicate delay link", file=file, field="link_variables")
     for v, d in links:
         if v not in variables:
             raise ModelError(f"link variable '{v}' is not a variable", file=file,
-                             equation="link_variables", term=v)
+                             field="link_variables", term=v)
         if d not in dnames:
             raise ModelError(f"link delay '{d}' is not in delay_names", file=file,
-                             equation="link_delays", term=d)
+                             field="link_delays", term=d)
     D, B = matrix("D", (n, n)), matrix("B", (n, n))
     C, E = matrix("C", (n, len(links))), matrix("E", (n, k))
     cn, co, ci = (strings(x, []) for x in ("channel_names", "channel_outputs", "channel_inputs"))
     if not len(cn) == len(co) == len(ci):
         raise ModelError("channel_names/outputs/inputs differ in length", file=file,
-                         equation="channels")
+                         field="channels")
     channels = {}
     for c, o, u in zip(cn, co, ci):
         if o not in variables:
             raise ModelError(f"channel output '{o}' is not a variable", file=file,
-                             equation=f"channels.{c}", term=o)
+                             field=f"channels.{c}", term=o)
         if u not in inputs:
             raise ModelError(f"channel input '{u}' is not an input", file=file,
-                             equation=f"channels.{c}", term=u)
+                             field=f"channels.{c}", term=u)
         channels[c] = Channel(c, o, u)
     gn, gd = strings("gas_path_names", []), strings("gas_path_delays", [])
     if len(gn) != len(gd):
@@ -223,23 +223,23 @@ def load_matrices(path: str | Path) -> Engine:
         ds = tuple(x for x in ds.replace(",", " ").split())
         for d in ds:
             if d not in dnames:
-                raise ModelError(f"unknown delay '{d}'", file=file, equation=f"gas_paths.{g}",
+                raise ModelError(f"unknown delay '{d}'", file=file, field=f"gas_paths.{g}",
                                  term=d)
         gas_paths[g] = ds
     try:
         defaults = json.loads(text("selection", "{}") or "{}")
     except json.JSONDecodeError as exc:
         raise ModelError(f"'selection' is not JSON: {exc.msg}", file=file,
-                         equation="selection") from None
+                         field="selection") from None
     except (RecursionError, ValueError) as exc:        # nesting, a 5,000-digit integer
         raise ModelError(f"'selection' is not readable JSON: {type(exc).__name__}", file=file,
-                         equation="selection") from None
+                         field="selection") from None
     if not isinstance(defaults, dict):
-        raise ModelError("'selection' must be a JSON object", file=file, equation="selection")
+        raise ModelError("'selection' must be a JSON object", file=file, field="selection")
     try:
         defaults = check_settings(defaults, file=file, block="selection")
     except SettingError as exc:
-        raise ModelError(exc.problem, file=file, equation=f"selection.{exc.field}") from None
+        raise ModelError(exc.problem, file=file, field=f"selection.{exc.field}") from None
     engine = Engine(name=text("name", path.stem) or path.stem, variables=tuple(variables),
                     inputs=tuple(inputs), equations=tuple(equations), D=D, B=B, C=C, E=E,
                     links=tuple(Link(*l) for l in links), delays=dict(zip(dnames, taus)),

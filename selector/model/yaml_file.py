@@ -41,6 +41,7 @@ matrix is the ``i``-th equation in file order.
 
 from __future__ import annotations
 
+import difflib
 import keyword
 import math
 import unicodedata
@@ -194,7 +195,7 @@ def load_yaml(path: str | Path) -> Engine:
     Raises
     ------
     ModelError
-        One-line message naming the file, the equation (or YAML key) and the term.
+        One-line message naming the file, the equation or the field (a YAML key) and the term.
     """
     path = Path(path)
     try:
@@ -247,66 +248,67 @@ class _Builder(EquationCompiler):
         """Declare a name; returns it in NFKC form, the form :mod:`ast` gives the same name in
         an equation (``Ｇ220`` is ``G220`` there)."""
         if not isinstance(name, str):
-            self.error(f"{kind} name {show_value(name)} is not a string", equation=where)
+            self.error(f"{kind} name {show_value(name)} is not a string", field=where)
         name = unicodedata.normalize("NFKC", name)
         if not name.isidentifier() or keyword.iskeyword(name):
             self.error(f"{kind} name {show_value(name)} is not a valid identifier",
-                       equation=where)
+                       field=where)
         if name in RESERVED:
             self.error(f"{kind} name '{name}' is reserved ({', '.join(sorted(RESERVED))})",
-                       equation=where)
+                       field=where)
         if name in self.names:
             self.error(f"duplicate name {show_value(name)} (already a {self.names[name]})",
-                       equation=where)
+                       field=where)
         self.names[name] = kind
         return name
 
     def reference(self, value, what, where) -> str:
         """A name used outside an equation (channel, gas path), in the declared NFKC form."""
         if not isinstance(value, str):
-            self.error(f"{what} must be a name, got {show_value(value)}", equation=where)
+            self.error(f"{what} must be a name, got {show_value(value)}", field=where)
         return unicodedata.normalize("NFKC", value.strip())
 
     def mapping(self, key, required=False):
         value = self.doc.get(key)
         if value is None:
             if required:
-                self.error(f"missing required key '{key}'", equation=key)
+                self.error(f"missing required key '{key}'", field=key)
             return {}
         if not isinstance(value, dict):
-            self.error(f"'{key}' must be a mapping", equation=key)
+            self.error(f"'{key}' must be a mapping", field=key)
         return value
 
     def name_list(self, key, required=False):
         value = self.doc.get(key)
         if value is None:
             if required:
-                self.error(f"missing required key '{key}'", equation=key)
+                self.error(f"missing required key '{key}'", field=key)
             return []
         if isinstance(value, str):
             value = value.replace(",", " ").split()
         if not isinstance(value, list):
-            self.error(f"'{key}' must be a list of names", equation=key)
+            self.error(f"'{key}' must be a list of names", field=key)
         return value
 
     def number_or_expr(self, value, what, where, allowed):
         """A parameter/delay value: a number or a constant expression."""
         if isinstance(value, bool) or not isinstance(value, (int, float, str)):
             self.error(f"{what} must be a number or an expression string, not "
-                       f"{show_value(value)}", equation=where)
+                       f"{show_value(value)}", field=where)
         if isinstance(value, str):
-            self.equation = where
-            node = self.parse(value, where)
+            self.field, self.equation = where, None
+            node = self.parse(value)
             form = self.linear(node, allowed=allowed)
             if not form.is_const:
-                self.error(f"{what} must be constant", equation=where, term=value.strip())
+                self.error(f"{what} must be constant", field=where, term=value.strip())
             value = form.const
+            self.field = None
         try:
             value = float(value)
         except OverflowError:
             value = math.inf
         if not math.isfinite(value):
-            self.error(f"{what} is not finite", equation=where, term=str(value))
+            self.error(f"{what} is not finite", field=where, term=str(value))
         return value
     # ----- the document -----
     def build(self) -> Engine:
@@ -315,14 +317,16 @@ class _Builder(EquationCompiler):
             self.error("an engine file must be a YAML mapping (name:, variables:, equations: ...)")
         for key in doc:
             if key not in TOP_KEYS:
-                self.error(f"unknown key {show_value(key)} (expected one of: "
-                           f"{', '.join(TOP_KEYS)})", equation=_key(key))
+                near = difflib.get_close_matches(str(key), TOP_KEYS, n=1)
+                self.error(f"unknown key {show_value(key)} ("
+                           + (f"did you mean '{near[0]}'? " if near else "")
+                           + f"expected one of: {', '.join(TOP_KEYS)})", field=_key(key))
         name = doc.get("name")
         if not isinstance(name, str) or not name.strip():
-            self.error("missing or empty 'name'", equation="name")
+            self.error("missing or empty 'name'", field="name")
         description = doc.get("description") or ""
         if not isinstance(description, str):
-            self.error("'description' must be text", equation="description")
+            self.error("'description' must be text", field="description")
 
         for pname, value in self.mapping("parameters").items():
             pname = self.declare(pname, "parameter", f"parameters.{_key(pname)}")
@@ -334,22 +338,22 @@ class _Builder(EquationCompiler):
             tau = self.number_or_expr(value, f"delay '{dname}'", f"delays.{dname}",
                                       allowed="constants+delays")
             if tau <= 0:
-                self.error(f"delay '{dname}' = {tau:g} s must be > 0", equation=f"delays.{dname}")
+                self.error(f"delay '{dname}' = {tau:g} s must be > 0", field=f"delays.{dname}")
             self.delays[dname] = tau
         for v in self.name_list("variables", required=True):
             self.variables.append(self.declare(v, "variable", "variables"))
         for u in self.name_list("inputs"):
             self.inputs.append(self.declare(u, "input", "inputs"))
         if not self.variables:
-            self.error("no variables", equation="variables")
+            self.error("no variables", field="variables")
 
         equations = self.mapping("equations", required=True)
         forms, eq_names = [], []
         for ename, text in equations.items():
             if not isinstance(ename, str) or not ename.strip():
                 self.error(f"equation name {show_value(ename)} must be a non-empty string",
-                           equation="equations")
-            self.equation = ename
+                           field="equations")
+            self.field, self.equation = None, ename
             if isinstance(text, bool) or not isinstance(text, str):
                 self.error(f"equation must be a string 'lhs = rhs', not {show_value(text)}")
             forms.append(self.equation_form(text))
@@ -358,7 +362,7 @@ class _Builder(EquationCompiler):
         n = len(self.variables)
         if len(forms) != n:
             self.error(f"non-square system: {len(forms)} equations for {n} variables",
-                       equation="equations")
+                       field="equations")
 
         # matrices; links numbered by first appearance
         links: dict[tuple[str, str], int] = {}
@@ -385,7 +389,7 @@ class _Builder(EquationCompiler):
         used = {d for (_, d) in links}
         for d in self.delays:
             if d not in used:
-                self.error(f"delay '{d}' is used by no equation", equation=f"delays.{d}")
+                self.error(f"delay '{d}' is used by no equation", field=f"delays.{d}")
         delays = dict(self.delays)
         channels = self.channels()
         gas_paths = self.gas_paths()
@@ -405,14 +409,14 @@ class _Builder(EquationCompiler):
         for cname, spec in self.mapping("channels").items():
             where = f"channels.{_key(cname)}"
             if not isinstance(spec, dict) or set(spec) != {"output", "input"}:
-                self.error("a channel is {output: VARIABLE, input: INPUT}", equation=where)
+                self.error("a channel is {output: VARIABLE, input: INPUT}", field=where)
             o = self.reference(spec["output"], "a channel output", where)
             u = self.reference(spec["input"], "a channel input", where)
             if o not in self.variables:
-                self.error(f"channel output {show_value(o)} is not a variable", equation=where,
+                self.error(f"channel output {show_value(o)} is not a variable", field=where,
                            term=_key(o))
             if u not in self.inputs:
-                self.error(f"channel input {show_value(u)} is not an input", equation=where,
+                self.error(f"channel input {show_value(u)} is not an input", field=where,
                            term=_key(u))
             out[str(cname)] = Channel(str(cname), o, u)
         return out
@@ -424,11 +428,11 @@ class _Builder(EquationCompiler):
             if isinstance(ds, str):
                 ds = ds.replace(",", " ").split()
             if not isinstance(ds, list) or not ds:
-                self.error("a gas path is a non-empty list of delay names", equation=where)
+                self.error("a gas path is a non-empty list of delay names", field=where)
             ds = [self.reference(d, "a gas path's delay", where) for d in ds]
             for d in ds:
                 if d not in self.delays:
-                    self.error(f"unknown delay {show_value(d)}", equation=where,
+                    self.error(f"unknown delay {show_value(d)}", field=where,
                                term=_key(d))
             out[str(gname)] = tuple(ds)
         return out
@@ -438,4 +442,4 @@ class _Builder(EquationCompiler):
         try:
             return check_settings(self.mapping("selection"))
         except SettingError as exc:
-            self.error(exc.problem, equation=f"selection.{exc.field}")
+            self.error(exc.problem, field=f"selection.{exc.field}")

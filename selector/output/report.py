@@ -16,14 +16,13 @@ from tabulate import tabulate
 from ..approximants import families as FAMILIES
 from ..analysis.spectrum import SpectrumReport
 from ..selection import Selection
+from ..spec import percent_text
 
 
 def pct(x: float) -> str:
-    """An error as a percentage (``inf`` when unbounded: a pole on the axis); beyond 10,000 %
-    in exponent form, since such a number says only "meaningless here"."""
-    if not math.isfinite(x):
-        return "inf"
-    return f"{100 * x:.2f} %" if abs(x) < 100 else f"{100 * x:.3g} %"
+    """An error as a percentage (:func:`selector.spec.percent_text`: ``inf`` when unbounded,
+    three significant digits below 0.1 %, exponent form beyond 10,000 %)."""
+    return percent_text(x)
 
 
 def pct_cell(x: float) -> str:

@@ -17,7 +17,7 @@ from ..analysis.roots import exact_stability
 from ..errors import InputError
 from ..model import Engine
 from ..progress import as_progress
-from ..spec import ScoringSpec
+from ..spec import ScoringSpec, percent_text
 from .algorithms import Limits, make
 from .candidates import rhp_warnings
 from .comparisons import Comparisons, compare, gas_path_rules
@@ -36,7 +36,7 @@ def failure_line(max_error: float, tolerance: float, verdicts: dict) -> str:
     >>> failure_line(0.0524, 0.05, {})
     'gain criterion fails: max gain error 5.24 % > tolerance 5.00 % (by 0.24 points)'
     """
-    pct = lambda x: "inf" if not math.isfinite(x) else f"{100 * x:.2f} %"    # noqa: E731
+    pct = percent_text
     if max_error <= tolerance:
         parts = [f"gain criterion met (max gain error {pct(max_error)} <= {pct(tolerance)})"]
     else:
