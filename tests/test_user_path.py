@@ -196,3 +196,33 @@ def test_small_percentages_keep_their_digits(tmp_path, cli):
     head = out.splitlines()
     assert any("tolerance 1e-07 %" in line for line in head), out
     assert "0.00 %" not in out.split("comparisons")[0]
+
+
+# --- 5. output that belongs to the engine, said once ------------------------------------------
+def test_table_of_an_engine_reports_only_its_delays(tmp_path, cli):
+    code, out, _ = cli(["table", TWO, "--fmax", "50", "--max-order", "3"])
+    assert code == 0
+    assert "tau22" not in out and "tau26" not in out and "breaks its own phase rule" not in out
+    # the paper's engine has those delays: its table shows the paper's rule breaks on them
+    paper = str(Path(__file__).resolve().parents[1] / "engines" / "staged_combustion.yaml")
+    code, out, _ = cli(["table", paper, "--max-order", "4", "--json", str(tmp_path / "t.json")])
+    assert code == 0 and "tau26 = 0.032 s: P4,4 has max |dphi|" in out
+    doc = json.loads((tmp_path / "t.json").read_text())
+    assert {b["delay"] for b in doc["paper_rule_breaks"]} == {"tau22", "tau26"}
+
+
+def test_a_sweep_warns_once_for_what_its_variants_share(tmp_path, cli):
+    (tmp_path / "e.yaml").write_text(Path(TWO).read_text())
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text("engine: e.yaml\ndelays:\n  t2: [nominal, 0.0205, 0.021]\n"
+                     "settings: {max_order: 2}\n")
+    code, _, err = cli(["--sweep", str(sweep), "--jobs", "1", "--no-progress"])
+    assert code == 0, err
+    warnings = [ln for ln in err.splitlines() if ln.startswith("warning: ")]
+    negligible = [ln for ln in warnings if "negligible response" in ln]
+    # each variant alone gives this warning (select on the engine file: once)
+    _, _, alone = cli([str(tmp_path / "e.yaml"), "--max-order", "2", "--no-progress"])
+    assert "negligible response" in alone
+    assert len(negligible) == 1, warnings
+    assert negligible[0].startswith("warning: 3 variants (")
+    assert "they differ between the variants" in negligible[0]

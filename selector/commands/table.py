@@ -25,7 +25,7 @@ from ..approximants.accuracy import preliminary_choice
 from ..approximants.audit import paper_claim_mismatches, paper_preliminary_breaks
 from ..approximants.band import compare_orders
 from ..errors import InputError
-from ..files import check_output_path, write_text
+from ..files import check_output_dir, check_output_path, write_text
 from ..model import load_engine
 from ..output.plots import write_accuracy_plots
 from ..output.report import format_band_comparison, format_preliminary
@@ -67,7 +67,8 @@ def add_arguments(parser):
     add_progress_arguments(parser)
 
 
-def _delays(args) -> tuple[list[tuple[str, float]], float | None]:
+def _delays(args) -> tuple[list[tuple[str, float]], float | None, bool]:
+    """The delays to tabulate (label, seconds), fmax, and whether an engine file gave them."""
     delays = [(f"tau={t:g}", t) for t in (args.tau or [])]
     fmax = args.fmax
     if args.engine and args.engine_flag:
@@ -78,14 +79,27 @@ def _delays(args) -> tuple[list[tuple[str, float]], float | None]:
         delays += sorted(engine.delays.items(), key=lambda kv: kv[1])
         if fmax is None and "fmax" in engine.defaults:
             fmax = float(engine.defaults["fmax"])
-    return delays, fmax
+    return delays, fmax, bool(path)
+
+
+def _relevant_breaks(breaks, delays, fmax: float, of_engine: bool):
+    """The paper's preliminary choices that break its phase rule, as far as they concern the
+    table: all of them for delays typed with ``--tau`` (the paper's own audit); for an engine
+    file only those of a delay it has (the same value, in the paper's band ``fmax``)."""
+    if not of_engine:
+        return breaks
+    return tuple(b for b in breaks
+                 if math.isclose(2 * math.pi * fmax * b.tau, b.x_max, rel_tol=1e-9)
+                 and any(math.isclose(tau, b.tau, rel_tol=1e-9) for _, tau in delays))
 
 
 def run(args) -> int:
     console, progress = Console(args), progress_of(args)
     if args.json:
         check_output_path(args.json, "table JSON", stdout=True)
-    delays, fmax = _delays(args)
+    delays, fmax, of_engine = _delays(args)
+    if args.plots:
+        check_output_dir(args.plots, "figures")
     if not delays:
         raise InputError("table: give --tau SECONDS [...] or an engine file")
     if fmax is None:
@@ -119,7 +133,7 @@ def run(args) -> int:
     if mismatches:
         text.append("\nRHP audit (computed) disagrees with the paper's §3 claim for n <= 5:")
         text += [f"  {m}" for m in mismatches]
-    breaks = paper_preliminary_breaks()
+    breaks = _relevant_breaks(paper_preliminary_breaks(), delays, fmax, of_engine)
     if breaks:
         text.append("\nThe paper's preliminary choice (§4, fmax = 50 Hz, dphi ~ 10-15 deg) breaks "
                     "its own phase rule (computed):")
@@ -138,8 +152,10 @@ def run(args) -> int:
                                       "amplitude": b.amplitude, "rule_deg": b.rule_deg}
                                      for b in breaks]}
         write_text(args.json, json.dumps(doc, indent=1))   # unusable path: one line (cli)
+        console.wrote("table JSON", args.json)
     if args.plots:
-        write_accuracy_plots(args.plots, base, min(args.max_order, 6),
-                             taus=dict(delays), fmax=fmax)
+        console.wrote("figures", *write_accuracy_plots(args.plots, base, min(args.max_order, 6),
+                                                       taus=dict(delays), fmax=fmax))
     console.timings(progress)
+    console.files_written()
     return 0

@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 from tabulate import tabulate
@@ -417,11 +418,47 @@ def _batch_headline(r) -> str:
     return line
 
 
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?", re.IGNORECASE)
+
+
+def _variant_names(names: list[str], shown: int = 6) -> str:
+    return ", ".join(names[:shown]) + (f" and {len(names) - shown} more"
+                                        if len(names) > shown else "")
+
+
 def batch_warnings(result) -> list[str]:
-    """The warnings of a :class:`~selector.batch.BatchResult`: the robust set's, then each
-    variant's (named), for stderr."""
-    return list(result.robust.warnings) + [f"{v.name}: {w}" for v in result.variants
-                                           for w in v.selection.warnings]
+    """The warnings of a :class:`~selector.batch.BatchResult`, for stderr: the robust set's,
+    then the variants', each once: a warning several variants share (the same text up to its
+    numbers) is one line naming them, with the first one's numbers.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as N
+    >>> v = lambda name, *w: N(name=name, selection=N(warnings=w))
+    >>> res = N(robust=N(warnings=()), variants=[v("a", "W: 3.1 % at 50 Hz"),
+    ...                                           v("b", "W: 2.9 % at 50 Hz", "other")])
+    >>> for line in batch_warnings(res):
+    ...     print(line)
+    2 variants (a, b): W: 3.1 % at 50 Hz (the numbers of a; they differ between the variants)
+    b: other
+    """
+    groups: dict[str, list[tuple[str, str]]] = {}
+    for v in result.variants:
+        for w in dict.fromkeys(v.selection.warnings):
+            groups.setdefault(_NUMBER.sub("#", w), []).append((v.name, w))
+    out = list(result.robust.warnings)
+    for members in groups.values():
+        names = list(dict.fromkeys(n for n, _ in members))
+        first_name, first = members[0]
+        if len(names) == 1:
+            out.append(f"{first_name}: {first}")
+        elif len({w for _, w in members}) == 1:
+            out.append(f"{len(names)} variants ({_variant_names(names)}): {first}")
+        else:
+            out.append(f"{len(names)} variants ({_variant_names(names)}): {first} (the "
+                       f"numbers of "
+                       f"{first_name}; they differ between the variants)")
+    return out
 
 
 def format_batch(result, headline_only: bool = False) -> str:
