@@ -27,14 +27,14 @@ from typing import Mapping
 
 import numpy as np
 
-from .approximants import MAX_ORDER, approximant, families as FAMILY_NAMES
+from .approximants import MAX_ORDER, approximant, families as FAMILY_NAMES, parse as parse_name
 from .errors import InputError, SettingError, show_value
 
 __all__ = ["ScoringSpec", "Families", "ModesTolerance", "StepTolerance", "check_settings",
            "SETTINGS",
            "RECORD_KEYS", "METRICS",
            "B_FRACTIONS", "MODES_MAX_DECREMENT", "relative_error", "error_denominator",
-           "reference_approximant"]
+           "reference_approximant", "percent", "percent_text"]
 
 #: Error metrics (module docstring).
 METRICS = ("modulus", "complex")
@@ -350,14 +350,28 @@ def _number(field, value, file, block, *, low=None, high=None, low_open=True, hi
 
 
 def _reference(value, field, file=None, block=None) -> str:
+    """``exact`` or ``pade:N``; ``PN,N``, ``P N,N`` and ``pade(T, N)`` are the same reference.
+
+    Examples
+    --------
+    >>> [_reference(v, "reference") for v in ("exact", "pade:4", "P 4,4", "pade(tau, 4)")]
+    ['exact', 'pade:4', 'pade:4', 'pade:4']
+    """
     text = value if isinstance(value, str) else None
-    m = re.fullmatch(r"\s*pade\s*:\s*(\d{1,3})\s*", text or "", flags=re.IGNORECASE)
     if text is not None and text.strip().lower() == "exact":
         return "exact"
-    if not m or not 1 <= int(m.group(1)) <= MAX_ORDER:
-        raise SettingError(field, f"must be 'exact' or 'pade:N' with 1 <= N <= {MAX_ORDER}, got "
-                           f"{show_value(value)}", file=file, block=block)
-    return f"pade:{int(m.group(1))}"
+    n = None
+    if text is not None and len(text) <= 40:
+        try:
+            family, params, _ = parse_name(re.sub(r"(?i)^\s*pade\s*:\s*", "pade:", text))
+        except InputError:
+            family = None
+        if family == "P" and params[0] == params[1]:
+            n = params[1]
+    if n is None or not 1 <= n <= MAX_ORDER:
+        raise SettingError(field, f"must be 'exact' or 'pade:N' (PN,N) with 1 <= N <= "
+                           f"{MAX_ORDER}, got {show_value(value)}", file=file, block=block)
+    return f"pade:{n}"
 
 
 def _check(field, value, file, block):

@@ -226,3 +226,55 @@ def test_a_sweep_warns_once_for_what_its_variants_share(tmp_path, cli):
     assert len(negligible) == 1, warnings
     assert negligible[0].startswith("warning: 3 variants (")
     assert "they differ between the variants" in negligible[0]
+
+
+# --- 6. MATLAB and Python habits: pade(T, n), --outputs ---------------------------------------
+def test_pade_spellings_are_accepted_and_shown(tmp_path, cli):
+    from selector.approximants import approximant
+    # DOMAIN.md Table 2: P3,3 = (-z^3 + 12 z^2 - 60 z + 120)/(z^3 + 12 z^2 + 60 z + 120)
+    for spelling in ("pade(tau, 3)", "pade(0.011, 3)", "pade:3", "P 3,3", "Pade(3)"):
+        a = approximant(spelling)
+        assert a.name == "P3,3"
+        assert np.allclose(a.num, [1, -1 / 2, 1 / 10, -1 / 120], rtol=1e-14)
+        assert np.allclose(a.den, [1, 1 / 2, 1 / 10, 1 / 120], rtol=1e-14)
+    refs = []
+    for spelling in ("pade:2", "P 2,2", "pade(T, 2)"):
+        out = tmp_path / "s.json"
+        code, _, err = cli([TWO, "--max-order", "2", "--no-progress", "--reference", spelling,
+                            "--json", str(out)])
+        assert code in (0, 1), err
+        refs.append(json.loads(out.read_text())["reference"])
+    assert refs == ["pade:2"] * 3
+    code, _, err = cli([TWO, "--reference", "P1,2"])
+    assert code == 2 and "--reference: must be 'exact' or 'pade:N' (PN,N)" in err
+    code, out, _ = cli(["table", "--tau", "0.011", "--fmax", "50", "--max-order", "3"])
+    rows = [ln.split() for ln in out.splitlines()]
+    assert ["P", "P2,2", "=", "pade:2", "2"] in [r[:5] for r in rows]
+    assert ["P", "P1,2", "2"] in [r[:3] for r in rows]           # not a pade(T, n)
+    assert "pade(tau, n) of MATLAB and ControlSystems.jl" in out
+
+
+def test_export_outputs_all_gives_every_variable(tmp_path, cli):
+    from selector.model import load_engine
+    eng = load_engine(TWO)
+    # at s = 0 every approximant and every delay is 1: M(0) = B + C S, the static solution
+    S = np.zeros((len(eng.links), eng.n_variables))
+    for l, link in enumerate(eng.links):
+        S[l, eng.variables.index(link.variable)] = 1.0
+    static = np.linalg.solve(eng.B + eng.C @ S, eng.E)
+    for outputs, names in (("all", list(eng.variables)), ("channels", ["y", "x"]),
+                           ("x", ["x"]), ("y,x", ["y", "x"])):
+        f = tmp_path / f"{outputs}.npz"
+        code, _, err = cli([TWO, "--max-order", "2", "-q", "--export", str(f),
+                            "--outputs", outputs])
+        assert code == 0, err
+        z = np.load(f)
+        assert [str(n) for n in z["output_names"]] == names
+        dc = z["D"] - z["C"] @ np.linalg.solve(z["A"], z["B"])
+        want = static[[eng.variables.index(n) for n in names]]
+        assert np.allclose(dc, want, rtol=1e-10, atol=1e-12)
+    for bad, piece in (("q", "no variable 'q'"), ("all,x", "expected all, channels or")):
+        code, out, err = cli([TWO, "--export", str(tmp_path / "b.npz"), "--outputs", bad])
+        assert code == 2 and piece in err and out == ""
+    code, _, err = cli([TWO, "--outputs", "all"])
+    assert code == 2 and "--export" in err

@@ -31,7 +31,7 @@ from ..model import Engine
 from ..model.matrices import decode_strings
 from .frequency import resolve_links
 
-__all__ = ["DescriptorSystem", "ExplicitSystem", "assemble", "load_system"]
+__all__ = ["DescriptorSystem", "ExplicitSystem", "assemble", "load_system", "output_variables"]
 
 
 def _frozen(a) -> np.ndarray:
@@ -273,8 +273,17 @@ def load_system(path: str | Path) -> DescriptorSystem:
         n_variables=int(np.asarray(raw["n_variables"]).ravel()[0]), **names)
 
 
-def _outputs(engine: Engine, outputs) -> list[str]:
-    if outputs is None:
+def output_variables(engine: Engine, outputs=None) -> list[str]:
+    """The output variables of an assembled system: ``None`` or ``"channels"`` the channels'
+    outputs (every variable when there are none), ``"all"`` every variable, else the names
+    given (a sequence, or one name).
+
+    Raises
+    ------
+    InputError
+        A name that is not a variable of the engine.
+    """
+    if outputs is None or (isinstance(outputs, str) and outputs == "channels"):
         outs = list(dict.fromkeys(ch.output for ch in engine.channels.values()))
         return outs or list(engine.variables)
     if isinstance(outputs, str):
@@ -299,8 +308,9 @@ def assemble(engine: Engine, selection: Mapping, outputs: Sequence[str] | str | 
         Delay name or :class:`~selector.model.Link` -> approximant name or object (see
         :func:`selector.frequency.resolve_links`).  Every link must be covered; ``"none"``
         drops the delay (``F = 1``).
-    outputs : sequence of str, "all" or None
-        Output variables; default the channels' outputs (all variables if there are none).
+    outputs : sequence of str, "all", "channels" or None
+        Output variables (:func:`output_variables`); default (``"channels"``) the channels'
+        outputs (all variables if there are none).
 
     Returns
     -------
@@ -346,7 +356,7 @@ def assemble(engine: Engine, selection: Mapping, outputs: Sequence[str] | str | 
         i += k
     Bd = np.zeros((N, K))
     Bd[:n] = engine.E
-    outs = _outputs(engine, outputs)
+    outs = output_variables(engine, outputs)
     Cd = np.zeros((len(outs), N))
     Cd[np.arange(len(outs)), [engine.variables.index(o) for o in outs]] = 1.0
     labels = {f"{l.variable}(t - {l.delay})": getattr(a, "name", str(a))

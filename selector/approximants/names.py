@@ -50,12 +50,29 @@ class _Families(tuple):
 #: Family names accepted by ``candidates(families=...)`` and ``table --families``.
 families = _Families(("none", "T0", "P", "Tn", "Pi0", "Pin", "R(T0,1)", "R(T0,2)", "R(P1,1)"))
 
-SPELLINGS = ("none", "T0,n", "Tn,n", "Pm,n (0<=m<=n)", "Pi0,n", "Pin,n", "Rk(T0,1)", "Rk(T0,2)",
+SPELLINGS = ("none", "T0,n", "Tn,n", "Pm,n (0<=m<=n; Pn,n also pade(T, n) or pade:n)", "Pi0,n", "Pin,n", "Rk(T0,1)", "Rk(T0,2)",
              "Rk(P1,1)", "Bm,n@band")
 
 _PAIR = re.compile(r"^(T|P|PI)(\d+),(\d+)$")
 _CHAIN = re.compile(r"^R(\d+)\((T0,1|T0,2|P1,1)\)$")
 _BAND = re.compile(r"^B(\d+),(\d+)(?:@(.+))?$")
+#: MATLAB's and ControlSystems.jl's spelling of the Pade ``[n/n]``: ``pade(T, n)`` (the delay
+#: ``T`` is the slot's, so any value is accepted and ignored), ``pade(n)``, and ``pade:n`` (the
+#: ``reference`` setting's spelling).
+_PADE = re.compile(r"^PADE(?::(\d+)|\((?:[^,()]*,)?(\d+)\))$")
+
+
+def pade_alias(name: str) -> str | None:
+    """The MATLAB/Julia spelling ``pade:n`` of a canonical ``Pn,n`` (None for any other name).
+
+    Examples
+    --------
+    >>> pade_alias("P2,2"), pade_alias("P1,2"), parse("pade(tau22, 2)")[2], parse("pade:3")[2]
+    ('pade:2', None, 'P2,2', 'P3,3')
+    """
+    m = _PAIR.match(name.upper())
+    return f"pade:{m.group(3)}" if m and m.group(1) == "P" and m.group(2) == m.group(3) \
+        else None
 
 
 def _bad(name: str, why: str) -> InputError:
@@ -67,14 +84,18 @@ def parse(name: str) -> tuple[str, tuple, str]:
     """``(family, params, canonical spelling)`` of an approximant name.
 
     ``params`` is ``()`` for none, ``(m, n)`` for T/P/Pi families, ``(k,)`` for chains,
-    ``(m, n, band)`` for band-optimal (band may be None).  Case and blanks are ignored;
-    ``Π`` is accepted for ``Pi``.
+    ``(m, n, band)`` for band-optimal (band may be None).  Case and blanks are ignored
+    (``P 2,2``); ``Π`` is accepted for ``Pi``, MATLAB's and Julia's ``pade(T, n)`` (and
+    ``pade:n``) for ``Pn,n``.
     """
     if not isinstance(name, str):
         raise _bad(str(name), "not a string")
     s = "".join(name.split()).upper().replace("Π", "PI").replace("П", "PI")
     if s == "NONE":
         return "none", (), "none"
+    if mt := _PADE.match(s):                    # pade(T, n) / pade:n -> Pn,n
+        n = mt.group(1) or mt.group(2)
+        s = f"P{n},{n}"
     if mt := _PAIR.match(s):
         fam, m, n = mt.group(1), int(mt.group(2)), int(mt.group(3))
         if not 1 <= n <= MAX_ORDER:

@@ -36,9 +36,9 @@ from ..output.steps import format_step_responses
 from ..selection import Comparisons, Limits
 from ..selection.exhibits import exhibits, step_responses
 from ..spec import MODES_MAX_DECREMENT
-from .common import Console, add_progress_arguments, add_scoring_arguments, \
-    add_search_arguments, check_comparison_options, check_outputs, fraction, progress_of, \
-    scoring_settings, search_limits
+from .common import Console, add_outputs_argument, add_progress_arguments, \
+    add_scoring_arguments, add_search_arguments, check_comparison_options, check_outputs, \
+    export_outputs, fraction, progress_of, scoring_settings, search_limits
 
 DESCRIPTION = ("select for several engine files or a sweep of variants at once, and the robust "
                "set that meets the tolerance on all of them")
@@ -114,6 +114,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="formats of --plots figures (default png)")
     g.add_argument("--export", metavar="FILE.npz|.mat",
                    help="write the approximated system of the robust set on the nominal engine")
+    add_outputs_argument(g)
     g.add_argument("--lock", metavar="FILE", help="write the robust selection as a lock file")
     g.add_argument("--check", metavar="FILE",
                    help="check a lock file over the variants; exit 1 if the locked set fails "
@@ -206,7 +207,8 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
             figures=[f for f in figures if f.parent == robust_dir] if figures else None))
     if getattr(args, "export", None):
         # the same file as select --export: ss where the descriptor is regular, else dss
-        exported = export_system(assemble(nominal, outputs.robust_map(nominal, res.robust)),
+        exported = export_system(assemble(nominal, outputs.robust_map(nominal, res.robust),
+                                          export_outputs(args, nominal)),
                                  args.export, provenance=Provenance.of(engine=nominal.source))
         console.wrote(f"exported system, form {exported.form}", args.export)
         if exported.form == "dss":
@@ -238,6 +240,8 @@ def run(args) -> int:
         nominal_of = variants[0].engine
     else:
         raise InputError("no engine files and no --sweep")
+    if getattr(args, "outputs", None) is not None:
+        export_outputs(args, nominal_of())      # the names, before any variant runs
     progress = progress_of(args)
     if getattr(args, "check", None):
         return _check(args, variants, settings, progress)

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import Mapping
 
+from ..analysis.system import output_variables
 from ..errors import InputError
 from ..files import check_output_dir, check_output_path
 from ..output.export import EXPORT_SUFFIXES
@@ -25,7 +26,7 @@ from ..selection.algorithms import ALGORITHMS, DEFAULT_TIME_LIMIT, Limits, make
 __all__ = ["FLAGS", "fraction", "fraction_pair", "add_scoring_arguments",
            "add_search_arguments", "add_progress_arguments", "add_verbosity_arguments",
            "families_text", "progress_of", "Console", "check_batch_only", "scoring_settings", "search_limits",
-           "algorithm", "check_outputs", "check_comparison_options"]
+           "algorithm", "check_outputs", "add_outputs_argument", "export_outputs", "check_comparison_options"]
 
 
 
@@ -108,7 +109,8 @@ def add_scoring_arguments(p: argparse.ArgumentParser, title: str) -> None:
                    help="divide by max(|We|, FLOOR*max|We|) so that a deep notch cannot dominate "
                         "(a fraction or a percentage; default 0)")
     g.add_argument("--reference", metavar="exact|pade:N",
-                   help="score against the exact delayed model (default) or all-PN,N")
+                   help="score against the exact delayed model (default) or all-PN,N (also "
+                        "'PN,N' or pade(T, N))")
     g.add_argument("--max-order", type=int, help="highest candidate order per link (default 6)")
     g.add_argument("--families", nargs="+", metavar="FAMILY",
                    help="candidate families, 'P,T0,Pi0' or 'P T0 Pi0' (give them after the "
@@ -306,6 +308,35 @@ def check_batch_only(args) -> None:
     if getattr(args, "backend", "loky") != "loky":
         raise InputError("--backend applies to a batch study (several engine files or "
                          "--sweep), not to one engine")
+
+
+def add_outputs_argument(g) -> None:
+    """``--outputs all|channels|NAME,...``: the outputs of the ``--export`` system."""
+    g.add_argument("--outputs", metavar="all|channels|NAME,...",
+                   help="outputs of the --export system: channels (default: the channels' "
+                        "output variables), all (every variable), or variable names")
+
+
+def export_outputs(args, engine):
+    """The ``--outputs`` of the command line for ``engine`` (None: the channels'), checked
+    before the work; an error when there is no ``--export`` to take them."""
+    text = getattr(args, "outputs", None)
+    if text is None:
+        return None
+    if not getattr(args, "export", None):
+        raise InputError("--outputs chooses the outputs of the --export system, which is not "
+                         "given")
+    names = [t for t in text.replace(",", " ").split() if t]
+    if names in (["all"], ["channels"]):
+        names = names[0]
+    elif not names or any(n in ("all", "channels") for n in names):
+        raise InputError(f"--outputs: expected all, channels or variable names, got "
+                         f"{text[:60]!r}")
+    try:
+        output_variables(engine, names)
+    except InputError as exc:
+        raise InputError(f"--outputs: {exc}") from None
+    return names
 
 
 def check_outputs(args, files: Mapping[str, str]) -> None:

@@ -27,9 +27,10 @@ from ..selection.exhibits import exhibits, step_responses
 from ..output.steps import format_step_responses
 from ..spec import ScoringSpec
 from . import batch
-from .common import Console, add_progress_arguments, add_scoring_arguments, \
-    add_search_arguments, algorithm, check_batch_only, check_comparison_options, check_outputs, fraction, \
-    fraction_pair, progress_of, scoring_settings, search_limits
+from .common import Console, add_outputs_argument, add_progress_arguments, \
+    add_scoring_arguments, add_search_arguments, algorithm, check_batch_only, \
+    check_comparison_options, check_outputs, export_outputs, fraction, fraction_pair, \
+    progress_of, scoring_settings, search_limits
 
 DESCRIPTION = ("choose, for every delay of an engine model, the approximant set with the fewest "
                "added states whose gains match the exact model on (0, fmax]")
@@ -58,6 +59,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "space A, B, C, D with state/input/output names (form 'ss'), or the "
                         "descriptor E, A, B, C, D (form 'dss') when the algebraic part does not "
                         "allow an explicit one (docs/export.md)")
+    add_outputs_argument(g)
     g.add_argument("--lock", metavar="FILE", help="write the selection as a lock file")
     g.add_argument("--plots", metavar="DIR",
                    help="write the figures (gains, gain errors, delta-f plane, Pareto, accuracy)")
@@ -128,6 +130,7 @@ def run(args) -> int:
     engine = load_engine(args.engine)
     check_outputs(args, {"json": "selection JSON", "lock": "lock file",
                          "export": "exported system"})
+    outputs = export_outputs(args, engine)
     limits = search_limits(args)
     check_comparison_options(args)
     if args.t_end is not None:
@@ -192,7 +195,7 @@ def run(args) -> int:
                 provenance=Provenance.of(engine=args.engine), figures=figures))
         console.warn(ex.notes, kind="note")
     if args.export:
-        exported = export_system(assemble(engine, sel.selection_map), args.export,
+        exported = export_system(assemble(engine, sel.selection_map, outputs), args.export,
                                  provenance=Provenance.of(engine=args.engine))
         console.wrote(f"exported system, form {exported.form}", args.export)
         if exported.form == "dss":

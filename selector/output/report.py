@@ -15,6 +15,7 @@ import numpy as np
 from tabulate import tabulate
 
 from ..approximants import families as FAMILIES
+from ..approximants.names import pade_alias
 from ..analysis.spectrum import SpectrumReport
 from ..selection import Selection
 from ..spec import percent_text
@@ -269,10 +270,15 @@ def format_preliminary(label: str, choice) -> str:
                 mark = "<== CHOICE"
         elif r.name in choice.rejected:
             mark = f"accurate, rejected: {choice.rejected[r.name]}"
-        rows.append([r.family, r.name, r.order, _fmt(r.max_amp), _fmt(r.max_phase),
+        alias = pade_alias(r.name)
+        rows.append([r.family, r.name + (f" = {alias}" if alias else ""), r.order,
+                     _fmt(r.max_amp), _fmt(r.max_phase),
                      f"{r.rhp_poles}/{r.rhp_zeros}", mark])
     lines += _table(["family", "name", "n", "max|dA| (-)", "max|dphi| (deg)", "RHP p/z", "mark"],
                     rows, align="llrrrrl")
+    if any(pade_alias(r.name) for r in choice.rows):
+        lines.append("  Pn,n = pade:n is pade(tau, n) of MATLAB and ControlSystems.jl; every "
+                     "spelling is accepted where a name is given")
     if choice.best:
         fam = ", ".join(f"{f}: {v[0]}" for f, v in choice.per_family.items())
         lines.append(f"  preliminary choice: {choice.best} (order "
