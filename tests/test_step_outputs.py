@@ -255,7 +255,9 @@ def test_figure_draws_the_arrays_one_axis_per_channel(staged):
     eng, sel, td = staged
     ex = exhibits(eng, sel, with_spectrum=False, step=td)
     fig = plots._step_figure(td, labels=plots.step_labels(ex))
-    axes = [ax for ax in fig.axes if ax.get_visible()]
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    axes = [ax for ax in shown if ax.get_title()]         # under each, its error panel
+    assert len(shown) == 2 * len(axes)
     assert [ax.get_title().split(" =")[0] for ax in axes] == list(td.channels)
     for ax, st in zip(axes, td.channels.values()):
         lines = {ln.get_label(): ln for ln in ax.get_lines()}

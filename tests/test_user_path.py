@@ -278,3 +278,77 @@ def test_export_outputs_all_gives_every_variable(tmp_path, cli):
         assert code == 2 and piece in err and out == ""
     code, _, err = cli([TWO, "--outputs", "all"])
     assert code == 2 and "--export" in err
+
+
+# --- 3. figures that stay readable ------------------------------------------------------------
+def _capture(monkeypatch, name):
+    """Keep the figures a drawing function of selector.output.plots makes during a CLI run."""
+    import selector.output.plots as plots
+    kept, real = [], getattr(plots, name)
+
+    def keep(*a, **k):
+        fig = real(*a, **k)             # what each axis shows (the figure is cleared when saved)
+        kept.append([dict(ylim=ax.get_ylim(), ylabel=ax.get_ylabel(), visible=ax.get_visible(),
+                          lines=[np.asarray(ln.get_ydata(), float) for ln in ax.get_lines()])
+                     for ax in fig.axes])
+        return fig
+
+    monkeypatch.setattr(plots, name, keep)
+    return kept
+
+
+def _fd(rows):
+    """(f, delta) of the complex points (Im > 0) of spectrum rows, from re and im."""
+    z = np.array([complex(r["re"], r["im"]) for r in rows])
+    z = z[z.imag > 0]
+    f = z.imag / (2 * np.pi)
+    return f, -z.real / f
+
+
+def test_delta_f_axis_holds_the_modes_and_clips_the_outliers():
+    from selector.output.plots import _spectrum_figure
+    exact = [{"re": -d * f, "im": 2 * np.pi * f, "matched": True}
+             for f, d in ((8.0, 5.0), (14.0, 0.9), (45.0, 2.7))]
+    physical = [dict(r, re=r["re"] * 1.01, **{"class": "physical"}) for r in exact]
+    outlier = {"re": -1280.0 * 20.0, "im": 2 * np.pi * 20.0, "class": "parasitic"}
+    near = {"re": -7.0 * 30.0, "im": 2 * np.pi * 30.0, "class": "parasitic"}
+    fig = _spectrum_figure({"exact": exact, "approximated": [*physical, outlier, near],
+                            "fmax_hz": 50.0})
+    ax = fig.axes[0]
+    lo, hi = ax.get_ylim()
+    _, d_phys = _fd(physical)
+    assert lo <= d_phys.min() and d_phys.max() <= hi and 7.0 <= hi
+    assert hi < 10 * 5.0                                # 1280 would squash every mode
+    texts = [t.get_text() for t in ax.texts]
+    assert "δ 1.28e+03" in texts                        # drawn at the edge with its value
+    assert "1 point(s) beyond the δ axis" in ax.get_title()
+
+
+def test_figures_of_a_run_are_readable(tmp_path, cli, monkeypatch):
+    spectra = _capture(monkeypatch, "_spectrum_figure")
+    steps = _capture(monkeypatch, "_step_figure")
+    code, _, err = cli([TWO, "--max-order", "2", "--no-progress", "--spectrum", "--step",
+                        "--plots", str(tmp_path / "p"), "--report", str(tmp_path / "r"),
+                        "--json", str(tmp_path / "s.json")])
+    assert code == 0, err
+    assert len(spectra) == 1 and len(steps) == 1           # drawn once for both outputs
+    d = json.loads((tmp_path / "s.json").read_text())
+    sp = d["spectrum"]
+    fmax = d["fmax_hz"]
+    lo, hi = spectra[0][0]["ylim"]
+    fe, de = _fd(sp["exact"])
+    d_max = de[fe <= fmax].max()
+    fp, dp = _fd([r for r in sp["approximated"] if r["class"] == "physical"])
+    assert np.all((dp[fp <= fmax] >= lo) & (dp[fp <= fmax] <= hi))
+    fa, da = _fd(sp["approximated"])
+    far = (fa <= fmax) & (da > 10 * d_max)
+    assert not np.any((da[far] >= lo) & (da[far] <= hi))
+    # the step figure: an error panel under each channel's responses, in percent of the range
+    err_axes = [a for a in steps[0] if a["visible"] and a["ylabel"] == "error (% of range)"]
+    assert len(err_axes) == len(d["time_domain"]["channels"])
+    ch = d["time_domain"]["channels"][0] if isinstance(d["time_domain"]["channels"], list) \
+        else next(iter(d["time_domain"]["channels"].values()))
+    # the selected set is drawn last (before the zero line); its error on the plotted points
+    # is at most its error on the full integration grid
+    selected = err_axes[0]["lines"][-2]
+    assert 0 < np.nanmax(np.abs(selected)) <= 100 * ch["errors"]["selected"]["max"] * (1 + 1e-9)

@@ -316,7 +316,9 @@ def plot_spectrum(spectrum_report, path="spectrum.png", *, fmax: float | None = 
     ``(kind, label, eigenvalues)`` of compared approximant sets (kind ``"all none"`` = delays
     dropped, ``"all P1,1"``, ``"all T0,1"``, ``"preliminary"``), drawn as in the paper's Fig. 9.
     The legend lists only what is drawn; the decrement axis is sized to the exact roots and the
-    selected set, and points of the schemes beyond it are counted in the title.
+    selected set's physical eigenvalues (:func:`delta_limits`), and every point beyond it
+    (parasitic eigenvalues, the compared sets) is drawn at its edge with its decrement written
+    and counted in the title.
 
     Examples
     --------
@@ -330,6 +332,55 @@ def plot_spectrum(spectrum_report, path="spectrum.png", *, fmax: float | None = 
         return _save(fig, path, formats)
     finally:
         fig.clear()
+
+
+def delta_limits(decisive, others, reach: float = 3.0) -> tuple[float, float]:
+    """The decrement range of the δ–f plane: the exact roots and the selected set's physical
+    eigenvalues (``decisive``, arrays of δ) decide it; other points (parasitic eigenvalues,
+    the compared sets) widen it only while they stay within ``reach`` times the decisive span,
+    so one parasitic eigenvalue at δ ~ 1000 cannot squash every mode onto the zero line (it is
+    drawn at the edge, :func:`_draw_clipped`).  Always includes δ = 0 and δ = 1.
+
+    Examples
+    --------
+    >>> lo, hi = delta_limits([np.array([0.9, 5.0])], [np.array([1280.0, 7.0])])
+    >>> bool(7.0 < hi < 10 * 5.0), lo < 0
+    (True, True)
+    """
+    dec = np.concatenate([np.asarray(d, float).ravel() for d in decisive] + [np.zeros(1)])
+    dec = dec[np.isfinite(dec)]
+    lo, hi = min(dec.min(), 0.0), max(dec.max(), 1.0)
+    span = hi - lo
+    rest = np.concatenate([np.asarray(d, float).ravel() for d in others] + [np.zeros(0)])
+    rest = rest[np.isfinite(rest)]
+    # within reach of the decisive span, and never beyond 10 x the largest decisive decrement
+    top = min(hi + reach * span, 10 * max(dec.max(), 0.1))
+    near = rest[(rest <= top) & (rest >= lo - reach * span)]
+    if near.size:
+        lo, hi = min(lo, near.min()), max(hi, near.max())
+    pad = 0.08 * (hi - lo)
+    return lo - pad, hi + pad
+
+
+def _draw_clipped(ax, points, ymin: float, ymax: float, labelled: int = 8) -> int:
+    """Points beyond the δ axis, drawn at its edge (an arrow marker in their own colour) with
+    their decrement written beside (the first ``labelled`` in frequency order); returns how
+    many."""
+    if not points:
+        return 0
+    edge_hi, edge_lo = ymax - 0.03 * (ymax - ymin), ymin + 0.03 * (ymax - ymin)
+    for i, (f_, d_, kw) in enumerate(sorted(points, key=lambda p: p[0])):
+        up = d_ > ymax
+        color = kw.get("color", kw.get("mec", "0.3"))
+        ax.plot([f_], [edge_hi if up else edge_lo], marker="^" if up else "v", ms=7,
+                color=color, mfc=color, ls="none", zorder=8, clip_on=False)
+        if i < labelled:
+            ax.annotate(f"δ {d_:.3g}", (f_, edge_hi if up else edge_lo),
+                        xytext=(4, -10 if up else 4), textcoords="offset points", fontsize=7,
+                        color=color)
+    ax.plot([], [], marker="^", ms=7, color="0.35", ls="none",
+            label="beyond the δ axis: drawn at its edge, δ written")
+    return len(points)
 
 
 def _spectrum_figure(spectrum_report, *, fmax=None, title=None, schemes=()) -> Figure:
@@ -349,11 +400,9 @@ def _spectrum_figure(spectrum_report, *, fmax=None, title=None, schemes=()) -> F
     inband = lambda z: z[(z.imag > 0) & (z.imag / (2 * np.pi) <= ftop * (1 + 1e-9))]  # noqa: E731
     drawn_schemes = [(kind, label, inband(np.asarray(z, dtype=complex)))
                      for kind, label, z in schemes]
-    ds = np.concatenate([_fd(inband(z))[1] for z in (ze, zp, zq, zo)] + [[0.0]])
-    ymin, ymax = min(ds.min(), 0.0), max(ds.max(), 1.0)
-    pad = 0.08 * (ymax - ymin)
-    ymin, ymax = ymin - pad, ymax + pad
-    hidden = sum(int(np.sum((_fd(z)[1] > ymax) | (_fd(z)[1] < ymin))) for _, _, z in drawn_schemes)
+    ymin, ymax = delta_limits([_fd(inband(z))[1] for z in (ze, zp)],
+                              [_fd(inband(z))[1] for z in (zq, zo)]
+                              + [_fd(z)[1] for _, _, z in drawn_schemes])
     fig = _figure(9.4, 6.0)
     ax = fig.subplots()
     ax.axhspan(0, ymax, color="tab:green", alpha=0.08, lw=0, label="stable (δ > 0)")
@@ -361,13 +410,20 @@ def _spectrum_figure(spectrum_report, *, fmax=None, title=None, schemes=()) -> F
         ax.axhspan(ymin, 0, color="tab:red", alpha=0.08, lw=0, label="unstable (δ < 0)")
     ax.axhline(0, color="0.3", lw=0.8)
     drew = False
+    clipped: list[tuple[float, float, dict]] = []      # (f, delta, look) beyond the axis
 
     def plot(z, label, **kw):
         nonlocal drew
         f_, d_ = _fd(z)
+        inside = (d_ >= ymin) & (d_ <= ymax)
         if f_.size:
-            ax.plot(f_, d_, label=label, **kw)
             drew = True
+        if inside.any():
+            ax.plot(f_[inside], d_[inside], label=label, **kw)
+        if (~inside).any():
+            if not inside.any():                    # keep its legend entry
+                ax.plot([], [], label=label, **kw)
+            clipped.extend((a, b, kw) for a, b in zip(f_[~inside], d_[~inside]))
         return f_, d_
 
     plot(inband(ze[ok]), "exact roots (delays kept)", marker="o", ms=9, mfc="none", mec="black",
@@ -386,6 +442,7 @@ def _spectrum_figure(spectrum_report, *, fmax=None, title=None, schemes=()) -> F
     for kind, label, z in drawn_schemes:           # beneath the selected set (zorder)
         plot(z, label, zorder=3,
              **_SCHEME_LOOK.get(kind, dict(marker=".", ls="none", color="0.3")))
+    hidden = _draw_clipped(ax, clipped, ymin, ymax)
     if not drew:
         ax.text(0.5, 0.5, f"no complex root or eigenvalue with 0 < f <= {ftop:g} Hz",
                 transform=ax.transAxes, ha="center", va="center")
@@ -399,7 +456,7 @@ def _spectrum_figure(spectrum_report, *, fmax=None, title=None, schemes=()) -> F
     if n_real:
         notes.append(f"{n_real} real root(s)/eigenvalue(s) not shown (no decrement)")
     if hidden:
-        notes.append(f"{hidden} point(s) of the compared sets off the δ axis")
+        notes.append(f"{hidden} point(s) beyond the δ axis drawn at its edge")
     if notes:
         t += "\n(" + "; ".join(notes) + ")"
     ax.set_title(t)
@@ -575,7 +632,8 @@ def _step_limits(exact: np.ndarray, selected: np.ndarray | None) -> tuple[float,
 def plot_step(step, path="step.png", *, labels: Mapping[str, str] | None = None,
               formats=None, title: str | None = None) -> list[Path]:
     """Step responses, one axis per channel: the exact delayed model, the selected set and the
-    comparison sets (delays dropped, all ``P1,1``, all ``T0,1``, preliminary).
+    comparison sets (delays dropped, all ``P1,1``, all ``T0,1``, preliminary); under each, the
+    error panel: every set's ``(y - y_exact)`` in percent of the exact response's range.
 
     The y axis is sized to the exact and the selected responses; a comparison set that leaves
     it is cut at the frame.  For an unstable exact model the responses end where the exact one
@@ -623,11 +681,14 @@ def _step_figure(step, *, labels=None, title=None) -> Figure:
     # long legend texts (every delay's approximant) wrapped to the figure's width
     wrap = max(int(width * 13), 60)
     n_lines = sum(len(textwrap.wrap(labels.get(k, k), wrap)) for k in ["exact", *order])
-    fig = _figure(width, _fig_height(nrow, n_lines) + 0.3)
-    axes = fig.subplots(nrow, ncol, squeeze=False)
-    for ax in axes.flat[len(chans):]:
+    fig = _figure(width, _fig_height(nrow, n_lines) + 0.3 + 1.3 * nrow)
+    grid = fig.subplots(2 * nrow, ncol, squeeze=False,
+                        gridspec_kw={"height_ratios": [3, 1.4] * nrow})
+    axes, err_axes = grid[0::2], grid[1::2]
+    for ax in [*axes.flat[len(chans):], *err_axes.flat[len(chans):]]:
         ax.set_visible(False)
-    for ax, c in zip(axes.flat, chans):
+    for ax, ea, c in zip(axes.flat, err_axes.flat, chans):
+        _step_error_panel(ea, c, order, labels)
         ax.plot(c.t, c.exact, label=labels.get("exact", "exact (delays kept)"), **_LOOK["exact"])
         for k in order:
             look = _LOOK.get(curve_kind(k), dict(color="0.3", lw=1.0))
@@ -638,7 +699,6 @@ def _step_figure(step, *, labels=None, title=None) -> Figure:
         if "selected" in c.errors:
             sub = f"\nselected: error {error_text(c.errors['selected'])}"
         ax.set_title(f"{c.channel} = {c.output} / step of {c.input}{sub}")
-        ax.set_xlabel("time t (s)")
         ax.set_ylabel(f"{c.output} (normalized, –)")
         if c.diverged:
             at = step.diverged_at if step.diverged_at is not None else c.t[-1]
@@ -655,6 +715,36 @@ def _step_figure(step, *, labels=None, title=None) -> Figure:
     fig.legend(handles, [textwrap.fill(t, wrap) for t in texts], loc="outside lower center",
                ncol=1, frameon=False)
     return fig
+
+
+def _step_error_panel(ax, c, order, labels) -> None:
+    """The error panel under a channel's step responses: ``(y_approx - y_exact) / range of
+    y_exact`` in percent per set, so the sets that overlap the exact curve above can be told
+    apart.  The axis is sized to the selected set's error (at least 1 %, and up to 5 times
+    it for the others); a set beyond it is cut at the frame, its maximum written in the
+    legend text of the error."""
+    span = np.ptp(c.exact[np.isfinite(c.exact)]) if np.isfinite(c.exact).any() else 0.0
+    span = span if span > 0 else 1.0
+    errs = {k: 100 * (np.asarray(c.approximations[k]) - c.exact) / span for k in order}
+    sel = errs.get("selected")
+    base = float(np.nanmax(np.abs(sel))) if sel is not None and np.isfinite(sel).any() else 1.0
+    top = max(base, 1e-3)
+    others = [float(np.nanmax(np.abs(e))) for k, e in errs.items() if k != "selected"
+              and np.isfinite(e).any()]
+    top = max([top] + [m for m in others if m <= 5 * max(base, 1.0)])
+    for k in order:
+        look = _LOOK.get(curve_kind(k), dict(color="0.3", lw=1.0))
+        ax.plot(c.t, errs[k], **look)
+    ax.axhline(0, color="black", lw=1.0)
+    ax.set_ylim(-1.1 * top, 1.1 * top)
+    ax.set_xlim(0, c.t[-1])
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("error (% of range)")
+    cut = [scheme_name(k) if k not in labels else labels[k].split(":")[0].split(" (")[0]
+           for k, e in errs.items() if np.isfinite(e).any() and np.nanmax(np.abs(e)) > 1.1 * top]
+    if cut:
+        ax.text(0.99, 0.04, "cut at the frame: " + ", ".join(cut), transform=ax.transAxes,
+                ha="right", va="bottom", fontsize=7, color="0.3")
 
 
 def step_labels(ex: Exhibits) -> dict[str, str]:
