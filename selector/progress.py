@@ -15,14 +15,20 @@ Every task also records its wall time (:attr:`Progress.timings`), whatever the m
 caller can show the time per phase (the CLI's ``-v``) without the phases printing anything.
 A bar or a status line appears only for a task still running after ``delay`` seconds.
 
+A task may have stages (:meth:`Task.stage`: the search's levels, each with its number of
+combinations as the total, so the bar has an ETA) and a *horizon* (``limit``: the time limit
+of the phase, shown as the time left of it); the status lines say the same as the bar:
+``progress: search (level 5): 1200/5000 combinations, 24 %, ETA 12 s, 48 s of the 60 s time
+limit left``.
+
 Examples
 --------
 >>> import io
 >>> p = Progress("always", stream=io.StringIO(), interval=0, delay=0)
 >>> with p.task("search", total=3, unit="level") as t:
 ...     t.update(2)
->>> p.stream.getvalue().splitlines()[0]
-'progress: search: 2/3 level'
+>>> p.stream.getvalue().splitlines()[0].split(", ETA")[0]
+'progress: search: 2/3 level, 67 %'
 >>> [name for name, seconds in p.timings]
 ['search']
 """
@@ -79,10 +85,12 @@ class Progress:
     def stream(self):
         return sys.stderr if self._stream is None else self._stream
 
-    def task(self, desc: str, total: int | None = None, unit: str = "it") -> "Task":
-        """A phase named ``desc`` (``total`` steps of ``unit``, None: unknown); a context
-        manager, closed at the end of the block."""
-        return Task(self, desc, total, unit)
+    def task(self, desc: str, total: int | None = None, unit: str = "it", *,
+             limit: float | None = None) -> "Task":
+        """A phase named ``desc`` (``total`` steps of ``unit``, None: unknown; ``limit``: its
+        time limit in seconds, the bar's horizon); a context manager, closed at the end of the
+        block."""
+        return Task(self, desc, total, unit, limit=limit)
 
     def __repr__(self) -> str:
         return f"Progress({self.mode!r})"
@@ -105,10 +113,14 @@ def as_progress(progress) -> Progress:
 class Task:
     """One phase of a :class:`Progress`: ``update(n)`` per step, ``close()`` at the end."""
 
-    def __init__(self, owner: Progress, desc: str, total: int | None, unit: str):
+    def __init__(self, owner: Progress, desc: str, total: int | None, unit: str, *,
+                 limit: float | None = None):
         self.owner, self.desc, self.total, self.unit = owner, desc, total, unit
+        self.limit = limit if limit is not None and limit > 0 and limit != float("inf") \
+            else None
         self.n = 0
-        self._t0 = self._last = time.monotonic()
+        self.label = ""
+        self._t0 = self._last = self._stage_t0 = time.monotonic()
         self._bar = None
         self._lines = False
         self._closed = False
@@ -122,10 +134,35 @@ class Task:
             self._lines = True
             self._last = self._t0 + owner.delay - owner.interval    # first line after delay
 
+    def stage(self, label: str, total: int | None = None) -> None:
+        """A new stage of the phase (``"level 5"``) of ``total`` steps: the count restarts,
+        the bar shows the stage's total and its ETA."""
+        self.label, self.total, self.n = label, total, 0
+        self._stage_t0 = time.monotonic()
+        if self._bar is not None:
+            self._bar.reset(total=total)
+            self._bar.set_description(self._title(), refresh=False)
+            self._postfix()
+
+    def _title(self) -> str:
+        return f"{self.desc} ({self.label})" if self.label else self.desc
+
+    def _left(self) -> str:
+        """The time left of the limit (the horizon), '' without one."""
+        if self.limit is None:
+            return ""
+        left = max(self.limit - (time.monotonic() - self._t0), 0.0)
+        return f"{left:.0f} s of the {self.limit:g} s time limit left"
+
+    def _postfix(self) -> None:
+        if self._bar is not None and self.limit is not None:
+            self._bar.set_postfix_str(self._left(), refresh=False)
+
     def update(self, n: int = 1) -> None:
         """``n`` more steps done."""
         self.n += n
         if self._bar is not None:
+            self._postfix()
             self._bar.update(n)
         elif self._lines:
             now = time.monotonic()
@@ -133,9 +170,22 @@ class Task:
                 self._last = now
                 self._line()
 
+    def status(self) -> str:
+        """What the bar shows, as one line: done/total, percentage and ETA when the total is
+        known, the time left of the limit when there is one."""
+        parts = [f"{self.n}/{self.total} {self.unit}" if self.total is not None else
+                 f"{self.n} {self.unit}"]
+        if self.total:
+            parts.append(f"{100 * self.n / self.total:.0f} %")
+            spent = time.monotonic() - self._stage_t0
+            if 0 < self.n < self.total and spent > 0:
+                parts.append(f"ETA {(self.total - self.n) * spent / self.n:.0f} s")
+        if self.limit is not None:
+            parts.append(self._left())
+        return ", ".join(parts)
+
     def _line(self, end: str = "") -> None:
-        done = f"{self.n}/{self.total}" if self.total is not None else f"{self.n}"
-        print(f"progress: {self.desc}: {done} {self.unit}{end}", file=self.owner.stream,
+        print(f"progress: {self._title()}: {self.status()}{end}", file=self.owner.stream,
               flush=True)
 
     def close(self) -> None:

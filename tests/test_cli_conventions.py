@@ -241,8 +241,10 @@ def test_progress_modes():
                 t.update()
         text = stream.getvalue()
         if shows:                                   # one status line per step, then done
-            assert text.splitlines() == [f"progress: search: {k}/4 levels" for k in (1, 2, 3, 4)] \
-                + ["progress: search: 4/4 levels, done"]
+            lines = text.splitlines()
+            assert [ln.split(", ETA")[0] for ln in lines] == \
+                [f"progress: search: {k}/4 levels, {25 * k} %" for k in (1, 2, 3, 4)] \
+                + ["progress: search: 4/4 levels, 100 %, done"]
         else:
             assert text == ""
         assert [name for name, _ in p.timings] == ["search"] and p.timings[0][1] >= 0
@@ -304,8 +306,8 @@ def test_progress_always_reports_search_and_roots_on_stderr(eager, capsys):
                  "--json", "-"]) == 0
     cap = capsys.readouterr()
     json.loads(cap.out)                                  # stdout: the JSON only
-    assert "progress: search:" in cap.err
-    assert "progress: exact roots: 4/4 steps, done" in cap.err
+    assert "progress: search (level " in cap.err
+    assert "progress: exact roots: 4/4 steps, 100 %, done" in cap.err
 
 
 def test_progress_never_prints_nothing(eager, capsys):
@@ -329,7 +331,7 @@ def test_progress_of_the_library_band_fits_and_search():
     select(eng, ScoringSpec.for_engine(eng, max_order=2, families="P,+B"), "levels",
            comparisons=None, progress=p)
     text = stream.getvalue()
-    assert "progress: band fits: 1/1 delays" in text and "progress: search:" in text
+    assert "progress: band fits: 1/1 delays" in text and "progress: search (level " in text
     assert {name for name, _ in p.timings} >= {"band fits", "search"}
 
 
@@ -418,7 +420,7 @@ def test_progress_of_the_lock_check_search():
     p = Progress("always", stream=stream, interval=0, delay=0)
     res = check_lock(load_engine(ROOT / "engines" / "gas_generator.yaml"),
                      read_lock(ROOT / "results" / "gas_generator.lock.json"), progress=p)
-    assert res.ok and "progress: search:" in stream.getvalue()
+    assert res.ok and "progress: search (level " in stream.getvalue()
 
 
 def test_engine_from_stdin_records_the_digest_of_what_was_read(monkeypatch, capsys):

@@ -352,3 +352,35 @@ def test_figures_of_a_run_are_readable(tmp_path, cli, monkeypatch):
     # is at most its error on the full integration grid
     selected = err_axes[0]["lines"][-2]
     assert 0 < np.nanmax(np.abs(selected)) <= 100 * ch["errors"]["selected"]["max"] * (1 + 1e-9)
+
+
+# --- 2. progress that tells the time left ----------------------------------------------------
+def test_progress_lines_have_totals_eta_and_the_time_limit(tmp_path, cli, monkeypatch):
+    import itertools
+    import re
+    from selector.commands import common
+    from selector.model import load_engine
+    from selector.progress import Progress
+    monkeypatch.setattr(common, "Progress", lambda mode: Progress(mode, interval=0, delay=0))
+    code, _, err = cli([TWO, "--max-order", "2", "--algorithm", "levels", "--progress",
+                        "always", "-v", "--time-limit", "30", "--plots", str(tmp_path / "p"),
+                        "--report", str(tmp_path / "r"), "--spectrum"])
+    assert code == 0, err
+    # the level scan's levels: each line's total is the number of combinations of that cost
+    from selector.approximants import candidates
+    eng = load_engine(TWO)
+    orders = [a.order for a in candidates(2)]          # the distinct candidates of each delay
+    links = {d: sum(1 for ln in eng.links if ln.delay == d) for d in ("t1", "t2")}
+    assert links == {"t1": 1, "t2": 2}
+    size = {}
+    for o1, o2 in itertools.product(orders, orders):   # cost = order x links
+        c = o1 * links["t1"] + o2 * links["t2"]
+        size[c] = size.get(c, 0) + 1
+    lines = re.findall(r"^progress: search \(level (\d+)\): (\d+)/(\d+) combinations, (\d+) %"
+                       r"(?:, ETA \d+ s)?, (\d+) s of the 30 s time limit left", err, re.M)
+    assert lines, err
+    for level, n, total, _, left in lines:
+        assert int(total) == size[int(level)] and int(n) <= int(total) and int(left) <= 30
+    assert "progress: figures: " in err and "progress: report: 2/2 files" in err
+    timed = dict(re.findall(r"^time: (.+?): ([\d.]+) s$", err, re.M))
+    assert {"search", "exact roots", "spectrum", "curves", "figures", "report"} <= set(timed)

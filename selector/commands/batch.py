@@ -178,9 +178,10 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
         if getattr(args, "step", False) or args.plots or args.report else None
     rep, block = None, {}
     if getattr(args, "spectrum", False):
-        rep = outputs.nominal_spectrum(res, nominal, band=args.band)
-        with ScoringPool(res.jobs) as pool:
-            summary = outputs.spectrum_summary(res, band=args.band, pool=pool)
+        with progress.task("spectrum", unit="variants"):
+            rep = outputs.nominal_spectrum(res, nominal, band=args.band)
+            with ScoringPool(res.jobs) as pool:
+                summary = outputs.spectrum_summary(res, band=args.band, pool=pool)
         console.report(f"\nrobust set on the nominal engine {nominal.name} ({nominal.source}):\n"
                        f"{format_spectrum(rep)}\n\n{format_spectrum_summary(summary)}")
         block["spectrum"] = {"nominal": rep.to_dict(),
@@ -194,17 +195,22 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
         console.warn([f"step responses: {n}" for n in steps.notes], kind="note")
         block["time_domain"] = steps.to_dict()
     # the figures and the report show the same exhibits: computed once
-    ex = exhibits(nominal, sel, rep, step=steps) if args.plots or args.report else None
+    ex = None
+    if args.plots or args.report:
+        with progress.task("curves", unit="sets"):
+            ex = exhibits(nominal, sel, rep, step=steps)
     figures = None
     if getattr(args, "plots", None):
-        figures = write_batch_plots(res, ex, args.plots, formats=check_formats(args.plot_format))
+        figures = write_batch_plots(res, ex, args.plots, formats=check_formats(args.plot_format),
+                                    progress=progress)
         console.wrote("figures", *figures)
     if getattr(args, "report", None):
         robust_dir = Path(args.plots) / "robust" if figures else None
         console.wrote("report", *write_batch_report(
             res, ex, args.report, settings={f"option {k}": v for k, v in vars(args).items()
                                             if v not in (None, False)},
-            figures=[f for f in figures if f.parent == robust_dir] if figures else None))
+            figures=[f for f in figures if f.parent == robust_dir] if figures else None,
+            progress=progress))
     if getattr(args, "export", None):
         # the same file as select --export: ss where the descriptor is regular, else dss
         exported = export_system(assemble(nominal, outputs.robust_map(nominal, res.robust),

@@ -164,8 +164,9 @@ def run(args) -> int:
     spectrum_report = roots = None
     if args.spectrum or spec.modes is not None:
         roots = exact_roots(engine, spec.fmax, band=args.band, progress=progress)
-        spectrum_report = analyze_spectrum(engine, sel.selection_map, sel.fmax_hz, band=args.band,
-                                           roots=roots)
+        with progress.task("spectrum", unit="sets"):
+            spectrum_report = analyze_spectrum(engine, sel.selection_map, sel.fmax_hz,
+                                               band=args.band, roots=roots)
         if args.spectrum:
             console.report("\n" + format_spectrum(spectrum_report))
             console.warn(spectrum_report.warnings)
@@ -183,20 +184,24 @@ def run(args) -> int:
         sel.to_json(args.json, extra=extra or None)
         console.wrote("selection JSON", args.json)
     if args.plots or args.report:
-        ex = exhibits(engine, sel, spectrum_report, step=steps)
+        with progress.task("curves", unit="sets"):
+            ex = exhibits(engine, sel, spectrum_report, step=steps)
         figures = None
         if args.plots:
-            figures = write_plots(ex, args.plots, formats=check_formats(args.plot_format))
+            figures = write_plots(ex, args.plots, formats=check_formats(args.plot_format),
+                                  progress=progress)
             console.wrote("figures", *figures)
         if args.report:
             console.wrote("report", *write_report(
                 ex, args.report, settings={f"option {k}": v for k, v in vars(args).items()
                                            if v not in (None, False)},
-                provenance=Provenance.of(engine=args.engine), figures=figures))
+                provenance=Provenance.of(engine=args.engine), figures=figures,
+                progress=progress))
         console.warn(ex.notes, kind="note")
     if args.export:
-        exported = export_system(assemble(engine, sel.selection_map, outputs), args.export,
-                                 provenance=Provenance.of(engine=args.engine))
+        with progress.task("export", unit="files"):
+            exported = export_system(assemble(engine, sel.selection_map, outputs), args.export,
+                                     provenance=Provenance.of(engine=args.engine))
         console.wrote(f"exported system, form {exported.form}", args.export)
         if exported.form == "dss":
             console.warn([f"{args.export}: descriptor form (dss) written: {exported.reason}"],

@@ -14,6 +14,7 @@ import re
 from pathlib import Path
 from typing import Mapping, Sequence
 
+from ..progress import as_progress
 from ..selection.exhibits import Exhibits, exhibits
 from .document import write_report
 from .plots import write_plots
@@ -98,7 +99,8 @@ def file_name(name: str) -> str:
     return out[:120]
 
 
-def write_batch_plots(result, robust: Exhibits, directory, *, formats=("png",)) -> list[Path]:
+def write_batch_plots(result, robust: Exhibits, directory, *, formats=("png",),
+                      progress=None) -> list[Path]:
     """``directory/robust/``: the robust set's figures on the nominal engine (``robust``, its
     exhibits there, :func:`~selector.selection.exhibits.exhibits` of the robust set's
     :class:`~selector.selection.Selection`); ``directory/variants/NAME/``: every variant's own selection's figures.
@@ -110,20 +112,24 @@ def write_batch_plots(result, robust: Exhibits, directory, *, formats=("png",)) 
     >>> write_batch_plots(res, ex, "results/throttle_plots")             # doctest: +SKIP
     """
     d = Path(directory)
-    out = write_plots(robust, d / "robust", formats=formats)
+    out = write_plots(robust, d / "robust", formats=formats, progress=progress)
     used: set[str] = set()
-    for v in result.variants:
-        name = file_name(v.name)
-        while name in used:
-            name += "_"
-        used.add(name)
-        ex = exhibits(v.engine(), v.selection, with_spectrum=False)
-        out += write_plots(ex, d / "variants" / name, formats=formats)
+    with as_progress(progress).task("variant figures", total=len(result.variants),
+                                    unit="variants") as bar:
+        for v in result.variants:
+            name = file_name(v.name)
+            while name in used:
+                name += "_"
+            used.add(name)
+            ex = exhibits(v.engine(), v.selection, with_spectrum=False)
+            out += write_plots(ex, d / "variants" / name, formats=formats)
+            bar.update()
     return out
 
 
 def write_batch_report(result, robust: Exhibits, directory, *,
-                       settings: Mapping | None = None, figures=None) -> list[Path]:
+                       settings: Mapping | None = None, figures=None,
+                       progress=None) -> list[Path]:
     """``report.md`` and ``report.html`` of the robust set on the nominal engine (``robust``,
     its exhibits there), with the variants section and the robust set's figures (``figures``:
     those already drawn by :func:`write_batch_plots`, copied instead of drawn again); returns
@@ -146,4 +152,4 @@ def write_batch_report(result, robust: Exhibits, directory, *,
               f"show it on the nominal engine {nominal.name} ({nominal.source}).")
     section = ("Variants" + (f" of {result.sweep}" if result.sweep else ""), text, header, rows)
     return write_report(robust, directory, settings=settings, sections=(section,),
-                        figures=figures)
+                        figures=figures, progress=progress)

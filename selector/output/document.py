@@ -35,6 +35,7 @@ import numpy as np
 from ..approximants import approximant
 from ..files import write_bytes, write_text
 from ..model import Link
+from ..progress import as_progress
 from ..provenance import Provenance
 from ..selection.exhibits import Exhibits
 from .plots import spectrum_points, write_plots
@@ -594,7 +595,8 @@ def section_blocks(sections) -> list:
 
 def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
                  plots: bool = True, provenance: Provenance | None = None,
-                 sections=(), figures: Sequence[Path] | None = None) -> list[Path]:
+                 sections=(), figures: Sequence[Path] | None = None,
+                 progress=None) -> list[Path]:
     """Write ``report.md``, ``report.html`` and the PNG figures into ``directory``.
 
     Parameters
@@ -616,6 +618,8 @@ def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
     figures : sequence of Path, optional
         The figures of these exhibits already drawn (:func:`~selector.output.plots.write_plots`
         into another directory, ``--plots``): their PNG files are copied, not drawn again.
+    progress : Progress, optional
+        The phases ``figures`` (when drawn here) and ``report``.
 
     Returns
     -------
@@ -635,7 +639,13 @@ def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
                 write_bytes(target, f.read_bytes(), follow_symlinks=False)
             figures.append(target)
     else:
-        figures = write_plots(ex, d)
+        figures = write_plots(ex, d, progress=progress)
+    with as_progress(progress).task("report", total=2, unit="files") as bar:
+        return _write_pages(ex, d, settings, figures, provenance, sections, bar)
+
+
+def _write_pages(ex, d: Path, settings, figures, provenance, sections, bar) -> list[Path]:
+    """``report.md`` and ``report.html`` of :func:`write_report` (``bar``: one step each)."""
     if provenance is None:
         provenance = Provenance.of(engine=ex.selection.source or None)
     blocks = _relative_blocks(report_blocks(ex.engine, ex.selection, ex.spectrum, settings,
@@ -647,6 +657,8 @@ def write_report(ex: Exhibits, directory, *, settings: Mapping | None = None,
     md, page = d / "report.md", d / "report.html"
     # inside the report directory a symbolic link named report.md is replaced, not followed
     write_text(md, render_markdown(blocks), follow_symlinks=False)
+    bar.update()
     write_text(page, render_html(blocks, d, title=f"Approximant selection: {ex.selection.engine}"),
                follow_symlinks=False)
+    bar.update()
     return [md, page, *figures]

@@ -41,6 +41,7 @@ from ..approximants.accuracy import error_curves
 from ..approximants.names import family_members
 from ..errors import InputError, show_value
 from ..files import atomic_output
+from ..progress import as_progress
 from ..selection.exhibits import Exhibits, curve_kind
 from .steps import error_text, scheme_name
 
@@ -344,7 +345,7 @@ def delta_limits(decisive, others, reach: float = 3.0) -> tuple[float, float]:
     Examples
     --------
     >>> lo, hi = delta_limits([np.array([0.9, 5.0])], [np.array([1280.0, 7.0])])
-    >>> bool(7.0 < hi < 10 * 5.0), lo < 0
+    >>> bool(7.0 < hi < 10 * 5.0), bool(lo < 0)
     (True, True)
     """
     dec = np.concatenate([np.asarray(d, float).ravel() for d in decisive] + [np.zeros(1)])
@@ -754,21 +755,19 @@ def step_labels(ex: Exhibits) -> dict[str, str]:
 
 
 # --- everything for one selection ---------------------------------------------------------------
-def write_plots(ex: Exhibits, directory, formats: Sequence[str] = ("png",)) -> list[Path]:
+def write_plots(ex: Exhibits, directory, formats: Sequence[str] = ("png",), *,
+                progress=None) -> list[Path]:
     """Write the figures of a selection into ``directory``; returns the files written.
 
     ``gains``, ``gain_errors``, ``pareto``, ``accuracy`` (the selected approximants with each
     delay's ``(wt)max``), when the exhibits hold a spectrum report ``spectrum``, and when they
-    hold step responses ``step``.
+    hold step responses ``step``.  ``progress`` (:class:`~selector.progress.Progress`): the
+    phase ``figures``, one step per figure.
     """
     selection = ex.selection
     formats = check_formats(formats)
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
-    out = plot_gains(ex, path=d / "gains.png", formats=formats)
-    out += plot_gain_errors(ex, path=d / "gain_errors.png", formats=formats)
-    if selection.pareto:
-        out += plot_pareto(selection, d / "pareto.png", formats=formats)
     chosen = list(dict.fromkeys(c.function if c.function is not None else c.approximant
                                 for c in selection.choices if c.approximant != "none"))
     names = {getattr(a, "name", a) for a in chosen}
@@ -776,14 +775,24 @@ def write_plots(ex: Exhibits, directory, formats: Sequence[str] = ("png",)) -> l
         if extra not in names:
             chosen.append(extra)
     taus = {c.delay: c.tau for c in selection.choices}
-    out += plot_accuracy(chosen, None, d / "accuracy.png", taus=taus, fmax=selection.fmax_hz,
-                         formats=formats,
-                         title="accuracy of the selected approximants (and P1,1, T0,1)")
+    drawings = [lambda: plot_gains(ex, path=d / "gains.png", formats=formats),
+                lambda: plot_gain_errors(ex, path=d / "gain_errors.png", formats=formats)]
+    if selection.pareto:
+        drawings.append(lambda: plot_pareto(selection, d / "pareto.png", formats=formats))
+    drawings.append(lambda: plot_accuracy(
+        chosen, None, d / "accuracy.png", taus=taus, fmax=selection.fmax_hz, formats=formats,
+        title="accuracy of the selected approximants (and P1,1, T0,1)"))
     if ex.spectrum is not None:
-        out += plot_spectrum(ex.spectrum, d / "spectrum.png", fmax=selection.fmax_hz,
-                             formats=formats, schemes=scheme_spectra(ex),
-                             title=f"{selection.engine}: δ–f plane, exact roots and "
-                                   "eigenvalues of the selected and the compared sets")
+        drawings.append(lambda: plot_spectrum(
+            ex.spectrum, d / "spectrum.png", fmax=selection.fmax_hz, formats=formats,
+            schemes=scheme_spectra(ex), title=f"{selection.engine}: δ–f plane, exact roots and "
+                                              "eigenvalues of the selected and the compared sets"))
     if ex.step is not None and ex.step.channels:
-        out += plot_step(ex.step, d / "step.png", labels=step_labels(ex), formats=formats)
+        drawings.append(lambda: plot_step(ex.step, d / "step.png", labels=step_labels(ex),
+                                          formats=formats))
+    out: list[Path] = []
+    with as_progress(progress).task("figures", total=len(drawings), unit="figures") as bar:
+        for draw in drawings:
+            out += draw()
+            bar.update()
     return out

@@ -359,7 +359,7 @@ class LevelScan:
                              "the candidate families")
         deadline = None if limits.time_limit is None else time.perf_counter() + limits.time_limit
         screen = None if self.exhaustive else _Screen(len(ev.f_hz))
-        bar = as_progress(progress).task("search", unit="combinations")
+        bar = as_progress(progress).task("search", unit="combinations", limit=limits.time_limit)
         winner = None                    # (row, per, at)
         pareto: list[ParetoPoint] = []
         best_found = None                # (refined max, row, per, at)
@@ -371,6 +371,7 @@ class LevelScan:
                 if self.stop_at is not None and level > self.stop_at:
                     break
                 left = None if budget is None else budget - evaluated
+                bar.stage(f"level {level}", lv.size(level))     # the level's combinations
                 feasible, best, n, cut = _score_level(ev, lv.blocks(level), tol, screen, bar,
                                                       deadline, left)
                 evaluated += n

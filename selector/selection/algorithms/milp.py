@@ -45,7 +45,7 @@ class Milp:
 
     def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
         t = DEFAULT_MILP_TIME if limits.time_limit is None else limits.time_limit
-        with as_progress(progress).task("search (upper bound)", unit="bounds") as bar:
+        with as_progress(progress).task("search (upper bound)", unit="bounds", limit=t) as bar:
             out = milp_search(problem, time_limit=t, seed=self.seed, settings=self.settings,
                               progress=lambda bound: bar.update())
         if out.row is None:

@@ -267,7 +267,7 @@ class TreeScan:
         back = np.argsort(order)                         # permuted columns -> slot order
         lvp = _Levels([problem.costs[i] for i in order])
         screen = _Screen(len(ev.f_hz))
-        bar = as_progress(progress).task("search", unit="combinations")
+        bar = as_progress(progress).task("search", unit="combinations", limit=limits.time_limit)
         winner, best_found, pareto = None, None, []
         evaluated, searched_up_to, stopped_by = 0, self.start - 1, "none"
         try:
@@ -281,6 +281,7 @@ class TreeScan:
                     stopped_by = cut
                     break
                 rows = rows[:, back]
+                bar.stage(f"level {level}", len(rows))         # the level's surviving rows
                 left = None if limits.budget is None else limits.budget - evaluated
                 blocks = (rows[a:a + _ROW_CHUNK] for a in range(0, len(rows), _ROW_CHUNK))
                 feasible, best, n, cut = _score_level(ev, blocks, tol, screen, bar, deadline,
