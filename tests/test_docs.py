@@ -266,7 +266,7 @@ def test_tutorial_table_pade_phase_error(tutorial):
         err = math.degrees(x - 2 * math.atan(x / 2))
         head = [i for i, s in enumerate(sections) if s.startswith(f"delay {name}:")][0]
         rows = "\n".join(sections[head:head + 4])
-        m = re.search(r"^\s*P\s+P1,1\s+1\s+\S+\s+(\S+)", rows, re.MULTILINE)
+        m = re.search(r"^\s*P\s+P1,1(?: = pade:1)?\s+1\s+\S+\s+(\S+)", rows, re.MULTILINE)
         assert m and float(m.group(1)) == pytest.approx(err, abs=0.051), name
 
 
@@ -352,9 +352,77 @@ def test_readme_runs(tmp_path):
     out = _output(ran, "select-approximants table --tau 0.011 --fmax 50")
     x = 2 * math.pi * 50 * 0.011
     assert f"(omega*tau)max = {x:.3f}" in out
-    m = re.search(r"^\s*P\s+P1,1\s+1\s+\S+\s+(\S+)", out, re.MULTILINE)
+    m = re.search(r"^\s*P\s+P1,1(?: = pade:1)?\s+1\s+\S+\s+(\S+)", out, re.MULTILINE)
     assert m and float(m.group(1)) == pytest.approx(math.degrees(x - 2 * math.atan(x / 2)),
                                                     abs=0.051)
+
+
+# --- every document: console blocks run, the slow sh blocks are accepted as written ------------
+def _documents() -> list[Path]:
+    return sorted([ROOT / "README.md", *(ROOT / "docs").glob("*.md")])
+
+
+def test_every_document_with_commands_is_run():
+    """A document with a console block is run by a test: those of DOCS by theirs, the others
+    by :func:`test_other_documents_run`."""
+    with_commands = {p for p in _documents() if "```console" in p.read_text(encoding="utf-8")}
+    assert with_commands >= set(DOCS.values())
+    assert with_commands - set(DOCS.values()) == set(OTHER_DOCS)
+
+
+#: Documents with console blocks beyond the tutorial, the engine-file reference and the README.
+OTHER_DOCS = [ROOT / "docs" / "export.md"]
+
+
+@pytest.mark.parametrize("path", OTHER_DOCS, ids=lambda p: p.name)
+def test_other_documents_run(path, tmp_path):
+    (tmp_path / "engines").symlink_to(ROOT / "engines")
+    ran = run_document(path, tmp_path)
+    assert ran and all(code == 0 for _, code, _ in ran)
+
+
+class _Work(BaseException):         # not an Exception: main() would call it internal
+    """Raised where a command's work would start: every option and path was accepted."""
+
+
+def _sh_commands(path: Path) -> list[str]:
+    out = []
+    for lang, text in blocks(path):
+        if lang == "sh":
+            out += [c for c in text.replace("\\\n", " ").splitlines()
+                    if c.startswith("select-approximants ")]
+    return out
+
+
+@pytest.mark.parametrize("path", [p for p in _documents() if _sh_commands(p)],
+                         ids=lambda p: p.name)
+def test_sh_blocks_are_accepted_as_written(path, tmp_path, monkeypatch):
+    """The ```sh blocks are too slow to run; in a fresh directory (only ``engines`` linked in)
+    each command must get through its argument, input and output checks: it stops where the
+    search would start (exit 2 before it would be a usage error, a missing directory ...)."""
+    import selector.commands.batch as batch
+    import selector.commands.select as select_cmd
+
+    def work(*args, **kwargs):
+        raise _Work
+
+    monkeypatch.setattr(select_cmd, "select", work)
+    monkeypatch.setattr(batch, "run_batch", work)
+    monkeypatch.setattr(batch, "check_variants", work)
+    (tmp_path / "engines").symlink_to(ROOT / "engines")
+    monkeypatch.chdir(tmp_path)
+    for command in _sh_commands(path):
+        argv = shlex.split(command, comments=True)[1:]
+        check = argv[argv.index("--check") + 1] if "--check" in argv else None
+        if check is not None and not (tmp_path / check).exists():
+            (tmp_path / check).write_text("{}")     # written by the command before it
+            monkeypatch.setattr(batch, "read_lock", lambda p: None)
+        err = io.StringIO()
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+            with pytest.raises(_Work):
+                code = main(argv)
+                pytest.fail(f"{path.name}: `{command}` exited {code} before its work:\n"
+                            f"{err.getvalue()[-1500:]}")
 
 
 def test_readme_is_self_contained():
