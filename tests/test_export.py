@@ -122,7 +122,8 @@ def test_higher_index_is_exported_as_dss(tmp_path, suffix):
 def test_show_save_model_and_the_old_flag(tmp_path, cli):
     path = ROOT / "tests" / "data" / "chugging.yaml"
     code, out, err = cli(["show", str(path), "--save-model", str(tmp_path / "m.npz")])
-    assert code == 0 and "D, B, C, E written" in err and "deprecated" not in err
+    assert code == 0 and "deprecated" not in err
+    assert f"written: {tmp_path / 'm.npz'} (model matrices D, B, C, E)" in err
     back = load_engine(tmp_path / "m.npz")
     eng = load_engine(path)
     for k in "DBCE":
@@ -130,8 +131,12 @@ def test_show_save_model_and_the_old_flag(tmp_path, cli):
     code, out, err = cli(["show", str(path), "--export", str(tmp_path / "old.npz")])
     assert code == 0 and (tmp_path / "old.npz").exists()
     assert "deprecated" in err and "--save-model" in err
-    code, out, err = cli(["show", str(path), "--save-model", str(tmp_path / "no" / "m.npz")])
+    (tmp_path / "afile").write_text("x")                   # a file where a directory is wanted
+    code, out, err = cli(["show", str(path), "--save-model", str(tmp_path / "afile" / "m.npz")])
     assert code == 2 and not out                           # checked before the summary
+    # a missing directory is created, as for every output
+    code, out, err = cli(["show", str(path), "--save-model", str(tmp_path / "new" / "m.npz")])
+    assert code == 0 and (tmp_path / "new" / "m.npz").is_file()
 
 
 def test_cli_exports_dss_with_a_note(tmp_path, cli):

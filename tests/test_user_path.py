@@ -384,3 +384,108 @@ def test_progress_lines_have_totals_eta_and_the_time_limit(tmp_path, cli, monkey
     assert "progress: figures: " in err and "progress: report: 2/2 files" in err
     timed = dict(re.findall(r"^time: (.+?): ([\d.]+) s$", err, re.M))
     assert {"search", "exact roots", "spectrum", "curves", "figures", "report"} <= set(timed)
+
+
+# --- models from MATLAB and Julia (the LFT form of setDelayModel / DelayLtiSystem) ------------
+def _two_delays_lft() -> dict:
+    """tests/data/select_two_delays.yaml written by hand in the LFT form:
+    x' = -20 x - 15 w1 - 5 w2 + 20 u,  y' = -20 y + 20 w3,
+    w1 = x(t - t1), w2 = y(t - t2), w3 = x(t - t2);  outputs y (W) and x (V)."""
+    return dict(A=np.diag([-20.0, -20.0]), B1=np.array([[20.0], [0.0]]),
+                B2=np.array([[-15.0, -5.0, 0.0], [0.0, 0.0, 20.0]]),
+                C1=np.array([[0.0, 1.0], [1.0, 0.0]]),
+                C2=np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 0.0]]),
+                D11=np.zeros((2, 1)), D12=np.zeros((2, 3)), D21=np.zeros((3, 1)),
+                D22=np.zeros((3, 3)), tau=np.array([0.01, 0.02, 0.02]))
+
+
+def _lft_gain(m: dict, s: complex, E=None) -> np.ndarray:
+    """The LFT's exact transfer matrix at ``s``: P11 + P12 Δ (I - P22 Δ)^-1 P21, with
+    P = [C1; C2] (sE - A)^-1 [B1 B2] + [D11 D12; D21 D22] and Δ = diag(e^{-s tau})."""
+    A = m["lft_A"] if "lft_A" in m else m["A"]        # our export also holds the approximated A
+    E = np.eye(len(A)) if E is None else E
+    X = np.linalg.solve(s * E - A, np.hstack([m["B1"], m["B2"]]))
+    k = m["B1"].shape[1]
+    P = np.vstack([m["C1"], m["C2"]]) @ X + np.block([[m["D11"], m["D12"]],
+                                                      [m["D21"], m["D22"]]])
+    p = m["C1"].shape[0]
+    P11, P12, P21, P22 = P[:p, :k], P[:p, k:], P[p:, :k], P[p:, k:]
+    delta = np.diag(np.exp(-s * np.asarray(m["tau"], float).ravel()))
+    return P11 + P12 @ delta @ np.linalg.solve(np.eye(len(delta)) - P22 @ delta, P21)
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".mat"])
+def test_an_lft_model_is_an_engine_with_the_same_gains_and_selection(tmp_path, cli, suffix):
+    from selector.analysis.frequency import gain
+    from selector.model import load_engine
+    m = _two_delays_lft()
+    names = dict(delay_names=["t1", "t2", "t2"], state_names=["x", "y"], input_names=["u"],
+                 output_names=["y", "x"])
+    f = tmp_path / f"two{suffix}"
+    if suffix == ".npz":
+        np.savez(f, **m, **{k: np.array(v) for k, v in names.items()})
+    else:                                          # what MATLAB's save writes: cell arrays
+        from scipy.io import savemat
+        cells = {k: np.array([[x] for x in v], dtype=object) for k, v in names.items()}
+        savemat(f, {**m, **cells})
+    lft, ref = load_engine(f), load_engine(TWO)
+    assert dict(lft.delays) == dict(ref.delays)
+    assert sorted(l.delay for l in lft.links) == ["t1", "t2", "t2"]
+    hz = np.array([0.05, 1.0, 7.3, 18.0, 33.0, 50.0])
+    for ch_lft, ch_ref, row in (("y/u", "W", 0), ("x/u", "V", 1)):
+        g_lft, g_ref = gain(lft, ch_lft, hz), gain(ref, ch_ref, hz)
+        closed = np.array([_lft_gain(m, 2j * np.pi * x)[row, 0] for x in hz])
+        assert np.max(np.abs(g_lft - closed) / np.abs(closed)) < 1e-12
+        assert np.max(np.abs(g_ref - closed) / np.abs(closed)) < 1e-12
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    for engine, out in ((str(f), a), (TWO, b)):
+        code, _, err = cli([engine, "--max-order", "2", "--fmax", "50", "--no-progress",
+                            "--json", str(out)])
+        assert code == 0, err
+    sa, sb = (json.loads(x.read_text()) for x in (a, b))
+    assert {k: v["approximant"] for k, v in sa["selection"].items()} == \
+        {k: v["approximant"] for k, v in sb["selection"].items()}
+    assert sa["added_states"] == sb["added_states"]
+    assert sa["max_error"] == pytest.approx(sb["max_error"], rel=1e-9)
+
+
+def test_export_form_lft_keeps_the_exact_delays_and_reads_back(tmp_path, cli):
+    from selector.model import load_engine
+    out = tmp_path / "x" / "two.npz"
+    code, _, err = cli([TWO, "--max-order", "2", "--no-progress", "--export", str(out),
+                        "--export-form", "lft"])
+    assert code == 0, err
+    assert "two.npz (exported system, form ss and the exact LFT)" in err
+    z = dict(np.load(out))
+    assert str(z["form"]) == "lft" and str(z["approximated_form"]) == "ss"
+    assert [str(x) for x in z["delay_names"]] == ["t1", "t2", "t2"]
+    # the exact block is the DDAE: its transfer is the hand-written LFT's
+    hand = _two_delays_lft()
+    for hz in (0.5, 12.0, 50.0):
+        s = 2j * np.pi * hz
+        ours = _lft_gain(z, s, E=z["lft_E"])
+        assert np.allclose(ours, _lft_gain(hand, s), rtol=1e-12, atol=0)
+    # the approximated system beside it is what --export writes without the LFT
+    plain = tmp_path / "plain.npz"
+    cli([TWO, "--max-order", "2", "-q", "--export", str(plain)])
+    p = np.load(plain)
+    for key in ("A", "B", "C", "D"):
+        assert np.array_equal(z[key], p[key])
+    # the file is an engine file again: the same selection
+    code, out_lft, _ = cli([str(out), "--max-order", "2", "--no-progress", "-q"])
+    code2, out_ref, _ = cli([TWO, "--max-order", "2", "--no-progress", "-q"])
+    assert code == code2 == 0 and out_lft == out_ref
+    assert load_engine(out).name == load_engine(TWO).name
+
+
+def test_lft_defects_name_the_field(tmp_path, cli):
+    m = _two_delays_lft()
+    for change, field in ((dict(tau=np.array([0.01, -0.02, 0.02])), "field 'tau'"),
+                          (dict(B2=np.zeros((2, 2))), "field 'B2'"),
+                          (dict(C1=np.zeros((2, 3))), "field 'C1'")):
+        f = tmp_path / "bad.npz"
+        np.savez(f, **{**m, **change})
+        code, out, err = cli(["show", str(f)])
+        assert code == 2 and err.count("\n") == 1 and field in err, err
+    code, _, err = cli([TWO, "--export-form", "lft"])
+    assert code == 2 and "--export" in err

@@ -38,7 +38,7 @@ from ..selection.exhibits import exhibits, step_responses
 from ..spec import MODES_MAX_DECREMENT
 from .common import Console, add_outputs_argument, add_progress_arguments, \
     add_scoring_arguments, add_search_arguments, check_comparison_options, check_outputs, \
-    export_outputs, fraction, progress_of, scoring_settings, search_limits
+    export_lft, export_outputs, fraction, progress_of, scoring_settings, search_limits
 
 DESCRIPTION = ("select for several engine files or a sweep of variants at once, and the robust "
                "set that meets the tolerance on all of them")
@@ -213,10 +213,12 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
             progress=progress))
     if getattr(args, "export", None):
         # the same file as select --export: ss where the descriptor is regular, else dss
-        exported = export_system(assemble(nominal, outputs.robust_map(nominal, res.robust),
-                                          export_outputs(args, nominal)),
-                                 args.export, provenance=Provenance.of(engine=nominal.source))
-        console.wrote(f"exported system, form {exported.form}", args.export)
+        outs = export_outputs(args, nominal)
+        exported = export_system(assemble(nominal, outputs.robust_map(nominal, res.robust), outs),
+                                 args.export, provenance=Provenance.of(engine=nominal.source),
+                                 lft=export_lft(args, nominal, outs))
+        console.wrote(f"exported system, form {exported.form}"
+                      + (" and the exact LFT" if exported.lft else ""), args.export)
         if exported.form == "dss":
             console.warn([f"{args.export}: descriptor form (dss) written: {exported.reason}"],
                          kind="note")
@@ -246,7 +248,8 @@ def run(args) -> int:
         nominal_of = variants[0].engine
     else:
         raise InputError("no engine files and no --sweep")
-    if getattr(args, "outputs", None) is not None:
+    if getattr(args, "outputs", None) is not None or \
+            getattr(args, "export_form", "auto") != "auto":
         export_outputs(args, nominal_of())      # the names, before any variant runs
     progress = progress_of(args)
     if getattr(args, "check", None):

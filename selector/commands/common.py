@@ -16,6 +16,7 @@ from typing import Mapping
 
 from ..analysis.system import output_variables
 from ..errors import InputError
+from ..model.lft import engine_lft
 from ..files import check_output_dir, check_output_path
 from ..output.export import EXPORT_SUFFIXES
 from ..output.plots import check_formats
@@ -25,8 +26,10 @@ from ..selection.algorithms import ALGORITHMS, DEFAULT_TIME_LIMIT, Limits, make
 
 __all__ = ["FLAGS", "fraction", "fraction_pair", "add_scoring_arguments",
            "add_search_arguments", "add_progress_arguments", "add_verbosity_arguments",
-           "families_text", "progress_of", "Console", "check_batch_only", "scoring_settings", "search_limits",
-           "algorithm", "check_outputs", "add_outputs_argument", "export_outputs", "check_comparison_options"]
+           "families_text", "progress_of", "Console", "check_batch_only", "scoring_settings",
+           "search_limits",
+           "algorithm", "check_outputs", "add_outputs_argument", "export_outputs", "export_lft",
+           "check_comparison_options"]
 
 
 
@@ -311,15 +314,31 @@ def check_batch_only(args) -> None:
 
 
 def add_outputs_argument(g) -> None:
-    """``--outputs all|channels|NAME,...``: the outputs of the ``--export`` system."""
+    """``--outputs all|channels|NAME,...`` and ``--export-form auto|lft``: the outputs and
+    the form of the ``--export`` file."""
     g.add_argument("--outputs", metavar="all|channels|NAME,...",
                    help="outputs of the --export system: channels (default: the channels' "
                         "output variables), all (every variable), or variable names")
+    g.add_argument("--export-form", choices=("auto", "lft"), default="auto",
+                   help="auto (default): the approximated system as ss (or dss); lft: also "
+                        "the exact delay model in the LFT form of MATLAB's setDelayModel and "
+                        "ControlSystems.jl's DelayLtiSystem (A, B1, B2, C1, C2, D11 ... tau), "
+                        "beside it (docs/export.md)")
+
+
+def export_lft(args, engine, outputs):
+    """The exact LFT block of ``--export-form lft`` for ``engine`` (None: not asked)."""
+    if getattr(args, "export_form", "auto") != "lft":
+        return None
+    return engine_lft(engine, output_variables(engine, outputs))
 
 
 def export_outputs(args, engine):
     """The ``--outputs`` of the command line for ``engine`` (None: the channels'), checked
     before the work; an error when there is no ``--export`` to take them."""
+    if getattr(args, "export_form", "auto") != "auto" and not getattr(args, "export", None):
+        raise InputError("--export-form chooses the form of the --export file, which is not "
+                         "given")
     text = getattr(args, "outputs", None)
     if text is None:
         return None

@@ -29,8 +29,8 @@ from ..spec import ScoringSpec
 from . import batch
 from .common import Console, add_outputs_argument, add_progress_arguments, \
     add_scoring_arguments, add_search_arguments, algorithm, check_batch_only, \
-    check_comparison_options, check_outputs, export_outputs, fraction, fraction_pair, \
-    progress_of, scoring_settings, search_limits
+    check_comparison_options, check_outputs, export_lft, export_outputs, fraction, \
+    fraction_pair, progress_of, scoring_settings, search_limits
 
 DESCRIPTION = ("choose, for every delay of an engine model, the approximant set with the fewest "
                "added states whose gains match the exact model on (0, fmax]")
@@ -201,8 +201,10 @@ def run(args) -> int:
     if args.export:
         with progress.task("export", unit="files"):
             exported = export_system(assemble(engine, sel.selection_map, outputs), args.export,
-                                     provenance=Provenance.of(engine=args.engine))
-        console.wrote(f"exported system, form {exported.form}", args.export)
+                                     provenance=Provenance.of(engine=args.engine),
+                                     lft=export_lft(args, engine, outputs))
+        console.wrote(f"exported system, form {exported.form}"
+                      + (" and the exact LFT" if exported.lft else ""), args.export)
         if exported.form == "dss":
             console.warn([f"{args.export}: descriptor form (dss) written: {exported.reason}"],
                          kind="note")

@@ -26,7 +26,9 @@ key                 shape / type               meaning
 ==================  =========================  ===============================================
 
 Strings may be given as char matrices or cell arrays in ``.mat`` files.  Models exported from
-other tools need only ``D B C E``, the names and the link/delay arrays.
+other tools need only ``D B C E``, the names and the link/delay arrays.  A file with the
+arrays of MATLAB's and ControlSystems.jl's delay models (``A B1 B2 C1 C2 D11 D12 D21 D22
+tau``, the LFT form) is read through :mod:`selector.model.lft`.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from ..files import atomic_output
 from ..spec import check_settings
 from .checks import check_channels, check_coefficients, check_regular
 from .engine import Channel, Engine, Link
+from .lft import is_lft, lft_matrices
 
 __all__ = ["load_matrices", "save_matrices", "decode_strings"]
 
@@ -125,6 +128,9 @@ def load_matrices(path: str | Path) -> Engine:
     except Exception as exc:                       # corrupt archive, bad MATLAB header ...
         raise ModelError(f"cannot read matrix file: {type(exc).__name__}: {exc}", file=file) \
             from None
+
+    if is_lft(raw):                                # MATLAB / Julia delay model (LFT form)
+        raw = lft_matrices(raw, file, decode_strings)
 
     def strings(key, default=None):
         if key not in raw:

@@ -26,6 +26,13 @@ approximant), ``format`` (:data:`EXPORT_FORMAT`) and ``provenance`` (JSON,
         states=list(z["state_names"]), inputs=list(z["input_names"]),
         outputs=list(z["output_names"]))
 
+``export_system(..., lft=engine_lft(engine, outputs))`` (``--export-form lft``) adds the exact
+delay model in the LFT form of MATLAB's ``setDelayModel`` and ControlSystems.jl's
+``DelayLtiSystem`` (fields ``lft_A lft_E B1 B2 C1 C2 D11 D12 D21 D22 tau delay_names
+lft_state_names``, :mod:`selector.model.lft`); ``form`` is then ``"lft"`` and
+``approximated_form`` is ``ss`` or ``dss``.  Such a file is also an engine file (its exact
+model).
+
 This is a different file from the engine's own matrices (``show --save-model``,
 :func:`selector.model.save_matrices`: ``D, B, C, E`` of the model equations).
 """
@@ -35,6 +42,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Mapping
 
 from ..analysis.system import DescriptorSystem, ExplicitSystem, write_arrays
 from ..errors import InputError, NumericalError
@@ -55,6 +63,7 @@ class Export:
     form: str
     system: ExplicitSystem | DescriptorSystem
     reason: str = ""
+    lft: bool = False           # the exact delay model (LFT form) written beside it
 
     @property
     def n_states(self) -> int:
@@ -78,7 +87,7 @@ def export_form(system: DescriptorSystem) -> tuple[str, ExplicitSystem | Descrip
 
 
 def export_system(system: DescriptorSystem, path: str | Path, *,
-                  provenance: Provenance | None = None) -> Export:
+                  provenance: Provenance | None = None, lft: Mapping | None = None) -> Export:
     """Write ``system`` to ``path`` (``.npz`` or ``.mat``) as ``ss`` or ``dss`` (module
     docstring).
 
@@ -89,6 +98,10 @@ def export_system(system: DescriptorSystem, path: str | Path, *,
     path : str or Path
     provenance : Provenance, optional
         Default: this tool, now, no inputs.
+    lft : mapping, optional
+        The exact delay model in the LFT form (:func:`selector.model.lft.engine_lft`), written
+        beside the approximated system: ``form`` is then ``"lft"`` and ``approximated_form``
+        says ``ss`` or ``dss``.
 
     Examples
     --------
@@ -110,5 +123,17 @@ def export_system(system: DescriptorSystem, path: str | Path, *,
         data["E"] = sys.E
     names = {"state_names": sys.state_names, "input_names": sys.input_names,
              "output_names": sys.output_names}
+    if lft is not None:
+        data["approximated_form"], data["form"] = form, "lft"
+        for key, value in lft.items():
+            if key in _LFT_NAMES:
+                names[key] = value
+            else:
+                data[key] = value
     write_arrays(path, data, names)
-    return Export(path, form, sys, reason)
+    return Export(path, form, sys, reason, lft=lft is not None)
+
+
+#: The name lists of the LFT block (string arrays / cell arrays).
+_LFT_NAMES = ("delay_names", "lft_state_names", "channel_names", "channel_outputs",
+              "channel_inputs")
