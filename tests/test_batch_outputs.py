@@ -127,9 +127,10 @@ def test_options_that_do_not_apply_are_errors(sweep, capsys, extra, flag):
 
 
 def test_output_paths_checked_before_the_work(sweep, tmp_path, capsys):
+    (tmp_path / "afile").write_text("x")              # a file where a directory is wanted
     for extra, what in ((["--export", str(tmp_path / "x.csv")], ".npz or .mat"),
                         (["--plots", str(tmp_path / "plots"), "--plot-format", "jpg"], "jpg"),
-                        (["--json", str(tmp_path / "no" / "x.json")], "x.json")):
+                        (["--json", str(tmp_path / "afile" / "x.json")], "x.json")):
         code = main(["--sweep", str(sweep), "--jobs", "1", "--no-progress", *extra])
         cap = capsys.readouterr()
         assert code == 2 and cap.out == "" and what in cap.err
