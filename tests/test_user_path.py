@@ -320,7 +320,7 @@ def test_delta_f_axis_holds_the_modes_and_clips_the_outliers():
     assert lo <= d_phys.min() and d_phys.max() <= hi and 7.0 <= hi
     assert hi < 10 * 5.0                                # 1280 would squash every mode
     texts = [t.get_text() for t in ax.texts]
-    assert "δ 1.28e+03" in texts                        # drawn at the edge with its value
+    assert "δ 1280" in texts                            # drawn at the edge with its value
     assert "1 point(s) beyond the δ axis" in ax.get_title()
 
 
@@ -489,3 +489,13 @@ def test_lft_defects_name_the_field(tmp_path, cli):
         assert code == 2 and err.count("\n") == 1 and field in err, err
     code, _, err = cli([TWO, "--export-form", "lft"])
     assert code == 2 and "--export" in err
+
+
+def test_qualifying_options_without_their_option_are_refused(cli):
+    for extra, piece in ((["--plot-format", "svg"], "--plot-format applies to --plots"),
+                         (["--band", "2"], "--band widens the band of --spectrum"),
+                         (["--modes-max-decrement", "2"], "qualifies --modes-tol")):
+        code, out, err = cli([TWO, *extra])
+        assert code == 2 and out == "" and piece in err and err.count("\n") == 1
+    code, _, err = cli([TWO, "--max-order", "2", "--band", "2", "--spectrum", "-q"])
+    assert code == 0, err

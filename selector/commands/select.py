@@ -122,10 +122,22 @@ def _modes(args):
     return [df, dd, args.modes_max_decrement]
 
 
+def _refuse_unused(args) -> None:
+    """Options that would change nothing without the one they qualify: errors naming both."""
+    if args.plot_format != "png" and not (args.plots or args.report):
+        raise InputError("--plot-format applies to --plots, which is not given")
+    if args.band != 1.0 and not (args.spectrum or args.modes_tol):
+        raise InputError("--band widens the band of --spectrum (and of --modes-tol), neither "
+                         "of which is given")
+    if args.modes_max_decrement != MODES_MAX_DECREMENT and not args.modes_tol:
+        raise InputError("--modes-max-decrement qualifies --modes-tol, which is not given")
+
+
 def run(args) -> int:
     if batch.wants_batch(args):
         return batch.run(args)
     check_batch_only(args)
+    _refuse_unused(args)
     args.engine = args.engine[0]
     engine = load_engine(args.engine)
     check_outputs(args, {"json": "selection JSON", "lock": "lock file",

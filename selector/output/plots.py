@@ -363,6 +363,22 @@ def delta_limits(decisive, others, reach: float = 3.0) -> tuple[float, float]:
     return lo - pad, hi + pad
 
 
+def _short_number(x: float) -> str:
+    """A decrement as written beside a clipped point: 3 significant digits, no exponent below
+    a million (``2020``, ``-351``, ``12.5``).
+
+    Examples
+    --------
+    >>> _short_number(2021.7), _short_number(-350.6), _short_number(12.54), _short_number(3e7)
+    ('2020', '-351', '12.5', '3e+07')
+    """
+    if abs(x) >= 1e6:
+        return f"{x:.3g}"
+    if abs(x) >= 1000:
+        return f"{float(f'{x:.3g}'):.0f}"
+    return f"{x:.3g}"
+
+
 def _draw_clipped(ax, points, ymin: float, ymax: float, labelled: int = 8) -> int:
     """Points beyond the δ axis, drawn at its edge (an arrow marker in their own colour) with
     their decrement written beside (the first ``labelled`` in frequency order); returns how
@@ -376,9 +392,9 @@ def _draw_clipped(ax, points, ymin: float, ymax: float, labelled: int = 8) -> in
         ax.plot([f_], [edge_hi if up else edge_lo], marker="^" if up else "v", ms=7,
                 color=color, mfc=color, ls="none", zorder=8, clip_on=False)
         if i < labelled:
-            ax.annotate(f"δ {d_:.3g}", (f_, edge_hi if up else edge_lo),
-                        xytext=(4, -10 if up else 4), textcoords="offset points", fontsize=7,
-                        color=color)
+            ax.annotate(f"δ {_short_number(d_)}", (f_, edge_hi if up else edge_lo),
+                        xytext=(5, -11 if up else 4), textcoords="offset points", fontsize=7,
+                        color=color, ha="left")
     ax.plot([], [], marker="^", ms=7, color="0.35", ls="none",
             label="beyond the δ axis: drawn at its edge, δ written")
     return len(points)
