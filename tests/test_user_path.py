@@ -16,6 +16,7 @@ LAG = str(DATA / "lag_delay.yaml")
 
 
 # --- 1. outputs: one rule, checked before the work; options apply or are refused -------------
+@pytest.mark.slow
 def test_every_output_flag_creates_its_parent_directories(tmp_path, cli, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, out, err = cli([TWO, "--max-order", "2", "--no-progress",
@@ -71,18 +72,24 @@ def test_batch_options_on_one_engine_are_refused(tmp_path, cli):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_batch_outputs_follow_the_same_rule(tmp_path, cli, monkeypatch):
     monkeypatch.chdir(tmp_path)
     other = tmp_path / "slower.yaml"
     other.write_text(Path(TWO).read_text().replace("t2: 0.02", "t2: 0.024"))
     code, _, err = cli([TWO, str(other), "--max-order", "2",
                         "--jobs", "1", "--no-progress", "--json", "o/b.json", "--csv",
-                        "o/v/b.csv", "--export", "o/x/robust.mat", "--lock", "l/r.lock.json"])
+                        "o/v/b.csv", "--export", "o/x/robust.mat", "--lock", "l/r.lock.json",
+                        "--plots", "p/q", "--report", "r/s"])
     assert code == 0, err
-    for f in ("o/b.json", "o/v/b.csv", "o/x/robust.mat", "l/r.lock.json"):
+    for f in ("o/b.json", "o/v/b.csv", "o/x/robust.mat", "l/r.lock.json", "p/q/robust/gains.png",
+              "r/s/report.html"):
         assert (tmp_path / f).is_file(), f
     last = err.strip().splitlines()[-1]
     assert last.startswith("written: ") and "o/v/b.csv (batch CSV)" in last
+    # the report's figures are the robust set's, drawn once for both outputs
+    assert (tmp_path / "r/s/gains.png").read_bytes() == \
+        (tmp_path / "p/q/robust/gains.png").read_bytes()
 
 
 def test_plots_and_report_draw_the_figures_once(tmp_path, cli, monkeypatch):
@@ -324,6 +331,7 @@ def test_delta_f_axis_holds_the_modes_and_clips_the_outliers():
     assert "1 point(s) beyond the δ axis" in ax.get_title()
 
 
+@pytest.mark.slow
 def test_figures_of_a_run_are_readable(tmp_path, cli, monkeypatch):
     spectra = _capture(monkeypatch, "_spectrum_figure")
     steps = _capture(monkeypatch, "_step_figure")
