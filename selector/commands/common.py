@@ -177,9 +177,11 @@ def algorithm(args):
 def add_progress_arguments(g) -> None:
     """``--progress auto|always|never`` and its alias ``--no-progress``."""
     g.add_argument("--progress", choices=MODES, default="auto",
-                   help="progress of the long phases (band fits, search, roots, variants) on "
-                        "stderr: auto (default) a bar in a terminal, nothing otherwise; always: "
-                        "a bar in a terminal, else a status line every 10 s (CI logs); never")
+                   help="progress of the long phases (band fits, search levels with their "
+                        "combinations, ETA and the time left of --time-limit, roots, variants, "
+                        "figures, report) on stderr: auto (default) a bar in a terminal, nothing "
+                        "otherwise; always: a bar in a terminal, else the same as a status line "
+                        "every 10 s (CI logs); never")
     g.add_argument("--no-progress", dest="progress", action="store_const", const="never",
                    help="the same as --progress never")
 
@@ -192,7 +194,8 @@ def add_verbosity_arguments(p: argparse.ArgumentParser) -> None:
                         "nothing but errors on stderr (no warnings, notes or progress)")
     g.add_argument("-v", "--verbose", action="store_true",
                    help="also print the wall time of each phase (band fits, search, roots, "
-                        "variants) on stderr")
+                        "spectrum, step responses, curves, figures, report, export, variants) "
+                        "and each file written, on stderr")
 
 
 def progress_of(args) -> Progress:
