@@ -507,3 +507,25 @@ def test_qualifying_options_without_their_option_are_refused(cli):
         assert code == 2 and out == "" and piece in err and err.count("\n") == 1
     code, _, err = cli([TWO, "--max-order", "2", "--band", "2", "--spectrum", "-q"])
     assert code == 0, err
+
+
+def test_accuracy_marks_say_each_delays_approximant(tmp_path, monkeypatch):
+    import matplotlib.colors as mcolors
+    from selector.approximants import approximant
+    from selector.output import plots
+    kept = {}
+    real = plots._save
+
+    def keep(fig, path, formats):
+        kept["lines"] = [(ln.get_label(), mcolors.to_hex(ln.get_color()))
+                         for ln in fig.axes[0].get_lines()]
+        return real(fig, path, formats)
+
+    monkeypatch.setattr(plots, "_save", keep)
+    plots.plot_accuracy([approximant("P1,1"), approximant("P2,2")], None, tmp_path / "a.png",
+                        taus={"ta": 0.002, "tb": 0.011}, fmax=50.0,
+                        chosen={"ta": "P1,1", "tb": "none"})
+    colour = dict(kept["lines"])
+    x_a = 2 * np.pi * 50 * 0.002
+    assert colour[f"(ωτ)max ta = {x_a:.3g} (P1,1)"] == colour["P1,1"]
+    assert f"(ωτ)max tb = {2 * np.pi * 50 * 0.011:.3g} (none)" in colour

@@ -561,7 +561,7 @@ def _marks(taus: Mapping[str, float] | None, fmax: float | None, marks) -> dict[
 def plot_accuracy(approximants: Iterable, x_max: float | None = None, path="accuracy.png", *,
                   taus: Mapping[str, float] | None = None, fmax: float | None = None,
                   marks: Mapping[str, float] | None = None, title: str | None = None,
-                  formats=None) -> list[Path]:
+                  formats=None, chosen: Mapping[str, str] | None = None) -> list[Path]:
     """Amplitude and phase errors ``dA(wt)``, ``dphi(wt)`` of approximants (paper Figs. 2-6).
 
     Parameters
@@ -573,6 +573,9 @@ def plot_accuracy(approximants: Iterable, x_max: float | None = None, path="accu
         Mark ``(wt)max = 2 pi fmax tau`` of each delay (paper §4 step 1).
     marks : mapping label -> wt, optional
         Further marks.
+    chosen : mapping delay -> approximant name, optional
+        The approximant each delay of ``taus`` uses: its mark takes that curve's colour and
+        says the name (the error to read is that curve's at the mark); ``none``: grey, dotted.
     """
     aps = [approximant(a) if isinstance(a, str) else a for a in approximants]
     m = _marks(taus, fmax, marks)
@@ -587,10 +590,17 @@ def plot_accuracy(approximants: Iterable, x_max: float | None = None, path="accu
         aa.plot(c.x, 100 * c.amplitude, color=col, label=c.name)
         ap.plot(c.x, c.phase_deg, color=col, label=c.name)
     mark_cols = matplotlib.colormaps["tab10"](np.arange(len(m)) % 10)
+    curve_col = {c.name: col for c, col in zip(curves, colors)}
+    chosen = dict(chosen or {})
     for (name, v), col in zip(sorted(m.items(), key=lambda kv: kv[1]), mark_cols):
+        label, ls = f"(ωτ)max {name} = {v:.3g}", "--"
+        if name in chosen:
+            use = chosen[name]
+            col = curve_col.get(use, "0.55")
+            ls = ":" if use not in curve_col else "--"
+            label += f" ({use})"
         for ax in (aa, ap):
-            ax.axvline(v, color=col, lw=1.0, ls="--",
-                       label=f"(ωτ)max {name} = {v:.3g}" if ax is aa else None)
+            ax.axvline(v, color=col, lw=1.0, ls=ls, label=label if ax is aa else None)
     # the interesting range: errors of tens of % / degrees; beyond that curves only diverge
     for ax, lim in ((aa, 100.0), (ap, 90.0)):
         data = np.concatenate([ln.get_ydata() for ln in ax.get_lines()
@@ -791,13 +801,14 @@ def write_plots(ex: Exhibits, directory, formats: Sequence[str] = ("png",), *,
         if extra not in names:
             chosen.append(extra)
     taus = {c.delay: c.tau for c in selection.choices}
+    uses = {c.delay: c.approximant for c in selection.choices}
     drawings = [lambda: plot_gains(ex, path=d / "gains.png", formats=formats),
                 lambda: plot_gain_errors(ex, path=d / "gain_errors.png", formats=formats)]
     if selection.pareto:
         drawings.append(lambda: plot_pareto(selection, d / "pareto.png", formats=formats))
     drawings.append(lambda: plot_accuracy(
         chosen, None, d / "accuracy.png", taus=taus, fmax=selection.fmax_hz, formats=formats,
-        title="accuracy of the selected approximants (and P1,1, T0,1)"))
+        chosen=uses, title="accuracy of the selected approximants (and P1,1, T0,1)"))
     if ex.spectrum is not None:
         drawings.append(lambda: plot_spectrum(
             ex.spectrum, d / "spectrum.png", fmax=selection.fmax_hz, formats=formats,
