@@ -21,7 +21,7 @@ from selector.errors import InputError
 from selector.selection.evaluate import band_grid, naive_gains, naive_max_error
 from selector.lock import check_lock, read_lock, write_lock
 from selector.model import load_engine
-from selector.search import search
+from keyword_select import search
 from selector.selection import Problem
 from selector.selection.candidates import sensitivity_weights
 from selector.spec import Families, ScoringSpec
@@ -107,7 +107,9 @@ def test_sensitivity_is_the_first_order_gain_change():
 def test_staged_combustion_needs_fewer_states_with_Bw(tmp_path):
     eng = load_engine(STAGED)
     base = search(eng, 50.0, tolerance=0.05, compare=False)
-    assert base.feasible and base.added_states == 7             # documented in the yaml
+    # the minimum (documented in the yaml) is proven independently of the search by the
+    # oracle of test_minimality_oracle.py, and so is the 6 below
+    assert base.feasible and base.added_states == 7
     sel = search(eng, 50.0, tolerance=0.05, max_order=2, families="+Bw", compare=False)
     assert sel.feasible and sel.added_states == 6
     assert any(c.approximant.startswith("Bw") for c in sel.choices)
@@ -143,8 +145,8 @@ def test_staged_combustion_needs_fewer_states_with_Bw(tmp_path):
     # reports, plots and gains resolve the weighted names fitted by this search
     from selector.approximants import approximant
     from selector.output.document import write_report
-    from selector.selection.exhibits import exhibits
-    from selector.frequency import gains
+    from selector.analysis.exhibits import exhibits
+    from selector.analysis.frequency import gains
 
     for c in sel.choices:       # the choices carry their functions; a Bw name alone does not
         assert c.function.name == c.approximant

@@ -12,10 +12,11 @@ from pathlib import Path
 
 import pytest
 
-from selector.output.document import display_path, slug, write_report
+from selector.output.document import display_path, write_report
+from selector.output.markup import slug
 from selector.model import load_engine
-from selector.search import search
-from selector.selection.exhibits import exhibits, step_responses
+from keyword_select import search
+from selector.analysis.exhibits import exhibits, step_responses
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).parent / "data"

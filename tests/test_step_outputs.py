@@ -32,10 +32,10 @@ from selector.analysis.timedomain import TimeDomain
 from selector.cli import main
 from selector.errors import InputError
 from selector.model import load_engine
-from selector.output import plots, steps as step_text
+from selector.output import plots, step_text
 from selector.selection import select
-from selector.selection import exhibits as exhibits_module
-from selector.selection.exhibits import STEP_LABELS, exhibits, step_responses
+from selector.analysis import exhibits as exhibits_module
+from selector.analysis.exhibits import STEP_LABELS, exhibits, step_responses
 from selector.spec import ScoringSpec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -223,7 +223,7 @@ def test_text_summary(cli_run):
     block = js["time_domain"]
     words = " ".join(text.split())                 # the sentences are wrapped
     assert "[0, 0.05] s" in words and "method of steps" in words and "step halving" in words
-    assert "The exact model is stable." in words
+    assert "The exact model is STABLE (certified: " in words
     header = next(ln for ln in text.splitlines() if "W_mu" in ln)
     assert header.split() == ["set", *block["channels"]]   # one column per channel
     rows = {"selected": "selected", "preliminary": "preliminary choice",

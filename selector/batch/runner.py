@@ -15,17 +15,16 @@ of them (the same slots, shared-band candidates and first level) -- and its answ
 exactly on EVERY variant (:class:`Verification`: chunks of variants on the stage-1 joblib
 workers, or Dask tasks on the cluster's workers, each scoring the set from the engine states and
 the cached reference solves and sending back the per-channel maxima); the variants it fails on
-join the search, which starts again from its proven level.  The answer's cost is the search over
-all variants' (:func:`~selector.selection.robust.select_robust`, still there for a
-:class:`~selector.selection.robust.RobustProblem`) and so is its proof; the client holds the
-evaluators of the active variants only (a few MB each), not of all.  ``stage2_jobs`` threads
-score the subset search's rows (:class:`ScoringPool`; serial by default: the threads were
-measured slower on 2 cores, the many small array operations hold the interpreter lock).
-:class:`ProcessScoring` scores the full search's rows on loky processes (not used by
-:func:`run_batch`; measured slower too).  Measured (``benchmarks/bench_batch.py --mc 200``, 200
-random variants of the staged engine, a shared 2-core machine at load 2.9): stage 2 took 14.6 s
-as the full search (6.1 s of it building every variant's problem), 4.3 s as the active-set
-search verified serially and 2.4 s verified on 2 loky workers (6.0x), the same set; the whole
+join the search, which starts again from its proven level.  The answer's cost is the search's
+with every variant active (:func:`~selector.selection.robust_active.select_robust`) and so is
+its proof; the client holds the evaluators of the active variants only (a few MB each), not of
+all.  ``stage2_jobs`` threads score the subset search's rows (:class:`.executor.JoblibPool`;
+serial by default: the threads were measured slower on 2 cores, the many small array
+operations hold the interpreter lock; so were loky processes, each holding a copy of the
+problem).  Measured (``benchmarks/bench_batch.py --mc 200``, 200 random variants of the staged
+engine, a shared 2-core machine at load 2.9): stage 2 took 14.6 s with every variant active
+(6.1 s of it building every variant's problem), 4.3 s as the active-set search verified
+serially and 2.4 s verified on 2 loky workers (6.0x), the same set; the whole
 batch is then stage 1 (0.7-0.9 s of CPU per variant).  With a backend that ran stage 1 here
 (``threading``, or one job) stage 2 reuses the problems it built.
 
@@ -44,20 +43,17 @@ worker process that died.
 from __future__ import annotations
 
 import csv
+import functools
 import io
-import logging
-import math
 import os
 import tempfile
 import time
-from concurrent.futures import CancelledError
-from contextlib import ExitStack, contextmanager
+from contextlib import ExitStack
 from dataclasses import dataclass, field, replace
 from typing import Mapping, Sequence
 
-import joblib
 import numpy as np
-from joblib import Memory, Parallel, delayed
+from joblib import Memory
 
 from ..errors import ClusterError, InputError, NumericalError, SelectorError, show_value
 from ..files import json_text, write_text
@@ -69,12 +65,12 @@ from ..selection import Comparisons, Limits, Problem, Selection, select
 from ..selection.evaluate import reference_solve
 from ..selection.result import RobustSelection
 from ..spec import SETTINGS, ScoringSpec, check_settings
-from .stage2 import ProcessScoring, ScoringPool, Verification, robust_stage
+from .executor import DaskPool, JoblibPool, Lost, dask_client
+from .stage2 import robust_stage
 from .sweep import Variant, batch_provenance, engine_from_state, engine_state
 
 __all__ = ["BatchSettings", "CachedSolve", "VariantResult", "BatchResult", "run_batch",
-           "select_variant", "robust_stage", "ScoringPool", "ProcessScoring", "Verification",
-           "BACKENDS"]
+           "select_variant", "BACKENDS"]
 
 BACKENDS = ("loky", "threading", "dask")
 
@@ -228,9 +224,6 @@ def _stage2_jobs(jobs: int, backend: str) -> int:
     return (os.cpu_count() or 1) if jobs == -1 else jobs
 
 
-#: Seconds between two looks at the finished futures of a distributed run.
-_POLL_S = 0.02
-
 # --- running ----------------------------------------------------------------------------------
 #: Seconds a distributed run waits without a scheduler connection or without any worker before
 #: it gives up (a restarting worker or a short network outage is shorter than this).
@@ -265,146 +258,19 @@ def _bar(progress, total: int):
     return as_progress(progress).task("variants", total=total, unit="variants")
 
 
-def _on_joblib(variants, settings, solve, jobs, backend, progress):
-    """Stage 1 with joblib (loky processes or threads), results in variant order."""
-    from joblib.externals.loky.process_executor import TerminatedWorkerError
+def _stage1(variants, finished, progress) -> list:
+    """Stage 1's results in variant order from ``finished`` (``(index, result)`` as the
+    executor's ``imap`` yields them); workers that went away (:class:`~.executor.Lost`) end it
+    in a :class:`ClusterError` that keeps the finished variants."""
     results: list = [None] * len(variants)
     bar = _bar(progress, len(variants))
     try:
-        keep = backend == "threading" or jobs == 1          # in this process: keep problems
-        with joblib.parallel_config(backend=backend):
-            tasks = (delayed(select_variant)(v, settings, solve, keep) for v in variants)
-            for i, r in enumerate(Parallel(n_jobs=jobs, return_as="generator")(tasks)):
-                results[i] = r
-                if bar is not None:
-                    bar.update()
-    except TerminatedWorkerError:
-        raise _lost("a worker process died (killed, or out of memory)", variants, results) \
-            from None
-    finally:
-        if bar is not None:
-            bar.close()
-    return results
-
-
-@contextmanager
-def _dask_client(scheduler: str | None):
-    """A ``distributed.Client`` on ``scheduler`` (or the current default client), closed
-    afterwards when we opened it."""
-    try:
-        from distributed import Client, get_client      # optional dependency: lazy
-    except ImportError:
-        raise InputError("the dask backend needs dask.distributed (pip install 'selector[dask]')") \
-            from None
-    client, own = None, False
-    if scheduler:
-        try:
-            client, own = Client(scheduler, timeout="10s"), True
-        except Exception as exc:           # refused, timed out, bad address: one line
-            raise InputError(f"cannot connect to the Dask scheduler at {scheduler}: "
-                             f"{' '.join(str(exc).split())[:200]}") from None
-    else:
-        try:
-            client = get_client()
-        except ValueError:
-            raise InputError("the dask backend needs a scheduler address (or a running "
-                             "distributed.Client)") from None
-    # a client we opened logs its lost connection as tracebacks on stderr; the ClusterError
-    # says it in one line
-    logs = [logging.getLogger(n) for n in ("distributed", "distributed.client")]
-    levels = [log.level for log in logs]
-    if own:
-        for log in logs:
-            log.setLevel(logging.CRITICAL)
-    try:
-        yield client
-    finally:
-        if own:
-            try:
-                client.close(timeout=5)
-            except Exception:              # the scheduler is gone: nothing left to close
-                pass
-            for log, level in zip(logs, levels):
-                log.setLevel(level)
-
-
-def _on_dask(client, variants, settings, solve, progress, lost_after: float):
-    """Stage 1 on a Dask cluster, results in variant order.
-
-    Futures are collected as they finish, so a run that loses its scheduler (the futures are
-    cancelled), every worker (for ``lost_after`` seconds) or stalls (no variant finished for
-    :func:`_stall_timeout`) ends in a :class:`ClusterError` that keeps the finished results.
-    """
-    from distributed import as_completed
-
-    address = getattr(getattr(client, "scheduler", None), "address", None)
-    address = f"the Dask scheduler at {address}" if address else "the Dask scheduler"
-    futures = client.map(select_variant, variants, settings=settings, solve=solve, pure=False)
-    index = {f.key: i for i, f in enumerate(futures)}
-    results: list = [None] * len(variants)
-    pending = set(futures)
-    bar = _bar(progress, len(variants))
-    now = time.monotonic()
-    seen_workers = last_done = now
-    checked = -math.inf
-    stall = _stall_timeout(settings)
-    # one tracker for all the futures: each finished one is queued once (a wait() over the
-    # pending ones per poll costs O(pending) each time: quadratic in the variants)
-    tracker = as_completed(futures, raise_errors=False)
-    try:
-        while pending:
-            done = tracker.next_batch(block=False)
-            if not done:
-                time.sleep(_POLL_S)
-            for f in done:
-                if f.status == "finished":
-                    try:
-                        results[index[f.key]] = f.result(timeout=lost_after)
-                    except (OSError, CancelledError, TimeoutError):
-                        # the result lives on the cluster, which went away while we fetched it
-                        raise _lost(f"lost the connection to {address}", variants,
-                                    results) from None
-                    pending.discard(f)
-                    last_done = time.monotonic()
-                    if bar is not None:
-                        bar.update()
-                elif f.status == "error":
-                    exc = f.exception()
-                    if type(exc).__name__ == "KilledWorker":
-                        raise _lost(f"variant '{variants[index[f.key]].name}' killed the Dask "
-                                    "workers that ran it (out of memory?)", variants, results)
-                    raise exc
-                elif f.status == "cancelled":
-                    raise _lost(f"lost the connection to {address} (stopped or unreachable)",
-                                variants, results)
-            now = time.monotonic()
-            if client.status != "running":
-                raise _lost(f"lost the connection to {address} (stopped or unreachable)",
-                            variants, results)
-            if now - checked < 1.0:
-                continue                    # ask the scheduler about its workers once a second
-            checked = now
-            if any(f.status == "cancelled" for f in pending):
-                raise _lost(f"lost the connection to {address} (stopped or unreachable)",
-                            variants, results)
-            try:
-                workers = len(client.scheduler_info()["workers"])
-            except Exception:               # the scheduler went away between the two checks
-                raise _lost(f"lost the connection to {address}", variants, results) from None
-            if workers:
-                seen_workers = now
-            elif now - seen_workers > lost_after:
-                raise _lost(f"{address} has had no workers for {lost_after:g} s (all lost)",
-                            variants, results)
-            if now - last_done > stall:
-                raise _lost(f"no variant finished for {stall:g} s on {address}", variants,
-                            results)
-    except BaseException:
-        try:
-            client.cancel(list(pending))
-        except Exception:
-            pass
-        raise
+        for i, r in finished:
+            results[i] = r
+            if bar is not None:
+                bar.update()
+    except Lost as exc:
+        raise _lost(str(exc), variants, results) from None
     finally:
         if bar is not None:
             bar.close()
@@ -548,11 +414,18 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
     try:
         with ExitStack() as stack:
             client = None
+            task = functools.partial(select_variant, settings=settings, solve=solve)
             if backend == "dask":
-                client = stack.enter_context(_dask_client(scheduler))
-                results = _on_dask(client, variants, settings, solve, progress, lost_after)
+                client = stack.enter_context(dask_client(scheduler))
+                finished = DaskPool(client).imap(
+                    task, variants, names=[f"variant '{v.name}'" for v in variants],
+                    what="variant", lost_after=lost_after, stall_after=_stall_timeout(settings))
             else:
-                results = _on_joblib(variants, settings, solve, jobs, backend, progress)
+                # in this process (threads, one job): keep the problems for stage 2
+                keep = backend == "threading" or jobs == 1
+                finished = JoblibPool(jobs, backend).imap(functools.partial(task, keep=keep),
+                                                          variants)
+            results = _stage1(variants, finished, progress)
             for r in results:
                 if isinstance(r, _Failure):
                     _raise(r)

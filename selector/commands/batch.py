@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..batch import BatchResult, BatchSettings, outputs, read_sweep, run_batch, \
     variants_from_files
-from ..batch.runner import ScoringPool
+from ..batch.executor import JoblibPool
 from ..batch.sweep import batch_provenance
 from ..errors import ClusterError, InputError
 from ..lock import check_variants, read_lock, write_lock
@@ -31,10 +31,11 @@ from ..analysis.system import assemble
 from ..output.export import export_system
 from ..output.plots import check_formats
 from ..provenance import Provenance
-from ..output.report import batch_warnings, format_batch, format_spectrum, pct
-from ..output.steps import format_step_responses
+from ..output.format import pct
+from ..output.report import batch_warnings, format_batch, format_spectrum
+from ..output.step_text import format_step_responses
 from ..selection import Comparisons, Limits
-from ..selection.exhibits import exhibits, step_responses
+from ..analysis.exhibits import exhibits, step_responses
 from ..spec import MODES_MAX_DECREMENT
 from .common import Console, add_outputs_argument, add_progress_arguments, \
     add_scoring_arguments, add_search_arguments, check_comparison_options, check_outputs, \
@@ -180,7 +181,7 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
     if getattr(args, "spectrum", False):
         with progress.task("spectrum", unit="variants"):
             rep = outputs.nominal_spectrum(res, nominal, band=args.band)
-            with ScoringPool(res.jobs) as pool:
+            with JoblibPool(res.jobs) as pool:
                 summary = outputs.spectrum_summary(res, band=args.band, pool=pool)
         console.report(f"\nrobust set on the nominal engine {nominal.name} ({nominal.source}):\n"
                        f"{format_spectrum(rep)}\n\n{format_spectrum_summary(summary)}")

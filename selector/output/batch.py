@@ -15,20 +15,13 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 from ..progress import as_progress
-from ..selection.exhibits import Exhibits, exhibits
+from ..analysis.exhibits import Exhibits, exhibits
 from .document import write_report
+from .format import num, pct_short
 from .plots import write_plots
 
 __all__ = ["variants_table", "format_spectrum_summary", "write_batch_plots",
            "write_batch_report", "file_name"]
-
-
-def _g(x: float) -> str:
-    return f"{x:.4g}"
-
-
-def _pct(x: float) -> str:
-    return "-" if math.isnan(x) else "inf" if not math.isfinite(x) else f"{100 * x:.3g} %"
 
 
 def variants_table(result) -> tuple[list[str], list[list[str]]]:
@@ -48,11 +41,11 @@ def variants_table(result) -> tuple[list[str], list[list[str]]]:
     for v in result.variants:
         g = gaps[v.name]
         ch, (m, f) = max(g.gain_error.items(), key=lambda kv: kv[1][0])
-        params = ", ".join(f"{k}={_g(x)}" for k, x in v.values.items()) or "-"
+        params = ", ".join(f"{k}={num(x)}" for k, x in v.values.items()) or "-"
         own = v.selection
-        rows.append([v.name, params, _pct(g.max_error), ch, _g(f),
+        rows.append([v.name, params, pct_short(g.max_error), ch, num(f),
                      "passes" if g.feasible else "FAILS",
-                     f"{own.added_states}, {_pct(own.max_error)}"
+                     f"{own.added_states}, {pct_short(own.max_error)}"
                      + ("" if own.feasible else " (infeasible)")])
     return header, rows
 
@@ -72,21 +65,22 @@ def format_spectrum_summary(rows: Sequence) -> str:
                  f"({least.name})")
     if fe:
         r = max(fe, key=lambda r: r.f_error)
-        lines.append(f"  largest frequency error of a matched mode: {_pct(r.f_error)} ({r.name})")
+        lines.append(f"  largest frequency error of a matched mode: {pct_short(r.f_error)} ({r.name})")
     if de:
         r = max(de, key=lambda r: r.decrement_error)
-        lines.append(f"  largest decrement error of a matched mode: {_pct(r.decrement_error)} "
+        lines.append(f"  largest decrement error of a matched mode: {pct_short(r.decrement_error)} "
                      f"({r.name})")
     rhp = [r.name for r in rows if r.parasitic_rhp]
     lines.append("  parasitic right-half-plane eigenvalues: "
                  + (", ".join(rhp) if rhp else "none"))
-    bad = [r.name for r in rows if not r.agrees]
+    bad = [r.name for r in rows if r.agrees is False]
     lines.append("  stability verdict (exact vs approximated) disagrees: "
                  + (", ".join(bad) if bad else "nowhere"))
-    table = tabulate([[r.name, f"{r.matched}/{r.in_band}", _pct(r.f_error),
-                       _pct(r.decrement_error), r.parasitic_rhp,
-                       "stable" if r.stable_exact else "UNSTABLE",
-                       "agrees" if r.agrees else "DISAGREES"] for r in rows],
+    table = tabulate([[r.name, f"{r.matched}/{r.in_band}", pct_short(r.f_error),
+                       pct_short(r.decrement_error), r.parasitic_rhp,
+                       {True: "stable", False: "UNSTABLE"}.get(r.stable_exact, "NOT DECIDED"),
+                       {True: "agrees", False: "DISAGREES"}.get(r.agrees, "not decided")]
+                      for r in rows],
                      headers=["variant", "matched", "max f error", "max decrement error",
                               "parasitic RHP", "exact", "approximated"], tablefmt="simple")
     return "\n".join(lines) + "\n\n" + table
@@ -102,7 +96,7 @@ def file_name(name: str) -> str:
 def write_batch_plots(result, robust: Exhibits, directory, *, formats=("png",),
                       progress=None) -> list[Path]:
     """``directory/robust/``: the robust set's figures on the nominal engine (``robust``, its
-    exhibits there, :func:`~selector.selection.exhibits.exhibits` of the robust set's
+    exhibits there, :func:`~selector.analysis.exhibits.exhibits` of the robust set's
     :class:`~selector.selection.Selection`); ``directory/variants/NAME/``: every variant's own selection's figures.
     Returns the files written.
 
@@ -148,7 +142,7 @@ def write_batch_report(result, robust: Exhibits, directory, *,
             f"{r.added_states} added states) "
             + (f"meets the tolerance on all {len(r.gaps)} variants" if r.feasible
                else f"is infeasible: it fails on {n_fail} of {len(r.gaps)} variants")
-            + f"; worst variant {r.worst_variant} ({_pct(r.max_error)}). The sections below "
+            + f"; worst variant {r.worst_variant} ({pct_short(r.max_error)}). The sections below "
               f"show it on the nominal engine {nominal.name} ({nominal.source}).")
     section = ("Variants" + (f" of {result.sweep}" if result.sweep else ""), text, header, rows)
     return write_report(robust, directory, settings=settings, sections=(section,),

@@ -18,24 +18,7 @@ from ..approximants import families as FAMILIES
 from ..approximants.names import pade_alias
 from ..analysis.spectrum import SpectrumReport
 from ..selection import Selection
-from ..spec import percent_text
-
-
-def pct(x: float) -> str:
-    """An error as a percentage (:func:`selector.spec.percent_text`: ``inf`` when unbounded,
-    three significant digits below 0.1 %, exponent form beyond 10,000 %)."""
-    return percent_text(x)
-
-
-def pct_cell(x: float) -> str:
-    """An error in a table column headed ``(%)``: :func:`pct` without the sign.
-
-    Examples
-    --------
-    >>> pct_cell(0.0331), pct_cell(float("inf"))
-    ('3.31', 'inf')
-    """
-    return pct(x).removesuffix(" %")
+from .format import pct, pct_cell, set_text
 
 
 def text_table(header: list[str], rows: list[list], indent: str = "  ",
@@ -61,10 +44,6 @@ def text_table(header: list[str], rows: list[list], indent: str = "  ",
 _table = text_table
 
 
-def _names(sel: dict) -> str:
-    return ", ".join(f"{k}={v}" for k, v in sel.items()) or "-"
-
-
 def headline(s: Selection) -> str:
     """One line: the answer, and how strong the claim about it is (proven or not, the gap)."""
     why = f" ({s.lower_bound_reason})" if s.lower_bound_reason else ""
@@ -85,9 +64,9 @@ def headline(s: Selection) -> str:
     else:
         proof = "nothing proven: the search stopped at its " + (
             "time limit" if s.stopped_by == "time" else "budget")
-    what = f"the tolerance {pct(s.tolerance)}" if not s.criteria else \
-        f"the gain tolerance {pct(s.tolerance)} and the {' and '.join(s.criteria)} " \
-        + ("criterion" if len(s.criteria) == 1 else "criteria")
+    what = f"the tolerance {pct(s.tolerance)}" + "".join(
+        f" and the {'stability agreement' if c == 'stability' else c + ' criterion'}"
+        for c in s.criteria)
     return (f"INFEASIBLE: no combination meets {what} ({proof}); "
             f"best found: {s.added_states} added states, max error {pct(s.max_error)}")
 
@@ -123,12 +102,12 @@ def format_selection(s: Selection, timing: bool = False) -> str:
                    any(not p.proven for p in s.pareto) else "") + "):"]
         out += _table(["added states", "max error (%)", "selection"],
                       [[str(p.added_states) + ("" if p.proven else " *"), pct_cell(p.max_error),
-                        _names(p.selection)] for p in s.pareto], align="rrl")
+                        set_text(p.selection, "-")] for p in s.pareto], align="rrl")
     if s.comparisons:
         out += ["", "comparisons:"]
         out += _table(["choice", "added states", "max error (%)", "passes", "selection"],
                       [[c.label, str(c.added_states), pct_cell(c.max_error),
-                        "yes" if c.feasible else "no", _names(c.selection)]
+                        "yes" if c.feasible else "no", set_text(c.selection, "-")]
                        for c in s.comparisons], align="lrrll")
     if s.gas_paths:
         lim = s.gas_paths[0].limit_s
@@ -399,13 +378,13 @@ def format_spectrum(report: SpectrumReport, all_eigenvalues: bool = False) -> st
         lines.append("  * tracking and the exact test disagree (the exact test is reported)")
     lines.append("")
     lines.append("Verdicts")
-    if ex.stability_certified:
-        cert = " (certified: right-half-plane root count)"
-    else:
-        cert = " (NOT certified)"
-    lines.append(f"  exact system:        {'STABLE' if report.stable_exact else 'UNSTABLE'}{cert}")
-    lines.append(f"  approximated system: {'STABLE' if report.stable_approximated else 'UNSTABLE'}"
-                 " (parasitic eigenvalues excluded)")
+    lines.append(f"  exact system:        {report.exact_verdict}")
+    prhp = report.parasitic_rhp
+    lines.append(f"  approximated system: {report.approximated_verdict}"
+                 " (parasitic eigenvalues excluded)"
+                 + (f"; but {prhp.size} parasitic eigenvalue(s) in the right half-plane "
+                    f"(rightmost Re s = {prhp.real.max():.4g} 1/s): the ODE system itself is "
+                    "unstable" if prhp.size else ""))
     lines.append(f"  delay-difference part: {ex.neutral.message}")
     return "\n".join(lines)
 

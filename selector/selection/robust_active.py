@@ -1,10 +1,11 @@
-"""The active-set robust search: search a few variants, verify the answer on all (issue 12).
+"""The robust search: search a few variants, verify the answer on all (issue 12).
 
-The robust search of :func:`.robust.select_robust` scores every combination on every variant:
-its evaluators (megabytes per variant) and their builds grow with the number of variants, in
-one process.  But the answer is usually decided by a few variants -- the most demanding ones.
-:func:`select_robust_active` searches those (the *active set* ``A``) and checks the answer on
-every other variant exactly (scenario generation, as in robust optimization):
+A search that scores every combination on every variant needs every variant's evaluator
+(megabytes per variant, built in one process).  But the answer is usually decided by a few
+variants -- the most demanding ones.  :func:`select_robust_active` searches those (the *active
+set* ``A``) and checks the answer on every other variant exactly (scenario generation, as in
+robust optimization); :func:`select_robust` is the same search with every variant active (one
+round over all of them):
 
 1. ``A`` = the :data:`ACTIVE` most demanding variants by their own selections (infeasible
    first, then most added states, then the largest error: :attr:`.robust.RobustFrame.order`)
@@ -41,12 +42,15 @@ process holds the evaluators of the searched variants only; the verification nee
 engine, settings and reference solve, one at a time.
 
 This module sits on the selection floor: it knows nothing of processes or clusters; the caller
-(:mod:`selector.batch.runner`) passes ``build`` (a variant's :class:`~.problem.Problem`) and
-``verify`` (a set -> its :class:`.robust.VariantCheck` on every variant, e.g. on Dask workers).
+(:mod:`selector.batch.stage2`) passes ``build`` (a variant's :class:`~.problem.Problem`) and
+``verify`` (a set -> its :class:`.robust.VariantCheck` on every variant, e.g. on Dask workers:
+:class:`selector.batch.stage2.Verification`); without ``verify`` every variant's problem scores
+the set here.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Callable, Mapping, Sequence
 
@@ -57,12 +61,13 @@ from ..model import Engine
 from ..spec import ScoringSpec
 from .algorithms import Auto, Limits
 from .algorithms.base import stop_warning
+from .candidates import rhp_warnings
 from .evaluate import LowRankEvaluator, band_grid, slots_of
-from .robust import (SHOWN_OWN, RobustFrame, RobustProblem, VariantCheck, hopeless_warning,
-                     robust_selection, round_warnings, worst_own)
-from .result import RobustSelection
+from .result import RobustChoice, RobustGap, RobustSelection
+from .robust import RobustFrame, RobustProblem, VariantCheck, check_related
 
-__all__ = ["ACTIVE", "GROW", "score_variant", "Verifier", "select_robust_active"]
+__all__ = ["ACTIVE", "GROW", "score_variant", "robust_selection", "select_robust_active",
+           "select_robust"]
 
 #: Variants in the first active set (the most demanding by their own selections), besides
 #: the first variant.  Measured on 200 random variants of the staged engine (``bench_batch``):
@@ -113,32 +118,84 @@ def score_variant(engine: Engine, spec: ScoringSpec, selection: Mapping, *, solv
     return VariantCheck(tuple(ev.channels), per, at)
 
 
-class Verifier:
-    """``verify(selection) -> [VariantCheck]`` on every variant, serially in this process
-    (:func:`score_variant`); the batch runner has parallel ones.
-
-    Parameters
-    ----------
-    engines, specs : sequences
-        One per variant.
-    solve : callable, optional
-    evaluators : sequence, optional
-        The variants' problem evaluators (reused: no reference solve), or None each.
+def robust_selection(frame: RobustFrame, names: Sequence[str], picked, checks, *,
+                     feasible: bool, evaluated: int, searched_up_to, warnings, t0: float,
+                     searched_variants: int | None = None, rounds: int = 1,
+                     lower_bound: int = 0, lower_bound_reason: str = "nothing proven"
+                     ) -> RobustSelection:
+    """The :class:`RobustSelection` of a set (``picked``: one approximant per union slot of
+    ``frame``) from its :class:`.robust.VariantCheck` on every variant of the frame;
+    ``lower_bound`` (with what proved it) is the search's
+    (:attr:`~.algorithms.base.Outcome.lower_bound`).
 
     Examples
     --------
-    >>> Verifier([P.engine for P in problems], [P.spec for P in problems])(picked)  # doctest: +SKIP
-    [VariantCheck(...), ...]
+    >>> robust_selection(F, names, picked, checks, feasible=True, evaluated=120,
+    ...                  searched_up_to=6, warnings=[], t0=t0).added_states  # doctest: +SKIP
+    7
     """
+    warnings = list(warnings)
+    own = frame.own
+    choices = tuple(RobustChoice(lab, a.name, a.order, int(k), a.order * int(k), a)
+                    for lab, a, k in zip(frame.labels, picked, frame.links))
+    gaps = []
+    for v, chk in enumerate(checks):
+        states = int(sum(picked[c].order * int(k)
+                         for c, k in zip(frame.cols[v], frame.slot_links[v])))
+        own_sel = own[v] if own is not None else None
+        err = chk.max_error
+        gaps.append(RobustGap(names[v], states, own_sel.added_states if own_sel else -1,
+                              err, own_sel.max_error if own_sel else math.nan,
+                              bool(err <= frame.tolerances[v]),
+                              {c: (float(m), float(f))
+                               for c, m, f in zip(chk.channels, chk.per_channel, chk.at_hz)}))
+    worst = max(range(len(gaps)), key=lambda v: gaps[v].max_error / frame.tolerances[v])
+    if feasible:
+        warnings += rhp_warnings(picked)
+    return RobustSelection(
+        choices=choices, added_states=int(sum(c.added_states for c in choices)),
+        feasible=bool(feasible), max_error=float(max(g.max_error for g in gaps)),
+        worst_variant=names[worst], gaps=tuple(gaps), evaluated=int(evaluated),
+        searched_from=frame.start, searched_up_to=searched_up_to,
+        elapsed_s=time.perf_counter() - t0, warnings=tuple(warnings),
+        searched_variants=searched_variants, rounds=int(rounds),
+        lower_bound=int(lower_bound), lower_bound_reason=lower_bound_reason)
 
-    def __init__(self, engines: Sequence[Engine], specs: Sequence[ScoringSpec], *, solve=None,
-                 evaluators: Sequence | None = None):
-        self.engines, self.specs, self.solve = list(engines), list(specs), solve
-        self.evaluators = list(evaluators) if evaluators is not None else [None] * len(engines)
 
-    def __call__(self, selection: Mapping) -> list[VariantCheck]:
-        return [score_variant(e, s, selection, solve=self.solve, evaluator=ev)
-                for e, s, ev in zip(self.engines, self.specs, self.evaluators)]
+#: What a robust result shows when its search scored no combination (:func:`worst_own`).
+SHOWN_OWN = "shown: the own best set of the variant with the largest error"
+
+
+def hopeless_warning(names: Sequence[str], hopeless: Sequence[int]) -> str:
+    """The warning of a robust search that some variant makes hopeless
+    (:attr:`.robust.RobustFrame.hopeless`)."""
+    return (f"variant(s) {', '.join(names[v] for v in hopeless)} have no feasible set at all: "
+            "no robust set exists; shown: the worst variant's best set")
+
+
+def worst_own(own) -> int:
+    """The variant whose own best set is shown when the search scored no combination: the
+    one with the largest error (an InputError without own selections: nothing to show)."""
+    if own is None:
+        raise InputError("robust search: the budget does not cover a single level")
+    return max(range(len(own)), key=lambda v: own[v].max_error)
+
+
+def round_warnings(out, rounds: int, limits: Limits) -> list[str]:
+    """A robust search round's warnings (:class:`~.algorithms.base.Outcome`): a stop is the
+    robust search's, stated against the user's ``limits`` (after several rounds, for all of
+    them together)."""
+    got = []
+    for w in out.warnings:
+        if not w.startswith("search stopped"):
+            got.append(w)
+        elif rounds == 1:
+            got.append("robust " + w)
+        else:
+            got.append("robust " + stop_warning(out.stopped_by, limits, out.searched_up_to,
+                                                by=f"{rounds} rounds of the active-set search "
+                                                   "together"))
+    return got
 
 
 def _excluded(start: int, level: int, k: int, n: int) -> str:
@@ -152,7 +209,7 @@ def _excluded(start: int, level: int, k: int, n: int) -> str:
 
 def select_robust_active(frame: RobustFrame, names: Sequence[str],
                          build: Callable[[int], object],
-                         verify: Callable[[Mapping], Sequence[VariantCheck]], *,
+                         verify: Callable[[Mapping], Sequence[VariantCheck]] | None = None, *,
                          limits: Limits = Limits(), progress=False, active: int = ACTIVE,
                          grow: int = GROW, pool=None) -> RobustSelection:
     """The robust selection by the active-set search (module docstring).
@@ -160,13 +217,14 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
     Parameters
     ----------
     frame : RobustFrame
-        Of ALL the variants (:meth:`RobustFrame.of`, with their own selections).
+        Of ALL the variants (:meth:`.robust.RobustFrame.of`, with their own selections).
     names : sequence of str
     build : callable
         ``build(v)`` -> variant ``v``'s :class:`~.problem.Problem` (asked for the active ones).
-    verify : callable
-        ``verify({label: Approximant})`` -> the set's :class:`VariantCheck` on every variant, in
-        order (:class:`Verifier`, or a parallel one).
+    verify : callable, optional
+        ``verify({label: Approximant})`` -> the set's :class:`.robust.VariantCheck` on every
+        variant, in order (:class:`selector.batch.stage2.Verification`: in parallel); default
+        :func:`score_variant` of every variant's problem (``build``), in this process.
     limits : Limits
         For the whole search (every round).
     progress : Progress or bool
@@ -183,10 +241,8 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
     --------
     >>> F = RobustFrame.of([P.slots for P in problems], [P.spec for P in problems], own)
     ...                                                                 # doctest: +SKIP
-    >>> r = select_robust_active(F, names, problems.__getitem__,
-    ...                          Verifier(engines, specs))             # doctest: +SKIP
-    >>> r.added_states == select_robust(RobustProblem(problems, names, own)).added_states
-    ...                                                                 # doctest: +SKIP
+    >>> r = select_robust_active(F, names, problems.__getitem__)        # doctest: +SKIP
+    >>> r.added_states == select_robust(problems, names, own).added_states  # doctest: +SKIP
     True
     """
     if active < 1 or grow < 1:
@@ -196,6 +252,10 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
     own = frame.own
     warnings = list(frame.warnings)
     labels = frame.labels
+    if verify is None:
+        def verify(selection):
+            return [score_variant(P.engine, P.spec, selection, evaluator=P.evaluator)
+                    for P in map(build, range(n))]
 
     def checked(picked):
         checks = list(verify(dict(zip(labels, picked))))
@@ -272,3 +332,39 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
         A = sorted(set(A) | set(new))
         level = max(level, int(out.lower_bound))
         last = (picked, checks)
+
+
+def select_robust(problems: Sequence, names: Sequence[str],
+                  own: Sequence | None = None, *, limits: Limits = Limits(),
+                  progress=False, pool=None) -> RobustSelection:
+    """The robust selection of variants' problems by :func:`select_robust_active` with every
+    variant active: one search over all of them, its answer checked by every problem.
+
+    Parameters
+    ----------
+    problems : sequence of Problem
+        One per variant, built with the same candidate settings.
+    names : sequence of str
+    own : sequence of Selection, optional
+        The variants' own selections (the order of screening, the first level).
+    limits : Limits
+    progress : Progress or bool
+    pool : optional
+        Scores rows in parallel slices (:class:`.robust.WorstCase`).
+
+    Returns
+    -------
+    RobustSelection
+
+    Examples
+    --------
+    >>> select_robust(problems, names, own).feasible                    # doctest: +SKIP
+    True
+    """
+    problems, names = list(problems), list(names)
+    if not problems:
+        raise InputError("no variants to select for")
+    check_related([P.engine for P in problems], names)
+    frame = RobustFrame.of([P.slots for P in problems], [P.spec for P in problems], own, names)
+    return select_robust_active(frame, names, problems.__getitem__, limits=limits,
+                                progress=progress, active=len(problems), pool=pool)

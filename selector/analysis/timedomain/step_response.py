@@ -11,11 +11,11 @@ where it is reached.
 Examples
 --------
 >>> from selector.model import load_engine
->>> from selector.analysis.timedomain import comparison_selections, step_responses
+>>> from selector.analysis.timedomain import comparison_selections, simulate_steps
 >>> eng = load_engine("engines/staged_combustion.yaml")                       # doctest: +SKIP
 >>> sel = {"tau22r": "P1,1", "tau22": "Pi3,3", "tau26": "T0,1", "taukcr": "none",
 ...        "taukc": "P1,1"}
->>> td = step_responses(eng, comparison_selections(eng, sel))                  # doctest: +SKIP
+>>> td = simulate_steps(eng, comparison_selections(eng, sel))                  # doctest: +SKIP
 >>> e = td.channels["W_D"].errors                                              # doctest: +SKIP
 >>> e["selected"].max, e["selected"].at_s, e["all P1,1"].max                 # doctest: +SKIP
 (0.0365..., 0.1229..., 0.1637...)
@@ -29,16 +29,17 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from ...arrays import frozen
 from ...errors import InputError, NumericalError
 from ...model import Channel, Engine
 from ..roots import exact_roots
 from ..system import assemble
-from .method import _ALIGN_RTOL, _columns, _frozen, commensurate_step, grid_links, integrate, \
+from .method_of_steps import _ALIGN_RTOL, _columns, commensurate_step, grid_links, integrate, \
     plot_range_time
 
 __all__ = ["Accuracy", "ExactStep", "EndTime", "TimeError", "StepResponse", "TimeDomain",
            "exact_step_response", "default_end_time", "approximate_step_response", "time_error",
-           "comparison_selections", "step_responses"]
+           "comparison_selections", "simulate_steps"]
 
 
 @dataclass(frozen=True)
@@ -113,8 +114,8 @@ class ExactStep:
     diverged_at: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "t", _frozen(self.t))
-        object.__setattr__(self, "responses", {k: _frozen(v) for k, v in self.responses.items()})
+        object.__setattr__(self, "t", frozen(self.t))
+        object.__setattr__(self, "responses", {k: frozen(v) for k, v in self.responses.items()})
 
     @property
     def diverged(self) -> bool:
@@ -183,10 +184,10 @@ class StepResponse:
     diverged: bool
 
     def __post_init__(self):
-        object.__setattr__(self, "t", _frozen(self.t))
-        object.__setattr__(self, "exact", _frozen(self.exact))
+        object.__setattr__(self, "t", frozen(self.t))
+        object.__setattr__(self, "exact", frozen(self.exact))
         object.__setattr__(self, "approximations",
-                           {k: _frozen(v) for k, v in self.approximations.items()})
+                           {k: frozen(v) for k, v in self.approximations.items()})
         object.__setattr__(self, "errors", dict(self.errors))
 
     def to_dict(self) -> dict:
@@ -217,7 +218,8 @@ class TimeDomain:
     accuracy : Accuracy
         Of the exact simulation (all channels).
     stable : bool or None
-        Exact stability from :func:`selector.analysis.roots.exact_roots` when it was computed.
+        Exact stability from :func:`selector.analysis.roots.exact_roots` when it was computed
+        (None: not computed, or NOT DECIDED).
     diverged_at : float or None
         The exact response left the plot range there (the run stopped).
     notes : tuple of str
@@ -231,6 +233,7 @@ class TimeDomain:
     stable: bool | None = None
     diverged_at: float | None = None
     notes: tuple[str, ...] = field(default_factory=tuple)
+    verdict: str | None = None      # the exact verdict with its evidence, when computed
 
     def __post_init__(self):
         object.__setattr__(self, "channels", dict(self.channels))
@@ -243,7 +246,7 @@ class TimeDomain:
     def to_dict(self) -> dict:
         """The ``time_domain`` JSON block: settings, accuracy and, per channel, the arrays."""
         return {"end_time_s": self.end_time.t_end, "end_time_basis": self.end_time.basis,
-                "stable": self.stable, "diverged": self.diverged,
+                "stable": self.stable, "verdict": self.verdict, "diverged": self.diverged,
                 "diverged_at_s": _num(self.diverged_at), "accuracy": self.accuracy.to_dict(),
                 "channels": {k: v.to_dict() for k, v in self.channels.items()},
                 "notes": list(self.notes)}
@@ -598,11 +601,13 @@ def _subsample(n_t: int, n_points: int) -> np.ndarray:
     return idx if idx[-1] == n_t - 1 else np.r_[idx, n_t - 1]
 
 
-def step_responses(engine: Engine, approximations: Mapping[str, object], channels=None, *,
+def simulate_steps(engine: Engine, approximations: Mapping[str, object], channels=None, *,
                    t_end: float | None = None, fmax: float | None = None, tol: float = 1e-4,
                    max_steps: int = 200_000, n_points: int | None = 1001, roots=None,
                    diverge_factor: float = 10.0) -> TimeDomain:
-    """Step responses of every channel, exact and approximated, and the time-domain errors.
+    """Step responses of every channel, exact and of each given approximation, and the
+    time-domain errors (the kernel of :func:`selector.analysis.exhibits.step_responses`,
+    which takes a selection and its comparison sets).
 
     Parameters
     ----------
@@ -638,7 +643,7 @@ def step_responses(engine: Engine, approximations: Mapping[str, object], channel
     --------
     >>> from selector.model import load_engine
     >>> eng = load_engine("tests/data/chugging.yaml")
-    >>> td = step_responses(eng, comparison_selections(eng, {"tau": "P2,2"}), ["W"])
+    >>> td = simulate_steps(eng, comparison_selections(eng, {"tau": "P2,2"}), ["W"])
     >>> td.end_time.t_end, td.accuracy.converged
     (0.05, True)
     >>> e = td.channels["W"].errors
@@ -649,7 +654,7 @@ def step_responses(engine: Engine, approximations: Mapping[str, object], channel
     chans = _channels(engine, channels)
     if fmax is None:
         fmax = engine.defaults.get("fmax")
-    stable = None
+    stable = verdict = None
     if t_end is None:
         if fmax is None:
             raise InputError(f"engine '{engine.name}': no end time and no fmax to derive it")
@@ -659,7 +664,9 @@ def step_responses(engine: Engine, approximations: Mapping[str, object], channel
     else:
         end = EndTime(float(t_end), "given")
     if roots is not None:
-        stable = bool(roots.stable)
+        stable = roots.stable            # None: not decided
+        if roots.stability is not None:
+            verdict = roots.stability.describe()
     ex = exact_step_response(engine, chans, end.t_end, tol=tol, max_steps=max_steps,
                              diverge_factor=diverge_factor)
     notes = []
@@ -685,4 +692,5 @@ def step_responses(engine: Engine, approximations: Mapping[str, object], channel
         out[c.name] = StepResponse(c.name, c.output, c.input, ex.t[keep], y[keep],
                                    {k: v[c.name][keep] for k, v in approx.items()}, errs,
                                    ex.accuracy.estimate[c.name], ex.diverged)
-    return TimeDomain(engine.name, end, out, ex.accuracy, stable, ex.diverged_at, tuple(notes))
+    return TimeDomain(engine.name, end, out, ex.accuracy, stable, ex.diverged_at, tuple(notes),
+                      verdict)

@@ -1,0 +1,244 @@
+"""Where the work of both batch stages runs: joblib workers or a Dask cluster.
+
+:class:`JoblibPool` (``loky`` processes or threads) and :class:`DaskPool` (the workers of a
+``distributed.Client``) have one protocol: a context manager with ``n_jobs`` and ``map(fn,
+items) -> list`` in item order, and ``imap(fn, items)`` yielding ``(index, result)`` as the
+work finishes.  Stage 1 (:mod:`.runner`) runs the variants' own searches through ``imap`` (its
+progress bar, and on Dask the futures collected as they finish, to tell lost workers from slow
+variants); stage 2 (:mod:`.stage2`) scores the robust search's rows on threads and verifies
+its answer on every variant on either.  Workers that went away end ``imap`` in :class:`Lost`
+(the caller says what finished).  :func:`dask_client` opens (or finds) the client;
+``distributed`` is imported only by a Dask run.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import time
+from concurrent.futures import CancelledError
+from contextlib import contextmanager
+
+from joblib import Parallel, delayed
+
+from ..errors import ClusterError, InputError, SelectorError
+
+__all__ = ["JoblibPool", "DaskPool", "Lost", "dask_client"]
+
+#: Seconds between two looks at the finished futures of a Dask ``imap``.
+POLL_S = 0.02
+
+
+class Lost(Exception):
+    """The workers of an ``imap`` went away (a process killed, the cluster lost or stalled);
+    the message says how, in one line."""
+
+
+class JoblibPool:
+    """``n_jobs`` joblib workers of ``backend`` (threads by default; ``-1``: every core), one
+    pool for every ``map`` inside the ``with`` block; ``n_jobs`` 1 runs inline.
+
+    Examples
+    --------
+    >>> with JoblibPool(2) as pool:
+    ...     pool.map(lambda x: x * x, [1, 2, 3])
+    [1, 4, 9]
+    """
+
+    def __init__(self, n_jobs: int, backend: str = "threading"):
+        self.n_jobs = (os.cpu_count() or 1) if n_jobs == -1 else max(1, int(n_jobs))
+        self.backend = backend
+        self._parallel = None
+
+    def __enter__(self) -> "JoblibPool":
+        if self.n_jobs > 1:
+            self._parallel = Parallel(n_jobs=self.n_jobs, backend=self.backend)
+            self._parallel.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self._parallel is not None:
+            self._parallel.__exit__(*exc)
+            self._parallel = None
+
+    def map(self, fn, items) -> list:
+        items = list(items)
+        if self._parallel is None or len(items) < 2:
+            return [fn(x) for x in items]
+        return self._parallel(delayed(fn)(x) for x in items)
+
+    def imap(self, fn, items):
+        """``(i, fn(items[i]))``, in item order as the workers finish them; :class:`Lost` when
+        a worker process dies."""
+        from joblib.externals.loky.process_executor import TerminatedWorkerError
+        run = Parallel(n_jobs=self.n_jobs, backend=self.backend, return_as="generator")
+        try:
+            yield from enumerate(run(delayed(fn)(x) for x in items))
+        except TerminatedWorkerError:
+            raise Lost("a worker process died (killed, or out of memory)") from None
+
+
+class DaskPool:
+    """The workers of a Dask ``client``: ``map(fn, items)`` as tasks (``pure=False``),
+    gathered in item order; :meth:`scatter` sends data to the workers once (released on exit).
+    A lost scheduler or worker is a one-line :class:`~selector.errors.ClusterError`.
+
+    Examples
+    --------
+    >>> with DaskPool(client) as pool:                                   # doctest: +SKIP
+    ...     pool.map(abs, pool.scatter([-1, 2]))
+    [1, 2]
+    """
+
+    def __init__(self, client, what: str = "a task", finished: tuple = ()):
+        self.client, self.what, self.finished = client, what, tuple(finished)
+        self._scattered = []
+
+    @property
+    def n_jobs(self) -> int:
+        return max(1, len(self.client.scheduler_info().get("workers", {})))
+
+    def __enter__(self) -> "DaskPool":
+        return self
+
+    def __exit__(self, *exc):
+        if self._scattered:
+            try:
+                self.client.cancel(self._scattered)
+            except Exception:                  # the cluster is gone: nothing to release
+                pass
+            self._scattered = []
+
+    def scatter(self, items) -> list:
+        """Futures of ``items`` on the workers (each sent once, not with every task)."""
+        futures = self.client.scatter(list(items), hash=False)
+        self._scattered += futures
+        return futures
+
+    def imap(self, fn, items, *, names=None, what: str = "task", lost_after: float = 30.0,
+             stall_after: float = math.inf):
+        """``(i, fn(items[i]))`` as the tasks finish, collected by one
+        ``distributed.as_completed`` (a wait over the pending futures at each poll costs
+        O(pending) each time).  :class:`Lost` when the scheduler is lost (the futures are
+        cancelled: at once), no worker is there for ``lost_after`` seconds, no task finished
+        for ``stall_after`` seconds (``what``: the tasks' name in that message), or a task
+        killed the workers that ran it (``names[i]`` says which); the pending tasks are
+        cancelled then.
+
+        Examples
+        --------
+        >>> with DaskPool(client) as pool:                               # doctest: +SKIP
+        ...     dict(pool.imap(abs, [-1, 2]))
+        {0: 1, 1: 2}
+        """
+        from distributed import as_completed
+
+        client = self.client
+        address = getattr(getattr(client, "scheduler", None), "address", None)
+        address = f"the Dask scheduler at {address}" if address else "the Dask scheduler"
+        gone = f"lost the connection to {address} (stopped or unreachable)"
+        futures = client.map(fn, list(items), pure=False)
+        names = names or [f"task {i}" for i in range(len(futures))]
+        index = {f.key: i for i, f in enumerate(futures)}
+        pending = set(futures)
+        seen_workers = last_done = time.monotonic()
+        checked = -math.inf
+        tracker = as_completed(futures, raise_errors=False)
+        try:
+            while pending:
+                done = tracker.next_batch(block=False)
+                if not done:
+                    time.sleep(POLL_S)
+                for f in done:
+                    if f.status == "finished":
+                        try:
+                            result = f.result(timeout=lost_after)
+                        except (OSError, CancelledError, TimeoutError):
+                            # the result lives on the cluster, which went away while fetched
+                            raise Lost(f"lost the connection to {address}") from None
+                        pending.discard(f)
+                        last_done = time.monotonic()
+                        yield index[f.key], result
+                    elif f.status == "error":
+                        exc = f.exception()
+                        if type(exc).__name__ == "KilledWorker":
+                            raise Lost(f"{names[index[f.key]]} killed the Dask workers that "
+                                       "ran it (out of memory?)")
+                        raise exc
+                    elif f.status == "cancelled":
+                        raise Lost(gone)
+                now = time.monotonic()
+                if client.status != "running":
+                    raise Lost(gone)
+                if now - checked < 1.0:
+                    continue                # ask the scheduler about its workers once a second
+                checked = now
+                if any(f.status == "cancelled" for f in pending):
+                    raise Lost(gone)
+                try:
+                    workers = len(client.scheduler_info()["workers"])
+                except Exception:           # the scheduler went away between the two checks
+                    raise Lost(f"lost the connection to {address}") from None
+                if workers:
+                    seen_workers = now
+                elif now - seen_workers > lost_after:
+                    raise Lost(f"{address} has had no workers for {lost_after:g} s (all lost)")
+                if now - last_done > stall_after:
+                    raise Lost(f"no {what} finished for {stall_after:g} s on {address}")
+        finally:
+            if pending:
+                try:
+                    client.cancel(list(pending))
+                except Exception:
+                    pass
+
+    def map(self, fn, items, **kwargs) -> list:
+        try:
+            return self.client.gather(self.client.map(fn, list(items), pure=False, **kwargs))
+        except SelectorError:
+            raise
+        except Exception as exc:               # lost workers or scheduler: one line
+            raise ClusterError(f"{self.what} on the Dask cluster failed ({type(exc).__name__}: "
+                               f"{' '.join(str(exc).split())[:200]})",
+                               finished=self.finished, pending=()) from None
+
+
+@contextmanager
+def dask_client(scheduler: str | None):
+    """A ``distributed.Client`` on ``scheduler`` (or the current default client), closed
+    afterwards when opened here; its lost-connection tracebacks are silenced (the
+    :class:`~selector.errors.ClusterError` says it in one line)."""
+    try:
+        from distributed import Client, get_client      # optional dependency: lazy
+    except ImportError:
+        raise InputError("the dask backend needs dask.distributed (pip install 'selector[dask]')") \
+            from None
+    client, own = None, False
+    if scheduler:
+        try:
+            client, own = Client(scheduler, timeout="10s"), True
+        except Exception as exc:           # refused, timed out, bad address: one line
+            raise InputError(f"cannot connect to the Dask scheduler at {scheduler}: "
+                             f"{' '.join(str(exc).split())[:200]}") from None
+    else:
+        try:
+            client = get_client()
+        except ValueError:
+            raise InputError("the dask backend needs a scheduler address (or a running "
+                             "distributed.Client)") from None
+    logs = [logging.getLogger(n) for n in ("distributed", "distributed.client")]
+    levels = [log.level for log in logs]
+    if own:
+        for log in logs:
+            log.setLevel(logging.CRITICAL)
+    try:
+        yield client
+    finally:
+        if own:
+            try:
+                client.close(timeout=5)
+            except Exception:              # the scheduler is gone: nothing left to close
+                pass
+            for log, level in zip(logs, levels):
+                log.setLevel(level)
