@@ -16,8 +16,8 @@ lost; ``--json``/``--csv`` then hold the finished variants), 3 numerical trouble
 from __future__ import annotations
 
 import argparse
-import sys
 from dataclasses import replace
+from pathlib import Path
 
 from ..batch import BatchResult, BatchSettings, outputs, read_sweep, run_batch, \
     variants_from_files
@@ -37,9 +37,9 @@ from ..output.step_text import format_step_responses
 from ..selection import Comparisons, Limits
 from ..analysis.exhibits import exhibits, step_responses
 from ..spec import MODES_MAX_DECREMENT
-from .common import Console, add_progress_arguments, add_scoring_arguments, \
-    add_search_arguments, check_comparison_options, check_outputs, fraction, progress_of, \
-    scoring_settings, search_limits
+from .common import Console, add_outputs_argument, add_progress_arguments, \
+    add_scoring_arguments, add_search_arguments, check_comparison_options, check_outputs, \
+    export_lft, export_outputs, fraction, progress_of, scoring_settings, search_limits
 
 DESCRIPTION = ("select for several engine files or a sweep of variants at once, and the robust "
                "set that meets the tolerance on all of them")
@@ -115,6 +115,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="formats of --plots figures (default png)")
     g.add_argument("--export", metavar="FILE.npz|.mat",
                    help="write the approximated system of the robust set on the nominal engine")
+    add_outputs_argument(g)
     g.add_argument("--lock", metavar="FILE", help="write the robust selection as a lock file")
     g.add_argument("--check", metavar="FILE",
                    help="check a lock file over the variants; exit 1 if the locked set fails "
@@ -178,9 +179,10 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
         if getattr(args, "step", False) or args.plots or args.report else None
     rep, block = None, {}
     if getattr(args, "spectrum", False):
-        rep = outputs.nominal_spectrum(res, nominal, band=args.band)
-        with JoblibPool(res.jobs) as pool:
-            summary = outputs.spectrum_summary(res, band=args.band, pool=pool)
+        with progress.task("spectrum", unit="variants"):
+            rep = outputs.nominal_spectrum(res, nominal, band=args.band)
+            with JoblibPool(res.jobs) as pool:
+                summary = outputs.spectrum_summary(res, band=args.band, pool=pool)
         console.report(f"\nrobust set on the nominal engine {nominal.name} ({nominal.source}):\n"
                        f"{format_spectrum(rep)}\n\n{format_spectrum_summary(summary)}")
         block["spectrum"] = {"nominal": rep.to_dict(),
@@ -194,17 +196,30 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
         console.warn([f"step responses: {n}" for n in steps.notes], kind="note")
         block["time_domain"] = steps.to_dict()
     # the figures and the report show the same exhibits: computed once
-    ex = exhibits(nominal, sel, rep, step=steps) if args.plots or args.report else None
+    ex = None
+    if args.plots or args.report:
+        with progress.task("curves", unit="sets"):
+            ex = exhibits(nominal, sel, rep, step=steps)
+    figures = None
     if getattr(args, "plots", None):
-        write_batch_plots(res, ex, args.plots, formats=check_formats(args.plot_format))
+        figures = write_batch_plots(res, ex, args.plots, formats=check_formats(args.plot_format),
+                                    progress=progress)
+        console.wrote("figures", *figures)
     if getattr(args, "report", None):
-        write_batch_report(res, ex, args.report,
-                           settings={f"option {k}": v for k, v in vars(args).items()
-                                     if v not in (None, False)})
+        robust_dir = Path(args.plots) / "robust" if figures else None
+        console.wrote("report", *write_batch_report(
+            res, ex, args.report, settings={f"option {k}": v for k, v in vars(args).items()
+                                            if v not in (None, False)},
+            figures=[f for f in figures if f.parent == robust_dir] if figures else None,
+            progress=progress))
     if getattr(args, "export", None):
         # the same file as select --export: ss where the descriptor is regular, else dss
-        exported = export_system(assemble(nominal, outputs.robust_map(nominal, res.robust)),
-                                 args.export, provenance=Provenance.of(engine=nominal.source))
+        outs = export_outputs(args, nominal)
+        exported = export_system(assemble(nominal, outputs.robust_map(nominal, res.robust), outs),
+                                 args.export, provenance=Provenance.of(engine=nominal.source),
+                                 lft=export_lft(args, nominal, outs))
+        console.wrote(f"exported system, form {exported.form}"
+                      + (" and the exact LFT" if exported.lft else ""), args.export)
         if exported.form == "dss":
             console.warn([f"{args.export}: descriptor form (dss) written: {exported.reason}"],
                          kind="note")
@@ -234,6 +249,9 @@ def run(args) -> int:
         nominal_of = variants[0].engine
     else:
         raise InputError("no engine files and no --sweep")
+    if getattr(args, "outputs", None) is not None or \
+            getattr(args, "export_form", "auto") != "auto":
+        export_outputs(args, nominal_of())      # the names, before any variant runs
     progress = progress_of(args)
     if getattr(args, "check", None):
         return _check(args, variants, settings, progress)
@@ -260,25 +278,28 @@ def run(args) -> int:
     console.report(format_batch(res), headline=format_batch(res, headline_only=True))
     console.warn(batch_warnings(res))
     blocks = _outputs(args, res, nominal_of(), console, progress)
-    console.timings(progress)             # after the outputs: their phases are timed too
     if args.json:
         res.to_json(args.json, extra=blocks)
+        console.wrote("batch JSON", args.json)
     if args.csv:
         res.to_csv(args.csv)
+        console.wrote("batch CSV", args.csv)
     if getattr(args, "lock", None):
-        _write_lock(args, res)
+        _write_lock(args, res, console)
+    console.timings(progress)             # after the outputs: their phases are timed too
+    console.files_written()
     return 0 if res.robust.feasible else 1
 
 
-def _write_lock(args, res) -> None:
+def _write_lock(args, res, console: Console) -> None:
     """The robust set's lock (with every variant's own selection and settings, and the input
     files' digests)."""
     if not res.robust.feasible:
-        print(f"no lock written to {args.lock}: the robust selection is infeasible",
-              file=sys.stderr)
+        console.warn([f"no lock written to {args.lock}: the robust selection is infeasible"])
         return
-    write_lock(res.robust, args.lock, variants=[v.selection for v in res.variants],
-               provenance=res.provenance)
+    console.wrote("lock file", write_lock(res.robust, args.lock,
+                                          variants=[v.selection for v in res.variants],
+                                          provenance=res.provenance))
 
 
 def _check(args, variants, settings, progress) -> int:

@@ -10,24 +10,27 @@ from __future__ import annotations
 
 import argparse
 import math
-import re
 import sys
 from pathlib import Path
 from typing import Mapping
 
+from ..analysis.system import output_variables
 from ..errors import InputError, printable
+from ..model.lft import engine_lft
 from ..files import check_output_dir, check_output_path
 from ..output.export import EXPORT_SUFFIXES
 from ..output.plots import check_formats
 from ..progress import MODES, Progress
+from ..spec import percent
 from ..selection.algorithms import ALGORITHMS, DEFAULT_TIME_LIMIT, Limits, make
 
 __all__ = ["FLAGS", "fraction", "fraction_pair", "add_scoring_arguments",
            "add_search_arguments", "add_progress_arguments", "add_verbosity_arguments",
-           "families_text", "progress_of", "Console", "scoring_settings", "search_limits",
-           "algorithm", "check_outputs", "check_comparison_options"]
+           "families_text", "progress_of", "Console", "check_batch_only", "scoring_settings",
+           "search_limits",
+           "algorithm", "check_outputs", "add_outputs_argument", "export_outputs", "export_lft",
+           "check_comparison_options"]
 
-_PERCENT = re.compile(r"\s*([^%\s]+)\s*%\s*")
 
 
 def fraction(text: str) -> float:
@@ -45,17 +48,17 @@ def fraction(text: str) -> float:
     ...
     argparse.ArgumentTypeError: 5 is not a fraction (>= 1 would be 500 %); did you mean 5%?
     """
-    m = _PERCENT.fullmatch(text)
+    m = percent(text)
     try:
-        value = float(m.group(1) if m else text)
+        value = float(text if m is text else m)
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"expected a fraction such as 0.05 or a percentage such as 5%, got "
             f"{text[:40]!r}") from None
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text[:40]!r}")
-    if m:
-        return value / 100
+    if m is not text:                        # a percentage, already a fraction
+        return value
     if value >= 1:
         raise argparse.ArgumentTypeError(
             f"{text.strip()} is not a fraction (>= 1 would be {100 * value:g} %); did you mean "
@@ -110,7 +113,8 @@ def add_scoring_arguments(p: argparse.ArgumentParser, title: str) -> None:
                    help="divide by max(|We|, FLOOR*max|We|) so that a deep notch cannot dominate "
                         "(a fraction or a percentage; default 0)")
     g.add_argument("--reference", metavar="exact|pade:N",
-                   help="score against the exact delayed model (default) or all-PN,N")
+                   help="score against the exact delayed model (default) or all-PN,N (also "
+                        "'PN,N' or pade(T, N))")
     g.add_argument("--max-order", type=int, help="highest candidate order per link (default 6)")
     g.add_argument("--families", nargs="+", metavar="FAMILY",
                    help="candidate families, 'P,T0,Pi0' or 'P T0 Pi0' (give them after the "
@@ -181,9 +185,11 @@ def algorithm(args):
 def add_progress_arguments(g) -> None:
     """``--progress auto|always|never`` and its alias ``--no-progress``."""
     g.add_argument("--progress", choices=MODES, default="auto",
-                   help="progress of the long phases (band fits, search, roots, variants) on "
-                        "stderr: auto (default) a bar in a terminal, nothing otherwise; always: "
-                        "a bar in a terminal, else a status line every 10 s (CI logs); never")
+                   help="progress of the long phases (band fits, search levels with their "
+                        "combinations, ETA and the time left of --time-limit, roots, variants, "
+                        "figures, report) on stderr: auto (default) a bar in a terminal, nothing "
+                        "otherwise; always: a bar in a terminal, else the same as a status line "
+                        "every 10 s (CI logs); never")
     g.add_argument("--no-progress", dest="progress", action="store_const", const="never",
                    help="the same as --progress never")
 
@@ -196,7 +202,8 @@ def add_verbosity_arguments(p: argparse.ArgumentParser) -> None:
                         "nothing but errors on stderr (no warnings, notes or progress)")
     g.add_argument("-v", "--verbose", action="store_true",
                    help="also print the wall time of each phase (band fits, search, roots, "
-                        "variants) on stderr")
+                        "spectrum, step responses, curves, figures, report, export, variants) "
+                        "and each file written, on stderr")
 
 
 def progress_of(args) -> Progress:
@@ -227,6 +234,36 @@ class Console:
         self.quiet = bool(getattr(args, "quiet", False))
         self.verbose = bool(getattr(args, "verbose", False))
         self.json_to_stdout = getattr(args, "json", None) == "-"
+        self._written: dict[str, list[str]] = {}
+
+    def wrote(self, what: str, *paths) -> None:
+        """Record files written (``what``: the output, ``"figures"``, ``"lock file"`` ...) for
+        the closing list (:meth:`files_written`); standard output (``-``) is not a file."""
+        names = [str(p) for p in paths if p is not None and str(p) != "-"]
+        if names:
+            self._written.setdefault(what, []).extend(names)
+
+    def files_written(self) -> None:
+        """The closing line on stderr: every file written, grouped by output (a directory's
+        files counted); ``-v``: one line per file.  Nothing with ``-q`` or when none was."""
+        if self.quiet or not self._written:
+            return
+        _flush_stdout()
+        if self.verbose:
+            for what, names in self._written.items():
+                for name in dict.fromkeys(names):
+                    print(f"written: {name} ({what})", file=sys.stderr)
+            return
+        parts = []
+        for what, names in self._written.items():
+            names = list(dict.fromkeys(names))
+            if len(names) == 1:
+                parts.append(f"{names[0]} ({what})")
+                continue
+            top = _common_dir(names)
+            parts.append(f"{top}/ ({len(names)} files: {what})" if top else
+                         f"{', '.join(names)} ({what})")
+        print("written: " + "; ".join(parts), file=sys.stderr)
 
     @property
     def out(self):
@@ -259,6 +296,77 @@ class Console:
             total[name] = total.get(name, 0.0) + seconds
         for name, seconds in total.items():
             print(f"time: {name}: {seconds:.2f} s", file=sys.stderr)
+
+
+def _common_dir(names) -> str:
+    """The deepest directory holding every file of ``names`` ('' when they share none)."""
+    import os
+    try:
+        top = os.path.commonpath([os.path.dirname(n) or "." for n in names])
+    except ValueError:                      # absolute and relative paths mixed
+        return ""
+    return "" if top in ("", ".") else top
+
+
+def check_batch_only(args) -> None:
+    """Options of a batch study (several engine files or ``--sweep``) given for one engine:
+    an error naming the flag (an option either applies or is refused, never ignored)."""
+    for dest, flag, why in (("csv", "--csv", "one row per variant"),
+                            ("jobs", "--jobs", "parallel variants"),
+                            ("scheduler", "--scheduler", "the Dask cluster of the variants"),
+                            ("cache", "--cache", "the exact-reference solves of the variants")):
+        if getattr(args, dest, None) is not None:
+            raise InputError(f"{flag} applies to a batch study ({why}: several engine files "
+                             "or --sweep), not to one engine"
+                             + ("; write the selection with --json" if dest == "csv" else ""))
+    if getattr(args, "backend", "loky") != "loky":
+        raise InputError("--backend applies to a batch study (several engine files or "
+                         "--sweep), not to one engine")
+
+
+def add_outputs_argument(g) -> None:
+    """``--outputs all|channels|NAME,...`` and ``--export-form auto|lft``: the outputs and
+    the form of the ``--export`` file."""
+    g.add_argument("--outputs", metavar="all|channels|NAME,...",
+                   help="outputs of the --export system: channels (default: the channels' "
+                        "output variables), all (every variable), or variable names")
+    g.add_argument("--export-form", choices=("auto", "lft"), default="auto",
+                   help="auto (default): the approximated system as ss (or dss); lft: also "
+                        "the exact delay model in the LFT form of MATLAB's setDelayModel and "
+                        "ControlSystems.jl's DelayLtiSystem (A, B1, B2, C1, C2, D11 ... tau), "
+                        "beside it (docs/export.md)")
+
+
+def export_lft(args, engine, outputs):
+    """The exact LFT block of ``--export-form lft`` for ``engine`` (None: not asked)."""
+    if getattr(args, "export_form", "auto") != "lft":
+        return None
+    return engine_lft(engine, output_variables(engine, outputs))
+
+
+def export_outputs(args, engine):
+    """The ``--outputs`` of the command line for ``engine`` (None: the channels'), checked
+    before the work; an error when there is no ``--export`` to take them."""
+    if getattr(args, "export_form", "auto") != "auto" and not getattr(args, "export", None):
+        raise InputError("--export-form chooses the form of the --export file, which is not "
+                         "given")
+    text = getattr(args, "outputs", None)
+    if text is None:
+        return None
+    if not getattr(args, "export", None):
+        raise InputError("--outputs chooses the outputs of the --export system, which is not "
+                         "given")
+    names = [t for t in text.replace(",", " ").split() if t]
+    if names in (["all"], ["channels"]):
+        names = names[0]
+    elif not names or any(n in ("all", "channels") for n in names):
+        raise InputError(f"--outputs: expected all, channels or variable names, got "
+                         f"{text[:60]!r}")
+    try:
+        output_variables(engine, names)
+    except InputError as exc:
+        raise InputError(f"--outputs: {exc}") from None
+    return names
 
 
 def check_outputs(args, files: Mapping[str, str]) -> None:

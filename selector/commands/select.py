@@ -29,8 +29,9 @@ from ..analysis.exhibits import exhibits, step_responses
 from ..output.step_text import format_step_responses
 from ..spec import ScoringSpec
 from . import batch
-from .common import Console, add_progress_arguments, add_scoring_arguments, \
-    add_search_arguments, algorithm, check_comparison_options, check_outputs, fraction, \
+from .common import Console, add_outputs_argument, add_progress_arguments, \
+    add_scoring_arguments, add_search_arguments, algorithm, check_batch_only, \
+    check_comparison_options, check_outputs, export_lft, export_outputs, fraction, \
     fraction_pair, progress_of, scoring_settings, search_limits
 
 DESCRIPTION = ("choose, for every delay of an engine model, the approximant set with the fewest "
@@ -60,6 +61,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "space A, B, C, D with state/input/output names (form 'ss'), or the "
                         "descriptor E, A, B, C, D (form 'dss') when the algebraic part does not "
                         "allow an explicit one (docs/export.md)")
+    add_outputs_argument(g)
     g.add_argument("--lock", metavar="FILE", help="write the selection as a lock file")
     g.add_argument("--plots", metavar="DIR",
                    help="write the figures (gains, gain errors, delta-f plane, Pareto, accuracy)")
@@ -122,13 +124,27 @@ def _modes(args):
     return [df, dd, args.modes_max_decrement]
 
 
+def _refuse_unused(args) -> None:
+    """Options that would change nothing without the one they qualify: errors naming both."""
+    if args.plot_format != "png" and not (args.plots or args.report):
+        raise InputError("--plot-format applies to --plots, which is not given")
+    if args.band != 1.0 and not (args.spectrum or args.modes_tol):
+        raise InputError("--band widens the band of --spectrum (and of --modes-tol), neither "
+                         "of which is given")
+    if args.modes_max_decrement != MODES_MAX_DECREMENT and not args.modes_tol:
+        raise InputError("--modes-max-decrement qualifies --modes-tol, which is not given")
+
+
 def run(args) -> int:
     if batch.wants_batch(args):
         return batch.run(args)
+    check_batch_only(args)
+    _refuse_unused(args)
     args.engine = args.engine[0]
     engine = load_engine(args.engine)
     check_outputs(args, {"json": "selection JSON", "lock": "lock file",
                          "export": "exported system"})
+    outputs = export_outputs(args, engine)
     limits = search_limits(args)
     check_comparison_options(args)
     if args.t_end is not None:
@@ -183,7 +199,7 @@ def run(args) -> int:
     spectrum_report = roots = None
     if args.spectrum or spec.modes is not None:
         roots = exact_roots(engine, spec.fmax, band=args.band, progress=progress)
-        with progress.task("spectrum"):
+        with progress.task("spectrum", unit="sets"):
             spectrum_report = analyze_spectrum(engine, sel.selection_map, sel.fmax_hz,
                                                band=args.band, roots=roots)
         if args.spectrum:
@@ -201,29 +217,37 @@ def run(args) -> int:
         if steps is not None:
             extra["time_domain"] = steps.to_dict()
         sel.to_json(args.json, extra=extra or None)
+        console.wrote("selection JSON", args.json)
     if args.plots or args.report:
-        with progress.task("exhibits"):
+        with progress.task("curves", unit="sets"):
             ex = exhibits(engine, sel, spectrum_report, step=steps)
+        figures = None
         if args.plots:
-            with progress.task("figures"):
-                write_plots(ex, args.plots, formats=check_formats(args.plot_format))
+            figures = write_plots(ex, args.plots, formats=check_formats(args.plot_format),
+                                  progress=progress)
+            console.wrote("figures", *figures)
         if args.report:
-            with progress.task("report"):
-                write_report(ex, args.report,
-                             settings={f"option {k}": v for k, v in vars(args).items()
-                                       if v not in (None, False)},
-                             provenance=Provenance.of(engine=args.engine))
+            console.wrote("report", *write_report(
+                ex, args.report, settings={f"option {k}": v for k, v in vars(args).items()
+                                           if v not in (None, False)},
+                provenance=Provenance.of(engine=args.engine), figures=figures,
+                progress=progress))
         console.warn(ex.notes, kind="note")
     if args.export:
-        exported = export_system(assemble(engine, sel.selection_map), args.export,
-                                 provenance=Provenance.of(engine=args.engine))
+        with progress.task("export", unit="files"):
+            exported = export_system(assemble(engine, sel.selection_map, outputs), args.export,
+                                     provenance=Provenance.of(engine=args.engine),
+                                     lft=export_lft(args, engine, outputs))
+        console.wrote(f"exported system, form {exported.form}"
+                      + (" and the exact LFT" if exported.lft else ""), args.export)
         if exported.form == "dss":
             console.warn([f"{args.export}: descriptor form (dss) written: {exported.reason}"],
                          kind="note")
     if args.lock:
         if sel.feasible:
-            write_lock(sel, args.lock)
+            console.wrote("lock file", write_lock(sel, args.lock))
         else:
             console.warn([f"no lock written to {args.lock}: the selection is infeasible"])
     console.timings(progress)
+    console.files_written()
     return 0 if sel.feasible else 1

@@ -14,15 +14,16 @@ from __future__ import annotations
 import math
 from typing import Mapping
 
+from ..spec import percent_text
+
 __all__ = ["pct", "pct_cell", "pct_short", "num", "set_text"]
 
 
 def pct(x: float) -> str:
-    """An error as a percentage (``inf`` when unbounded: a pole on the axis); beyond 10,000 %
-    in exponent form, since such a number says only "meaningless here"."""
-    if not math.isfinite(x):
-        return "inf"
-    return f"{100 * x:.2f} %" if abs(x) < 100 else f"{100 * x:.3g} %"
+    """An error as a percentage (:func:`selector.spec.percent_text`, the one writing of a
+    percentage: ``inf`` when unbounded, three significant digits below 0.1 % so that a
+    tolerance of 1e-9 is not "0.00 %", exponent form beyond 10,000 %)."""
+    return percent_text(x)
 
 
 def pct_cell(x: float) -> str:

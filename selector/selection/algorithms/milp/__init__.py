@@ -50,7 +50,7 @@ class Milp:
 
     def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
         t = DEFAULT_MILP_TIME if limits.time_limit is None else limits.time_limit
-        with as_progress(progress).task("search (upper bound)", unit="bounds") as bar:
+        with as_progress(progress).task("search (upper bound)", unit="bounds", limit=t) as bar:
             S = State(problem, t, self.seed, lambda bound: bar.update(), self.settings)
             stopped = run(S)
         evaluated = S.exact.evaluated
