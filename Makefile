@@ -22,7 +22,8 @@ demo: $(STAMP)
 
 # `make test`: everything but the tests marked slow (> ~5 s each), hypothesis profile `ci`.
 # `make test-all`: every test and doctest, hypothesis profile `nightly` (10x the examples).
-# `make test-slow`: only the slow tests (nightly profile): CI runs `make test` then this one.
+# `make test-slow`: only the slow tests (profile ci, or $HYPOTHESIS_PROFILE): CI runs `make test`
+# then this one, so every test runs once.
 PYTEST := MPLBACKEND=Agg $(PY) -m pytest -q -n 2 --dist worksteal
 
 test: $(STAMP)
@@ -32,7 +33,7 @@ test-all: $(STAMP)
 	HYPOTHESIS_PROFILE=nightly $(PYTEST) tests --doctest-modules selector
 
 test-slow: $(STAMP)
-	HYPOTHESIS_PROFILE=nightly $(PYTEST) -m slow tests
+	HYPOTHESIS_PROFILE=$${HYPOTHESIS_PROFILE:-ci} $(PYTEST) -m slow tests
 
 bench: $(STAMP)
 	$(PY) -m pip install -q -e '.[test,dask,bench]'

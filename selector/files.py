@@ -398,10 +398,13 @@ def check_output_path(path: str | os.PathLike, what: str, *, stdout: bool = Fals
     --------
     >>> check_output_path(tmp / "sel.json", "selection JSON").name
     'sel.json'
-    >>> check_output_path(tmp / "missing" / "sel.json", "selection JSON")
+    >>> check_output_path(tmp / "new" / "sel.json", "selection JSON").parent.name  # made on write
+    'new'
+    >>> _ = (tmp / "a_file").write_text("")
+    >>> check_output_path(tmp / "a_file" / "sel.json", "selection JSON")
     Traceback (most recent call last):
     ...
-    selector.errors.InputError: ...missing...
+    selector.errors.InputError: ...a_file...
     """
     if is_stdio(path):
         if not stdout:

@@ -375,8 +375,9 @@ class SparsePattern:
     def matrix(self, data):
         """One point's entries as a CSC matrix (real when they are)."""
         if np.iscomplexobj(data) and not data.imag.any():
-            data = data.real
-        return scipy.sparse.csc_array((data, self.rows, self.indptr), shape=(self.n, self.n))
+            data = data.real                            # a strided view: SuperLU wants C order
+        return scipy.sparse.csc_array((np.ascontiguousarray(data), self.rows, self.indptr),
+                                      shape=(self.n, self.n))
 
     def _segmax(self, a, starts, empty):
         out = np.maximum.reduceat(a, starts, axis=-1) if a.shape[-1] else np.zeros(

@@ -86,11 +86,11 @@ class Progress:
         return sys.stderr if self._stream is None else self._stream
 
     def task(self, desc: str, total: int | None = None, unit: str = "it", *,
-             limit: float | None = None) -> "Task":
+             limit: float | None = None, of: float | None = None) -> "Task":
         """A phase named ``desc`` (``total`` steps of ``unit``, None: unknown; ``limit``: its
-        time limit in seconds, the bar's horizon); a context manager, closed at the end of the
-        block."""
-        return Task(self, desc, total, unit, limit=limit)
+        time limit in seconds, the bar's horizon; ``of``: the run's time limit that ``limit``
+        is a share of); a context manager, closed at the end of the block."""
+        return Task(self, desc, total, unit, limit=limit, of=of)
 
     def __repr__(self) -> str:
         return f"Progress({self.mode!r})"
@@ -114,8 +114,9 @@ class Task:
     """One phase of a :class:`Progress`: ``update(n)`` per step, ``close()`` at the end."""
 
     def __init__(self, owner: Progress, desc: str, total: int | None, unit: str, *,
-                 limit: float | None = None):
+                 limit: float | None = None, of: float | None = None):
         self.owner, self.desc, self.total, self.unit = owner, desc, total, unit
+        self.of = of
         self.limit = limit if limit is not None and limit > 0 and limit != float("inf") \
             else None
         self.n = 0
@@ -152,6 +153,9 @@ class Task:
         if self.limit is None:
             return ""
         left = max(self.limit - (time.monotonic() - self._t0), 0.0)
+        if self.of is not None and abs(self.of - self.limit) > 1e-9 * self.of:
+            return (f"{left:.0f} s left of its {self.limit:.3g} s share of the {self.of:g} s "
+                    "time limit")
         return f"{left:.0f} s of the {self.limit:g} s time limit left"
 
     def _postfix(self) -> None:

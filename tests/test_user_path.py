@@ -385,7 +385,8 @@ def test_progress_lines_have_totals_eta_and_the_time_limit(tmp_path, cli, monkey
         c = o1 * links["t1"] + o2 * links["t2"]
         size[c] = size.get(c, 0) + 1
     lines = re.findall(r"^progress: search \(level (\d+)\): (\d+)/(\d+) combinations, (\d+) %"
-                       r"(?:, ETA \d+ s)?, (\d+) s of the 30 s time limit left", err, re.M)
+                       r"(?:, ETA \d+ s)?, (\d+) s (?:of the 30 s time limit left|left of its "
+                       r"[\d.]+ s share of the 30 s time limit)", err, re.M)
     assert lines, err
     for level, n, total, _, left in lines:
         assert int(total) == size[int(level)] and int(n) <= int(total) and int(left) <= 30

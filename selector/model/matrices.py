@@ -242,6 +242,17 @@ class _Arrays:
         return self[key] if key in self else default
 
 
+class _InMemory(dict):
+    """Arrays built in memory (the LFT form's matrices) with the :class:`_Arrays` protocol: their
+    sources were read through :class:`_Arrays`' checks, so their sizes need none."""
+
+    def shape(self, key) -> tuple:
+        return tuple(np.shape(self[key]))
+
+    def check_size(self, key, limit: int = MAX_ARRAY_BYTES) -> None:
+        return None
+
+
 def load_matrices(path: str | Path) -> Engine:
     """Read a matrix model (``.npz`` or ``.mat``; format in the module docstring).
 
@@ -261,7 +272,7 @@ def load_matrices(path: str | Path) -> Engine:
             from None
 
     if is_lft(raw):                                # MATLAB / Julia delay model (LFT form)
-        raw = lft_matrices(raw, file, decode_strings)
+        raw = _InMemory(lft_matrices(raw, file, decode_strings))
 
     def strings(key, default=None):
         if key not in raw:

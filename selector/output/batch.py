@@ -142,7 +142,7 @@ def write_batch_report(result, robust: Exhibits, directory, *,
     >>> from selector.batch.outputs import robust_on
     >>> from selector.analysis.exhibits import exhibits
     >>> ex = exhibits(engine, robust_on(engine, res.robust, spec))
-    >>> md, page = write_batch_report(res, ex, tmp / "report")
+    >>> md, page, *figures = write_batch_report(res, ex, tmp / "report")
     >>> md.name, page.name, "tau22=0.0121" in md.read_text()
     ('report.md', 'report.html', True)
     """

@@ -379,7 +379,8 @@ class LevelScan:
                              "the candidate families")
         deadline = None if limits.time_limit is None else time.perf_counter() + limits.time_limit
         screen = None if self.exhaustive else _Screen(len(ev.f_hz))
-        bar = as_progress(progress).task("search", unit="combinations", limit=limits.time_limit)
+        bar = as_progress(progress).task("search", unit="combinations", limit=limits.time_limit,
+                                       of=limits.run_limit)
         winner = None                    # (row, per, at)
         pareto: list[ParetoPoint] = []
         best_found = None                # (refined max, row, per, at)

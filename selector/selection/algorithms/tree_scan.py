@@ -269,7 +269,8 @@ class TreeScan:
         back = np.argsort(order)                         # permuted columns -> slot order
         lvp = _Levels([problem.costs[i] for i in order])
         screen = _Screen(len(ev.f_hz))
-        bar = as_progress(progress).task("search", unit="combinations", limit=limits.time_limit)
+        bar = as_progress(progress).task("search", unit="combinations", limit=limits.time_limit,
+                                       of=limits.run_limit)
         winner, best_found, pareto = None, None, []
         evaluated, searched_up_to, stopped_by = 0, self.start - 1, "none"
         try:
