@@ -181,6 +181,8 @@ def run(args) -> int:
                    "provenance": Provenance.of(engine=args.engine).to_dict(),
                    **extra}
             write_text(args.json, json_text(doc) + "\n")
+            console.wrote("check JSON", args.json)
+        console.files_written()
         return 0 if result.ok else 1
 
     if args.t_end is not None and args.t_end < shortest_end_time(engine):
