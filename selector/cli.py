@@ -12,6 +12,7 @@ import argparse
 import contextlib
 import errno
 import importlib
+import math
 import os
 import signal
 import sys
@@ -20,7 +21,8 @@ import traceback
 import warnings
 
 from ._version import __version__
-from .errors import EXIT_INPUT, EXIT_INTERNAL, SelectorError, SettingError, printable
+from .errors import EXIT_INPUT, EXIT_INTERNAL, InputError, SelectorError, SettingError, \
+    printable
 
 PROG = "select-approximants"
 COMMANDS = {
@@ -220,15 +222,39 @@ def _run(argv: list[str]) -> int:
     from .commands.common import add_verbosity_arguments
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     add_verbosity_arguments(parser)
+    parser.add_argument("--memory", type=float, metavar="MB", default=None,
+                        help="working memory of one block of frequencies or points, MB "
+                             "(default 256, or $SELECTOR_MEMORY_MB): the solves over many "
+                             "frequencies stream in blocks sized to it")
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:             # usage error (2) or --help (0), already printed
         return exc.code if isinstance(exc.code, int) else EXIT_INPUT
-    with warnings.catch_warnings():        # restored afterwards (main() runs in tests too)
-        warnings.showwarning = _show_warning
+    if args.memory is not None and not (math.isfinite(args.memory) and args.memory > 0):
+        raise InputError(f"--memory must be a positive number of MB, got {args.memory:g}")
+    from .linalg import memory_budget      # after the BLAS thread count is set (numpy loads)
+    with warnings.catch_warnings(), memory_budget(args.memory), _environment(
+            SELECTOR_MEMORY_MB=None if args.memory is None else f"{args.memory:g}"):
+        warnings.showwarning = _show_warning   # (the variable: for batch worker processes)
         if args.quiet:
             warnings.simplefilter("ignore")
         return int(module.run(args) or 0)
+
+
+@contextlib.contextmanager
+def _environment(**values):
+    """Set environment variables (None: leave as is) for the enclosed code, then restore."""
+    old = {k: os.environ.get(k) for k, v in values.items() if v is not None}
+    try:
+        for k in old:
+            os.environ[k] = values[k]
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 if __name__ == "__main__":
