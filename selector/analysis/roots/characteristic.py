@@ -138,6 +138,15 @@ def backward_error(engine: Engine, s) -> np.ndarray:
     if not fin.any():
         return out
     z = s[fin]
+    # points in blocks within the memory budget: M and M' (and the SVD's copy) per point
+    n = engine.n_variables
+    out[fin] = np.concatenate([_backward_error(engine, z[b]) for b in
+                               linalg.blocks(z.size, 64.0 * n * n)])
+    return out
+
+
+def _backward_error(engine: Engine, z: np.ndarray) -> np.ndarray:
+    """:func:`backward_error` of finite points ``z``, all at once."""
     M, _, lw = scaled_derivatives(engine, z, order=1)
     ok = np.isfinite(M).all(axis=(-2, -1))
     w2 = np.exp(2 * lw)
@@ -158,8 +167,7 @@ def backward_error(engine: Engine, s) -> np.ndarray:
                     pass
     with np.errstate(all="ignore"):
         res = smin / np.where(scale > 0, scale, 1.0)
-    out[fin] = np.where(np.isfinite(res), res, np.inf)
-    return out
+    return np.where(np.isfinite(res), res, np.inf)
 
 
 def log_det_and_t(engine: Engine, s, fast=None) -> tuple[np.ndarray, np.ndarray]:

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ... import linalg
 from ...model import Engine
 from .characteristic import FAST_MIN_N, backward_error, fast_evaluator, log_det_and_t
 from .counting import count_in_box
@@ -78,6 +79,11 @@ def newton_refine(engine: Engine, s0, *, tol: float = 1e-9, maxiter: int = 60):
     (True, -0.318131505, 1.337235701)
     """
     s = np.array(s0, dtype=complex).ravel()
+    N = engine.n_variables
+    parts = list(linalg.blocks(s.size, 64.0 * N * N))      # within the memory budget
+    if len(parts) > 1:
+        out = [newton_refine(engine, s[b], tol=tol, maxiter=maxiter) for b in parts]
+        return tuple(np.concatenate(x) for x in zip(*out))
     n = s.size
     # dense LU is faster for the few points Newton has; the low-rank evaluator for large models
     fast = (fast_evaluator(engine) or False) if engine.n_variables >= _LOWRANK_MIN_N else False
