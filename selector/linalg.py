@@ -141,6 +141,35 @@ def blocks(n: int, bytes_per_point: float):
         yield slice(a, min(n, a + step))
 
 
+def finite_eigenvalues(E: np.ndarray, A: np.ndarray, *, singular: bool = False):
+    """Finite eigenvalues of ``E x' = A x`` (generalized problem ``A v = lambda E v``).
+
+    ``E`` and ``A`` are scaled to unit norm first; an eigenvalue is infinite when
+    ``|beta| <= 1e-10 |alpha|`` in the scaled pencil.  With ``singular``, None for a singular
+    pencil (``det(lambda E - A) == 0`` for every ``lambda``: a pair ``alpha = beta = 0``).
+
+    Examples
+    --------
+    >>> finite_eigenvalues(np.diag([1.0, 0.0]), np.diag([-2.0, 1.0])).tolist()
+    [(-2+0j)]
+    >>> print(finite_eigenvalues(np.zeros((1, 1)), np.zeros((1, 1)), singular=True))
+    None
+    """
+    nE, nA = np.linalg.norm(E), np.linalg.norm(A)
+    if A.size == 0:
+        return np.zeros(0, complex)
+    if nE == 0:                              # no finite eigenvalue (singular only if A is too)
+        return None if singular and nA == 0 else np.zeros(0, complex)
+    nA = nA or 1.0
+    alpha, beta = scipy.linalg.eigvals(A / nA, E / nE, homogeneous_eigvals=True)
+    if singular and np.any((np.abs(alpha) <= 1e-13) & (np.abs(beta) <= 1e-13)):
+        return None
+    keep = np.abs(beta) > 1e-10 * np.abs(alpha)
+    lam = alpha[keep] / beta[keep] * (nA / nE)
+    # clean the conjugate symmetry of a real pencil
+    return np.where(np.abs(lam.imag) <= 1e-12 * np.maximum(1.0, np.abs(lam)), lam.real + 0j, lam)
+
+
 def _right_times(X, S):
     """``X @ S`` for a stack ``X`` (..., N, L) as ONE 2-D product: the batched form is a Python-
     level loop of small GEMMs that a multi-threaded BLAS runs 100x slower (20 delays: 12.5 s

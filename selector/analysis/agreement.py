@@ -28,6 +28,7 @@ import numpy as np
 
 from ..model import Engine
 from .roots import RootSet, Stability, exact_roots, exact_stability
+from .roots.certify import on_axis
 from .spectrum import analyze_spectrum, approximated_eigenvalues, approximated_stability, \
     describe_roots, verdict_word
 
@@ -114,8 +115,9 @@ def stability_agreement(engine: Engine, fmax: float, *, band: float = 1.0,
                                     f"stability agreement met: exact model STABLE ({st.how}); "
                                     f"all {lam.size} eigenvalues of the approximated system "
                                     "have Re s < 0")
-        bad = lam[lam.real >= -1e-8 * np.maximum(1.0, np.abs(lam))]
-        bad = bad[bad.imag >= 0][np.argsort(-bad[bad.imag >= 0].real)]
+        # Re s >= 0 or on the axis (not decided): the rightmost first, one of each pair
+        bad = lam[((lam.real >= 0) | on_axis(lam)) & (lam.imag >= 0)]
+        bad = bad[np.argsort(-bad.real)]
         return AgreementVerdict(False, True, "STABLE", verdict_word(v),
                                 f"stability agreement fails: the exact model is STABLE, the "
                                 f"approximated system has {_count(bad)} eigenvalue(s) with "

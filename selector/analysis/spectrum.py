@@ -51,6 +51,7 @@ import numpy as np
 import scipy.linalg
 
 from ..files import json_number, json_text, write_text
+from ..linalg import finite_eigenvalues
 from ..model import Engine
 from ..spec import MODES_MAX_DECREMENT
 from .frequency import resolve_links
@@ -62,25 +63,6 @@ __all__ = ["SpectrumReport", "MatchTolerance", "Matching", "analyze_spectrum", "
            "track_parasitic", "classify_exact", "MODES_MAX_DECREMENT", "verdict_word",
            "approximated_stability"]
 
-
-
-def finite_eigenvalues(E: np.ndarray, A: np.ndarray) -> np.ndarray:
-    """Finite eigenvalues of ``E x' = A x`` (generalized problem ``A v = lambda E v``).
-
-    ``E`` and ``A`` are scaled to unit norm first; an eigenvalue is infinite when
-    ``|beta| <= 1e-10 |alpha|`` in the scaled pencil.
-    """
-    nE, nA = np.linalg.norm(E), np.linalg.norm(A)
-    if A.size == 0:
-        return np.zeros(0, complex)
-    if nE == 0:
-        return np.zeros(0, complex)
-    nA = nA or 1.0
-    alpha, beta = scipy.linalg.eigvals(A / nA, E / nE, homogeneous_eigvals=True)
-    keep = np.abs(beta) > 1e-10 * np.abs(alpha)
-    lam = alpha[keep] / beta[keep] * (nA / nE)
-    # clean the conjugate symmetry of a real pencil
-    return np.where(np.abs(lam.imag) <= 1e-12 * np.maximum(1.0, np.abs(lam)), lam.real + 0j, lam)
 
 
 def _spectrum(engine: Engine, selection: Mapping) -> np.ndarray:

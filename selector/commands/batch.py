@@ -37,6 +37,7 @@ from ..output.step_text import format_step_responses
 from ..selection import Comparisons, Limits
 from ..analysis.exhibits import exhibits, step_responses
 from ..spec import MODES_MAX_DECREMENT
+from .batch_options import add_batch_arguments, engine_files, wants_batch  # noqa: F401
 from .common import Console, add_outputs_argument, add_progress_arguments, \
     add_scoring_arguments, add_search_arguments, check_comparison_options, check_outputs, \
     export_lft, export_outputs, fraction, progress_of, scoring_settings, search_limits
@@ -56,36 +57,6 @@ _NOT_FOR_BATCH = (
      "the modes criterion is not applied over variants"),
     ("step_tol", None, "--step-tol", "the step criterion is not applied over variants"),
 )
-
-
-def _jobs(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if n == 0 or n < -1:
-        raise argparse.ArgumentTypeError(f"must be >= 1 (or -1: all cores), got {n}")
-    return n
-
-
-def add_batch_arguments(p: argparse.ArgumentParser) -> None:
-    """The batch-only options (also offered by the default ``select`` command)."""
-    g = p.add_argument_group("batch studies (several engines or --sweep)")
-    g.add_argument("--sweep", metavar="FILE",
-                   help="sweep file: base engine and the parameters/delays to vary "
-                        "(percent of nominal, lists, ranges, +-%% grids, random samples; see "
-                        "docs/sweep-file.md)")
-    g.add_argument("--jobs", type=_jobs, default=None, metavar="N",
-                   help="parallel workers (default all cores; 1 = serial)")
-    g.add_argument("--backend", choices=("loky", "threading", "dask"), default="loky",
-                   help="joblib backend (default loky processes); dask: a Dask distributed "
-                        "cluster, see --scheduler")
-    g.add_argument("--scheduler", metavar="ADDRESS",
-                   help="Dask scheduler address (tcp://host:8786) for --backend dask")
-    g.add_argument("--cache", metavar="DIR",
-                   help="keep the exact-reference solves in this joblib.Memory directory "
-                        "(default: a temporary one for the run)")
-    g.add_argument("--csv", metavar="FILE", help="write one row per variant as CSV")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -126,19 +97,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--band", type=float, default=1.0,
                    help="widen the --spectrum band to 0..BAND*fmax (default 1)")
     add_batch_arguments(p)
-
-
-def _engine_files(args) -> list[str]:
-    """The engine files of ``batch`` (``args.engines``) or of ``select`` (``args.engine``)."""
-    engines = getattr(args, "engines", None)
-    if engines is None:
-        engines = getattr(args, "engine", None) or []
-    return [engines] if isinstance(engines, str) else list(engines)
-
-
-def wants_batch(args) -> bool:
-    """True when the parsed arguments of ``select`` ask for a batch (several engines, sweep)."""
-    return bool(getattr(args, "sweep", None)) or len(_engine_files(args)) != 1
 
 
 def _refuse_not_applicable(args) -> None:
@@ -227,7 +185,7 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
 
 
 def run(args) -> int:
-    engines = _engine_files(args)
+    engines = engine_files(args)
     _refuse_not_applicable(args)
     _check_outputs(args)
     settings = BatchSettings(scoring_settings(args), search_limits(args),

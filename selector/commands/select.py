@@ -16,11 +16,9 @@ from ..spec import MODES_MAX_DECREMENT
 from ..analysis.system import assemble
 from ..errors import InputError
 from ..files import json_text, write_text
-from ..lock import check_lock, read_lock, write_lock
 from ..model import load_engine
 from ..model.checks import check_delay_band
 from ..provenance import Provenance
-from ..output.document import write_report
 from ..output.export import export_system
 from ..output.plots import check_formats, write_plots
 from ..output.report import format_selection, format_spectrum, headline
@@ -28,7 +26,7 @@ from ..selection import Comparisons, select
 from ..analysis.exhibits import exhibits, step_responses
 from ..output.step_text import format_step_responses
 from ..spec import ScoringSpec
-from . import batch
+from . import batch_options
 from .common import Console, add_outputs_argument, add_progress_arguments, \
     add_scoring_arguments, add_search_arguments, algorithm, check_batch_only, \
     check_comparison_options, check_outputs, export_lft, export_outputs, fraction, \
@@ -102,7 +100,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="end time of the step responses, s (default: 5 time constants of "
                         "the slowest in-band exact root, at least 5 tau_max and 5/fmax, at "
                         "most 100/fmax)")
-    batch.add_batch_arguments(p)
+    batch_options.add_batch_arguments(p)
 
 
 def _step(args):
@@ -136,7 +134,8 @@ def _refuse_unused(args) -> None:
 
 
 def run(args) -> int:
-    if batch.wants_batch(args):
+    if batch_options.wants_batch(args):
+        from . import batch                    # the batch machinery only for a batch
         return batch.run(args)
     check_batch_only(args)
     _refuse_unused(args)
@@ -163,6 +162,7 @@ def run(args) -> int:
             if getattr(args, flag):
                 raise InputError(f"--{flag} draws or exports a new selection; --check re-scores "
                                  "a locked one (its text, --spectrum and --json apply)")
+        from ..lock import check_lock, read_lock   # the gate's modules only for the gate
         lock = read_lock(args.check)
         result = check_lock(engine, lock, limits=limits,
                             overrides={**scoring_settings(args), "modes": _modes(args),
@@ -229,6 +229,7 @@ def run(args) -> int:
                                   progress=progress)
             console.wrote("figures", *figures)
         if args.report:
+            from ..output.document import write_report    # only when a report is asked for
             console.wrote("report", *write_report(
                 ex, args.report, settings={f"option {k}": v for k, v in vars(args).items()
                                            if v not in (None, False)},
@@ -247,6 +248,7 @@ def run(args) -> int:
                          kind="note")
     if args.lock:
         if sel.feasible:
+            from ..lock import write_lock
             console.wrote("lock file", write_lock(sel, args.lock))
         else:
             console.warn([f"no lock written to {args.lock}: the selection is infeasible"])

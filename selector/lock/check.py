@@ -155,16 +155,20 @@ def _spec_now(spec: ScoringSpec, overrides: Mapping | None) -> ScoringSpec:
     return spec.replace(**{k: v for k, v in (overrides or {}).items() if v is not None})
 
 
-def _identical(lock: Lock, source: str) -> bool:
-    """The engine file is byte-identical to the one the lock was written from (same path or
-    the lock's only engine, same SHA-256)."""
+def _recorded(lock: Lock, source: str):
+    """The lock's record of the engine file ``source`` (by path, else the lock's only engine
+    file), or None."""
     if lock.provenance is None:
-        return False
+        return None
     engines = [i for i in lock.provenance.inputs
                if i.role == "engine" or i.role.startswith("variant:")]
     same = [i for i in engines if i.path == source]
-    was = same[0] if same else (engines[0] if len(engines) == 1 else None)
-    now = file_sha256(source)
+    return same[0] if same else (engines[0] if len(engines) == 1 else None)
+
+
+def _identical(lock: Lock, source: str) -> bool:
+    """The engine file is byte-identical to the one the lock was written from (same SHA-256)."""
+    was, now = _recorded(lock, source), file_sha256(source)
     return was is not None and was.sha256 is not None and now is not None and now == was.sha256
 
 
@@ -184,13 +188,9 @@ def _provenance_notes(lock: Lock, sources: Sequence[str], where: str) -> list[st
     if lock.provenance is None:
         return [f"{where}: a lock of format {lock.format} (no provenance); write it again "
                 "to record the tool version and the engine file's digest"]
-    engines = [i for i in lock.provenance.inputs
-               if i.role == "engine" or i.role.startswith("variant:")]
     out = []
     for src in dict.fromkeys(sources):
-        now = file_sha256(src)
-        same = [i for i in engines if i.path == src]
-        was = same[0] if same else (engines[0] if len(engines) == 1 else None)
+        now, was = file_sha256(src), _recorded(lock, src)
         if now is None or was is None or was.sha256 is None or now == was.sha256:
             continue
         if was.path == src:

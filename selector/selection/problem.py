@@ -178,6 +178,11 @@ class Problem:
             return {}
         return self._accept(self.selection_map(row), every=True).to_dict()
 
+    def criterion_named(self, name: str):
+        """The spec's criterion ``name`` (``"stability"``, ``"modes"``, ``"step"``) as
+        ``check(selection_map) -> verdict``, or None when it is not asked."""
+        return self._accept.check(name) if isinstance(self._accept, Criteria) else None
+
     def accept(self, row) -> bool:
         """The second acceptance criterion on a gain-feasible row (True without one)."""
         return self._accept is None or bool(self.criterion(row))
@@ -244,6 +249,10 @@ class Criteria:
         if spec.step is not None:
             self.checks.append(("step", step_check(engine, spec.fmax, spec.step.tolerance,
                                                    t_end=spec.step.t_end, roots=roots)))
+
+    def check(self, name: str):
+        """The criterion ``name``'s ``check(selection_map)``, or None when it is not asked."""
+        return dict(self.checks).get(name)
 
     def __call__(self, selection_map, *, every: bool = False) -> "Verdict":
         """The verdict; ``every``: ask every criterion, also after one fails (for reports)."""

@@ -461,7 +461,7 @@ class RobustProblem:
             picked = self.picked(row)
             ok = True
             for P, c in zip(self.problems, self.cols):
-                check = dict(getattr(getattr(P, "_accept", None), "checks", ())).get("stability")
+                check = P.criterion_named("stability")
                 if check is not None and not check({s.key: picked[i]
                                                     for s, i in zip(P.slots, c)}):
                     ok = False

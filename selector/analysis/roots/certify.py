@@ -35,8 +35,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
+from ...linalg import finite_eigenvalues
 from ...model import Engine
 from .counting import count_in_box
 
@@ -81,19 +81,6 @@ class SmallGain:
     reason: str
 
 
-def _finite_eigenvalues(A: np.ndarray, E: np.ndarray) -> np.ndarray | None:
-    """Finite generalized eigenvalues of ``A v = lambda E v``; None for a singular pencil."""
-    if A.size == 0:
-        return np.zeros(0, complex)
-    nA = np.linalg.norm(A) or 1.0
-    nE = np.linalg.norm(E) or 1.0
-    alpha, beta = scipy.linalg.eigvals(A / nA, E / nE, homogeneous_eigvals=True)
-    if np.any((np.abs(alpha) <= 1e-13) & (np.abs(beta) <= 1e-13)):
-        return None                                  # det(lambda E - A) == 0 identically
-    keep = np.abs(beta) > 1e-10 * np.abs(alpha)
-    return alpha[keep] / beta[keep] * (nA / nE)
-
-
 def delay_independent(engine: Engine) -> SmallGain:
     """The small-gain test of the module docstring: stable for every set of delays?
 
@@ -114,7 +101,7 @@ def delay_independent(engine: Engine) -> SmallGain:
     if engine.n_links == 0:
         return SmallGain(False, float("nan"), "no delays")
     D, B, C, S = (np.asarray(x, float) for x in (engine.D, engine.B, engine.C, engine.S))
-    lam = _finite_eigenvalues(-B, D)
+    lam = finite_eigenvalues(D, -B, singular=True)
     if lam is None:
         return SmallGain(False, float("nan"), "the delay-free pencil sD + B is singular")
     if lam.size and np.max(lam.real) >= -AXIS_RTOL * max(1.0, float(np.max(np.abs(lam)))):
@@ -131,7 +118,7 @@ def delay_independent(engine: Engine) -> SmallGain:
     n = D.shape[0]
     H = np.block([[-B, C @ C.T / gamma], [-(S.T @ S) / gamma, B.T]])
     EH = np.block([[D, np.zeros((n, n))], [np.zeros((n, n)), D.T]])
-    mu = _finite_eigenvalues(H, EH)
+    mu = finite_eigenvalues(EH, H, singular=True)
     if mu is None:
         return SmallGain(False, peak, "the bounded-real pencil is singular")
     # eigenvalues come in pairs (mu, -conj(mu)); an imaginary one has a rounding-size real part

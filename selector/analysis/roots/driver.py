@@ -583,9 +583,8 @@ def _decide(engine: Engine, found: np.ndarray, *, locate: bool = True) -> Stabil
         return Stability(None, False, cnt, verified, (
             f"the count finds {cnt} root(s) with Re s >= 0, none of which was located and "
             "verified",))
-    why = note if proven is None else note
     return Stability(None, False, None, verified, (
-        why + ("; " if why else "") + "no right-half-plane root found; the small-gain test "
+        note + ("; " if note else "") + "no right-half-plane root found; the small-gain test "
         f"does not apply ({sg.reason})",))
 
 

@@ -1,0 +1,52 @@
+"""The batch options of the command line, light enough for the default ``select`` command to
+offer them without loading the batch machinery (:mod:`selector.commands.batch`, imported only
+when a batch is asked for)."""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["add_batch_arguments", "engine_files", "wants_batch"]
+
+
+def _jobs(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if n == 0 or n < -1:
+        raise argparse.ArgumentTypeError(f"must be >= 1 (or -1: all cores), got {n}")
+    return n
+
+
+def add_batch_arguments(p: argparse.ArgumentParser) -> None:
+    """The batch-only options (also offered by the default ``select`` command)."""
+    g = p.add_argument_group("batch studies (several engines or --sweep)")
+    g.add_argument("--sweep", metavar="FILE",
+                   help="sweep file: base engine and the parameters/delays to vary "
+                        "(percent of nominal, lists, ranges, +-%% grids, random samples; see "
+                        "docs/sweep-file.md)")
+    g.add_argument("--jobs", type=_jobs, default=None, metavar="N",
+                   help="parallel workers (default all cores; 1 = serial)")
+    g.add_argument("--backend", choices=("loky", "threading", "dask"), default="loky",
+                   help="joblib backend (default loky processes); dask: a Dask distributed "
+                        "cluster, see --scheduler")
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask scheduler address (tcp://host:8786) for --backend dask")
+    g.add_argument("--cache", metavar="DIR",
+                   help="keep the exact-reference solves in this joblib.Memory directory "
+                        "(default: a temporary one for the run)")
+    g.add_argument("--csv", metavar="FILE", help="write one row per variant as CSV")
+
+
+def engine_files(args) -> list[str]:
+    """The engine files of ``batch`` (``args.engines``) or of ``select`` (``args.engine``)."""
+    engines = getattr(args, "engines", None)
+    if engines is None:
+        engines = getattr(args, "engine", None) or []
+    return [engines] if isinstance(engines, str) else list(engines)
+
+
+def wants_batch(args) -> bool:
+    """True when the parsed arguments of ``select`` ask for a batch (several engines, sweep)."""
+    return bool(getattr(args, "sweep", None)) or len(engine_files(args)) != 1
