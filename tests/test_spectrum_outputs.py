@@ -85,7 +85,7 @@ def test_report_headline_and_root_table_name_the_missed_roots(staged_selection, 
     # the figure of the written report carries the compared sets
     from selector.analysis.exhibits import exhibits
     ex = exhibits(e, sel, rep)
-    kinds = [k for k, _, _ in plots.scheme_spectra(ex)]
+    kinds = [s.kind for s in ex.schemes]
     assert {"all none", "all P1,1", "all T0,1", "preliminary"} <= set(kinds)
 
 

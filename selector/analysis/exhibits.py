@@ -24,11 +24,11 @@ from ..progress import as_progress
 from ..spec import error_denominator, relative_error
 from .frequency import gains, resolve_links
 from .roots import exact_roots
-from .spectrum import SpectrumReport, analyze_spectrum
+from .spectrum import SpectrumReport, analyze_spectrum, approximated_eigenvalues
 from .timedomain import TimeDomain
 
-__all__ = ["Curve", "GainCurves", "Exhibits", "gain_curves", "exhibits", "default_grid",
-           "step_responses", "STEP_LABELS"]
+__all__ = ["Curve", "GainCurves", "Exhibits", "SchemeSpectrum", "gain_curves", "exhibits",
+           "scheme_spectra", "default_grid", "step_responses", "STEP_LABELS"]
 
 #: Curve kinds, in drawing order.
 KINDS = ("exact", "all none", "all P1,1", "all T0,1", "preliminary", "selected")
@@ -84,6 +84,20 @@ class Exhibits:
     spectrum: SpectrumReport | None = None
     notes: tuple[str, ...] = ()
     step: TimeDomain | None = None
+    schemes: tuple["SchemeSpectrum", ...] = ()
+
+
+@dataclass(frozen=True, eq=False)
+class SchemeSpectrum:
+    """The eigenvalues of one compared approximant set (the δ–f plane's comparison points).
+
+    ``kind`` is a curve kind of :data:`KINDS` (``"all none"``: the delays dropped), ``label``
+    the legend text with the added states.
+    """
+
+    kind: str
+    label: str
+    eigenvalues: np.ndarray
 
 
 def default_grid(fmax: float, n: int = 1500) -> np.ndarray:
@@ -175,7 +189,36 @@ def exhibits(engine, selection, spectrum: SpectrumReport | None = None, *,
             spectrum = analyze_spectrum(engine, selection.selection_map, selection.fmax_hz)
         except SelectorError as exc:
             notes.append(f"δ–f plane not drawn: {exc}")
-    return Exhibits(engine, selection, curves, spectrum, tuple(notes), step)
+    schemes = scheme_spectra(engine, curves) if spectrum is not None else ()
+    return Exhibits(engine, selection, curves, spectrum, tuple(notes), step, schemes)
+
+
+#: The compared sets whose eigenvalues the δ–f plane shows, and their legend names.
+SCHEME_NAMES = {"all none": "delays dropped", "all P1,1": "all P1,1", "all T0,1": "all T0,1",
+                "preliminary": "preliminary choice"}
+
+
+def scheme_spectra(engine, curves: GainCurves) -> tuple[SchemeSpectrum, ...]:
+    """The eigenvalues of the compared approximant sets of ``curves`` (the delays-dropped
+    model, all ``P1,1``, all ``T0,1``, the preliminary choice); sets whose system cannot be
+    assembled are left out.
+
+    Examples
+    --------
+    >>> [s.kind for s in scheme_spectra(engine, gain_curves(engine, sel))]
+    ['all none', 'all P1,1', 'all T0,1', 'preliminary']
+    """
+    out = []
+    for c in curves.curves:
+        if c.kind not in SCHEME_NAMES:
+            continue
+        try:
+            z = approximated_eigenvalues(engine, dict(c.selection))
+        except SelectorError:
+            continue
+        out.append(SchemeSpectrum(c.kind, f"{SCHEME_NAMES[c.kind]} ({c.added_states} states)",
+                                  z))
+    return tuple(out)
 
 
 # --- step responses ------------------------------------------------------------------------------

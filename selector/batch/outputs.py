@@ -15,9 +15,11 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Iterator
 
 import numpy as np
 
+from ..analysis.exhibits import Exhibits, exhibits
 from ..analysis.spectrum import SpectrumReport, analyze_spectrum
 from ..files import json_number
 from ..model import Engine
@@ -27,7 +29,8 @@ from ..selection.comparisons import compare, gas_path_rules
 from ..selection.evaluate import slots_of
 from ..selection.result import RobustSelection
 
-__all__ = ["robust_on", "robust_map", "VariantSpectrum", "spectrum_summary", "nominal_spectrum"]
+__all__ = ["robust_on", "robust_map", "variant_exhibits", "VariantSpectrum", "spectrum_summary",
+           "nominal_spectrum"]
 
 
 def robust_map(engine: Engine, robust: RobustSelection) -> dict:
@@ -74,6 +77,19 @@ def robust_on(engine: Engine, robust: RobustSelection, spec, *, solve=None,
         gas_paths=gas_path_rules(engine, spec.fmax), elapsed_s=time.perf_counter() - t0,
         warnings=tuple(warnings) + tuple(robust.warnings), algorithm="robust",
         searched_up_to=robust.searched_up_to, lower_bound=robust.searched_from)
+
+
+def variant_exhibits(result) -> Iterator[tuple[str, Exhibits]]:
+    """``(name, exhibits)`` of every variant's own selection (its gain curves, no spectrum), one
+    at a time as the figures are drawn: never every variant's curves in memory at once.
+
+    Examples
+    --------
+    >>> [name for name, ex in variant_exhibits(res)]
+    ['tau22=0.0099', 'tau22=0.011', 'tau22=0.0121']
+    """
+    for v in result.variants:
+        yield v.name, exhibits(v.engine(), v.selection, with_spectrum=False)
 
 
 # --- spectrum over the variants -----------------------------------------------------------------

@@ -160,8 +160,9 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
             ex = exhibits(nominal, sel, rep, step=steps)
     figures = None
     if getattr(args, "plots", None):
-        figures = write_batch_plots(res, ex, args.plots, formats=check_formats(args.plot_format),
-                                    progress=progress)
+        figures = write_batch_plots(ex, outputs.variant_exhibits(res), args.plots,
+                                    n_variants=len(res.variants),
+                                    formats=check_formats(args.plot_format), progress=progress)
         console.wrote("figures", *figures)
     if getattr(args, "report", None):
         robust_dir = Path(args.plots) / "robust" if figures else None

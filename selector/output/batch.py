@@ -12,10 +12,10 @@ from __future__ import annotations
 import math
 import re
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Iterable, Mapping, Sequence
 
 from ..progress import as_progress
-from ..analysis.exhibits import Exhibits, exhibits
+from ..analysis.exhibits import Exhibits
 from .document import write_report
 from .format import num, pct_short
 from .plots import write_plots
@@ -95,35 +95,37 @@ def file_name(name: str) -> str:
     return out[:120]
 
 
-def write_batch_plots(result, robust: Exhibits, directory, *, formats=("png",),
+def write_batch_plots(robust: Exhibits, variants: Iterable[tuple[str, Exhibits]], directory, *,
+                      n_variants: int | None = None, formats=("png",),
                       progress=None) -> list[Path]:
     """``directory/robust/``: the robust set's figures on the nominal engine (``robust``, its
     exhibits there, :func:`~selector.analysis.exhibits.exhibits` of the robust set's
-    :class:`~selector.selection.Selection`); ``directory/variants/NAME/``: every variant's own selection's figures.
-    Returns the files written.
+    :class:`~selector.selection.Selection`); ``directory/variants/NAME/``: every variant's own
+    selection's figures (``variants``: ``(name, exhibits)``, e.g.
+    :func:`selector.batch.outputs.variant_exhibits`; ``n_variants`` their number, for the
+    progress bar).  Returns the files written.
 
     Examples
     --------
     ``res``: a batch study of three variants of the gas generator (``tau22`` +-10 %).
 
-    >>> from selector.batch.outputs import robust_on
+    >>> from selector.batch.outputs import robust_on, variant_exhibits
     >>> from selector.analysis.exhibits import exhibits
     >>> ex = exhibits(engine, robust_on(engine, res.robust, spec))
-    >>> files = write_batch_plots(res, ex, tmp / "plots")
+    >>> files = write_batch_plots(ex, variant_exhibits(res), tmp / "plots")
     >>> sorted({f.parent.name for f in files}), sorted({f.name for f in files})
     (['robust', 'tau22=0.0099', 'tau22=0.011', 'tau22=0.0121'], ['accuracy.png', 'gain_errors.png', 'gains.png', 'pareto.png', 'spectrum.png'])
     """
     d = Path(directory)
     out = write_plots(robust, d / "robust", formats=formats, progress=progress)
     used: set[str] = set()
-    with as_progress(progress).task("variant figures", total=len(result.variants),
+    with as_progress(progress).task("variant figures", total=n_variants,
                                     unit="variants") as bar:
-        for v in result.variants:
-            name = file_name(v.name)
+        for vname, ex in variants:
+            name = file_name(vname)
             while name in used:
                 name += "_"
             used.add(name)
-            ex = exhibits(v.engine(), v.selection, with_spectrum=False)
             out += write_plots(ex, d / "variants" / name, formats=formats)
             bar.update()
     return out

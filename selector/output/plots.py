@@ -47,7 +47,7 @@ if TYPE_CHECKING:
 
 __all__ = ["STYLE", "check_formats", "plot_gains", "plot_gain_errors", "plot_spectrum",
            "plot_pareto", "plot_accuracy", "write_plots", "write_accuracy_plots",
-           "spectrum_points", "accuracy_members", "scheme_spectra", "plot_step"]
+           "spectrum_points", "accuracy_members", "plot_step"]
 
 #: rcParams of every figure of the tool.
 STYLE = {
@@ -483,26 +483,6 @@ def _spectrum_figure(spectrum_report, *, fmax=None, title=None, schemes=()) -> F
     return fig
 
 
-def scheme_spectra(ex: Exhibits) -> list[tuple[str, str, np.ndarray]]:
-    """``(kind, label, eigenvalues)`` of the compared approximant sets of ``ex`` (the delays-
-    dropped model, all ``P1,1``, all ``T0,1``, the preliminary choice), for :func:`plot_spectrum`.
-    Sets whose system cannot be assembled are left out."""
-    from ..analysis.spectrum import approximated_eigenvalues
-    from ..errors import SelectorError
-    out = []
-    for c in ex.curves.curves:
-        if c.kind not in _SCHEME_LOOK:
-            continue
-        try:
-            z = approximated_eigenvalues(ex.engine, dict(c.selection))
-        except SelectorError:
-            continue
-        name = {"all none": "delays dropped", "preliminary": "preliminary choice"}.get(c.kind,
-                                                                                    c.kind)
-        out.append((c.kind, f"{name} ({c.added_states} states)", z))
-    return out
-
-
 # --- the Pareto front ---------------------------------------------------------------------------
 def plot_pareto(selection, path="pareto.png", *, formats=None) -> list[Path]:
     """Added states versus max gain error: the Pareto front, the comparisons, the selected point."""
@@ -816,8 +796,9 @@ def write_plots(ex: Exhibits, directory, formats: Sequence[str] = ("png",), *,
     if ex.spectrum is not None:
         drawings.append(lambda: plot_spectrum(
             ex.spectrum, d / "spectrum.png", fmax=selection.fmax_hz, formats=formats,
-            schemes=scheme_spectra(ex), title=f"{selection.engine}: δ–f plane, exact roots and "
-                                              "eigenvalues of the selected and the compared sets"))
+            schemes=[(c.kind, c.label, c.eigenvalues) for c in ex.schemes],
+            title=f"{selection.engine}: δ–f plane, exact roots and eigenvalues of the selected "
+                  "and the compared sets"))
     if ex.step is not None and ex.step.channels:
         drawings.append(lambda: plot_step(ex.step, d / "step.png", labels=step_labels(ex),
                                           formats=formats))
