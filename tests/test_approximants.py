@@ -325,3 +325,22 @@ def test_poles_scale_with_tau(name, tau):
     if a.order:
         assert np.all(np.abs(np.polyval(a.den[::-1], a.poles(1.0))) <
                       1e-9 * np.polyval(np.abs(a.den[::-1]), np.abs(a.poles(1.0))))
+
+
+def test_library_approximants_unpickle_as_the_cached_object_others_by_value():
+    """A batch's results hold one object per library function (they travel by name); fitted
+    and custom functions travel by value and keep their coefficients."""
+    import pickle
+    from selector.approximants.core import Approximant
+    for name in ("P2,2", "T0,3", "Pi2,2", "R3(P1,1)", "none"):
+        a = approximant(name)
+        assert pickle.loads(pickle.dumps(a)) is a
+        assert len(pickle.dumps(a)) < 100                 # a name, not the coefficients
+    fitted = approximant("B1,2@3")
+    back = pickle.loads(pickle.dumps(fitted))
+    assert back == fitted and np.array_equal(back.num, fitted.num) and \
+        np.array_equal(back.den, fitted.den)
+    # a custom function spelled like a library one is not replaced by it
+    own = Approximant(name="P2,2", family="custom", order=1, m=0, num=[1.0], den=[1.0, 0.5])
+    back = pickle.loads(pickle.dumps(own))
+    assert back is not approximant("P2,2") and back.den.tolist() == [1.0, 0.5]

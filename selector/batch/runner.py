@@ -46,6 +46,7 @@ import csv
 import functools
 import io
 import os
+import pickle
 import tempfile
 import time
 from contextlib import ExitStack
@@ -172,14 +173,21 @@ class VariantResult:
     """A variant's own minimal selection (and its engine, to score the robust set on).
 
     ``problem`` is the variant's :class:`Problem` when stage 1 ran in this process (reused by
-    stage 2), else None (a process cannot send it back cheaply).
+    stage 2), else None (a process cannot send it back cheaply).  The engine is kept pickled
+    (``packed``, :func:`~.sweep.engine_state`): a third of its size as objects, for the tens of
+    thousands of results a cluster's study holds.
     """
 
     name: str
     values: Mapping[str, float]
     selection: Selection
-    state: dict = field(repr=False, compare=False)
+    packed: bytes = field(repr=False, compare=False)
     problem: object = field(default=None, repr=False, compare=False)
+
+    @property
+    def state(self) -> dict:
+        """The engine's state (:func:`~.sweep.engine_state`)."""
+        return pickle.loads(self.packed)
 
     def engine(self) -> Engine:
         return engine_from_state(self.state)
@@ -206,7 +214,8 @@ def select_variant(variant: Variant, settings: BatchSettings, solve=None, keep: 
         problem = Problem(eng, spec, solve=solve)
         sel = select(problem, limits=settings.limits,
                      comparisons=settings.comparisons if settings.compare else None)
-        return VariantResult(variant.name, dict(variant.values), sel, engine_state(eng),
+        return VariantResult(variant.name, dict(variant.values), sel,
+                             pickle.dumps(engine_state(eng), protocol=pickle.HIGHEST_PROTOCOL),
                              problem if keep else None)
     except SelectorError as exc:
         return _Failure(variant.name, type(exc).__name__, str(exc))
