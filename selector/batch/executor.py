@@ -93,6 +93,9 @@ class DaskPool:
     [1, 2]
     """
 
+    #: Tasks in flight per worker in :meth:`imap` (enough to keep every worker busy).
+    WINDOW_PER_WORKER = 8
+
     def __init__(self, client, what: str = "a task", finished: tuple = ()):
         self.client, self.what, self.finished = client, what, tuple(finished)
         self._scattered = []
@@ -126,7 +129,9 @@ class DaskPool:
         cancelled: at once), no worker is there for ``lost_after`` seconds, no task finished
         for ``stall_after`` seconds (``what``: the tasks' name in that message), or a task
         killed the workers that ran it (``names[i]`` says which); the pending tasks are
-        cancelled then.
+        cancelled then.  At most :attr:`WINDOW_PER_WORKER` tasks per worker are in flight
+        (the next one submitted as one finishes, a finished one released once fetched): the
+        scheduler and the client hold a window of a large study, not all of it.
 
         Examples
         --------
@@ -140,13 +145,29 @@ class DaskPool:
         address = getattr(getattr(client, "scheduler", None), "address", None)
         address = f"the Dask scheduler at {address}" if address else "the Dask scheduler"
         gone = f"lost the connection to {address} (stopped or unreachable)"
-        futures = client.map(fn, list(items), pure=False)
-        names = names or [f"task {i}" for i in range(len(futures))]
-        index = {f.key: i for i, f in enumerate(futures)}
-        pending = set(futures)
+        items = list(items)
+        names = names or [f"task {i}" for i in range(len(items))]
+        # a window of tasks in flight, the next submitted as one finishes: the scheduler (and
+        # the client, which holds the futures) keep O(workers) tasks, not the whole study,
+        # and a finished task's result is released on the cluster once it is fetched
+        window = max(2, self.WINDOW_PER_WORKER * self.n_jobs)
+        index: dict = {}
+        pending: set = set()
+        tracker = as_completed([], raise_errors=False)
+        submitted = 0
+
+        def submit(n):
+            nonlocal submitted
+            for i in range(submitted, min(len(items), submitted + n)):
+                f = client.submit(fn, items[i], pure=False)
+                index[f.key] = i
+                pending.add(f)
+                tracker.add(f)
+            submitted = min(len(items), submitted + n)
+
+        submit(window)
         seen_workers = last_done = time.monotonic()
         checked = -math.inf
-        tracker = as_completed(futures, raise_errors=False)
         try:
             while pending:
                 done = tracker.next_batch(block=False)
@@ -161,7 +182,10 @@ class DaskPool:
                             raise Lost(f"lost the connection to {address}") from None
                         pending.discard(f)
                         last_done = time.monotonic()
-                        yield index[f.key], result
+                        i = index.pop(f.key)
+                        f.release()
+                        submit(1)
+                        yield i, result
                     elif f.status == "error":
                         exc = f.exception()
                         if type(exc).__name__ == "KilledWorker":
@@ -184,6 +208,9 @@ class DaskPool:
                     raise Lost(f"lost the connection to {address}") from None
                 if workers:
                     seen_workers = now
+                    if self.WINDOW_PER_WORKER * workers > window:   # workers joined
+                        submit(self.WINDOW_PER_WORKER * workers - window)
+                        window = self.WINDOW_PER_WORKER * workers
                 elif now - seen_workers > lost_after:
                     raise Lost(f"{address} has had no workers for {lost_after:g} s (all lost)")
                 if now - last_done > stall_after:
