@@ -1,5 +1,8 @@
 """Linear-algebra kernels of the delay model: ``M(s)``, its derivatives and the one batched solve.
 
+One concept, the characteristic matrix ``M(s)`` and its solves: every kernel that builds or
+solves ``M`` lives here, so that there is one of each.
+
 The characteristic matrix of the model ``D x' + B x + sum_l C[:, l] x_{j(l)}(t - tau_l) = E u``
 (paper eqs. 4-7) with link factors ``f_l(s)`` -- the exact ``e^{-s tau_l}`` or a rational
 ``F_l(s tau_l)`` (paper eqs. 10-11) -- is

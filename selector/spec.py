@@ -1,6 +1,9 @@
 """What a selection is scored by: the :class:`ScoringSpec`, its candidate :class:`Families`, and
 the error metric.
 
+One concept, the scoring settings (:class:`ScoringSpec`): every setting, its check and its
+reading, and the error metric they define.
+
 The scoring settings -- band top ``fmax``, ``tolerance``, ``metric``, ``floor``,
 ``reference``, ``max_order``, ``families``, ``per_link`` -- are declared here once.  Every
 source of settings (an engine file's ``selection:`` block, a sweep file's ``settings:``, a lock

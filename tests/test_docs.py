@@ -482,3 +482,17 @@ def test_every_docstring_example_runs_and_shows_something():
             if not any(ex.want.strip() or ex.exc_msg for ex in test.examples):
                 silent.append(test.name)
     assert n >= 150 and skipped == [] and silent == [], (n, skipped, silent)
+
+
+def test_every_long_module_says_which_one_concept_it_holds():
+    """Issue 22: no module over 500 lines unless it holds one concept, said in its docstring."""
+    import ast
+    long = []
+    for path in sorted((ROOT / "selector").rglob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        if text.count("\n") <= 500:
+            continue
+        doc = ast.get_docstring(ast.parse(text)) or ""
+        if "One concept" not in doc:
+            long.append(f"{path.relative_to(ROOT)} ({text.count(chr(10))} lines)")
+    assert not long, "long modules that do not say their one concept: " + ", ".join(long)

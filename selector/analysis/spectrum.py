@@ -1,6 +1,9 @@
 """Spectrum of the approximated engine: physical and parasitic eigenvalues, matched and missed
 roots, stability verdicts, the modes criterion.
 
+One concept, the classified spectrum (:class:`SpectrumReport`): the eigenvalues, their
+match to the exact roots and the verdicts drawn from both.
+
 Every delay replaced by an approximant of order ``n`` adds ``n`` eigenvalues to the spectrum of
 the ODE (descriptor) system; these *parasitic* eigenvalues (paper §2, after eq. 11) describe no
 physical process and must be excluded from the stability analysis.  Eigenvalues are

@@ -1,5 +1,8 @@
 """Engine variants: the sweep file and the variant recipes of a batch study (issue 7).
 
+One concept, the variants of a study: the sweep file's grammar and the :class:`Variant`
+recipes it yields (its whole grammar in one place, with its checks).
+
 The sweep file
 --------------
 A YAML mapping (paths relative to the sweep file)::

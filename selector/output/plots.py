@@ -1,5 +1,8 @@
 """Pictures of a selection: the paper's Figs. 2-9 from any engine (issue 6).
 
+One concept, the figures: one module so that one style, one canvas and one saving path serve
+every figure; each figure draws what :mod:`selector.analysis.exhibits` computed.
+
 Headless (matplotlib's Agg canvas through :class:`matplotlib.figure.Figure`, no pyplot state;
 matplotlib is imported by the functions that draw, so importing this module does not load it),
 one style for every figure (:data:`STYLE`), labelled axes with units, legends that use the

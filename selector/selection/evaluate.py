@@ -1,5 +1,8 @@
 """Fast scoring of approximant combinations: a rank-``L`` update of one reference solve.
 
+One concept, the low-rank evaluator (:class:`LowRankEvaluator`): the reference solve, the
+Woodbury scoring of many rows and the refinement of one.
+
 The approximants enter the model only through the ``L`` link factors (paper eqs. 5-7, 10-11),
 
     M_F(s) = s D + B + C diag(F(s)) S = M_ref(s) + C diag(F - F_ref) S,

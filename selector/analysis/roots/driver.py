@@ -1,5 +1,8 @@
 """The driver: all exact roots in a box with a certified count, and exact stability.
 
+One concept, the exact roots in a box and the stability verdict they certify
+(:class:`RootSet`, :class:`Stability`); the numerical parts are the modules it drives.
+
 :func:`exact_roots` finds the roots of ``det M(s) = 0`` in the box ``sigma_min <= Re s <=
 sigma_max``, ``|Im s| <= omega_top`` (``omega_top = 1.2 * 2 pi * band * fmax``): collocation
 candidates (:mod:`.collocation`), Newton refinement (:mod:`.newton`), clustering and

@@ -1,5 +1,8 @@
 """The exact delayed model integrated in time: the method of steps for the linear DDAE.
 
+One concept, the method of steps for the exact DDAE (:func:`integrate`): the scheme, the
+delayed values on its grid and the trajectory it yields.
+
 The exact model is the linear delay differential-algebraic system (paper eqs. 4-6)
 
     D x'(t) + B x(t) + sum_l C[:, l] x_{j(l)}(t - tau_l) = E u(t),

@@ -1,5 +1,8 @@
 """Step responses: the exact delayed model against its approximations, and their error.
 
+One concept, the step responses and their error (:class:`TimeDomain`): the approximated
+models' responses on the exact model's grid, and the error against it.
+
 The approximated models are ODEs (:func:`selector.analysis.system.assemble`, ``to_ode``); their step
 responses come from :func:`control.step_response` on the same uniform grid (exact for a step
 input: matrix exponential of the augmented system).
