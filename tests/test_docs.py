@@ -475,9 +475,7 @@ def test_every_docstring_example_runs_and_shows_something():
             if not test.examples:
                 continue
             n += 1
-            if any(ex.options.get(doctest.SKIP) for ex in test.examples) and not (
-                    test.name.startswith("selector.batch.executor.DaskPool")
-                    and "client" in test.examples[0].source):
+            if any(ex.options.get(doctest.SKIP) for ex in test.examples):
                 skipped.append(test.name)
             if not any(ex.want.strip() or ex.exc_msg for ex in test.examples):
                 silent.append(test.name)

@@ -88,9 +88,14 @@ class DaskPool:
 
     Examples
     --------
-    >>> with DaskPool(client) as pool:                                   # doctest: +SKIP
+    An in-process cluster (a real one: ``Client("tcp://host:8786")``):
+
+    >>> from distributed import Client
+    >>> client = Client(processes=False, n_workers=1, dashboard_address=":0")
+    >>> with DaskPool(client) as pool:
     ...     pool.map(abs, pool.scatter([-1, 2]))
     [1, 2]
+    >>> client.close()
     """
 
     #: Tasks in flight per worker in :meth:`imap` (enough to keep every worker busy).
@@ -135,9 +140,12 @@ class DaskPool:
 
         Examples
         --------
-        >>> with DaskPool(client) as pool:                               # doctest: +SKIP
+        >>> from distributed import Client
+        >>> client = Client(processes=False, n_workers=1, dashboard_address=":0")
+        >>> with DaskPool(client) as pool:
         ...     dict(pool.imap(abs, [-1, 2]))
         {0: 1, 1: 2}
+        >>> client.close()
         """
         from distributed import as_completed
 
