@@ -160,11 +160,6 @@ class Problem:
         return tuple(Choice(s.label, s.key, a.name, a.order, len(s.links), s.tau, a)
                      for s, a in zip(self.slots, picked))
 
-    @property
-    def has_criterion(self) -> bool:
-        """A second acceptance criterion (beyond the gains) is set."""
-        return self._accept is not None
-
     def criterion(self, row):
         """The further criteria's verdict on a row (truthy when it passes); asked once per row."""
         key = tuple(int(i) for i in row)

@@ -109,13 +109,6 @@ def _solve(M, R):
         return linalg.solve(M, R, condition=False)[0]
 
 
-def _scale_norms(engine: Engine):
-    nD = np.linalg.norm(engine.D)
-    nB = np.linalg.norm(engine.B)
-    nC = np.linalg.norm(engine.C, axis=0)            # |C_l S_l|_F = |C[:, l]|
-    return nD, nB, nC
-
-
 def backward_error(engine: Engine, s) -> np.ndarray:
     """Relative backward error of ``s`` as a root: ``sigma_min(MW) / (|s||DW| + |BW| + sum_l |e^{-s tau_l} w_j(l)||C_l|)``.
 
