@@ -600,3 +600,22 @@ def test_joblib_pool_maps_in_order():
     with JoblibPool(1) as pool:
         assert pool.map(str, [1, 2]) == ["1", "2"]
     assert list(JoblibPool(2).imap(abs, [-3, 1, -2])) == [(0, 3), (1, 1), (2, 2)]
+
+
+def test_dask_imap_keeps_only_a_window_of_tasks_on_the_scheduler():
+    """A large study is not submitted at once: the scheduler holds at most the window of
+    tasks in flight (plus the finished one being fetched), and every result arrives once."""
+    from distributed import Client
+    from selector.batch.executor import DaskPool
+    with Client(processes=False, n_workers=1, threads_per_worker=1,
+                dashboard_address=":0") as client:
+        scheduler = client.cluster.scheduler
+        pool = DaskPool(client)
+        window = DaskPool.WINDOW_PER_WORKER * pool.n_jobs
+        items = list(range(-5 * window, 0))
+        held, got = [], {}
+        for i, r in pool.imap(abs, items):
+            held.append(len(scheduler.tasks))
+            got[i] = r
+        assert got == {i: abs(x) for i, x in enumerate(items)}
+        assert max(held) <= window + 1 < len(items)
