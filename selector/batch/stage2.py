@@ -8,6 +8,7 @@ the stages and measured times.
 from __future__ import annotations
 
 import functools
+import pickle
 
 import numpy as np
 
@@ -23,16 +24,16 @@ __all__ = ["Verification", "robust_stage"]
 
 # --- stage 2: the robust set verified on every variant ---------------------------------------
 def _check_chunk(items, settings, solve, selection) -> list[VariantCheck]:
-    """A set's :class:`VariantCheck` on a chunk of variants ``(engine state, problem or
+    """A set's :class:`VariantCheck` on a chunk of variants ``(pickled engine state, problem or
     None)``: from the problem's evaluator when this process has it, else from the engine and
     the cached reference solve (a worker process or a Dask worker)."""
     out = []
-    for state, problem in items:
+    for packed, problem in items:
         if problem is not None:
             out.append(score_variant(problem.engine, problem.spec, selection,
                                      evaluator=problem.evaluator))
         else:
-            eng = engine_from_state(state)
+            eng = engine_from_state(pickle.loads(packed))
             out.append(score_variant(eng, settings.spec(eng), selection, solve=solve))
     return out
 
@@ -62,7 +63,9 @@ class Verification:
     def __init__(self, results, settings, solve, jobs: int = 1,
                  backend: str = "loky", client=None):
         self.results, self.settings, self.solve = list(results), settings, solve
-        items = [(r.state, r.problem) for r in self.results]
+        # the engines stay pickled until a worker scores them (a study's worth of states is
+        # not unpacked here at once)
+        items = [(r.packed, r.problem) for r in self.results]
         self._pool = JoblibPool(jobs, backend) if client is None else \
             DaskPool(client, "the robust set's verification", finished=tuple(self.results))
         k = max(1, min(len(items), self._pool.n_jobs * self.CHUNKS_PER_WORKER))
@@ -107,6 +110,7 @@ def robust_stage(results, settings, solve, jobs: int = 1, backend: str = "loky",
     """
     names = [r.name for r in results]
     slots, specs, first = [], [], None
+    same: dict = {}                   # equal settings held once (a study's variants share them)
     for r in results:                 # one engine at a time: states are small, problems not
         eng = r.problem.engine if r.problem is not None else r.engine()
         if first is None:
@@ -114,6 +118,7 @@ def robust_stage(results, settings, solve, jobs: int = 1, backend: str = "loky",
         else:
             check_related([first, eng], [names[0], r.name])
         spec = r.problem.spec if r.problem is not None else settings.spec(eng)
+        spec = same.setdefault(spec, spec)
         slots.append(slots_of(eng, spec.per_link))
         specs.append(spec)
     frame = RobustFrame.of(slots, specs, [r.selection for r in results], names)
