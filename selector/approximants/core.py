@@ -249,18 +249,6 @@ class Approximant:
         set_(self, "aliases", tuple(a for a in self.aliases if a != self.name))
 
     # --- identity ---------------------------------------------------------------------------
-    def __reduce_ex__(self, protocol):
-        # a library approximant travels by name and arrives as the cached object: a batch's
-        # thousands of results (and their workers' messages) hold one object per function
-        if self.family not in ("B", "custom"):
-            from .names import approximant             # names imports this module
-            try:
-                if approximant(self.name) is self:
-                    return _by_name, (self.name,)
-            except InputError:                         # a name of its own
-                pass
-        return super().__reduce_ex__(protocol)
-
     def __eq__(self, other):
         return isinstance(other, Approximant) and (self.name, self.key) == (other.name, other.key)
 
@@ -374,9 +362,3 @@ def rational(name: str, num, den, family: str = "custom", sections=None,
         if not np.allclose(a(z), exact, rtol=1e-9, atol=0):
             raise InputError(f"approximant '{name}': the product of the sections is not num/den")
     return a
-
-
-def _by_name(name: str) -> Approximant:
-    """The library's cached approximant ``name`` (how :class:`Approximant` unpickles)."""
-    from .names import approximant
-    return approximant(name)

@@ -25,6 +25,7 @@ its canonical name (the first family in :data:`families` order that contains it:
 
 from __future__ import annotations
 
+import copyreg
 import re
 from fractions import Fraction
 from functools import lru_cache
@@ -231,6 +232,22 @@ def approximant(name: str | Approximant, band: float | None = None) -> Approxima
         return band_optimal(m, n, float(b))
     return _build(family, params, canon)
 
+
+
+def _pickled(a: Approximant):
+    """How an :class:`Approximant` pickles (registered with :mod:`copyreg`): a library function
+    by its name, arriving as the cached object (a batch's thousands of results, and its
+    workers' messages, hold one object per function); fitted and custom ones by value."""
+    if a.family not in ("B", "custom"):
+        try:
+            if approximant(a.name) is a:
+                return approximant, (a.name,)
+        except InputError:                      # a name of its own
+            pass
+    return a.__reduce_ex__(2)
+
+
+copyreg.pickle(Approximant, _pickled)
 
 def family_members(family: str, max_order: int) -> list[str]:
     """Names of one family with order <= max_order, by order."""
