@@ -41,6 +41,19 @@ def show_value(value) -> str:
         return f"<{type(value).__name__}>"
 
 
+def listed(names, limit: int = 8, empty: str = "none") -> str:
+    """Names for a one-line message: the first ``limit``, then how many more.
+
+    Examples
+    --------
+    >>> listed(["a", "b", "c"], limit=2), listed([])
+    ('a, b and 1 more', 'none')
+    """
+    names = list(names)
+    more = f" and {len(names) - limit} more" if len(names) > limit else ""
+    return ", ".join(names[:limit]) + more if names else empty
+
+
 def _escapes() -> dict[int, str]:
     table = {}
     for c in [*range(0x20), 0x7F, *range(0x80, 0xA0), 0x2028, 0x2029]:

@@ -55,7 +55,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..errors import ClusterError, InputError, NumericalError, SelectorError, show_value
+from ..errors import ClusterError, InputError, NumericalError, SelectorError, listed, \
+    show_value
 from ..files import json_text, write_text
 from ..provenance import Provenance
 from ..model import Engine
@@ -246,19 +247,13 @@ def _stall_timeout(settings: BatchSettings) -> float:
     return float("inf") if t is None else 10.0 * t + 600.0
 
 
-def _names(names, limit: int = 6) -> str:
-    names = list(names)
-    more = f" and {len(names) - limit} more" if len(names) > limit else ""
-    return ", ".join(names[:limit]) + more if names else "none"
-
-
 def _lost(what: str, variants, results) -> ClusterError:
     """The error of a run that lost its workers: what happened, what finished, what did not."""
     finished = [r for r in results if r is not None]
     pending = [v.name for v, r in zip(variants, results) if r is None]
     done = [r.name for r in finished]
     return ClusterError(f"{what}: {len(done)} of {len(variants)} variants finished "
-                        f"({_names(done)}); not run: {_names(pending)}",
+                        f"({listed(done, 6)}); not run: {listed(pending, 6)}",
                         finished=tuple(r for r in finished if isinstance(r, VariantResult)),
                         pending=tuple(pending))
 

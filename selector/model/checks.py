@@ -18,7 +18,7 @@ from scipy import sparse
 from scipy.sparse import csgraph
 from scipy.sparse.linalg import norm as sparse_norm, splu
 
-from ..errors import ModelError
+from ..errors import ModelError, listed
 from .engine import Engine
 
 __all__ = ["check_coefficients", "check_channels", "check_regular", "check_delay_band",
@@ -85,12 +85,6 @@ def check_channels(engine: Engine, file: str | None = None) -> None:
 
 
 # --- regularity --------------------------------------------------------------------------------
-def _names(names, limit: int = 8) -> str:
-    names = list(names)
-    more = f" and {len(names) - limit} more" if len(names) > limit else ""
-    return ", ".join(names[:limit]) + more
-
-
 def _pattern(engine: Engine) -> sparse.csr_array:
     """Sparsity pattern of ``M(s)``: ``|D| + |B| + |C| S`` as a 0/1 sparse matrix."""
     n = engine.n_variables
@@ -189,8 +183,8 @@ def check_regular(engine: Engine, file: str | None = None, rtol: float = 1e-11) 
     if np.any(match < 0):
         rows, cols = _hall_violator(M0, match)
         raise ModelError(f"structurally singular system: the {len(rows)} equations "
-                         f"{_names(engine.equations[i] for i in rows)} involve only the "
-                         f"{len(cols)} variable(s) {_names(engine.variables[j] for j in cols)}",
+                         f"{listed(engine.equations[i] for i in rows)} involve only the "
+                         f"{len(cols)} variable(s) {listed(engine.variables[j] for j in cols)}",
                          file=file)
 
     rng = np.random.default_rng(20170101)
@@ -226,7 +220,7 @@ def check_regular(engine: Engine, file: str | None = None, rtol: float = 1e-11) 
     w = np.abs(u) if u is not None else np.ones(engine.n_variables)
     rows = [engine.equations[i] for i in np.flatnonzero(w > 0.05 * w.max())]
     raise ModelError("structurally singular system: det(sD + B + C e^{-s tau}) = 0 for all "
-                     f"s; dependent equations: {_names(rows)}", file=file)
+                     f"s; dependent equations: {listed(rows)}", file=file)
 
 
 # --- delays the band can resolve ---------------------------------------------------------------
