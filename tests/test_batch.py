@@ -194,6 +194,12 @@ def test_serial_parallel_dask_identical(lag_sweep, tmp_path):
     assert _strip(on_dask.to_dict()) == ref
     assert serial.to_csv() == parallel.to_csv() == on_dask.to_csv()
     assert any((tmp_path / "cache").rglob("output.pkl"))      # the reference solves were kept
+    # results from workers share what is equal (a cluster's study holds thousands of them):
+    # one settings object, and the library's approximant objects themselves
+    from selector.approximants import approximant
+    assert len({id(v.selection.spec) for v in parallel.variants}) == 1
+    assert all(c.function is approximant(c.approximant) for v in on_dask.variants
+               for c in v.selection.choices)
 
 
 def test_cached_solve_equals_direct_and_is_reused(tmp_path):

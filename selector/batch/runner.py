@@ -268,8 +268,13 @@ def _stage1(variants, finished, progress) -> list:
     in a :class:`ClusterError` that keeps the finished variants."""
     results: list = [None] * len(variants)
     bar = _bar(progress, len(variants))
+    same: dict = {}                 # the variants' equal settings held once, not per result
     try:
         for i, r in finished:
+            if isinstance(r, VariantResult) and r.problem is None:
+                spec = same.setdefault(r.selection.spec, r.selection.spec)
+                if spec is not r.selection.spec:
+                    r = replace(r, selection=replace(r.selection, spec=spec))
             results[i] = r
             if bar is not None:
                 bar.update()
