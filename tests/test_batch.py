@@ -194,12 +194,27 @@ def test_serial_parallel_dask_identical(lag_sweep, tmp_path):
     assert _strip(on_dask.to_dict()) == ref
     assert serial.to_csv() == parallel.to_csv() == on_dask.to_csv()
     assert any((tmp_path / "cache").rglob("output.pkl"))      # the reference solves were kept
-    # results from workers share what is equal (a cluster's study holds thousands of them):
-    # one settings object, and the library's approximant objects themselves
+    # results from workers are small where the client holds them (a cluster's study holds
+    # tens of thousands): measured as the memory one takes when it arrives, against the
+    # objects it unpacks to; and the library's approximants arrive as the cached objects
+    import gc
+    import pickle
+    import tracemalloc
     from selector.approximants import approximant
-    assert len({id(v.selection.spec) for v in parallel.variants}) == 1
     assert all(c.function is approximant(c.approximant) for v in on_dask.variants
                for c in v.selection.choices)
+    wire = [pickle.dumps(v) for v in on_dask.variants]
+    unpacked = [pickle.dumps((v.selection, v.state)) for v in on_dask.variants]
+
+    def held(blobs):
+        gc.collect()
+        tracemalloc.start()
+        try:
+            kept = [pickle.loads(b) for b in blobs]
+            return tracemalloc.get_traced_memory()[0] / len(kept)
+        finally:
+            tracemalloc.stop()
+    assert held(wire) < 0.5 * held(unpacked) and held(wire) < 8000
 
 
 def test_cached_solve_equals_direct_and_is_reused(tmp_path):

@@ -173,17 +173,29 @@ class CachedSolve:
 class VariantResult:
     """A variant's own minimal selection (and its engine, to score the robust set on).
 
-    ``problem`` is the variant's :class:`Problem` when stage 1 ran in this process (reused by
-    stage 2), else None (a process cannot send it back cheaply).  The engine is kept pickled
-    (``packed``, :func:`~.sweep.engine_state`): a third of its size as objects, for the tens of
-    thousands of results a cluster's study holds.
+    Kept packed -- the selection and the engine state pickled (:attr:`selection` and
+    :meth:`engine` unpack them on each use) -- because a cluster's study holds tens of thousands
+    of these in the client: a quarter of their size as objects.  ``problem`` is the variant's
+    :class:`Problem` when stage 1 ran in this process (reused by stage 2), else None (a process
+    cannot send it back cheaply).
     """
 
     name: str
     values: Mapping[str, float]
-    selection: Selection
+    packed_selection: bytes = field(repr=False)
     packed: bytes = field(repr=False, compare=False)
     problem: object = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, name: str, values: Mapping[str, float], selection: Selection, engine: Engine,
+           problem=None) -> "VariantResult":
+        """Pack ``selection`` and ``engine``'s state."""
+        return cls(name, dict(values), _pack(selection), _pack(engine_state(engine)), problem)
+
+    @property
+    def selection(self) -> Selection:
+        """The variant's own :class:`Selection` (unpacked: a new object each time)."""
+        return pickle.loads(self.packed_selection)
 
     @property
     def state(self) -> dict:
@@ -192,6 +204,10 @@ class VariantResult:
 
     def engine(self) -> Engine:
         return engine_from_state(self.state)
+
+
+def _pack(obj) -> bytes:
+    return pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
 
 
 @dataclass(frozen=True)
@@ -215,9 +231,8 @@ def select_variant(variant: Variant, settings: BatchSettings, solve=None, keep: 
         problem = Problem(eng, spec, solve=solve)
         sel = select(problem, limits=settings.limits,
                      comparisons=settings.comparisons if settings.compare else None)
-        return VariantResult(variant.name, dict(variant.values), sel,
-                             pickle.dumps(engine_state(eng), protocol=pickle.HIGHEST_PROTOCOL),
-                             problem if keep else None)
+        return VariantResult.of(variant.name, variant.values, sel, eng,
+                                problem if keep else None)
     except SelectorError as exc:
         return _Failure(variant.name, type(exc).__name__, str(exc))
 
@@ -268,13 +283,8 @@ def _stage1(variants, finished, progress) -> list:
     in a :class:`ClusterError` that keeps the finished variants."""
     results: list = [None] * len(variants)
     bar = _bar(progress, len(variants))
-    same: dict = {}                 # the variants' equal settings held once, not per result
     try:
         for i, r in finished:
-            if isinstance(r, VariantResult) and r.problem is None:
-                spec = same.setdefault(r.selection.spec, r.selection.spec)
-                if spec is not r.selection.spec:
-                    r = replace(r, selection=replace(r.selection, spec=spec))
             results[i] = r
             if bar is not None:
                 bar.update()

@@ -8,6 +8,7 @@ the stages and measured times.
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 import pickle
 
 import numpy as np
@@ -95,6 +96,22 @@ class Verification:
         return [chk for part in parts for chk in part]
 
 
+class _Selections(Sequence):
+    """The variants' own selections, unpacked as the frame asks for each (a study's results
+    stay packed: :class:`~.runner.VariantResult`)."""
+
+    def __init__(self, results):
+        self._results = results
+
+    def __len__(self) -> int:
+        return len(self._results)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [r.selection for r in self._results[i]]
+        return self._results[i].selection
+
+
 def robust_stage(results, settings, solve, jobs: int = 1, backend: str = "loky",
                  client=None, n2: int = 1, progress=False) -> RobustSelection:
     """Stage 2 of :func:`run_batch`: the robust set by the active-set search -- its frame over
@@ -121,7 +138,7 @@ def robust_stage(results, settings, solve, jobs: int = 1, backend: str = "loky",
         spec = same.setdefault(spec, spec)
         slots.append(slots_of(eng, spec.per_link))
         specs.append(spec)
-    frame = RobustFrame.of(slots, specs, [r.selection for r in results], names)
+    frame = RobustFrame.of(slots, specs, _Selections(results), names)
     built: dict[int, object] = {}
 
     def build(v: int):

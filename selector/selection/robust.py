@@ -262,7 +262,7 @@ class RobustFrame:
     slot_links: tuple
     tolerances: tuple
     covered: tuple
-    own: tuple | None
+    own: Sequence | None                  # the own selections (a lazy sequence from a batch)
     start: int
 
     @classmethod
@@ -326,7 +326,8 @@ class RobustFrame:
         return cls(labels=tuple(index), links=links, candidates=candidates,
                    tolerance=float(s0.tolerance), cols=cols, slot_links=slot_links,
                    tolerances=tuple(float(sp.tolerance) for sp in specs), covered=covered,
-                   own=None if own is None else tuple(own), start=int(start))
+                   own=None if own is None else own if isinstance(own, Sequence) else tuple(own),
+                   start=int(start))
 
     def restrict(self, variants: Sequence[int]) -> "RobustFrame":
         """The same search (slots, candidates, tolerance, start) over some of the variants."""
