@@ -30,6 +30,7 @@ COMMANDS = {
     "table": "selector.commands.table",
     "show": "selector.commands.show",
     "batch": "selector.commands.batch",
+    "map": "selector.commands.map",
 }
 
 

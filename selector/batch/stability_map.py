@@ -6,9 +6,11 @@ entry of a YAML engine, or a delay; ``FROM:TO[:N]`` in numbers or percent of the
 value, the sweep file's relative form).  On its grid of ``N_x x N_y`` points:
 
 1. the **exact** model's spectral abscissa (the rightmost root of ``det M(s) = 0`` in the band's
-   box, :func:`~selector.analysis.roots.exact_roots`) and its verdict STABLE / UNSTABLE / NOT
-   DECIDED (given only where certified), on the batch workers (:mod:`.executor`: loky
-   processes, threads or a Dask cluster);
+   box ``|Im s| <= 1.2 * 2 pi fmax`` of :func:`~selector.analysis.roots.exact_roots`, and the
+   verified right-half-plane roots at any frequency; NaN where the box holds no root: widen
+   ``fmax`` to see the modes above it) and its verdict STABLE / UNSTABLE / NOT DECIDED (given
+   only where certified, from every right-half-plane root, not only the band's), on the batch
+   workers (:mod:`.executor`: loky processes, threads or a Dask cluster);
 2. the **boundary** as curves: every grid edge whose ends have opposite certified verdicts holds
    a crossing; the crossing is refined by Newton on ``det M(j omega; x, y) = 0`` along the edge
    (two real equations in ``omega`` and the edge's position, started at the unstable end's
@@ -43,6 +45,8 @@ from __future__ import annotations
 
 import functools
 import math
+import time
+from contextlib import ExitStack
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Mapping
@@ -58,11 +62,15 @@ from ..errors import InputError, NumericalError, show_value
 from ..files import read_text
 from ..model import Engine, load_engine
 from ..model.yaml_file import parameter_values
+from ..progress import as_progress
+from ..selection import Comparisons, Limits, select
+from ..spec import ScoringSpec
+from .executor import DaskPool, JoblibPool, dask_client
 from .sweep import Variant, engine_state
 
 __all__ = ["MapAxis", "Plane", "BoundaryCurve", "Displacement", "ModelMap", "StabilityMap",
            "MapCriterion", "MapVerdict", "parse_axis", "exact_map", "approximated_map",
-           "displacement", "MAX_AXIS_POINTS", "MAP_FORMAT"]
+           "displacement", "run_map", "MAX_AXIS_POINTS", "MAP_FORMAT"]
 
 #: Most grid points per axis (the grid's exact roots are the cost: ~0.5 s per point).
 MAX_AXIS_POINTS = 201
@@ -133,8 +141,8 @@ def parse_axis(text: str, engine_file: str | Path, what: str = "map axis") -> Ma
     Examples
     --------
     >>> a = parse_axis("tau:50%:150%:5", "tests/data/chugging.yaml")
-    >>> a.kind, a.values.tolist()
-    ('delays', [0.0015, 0.00225, 0.003, 0.00375, 0.0045])
+    >>> a.kind, np.round(a.values * 1e3, 9).tolist()          # ms
+    ('delays', [1.5, 2.25, 3.0, 3.75, 4.5])
     """
     parts = str(text).split(":")
     if len(parts) not in (3, 4) or not parts[0].strip():
@@ -661,3 +669,62 @@ class MapCriterion:
                f"{100 * self.tol:.2f} %), {k} grid point(s) of "
                f"{self.plane.x.n * self.plane.y.n} with another verdict")
         return MapVerdict(bool(ok), d, k, msg)
+
+
+# --- the whole study ---------------------------------------------------------------------------
+#: The comparison sets drawn on a map (labels of :func:`selector.selection.comparisons.compare`)
+#: and how the map names them.
+COMPARED = {"all none": "delays dropped", "all P1,1": "all P1,1", "preliminary": "preliminary"}
+
+
+def _pool(jobs: int, backend: str, scheduler: str | None, stack):
+    if backend == "dask":
+        client = stack.enter_context(dask_client(scheduler))
+        return stack.enter_context(DaskPool(client, "the stability map's grid"))
+    if scheduler:
+        raise InputError("a scheduler address needs the dask backend")
+    return stack.enter_context(JoblibPool(jobs, backend))
+
+
+def run_map(plane: Plane, spec: ScoringSpec, *, map_tol: float | None = None,
+            algorithm="auto", limits: Limits = Limits(),
+            comparisons: Comparisons = Comparisons(), jobs: int = 1, backend: str = "loky",
+            scheduler: str | None = None, progress=None):
+    """The exact map on the workers, the selection on the nominal engine (with ``map_tol``:
+    the map criterion among its criteria, :class:`MapCriterion`), then the maps of the selected
+    set and of the comparison sets (delays dropped, all P1,1, the preliminary choice).
+
+    Returns
+    -------
+    (StabilityMap, Selection)
+    """
+    if backend not in ("loky", "threading", "dask"):
+        raise InputError(f"backend must be one of loky, threading, dask, got "
+                         f"{show_value(backend)}")
+    progress = as_progress(progress)
+    engine = plane.nominal()
+    with ExitStack() as stack:
+        pool = _pool(jobs, backend, scheduler, stack)
+        t0 = time.perf_counter()
+        with progress.task("exact map"):
+            exact = exact_map(plane, spec.fmax, pool)
+        grid_s = time.perf_counter() - t0
+        criteria = ()
+        if map_tol is not None:
+            criteria = (("map", MapCriterion(plane, spec.fmax, exact, map_tol, pool)),)
+        sel = select(engine, spec, algorithm, limits=limits, comparisons=comparisons,
+                     progress=progress, criteria=criteria)
+        sets = [("selected", sel.selection_map, sel.added_states)]
+        for c in sel.comparisons:
+            label = next((v for k, v in COMPARED.items() if c.label.startswith(k)), None)
+            if label is not None:
+                sets.append((label, dict(c.selection), c.added_states))
+        with progress.task("approximated maps", total=len(sets), unit="sets") as bar:
+            maps = []
+            for label, smap, states in sets:
+                maps.append(approximated_map(plane, spec.fmax, exact, label, smap,
+                                             added_states=states, pool=pool))
+                bar.update()
+    n_jobs = getattr(pool, "n_jobs", 1)
+    return StabilityMap(engine.name, plane.x, plane.y, spec.fmax, exact, tuple(maps), map_tol,
+                        grid_s, n_jobs, backend), sel

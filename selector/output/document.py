@@ -54,6 +54,8 @@ _FIGURES = (
     ("pareto", "Pareto front: added states versus max gain error"),
     ("accuracy", "Accuracy ΔA(ωτ), Δφ(ωτ) of the selected approximants with (ωτ)max of each delay "
                  "(cf. paper Figs. 2–6)"),
+    ("map", "Stability map: the plane shaded by the exact spectral abscissa, the exact boundary "
+            "and the approximated ones; the crossing frequency along each boundary"),
 )
 
 

@@ -47,7 +47,7 @@ if TYPE_CHECKING:
 
 __all__ = ["STYLE", "check_formats", "plot_gains", "plot_gain_errors", "plot_spectrum",
            "plot_pareto", "plot_accuracy", "write_plots", "write_accuracy_plots",
-           "spectrum_points", "accuracy_members", "scheme_spectra", "plot_step"]
+           "spectrum_points", "accuracy_members", "scheme_spectra", "plot_step", "plot_map"]
 
 #: rcParams of every figure of the tool.
 STYLE = {
@@ -827,3 +827,55 @@ def write_plots(ex: Exhibits, directory, formats: Sequence[str] = ("png",), *,
             out += draw()
             bar.update()
     return out
+
+
+def plot_map(smap, path="map.png", *, formats=None) -> list[Path]:
+    """The stability map (:class:`selector.batch.stability_map.StabilityMap`): left, the plane
+    shaded by the exact spectral abscissa (blue stable, red unstable; grid points NOT DECIDED
+    marked x), the exact boundary (black) and the approximated ones; right, the crossing
+    frequency along each boundary against the x axis."""
+    from matplotlib.colors import TwoSlopeNorm
+    fig = _figure(11.0, 4.8)
+    ax, af = fig.subplots(1, 2, width_ratios=[1.3, 1.0])
+    ex = smap.exact
+    xs, ys = smap.x.values, smap.y.values
+    a = np.asarray(ex.abscissa, float)
+    finite = a[np.isfinite(a)]
+    ax.set_facecolor("0.85")            # no root in the band's box: grey
+    if finite.size:
+        lim = max(float(np.max(np.abs(finite))), 1e-12)
+        norm = TwoSlopeNorm(0.0, -lim, lim)
+        mesh = ax.pcolormesh(xs, ys, np.ma.masked_invalid(a), cmap="coolwarm", norm=norm,
+                             shading="nearest")
+        fig.colorbar(mesh, ax=ax, label="exact spectral abscissa, 1/s")
+    nd = np.argwhere(np.asarray(ex.verdicts) == -1)
+    if nd.size:
+        ax.plot(xs[nd[:, 1]], ys[nd[:, 0]], "kx", ms=4, label="not decided")
+    colors = ["C2", "C1", "C4", "C5", "C6", "C8"]
+    for k, c in enumerate(ex.curves):
+        ax.plot(c.x, c.y, "k-", lw=2.2, label="exact" if k == 0 else None)
+        if c.kind == "crossing":
+            af.plot(c.x, c.f_hz, "k-", lw=2.2, label="exact" if k == 0 else None)
+    for m, col in zip(smap.approximated, colors):
+        d = m.displacement
+        tag = "no boundary" if d is None or d.distance is None else f"{100 * d.distance:.2g} %"
+        for k, c in enumerate(m.curves):
+            lab = f"{m.label} ({tag})" if k == 0 else None
+            ax.plot(c.x, c.y, "--", color=col, lw=1.4, label=lab)
+            if c.kind == "crossing":
+                af.plot(c.x, c.f_hz, "--", color=col, lw=1.4, label=lab)
+        if not m.curves:
+            ax.plot([], [], "--", color=col, label=f"{m.label} ({tag})")
+    ax.set_xlim(smap.x.lo, smap.x.hi)
+    ax.set_ylim(smap.y.lo, smap.y.hi)
+    ax.set_xlabel(smap.x.name)
+    ax.set_ylabel(smap.y.name)
+    ax.set_title(f"{smap.engine}: stability boundary (fmax {smap.fmax:g} Hz)")
+    ax.legend(fontsize=7, loc="best")
+    af.set_xlim(smap.x.lo, smap.x.hi)
+    af.set_xlabel(smap.x.name)
+    af.set_ylabel("crossing frequency, Hz")
+    af.set_title("frequency of the root on the axis")
+    if af.get_legend_handles_labels()[0]:
+        af.legend(fontsize=7, loc="best")
+    return _save(fig, path, formats)

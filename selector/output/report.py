@@ -474,3 +474,48 @@ def format_batch(result, headline_only: bool = False) -> str:
                   [[c.delay, c.approximant, str(c.order), str(c.links), str(c.added_states)]
                    for c in r.choices], align="llrrr")
     return "\n".join(out)
+
+
+def map_rows(smap) -> tuple[list[str], list[list]]:
+    """The stability map's table: one row per model (the exact one first): added states,
+    boundary curves, displacement (max-norm of the unit square, and its x and y components),
+    grid points whose verdict differs from the exact one."""
+    n = smap.x.n * smap.y.n
+    header = ["model", "added states", "curves", "displacement", f"dx/range {smap.x.name}",
+              f"dy/range {smap.y.name}", f"verdicts differ (of {n})", "set"]
+    ex = smap.exact
+    undecided = int(np.sum(np.asarray(ex.verdicts) == -1))
+    rows = [["exact", "", len(ex.curves), "", "", "", f"{undecided} not decided", ""]]
+    for m in smap.approximated:
+        d = m.displacement
+        none = d is None or d.distance is None
+        rows.append([m.label, m.added_states, len(m.curves),
+                     "no boundary" if none else pct(d.distance),
+                     "" if none else pct(d.x_fraction), "" if none else pct(d.y_fraction),
+                     len(m.disagreements), set_text(m.selection or {})])
+    return header, rows
+
+
+def format_map(smap) -> str:
+    """The text report of a stability map (:class:`selector.batch.stability_map.StabilityMap`)."""
+    x, y = smap.x, smap.y
+    ex = smap.exact
+    v = np.asarray(ex.verdicts)
+    lines = [f"Stability map of {smap.engine}: {x.name} {x.lo:.4g}..{x.hi:.4g} ({x.n} points) x "
+             f"{y.name} {y.lo:.4g}..{y.hi:.4g} ({y.n} points), band (0, {smap.fmax:g}] Hz",
+             f"exact: {int(np.sum(v == 1))} stable, {int(np.sum(v == 0))} unstable, "
+             f"{int(np.sum(v == -1))} not decided grid points; {len(ex.curves)} boundary "
+             f"curve(s)" + (f", {ex.unresolved} sign change(s) not resolved" if ex.unresolved
+                            else "")]
+    for c in ex.curves:
+        if c.kind == "crossing":
+            lines.append(f"  crossing at {c.f_hz.min():.4g}..{c.f_hz.max():.4g} Hz from "
+                         f"({c.x[0]:.4g}, {c.y[0]:.4g}) to ({c.x[-1]:.4g}, {c.y[-1]:.4g})")
+        else:
+            lines.append(f"  real root at s = 0 from ({c.x[0]:.4g}, {c.y[0]:.4g}) to "
+                         f"({c.x[-1]:.4g}, {c.y[-1]:.4g})")
+    header, rows = map_rows(smap)
+    lines += ["", *text_table(header, rows)]
+    if smap.map_tol is not None:
+        lines.append(f"map tolerance {pct(smap.map_tol)} of each axis's range")
+    return "\n".join(lines)

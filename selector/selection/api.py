@@ -102,7 +102,7 @@ def set_warnings(problem: Problem, picked, gain_error) -> list[str]:
 
 def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm="auto", *,
            limits: Limits = Limits(), comparisons: Comparisons | None = Comparisons(),
-           progress=False, accept=None) -> Selection:
+           progress=False, accept=None, criteria=()) -> Selection:
     """The combination with the fewest added states whose gain error is within tolerance.
 
     Parameters
@@ -125,7 +125,9 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     accept : callable, optional
         A second acceptance criterion ``accept(selection_map) -> bool`` (e.g. the spectrum's
         modes check), asked of gain-feasible combinations in order of increasing error; when it
-        rejects all of a level the search goes on to the next.
+        rejects all of a level the search goes on to the next.  Replaces the spec's criteria.
+    criteria : sequence of (str, callable), optional
+        Further named criteria asked after the spec's (:class:`~.problem.Problem`).
 
     Returns
     -------
@@ -154,14 +156,14 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     t0 = time.perf_counter()
     progress = as_progress(progress)        # one recorder: the fits' and the search's timings
     if isinstance(target, Problem):
-        if spec is not None or accept is not None:
+        if spec is not None or accept is not None or criteria:
             raise InputError("select(): a Problem carries its own spec and criteria")
         problem = target
     else:
         with progress.task("problem (grid solve, band fits)"):
             problem = Problem(target, spec if spec is not None
                               else ScoringSpec.for_engine(target), accept=accept,
-                              progress=progress)
+                              progress=progress, criteria=tuple(criteria))
     engine = problem.engine
     algo = make(algorithm)
     limit = limits.time_limit

@@ -55,6 +55,10 @@ class Problem:
         agreement (:func:`selector.analysis.agreement.stability_agreement`, on unless
         ``spec.stability`` is False), the modes (:func:`selector.analysis.modes.modes_check`)
         and the step responses (:func:`selector.analysis.timedomain.step_check`).
+    criteria : sequence of (str, callable), optional
+        Further named criteria ``check(selection_map) -> verdict`` (truthy when it passes, with
+        ``message`` and ``to_dict()``), asked after the spec's: the stability map's
+        (:class:`selector.batch.stability_map.MapCriterion`).
     progress : Progress or bool, optional
         Reports the band-optimal fits (:mod:`selector.progress`).
 
@@ -81,7 +85,7 @@ class Problem:
 
     def __init__(self, engine: Engine, spec: ScoringSpec, *, f_hz=None,
                  channels: Sequence[str] | None = None, solve=None, accept=None,
-                 progress=None):
+                 progress=None, criteria: Sequence = ()):
         self.engine, self.spec = engine, spec
         self.slots: tuple[Slot, ...] = slots_of(engine, spec.per_link)
         if not self.slots:
@@ -120,8 +124,11 @@ class Problem:
         self.channels = ev.channels
         self._stability: Stability | None = None
         if accept is None and (spec.modes is not None or spec.step is not None
-                               or spec.stability):
-            accept = Criteria(engine, spec, stability=lambda: self.exact_stability)
+                               or spec.stability or criteria):
+            accept = Criteria(engine, spec, stability=lambda: self.exact_stability,
+                              extra=criteria)
+        elif criteria:
+            raise InputError("a Problem takes either accept or further named criteria")
         self._accept = accept
         self._verdicts: dict = {}
 
@@ -232,7 +239,7 @@ class Criteria:
     references (roots, step responses) are computed once, here.
     """
 
-    def __init__(self, engine: Engine, spec: ScoringSpec, *, stability=None):
+    def __init__(self, engine: Engine, spec: ScoringSpec, *, stability=None, extra=()):
         self.checks = []
         roots = None
         if spec.stability:       # first: cheap for a stable exact model (eigenvalues only)
@@ -249,6 +256,7 @@ class Criteria:
         if spec.step is not None:
             self.checks.append(("step", step_check(engine, spec.fmax, spec.step.tolerance,
                                                    t_end=spec.step.t_end, roots=roots)))
+        self.checks += [(name, check) for name, check in extra]    # the costliest last
 
     def check(self, name: str):
         """The criterion ``name``'s ``check(selection_map)``, or None when it is not asked."""
