@@ -17,9 +17,9 @@ value, the sweep file's relative form).  On its grid of ``N_x x N_y`` points:
    crossing root) and continued in ``(omega, x, y)`` by pseudo-arclength
    (:mod:`selector.analysis.continuation`) to the edges of the plane: the crossing frequency
    along the curve comes with it.  A real root crossing at ``s = 0`` is the curve
-   ``det M(0; x, y) = 0`` (one equation in the plane).  The determinant is normalized by the
-   product of the rows' norms (Hadamard: ``|det M| <= prod |M_i|``), so Newton's tolerances are
-   scale-free;
+   ``det M(0; x, y) = 0`` (one equation in the plane).  The determinant is normalized by
+   Hadamard's bound on it (the product of the rows' norms of the entrywise moduli), so Newton's
+   tolerances are scale-free;
 3. the same for **approximated** models (a selection map: the selected set, the comparison
    sets): their verdict on the grid from the eigenvalues of the finite system
    (:func:`~selector.analysis.spectrum.approximated_eigenvalues`), their boundary from the same
@@ -53,6 +53,7 @@ from typing import Mapping
 
 import numpy as np
 
+from .. import linalg
 from ..analysis import continuation
 from ..analysis.frequency import characteristic_matrix, link_factors
 from ..analysis.roots import exact_roots
@@ -341,9 +342,14 @@ class StabilityMap:
 
 
 # --- the determinant on the plane --------------------------------------------------------------
-def _scaled_det(M: np.ndarray) -> complex:
-    """``det M / prod_i |M_i|`` (Hadamard: modulus <= 1): a scale-free zero function."""
-    norms = np.linalg.norm(M, axis=1)
+def _scaled_det(eng: Engine, s: complex, f: np.ndarray) -> complex:
+    """``det M(s) / prod_i |A_i|`` with ``A = |s| |D| + |B| + |C| diag(|f|) S`` (entrywise
+    moduli: ``|det M| <= prod_i |A_i|`` by Hadamard's inequality), a scale-free zero function
+    whose scale does not depend on the phases (so it is not constant where ``M`` is 1 x 1)."""
+    M = characteristic_matrix(eng, [s], f)[0]
+    A = linalg.characteristic_matrix(np.abs(s), np.abs(eng.D), np.abs(eng.B), np.abs(eng.C),
+                                     eng.S, np.abs(f).T)[0].real
+    norms = np.linalg.norm(A, axis=1)
     return complex(np.linalg.det(M / np.where(norms > 0, norms, 1.0)[:, None]))
 
 
@@ -359,7 +365,7 @@ class _Det:
         eng = self.plane.engine(x, y)
         f = link_factors(eng, [s], self.selection) if self.selection is not None else \
             np.exp(-s * eng.link_tau)[:, None]
-        return _scaled_det(characteristic_matrix(eng, [s], f)[0])
+        return _scaled_det(eng, s, f)
 
     def __call__(self, u) -> np.ndarray:
         if self.real:
@@ -619,8 +625,13 @@ def approximated_map(plane: Plane, fmax: float, exact: ModelMap, label: str,
                      pool=None) -> ModelMap:
     """An approximated model's grid and boundary, its displacement from ``exact`` and the grid
     points where the verdicts differ."""
-    v, a, c, seeds, _ = _grids(plane, _on_grid(
+    grid = _grids(plane, _on_grid(
         plane, functools.partial(_approximated_points_of, selection=selection), pool))
+    return _with_boundary(plane, fmax, exact, label, selection, grid, added_states)
+
+
+def _with_boundary(plane, fmax, exact, label, selection, grid, added_states=None) -> ModelMap:
+    v, a, c, seeds, _ = grid
     curves, unresolved = _boundary(plane, selection, v, a, seeds, fmax)
     names = {str(getattr(k, "delay", k)) if not isinstance(k, str) else k:
              getattr(s, "name", s) for k, s in selection.items()}
@@ -659,12 +670,19 @@ class MapCriterion:
         self.maps: dict = {}
 
     def __call__(self, selection_map: Mapping) -> MapVerdict:
-        m = approximated_map(self.plane, self.fmax, self.exact, "candidate", selection_map,
-                             pool=self.pool)
-        d, k = m.displacement.distance, len(m.disagreements)
-        ok = m.displacement.within(self.tol) and k == 0
-        where = "no boundary where the exact model has one (or one where it has none)" \
-            if d is None else f"boundary displaced by {100 * d:.2f} % of the axes' ranges"
+        grid = _grids(self.plane, _on_grid(self.plane, functools.partial(
+            _approximated_points_of, selection=selection_map), self.pool))
+        k = len(_disagreements(self.exact, grid[0]))
+        if k:                           # the verdicts first: no boundary traced for them
+            d, ok = None, False
+            where = "boundary not traced"
+        else:
+            m = _with_boundary(self.plane, self.fmax, self.exact, "candidate", selection_map,
+                               grid)
+            d = m.displacement.distance
+            ok = m.displacement.within(self.tol)
+            where = "no boundary where the exact model has one (or one where it has none)" \
+                if d is None else f"boundary displaced by {100 * d:.2f} % of the axes' ranges"
         msg = (f"stability map {'met' if ok else 'fails'}: {where} (tolerance "
                f"{100 * self.tol:.2f} %), {k} grid point(s) of "
                f"{self.plane.x.n * self.plane.y.n} with another verdict")
