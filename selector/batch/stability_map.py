@@ -207,18 +207,21 @@ class Plane:
         self.__dict__.update(state, _cache={})
 
     def engine(self, x: float, y: float) -> Engine:
-        key = (float(x), float(y))
+        """The model at ``(x, y)``: the parameters' engine (parsed once per pair of parameter
+        values, cached), then the delays replaced (cheap)."""
+        over = {"parameters": {}, "delays": {}}
+        over[self.x.kind][self.x.name] = float(x)
+        over[self.y.kind][self.y.name] = float(y)
+        key = tuple(sorted(over["parameters"].items()))
         eng = self._cache.get(key)
         if eng is None:
-            over = {"parameters": {}, "delays": {}}
-            over[self.x.kind][self.x.name] = float(x)
-            over[self.y.kind][self.y.name] = float(y)
-            eng = Variant(name=f"{self.x.name}={x:.6g},{self.y.name}={y:.6g}", text=self.text,
-                          file=self.file, state=self.state, **over).engine()
+            eng = Variant(name=",".join(f"{k}={v:.6g}" for k, v in key) or "nominal",
+                          text=self.text, file=self.file, state=self.state,
+                          parameters=over["parameters"]).engine()
             if len(self._cache) > 4096:
                 self._cache.clear()
             self._cache[key] = eng
-        return eng
+        return eng.with_delays(**over["delays"]) if over["delays"] else eng
 
     def nominal(self) -> Engine:
         return load_engine(self.file)
