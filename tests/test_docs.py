@@ -407,6 +407,7 @@ def test_sh_blocks_are_accepted_as_written(path, tmp_path, monkeypatch):
     """The ```sh blocks are too slow to run; in a fresh directory (only ``engines`` linked in)
     each command must get through its argument, input and output checks: it stops where the
     search would start (exit 2 before it would be a usage error, a missing directory ...)."""
+    import selector.batch.stability_map as stability_map
     import selector.commands.batch as batch
     import selector.commands.select as select_cmd
 
@@ -416,6 +417,7 @@ def test_sh_blocks_are_accepted_as_written(path, tmp_path, monkeypatch):
     monkeypatch.setattr(select_cmd, "select", work)
     monkeypatch.setattr(batch, "run_batch", work)
     monkeypatch.setattr(batch, "check_variants", work)
+    monkeypatch.setattr(stability_map, "run_map", work)
     (tmp_path / "engines").symlink_to(ROOT / "engines")
     monkeypatch.chdir(tmp_path)
     for command in _sh_commands(path):

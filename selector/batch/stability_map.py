@@ -710,10 +710,13 @@ def _pool(jobs: int, backend: str, scheduler: str | None, stack):
 def run_map(plane: Plane, spec: ScoringSpec, *, map_tol: float | None = None,
             algorithm="auto", limits: Limits = Limits(),
             comparisons: Comparisons = Comparisons(), jobs: int = 1, backend: str = "loky",
-            scheduler: str | None = None, progress=None):
+            scheduler: str | None = None, progress=None, exact: ModelMap | None = None):
     """The exact map on the workers, the selection on the nominal engine (with ``map_tol``:
     the map criterion among its criteria, :class:`MapCriterion`), then the maps of the selected
     set and of the comparison sets (delays dropped, all P1,1, the preliminary choice).
+
+    ``exact``: the plane's exact map computed already (:func:`exact_map` at ``spec.fmax``),
+    reused.
 
     Returns
     -------
@@ -727,8 +730,9 @@ def run_map(plane: Plane, spec: ScoringSpec, *, map_tol: float | None = None,
     with ExitStack() as stack:
         pool = _pool(jobs, backend, scheduler, stack)
         t0 = time.perf_counter()
-        with progress.task("exact map"):
-            exact = exact_map(plane, spec.fmax, pool)
+        if exact is None:
+            with progress.task("exact map"):
+                exact = exact_map(plane, spec.fmax, pool)
         grid_s = time.perf_counter() - t0
         criteria = ()
         if map_tol is not None:
