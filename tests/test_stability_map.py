@@ -224,3 +224,10 @@ def test_cli_map_json_and_figure(tmp_path, capsys):
     tau, _ = exact_tau(np.array(c["x"]))
     assert np.max(np.abs(np.array(c["y"]) - tau) / tau) < 1e-6
     assert (tmp_path / "fig" / "map.png").stat().st_size > 10_000
+    jsonschema = pytest.importorskip("jsonschema")
+    schema = json.loads((Path(__file__).parents[1] / "docs" / "selection.schema.json").read_text())
+    errors = list(jsonschema.Draft202012Validator(schema).iter_errors(doc))
+    assert not errors, [e.message[:200] for e in errors]
+    bad = json.loads(json.dumps(doc))
+    bad["map"]["exact"]["verdicts"][0][0] = "stableish"
+    assert list(jsonschema.Draft202012Validator(schema).iter_errors(bad))

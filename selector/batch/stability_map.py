@@ -296,8 +296,8 @@ class ModelMap:
     notes: tuple[str, ...] = ()
 
     def __post_init__(self):
-        for k in ("verdicts", "abscissa", "certified"):
-            object.__setattr__(self, k, frozen(np.asarray(getattr(self, k))))
+        for k, dtype in (("verdicts", int), ("abscissa", float), ("certified", bool)):
+            object.__setattr__(self, k, frozen(getattr(self, k), dtype))
 
     def to_dict(self) -> dict:
         word = {STABLE: "stable", UNSTABLE: "unstable", NOT_DECIDED: "not decided"}
