@@ -23,12 +23,18 @@ Run: ``.venv/bin/python benchmarks/bench_map.py [--quick] [--n N] [--fmax F] [--
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+# one BLAS thread, as the CLI (selector.cli._single_threaded_blas) and the tests: BLAS threads
+# on small systems only add contention (set before numpy loads; the loky workers have one too)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import numpy as np                                                      # noqa: E402
 
@@ -81,14 +87,14 @@ def main(argv=None) -> int:
           f"{int((v == -1).sum())} not decided; {len(ex.curves)} boundary curve(s), crossings "
           + ", ".join(f"{c.f_hz.min():.1f}..{c.f_hz.max():.1f} Hz" for c in ex.curves))
     t0 = time.perf_counter()
-    smap, sel = run_map(plane, spec, jobs=2, exact=ex)
+    smap, sel, _ = run_map(plane, spec, jobs=2, exact=ex)
     print(f"maps of the sets: {time.perf_counter() - t0:.1f} s")
     for m in smap.approximated:
         print(f"  {m.label:15s} {m.added_states:3d} states  displacement {_disp(m)}; "
               f"{len(m.disagreements)} of {n * n} verdicts differ  "
               + ", ".join(f"{k}={s}" for k, s in m.selection.items()))
     t0 = time.perf_counter()
-    held, hsel = run_map(plane, spec, jobs=2, exact=ex, map_tol=args.map_tol,
+    held, hsel, _ = run_map(plane, spec, jobs=2, exact=ex, map_tol=args.map_tol,
                          limits=Limits(time_limit=args.time_limit))
     kept, dropped = held.model("selected"), held.model("delays dropped")
     print(f"--map-tol {args.map_tol:g}: {time.perf_counter() - t0:.1f} s; feasible "

@@ -163,8 +163,8 @@ def test_map_tolerance_selects_a_set_that_keeps_the_boundary(chug):
     plane, m = chug
     eng = load_engine(CHUG)
     spec = ScoringSpec.for_engine(eng, {"fmax": 100.0})   # gains scored below the crossings
-    free, sel0 = run_map(plane, spec)
-    held, sel = run_map(plane, spec, map_tol=0.01)
+    free, sel0, _ = run_map(plane, spec)
+    held, sel, _ = run_map(plane, spec, map_tol=0.01)
     base, kept = free.model("selected"), held.model("selected")
     assert base.displacement.distance > 0.01           # the gain criterion alone moves it
     assert kept.displacement.distance <= 0.01 and not kept.disagreements
@@ -231,3 +231,41 @@ def test_cli_map_json_and_figure(tmp_path, capsys):
     bad = json.loads(json.dumps(doc))
     bad["map"]["exact"]["verdicts"][0][0] = "stableish"
     assert list(jsonschema.Draft202012Validator(schema).iter_errors(bad))
+
+
+def _sweep(tmp_path, block: str) -> str:
+    p = tmp_path / "sweep.yaml"
+    p.write_text(f"engine: {CHUG}\nparameters:\n  theta: {{of_nominal: [95, 105]}}\n"
+                 f"settings: {{fmax: 100}}\n{block}")
+    return str(p)
+
+
+@pytest.mark.parametrize("block, mentions", [
+    ("map: [a, tau]\n", ("key 'map'", "must be a mapping")),
+    ("map: {x: 'a:1.2:3:3'}\n", ("key 'map'",)),
+    ("map: {x: 'a:1.2:3:3', y: 'nope:1:2:3'}\n", ("key 'map.y'", "'nope'")),
+])
+def test_sweep_map_block_errors(tmp_path, capsys, block, mentions):
+    _one_line_error(capsys, ["map", "--sweep", _sweep(tmp_path, block)], *mentions)
+
+
+def test_map_needs_axes_or_a_map_block(tmp_path, capsys):
+    _one_line_error(capsys, ["map", "--sweep", _sweep(tmp_path, ""), "--y", "a:1:2:3"],
+                    "--x NAME:FROM:TO[:N] is required", "no 'map:' block")
+    _one_line_error(capsys, ["map", CHUG, "--sweep", _sweep(tmp_path, "")], "not both")
+
+
+@pytest.mark.slow
+def test_sweep_robust_set_keeps_the_boundary(tmp_path, chug):
+    """The robust search over the sweep's variants asks the map criterion: its set keeps the
+    boundary within 1 %, which P2,2 (what the gains alone need at 100 Hz) does not."""
+    plane, m = chug
+    from selector.batch import BatchSettings, read_sweep
+    sweep = read_sweep(_sweep(tmp_path, "map: {x: 'a:1.2:3:4', y: 'tau:0.5e-3:3e-3:4'}\n"))
+    spec = ScoringSpec.for_engine(load_engine(CHUG), {"fmax": 100.0})
+    smap, sel, batch = run_map(plane, spec, map_tol=0.01, sweep=sweep,
+                               batch_settings=BatchSettings().merged(sweep.settings))
+    robust = smap.model("robust")
+    assert batch.robust.feasible and len(batch.variants) == 2
+    assert robust.displacement.distance <= 0.01 and not robust.disagreements
+    assert not MapCriterion(plane, 100.0, m, 0.01)({"tau": "P2,2"})

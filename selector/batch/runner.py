@@ -355,7 +355,7 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
               jobs: int | None = None, backend: str = "loky", scheduler: str | None = None,
               cache: str | os.PathLike | None = None, progress=False,
               sweep: str | None = None, lost_after: float = LOST_AFTER,
-              stage2_jobs: int | None = None) -> BatchResult:
+              stage2_jobs: int | None = None, criterion=None) -> BatchResult:
     """Every variant's own selection (in parallel) and the robust selection.
 
     Parameters
@@ -384,6 +384,9 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
         cores.  Default 1 (serial: measured faster on 2 cores).  The answer is the same.  The
         verification on every variant runs on ``jobs`` workers of ``backend`` (or the Dask
         cluster).
+    criterion : callable, optional
+        A criterion of the robust set as a whole, ``criterion({slot label: Approximant})``
+        (:class:`~selector.selection.robust.RobustProblem`; the stability map's ``--map-tol``).
 
     Raises
     ------
@@ -430,7 +433,8 @@ def run_batch(variants: Sequence[Variant], settings: BatchSettings | None = None
                 if isinstance(r, _Failure):
                     _raise(r)
             n2 = 1 if stage2_jobs is None else _stage2_jobs(int(stage2_jobs), backend)
-            robust = robust_stage(results, settings, solve, jobs, backend, client, n2, progress)
+            robust = robust_stage(results, settings, solve, jobs, backend, client, n2, progress,
+                                  criterion=criterion)
         # the problems hold megabytes per variant: not kept in the result
         results = [replace(r, problem=None) for r in results]
     finally:

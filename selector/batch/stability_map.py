@@ -71,7 +71,7 @@ from .sweep import Variant, engine_state
 
 __all__ = ["MapAxis", "Plane", "BoundaryCurve", "Displacement", "ModelMap", "StabilityMap",
            "MapCriterion", "MapVerdict", "parse_axis", "exact_map", "approximated_map",
-           "displacement", "run_map", "MAX_AXIS_POINTS", "MAP_FORMAT"]
+           "displacement", "run_map", "sweep_plane", "MAX_AXIS_POINTS", "MAP_FORMAT"]
 
 #: Most grid points per axis (the grid's exact roots are the cost: ~0.5 s per point).
 MAX_AXIS_POINTS = 201
@@ -707,20 +707,51 @@ def _pool(jobs: int, backend: str, scheduler: str | None, stack):
     return stack.enter_context(JoblibPool(jobs, backend))
 
 
+def sweep_plane(sweep) -> Plane:
+    """The plane of a sweep file's ``map:`` block (:class:`~.sweep.Sweep` ``.map``) on its
+    engine file; an :class:`InputError` naming the file and the key."""
+    if not sweep.map:
+        raise InputError(f"{sweep.file}: no 'map:' block (map: {{x: NAME:FROM:TO[:N], "
+                         "y: NAME:FROM:TO[:N]}})")
+    axes = [parse_axis(sweep.map[k], sweep.engine_file, what=f"{sweep.file}: key 'map.{k}'")
+            for k in ("x", "y")]
+    return Plane.of(sweep.engine_file, *axes)
+
+
+def _robust_map(plane, fmax, exact, sweep, batch_settings, map_tol, jobs, backend, scheduler,
+                pool, progress):
+    """The sweep's robust set (:func:`.runner.run_batch`, the map criterion among the robust
+    search's with ``map_tol``) and its map."""
+    from .runner import run_batch
+    criterion = None if map_tol is None else MapCriterion(plane, fmax, exact, map_tol, pool)
+    res = run_batch(sweep.variants, batch_settings, jobs=jobs, backend=backend,
+                    scheduler=scheduler, sweep=sweep.file, progress=progress,
+                    criterion=criterion)
+    r = res.robust
+    smap = {c.delay: c.function if c.function is not None else c.approximant
+            for c in r.choices}
+    return res, approximated_map(plane, fmax, exact, "robust", smap,
+                                 added_states=r.added_states, pool=pool)
+
+
 def run_map(plane: Plane, spec: ScoringSpec, *, map_tol: float | None = None,
             algorithm="auto", limits: Limits = Limits(),
             comparisons: Comparisons = Comparisons(), jobs: int = 1, backend: str = "loky",
-            scheduler: str | None = None, progress=None, exact: ModelMap | None = None):
+            scheduler: str | None = None, progress=None, exact: ModelMap | None = None,
+            sweep=None, batch_settings=None):
     """The exact map on the workers, the selection on the nominal engine (with ``map_tol``:
     the map criterion among its criteria, :class:`MapCriterion`), then the maps of the selected
-    set and of the comparison sets (delays dropped, all P1,1, the preliminary choice).
+    set and of the comparison sets (delays dropped, all P1,1, the preliminary choice); with a
+    ``sweep`` (:class:`~.sweep.Sweep`) also the robust set over its variants
+    (:func:`.runner.run_batch` with ``batch_settings``; with ``map_tol`` the map criterion is
+    asked of the robust search's sets too) and its map, ``"robust"``.
 
     ``exact``: the plane's exact map computed already (:func:`exact_map` at ``spec.fmax``),
     reused.
 
     Returns
     -------
-    (StabilityMap, Selection)
+    (StabilityMap, Selection, BatchResult or None)
     """
     if backend not in ("loky", "threading", "dask"):
         raise InputError(f"backend must be one of loky, threading, dask, got "
@@ -750,6 +781,11 @@ def run_map(plane: Plane, spec: ScoringSpec, *, map_tol: float | None = None,
                 maps.append(approximated_map(plane, spec.fmax, exact, label, smap,
                                              added_states=states, pool=pool))
                 bar.update()
+        batch = None
+        if sweep is not None:
+            batch, robust = _robust_map(plane, spec.fmax, exact, sweep, batch_settings, map_tol,
+                                        jobs, backend, scheduler, pool, progress)
+            maps.insert(1, robust)
     n_jobs = getattr(pool, "n_jobs", 1)
     return StabilityMap(engine.name, plane.x, plane.y, spec.fmax, exact, tuple(maps), map_tol,
-                        grid_s, n_jobs, backend), sel
+                        grid_s, n_jobs, backend), sel, batch

@@ -93,11 +93,13 @@ class Verification:
 
 
 def robust_stage(results, settings, solve, jobs: int = 1, backend: str = "loky",
-                 client=None, n2: int = 1, progress=False) -> RobustSelection:
+                 client=None, n2: int = 1, progress=False, criterion=None) -> RobustSelection:
     """Stage 2 of :func:`run_batch`: the robust set by the active-set search -- its frame over
     every variant (slots and settings only), the active variants' problems built here (or stage
     1's, kept), the answer verified on every variant by :class:`Verification` (``jobs`` workers
-    of ``backend``, or the Dask ``client``'s); ``n2`` threads score the search's rows.
+    of ``backend``, or the Dask ``client``'s); ``n2`` threads score the search's rows;
+    ``criterion``: a criterion of the set as a whole (:class:`~selector.selection.robust.
+    RobustProblem`).
 
     Examples
     --------
@@ -129,4 +131,4 @@ def robust_stage(results, settings, solve, jobs: int = 1, backend: str = "loky",
     with JoblibPool(n2) as pool, \
             Verification(results, settings, solve, jobs, backend, client) as verify:
         return select_robust_active(frame, names, build, verify, limits=settings.limits,
-                                    progress=progress, pool=pool)
+                                    progress=progress, pool=pool, criterion=criterion)

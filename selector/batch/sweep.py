@@ -80,7 +80,7 @@ __all__ = ["Variant", "Sweep", "read_sweep", "variants_from_files", "batch_prove
            "engine_from_state", "MAX_VARIANTS"]
 
 TOP_KEYS = ("name", "engine", "combine", "together", "include_base", "samples", "seed",
-            "settings", "parameters", "delays")
+            "settings", "parameters", "delays", "map")
 COMBINE = ("product", "zip", "random")
 #: ``{of_nominal: [100, 85, 70]}``: percent of the engine file's value.
 OF_NOMINAL = "of_nominal"
@@ -224,6 +224,9 @@ class Sweep:
     variants: tuple[Variant, ...]
     budget: int | None = None
     nominal: str | None = None
+    #: the ``map:`` block's axes as written (``{"x": "NAME:FROM:TO[:N]", "y": ...}``), parsed
+    #: by :func:`selector.batch.stability_map.sweep_plane`; empty without one
+    map: Mapping[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -484,6 +487,11 @@ def read_sweep(path: str | Path) -> Sweep:
                                      "robust set over variants; leave them out of a sweep",
                     settings[k])
     settings = check_settings(settings, file=r.file, block="settings")
+    plane = doc.get("map")
+    if plane is not None:
+        if not isinstance(plane, dict) or set(plane) != {"x", "y"} or not all(
+                isinstance(v, str) for v in plane.values()):
+            r.error("map", "must be a mapping {x: NAME:FROM:TO[:N], y: NAME:FROM:TO[:N]}", plane)
 
     is_yaml = eng_path.suffix.lower() not in (".npz", ".mat")
     eng_text = read_text(eng_path) if is_yaml else None      # load_engine read it already
@@ -568,4 +576,4 @@ def read_sweep(path: str | Path) -> Sweep:
                                 **common))
     return Sweep(file=str(path), name=name, engine_file=str(eng_path), combine=combine,
                  settings=dict(settings), variants=tuple(variants), budget=budget,
-                 nominal=nominal)
+                 nominal=nominal, map=dict(plane or {}))

@@ -5,7 +5,10 @@ The exact model's spectral abscissa on the grid (on ``--jobs`` workers, or a Das
 its stability boundary as curves with the crossing frequency along them, and the boundaries of
 the selected set and the comparison sets (delays dropped, all P1,1, the preliminary choice),
 with each one's displacement and the grid points where its verdict is not the exact one.
-``--map-tol X`` makes the map a criterion of the selection.
+``--map-tol X`` makes the map a criterion of the selection.  With ``--sweep FILE`` the plane
+may come from the sweep file's ``map:`` block (the flags win), and the sweep's robust set
+(:func:`selector.batch.run_batch`) is drawn too; ``--map-tol`` then applies to the robust
+search as well.
 
 Exit codes: 0 (the selection feasible), 1 infeasible (with ``--map-tol``: no set keeps the
 boundary), 2 bad input, 3 numerical trouble.
@@ -32,13 +35,18 @@ DESCRIPTION = ("stability map of a plane of two parameters or delays: the exact 
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("engine", help="engine file (.yaml, or matrices .npz/.mat: delays only)")
+    p.add_argument("engine", nargs="?",
+                   help="engine file (.yaml, or matrices .npz/.mat: delays only); not with "
+                        "--sweep (its engine file)")
     g = p.add_argument_group("the plane")
-    g.add_argument("--x", required=True, metavar="NAME:FROM:TO[:N]",
+    g.add_argument("--sweep", metavar="FILE",
+                   help="sweep file: its engine, its 'map:' block as the plane (--x, --y win) "
+                        "and the robust set over its variants drawn too (docs/sweep-file.md)")
+    g.add_argument("--x", metavar="NAME:FROM:TO[:N]",
                    help="first axis: a parameter of the engine file's 'parameters:' or a delay; "
                         "FROM, TO numbers or percent of the file's value (tau22:80%%:120%%:21); "
                         "N grid points (default 11, at most 201)")
-    g.add_argument("--y", required=True, metavar="NAME:FROM:TO[:N]", help="second axis")
+    g.add_argument("--y", metavar="NAME:FROM:TO[:N]", help="second axis")
     g.add_argument("--map-tol", type=fraction, metavar="X|X%",
                    help="selection criterion: the selected set's boundary within X of each "
                         "axis's range of the exact one, and its verdict the exact one at every "
@@ -67,13 +75,37 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="write report.md and report.html with the map")
 
 
+def _plane(args):
+    """``(engine file, plane, sweep or None)`` of the flags and the sweep file."""
+    from ..batch.stability_map import Plane, parse_axis
+    sweep = None
+    if args.sweep:
+        if args.engine:
+            raise InputError("map: give an engine file or --sweep (its engine file), not both")
+        from ..batch import read_sweep
+        sweep = read_sweep(args.sweep)
+        args.engine = sweep.engine_file
+    elif not args.engine:
+        raise InputError("map: give an engine file (or --sweep FILE)")
+    axes = []
+    for flag in ("x", "y"):
+        text = getattr(args, flag)
+        if text is not None:
+            axes.append(parse_axis(text, args.engine, what=f"--{flag}"))
+        elif sweep is not None and sweep.map:
+            axes.append(parse_axis(sweep.map[flag], args.engine,
+                                   what=f"{sweep.file}: key 'map.{flag}'"))
+        else:
+            raise InputError(f"map: --{flag} NAME:FROM:TO[:N] is required"
+                             + (f" ({sweep.file} has no 'map:' block)" if sweep else ""))
+    return args.engine, Plane.of(args.engine, *axes), sweep
+
+
 def run(args) -> int:
-    from ..batch.stability_map import Plane, parse_axis, run_map
+    from ..batch.stability_map import run_map
     from ..output.plots import plot_map, write_plots
+    _, plane, sweep = _plane(args)
     engine = load_engine(args.engine)
-    x = parse_axis(args.x, args.engine, what="--x")
-    y = parse_axis(args.y, args.engine, what="--y")
-    plane = Plane.of(args.engine, x, y)
     if args.map_tol is not None and not 0 < args.map_tol < 1:
         raise InputError(f"--map-tol must be a fraction in (0, 1), got {args.map_tol:g}")
     if args.scheduler and args.backend != "dask":
@@ -85,14 +117,29 @@ def run(args) -> int:
         if getattr(args, flag):
             check_output_dir(getattr(args, flag), flag)
     limits = search_limits(args)
-    spec = ScoringSpec.for_engine(engine, scoring_settings(args))
+    settings = scoring_settings(args)
+    batch_settings = None
+    if sweep is not None:
+        from ..batch import BatchSettings
+        batch_settings = BatchSettings(scoring={k: v for k, v in settings.items()
+                                                if v is not None},
+                                       limits=limits).merged(sweep.settings, file=sweep.file)
+        settings = {**sweep.settings, **{k: v for k, v in settings.items() if v is not None}}
+    spec = ScoringSpec.for_engine(engine, settings)
     check_delay_band(engine, spec.fmax)
     console, progress = Console(args), progress_of(args)
-    smap, sel = run_map(plane, spec, map_tol=args.map_tol, algorithm=algorithm(args),
-                        limits=limits, comparisons=Comparisons(args.phase_tol, args.amp_tol),
-                        jobs=args.jobs, backend=args.backend, scheduler=args.scheduler,
-                        progress=progress)
+    smap, sel, batch = run_map(plane, spec, map_tol=args.map_tol, algorithm=algorithm(args),
+                               limits=limits,
+                               comparisons=Comparisons(args.phase_tol, args.amp_tol),
+                               jobs=args.jobs, backend=args.backend, scheduler=args.scheduler,
+                               progress=progress, sweep=sweep, batch_settings=batch_settings)
     console.report(format_selection(sel, timing=console.verbose), headline=headline(sel))
+    if batch is not None:
+        r = batch.robust
+        console.report(f"\nrobust set over the {len(batch.variants)} variants of "
+                       f"{sweep.file}: {r.added_states} added states, max error "
+                       f"{100 * r.max_error:.2f} %, {'feasible' if r.feasible else 'INFEASIBLE'}")
+        console.warn(r.warnings)
     console.report("\n" + format_map(smap))
     console.warn(sel.warnings)
     console.warn(smap.exact.notes, kind="note")
@@ -124,4 +171,5 @@ def run(args) -> int:
                 sections=[section], progress=progress))
     console.timings(progress)
     console.files_written()
-    return 0 if sel.feasible else 1
+    ok = sel.feasible and (batch is None or batch.robust.feasible)
+    return 0 if ok else 1

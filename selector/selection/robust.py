@@ -391,6 +391,10 @@ class RobustProblem:
     frame : RobustFrame, optional
         The search these problems are part of (:meth:`RobustFrame.restrict` of the frame over
         more variants: the active-set search); default the frame of these problems.
+    criterion : callable, optional
+        A criterion of the set as a whole, ``criterion({slot label: Approximant}) -> verdict``
+        (truthy when it passes), asked by :meth:`accept` after the variants' stability
+        agreement: the stability map's (:class:`selector.batch.stability_map.MapCriterion`).
 
     Examples
     --------
@@ -401,7 +405,7 @@ class RobustProblem:
 
     def __init__(self, problems: Sequence, names: Sequence[str],
                  own: Sequence[Selection] | None = None, *, pool=None,
-                 frame: RobustFrame | None = None):
+                 frame: RobustFrame | None = None, criterion=None):
         if not problems:
             raise InputError("no variants to select for")
         check_related([P.engine for P in problems], names)
@@ -431,6 +435,7 @@ class RobustProblem:
         self.warnings: list[str] = frame.warnings
         self.order = frame.order
         self._accepted: dict = {}
+        self.criterion = criterion
         self.start = frame.start
         scale = [self.tolerance / problems[v].tolerance for v in self.order]
         self.evaluator = WorstCase([evaluators[v] for v in self.order],
@@ -454,8 +459,9 @@ class RobustProblem:
 
     def accept(self, row) -> bool:
         """The stability agreement (:mod:`selector.analysis.agreement`) on every variant of
-        this problem, where its spec asks for it; asked once per row.  The variants' other
-        criteria (modes, step) are not asked of a robust set."""
+        this problem, where its spec asks for it, then the set's :attr:`criterion` (if any);
+        asked once per row.  The variants' other criteria (modes, step) are not asked of a
+        robust set."""
         key = tuple(int(i) for i in row)
         if key not in self._accepted:
             picked = self.picked(row)
@@ -466,6 +472,8 @@ class RobustProblem:
                                                     for s, i in zip(P.slots, c)}):
                     ok = False
                     break
+            if ok and self.criterion is not None:
+                ok = bool(self.criterion(dict(zip(self.slot_labels, picked))))
             self._accepted[key] = ok
         return self._accepted[key]
 

@@ -239,7 +239,7 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
                          build: Callable[[int], object],
                          verify: Callable[[Mapping], Sequence[VariantCheck]] | None = None, *,
                          limits: Limits = Limits(), progress=False, active: int = ACTIVE,
-                         grow: int = GROW, pool=None) -> RobustSelection:
+                         grow: int = GROW, pool=None, criterion=None) -> RobustSelection:
     """The robust selection by the active-set search (module docstring).
 
     Parameters
@@ -260,6 +260,9 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
         First active set's size (besides the first variant), variants added per round.
     pool : optional
         Scores the subset search's rows in parallel slices (:class:`.robust.WorstCase`).
+    criterion : callable, optional
+        A criterion of the set as a whole (:class:`.robust.RobustProblem`), asked of the rows
+        the search accepts.
 
     Returns
     -------
@@ -328,7 +331,7 @@ def select_robust_active(frame: RobustFrame, names: Sequence[str],
         rounds, searched = rounds + 1, len(A)
         R = RobustProblem([build(v) for v in A], [names[v] for v in A],
                           None if own is None else [own[v] for v in A],
-                          pool=pool, frame=frame.restrict(A))
+                          pool=pool, frame=frame.restrict(A), criterion=criterion)
         out = Auto(start=level, excluded_by=_excluded(frame.start, level, len(A), n)).run(
             R, round_limits, progress=progress)
         evaluated += out.evaluated
