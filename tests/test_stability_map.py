@@ -212,7 +212,8 @@ def test_parse_axis_relative_forms():
 def test_cli_map_json_and_figure(tmp_path, capsys):
     out = tmp_path / "m.json"
     code = main(["map", CHUG, "--x", "a:1.2:3:4", "--y", "tau:0.5e-3:3e-3:4", "--fmax", "250",
-                 "--json", str(out), "--plots", str(tmp_path / "fig"), "-q"])
+                 "--json", str(out), "--plots", str(tmp_path / "fig"), "--report",
+                 str(tmp_path / "rep"), "-q"])
     assert code == 0
     doc = json.loads(out.read_text())
     mp = doc["map"]
@@ -224,6 +225,9 @@ def test_cli_map_json_and_figure(tmp_path, capsys):
     tau, _ = exact_tau(np.array(c["x"]))
     assert np.max(np.abs(np.array(c["y"]) - tau) / tau) < 1e-6
     assert (tmp_path / "fig" / "map.png").stat().st_size > 10_000
+    report = (tmp_path / "rep" / "report.md").read_text()
+    assert "## Stability map" in report and "(map.png)" in report
+    assert (tmp_path / "rep" / "map.png").exists()
     jsonschema = pytest.importorskip("jsonschema")
     schema = json.loads((Path(__file__).parents[1] / "docs" / "selection.schema.json").read_text())
     errors = list(jsonschema.Draft202012Validator(schema).iter_errors(doc))
@@ -269,3 +273,20 @@ def test_sweep_robust_set_keeps_the_boundary(tmp_path, chug):
     assert batch.robust.feasible and len(batch.variants) == 2
     assert robust.displacement.distance <= 0.01 and not robust.disagreements
     assert not MapCriterion(plane, 100.0, m, 0.01)({"tau": "P2,2"})
+
+
+@pytest.mark.slow
+def test_exact_grid_on_a_dask_cluster_is_the_inline_one(chug):
+    distributed = pytest.importorskip("distributed")
+    from selector.batch.executor import DaskPool
+    plane, m = chug
+    small = Plane.of(CHUG, parse_axis("a:1.2:3:3", CHUG), parse_axis("tau:0.5e-3:3e-3:3", CHUG))
+    with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=2,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client, DaskPool(client) as pool:
+        on_dask = exact_map(small, FMAX, pool)
+    inline = exact_map(small, FMAX)
+    assert np.array_equal(on_dask.verdicts, inline.verdicts)
+    assert np.allclose(on_dask.abscissa, inline.abscissa, rtol=1e-12, equal_nan=True)
+    assert len(on_dask.curves) == len(inline.curves) == 1
+    assert np.allclose(on_dask.curves[0].y, inline.curves[0].y, rtol=1e-12)
