@@ -235,6 +235,10 @@ def run(args) -> int:
     console = Console(args)
     console.report(format_batch(res), headline=format_batch(res, headline_only=True))
     console.warn(batch_warnings(res))
+    if args.sweep and sw.map:
+        console.warn([f"{sw.file}: the 'map:' block is the plane of a stability map "
+                      f"(select-approximants map --sweep {sw.file}); a batch study does not "
+                      "draw it"], kind="note")
     blocks = _outputs(args, res, nominal_of(), console, progress)
     if args.json:
         res.to_json(args.json, extra=blocks)
