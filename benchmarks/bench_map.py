@@ -76,11 +76,13 @@ def main(argv=None) -> int:
             t0 = time.perf_counter()
             maps[jobs] = exact_map(plane, spec.fmax, pool)
             times[jobs] = time.perf_counter() - t0
-        print(f"exact map on {jobs} worker(s): {times[jobs]:.1f} s")
+        print(f"exact map on {jobs} worker(s): {times[jobs]:.1f} s (grid {maps[jobs].grid_s:.1f} s "
+              f"on the workers, boundary curves {maps[jobs].boundary_s:.1f} s here)")
     a, b = maps[1], maps[2]
     same = np.array_equal(a.verdicts, b.verdicts) and len(a.curves) == len(b.curves) and all(
         np.allclose(p.y, q.y) for p, q in zip(a.curves, b.curves))
-    print(f"speed-up 1 -> 2 workers: {times[1] / times[2]:.2f}x; same answer: {same}")
+    print(f"speed-up 1 -> 2 workers: {times[1] / times[2]:.2f}x (the grid alone "
+          f"{a.grid_s / b.grid_s:.2f}x); same answer: {same}")
     ex = maps[2]
     v = np.asarray(ex.verdicts)
     print(f"exact: {int((v == 1).sum())} stable, {int((v == 0).sum())} unstable, "

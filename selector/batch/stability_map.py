@@ -294,6 +294,9 @@ class ModelMap:
     displacement: Displacement | None = None
     disagreements: tuple[tuple[int, int], ...] = ()
     notes: tuple[str, ...] = ()
+    #: wall times (s) of the grid (on the workers) and of the boundary curves (here)
+    grid_s: float = field(default=0.0, compare=False)
+    boundary_s: float = field(default=0.0, compare=False)
 
     def __post_init__(self):
         for k, dtype in (("verdicts", int), ("abscissa", float), ("certified", bool)):
@@ -609,10 +612,13 @@ def _disagreements(exact: ModelMap, verdicts) -> tuple[tuple[int, int], ...]:
 def exact_map(plane: Plane, fmax: float, pool=None) -> ModelMap:
     """The exact model's grid (on ``pool``: a :class:`~.executor.JoblibPool` or
     :class:`~.executor.DaskPool`) and boundary curves."""
+    t0 = time.perf_counter()
     v, a, c, seeds, notes = _grids(plane, _on_grid(
         plane, functools.partial(_exact_points_of, fmax=fmax), pool))
+    t1 = time.perf_counter()
     curves, unresolved = _boundary(plane, None, v, a, seeds, fmax)
-    return ModelMap("exact", None, v, a, c, curves, unresolved, notes=tuple(notes[:20]))
+    return ModelMap("exact", None, v, a, c, curves, unresolved, notes=tuple(notes[:20]),
+                    grid_s=t1 - t0, boundary_s=time.perf_counter() - t1)
 
 
 def _exact_points_of(plane, points, fmax):
