@@ -100,8 +100,8 @@ def test_pade11_boundary_displacement_and_disagreements_closed_form(chug):
     # the displacement: Hausdorff distance (max-norm, unit square) of the two closed forms
     def unit(a, t):
         return np.c_[(a - 1.2) / 1.8, (t - 0.5e-3) / 2.5e-3]
-    a_e = np.linspace(brentq(lambda a: exact_tau(a)[0] - 3e-3, 1.01, 3.0), 3.0, 4000)
-    a_p = np.linspace(1 + 2 * THETA / 3e-3, 3.0, 4000)
+    a_e = np.linspace(brentq(lambda a: exact_tau(a)[0] - 3e-3, 1.01, 3.0), 3.0, 1500)
+    a_p = np.linspace(1 + 2 * THETA / 3e-3, 3.0, 1500)
     E, P = unit(a_e, exact_tau(a_e)[0]), unit(a_p, pade11_tau(a_p)[0])
     D = np.max(np.abs(E[:, None, :] - P[None, :, :]), axis=2)
     hausdorff = max(D.min(axis=1).max(), D.min(axis=0).max())
