@@ -62,6 +62,7 @@ def main(argv=None) -> int:
     ap.add_argument("--map-tol", type=float, default=0.01)
     ap.add_argument("--time-limit", type=float, default=600.0,
                     help="of the --map-tol selection's search (s)")
+    ap.add_argument("--plots", metavar="DIR", help="also write map.png and map_tol.png there")
     args = ap.parse_args(argv)
     n = args.n or (7 if args.quick else 21)
     plane = Plane.of(ENGINE, parse_axis(f"p22b:85%:115%:{n}", ENGINE),
@@ -95,6 +96,9 @@ def main(argv=None) -> int:
         print(f"  {m.label:15s} {m.added_states:3d} states  displacement {_disp(m)}; "
               f"{len(m.disagreements)} of {n * n} verdicts differ  "
               + ", ".join(f"{k}={s}" for k, s in m.selection.items()))
+    if args.plots:
+        from selector.output.plots import plot_map
+        plot_map(smap, Path(args.plots) / "map.png")
     t0 = time.perf_counter()
     held, hsel, _ = run_map(plane, spec, jobs=2, exact=ex, map_tol=args.map_tol,
                          limits=Limits(time_limit=args.time_limit))
@@ -109,6 +113,8 @@ def main(argv=None) -> int:
           f"{dropped_within}")
     if not hsel.feasible:
         print("  " + hsel.failure)
+    if args.plots:
+        plot_map(held, Path(args.plots) / "map_tol.png")
     return 0
 
 
