@@ -642,7 +642,7 @@ def approximated_map(plane: Plane, fmax: float, exact: ModelMap, label: str,
 def _with_boundary(plane, fmax, exact, label, selection, grid, added_states=None) -> ModelMap:
     v, a, c, seeds, _ = grid
     curves, unresolved = _boundary(plane, selection, v, a, seeds, fmax)
-    names = {str(getattr(k, "delay", k)) if not isinstance(k, str) else k:
+    names = {k if isinstance(k, str) else f"{k.delay}[{k.variable}]":     # a Link: its label
              getattr(s, "name", s) for k, s in selection.items()}
     return ModelMap(label, names, v, a, c, curves, unresolved, added_states,
                     displacement(plane, exact.curves, curves), _disagreements(exact, v))
