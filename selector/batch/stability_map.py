@@ -67,6 +67,7 @@ from ..progress import as_progress
 from ..selection import Comparisons, Limits, select
 from ..spec import ScoringSpec
 from .executor import DaskPool, JoblibPool, dask_client
+from .runner import run_batch
 from .sweep import Variant, engine_state
 
 __all__ = ["MapAxis", "Plane", "BoundaryCurve", "Displacement", "ModelMap", "StabilityMap",
@@ -728,7 +729,6 @@ def _robust_map(plane, fmax, exact, sweep, batch_settings, map_tol, jobs, backen
                 pool, progress):
     """The sweep's robust set (:func:`.runner.run_batch`, the map criterion among the robust
     search's with ``map_tol``) and its map."""
-    from .runner import run_batch
     criterion = None if map_tol is None else MapCriterion(plane, fmax, exact, map_tol, pool)
     res = run_batch(sweep.variants, batch_settings, jobs=jobs, backend=backend,
                     scheduler=scheduler, sweep=sweep.file, progress=progress,
