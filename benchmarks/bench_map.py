@@ -2,8 +2,9 @@
 
 The plane: the GG (preburner) pressure ``p22b`` -- a throttle quantity of
 ``engines/staged_combustion.yaml`` (85 .. 115 % of the file's 32 MPa) -- against the GG
-conversion delay ``tau22`` (80 .. 200 % of its 11 ms), ``N x N`` grid points (21 by default,
-7 with ``--quick``).  In one run:
+conversion delay ``tau22`` (80 .. 200 % of its 11 ms; ``--x``, ``--y`` change them), ``N x N``
+grid points (21 by default, 7 with ``--quick``).  The exact boundary's crossings are at
+65-90 Hz: give ``--fmax 100`` to put them in the band the sets are scored on.  In one run:
 
 1. the exact grid (roots, verdicts, abscissae) and its boundary curves on 1 loky worker and on
    2 (the same answer is checked: verdicts and curves);
@@ -63,14 +64,18 @@ def main(argv=None) -> int:
     ap.add_argument("--time-limit", type=float, default=600.0,
                     help="of the --map-tol selection's search (s)")
     ap.add_argument("--plots", metavar="DIR", help="also write map.png and map_tol.png there")
+    ap.add_argument("--x", default="p22b:85%:115%", metavar="NAME:FROM:TO",
+                    help="first axis (default p22b:85%%:115%%)")
+    ap.add_argument("--y", default="tau22:80%:200%", metavar="NAME:FROM:TO",
+                    help="second axis (default tau22:80%%:200%%)")
     args = ap.parse_args(argv)
     n = args.n or (7 if args.quick else 21)
-    plane = Plane.of(ENGINE, parse_axis(f"p22b:85%:115%:{n}", ENGINE),
-                     parse_axis(f"tau22:80%:200%:{n}", ENGINE))
+    plane = Plane.of(ENGINE, parse_axis(f"{args.x}:{n}", ENGINE),
+                     parse_axis(f"{args.y}:{n}", ENGINE))
     eng = load_engine(ENGINE)
     spec = ScoringSpec.for_engine(eng, {} if args.fmax is None else {"fmax": args.fmax})
-    print(f"plane p22b {plane.x.lo:.4g}..{plane.x.hi:.4g} MPa x tau22 {1e3 * plane.y.lo:.4g}.."
-          f"{1e3 * plane.y.hi:.4g} ms, {n} x {n} points, fmax {spec.fmax:g} Hz")
+    print(f"plane {plane.x.name} {plane.x.lo:.4g}..{plane.x.hi:.4g} x {plane.y.name} "
+          f"{plane.y.lo:.4g}..{plane.y.hi:.4g}, {n} x {n} points, fmax {spec.fmax:g} Hz")
     times, maps = {}, {}
     for jobs in (1, 2):
         with JoblibPool(jobs, "loky") as pool:
