@@ -677,25 +677,26 @@ class MapCriterion:
         if not (math.isfinite(tol) and 0 < tol < 1):
             raise InputError(f"map tolerance must be a fraction in (0, 1), got {tol!r}")
         self.plane, self.fmax, self.exact, self.tol, self.pool = plane, fmax, exact, tol, pool
-        self.maps: dict = {}
 
     def __call__(self, selection_map: Mapping) -> MapVerdict:
         grid = _grids(self.plane, _on_grid(self.plane, functools.partial(
             _approximated_points_of, selection=selection_map), self.pool))
         k = len(_disagreements(self.exact, grid[0]))
+        n = self.plane.x.n * self.plane.y.n
+        tol = f"tolerance {100 * self.tol:.2f} % of each axis's range"
         if k:                           # the verdicts first: no boundary traced for them
             d, ok = None, False
-            where = "boundary not traced"
+            msg = (f"stability map fails: {k} of {n} grid points with another verdict than "
+                   f"the exact model's (the boundary is not traced then; {tol})")
         else:
             m = _with_boundary(self.plane, self.fmax, self.exact, "candidate", selection_map,
                                grid)
             d = m.displacement.distance
             ok = m.displacement.within(self.tol)
-            where = "no boundary where the exact model has one (or one where it has none)" \
-                if d is None else f"boundary displaced by {100 * d:.2f} % of the axes' ranges"
-        msg = (f"stability map {'met' if ok else 'fails'}: {where} (tolerance "
-               f"{100 * self.tol:.2f} %), {k} grid point(s) of "
-               f"{self.plane.x.n * self.plane.y.n} with another verdict")
+            where = "a boundary in the plane where the exact model has none, or none where " \
+                "it has one" if d is None else f"the boundary displaced by {100 * d:.2f} %"
+            msg = (f"stability map {'met' if ok else 'fails'}: the verdict of every one of the "
+                   f"{n} grid points kept, {where} ({tol})")
         return MapVerdict(bool(ok), d, k, msg)
 
 
