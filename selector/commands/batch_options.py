@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["add_batch_arguments", "engine_files", "wants_batch"]
+__all__ = ["add_batch_arguments", "engine_files", "wants_batch", "jobs_count"]
 
 
-def _jobs(text: str) -> int:
+def jobs_count(text: str) -> int:
     try:
         n = int(text)
     except ValueError:
@@ -26,7 +26,7 @@ def add_batch_arguments(p: argparse.ArgumentParser) -> None:
                    help="sweep file: base engine and the parameters/delays to vary "
                         "(percent of nominal, lists, ranges, +-%% grids, random samples; see "
                         "docs/sweep-file.md)")
-    g.add_argument("--jobs", type=_jobs, default=None, metavar="N",
+    g.add_argument("--jobs", type=jobs_count, default=None, metavar="N",
                    help="parallel workers (default all cores; 1 = serial)")
     g.add_argument("--backend", choices=("loky", "threading", "dask"), default="loky",
                    help="joblib backend (default loky processes); dask: a Dask distributed "

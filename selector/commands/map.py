@@ -26,7 +26,7 @@ from ..provenance import Provenance
 from ..output.report import format_map, format_selection, headline, map_rows
 from ..selection import Comparisons
 from ..spec import ScoringSpec
-from .batch_options import _jobs
+from .batch_options import jobs_count
 from .common import Console, add_progress_arguments, add_scoring_arguments, \
     add_search_arguments, algorithm, fraction, progress_of, scoring_settings, search_limits
 
@@ -60,7 +60,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="amplitude tolerance of the preliminary per-delay choice (default 5%%)")
     add_progress_arguments(g)
     g = p.add_argument_group("workers")
-    g.add_argument("--jobs", type=_jobs, default=1, metavar="N",
+    g.add_argument("--jobs", type=jobs_count, default=1, metavar="N",
                    help="parallel workers of the exact grid (default 1; -1 all cores)")
     g.add_argument("--backend", choices=("loky", "threading", "dask"), default="loky",
                    help="joblib backend (default loky processes); dask: a Dask distributed "
