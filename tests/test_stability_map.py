@@ -290,3 +290,36 @@ def test_exact_grid_on_a_dask_cluster_is_the_inline_one(chug):
     assert np.allclose(on_dask.abscissa, inline.abscissa, rtol=1e-12, equal_nan=True)
     assert len(on_dask.curves) == len(inline.curves) == 1
     assert np.allclose(on_dask.curves[0].y, inline.curves[0].y, rtol=1e-12)
+
+
+def test_further_named_criteria_are_asked_after_the_spec_ones():
+    """select(criteria=...) asks a named criterion of the gain-feasible sets in turn (the
+    mechanism --map-tol uses): one that refuses every set of order < 3 moves the answer from
+    the gains' own choice to an order-3 set, and the verdict is in Selection.criteria."""
+    from selector.selection import select
+
+    class Verdict:
+        def __init__(self, ok):
+            self.ok, self.message = ok, "order >= 3" if ok else "order < 3"
+
+        def __bool__(self):
+            return self.ok
+
+        def to_dict(self):
+            return {"ok": self.ok, "message": self.message}
+
+    eng = load_engine(CHUG)
+    spec = ScoringSpec.for_engine(eng, {"fmax": 100.0})
+    asked = []
+
+    def order3(selection_map):
+        a = selection_map["tau"]
+        asked.append(a.name)
+        return Verdict(a.order >= 3)
+
+    plain = select(eng, spec, comparisons=None)
+    held = select(eng, spec, comparisons=None, criteria=[("order", order3)])
+    assert plain.added_states == 2 and held.added_states == 3 and held.feasible
+    assert held.criteria["order"] == {"ok": True, "message": "order >= 3"}
+    assert "stability" in held.criteria                      # the spec's own, asked first
+    assert asked and all(n != "none" for n in asked)         # asked of gain-feasible sets only
