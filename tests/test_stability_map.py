@@ -323,3 +323,22 @@ def test_further_named_criteria_are_asked_after_the_spec_ones():
     assert held.criteria["order"] == {"ok": True, "message": "order >= 3"}
     assert "stability" in held.criteria                      # the spec's own, asked first
     assert asked and all(n != "none" for n in asked)         # asked of gain-feasible sets only
+
+
+def test_a_real_root_boundary_is_the_line_of_det_m_at_zero(tmp_path):
+    """x' + x - a x(t - tau) = v: a real root crosses at s = 0 where 1 - a = 0 (for a > 1 a
+    positive real root; for |a| < 1 stable whatever the delay), so the boundary is the line
+    a = 1; F(0) = 1 for every approximant, so the P1,1 model's boundary is the same line."""
+    f = tmp_path / "static.yaml"
+    f.write_text("name: static\nparameters: {a: 0.5}\ndelays: {tau: 0.002}\nvariables: [x]\n"
+                 "inputs: [v]\nequations:\n  e: \"der(x) + x - a * x(t - tau) = v\"\n"
+                 "channels:\n  W: {output: x, input: v}\n")
+    plane = Plane.of(f, parse_axis("a:0.5:1.5:4", f), parse_axis("tau:1e-3:3e-3:3", f))
+    m = exact_map(plane, 50.0)
+    assert m.verdicts.tolist() == [[STABLE, STABLE, UNSTABLE, UNSTABLE]] * 3
+    assert len(m.curves) == 1 and m.curves[0].kind == "real"
+    c = m.curves[0]
+    assert np.allclose(c.x, 1.0, atol=1e-9) and np.all(c.f_hz == 0)
+    assert sorted([c.y[0], c.y[-1]]) == pytest.approx([1e-3, 3e-3], abs=1e-12)
+    am = approximated_map(plane, 50.0, m, "all P1,1", {"tau": "P1,1"})
+    assert am.displacement.distance < 1e-8 and not am.disagreements
