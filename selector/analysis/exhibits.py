@@ -205,7 +205,10 @@ def scheme_spectra(engine, curves: GainCurves) -> tuple[SchemeSpectrum, ...]:
 
     Examples
     --------
-    >>> [s.kind for s in scheme_spectra(engine, gain_curves(engine, sel))]
+    >>> from selector.model import load_engine
+    >>> from selector.selection import select
+    >>> eng = load_engine("engines/gas_generator.yaml")
+    >>> [s.kind for s in scheme_spectra(eng, gain_curves(eng, select(eng)))]
     ['all none', 'all P1,1', 'all T0,1', 'preliminary']
     """
     out = []
