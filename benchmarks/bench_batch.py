@@ -23,7 +23,7 @@ tau22r; tolerance 4 %), stage 1 run once, then stage 2 from the same cache: the 
 run) against the active-set search that :func:`run_batch` runs
 (:func:`selector.batch.stage2.robust_stage`: a few variants searched, the answer verified on
 all, serially or on 2 loky workers); ``--full-parallel`` adds the full search's rows on 2
-threads (:class:`~selector.batch.executor.JoblibPool`).  The answers must have the same cost, proof
+threads (:class:`~selector.executor.JoblibPool`).  The answers must have the same cost, proof
 and first level (the sets may differ between ties), and the same errors when the sets agree;
 the ratios are printed.  The machine may be shared: the ratio is what it is under that load.
 
@@ -49,7 +49,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from selector.batch import BatchSettings, CachedSolve, run_batch  # noqa: E402
-from selector.batch.executor import JoblibPool                     # noqa: E402
+from selector.executor import JoblibPool                     # noqa: E402
 from selector.batch.stage2 import robust_stage                     # noqa: E402
 from selector.batch.sweep import read_sweep                        # noqa: E402
 from selector.selection.robust_active import select_robust        # noqa: E402

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from selector.batch import BatchSettings, CachedSolve, run_batch
-from selector.batch.executor import JoblibPool
+from selector.executor import JoblibPool
 from selector.selection.robust import WorstCase
 from selector.selection.robust_active import select_robust
 from selector.selection import Limits

@@ -476,7 +476,7 @@ def test_every_docstring_example_runs_and_shows_something():
                 continue
             n += 1
             if any(ex.options.get(doctest.SKIP) for ex in test.examples) and not (
-                    test.name.startswith("selector.batch.executor.DaskPool")
+                    test.name.startswith("selector.executor.DaskPool")
                     and "client" in test.examples[0].source):
                 skipped.append(test.name)
             if not any(ex.want.strip() or ex.exc_msg for ex in test.examples):

@@ -18,7 +18,7 @@ the cached reference solves and sending back the per-channel maxima); the varian
 join the search, which starts again from its proven level.  The answer's cost is the search's
 with every variant active (:func:`~selector.selection.robust_active.select_robust`) and so is
 its proof; the client holds the evaluators of the active variants only (a few MB each), not of
-all.  ``stage2_jobs`` threads score the subset search's rows (:class:`.executor.JoblibPool`;
+all.  ``stage2_jobs`` threads score the subset search's rows (:class:`selector.executor.JoblibPool`;
 serial by default: the threads were measured slower on 2 cores, the many small array
 operations hold the interpreter lock; so were loky processes, each holding a copy of the
 problem).  Measured (``benchmarks/bench_batch.py --mc 200``, 200 random variants of the staged
@@ -64,7 +64,7 @@ from ..selection import Comparisons, Limits, Problem, Selection, select
 from ..selection.evaluate import reference_solve
 from ..selection.result import RobustSelection
 from ..spec import SETTINGS, ScoringSpec, check_settings
-from .executor import DaskPool, JoblibPool, Lost, dask_client
+from ..executor import DaskPool, JoblibPool, Lost, dask_client
 from .stage2 import robust_stage
 from .sweep import Variant, batch_provenance, engine_from_state, engine_state
 
@@ -260,7 +260,7 @@ def _bar(progress, total: int):
 
 def _stage1(variants, finished, progress) -> list:
     """Stage 1's results in variant order from ``finished`` (``(index, result)`` as the
-    executor's ``imap`` yields them); workers that went away (:class:`~.executor.Lost`) end it
+    executor's ``imap`` yields them); workers that went away (:class:`~selector.executor.Lost`) end it
     in a :class:`ClusterError` that keeps the finished variants."""
     results: list = [None] * len(variants)
     bar = _bar(progress, len(variants))

@@ -1,7 +1,7 @@
 """Stage 2 of a batch study: the robust set (:func:`robust_stage`, the active-set search of
 :mod:`selector.selection.robust_active`) and its verification on every variant
-(:class:`Verification`: on joblib workers or as Dask tasks, :mod:`.executor`); threads of a
-:class:`~.executor.JoblibPool` score the search's rows.  :mod:`selector.batch.runner` explains
+(:class:`Verification`: on joblib workers or as Dask tasks, :mod:`selector.executor`); threads of a
+:class:`~selector.executor.JoblibPool` score the search's rows.  :mod:`selector.batch.runner` explains
 the stages and measured times.
 """
 
@@ -15,7 +15,7 @@ from ..selection.evaluate import slots_of
 from ..selection.result import RobustSelection
 from ..selection.robust import RobustFrame, VariantCheck, check_related
 from ..selection.robust_active import score_variant, select_robust_active
-from .executor import DaskPool, JoblibPool
+from ..executor import DaskPool, JoblibPool
 from .sweep import engine_from_state
 
 __all__ = ["Verification", "robust_stage"]
@@ -41,8 +41,8 @@ class Verification:
     """``verify(selection)`` of the active-set robust search
     (:func:`selector.selection.robust_active.select_robust_active`): the set scored on every
     variant, in chunks -- on joblib workers (``loky`` processes or threads, the stage-1
-    backend and jobs: a :class:`~.executor.JoblibPool`) or as Dask tasks on the cluster's
-    workers (a :class:`~.executor.DaskPool`; the engine states are scattered there once; each
+    backend and jobs: a :class:`~selector.executor.JoblibPool`) or as Dask tasks on the cluster's
+    workers (a :class:`~selector.executor.DaskPool`; the engine states are scattered there once; each
     task returns only the per-channel maxima and where).  A context manager (the workers are
     kept for every round).
 

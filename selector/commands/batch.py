@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..batch import BatchResult, BatchSettings, outputs, read_sweep, run_batch, \
     variants_from_files
-from ..batch.executor import JoblibPool
+from ..executor import JoblibPool
 from ..batch.sweep import batch_provenance
 from ..errors import ClusterError, InputError
 from ..lock import check_variants, read_lock, write_lock

@@ -71,7 +71,7 @@ class WorstCase:
     Parallel scoring
     ----------------
     With ``pool`` (an object with ``n_jobs`` and ``map(fn, items) -> list``, e.g.
-    :class:`selector.batch.executor.JoblibPool` on threads) a block of rows is split into
+    :class:`selector.executor.JoblibPool` on threads) a block of rows is split into
     ``pool.n_jobs`` slices scored concurrently, each through every variant. A row's scores do
     not depend on the rows beside it (screening stops a row at the first variant that rejects
     it, the variant order fixed for the whole call), so the answer is the same as serially, bit

@@ -1,14 +1,17 @@
-"""Where the work of both batch stages runs: joblib workers or a Dask cluster.
+"""Where parallel work runs: joblib workers or a Dask cluster (for the exact scans of one
+engine, :mod:`selector.selection.algorithms.parallel`, and both stages of a batch study).
 
 :class:`JoblibPool` (``loky`` processes or threads) and :class:`DaskPool` (the workers of a
 ``distributed.Client``) have one protocol: a context manager with ``n_jobs`` and ``map(fn,
 items) -> list`` in item order, and ``imap(fn, items)`` yielding ``(index, result)`` as the
-work finishes.  Stage 1 (:mod:`.runner`) runs the variants' own searches through ``imap`` (its
-progress bar, and on Dask the futures collected as they finish, to tell lost workers from slow
-variants); stage 2 (:mod:`.stage2`) scores the robust search's rows on threads and verifies
-its answer on every variant on either.  Workers that went away end ``imap`` in :class:`Lost`
-(the caller says what finished).  :func:`dask_client` opens (or finds) the client;
-``distributed`` is imported only by a Dask run.
+work finishes.  Stage 1 of a batch (:mod:`selector.batch.runner`) runs the variants' own
+searches through ``imap`` (its progress bar, and on Dask the futures collected as they finish,
+to tell lost workers from slow variants); stage 2 (:mod:`selector.batch.stage2`) scores the
+robust search's rows on threads and verifies its answer on every variant on either.  Workers
+that went away end ``imap`` in :class:`Lost` (the caller says what finished).
+:func:`dask_client` opens (or finds) the client; ``distributed`` is imported only by a Dask
+run.  This module is on the lowest floor (it imports only :mod:`selector.errors`), so that
+every stage above may run its work here.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from concurrent.futures import CancelledError
 from contextlib import contextmanager
 
 
-from ..errors import ClusterError, InputError, SelectorError
+from .errors import ClusterError, InputError, SelectorError
 
 __all__ = ["JoblibPool", "DaskPool", "Lost", "dask_client"]
 
