@@ -3,8 +3,10 @@ engine, :mod:`selector.selection.algorithms.parallel`, and both stages of a batc
 
 :class:`JoblibPool` (``loky`` processes or threads) and :class:`DaskPool` (the workers of a
 ``distributed.Client``) have one protocol: a context manager with ``n_jobs`` and ``map(fn,
-items) -> list`` in item order, and ``imap(fn, items)`` yielding ``(index, result)`` as the
-work finishes.  Stage 1 of a batch (:mod:`selector.batch.runner`) runs the variants' own
+items) -> list`` in item order, ``imap(fn, items)`` yielding ``(index, result)`` as the
+work finishes, and ``stream(fn, args)``: the same with the tasks made lazily (a window in
+flight, so a task carries what the finished ones taught) and a task whose worker was lost
+run again elsewhere.  Stage 1 of a batch (:mod:`selector.batch.runner`) runs the variants' own
 searches through ``imap`` (its progress bar, and on Dask the futures collected as they finish,
 to tell lost workers from slow variants); stage 2 (:mod:`selector.batch.stage2`) scores the
 robust search's rows on threads and verifies its answer on every variant on either.  Workers
@@ -20,7 +22,7 @@ import logging
 import math
 import os
 import time
-from concurrent.futures import CancelledError
+from concurrent.futures import FIRST_COMPLETED, CancelledError, wait
 from contextlib import contextmanager
 
 
@@ -30,6 +32,12 @@ __all__ = ["JoblibPool", "DaskPool", "Lost", "dask_client"]
 
 #: Seconds between two looks at the finished futures of a Dask ``imap``.
 POLL_S = 0.02
+
+#: Times a task of ``stream`` is run again after the worker that ran it was lost.
+RETRIES = 3
+
+#: Seconds an idle loky worker of ``stream`` waits for work before it exits.
+IDLE_S = 300
 
 
 class Lost(Exception):
@@ -52,6 +60,7 @@ class JoblibPool:
         self.n_jobs = (os.cpu_count() or 1) if n_jobs == -1 else max(1, int(n_jobs))
         self.backend = backend
         self._parallel = None
+        self._executor, self._kill = None, {}
 
     def __enter__(self) -> "JoblibPool":
         if self.n_jobs > 1:
@@ -64,6 +73,87 @@ class JoblibPool:
         if self._parallel is not None:
             self._parallel.__exit__(*exc)
             self._parallel = None
+        if self._executor is not None:
+            # interrupted (Ctrl-C, SIGTERM) or failed: the workers go now, running tasks too
+            if exc and exc[0] is not None:
+                self._executor.shutdown(wait=False, **self._kill)
+            elif self.backend == "threading":
+                self._executor.shutdown(wait=True)
+            self._executor = None
+
+    def _fresh(self):
+        """The executor of ``stream``: loky's reusable process pool (a new one after a worker
+        died: the old one is broken) or a thread pool."""
+        if self.backend == "threading":
+            from concurrent.futures import ThreadPoolExecutor
+            if self._executor is None:
+                self._executor, self._kill = ThreadPoolExecutor(self.n_jobs), {}
+            return self._executor
+        from joblib.externals.loky import get_reusable_executor
+        self._executor = get_reusable_executor(max_workers=self.n_jobs, timeout=IDLE_S)
+        self._kill = {"kill_workers": True}
+        return self._executor
+
+    def stream(self, fn, args, *, window: int | None = None, retries: int = RETRIES):
+        """``(i, fn(*args[i]))`` as the workers finish; ``args`` (an iterable of tuples) is
+        read lazily, at most ``window`` tasks in flight (default two per worker).  A task whose
+        worker process died is run again (on a fresh pool), at most ``retries`` times, then
+        :class:`Lost`.  ``n_jobs`` 1 runs every task inline, in order.
+
+        Examples
+        --------
+        >>> with JoblibPool(1) as pool:
+        ...     list(pool.stream(pow, [(2, 3), (3, 2)]))
+        [(0, 8), (1, 9)]
+        """
+        if self.n_jobs == 1:
+            for i, a in enumerate(args):
+                yield i, fn(*a)
+            return
+        from concurrent.futures.process import BrokenProcessPool
+        from joblib.externals.loky.process_executor import TerminatedWorkerError
+        lost_errors = (TerminatedWorkerError, BrokenProcessPool)
+        window = 2 * self.n_jobs if window is None else max(1, int(window))
+        executor = self._fresh()
+        source, made = iter(args), 0
+        flight: dict = {}                          # future -> (index, args, tries)
+        more = True
+        try:
+            while True:
+                while more and len(flight) < window:
+                    try:
+                        a = next(source)
+                    except StopIteration:
+                        more = False
+                        break
+                    flight[executor.submit(fn, *a)] = (made, a, 0)
+                    made += 1
+                if not flight:
+                    return
+                done, _ = wait(list(flight), return_when=FIRST_COMPLETED)
+                again = []
+                for f in done:
+                    i, a, tries = flight.pop(f)
+                    try:
+                        result = f.result()
+                    except lost_errors:
+                        if tries >= retries:
+                            raise Lost(f"a worker process died {tries + 1} times running the "
+                                       "same task (killed, or out of memory)") from None
+                        again.append((i, a, tries + 1))
+                        continue
+                    yield i, result
+                if again:                          # the pool is broken: every task in flight
+                    for f, (i, a, tries) in flight.items():     # is lost with it
+                        f.cancel()
+                        again.append((i, a, tries + 1))
+                    flight = {}
+                    executor = self._fresh()
+                    for i, a, tries in sorted(again, key=lambda t: t[0]):
+                        flight[executor.submit(fn, *a)] = (i, a, tries)
+        finally:
+            for f in flight:
+                f.cancel()
 
     def map(self, fn, items) -> list:
         items = list(items)
@@ -195,6 +285,77 @@ class DaskPool:
             if pending:
                 try:
                     client.cancel(list(pending))
+                except Exception:
+                    pass
+
+    def stream(self, fn, args, *, window: int | None = None, retries: int = RETRIES,
+               lost_after: float = 30.0):
+        """``(i, fn(*args[i]))`` as the tasks finish, ``args`` read lazily (at most ``window``
+        tasks in flight, default two per worker).  A task whose worker left is rerun by the
+        scheduler; one that killed its workers (``KilledWorker``) is submitted again at most
+        ``retries`` times; :class:`Lost` when the scheduler is lost or no worker is there for
+        ``lost_after`` seconds."""
+        from distributed import wait as dask_wait
+
+        client = self.client
+        window = 2 * self.n_jobs if window is None else max(1, int(window))
+        source, made, more = iter(args), 0, True
+        flight: dict = {}                          # future -> (index, args, tries)
+        seen_workers = time.monotonic()
+        try:
+            while True:
+                while more and len(flight) < window:
+                    try:
+                        a = next(source)
+                    except StopIteration:
+                        more = False
+                        break
+                    flight[client.submit(fn, *a, pure=False)] = (made, a, 0)
+                    made += 1
+                if not flight:
+                    return
+                try:
+                    done = dask_wait(list(flight), timeout=1.0,
+                                     return_when="FIRST_COMPLETED").done
+                except TimeoutError:
+                    done = set()
+                except Exception:                  # the scheduler went away
+                    raise Lost("lost the connection to the Dask scheduler") from None
+                if not done:
+                    if client.status != "running":
+                        raise Lost("lost the connection to the Dask scheduler")
+                    try:
+                        workers = len(client.scheduler_info()["workers"])
+                    except Exception:
+                        raise Lost("lost the connection to the Dask scheduler") from None
+                    now = time.monotonic()
+                    if workers:
+                        seen_workers = now
+                    elif now - seen_workers > lost_after:
+                        raise Lost(f"the Dask cluster has had no workers for {lost_after:g} s")
+                    continue
+                for f in done:
+                    i, a, tries = flight.pop(f)
+                    if f.status == "finished":
+                        try:
+                            result = f.result(timeout=lost_after)
+                        except (OSError, CancelledError, TimeoutError):
+                            raise Lost("lost the connection to the Dask scheduler") from None
+                        yield i, result
+                        continue
+                    if f.status == "cancelled":
+                        raise Lost("lost the connection to the Dask scheduler")
+                    exc = f.exception()
+                    if type(exc).__name__ != "KilledWorker":
+                        raise exc
+                    if tries >= retries:
+                        raise Lost(f"a task killed the Dask workers that ran it {tries + 1} "
+                                   "times (out of memory?)")
+                    flight[client.submit(fn, *a, pure=False)] = (i, a, tries + 1)
+        finally:
+            if flight:
+                try:
+                    client.cancel(list(flight))
                 except Exception:
                     pass
 

@@ -16,7 +16,7 @@ from selector.model import load_engine
 from selector.selection import Problem, select
 from selector.selection.algorithms import TreeScan
 from selector.selection.algorithms.level_scan import _Levels
-from selector.selection.algorithms.tree_scan import _Bounder
+from selector.selection.algorithms.tree_scan import _Bounder, _descend
 from selector.spec import ScoringSpec
 from synthetic import synthetic_engine
 
@@ -36,9 +36,16 @@ def test_no_cut_removes_a_combination_feasible_at_the_witnesses(k, seed, tol, me
     lv = _Levels(P.costs)
     back = np.argsort(order)
     cut_any = False
+    root = np.zeros((1, 0), int), np.zeros(1, int), 0
     for level in lv.levels[1:6]:
-        kept, _, _ = ts._leaves(lvp, b, order, level, None)
-        kept = {tuple(r) for r in kept[:, back]}
+        leaves = _descend(lvp, b, order, level, *root, None)[0]
+        kept = {tuple(r) for r in np.concatenate(leaves)[:, back]} if leaves else set()
+        # split into subtrees at a front of 4 nodes, each descended on its own: the same rows
+        head, front, spent, m, _, _ = _descend(lvp, b, order, level, *root, None, split=4)
+        for j in range(len(front)):
+            head += _descend(lvp, b, order, level, front[j:j + 1], spent[j:j + 1], m, None)[0]
+        split = [tuple(r) for r in np.concatenate(head)[:, back]] if head else []
+        assert len(split) == len(set(split)) and set(split) == kept
         rows = np.concatenate(list(lv.blocks(level)))
         # exact errors at the witness frequencies, by the evaluator's own rank-L update
         e = P.evaluator.errors(rows, b.phi).max(axis=(1, 2))

@@ -38,6 +38,7 @@ from ...errors import InputError
 from ...progress import as_progress
 from ..result import ParetoPoint
 from .base import Limits, Outcome, stop_warning
+from .parallel import SERIAL, BlockPool, Workers
 
 __all__ = ["LevelScan"]
 
@@ -113,16 +114,12 @@ class _Levels:
                         yield np.column_stack([np.full(len(sub), c), sub])
 
 
-# --- one level -----------------------------------------------------------------------------------
+# --- one block, one level ----------------------------------------------------------------------
 @dataclass
 class _Scored:
     row: np.ndarray
     grid_max: float          # max over the full grid (lower bound of the true max)
     exact: bool = True       # for a level's best: it is the smallest grid max of the level
-
-#: Rows a level keeps to look for its best among the rows it discarded (the Pareto point);
-#: beyond it the smallest bounds are kept and the point is marked not proven.
-_BEST_CAP = 200_000
 
 
 class _Screen:
@@ -150,130 +147,247 @@ class _Screen:
 _FULL_PIECE = 256
 
 
-def _score_level(ev, blocks, tol: float, screen: _Screen | None, bar, deadline=None,
-                 rows_left=None):
-    """Score every combination of a level.
+@dataclass(frozen=True, eq=False)
+class _Block:
+    """What one block of a level gave: its grid-feasible rows (in block order) with their
+    grid maxima, its best row (the smallest grid max, first in block order on ties; None when
+    it cannot be the level's best: above ``bound``, or not looked for), the rows scored, the
+    tree nodes bounded, and ``stop``: ``"time"`` when the deadline cut it short."""
 
-    Returns ``(feasible, best, n, stop)``: grid-feasible combinations (grid max <= tol),
-    the combination with the smallest grid max, the number scored, and why the level was cut
-    short (``"time"``: the wall-clock ``deadline`` passed; ``"budget"``: the next block would
-    score more than ``rows_left``; ``"none"``: complete).  A level cut short proves nothing.  Screening discards a row
-    only when some grid value exceeds ``tol``; the level's best is then found among the
-    discarded rows by branch and bound on the same lower bounds (for the Pareto front).
+    ok_rows: np.ndarray
+    ok_max: np.ndarray
+    best_row: np.ndarray | None = None
+    best_max: float = np.inf
+    best_pos: int = 0
+    exact: bool = True
+    n: int = 0
+    nodes: int = 0
+    stop: str = "none"
+
+    @staticmethod
+    def merge(blocks: "Sequence[_Block]", width: int) -> "_Block":
+        """The blocks as one, in their order (positions offset by the rows before)."""
+        ok = [b.ok_rows for b in blocks if len(b.ok_rows)]
+        best, off = _Block(np.zeros((0, width), int), np.zeros(0)), 0
+        for b in blocks:
+            if b.best_row is not None and (best.best_row is None or (
+                    b.best_max, b.best_pos + off) < (best.best_max, best.best_pos)):
+                best = _Block(best.ok_rows, best.ok_max, b.best_row, b.best_max,
+                              b.best_pos + off)
+            off += b.n
+        return _Block(np.concatenate(ok) if ok else np.zeros((0, width), int),
+                      np.concatenate([b.ok_max for b in blocks if len(b.ok_rows)])
+                      if ok else np.zeros(0),
+                      best.best_row, best.best_max, best.best_pos,
+                      all(b.exact for b in blocks), sum(b.n for b in blocks),
+                      sum(b.nodes for b in blocks),
+                      next((b.stop for b in blocks if b.stop != "none"), "none"))
+
+
+def _score_block(ev, rows: np.ndarray, tol: float, screen: _Screen | None, deadline=None,
+                 bound: float = np.inf, best: bool = True) -> _Block:
+    """Score one block of a level's rows: **the** kernel of both exact scans.
+
+    A row is discarded only on proof: some grid value above ``min(tol, bound)`` (``bound``:
+    the refined error of an accepted row of the level already found, so nothing above it can
+    win).  Survivors are scored on the full grid; those within are the block's grid-feasible
+    rows.  With ``best``, the block's smallest grid max (first in block order on ties) is then
+    found among the discarded rows by branch and bound on the same lower bounds (the level's
+    Pareto point).  ``deadline`` (wall-clock, ``time.time()``): a block cut short says
+    ``stop="time"`` and proves nothing.
     """
-    feasible: list[_Scored] = []
-    best = _Scored(None, np.inf)
-    pending_rows, pending_lb = [], []
-    n, held, exact = 0, 0, True
+    width = rows.shape[1]
+    n = len(rows)
+    cut = min(tol, bound)
+    full_max = np.full(n, np.inf)
+    scored = np.zeros(n, bool)
+    survived = np.ones(n, bool)                  # not discarded by the screening
 
-    def full(rows):
-        nonlocal best
-        m, per, arg = ev.max_errors(rows)
-        ok = m <= tol
-        if screen is not None and (~ok).any():
-            screen.record(arg[~ok, per[~ok].argmax(axis=1)])
-        for r, v in zip(rows[ok], m[ok]):
-            feasible.append(_Scored(r, float(v)))
-        j = int(np.argmin(m))
-        if m[j] < best.grid_max:
-            best = _Scored(rows[j], float(m[j]))
+    def full(pos):
+        pos = np.atleast_1d(pos)
+        m, per, arg = ev.max_errors(rows[pos])
+        full_max[pos], scored[pos] = m, True
+        bad = m > tol
+        if screen is not None and bad.any():
+            screen.record(arg[bad, per[bad].argmax(axis=1)])
         return m
 
-    for rows in blocks:
-        if deadline is not None and time.perf_counter() > deadline:
-            return feasible, best, n, "time"
-        if rows_left is not None and n + len(rows) > rows_left:
-            return feasible, best, n, "budget"
-        if screen is None:              # every row on the full grid: the deadline per piece
-            for a in range(0, len(rows), _FULL_PIECE):
-                if deadline is not None and time.perf_counter() > deadline:
-                    return feasible, best, n, "time"
-                piece = rows[a:a + _FULL_PIECE]
-                full(piece)
-                n += len(piece)
-                if bar is not None:
-                    bar.update(len(piece))
-            continue
-        n += len(rows)
-        if bar is not None:
-            bar.update(len(rows))
-        lb = np.zeros(len(rows))
-        alive = np.arange(len(rows))
-        for idx in screen.stages():
-            if not len(alive):
-                break
-            m, per, arg = ev.screen_max_errors(rows[alive], idx)
-            lb[alive] = m
-            dead = m > tol
-            if dead.any():
-                screen.record(idx[arg[dead, per[dead].argmax(axis=1)]])
-            alive = alive[~dead]
-        if len(alive):
-            full(rows[alive])
-        dead = np.ones(len(rows), bool)
-        dead[alive] = False
-        keep = dead & (lb < best.grid_max)
-        if keep.any():
-            pending_rows.append(rows[keep])
-            pending_lb.append(lb[keep])
-            held += int(keep.sum())
-            if held > 2 * _BEST_CAP:               # keep the smallest bounds only (memory)
-                pending_rows, pending_lb = _smallest(pending_rows, pending_lb, _BEST_CAP)
-                held, exact = _BEST_CAP, False
-    if not pending_rows:
-        return feasible, best, n, "none"
-    # The level's best among the discarded rows: tighten lower bounds stage by stage, in
-    # increasing bound order, dropping rows whose bound reaches the best full maximum so far.
-    # (The proof of the level is complete here: the time limit only shortens this search.)
-    rows, lb = _smallest(pending_rows, pending_lb, _BEST_CAP)
-    rows, lb = rows[0], lb[0]
-    exact &= held <= _BEST_CAP
-    if not np.isfinite(best.grid_max):
-        full(rows[:1])
-        rows, lb = rows[1:], lb[1:]
+    def result(stop="none", exact=True):
+        ok = np.flatnonzero(scored & survived & (full_max <= cut))
+        out_best = None, np.inf, 0
+        if best and scored.any():
+            m = np.where(scored, full_max, np.inf)
+            j = int(np.argmin(m))                       # first in block order on ties
+            out_best = rows[j], float(m[j]), j
+        return _Block(rows[ok], full_max[ok], *out_best, exact=exact, n=n, stop=stop)
+
+    if deadline is not None and time.time() > deadline:
+        return _Block(np.zeros((0, width), int), np.zeros(0), n=0, stop="time")
+    if screen is None:              # every row on the full grid: the deadline per piece
+        for a in range(0, n, _FULL_PIECE):
+            if deadline is not None and time.time() > deadline:
+                return _Block(np.zeros((0, width), int), np.zeros(0), n=0, stop="time")
+            full(np.arange(a, min(n, a + _FULL_PIECE)))
+        return result()
+    lb = np.zeros(n)
+    alive = np.arange(n)
+    for idx in screen.stages():
+        if not len(alive):
+            break
+        m, per, arg = ev.screen_max_errors(rows[alive], idx)
+        lb[alive] = m
+        dead = m > cut
+        if dead.any():
+            screen.record(idx[arg[dead, per[dead].argmax(axis=1)]])
+        alive = alive[~dead]
+    survived[:] = False
+    survived[alive] = True
+    if len(alive):
+        full(alive)
+    if not best or bound < np.inf:
+        return result()
+    # The block's best among the discarded rows: tighten lower bounds stage by stage, in
+    # increasing bound order, dropping rows whose bound exceeds the best full maximum so far
+    # (equal ones kept: the first in block order wins a tie).  The block's proof is complete
+    # here; the deadline only shortens this search.
+    pos = np.flatnonzero(~scored)
+    lbp = lb[pos]
+    top = full_max.min() if scored.any() else np.inf
+    if not np.isfinite(top) and len(pos):
+        top = float(full(pos[np.argmin(lbp)])[0])
     for idx in screen.stages()[1:] + (None,):
-        keep = lb < best.grid_max
-        rows, lb = rows[keep], lb[keep]
-        order = np.argsort(lb)
-        rows, lb = rows[order], lb[order]
+        keep = (lbp <= top) & ~scored[pos]
+        pos, lbp = pos[keep], lbp[keep]
+        order = np.lexsort((pos, lbp))
+        pos, lbp = pos[order], lbp[order]
         step = 32 if idx is None else 512
-        for a in range(0, len(rows), step):
-            if lb[a] >= best.grid_max:
+        for a in range(0, len(pos), step):
+            if lbp[a] > top:
                 break
+            if deadline is not None and time.time() > deadline:
+                return result(exact=False)
+            sl = slice(a, min(len(pos), a + step))
+            m = full(pos[sl]) if idx is None else ev.screen_max_errors(rows[pos[sl]], idx)[0]
+            lbp[sl] = np.maximum(lbp[sl], m)
+            if idx is None:
+                top = min(top, float(m.min()))
+    return result()
+
+
+class _RowsState:
+    """What a worker needs to score the blocks of a level scan: the evaluator, the tolerance,
+    whether the scan is exhaustive; its screen is its own (made on first use, never sent)."""
+
+    def __init__(self, ev, tol: float, exhaustive: bool = False):
+        self.ev, self.tol, self.exhaustive = ev, float(tol), bool(exhaustive)
+        self._screen = None
+
+    def __getstate__(self):
+        return {**self.__dict__, "_screen": None}
+
+    @property
+    def screen(self) -> _Screen | None:
+        if self.exhaustive:
+            return None
+        if self._screen is None:
+            self._screen = _Screen(len(self.ev.f_hz))
+        return self._screen
+
+    def block(self, payload, bound: float, deadline):
+        """One block: ``payload`` is its rows."""
+        return _score_block(self.ev, np.asarray(payload, int), self.tol, self.screen, deadline,
+                            bound=bound)
+
+
+def _wall(deadline):
+    """A ``perf_counter`` deadline as wall-clock time (workers compare ``time.time()``)."""
+    return None if deadline is None else time.time() + (deadline - time.perf_counter())
+
+
+def _run_level(pool, ev, payloads, tol: float, accept, deadline, rows_left, bar, *,
+               width: int, rows: int, exhaustive: bool = False, cache=None, abandon=None):
+    """Score every block of a level on ``pool`` (a :class:`~.parallel.BlockPool`).
+
+    ``payloads`` yields ``(n_rows, payload)`` in the level's order (``n_rows`` None where it
+    is not known before, a subtree); ``rows``: the level's rows (or an estimate), which says
+    whether the workers start.  Returns ``(feasible, best, n, nodes, stop)`` as the serial
+    scan would: the grid-feasible rows as :class:`_Scored` in the level's order, the level's
+    best (:class:`_Scored`, row None when none was scored), rows scored, tree nodes, and why
+    it was cut short (``"time"``, ``"budget"``, ``"ceiling"``: ``abandon()`` said the level
+    is no longer wanted; ``"none"``: every block scored).  A block's
+    accepted row (refined, asked ``accept``) bounds the blocks made after it (module
+    docstring, "Blocks")."""
+    state = {"bound": np.inf, "stop": "none", "sent": 0}
+    wall = _wall(deadline)
+
+    def made():
+        for n_rows, payload in payloads:
+            if abandon is not None and abandon():
+                state["stop"] = "ceiling"
+                return
             if deadline is not None and time.perf_counter() > deadline:
-                best.exact = False
-                return feasible, best, n, "none"
-            sl = slice(a, min(len(rows), a + step))
-            m = full(rows[sl]) if idx is None else ev.screen_max_errors(rows[sl], idx)[0]
-            lb[sl] = np.maximum(lb[sl], m)
-    best.exact = exact
-    return feasible, best, n, "none"
+                state["stop"] = "time"
+                return
+            if rows_left is not None and n_rows is not None and \
+                    state["sent"] + n_rows > rows_left:
+                state["stop"] = "budget"
+                return
+            state["sent"] += n_rows or 0
+            yield payload, state["bound"], wall
+
+    done: dict[int, _Block] = {}
+    for i, blk in pool.stream(made(), rows):
+        done[i] = blk
+        if bar is not None:
+            bar.update(blk.n)
+        if blk.stop != "none":
+            state["stop"] = blk.stop
+            break
+        if abandon is not None and abandon():
+            state["stop"] = "ceiling"
+            break
+        if not exhaustive and len(blk.ok_rows):
+            found, ok = _first_accepted(ev, [_Scored(r, v) for r, v in
+                                             zip(blk.ok_rows, blk.ok_max)], tol, accept,
+                                        deadline, cache)
+            if not ok:
+                state["stop"] = "time"
+                break
+            if found is not None:
+                state["bound"] = min(state["bound"], float(found[1].max()))
+    merged = _Block.merge([done[i] for i in sorted(done)], width)
+    stop = state["stop"]
+    if stop == "none" and rows_left is not None and merged.n > rows_left:
+        stop = "budget"
+    feasible = [_Scored(r, float(v)) for r, v in zip(merged.ok_rows, merged.ok_max)]
+    best = _Scored(merged.best_row, merged.best_max, merged.exact)
+    return feasible, best, merged.n, merged.nodes, stop
 
 
-def _smallest(rows_list, lb_list, cap: int):
-    """The ``cap`` rows with the smallest bounds, sorted, as one-element lists."""
-    rows, lb = np.concatenate(rows_list), np.concatenate(lb_list)
-    if len(lb) > cap:
-        keep = np.argpartition(lb, cap - 1)[:cap]
-        rows, lb = rows[keep], lb[keep]
-    order = np.argsort(lb, kind="stable")
-    return [rows[order]], [lb[order]]
+def _refined(ev, row, cache):
+    """``ev.refine(row)``, once per row when a ``cache`` (a dict) is given."""
+    if cache is None:
+        return ev.refine(row)
+    key = np.asarray(row).tobytes()
+    if key not in cache:
+        cache[key] = ev.refine(row)
+    return cache[key]
 
 
-
-def _by_true_error(ev, scored: Sequence[_Scored]):
-    """Yield ``(row, per_channel, at_hz)`` in increasing refined max error.
+def _by_true_error(ev, scored: Sequence[_Scored], cache=None):
+    """Yield ``(row, per_channel, at_hz)`` in increasing refined max error (ties: in the order
+    of ``scored``).
 
     Lazy branch and bound: the grid max is a lower bound of the refined one, so a row is
-    refined only when its grid max is below the smallest refined value not yet yielded.
+    refined only when its grid max is at most the smallest refined value not yet yielded.
     """
     heap = [(s.grid_max, k) for k, s in enumerate(scored)]
     heapq.heapify(heap)
     done: list = []                                   # (refined max, k, per, at)
     while heap or done:
-        if heap and (not done or heap[0][0] < done[0][0]):
+        if heap and (not done or heap[0][0] <= done[0][0]):
             _, k = heapq.heappop(heap)
-            per, at = ev.refine(scored[k].row)
+            per, at = _refined(ev, scored[k].row, cache)
             heapq.heappush(done, (float(per.max()), k, per, at))
             continue
         v, k, per, at = heapq.heappop(done)
@@ -323,16 +437,26 @@ def _reason(start: int, lower: int, all_levels: bool, excluded_by: str | None = 
     return f"levels {start}-{lower - 1} exhausted; levels below {start} excluded by {excluded_by}"
 
 
-def _first_accepted(ev, feasible, tol: float, accept, deadline):
+def _first_accepted(ev, feasible, tol: float, accept, deadline, cache=None):
     """The grid-feasible row of a level with the smallest refined error that is within the
-    tolerance and that ``accept`` takes: ``(row, per, at)`` or None, and whether the level
-    was decided (False: the ``deadline`` passed while the criteria were being asked)."""
-    for row, per, at in _by_true_error(ev, feasible):
+    tolerance and that ``accept`` takes (ties: the first in the level's order):
+    ``(row, per, at)`` or None, and whether the level was decided (False: the ``deadline``
+    passed while the criteria were being asked).  ``cache`` (a dict) keeps the refinements
+    and the verdicts of ``accept`` between calls on the same level."""
+    verdicts = None if cache is None else cache.setdefault("accept", {})
+    for row, per, at in _by_true_error(ev, feasible, cache):
         if per.max() > tol:
             break                              # refined values increase: none left feasible
         if deadline is not None and time.perf_counter() > deadline:
             return None, False
-        if accept(row):
+        if verdicts is None:
+            taken = accept(row)
+        else:
+            key = np.asarray(row).tobytes()
+            if key not in verdicts:
+                verdicts[key] = bool(accept(row))
+            taken = verdicts[key]
+        if taken:
             return (row, per, at), True
     return None, True
 
@@ -352,6 +476,9 @@ class LevelScan:
         Scan no level above it (e.g. the cost of a set already known to be feasible).
     excluded_by : str, optional
         What proved the levels below ``start`` (said in the result; default: an earlier scan).
+    workers : Workers, optional
+        Where the blocks of a level are scored (:mod:`.parallel`; default inline).  The answer
+        is the same, bit for bit, wherever they are.
 
     Examples
     --------
@@ -365,9 +492,10 @@ class LevelScan:
     name = "levels"
 
     def __init__(self, exhaustive: bool = False, start: int = 0, stop_at: int | None = None,
-                 excluded_by: str | None = None):
+                 excluded_by: str | None = None, workers: Workers = SERIAL):
         self.exhaustive, self.start = bool(exhaustive), int(start)
         self.stop_at, self.excluded_by = stop_at, excluded_by
+        self.workers = workers
 
     def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
         ev, tol = problem.evaluator, problem.tolerance
@@ -378,52 +506,80 @@ class LevelScan:
                              f"than the budget of {budget}; lower the maximum order or narrow "
                              "the candidate families")
         deadline = None if limits.time_limit is None else time.perf_counter() + limits.time_limit
-        screen = None if self.exhaustive else _Screen(len(ev.f_hz))
         bar = as_progress(progress).task("search", unit="combinations", limit=limits.time_limit,
                                        of=limits.run_limit)
         winner = None                    # (row, per, at)
         pareto: list[ParetoPoint] = []
         best_found = None                # (refined max, row, per, at)
         evaluated, searched_up_to, stopped_by = 0, self.start - 1, "none"
+        pool = BlockPool(self.workers, _RowsState(ev, tol, self.exhaustive))
+        width = len(problem.costs)
         try:
-            for level in lv.levels:
-                if level < self.start:
-                    continue
-                if self.stop_at is not None and level > self.stop_at:
-                    break
-                left = None if budget is None else budget - evaluated
-                bar.stage(f"level {level}", lv.size(level))     # the level's combinations
-                feasible, best, n, cut = _score_level(ev, lv.blocks(level), tol, screen, bar,
-                                                      deadline, left)
-                evaluated += n
-                if cut != "none":
-                    stopped_by = cut
-                    break
-                rep = None
-                if winner is None:
-                    winner, done = _first_accepted(ev, feasible, tol, problem.accept, deadline)
-                    if not done:                       # the criteria ran out of time
+            with pool:
+                for level in lv.levels:
+                    if level < self.start:
+                        continue
+                    if self.stop_at is not None and level > self.stop_at:
+                        break
+                    left = None if budget is None else budget - evaluated
+                    bar.stage(f"level {level}", lv.size(level))     # the level's combinations
+                    blocks = ((len(r), _compact(r)) for r in lv.blocks(level))
+                    cache: dict = {}
+                    feasible, best, n, _, cut = _run_level(
+                        pool, ev, blocks, tol, problem.accept, deadline, left, bar,
+                        width=width, rows=lv.size(level), exhaustive=self.exhaustive,
+                        cache=cache)
+                    evaluated += n
+                    if cut != "none":
+                        stopped_by = cut
+                        break
+                    found = {"winner": winner, "best": best_found}
+                    self._level(problem, level, feasible, best, cache, deadline, pareto, found)
+                    if found["stop"]:
                         stopped_by = "time"
                         break
-                    rep = winner
-                searched_up_to = level
-                if rep is None and best.row is not None:
-                    per, at = ev.refine(best.row)
-                    rep = (best.row, per, at)
-                if rep is not None:
-                    err = float(rep[1].max())
-                    if not pareto or err < pareto[-1].max_error:
-                        pareto.append(ParetoPoint(level, err, problem.labels(rep[0]),
-                                                  proven=rep is winner or best.exact))
-                    if best_found is None or err < best_found[0]:
-                        best_found = (err, *rep)
-                if winner is not None and not self.exhaustive:
-                    break
-            else:
-                searched_up_to = None              # every level was decided
+                    winner, best_found = found["winner"], found["best"]
+                    searched_up_to = level
+                    if winner is not None and not self.exhaustive:
+                        break
+                else:
+                    searched_up_to = None              # every level was decided
         finally:
             bar.close()
         warnings = [stop_warning(stopped_by, limits, searched_up_to)] \
             if stopped_by != "none" else []
         return _scan_outcome(self, problem, winner, best_found, lv.levels, searched_up_to,
                              stopped_by, pareto, evaluated, warnings)
+
+    @staticmethod
+    def _level(problem, level, feasible, best, cache, deadline, pareto, found):
+        """A scored level's winner (the first one: ``found["winner"]`` None before), Pareto
+        point and best set so far, in ``found``; ``found["stop"]``: the deadline passed while
+        the criteria were asked (the level is not decided)."""
+        ev, tol = problem.evaluator, problem.tolerance
+        winner, best_found = found["winner"], found["best"]
+        found["stop"] = False
+        rep = None
+        if winner is None:
+            winner, done = _first_accepted(ev, feasible, tol, problem.accept, deadline, cache)
+            if not done:                       # the criteria ran out of time
+                found["stop"] = True
+                return
+            rep = winner
+        if rep is None and best.row is not None:
+            per, at = _refined(ev, best.row, cache)
+            rep = (best.row, per, at)
+        if rep is not None:
+            err = float(rep[1].max())
+            if not pareto or err < pareto[-1].max_error:
+                pareto.append(ParetoPoint(level, err, problem.labels(rep[0]),
+                                          proven=rep is winner or best.exact))
+            if best_found is None or err < best_found[0]:
+                best_found = (err, *rep)
+        found["winner"], found["best"] = winner, best_found
+
+
+def _compact(rows: np.ndarray) -> np.ndarray:
+    """Rows of candidate indices in the smallest integer type (what a block task carries)."""
+    top = int(rows.max()) if rows.size else 0
+    return rows.astype(np.int8 if top < 128 else np.int16 if top < 32768 else np.int32)

@@ -49,7 +49,9 @@ import numpy as np
 
 from ...progress import as_progress
 from .base import Limits, Outcome, stop_warning
-from .level_scan import LevelScan, _first_accepted, _Levels, _scan_outcome, _Screen, _score_level
+from .level_scan import (LevelScan, _Block, _compact, _first_accepted, _Levels, _RowsState,
+                         _run_level, _scan_outcome, _score_block, _wall)
+from .parallel import POOL_ROWS, SERIAL, BlockPool, Workers
 from ..result import ParetoPoint
 
 __all__ = ["TreeScan"]
@@ -59,6 +61,8 @@ _EXPAND = 24                 # a node with at most this many completions is expa
 _NODE_CHUNK = 2048           # nodes evaluated per numpy block
 _MARGIN = 1e-9               # relative margin of a cut (rounding)
 _ROW_CHUNK = 16384           # rows scored per block
+_SPLIT = 512                 # a level's front of this many nodes is sent out as subtrees
+_GROUPS = 128                # in at most this many blocks (of contiguous nodes)
 
 
 class _Bounder:
@@ -225,6 +229,89 @@ def _top_sum(x: np.ndarray, q) -> np.ndarray:
     return np.where(qi.reshape((-1,) + (1,) * (x.ndim - 2)) > 0, out, 0.0)
 
 
+class _TreeState(_RowsState):
+    """What a worker needs to score the blocks of a tree scan: the evaluator and tolerance,
+    the node bound, the slot order and its enumeration (:class:`._Levels`)."""
+
+    def __init__(self, ev, tol: float, bounder: _Bounder, order: np.ndarray, lvp: _Levels):
+        super().__init__(ev, tol)
+        self.bounder, self.order, self.lvp = bounder, order, lvp
+        self.back = np.argsort(order)                 # permuted columns -> slot order
+
+    def block(self, payload, bound: float, deadline):
+        """``("rows", rows)``: rows in slot order; ``("tree", level, m, front, spent)``:
+        the subtrees of the nodes ``front`` (candidates of the first ``m`` slots of the
+        order, ``spent`` states each), cut by the bound, their rows scored."""
+        if payload[0] == "rows":
+            return _score_block(self.ev, np.asarray(payload[1], int), self.tol, self.screen,
+                                deadline, bound=bound)
+        _, level, m, front, spent = payload
+        leaves, _, _, _, nodes, stop = _descend(self.lvp, self.bounder, self.order, level,
+                                                np.asarray(front, int), np.asarray(spent, int),
+                                                m, deadline)
+        width = len(self.order)
+        if stop != "none":
+            return _Block(np.zeros((0, width), int), np.zeros(0), nodes=nodes, stop=stop)
+        rows = np.concatenate(leaves)[:, self.back] if leaves else np.zeros((0, width), int)
+        blocks = []
+        for a in range(0, len(rows), _ROW_CHUNK):
+            blocks.append(_score_block(self.ev, rows[a:a + _ROW_CHUNK], self.tol, self.screen,
+                                       deadline, bound=bound))
+            if blocks[-1].stop != "none":
+                break
+        out = _Block.merge(blocks, width)
+        return _Block(out.ok_rows, out.ok_max, out.best_row, out.best_max, out.best_pos,
+                      out.exact, out.n, nodes, out.stop)
+
+
+def _descend(lvp: _Levels, b: _Bounder, order, level: int, front, spent, m0: int, deadline,
+             split: int | None = None):
+    """Expand the nodes ``front`` (candidates of ``order[:m0]``, ``spent`` states each) of one
+    level, cutting subtrees by the bound: ``(leaves, front, spent, m, nodes, stop)``, the
+    leaves as arrays of rows (permuted slot order), the nodes bounded, ``stop`` ``"time"``
+    when the wall-clock ``deadline`` passed.  With ``split``: stop at the first depth ``m``
+    whose front has that many nodes, returned not yet cut (the caller sends them out as
+    subtrees); else the front returned is empty."""
+    n = len(order)
+    leaves, nodes = [], 0
+    m = m0
+    for m in range(m0, n + 1):
+        if not len(front):
+            break
+        if deadline is not None and time.time() > deadline:
+            return [], front[:0], spent[:0], m, nodes, "time"
+        r = level - spent
+        count = np.array([lvp.count[m].get(int(x), 0) for x in r], dtype=float)
+        keep = count > 0
+        front, spent, r, count = front[keep], spent[keep], r[keep], count[keep]
+        small = (count <= _EXPAND) | (m == n)
+        for rv in np.unique(r[small]):            # few completions: enumerate them
+            heads = front[small & (r == rv)]
+            tail = lvp._all(m, int(rv))
+            leaves.append(np.column_stack([np.repeat(heads, len(tail), axis=0),
+                                           np.tile(tail, (len(heads), 1))]))
+        front, spent, r = front[~small], spent[~small], r[~small]
+        if not len(front) or m == n:
+            break
+        if split is not None and len(front) >= split:
+            return leaves, front, spent, m, nodes, "none"
+        nodes += len(front)
+        alive = np.ones(len(front), bool)
+        for a in range(0, len(front), 8 * _NODE_CHUNK):
+            if deadline is not None and time.time() > deadline:
+                return [], front[:0], spent[:0], m, nodes, "time"
+            sl = slice(a, a + 8 * _NODE_CHUNK)
+            alive[sl] = ~b.cut(front[sl], order, m, r[sl])
+        front, spent, r = front[alive], spent[alive], r[alive]
+        # expand by the next slot's candidates within the budget
+        cost = np.asarray(lvp.costs[m])
+        ok = cost[None, :] <= r[:, None]
+        i, c = np.nonzero(ok)
+        front = np.column_stack([front[i], c])
+        spent = spent[i] + cost[c]
+    return leaves, front[:0], spent[:0], m, nodes, "none"
+
+
 class TreeScan:
     """The exact level-by-level search with subtrees cut by a rigorous bound (module docstring).
 
@@ -239,6 +326,13 @@ class TreeScan:
     stop_note : bool
         Add the stop line (:func:`~.base.stop_warning`) when a limit cuts the scan short; off
         when the caller shares the limit and states it itself (``auto``).
+    workers : Workers, optional
+        Where the blocks of a level (its first rows and its subtrees below a fixed depth) are
+        scored (:mod:`.parallel`; default inline); the same answer, bit for bit, anywhere.
+    ceiling : callable, optional
+        ``ceiling()`` -> a cost or None, asked before each level and while it runs: no level
+        above it is scanned (``auto``: the upper bound, found while the scan runs); a level
+        abandoned for it is not reported as scanned.
 
     Examples
     --------
@@ -251,63 +345,87 @@ class TreeScan:
     name = "tree"
 
     def __init__(self, start: int = 0, stop_at: int | None = None,
-                 excluded_by: str | None = None, stop_note: bool = True):
+                 excluded_by: str | None = None, stop_note: bool = True,
+                 workers: Workers = SERIAL, ceiling=None):
         self.start, self.stop_at, self.excluded_by = int(start), stop_at, excluded_by
-        self.stop_note = stop_note
+        self.stop_note, self.workers, self.ceiling = stop_note, workers, ceiling
+
+    def _above(self, level: int) -> bool:
+        """Whether ``level`` is above ``stop_at`` or the ``ceiling``."""
+        if self.stop_at is not None and level > self.stop_at:
+            return True
+        top = None if self.ceiling is None else self.ceiling()
+        return top is not None and level > top
 
     def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
         if not hasattr(problem.evaluator, "_dropped_reference"):
-            return LevelScan(start=self.start, stop_at=self.stop_at,
-                             excluded_by=self.excluded_by).run(problem, limits, progress=progress)
+            return LevelScan(start=self.start, stop_at=self.stop_at, excluded_by=self.excluded_by,
+                             workers=self.workers).run(problem, limits, progress=progress)
         bounder = _Bounder(problem)
         if not bounder.usable:
-            return LevelScan(start=self.start, stop_at=self.stop_at,
-                             excluded_by=self.excluded_by).run(problem, limits, progress=progress)
+            return LevelScan(start=self.start, stop_at=self.stop_at, excluded_by=self.excluded_by,
+                             workers=self.workers).run(problem, limits, progress=progress)
         ev, tol = problem.evaluator, problem.tolerance
         deadline = None if limits.time_limit is None else time.perf_counter() + limits.time_limit
         order = self._order(problem, bounder)
-        back = np.argsort(order)                         # permuted columns -> slot order
         lvp = _Levels([problem.costs[i] for i in order])
-        screen = _Screen(len(ev.f_hz))
+        state = _TreeState(ev, tol, bounder, order, lvp)
+        width = len(order)
         bar = as_progress(progress).task("search", unit="combinations", limit=limits.time_limit,
                                        of=limits.run_limit)
         winner, best_found, pareto = None, None, []
         evaluated, searched_up_to, stopped_by = 0, self.start - 1, "none"
         try:
-            for level in lvp.levels:
-                if level < self.start:
-                    continue
-                if self.stop_at is not None and level > self.stop_at:
-                    break
-                rows, n_nodes, cut = self._leaves(lvp, bounder, order, level, deadline)
-                if cut != "none":
-                    stopped_by = cut
-                    break
-                rows = rows[:, back]
-                bar.stage(f"level {level}", len(rows))         # the level's surviving rows
-                left = None if limits.budget is None else limits.budget - evaluated
-                blocks = (rows[a:a + _ROW_CHUNK] for a in range(0, len(rows), _ROW_CHUNK))
-                feasible, best, n, cut = _score_level(ev, blocks, tol, screen, bar, deadline,
-                                                      left)
-                evaluated += n
-                if cut != "none":
-                    stopped_by = cut
-                    break
-                winner, done = _first_accepted(ev, feasible, tol, problem.accept, deadline)
-                if not done:
-                    stopped_by = "time"
-                    break
-                searched_up_to = level
-                if winner is not None:
-                    err = float(winner[1].max())
-                    pareto.append(ParetoPoint(level, err, problem.labels(winner[0])))
-                    break
-                if best.row is not None:           # best among the rows scored (not all)
-                    per, at = ev.refine(best.row)
-                    if best_found is None or per.max() < best_found[0]:
-                        best_found = (float(per.max()), best.row, per, at)
-            else:
-                searched_up_to = None
+            with BlockPool(self.workers, state) as pool:
+                for level in lvp.levels:
+                    if level < self.start:
+                        continue
+                    if self._above(level):
+                        break
+                    leaves, front, spent, m, nodes, cut = _descend(
+                        lvp, bounder, order, level, np.zeros((1, 0), int), np.zeros(1, int), 0,
+                        _wall(deadline), split=_SPLIT)
+                    if cut != "none":
+                        stopped_by = cut
+                        break
+                    rows = np.concatenate(leaves)[:, state.back] if leaves \
+                        else np.zeros((0, width), int)
+                    groups = np.array_split(np.arange(len(front)), min(len(front), _GROUPS)) \
+                        if len(front) else []
+                    payloads = [(len(rows[a:a + _ROW_CHUNK]), ("rows", _compact(
+                        rows[a:a + _ROW_CHUNK]))) for a in range(0, len(rows), _ROW_CHUNK)]
+                    payloads += [(None, ("tree", level, m, front[g], spent[g]))
+                                 for g in groups if len(g)]
+                    bar.stage(f"level {level}", len(rows) if not len(front) else None)
+                    left = None if limits.budget is None else limits.budget - evaluated
+                    cache: dict = {}
+                    feasible, best, n, _, cut = _run_level(
+                        pool, ev, payloads, tol, problem.accept, deadline, left, bar,
+                        width=width, rows=len(rows) + (POOL_ROWS if len(front) else 0),
+                        cache=cache, abandon=None if self.ceiling is None
+                        else (lambda lv=level: self._above(lv)))
+                    evaluated += n
+                    if cut == "ceiling":
+                        break
+                    if cut != "none":
+                        stopped_by = cut
+                        break
+                    winner, done = _first_accepted(ev, feasible, tol, problem.accept, deadline,
+                                                   cache)
+                    if not done:
+                        stopped_by = "time"
+                        break
+                    searched_up_to = level
+                    if winner is not None:
+                        err = float(winner[1].max())
+                        pareto.append(ParetoPoint(level, err, problem.labels(winner[0])))
+                        break
+                    if best.row is not None:           # best among the rows scored (not all)
+                        per, at = ev.refine(best.row)
+                        if best_found is None or per.max() < best_found[0]:
+                            best_found = (float(per.max()), best.row, per, at)
+                else:
+                    searched_up_to = None
         finally:
             bar.close()
         warnings = [stop_warning(stopped_by, limits, searched_up_to)] \
@@ -323,44 +441,3 @@ class TreeScan:
             py = np.einsum("fcl,flc->fc", b.P0[:, :, links], b.Y0[:, links, :])
             sens.append(float((np.abs(py) * np.abs(b.dp[i]).max(axis=0)[:, None] / b.d).max()))
         return np.argsort(sens, kind="stable")[::-1]
-
-    def _leaves(self, lvp: _Levels, b: _Bounder, order, level: int, deadline):
-        """The rows of one level that no bound cuts (permuted slot order), node count, stop."""
-        n = len(order)
-        front = np.zeros((1, 0), int)                 # candidates of order[:m]
-        spent = np.zeros(1, int)
-        leaves, nodes = [], 0
-        for m in range(n + 1):
-            if not len(front):
-                break
-            if deadline is not None and time.perf_counter() > deadline:
-                return np.zeros((0, n), int), nodes, "time"
-            r = level - spent
-            count = np.array([lvp.count[m].get(int(x), 0) for x in r], dtype=float)
-            keep = count > 0
-            front, spent, r, count = front[keep], spent[keep], r[keep], count[keep]
-            small = (count <= _EXPAND) | (m == n)
-            for rv in np.unique(r[small]):            # few completions: enumerate them
-                heads = front[small & (r == rv)]
-                tail = lvp._all(m, int(rv))
-                leaves.append(np.column_stack([np.repeat(heads, len(tail), axis=0),
-                                               np.tile(tail, (len(heads), 1))]))
-            front, spent, r = front[~small], spent[~small], r[~small]
-            if not len(front) or m == n:
-                break
-            nodes += len(front)
-            alive = np.ones(len(front), bool)
-            for a in range(0, len(front), 8 * _NODE_CHUNK):
-                if deadline is not None and time.perf_counter() > deadline:
-                    return np.zeros((0, n), int), nodes, "time"
-                sl = slice(a, a + 8 * _NODE_CHUNK)
-                alive[sl] = ~b.cut(front[sl], order, m, r[sl])
-            front, spent, r = front[alive], spent[alive], r[alive]
-            # expand by the next slot's candidates within the budget
-            cost = np.asarray(lvp.costs[m])
-            ok = cost[None, :] <= r[:, None]
-            i, c = np.nonzero(ok)
-            front = np.column_stack([front[i], c])
-            spent = spent[i] + cost[c]
-        rows = np.concatenate(leaves) if leaves else np.zeros((0, n), int)
-        return rows, nodes, "none"

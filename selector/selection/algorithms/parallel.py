@@ -1,0 +1,193 @@
+"""Where the blocks of the exact scans of one engine are scored: inline, on loky processes of
+this machine, or on the workers of a Dask cluster.
+
+A level of the exact scans (:mod:`.level_scan`, :mod:`.tree_scan`) is split into independent
+*blocks* -- row ranges of the level's enumeration, or subtrees of the tree below a fixed depth
+-- in an order that depends only on the problem, never on the number of workers.  The scan's
+state (the evaluator, for the tree also its node bound) goes to each worker once: loky workers
+read it from one file into a cache keyed by a token (:class:`_Ref`), a Dask cluster gets it
+scattered to every worker; a block task carries only its rows (or subtree roots), the bound of
+the level's incumbent and the deadline.  :class:`BlockPool` runs the tasks through the one
+protocol of :mod:`selector.executor` (``stream``: tasks made lazily, a task whose worker was
+lost run again), so a level is proven when every one of its blocks is scored, whoever scored
+it.  The pool is opened at the first level with more than :data:`POOL_ROWS` rows: small
+problems never start a worker.
+
+Why the answer does not depend on the workers: see :mod:`.level_scan` ("Blocks").
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import shutil
+import tempfile
+import uuid
+from dataclasses import dataclass, field
+from typing import Any
+
+from ...errors import ClusterError, InputError
+from ...executor import DaskPool, JoblibPool, Lost
+
+__all__ = ["Workers", "BlockPool", "SERIAL", "POOL_ROWS"]
+
+#: Rows a level must have before the workers are started (below: inline, no start-up cost).
+POOL_ROWS = 1 << 17
+
+#: Backends of :class:`Workers`.
+BACKENDS = ("loky", "threading", "dask")
+
+
+@dataclass(frozen=True)
+class Workers:
+    """Where the blocks of an exact scan run.
+
+    Attributes
+    ----------
+    jobs : int
+        Local workers (``-1``: every core; 1: inline, no worker).  Ignored by ``dask``.
+    backend : {"loky", "threading", "dask"}
+        ``loky`` processes (default), threads (tests), or the workers of a Dask cluster.
+    scheduler : str, optional
+        The Dask scheduler's address (``dask``; None: ``client`` or the current client).
+    client : distributed.Client, optional
+        An open client (e.g. of a ``LocalCluster``), used instead of ``scheduler``.
+
+    Examples
+    --------
+    >>> Workers(2).n_jobs, Workers(1).parallel
+    (2, False)
+    """
+
+    jobs: int = 1
+    backend: str = "loky"
+    scheduler: str | None = None
+    client: Any = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        if self.backend not in BACKENDS:
+            raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got "
+                             f"{self.backend!r}")
+        j = self.jobs
+        if not (isinstance(j, int) and not isinstance(j, bool) and (j >= 1 or j == -1)):
+            raise InputError(f"jobs must be a whole number >= 1 (or -1: every core), got {j!r}")
+
+    @property
+    def n_jobs(self) -> int:
+        """Local workers (every core for ``-1``)."""
+        return (os.cpu_count() or 1) if self.jobs == -1 else self.jobs
+
+    @property
+    def parallel(self) -> bool:
+        """Whether blocks leave this process's thread (a cluster, or more than one job)."""
+        return self.backend == "dask" or self.n_jobs > 1
+
+
+#: Inline: every block in this process, in order.
+SERIAL = Workers()
+
+#: Scan states loaded by this (worker) process, by token: read once, reused by every block.
+_LOADED: dict[str, Any] = {}
+
+
+@dataclass(frozen=True)
+class _Ref:
+    """A scan state on a loky worker: its token and the file it is read from (once)."""
+
+    token: str
+    path: str
+
+    def load(self):
+        state = _LOADED.get(self.token)
+        if state is None:
+            with open(self.path, "rb") as fh:
+                state = pickle.load(fh)
+            _LOADED.clear()                      # one scan at a time per worker
+            _LOADED[self.token] = state
+        return state
+
+
+def _call(ref, *args):
+    """One block on a worker: the scan state (from the cache, the file, or scattered) scores
+    it (``state.block(*args)``)."""
+    state = ref.load() if isinstance(ref, _Ref) else ref
+    return state.block(*args)
+
+
+class BlockPool:
+    """Blocks of one scan, scored by ``state.block(*args)`` where the :class:`Workers` say
+    (module docstring); a context manager.  ``state`` is sent to the workers once, when the
+    first level large enough (``rows >=`` :data:`POOL_ROWS`) asks for them.
+
+    Parameters
+    ----------
+    workers : Workers
+    state : object
+        Picklable, with ``block(*args)``; the inline path uses it as it is.
+    """
+
+    def __init__(self, workers: Workers, state):
+        self.workers, self.state = workers, state
+        self._pool = self._ref = self._dir = self._client_cm = None
+
+    def __enter__(self) -> "BlockPool":
+        return self
+
+    def __exit__(self, *exc):
+        try:
+            if self._pool is not None:
+                self._pool.__exit__(*exc)
+        finally:
+            if self._client_cm is not None:
+                self._client_cm.__exit__(*exc)
+            if self._dir is not None:
+                shutil.rmtree(self._dir, ignore_errors=True)
+            self._pool = self._ref = self._dir = self._client_cm = None
+
+    def _open(self):
+        w = self.workers
+        if w.backend == "dask":
+            if w.client is not None:
+                client = w.client
+            else:
+                from ...executor import dask_client
+                self._client_cm = dask_client(w.scheduler)
+                client = self._client_cm.__enter__()
+            self._pool = DaskPool(client, what="an exact-scan block").__enter__()
+            self._ref = client.scatter(self.state, broadcast=True, hash=False)
+            self._pool._scattered.append(self._ref)
+        else:
+            self._pool = JoblibPool(w.n_jobs, backend=w.backend).__enter__()
+            if w.backend == "threading":
+                self._ref = self.state
+            else:
+                self._dir = tempfile.mkdtemp(prefix="selector-scan-")
+                path = os.path.join(self._dir, "state.pickle")
+                with open(path, "wb") as fh:
+                    pickle.dump(self.state, fh, protocol=pickle.HIGHEST_PROTOCOL)
+                self._ref = _Ref(uuid.uuid4().hex, path)
+
+    @property
+    def n_jobs(self) -> int:
+        """Workers the blocks are spread over (1 inline)."""
+        if self._pool is not None:
+            return self._pool.n_jobs
+        return 1 if not self.workers.parallel else self.workers.n_jobs
+
+    def stream(self, args, rows: int):
+        """``(i, state.block(*args[i]))`` as the blocks finish (``args`` read lazily); inline,
+        in order, when the workers are serial or the level has fewer than :data:`POOL_ROWS`
+        ``rows``.  A lost cluster is a one-line :class:`~selector.errors.ClusterError`."""
+        if not self.workers.parallel or (self._pool is None and rows < POOL_ROWS):
+            for i, a in enumerate(args):
+                yield i, self.state.block(*a)
+            return
+        if self._pool is None:
+            self._open()
+        ref = self._ref
+        try:
+            yield from self._pool.stream(_call, ((ref, *a) for a in args))
+        except Lost as exc:
+            raise ClusterError(f"the exact scan lost its workers: {exc}; the levels proven "
+                               "before are not reported (run again, or with --jobs 1)") \
+                from None
