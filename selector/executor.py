@@ -63,10 +63,6 @@ class JoblibPool:
         self._executor, self._kill = None, {}
 
     def __enter__(self) -> "JoblibPool":
-        if self.n_jobs > 1:
-            from joblib import Parallel                # lazy: only a parallel pool loads joblib
-            self._parallel = Parallel(n_jobs=self.n_jobs, backend=self.backend)
-            self._parallel.__enter__()
         return self
 
     def __exit__(self, *exc):
@@ -75,24 +71,37 @@ class JoblibPool:
             self._parallel = None
         if self._executor is not None:
             # interrupted (Ctrl-C, SIGTERM) or failed: the workers go now, running tasks too
-            if exc and exc[0] is not None:
-                self._executor.shutdown(wait=False, **self._kill)
-            elif self.backend == "threading":
-                self._executor.shutdown(wait=True)
+            self._executor.shutdown(wait=not (exc and exc[0] is not None), **self._kill)
             self._executor = None
 
     def _fresh(self):
-        """The executor of ``stream``: loky's reusable process pool (a new one after a worker
-        died: the old one is broken) or a thread pool."""
+        """The executor of ``stream``, this pool's own (joblib's ``Parallel`` keeps the shared
+        one): loky processes (a new pool after a worker died: the old one is broken) or
+        threads."""
         if self.backend == "threading":
             from concurrent.futures import ThreadPoolExecutor
             if self._executor is None:
                 self._executor, self._kill = ThreadPoolExecutor(self.n_jobs), {}
             return self._executor
-        from joblib.externals.loky import get_reusable_executor
-        self._executor = get_reusable_executor(max_workers=self.n_jobs, timeout=IDLE_S)
+        from joblib.externals.loky import ProcessPoolExecutor
+        if self._executor is not None:
+            self._executor.shutdown(wait=False, kill_workers=True)
+        self._executor = ProcessPoolExecutor(max_workers=self.n_jobs, timeout=IDLE_S)
         self._kill = {"kill_workers": True}
         return self._executor
+
+    def submit(self, fn, *args):
+        """``fn(*args)`` on a worker of this pool (a process even when ``n_jobs`` is 1): a
+        future (``done()``, ``result()``), e.g. a search beside the tasks of ``stream``."""
+        if self._executor is None:
+            self._fresh()
+        return self._executor.submit(fn, *args)
+
+    def stop(self) -> None:
+        """End the workers now, tasks running on them too (their results are not wanted)."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=False, **self._kill)
+            self._executor = None
 
     def stream(self, fn, args, *, window: int | None = None, retries: int = RETRIES):
         """``(i, fn(*args[i]))`` as the workers finish; ``args`` (an iterable of tuples) is
@@ -157,9 +166,12 @@ class JoblibPool:
 
     def map(self, fn, items) -> list:
         items = list(items)
-        if self._parallel is None or len(items) < 2:
+        if self.n_jobs == 1 or len(items) < 2:
             return [fn(x) for x in items]
-        from joblib import delayed
+        from joblib import Parallel, delayed       # lazy: only a parallel map loads joblib
+        if self._parallel is None:                 # one pool for every map of the block
+            self._parallel = Parallel(n_jobs=self.n_jobs, backend=self.backend)
+            self._parallel.__enter__()
         return self._parallel(delayed(fn)(x) for x in items)
 
     def imap(self, fn, items):
@@ -287,6 +299,20 @@ class DaskPool:
                     client.cancel(list(pending))
                 except Exception:
                     pass
+
+    def submit(self, fn, *args):
+        """``fn(*args)`` as one task on the cluster: a future (``done()``, ``result()``)."""
+        future = self.client.submit(fn, *args, pure=False)
+        self._submitted = getattr(self, "_submitted", []) + [future]
+        return future
+
+    def stop(self) -> None:
+        """Cancel the tasks of ``submit`` (their results are not wanted)."""
+        try:
+            self.client.cancel(getattr(self, "_submitted", []))
+        except Exception:                  # the cluster is gone: nothing to cancel
+            pass
+        self._submitted = []
 
     def stream(self, fn, args, *, window: int | None = None, retries: int = RETRIES,
                lost_after: float = 30.0):

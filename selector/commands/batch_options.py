@@ -21,16 +21,20 @@ def _jobs(text: str) -> int:
 
 def add_batch_arguments(p: argparse.ArgumentParser) -> None:
     """The batch-only options (also offered by the default ``select`` command)."""
-    g = p.add_argument_group("batch studies (several engines or --sweep)")
+    g = p.add_argument_group("batch studies (several engines or --sweep) and parallel work "
+                             "(--jobs, --backend, --scheduler: also for one engine)")
     g.add_argument("--sweep", metavar="FILE",
                    help="sweep file: base engine and the parameters/delays to vary "
                         "(percent of nominal, lists, ranges, +-%% grids, random samples; see "
                         "docs/sweep-file.md)")
     g.add_argument("--jobs", type=_jobs, default=None, metavar="N",
-                   help="parallel workers (default all cores; 1 = serial)")
+                   help="parallel workers (default all cores; 1 = serial): the variants of a "
+                        "batch, or the blocks of one engine's exact scan (and its upper-bound "
+                        "search beside them); the answer is the same with any number")
     g.add_argument("--backend", choices=("loky", "threading", "dask"), default="loky",
                    help="joblib backend (default loky processes); dask: a Dask distributed "
-                        "cluster, see --scheduler")
+                        "cluster, see --scheduler (a batch's variants, or one engine's exact "
+                        "scan)")
     g.add_argument("--scheduler", metavar="ADDRESS",
                    help="Dask scheduler address (tcp://host:8786) for --backend dask")
     g.add_argument("--cache", metavar="DIR",

@@ -22,7 +22,7 @@ from ..output.export import EXPORT_SUFFIXES
 from ..output.plots import check_formats
 from ..progress import MODES, Progress
 from ..spec import percent
-from ..selection.algorithms import ALGORITHMS, DEFAULT_TIME_LIMIT, Limits, make
+from ..selection.algorithms import ALGORITHMS, DEFAULT_TIME_LIMIT, Limits, Workers, make
 
 __all__ = ["FLAGS", "fraction", "fraction_pair", "add_scoring_arguments",
            "add_search_arguments", "add_progress_arguments", "add_verbosity_arguments",
@@ -170,15 +170,32 @@ def search_limits(args) -> Limits:
     return Limits(time_limit=t, budget=args.budget)
 
 
+def workers(args) -> Workers:
+    """Where one engine's exact scans run: ``--jobs`` local workers (default every core) of
+    ``--backend``, or the Dask cluster of ``--scheduler`` (``--backend dask``)."""
+    backend = getattr(args, "backend", "loky")
+    scheduler = getattr(args, "scheduler", None)
+    if scheduler is not None and backend != "dask":
+        raise InputError("--scheduler is the address of a Dask cluster: give --backend dask "
+                         "with it")
+    if backend == "dask":
+        if getattr(args, "jobs", None) is not None:
+            raise InputError("--jobs sets local workers; with --backend dask the cluster's "
+                             "workers score the blocks (leave --jobs out)")
+        return Workers(backend="dask", scheduler=scheduler)
+    jobs = getattr(args, "jobs", None)
+    return Workers(-1 if jobs is None else jobs, backend)
+
+
 def algorithm(args):
     """The search algorithm of the command line (``--exhaustive``: the exact scan of every
-    combination)."""
+    combination), its exact scans on the workers of ``--jobs``/``--backend``."""
     if getattr(args, "exhaustive", False):
         if args.algorithm not in ("auto", "levels"):
             raise InputError(f"--exhaustive is the exact level scan; it excludes --algorithm "
                              f"{args.algorithm}")
-        return make("levels", exhaustive=True)
-    return make(args.algorithm)
+        return make("levels", workers=workers(args), exhaustive=True)
+    return make(args.algorithm, workers=workers(args))
 
 
 # --- progress and verbosity ---------------------------------------------------------------------
@@ -312,16 +329,11 @@ def check_batch_only(args) -> None:
     """Options of a batch study (several engine files or ``--sweep``) given for one engine:
     an error naming the flag (an option either applies or is refused, never ignored)."""
     for dest, flag, why in (("csv", "--csv", "one row per variant"),
-                            ("jobs", "--jobs", "parallel variants"),
-                            ("scheduler", "--scheduler", "the Dask cluster of the variants"),
                             ("cache", "--cache", "the exact-reference solves of the variants")):
         if getattr(args, dest, None) is not None:
             raise InputError(f"{flag} applies to a batch study ({why}: several engine files "
                              "or --sweep), not to one engine"
                              + ("; write the selection with --json" if dest == "csv" else ""))
-    if getattr(args, "backend", "loky") != "loky":
-        raise InputError("--backend applies to a batch study (several engine files or "
-                         "--sweep), not to one engine")
 
 
 def add_outputs_argument(g) -> None:

@@ -18,18 +18,20 @@ from .base import DEFAULT_TIME_LIMIT, Algorithm, Limits, Outcome
 from .auto import Auto
 from .level_scan import LevelScan
 from .milp import Milp
+from .parallel import Workers
 from .tree_scan import TreeScan
 
 __all__ = ["Algorithm", "Limits", "Outcome", "Auto", "LevelScan", "TreeScan", "Milp",
-           "ALGORITHMS", "make",
+           "ALGORITHMS", "make", "Workers",
            "DEFAULT_TIME_LIMIT"]
 
 #: Algorithm names and their classes.
 ALGORITHMS = {"auto": Auto, "levels": LevelScan, "tree": TreeScan, "milp": Milp}
 
 
-def make(algorithm="auto", **options) -> Algorithm:
-    """An algorithm object from a name (or the object itself).
+def make(algorithm="auto", workers: Workers | None = None, **options) -> Algorithm:
+    """An algorithm object from a name (or the object itself); ``workers``: where the exact
+    scans' blocks run (:class:`~.parallel.Workers`; ignored by ``milp``, which has none).
 
     Examples
     --------
@@ -42,4 +44,6 @@ def make(algorithm="auto", **options) -> Algorithm:
     if name not in ALGORITHMS:
         raise InputError(f"unknown search algorithm {algorithm!r}; known: "
                          + ", ".join(ALGORITHMS))
+    if workers is not None and name != "milp":
+        options["workers"] = workers
     return ALGORITHMS[name](**options)

@@ -16,15 +16,26 @@ The time limit is shared: the probe gets at most a quarter (many delays make eve
 levels slow to score), the upper-bound search at most two thirds of what the probe leaves (it
 returns as soon as none of its steps improves, and each level the tree scan adds costs several
 times the one before, so the gap narrows more from the upper side), the tree scan the rest.
+
+With two workers or more (:class:`~.parallel.Workers`: local jobs, or a Dask cluster) steps
+2 and 3 run *at the same time*: the upper-bound search on one worker (a process of its own, or
+a task of the cluster) for all the time the probe leaves, the tree scan's blocks on the others;
+when the upper bound arrives, the tree scan stops below its cost (a level it was scanning at
+or above it is abandoned, not reported).  The proof is the same; when the tree scan reaches
+the upper bound's level first, the answer is that level's winner (the smallest refined error
+among its sets, proven minimal) and the upper-bound search is stopped.
 """
 
 from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from .base import Limits, Outcome, stop_warning
 from .level_scan import LevelScan
 from .milp import Milp
+from .parallel import SERIAL, Workers, beside
 from .tree_scan import TreeScan
 
 __all__ = ["Auto"]
@@ -52,6 +63,9 @@ class Auto:
         The upper-bound search (default :class:`.milp.Milp`).
     excluded_by : str, optional
         What proved the levels below ``start``.
+    workers : Workers, optional
+        Where the exact scans' blocks run, and with two or more, the upper-bound search beside
+        them (module docstring); default inline, the three steps in turn.
 
     Examples
     --------
@@ -64,9 +78,10 @@ class Auto:
     name = "auto"
 
     def __init__(self, start: int = 0, probe_rows: int = PROBE_ROWS, upper=None,
-                 excluded_by: str | None = None):
+                 excluded_by: str | None = None, workers: Workers = SERIAL):
         self.start, self.probe_rows, self.excluded_by = int(start), int(probe_rows), excluded_by
         self.upper = Milp() if upper is None else upper
+        self.workers = workers
 
     def _below(self, start: int) -> str | None:
         """What proved the levels below the tree scan's ``start``: the probe (an exact scan
@@ -85,27 +100,24 @@ class Auto:
         probe_budget = self.probe_rows if limits.budget is None else \
             min(self.probe_rows, limits.budget)
         probe_time = None if limits.time_limit is None else PROBE_SHARE * limits.time_limit
-        probe = LevelScan(start=self.start, excluded_by=self.excluded_by).run(
+        probe = LevelScan(start=self.start, excluded_by=self.excluded_by,
+                          workers=self.workers).run(
             problem, Limits(time_limit=probe_time, budget=probe_budget), progress=progress)
         if probe.stopped_by == "none" or (probe.stopped_by == "budget" and
                                           limits.budget is not None and
                                           probe_budget == limits.budget):
             return probe                             # decided, or the user's own budget
-        rest = left()
-        ub_time = None if rest is None else UPPER_SHARE * rest
-        ub = self.upper.run(problem, Limits(time_limit=ub_time), progress=progress)
         start = probe.searched_up_to + 1
-        stop_at = problem.cost(ub.row) - 1 if ub.feasible else None
         budget = None if limits.budget is None else max(limits.budget - probe.evaluated, 1)
-        proved = stop_at is not None and stop_at < start   # the probe already proves it minimal
-        lb = TreeScan(start=start, stop_at=stop_at, excluded_by=self._below(start),
-                      stop_note=False).run(
-            problem, Limits(time_limit=left(), budget=None if proved else budget),
-            progress=False if proved else progress)
-        evaluated = probe.evaluated + ub.evaluated + lb.evaluated
-        pareto = _merge(probe.pareto, lb.pareto, ub.pareto)
+        with beside(self.workers) as side:
+            if side is None:
+                ub, lb = self._in_turn(problem, limits, left, start, budget, progress)
+            else:
+                ub, lb = self._together(problem, side, left, start, budget, progress)
+        evaluated = probe.evaluated + (ub.evaluated if ub is not None else 0) + lb.evaluated
+        pareto = _merge(probe.pareto, lb.pareto, ub.pareto if ub is not None else ())
         # the tree scan's stop is stated against the user's limit, not its own share of it
-        warnings = tuple(lb.warnings) + tuple(ub.warnings)
+        warnings = tuple(lb.warnings) + (tuple(ub.warnings) if ub is not None else ())
         if lb.stopped_by != "none":
             warnings = (stop_warning(lb.stopped_by, limits, lb.searched_up_to,
                                      by="probe, upper-bound search and tree scan together"),) \
@@ -116,6 +128,9 @@ class Auto:
                            pareto=pareto, evaluated=evaluated, searched_up_to=lb.searched_up_to,
                            stopped_by="none", warnings=())
         lower = max(lb.lower_bound, probe.lower_bound)
+        if ub is None:                               # stopped beside a winner: not needed
+            ub = Outcome(row=None, per_channel=np.zeros(0), at_hz=np.zeros(0), feasible=False,
+                         lower_bound=0, lower_bound_reason="")
         reason = lb.lower_bound_reason if lb.lower_bound >= probe.lower_bound \
             else probe.lower_bound_reason
         if ub.feasible:
@@ -132,6 +147,47 @@ class Auto:
                        feasible=False, lower_bound=lower, lower_bound_reason=reason,
                        pareto=pareto, evaluated=evaluated, searched_up_to=lb.searched_up_to,
                        stopped_by=lb.stopped_by, warnings=warnings)
+
+    def _in_turn(self, problem, limits, left, start, budget, progress):
+        """Steps 2 and 3 in turn (one worker): the upper bound, then the tree scan below it."""
+        rest = left()
+        ub_time = None if rest is None else UPPER_SHARE * rest
+        ub = self.upper.run(problem, Limits(time_limit=ub_time), progress=progress)
+        stop_at = problem.cost(ub.row) - 1 if ub.feasible else None
+        proved = stop_at is not None and stop_at < start   # the probe already proves it minimal
+        lb = TreeScan(start=start, stop_at=stop_at, excluded_by=self._below(start),
+                      stop_note=False, workers=self.workers).run(
+            problem, Limits(time_limit=left(), budget=None if proved else budget),
+            progress=False if proved else progress)
+        return ub, lb
+
+    def _together(self, problem, side, left, start, budget, progress):
+        """Steps 2 and 3 at the same time: the upper bound on a worker of its own, the tree
+        scan's blocks on the others, stopped below the upper bound's cost when it arrives."""
+        pool, scan_workers = side
+        future = pool.submit(_upper, self.upper, problem, Limits(time_limit=left()))
+        got: dict = {}
+
+        def ceiling():
+            if "ub" not in got and future.done():
+                got["ub"] = future.result()
+            ub = got.get("ub")
+            return problem.cost(ub.row) - 1 if ub is not None and ub.feasible else None
+
+        lb = TreeScan(start=start, excluded_by=self._below(start), stop_note=False,
+                      workers=scan_workers, ceiling=ceiling).run(
+            problem, Limits(time_limit=left(), budget=budget), progress=progress)
+        if lb.feasible and "ub" not in got:
+            pool.stop()                              # the answer is proven: no upper bound
+            return None, lb
+        if "ub" not in got:
+            got["ub"] = future.result()
+        return got["ub"], lb
+
+
+def _upper(upper, problem, limits):
+    """The upper-bound search on a worker (no progress bar there)."""
+    return upper.run(problem, limits)
 
 
 def _merge(*fronts):

@@ -142,6 +142,10 @@ class _Screen:
         self.hits *= 0.999
 
 
+#: Rows a level holds to look for its best among the rows it discarded (the Pareto point);
+#: beyond it the smallest bounds are kept and the point is marked not proven.
+_BEST_CAP = 200_000
+
 #: Rows scored on the full grid between two looks at the deadline (``--exhaustive``: a block
 #: of 16,384 rows took 20 s on the 13-delay engine, 1,024 rows 5 s, past a 5 s limit).
 _FULL_PIECE = 256
@@ -149,86 +153,96 @@ _FULL_PIECE = 256
 
 @dataclass(frozen=True, eq=False)
 class _Block:
-    """What one block of a level gave: its grid-feasible rows (in block order) with their
-    grid maxima, its best row (the smallest grid max, first in block order on ties; None when
-    it cannot be the level's best: above ``bound``, or not looked for), the rows scored, the
-    tree nodes bounded, and ``stop``: ``"time"`` when the deadline cut it short."""
+    """What one block (or several, merged) of a level gave.
+
+    ``ok_rows``/``ok_max``: the grid-feasible rows, in block order, with their grid maxima;
+    ``top_row``/``top_max``/``top_pos``: of the rows scored on the full grid, the one with the
+    smallest grid max (first in block order on ties); ``held``/``held_lb``/``held_pos``: the
+    rows the screening discarded whose lower bound is at most the level's best known when the
+    block was made (the level's best is looked for among them, :func:`_level_best`); ``n`` rows scored, ``nodes`` tree nodes bounded, ``stop`` ``"time"``: cut short (proves
+    nothing).  Positions count the rows of the level before the block (after :meth:`merge`).
+    """
 
     ok_rows: np.ndarray
     ok_max: np.ndarray
-    best_row: np.ndarray | None = None
-    best_max: float = np.inf
-    best_pos: int = 0
-    exact: bool = True
+    top_row: np.ndarray | None = None
+    top_max: float = np.inf
+    top_pos: int = 0
+    held: np.ndarray | None = None
+    held_lb: np.ndarray | None = None
+    held_pos: np.ndarray | None = None
     n: int = 0
     nodes: int = 0
     stop: str = "none"
 
     @staticmethod
+    def empty(width: int, **kw) -> "_Block":
+        return _Block(np.zeros((0, width), int), np.zeros(0), **kw)
+
+    @staticmethod
     def merge(blocks: "Sequence[_Block]", width: int) -> "_Block":
         """The blocks as one, in their order (positions offset by the rows before)."""
-        ok = [b.ok_rows for b in blocks if len(b.ok_rows)]
-        best, off = _Block(np.zeros((0, width), int), np.zeros(0)), 0
+        top, off = (None, np.inf, 0), 0
+        held, held_lb, held_pos = [], [], []
         for b in blocks:
-            if b.best_row is not None and (best.best_row is None or (
-                    b.best_max, b.best_pos + off) < (best.best_max, best.best_pos)):
-                best = _Block(best.ok_rows, best.ok_max, b.best_row, b.best_max,
-                              b.best_pos + off)
+            if b.top_row is not None and (top[0] is None or
+                                          (b.top_max, b.top_pos + off) < (top[1], top[2])):
+                top = (b.top_row, b.top_max, b.top_pos + off)
+            if b.held is not None and len(b.held):
+                held.append(b.held)
+                held_lb.append(b.held_lb)
+                held_pos.append(b.held_pos + off)
             off += b.n
+        ok = [b.ok_rows for b in blocks if len(b.ok_rows)]
         return _Block(np.concatenate(ok) if ok else np.zeros((0, width), int),
                       np.concatenate([b.ok_max for b in blocks if len(b.ok_rows)])
-                      if ok else np.zeros(0),
-                      best.best_row, best.best_max, best.best_pos,
-                      all(b.exact for b in blocks), sum(b.n for b in blocks),
-                      sum(b.nodes for b in blocks),
+                      if ok else np.zeros(0), *top,
+                      np.concatenate(held) if held else np.zeros((0, width), int),
+                      np.concatenate(held_lb) if held else np.zeros(0),
+                      np.concatenate(held_pos) if held else np.zeros(0, int), off, sum(b.nodes for b in blocks),
                       next((b.stop for b in blocks if b.stop != "none"), "none"))
 
 
-def _score_block(ev, rows: np.ndarray, tol: float, screen: _Screen | None, deadline=None,
-                 bound: float = np.inf, best: bool = True) -> _Block:
+def _score_block(ev, rows: np.ndarray, tol: float, screen: "_Screen | None", deadline=None,
+                 bound: float = np.inf, best_bound: float = np.inf) -> _Block:
     """Score one block of a level's rows: **the** kernel of both exact scans.
 
     A row is discarded only on proof: some grid value above ``min(tol, bound)`` (``bound``:
     the refined error of an accepted row of the level already found, so nothing above it can
-    win).  Survivors are scored on the full grid; those within are the block's grid-feasible
-    rows.  With ``best``, the block's smallest grid max (first in block order on ties) is then
-    found among the discarded rows by branch and bound on the same lower bounds (the level's
-    Pareto point).  ``deadline`` (wall-clock, ``time.time()``): a block cut short says
-    ``stop="time"`` and proves nothing.
+    win), on the frequency subsets of ``screen`` in turn, which learns where rows fail (its
+    witnesses are the worker's own: they change the speed, never the answer; None: every row
+    on the full grid, the exhaustive scan).  Survivors are scored on the full grid; those within are the block's
+    grid-feasible rows.  Discarded rows whose bound is at most ``best_bound`` (the level's
+    smallest grid max known) are held for the level's best (:class:`_Block`).  ``deadline``
+    (wall-clock, ``time.time()``): a block cut short says ``stop="time"``.
     """
-    width = rows.shape[1]
-    n = len(rows)
+    width, n = rows.shape[1], len(rows)
     cut = min(tol, bound)
-    full_max = np.full(n, np.inf)
-    scored = np.zeros(n, bool)
-    survived = np.ones(n, bool)                  # not discarded by the screening
+    if deadline is not None and time.time() > deadline:
+        return _Block.empty(width, stop="time")
 
     def full(pos):
-        pos = np.atleast_1d(pos)
         m, per, arg = ev.max_errors(rows[pos])
-        full_max[pos], scored[pos] = m, True
         bad = m > tol
         if screen is not None and bad.any():
             screen.record(arg[bad, per[bad].argmax(axis=1)])
         return m
 
-    def result(stop="none", exact=True):
-        ok = np.flatnonzero(scored & survived & (full_max <= cut))
-        out_best = None, np.inf, 0
-        if best and scored.any():
-            m = np.where(scored, full_max, np.inf)
-            j = int(np.argmin(m))                       # first in block order on ties
-            out_best = rows[j], float(m[j]), j
-        return _Block(rows[ok], full_max[ok], *out_best, exact=exact, n=n, stop=stop)
+    def result(pos, m, held=None):
+        ok = m <= cut
+        j = int(np.argmin(m)) if len(m) else -1           # first in block order on ties
+        top = (rows[pos[j]], float(m[j]), int(pos[j])) if j >= 0 else (None, np.inf, 0)
+        hp = np.zeros(0, int) if held is None else held[0]
+        return _Block(rows[pos[ok]], m[ok], *top, rows[hp],
+                      np.zeros(0) if held is None else held[1], hp, n)
 
-    if deadline is not None and time.time() > deadline:
-        return _Block(np.zeros((0, width), int), np.zeros(0), n=0, stop="time")
     if screen is None:              # every row on the full grid: the deadline per piece
+        parts = []
         for a in range(0, n, _FULL_PIECE):
             if deadline is not None and time.time() > deadline:
-                return _Block(np.zeros((0, width), int), np.zeros(0), n=0, stop="time")
-            full(np.arange(a, min(n, a + _FULL_PIECE)))
-        return result()
+                return _Block.empty(width, stop="time")
+            parts.append(full(np.arange(a, min(n, a + _FULL_PIECE))))
+        return result(np.arange(n), np.concatenate(parts) if parts else np.zeros(0))
     lb = np.zeros(n)
     alive = np.arange(n)
     for idx in screen.stages():
@@ -240,43 +254,58 @@ def _score_block(ev, rows: np.ndarray, tol: float, screen: _Screen | None, deadl
         if dead.any():
             screen.record(idx[arg[dead, per[dead].argmax(axis=1)]])
         alive = alive[~dead]
-    survived[:] = False
-    survived[alive] = True
-    if len(alive):
-        full(alive)
-    if not best or bound < np.inf:
-        return result()
-    # The block's best among the discarded rows: tighten lower bounds stage by stage, in
-    # increasing bound order, dropping rows whose bound exceeds the best full maximum so far
-    # (equal ones kept: the first in block order wins a tie).  The block's proof is complete
-    # here; the deadline only shortens this search.
-    pos = np.flatnonzero(~scored)
-    lbp = lb[pos]
-    top = full_max.min() if scored.any() else np.inf
-    if not np.isfinite(top) and len(pos):
-        top = float(full(pos[np.argmin(lbp)])[0])
-    for idx in screen.stages()[1:] + (None,):
-        keep = (lbp <= top) & ~scored[pos]
-        pos, lbp = pos[keep], lbp[keep]
-        order = np.lexsort((pos, lbp))
-        pos, lbp = pos[order], lbp[order]
+    m = full(alive) if len(alive) else np.zeros(0)
+    gone = np.ones(n, bool)
+    gone[alive] = False
+    keep = np.flatnonzero(gone & (lb <= min(best_bound, m.min() if len(m) else np.inf)))
+    return result(alive, m, (keep, lb[keep]))
+
+
+def _level_best(ev, merged: _Block, stages, deadline=None) -> _Scored:
+    """A level's row with the smallest grid max (first in the level's order on ties), for
+    the Pareto front of a level without a winner: the best of the rows scored on the full
+    grid, then branch and bound over the held rows (tightening their bounds stage by stage in
+    increasing order, dropping those above the best so far).  ``exact`` False when more than
+    :data:`_BEST_CAP` rows were held and one not kept could be better, or the ``deadline``
+    passed."""
+    top_row, top, top_pos = merged.top_row, merged.top_max, merged.top_pos
+    rows, lb, pos = merged.held, merged.held_lb, merged.held_pos
+    trimmed = np.inf                     # the smallest bound of a row not kept
+    if rows is None or not len(rows):
+        return _Scored(top_row, top, True)
+    if len(rows) > _BEST_CAP:
+        k = np.lexsort((pos, lb))
+        trimmed = float(lb[k[_BEST_CAP]])
+        rows, lb, pos = rows[k[:_BEST_CAP]], lb[k[:_BEST_CAP]], pos[k[:_BEST_CAP]]
+    if top_row is None:
+        j = int(np.lexsort((pos, lb))[0])
+        top_row, top, top_pos = rows[j], float(ev.max_errors(rows[j:j + 1])[0][0]), int(pos[j])
+    for idx in tuple(stages[1:]) + (None,):
+        keep = lb <= top
+        rows, lb, pos = rows[keep], lb[keep], pos[keep]
+        order = np.lexsort((pos, lb))
+        rows, lb, pos = rows[order], lb[order], pos[order]
         step = 32 if idx is None else 512
-        for a in range(0, len(pos), step):
-            if lbp[a] > top:
+        for a in range(0, len(rows), step):
+            if lb[a] > top:
                 break
-            if deadline is not None and time.time() > deadline:
-                return result(exact=False)
-            sl = slice(a, min(len(pos), a + step))
-            m = full(pos[sl]) if idx is None else ev.screen_max_errors(rows[pos[sl]], idx)[0]
-            lbp[sl] = np.maximum(lbp[sl], m)
+            if deadline is not None and time.perf_counter() > deadline:
+                return _Scored(top_row, top, False)
+            sl = slice(a, min(len(rows), a + step))
+            m = ev.max_errors(rows[sl])[0] if idx is None else \
+                ev.screen_max_errors(rows[sl], idx)[0]
+            lb[sl] = np.maximum(lb[sl], m)
             if idx is None:
-                top = min(top, float(m.min()))
-    return result()
+                for r, v, q in zip(rows[sl], m, pos[sl]):
+                    if (v, q) < (top, top_pos):
+                        top_row, top, top_pos = r, float(v), int(q)
+    return _Scored(top_row, top, top < trimmed)
 
 
 class _RowsState:
-    """What a worker needs to score the blocks of a level scan: the evaluator, the tolerance,
-    whether the scan is exhaustive; its screen is its own (made on first use, never sent)."""
+    """What a worker needs to score the blocks of a level scan: the evaluator, the
+    tolerance, whether the scan is exhaustive; its screen is its own (made on first use,
+    never sent)."""
 
     def __init__(self, ev, tol: float, exhaustive: bool = False):
         self.ev, self.tol, self.exhaustive = ev, float(tol), bool(exhaustive)
@@ -286,17 +315,17 @@ class _RowsState:
         return {**self.__dict__, "_screen": None}
 
     @property
-    def screen(self) -> _Screen | None:
+    def screen(self) -> "_Screen | None":
         if self.exhaustive:
             return None
         if self._screen is None:
             self._screen = _Screen(len(self.ev.f_hz))
         return self._screen
 
-    def block(self, payload, bound: float, deadline):
+    def block(self, payload, bound: float, best_bound: float, deadline):
         """One block: ``payload`` is its rows."""
         return _score_block(self.ev, np.asarray(payload, int), self.tol, self.screen, deadline,
-                            bound=bound)
+                            bound=bound, best_bound=best_bound)
 
 
 def _wall(deadline):
@@ -310,14 +339,14 @@ def _run_level(pool, ev, payloads, tol: float, accept, deadline, rows_left, bar,
 
     ``payloads`` yields ``(n_rows, payload)`` in the level's order (``n_rows`` None where it
     is not known before, a subtree); ``rows``: the level's rows (or an estimate), which says
-    whether the workers start.  Returns ``(feasible, best, n, nodes, stop)`` as the serial
-    scan would: the grid-feasible rows as :class:`_Scored` in the level's order, the level's
-    best (:class:`_Scored`, row None when none was scored), rows scored, tree nodes, and why
-    it was cut short (``"time"``, ``"budget"``, ``"ceiling"``: ``abandon()`` said the level
-    is no longer wanted; ``"none"``: every block scored).  A block's
-    accepted row (refined, asked ``accept``) bounds the blocks made after it (module
-    docstring, "Blocks")."""
-    state = {"bound": np.inf, "stop": "none", "sent": 0}
+    whether the workers start.  Returns ``(feasible, merged,
+    stop)``: the grid-feasible rows as :class:`_Scored` in the level's order, the blocks
+    merged (:class:`_Block`), and why the level was cut short (``"time"``, ``"budget"``,
+    ``"ceiling"``: ``abandon()`` said the level is no longer wanted; ``"none"``: every block
+    scored).  A block's accepted row (refined, asked ``accept``) bounds the blocks made after
+    it; the smallest grid max of the blocks done bounds the rows held for the level's best
+    (module docstring, "Blocks")."""
+    state = {"bound": np.inf, "best": np.inf, "stop": "none", "sent": 0}
     wall = _wall(deadline)
 
     def made():
@@ -333,7 +362,7 @@ def _run_level(pool, ev, payloads, tol: float, accept, deadline, rows_left, bar,
                 state["stop"] = "budget"
                 return
             state["sent"] += n_rows or 0
-            yield payload, state["bound"], wall
+            yield payload, state["bound"], state["best"], wall
 
     done: dict[int, _Block] = {}
     for i, blk in pool.stream(made(), rows):
@@ -346,6 +375,7 @@ def _run_level(pool, ev, payloads, tol: float, accept, deadline, rows_left, bar,
         if abandon is not None and abandon():
             state["stop"] = "ceiling"
             break
+        state["best"] = min(state["best"], blk.top_max)
         if not exhaustive and len(blk.ok_rows):
             found, ok = _first_accepted(ev, [_Scored(r, v) for r, v in
                                              zip(blk.ok_rows, blk.ok_max)], tol, accept,
@@ -360,8 +390,7 @@ def _run_level(pool, ev, payloads, tol: float, accept, deadline, rows_left, bar,
     if stop == "none" and rows_left is not None and merged.n > rows_left:
         stop = "budget"
     feasible = [_Scored(r, float(v)) for r, v in zip(merged.ok_rows, merged.ok_max)]
-    best = _Scored(merged.best_row, merged.best_max, merged.exact)
-    return feasible, best, merged.n, merged.nodes, stop
+    return feasible, merged, stop
 
 
 def _refined(ev, row, cache):
@@ -512,7 +541,8 @@ class LevelScan:
         pareto: list[ParetoPoint] = []
         best_found = None                # (refined max, row, per, at)
         evaluated, searched_up_to, stopped_by = 0, self.start - 1, "none"
-        pool = BlockPool(self.workers, _RowsState(ev, tol, self.exhaustive))
+        state = _RowsState(ev, tol, self.exhaustive)
+        pool = BlockPool(self.workers, state)
         width = len(problem.costs)
         try:
             with pool:
@@ -525,16 +555,17 @@ class LevelScan:
                     bar.stage(f"level {level}", lv.size(level))     # the level's combinations
                     blocks = ((len(r), _compact(r)) for r in lv.blocks(level))
                     cache: dict = {}
-                    feasible, best, n, _, cut = _run_level(
+                    feasible, merged, cut = _run_level(
                         pool, ev, blocks, tol, problem.accept, deadline, left, bar,
                         width=width, rows=lv.size(level), exhaustive=self.exhaustive,
                         cache=cache)
-                    evaluated += n
+                    evaluated += merged.n
                     if cut != "none":
                         stopped_by = cut
                         break
                     found = {"winner": winner, "best": best_found}
-                    self._level(problem, level, feasible, best, cache, deadline, pareto, found)
+                    self._level(problem, level, feasible, merged, state.screen, cache,
+                                deadline, pareto, found)
                     if found["stop"]:
                         stopped_by = "time"
                         break
@@ -552,7 +583,7 @@ class LevelScan:
                              stopped_by, pareto, evaluated, warnings)
 
     @staticmethod
-    def _level(problem, level, feasible, best, cache, deadline, pareto, found):
+    def _level(problem, level, feasible, merged, screen, cache, deadline, pareto, found):
         """A scored level's winner (the first one: ``found["winner"]`` None before), Pareto
         point and best set so far, in ``found``; ``found["stop"]``: the deadline passed while
         the criteria were asked (the level is not decided)."""
@@ -566,6 +597,10 @@ class LevelScan:
                 found["stop"] = True
                 return
             rep = winner
+        best = None
+        if rep is None:
+            best = _level_best(ev, merged, None if screen is None else screen.stages(),
+                               deadline)
         if rep is None and best.row is not None:
             per, at = _refined(ev, best.row, cache)
             rep = (best.row, per, at)

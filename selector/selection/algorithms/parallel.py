@@ -18,18 +18,21 @@ Why the answer does not depend on the workers: see :mod:`.level_scan` ("Blocks")
 
 from __future__ import annotations
 
+import copyreg
 import os
 import pickle
 import shutil
 import tempfile
 import uuid
-from dataclasses import dataclass, field
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
 from typing import Any
 
 from ...errors import ClusterError, InputError
 from ...executor import DaskPool, JoblibPool, Lost
 
-__all__ = ["Workers", "BlockPool", "SERIAL", "POOL_ROWS"]
+__all__ = ["Workers", "BlockPool", "SERIAL", "POOL_ROWS", "beside"]
 
 #: Rows a level must have before the workers are started (below: inline, no start-up cost).
 POOL_ROWS = 1 << 17
@@ -52,6 +55,9 @@ class Workers:
         The Dask scheduler's address (``dask``; None: ``client`` or the current client).
     client : distributed.Client, optional
         An open client (e.g. of a ``LocalCluster``), used instead of ``scheduler``.
+    pool_rows : int
+        Rows a level must have before the workers are started (:data:`POOL_ROWS`; 0: at the
+        first level, tests).
 
     Examples
     --------
@@ -63,6 +69,7 @@ class Workers:
     backend: str = "loky"
     scheduler: str | None = None
     client: Any = field(default=None, compare=False, repr=False)
+    pool_rows: int = POOL_ROWS
 
     def __post_init__(self):
         if self.backend not in BACKENDS:
@@ -107,6 +114,21 @@ class _Ref:
         return state
 
 
+def _mapping(d: dict):
+    return MappingProxyType(d)
+
+
+def _proxy(mp):
+    return _mapping, (dict(mp),)
+
+
+def _dump(obj, fh) -> None:
+    """Pickle ``obj`` to ``fh``, the read-only mappings of an engine included."""
+    p = pickle.Pickler(fh, protocol=pickle.HIGHEST_PROTOCOL)
+    p.dispatch_table = {**copyreg.dispatch_table, MappingProxyType: _proxy}
+    p.dump(obj)
+
+
 def _call(ref, *args):
     """One block on a worker: the scan state (from the cache, the file, or scattered) scores
     it (``state.block(*args)``)."""
@@ -117,7 +139,7 @@ def _call(ref, *args):
 class BlockPool:
     """Blocks of one scan, scored by ``state.block(*args)`` where the :class:`Workers` say
     (module docstring); a context manager.  ``state`` is sent to the workers once, when the
-    first level large enough (``rows >=`` :data:`POOL_ROWS`) asks for them.
+    first level large enough (``rows >= workers.pool_rows``) asks for them.
 
     Parameters
     ----------
@@ -164,7 +186,7 @@ class BlockPool:
                 self._dir = tempfile.mkdtemp(prefix="selector-scan-")
                 path = os.path.join(self._dir, "state.pickle")
                 with open(path, "wb") as fh:
-                    pickle.dump(self.state, fh, protocol=pickle.HIGHEST_PROTOCOL)
+                    _dump(self.state, fh)
                 self._ref = _Ref(uuid.uuid4().hex, path)
 
     @property
@@ -178,7 +200,7 @@ class BlockPool:
         """``(i, state.block(*args[i]))`` as the blocks finish (``args`` read lazily); inline,
         in order, when the workers are serial or the level has fewer than :data:`POOL_ROWS`
         ``rows``.  A lost cluster is a one-line :class:`~selector.errors.ClusterError`."""
-        if not self.workers.parallel or (self._pool is None and rows < POOL_ROWS):
+        if not self.workers.parallel or (self._pool is None and rows < self.workers.pool_rows):
             for i, a in enumerate(args):
                 yield i, self.state.block(*a)
             return
@@ -191,3 +213,24 @@ class BlockPool:
             raise ClusterError(f"the exact scan lost its workers: {exc}; the levels proven "
                                "before are not reported (run again, or with --jobs 1)") \
                 from None
+
+
+@contextmanager
+def beside(workers: Workers):
+    """Where a search runs beside the blocks of a scan (``auto``'s upper bound): yields
+    ``(pool, scan_workers)`` -- ``pool.submit(fn, *args)`` on one more local process (the
+    scan keeps one job fewer) or as a task of the same Dask cluster (the client opened once,
+    shared) -- or None when the scan has the only core (then the two take turns)."""
+    if workers.backend == "dask":
+        from ...executor import dask_client
+        if workers.client is not None:
+            yield DaskPool(workers.client), workers
+            return
+        with dask_client(workers.scheduler) as client:
+            yield DaskPool(client), replace(workers, client=client)
+        return
+    if workers.n_jobs < 2:
+        yield None
+        return
+    with JoblibPool(1, backend="loky" if workers.backend == "loky" else "threading") as pool:
+        yield pool, replace(workers, jobs=workers.n_jobs - 1)

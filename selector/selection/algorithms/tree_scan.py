@@ -43,6 +43,7 @@ the witness frequencies are searched by the plain level scan.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -50,7 +51,7 @@ import numpy as np
 from ...progress import as_progress
 from .base import Limits, Outcome, stop_warning
 from .level_scan import (LevelScan, _Block, _compact, _first_accepted, _Levels, _RowsState,
-                         _run_level, _scan_outcome, _score_block, _wall)
+                         _level_best, _run_level, _scan_outcome, _score_block, _wall)
 from .parallel import POOL_ROWS, SERIAL, BlockPool, Workers
 from ..result import ParetoPoint
 
@@ -238,30 +239,29 @@ class _TreeState(_RowsState):
         self.bounder, self.order, self.lvp = bounder, order, lvp
         self.back = np.argsort(order)                 # permuted columns -> slot order
 
-    def block(self, payload, bound: float, deadline):
+    def block(self, payload, bound: float, best_bound: float, deadline):
         """``("rows", rows)``: rows in slot order; ``("tree", level, m, front, spent)``:
         the subtrees of the nodes ``front`` (candidates of the first ``m`` slots of the
         order, ``spent`` states each), cut by the bound, their rows scored."""
         if payload[0] == "rows":
             return _score_block(self.ev, np.asarray(payload[1], int), self.tol, self.screen,
-                                deadline, bound=bound)
+                                deadline, bound=bound, best_bound=best_bound)
         _, level, m, front, spent = payload
         leaves, _, _, _, nodes, stop = _descend(self.lvp, self.bounder, self.order, level,
                                                 np.asarray(front, int), np.asarray(spent, int),
                                                 m, deadline)
         width = len(self.order)
         if stop != "none":
-            return _Block(np.zeros((0, width), int), np.zeros(0), nodes=nodes, stop=stop)
+            return _Block.empty(width, nodes=nodes, stop=stop)
         rows = np.concatenate(leaves)[:, self.back] if leaves else np.zeros((0, width), int)
         blocks = []
         for a in range(0, len(rows), _ROW_CHUNK):
             blocks.append(_score_block(self.ev, rows[a:a + _ROW_CHUNK], self.tol, self.screen,
-                                       deadline, bound=bound))
+                                       deadline, bound=bound, best_bound=best_bound))
             if blocks[-1].stop != "none":
-                break
-        out = _Block.merge(blocks, width)
-        return _Block(out.ok_rows, out.ok_max, out.best_row, out.best_max, out.best_pos,
-                      out.exact, out.n, nodes, out.stop)
+                return _Block.empty(width, nodes=nodes, stop=blocks[-1].stop)
+            best_bound = min(best_bound, blocks[-1].top_max)
+        return dataclasses.replace(_Block.merge(blocks, width), nodes=nodes)
 
 
 def _descend(lvp: _Levels, b: _Bounder, order, level: int, front, spent, m0: int, deadline,
@@ -399,12 +399,12 @@ class TreeScan:
                     bar.stage(f"level {level}", len(rows) if not len(front) else None)
                     left = None if limits.budget is None else limits.budget - evaluated
                     cache: dict = {}
-                    feasible, best, n, _, cut = _run_level(
+                    feasible, merged, cut = _run_level(
                         pool, ev, payloads, tol, problem.accept, deadline, left, bar,
                         width=width, rows=len(rows) + (POOL_ROWS if len(front) else 0),
                         cache=cache, abandon=None if self.ceiling is None
                         else (lambda lv=level: self._above(lv)))
-                    evaluated += n
+                    evaluated += merged.n
                     if cut == "ceiling":
                         break
                     if cut != "none":
@@ -420,6 +420,7 @@ class TreeScan:
                         err = float(winner[1].max())
                         pareto.append(ParetoPoint(level, err, problem.labels(winner[0])))
                         break
+                    best = _level_best(ev, merged, state.screen.stages(), deadline)
                     if best.row is not None:           # best among the rows scored (not all)
                         per, at = ev.refine(best.row)
                         if best_found is None or per.max() < best_found[0]:
