@@ -123,7 +123,7 @@ class JoblibPool:
         from joblib.externals.loky.process_executor import TerminatedWorkerError
         lost_errors = (TerminatedWorkerError, BrokenProcessPool)
         window = 2 * self.n_jobs if window is None else max(1, int(window))
-        executor = self._fresh()
+        executor = self._executor if self._executor is not None else self._fresh()
         source, made = iter(args), 0
         flight: dict = {}                          # future -> (index, args, tries)
         more = True

@@ -1,0 +1,148 @@
+"""The exact scans of one engine on many workers (selector.selection.algorithms.parallel).
+
+The answer must not depend on where the blocks ran: the serial scan (every block inline, in
+order) is the reference, and every field of the outcome that a user sees is compared bit for
+bit with the same scan on 2 loky workers, on a Dask cluster, and with a worker killed while it
+scored a block.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from selector.executor import JoblibPool
+from selector.model import load_engine
+from selector.selection import Problem
+from selector.selection.algorithms import LevelScan, Limits, TreeScan
+from selector.selection.algorithms.level_scan import _RowsState
+from selector.selection.algorithms.parallel import BlockPool, Workers
+from selector.spec import ScoringSpec
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _problem(name: str, **settings) -> Problem:
+    eng = load_engine(ROOT / "engines" / name)
+    return Problem(eng, ScoringSpec.for_engine(eng, **settings))
+
+
+def _same(a, b) -> None:
+    """Every field of two outcomes that the result shows, bit for bit."""
+    assert (a.row is None) == (b.row is None)
+    if a.row is not None:
+        assert np.array_equal(a.row, b.row)
+    assert np.array_equal(a.per_channel, b.per_channel)
+    assert np.array_equal(a.at_hz, b.at_hz)
+    for f in ("feasible", "lower_bound", "lower_bound_reason", "evaluated", "searched_up_to",
+              "stopped_by", "warnings"):
+        assert getattr(a, f) == getattr(b, f), f
+    assert [(p.added_states, p.max_error, dict(p.selection), p.proven) for p in a.pareto] == \
+        [(p.added_states, p.max_error, dict(p.selection), p.proven) for p in b.pareto]
+
+
+@pytest.fixture(scope="module")
+def staged():
+    return _problem("staged_combustion.yaml", fmax=50, tolerance=0.05)
+
+
+@pytest.mark.parametrize("scan", [LevelScan, TreeScan])
+def test_two_loky_workers_give_the_serial_answer_bit_for_bit(staged, scan):
+    serial = scan().run(staged)
+    assert serial.feasible and serial.lower_bound == staged.cost(serial.row) == 7
+    # pool_rows=0: the workers score every level, even the first ones
+    two = scan(workers=Workers(2, pool_rows=0)).run(staged)
+    _same(serial, two)
+
+
+def _die_once(marker: str, x: int) -> int:
+    """Kill the worker process the first time (the marker file says it happened)."""
+    if x == 3 and not os.path.exists(marker):
+        open(marker, "w").close()
+        os._exit(1)
+    return x * x
+
+
+def test_a_task_whose_worker_died_is_run_again(tmp_path):
+    marker = str(tmp_path / "died")
+    with JoblibPool(2, backend="loky") as pool:
+        out = dict(pool.stream(_die_once, [(marker, i) for i in range(8)]))
+    assert os.path.exists(marker), "no worker died: the test proved nothing"
+    assert out == {i: i * i for i in range(8)}
+
+
+class _Dying(_RowsState):
+    """A level scan's state whose worker dies scoring the third block it is given (once)."""
+
+    def __init__(self, ev, tol, marker):
+        super().__init__(ev, tol)
+        self.marker, self.seen = marker, 0
+
+    def block(self, *args):
+        self.seen += 1
+        if self.seen == 3 and not os.path.exists(self.marker):
+            open(self.marker, "w").close()
+            os._exit(1)
+        return super().block(*args)
+
+
+def test_blocks_of_a_lost_worker_are_rescored_and_the_proof_holds(staged, tmp_path):
+    serial = LevelScan().run(staged)
+    marker = str(tmp_path / "died")
+    scan = LevelScan(workers=Workers(2, pool_rows=0))
+    state = _Dying(staged.evaluator, staged.tolerance, marker)
+    original = BlockPool.__init__
+
+    def with_dying_state(self, workers, _state):
+        original(self, workers, state)
+
+    BlockPool.__init__ = with_dying_state
+    try:
+        lost = scan.run(staged)
+    finally:
+        BlockPool.__init__ = original
+    assert os.path.exists(marker), "no worker died: the test proved nothing"
+    _same(serial, lost)
+
+
+def test_a_time_limit_keeps_the_completed_levels_proven():
+    P = _problem("multi_chamber.yaml", fmax=50, tolerance=0.05)
+    out = LevelScan(workers=Workers(2, pool_rows=0)).run(P, Limits(time_limit=2))
+    assert out.stopped_by == "time" and not out.feasible
+    top = out.searched_up_to
+    assert top is not None and top >= 0 and out.lower_bound == top + 1
+    assert out.lower_bound_reason == f"levels 0-{top} exhausted"
+    assert f"every combination with at most {top} added states was checked" in out.warnings[0]
+    # the levels it calls proven (up to 4: 31,595 rows): no combination there meets the
+    # tolerance, by the exhaustive scan (every row on the full grid, no screening), serial
+    check = LevelScan(exhaustive=True, stop_at=min(top, 4)).run(P)
+    assert not check.feasible and check.searched_up_to == min(top, 4)
+
+
+@pytest.mark.slow
+def test_a_dask_cluster_gives_the_serial_answer_even_when_a_worker_dies(staged, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    serial = TreeScan().run(staged)
+    serial_levels = LevelScan().run(staged)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        dask = Workers(backend="dask", client=client, pool_rows=0)
+        _same(serial, TreeScan(workers=dask).run(staged))
+        marker = str(tmp_path / "died")
+        state = _Dying(staged.evaluator, staged.tolerance, marker)
+        original = BlockPool.__init__
+
+        def with_dying_state(self, workers, _state):
+            original(self, workers, state)
+
+        BlockPool.__init__ = with_dying_state
+        try:
+            lost = LevelScan(workers=dask).run(staged)
+        finally:
+            BlockPool.__init__ = original
+        assert os.path.exists(marker), "no worker died: the test proved nothing"
+        _same(serial_levels, lost)
