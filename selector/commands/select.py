@@ -18,11 +18,13 @@ from ..errors import InputError
 from ..files import json_text, write_text
 from ..model import load_engine
 from ..model.checks import check_delay_band
-from ..provenance import Provenance
+from ..provenance import Provenance, file_sha256
 from ..output.export import export_system
 from ..output.plots import check_formats, write_plots
 from ..output.report import format_selection, format_spectrum, headline
 from ..selection import Comparisons, select
+from ..selection.algorithms import make
+from ..selection.resume import read_proof
 from ..analysis.exhibits import exhibits, step_responses
 from ..output.step_text import format_step_responses
 from ..spec import ScoringSpec
@@ -45,6 +47,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--exhaustive", action="store_true",
                    help="score every combination (slow; must agree with the default search)")
     add_search_arguments(g)
+    g.add_argument("--resume", metavar="FILE",
+                   help="continue the proof recorded in the selection JSON FILE of an earlier "
+                        "run (--json) on the same engine file and settings: its proven levels "
+                        "are not scanned again, its set is the upper bound to prove")
     g.add_argument("--phase-tol", type=float, default=15.0,
                    help="phase tolerance (deg) of the preliminary per-delay choice (default 15)")
     g.add_argument("--amp-tol", type=fraction, default=0.05, metavar="X|X%",
@@ -133,6 +139,23 @@ def _refuse_unused(args) -> None:
         raise InputError("--modes-max-decrement qualifies --modes-tol, which is not given")
 
 
+def resumed(args, search, spec):
+    """The search of ``--resume FILE``: the exact scans start above the levels the file's run
+    proved, ``auto`` takes its set as the upper bound (``selector.selection.resume``)."""
+    if args.algorithm == "milp" or getattr(args, "exhaustive", False):
+        raise InputError(f"--resume continues the exact scan of a proof; --algorithm "
+                         f"{'levels --exhaustive' if args.exhaustive else 'milp'} proves "
+                         "nothing it could continue")
+    if args.check:
+        raise InputError("--resume continues a search; --check re-scores a lock")
+    proof = read_proof(args.resume, file_sha256(args.engine), spec)
+    options = {"start": proof.start, "excluded_by": proof.excluded_by,
+               "workers": search.workers}
+    if args.algorithm == "auto":
+        options["incumbent"] = proof.incumbent
+    return make(args.algorithm, **options)
+
+
 def run(args) -> int:
     if batch_options.wants_batch(args):
         from . import batch                    # the batch machinery only for a batch
@@ -194,7 +217,10 @@ def run(args) -> int:
                                   step=_step(args))
     check_delay_band(engine, spec.fmax)
     console, progress = Console(args), progress_of(args)
-    sel = select(engine, spec, algorithm(args), limits=limits,
+    search = algorithm(args)
+    if args.resume:
+        search = resumed(args, search, spec)
+    sel = select(engine, spec, search, limits=limits,
                  comparisons=Comparisons(args.phase_tol, args.amp_tol), progress=progress)
     console.report(format_selection(sel, timing=console.verbose), headline=headline(sel))
     console.warn(sel.warnings)

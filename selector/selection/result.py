@@ -18,6 +18,7 @@ from ..errors import SelectorError
 from ..files import json_number, json_text, write_text
 from ..provenance import Provenance
 from ..spec import ScoringSpec
+from .resume import proof_record
 
 __all__ = ["SELECTION_FORMAT", "FITTED_FAMILIES", "selection_record", "ChannelError", "Choice",
            "ParetoPoint", "Comparison", "GasPathRule", "Selection", "RobustChoice", "RobustGap",
@@ -218,8 +219,11 @@ class Selection(_Bounded):
         :meth:`to_json` always gives it.
         """
         head = {"format": SELECTION_FORMAT}
+        tail = {}
         if provenance is not None:
             head["provenance"] = provenance.to_dict()
+            sha = next((i.sha256 for i in provenance.inputs if i.role == "engine"), None)
+            tail["proof"] = proof_record(self, sha)
         return {
             **head,
             "engine": self.engine,
@@ -254,6 +258,7 @@ class Selection(_Bounded):
             "evaluated": self.evaluated,
             "elapsed_s": self.elapsed_s,
             "warnings": list(self.warnings),
+            **tail,
         }
 
     def to_json(self, path: str | Path | None = None, extra: Mapping | None = None,

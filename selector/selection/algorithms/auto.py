@@ -66,6 +66,10 @@ class Auto:
     workers : Workers, optional
         Where the exact scans' blocks run, and with two or more, the upper-bound search beside
         them (module docstring); default inline, the three steps in turn.
+    incumbent : mapping, optional
+        Delay label -> approximant name of a feasible set known already (a resumed proof,
+        :mod:`selector.selection.resume`): scored again here, it is the upper bound when it
+        still passes (no upper-bound search then).
 
     Examples
     --------
@@ -78,10 +82,10 @@ class Auto:
     name = "auto"
 
     def __init__(self, start: int = 0, probe_rows: int = PROBE_ROWS, upper=None,
-                 excluded_by: str | None = None, workers: Workers = SERIAL):
+                 excluded_by: str | None = None, workers: Workers = SERIAL, incumbent=None):
         self.start, self.probe_rows, self.excluded_by = int(start), int(probe_rows), excluded_by
         self.upper = Milp() if upper is None else upper
-        self.workers = workers
+        self.workers, self.incumbent = workers, incumbent
 
     def _below(self, start: int) -> str | None:
         """What proved the levels below the tree scan's ``start``: the probe (an exact scan
@@ -100,20 +104,35 @@ class Auto:
         probe_budget = self.probe_rows if limits.budget is None else \
             min(self.probe_rows, limits.budget)
         probe_time = None if limits.time_limit is None else PROBE_SHARE * limits.time_limit
-        probe = LevelScan(start=self.start, excluded_by=self.excluded_by,
+        known = self._known(problem)
+        ceiling = None if known is None else problem.cost(known.row) - 1
+        if ceiling is not None and ceiling < self.start:       # proven minimal already
+            return self._proven(known, self.start,
+                                f"levels below {self.start} excluded by {self.excluded_by}"
+                                if self.excluded_by else f"levels 0-{self.start - 1} exhausted",
+                                ())
+        probe = LevelScan(start=self.start, stop_at=ceiling, excluded_by=self.excluded_by,
                           workers=self.workers).run(
             problem, Limits(time_limit=probe_time, budget=probe_budget), progress=progress)
+        if known is not None and probe.stopped_by == "none" and not probe.feasible:
+            return self._proven(known, ceiling + 1, probe.lower_bound_reason, probe.pareto)
         if probe.stopped_by == "none" or (probe.stopped_by == "budget" and
                                           limits.budget is not None and
                                           probe_budget == limits.budget):
             return probe                             # decided, or the user's own budget
         start = probe.searched_up_to + 1
         budget = None if limits.budget is None else max(limits.budget - probe.evaluated, 1)
-        with beside(self.workers) as side:
-            if side is None:
-                ub, lb = self._in_turn(problem, limits, left, start, budget, progress)
-            else:
-                ub, lb = self._together(problem, side, left, start, budget, progress)
+        if known is not None:                        # the upper bound is known: prove it
+            ub = known
+            lb = TreeScan(start=start, stop_at=ceiling, excluded_by=self._below(start),
+                          stop_note=False, workers=self.workers).run(
+                problem, Limits(time_limit=left(), budget=budget), progress=progress)
+        else:
+            with beside(self.workers) as side:
+                if side is None:
+                    ub, lb = self._in_turn(problem, limits, left, start, budget, progress)
+                else:
+                    ub, lb = self._together(problem, side, left, start, budget, progress)
         evaluated = probe.evaluated + (ub.evaluated if ub is not None else 0) + lb.evaluated
         pareto = _merge(probe.pareto, lb.pareto, ub.pareto if ub is not None else ())
         # the tree scan's stop is stated against the user's limit, not its own share of it
@@ -147,6 +166,32 @@ class Auto:
                        feasible=False, lower_bound=lower, lower_bound_reason=reason,
                        pareto=pareto, evaluated=evaluated, searched_up_to=lb.searched_up_to,
                        stopped_by=lb.stopped_by, warnings=warnings)
+
+    def _proven(self, known, lower, reason, pareto) -> Outcome:
+        """The known upper bound, every level below it proven infeasible (``reason``)."""
+        return Outcome(row=known.row, per_channel=known.per_channel, at_hz=known.at_hz,
+                       feasible=True, lower_bound=int(lower), lower_bound_reason=reason,
+                       pareto=tuple(pareto), evaluated=known.evaluated,
+                       searched_up_to=lower - 1)
+
+    def _known(self, problem):
+        """The ``incumbent`` as the upper bound's outcome, when it is still feasible here."""
+        if self.incumbent is None:
+            return None
+        row = []
+        for slot, cands in zip(problem.slots, problem.slot_candidates):
+            name = self.incumbent.get(slot.label)
+            at = next((i for i, a in enumerate(cands) if a.name == name or
+                       name in getattr(a, "aliases", ())), None)
+            if at is None:
+                return None                          # not a candidate of this problem
+            row.append(at)
+        row = np.array(row)
+        per, at = problem.evaluator.refine(row)
+        if not (per.max() <= problem.tolerance and problem.accept(row)):
+            return None
+        return Outcome(row=row, per_channel=per, at_hz=at, feasible=True, lower_bound=0,
+                       lower_bound_reason="", evaluated=1)
 
     def _in_turn(self, problem, limits, left, start, budget, progress):
         """Steps 2 and 3 in turn (one worker): the upper bound, then the tree scan below it."""
