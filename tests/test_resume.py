@@ -1,0 +1,75 @@
+"""Resumable proofs (--resume FILE, selector.selection.resume): a search cut short and resumed
+gives the answer of one run to the end; a proof is refused on another engine file or other
+settings, in one line naming the file and the field."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+STAGED = str(ROOT / "engines" / "staged_combustion.yaml")
+MULTI = str(ROOT / "engines" / "multi_chamber.yaml")
+
+#: What the answer is: every field but the run's own (time, counts, how the bound was proven).
+ANSWER = ("selection", "added_states", "feasible", "max_error", "gain_error", "lower_bound",
+          "proven", "gap", "criteria")
+
+
+def _json(cli, tmp_path, name, *argv):
+    path = tmp_path / f"{name}.json"
+    code, out, err = cli([*argv, "--json", str(path), "-q", "--jobs", "1"])
+    assert code in (0, 1), err
+    return json.loads(path.read_text()), str(path)
+
+
+@pytest.mark.parametrize("algorithm", ["levels", "tree"])
+def test_a_scan_cut_short_and_resumed_gives_the_answer_of_one_run(cli, tmp_path, algorithm):
+    settings = [STAGED, "--fmax", "50", "--tolerance", "5%", "--algorithm", algorithm]
+    whole, _ = _json(cli, tmp_path, "whole", *settings)
+    assert whole["proven"] and whole["added_states"] == 7
+    cut, path = _json(cli, tmp_path, "cut", *settings, "--budget", "3000")
+    assert cut["stopped_by"] == "budget" and 0 < cut["proof"]["lower_bound"] < 7
+    assert cut["proof"]["incumbent"] is None
+    resumed, _ = _json(cli, tmp_path, "resumed", *settings, "--resume", path)
+    assert {k: resumed[k] for k in ANSWER} == {k: whole[k] for k in ANSWER}
+    start = cut["proof"]["lower_bound"]
+    assert resumed["lower_bound_reason"].endswith(
+        f"levels below {start} excluded by the run recorded in {path}")
+    # the resumed run scored only the levels above the recorded bound: fewer combinations
+    assert resumed["evaluated"] < whole["evaluated"]
+
+
+def test_a_proof_of_another_engine_or_other_settings_is_refused(cli, tmp_path):
+    _, path = _json(cli, tmp_path, "cut", STAGED, "--fmax", "50", "--tolerance", "5%",
+                    "--budget", "3000", "--algorithm", "levels")
+    other = tmp_path / "other.yaml"
+    shutil.copy(STAGED, other)
+    other.write_text(other.read_text() + "\n# one more line: other bytes\n")
+    code, out, err = cli([str(other), "--fmax", "50", "--tolerance", "5%", "--resume", path,
+                          "-q"])
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert path in err and "proof.engine_sha256" in err and "Traceback" not in err
+    code, out, err = cli([STAGED, "--fmax", "50", "--tolerance", "4%", "--resume", path, "-q"])
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert path in err and "proof.settings_sha256" in err
+    code, out, err = cli([STAGED, "--fmax", "50", "--tolerance", "5%", "--resume",
+                          str(tmp_path / "missing.json"), "-q"])
+    assert code == 2 and "missing.json" in err and "Traceback" not in err
+
+
+@pytest.mark.slow
+def test_auto_cut_short_and_resumed_on_the_13_delay_engine_keeps_its_incumbent(cli, tmp_path):
+    settings = [MULTI, "--fmax", "50", "--tolerance", "5%"]
+    first, path = _json(cli, tmp_path, "first", *settings, "--time-limit", "8")
+    assert first["feasible"] and first["proof"]["incumbent"] == {
+        k: v["approximant"] for k, v in first["selection"].items()}
+    second, _ = _json(cli, tmp_path, "second", *settings, "--time-limit", "8", "--resume",
+                      path)
+    # the incumbent stays the answer unless a cheaper set is found; the bound only grows
+    assert second["feasible"] and second["added_states"] <= first["added_states"]
+    assert second["lower_bound"] >= first["lower_bound"]
+    assert "excluded by the run recorded in" in second["lower_bound_reason"]
