@@ -28,7 +28,10 @@ from contextlib import contextmanager
 
 from .errors import ClusterError, InputError, SelectorError
 
-__all__ = ["JoblibPool", "DaskPool", "Lost", "dask_client"]
+__all__ = ["JoblibPool", "DaskPool", "Lost", "dask_client", "MAX_JOBS"]
+
+#: Most local workers a run may ask for.
+MAX_JOBS = 1024
 
 #: Seconds between two looks at the finished futures of a Dask ``imap``.
 POLL_S = 0.02

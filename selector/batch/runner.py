@@ -64,7 +64,7 @@ from ..selection import Comparisons, Limits, Problem, Selection, select
 from ..selection.evaluate import reference_solve
 from ..selection.result import RobustSelection
 from ..spec import SETTINGS, ScoringSpec, check_settings
-from ..executor import DaskPool, JoblibPool, Lost, dask_client
+from ..executor import MAX_JOBS, DaskPool, JoblibPool, Lost, dask_client
 from .stage2 import robust_stage
 from .sweep import Variant, batch_provenance, engine_from_state, engine_state
 
@@ -76,8 +76,6 @@ BACKENDS = ("loky", "threading", "dask")
 #: ``format`` of the batch JSON (:meth:`BatchResult.to_json`; docs/selection.schema.json).
 BATCH_FORMAT = "selector-batch/1"
 
-#: Most parallel workers of a joblib run (each loky worker is a process).
-MAX_JOBS = 1024
 
 
 # --- settings ---------------------------------------------------------------------------------

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..executor import MAX_JOBS
+
 __all__ = ["add_batch_arguments", "engine_files", "wants_batch"]
 
 
@@ -14,8 +16,8 @@ def _jobs(text: str) -> int:
         n = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if n == 0 or n < -1:
-        raise argparse.ArgumentTypeError(f"must be >= 1 (or -1: all cores), got {n}")
+    if n == 0 or n < -1 or n > MAX_JOBS:
+        raise argparse.ArgumentTypeError(f"must be 1..{MAX_JOBS} (or -1: all cores), got {n}")
     return n
 
 

@@ -30,7 +30,7 @@ from types import MappingProxyType
 from typing import Any
 
 from ...errors import ClusterError, InputError
-from ...executor import DaskPool, JoblibPool, Lost
+from ...executor import MAX_JOBS, DaskPool, JoblibPool, Lost
 
 __all__ = ["Workers", "BlockPool", "SERIAL", "POOL_ROWS", "beside"]
 
@@ -76,8 +76,9 @@ class Workers:
             raise InputError(f"backend must be one of {', '.join(BACKENDS)}, got "
                              f"{self.backend!r}")
         j = self.jobs
-        if not (isinstance(j, int) and not isinstance(j, bool) and (j >= 1 or j == -1)):
-            raise InputError(f"jobs must be a whole number >= 1 (or -1: every core), got {j!r}")
+        if not (isinstance(j, int) and not isinstance(j, bool) and (1 <= j <= MAX_JOBS or
+                                                                    j == -1)):
+            raise InputError(f"jobs must be 1..{MAX_JOBS} (or -1: every core), got {j!r}")
 
     @property
     def n_jobs(self) -> int:
