@@ -27,6 +27,7 @@ many variants (its evaluator is the worst case over the variants' evaluators).
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import time
 from dataclasses import dataclass
@@ -159,7 +160,12 @@ class _Block:
     ``top_row``/``top_max``/``top_pos``: of the rows scored on the full grid, the one with the
     smallest grid max (first in block order on ties); ``held``/``held_lb``/``held_pos``: the
     rows the screening discarded whose lower bound is at most the level's best known when the
-    block was made (the level's best is looked for among them, :func:`_level_best`); ``n`` rows scored, ``nodes`` tree nodes bounded, ``stop`` ``"time"``: cut short (proves
+    block was made (the level's best is looked for among them, :func:`_level_best`);
+    ``trim``: a lower bound of the grid max of every discarded row not held (a block holds
+    the :data:`_HELD` of the smallest bounds);
+    ``hits``: the screen's record of where rows failed, after the block (passed on to the
+    blocks made later, so that every worker screens on the witnesses all have learned);
+    ``n`` rows scored, ``nodes`` tree nodes bounded, ``stop`` ``"time"``: cut short (proves
     nothing).  Positions count the rows of the level before the block (after :meth:`merge`).
     """
 
@@ -172,6 +178,8 @@ class _Block:
     held_lb: np.ndarray | None = None
     held_pos: np.ndarray | None = None
     n: int = 0
+    hits: np.ndarray | None = None
+    trim: float = np.inf
     nodes: int = 0
     stop: str = "none"
 
@@ -183,7 +191,7 @@ class _Block:
     def merge(blocks: "Sequence[_Block]", width: int) -> "_Block":
         """The blocks as one, in their order (positions offset by the rows before)."""
         top, off = (None, np.inf, 0), 0
-        held, held_lb, held_pos = [], [], []
+        held, held_lb, held_pos, trim = [], [], [], np.inf
         for b in blocks:
             if b.top_row is not None and (top[0] is None or
                                           (b.top_max, b.top_pos + off) < (top[1], top[2])):
@@ -193,14 +201,17 @@ class _Block:
                 held_lb.append(b.held_lb)
                 held_pos.append(b.held_pos + off)
             off += b.n
+            trim = min(trim, b.trim)
         ok = [b.ok_rows for b in blocks if len(b.ok_rows)]
         return _Block(np.concatenate(ok) if ok else np.zeros((0, width), int),
                       np.concatenate([b.ok_max for b in blocks if len(b.ok_rows)])
                       if ok else np.zeros(0), *top,
                       np.concatenate(held) if held else np.zeros((0, width), int),
                       np.concatenate(held_lb) if held else np.zeros(0),
-                      np.concatenate(held_pos) if held else np.zeros(0, int), off, sum(b.nodes for b in blocks),
-                      next((b.stop for b in blocks if b.stop != "none"), "none"))
+                      np.concatenate(held_pos) if held else np.zeros(0, int), n=off,
+                      nodes=sum(b.nodes for b in blocks),
+                      stop=next((b.stop for b in blocks if b.stop != "none"), "none"),
+                      trim=trim)
 
 
 def _score_block(ev, rows: np.ndarray, tol: float, screen: "_Screen | None", deadline=None,
@@ -232,9 +243,8 @@ def _score_block(ev, rows: np.ndarray, tol: float, screen: "_Screen | None", dea
         ok = m <= cut
         j = int(np.argmin(m)) if len(m) else -1           # first in block order on ties
         top = (rows[pos[j]], float(m[j]), int(pos[j])) if j >= 0 else (None, np.inf, 0)
-        hp = np.zeros(0, int) if held is None else held[0]
-        return _Block(rows[pos[ok]], m[ok], *top, rows[hp],
-                      np.zeros(0) if held is None else held[1], hp, n)
+        hp, hl, trim = (np.zeros(0, int), np.zeros(0), np.inf) if held is None else held
+        return _Block(rows[pos[ok]], m[ok], *top, _compact(rows[hp]), hl, hp, n, trim=trim)
 
     if screen is None:              # every row on the full grid: the deadline per piece
         parts = []
@@ -258,21 +268,35 @@ def _score_block(ev, rows: np.ndarray, tol: float, screen: "_Screen | None", dea
     gone = np.ones(n, bool)
     gone[alive] = False
     keep = np.flatnonzero(gone & (lb <= min(best_bound, m.min() if len(m) else np.inf)))
-    return result(alive, m, (keep, lb[keep]))
+    return result(alive, m, _smallest(keep, lb[keep]))
+
+
+#: Discarded rows a block holds for the level's best (those of the smallest bounds).
+_HELD = 2048
+
+
+def _smallest(pos, lb, k: int = _HELD):
+    """The ``k`` rows of ``pos`` with the smallest bounds ``lb`` (first in block order on
+    ties): ``(pos, lb, trim)``, ``trim`` the smallest bound of the rows left out (a lower
+    bound of their grid maxima; inf when none is)."""
+    order = np.lexsort((pos, lb))
+    pos, lb = pos[order], lb[order]
+    trim = float(lb[k]) if len(pos) > k else np.inf
+    return pos[:k], lb[:k], trim
 
 
 def _level_best(ev, merged: _Block, stages, deadline=None) -> _Scored:
     """A level's row with the smallest grid max (first in the level's order on ties), for
     the Pareto front of a level without a winner: the best of the rows scored on the full
     grid, then branch and bound over the held rows (tightening their bounds stage by stage in
-    increasing order, dropping those above the best so far).  ``exact`` False when more than
-    :data:`_BEST_CAP` rows were held and one not kept could be better, or the ``deadline``
+    increasing order, dropping those above the best so far).  ``exact`` False when a row not
+    held (by its block, or beyond :data:`_BEST_CAP`) could be better, or the ``deadline``
     passed."""
     top_row, top, top_pos = merged.top_row, merged.top_max, merged.top_pos
     rows, lb, pos = merged.held, merged.held_lb, merged.held_pos
     trimmed = np.inf                     # the smallest bound of a row not kept
     if rows is None or not len(rows):
-        return _Scored(top_row, top, True)
+        return _Scored(top_row, top, top < merged.trim)
     if len(rows) > _BEST_CAP:
         k = np.lexsort((pos, lb))
         trimmed = float(lb[k[_BEST_CAP]])
@@ -299,7 +323,7 @@ def _level_best(ev, merged: _Block, stages, deadline=None) -> _Scored:
                 for r, v, q in zip(rows[sl], m, pos[sl]):
                     if (v, q) < (top, top_pos):
                         top_row, top, top_pos = r, float(v), int(q)
-    return _Scored(top_row, top, top < trimmed)
+    return _Scored(top_row, top, top < min(trimmed, merged.trim))
 
 
 class _RowsState:
@@ -314,6 +338,12 @@ class _RowsState:
     def __getstate__(self):
         return {**self.__dict__, "_screen": None}
 
+    def prepare(self) -> None:
+        """Compute once, before the state is sent, what every worker would compute itself:
+        the delays-dropped reference of the screening."""
+        if hasattr(self.ev, "_dropped_reference"):
+            self.ev._dropped_reference()
+
     @property
     def screen(self) -> "_Screen | None":
         if self.exhaustive:
@@ -322,10 +352,19 @@ class _RowsState:
             self._screen = _Screen(len(self.ev.f_hz))
         return self._screen
 
-    def block(self, payload, bound: float, best_bound: float, deadline):
+    def learned(self, hits) -> "_Screen | None":
+        """The screen, with the witnesses learned so far (``hits``, None: its own)."""
+        screen = self.screen
+        if screen is not None and hits is not None and hits is not screen.hits:
+            screen.hits = np.array(hits, float)
+        return screen
+
+    def block(self, payload, bound: float, best_bound: float, hits, deadline):
         """One block: ``payload`` is its rows."""
-        return _score_block(self.ev, np.asarray(payload, int), self.tol, self.screen, deadline,
-                            bound=bound, best_bound=best_bound)
+        screen = self.learned(hits)
+        out = _score_block(self.ev, np.asarray(payload, int), self.tol, screen, deadline,
+                           bound=bound, best_bound=best_bound)
+        return out if screen is None else dataclasses.replace(out, hits=screen.hits.copy())
 
 
 def _wall(deadline):
@@ -334,12 +373,14 @@ def _wall(deadline):
 
 
 def _run_level(pool, ev, payloads, tol: float, accept, deadline, rows_left, bar, *,
-               width: int, rows: int, exhaustive: bool = False, cache=None, abandon=None):
+               width: int, rows: int, exhaustive: bool = False, cache=None, abandon=None,
+               screen: "_Screen | None" = None):
     """Score every block of a level on ``pool`` (a :class:`~.parallel.BlockPool`).
 
     ``payloads`` yields ``(n_rows, payload)`` in the level's order (``n_rows`` None where it
     is not known before, a subtree); ``rows``: the level's rows (or an estimate), which says
-    whether the workers start.  Returns ``(feasible, merged,
+    whether the workers start; ``screen``: the driver's, whose witnesses go with every block
+    and learn from every block done (speed only, never the answer).  Returns ``(feasible, merged,
     stop)``: the grid-feasible rows as :class:`_Scored` in the level's order, the blocks
     merged (:class:`_Block`), and why the level was cut short (``"time"``, ``"budget"``,
     ``"ceiling"``: ``abandon()`` said the level is no longer wanted; ``"none"``: every block
@@ -362,7 +403,8 @@ def _run_level(pool, ev, payloads, tol: float, accept, deadline, rows_left, bar,
                 state["stop"] = "budget"
                 return
             state["sent"] += n_rows or 0
-            yield payload, state["bound"], state["best"], wall
+            yield payload, state["bound"], state["best"], \
+                None if screen is None else screen.hits.copy(), wall
 
     done: dict[int, _Block] = {}
     for i, blk in pool.stream(made(), rows):
@@ -376,6 +418,8 @@ def _run_level(pool, ev, payloads, tol: float, accept, deadline, rows_left, bar,
             state["stop"] = "ceiling"
             break
         state["best"] = min(state["best"], blk.top_max)
+        if screen is not None and blk.hits is not None:
+            screen.hits = blk.hits
         if not exhaustive and len(blk.ok_rows):
             found, ok = _first_accepted(ev, [_Scored(r, v) for r, v in
                                              zip(blk.ok_rows, blk.ok_max)], tol, accept,
@@ -553,12 +597,12 @@ class LevelScan:
                         break
                     left = None if budget is None else budget - evaluated
                     bar.stage(f"level {level}", lv.size(level))     # the level's combinations
-                    blocks = ((len(r), _compact(r)) for r in lv.blocks(level))
+                    blocks = _coalesced(lv.blocks(level))
                     cache: dict = {}
                     feasible, merged, cut = _run_level(
                         pool, ev, blocks, tol, problem.accept, deadline, left, bar,
                         width=width, rows=lv.size(level), exhaustive=self.exhaustive,
-                        cache=cache)
+                        cache=cache, screen=state.screen)
                     evaluated += merged.n
                     if cut != "none":
                         stopped_by = cut
@@ -612,6 +656,20 @@ class LevelScan:
             if best_found is None or err < best_found[0]:
                 best_found = (err, *rep)
         found["winner"], found["best"] = winner, best_found
+
+
+def _coalesced(blocks, chunk: int = _CHUNK):
+    """``(n_rows, rows)`` of consecutive blocks joined until each has ``chunk`` rows or more
+    (the enumeration yields many small ones; a task must outweigh its dispatch)."""
+    buf, n = [], 0
+    for rows in blocks:
+        buf.append(rows)
+        n += len(rows)
+        if n >= chunk:
+            yield n, _compact(np.concatenate(buf))
+            buf, n = [], 0
+    if buf:
+        yield n, _compact(np.concatenate(buf))
 
 
 def _compact(rows: np.ndarray) -> np.ndarray:

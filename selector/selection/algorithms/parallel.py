@@ -169,6 +169,8 @@ class BlockPool:
 
     def _open(self):
         w = self.workers
+        if hasattr(self.state, "prepare"):
+            self.state.prepare()
         if w.backend == "dask":
             if w.client is not None:
                 client = w.client

@@ -239,13 +239,15 @@ class _TreeState(_RowsState):
         self.bounder, self.order, self.lvp = bounder, order, lvp
         self.back = np.argsort(order)                 # permuted columns -> slot order
 
-    def block(self, payload, bound: float, best_bound: float, deadline):
+    def block(self, payload, bound: float, best_bound: float, hits, deadline):
         """``("rows", rows)``: rows in slot order; ``("tree", level, m, front, spent)``:
         the subtrees of the nodes ``front`` (candidates of the first ``m`` slots of the
         order, ``spent`` states each), cut by the bound, their rows scored."""
+        screen = self.learned(hits)
         if payload[0] == "rows":
-            return _score_block(self.ev, np.asarray(payload[1], int), self.tol, self.screen,
-                                deadline, bound=bound, best_bound=best_bound)
+            out = _score_block(self.ev, np.asarray(payload[1], int), self.tol, screen,
+                               deadline, bound=bound, best_bound=best_bound)
+            return dataclasses.replace(out, hits=screen.hits.copy())
         _, level, m, front, spent = payload
         leaves, _, _, _, nodes, stop = _descend(self.lvp, self.bounder, self.order, level,
                                                 np.asarray(front, int), np.asarray(spent, int),
@@ -256,12 +258,13 @@ class _TreeState(_RowsState):
         rows = np.concatenate(leaves)[:, self.back] if leaves else np.zeros((0, width), int)
         blocks = []
         for a in range(0, len(rows), _ROW_CHUNK):
-            blocks.append(_score_block(self.ev, rows[a:a + _ROW_CHUNK], self.tol, self.screen,
+            blocks.append(_score_block(self.ev, rows[a:a + _ROW_CHUNK], self.tol, screen,
                                        deadline, bound=bound, best_bound=best_bound))
             if blocks[-1].stop != "none":
                 return _Block.empty(width, nodes=nodes, stop=blocks[-1].stop)
             best_bound = min(best_bound, blocks[-1].top_max)
-        return dataclasses.replace(_Block.merge(blocks, width), nodes=nodes)
+        return dataclasses.replace(_Block.merge(blocks, width), nodes=nodes,
+                                   hits=screen.hits.copy())
 
 
 def _descend(lvp: _Levels, b: _Bounder, order, level: int, front, spent, m0: int, deadline,
@@ -402,7 +405,7 @@ class TreeScan:
                     feasible, merged, cut = _run_level(
                         pool, ev, payloads, tol, problem.accept, deadline, left, bar,
                         width=width, rows=len(rows) + (POOL_ROWS if len(front) else 0),
-                        cache=cache, abandon=None if self.ceiling is None
+                        cache=cache, screen=state.screen, abandon=None if self.ceiling is None
                         else (lambda lv=level: self._above(lv)))
                     evaluated += merged.n
                     if cut == "ceiling":

@@ -1,0 +1,162 @@
+"""One engine's exact search on 1 and 2 local workers and on a 2-worker Dask ``LocalCluster``,
+like for like, in one run (issue 24).
+
+The bundled 13-delay engine (``engines/multi_chamber.yaml``, fmax 50 Hz) at 5 % and 2 %; the
+problem (grid, candidates, reference solve) is built once per tolerance and every
+configuration searches that same object, so the frequencies and the work are the same; each
+ratio divides by the 1-worker figure measured in the same run.
+
+1. *Bounds after T seconds* (``--time-limit``, default 60 s): the default search (``auto``)
+   with 1 worker (the three steps in turn), 2 local workers (the upper bound beside the tree
+   scan) and the Dask cluster: the levels proven, the lower bound, the upper bound.
+2. *Exact-scan speed*: every row of one fixed level (``--level``, default 6: 1,305,860 rows)
+   scored by the level scan on 1 and 2 local workers and on the cluster: rows per second, the
+   speedup, the per-worker rate, and the time of that level on 32 workers projected from the
+   measured rates (Amdahl: the serial share ``s = 2 T2 / T1 - 1`` measured on 2 workers,
+   ``T32 = T1 (s + (1 - s) / 32)``).
+3. *Time to a proven minimum* at 5 % on 2 workers, or the lower bound reached within
+   ``--prove-limit`` (default 900 s).
+
+The machine must be quiet: the ratios are only as good as the cores are free (the run prints
+the load average before and after).  ``--quick``: 8 s searches, level 5, a 30 s proof (a smoke
+test of the script, not a measurement).
+
+Run: ``.venv/bin/python benchmarks/bench_parallel.py [--quick]``; exit 1 if the answers of the
+fixed level differ between the configurations (they must be identical, bit for bit).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
+from tabulate import tabulate  # noqa: E402
+
+from selector.model import load_engine  # noqa: E402
+from selector.selection import Problem  # noqa: E402
+from selector.selection.algorithms import Auto, LevelScan, Limits, Workers  # noqa: E402
+from selector.spec import ScoringSpec  # noqa: E402
+
+ENGINE = ROOT / "engines" / "multi_chamber.yaml"
+
+
+def _load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def _problem(tol: float) -> Problem:
+    eng = load_engine(ENGINE)
+    return Problem(eng, ScoringSpec.for_engine(eng, fmax=50.0, tolerance=tol))
+
+
+def _configs(client):
+    out = [("1 worker", Workers(1)), ("2 local workers", Workers(2))]
+    if client is not None:
+        out.append(("Dask LocalCluster, 2 workers", Workers(backend="dask", client=client)))
+    return out
+
+
+def bounds(problems, configs, seconds: float) -> list:
+    rows = []
+    for tol, P in problems.items():
+        for name, w in configs:
+            t = time.perf_counter()
+            o = Auto(workers=w).run(P, Limits(time_limit=seconds))
+            dt = time.perf_counter() - t
+            rows.append([f"{tol:.0%}", name, o.searched_up_to if o.searched_up_to is not None
+                         else "all", o.lower_bound,
+                         P.cost(o.row) if o.feasible else "-", o.lower_bound_reason,
+                         f"{dt:.1f}"])
+    return rows
+
+
+def scan_speed(P, configs, level: int):
+    rows, outs, t1 = [], [], None
+    for name, w in configs:
+        w = Workers(w.jobs, w.backend, w.scheduler, w.client, pool_rows=0)
+        t = time.perf_counter()
+        o = LevelScan(start=level, stop_at=level, workers=w).run(P)
+        dt = time.perf_counter() - t
+        outs.append(o)
+        n = w.n_jobs if w.backend != "dask" else len(w.client.scheduler_info()["workers"])
+        t1 = dt if t1 is None else t1
+        serial = max(0.0, min(1.0, 2 * dt / t1 - 1)) if n == 2 else None
+        t32 = t1 * (serial + (1 - serial) / 32) if serial is not None else None
+        rows.append([name, o.evaluated, f"{dt:.1f}", f"{o.evaluated / dt:,.0f}",
+                     f"{t1 / dt:.2f}x", f"{o.evaluated / dt / n:,.0f}",
+                     "-" if serial is None else f"{serial:.2f}",
+                     "-" if t32 is None else f"{t32:.1f} s"])
+    same = all(np.array_equal(o.per_channel, outs[0].per_channel) and
+               o.evaluated == outs[0].evaluated and o.pareto == outs[0].pareto for o in outs)
+    return rows, same
+
+
+def prove(P, seconds: float):
+    t = time.perf_counter()
+    o = Auto(workers=Workers(2)).run(P, Limits(time_limit=seconds))
+    dt = time.perf_counter() - t
+    ub = P.cost(o.row) if o.feasible else None
+    return [["5%", "2 local workers", ub, o.lower_bound, "yes" if ub == o.lower_bound else
+             f"no (gap {ub - o.lower_bound})" if ub is not None else "no", f"{dt:.1f}",
+             o.lower_bound_reason]]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="8 s searches, level 5, a 30 s proof")
+    ap.add_argument("--time-limit", type=float, default=None)
+    ap.add_argument("--level", type=int, default=None)
+    ap.add_argument("--prove-limit", type=float, default=None)
+    ap.add_argument("--no-dask", action="store_true", help="local workers only")
+    a = ap.parse_args(argv)
+    seconds = a.time_limit or (8.0 if a.quick else 60.0)
+    level = a.level if a.level is not None else (5 if a.quick else 6)
+    prove_s = a.prove_limit or (30.0 if a.quick else 900.0)
+    print(f"load average before: {_load()} (cpus: {os.cpu_count()})")
+    problems = {tol: _problem(tol) for tol in (0.05, 0.02)}
+    cluster = client = None
+    if not a.no_dask:
+        try:
+            from distributed import Client, LocalCluster
+            cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0")
+            client = Client(cluster)
+        except ImportError:
+            print("distributed not installed: no Dask rows")
+    try:
+        configs = _configs(client)
+        print(f"\n1. bounds after {seconds:g} s (auto)\n")
+        print(tabulate(bounds(problems, configs, seconds),
+                       headers=["tol", "workers", "levels proven up to", "lower bound",
+                                "upper bound", "how", "wall s"], tablefmt="github"))
+        print(f"\n2. exact-scan speed: every row of level {level} (level scan, 5 %)\n")
+        rows, same = scan_speed(problems[0.05], configs, level)
+        print(tabulate(rows, headers=["workers", "rows", "wall s", "rows/s", "speedup",
+                                      "rows/s per worker", "serial share",
+                                      "level on 32 workers (projected)"], tablefmt="github"))
+        print("answers of the level identical in every configuration: "
+              f"{'yes' if same else 'NO'}")
+        print(f"\n3. proof at 5 % on 2 local workers, within {prove_s:g} s\n")
+        print(tabulate(prove(problems[0.05], prove_s),
+                       headers=["tol", "workers", "upper bound", "lower bound", "proven",
+                                "wall s", "how"], tablefmt="github"))
+    finally:
+        if client is not None:
+            client.close()
+            cluster.close()
+    print(f"\nload average after: {_load()}")
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
