@@ -8,6 +8,7 @@ scored a block.
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -128,7 +129,7 @@ def test_a_dask_cluster_gives_the_serial_answer_even_when_a_worker_dies(staged, 
     serial = TreeScan().run(staged)
     serial_levels = LevelScan().run(staged)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, \
+                                  dashboard_address=":0") as cluster, \
             distributed.Client(cluster) as client:
         dask = Workers(backend="dask", client=client, pool_rows=0)
         _same(serial, TreeScan(workers=dask).run(staged))
@@ -146,3 +147,22 @@ def test_a_dask_cluster_gives_the_serial_answer_even_when_a_worker_dies(staged, 
             BlockPool.__init__ = original
         assert os.path.exists(marker), "no worker died: the test proved nothing"
         _same(serial_levels, lost)
+
+
+@pytest.mark.slow
+def test_the_json_of_one_engine_is_the_same_with_1_and_2_jobs(cli, tmp_path):
+    """The command line on the 13-delay engine: its level 5 (204,061 rows) is scored by the
+    workers; every field of the JSON but the run's time and date is the same."""
+    docs = []
+    for jobs in ("1", "2"):
+        path = tmp_path / f"jobs{jobs}.json"
+        code, out, err = cli([str(ROOT / "engines" / "multi_chamber.yaml"), "--fmax", "50",
+                              "--tolerance", "51%", "--algorithm", "levels", "--jobs", jobs,
+                              "--time-limit", "600", "-q", "--json", str(path)])
+        assert code == 0, err
+        docs.append(json.loads(path.read_text()))
+    for d in docs:
+        assert d["added_states"] == 5 and d["proven"]
+        d.pop("elapsed_s")
+        d["provenance"].pop("created_utc")
+    assert docs[0] == docs[1]

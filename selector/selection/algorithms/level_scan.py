@@ -23,6 +23,30 @@ it must (and does, see the tests) agree.
 Every level the scan completes is proven infeasible (or holds the answer); a level cut short by
 the time limit proves nothing.  The same scan serves one engine and the robust problem over
 many variants (its evaluator is the worst case over the variants' evaluators).
+
+Blocks
+------
+A level is enumerated in a fixed order and cut into *blocks* (consecutive rows, joined to at
+least ``_CHUNK``); each block is scored by the one kernel :func:`_score_block`, inline or on a
+worker (:mod:`.parallel`), and the level is the merge of its blocks *in their order*, whoever
+scored them and whenever they finished.  Why the answer is the same, bit for bit, with 1, 2 or
+N workers:
+
+* a block's grid-feasible rows do not depend on the screening (a row is discarded only when
+  some grid value exceeds the tolerance; each row's values are computed row by row, whatever
+  the batch), so the level's feasible rows, in the level's order, are the serial scan's;
+* the winner is the feasible row with the smallest refined error that the second criterion
+  accepts, ties going to the first in the level's order (:func:`_first_accepted`); a block
+  finished early may bound the blocks made after it by the refined error of a row it found
+  *and that was accepted*: a row above that bound cannot win, and every row that could (its
+  grid max is at most its refined error, at most the bound) is kept, so the winner is the same;
+* the level's best row when it has no winner (its Pareto point) is the smallest grid max,
+  first in the level's order on ties, found by one branch and bound over the rows the blocks
+  held (:func:`_level_best`); it is marked proven only when no row left out could be better.
+
+The screening's witness frequencies (where rows failed) only change the speed; they travel
+with the blocks so that every worker screens on what all have learned.  A level is proven when
+every one of its blocks was scored; a block lost with its worker is scored again elsewhere.
 """
 
 from __future__ import annotations

@@ -36,7 +36,12 @@ rows, and rows are scored as in the level scan (screening, full grid, refinement
 is decided exactly: infeasible (proven), or its feasible combinations found and the one with
 the smallest refined error that the second criterion accepts wins.
 
-A level cut short by the time limit proves nothing; every completed level is proven.  Robust
+On many workers (:mod:`.parallel`) a level is expanded on the driver down to the first depth
+whose front has ``_SPLIT`` nodes; the rows found above it are scored in blocks, and the front is
+cut into at most ``_GROUPS`` blocks of contiguous nodes, each expanded, cut and scored where it
+runs (:class:`_TreeState`): the same rows, in an order that depends only on the problem, merged
+as in the level scan (:mod:`.level_scan`, "Blocks"), hence the same answer with any number of
+workers.  A level cut short by the time limit proves nothing; every completed level is proven.  Robust
 problems (several evaluators) and models whose delays-dropped reference is ill-conditioned at
 the witness frequencies are searched by the plain level scan.
 """
