@@ -210,7 +210,11 @@ class Auto:
         """Steps 2 and 3 at the same time: the upper bound on a worker of its own, the tree
         scan's blocks on the others, stopped below the upper bound's cost when it arrives."""
         pool, scan_workers = side
-        future = pool.submit(_upper, self.upper, problem, Limits(time_limit=left()))
+        # a cluster gets the problem scattered (not inside the task's graph); a process, pickled
+        where = pool.scatter([problem])[0] if hasattr(pool, "scatter") else problem
+        rest = left()
+        future = pool.submit(_upper, self.upper, where,
+                             None if rest is None else time.time() + rest)
         got: dict = {}
 
         def ceiling():
@@ -230,9 +234,11 @@ class Auto:
         return got["ub"], lb
 
 
-def _upper(upper, problem, limits):
-    """The upper-bound search on a worker (no progress bar there)."""
-    return upper.run(problem, limits)
+def _upper(upper, problem, deadline):
+    """The upper-bound search on a worker (no progress bar there), until the wall-clock
+    ``deadline`` (``time.time()``; its start-up on the worker counts)."""
+    left = None if deadline is None else max(deadline - time.time(), 1e-3)
+    return upper.run(problem, Limits(time_limit=left))
 
 
 def _merge(*fronts):
