@@ -166,3 +166,13 @@ def test_the_json_of_one_engine_is_the_same_with_1_and_2_jobs(cli, tmp_path):
         d.pop("elapsed_s")
         d["provenance"].pop("created_utc")
     assert docs[0] == docs[1]
+
+
+def test_parallel_flags_that_do_not_apply_are_refused_in_one_line(cli):
+    staged = str(ROOT / "engines" / "staged_combustion.yaml")
+    lock = str(ROOT / "results" / "staged_combustion.lock.json")
+    for argv, flag in (([staged, "--check", lock, "--jobs", "2"], "--jobs"),
+                       ([staged, "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
+                       ([staged, "--backend", "dask", "--jobs", "2"], "--jobs")):
+        code, out, err = cli([*argv, "-q"])
+        assert code == 2 and flag in err and len(err.strip().splitlines()) == 1, err

@@ -146,8 +146,6 @@ def resumed(args, search, spec):
         raise InputError(f"--resume continues the exact scan of a proof; --algorithm "
                          f"{'levels --exhaustive' if args.exhaustive else 'milp'} proves "
                          "nothing it could continue")
-    if args.check:
-        raise InputError("--resume continues a search; --check re-scores a lock")
     proof = read_proof(args.resume, file_sha256(args.engine), spec)
     options = {"start": proof.start, "excluded_by": proof.excluded_by,
                "workers": search.workers}
@@ -178,6 +176,12 @@ def run(args) -> int:
     if args.check:
         if args.lock:
             raise InputError("--lock and --check exclude each other")
+        for flag, given in (("--jobs", args.jobs is not None), ("--resume", args.resume),
+                            ("--backend", args.backend != "loky"), ("--scheduler",
+                                                                    args.scheduler)):
+            if given:
+                raise InputError(f"{flag} applies to a search; --check re-scores a lock "
+                                 "(serially)")
         if args.step:
             raise InputError("--step shows the step responses of a new selection; --check "
                              "re-scores a locked one (use --step-tol to check them)")
