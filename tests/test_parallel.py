@@ -19,7 +19,8 @@ from selector.executor import JoblibPool
 from selector.model import load_engine
 from selector.selection import Problem
 from selector.selection.algorithms import LevelScan, Limits, TreeScan
-from selector.selection.algorithms.level_scan import _RowsState
+from selector.selection.algorithms.level_scan import _Levels, _RowsState
+from selector.selection.algorithms import tree_scan
 from selector.selection.algorithms.parallel import BlockPool, Workers
 from selector.spec import ScoringSpec
 
@@ -50,8 +51,18 @@ def staged():
     return _problem("staged_combustion.yaml", fmax=50, tolerance=0.05)
 
 
-@pytest.mark.parametrize("scan", [LevelScan, TreeScan])
-def test_two_loky_workers_give_the_serial_answer_bit_for_bit(staged, scan):
+@pytest.mark.parametrize("scan, split", [(LevelScan, None), (TreeScan, None), (TreeScan, 16)])
+def test_two_loky_workers_give_the_serial_answer_bit_for_bit(staged, scan, split, monkeypatch):
+    if split is not None:
+        # levels split into subtrees at a front of 16 nodes (the staged engine's fronts stay
+        # below the default 512): the subtree blocks run on the workers too
+        monkeypatch.setattr(tree_scan, "_SPLIT", split)
+        b = tree_scan._Bounder(staged)
+        order = TreeScan._order(staged, b)
+        lvp = _Levels([staged.costs[i] for i in order])
+        front = tree_scan._descend(lvp, b, order, 7, np.zeros((1, 0), int), np.zeros(1, int),
+                                   0, None, split=split)[1]
+        assert len(front) >= split, "no subtree block: the case would test nothing new"
     serial = scan().run(staged)
     assert serial.feasible and serial.lower_bound == staged.cost(serial.row) == 7
     # pool_rows=0: the workers score every level, even the first ones
