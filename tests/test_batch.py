@@ -194,6 +194,27 @@ def test_serial_parallel_dask_identical(lag_sweep, tmp_path):
     assert _strip(on_dask.to_dict()) == ref
     assert serial.to_csv() == parallel.to_csv() == on_dask.to_csv()
     assert any((tmp_path / "cache").rglob("output.pkl"))      # the reference solves were kept
+    # results from workers are small where the client holds them (a cluster's study holds
+    # tens of thousands): measured as the memory one takes when it arrives, against the
+    # objects it unpacks to; and the library's approximants arrive as the cached objects
+    import gc
+    import pickle
+    import tracemalloc
+    from selector.approximants import approximant
+    assert all(c.function is approximant(c.approximant) for v in on_dask.variants
+               for c in v.selection.choices)
+    wire = [pickle.dumps(v) for v in on_dask.variants]
+    unpacked = [pickle.dumps((v.selection, v.state)) for v in on_dask.variants]
+
+    def held(blobs):
+        gc.collect()
+        tracemalloc.start()
+        try:
+            kept = [pickle.loads(b) for b in blobs]
+            return tracemalloc.get_traced_memory()[0] / len(kept)
+        finally:
+            tracemalloc.stop()
+    assert held(wire) < 0.5 * held(unpacked) and held(wire) < 8000
 
 
 def test_cached_solve_equals_direct_and_is_reused(tmp_path):
@@ -600,3 +621,22 @@ def test_joblib_pool_maps_in_order():
     with JoblibPool(1) as pool:
         assert pool.map(str, [1, 2]) == ["1", "2"]
     assert list(JoblibPool(2).imap(abs, [-3, 1, -2])) == [(0, 3), (1, 1), (2, 2)]
+
+
+def test_dask_imap_keeps_only_a_window_of_tasks_on_the_scheduler():
+    """A large study is not submitted at once: the scheduler holds at most the window of
+    tasks in flight (plus the finished one being fetched), and every result arrives once."""
+    from distributed import Client
+    from selector.executor import DaskPool
+    with Client(processes=False, n_workers=1, threads_per_worker=1,
+                dashboard_address=":0") as client:
+        scheduler = client.cluster.scheduler
+        pool = DaskPool(client)
+        window = DaskPool.WINDOW_PER_WORKER * pool.n_jobs
+        items = list(range(-5 * window, 0))
+        held, got = [], {}
+        for i, r in pool.imap(abs, items):
+            held.append(len(scheduler.tasks))
+            got[i] = r
+        assert got == {i: abs(x) for i, x in enumerate(items)}
+        assert max(held) <= window + 1 < len(items)

@@ -19,7 +19,8 @@ from selector.executor import JoblibPool
 from selector.model import load_engine
 from selector.selection import Problem
 from selector.selection.algorithms import LevelScan, Limits, TreeScan
-from selector.selection.algorithms.level_scan import _Levels, _RowsState
+from selector.selection.algorithms.blocks import _RowsState
+from selector.selection.algorithms.level_scan import _Levels
 from selector.selection.algorithms import tree_scan
 from selector.selection.algorithms.parallel import BlockPool, Workers
 from selector.spec import ScoringSpec

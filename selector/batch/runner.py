@@ -46,6 +46,7 @@ import csv
 import functools
 import io
 import os
+import pickle
 import tempfile
 import time
 from contextlib import ExitStack
@@ -54,7 +55,8 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..errors import ClusterError, InputError, NumericalError, SelectorError, show_value
+from ..errors import ClusterError, InputError, NumericalError, SelectorError, listed, \
+    show_value
 from ..files import json_text, write_text
 from ..provenance import Provenance
 from ..model import Engine
@@ -169,18 +171,41 @@ class CachedSolve:
 class VariantResult:
     """A variant's own minimal selection (and its engine, to score the robust set on).
 
-    ``problem`` is the variant's :class:`Problem` when stage 1 ran in this process (reused by
-    stage 2), else None (a process cannot send it back cheaply).
+    Kept packed -- the selection and the engine state pickled (:attr:`selection` and
+    :meth:`engine` unpack them on each use) -- because a cluster's study holds tens of thousands
+    of these in the client: a quarter of their size as objects.  ``problem`` is the variant's
+    :class:`Problem` when stage 1 ran in this process (reused by stage 2), else None (a process
+    cannot send it back cheaply).
     """
 
     name: str
     values: Mapping[str, float]
-    selection: Selection
-    state: dict = field(repr=False, compare=False)
+    packed_selection: bytes = field(repr=False)
+    packed: bytes = field(repr=False, compare=False)
     problem: object = field(default=None, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, name: str, values: Mapping[str, float], selection: Selection, engine: Engine,
+           problem=None) -> "VariantResult":
+        """Pack ``selection`` and ``engine``'s state."""
+        return cls(name, dict(values), _pack(selection), _pack(engine_state(engine)), problem)
+
+    @property
+    def selection(self) -> Selection:
+        """The variant's own :class:`Selection` (unpacked: a new object each time)."""
+        return pickle.loads(self.packed_selection)
+
+    @property
+    def state(self) -> dict:
+        """The engine's state (:func:`~.sweep.engine_state`)."""
+        return pickle.loads(self.packed)
 
     def engine(self) -> Engine:
         return engine_from_state(self.state)
+
+
+def _pack(obj) -> bytes:
+    return pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
 
 
 @dataclass(frozen=True)
@@ -204,8 +229,8 @@ def select_variant(variant: Variant, settings: BatchSettings, solve=None, keep: 
         problem = Problem(eng, spec, solve=solve)
         sel = select(problem, limits=settings.limits,
                      comparisons=settings.comparisons if settings.compare else None)
-        return VariantResult(variant.name, dict(variant.values), sel, engine_state(eng),
-                             problem if keep else None)
+        return VariantResult.of(variant.name, variant.values, sel, eng,
+                                problem if keep else None)
     except SelectorError as exc:
         return _Failure(variant.name, type(exc).__name__, str(exc))
 
@@ -235,19 +260,13 @@ def _stall_timeout(settings: BatchSettings) -> float:
     return float("inf") if t is None else 10.0 * t + 600.0
 
 
-def _names(names, limit: int = 6) -> str:
-    names = list(names)
-    more = f" and {len(names) - limit} more" if len(names) > limit else ""
-    return ", ".join(names[:limit]) + more if names else "none"
-
-
 def _lost(what: str, variants, results) -> ClusterError:
     """The error of a run that lost its workers: what happened, what finished, what did not."""
     finished = [r for r in results if r is not None]
     pending = [v.name for v, r in zip(variants, results) if r is None]
     done = [r.name for r in finished]
     return ClusterError(f"{what}: {len(done)} of {len(variants)} variants finished "
-                        f"({_names(done)}); not run: {_names(pending)}",
+                        f"({listed(done, 6)}); not run: {listed(pending, 6)}",
                         finished=tuple(r for r in finished if isinstance(r, VariantResult)),
                         pending=tuple(pending))
 

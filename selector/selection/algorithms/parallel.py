@@ -13,7 +13,7 @@ lost run again), so a level is proven when every one of its blocks is scored, wh
 it.  The pool is opened at the first level with more than :data:`POOL_ROWS` rows: small
 problems never start a worker.
 
-Why the answer does not depend on the workers: see :mod:`.level_scan` ("Blocks").
+Why the answer does not depend on the workers: see :mod:`.blocks`.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from types import MappingProxyType
 from typing import Any
 
 from ...errors import ClusterError, InputError
-from ...executor import MAX_JOBS, DaskPool, JoblibPool, Lost
+from ...executor import MAX_JOBS, DaskPool, JoblibPool, Lost, dask_client
 
 __all__ = ["Workers", "BlockPool", "SERIAL", "POOL_ROWS", "beside"]
 
@@ -175,7 +175,6 @@ class BlockPool:
             if w.client is not None:
                 client = w.client
             else:
-                from ...executor import dask_client
                 self._client_cm = dask_client(w.scheduler)
                 client = self._client_cm.__enter__()
             self._pool = DaskPool(client, what="an exact-scan block").__enter__()
@@ -225,7 +224,6 @@ def beside(workers: Workers):
     scan keeps one job fewer) or as a task of the same Dask cluster (the client opened once,
     shared) -- or None when the scan has the only core (then the two take turns)."""
     if workers.backend == "dask":
-        from ...executor import dask_client
         if workers.client is not None:
             yield DaskPool(workers.client), workers
             return

@@ -40,7 +40,7 @@ On many workers (:mod:`.parallel`) a level is expanded on the driver down to the
 whose front has ``_SPLIT`` nodes; the rows found above it are scored in blocks, and the front is
 cut into at most ``_GROUPS`` blocks of contiguous nodes, each expanded, cut and scored where it
 runs (:class:`_TreeState`): the same rows, in an order that depends only on the problem, merged
-as in the level scan (:mod:`.level_scan`, "Blocks"), hence the same answer with any number of
+as in the level scan (:mod:`.blocks`), hence the same answer with any number of
 workers.  A level cut short by the time limit proves nothing; every completed level is proven.  Robust
 problems (several evaluators) and models whose delays-dropped reference is ill-conditioned at
 the witness frequencies are searched by the plain level scan.
@@ -55,8 +55,9 @@ import numpy as np
 
 from ...progress import as_progress
 from .base import Limits, Outcome, stop_warning
-from .level_scan import (LevelScan, _Block, _compact, _first_accepted, _Levels, _RowsState,
-                         _level_best, _run_level, _scan_outcome, _score_block, _wall)
+from .blocks import (_Block, _compact, _first_accepted, _level_best, _RowsState, _run_level,
+                     _score_block, _wall)
+from .level_scan import LevelScan, _Levels, _scan_outcome
 from .parallel import POOL_ROWS, SERIAL, BlockPool, Workers
 from ..result import ParetoPoint
 
