@@ -9,11 +9,12 @@ ratio divides by the 1-worker figure measured in the same run.
 1. *Bounds after T seconds* (``--time-limit``, default 60 s): the default search (``auto``)
    with 1 worker (the three steps in turn), 2 local workers (the upper bound beside the tree
    scan) and the Dask cluster: the levels proven, the lower bound, the upper bound.
-2. *Exact-scan speed*: every row of one fixed level (``--level``, default 6: 1,305,860 rows)
+2. *Exact-scan speed*: every row of one fixed level (``--level``, default 7: 7,471,332 rows)
    scored by the level scan on 1 and 2 local workers and on the cluster: rows per second, the
    speedup, the per-worker rate, and the time of that level on 32 workers projected from the
    measured rates (Amdahl: the serial share ``s = 2 T2 / T1 - 1`` measured on 2 workers,
-   ``T32 = T1 (s + (1 - s) / 32)``).
+   ``T32 = T1 (s + (1 - s) / 32)``).  The local workers' start-up (spawn, import, the scan's
+   state read) is inside their time, the cluster's workers are up before: hence a large level.
 3. *Time to a proven minimum* at 5 % on 2 workers, or the lower bound reached within
    ``--prove-limit`` (default 900 s).
 
@@ -120,7 +121,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-dask", action="store_true", help="local workers only")
     a = ap.parse_args(argv)
     seconds = a.time_limit or (8.0 if a.quick else 60.0)
-    level = a.level if a.level is not None else (5 if a.quick else 6)
+    level = a.level if a.level is not None else (5 if a.quick else 7)
     prove_s = a.prove_limit or (30.0 if a.quick else 900.0)
     print(f"load average before: {_load()} (cpus: {os.cpu_count()})")
     problems = {tol: _problem(tol) for tol in (0.05, 0.02)}
