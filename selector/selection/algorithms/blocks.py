@@ -94,7 +94,7 @@ class _Block:
     rows the screening discarded whose lower bound is at most the level's best known when the
     block was made (the level's best is looked for among them, :func:`_level_best`);
     ``trim``: a lower bound of the grid max of every discarded row not held (a block holds
-    the :data:`_HELD` of the smallest bounds);
+    the :data:`_HELD` of the smallest bounds, tightened on the cheap witnesses);
     ``hits``: the screen's record of where rows failed, after the block (passed on to the
     blocks made later, so that every worker screens on the witnesses all have learned);
     ``n`` rows scored, ``nodes`` tree nodes bounded, ``stop`` ``"time"``: cut short (proves
@@ -200,17 +200,24 @@ def _score_block(ev, rows: np.ndarray, tol: float, screen: "_Screen | None", dea
     gone = np.ones(n, bool)
     gone[alive] = False
     keep = np.flatnonzero(gone & (lb <= min(best_bound, m.min() if len(m) else np.inf)))
-    return result(alive, m, _smallest(keep, lb[keep]))
+    return result(alive, m, _smallest(ev, rows, keep, lb[keep], screen.stages()[1:3]))
 
 
 #: Discarded rows a block holds for the level's best (those of the smallest bounds).
 _HELD = 2048
 
 
-def _smallest(pos, lb, k: int = _HELD):
+def _smallest(ev, rows, pos, lb, stages, k: int = _HELD):
     """The ``k`` rows of ``pos`` with the smallest bounds ``lb`` (first in block order on
-    ties): ``(pos, lb, trim)``, ``trim`` the smallest bound of the rows left out (a lower
-    bound of their grid maxima; inf when none is)."""
+    ties), those bounds first tightened on the cheap frequency subsets ``stages`` (the
+    ``k`` smallest each time): ``(pos, lb, trim)``, ``trim`` the smallest bound of the rows
+    left out (a lower bound of their grid maxima; inf when none is)."""
+    for idx in stages:
+        if not len(pos):
+            break
+        order = np.lexsort((pos, lb))
+        pos, lb = pos[order], lb[order].copy()
+        lb[:k] = np.maximum(lb[:k], ev.screen_max_errors(rows[pos[:k]], idx)[0])
     order = np.lexsort((pos, lb))
     pos, lb = pos[order], lb[order]
     trim = float(lb[k]) if len(pos) > k else np.inf
