@@ -18,8 +18,9 @@ returns as soon as none of its steps improves, and each level the tree scan adds
 times the one before, so the gap narrows more from the upper side), the tree scan the rest.
 
 With two workers or more (:class:`~.parallel.Workers`: local jobs, or a Dask cluster) steps
-2 and 3 run *at the same time*: the upper-bound search on one worker (a process of its own, or
-a task of the cluster) for all the time the probe leaves, the tree scan's blocks on the others;
+2 and 3 run *at the same time*: the upper-bound search on a worker of its own (one more
+process, or a task of the cluster) for at most the time the probe leaves (it returns when its
+steps stop improving), the tree scan's blocks on all the workers;
 when the upper bound arrives, the tree scan stops below its cost (a level it was scanning at
 or above it is abandoned, not reported).  The proof is the same; when the tree scan reaches
 the upper bound's level first, the answer is that level's winner (the smallest refined error
@@ -208,7 +209,7 @@ class Auto:
 
     def _together(self, problem, side, left, start, budget, progress):
         """Steps 2 and 3 at the same time: the upper bound on a worker of its own, the tree
-        scan's blocks on the others, stopped below the upper bound's cost when it arrives."""
+        scan's blocks on every worker, stopped below the upper bound's cost when it arrives."""
         pool, scan_workers = side
         # a cluster gets the problem scattered (not inside the task's graph); a process, pickled
         where = pool.scatter([problem])[0] if hasattr(pool, "scatter") else problem

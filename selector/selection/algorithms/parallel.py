@@ -220,9 +220,12 @@ class BlockPool:
 @contextmanager
 def beside(workers: Workers):
     """Where a search runs beside the blocks of a scan (``auto``'s upper bound): yields
-    ``(pool, scan_workers)`` -- ``pool.submit(fn, *args)`` on one more local process (the
-    scan keeps one job fewer) or as a task of the same Dask cluster (the client opened once,
-    shared) -- or None when the scan has the only core (then the two take turns)."""
+    ``(pool, scan_workers)`` -- ``pool.submit(fn, *args)`` on one more local process or as a
+    task of the same Dask cluster (the client opened once, shared) -- or None when the scan has
+    the only core (then the two take turns).  The scan keeps every worker: the search beside
+    it shares a core while it runs (it returns when its steps stop improving), and the scan has
+    them all afterwards (measured: with one job fewer, a 180 s run on 2 cores left one idle
+    after the upper bound's first seconds)."""
     if workers.backend == "dask":
         if workers.client is not None:
             yield DaskPool(workers.client), workers
@@ -234,4 +237,4 @@ def beside(workers: Workers):
         yield None
         return
     with JoblibPool(1, backend="loky" if workers.backend == "loky" else "threading") as pool:
-        yield pool, replace(workers, jobs=workers.n_jobs - 1)
+        yield pool, workers
