@@ -39,7 +39,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np                                                      # noqa: E402
 
-from selector.batch.executor import JoblibPool                          # noqa: E402
+from selector.executor import JoblibPool                          # noqa: E402
 from selector.batch.stability_map import Plane, exact_map, parse_axis, run_map   # noqa: E402
 from selector.model import load_engine                                  # noqa: E402
 from selector.selection import Limits                                   # noqa: E402

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from selector.batch import BatchSettings, CachedSolve, run_batch
-from selector.batch.executor import JoblibPool
+from selector.executor import JoblibPool
 from selector.selection.robust import WorstCase
 from selector.selection.robust_active import select_robust
 from selector.selection import Limits
@@ -627,7 +627,7 @@ def test_dask_imap_keeps_only_a_window_of_tasks_on_the_scheduler():
     """A large study is not submitted at once: the scheduler holds at most the window of
     tasks in flight (plus the finished one being fetched), and every result arrives once."""
     from distributed import Client
-    from selector.batch.executor import DaskPool
+    from selector.executor import DaskPool
     with Client(processes=False, n_workers=1, threads_per_worker=1,
                 dashboard_address=":0") as client:
         scheduler = client.cluster.scheduler

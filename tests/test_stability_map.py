@@ -278,7 +278,7 @@ def test_sweep_robust_set_keeps_the_boundary(tmp_path, chug):
 @pytest.mark.slow
 def test_exact_grid_on_a_dask_cluster_is_the_inline_one(chug):
     distributed = pytest.importorskip("distributed")
-    from selector.batch.executor import DaskPool
+    from selector.executor import DaskPool
     plane, m = chug
     small = Plane.of(CHUG, parse_axis("a:1.2:3:3", CHUG), parse_axis("tau:0.5e-3:3e-3:3", CHUG))
     with distributed.LocalCluster(processes=False, n_workers=1, threads_per_worker=2,

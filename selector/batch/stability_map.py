@@ -13,7 +13,7 @@ value, the sweep file's relative form).  On its grid of ``N_x x N_y`` points:
    verified right-half-plane roots at any frequency; NaN where the box holds no root: widen
    ``fmax`` to see the modes above it) and its verdict STABLE / UNSTABLE / NOT DECIDED (given
    only where certified, from every right-half-plane root, not only the band's), on the batch
-   workers (:mod:`.executor`: loky processes, threads or a Dask cluster);
+   workers (:mod:`selector.executor`: loky processes, threads or a Dask cluster);
 2. the **boundary** as curves: every grid edge whose ends have opposite certified verdicts holds
    a crossing; the crossing is refined by Newton on ``det M(j omega; x, y) = 0`` along the edge
    (two real equations in ``omega`` and the edge's position, started at the unstable end's
@@ -69,7 +69,7 @@ from ..model.yaml_file import parameter_values
 from ..progress import as_progress
 from ..selection import Comparisons, Limits, select
 from ..spec import ScoringSpec
-from .executor import DaskPool, JoblibPool, dask_client
+from ..executor import DaskPool, JoblibPool, dask_client
 from .runner import run_batch
 from .sweep import Variant, engine_state
 
@@ -614,8 +614,8 @@ def _disagreements(exact: ModelMap, verdicts) -> tuple[tuple[int, int], ...]:
 
 # --- the maps ----------------------------------------------------------------------------------
 def exact_map(plane: Plane, fmax: float, pool=None) -> ModelMap:
-    """The exact model's grid (on ``pool``: a :class:`~.executor.JoblibPool` or
-    :class:`~.executor.DaskPool`) and boundary curves."""
+    """The exact model's grid (on ``pool``: a :class:`~selector.executor.JoblibPool` or
+    :class:`~selector.executor.DaskPool`) and boundary curves."""
     t0 = time.perf_counter()
     v, a, c, seeds, notes = _grids(plane, _on_grid(
         plane, functools.partial(_exact_points_of, fmax=fmax), pool))

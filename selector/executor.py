@@ -1,14 +1,19 @@
-"""Where the work of both batch stages runs: joblib workers or a Dask cluster.
+"""Where parallel work runs: joblib workers or a Dask cluster (for the exact scans of one
+engine, :mod:`selector.selection.algorithms.parallel`, and both stages of a batch study).
 
 :class:`JoblibPool` (``loky`` processes or threads) and :class:`DaskPool` (the workers of a
 ``distributed.Client``) have one protocol: a context manager with ``n_jobs`` and ``map(fn,
-items) -> list`` in item order, and ``imap(fn, items)`` yielding ``(index, result)`` as the
-work finishes.  Stage 1 (:mod:`.runner`) runs the variants' own searches through ``imap`` (its
-progress bar, and on Dask the futures collected as they finish, to tell lost workers from slow
-variants); stage 2 (:mod:`.stage2`) scores the robust search's rows on threads and verifies
-its answer on every variant on either.  Workers that went away end ``imap`` in :class:`Lost`
-(the caller says what finished).  :func:`dask_client` opens (or finds) the client;
-``distributed`` is imported only by a Dask run.
+items) -> list`` in item order, ``imap(fn, items)`` yielding ``(index, result)`` as the
+work finishes, and ``stream(fn, args)``: the same with the tasks made lazily (a window in
+flight, so a task carries what the finished ones taught) and a task whose worker was lost
+run again elsewhere.  Stage 1 of a batch (:mod:`selector.batch.runner`) runs the variants' own
+searches through ``imap`` (its progress bar, and on Dask the futures collected as they finish,
+to tell lost workers from slow variants); stage 2 (:mod:`selector.batch.stage2`) scores the
+robust search's rows on threads and verifies its answer on every variant on either.  Workers
+that went away end ``imap`` in :class:`Lost` (the caller says what finished).
+:func:`dask_client` opens (or finds) the client; ``distributed`` is imported only by a Dask
+run.  This module is on the lowest floor (it imports only :mod:`selector.errors`), so that
+every stage above may run its work here.
 """
 
 from __future__ import annotations
@@ -17,16 +22,25 @@ import logging
 import math
 import os
 import time
-from concurrent.futures import CancelledError
+from concurrent.futures import FIRST_COMPLETED, CancelledError, wait
 from contextlib import contextmanager
 
 
-from ..errors import ClusterError, InputError, SelectorError
+from .errors import ClusterError, InputError, SelectorError
 
-__all__ = ["JoblibPool", "DaskPool", "Lost", "dask_client"]
+__all__ = ["JoblibPool", "DaskPool", "Lost", "dask_client", "MAX_JOBS"]
+
+#: Most local workers a run may ask for.
+MAX_JOBS = 1024
 
 #: Seconds between two looks at the finished futures of a Dask ``imap``.
 POLL_S = 0.02
+
+#: Times a task of ``stream`` is run again after the worker that ran it was lost.
+RETRIES = 3
+
+#: Seconds an idle loky worker of ``stream`` waits for work before it exits.
+IDLE_S = 300
 
 
 class Lost(Exception):
@@ -49,24 +63,118 @@ class JoblibPool:
         self.n_jobs = (os.cpu_count() or 1) if n_jobs == -1 else max(1, int(n_jobs))
         self.backend = backend
         self._parallel = None
+        self._executor, self._kill = None, {}
 
     def __enter__(self) -> "JoblibPool":
-        if self.n_jobs > 1:
-            from joblib import Parallel                # lazy: only a parallel pool loads joblib
-            self._parallel = Parallel(n_jobs=self.n_jobs, backend=self.backend)
-            self._parallel.__enter__()
         return self
 
     def __exit__(self, *exc):
         if self._parallel is not None:
             self._parallel.__exit__(*exc)
             self._parallel = None
+        if self._executor is not None:
+            # interrupted (Ctrl-C, SIGTERM) or failed: the workers go now, running tasks too
+            self._executor.shutdown(wait=not (exc and exc[0] is not None), **self._kill)
+            self._executor = None
+
+    def _fresh(self):
+        """The executor of ``stream``, this pool's own (joblib's ``Parallel`` keeps the shared
+        one): loky processes (a new pool after a worker died: the old one is broken) or
+        threads."""
+        if self.backend == "threading":
+            from concurrent.futures import ThreadPoolExecutor
+            if self._executor is None:
+                self._executor, self._kill = ThreadPoolExecutor(self.n_jobs), {}
+            return self._executor
+        from joblib.externals.loky import ProcessPoolExecutor
+        if self._executor is not None:
+            self._executor.shutdown(wait=False, kill_workers=True)
+        self._executor = ProcessPoolExecutor(max_workers=self.n_jobs, timeout=IDLE_S)
+        self._kill = {"kill_workers": True}
+        return self._executor
+
+    def submit(self, fn, *args):
+        """``fn(*args)`` on a worker of this pool (a process even when ``n_jobs`` is 1): a
+        future (``done()``, ``result()``), e.g. a search beside the tasks of ``stream``."""
+        if self._executor is None:
+            self._fresh()
+        return self._executor.submit(fn, *args)
+
+    def stop(self) -> None:
+        """End the workers now, tasks running on them too (their results are not wanted)."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=False, **self._kill)
+            self._executor = None
+
+    def stream(self, fn, args, *, window: int | None = None, retries: int = RETRIES):
+        """``(i, fn(*args[i]))`` as the workers finish; ``args`` (an iterable of tuples) is
+        read lazily, at most ``window`` tasks in flight (default two per worker).  A task whose
+        worker process died is run again (on a fresh pool), at most ``retries`` times, then
+        :class:`Lost`.  ``n_jobs`` 1 runs every task inline, in order.
+
+        Examples
+        --------
+        >>> with JoblibPool(1) as pool:
+        ...     list(pool.stream(pow, [(2, 3), (3, 2)]))
+        [(0, 8), (1, 9)]
+        """
+        if self.n_jobs == 1:
+            for i, a in enumerate(args):
+                yield i, fn(*a)
+            return
+        from concurrent.futures.process import BrokenProcessPool
+        from joblib.externals.loky.process_executor import TerminatedWorkerError
+        lost_errors = (TerminatedWorkerError, BrokenProcessPool)
+        window = 2 * self.n_jobs if window is None else max(1, int(window))
+        executor = self._executor if self._executor is not None else self._fresh()
+        source, made = iter(args), 0
+        flight: dict = {}                          # future -> (index, args, tries)
+        more = True
+        try:
+            while True:
+                while more and len(flight) < window:
+                    try:
+                        a = next(source)
+                    except StopIteration:
+                        more = False
+                        break
+                    flight[executor.submit(fn, *a)] = (made, a, 0)
+                    made += 1
+                if not flight:
+                    return
+                done, _ = wait(list(flight), return_when=FIRST_COMPLETED)
+                again = []
+                for f in done:
+                    i, a, tries = flight.pop(f)
+                    try:
+                        result = f.result()
+                    except lost_errors:
+                        if tries >= retries:
+                            raise Lost(f"a worker process died {tries + 1} times running the "
+                                       "same task (killed, or out of memory)") from None
+                        again.append((i, a, tries + 1))
+                        continue
+                    yield i, result
+                if again:                          # the pool is broken: every task in flight
+                    for f, (i, a, tries) in flight.items():     # is lost with it
+                        f.cancel()
+                        again.append((i, a, tries + 1))
+                    flight = {}
+                    executor = self._fresh()
+                    for i, a, tries in sorted(again, key=lambda t: t[0]):
+                        flight[executor.submit(fn, *a)] = (i, a, tries)
+        finally:
+            for f in flight:
+                f.cancel()
 
     def map(self, fn, items) -> list:
         items = list(items)
-        if self._parallel is None or len(items) < 2:
+        if self.n_jobs == 1 or len(items) < 2:
             return [fn(x) for x in items]
-        from joblib import delayed
+        from joblib import Parallel, delayed       # lazy: only a parallel map loads joblib
+        if self._parallel is None:                 # one pool for every map of the block
+            self._parallel = Parallel(n_jobs=self.n_jobs, backend=self.backend)
+            self._parallel.__enter__()
         return self._parallel(delayed(fn)(x) for x in items)
 
     def imap(self, fn, items):
@@ -227,6 +335,91 @@ class DaskPool:
             if pending:
                 try:
                     client.cancel(list(pending))
+                except Exception:
+                    pass
+
+    def submit(self, fn, *args):
+        """``fn(*args)`` as one task on the cluster: a future (``done()``, ``result()``)."""
+        future = self.client.submit(fn, *args, pure=False)
+        self._submitted = getattr(self, "_submitted", []) + [future]
+        return future
+
+    def stop(self) -> None:
+        """Cancel the tasks of ``submit`` (their results are not wanted)."""
+        try:
+            self.client.cancel(getattr(self, "_submitted", []))
+        except Exception:                  # the cluster is gone: nothing to cancel
+            pass
+        self._submitted = []
+
+    def stream(self, fn, args, *, window: int | None = None, retries: int = RETRIES,
+               lost_after: float = 30.0):
+        """``(i, fn(*args[i]))`` as the tasks finish, ``args`` read lazily (at most ``window``
+        tasks in flight, default two per worker).  A task whose worker left is rerun by the
+        scheduler; one that killed its workers (``KilledWorker``) is submitted again at most
+        ``retries`` times; :class:`Lost` when the scheduler is lost or no worker is there for
+        ``lost_after`` seconds."""
+        from distributed import wait as dask_wait
+
+        client = self.client
+        window = 2 * self.n_jobs if window is None else max(1, int(window))
+        source, made, more = iter(args), 0, True
+        flight: dict = {}                          # future -> (index, args, tries)
+        seen_workers = time.monotonic()
+        try:
+            while True:
+                while more and len(flight) < window:
+                    try:
+                        a = next(source)
+                    except StopIteration:
+                        more = False
+                        break
+                    flight[client.submit(fn, *a, pure=False)] = (made, a, 0)
+                    made += 1
+                if not flight:
+                    return
+                try:
+                    done = dask_wait(list(flight), timeout=1.0,
+                                     return_when="FIRST_COMPLETED").done
+                except TimeoutError:
+                    done = set()
+                except Exception:                  # the scheduler went away
+                    raise Lost("lost the connection to the Dask scheduler") from None
+                if not done:
+                    if client.status != "running":
+                        raise Lost("lost the connection to the Dask scheduler")
+                    try:
+                        workers = len(client.scheduler_info()["workers"])
+                    except Exception:
+                        raise Lost("lost the connection to the Dask scheduler") from None
+                    now = time.monotonic()
+                    if workers:
+                        seen_workers = now
+                    elif now - seen_workers > lost_after:
+                        raise Lost(f"the Dask cluster has had no workers for {lost_after:g} s")
+                    continue
+                for f in done:
+                    i, a, tries = flight.pop(f)
+                    if f.status == "finished":
+                        try:
+                            result = f.result(timeout=lost_after)
+                        except (OSError, CancelledError, TimeoutError):
+                            raise Lost("lost the connection to the Dask scheduler") from None
+                        yield i, result
+                        continue
+                    if f.status == "cancelled":
+                        raise Lost("lost the connection to the Dask scheduler")
+                    exc = f.exception()
+                    if type(exc).__name__ != "KilledWorker":
+                        raise exc
+                    if tries >= retries:
+                        raise Lost(f"a task killed the Dask workers that ran it {tries + 1} "
+                                   "times (out of memory?)")
+                    flight[client.submit(fn, *a, pure=False)] = (i, a, tries + 1)
+        finally:
+            if flight:
+                try:
+                    client.cancel(list(flight))
                 except Exception:
                     pass
 
