@@ -121,6 +121,7 @@ def test_blocks_of_a_lost_worker_are_rescored_and_the_proof_holds(staged, tmp_pa
     _same(serial, lost)
 
 
+@pytest.mark.slow                    # the exhaustive check of the proven levels: ~2 minutes
 def test_a_time_limit_keeps_the_completed_levels_proven():
     P = _problem("multi_chamber.yaml", fmax=50, tolerance=0.05)
     out = LevelScan(workers=Workers(2, pool_rows=0)).run(P, Limits(time_limit=2))

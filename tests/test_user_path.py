@@ -63,8 +63,8 @@ def test_bad_output_paths_are_refused_before_the_work(tmp_path, cli):
 
 
 def test_batch_options_on_one_engine_are_refused(tmp_path, cli):
+    # (--jobs, --backend and --scheduler apply to one engine too: its exact scan's workers)
     for extra, flag in ((["--csv", str(tmp_path / "v.csv")], "--csv"),
-                        (["--jobs", "2"], "--jobs"), (["--backend", "threading"], "--backend"),
                         (["--cache", str(tmp_path / "c")], "--cache")):
         code, out, err = cli([TWO, *extra])
         assert code == 2 and err.startswith(f"select-approximants: error: {flag} applies to a "
