@@ -18,6 +18,7 @@ every stage above may run its work here.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 import os
@@ -46,6 +47,15 @@ IDLE_S = 300
 class Lost(Exception):
     """The workers of an ``imap`` went away (a process killed, the cluster lost or stalled);
     the message says how, in one line."""
+
+
+def _top_up(flight: dict, source, window: int, made: int, submit) -> int:
+    """Submit tasks from the lazy ``source`` (``submit(*args) -> future``) until ``window``
+    are in flight, ``flight[future] = (index, args, tries)``; returns how many were made."""
+    for a in itertools.islice(source, max(0, window - len(flight))):
+        flight[submit(*a)] = (made, a, 0)
+        made += 1
+    return made
 
 
 class JoblibPool:
@@ -129,17 +139,10 @@ class JoblibPool:
         executor = self._executor if self._executor is not None else self._fresh()
         source, made = iter(args), 0
         flight: dict = {}                          # future -> (index, args, tries)
-        more = True
         try:
             while True:
-                while more and len(flight) < window:
-                    try:
-                        a = next(source)
-                    except StopIteration:
-                        more = False
-                        break
-                    flight[executor.submit(fn, *a)] = (made, a, 0)
-                    made += 1
+                made = _top_up(flight, source, window, made,
+                               lambda *a: executor.submit(fn, *a))
                 if not flight:
                     return
                 done, _ = wait(list(flight), return_when=FIRST_COMPLETED)
@@ -363,19 +366,13 @@ class DaskPool:
 
         client = self.client
         window = 2 * self.n_jobs if window is None else max(1, int(window))
-        source, made, more = iter(args), 0, True
+        source, made = iter(args), 0
         flight: dict = {}                          # future -> (index, args, tries)
         seen_workers = time.monotonic()
         try:
             while True:
-                while more and len(flight) < window:
-                    try:
-                        a = next(source)
-                    except StopIteration:
-                        more = False
-                        break
-                    flight[client.submit(fn, *a, pure=False)] = (made, a, 0)
-                    made += 1
+                made = _top_up(flight, source, window, made,
+                               lambda *a: client.submit(fn, *a, pure=False))
                 if not flight:
                     return
                 try:
