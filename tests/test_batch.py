@@ -640,3 +640,17 @@ def test_dask_imap_keeps_only_a_window_of_tasks_on_the_scheduler():
             got[i] = r
         assert got == {i: abs(x) for i, x in enumerate(items)}
         assert max(held) <= window + 1 < len(items)
+
+
+def test_together_names_in_messages_are_truncated(tmp_path):
+    """Found by the sweep-file fuzzer: a 5,000-character name in 'together' was written out
+    whole in the one-line error."""
+    (tmp_path / "lag.yaml").write_text(LAG)
+    long = "1" * 5000
+    for together in (f"[['{long}']]", "[[T, T]]", "[[T], [T]]"):
+        (tmp_path / "sw.yaml").write_text(
+            f"engine: lag.yaml\ntogether: {together}\nparameters: {{T: [0.01, 0.02]}}\n")
+        with pytest.raises(InputError) as e:
+            read_sweep(tmp_path / "sw.yaml")
+        msg = str(e.value)
+        assert "key 'together'" in msg and len(msg) < 600 and "\n" not in msg, msg[:300]

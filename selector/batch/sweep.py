@@ -70,7 +70,7 @@ from typing import Mapping
 import numpy as np
 import yaml
 
-from ..errors import InputError, show_value
+from ..errors import InputError, listed, show_value
 from ..files import read_text
 from ..model import Engine, load_engine, parse_engine
 from ..model.yaml_file import load_document, parameter_values
@@ -397,14 +397,15 @@ def _groups(r: _Reader, together, axes: list[_Axis], combine: str) -> list[list[
     for k, g in enumerate(together):
         for name in g:
             if name not in index:
-                r.error("together", f"'{name}' is not varied under parameters: or delays:", g)
+                r.error("together",
+                        f"'{_short(name)}' is not varied under parameters: or delays:", g)
             if index[name] in group_of:
-                r.error("together", f"'{name}' is in two groups", together)
+                r.error("together", f"'{_short(name)}' is in two groups", together)
             group_of[index[name]] = k
         lens = {n: len(axes[index[n]].values) for n in g}
         if len(set(lens.values())) > 1:
             r.error("together", "a group needs lists of one length, got "
-                    + ", ".join(f"{n}: {v}" for n, v in lens.items()), g)
+                    + listed((f"{_short(n)}: {v}" for n, v in lens.items()), 6), g)
     out: list[list[int]] = []
     seen: dict[int, list[int]] = {}
     for i in range(len(axes)):
