@@ -68,7 +68,7 @@ from ..model import Engine, load_engine
 from ..model.yaml_file import parameter_values
 from ..progress import as_progress
 from ..selection import Comparisons, Limits, select
-from ..spec import ScoringSpec
+from ..spec import ScoringSpec, percent
 from ..executor import DaskPool, JoblibPool, dask_client
 from .runner import run_batch
 from .sweep import Variant, engine_state
@@ -117,17 +117,13 @@ class MapAxis:
 
 
 def _value(text: str, nominal: float, what: str, term: str) -> float:
-    t = text.strip()
+    # a percentage is read by the one reader of "%" (selector.spec.percent)
+    share = percent(text)
     try:
-        if t.endswith("%"):
-            p = float(t[:-1])
-            if not (math.isfinite(p) and p > 0):
-                raise ValueError
-            return nominal if p == 100 else nominal * p / 100
-        v = float(t)
-        if not math.isfinite(v):
+        v = float(share)
+        if not math.isfinite(v) or (share is not text and not v > 0):
             raise ValueError
-        return v
+        return v if share is text else nominal * v
     except ValueError:
         raise InputError(f"{what}: {term} must be a finite number or a positive percentage of "
                          f"the nominal value (80%), got {show_value(text)}") from None
