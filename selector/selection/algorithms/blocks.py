@@ -258,10 +258,10 @@ def _level_best(ev, merged: _Block, stages, deadline=None) -> _Scored:
             m = ev.max_errors(rows[sl])[0] if idx is None else \
                 ev.screen_max_errors(rows[sl], idx)[0]
             lb[sl] = np.maximum(lb[sl], m)
-            if idx is None:
-                for r, v, q in zip(rows[sl], m, pos[sl]):
-                    if (v, q) < (top, top_pos):
-                        top_row, top, top_pos = r, float(v), int(q)
+            if idx is None:                    # the piece's smallest (error, position) first
+                j = int(np.lexsort((pos[sl], m))[0])
+                if (m[j], pos[sl][j]) < (top, top_pos):
+                    top_row, top, top_pos = rows[sl][j], float(m[j]), int(pos[sl][j])
     return _Scored(top_row, top, top < min(trimmed, merged.trim))
 
 
