@@ -38,9 +38,10 @@ from ..selection import Comparisons, Limits
 from ..analysis.exhibits import exhibits, step_responses
 from ..spec import MODES_MAX_DECREMENT
 from .batch_options import add_batch_arguments, engine_files, wants_batch  # noqa: F401
-from .common import Console, add_outputs_argument, add_progress_arguments, \
-    add_scoring_arguments, add_search_arguments, check_comparison_options, check_outputs, \
-    export_lft, export_outputs, fraction, progress_of, scoring_settings, search_limits
+from .common import Console, add_outputs_argument, add_preliminary_arguments, \
+    add_progress_arguments, add_scoring_arguments, add_search_arguments, \
+    check_comparison_options, check_outputs, export_lft, export_outputs, progress_of, \
+    scoring_settings, search_limits
 
 DESCRIPTION = ("select for several engine files or a sweep of variants at once, and the robust "
                "set that meets the tolerance on all of them")
@@ -67,11 +68,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                              "'selection:' block)")
     g = p.add_argument_group("search")
     add_search_arguments(g)
-    g.add_argument("--phase-tol", type=float, default=15.0,
-                   help="phase tolerance (deg) of each variant's preliminary per-delay choice "
-                        "(default 15)")
-    g.add_argument("--amp-tol", type=fraction, default=0.05, metavar="X|X%",
-                   help="amplitude tolerance of the preliminary per-delay choice (default 5%%)")
+    add_preliminary_arguments(g, "each variant's")
     add_progress_arguments(g)
     g = p.add_argument_group("output (the robust set on the nominal engine: the sweep's engine "
                              "file, or the first engine file)")

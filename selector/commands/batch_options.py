@@ -8,7 +8,8 @@ import argparse
 
 from ..executor import MAX_JOBS
 
-__all__ = ["add_batch_arguments", "engine_files", "wants_batch", "jobs_count"]
+__all__ = ["add_batch_arguments", "add_worker_arguments", "engine_files", "wants_batch",
+           "jobs_count"]
 
 
 def jobs_count(text: str) -> int:
@@ -21,6 +22,17 @@ def jobs_count(text: str) -> int:
     return n
 
 
+def add_worker_arguments(g, jobs: int | None, jobs_help: str, scope: str = "") -> None:
+    """``--jobs`` (default ``jobs``), ``--backend`` and ``--scheduler``: where the parallel
+    work of a command runs (``scope``: what runs there, added to the backend's help)."""
+    g.add_argument("--jobs", type=jobs_count, default=jobs, metavar="N", help=jobs_help)
+    g.add_argument("--backend", choices=("loky", "threading", "dask"), default="loky",
+                   help="joblib backend (default loky processes); dask: a Dask distributed "
+                        "cluster, see --scheduler" + scope)
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask scheduler address (tcp://host:8786) for --backend dask")
+
+
 def add_batch_arguments(p: argparse.ArgumentParser) -> None:
     """The batch-only options (also offered by the default ``select`` command)."""
     g = p.add_argument_group("batch studies (several engines or --sweep) and parallel work "
@@ -29,16 +41,10 @@ def add_batch_arguments(p: argparse.ArgumentParser) -> None:
                    help="sweep file: base engine and the parameters/delays to vary "
                         "(percent of nominal, lists, ranges, +-%% grids, random samples; see "
                         "docs/sweep-file.md)")
-    g.add_argument("--jobs", type=jobs_count, default=None, metavar="N",
-                   help="parallel workers (default all cores; 1 = serial): the variants of a "
-                        "batch, or the blocks of one engine's exact scan (and its upper-bound "
-                        "search beside them); the answer is the same with any number")
-    g.add_argument("--backend", choices=("loky", "threading", "dask"), default="loky",
-                   help="joblib backend (default loky processes); dask: a Dask distributed "
-                        "cluster, see --scheduler (a batch's variants, or one engine's exact "
-                        "scan)")
-    g.add_argument("--scheduler", metavar="ADDRESS",
-                   help="Dask scheduler address (tcp://host:8786) for --backend dask")
+    add_worker_arguments(g, None, "parallel workers (default all cores; 1 = serial): the "
+                         "variants of a batch, or the blocks of one engine's exact scan (and its "
+                         "upper-bound search beside them); the answer is the same with any number",
+                         " (a batch's variants, or one engine's exact scan)")
     g.add_argument("--cache", metavar="DIR",
                    help="keep the exact-reference solves in this joblib.Memory directory "
                         "(default: a temporary one for the run)")

@@ -198,6 +198,16 @@ def algorithm(args):
     return make(args.algorithm, workers=workers(args))
 
 
+def add_preliminary_arguments(g, whose: str = "the") -> None:
+    """``--phase-tol`` and ``--amp-tol``: the tolerances of the preliminary per-delay choice
+    (``whose``: "the", or "each variant's")."""
+    g.add_argument("--phase-tol", type=float, default=15.0,
+                   help=f"phase tolerance (deg) of {whose} preliminary per-delay choice "
+                        "(default 15)")
+    g.add_argument("--amp-tol", type=fraction, default=0.05, metavar="X|X%",
+                   help="amplitude tolerance of the preliminary per-delay choice (default 5%%)")
+
+
 # --- progress and verbosity ---------------------------------------------------------------------
 def add_progress_arguments(g) -> None:
     """``--progress auto|always|never`` and its alias ``--no-progress``."""

@@ -26,9 +26,10 @@ from ..provenance import Provenance
 from ..output.report import format_map, format_selection, headline, map_rows
 from ..selection import Comparisons
 from ..spec import ScoringSpec
-from .batch_options import jobs_count
-from .common import Console, add_progress_arguments, add_scoring_arguments, \
-    add_search_arguments, algorithm, fraction, progress_of, scoring_settings, search_limits
+from .batch_options import add_worker_arguments
+from .common import Console, add_preliminary_arguments, add_progress_arguments, \
+    add_scoring_arguments, add_search_arguments, algorithm, fraction, progress_of, \
+    scoring_settings, search_limits
 
 DESCRIPTION = ("stability map of a plane of two parameters or delays: the exact boundary "
                "beside the approximated models'")
@@ -54,19 +55,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_scoring_arguments(p, "scoring (defaults: the file's 'selection:' block)")
     g = p.add_argument_group("candidates and search")
     add_search_arguments(g)
-    g.add_argument("--phase-tol", type=float, default=15.0,
-                   help="phase tolerance (deg) of the preliminary per-delay choice (default 15)")
-    g.add_argument("--amp-tol", type=fraction, default=0.05, metavar="X|X%",
-                   help="amplitude tolerance of the preliminary per-delay choice (default 5%%)")
+    add_preliminary_arguments(g)
     add_progress_arguments(g)
     g = p.add_argument_group("workers")
-    g.add_argument("--jobs", type=jobs_count, default=1, metavar="N",
-                   help="parallel workers of the exact grid (default 1; -1 all cores)")
-    g.add_argument("--backend", choices=("loky", "threading", "dask"), default="loky",
-                   help="joblib backend (default loky processes); dask: a Dask distributed "
-                        "cluster, see --scheduler")
-    g.add_argument("--scheduler", metavar="ADDRESS",
-                   help="Dask scheduler address (tcp://host:8786) for --backend dask")
+    add_worker_arguments(g, 1, "parallel workers of the exact grid (default 1; -1 all cores)")
     g = p.add_argument_group("output")
     g.add_argument("--json", metavar="FILE",
                    help="write the selection and the block 'map' as JSON; '-': to stdout")

@@ -29,10 +29,10 @@ from ..analysis.exhibits import exhibits, step_responses
 from ..output.step_text import format_step_responses
 from ..spec import ScoringSpec
 from . import batch_options
-from .common import Console, add_outputs_argument, add_progress_arguments, \
-    add_scoring_arguments, add_search_arguments, algorithm, check_batch_only, \
-    check_comparison_options, check_outputs, export_lft, export_outputs, fraction, \
-    fraction_pair, progress_of, scoring_settings, search_limits
+from .common import Console, add_outputs_argument, add_preliminary_arguments, \
+    add_progress_arguments, add_scoring_arguments, add_search_arguments, algorithm, \
+    check_batch_only, check_comparison_options, check_outputs, export_lft, export_outputs, \
+    fraction, fraction_pair, progress_of, scoring_settings, search_limits
 
 DESCRIPTION = ("choose, for every delay of an engine model, the approximant set with the fewest "
                "added states whose gains match the exact model on (0, fmax]")
@@ -51,10 +51,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="continue the proof recorded in the selection JSON FILE of an earlier "
                         "run (--json) on the same engine file and settings: its proven levels "
                         "are not scanned again, its set is the upper bound to prove")
-    g.add_argument("--phase-tol", type=float, default=15.0,
-                   help="phase tolerance (deg) of the preliminary per-delay choice (default 15)")
-    g.add_argument("--amp-tol", type=fraction, default=0.05, metavar="X|X%",
-                   help="amplitude tolerance of the preliminary per-delay choice (default 5%%)")
+    add_preliminary_arguments(g)
     add_progress_arguments(g)
     g = p.add_argument_group("output")
     g.add_argument("--json", metavar="FILE",
