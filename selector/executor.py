@@ -29,7 +29,7 @@ from contextlib import contextmanager
 
 from .errors import ClusterError, InputError, SelectorError
 
-__all__ = ["JoblibPool", "DaskPool", "Lost", "dask_client", "MAX_JOBS"]
+__all__ = ["JoblibPool", "DaskPool", "Lost", "dask_client", "worker_lost", "MAX_JOBS"]
 
 #: Most local workers a run may ask for.
 MAX_JOBS = 1024
@@ -47,6 +47,24 @@ IDLE_S = 300
 class Lost(Exception):
     """The workers of an ``imap`` went away (a process killed, the cluster lost or stalled);
     the message says how, in one line."""
+
+
+#: Exceptions a future raises when its worker went away (loky, concurrent.futures, Dask).
+_LOST_NAMES = frozenset({"BrokenProcessPool", "TerminatedWorkerError", "KilledWorker",
+                         "CancelledError", "FutureCancelledError", "CommClosedError"})
+
+
+def worker_lost(exc: BaseException) -> bool:
+    """Whether ``exc``, raised by a future's ``result()``, says its worker or cluster went away
+    (not that the task itself failed).
+
+    Examples
+    --------
+    >>> from concurrent.futures.process import BrokenProcessPool
+    >>> worker_lost(BrokenProcessPool("gone")), worker_lost(ValueError("a bug"))
+    (True, False)
+    """
+    return isinstance(exc, Lost) or type(exc).__name__ in _LOST_NAMES
 
 
 def _top_up(flight: dict, source, window: int, made: int, submit) -> int:

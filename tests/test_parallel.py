@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from selector.errors import ClusterError
 from selector.executor import JoblibPool
 from selector.model import load_engine
 from selector.selection import Problem
@@ -189,3 +190,62 @@ def test_parallel_flags_that_do_not_apply_are_refused_in_one_line(cli):
                        ([staged, "--backend", "dask", "--jobs", "2"], "--jobs")):
         code, out, err = cli([*argv, "-q"])
         assert code == 2 and flag in err and len(err.strip().splitlines()) == 1, err
+
+
+def _losing_after(levels: int, monkeypatch) -> None:
+    """Every scan's pool loses its cluster at its level number ``levels`` (0-based count of
+    the levels it streams): what ``BlockPool.stream`` raises when the scheduler is gone."""
+    original, calls = BlockPool.stream, {"n": 0}
+
+    def stream(self, args, rows):
+        calls["n"] += 1
+        if calls["n"] > levels:
+            raise ClusterError("lost the connection to tcp://10.0.0.1:8786")
+        yield from original(self, args, rows)
+
+    monkeypatch.setattr(BlockPool, "stream", stream)
+
+
+@pytest.mark.parametrize("scan", [LevelScan, TreeScan])
+def test_a_lost_cluster_ends_the_scan_with_its_completed_levels_proven(staged, scan,
+                                                                       monkeypatch):
+    whole = scan().run(staged)
+    assert whole.feasible and whole.lower_bound == 7
+    _losing_after(4, monkeypatch)                     # levels 0-3 scored, then the loss
+    out = scan().run(staged)
+    assert out.stopped_by == "workers" and not out.feasible
+    assert out.searched_up_to == 3 and out.lower_bound == 4
+    assert out.lower_bound_reason == "levels 0-3 exhausted"
+    assert out.warnings == ("search stopped when it lost its workers (lost the connection to "
+                            "tcp://10.0.0.1:8786): every combination with at most 3 added "
+                            "states was checked, larger ones were not",)
+    # what it calls proven is: the full scan's minimum is above it, and the best set it shows
+    # is the full scan's best of those levels (its Pareto points up to 3 states)
+    assert whole.lower_bound > out.searched_up_to
+    assert [(p.added_states, p.max_error) for p in out.pareto] == \
+        [(p.added_states, p.max_error) for p in whole.pareto if p.added_states <= 3]
+
+
+def test_a_lost_cluster_fails_the_command_keeps_the_proof_and_resumes(cli, tmp_path,
+                                                                    monkeypatch):
+    engine = str(ROOT / "engines" / "staged_combustion.yaml")
+    settings = [engine, "--fmax", "50", "--tolerance", "5%", "--algorithm", "levels", "-q"]
+    whole_json = tmp_path / "whole.json"
+    assert cli([*settings, "--json", str(whole_json)])[0] == 0
+    whole = json.loads(whole_json.read_text())
+    lost_json = tmp_path / "lost.json"
+    with monkeypatch.context() as m:
+        _losing_after(4, m)
+        code, out, err = cli([*settings, "--json", str(lost_json)])
+    assert code == 2
+    last = err.strip().splitlines()[-1]
+    assert "the search lost its workers; the levels it completed are proven (lower bound 4)" \
+        in last and "--resume" in last
+    lost = json.loads(lost_json.read_text())
+    assert lost["stopped_by"] == "workers" and lost["proof"]["lower_bound"] == 4
+    assert not lost["feasible"]
+    resumed_json = tmp_path / "resumed.json"
+    assert cli([*settings, "--json", str(resumed_json), "--resume", str(lost_json)])[0] == 0
+    resumed = json.loads(resumed_json.read_text())
+    for key in ("selection", "added_states", "max_error", "lower_bound", "proven"):
+        assert resumed[key] == whole[key], key

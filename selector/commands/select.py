@@ -14,7 +14,7 @@ from ..analysis.spectrum import analyze_spectrum
 from ..analysis.timedomain import STEPS_PER_END_TIME, shortest_end_time
 from ..spec import MODES_MAX_DECREMENT
 from ..analysis.system import assemble
-from ..errors import InputError
+from ..errors import ClusterError, InputError
 from ..files import json_text, write_text
 from ..model import load_engine
 from ..model.checks import check_delay_band
@@ -281,4 +281,9 @@ def run(args) -> int:
             console.warn([f"no lock written to {args.lock}: the selection is infeasible"])
     console.timings(progress)
     console.files_written()
+    if sel.stopped_by == "workers":     # the run did not finish: a failure, its outputs kept
+        raise ClusterError(f"{args.engine}: the search lost its workers; the levels it "
+                           f"completed are proven (lower bound {sel.lower_bound})"
+                           + ("; --resume with the JSON written continues above them"
+                              if args.json else ""))
     return 0 if sel.feasible else 1

@@ -47,6 +47,12 @@ def text_table(header: list[str], rows: list[list], indent: str = "  ",
 _table = text_table
 
 
+def _stop(stopped_by: str) -> str:
+    return {"time": "the search stopped at its time limit",
+            "budget": "the search stopped at its budget",
+            "workers": "the search lost its workers"}.get(stopped_by, "the search stopped")
+
+
 def headline(s: Selection) -> str:
     """One line: the answer, and how strong the claim about it is (proven or not, the gap)."""
     why = f" ({s.lower_bound_reason})" if s.lower_bound_reason else ""
@@ -61,12 +67,10 @@ def headline(s: Selection) -> str:
         proof = "proven: no combination of the candidates does"
     elif s.lower_bound > 0:
         proof = (f"proven for every combination of at most {s.lower_bound - 1} added states; "
-                 + ("the search stopped at its "
-                    + ("time limit" if s.stopped_by == "time" else "budget")
-                    if s.stopped_by != "none" else "larger ones were not all checked"))
+                 + (_stop(s.stopped_by) if s.stopped_by != "none"
+                    else "larger ones were not all checked"))
     else:
-        proof = "nothing proven: the search stopped at its " + (
-            "time limit" if s.stopped_by == "time" else "budget")
+        proof = "nothing proven: " + _stop(s.stopped_by)
     what = f"the tolerance {pct(s.tolerance)}" + "".join(
         f" and the {'stability agreement' if c == 'stability' else c + ' criterion'}"
         for c in s.criteria)

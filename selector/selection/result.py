@@ -149,8 +149,8 @@ class Selection(_Bounded):
         the maximum order, on the refined grid).
     lower_bound_reason : str
         How it was proven (``"levels 0-6 exhausted"``).
-    stopped_by : {"none", "time", "budget"}
-        Why the search ended.
+    stopped_by : {"none", "time", "budget", "workers"}
+        Why the search ended (``workers``: its workers were lost; the levels done stay proven).
     failure : str
         For an infeasible selection: which criterion its best set fails (gain or modes), and
         by how much.

@@ -33,6 +33,7 @@ import time
 
 import numpy as np
 
+from ...executor import worker_lost
 from .base import Limits, Outcome, stop_warning
 from .level_scan import LevelScan
 from .milp import Milp
@@ -117,10 +118,10 @@ class Auto:
             problem, Limits(time_limit=probe_time, budget=probe_budget), progress=progress)
         if known is not None and probe.stopped_by == "none" and not probe.feasible:
             return self._proven(known, ceiling + 1, probe.lower_bound_reason, probe.pareto)
-        if probe.stopped_by == "none" or (probe.stopped_by == "budget" and
-                                          limits.budget is not None and
-                                          probe_budget == limits.budget):
-            return probe                             # decided, or the user's own budget
+        if probe.stopped_by in ("none", "workers") or (probe.stopped_by == "budget" and
+                                                       limits.budget is not None and
+                                                       probe_budget == limits.budget):
+            return probe            # decided, the user's own budget, or the workers lost
         start = probe.searched_up_to + 1
         budget = None if limits.budget is None else max(limits.budget - probe.evaluated, 1)
         if known is not None:                        # the upper bound is known: prove it
@@ -138,7 +139,7 @@ class Auto:
         pareto = _merge(probe.pareto, lb.pareto, ub.pareto if ub is not None else ())
         # the tree scan's stop is stated against the user's limit, not its own share of it
         warnings = tuple(lb.warnings) + (tuple(ub.warnings) if ub is not None else ())
-        if lb.stopped_by != "none":
+        if lb.stopped_by not in ("none", "workers"):    # (a lost scan said it already)
             warnings = (stop_warning(lb.stopped_by, limits, lb.searched_up_to,
                                      by="probe, upper-bound search and tree scan together"),) \
                 + warnings
@@ -220,19 +221,35 @@ class Auto:
 
         def ceiling():
             if "ub" not in got and future.done():
-                got["ub"] = future.result()
+                got["ub"] = _result(future)
             ub = got.get("ub")
             return problem.cost(ub.row) - 1 if ub is not None and ub.feasible else None
 
         lb = TreeScan(start=start, excluded_by=self._below(start), stop_note=False,
                       workers=scan_workers, ceiling=ceiling).run(
             problem, Limits(time_limit=left(), budget=budget), progress=progress)
-        if lb.feasible and "ub" not in got:
-            pool.stop()                              # the answer is proven: no upper bound
+        if (lb.feasible or lb.stopped_by == "workers") and "ub" not in got:
+            if lb.stopped_by == "workers" and future.done():
+                return _result(future), lb
+            pool.stop()                 # proven (no upper bound needed), or the workers lost
             return None, lb
         if "ub" not in got:
-            got["ub"] = future.result()
+            got["ub"] = _result(future)
         return got["ub"], lb
+
+
+def _result(future) -> Outcome:
+    """The upper-bound search's outcome from its worker; when that worker was lost, an outcome
+    with nothing found that says so (the scan beside it goes on and reports its own levels)."""
+    try:
+        return future.result()
+    except Exception as exc:
+        if not worker_lost(exc):
+            raise
+        return Outcome(row=None, per_channel=np.zeros(0), at_hz=np.zeros(0), feasible=False,
+                       lower_bound=0, lower_bound_reason="",
+                       warnings=(f"the upper-bound search was lost with its worker "
+                                 f"({type(exc).__name__}): no upper bound from it",))
 
 
 def _upper(upper, problem, deadline):

@@ -77,7 +77,9 @@ class Outcome:
         Combinations scored.
     searched_up_to : int or None
         Every combination of at most this cost was decided (None: every level).
-    stopped_by : {"none", "time", "budget"}
+    stopped_by : {"none", "time", "budget", "workers"}
+        ``workers``: the scan lost its workers (a cluster's scheduler or every worker gone, or
+        a worker killed repeatedly); the levels completed before stay proven.
     warnings : tuple of str
     """
 
@@ -94,9 +96,11 @@ class Outcome:
     warnings: tuple[str, ...] = ()
 
 
-def stop_warning(stopped_by: str, limits: Limits, searched_up_to: int, by: str = "") -> str:
+def stop_warning(stopped_by: str, limits: Limits, searched_up_to: int, by: str = "",
+                 lost: str = "") -> str:
     """The one line of a search cut short by its limit: which limit, and up to which cost every
-    combination was checked (``by``: who shared the limit, e.g. auto's three stages).
+    combination was checked (``by``: who shared the limit, e.g. auto's three stages; ``lost``:
+    for ``stopped_by="workers"``, how the workers were lost).
 
     Examples
     --------
@@ -104,7 +108,14 @@ def stop_warning(stopped_by: str, limits: Limits, searched_up_to: int, by: str =
     'search stopped at the time limit of 3 s: every combination with at most 5 added states was checked, larger ones were not'
     >>> stop_warning("time", Limits(time_limit=6.21, run_limit=10), 2)[:73]
     'search stopped at the time limit of 10 s (its share 6.2 s; the rest: buil'
+    >>> stop_warning("workers", Limits(), 4, lost="the scheduler went away")
+    'search stopped when it lost its workers (the scheduler went away): every combination with at most 4 added states was checked, larger ones were not'
     """
+    done = (f"every combination with at most {searched_up_to} added states was checked, larger "
+            "ones were not" if searched_up_to >= 0 else "no combination was checked")
+    by = f" ({by})" if by else ""
+    if stopped_by == "workers":
+        return f"search stopped when it lost its workers{f' ({lost})' if lost else ''}{by}: {done}"
     what = f"the budget of {limits.budget} combinations" if stopped_by == "budget" \
         else f"the time limit of {limits.time_limit:g} s"
     if stopped_by != "budget" and limits.run_limit is not None \
@@ -112,9 +123,7 @@ def stop_warning(stopped_by: str, limits: Limits, searched_up_to: int, by: str =
         what = (f"the time limit of {limits.run_limit:g} s (its share {limits.time_limit:.2g} s; "
                 "the rest: building the problem, then the stability verdict and the "
                 "comparisons)")
-    done = (f"every combination with at most {searched_up_to} added states was checked, larger "
-            "ones were not" if searched_up_to >= 0 else "no combination was checked")
-    return f"search stopped at {what}{f' ({by})' if by else ''}: {done}"
+    return f"search stopped at {what}{by}: {done}"
 
 
 class Algorithm(Protocol):

@@ -35,7 +35,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ...errors import InputError
+from ...errors import ClusterError, InputError
 from ...progress import as_progress
 from ..result import ParetoPoint
 from .base import Limits, Outcome, stop_warning
@@ -204,7 +204,7 @@ class LevelScan:
         winner = None                    # (row, per, at)
         pareto: list[ParetoPoint] = []
         best_found = None                # (refined max, row, per, at)
-        evaluated, searched_up_to, stopped_by = 0, self.start - 1, "none"
+        evaluated, searched_up_to, stopped_by, lost = 0, self.start - 1, "none", ""
         state = _RowsState(ev, tol, self.exhaustive)
         pool = BlockPool(self.workers, state)
         width = len(problem.costs)
@@ -219,10 +219,14 @@ class LevelScan:
                     bar.stage(f"level {level}", lv.size(level))     # the level's combinations
                     blocks = _coalesced(lv.blocks(level))
                     cache: dict = {}
-                    feasible, merged, cut = _run_level(
-                        pool, ev, blocks, tol, problem.accept, deadline, left, bar,
-                        width=width, rows=lv.size(level), exhaustive=self.exhaustive,
-                        cache=cache, screen=state.screen)
+                    try:
+                        feasible, merged, cut = _run_level(
+                            pool, ev, blocks, tol, problem.accept, deadline, left, bar,
+                            width=width, rows=lv.size(level), exhaustive=self.exhaustive,
+                            cache=cache, screen=state.screen)
+                    except ClusterError as exc:        # the levels done stay proven
+                        stopped_by, lost = "workers", str(exc)
+                        break
                     evaluated += merged.n
                     if cut != "none":
                         stopped_by = cut
@@ -241,7 +245,7 @@ class LevelScan:
                     searched_up_to = None              # every level was decided
         finally:
             bar.close()
-        warnings = [stop_warning(stopped_by, limits, searched_up_to)] \
+        warnings = [stop_warning(stopped_by, limits, searched_up_to, lost=lost)] \
             if stopped_by != "none" else []
         return _scan_outcome(self, problem, winner, best_found, lv.levels, searched_up_to,
                              stopped_by, pareto, evaluated, warnings)

@@ -212,9 +212,7 @@ class BlockPool:
         try:
             yield from self._pool.stream(_call, ((ref, *a) for a in args))
         except Lost as exc:
-            raise ClusterError(f"the exact scan lost its workers: {exc}; the levels proven "
-                               "before are not reported (run again, or with --jobs 1)") \
-                from None
+            raise ClusterError(str(exc)) from None
 
 
 @contextmanager

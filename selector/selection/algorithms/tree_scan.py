@@ -53,6 +53,7 @@ import time
 
 import numpy as np
 
+from ...errors import ClusterError
 from ...progress import as_progress
 from .base import Limits, Outcome, stop_warning
 from .blocks import (_Block, _compact, _first_accepted, _level_best, _RowsState, _run_level,
@@ -383,7 +384,7 @@ class TreeScan:
         bar = as_progress(progress).task("search", unit="combinations", limit=limits.time_limit,
                                        of=limits.run_limit)
         winner, best_found, pareto = None, None, []
-        evaluated, searched_up_to, stopped_by = 0, self.start - 1, "none"
+        evaluated, searched_up_to, stopped_by, lost = 0, self.start - 1, "none", ""
         try:
             with BlockPool(self.workers, state) as pool:
                 for level in lvp.levels:
@@ -408,11 +409,16 @@ class TreeScan:
                     bar.stage(f"level {level}", len(rows) if not len(front) else None)
                     left = None if limits.budget is None else limits.budget - evaluated
                     cache: dict = {}
-                    feasible, merged, cut = _run_level(
-                        pool, ev, payloads, tol, problem.accept, deadline, left, bar,
-                        width=width, rows=len(rows) + (POOL_ROWS if len(front) else 0),
-                        cache=cache, screen=state.screen, abandon=None if self.ceiling is None
-                        else (lambda lv=level: self._above(lv)))
+                    try:
+                        feasible, merged, cut = _run_level(
+                            pool, ev, payloads, tol, problem.accept, deadline, left, bar,
+                            width=width, rows=len(rows) + (POOL_ROWS if len(front) else 0),
+                            cache=cache, screen=state.screen,
+                            abandon=None if self.ceiling is None
+                            else (lambda lv=level: self._above(lv)))
+                    except ClusterError as exc:        # the levels done stay proven
+                        stopped_by, lost = "workers", str(exc)
+                        break
                     evaluated += merged.n
                     if cut == "ceiling":
                         break
@@ -438,8 +444,8 @@ class TreeScan:
                     searched_up_to = None
         finally:
             bar.close()
-        warnings = [stop_warning(stopped_by, limits, searched_up_to)] \
-            if stopped_by != "none" and self.stop_note else []
+        warnings = [stop_warning(stopped_by, limits, searched_up_to, lost=lost)] \
+            if stopped_by != "none" and (self.stop_note or stopped_by == "workers") else []
         return _scan_outcome(self, problem, winner, best_found, lvp.levels,
                              searched_up_to, stopped_by, pareto, evaluated, warnings)
 
