@@ -13,6 +13,8 @@ ratio divides by the 1-worker figure measured in the same run.
    scored by the level scan on 1 and 2 local workers and on the cluster: rows per second, the
    speedup, the per-worker rate, and the time of that level on 32 workers projected from the
    measured rates (Amdahl: the serial share ``s = 2 T2 / T1 - 1`` measured on 2 workers,
+   with the CPU seconds of the driver and its local workers, start-up included, beside it:
+   what the parallel run spent beyond the serial one is its overhead, the rest idle cores),
    ``T32 = T1 (s + (1 - s) / 32)``).  The local workers' start-up (spawn, import, the scan's
    state read) is inside their time, the cluster's workers are up before: hence a large level.
 3. *Time to a proven minimum* at 5 % on 2 workers, or the lower bound reached within
@@ -22,7 +24,7 @@ The machine must be quiet: the ratios are only as good as the cores are free (th
 the load average before and after).  ``--quick``: 8 s searches, level 5, a 30 s proof (a smoke
 test of the script, not a measurement).
 
-Run: ``.venv/bin/python benchmarks/bench_parallel.py [--quick]``; exit 1 if the answers of the
+Run: ``.venv/bin/python benchmarks/bench_parallel.py [--quick] [--parts 1 2 3]``; exit 1 if the answers of the
 fixed level differ between the configurations (they must be identical, bit for bit).
 """
 
@@ -30,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import sys
 import time
 from pathlib import Path
@@ -81,19 +84,28 @@ def bounds(problems, configs, seconds: float) -> list:
     return rows
 
 
+def _cpu() -> float:
+    """CPU seconds (user + system) of this process and of its ended children (the local
+    workers, once their pool is shut)."""
+    me, kids = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def scan_speed(P, configs, level: int):
     rows, outs, t1 = [], [], None
     for name, w in configs:
         w = Workers(w.jobs, w.backend, w.scheduler, w.client, pool_rows=0)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), _cpu()
         o = LevelScan(start=level, stop_at=level, workers=w).run(P)
         dt = time.perf_counter() - t
+        cpu = _cpu() - c if w.backend != "dask" else None
         outs.append(o)
         n = w.n_jobs if w.backend != "dask" else len(w.client.scheduler_info()["workers"])
         t1 = dt if t1 is None else t1
         serial = max(0.0, min(1.0, 2 * dt / t1 - 1)) if n == 2 else None
         t32 = t1 * (serial + (1 - serial) / 32) if serial is not None else None
-        rows.append([name, o.evaluated, f"{dt:.1f}", f"{o.evaluated / dt:,.0f}",
+        rows.append([name, o.evaluated, f"{dt:.1f}", "-" if cpu is None else f"{cpu:.1f}",
+                     f"{o.evaluated / dt:,.0f}",
                      f"{t1 / dt:.2f}x", f"{o.evaluated / dt / n:,.0f}",
                      "-" if serial is None else f"{serial:.2f}",
                      "-" if t32 is None else f"{t32:.1f} s"])
@@ -119,6 +131,8 @@ def main(argv=None) -> int:
     ap.add_argument("--level", type=int, default=None)
     ap.add_argument("--prove-limit", type=float, default=None)
     ap.add_argument("--no-dask", action="store_true", help="local workers only")
+    ap.add_argument("--parts", nargs="+", type=int, choices=(1, 2, 3), default=(1, 2, 3),
+                    help="which parts to run (default all: 1 bounds, 2 scan speed, 3 proof)")
     a = ap.parse_args(argv)
     seconds = a.time_limit or (8.0 if a.quick else 60.0)
     level = a.level if a.level is not None else (5 if a.quick else 7)
@@ -136,21 +150,26 @@ def main(argv=None) -> int:
             print("distributed not installed: no Dask rows")
     try:
         configs = _configs(client)
-        print(f"\n1. bounds after {seconds:g} s (auto)\n")
-        print(tabulate(bounds(problems, configs, seconds),
-                       headers=["tol", "workers", "levels proven up to", "lower bound",
-                                "upper bound", "how", "wall s"], tablefmt="github"))
-        print(f"\n2. exact-scan speed: every row of level {level} (level scan, 5 %)\n")
-        rows, same = scan_speed(problems[0.05], configs, level)
-        print(tabulate(rows, headers=["workers", "rows", "wall s", "rows/s", "speedup",
-                                      "rows/s per worker", "serial share",
-                                      "level on 32 workers (projected)"], tablefmt="github"))
-        print("answers of the level identical in every configuration: "
-              f"{'yes' if same else 'NO'}")
-        print(f"\n3. proof at 5 % on 2 local workers, within {prove_s:g} s\n")
-        print(tabulate(prove(problems[0.05], prove_s),
-                       headers=["tol", "workers", "upper bound", "lower bound", "proven",
-                                "wall s", "how"], tablefmt="github"))
+        same = True
+        if 1 in a.parts:
+            print(f"\n1. bounds after {seconds:g} s (auto)\n")
+            print(tabulate(bounds(problems, configs, seconds),
+                           headers=["tol", "workers", "levels proven up to", "lower bound",
+                                    "upper bound", "how", "wall s"], tablefmt="github"))
+        if 2 in a.parts:
+            print(f"\n2. exact-scan speed: every row of level {level} (level scan, 5 %)\n")
+            rows, same = scan_speed(problems[0.05], configs, level)
+            print(tabulate(rows, headers=["workers", "rows", "wall s", "CPU s", "rows/s",
+                                          "speedup", "rows/s per worker", "serial share",
+                                          "level on 32 workers (projected)"],
+                           tablefmt="github"))
+            print("answers of the level identical in every configuration: "
+                  f"{'yes' if same else 'NO'}")
+        if 3 in a.parts:
+            print(f"\n3. proof at 5 % on 2 local workers, within {prove_s:g} s\n")
+            print(tabulate(prove(problems[0.05], prove_s),
+                           headers=["tol", "workers", "upper bound", "lower bound", "proven",
+                                    "wall s", "how"], tablefmt="github"))
     finally:
         if client is not None:
             client.close()

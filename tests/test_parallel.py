@@ -89,13 +89,16 @@ def test_a_task_whose_worker_died_is_run_again(tmp_path):
 
 
 class _Dying(_RowsState):
-    """A level scan's state whose worker dies scoring the third block it is given (once)."""
+    """A level scan's state whose worker dies scoring the third block it is given (once; never
+    the driver, which scores the first blocks itself while the workers start)."""
 
     def __init__(self, ev, tol, marker):
         super().__init__(ev, tol)
-        self.marker, self.seen = marker, 0
+        self.marker, self.seen, self.driver = marker, 0, os.getpid()
 
     def block(self, *args):
+        if os.getpid() == self.driver:
+            return super().block(*args)
         self.seen += 1
         if self.seen == 3 and not os.path.exists(self.marker):
             open(self.marker, "w").close()

@@ -137,6 +137,11 @@ def _call(ref, *args):
     return state.block(*args)
 
 
+def _load(ref) -> None:
+    """A worker's first task: read the scan state into its cache (it starts with it)."""
+    ref.load()
+
+
 class BlockPool:
     """Blocks of one scan, scored by ``state.block(*args)`` where the :class:`Workers` say
     (module docstring); a context manager.  ``state`` is sent to the workers once, when the
@@ -206,11 +211,23 @@ class BlockPool:
             for i, a in enumerate(args):
                 yield i, self.state.block(*a)
             return
+        args, first = iter(args), 0
         if self._pool is None:
             self._open()
+            if isinstance(self._ref, _Ref):
+                # local processes take a second or so to start and read the state: score the
+                # first blocks here meanwhile (the screen learns its witnesses on them too)
+                ready = [self._pool.submit(_load, self._ref) for _ in range(self._pool.n_jobs)]
+                while not any(f.done() for f in ready):
+                    a = next(args, None)
+                    if a is None:
+                        return
+                    yield first, self.state.block(*a)
+                    first += 1
         ref = self._ref
         try:
-            yield from self._pool.stream(_call, ((ref, *a) for a in args))
+            for i, out in self._pool.stream(_call, ((ref, *a) for a in args)):
+                yield first + i, out
         except Lost as exc:
             raise ClusterError(str(exc)) from None
 
