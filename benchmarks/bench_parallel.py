@@ -70,13 +70,25 @@ def _configs(client):
     return out
 
 
-def bounds(problems, configs, seconds: float) -> list:
+def _busy(client) -> float:
+    """Seconds until the cluster runs no task (a time-limited search's tasks must not overlap
+    the next measurement); 0 without a cluster."""
+    t = time.perf_counter()
+    while client is not None and any(client.processing().values()):
+        time.sleep(0.2)
+    return time.perf_counter() - t
+
+
+def bounds(problems, configs, seconds: float, client=None) -> list:
     rows = []
     for tol, P in problems.items():
         for name, w in configs:
             t = time.perf_counter()
             o = Auto(workers=w).run(P, Limits(time_limit=seconds))
             dt = time.perf_counter() - t
+            late = _busy(client)
+            if late > 0.5:
+                print(f"({name}: the cluster ran tasks {late:.1f} s after the search returned)")
             rows.append([f"{tol:.0%}", name, o.searched_up_to if o.searched_up_to is not None
                          else "all", o.lower_bound,
                          P.cost(o.row) if o.feasible else "-", o.lower_bound_reason,
@@ -153,7 +165,7 @@ def main(argv=None) -> int:
         same = True
         if 1 in a.parts:
             print(f"\n1. bounds after {seconds:g} s (auto)\n")
-            print(tabulate(bounds(problems, configs, seconds),
+            print(tabulate(bounds(problems, configs, seconds, client),
                            headers=["tol", "workers", "levels proven up to", "lower bound",
                                     "upper bound", "how", "wall s"], tablefmt="github"))
         if 2 in a.parts:
