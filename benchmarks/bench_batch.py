@@ -206,18 +206,29 @@ def dask_scale(sizes):
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster, Client(cluster), \
             tempfile.TemporaryDirectory() as tmp:
-        for n in sizes:
+        rates = []
+        for k, n in enumerate(sizes):
             sw = _read(gg_random(Path(tmp), n))
             st = BatchSettings(compare=False).merged(sw.settings)
             rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
             t = time.perf_counter()
+            # a cache of its own per run: a size run twice (before and after a larger one, to
+            # bracket the machine's drift) computes everything again
             res = run_batch(sw.variants, st, backend="dask", scheduler=cluster.scheduler_address,
-                            cache=Path(tmp) / f"c{n}")
+                            cache=Path(tmp) / f"c{k}-{n}")
             dt = time.perf_counter() - t
             rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 - rss0
             r = res.robust
+            rates.append((n, n / dt))
             print(f"{n:9d} {dt:9.1f} {n / dt:11.1f} {r.elapsed_s:12.2f} "
                   f"{r.searched_variants or n:9d} {rss:23.0f}", flush=True)
+        small = min(n for n, _ in rates)
+        base = [v for n, v in rates if n == small]
+        ref = sum(base) / len(base)
+        for n, v in rates:
+            if n != small:
+                print(f"rate of {n} variants / mean rate of the {len(base)} run(s) of {small}: "
+                      f"{v / ref:.2f}")
 
 
 def main():
@@ -231,7 +242,10 @@ def main():
     ap.add_argument("--full-parallel", action="store_true",
                     help="also the full search's rows on 2 threads")
     ap.add_argument("--dask-scale", type=int, nargs="*", metavar="N",
-                    help="only the Dask scaling part: random sweeps of these sizes")
+                    help="only the Dask scaling part: random sweeps of these sizes, in this "
+                         "order (e.g. 2000 10000 2000: the small size before and after brackets "
+                         "the machine's drift; the larger ones' rates are compared with the "
+                         "mean of its runs)")
     a = ap.parse_args()
     if a.dask_scale:
         return dask_scale(a.dask_scale)
