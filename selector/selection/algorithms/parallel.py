@@ -11,7 +11,8 @@ the level's incumbent and the deadline.  :class:`BlockPool` runs the tasks throu
 protocol of :mod:`selector.executor` (``stream``: tasks made lazily, a task whose worker was
 lost run again), so a level is proven when every one of its blocks is scored, whoever scored
 it.  The pool is opened at the first level with more than :data:`POOL_ROWS` rows: small
-problems never start a worker.
+problems never start a worker; while local workers start (a second or so: spawn, import, the
+state read), this process scores the level's first blocks itself, as the serial path does.
 
 Why the answer does not depend on the workers: see :mod:`.blocks`.
 """
