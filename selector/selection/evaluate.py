@@ -397,20 +397,43 @@ class LowRankEvaluator:
         """
         if getattr(self, "_dropped", None) is None:
             d0 = np.where(self._free[None, :], 0.0, 1.0 - self._Fref)          # (nf, L)
-            A = self._G * d0[:, None, :]
-            A[..., np.arange(self.n_links), np.arange(self.n_links)] += 1.0
-            nch = self._Y.shape[2]
-            sol, rc = linalg.solve(A, np.concatenate([self._Y, self._G], axis=2))
-            AY, AG = sol[..., :nch], sol[..., nch:]
-            X0 = self._Xo - np.einsum("fcl,fl,flc->fc", self._Po, d0, AY)
-            P0 = self._Po - np.einsum("fcl,fl,flm->fcm", self._Po, d0, AG)
-            Y0 = self._Y - np.einsum("flm,fm,fmk->flk", self._G, d0, AY)
-            G0 = self._G - np.einsum("flm,fm,fmn->fln", self._G, d0, AG)
+            X0, P0, G0, Y0, rc = self.shifted_reference(d0)
             none = [next((c for c, a in enumerate(cands) if a.name == "none"), -1)
                     for cands in self.candidates]
             ok = (rc > _DROPPED_RCOND) & np.all(np.isfinite(X0), axis=1) & (min(none) >= 0)
             self._dropped = (X0, P0, G0, Y0, ok, np.array(none))
         return self._dropped
+
+    def shifted_reference(self, d0: np.ndarray):
+        """The Woodbury quantities of another reference, ``F_ref + d0`` on every link.
+
+        One Woodbury step from the exact reference: with ``A = I + G diag(d0)``,
+
+            X' = X_o - P_o d0 A^-1 Y,   P' = P_o - P_o d0 A^-1 G,
+            Y' = Y - G d0 A^-1 Y,       G' = G - G d0 A^-1 G,
+
+        so that a combination's gains are ``W = X' - P' Δ' (I + G' Δ')^-1 Y'`` with
+        ``Δ' = diag(F - F_ref - d0)``.  ``d0`` has shape (nf, L) (0 on a link: that link's
+        reference stays exact).
+
+        Returns
+        -------
+        X, P, G, Y : ndarray
+            Shapes (nf, nch), (nf, nch, L), (nf, L, L), (nf, L, nch).
+        rcond : ndarray (nf,)
+            Reciprocal condition of ``A`` per frequency (:func:`selector.linalg.solve`); the
+            shifted reference is trustworthy only where it is not small.
+        """
+        A = self._G * d0[:, None, :]
+        A[..., np.arange(self.n_links), np.arange(self.n_links)] += 1.0
+        nch = self._Y.shape[2]
+        sol, rc = linalg.solve(A, np.concatenate([self._Y, self._G], axis=2))
+        AY, AG = sol[..., :nch], sol[..., nch:]
+        X = self._Xo - np.einsum("fcl,fl,flc->fc", self._Po, d0, AY)
+        P = self._Po - np.einsum("fcl,fl,flm->fcm", self._Po, d0, AG)
+        Y = self._Y - np.einsum("flm,fm,fmk->flk", self._G, d0, AY)
+        G = self._G - np.einsum("flm,fm,fmn->fln", self._G, d0, AG)
+        return X, P, G, Y, rc
 
     def screen_max_errors(self, choice, idx):
         """:meth:`max_errors` on a frequency subset ``idx`` for screening, computed as a sparse
