@@ -154,3 +154,16 @@ def test_time_limit_is_respected():
     got = relaxation_bound(p, time_limit=1e-3)
     assert got.elapsed < 0.5 * full.elapsed + 0.2 and got.rounds <= 1
     assert 0 <= got.lower_bound <= full.lower_bound
+
+
+def test_auto_reports_the_relaxation_bound_when_it_is_larger():
+    """auto cut short (a probe of one row, a budget of three): the exhausted levels prove little,
+    the relaxation proves 3 (gas generator, 1 %, complex metric); auto reports it, with its
+    reason, and it stays at or below the answer's cost (the brute-force minimum is 10)."""
+    from selector.selection.algorithms import Auto, Limits
+    p = _problem(_engine("gas_generator"), 0.01, "complex")
+    relax = relaxation_bound(p)
+    out = Auto(probe_rows=1).run(p, Limits(budget=3))
+    assert out.lower_bound >= relax.lower_bound == 3
+    assert out.lower_bound_reason.startswith(NAME)
+    assert out.feasible and out.lower_bound <= p.cost(out.row)

@@ -78,9 +78,9 @@ feasible combination satisfies*.  Any set of them, at any frequencies and direct
 the LP :math:`\min \sum k_{ic} \lambda_{ic}` whose feasible set contains every feasible
 combination: its optimum is a lower bound on the minimal added states.  The directions are
 generated as cuts: start from the cheapest point, add the tangent at each violated disk's
-point, solve again, until no disk is violated (then the LP point satisfies every disk of every
-usable frequency: it is the optimum of the whole relaxation) or the rounds or the time run out
-(every round's bound is valid on its own).
+point, solve again, until no disk is violated by more than ``1e-3 K`` (then the LP point
+nearly satisfies every disk of every usable frequency: the bound is within that of the whole
+relaxation's) or the rounds or the time run out (every round's bound is valid on its own).
 
 Certificate and rounding
 ------------------------
@@ -143,7 +143,7 @@ _ETA = 1e-9
 #: only asymptotically; every LP's bound is valid whatever is left uncut).
 _VIOLATION = 1e-3
 
-#: most disks cut per round (the most violated first), and the tangents of a disk's first cut.
+#: most rows added per round (the most violated disks first).
 _ROWS_PER_ROUND = 400
 
 #: iterations of the enclosing-circle centre (Badoiu-Clarkson).
@@ -410,12 +410,17 @@ def relaxation_bound(problem, *, time_limit: float | None = None,
     for i, sl in enumerate(problem.slots):
         membership[i, list(sl.links)] = 1.0
     tol = problem.tolerance
-    ex = [e for e in (_expansion(ev, membership, valid, tol, centre)
-                      for centre in (False, True)) if e is not None]
-    usable = len(np.unique(np.concatenate([e.fi for e in ex]))) if ex else 0
+    ex = []
+    for centre in (False, True):
+        if left() is not None and left() <= 0:
+            break
+        e = _expansion(ev, membership, valid, tol, centre)
+        if e is not None:
+            ex.append(e)
     grid = len(ev.f_hz)
     if not ex:
         return None
+    usable = len(np.unique(np.concatenate([e.fi for e in ex])))
     lp = _Relaxation(problem, ex)
     cheapest = [int(np.argmin(c)) for c in problem.costs]
     trivial = float(sum(min(c) for c in problem.costs))

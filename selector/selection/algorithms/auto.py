@@ -11,6 +11,11 @@
    added states: the set's error is the upper-bound search's, not necessarily the smallest
    among the sets of that cost); if the time runs out first, the answer is the upper bound,
    with the lower bound and the gap.
+4. *Relaxation*: when the probe did not decide, the LP relaxation of the first-order gains
+   (:mod:`selector.selection.relaxation`, one small LP or a few, usually well under a second)
+   gives a lower bound of its own, proven without enumeration; the reported lower bound is the
+   larger of it and the exhausted levels', with that one's reason.  A relaxation bound above
+   the answer's cost would contradict its proof: it is an internal error, never reported.
 
 The time limit is shared: the probe gets at most a quarter (many delays make even the first
 levels slow to score), the upper-bound search at most two thirds of what the probe leaves (it
@@ -33,6 +38,7 @@ import time
 
 import numpy as np
 
+from ..relaxation import relaxation_bound
 from .base import Limits, Outcome, stop_warning
 from .level_scan import LevelScan
 from .milp import Milp
@@ -49,6 +55,9 @@ PROBE_SHARE = 0.25
 
 #: Share of the time left after the probe that the upper-bound search may take.
 UPPER_SHARE = 2.0 / 3.0
+
+#: Share of the time left after the probe that the relaxation bound may take.
+RELAX_SHARE = 0.1
 
 
 class Auto:
@@ -122,6 +131,13 @@ class Auto:
                                           probe_budget == limits.budget):
             return probe                             # decided, or the user's own budget
         start = probe.searched_up_to + 1
+        rest = left()
+        relax = relaxation_bound(problem, time_limit=None if rest is None else RELAX_SHARE * rest)
+        if relax is not None and relax.infeasible:   # proven: nothing meets the tolerance
+            return Outcome(row=probe.row, per_channel=probe.per_channel, at_hz=probe.at_hz,
+                           feasible=False, lower_bound=relax.lower_bound,
+                           lower_bound_reason=relax.reason, pareto=probe.pareto,
+                           evaluated=probe.evaluated, searched_up_to=probe.searched_up_to)
         budget = None if limits.budget is None else max(limits.budget - probe.evaluated, 1)
         if known is not None:                        # the upper bound is known: prove it
             ub = known
@@ -143,6 +159,7 @@ class Auto:
                                      by="probe, upper-bound search and tree scan together"),) \
                 + warnings
         if lb.feasible:                              # cheaper than the upper bound: minimal
+            _consistent(relax, problem.cost(lb.row))
             return Outcome(row=lb.row, per_channel=lb.per_channel, at_hz=lb.at_hz, feasible=True,
                            lower_bound=lb.lower_bound, lower_bound_reason=lb.lower_bound_reason,
                            pareto=pareto, evaluated=evaluated, searched_up_to=lb.searched_up_to,
@@ -153,6 +170,10 @@ class Auto:
                          lower_bound=0, lower_bound_reason="")
         reason = lb.lower_bound_reason if lb.lower_bound >= probe.lower_bound \
             else probe.lower_bound_reason
+        if relax is not None and relax.lower_bound > lower:
+            if ub.feasible:
+                _consistent(relax, problem.cost(ub.row))
+            lower, reason = relax.lower_bound, relax.reason
         if ub.feasible:
             proven = lower >= problem.cost(ub.row)
             return Outcome(row=ub.row, per_channel=ub.per_channel, at_hz=ub.at_hz, feasible=True,
@@ -233,6 +254,14 @@ class Auto:
         if "ub" not in got:
             got["ub"] = future.result()
         return got["ub"], lb
+
+
+def _consistent(relax, cost: int):
+    """A relaxation bound above a verified set's cost contradicts its proof: an internal error
+    (exit 4), never a reported bound."""
+    if relax is not None and relax.lower_bound > cost:
+        raise RuntimeError(f"internal error: the {relax.reason} proves {relax.lower_bound} "
+                           f"added states, above the verified set's {cost}")
 
 
 def _upper(upper, problem, deadline):
