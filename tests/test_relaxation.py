@@ -100,8 +100,8 @@ def test_bound_is_not_trivial():
 
 
 @pytest.mark.parametrize("metric", ["modulus", "complex"])
-@pytest.mark.parametrize("centre", [False, True])
-def test_remainder_bound_holds_against_the_full_solve(metric, centre):
+@pytest.mark.parametrize("point", ["exact", "centre", "cheapest"])
+def test_remainder_bound_holds_against_the_full_solve(metric, point):
     """|W - W1| <= r(combination) at every frequency the relaxation uses, W from the full
     N x N solve: the claim of the module docstring on random combinations."""
     p = _problem(_engine("staged_combustion"), 0.05, metric)
@@ -113,7 +113,8 @@ def test_remainder_bound_holds_against_the_full_solve(metric, centre):
     valid = np.zeros(ev._dtab.shape[:2], bool)
     for i, c in enumerate(p.slot_candidates):
         valid[i, :len(c)] = True
-    e = _expansion(ev, membership, valid, p.tolerance, centre)
+    e = _expansion(ev, membership, valid, p.tolerance, point,
+                   [int(np.argmin(c)) for c in p.costs])
     assert e is not None and len(e.fi) > 20
     rng = np.random.default_rng(1)
     f = ev.f_hz[e.fi]
@@ -125,7 +126,7 @@ def test_remainder_bound_holds_against_the_full_solve(metric, centre):
         if metric == "complex":
             W1 = W1 + ev.We[e.fi]
         r = np.einsum("if,ifh->fh", np.abs(d), e.b)
-        assert np.all(np.abs(W - W1) <= r + 1e-12 * np.abs(W)), (row, centre)
+        assert np.all(np.abs(W - W1) <= r + 1e-12 * np.abs(W)), (row, point)
         # and the remainder is not vacuous: the first order is close where r is small
         small = r < 1e-3 * np.abs(W)
         assert small.any()

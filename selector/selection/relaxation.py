@@ -20,10 +20,14 @@ evaluator's gain formula is exact:
 
 .. math::  W = X - P D (I + G D)^{-1} Y, \qquad D = \operatorname{diag}(\delta).
 
-Two expansion points are used, and every constraint of both enters one LP: the exact model,
-and per slot and frequency the centre :math:`z_i(f)` of a small circle enclosing the slot's
-candidate factors (:math:`F^0_l = z_i`), which makes the largest :math:`|\delta|` up to twice
-smaller.  Either is a valid choice; nothing below depends on the centre being optimal.
+Three expansion points are used (:data:`POINTS`), and the constraints of all three enter one
+LP: the *cheapest combination* (``none`` everywhere: the delays-dropped model; there
+:math:`\delta = 0`, so the first-order model is exact at the LP's starting point), the *exact*
+model, and per slot and frequency the *centre* :math:`z_i(f)` of a small circle enclosing the
+slot's candidate factors (:math:`F^0_l = z_i`), which makes the largest :math:`|\delta|` up to
+twice smaller and so reaches higher frequencies.  Any point is a valid choice; nothing below
+depends on the centre being optimal, and a shifted point is used only at frequencies where its
+Woodbury step is well conditioned (reciprocal condition above ``1e-8``).
 
 First order and remainder
 -------------------------
@@ -130,7 +134,10 @@ NAME = "LP relaxation of the first-order gains"
 #: remainder bounds are used only where the certified contraction is below this.
 _CONTRACTION_MAX = 1.0 - 1e-6
 
-#: reciprocal condition below which the centred expansion point is not used at a frequency.
+#: the expansion points (:func:`_expansion`); every one's rows enter the one LP.
+POINTS = ("cheapest", "exact", "centre")
+
+#: reciprocal condition below which a shifted expansion point is not used at a frequency.
 _CENTRE_RCOND = 1e-8
 
 #: relative inflation of the remainder coefficients and of the right-hand sides (rounding).
@@ -167,6 +174,8 @@ class RelaxationBound:
         Grid frequencies with a row in that LP.
     usable : int
         Grid frequencies where a remainder bound holds (the relaxation may use them).
+    highest_hz : float
+        The highest of them, Hz.
     grid : int
         Frequencies of the problem's grid.
     rows : int
@@ -185,6 +194,7 @@ class RelaxationBound:
     optimum: float
     frequencies: int
     usable: int
+    highest_hz: float
     grid: int
     rows: int
     rounds: int
@@ -231,19 +241,23 @@ def _enclosing_centre(tab: np.ndarray, valid: np.ndarray) -> np.ndarray:
 
 
 def _expansion(ev: LowRankEvaluator, membership: np.ndarray, valid: np.ndarray, tol: float,
-               centre: bool) -> _Expansion | None:
+               point: str, cheapest=None) -> _Expansion | None:
+    """The first-order model at ``point``: ``"exact"`` (the exact model), ``"centre"`` (each
+    slot's enclosing-circle centre), ``"cheapest"`` (the combination ``cheapest``, one
+    candidate index per slot: with ``none`` there, the delays-dropped model)."""
     tab = np.where(valid[:, :, None], ev._dtab, 0.0)                 # (ns, cmax, nf)
-    if centre:
-        z = _enclosing_centre(tab, valid)                              # (ns, nf)
+    if point == "exact":
+        X, P, G, Y = ev._Xo, ev._Po, ev._G, ev._Y
+        ok = np.ones(len(ev.f_hz), bool)
+    else:
+        z = _enclosing_centre(tab, valid) if point == "centre" \
+            else tab[np.arange(len(tab)), np.asarray(cheapest, int)]   # (ns, nf)
         sl = ev._slot_of_link
         d0 = np.zeros(ev._G.shape[:2], complex)                        # (nf, L)
         d0[:, sl >= 0] = z[sl[sl >= 0]].T
         X, P, G, Y, rc = ev.shifted_reference(d0)
         tab = np.where(valid[:, :, None], tab - z[:, None, :], 0.0)
         ok = (rc > _CENTRE_RCOND) & np.all(np.isfinite(X), axis=1)
-    else:
-        X, P, G, Y = ev._Xo, ev._Po, ev._G, ev._Y
-        ok = np.ones(len(ev.f_hz), bool)
     L = G.shape[1]
     dm = np.abs(tab).max(axis=1).T @ membership                        # (nf, L): m_l
     # (a): the 2-norm contraction
@@ -410,19 +424,20 @@ def relaxation_bound(problem, *, time_limit: float | None = None,
     for i, sl in enumerate(problem.slots):
         membership[i, list(sl.links)] = 1.0
     tol = problem.tolerance
+    cheapest = [int(np.argmin(c)) for c in problem.costs]
     ex = []
-    for centre in (False, True):
+    for point in POINTS:
         if left() is not None and left() <= 0:
             break
-        e = _expansion(ev, membership, valid, tol, centre)
+        e = _expansion(ev, membership, valid, tol, point, cheapest)
         if e is not None:
             ex.append(e)
     grid = len(ev.f_hz)
     if not ex:
         return None
-    usable = len(np.unique(np.concatenate([e.fi for e in ex])))
+    fi = np.unique(np.concatenate([e.fi for e in ex]))
+    usable, highest = len(fi), float(ev.f_hz[fi].max())
     lp = _Relaxation(problem, ex)
-    cheapest = [int(np.argmin(c)) for c in problem.costs]
     trivial = float(sum(min(c) for c in problem.costs))
     lam = lp.lam_of_row(cheapest)
     best, done, n_rounds, converged, infeasible, rows = trivial, False, 0, False, False, 0
@@ -452,8 +467,9 @@ def relaxation_bound(problem, *, time_limit: float | None = None,
             lam = res.x
     if infeasible:
         top = int(sum(max(c) for c in problem.costs)) + 1
-        return RelaxationBound(top, True, float("inf"), len(np.unique(lp.freqs)), usable, grid,
-                               len(lp.A), n_rounds, True, time.perf_counter() - t0)
+        return RelaxationBound(top, True, float("inf"), len(np.unique(lp.freqs)), usable,
+                               highest, grid, len(lp.A), n_rounds, True,
+                               time.perf_counter() - t0)
     bound = int(np.ceil(best - _ETA * max(1.0, abs(best))))
-    return RelaxationBound(max(bound, 0), False, best, freqs, usable, grid, rows, n_rounds,
-                           converged, time.perf_counter() - t0)
+    return RelaxationBound(max(bound, 0), False, best, freqs, usable, highest, grid, rows,
+                           n_rounds, converged, time.perf_counter() - t0)
