@@ -17,7 +17,9 @@ One run measures, each with the same wall-time limit for both algorithms:
 Every run goes through ``select`` with its default comparisons (as the demo does), so the times
 are like for like.  Columns: wall time (s), the answer (added states, max error), the lower
 bound and what proved it, the gap, ``proven`` (the answer is minimal), ``stopped_by``, rows
-scored.  A run without a feasible set shows its best set's error.  The machine may be shared:
+scored, and the LP relaxation's bound alone (:func:`selector.selection.relaxation.
+relaxation_bound` on the same problem, with its time; ``auto`` reports it when it beats the
+exhausted levels; ``benchmarks/bench_relaxation.py`` shows why it rarely does).  A run without a feasible set shows its best set's error.  The machine may be shared:
 the times are wall times of this run, the ratios the ones to read.
 
 Run: ``.venv/bin/python benchmarks/bench_scale.py [--time-limit 20] [--k 2 3 5 ...]``
@@ -45,11 +47,19 @@ from tabulate import tabulate  # noqa: E402
 from selector.model import load_engine  # noqa: E402
 from selector.selection import select  # noqa: E402
 from selector.selection.algorithms import Auto, Limits, LevelScan  # noqa: E402
+from selector.selection.problem import Problem  # noqa: E402
+from selector.selection.relaxation import relaxation_bound  # noqa: E402
 from selector.spec import ScoringSpec  # noqa: E402
 from synthetic import synthetic_engine  # noqa: E402
 
 HEAD = ["engine", "delays", "tol %", "algorithm", "limit s", "time s", "states", "error %",
-        "lower bound", "gap", "proven", "stopped by", "rows scored"]
+        "lower bound", "gap", "proven", "stopped by", "rows scored", "relaxation bound"]
+
+
+def relaxation(eng, spec) -> str:
+    """The relaxation's bound on the problem of ``eng`` and ``spec``, with its time."""
+    r = relaxation_bound(Problem(eng, spec))
+    return "-" if r is None else f"{r.lower_bound} ({r.elapsed:.1f} s)"
 
 
 def run(eng, spec, algorithm, time_limit):
@@ -94,9 +104,10 @@ def main(argv=None) -> int:
     for k in args.k:
         eng = synthetic_engine(k, 0, check=False)
         spec = ScoringSpec.for_engine(eng, fmax=50.0, tolerance=0.05)
+        relax = relaxation(eng, spec)
         for alg in (Auto(), LevelScan()):
             _, r, _ = run(eng, spec, alg, T)
-            rows.append([f"synthetic k={k}", len(eng.delays), 5.0] + r)
+            rows.append([f"synthetic k={k}", len(eng.delays), 5.0] + r + [relax])
             print(tabulate([rows[-1]], tablefmt="plain"), flush=True)
 
     mc = load_engine(ROOT / "engines/multi_chamber.yaml")
@@ -104,9 +115,10 @@ def main(argv=None) -> int:
     for tol in args.tolerances:
         spec = ScoringSpec.for_engine(mc, fmax=50.0, tolerance=tol)
         overhead = 0.0
+        relax = relaxation(mc, spec)
         for alg in (Auto(), LevelScan()):
             _, r, dt = run(mc, spec, alg, T)
-            mc_rows.append(["multi_chamber", len(mc.delays), 100 * tol] + r)
+            mc_rows.append(["multi_chamber", len(mc.delays), 100 * tol] + r + [relax])
             print(tabulate([mc_rows[-1]], tablefmt="plain"), flush=True)
             # what select adds to the algorithm's limit (the problem, the comparisons), from
             # the runs that used all of it
@@ -115,7 +127,7 @@ def main(argv=None) -> int:
         # from run to run: a margin of half of it)
         limit = max(10 * t_demo - 1.5 * overhead, 0.1 * t_demo)
         sel, r, dt = run(mc, spec, Auto(), limit)
-        mc_rows.append(["multi_chamber", len(mc.delays), 100 * tol] + r)
+        mc_rows.append(["multi_chamber", len(mc.delays), 100 * tol] + r + [relax])
         print(tabulate([mc_rows[-1]], tablefmt="plain"), flush=True)
         goal.append([100 * tol, f"{limit:.1f}", f"{dt:.1f}", f"{dt / t_demo:.1f}",
                      sel.added_states if sel.feasible else "none",

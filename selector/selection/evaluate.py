@@ -404,7 +404,7 @@ class LowRankEvaluator:
             self._dropped = (X0, P0, G0, Y0, ok, np.array(none))
         return self._dropped
 
-    def shifted_reference(self, d0: np.ndarray):
+    def shifted_reference(self, d0: np.ndarray, idx=slice(None)):
         """The Woodbury quantities of another reference, ``F_ref + d0`` on every link.
 
         One Woodbury step from the exact reference: with ``A = I + G diag(d0)``,
@@ -413,26 +413,27 @@ class LowRankEvaluator:
             Y' = Y - G d0 A^-1 Y,       G' = G - G d0 A^-1 G,
 
         so that a combination's gains are ``W = X' - P' Δ' (I + G' Δ')^-1 Y'`` with
-        ``Δ' = diag(F - F_ref - d0)``.  ``d0`` has shape (nf, L) (0 on a link: that link's
-        reference stays exact).
+        ``Δ' = diag(F - F_ref - d0)``.  ``d0`` has shape (nf', L) (0 on a link: that link's
+        reference stays exact), on the frequencies ``idx`` of the grid.
 
         Returns
         -------
         X, P, G, Y : ndarray
-            Shapes (nf, nch), (nf, nch, L), (nf, L, L), (nf, L, nch).
-        rcond : ndarray (nf,)
+            Shapes (nf', nch), (nf', nch, L), (nf', L, L), (nf', L, nch).
+        rcond : ndarray (nf',)
             Reciprocal condition of ``A`` per frequency (:func:`selector.linalg.solve`); the
             shifted reference is trustworthy only where it is not small.
         """
-        A = self._G * d0[:, None, :]
+        G0, Y0, Xo, Po = self._G[idx], self._Y[idx], self._Xo[idx], self._Po[idx]
+        A = G0 * d0[:, None, :]
         A[..., np.arange(self.n_links), np.arange(self.n_links)] += 1.0
-        nch = self._Y.shape[2]
-        sol, rc = linalg.solve(A, np.concatenate([self._Y, self._G], axis=2))
+        nch = Y0.shape[2]
+        sol, rc = linalg.solve(A, np.concatenate([Y0, G0], axis=2))
         AY, AG = sol[..., :nch], sol[..., nch:]
-        X = self._Xo - np.einsum("fcl,fl,flc->fc", self._Po, d0, AY)
-        P = self._Po - np.einsum("fcl,fl,flm->fcm", self._Po, d0, AG)
-        Y = self._Y - np.einsum("flm,fm,fmk->flk", self._G, d0, AY)
-        G = self._G - np.einsum("flm,fm,fmn->fln", self._G, d0, AG)
+        X = Xo - np.einsum("fcl,fl,flc->fc", Po, d0, AY)
+        P = Po - np.einsum("fcl,fl,flm->fcm", Po, d0, AG)
+        Y = Y0 - np.einsum("flm,fm,fmk->flk", G0, d0, AY)
+        G = G0 - np.einsum("flm,fm,fmn->fln", G0, d0, AG)
         return X, P, G, Y, rc
 
     def screen_max_errors(self, choice, idx):

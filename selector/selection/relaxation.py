@@ -153,6 +153,9 @@ _VIOLATION = 1e-3
 #: most rows added per round (the most violated disks first).
 _ROWS_PER_ROUND = 400
 
+#: frequencies per block of an expansion's build, and empty blocks in a row that end it.
+_FREQ_BLOCK, _EMPTY_BLOCKS = 48, 2
+
 #: iterations of the enclosing-circle centre (Badoiu-Clarkson).
 _CENTRE_STEPS = 24
 
@@ -241,21 +244,23 @@ def _enclosing_centre(tab: np.ndarray, valid: np.ndarray) -> np.ndarray:
 
 
 def _expansion(ev: LowRankEvaluator, membership: np.ndarray, valid: np.ndarray, tol: float,
-               point: str, cheapest=None) -> _Expansion | None:
+               point: str, cheapest=None, idx=None) -> _Expansion | None:
     """The first-order model at ``point``: ``"exact"`` (the exact model), ``"centre"`` (each
     slot's enclosing-circle centre), ``"cheapest"`` (the combination ``cheapest``, one
-    candidate index per slot: with ``none`` there, the delays-dropped model)."""
-    tab = np.where(valid[:, :, None], ev._dtab, 0.0)                 # (ns, cmax, nf)
+    candidate index per slot: with ``none`` there, the delays-dropped model), on the grid
+    frequencies ``idx`` (default all); None where no frequency is usable."""
+    idx = np.arange(len(ev.f_hz)) if idx is None else np.asarray(idx, int)
+    tab = np.where(valid[:, :, None], ev._dtab[..., idx], 0.0)       # (ns, cmax, nf')
     if point == "exact":
-        X, P, G, Y = ev._Xo, ev._Po, ev._G, ev._Y
-        ok = np.ones(len(ev.f_hz), bool)
+        X, P, G, Y = ev._Xo[idx], ev._Po[idx], ev._G[idx], ev._Y[idx]
+        ok = np.ones(len(idx), bool)
     else:
         z = _enclosing_centre(tab, valid) if point == "centre" \
             else tab[np.arange(len(tab)), np.asarray(cheapest, int)]   # (ns, nf)
         sl = ev._slot_of_link
-        d0 = np.zeros(ev._G.shape[:2], complex)                        # (nf, L)
+        d0 = np.zeros((len(idx), ev.n_links), complex)                 # (nf', L)
         d0[:, sl >= 0] = z[sl[sl >= 0]].T
-        X, P, G, Y, rc = ev.shifted_reference(d0)
+        X, P, G, Y, rc = ev.shifted_reference(d0, idx)
         tab = np.where(valid[:, :, None], tab - z[:, None, :], 0.0)
         ok = (rc > _CENTRE_RCOND) & np.all(np.isfinite(X), axis=1)
     L = G.shape[1]
@@ -273,23 +278,51 @@ def _expansion(ev: LowRankEvaluator, membership: np.ndarray, valid: np.ndarray, 
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         sol, _ = linalg.solve(IN, rhs, condition=False)
         x = sol[..., 0]
-        q = np.max(np.einsum("flm,fm->fl", N, x) / x, axis=1)
+        q = np.max((N @ x[..., None])[..., 0] / x, axis=1)
         cert = np.all(x > 0, axis=1) & (q < _CONTRACTION_MAX) & np.isfinite(q)
-        vb[cert] = np.einsum("flm,fmc->flc", N[cert], sol[cert, :, 1:])
+        vb[cert] = N[cert] @ sol[cert, :, 1:]
     v = np.minimum(va[:, None, :], vb) * (1.0 + _R_INFLATE)            # (nf, L, nch)
     ok &= np.all(np.isfinite(v), axis=(1, 2)) & (np.isfinite(rho) | cert)
-    fi = np.flatnonzero(ok)
-    if not fi.size:
+    keep = np.flatnonzero(ok)
+    if not keep.size:
         return None
-    P, Y, v, X = P[fi], Y[fi], v[fi], X[fi]
-    a = np.einsum("fhl,flh,il->ifh", P, Y, membership)
-    b = np.einsum("fhl,flh,il->ifh", np.abs(P), v, membership)
+    P, Y, v, X = P[keep], Y[keep], v[keep], X[keep]
+    fi = idx[keep]
+    Yt, vt = np.swapaxes(Y, 1, 2), np.swapaxes(v, 1, 2)                 # (nf', nch, L)
+    a = np.moveaxis((P * Yt) @ membership.T, 2, 0)                      # (ns, nf', nch)
+    b = np.moveaxis((np.abs(P) * vt) @ membership.T, 2, 0)
     We, t = ev.We[fi], tol * ev.denom[fi]
     if ev.metric == "modulus":
         off, K = X, np.abs(We) + t
     else:
         off, K = X - We, t
-    return _Expansion(fi, tab[:, :, fi], a, b, off, K * (1.0 - _RHS_SLACK))
+    return _Expansion(fi, tab[:, :, keep], a, b, off, K * (1.0 - _RHS_SLACK))
+
+
+def _expansions(ev, membership, valid, tol, cheapest, left) -> list[_Expansion]:
+    """Every point's expansion, built in blocks of frequencies from the lowest up while time
+    is left (``left()``: seconds, or None); a point stops after :data:`_EMPTY_BLOCKS` blocks in
+    a row without a usable frequency (the contraction fails above).  Any subset of the grid
+    gives valid rows, so a cut-short build only weakens the bound."""
+    order = np.argsort(ev.f_hz, kind="stable")
+    blocks = [order[a:a + _FREQ_BLOCK] for a in range(0, len(order), _FREQ_BLOCK)]
+    out = []
+    for point in POINTS:
+        parts, empty = [], 0
+        for idx in blocks:
+            if empty >= _EMPTY_BLOCKS or (left() is not None and left() <= 0):
+                break
+            e = _expansion(ev, membership, valid, tol, point, cheapest, idx)
+            empty = 0 if e is not None else empty + 1
+            if e is not None:
+                parts.append(e)
+        if parts:
+            out.append(_Expansion(np.concatenate([e.fi for e in parts]),
+                                  np.concatenate([e.d for e in parts], axis=2),
+                                  *(np.concatenate([getattr(e, k) for e in parts],
+                                                   axis=1 if k in "ab" else 0)
+                                    for k in ("a", "b", "off", "K"))))
+    return out
 
 
 # --- the LP -------------------------------------------------------------------------------------
@@ -425,13 +458,7 @@ def relaxation_bound(problem, *, time_limit: float | None = None,
         membership[i, list(sl.links)] = 1.0
     tol = problem.tolerance
     cheapest = [int(np.argmin(c)) for c in problem.costs]
-    ex = []
-    for point in POINTS:
-        if left() is not None and left() <= 0:
-            break
-        e = _expansion(ev, membership, valid, tol, point, cheapest)
-        if e is not None:
-            ex.append(e)
+    ex = _expansions(ev, membership, valid, tol, cheapest, left)
     grid = len(ev.f_hz)
     if not ex:
         return None
