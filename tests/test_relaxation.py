@@ -138,14 +138,14 @@ def test_approximated_reference_is_not_handled():
 
 
 def test_infeasible_only_when_brute_force_agrees():
-    """A tolerance no combination meets (max order 1, 0.01 %): if the LP is declared infeasible,
+    """A tolerance no combination meets (max order 1, 0.01 %): the LP is certified infeasible,
     brute force finds nothing either; the bound is then above every combination's cost."""
     p = _problem(_engine("gas_generator"), 1e-4, "complex", max_order=1)
     got = relaxation_bound(p)
     assert _brute_minimum(p) == np.inf
-    if got.infeasible:
-        assert got.lower_bound > sum(max(c) for c in p.costs)
-        assert "infeasible" in got.reason
+    assert got.infeasible and got.optimum == np.inf
+    assert got.lower_bound > sum(max(c) for c in p.costs)
+    assert "infeasible" in got.reason
 
 
 def test_time_limit_is_respected():
@@ -168,3 +168,16 @@ def test_auto_reports_the_relaxation_bound_when_it_is_larger():
     assert out.lower_bound >= relax.lower_bound == 3
     assert out.lower_bound_reason.startswith(NAME)
     assert out.feasible and out.lower_bound <= p.cost(out.row)
+
+
+def test_auto_reports_a_certified_infeasibility():
+    """Nothing meets 0.01 % with first-order candidates (brute force agrees): auto beyond its
+    probe stops at the relaxation's certificate, infeasible, every level decided."""
+    from selector.selection.algorithms import Auto, Limits
+    p = _problem(_engine("gas_generator"), 1e-4, "complex", max_order=1)
+    relax = relaxation_bound(p)
+    assert relax.infeasible and _brute_minimum(p) == np.inf
+    out = Auto(probe_rows=1).run(p, Limits(budget=3))
+    assert not out.feasible and out.searched_up_to is None and out.stopped_by == "none"
+    assert out.lower_bound > sum(max(c) for c in p.costs)
+    assert out.lower_bound_reason == relax.reason and "infeasible" in out.lower_bound_reason

@@ -27,7 +27,7 @@ model, and per slot and frequency the *centre* :math:`z_i(f)` of a small circle 
 slot's candidate factors (:math:`F^0_l = z_i`), which makes the largest :math:`|\delta|` up to
 twice smaller and so reaches higher frequencies.  Any point is a valid choice; nothing below
 depends on the centre being optimal, and a shifted point is used only at frequencies where its
-Woodbury step is well conditioned (reciprocal condition above ``1e-8``).
+Woodbury step is well conditioned (reciprocal condition above ``1e-6``).
 
 First order and remainder
 -------------------------
@@ -101,8 +101,9 @@ simplices with :math:`A\lambda \le b`,
 rounding of the sums that form :math:`B` (relative error ~ :math:`10^{-13}` for ~:math:`10^4`
 terms).  The constraint data are the evaluator's floating-point numbers; the remainder
 coefficients are inflated by :math:`10^{-6}` relative and every right-hand side by
-:math:`10^{-9} K` against the rounding of the solves that formed them, so the bound is as
-sound as the evaluator's own feasibility decisions.
+:math:`10^{-8} K` against the rounding of the solves that formed them (a shifted point is used
+only where its Woodbury step has reciprocal condition above :math:`10^{-6}`: relative errors
+~ :math:`10^{-10}`), so the bound is as sound as the evaluator's own feasibility decisions.
 
 Infeasible LP: then no combination meets the tolerance at all.  It is reported only when
 certified: a phase-one LP (every row relaxed by :math:`s\,t`) has optimum :math:`s^* > 10^{-6}`
@@ -138,10 +139,10 @@ _CONTRACTION_MAX = 1.0 - 1e-6
 POINTS = ("cheapest", "exact", "centre")
 
 #: reciprocal condition below which a shifted expansion point is not used at a frequency.
-_CENTRE_RCOND = 1e-8
+_CENTRE_RCOND = 1e-6
 
 #: relative inflation of the remainder coefficients and of the right-hand sides (rounding).
-_R_INFLATE, _RHS_SLACK = 1e-6, 1e-9
+_R_INFLATE, _RHS_SLACK = 1e-6, 1e-8
 
 #: relative margin of the certified bound before it is rounded up (module docstring).
 _ETA = 1e-9
@@ -296,7 +297,7 @@ def _expansion(ev: LowRankEvaluator, membership: np.ndarray, valid: np.ndarray, 
         off, K = X, np.abs(We) + t
     else:
         off, K = X - We, t
-    return _Expansion(fi, tab[:, :, keep], a, b, off, K * (1.0 - _RHS_SLACK))
+    return _Expansion(fi, tab[:, :, keep], a, b, off, K * (1.0 + _RHS_SLACK))
 
 
 def _expansions(ev, membership, valid, tol, cheapest, left) -> list[_Expansion]:

@@ -137,7 +137,7 @@ class Auto:
             return Outcome(row=probe.row, per_channel=probe.per_channel, at_hz=probe.at_hz,
                            feasible=False, lower_bound=relax.lower_bound,
                            lower_bound_reason=relax.reason, pareto=probe.pareto,
-                           evaluated=probe.evaluated, searched_up_to=probe.searched_up_to)
+                           evaluated=probe.evaluated, searched_up_to=None)
         budget = None if limits.budget is None else max(limits.budget - probe.evaluated, 1)
         if known is not None:                        # the upper bound is known: prove it
             ub = known
