@@ -37,7 +37,8 @@ First order and remainder
            a_{ih} = \sum_{l \in \mathcal L_i} P_{hl} Y_{lh},
 
 and the remainder :math:`R_h = P_h D\, w`, :math:`w = G D (I + G D)^{-1} Y_h`.  Let
-:math:`m_l = \max_c |\delta_{l}|` over the slot's candidates and :math:`D_m = \operatorname{diag}(m)`;
+:math:`m_l = \max_c |\delta_{l}|` over the slot's candidates and
+:math:`D_m = \operatorname{diag}(m)`;
 every combination has :math:`D = D_m U`, :math:`U` diagonal with :math:`|U_{ll}| \le 1`.
 
 *Claim.* If (a) :math:`\rho = \|G D_m\|_2 < 1`, or (b) the non-negative matrix
@@ -69,8 +70,14 @@ evaluator's ``denom``):
 
 * ``complex``: :math:`|W_h - W_{e,h}| \le t`, so :math:`|W_{1,h} - W_{e,h}| \le t + |R_h|`;
 * ``modulus``: :math:`|W_h| \le |W_{e,h}| + t`, so :math:`|W_{1,h}| \le |W_{e,h}| + t + |R_h|`.
-  (The other side, :math:`|W_h| \ge |W_{e,h}| - t`, keeps :math:`W_1` *outside* a disk: not
-  convex, not used.  A combination that fails only by losing gain is invisible here.)
+  The other side, :math:`|W_h| \ge |W_{e,h}| - t`, keeps :math:`W_1` *outside* a disk, which
+  is not convex; what it does give convexly is the triangle inequality
+  :math:`|W_h| \le |X_h| + \sum_i |\delta_i| |a_{ih}| + |R_h|`, hence the *gain to recover*
+
+  .. math::  \sum_i |\delta_i| \,(|a_{ih}| + b_{ih}) \;\ge\; |W_{e,h}| - t - |X_h|,
+
+  informative where the expansion point itself has lost gain (the cheapest combination: every
+  delay dropped), linear in :math:`\lambda` below for the same reason as the disks.
 
 Both are :math:`|V_h| \le K_h + |R_h|` with :math:`V_h` affine in :math:`\delta`; for every unit
 :math:`u`, :math:`\operatorname{Re}(\bar u V_h) \le |V_h|`, hence the half-plane
@@ -78,13 +85,14 @@ Both are :math:`|V_h| \le K_h + |R_h|` with :math:`V_h` affine in :math:`\delta`
 :math:`\lambda_{ic} \ge 0`, :math:`\sum_c \lambda_{ic} = 1`; at a 0/1 point
 :math:`\delta_i = \sum_c \lambda_{ic} \delta_{ic}` and :math:`|\delta_i| = \sum_c \lambda_{ic}
 |\delta_{ic}|`, so every half-plane is a linear inequality in :math:`\lambda` that *every
-feasible combination satisfies*.  Any set of them, at any frequencies and directions, gives
-the LP :math:`\min \sum k_{ic} \lambda_{ic}` whose feasible set contains every feasible
-combination: its optimum is a lower bound on the minimal added states.  The directions are
-generated as cuts: start from the cheapest point, add the tangent at each violated disk's
-point, solve again, until no disk is violated by more than ``1e-3 K`` (then the LP point
-nearly satisfies every disk of every usable frequency: the bound is within that of the whole
-relaxation's) or the rounds or the time run out (every round's bound is valid on its own).
+feasible combination satisfies*; so is each gain to recover.  Any set of them, at any
+frequencies and directions, gives the LP :math:`\min \sum k_{ic} \lambda_{ic}` whose feasible
+set contains every feasible combination: its optimum is a lower bound on the minimal added
+states.  The rows are generated as cuts: start from the cheapest point, add the tangent at the
+point of each disk it violates and the row of each gain to recover it falls short of, solve
+again, until nothing is violated by more than ``1e-3 K`` (then the bound is within that of the
+whole relaxation's) or the rounds or the time run out (every round's bound is valid on its
+own).
 
 Certificate and rounding
 ------------------------
@@ -220,7 +228,8 @@ class _Expansion:
     """One expansion point's data on its usable frequencies ``fi`` (module docstring).
 
     ``d`` (ns, cmax, nf'): ``δ_ic``; ``a`` (ns, nf', nch); ``b`` (ns, nf', nch) >= 0;
-    ``off`` (nf', nch): ``V`` at ``δ = 0``; ``K`` (nf', nch)."""
+    ``off`` (nf', nch): ``V`` at ``δ = 0``; ``K`` (nf', nch); ``need`` (nf', nch): the gain a
+    feasible combination must recover, ``|W_e| - t - |X|`` (modulus metric; else -inf)."""
 
     fi: np.ndarray
     d: np.ndarray
@@ -228,6 +237,7 @@ class _Expansion:
     b: np.ndarray
     off: np.ndarray
     K: np.ndarray
+    need: np.ndarray
 
 
 def _enclosing_centre(tab: np.ndarray, valid: np.ndarray) -> np.ndarray:
@@ -295,9 +305,11 @@ def _expansion(ev: LowRankEvaluator, membership: np.ndarray, valid: np.ndarray, 
     We, t = ev.We[fi], tol * ev.denom[fi]
     if ev.metric == "modulus":
         off, K = X, np.abs(We) + t
+        need = np.abs(We) - t - np.abs(X) - _RHS_SLACK * (np.abs(We) + np.abs(X))
     else:
         off, K = X - We, t
-    return _Expansion(fi, tab[:, :, keep], a, b, off, K * (1.0 + _RHS_SLACK))
+        need = np.full(X.shape, -np.inf)
+    return _Expansion(fi, tab[:, :, keep], a, b, off, K * (1.0 + _RHS_SLACK), need)
 
 
 def _expansions(ev, membership, valid, tol, cheapest, left) -> list[_Expansion]:
@@ -322,7 +334,7 @@ def _expansions(ev, membership, valid, tol, cheapest, left) -> list[_Expansion]:
                                   np.concatenate([e.d for e in parts], axis=2),
                                   *(np.concatenate([getattr(e, k) for e in parts],
                                                    axis=1 if k in "ab" else 0)
-                                    for k in ("a", "b", "off", "K"))))
+                                    for k in ("a", "b", "off", "K", "need"))))
     return out
 
 
@@ -347,7 +359,8 @@ class _Relaxation:
         return lam
 
     def violations(self, lam):
-        """Per expansion: ``V`` (nf', nch) at ``lam`` and the relative excess of each disk."""
+        """Per expansion: ``V`` (nf', nch) at ``lam``, the relative excess of each disk and of
+        each gain to recover (module docstring)."""
         out = []
         for e in self.ex:
             lt = np.zeros(e.d.shape[:2])
@@ -356,25 +369,34 @@ class _Relaxation:
             sa = np.einsum("ic,icf->if", lt, np.abs(e.d))               # |δ_i| (a 0/1 point)
             V = e.off - np.einsum("if,ifh->fh", s, e.a)
             r = np.einsum("if,ifh->fh", sa, e.b)
-            out.append((V, (np.abs(V) - e.K - r) / e.K))
+            reach = np.einsum("if,ifh->fh", sa, np.abs(e.a)) + r
+            out.append((V, (np.abs(V) - e.K - r) / e.K, (e.need - reach) / e.K))
         return out
 
     def add_cuts(self, lam) -> int:
-        """Tangent rows at the violated disks of ``lam`` (the most violated first)."""
+        """Rows at the violated disks and gains to recover of ``lam`` (the most violated
+        first): a disk's tangent at ``lam``'s point, a gain's triangle-inequality row."""
         found = []
-        for k, (V, excess) in enumerate(self.violations(lam)):
+        for k, (V, excess, short) in enumerate(self.violations(lam)):
             f, h = np.nonzero(excess > _VIOLATION)
             found += [(excess[a, c], k, a, c, V[a, c]) for a, c in zip(f, h)]
+            f, h = np.nonzero(short > _VIOLATION)
+            found += [(short[a, c], k, a, c, None) for a, c in zip(f, h)]
         found.sort(key=lambda x: -x[0])
         found = found[:_ROWS_PER_ROUND]
         for _, k, f, h, V in found:
             e = self.ex[k]
-            u = V / abs(V)
-            # Re(conj u V(λ)) - r(λ) <= K, V = off - Σ_i δ_i a_i
-            self.A.append(-np.real(np.conj(u) * e.d[self.slot, self.cand, f]
-                                   * e.a[self.slot, f, h])
-                          - np.abs(e.d[self.slot, self.cand, f]) * e.b[self.slot, f, h])
-            self.b.append(e.K[f, h] - np.real(np.conj(u) * e.off[f, h]))
+            d = e.d[self.slot, self.cand, f]
+            rem = np.abs(d) * e.b[self.slot, f, h]
+            if V is None:
+                # Σ_i |δ_i| (|a_i| + b_i) >= need
+                self.A.append(-np.abs(d) * np.abs(e.a[self.slot, f, h]) - rem)
+                self.b.append(-e.need[f, h])
+            else:
+                u = V / abs(V)
+                # Re(conj u V(λ)) - r(λ) <= K, V = off - Σ_i δ_i a_i
+                self.A.append(-np.real(np.conj(u) * d * e.a[self.slot, f, h]) - rem)
+                self.b.append(e.K[f, h] - np.real(np.conj(u) * e.off[f, h]))
             self.k.append(e.K[f, h])
             self.freqs.append(e.fi[f])
         return len(found)
