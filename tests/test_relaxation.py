@@ -14,6 +14,7 @@ import itertools
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from selector.model import load_engine
 from selector.selection.evaluate import naive_gains
@@ -127,6 +128,10 @@ def test_remainder_bound_holds_against_the_full_solve(metric, point):
             W1 = W1 + ev.We[e.fi]
         r = np.einsum("if,ifh->fh", np.abs(d), e.b)
         assert np.all(np.abs(W - W1) <= r + 1e-12 * np.abs(W)), (row, point)
+        # the gain to recover: |W| <= |X| + sum_i |delta_i| (|a_i| + b_i)
+        X = e.off + (ev.We[e.fi] if metric == "complex" else 0)
+        reach = np.einsum("if,ifh->fh", np.abs(d), np.abs(e.a)) + r
+        assert np.all(np.abs(W) <= np.abs(X) + reach + 1e-12 * np.abs(W)), (row, point)
         # and the remainder is not vacuous: the first order is close where r is small
         small = r < 1e-3 * np.abs(W)
         assert small.any()
@@ -181,3 +186,67 @@ def test_auto_reports_a_certified_infeasibility():
     assert not out.feasible and out.searched_up_to is None and out.stopped_by == "none"
     assert out.lower_bound > sum(max(c) for c in p.costs)
     assert out.lower_bound_reason == relax.reason and "infeasible" in out.lower_bound_reason
+
+
+def _rows_and_feasible(name, tol, metric):
+    """The LP rows the relaxation generates (two rounds of cuts from the cheapest point and
+    from the feasible combinations), and every combination within the tolerance on the grid."""
+    from selector.selection.relaxation import POINTS, _expansions, _Relaxation  # noqa: F401
+    p = _problem(_engine(name), tol, metric)
+    ev = p.evaluator
+    ns = len(p.slots)
+    membership = np.zeros((ns, ev.n_links))
+    for i, sl in enumerate(p.slots):
+        membership[i, list(sl.links)] = 1.0
+    valid = np.zeros(ev._dtab.shape[:2], bool)
+    for i, c in enumerate(p.slot_candidates):
+        valid[i, :len(c)] = True
+    cheapest = [int(np.argmin(c)) for c in p.costs]
+    lp = _Relaxation(p, _expansions(ev, membership, valid, p.tolerance, cheapest, lambda: None))
+    lp.add_cuts(lp.lam_of_row(cheapest))
+    rows = np.array(list(itertools.product(*(range(len(c)) for c in p.slot_candidates))))
+    mx, _, _ = ev.max_errors(rows)
+    feasible = rows[mx <= p.tolerance]
+    for row in feasible[:: max(1, len(feasible) // 20)]:
+        lp.add_cuts(lp.lam_of_row(row))          # rows at points the LP should not cut
+    return p, lp, feasible
+
+
+@pytest.fixture(scope="module")
+def s2_rows():
+    return _rows_and_feasible("s2", 0.01, "modulus")
+
+
+def test_every_row_holds_at_every_feasible_combination(s2_rows):
+    """The rows are necessary conditions: every combination within the tolerance on the grid
+    (brute force) satisfies all of them, whatever point they were generated at."""
+    p, lp, feasible = s2_rows
+    assert len(lp.A) > 0 and len(feasible) > 0
+    A, b = np.array(lp.A), np.array(lp.b)
+    lam = np.array([lp.lam_of_row(r) for r in feasible])
+    assert np.all(lam @ A.T <= b[None, :] + 1e-9 * np.abs(b)[None, :])
+
+
+def test_certificate_is_the_solvers_optimum(s2_rows):
+    """With the solver's duals, B(mu) is the LP optimum (to the solver's tolerance) and stays at
+    or below the cheapest feasible combination's cost."""
+    p, lp, feasible = s2_rows
+    res = lp.solve(None)
+    assert res.status == 0
+    got = lp.certified(np.maximum(-res.ineqlin.marginals, 0.0))
+    assert abs(got - res.fun) <= 1e-6 * max(1.0, abs(res.fun))
+    assert got <= min(p.cost(r) for r in feasible)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(0.0, 3.0), st.floats(0.0, 10.0), st.integers(0, 2**31))
+def test_weak_duality_certificate_never_exceeds_a_feasible_cost(s2_rows, scale, noise, seed):
+    """B(mu) <= the cost of every feasible combination for any mu >= 0, not only the solver's
+    duals: multipliers around the optimal ones (scaled, perturbed), where B is largest."""
+    p, lp, feasible = s2_rows
+    res = lp.solve(None)
+    rng = np.random.default_rng(seed)
+    mu = scale * np.maximum(-res.ineqlin.marginals, 0.0) \
+        + noise * rng.random(len(lp.A)) * (rng.random(len(lp.A)) < 0.1)
+    cheapest = min(p.cost(r) for r in feasible)
+    assert lp.certified(mu) <= cheapest + 1e-9 * max(1.0, cheapest)
