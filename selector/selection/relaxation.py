@@ -159,8 +159,9 @@ _ETA = 1e-9
 #: only asymptotically; every LP's bound is valid whatever is left uncut).
 _VIOLATION = 1e-3
 
-#: most rows added per round (the most violated disks first).
-_ROWS_PER_ROUND = 400
+#: most rows added per round (the most violated disks first), and most entries of the dense
+#: row matrix (rows x candidates: 5e6 float64 = 40 MB; HiGHS holds a sparse copy).
+_ROWS_PER_ROUND, _MAX_ENTRIES = 400, 5_000_000
 
 #: frequencies per block of an expansion's build, and empty blocks in a row that end it.
 _FREQ_BLOCK, _EMPTY_BLOCKS = 48, 2
@@ -352,6 +353,7 @@ class _Relaxation:
         self.b: list[float] = []
         self.k: list[float] = []                  # each row's K: its scale in phase one
         self.freqs: list[int] = []
+        self.full = False                         # rows left out: the memory cap was reached
 
     def lam_of_row(self, row) -> np.ndarray:
         lam = np.zeros(len(self.cost))
@@ -383,7 +385,9 @@ class _Relaxation:
             f, h = np.nonzero(short > _VIOLATION)
             found += [(short[a, c], k, a, c, None) for a, c in zip(f, h)]
         found.sort(key=lambda x: -x[0])
-        found = found[:_ROWS_PER_ROUND]
+        room = max(0, _MAX_ENTRIES // max(1, len(self.cost)) - len(self.A))
+        self.full = bool(found) and room < len(found[:_ROWS_PER_ROUND])
+        found = found[:min(_ROWS_PER_ROUND, room)]
         for _, k, f, h, V in found:
             e = self.ex[k]
             d = e.d[self.slot, self.cand, f]
@@ -494,7 +498,7 @@ def relaxation_bound(problem, *, time_limit: float | None = None,
     freqs = 0
     while not done:
         if not lp.add_cuts(lam):
-            converged = True
+            converged = not lp.full
             break
         if n_rounds >= rounds or (left() is not None and left() <= 0):
             lp.keep(rows)
