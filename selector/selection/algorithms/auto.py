@@ -12,9 +12,11 @@
    among the sets of that cost); if the time runs out first, the answer is the upper bound,
    with the lower bound and the gap.
 4. *Relaxation*: when the probe did not decide, the LP relaxation of the first-order gains
-   (:mod:`selector.selection.relaxation`, one small LP or a few, usually well under a second)
-   gives a lower bound of its own, proven without enumeration; the reported lower bound is the
-   larger of it and the exhausted levels', with that one's reason.  A relaxation bound above
+   (:mod:`selector.selection.relaxation`: one small LP or a few, 0.3-3 s at 13-40 delays, at
+   most about a tenth of the time the probe leaves) gives a lower bound of its own, proven
+   without enumeration; the reported lower bound is the larger of it and the exhausted
+   levels', with that one's reason, and an LP it certifies infeasible proves that no
+   combination meets the tolerance (the search ends there).  A relaxation bound above
    the answer's cost would contradict its proof: it is an internal error, never reported.
 
 The time limit is shared: the probe gets at most a quarter (many delays make even the first

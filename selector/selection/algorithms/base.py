@@ -70,7 +70,8 @@ class Outcome:
     lower_bound : int
         Proven: no feasible combination costs fewer added states.
     lower_bound_reason : str
-        How ``lower_bound`` was proven (e.g. ``"levels 0-6 exhausted"``).
+        How ``lower_bound`` was proven (e.g. ``"levels 0-6 exhausted"``, or ``auto``'s
+        ``"LP relaxation of the first-order gains (41 of 747 frequencies)"``).
     pareto : tuple of ParetoPoint
         Fewest added states per error level, from the levels or sets examined.
     evaluated : int
