@@ -139,7 +139,8 @@ def add_search_arguments(g) -> None:
     """The search algorithm and its limits (added to an existing argument group)."""
     g.add_argument("--algorithm", default="auto", choices=tuple(ALGORITHMS),
                    help="auto (default): the exact level scan where it can finish, else an "
-                        "upper-bound search (milp) beside the exact tree scan, bounds shared; "
+                        "upper-bound search (milp) beside the exact tree scan, bounds shared, and "
+                        "the lower bound of an LP relaxation of the first-order gains; "
                         "levels: the exact scan of every combination level by level; tree: the "
                         "same levels with subtrees cut by a rigorous bound; milp: the "
                         "upper-bound search only (proves nothing)")
