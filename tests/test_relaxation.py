@@ -191,7 +191,7 @@ def test_auto_reports_a_certified_infeasibility():
 def _rows_and_feasible(name, tol, metric):
     """The LP rows the relaxation generates (two rounds of cuts from the cheapest point and
     from the feasible combinations), and every combination within the tolerance on the grid."""
-    from selector.selection.relaxation import POINTS, _expansions, _Relaxation  # noqa: F401
+    from selector.selection.relaxation import _expansions, _Relaxation
     p = _problem(_engine(name), tol, metric)
     ev = p.evaluator
     ns = len(p.slots)

@@ -334,7 +334,7 @@ def _expansions(ev, membership, valid, tol, cheapest, left) -> list[_Expansion]:
             out.append(_Expansion(np.concatenate([e.fi for e in parts]),
                                   np.concatenate([e.d for e in parts], axis=2),
                                   *(np.concatenate([getattr(e, k) for e in parts],
-                                                   axis=1 if k in "ab" else 0)
+                                                   axis=1 if k in ("a", "b") else 0)
                                     for k in ("a", "b", "off", "K", "need"))))
     return out
 
@@ -405,10 +405,11 @@ class _Relaxation:
             self.freqs.append(e.fi[f])
         return len(found)
 
-    def certified(self, mu) -> float:
-        """``B(mu)`` of the module docstring."""
+    def certified(self, mu, cost=True) -> float:
+        """``B(mu) = sum_i min_c (k + A^T mu)_ic - mu b`` of the module docstring (without
+        ``cost``: the Farkas value ``sum_i min_c (A^T mu)_ic - mu b``)."""
         A, b = np.array(self.A), np.array(self.b)
-        g = self.cost + mu @ A
+        g = (self.cost if cost else 0.0) + mu @ A
         low = np.full(len(self.nc), np.inf)
         np.minimum.at(low, self.slot, g)
         return float(low.sum() - mu @ b)
@@ -442,11 +443,8 @@ class _Relaxation:
         if res.status != 0 or not res.fun > 1e-6:
             return False
         mu = np.maximum(-res.ineqlin.marginals, 0.0)
-        g = mu @ A
-        low = np.full(len(self.nc), np.inf)
-        np.minimum.at(low, self.slot, g)
-        farkas = low.sum() - mu @ b
-        return bool(farkas > _ETA * max(1.0, float(np.abs(mu) @ np.abs(b))))
+        farkas = self.certified(mu, cost=False)
+        return bool(farkas > _ETA * max(1.0, float(mu @ np.abs(b))))
 
 
 def relaxation_bound(problem, *, time_limit: float | None = None,
