@@ -114,12 +114,16 @@ only where its Woodbury step has reciprocal condition above :math:`10^{-6}`: rel
 ~ :math:`10^{-10}`), so the bound is as sound as the evaluator's own feasibility decisions.
 
 Infeasible LP: then no combination meets the tolerance at all.  It is reported only when
-certified: a phase-one LP (every row relaxed by :math:`s\,t`) has optimum :math:`s^* > 10^{-6}`
+certified: a phase-one LP (every row relaxed by :math:`s\,K`) has optimum :math:`s^* > 10^{-6}`
 *and* its duals give a Farkas value :math:`\sum_i \min_c (A^T\mu)_{ic} - \mu\cdot b > 0` (no
 point of the simplices meets :math:`A\lambda \le b`).  Otherwise the previous round's bound
 stands.
 
-The LP is solved by HiGHS (:func:`scipy.optimize.linprog`).  Only the exact reference
+Cost and time: the expansions are built in blocks of frequencies from the lowest up, each
+point stopped after two blocks without a usable frequency (any subset of the grid gives valid
+rows), and the cuts are capped in number; with a time limit the build stops between blocks and
+the bound is that of the last LP solved in time.  The LP is solved by HiGHS
+(:func:`scipy.optimize.linprog`).  Only the exact reference
 (``reference=None``) is handled; for a problem scored against an approximated reference, or a
 robust problem, :func:`relaxation_bound` returns None.
 """
