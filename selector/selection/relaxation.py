@@ -469,6 +469,16 @@ def relaxation_bound(problem, *, time_limit: float | None = None,
     RelaxationBound or None
         None when the relaxation does not apply (an approximated reference, not a
         :class:`LowRankEvaluator`, no usable frequency).
+
+    Examples
+    --------
+    The gas generator at 1 % with the complex metric (by brute force, no combination of fewer
+    than 10 added states meets it even on the grid):
+
+    >>> from selector.selection import Problem
+    >>> r = relaxation_bound(Problem(engine, spec.replace(tolerance=0.01, metric="complex")))
+    >>> r.lower_bound, round(r.optimum, 2), r.infeasible
+    (3, 2.49, False)
     """
     t0 = time.perf_counter()
     ev = getattr(problem, "evaluator", None)
