@@ -18,14 +18,17 @@ every stage above may run its work here.
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import itertools
 import logging
 import math
 import os
+import sys
 import time
+import uuid
 from concurrent.futures import FIRST_COMPLETED, CancelledError, wait
 from contextlib import contextmanager
-
 
 from .errors import ClusterError, InputError, SelectorError
 
@@ -52,6 +55,56 @@ class Lost(Exception):
 #: Exceptions a future raises when its worker went away (loky, concurrent.futures, Dask).
 _LOST_NAMES = frozenset({"BrokenProcessPool", "TerminatedWorkerError", "KilledWorker",
                          "CancelledError", "FutureCancelledError", "CommClosedError"})
+
+
+#: Freed blocks of up to this size stay in a worker's heap for the next task (glibc malloc's
+#: ``M_MMAP_THRESHOLD``; twice as much may stay free at the heap's top, ``M_TRIM_THRESHOLD``).
+#: Left to its defaults, a fresh worker process maps every large numpy temporary anew and
+#: hands it back when freed: measured on a level-scan block, 9,000 page faults and a third more
+#: CPU in a loky worker than in the long-running process that had scored the same block.
+REUSE_BYTES = 64 << 20
+
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_TUNED: list = []
+
+
+def reuse_freed_memory() -> bool:
+    """Keep this process's freed memory for reuse (:data:`REUSE_BYTES`), once; where the C
+    library is glibc (elsewhere nothing is changed).  Called by every task on a worker process
+    of :class:`JoblibPool` and :class:`DaskPool`.  Returns whether the thresholds are set.
+
+    Examples
+    --------
+    >>> reuse_freed_memory() in (True, False)
+    True
+    """
+    if not _TUNED:
+        ok = False
+        if sys.platform.startswith("linux"):
+            try:
+                mallopt = ctypes.CDLL(None).mallopt         # absent from a non-glibc libc
+                ok = bool(mallopt(_M_MMAP_THRESHOLD, REUSE_BYTES)) and \
+                    bool(mallopt(_M_TRIM_THRESHOLD, 2 * REUSE_BYTES))
+            except (OSError, AttributeError):
+                ok = False
+        _TUNED.append(ok)
+    return _TUNED[0]
+
+
+def _in_worker(fn, *args):
+    """``fn(*args)`` on a worker process, its freed memory kept for reuse first."""
+    reuse_freed_memory()
+    return fn(*args)
+
+
+def _dask_task(fn, *args) -> tuple:
+    """``client.submit``'s positional arguments for ``fn(*args)`` on a Dask worker process."""
+    return (_in_worker, fn, *args)
+
+
+def _key(fn) -> str:
+    """A task's key named after ``fn`` (not after the wrapper :func:`_in_worker`)."""
+    return f"{getattr(fn, '__name__', 'task')}-{uuid.uuid4().hex}"
 
 
 def worker_lost(exc: BaseException) -> bool:
@@ -121,12 +174,16 @@ class JoblibPool:
         self._kill = {"kill_workers": True}
         return self._executor
 
+    def _task(self, fn):
+        """``fn`` as the workers run it: on processes, with their freed memory kept."""
+        return fn if self.backend == "threading" else functools.partial(_in_worker, fn)
+
     def submit(self, fn, *args):
         """``fn(*args)`` on a worker of this pool (a process even when ``n_jobs`` is 1): a
         future (``done()``, ``result()``), e.g. a search beside the tasks of ``stream``."""
         if self._executor is None:
             self._fresh()
-        return self._executor.submit(fn, *args)
+        return self._executor.submit(self._task(fn), *args)
 
     def stop(self) -> None:
         """End the workers now, tasks running on them too (their results are not wanted)."""
@@ -155,6 +212,7 @@ class JoblibPool:
         lost_errors = (TerminatedWorkerError, BrokenProcessPool)
         window = 2 * self.n_jobs if window is None else max(1, int(window))
         executor = self._executor if self._executor is not None else self._fresh()
+        fn = self._task(fn)
         source, made = iter(args), 0
         flight: dict = {}                          # future -> (index, args, tries)
         try:
@@ -196,7 +254,8 @@ class JoblibPool:
         if self._parallel is None:                 # one pool for every map of the block
             self._parallel = Parallel(n_jobs=self.n_jobs, backend=self.backend)
             self._parallel.__enter__()
-        return self._parallel(delayed(fn)(x) for x in items)
+        task = self._task(fn)
+        return self._parallel(delayed(task)(x) for x in items)
 
     def imap(self, fn, items):
         """``(i, fn(items[i]))``, in item order as the workers finish them; :class:`Lost` when
@@ -204,8 +263,9 @@ class JoblibPool:
         from joblib import Parallel, delayed
         from joblib.externals.loky.process_executor import TerminatedWorkerError
         run = Parallel(n_jobs=self.n_jobs, backend=self.backend, return_as="generator")
+        task = self._task(fn)
         try:
-            yield from enumerate(run(delayed(fn)(x) for x in items))
+            yield from enumerate(run(delayed(task)(x) for x in items))
         except TerminatedWorkerError:
             raise Lost("a worker process died (killed, or out of memory)") from None
 
@@ -296,7 +356,7 @@ class DaskPool:
         def submit(n):
             nonlocal submitted
             for i in range(submitted, min(len(items), submitted + n)):
-                f = client.submit(fn, items[i], pure=False)
+                f = client.submit(*_dask_task(fn, items[i]), pure=False, key=_key(fn))
                 index[f.key] = i
                 pending.add(f)
                 tracker.add(f)
@@ -361,7 +421,7 @@ class DaskPool:
 
     def submit(self, fn, *args):
         """``fn(*args)`` as one task on the cluster: a future (``done()``, ``result()``)."""
-        future = self.client.submit(fn, *args, pure=False)
+        future = self.client.submit(*_dask_task(fn, *args), pure=False, key=_key(fn))
         self._submitted = getattr(self, "_submitted", []) + [future]
         return future
 
@@ -390,7 +450,8 @@ class DaskPool:
         try:
             while True:
                 made = _top_up(flight, source, window, made,
-                               lambda *a: client.submit(fn, *a, pure=False))
+                               lambda *a: client.submit(*_dask_task(fn, *a), pure=False,
+                                                        key=_key(fn)))
                 if not flight:
                     return
                 try:
@@ -430,7 +491,8 @@ class DaskPool:
                     if tries >= retries:
                         raise Lost(f"a task killed the Dask workers that ran it {tries + 1} "
                                    "times (out of memory?)")
-                    flight[client.submit(fn, *a, pure=False)] = (i, a, tries + 1)
+                    flight[client.submit(*_dask_task(fn, *a), pure=False,
+                                         key=_key(fn))] = (i, a, tries + 1)
         finally:
             if flight:
                 try:
@@ -440,7 +502,8 @@ class DaskPool:
 
     def map(self, fn, items, **kwargs) -> list:
         try:
-            return self.client.gather(self.client.map(fn, list(items), pure=False, **kwargs))
+            return self.client.gather(self.client.map(functools.partial(_in_worker, fn),
+                                                      list(items), pure=False, **kwargs))
         except SelectorError:
             raise
         except Exception as exc:               # lost workers or scheduler: one line
