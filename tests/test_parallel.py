@@ -252,3 +252,20 @@ def test_a_lost_cluster_fails_the_command_keeps_the_proof_and_resumes(cli, tmp_p
     resumed = json.loads(resumed_json.read_text())
     for key in ("selection", "added_states", "max_error", "lower_bound", "proven"):
         assert resumed[key] == whole[key], key
+
+
+def _tuned():
+    from selector import executor
+    return list(executor._TUNED), os.getpid()
+
+
+def test_tasks_on_worker_processes_keep_their_freed_memory_for_reuse():
+    """Every task on a loky worker first sets glibc malloc's thresholds (a fresh process
+    otherwise maps and page-faults every large temporary anew: a third more CPU per block)."""
+    from selector.executor import reuse_freed_memory
+    expected = [reuse_freed_memory()]           # True where the C library is glibc
+    with JoblibPool(2, backend="loky") as pool:
+        out = dict(pool.stream(_tuned, [() for _ in range(4)]))
+        beside = pool.submit(_tuned).result()
+    assert {pid for _, pid in out.values()} != {os.getpid()}
+    assert all(tuned == expected for tuned, _ in out.values()) and beside[0] == expected
