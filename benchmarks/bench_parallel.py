@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import os
 import resource
+import tempfile
 import sys
 import time
 from pathlib import Path
@@ -42,6 +43,12 @@ sys.path.insert(0, str(ROOT))
 
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
+# the workers' bytecode cached as an installed package has it (in a folder of its own, not the
+# tree), as bench_startup.py does: without it every worker process compiles selector's modules
+# again at its start (0.7-1.2 s instead of 0.3 s here, where PYTHONDONTWRITEBYTECODE is set)
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+os.environ.setdefault("PYTHONPYCACHEPREFIX", os.path.join(tempfile.gettempdir(),
+                                                          "selector-bench-pycache"))
 
 import numpy as np  # noqa: E402
 from tabulate import tabulate  # noqa: E402
