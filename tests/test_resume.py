@@ -73,3 +73,15 @@ def test_auto_cut_short_and_resumed_on_the_13_delay_engine_keeps_its_incumbent(c
     assert second["feasible"] and second["added_states"] <= first["added_states"]
     assert second["lower_bound"] >= first["lower_bound"]
     assert "excluded by the run recorded in" in second["lower_bound_reason"]
+
+
+def test_a_proof_given_to_a_batch_is_refused_not_ignored(cli, tmp_path):
+    _, path = _json(cli, tmp_path, "cut", STAGED, "--fmax", "50", "--tolerance", "5%",
+                    "--budget", "3000", "--algorithm", "levels")
+    twin = tmp_path / "twin.yaml"
+    shutil.copy(STAGED, twin)
+    # two variants of one model: a batch, whose robust search has no proof to continue
+    code, out, err = cli([STAGED, str(twin), "--fmax", "50", "--resume", path, "-q",
+                          "--jobs", "1"])
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "--resume" in err and "batch" in err and "Traceback" not in err

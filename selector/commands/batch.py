@@ -57,6 +57,8 @@ _NOT_FOR_BATCH = (
     ("modes_max_decrement", MODES_MAX_DECREMENT, "--modes-max-decrement",
      "the modes criterion is not applied over variants"),
     ("step_tol", None, "--step-tol", "the step criterion is not applied over variants"),
+    ("resume", None, "--resume", "a recorded proof is of one engine file's search: resume "
+                                 "each engine on its own"),
 )
 
 
