@@ -85,3 +85,16 @@ def test_a_proof_given_to_a_batch_is_refused_not_ignored(cli, tmp_path):
                           "--jobs", "1"])
     assert code == 2 and len(err.strip().splitlines()) == 1, err
     assert "--resume" in err and "batch" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("text", ['{"engine": "x"}', "[1, 2]", '{"proof": "x"}'])
+def test_a_json_without_a_proof_is_refused_in_the_library_s_words(tmp_path, text):
+    from selector.errors import InputError
+    from selector.selection.resume import read_proof
+    path = tmp_path / "no_proof.json"
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        read_proof(str(path), "0" * 64, spec=None)
+    message = str(info.value)
+    assert str(path) in message and "field 'proof'" in message
+    assert "--" not in message            # a library message names no command-line flag

@@ -79,8 +79,8 @@ def read_proof(path: str, engine_sha256: str | None, spec) -> Proof:
         raise InputError(f"{path}: not a selection JSON ({exc})") from None
     proof = doc.get("proof") if isinstance(doc, dict) else None
     if not isinstance(proof, dict):
-        raise InputError(f"{path}: field 'proof' missing: not the JSON of a selection run "
-                         "(written with --json by a version that records its proof)")
+        raise InputError(f"{path}: field 'proof' missing: not the selection JSON of a run "
+                         "(of a version that records its proof)")
     if engine_sha256 is None:
         raise InputError(f"{path}: field 'proof.engine_sha256' cannot be checked: the engine "
                          "is not a readable file")
