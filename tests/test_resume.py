@@ -98,3 +98,36 @@ def test_a_json_without_a_proof_is_refused_in_the_library_s_words(tmp_path, text
     message = str(info.value)
     assert str(path) in message and "field 'proof'" in message
     assert "--" not in message            # a library message names no command-line flag
+
+
+def _edited(path: str, tmp_path, name: str, **proof) -> str:
+    doc = json.loads(Path(path).read_text())
+    doc["proof"].update(proof)
+    out = tmp_path / f"{name}.json"
+    out.write_text(json.dumps(doc))
+    return str(out)
+
+
+def test_a_proof_that_contradicts_itself_is_refused_naming_the_field(cli, tmp_path):
+    """The staged engine's whole run proves 7 states minimal (levels 0-6 exhausted); a record
+    edited to claim more, or naming sets this search has not, is refused -- not taken as the
+    answer (a lower bound above the set's own cost printed "proven minimal") nor dropped."""
+    settings = [STAGED, "--fmax", "50", "--tolerance", "5%"]
+    whole, path = _json(cli, tmp_path, "whole", *settings)
+    assert whole["proven"] and whole["added_states"] == 7
+    inc = whole["proof"]["incumbent"]
+    none = {k: "none" for k in inc}                       # 0 added states
+    cases = [({"lower_bound": 8}, "proof.lower_bound"),    # above its set's 7 states
+             ({"lower_bound": 1, "incumbent": none}, "proof.lower_bound"),
+             ({"incumbent": {**inc, "tau22": "XYZ"}}, "proof.incumbent"),
+             ({"incumbent": {k: v for k, v in inc.items() if k != "tau22"}},
+              "proof.incumbent"),
+             ({"incumbent": {**inc, "not_a_delay": "P1,1"}}, "proof.incumbent")]
+    for i, (proof, field) in enumerate(cases):
+        edited = _edited(path, tmp_path, f"edited{i}", **proof)
+        code, out, err = cli([*settings, "--resume", edited, "-q", "--jobs", "1"])
+        assert code == 2 and len(err.strip().splitlines()) == 1, (proof, err)
+        assert edited in err and field in err and "Traceback" not in err, (proof, err)
+    # the record as written is accepted: the bound equal to its set's cost proves it minimal
+    resumed, _ = _json(cli, tmp_path, "resumed", *settings, "--resume", path)
+    assert {k: resumed[k] for k in ANSWER} == {k: whole[k] for k in ANSWER}

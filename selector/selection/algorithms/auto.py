@@ -33,6 +33,7 @@ import time
 
 import numpy as np
 
+from ...errors import InputError
 from ...executor import worker_lost
 from .base import Limits, Outcome, stop_warning
 from .level_scan import LevelScan
@@ -71,7 +72,8 @@ class Auto:
     incumbent : mapping, optional
         Delay label -> approximant name of a feasible set known already (a resumed proof,
         :mod:`selector.selection.resume`): scored again here, it is the upper bound when it
-        still passes (no upper-bound search then).
+        still passes (no upper-bound search then); one naming other delays or candidates, or
+        costing less than ``start``, is refused (:class:`~selector.errors.InputError`).
 
     Examples
     --------
@@ -177,18 +179,35 @@ class Auto:
                        searched_up_to=lower - 1)
 
     def _known(self, problem):
-        """The ``incumbent`` as the upper bound's outcome, when it is still feasible here."""
+        """The ``incumbent`` as the upper bound's outcome, when it is still feasible here.
+
+        A recorded proof holds for this problem's engine and settings, so its set names this
+        problem's slots and candidates, and costs at least the recorded bound (``start``):
+        anything else is a record that contradicts itself, refused in one line
+        (:class:`~selector.errors.InputError`)."""
         if self.incumbent is None:
             return None
+        where = f"{self.excluded_by}: " if self.excluded_by else ""
+        labels = [slot.label for slot in problem.slots]
+        unknown = sorted(set(self.incumbent) - set(labels))
+        if unknown:
+            raise InputError(f"{where}field 'proof.incumbent' names {unknown[0]!r}, not a delay "
+                             f"of this engine ({', '.join(labels)})")
         row = []
-        for slot, cands in zip(problem.slots, problem.slot_candidates):
-            name = self.incumbent.get(slot.label)
+        for label, cands in zip(labels, problem.slot_candidates):
+            name = self.incumbent.get(label)
             at = next((i for i, a in enumerate(cands) if a.name == name or
                        name in getattr(a, "aliases", ())), None)
             if at is None:
-                return None                          # not a candidate of this problem
+                raise InputError(f"{where}field 'proof.incumbent' gives {label!r} "
+                                 + ("no approximant" if name is None else
+                                    f"{name!r}, not a candidate of this search"))
             row.append(at)
         row = np.array(row)
+        if problem.cost(row) < self.start:
+            raise InputError(f"{where}field 'proof.lower_bound' is {self.start}, above the "
+                             f"{problem.cost(row)} added states of the set in field "
+                             "'proof.incumbent': the record contradicts itself")
         per, at = problem.evaluator.refine(row)
         if not (per.max() <= problem.tolerance and problem.accept(row)):
             return None
