@@ -195,6 +195,18 @@ def test_parallel_flags_that_do_not_apply_are_refused_in_one_line(cli):
         assert code == 2 and flag in err and len(err.strip().splitlines()) == 1, err
 
 
+def test_a_dask_run_is_refused_at_once_when_it_has_no_cluster(cli):
+    """The staged engine never starts a worker (no level reaches the workers' rows): without
+    its cluster connected first, a bad --scheduler passed silently (exit 0)."""
+    pytest.importorskip("distributed")
+    staged = str(ROOT / "engines" / "staged_combustion.yaml")
+    for argv, said in ((["--scheduler", "not-an-address"], "not-an-address"),
+                       ([], "--scheduler")):
+        code, out, err = cli([staged, "--backend", "dask", *argv, "-q"])
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
+        assert said in err and "Traceback" not in err and out == "", err
+
+
 def _losing_after(levels: int, monkeypatch) -> None:
     """Every scan's pool loses its cluster at its level number ``levels`` (0-based count of
     the levels it streams): what ``BlockPool.stream`` raises when the scheduler is gone."""

@@ -11,11 +11,13 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Mapping
 
 from ..analysis.system import output_variables
 from ..errors import InputError, printable
+from ..executor import dask_client
 from ..model.lft import engine_lft
 from ..files import check_output_dir, check_output_path
 from ..output.export import EXPORT_SUFFIXES
@@ -170,9 +172,10 @@ def search_limits(args) -> Limits:
     return Limits(time_limit=t, budget=args.budget)
 
 
-def workers(args) -> Workers:
+def workers(args, client=None) -> Workers:
     """Where one engine's exact scans run: ``--jobs`` local workers (default every core) of
-    ``--backend``, or the Dask cluster of ``--scheduler`` (``--backend dask``)."""
+    ``--backend``, or the Dask cluster of ``--scheduler`` (``--backend dask``; ``client``: the
+    connection :func:`cluster` opened to it)."""
     backend = getattr(args, "backend", "loky")
     scheduler = getattr(args, "scheduler", None)
     if scheduler is not None and backend != "dask":
@@ -182,20 +185,43 @@ def workers(args) -> Workers:
         if getattr(args, "jobs", None) is not None:
             raise InputError("--jobs sets local workers; with --backend dask the cluster's "
                              "workers score the blocks (leave --jobs out)")
-        return Workers(backend="dask", scheduler=scheduler)
+        return Workers(backend="dask", scheduler=scheduler, client=client)
     jobs = getattr(args, "jobs", None)
     return Workers(-1 if jobs is None else jobs, backend)
 
 
-def algorithm(args):
+@contextmanager
+def cluster(args):
+    """The Dask client of ``--backend dask`` (None for local workers), connected before the
+    search starts: an unreachable ``--scheduler`` is refused at once, not when the first level
+    large enough for the workers asks for them (seconds into the run, or never on a small
+    engine, which then succeeded without a cluster), and the scans of the search share one
+    connection."""
+    if getattr(args, "backend", "loky") != "dask":
+        yield None
+        return
+    scheduler = getattr(args, "scheduler", None)
+    with ExitStack() as stack:
+        try:
+            client = stack.enter_context(dask_client(scheduler))
+        except InputError as exc:
+            if scheduler is None and "scheduler address" in str(exc):
+                raise InputError("--backend dask needs --scheduler ADDRESS (the Dask "
+                                 "scheduler, tcp://host:8786)") from None
+            raise
+        yield client
+
+
+def algorithm(args, client=None):
     """The search algorithm of the command line (``--exhaustive``: the exact scan of every
-    combination), its exact scans on the workers of ``--jobs``/``--backend``."""
+    combination), its exact scans on the workers of ``--jobs``/``--backend`` (``client``: the
+    Dask connection of :func:`cluster`)."""
     if getattr(args, "exhaustive", False):
         if args.algorithm not in ("auto", "levels"):
             raise InputError(f"--exhaustive is the exact level scan; it excludes --algorithm "
                              f"{args.algorithm}")
-        return make("levels", workers=workers(args), exhaustive=True)
-    return make(args.algorithm, workers=workers(args))
+        return make("levels", workers=workers(args, client), exhaustive=True)
+    return make(args.algorithm, workers=workers(args, client))
 
 
 def add_preliminary_arguments(g, whose: str = "the") -> None:

@@ -30,7 +30,7 @@ from ..output.step_text import format_step_responses
 from ..spec import ScoringSpec
 from . import batch_options
 from .common import Console, add_outputs_argument, add_preliminary_arguments, \
-    add_progress_arguments, add_scoring_arguments, add_search_arguments, algorithm, \
+    add_progress_arguments, add_scoring_arguments, add_search_arguments, algorithm, cluster, \
     check_batch_only, check_comparison_options, check_outputs, export_lft, export_outputs, \
     fraction, fraction_pair, progress_of, scoring_settings, search_limits
 
@@ -136,14 +136,21 @@ def _refuse_unused(args) -> None:
         raise InputError("--modes-max-decrement qualifies --modes-tol, which is not given")
 
 
-def resumed(args, search, spec):
-    """The search of ``--resume FILE``: the exact scans start above the levels the file's run
-    proved, ``auto`` takes its set as the upper bound (``selector.selection.resume``)."""
+def resume_proof(args, spec):
+    """The proof of ``--resume FILE``, checked against this run (``selector.selection.resume``;
+    None without ``--resume``)."""
+    if not args.resume:
+        return None
     if args.algorithm == "milp" or getattr(args, "exhaustive", False):
         raise InputError(f"--resume continues the exact scan of a proof; --algorithm "
                          f"{'levels --exhaustive' if args.exhaustive else 'milp'} proves "
                          "nothing it could continue")
-    proof = read_proof(args.resume, file_sha256(args.engine), spec)
+    return read_proof(args.resume, file_sha256(args.engine), spec)
+
+
+def resumed(args, search, proof):
+    """The search of ``--resume FILE`` (its ``proof``): the exact scans start above the levels
+    the file's run proved, ``auto`` takes its set as the upper bound."""
     options = {"start": proof.start, "excluded_by": proof.excluded_by,
                "workers": search.workers}
     if args.algorithm == "auto":
@@ -218,11 +225,15 @@ def run(args) -> int:
                                   step=_step(args))
     check_delay_band(engine, spec.fmax)
     console, progress = Console(args), progress_of(args)
-    search = algorithm(args)
-    if args.resume:
-        search = resumed(args, search, spec)
-    sel = select(engine, spec, search, limits=limits,
-                 comparisons=Comparisons(args.phase_tol, args.amp_tol), progress=progress)
+    search = algorithm(args)                # every flag checked before a cluster is asked
+    proof = resume_proof(args, spec)
+    with cluster(args) as client:           # --backend dask: connected now, or refused now
+        if client is not None:
+            search = algorithm(args, client)
+        if proof is not None:
+            search = resumed(args, search, proof)
+        sel = select(engine, spec, search, limits=limits,
+                     comparisons=Comparisons(args.phase_tol, args.amp_tol), progress=progress)
     console.report(format_selection(sel, timing=console.verbose), headline=headline(sel))
     console.warn(sel.warnings)
     spectrum_report = roots = None
