@@ -22,6 +22,7 @@ import itertools
 import logging
 import math
 import os
+import signal
 import time
 from concurrent.futures import FIRST_COMPLETED, CancelledError, wait
 from contextlib import contextmanager
@@ -42,6 +43,11 @@ RETRIES = 3
 
 #: Seconds an idle loky worker of ``stream`` waits for work before it exits.
 IDLE_S = 300
+
+#: Seconds between two looks at the worker processes of a loky ``stream`` while no task
+#: finishes, and how long one may have been dead, unnoticed by loky, before the pool is taken
+#: for hung (:func:`_hung`).
+LOOK_S, HUNG_S = 1.0, 3.0
 
 
 class Lost(Exception):
@@ -74,6 +80,33 @@ def _top_up(flight: dict, source, window: int, made: int, submit) -> int:
         flight[submit(*a)] = (made, a, 0)
         made += 1
     return made
+
+
+def _dead_workers(executor) -> bool:
+    """Whether a worker process of the loky ``executor`` has died (not an idle worker's own
+    exit, code 0); the look reaps it."""
+    procs = getattr(executor, "_processes", None) or {}
+    return any(p.exitcode not in (None, 0) for p in list(procs.values()))
+
+
+def _unhang(executor) -> None:
+    """End a loky pool whose manager waits forever for a result: a worker killed while it
+    wrote one leaves half a message in the result pipe (loky's manager then blocks in its
+    read, notices no death and fails no future) and may hold the pipe's lock (the other
+    workers block on it).  Every worker process is killed and this process's end of the pipe
+    closed, so that the read ends (the manager thread exits, and with it the wait for it at
+    interpreter exit); the caller runs the tasks again on a fresh pool."""
+    for p in list((getattr(executor, "_processes", None) or {}).values()):
+        if p.exitcode is None:
+            try:
+                os.kill(p.pid, getattr(signal, "SIGKILL", signal.SIGTERM))
+            except OSError:                # already gone
+                pass
+    queue = getattr(executor, "_result_queue", None)
+    try:
+        queue._writer.close()
+    except Exception:                      # no such pipe (another loky): nothing to close
+        pass
 
 
 class JoblibPool:
@@ -157,14 +190,32 @@ class JoblibPool:
         executor = self._executor if self._executor is not None else self._fresh()
         source, made = iter(args), 0
         flight: dict = {}                          # future -> (index, args, tries)
+        dead_since = None                          # a worker seen dead, no task finished since
         try:
             while True:
                 made = _top_up(flight, source, window, made,
                                lambda *a: executor.submit(fn, *a))
                 if not flight:
                     return
-                done, _ = wait(list(flight), return_when=FIRST_COMPLETED)
+                done, _ = wait(list(flight), timeout=LOOK_S, return_when=FIRST_COMPLETED)
                 again = []
+                if not done and self.backend != "threading":
+                    now = time.monotonic()
+                    if not _dead_workers(executor):
+                        dead_since = None
+                    elif dead_since is None:
+                        dead_since = now
+                    elif now - dead_since > HUNG_S:      # loky waits for a result forever
+                        _unhang(executor)
+                        dead_since = None
+                        for i, a, tries in flight.values():
+                            if tries >= retries:
+                                raise Lost(f"a worker process died {tries + 1} times running "
+                                           "the same task (killed, or out of memory)")
+                        again = [(i, a, tries + 1) for i, a, tries in flight.values()]
+                        flight = {}
+                else:
+                    dead_since = None
                 for f in done:
                     i, a, tries = flight.pop(f)
                     try:

@@ -88,6 +88,41 @@ def test_a_task_whose_worker_died_is_run_again(tmp_path):
     assert out == {i: i * i for i in range(8)}
 
 
+#: A loky worker killed while it writes its result: half a message in the result pipe (here
+#: written on purpose), which loky's manager waits for the rest of forever.
+_HALF_WRITTEN = """
+import gc, os, struct, sys
+from selector.executor import JoblibPool
+
+def die_writing(marker, x):
+    if x == 3 and not os.path.exists(marker):
+        open(marker, "w").close()
+        queue = next(o for o in gc.get_objects() if type(o).__name__ == "SimpleQueue")
+        os.write(queue._writer.fileno(), struct.pack("!i", 1 << 20) + b"half a result")
+        os._exit(1)
+    return x * x
+
+with JoblibPool(2, backend="loky") as pool:
+    print(sorted(pool.stream(die_writing, [(sys.argv[1], i) for i in range(8)])))
+"""
+
+
+def test_a_worker_killed_while_it_writes_its_result_hangs_nothing(tmp_path):
+    """The run goes on with every result, and the process exits (a stuck loky manager thread
+    hung both the scan and the interpreter's exit, which waits for it)."""
+    import subprocess
+    import sys
+    marker = tmp_path / "died"
+    try:
+        run = subprocess.run([sys.executable, "-c", _HALF_WRITTEN, str(marker)],
+                             capture_output=True, text=True, timeout=60, cwd=ROOT)
+    except subprocess.TimeoutExpired:
+        pytest.fail("the pool hung after its worker died writing a result")
+    assert marker.exists(), "no worker died: the test proved nothing"
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == str([(i, i * i) for i in range(8)])
+
+
 class _Dying(_RowsState):
     """A level scan's state whose worker dies scoring the third block it is given (once; never
     the driver, which scores the first blocks itself while the workers start)."""
