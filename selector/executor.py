@@ -156,10 +156,16 @@ class JoblibPool:
 
     def submit(self, fn, *args):
         """``fn(*args)`` on a worker of this pool (a process even when ``n_jobs`` is 1): a
-        future (``done()``, ``result()``), e.g. a search beside the tasks of ``stream``."""
+        future (``done()``, ``result()``), e.g. a search beside the tasks of ``stream``; after
+        the worker of an earlier one died, on a fresh pool (the old one is broken)."""
         if self._executor is None:
             self._fresh()
-        return self._executor.submit(fn, *args)
+        try:
+            return self._executor.submit(fn, *args)
+        except Exception as exc:
+            if not worker_lost(exc):
+                raise
+        return self._fresh().submit(fn, *args)
 
     def stop(self) -> None:
         """End the workers now, tasks running on them too (their results are not wanted)."""

@@ -242,6 +242,39 @@ def test_a_dask_run_is_refused_at_once_when_it_has_no_cluster(cli):
         assert said in err and "Traceback" not in err and out == "", err
 
 
+class _DyingUpper:
+    """The upper-bound search, whose worker process dies the first time it starts (the marker
+    file says it happened); when run again it leaves a second file and searches."""
+
+    name = "milp"
+
+    def __init__(self, marker: str):
+        from selector.selection.algorithms import Milp
+        self.marker, self.upper, self.driver = marker, Milp(), os.getpid()
+
+    def run(self, problem, limits=Limits(), *, progress=False):
+        if os.getpid() != self.driver and not os.path.exists(self.marker):
+            open(self.marker, "w").close()
+            os._exit(1)
+        open(self.marker + ".again", "w").close()
+        return self.upper.run(problem, limits, progress=progress)
+
+
+@pytest.mark.slow
+def test_auto_runs_its_upper_bound_again_when_its_worker_died(tmp_path):
+    """One killed process must not cost the answer: the 13-delay engine's tree scan cannot
+    reach a feasible level in 10 s, so without the upper bound (lost with its worker, and not
+    run again) the run ended infeasible."""
+    from selector.selection.algorithms import Auto
+    P = _problem("multi_chamber.yaml", fmax=50, tolerance=0.05)
+    marker = str(tmp_path / "died")
+    out = Auto(upper=_DyingUpper(marker), workers=Workers(2)).run(P, Limits(time_limit=10))
+    assert os.path.exists(marker), "the worker did not die: the test proved nothing"
+    assert os.path.exists(marker + ".again"), "the upper-bound search was not run again"
+    assert out.feasible and P.cost(out.row) > out.lower_bound, out.warnings
+    assert not any("lost" in w for w in out.warnings), out.warnings
+
+
 def _losing_after(levels: int, monkeypatch) -> None:
     """Every scan's pool loses its cluster at its level number ``levels`` (0-based count of
     the levels it streams): what ``BlockPool.stream`` raises when the scheduler is gone."""

@@ -34,7 +34,7 @@ import time
 import numpy as np
 
 from ...errors import InputError
-from ...executor import worker_lost
+from ...executor import RETRIES, worker_lost
 from .base import Limits, Outcome, stop_warning
 from .level_scan import LevelScan
 from .milp import Milp
@@ -234,13 +234,25 @@ class Auto:
         # a cluster gets the problem scattered (not inside the task's graph); a process, pickled
         where = pool.scatter([problem])[0] if hasattr(pool, "scatter") else problem
         rest = left()
-        future = pool.submit(_upper, self.upper, where,
-                             None if rest is None else time.time() + rest)
+        deadline = None if rest is None else time.time() + rest
+        task = {"future": pool.submit(_upper, self.upper, where, deadline), "tries": 0}
+        retries = 0 if hasattr(pool, "scatter") else RETRIES   # a cluster reschedules itself
         got: dict = {}
 
+        def again() -> bool:
+            """The upper-bound search submitted again when its local worker was lost (killed,
+            out of memory), at most :data:`~selector.executor.RETRIES` times, while time is
+            left (waits for the search to finish)."""
+            if not (_lost(task["future"]) and task["tries"] < retries and
+                    (deadline is None or time.time() < deadline)):
+                return False
+            task["tries"] += 1
+            task["future"] = pool.submit(_upper, self.upper, where, deadline)
+            return True
+
         def ceiling():
-            if "ub" not in got and future.done():
-                got["ub"] = _result(future)
+            if "ub" not in got and task["future"].done() and not again():
+                got["ub"] = _result(task["future"])
             ub = got.get("ub")
             return problem.cost(ub.row) - 1 if ub is not None and ub.feasible else None
 
@@ -248,13 +260,23 @@ class Auto:
                       workers=scan_workers, ceiling=ceiling).run(
             problem, Limits(time_limit=left(), budget=budget), progress=progress)
         if (lb.feasible or lb.stopped_by == "workers") and "ub" not in got:
-            if lb.stopped_by == "workers" and future.done():
-                return _result(future), lb
+            if lb.stopped_by == "workers" and task["future"].done():
+                return _result(task["future"]), lb
             pool.stop()                 # proven (no upper bound needed), or the workers lost
             return None, lb
-        if "ub" not in got:
-            got["ub"] = _result(future)
+        while "ub" not in got:
+            if not again():
+                got["ub"] = _result(task["future"])
         return got["ub"], lb
+
+
+def _lost(future) -> bool:
+    """Whether the finished ``future`` was lost with its worker (not a result, not a bug)."""
+    try:
+        exc = future.exception()
+    except BaseException as cancelled:          # a cancelled future raises it
+        exc = cancelled
+    return exc is not None and worker_lost(exc)
 
 
 def _result(future) -> Outcome:
