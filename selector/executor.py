@@ -1,6 +1,9 @@
 """Where parallel work runs: joblib workers or a Dask cluster (for the exact scans of one
 engine, :mod:`selector.selection.algorithms.parallel`, and both stages of a batch study).
 
+One concept: a pool of workers behind one protocol, which outlives the loss of its workers
+(a task whose worker died runs again; a pool that can no longer run is :class:`Lost`).
+
 :class:`JoblibPool` (``loky`` processes or threads) and :class:`DaskPool` (the workers of a
 ``distributed.Client``) have one protocol: a context manager with ``n_jobs`` and ``map(fn,
 items) -> list`` in item order, ``imap(fn, items)`` yielding ``(index, result)`` as the
