@@ -27,7 +27,7 @@ import math
 import os
 import signal
 import time
-from concurrent.futures import FIRST_COMPLETED, CancelledError, wait
+from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, wait
 from contextlib import contextmanager
 
 
@@ -197,13 +197,23 @@ class JoblibPool:
         lost_errors = (TerminatedWorkerError, BrokenProcessPool)
         window = 2 * self.n_jobs if window is None else max(1, int(window))
         executor = self._executor if self._executor is not None else self._fresh()
+
+        def submit(*a):
+            """``fn(*a)`` on the pool; a pool that broke since the last look (while the caller
+            used a result) gives a future failed with the loss, run again like the others."""
+            try:
+                return executor.submit(fn, *a)
+            except lost_errors as exc:
+                failed = Future()
+                failed.set_exception(exc)
+                return failed
+
         source, made = iter(args), 0
         flight: dict = {}                          # future -> (index, args, tries)
         dead_since = None                          # a worker seen dead, no task finished since
         try:
             while True:
-                made = _top_up(flight, source, window, made,
-                               lambda *a: executor.submit(fn, *a))
+                made = _top_up(flight, source, window, made, submit)
                 if not flight:
                     return
                 done, _ = wait(list(flight), timeout=LOOK_S, return_when=FIRST_COMPLETED)
@@ -243,7 +253,7 @@ class JoblibPool:
                     flight = {}
                     executor = self._fresh()
                     for i, a, tries in sorted(again, key=lambda t: t[0]):
-                        flight[executor.submit(fn, *a)] = (i, a, tries)
+                        flight[submit(*a)] = (i, a, tries)
         finally:
             for f in flight:
                 f.cancel()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -121,6 +122,29 @@ def test_a_worker_killed_while_it_writes_its_result_hangs_nothing(tmp_path):
     assert marker.exists(), "no worker died: the test proved nothing"
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == str([(i, i * i) for i in range(8)])
+
+
+def _die_later(marker: str, x: int) -> int:
+    """Kill the worker process half a second into task 3 (once): the pool breaks while the
+    caller is busy with an earlier result."""
+    if x == 3 and not os.path.exists(marker):
+        open(marker, "w").close()
+        time.sleep(0.5)
+        os._exit(1)
+    return x * x
+
+
+def test_a_pool_that_broke_while_the_caller_used_a_result_is_replaced(tmp_path):
+    """The next task's submission found the pool broken: it raised TerminatedWorkerError out
+    of the scan (an internal error, exit 4) instead of running the tasks again."""
+    marker = str(tmp_path / "died")
+    out = {}
+    with JoblibPool(2, backend="loky") as pool:
+        for i, r in pool.stream(_die_later, [(marker, i) for i in range(8)], window=2):
+            out[i] = r
+            time.sleep(1.0)                  # the caller's work on a result
+    assert os.path.exists(marker), "no worker died: the test proved nothing"
+    assert out == {i: i * i for i in range(8)}
 
 
 class _Dying(_RowsState):
