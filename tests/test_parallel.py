@@ -249,7 +249,11 @@ def test_parallel_flags_that_do_not_apply_are_refused_in_one_line(cli):
     lock = str(ROOT / "results" / "staged_combustion.lock.json")
     for argv, flag in (([staged, "--check", lock, "--jobs", "2"], "--jobs"),
                        ([staged, "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
-                       ([staged, "--backend", "dask", "--jobs", "2"], "--jobs")):
+                       ([staged, "--backend", "dask", "--jobs", "2"], "--jobs"),
+                       # the upper-bound search alone has no exact scan to spread
+                       ([staged, "--algorithm", "milp", "--jobs", "2"], "--jobs"),
+                       ([staged, "--algorithm", "milp", "--backend", "threading"],
+                        "--backend")):
         code, out, err = cli([*argv, "-q"])
         assert code == 2 and flag in err and len(err.strip().splitlines()) == 1, err
 

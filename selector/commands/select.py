@@ -134,6 +134,13 @@ def _refuse_unused(args) -> None:
                          "of which is given")
     if args.modes_max_decrement != MODES_MAX_DECREMENT and not args.modes_tol:
         raise InputError("--modes-max-decrement qualifies --modes-tol, which is not given")
+    if args.algorithm == "milp" and not args.check:
+        for flag, given in (("--jobs", args.jobs is not None),
+                            ("--backend", args.backend != "loky"),
+                            ("--scheduler", args.scheduler)):
+            if given:
+                raise InputError(f"{flag} sets the workers of the exact scans; --algorithm milp "
+                                 "has none (it runs in this process)")
 
 
 def resume_proof(args, spec):
