@@ -1,6 +1,9 @@
 """Where parallel work runs: joblib workers or a Dask cluster (for the exact scans of one
 engine, :mod:`selector.selection.algorithms.parallel`, and both stages of a batch study).
 
+One concept: a pool of workers behind one protocol, which outlives the loss of its workers
+(a task whose worker died runs again; a pool that can no longer run is :class:`Lost`).
+
 :class:`JoblibPool` (``loky`` processes or threads) and :class:`DaskPool` (the workers of a
 ``distributed.Client``) have one protocol: a context manager with ``n_jobs`` and ``map(fn,
 items) -> list`` in item order, ``imap(fn, items)`` yielding ``(index, result)`` as the
@@ -24,10 +27,11 @@ import itertools
 import logging
 import math
 import os
+import signal
 import sys
 import time
 import uuid
-from concurrent.futures import FIRST_COMPLETED, CancelledError, wait
+from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, wait
 from contextlib import contextmanager
 
 from .errors import ClusterError, InputError, SelectorError
@@ -45,6 +49,11 @@ RETRIES = 3
 
 #: Seconds an idle loky worker of ``stream`` waits for work before it exits.
 IDLE_S = 300
+
+#: Seconds between two looks at the worker processes of a loky ``stream`` while no task
+#: finishes, and how long one may have been dead, unnoticed by loky, before the pool is taken
+#: for hung (:func:`_hung`).
+LOOK_S, HUNG_S = 1.0, 3.0
 
 
 class Lost(Exception):
@@ -129,6 +138,33 @@ def _top_up(flight: dict, source, window: int, made: int, submit) -> int:
     return made
 
 
+def _dead_workers(executor) -> bool:
+    """Whether a worker process of the loky ``executor`` has died (not an idle worker's own
+    exit, code 0); the look reaps it."""
+    procs = getattr(executor, "_processes", None) or {}
+    return any(p.exitcode not in (None, 0) for p in list(procs.values()))
+
+
+def _unhang(executor) -> None:
+    """End a loky pool whose manager waits forever for a result: a worker killed while it
+    wrote one leaves half a message in the result pipe (loky's manager then blocks in its
+    read, notices no death and fails no future) and may hold the pipe's lock (the other
+    workers block on it).  Every worker process is killed and this process's end of the pipe
+    closed, so that the read ends (the manager thread exits, and with it the wait for it at
+    interpreter exit); the caller runs the tasks again on a fresh pool."""
+    for p in list((getattr(executor, "_processes", None) or {}).values()):
+        if p.exitcode is None:
+            try:
+                os.kill(p.pid, getattr(signal, "SIGKILL", signal.SIGTERM))
+            except OSError:                # already gone
+                pass
+    queue = getattr(executor, "_result_queue", None)
+    try:
+        queue._writer.close()
+    except Exception:                      # no such pipe (another loky): nothing to close
+        pass
+
+
 class JoblibPool:
     """``n_jobs`` joblib workers of ``backend`` (threads by default; ``-1``: every core), one
     pool for every ``map`` inside the ``with`` block; ``n_jobs`` 1 runs inline.
@@ -180,10 +216,16 @@ class JoblibPool:
 
     def submit(self, fn, *args):
         """``fn(*args)`` on a worker of this pool (a process even when ``n_jobs`` is 1): a
-        future (``done()``, ``result()``), e.g. a search beside the tasks of ``stream``."""
+        future (``done()``, ``result()``), e.g. a search beside the tasks of ``stream``; after
+        the worker of an earlier one died, on a fresh pool (the old one is broken)."""
         if self._executor is None:
             self._fresh()
-        return self._executor.submit(self._task(fn), *args)
+        try:
+            return self._executor.submit(self._task(fn), *args)
+        except Exception as exc:
+            if not worker_lost(exc):
+                raise
+        return self._fresh().submit(self._task(fn), *args)
 
     def stop(self) -> None:
         """End the workers now, tasks running on them too (their results are not wanted)."""
@@ -213,16 +255,44 @@ class JoblibPool:
         window = 2 * self.n_jobs if window is None else max(1, int(window))
         executor = self._executor if self._executor is not None else self._fresh()
         fn = self._task(fn)
+
+        def submit(*a):
+            """``fn(*a)`` on the pool; a pool that broke since the last look (while the caller
+            used a result) gives a future failed with the loss, run again like the others."""
+            try:
+                return executor.submit(fn, *a)
+            except lost_errors as exc:
+                failed = Future()
+                failed.set_exception(exc)
+                return failed
+
         source, made = iter(args), 0
         flight: dict = {}                          # future -> (index, args, tries)
+        dead_since = None                          # a worker seen dead, no task finished since
         try:
             while True:
-                made = _top_up(flight, source, window, made,
-                               lambda *a: executor.submit(fn, *a))
+                made = _top_up(flight, source, window, made, submit)
                 if not flight:
                     return
-                done, _ = wait(list(flight), return_when=FIRST_COMPLETED)
+                done, _ = wait(list(flight), timeout=LOOK_S, return_when=FIRST_COMPLETED)
                 again = []
+                if not done and self.backend != "threading":
+                    now = time.monotonic()
+                    if not _dead_workers(executor):
+                        dead_since = None
+                    elif dead_since is None:
+                        dead_since = now
+                    elif now - dead_since > HUNG_S:      # loky waits for a result forever
+                        _unhang(executor)
+                        dead_since = None
+                        for i, a, tries in flight.values():
+                            if tries >= retries:
+                                raise Lost(f"a worker process died {tries + 1} times running "
+                                           "the same task (killed, or out of memory)")
+                        again = [(i, a, tries + 1) for i, a, tries in flight.values()]
+                        flight = {}
+                else:
+                    dead_since = None
                 for f in done:
                     i, a, tries = flight.pop(f)
                     try:
@@ -241,7 +311,7 @@ class JoblibPool:
                     flight = {}
                     executor = self._fresh()
                     for i, a, tries in sorted(again, key=lambda t: t[0]):
-                        flight[executor.submit(fn, *a)] = (i, a, tries)
+                        flight[submit(*a)] = (i, a, tries)
         finally:
             for f in flight:
                 f.cancel()

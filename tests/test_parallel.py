@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -84,6 +85,64 @@ def test_a_task_whose_worker_died_is_run_again(tmp_path):
     marker = str(tmp_path / "died")
     with JoblibPool(2, backend="loky") as pool:
         out = dict(pool.stream(_die_once, [(marker, i) for i in range(8)]))
+    assert os.path.exists(marker), "no worker died: the test proved nothing"
+    assert out == {i: i * i for i in range(8)}
+
+
+#: A loky worker killed while it writes its result: half a message in the result pipe (here
+#: written on purpose), which loky's manager waits for the rest of forever.
+_HALF_WRITTEN = """
+import gc, os, struct, sys
+from selector.executor import JoblibPool
+
+def die_writing(marker, x):
+    if x == 3 and not os.path.exists(marker):
+        open(marker, "w").close()
+        queue = next(o for o in gc.get_objects() if type(o).__name__ == "SimpleQueue")
+        os.write(queue._writer.fileno(), struct.pack("!i", 1 << 20) + b"half a result")
+        os._exit(1)
+    return x * x
+
+with JoblibPool(2, backend="loky") as pool:
+    print(sorted(pool.stream(die_writing, [(sys.argv[1], i) for i in range(8)])))
+"""
+
+
+def test_a_worker_killed_while_it_writes_its_result_hangs_nothing(tmp_path):
+    """The run goes on with every result, and the process exits (a stuck loky manager thread
+    hung both the scan and the interpreter's exit, which waits for it)."""
+    import subprocess
+    import sys
+    marker = tmp_path / "died"
+    try:
+        run = subprocess.run([sys.executable, "-c", _HALF_WRITTEN, str(marker)],
+                             capture_output=True, text=True, timeout=60, cwd=ROOT)
+    except subprocess.TimeoutExpired:
+        pytest.fail("the pool hung after its worker died writing a result")
+    assert marker.exists(), "no worker died: the test proved nothing"
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == str([(i, i * i) for i in range(8)])
+
+
+def _die_later(marker: str, x: int) -> int:
+    """Kill the worker process half a second into task 3 (once): the pool breaks while the
+    caller is busy with an earlier result."""
+    if x == 3 and not os.path.exists(marker):
+        open(marker, "w").close()
+        time.sleep(0.5)
+        os._exit(1)
+    return x * x
+
+
+def test_a_pool_that_broke_while_the_caller_used_a_result_is_replaced(tmp_path):
+    """The next task's submission found the pool broken: it raised TerminatedWorkerError out
+    of the scan (an internal error, exit 4) instead of running the tasks again."""
+    marker = str(tmp_path / "died")
+    out = {}
+    with JoblibPool(2, backend="loky") as pool:
+        for i, r in pool.stream(_die_later, [(marker, i) for i in range(8)], window=2):
+            out[i] = r
+            time.sleep(1.0)                  # the caller's work on a result
     assert os.path.exists(marker), "no worker died: the test proved nothing"
     assert out == {i: i * i for i in range(8)}
 
@@ -190,9 +249,58 @@ def test_parallel_flags_that_do_not_apply_are_refused_in_one_line(cli):
     lock = str(ROOT / "results" / "staged_combustion.lock.json")
     for argv, flag in (([staged, "--check", lock, "--jobs", "2"], "--jobs"),
                        ([staged, "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
-                       ([staged, "--backend", "dask", "--jobs", "2"], "--jobs")):
+                       ([staged, "--backend", "dask", "--jobs", "2"], "--jobs"),
+                       # the upper-bound search alone has no exact scan to spread
+                       ([staged, "--algorithm", "milp", "--jobs", "2"], "--jobs"),
+                       ([staged, "--algorithm", "milp", "--backend", "threading"],
+                        "--backend")):
         code, out, err = cli([*argv, "-q"])
         assert code == 2 and flag in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_dask_run_is_refused_at_once_when_it_has_no_cluster(cli):
+    """The staged engine never starts a worker (no level reaches the workers' rows): without
+    its cluster connected first, a bad --scheduler passed silently (exit 0)."""
+    pytest.importorskip("distributed")
+    staged = str(ROOT / "engines" / "staged_combustion.yaml")
+    for argv, said in ((["--scheduler", "not-an-address"], "not-an-address"),
+                       ([], "--scheduler")):
+        code, out, err = cli([staged, "--backend", "dask", *argv, "-q"])
+        assert code == 2 and len(err.strip().splitlines()) == 1, err
+        assert said in err and "Traceback" not in err and out == "", err
+
+
+class _DyingUpper:
+    """The upper-bound search, whose worker process dies the first time it starts (the marker
+    file says it happened); when run again it leaves a second file and searches."""
+
+    name = "milp"
+
+    def __init__(self, marker: str):
+        from selector.selection.algorithms import Milp
+        self.marker, self.upper, self.driver = marker, Milp(), os.getpid()
+
+    def run(self, problem, limits=Limits(), *, progress=False):
+        if os.getpid() != self.driver and not os.path.exists(self.marker):
+            open(self.marker, "w").close()
+            os._exit(1)
+        open(self.marker + ".again", "w").close()
+        return self.upper.run(problem, limits, progress=progress)
+
+
+@pytest.mark.slow
+def test_auto_runs_its_upper_bound_again_when_its_worker_died(tmp_path):
+    """One killed process must not cost the answer: the 13-delay engine's tree scan cannot
+    reach a feasible level in 10 s, so without the upper bound (lost with its worker, and not
+    run again) the run ended infeasible."""
+    from selector.selection.algorithms import Auto
+    P = _problem("multi_chamber.yaml", fmax=50, tolerance=0.05)
+    marker = str(tmp_path / "died")
+    out = Auto(upper=_DyingUpper(marker), workers=Workers(2)).run(P, Limits(time_limit=10))
+    assert os.path.exists(marker), "the worker did not die: the test proved nothing"
+    assert os.path.exists(marker + ".again"), "the upper-bound search was not run again"
+    assert out.feasible and P.cost(out.row) > out.lower_bound, out.warnings
+    assert not any("lost" in w for w in out.warnings), out.warnings
 
 
 def _losing_after(levels: int, monkeypatch) -> None:

@@ -73,3 +73,61 @@ def test_auto_cut_short_and_resumed_on_the_13_delay_engine_keeps_its_incumbent(c
     assert second["feasible"] and second["added_states"] <= first["added_states"]
     assert second["lower_bound"] >= first["lower_bound"]
     assert "excluded by the run recorded in" in second["lower_bound_reason"]
+
+
+def test_a_proof_given_to_a_batch_is_refused_not_ignored(cli, tmp_path):
+    _, path = _json(cli, tmp_path, "cut", STAGED, "--fmax", "50", "--tolerance", "5%",
+                    "--budget", "3000", "--algorithm", "levels")
+    twin = tmp_path / "twin.yaml"
+    shutil.copy(STAGED, twin)
+    # two variants of one model: a batch, whose robust search has no proof to continue
+    code, out, err = cli([STAGED, str(twin), "--fmax", "50", "--resume", path, "-q",
+                          "--jobs", "1"])
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "--resume" in err and "batch" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("text", ['{"engine": "x"}', "[1, 2]", '{"proof": "x"}'])
+def test_a_json_without_a_proof_is_refused_in_the_library_s_words(tmp_path, text):
+    from selector.errors import InputError
+    from selector.selection.resume import read_proof
+    path = tmp_path / "no_proof.json"
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        read_proof(str(path), "0" * 64, spec=None)
+    message = str(info.value)
+    assert str(path) in message and "field 'proof'" in message
+    assert "--" not in message            # a library message names no command-line flag
+
+
+def _edited(path: str, tmp_path, name: str, **proof) -> str:
+    doc = json.loads(Path(path).read_text())
+    doc["proof"].update(proof)
+    out = tmp_path / f"{name}.json"
+    out.write_text(json.dumps(doc))
+    return str(out)
+
+
+def test_a_proof_that_contradicts_itself_is_refused_naming_the_field(cli, tmp_path):
+    """The staged engine's whole run proves 7 states minimal (levels 0-6 exhausted); a record
+    edited to claim more, or naming sets this search has not, is refused -- not taken as the
+    answer (a lower bound above the set's own cost printed "proven minimal") nor dropped."""
+    settings = [STAGED, "--fmax", "50", "--tolerance", "5%"]
+    whole, path = _json(cli, tmp_path, "whole", *settings)
+    assert whole["proven"] and whole["added_states"] == 7
+    inc = whole["proof"]["incumbent"]
+    none = {k: "none" for k in inc}                       # 0 added states
+    cases = [({"lower_bound": 8}, "proof.lower_bound"),    # above its set's 7 states
+             ({"lower_bound": 1, "incumbent": none}, "proof.lower_bound"),
+             ({"incumbent": {**inc, "tau22": "XYZ"}}, "proof.incumbent"),
+             ({"incumbent": {k: v for k, v in inc.items() if k != "tau22"}},
+              "proof.incumbent"),
+             ({"incumbent": {**inc, "not_a_delay": "P1,1"}}, "proof.incumbent")]
+    for i, (proof, field) in enumerate(cases):
+        edited = _edited(path, tmp_path, f"edited{i}", **proof)
+        code, out, err = cli([*settings, "--resume", edited, "-q", "--jobs", "1"])
+        assert code == 2 and len(err.strip().splitlines()) == 1, (proof, err)
+        assert edited in err and field in err and "Traceback" not in err, (proof, err)
+    # the record as written is accepted: the bound equal to its set's cost proves it minimal
+    resumed, _ = _json(cli, tmp_path, "resumed", *settings, "--resume", path)
+    assert {k: resumed[k] for k in ANSWER} == {k: whole[k] for k in ANSWER}

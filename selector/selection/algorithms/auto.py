@@ -40,7 +40,8 @@ import time
 
 import numpy as np
 
-from ...executor import worker_lost
+from ...errors import InputError
+from ...executor import RETRIES, worker_lost
 from ..relaxation import relaxation_bound
 from .base import Limits, Outcome, stop_warning
 from .level_scan import LevelScan
@@ -82,7 +83,8 @@ class Auto:
     incumbent : mapping, optional
         Delay label -> approximant name of a feasible set known already (a resumed proof,
         :mod:`selector.selection.resume`): scored again here, it is the upper bound when it
-        still passes (no upper-bound search then).
+        still passes (no upper-bound search then); one naming other delays or candidates, or
+        costing less than ``start``, is refused (:class:`~selector.errors.InputError`).
 
     Examples
     --------
@@ -200,18 +202,35 @@ class Auto:
                        searched_up_to=lower - 1)
 
     def _known(self, problem):
-        """The ``incumbent`` as the upper bound's outcome, when it is still feasible here."""
+        """The ``incumbent`` as the upper bound's outcome, when it is still feasible here.
+
+        A recorded proof holds for this problem's engine and settings, so its set names this
+        problem's slots and candidates, and costs at least the recorded bound (``start``):
+        anything else is a record that contradicts itself, refused in one line
+        (:class:`~selector.errors.InputError`)."""
         if self.incumbent is None:
             return None
+        where = f"{self.excluded_by}: " if self.excluded_by else ""
+        labels = [slot.label for slot in problem.slots]
+        unknown = sorted(set(self.incumbent) - set(labels))
+        if unknown:
+            raise InputError(f"{where}field 'proof.incumbent' names {unknown[0]!r}, not a delay "
+                             f"of this engine ({', '.join(labels)})")
         row = []
-        for slot, cands in zip(problem.slots, problem.slot_candidates):
-            name = self.incumbent.get(slot.label)
+        for label, cands in zip(labels, problem.slot_candidates):
+            name = self.incumbent.get(label)
             at = next((i for i, a in enumerate(cands) if a.name == name or
                        name in getattr(a, "aliases", ())), None)
             if at is None:
-                return None                          # not a candidate of this problem
+                raise InputError(f"{where}field 'proof.incumbent' gives {label!r} "
+                                 + ("no approximant" if name is None else
+                                    f"{name!r}, not a candidate of this search"))
             row.append(at)
         row = np.array(row)
+        if problem.cost(row) < self.start:
+            raise InputError(f"{where}field 'proof.lower_bound' is {self.start}, above the "
+                             f"{problem.cost(row)} added states of the set in field "
+                             "'proof.incumbent': the record contradicts itself")
         per, at = problem.evaluator.refine(row)
         if not (per.max() <= problem.tolerance and problem.accept(row)):
             return None
@@ -238,13 +257,25 @@ class Auto:
         # a cluster gets the problem scattered (not inside the task's graph); a process, pickled
         where = pool.scatter([problem])[0] if hasattr(pool, "scatter") else problem
         rest = left()
-        future = pool.submit(_upper, self.upper, where,
-                             None if rest is None else time.time() + rest)
+        deadline = None if rest is None else time.time() + rest
+        task = {"future": pool.submit(_upper, self.upper, where, deadline), "tries": 0}
+        retries = 0 if hasattr(pool, "scatter") else RETRIES   # a cluster reschedules itself
         got: dict = {}
 
+        def again() -> bool:
+            """The upper-bound search submitted again when its local worker was lost (killed,
+            out of memory), at most :data:`~selector.executor.RETRIES` times, while time is
+            left (waits for the search to finish)."""
+            if not (_lost(task["future"]) and task["tries"] < retries and
+                    (deadline is None or time.time() < deadline)):
+                return False
+            task["tries"] += 1
+            task["future"] = pool.submit(_upper, self.upper, where, deadline)
+            return True
+
         def ceiling():
-            if "ub" not in got and future.done():
-                got["ub"] = _result(future)
+            if "ub" not in got and task["future"].done() and not again():
+                got["ub"] = _result(task["future"])
             ub = got.get("ub")
             return problem.cost(ub.row) - 1 if ub is not None and ub.feasible else None
 
@@ -252,13 +283,23 @@ class Auto:
                       workers=scan_workers, ceiling=ceiling).run(
             problem, Limits(time_limit=left(), budget=budget), progress=progress)
         if (lb.feasible or lb.stopped_by == "workers") and "ub" not in got:
-            if lb.stopped_by == "workers" and future.done():
-                return _result(future), lb
+            if lb.stopped_by == "workers" and task["future"].done():
+                return _result(task["future"]), lb
             pool.stop()                 # proven (no upper bound needed), or the workers lost
             return None, lb
-        if "ub" not in got:
-            got["ub"] = _result(future)
+        while "ub" not in got:
+            if not again():
+                got["ub"] = _result(task["future"])
         return got["ub"], lb
+
+
+def _lost(future) -> bool:
+    """Whether the finished ``future`` was lost with its worker (not a result, not a bug)."""
+    try:
+        exc = future.exception()
+    except BaseException as cancelled:          # a cancelled future raises it
+        exc = cancelled
+    return exc is not None and worker_lost(exc)
 
 
 def _result(future) -> Outcome:
