@@ -70,10 +70,40 @@ def _problem(tol: float) -> Problem:
     return Problem(eng, ScoringSpec.for_engine(eng, fmax=50.0, tolerance=tol))
 
 
-def _configs(client):
-    out = [("1 worker", Workers(1)), ("2 local workers", Workers(2))]
-    if client is not None:
-        out.append(("Dask LocalCluster, 2 workers", Workers(backend="dask", client=client)))
+class _Cluster:
+    """The 2-worker ``LocalCluster``, started when its first row asks for it: the local rows
+    run before it exists (an idle cluster and its client in this process cost the loky rows
+    8-9 s of CPU on level 7: 1.42x instead of 1.87x in one run), its workers are up before its
+    own rows (their start is not timed)."""
+
+    def __init__(self, wanted: bool):
+        self.wanted, self.cluster, self.client = wanted, None, None
+
+    def get(self):
+        if self.client is None and self.wanted:
+            try:
+                from distributed import Client, LocalCluster
+            except ImportError:
+                print("distributed not installed: no Dask rows")
+                self.wanted = False
+                return None
+            self.cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                        dashboard_address=":0")
+            self.client = Client(self.cluster)
+        return self.client
+
+    def close(self):
+        if self.client is not None:
+            self.client.close()
+            self.cluster.close()
+
+
+def _configs(cluster: _Cluster):
+    """``(name, workers)`` rows, local ones first; the Dask row's workers made on use."""
+    out = [("1 worker", lambda: Workers(1)), ("2 local workers", lambda: Workers(2))]
+    if cluster.wanted:
+        out.append(("Dask LocalCluster, 2 workers",
+                    lambda: Workers(backend="dask", client=cluster.get())))
     return out
 
 
@@ -86,20 +116,24 @@ def _busy(client) -> float:
     return time.perf_counter() - t
 
 
-def bounds(problems, configs, seconds: float, client=None) -> list:
+def bounds(problems, configs, seconds: float, cluster=None) -> list:
     rows = []
-    for tol, P in problems.items():
-        for name, w in configs:
+    for name, make in configs:                  # every local row before the cluster starts
+        for tol, P in problems.items():
+            w = make()
+            if w.client is None and w.backend == "dask":
+                continue
             t = time.perf_counter()
             o = Auto(workers=w).run(P, Limits(time_limit=seconds))
             dt = time.perf_counter() - t
-            late = _busy(client)
+            late = _busy(w.client)
             if late > 0.5:
                 print(f"({name}: the cluster ran tasks {late:.1f} s after the search returned)")
             rows.append([f"{tol:.0%}", name, o.searched_up_to if o.searched_up_to is not None
                          else "all", o.lower_bound,
                          P.cost(o.row) if o.feasible else "-", o.lower_bound_reason,
                          f"{dt:.1f}"])
+    rows.sort(key=lambda r: r[0], reverse=True)         # by tolerance, as before
     return rows
 
 
@@ -112,7 +146,10 @@ def _cpu() -> float:
 
 def scan_speed(P, configs, level: int):
     rows, outs, t1 = [], [], None
-    for name, w in configs:
+    for name, make in configs:
+        w = make()
+        if w.client is None and w.backend == "dask":
+            continue
         w = Workers(w.jobs, w.backend, w.scheduler, w.client, pool_rows=0)
         t, c = time.perf_counter(), _cpu()
         o = LevelScan(start=level, stop_at=level, workers=w).run(P)
@@ -158,21 +195,13 @@ def main(argv=None) -> int:
     prove_s = a.prove_limit or (30.0 if a.quick else 900.0)
     print(f"load average before: {_load()} (cpus: {os.cpu_count()})")
     problems = {tol: _problem(tol) for tol in (0.05, 0.02)}
-    cluster = client = None
-    if not a.no_dask:
-        try:
-            from distributed import Client, LocalCluster
-            cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0")
-            client = Client(cluster)
-        except ImportError:
-            print("distributed not installed: no Dask rows")
+    cluster = _Cluster(not a.no_dask)
     try:
-        configs = _configs(client)
+        configs = _configs(cluster)
         same = True
         if 1 in a.parts:
             print(f"\n1. bounds after {seconds:g} s (auto)\n")
-            print(tabulate(bounds(problems, configs, seconds, client),
+            print(tabulate(bounds(problems, configs, seconds, cluster),
                            headers=["tol", "workers", "levels proven up to", "lower bound",
                                     "upper bound", "how", "wall s"], tablefmt="github"))
         if 2 in a.parts:
@@ -190,9 +219,7 @@ def main(argv=None) -> int:
                            headers=["tol", "workers", "upper bound", "lower bound", "proven",
                                     "wall s", "how"], tablefmt="github"))
     finally:
-        if client is not None:
-            client.close()
-            cluster.close()
+        cluster.close()
     print(f"\nload average after: {_load()}")
     return 0 if same else 1
 
