@@ -179,6 +179,7 @@ def test_infeasible_variant_makes_robust_infeasible(tmp_path):
 
 
 # --- identical results serial / parallel / dask ---------------------------------------------------
+@pytest.mark.slow                    # three batch runs, one on a Dask cluster: 3-4 s
 def test_serial_parallel_dask_identical(lag_sweep, tmp_path):
     sw = read_sweep(lag_sweep)
     st = Settings().merged(sw.settings)

@@ -189,6 +189,7 @@ def test_phase_and_amplitude_tolerances_reach_the_variants(sweep, tmp_path):
         assert "preliminary (5 deg, 0.01)" in labels
 
 
+@pytest.mark.slow                    # a batch, its robust set and step responses: 7 s
 def test_batch_step_responses_of_the_robust_set_on_the_nominal_engine(sweep, tmp_path, capsys):
     # --step in a batch: the robust set on the nominal engine (T = 0.01, tau = 0.002).  Exact:
     # y(t) = 1 - exp(-(t - tau)/T) after the delay, 0 before; selected: control.pade's Pm,n

@@ -108,6 +108,7 @@ with JoblibPool(2, backend="loky") as pool:
 """
 
 
+@pytest.mark.slow                    # a worker killed, the pool's hang check waits: 5-10 s
 def test_a_worker_killed_while_it_writes_its_result_hangs_nothing(tmp_path):
     """The run goes on with every result, and the process exits (a stuck loky manager thread
     hung both the scan and the interpreter's exit, which waits for it)."""
@@ -134,6 +135,7 @@ def _die_later(marker: str, x: int) -> int:
     return x * x
 
 
+@pytest.mark.slow                    # a worker killed, the pool's hang check waits: 5-10 s
 def test_a_pool_that_broke_while_the_caller_used_a_result_is_replaced(tmp_path):
     """The next task's submission found the pool broken: it raised TerminatedWorkerError out
     of the scan (an internal error, exit 4) instead of running the tasks again."""

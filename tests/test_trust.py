@@ -150,8 +150,9 @@ def test_infeasible_when_no_set_keeps_the_verdict(tmp_path):
 
 
 # --- 4. provably stable models are STABLE ------------------------------------------------------
-@pytest.mark.parametrize("edit", [None, {"theta: 0.002": "theta: 1.0e-6", "tau: 1.0e4": "tau: 0.5",
-                                         "fmax: 1.0e-5": "fmax: 1"}])
+@pytest.mark.parametrize("edit", [None, pytest.param(
+    {"theta: 0.002": "theta: 1.0e-6", "tau: 1.0e4": "tau: 0.5", "fmax: 1.0e-5": "fmax: 1"},
+    marks=pytest.mark.slow)])                       # the second model: 3-4 s
 def test_delay_independent_stability_is_certified(tmp_path, edit):
     """|theta s + 1| >= 1 > 0.8 on Re s >= 0: no root there, whatever the delay."""
     eng = _copy(tmp_path, "lag_long_delay.yaml", edit)

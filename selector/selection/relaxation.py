@@ -134,7 +134,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
 
 from .. import linalg
 from .evaluate import LowRankEvaluator
@@ -426,6 +425,7 @@ class _Relaxation:
     def solve(self, seconds):
         E, one = self._eq()
         opts = {} if seconds is None else {"time_limit": max(float(seconds), 0.01)}
+        from scipy.optimize import linprog    # only when a bound is computed: a fast start
         return linprog(self.cost, A_ub=np.array(self.A), b_ub=np.array(self.b), A_eq=E,
                        b_eq=one, bounds=(0.0, 1.0), method="highs", options=opts)
 
@@ -441,6 +441,7 @@ class _Relaxation:
         c = np.zeros(n + 1)
         c[-1] = 1.0
         opts = {} if seconds is None else {"time_limit": max(float(seconds), 0.01)}
+        from scipy.optimize import linprog
         res = linprog(c, A_ub=np.column_stack([A, -np.array(self.k)]), b_ub=b,
                       A_eq=np.column_stack([E, np.zeros(len(one))]), b_eq=one,
                       bounds=[(0.0, 1.0)] * n + [(0.0, None)], method="highs", options=opts)
