@@ -238,34 +238,13 @@ def _terminate(args, after: float, tmp: Path):
     return p.returncode, err
 
 
-def _report_args(rep):
-    return [ROOT / "engines" / "staged_combustion.yaml", "--spectrum", "--step", "--report", rep,
-            "--plots", rep, "--no-progress", "-q"]
-
-
-_REPORT_S: list = []
-
-
-def _report_seconds(tmp_path) -> float:
-    """Wall time of one undisturbed report run on this machine now (once per session): the
-    signals below go at fractions of it, not at fixed times (a fixed 5 s landed after the
-    command had returned, in the interpreter's exit, on a faster run)."""
-    if not _REPORT_S:
-        t = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "selector.cli", *map(str, _report_args(
-            tmp_path / "undisturbed"))], cwd=ROOT, stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL, check=True, timeout=300)
-        _REPORT_S.append(time.perf_counter() - t)
-    return _REPORT_S[0]
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("share", [0.35, 0.65])
-def test_sigterm_during_a_report_leaves_no_temporary_file(tmp_path, share):
+@pytest.mark.parametrize("after", [2.5, 3.5])   # the command returns at ~4.7 s here
+def test_sigterm_during_a_report_leaves_no_temporary_file(tmp_path, after):
     rep, tmp = tmp_path / "rep", tmp_path / "tmp"
     tmp.mkdir()
-    after = share * _report_seconds(tmp_path)
-    code, err = _terminate(_report_args(rep), after, tmp)
+    code, err = _terminate([ROOT / "engines" / "staged_combustion.yaml", "--spectrum", "--step",
+                            "--report", rep, "--plots", rep, "--no-progress", "-q"], after, tmp)
     one_error_line(code, err, 143, "terminated (SIGTERM)")
     left = [p.name for p in rep.iterdir()] if rep.exists() else []
     assert not [n for n in left if n.endswith(".tmp")], left
