@@ -19,7 +19,8 @@ from hypothesis import given, settings, strategies as st
 from selector.model import load_engine
 from selector.selection.evaluate import naive_gains
 from selector.selection.problem import Problem
-from selector.selection.relaxation import NAME, RelaxationBound, _expansion, relaxation_bound
+from selector.selection.relaxation import NAME, RelaxationBound, _expansion, _layout, \
+    relaxation_bound
 from selector.spec import ScoringSpec
 from synthetic import synthetic_engine
 
@@ -107,22 +108,15 @@ def test_remainder_bound_holds_against_the_full_solve(metric, point):
     N x N solve: the claim of the module docstring on random combinations."""
     p = _problem(_engine("staged_combustion"), 0.05, metric)
     ev = p.evaluator
-    ns = len(p.slots)
-    membership = np.zeros((ns, ev.n_links))
-    for i, sl in enumerate(p.slots):
-        membership[i, list(sl.links)] = 1.0
-    valid = np.zeros(ev._dtab.shape[:2], bool)
-    for i, c in enumerate(p.slot_candidates):
-        valid[i, :len(c)] = True
-    e = _expansion(ev, membership, valid, p.tolerance, point,
-                   [int(np.argmin(c)) for c in p.costs])
+    membership, valid, cheapest = _layout(p, ev)
+    e = _expansion(ev, membership, valid, p.tolerance, point, cheapest)
     assert e is not None and len(e.fi) > 20
     rng = np.random.default_rng(1)
     f = ev.f_hz[e.fi]
     for _ in range(4):
         row = [int(rng.integers(len(c))) for c in p.slot_candidates]
         W = naive_gains(p.engine, f, p.selection_map(row))
-        d = e.d[np.arange(ns), row]                               # (ns, nf')
+        d = e.d[np.arange(len(p.slots)), row]                    # (ns, nf')
         W1 = e.off - np.einsum("if,ifh->fh", d, e.a)
         if metric == "complex":
             W1 = W1 + ev.We[e.fi]
@@ -194,14 +188,7 @@ def _rows_and_feasible(name, tol, metric):
     from selector.selection.relaxation import _expansions, _Relaxation
     p = _problem(_engine(name), tol, metric)
     ev = p.evaluator
-    ns = len(p.slots)
-    membership = np.zeros((ns, ev.n_links))
-    for i, sl in enumerate(p.slots):
-        membership[i, list(sl.links)] = 1.0
-    valid = np.zeros(ev._dtab.shape[:2], bool)
-    for i, c in enumerate(p.slot_candidates):
-        valid[i, :len(c)] = True
-    cheapest = [int(np.argmin(c)) for c in p.costs]
+    membership, valid, cheapest = _layout(p, ev)
     lp = _Relaxation(p, _expansions(ev, membership, valid, p.tolerance, cheapest, lambda: None))
     lp.add_cuts(lp.lam_of_row(cheapest))
     rows = np.array(list(itertools.product(*(range(len(c)) for c in p.slot_candidates))))

@@ -316,6 +316,19 @@ def _expansion(ev: LowRankEvaluator, membership: np.ndarray, valid: np.ndarray, 
     return _Expansion(fi, tab[:, :, keep], a, b, off, K * (1.0 + _RHS_SLACK), need)
 
 
+def _layout(problem, ev: LowRankEvaluator):
+    """The problem's shape for the expansions: ``membership`` (n_slots, L), 1 where a link is
+    in a slot (from the evaluator's ``_slot_of_link``; free links in none); ``valid``
+    (n_slots, cmax), True for the real candidates of the padded Δ table; ``cheapest``, the
+    cheapest candidate of each slot."""
+    ns = len(problem.slots)
+    membership = (np.arange(ns)[:, None] == ev._slot_of_link[None, :]).astype(float)
+    valid = np.arange(ev._dtab.shape[1])[None, :] < \
+        np.array([len(c) for c in problem.slot_candidates])[:, None]
+    cheapest = [int(np.argmin(c)) for c in problem.costs]
+    return membership, valid, cheapest
+
+
 def _expansions(ev, membership, valid, tol, cheapest, left) -> list[_Expansion]:
     """Every point's expansion, built in blocks of frequencies from the lowest up while time
     is left (``left()``: seconds, or None); a point stops after :data:`_EMPTY_BLOCKS` blocks in
@@ -489,15 +502,8 @@ def relaxation_bound(problem, *, time_limit: float | None = None,
     def left():
         return None if time_limit is None else time_limit - (time.perf_counter() - t0)
 
-    ns = len(problem.slots)
-    valid = np.zeros(ev._dtab.shape[:2], bool)
-    for i, c in enumerate(problem.slot_candidates):
-        valid[i, :len(c)] = True
-    membership = np.zeros((ns, ev.n_links))
-    for i, sl in enumerate(problem.slots):
-        membership[i, list(sl.links)] = 1.0
+    membership, valid, cheapest = _layout(problem, ev)
     tol = problem.tolerance
-    cheapest = [int(np.argmin(c)) for c in problem.costs]
     ex = _expansions(ev, membership, valid, tol, cheapest, left)
     grid = len(ev.f_hz)
     if not ex:
