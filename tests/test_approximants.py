@@ -14,6 +14,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from selector.approximants import approximant, candidates, evaluate, families, rational
+from selector.approximants.names import family_members
 from selector.errors import InputError, SelectorError
 
 PI = math.pi
@@ -227,6 +228,14 @@ def test_candidates_distinct_and_canonical():
     assert [a.name for a in only] == ["Pi0,1", "R1(P1,1)", "Pi0,2", "R2(P1,1)", "Pi0,3",
                                       "R3(P1,1)", "Pi0,4", "R4(P1,1)"]
     assert tuple(families) == families()
+    # a second method: every member of every family built by name, the first of each function kept
+    # (candidates skips building the aliases it has met; its objects are the cached ones)
+    first = {}
+    for fam in families:
+        for name in family_members(fam, 6):
+            first.setdefault(approximant(name).key, approximant(name))
+    assert sorted(first.values(), key=lambda a: a.order) == list(c)
+    assert all(a is approximant(a.name) for a in c)
 
 
 @pytest.mark.parametrize("bad", ["P3,2", "Q1,1", "T1,2", "Pi1,3", "R0(T0,1)", "R2(P2,2)", "P1,",

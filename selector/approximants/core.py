@@ -45,14 +45,15 @@ def polyroots(c) -> np.ndarray:
     # Newton polish with the residual computed exactly: the roots come out correct to about
     # an ulp of the float polynomial even where the float residual is pure rounding noise
     # (P20,20: 1e-7 -> 1e-16).
-    dp = np.polynomial.Polynomial(c).deriv()
+    M, e0 = _integers(c)
+    dc = c[1:] * np.arange(1, n + 1)                  # c', as numpy's polyder forms it
     # one root of each conjugate pair is polished, the other mirrored
     r = np.where(np.abs(r.imag) <= 1e-12 * np.abs(r), r.real + 0j, r)
     upper = r[r.imag >= 0]
     for _ in range(2):
         upper = _quantize(upper)
-        f = _exact_residual(c, upper)
-        d = dp(upper)
+        f = _exact_residual(M, e0, upper)
+        d = np.polynomial.polynomial.polyval(upper, dc)
         ok = d != 0
         step = np.where(ok, f / np.where(ok, d, 1), 0)
         small = np.abs(step) < 1e-3 * np.abs(upper) + 1e-300
@@ -63,15 +64,20 @@ def polyroots(c) -> np.ndarray:
     return np.concatenate([upper[upper.imag <= 0].real + 0j, cplx, np.conj(cplx)])
 
 
-def _exact_residual(c: np.ndarray, roots: np.ndarray) -> np.ndarray:
-    """``c(r)`` for float coefficients and float complex ``r``, exactly, rounded once.
+def _integers(c: np.ndarray) -> tuple[list[int], int]:
+    """``(M, e0)`` with ``c_k = M_k 2^e0`` exactly (integers ``M_k``)."""
+    mant, exps = zip(*(_int_exp(v) for v in c))
+    e0 = min(exps)
+    return [m << (e - e0) for m, e in zip(mant, exps)], e0
+
+
+def _exact_residual(M: list[int], e0: int, roots: np.ndarray) -> np.ndarray:
+    """``c(r)`` for the float coefficients ``c_k = M_k 2^e0`` (:func:`_integers`) and float
+    complex ``r``, exactly, rounded once.
 
     Everything is an integer times a power of two: Horner runs on Python integers.
     """
-    n = len(c) - 1
-    mant, exps = zip(*(_int_exp(v) for v in c))
-    e0 = min(exps)
-    M = [m << (e - e0) for m, e in zip(mant, exps)]       # c_k = M_k 2^e0
+    n = len(M) - 1
     out = np.empty(len(roots), complex)
     for i, z in enumerate(roots):
         q = 52 - math.frexp(abs(z))[1]                     # z = (X + iY) 2^-q exactly
@@ -176,6 +182,15 @@ def _pair_sections(zeros: np.ndarray, poles: np.ndarray, gain: float):
     return tuple((frozen(n), frozen(d)) for n, d in sections)
 
 
+def _padded(polys) -> np.ndarray:
+    """Read-only ``(k, 3)`` array of ``k`` ascending polynomials of degree <= 2, zero-padded."""
+    out = np.zeros((len(polys), 3))
+    for row, p in zip(out, polys):
+        row[:len(p)] = p
+    out.setflags(write=False)
+    return out
+
+
 def _polyval(c: np.ndarray, z):
     out = np.zeros_like(z) + c[-1]
     for a in c[-2::-1]:
@@ -242,8 +257,7 @@ class Approximant:
         set_(self, "_zeros_z", zeros)
         set_(self, "_poles_z", poles)
         secs = self.sections or ((np.array([1.0]), np.array([1.0])),)
-        sec3 = tuple(frozen([np.pad(p[i], (0, 3 - len(p[i]))) for p in secs]) for i in (0, 1))
-        set_(self, "_sec3", sec3)
+        set_(self, "_sec3", tuple(_padded([p[i] for p in secs]) for i in (0, 1)))
         if self.key is None:
             set_(self, "key", function_key(self.num, self.den))
         set_(self, "aliases", tuple(a for a in self.aliases if a != self.name))

@@ -35,7 +35,7 @@ from ..arrays import frozen
 from ..errors import InputError
 from . import coefficients as cf
 from .band import band_label, band_optimal
-from .core import Approximant
+from .core import Approximant, function_key
 
 #: Highest order the closed forms are offered for (coefficients stay exact; realizations are
 #: checked to order 20).
@@ -162,8 +162,15 @@ def exact_coefficients(family: str, params: tuple):
     return cf.polypow(enum, k), cf.polypow(eden, k), (enum, eden)
 
 
-def _floats(p) -> list[float]:
-    return [float(c) for c in p]
+@lru_cache(maxsize=None)
+def _float_coefficients(family: str, params: tuple):
+    """:func:`exact_coefficients` rounded to floats (tuples): what an approximant is built from."""
+    num, den, element = exact_coefficients(family, params)
+    return _floats(num), _floats(den), None if element is None else tuple(map(_floats, element))
+
+
+def _floats(p) -> tuple[float, ...]:
+    return tuple(float(c) for c in p)
 
 
 def alias_names(family: str, params: tuple) -> tuple[str, ...]:
@@ -187,14 +194,13 @@ def alias_names(family: str, params: tuple) -> tuple[str, ...]:
 
 @lru_cache(maxsize=None)
 def _build(family: str, params: tuple, name: str) -> Approximant:
-    num, den, element = exact_coefficients(family, params)
-    order = len(den) - 1
+    num, den, element = _float_coefficients(family, params)
     sections = None
     if element is not None:
-        enum, eden = (frozen(_floats(p)) for p in element)
+        enum, eden = (frozen(p) for p in element)
         sections = ((enum, eden),) * params[0]
-    return Approximant(name=name, family=family, order=order, m=len(num) - 1,
-                       num=_floats(num), den=_floats(den), sections=sections,
+    return Approximant(name=name, family=family, order=len(den) - 1, m=len(num) - 1,
+                       num=num, den=den, sections=sections,
                        aliases=alias_names(family, params))
 
 
@@ -292,9 +298,11 @@ def _candidates(max_order: int, fams: tuple[str, ...]) -> tuple[Approximant, ...
     rank = {f: i for i, f in enumerate(families)}
     for fam in sorted(fams, key=rank.get):
         for name in family_members(fam, max_order):
-            a = approximant(name)
-            if a.key not in seen:
-                seen[a.key] = a
+            family, params, canon = parse(name)
+            # the key from the coefficients: an alias met again is not built
+            key = function_key(*_float_coefficients(family, params)[:2])
+            if key not in seen:
+                seen[key] = _build(family, params, canon)
     # "none" first, then by order (stable: family order, then numerator degree)
     return tuple(sorted(seen.values(), key=lambda a: a.order))
 
