@@ -26,7 +26,7 @@ from selector.analysis.frequency import gains
 from selector.model import load_engine
 from selector.selection import Problem, select
 from selector.selection.algorithms import Auto, Limits, Milp
-from selector.selection.algorithms.milp import MilpSettings, State
+from selector.selection.algorithms.milp.state import MilpSettings, State
 from selector.selection.algorithms.milp.linear import LinearModel
 from selector.selection.algorithms.milp.search import (budget_rows, run, start_row,
                                                        uniform_rows, witness)

@@ -14,27 +14,54 @@ ROOT = Path(__file__).resolve().parents[1]
 #: label matching, a root bound) or to run a batch (joblib).
 HEAVY = ("matplotlib", "scipy.optimize", "joblib")
 
+#: The tool's own modules a plain selection does not run (its time domain, figures, export,
+#: band-optimal fits, robust search, LP relaxation past the probe, MILP search, --resume,
+#: JSON provenance), and the conic solver of the fits: loaded only where used (issue 22).
+UNUSED = ("selector.analysis.timedomain", "selector.analysis.exhibits", "selector.analysis.modes",
+          "selector.output.plots", "selector.output.step_text", "selector.output.export",
+          "selector.approximants.band", "selector.selection.robust",
+          "selector.selection.robust_active", "selector.selection.relaxation",
+          "selector.selection.algorithms.milp.search", "selector.selection.resume",
+          "selector.provenance", "clarabel")
 
-def _loaded_after(code: str) -> dict:
+
+def _loaded_after(code: str, modules=HEAVY) -> dict:
     probe = (f"import sys, json\n{code}\n"
-             f"print(json.dumps({{m: m in sys.modules for m in {HEAVY!r}}}))")
+             f"print(json.dumps({{m: m in sys.modules for m in {tuple(modules)!r}}}))")
     out = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True,
                          text=True, check=True, timeout=120)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def test_select_command_import_loads_no_plotting_optimizer_or_batch_library():
-    loaded = _loaded_after("import selector.commands.select")
-    assert loaded == {m: False for m in HEAVY}
+    loaded = _loaded_after("import selector.commands.select", HEAVY + UNUSED)
+    assert loaded == {m: False for m in HEAVY + UNUSED}
 
 
 def test_a_selection_without_figures_loads_no_plotting_library(tmp_path):
-    code = ("import contextlib, io\n"
-            "from selector.cli import main\n"
-            "with contextlib.redirect_stdout(io.StringIO()):\n"
-            "    assert main(['engines/gas_generator.yaml', '--fmax', '50',"
-            " '--no-progress']) == 0\n")
-    assert _loaded_after(code)["matplotlib"] is False
+    loaded = _loaded_after(_SELECTION, HEAVY + UNUSED)
+    assert loaded["matplotlib"] is False
+    # nor the modules of what it does not run
+    assert [m for m in UNUSED if loaded[m]] == []
+
+
+_SELECTION = ("import contextlib, io\n"
+              "from selector.cli import main\n"
+              "with contextlib.redirect_stdout(io.StringIO()):\n"
+              "    assert main(['engines/staged_combustion.yaml', '--fmax', '50',"
+              " '--no-progress']) == 0\n")
+
+
+def test_what_a_plain_selection_does_not_run_loads_with_its_option(tmp_path):
+    # the other side of the lazy imports: the options still load (and run) their modules
+    code = _SELECTION.replace("'--no-progress'", f"'--no-progress', '--json', "
+                              f"{str(tmp_path / 'sel.json')!r}, '--step', '--export', "
+                              f"{str(tmp_path / 'sys.npz')!r}")
+    loaded = _loaded_after(code, ("selector.analysis.timedomain", "selector.output.step_text",
+                                  "selector.output.export", "selector.provenance",
+                                  "selector.selection.resume"))
+    assert all(loaded.values()), loaded
+    assert (tmp_path / "sel.json").stat().st_size > 0 and (tmp_path / "sys.npz").exists()
 
 
 def test_drawing_loads_matplotlib(tmp_path):

@@ -34,7 +34,6 @@ from typing import Iterable
 from ..arrays import frozen
 from ..errors import InputError
 from . import coefficients as cf
-from .band import band_label, band_optimal
 from .core import Approximant, function_key
 
 #: Highest order the closed forms are offered for (coefficients stay exact; realizations are
@@ -129,6 +128,8 @@ def parse(name: str) -> tuple[str, tuple, str]:
                 band = float("nan")
             if not (band > 0 and band < float("inf")):
                 raise _bad(name, "band after '@' must be a positive number (omega*tau)max")
+            # the fits' package loads only for a band-optimal name (a fast start, issue 22)
+            from .band import band_label
             # the spelling of the fitted object's name (band rounded as it is fitted)
             return "B", (m, n, band), f"B{m},{n}@{band_label(band)}"
         return "B", (m, n, None), f"B{m},{n}"
@@ -235,6 +236,7 @@ def approximant(name: str | Approximant, band: float | None = None) -> Approxima
         if b is None:
             raise InputError(f"band-optimal approximant '{name}' needs a band: write "
                              f"'B{m},{n}@<omega*tau max>' or pass band=")
+        from .band import band_optimal
         return band_optimal(m, n, float(b))
     return _build(family, params, canon)
 

@@ -20,8 +20,6 @@ from ..errors import InputError, printable
 from ..executor import dask_client
 from ..model.lft import engine_lft
 from ..files import check_output_dir, check_output_path
-from ..output.export import EXPORT_SUFFIXES
-from ..output.plots import check_formats
 from ..progress import MODES, Progress
 from ..spec import percent
 from ..selection.algorithms import ALGORITHMS, DEFAULT_TIME_LIMIT, Limits, Workers, make
@@ -427,9 +425,13 @@ def check_outputs(args, files: Mapping[str, str]) -> None:
     for opt, what in files.items():
         if getattr(args, opt, None):
             check_output_path(getattr(args, opt), what, stdout=opt == "json")
-    if args.export and Path(args.export).suffix.lower() not in EXPORT_SUFFIXES:
-        raise InputError(f"--export {args.export}: the file must end in .npz or .mat")
+    # the export and figure modules load only with their options (a fast start, issue 22)
+    if args.export:
+        from ..output.export import EXPORT_SUFFIXES
+        if Path(args.export).suffix.lower() not in EXPORT_SUFFIXES:
+            raise InputError(f"--export {args.export}: the file must end in .npz or .mat")
     if args.plots:
+        from ..output.plots import check_formats
         check_output_dir(args.plots, "figures")
         check_formats(args.plot_format)
     if args.report:

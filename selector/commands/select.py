@@ -11,22 +11,15 @@ import math
 
 from ..analysis.roots import exact_roots
 from ..analysis.spectrum import analyze_spectrum
-from ..analysis.timedomain import STEPS_PER_END_TIME, shortest_end_time
 from ..spec import MODES_MAX_DECREMENT
 from ..analysis.system import assemble
 from ..errors import ClusterError, InputError
 from ..files import json_text, write_text
 from ..model import load_engine
 from ..model.checks import check_delay_band
-from ..provenance import Provenance, file_sha256
-from ..output.export import export_system
-from ..output.plots import check_formats, write_plots
 from ..output.report import format_selection, format_spectrum, headline
 from ..selection import Comparisons, select
 from ..selection.algorithms import make
-from ..selection.resume import read_proof
-from ..analysis.exhibits import exhibits, step_responses
-from ..output.step_text import format_step_responses
 from ..spec import ScoringSpec
 from . import batch_options
 from .common import Console, add_outputs_argument, add_preliminary_arguments, \
@@ -148,6 +141,8 @@ def resume_proof(args, spec):
     None without ``--resume``)."""
     if not args.resume:
         return None
+    from ..provenance import file_sha256
+    from ..selection.resume import read_proof
     if args.algorithm == "milp" or getattr(args, "exhaustive", False):
         raise InputError(f"--resume continues the exact scan of a proof; --algorithm "
                          f"{'levels --exhaustive' if args.exhaustive else 'milp'} proves "
@@ -215,6 +210,7 @@ def run(args) -> int:
             console.warn(rep.warnings)
             extra["spectrum"] = rep.to_dict()
         if args.json:
+            from ..provenance import Provenance
             doc = {**result.to_dict(), "lock": args.check,
                    "provenance": Provenance.of(engine=args.engine).to_dict(),
                    **extra}
@@ -223,11 +219,15 @@ def run(args) -> int:
         console.files_written()
         return 0 if result.ok else 1
 
-    if args.t_end is not None and args.t_end < shortest_end_time(engine):
-        raise InputError(f"--t-end {args.t_end:.3g} s is too short for this engine: its first "
-                         f"step (--t-end/{STEPS_PER_END_TIME:g}) is below the smallest step the "
-                         "integrator takes (the longest delay over the work cap); give --t-end "
-                         f">= {shortest_end_time(engine):.3g} s")
+    # the modules of the time domain, figures, export and --resume load only with their options
+    # (a fast start, issue 22)
+    if args.t_end is not None:
+        from ..analysis.timedomain import STEPS_PER_END_TIME, shortest_end_time
+        if args.t_end < shortest_end_time(engine):
+            raise InputError(f"--t-end {args.t_end:.3g} s is too short for this engine: its "
+                             f"first step (--t-end/{STEPS_PER_END_TIME:g}) is below the smallest "
+                             "step the integrator takes (the longest delay over the work cap); "
+                             f"give --t-end >= {shortest_end_time(engine):.3g} s")
     spec = ScoringSpec.for_engine(engine, scoring_settings(args), modes=_modes(args),
                                   step=_step(args))
     check_delay_band(engine, spec.fmax)
@@ -254,6 +254,8 @@ def run(args) -> int:
             console.warn(spectrum_report.warnings)
     steps = None
     if args.step:
+        from ..analysis.exhibits import step_responses
+        from ..output.step_text import format_step_responses
         steps = step_responses(engine, sel, t_end=args.t_end, roots=roots, progress=progress)
         console.report("\n" + format_step_responses(steps, notes=False))
         console.warn([f"step responses: {n}" for n in steps.notes], kind="note")
@@ -266,6 +268,8 @@ def run(args) -> int:
         sel.to_json(args.json, extra=extra or None)
         console.wrote("selection JSON", args.json)
     if args.plots or args.report:
+        from ..analysis.exhibits import exhibits
+        from ..output.plots import check_formats, write_plots
         with progress.task("curves", unit="sets"):
             ex = exhibits(engine, sel, spectrum_report, step=steps)
         figures = None
@@ -275,6 +279,7 @@ def run(args) -> int:
             console.wrote("figures", *figures)
         if args.report:
             from ..output.document import write_report    # only when a report is asked for
+            from ..provenance import Provenance
             console.wrote("report", *write_report(
                 ex, args.report, settings={f"option {k}": v for k, v in vars(args).items()
                                            if v not in (None, False)},
@@ -282,6 +287,8 @@ def run(args) -> int:
                 progress=progress))
         console.warn(ex.notes, kind="note")
     if args.export:
+        from ..output.export import export_system
+        from ..provenance import Provenance
         with progress.task("export", unit="files"):
             exported = export_system(assemble(engine, sel.selection_map, outputs), args.export,
                                      provenance=Provenance.of(engine=args.engine),

@@ -21,10 +21,19 @@ from .comparisons import Comparisons, gas_path_rules, preliminary_map
 from .problem import Problem
 from .result import (ChannelError, Choice, Comparison, GasPathRule, ParetoPoint, RobustChoice,
                      RobustGap, RobustSelection, Selection, json_number)
-from .robust import RobustProblem
-from .robust_active import select_robust
 
 __all__ = ["select", "select_robust", "Problem", "RobustProblem", "Selection", "RobustSelection",
            "Choice", "ChannelError", "ParetoPoint", "Comparison", "GasPathRule", "RobustChoice",
            "RobustGap", "Comparisons", "Limits", "LevelScan", "DEFAULT_TIME_LIMIT", "json_number",
            "gas_path_rules", "preliminary_map"]
+
+#: Loaded on first use (PEP 562): the robust search serves batches and robust locks, not one
+#: engine's selection (a fast start, issue 22).
+_LAZY = {"RobustProblem": "robust", "select_robust": "robust_active"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

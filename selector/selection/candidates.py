@@ -12,8 +12,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..approximants import approximant, candidates as closed_form
-from ..approximants.band import MAX_ORDER as BAND_MAX_ORDER, WEIGHT_POINTS, band_optimal, \
-    band_optimal_weighted, round_band
 from ..errors import NumericalError
 from ..spec import ScoringSpec
 
@@ -51,8 +49,12 @@ def common_candidates(spec: ScoringSpec) -> tuple:
     return tuple(cands)
 
 
+# The fits' package (selector.approximants.band) loads in the functions that fit: only when the
+# families ask for fits (a fast start, issue 22).
+
 def _band_orders(max_order: int) -> range:
-    return range(1, min(int(max_order), BAND_MAX_ORDER) + 1)
+    from ..approximants.band import MAX_ORDER
+    return range(1, min(int(max_order), MAX_ORDER) + 1)
 
 
 def _distinct_fits(fit, specs, exclude=()) -> tuple:
@@ -87,6 +89,7 @@ def band_candidates(x_max: float, max_order: int, fractions=(1.0,), exclude=()) 
     >>> [a.name for a in band_candidates(1.0, 1)]
     ['B0,1@1', 'B1,1@1']
     """
+    from ..approximants.band import band_optimal, round_band
     specs = ((m, n, round_band(float(f) * float(x_max)))
              for n in _band_orders(max_order) for f in fractions for m in sorted({0, n - 1, n}))
     return _distinct_fits(band_optimal, specs, exclude)
@@ -102,6 +105,7 @@ def sensitivity_weights(evaluator, slot: int, x_max: float) -> np.ndarray:
     ``x = x_max * linspace(0, 1, WEIGHT_POINTS)`` (``f = x / (2 pi tau)``, linear interpolation
     on the scoring grid), floored at 1e-3 of its maximum (the fit needs w > 0).
     """
+    from ..approximants.band import WEIGHT_POINTS
     sl = evaluator.slots[slot]
     links = list(sl.links)
     d = np.einsum("fcl,flc->fc", evaluator._Po[:, :, links], evaluator._Y[:, links, :])
@@ -123,6 +127,7 @@ def weighted_candidates(x_max: float, max_order: int, weights, exclude=()) -> tu
     ``Bw`` name alone does not resolve (``approximant("Bw...")`` refuses it); keep the objects,
     or their coefficients (locks).
     """
+    from ..approximants.band import band_optimal_weighted, round_band
     band = round_band(float(x_max))
     specs = ((m, n, band) for n in _band_orders(max_order) for m in sorted({0, n - 1, n}))
     return _distinct_fits(lambda m, n, b: band_optimal_weighted(m, n, b, weights), specs, exclude)

@@ -19,8 +19,6 @@ import numpy as np
 
 from ..analysis.agreement import stability_agreement
 from ..analysis.roots import Stability, exact_roots, exact_stability
-from ..analysis.modes import modes_check
-from ..analysis.timedomain import step_check
 from ..approximants import approximant
 from ..errors import InputError
 from ..model import Engine, Link
@@ -243,12 +241,15 @@ class Criteria:
                                                                  stability=st)))
         if spec.modes is not None or (spec.step is not None and spec.step.t_end is None):
             roots = exact_roots(engine, spec.fmax)
+        # the criteria's modules load only when they are asked for (a fast start, issue 22)
         if spec.modes is not None:
+            from ..analysis.modes import modes_check
             m = spec.modes
             self.checks.append(("modes", modes_check(engine, spec.fmax, m.frequency, m.decrement,
                                                      max_decrement=m.max_decrement,
                                                      roots=roots)))
         if spec.step is not None:
+            from ..analysis.timedomain import step_check
             self.checks.append(("step", step_check(engine, spec.fmax, spec.step.tolerance,
                                                    t_end=spec.step.t_end, roots=roots)))
         self.checks += [(name, check) for name, check in extra]    # the costliest last

@@ -11,14 +11,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 from ..approximants import approximant
 from ..errors import SelectorError
 from ..files import json_number, json_text, write_text
-from ..provenance import Provenance
 from ..spec import ScoringSpec
-from .resume import proof_record
+
+if TYPE_CHECKING:
+    from ..provenance import Provenance
 
 __all__ = ["SELECTION_FORMAT", "FITTED_FAMILIES", "selection_record", "ChannelError", "Choice",
            "ParetoPoint", "Comparison", "GasPathRule", "Selection", "RobustChoice", "RobustGap",
@@ -221,6 +222,7 @@ class Selection(_Bounded):
         head = {"format": SELECTION_FORMAT}
         tail = {}
         if provenance is not None:
+            from .resume import proof_record        # only for a JSON (a fast start, issue 22)
             head["provenance"] = provenance.to_dict()
             sha = next((i.sha256 for i in provenance.inputs if i.role == "engine"), None)
             tail["proof"] = proof_record(self, sha)
@@ -281,6 +283,7 @@ class Selection(_Bounded):
         >>> json.loads(sel.to_json())["format"]
         'selector-selection/1'
         """
+        from ..provenance import Provenance       # only for a JSON (a fast start, issue 22)
         prov = provenance if provenance is not None else Provenance.of(engine=self.source or None)
         text = json_text({**self.to_dict(prov), **(extra or {})})
         if path is not None:

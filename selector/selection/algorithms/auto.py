@@ -42,7 +42,6 @@ import numpy as np
 
 from ...errors import InputError
 from ...executor import RETRIES, worker_lost
-from ..relaxation import relaxation_bound
 from .base import Limits, Outcome, stop_warning
 from .level_scan import LevelScan
 from .milp import Milp
@@ -137,6 +136,7 @@ class Auto:
             return probe            # decided, the user's own budget, or the workers lost
         start = probe.searched_up_to + 1
         rest = left()
+        from ..relaxation import relaxation_bound    # only past the probe (a fast start, issue 22)
         relax = relaxation_bound(problem, time_limit=None if rest is None else RELAX_SHARE * rest)
         if relax is not None and relax.infeasible:   # proven: nothing meets the tolerance
             return Outcome(row=probe.row, per_channel=probe.per_channel, at_hz=probe.at_hz,

@@ -11,15 +11,18 @@ with the exact tree scan for that.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ....progress import as_progress
 from ...result import ParetoPoint
 from ..base import Limits, Outcome
-from .search import run
-from .state import Bound, MilpSettings, State
 
-__all__ = ["Milp", "MilpSettings", "State", "Bound", "DEFAULT_MILP_TIME"]
+if TYPE_CHECKING:
+    from .state import MilpSettings
+
+__all__ = ["Milp", "DEFAULT_MILP_TIME"]
 
 #: Time limit of the upper-bound search when the limits give none, seconds.
 DEFAULT_MILP_TIME = 60.0
@@ -49,6 +52,10 @@ class Milp:
         self.seed, self.settings = int(seed), settings
 
     def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
+        # the search's modules load when it runs: auto makes a Milp it may never run (a fast
+        # start, issue 22)
+        from .search import run
+        from .state import State
         t = DEFAULT_MILP_TIME if limits.time_limit is None else limits.time_limit
         with as_progress(progress).task("search (upper bound)", unit="bounds", limit=t) as bar:
             S = State(problem, t, self.seed, lambda bound: bar.update(), self.settings)
