@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import errno
+import gc
 import importlib
 import math
 import os
@@ -207,6 +208,24 @@ def main(argv: list[str] | None = None) -> int:
         return _internal(exc, debug)
 
 
+def _load(modname: str):
+    """The command's module, loaded with the garbage collector paused (a fast start, issue 22).
+
+    Loading it (numpy, scipy and the tool) creates some 75,000 objects the collector tracks,
+    nearly all of them kept for the whole run: it would walk them again at every pass while
+    they load (20-30 ms of CPU) and find nothing to free.  Once loaded they are frozen out of
+    later passes (``gc.freeze``).
+    """
+    if modname in sys.modules:              # (in-process callers: loaded already)
+        return sys.modules[modname]
+    gc.disable()
+    try:
+        return importlib.import_module(modname)
+    finally:
+        gc.freeze()
+        gc.enable()
+
+
 def _run(argv: list[str]) -> int:
     """Parse ``argv`` and run the command (argparse's own exit, e.g. ``--help``, is returned)."""
     if not argv or argv[0] in ("-h", "--help"):
@@ -216,7 +235,7 @@ def _run(argv: list[str]) -> int:
         print(f"{PROG} {__version__}")
         return 0
     name = argv.pop(0) if argv[0] in COMMANDS else "select"
-    module = importlib.import_module(COMMANDS[name])
+    module = _load(COMMANDS[name])
     parser = _Parser(prog=f"{PROG} {name}" if name != "select" else PROG,
                      description=module.DESCRIPTION)
     module.add_arguments(parser)

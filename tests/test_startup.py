@@ -70,3 +70,17 @@ def test_drawing_loads_matplotlib(tmp_path):
     code = ("from selector.output.plots import plot_accuracy\n"
             f"assert plot_accuracy(['P1,1'], path={str(out)!r})[0].stat().st_size > 0\n")
     assert _loaded_after(code)["matplotlib"] is True
+
+
+def test_the_command_loads_with_the_collector_paused_then_running_again():
+    # no collection while the command's modules load (selector.cli._load); the collector on
+    # again for the run, their objects frozen out of its passes
+    code = ("import gc\n"
+            "from selector.cli import _load\n"
+            "passes = []\n"
+            "gc.callbacks.append(lambda phase, info: passes.append(phase))\n"
+            "_load('selector.commands.select')\n"
+            "print(len(passes), gc.isenabled(), gc.get_freeze_count() > 10000)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         check=True, timeout=120)
+    assert out.stdout.split() == ["0", "True", "True"]
