@@ -53,7 +53,7 @@ def polyroots(c) -> np.ndarray:
     for _ in range(2):
         upper = _quantize(upper)
         f = _exact_residual(M, e0, upper)
-        d = np.polynomial.polynomial.polyval(upper, dc)
+        d = _polyval(dc, upper)
         ok = d != 0
         step = np.where(ok, f / np.where(ok, d, 1), 0)
         small = np.abs(step) < 1e-3 * np.abs(upper) + 1e-300
