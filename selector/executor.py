@@ -30,7 +30,6 @@ import os
 import signal
 import sys
 import time
-import uuid
 from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, wait
 from contextlib import contextmanager
 
@@ -113,7 +112,7 @@ def _dask_task(fn, *args) -> tuple:
 
 def _key(fn) -> str:
     """A task's key named after ``fn`` (not after the wrapper :func:`_in_worker`)."""
-    return f"{getattr(fn, '__name__', 'task')}-{uuid.uuid4().hex}"
+    return f"{getattr(fn, '__name__', 'task')}-{os.urandom(16).hex()}"
 
 
 def worker_lost(exc: BaseException) -> bool:

@@ -16,13 +16,14 @@ HEAVY = ("matplotlib", "scipy.optimize", "joblib")
 
 #: The tool's own modules a plain selection does not run (its time domain, figures, export,
 #: band-optimal fits, robust search, LP relaxation past the probe, MILP search, --resume,
-#: JSON provenance), and the conic solver of the fits: loaded only where used (issue 22).
+#: JSON provenance), the conic solver of the fits, and uuid (the workers' random names come
+#: from os.urandom): loaded only where used (issue 22).
 UNUSED = ("selector.analysis.timedomain", "selector.analysis.exhibits", "selector.analysis.modes",
           "selector.output.plots", "selector.output.step_text", "selector.output.export",
           "selector.approximants.band", "selector.selection.robust",
           "selector.selection.robust_active", "selector.selection.relaxation",
           "selector.selection.algorithms.milp.search", "selector.selection.resume",
-          "selector.provenance", "clarabel")
+          "selector.provenance", "clarabel", "uuid")
 
 
 def _loaded_after(code: str, modules=HEAVY) -> dict:

@@ -24,7 +24,6 @@ import os
 import pickle
 import shutil
 import tempfile
-import uuid
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
@@ -195,7 +194,7 @@ class BlockPool:
                 path = os.path.join(self._dir, "state.pickle")
                 with open(path, "wb") as fh:
                     _dump(self.state, fh)
-                self._ref = _Ref(uuid.uuid4().hex, path)
+                self._ref = _Ref(os.urandom(16).hex(), path)
 
     @property
     def n_jobs(self) -> int:
