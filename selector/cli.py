@@ -216,8 +216,8 @@ def _load(modname: str):
     they load (20-30 ms of CPU) and find nothing to free.  Once loaded they are frozen out of
     later passes (``gc.freeze``).
     """
-    if modname in sys.modules:              # (in-process callers: loaded already)
-        return sys.modules[modname]
+    if modname in sys.modules or not gc.isenabled():   # loaded already, or the caller's choice
+        return importlib.import_module(modname)
     gc.disable()
     try:
         return importlib.import_module(modname)
