@@ -106,6 +106,15 @@ def _construct_mapping(loader, node, deep=False):
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
+def _children(node) -> list:
+    """The nodes a YAML node holds (a mapping's keys and values alike)."""
+    if isinstance(node, yaml.SequenceNode):
+        return node.value
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    return []
+
+
 def _alias_values(root) -> int:
     r"""Number of values the aliases of the node graph add when expanded: the expanded count
     less the distinct nodes (the values written in the file), counted without expanding (each
@@ -129,13 +138,7 @@ def _alias_values(root) -> int:
         key = id(node)
         if done:
             active.discard(key)
-            if isinstance(node, yaml.SequenceNode):
-                kids = node.value
-            elif isinstance(node, yaml.MappingNode):
-                kids = [n for pair in node.value for n in pair]
-            else:
-                kids = ()
-            size[key] = min(limit + 1, 1 + sum(size[id(k)] for k in kids))
+            size[key] = min(limit + 1, 1 + sum(size[id(k)] for k in _children(node)))
             continue
         if key in size:
             continue
@@ -143,13 +146,7 @@ def _alias_values(root) -> int:
             raise ValueError("a recursive alias (an anchor used inside itself)")
         active.add(key)
         stack.append((node, True))
-        if isinstance(node, yaml.SequenceNode):
-            kids = node.value
-        elif isinstance(node, yaml.MappingNode):
-            kids = [n for pair in node.value for n in pair]
-        else:
-            kids = ()
-        for k in kids:
+        for k in _children(node):
             if id(k) in active:
                 raise ValueError("a recursive alias (an anchor used inside itself)")
             if id(k) not in size:
