@@ -35,29 +35,9 @@ from .frequency import resolve_links
 __all__ = ["DescriptorSystem", "ExplicitSystem", "assemble", "load_system", "output_variables"]
 
 
-def _freeze_system(system, arrays: tuple[str, ...]) -> None:
-    """Read-only matrices, tuple names, and shapes that agree with the names (``E``/``A``:
-    states x states, ``B``: states x inputs, ``C``: outputs x states, ``D``: outputs x inputs)."""
-    for k in arrays:
-        object.__setattr__(system, k, frozen(getattr(system, k)))
-    for k in ("state_names", "input_names", "output_names"):
-        object.__setattr__(system, k, tuple(str(x) for x in getattr(system, k)))
-    n, nu, ny = len(system.state_names), len(system.input_names), len(system.output_names)
-    shapes = {"E": (n, n), "A": (n, n), "B": (n, nu), "C": (ny, n), "D": (ny, nu)}
-    for k in arrays:
-        if getattr(system, k).shape != shapes[k]:
-            raise ValueError(f"{type(system).__name__}.{k} has shape {getattr(system, k).shape}, "
-                             f"expected {shapes[k]}")
-
-
-@dataclass(frozen=True, eq=False)
-class ExplicitSystem:
-    """An explicit state-space model ``x' = A x + B u, y = C x + D u``.
-
-    Unpacks as ``A, B, C, D = system``.  ``state_names`` are engine variables and link states
-    when the differential variables could be kept as states, else ``xi1, xi2, ...`` (the
-    combinations ``E1 x`` of the differentiated variables, see :meth:`DescriptorSystem.to_ode`).
-    """
+@dataclass(frozen=True, eq=False, kw_only=True)
+class _System:
+    """The matrices and names both kinds of system share (keyword-only fields)."""
 
     A: np.ndarray
     B: np.ndarray
@@ -66,10 +46,33 @@ class ExplicitSystem:
     state_names: tuple[str, ...]
     input_names: tuple[str, ...]
     output_names: tuple[str, ...]
-    name: str = ""
 
     def __post_init__(self):
-        _freeze_system(self, ("A", "B", "C", "D"))
+        # read-only matrices, tuple names, and shapes that agree with the names (E, A: states x
+        # states, B: states x inputs, C: outputs x states, D: outputs x inputs)
+        arrays = ("E", "A", "B", "C", "D") if hasattr(self, "E") else ("A", "B", "C", "D")
+        for k in arrays:
+            object.__setattr__(self, k, frozen(getattr(self, k)))
+        for k in ("state_names", "input_names", "output_names"):
+            object.__setattr__(self, k, tuple(str(x) for x in getattr(self, k)))
+        n, nu, ny = len(self.state_names), len(self.input_names), len(self.output_names)
+        shapes = {"E": (n, n), "A": (n, n), "B": (n, nu), "C": (ny, n), "D": (ny, nu)}
+        for k in arrays:
+            if getattr(self, k).shape != shapes[k]:
+                raise ValueError(f"{type(self).__name__}.{k} has shape {getattr(self, k).shape}, "
+                                 f"expected {shapes[k]}")
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class ExplicitSystem(_System):
+    """An explicit state-space model ``x' = A x + B u, y = C x + D u``.
+
+    Unpacks as ``A, B, C, D = system``.  ``state_names`` are engine variables and link states
+    when the differential variables could be kept as states, else ``xi1, xi2, ...`` (the
+    combinations ``E1 x`` of the differentiated variables, see :meth:`DescriptorSystem.to_ode`).
+    """
+
+    name: str = ""
 
     def __iter__(self):
         return iter((self.A, self.B, self.C, self.D))
@@ -87,8 +90,8 @@ class ExplicitSystem:
         return np.linalg.eigvals(self.A)
 
 
-@dataclass(frozen=True, eq=False)
-class DescriptorSystem:
+@dataclass(frozen=True, eq=False, kw_only=True)
+class DescriptorSystem(_System):
     """``E x' = A x + B u, y = C x + D u`` of an engine with its delays approximated.
 
     Attributes
@@ -109,19 +112,12 @@ class DescriptorSystem:
     """
 
     E: np.ndarray
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    state_names: tuple[str, ...]
-    input_names: tuple[str, ...]
-    output_names: tuple[str, ...]
     engine: str = ""
     selection: Mapping[str, str] = field(default_factory=dict)
     n_variables: int = 0
 
     def __post_init__(self):
-        _freeze_system(self, ("E", "A", "B", "C", "D"))
+        super().__post_init__()
         object.__setattr__(self, "selection", dict(self.selection))
 
     @property
