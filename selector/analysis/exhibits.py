@@ -174,9 +174,8 @@ def exhibits(engine, selection, spectrum: SpectrumReport | None = None, *,
     --------
     >>> from selector.model import load_engine
     >>> from selector.selection import select
-    >>> from selector.spec import ScoringSpec
     >>> eng = load_engine("tests/data/chugging.yaml")
-    >>> sel = select(eng, ScoringSpec.for_engine(eng, fmax=100.0))
+    >>> sel = select(eng)                       # the file's settings: fmax 100 Hz, 5 %
     >>> ex = exhibits(eng, sel, with_spectrum=False, step=step_responses(eng, sel))
     >>> [c.kind for c in ex.curves.curves][-1], list(ex.step.channels)
     ('selected', ['W', 'W_mu'])
