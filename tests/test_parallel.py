@@ -379,3 +379,20 @@ def test_tasks_on_worker_processes_keep_their_freed_memory_for_reuse():
         beside = pool.submit(_tuned).result()
     assert {pid for _, pid in out.values()} != {os.getpid()}
     assert all(tuned == expected for tuned, _ in out.values()) and beside[0] == expected
+
+
+class _Waiting:
+    """A future whose wait is interrupted (Ctrl-C or SIGTERM arrive while auto looks at it)."""
+
+    def __init__(self, exc):
+        self.exc = exc
+
+    def exception(self):
+        raise self.exc
+
+
+def test_an_interrupt_while_auto_looks_at_its_upper_bound_task_is_not_taken_for_a_loss():
+    from selector.selection.algorithms.auto import _lost
+    with pytest.raises(KeyboardInterrupt):
+        _lost(_Waiting(KeyboardInterrupt()))
+    assert _lost(_Waiting(ValueError("a bug"))) is False   # the task's own failure: not a loss

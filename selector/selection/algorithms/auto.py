@@ -297,6 +297,8 @@ def _lost(future) -> bool:
     """Whether the finished ``future`` was lost with its worker (not a result, not a bug)."""
     try:
         exc = future.exception()
+    except KeyboardInterrupt:                   # Ctrl-C or SIGTERM while it waits: not a loss
+        raise
     except BaseException as cancelled:          # a cancelled future raises it
         exc = cancelled
     return exc is not None and worker_lost(exc)
