@@ -27,10 +27,7 @@ from ..errors import ClusterError, InputError
 from ..lock import check_variants, read_lock, write_lock
 from ..model import load_engine
 from ..output.batch import format_spectrum_summary, write_batch_plots, write_batch_report
-from ..analysis.system import assemble
-from ..output.export import export_system
 from ..output.plots import check_formats
-from ..provenance import Provenance
 from ..output.format import pct
 from ..output.report import batch_warnings, format_batch, format_spectrum
 from ..output.step_text import format_step_responses
@@ -40,7 +37,7 @@ from ..spec import MODES_MAX_DECREMENT
 from .batch_options import add_batch_arguments, engine_files, wants_batch  # noqa: F401
 from .common import Console, add_outputs_argument, add_preliminary_arguments, \
     add_progress_arguments, add_scoring_arguments, add_search_arguments, \
-    check_comparison_options, check_outputs, export_lft, export_outputs, progress_of, \
+    check_comparison_options, check_outputs, export_outputs, write_export, progress_of, \
     scoring_settings, search_limits
 
 DESCRIPTION = ("select for several engine files or a sweep of variants at once, and the robust "
@@ -170,17 +167,9 @@ def _outputs(args, res, nominal, console: Console, progress) -> dict:
                                             if v not in (None, False)},
             figures=[f for f in figures if f.parent == robust_dir] if figures else None,
             progress=progress))
-    if getattr(args, "export", None):
-        # the same file as select --export: ss where the descriptor is regular, else dss
-        outs = export_outputs(args, nominal)
-        exported = export_system(assemble(nominal, outputs.robust_map(nominal, res.robust), outs),
-                                 args.export, provenance=Provenance.of(engine=nominal.source),
-                                 lft=export_lft(args, nominal, outs))
-        console.wrote(f"exported system, form {exported.form}"
-                      + (" and the exact LFT" if exported.lft else ""), args.export)
-        if exported.form == "dss":
-            console.warn([f"{args.export}: descriptor form (dss) written: {exported.reason}"],
-                         kind="note")
+    if getattr(args, "export", None):           # the same file as select --export
+        write_export(args, nominal, outputs.robust_map(nominal, res.robust),
+                     export_outputs(args, nominal), console, nominal.source)
     return block
 
 

@@ -28,7 +28,7 @@ __all__ = ["FLAGS", "fraction", "fraction_pair", "add_scoring_arguments",
            "add_search_arguments", "add_progress_arguments", "add_verbosity_arguments",
            "families_text", "progress_of", "Console", "check_batch_only", "scoring_settings",
            "search_limits",
-           "algorithm", "check_outputs", "add_outputs_argument", "export_outputs", "export_lft",
+           "algorithm", "check_outputs", "add_outputs_argument", "export_outputs", "write_export",
            "check_comparison_options"]
 
 
@@ -384,11 +384,22 @@ def add_outputs_argument(g) -> None:
                         "beside it (docs/export.md)")
 
 
-def export_lft(args, engine, outputs):
-    """The exact LFT block of ``--export-form lft`` for ``engine`` (None: not asked)."""
-    if getattr(args, "export_form", "auto") != "lft":
-        return None
-    return engine_lft(engine, output_variables(engine, outputs))
+def write_export(args, engine, selection_map, outputs, console, source) -> None:
+    """``--export``: the approximated system of ``selection_map`` on ``engine`` (``ss`` where
+    the descriptor is regular, else ``dss``; with ``--export-form lft`` also the exact LFT),
+    its provenance naming the engine file ``source``, and the lines that say what was written."""
+    from ..analysis.system import assemble      # loaded only when a system is written
+    from ..output.export import export_system
+    from ..provenance import Provenance
+    lft = (engine_lft(engine, output_variables(engine, outputs))
+           if getattr(args, "export_form", "auto") == "lft" else None)
+    exported = export_system(assemble(engine, selection_map, outputs), args.export,
+                             provenance=Provenance.of(engine=source), lft=lft)
+    console.wrote(f"exported system, form {exported.form}"
+                  + (" and the exact LFT" if exported.lft else ""), args.export)
+    if exported.form == "dss":
+        console.warn([f"{args.export}: descriptor form (dss) written: {exported.reason}"],
+                     kind="note")
 
 
 def export_outputs(args, engine):

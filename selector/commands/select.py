@@ -12,7 +12,6 @@ import math
 from ..analysis.roots import exact_roots
 from ..analysis.spectrum import analyze_spectrum
 from ..spec import MODES_MAX_DECREMENT
-from ..analysis.system import assemble
 from ..errors import ClusterError, InputError
 from ..files import json_text, write_text
 from ..model import load_engine
@@ -24,7 +23,7 @@ from ..spec import ScoringSpec
 from . import batch_options
 from .common import Console, add_outputs_argument, add_preliminary_arguments, \
     add_progress_arguments, add_scoring_arguments, add_search_arguments, algorithm, cluster, \
-    check_batch_only, check_comparison_options, check_outputs, export_lft, export_outputs, \
+    check_batch_only, check_comparison_options, check_outputs, export_outputs, write_export, \
     fraction, fraction_pair, progress_of, scoring_settings, search_limits
 
 DESCRIPTION = ("choose, for every delay of an engine model, the approximant set with the fewest "
@@ -287,17 +286,8 @@ def run(args) -> int:
                 progress=progress))
         console.warn(ex.notes, kind="note")
     if args.export:
-        from ..output.export import export_system
-        from ..provenance import Provenance
         with progress.task("export", unit="files"):
-            exported = export_system(assemble(engine, sel.selection_map, outputs), args.export,
-                                     provenance=Provenance.of(engine=args.engine),
-                                     lft=export_lft(args, engine, outputs))
-        console.wrote(f"exported system, form {exported.form}"
-                      + (" and the exact LFT" if exported.lft else ""), args.export)
-        if exported.form == "dss":
-            console.warn([f"{args.export}: descriptor form (dss) written: {exported.reason}"],
-                         kind="note")
+            write_export(args, engine, sel.selection_map, outputs, console, args.engine)
     if args.lock:
         if sel.feasible:
             from ..lock import write_lock
