@@ -156,6 +156,16 @@ def test_time_limit_is_respected():
     assert 0 <= got.lower_bound <= full.lower_bound
 
 
+def test_a_limit_spent_before_any_expansion_gives_the_trivial_bound():
+    """No time at all (a busy machine reaches it with 1 ms): not "does not apply" (None) but
+    the bound of no information, the cheapest combination's cost (here 0: every delay can be
+    dropped)."""
+    p = _problem(_engine("s2"), 0.01, "complex")
+    got = relaxation_bound(p, time_limit=0.0)
+    assert got is not None and got.lower_bound == 0 and got.rounds == 0
+    assert not got.converged and not got.infeasible
+
+
 def test_auto_reports_the_relaxation_bound_when_it_is_larger():
     """auto cut short (a probe of one row, a budget of three): the exhausted levels prove little,
     the relaxation proves 3 (gas generator, 1 %, complex metric); auto reports it, with its

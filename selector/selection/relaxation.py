@@ -507,7 +507,12 @@ def relaxation_bound(problem, *, time_limit: float | None = None,
     ex = _expansions(ev, membership, valid, tol, cheapest, left)
     grid = len(ev.f_hz)
     if not ex:
-        return None
+        if left() is None or left() > 0:
+            return None                                 # no usable frequency
+        # cut before any expansion was built (a busy machine, a tiny limit): the trivial bound
+        trivial = int(sum(min(c) for c in problem.costs))
+        return RelaxationBound(trivial, False, float(trivial), 0, 0, 0.0, grid, 0, 0, False,
+                               time.perf_counter() - t0)
     fi = np.unique(np.concatenate([e.fi for e in ex]))
     usable, highest = len(fi), float(ev.f_hz[fi].max())
     lp = _Relaxation(problem, ex)
