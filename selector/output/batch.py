@@ -107,14 +107,16 @@ def write_batch_plots(robust: Exhibits, variants: Iterable[tuple[str, Exhibits]]
 
     Examples
     --------
-    ``res``: a batch study of three variants of the gas generator (``tau22`` +-10 %).
+    ``res``: a batch study of three variants of the gas generator (``tau22`` +-10 %); the
+    robust set's figures and the first variant's (each figure takes a fraction of a second):
 
+    >>> from itertools import islice
     >>> from selector.batch.outputs import robust_on, variant_exhibits
     >>> from selector.analysis.exhibits import exhibits
     >>> ex = exhibits(engine, robust_on(engine, res.robust, spec))
-    >>> files = write_batch_plots(ex, variant_exhibits(res), tmp / "plots")
+    >>> files = write_batch_plots(ex, islice(variant_exhibits(res), 1), tmp / "plots")
     >>> sorted({f.parent.name for f in files}), sorted({f.name for f in files})
-    (['robust', 'tau22=0.0099', 'tau22=0.011', 'tau22=0.0121'], ['accuracy.png', 'gain_errors.png', 'gains.png', 'pareto.png', 'spectrum.png'])
+    (['robust', 'tau22=0.0099'], ['accuracy.png', 'gain_errors.png', 'gains.png', 'pareto.png', 'spectrum.png'])
     """
     d = Path(directory)
     out = write_plots(robust, d / "robust", formats=formats, progress=progress)
