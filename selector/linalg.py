@@ -209,8 +209,15 @@ def characteristic_matrix(s, D, B, C, S, factors) -> np.ndarray:
     """
     s = np.asarray(s, dtype=complex)
     f = np.asarray(factors, dtype=complex)
+    # summed in place, in the order of s D + B + C diag(f) S: a fresh temporary per term costs
+    # more than the sum (page faults of a new block each time)
     delayed = _right_times(C * f[..., None, :], S)
-    return s[..., None, None] * D + B + delayed
+    M = np.empty(np.broadcast_shapes(s.shape + (1, 1), np.shape(D), np.shape(B), delayed.shape),
+                 complex)
+    np.multiply(s[..., None, None], D, out=M)
+    M += B
+    M += delayed
+    return M
 
 
 def characteristic_derivatives(s, D, B, C, S, tau):
@@ -243,7 +250,8 @@ def _equilibrate(M):
     Ms = M / r
     c = np.abs(Ms).max(axis=-2, keepdims=True)
     c[c == 0] = 1.0
-    return Ms / c, r, c
+    Ms /= c
+    return Ms, r, c
 
 
 def _batched(Ms, rhs):
@@ -331,7 +339,9 @@ def solve(M, R, *, condition: bool = True):
         X, rcond = _solve_large(Ms, R / r, condition)
         return X / np.swapaxes(c, -1, -2), (rcond if condition else None)
     if not condition:
-        return _batched(Ms, R / r) / np.swapaxes(c, -1, -2), None
+        X = _batched(Ms, R / r)
+        X /= np.swapaxes(c, -1, -2)
+        return X, None
     n = M.shape[-1]
     Rr = np.broadcast_to(R / r, M.shape[:-1] + (k,))
     rhs = np.concatenate([Rr, np.broadcast_to(np.eye(n), M.shape)], axis=-1)
