@@ -242,16 +242,39 @@ def characteristic_derivatives(s, D, B, C, S, tau):
     return M, M1, M2
 
 
+_NEGATIVE_ZERO = np.array(-0.0).view(np.int64)
+
+
+def _scale(A, d, out=None):
+    """``A / d`` for real ``d > 0`` broadcast over ``A`` (into ``out``), bit for bit.
+
+    numpy divides ``a + bj`` by ``d`` cast to ``d + 0j`` as ``((a + 0 b) / d, (b - 0 a) / d)``
+    with ``1/d`` formed once: where no part of ``A`` is -0 or non-finite that is both parts
+    times ``1/d``, which is 2x faster than the complex division (the equilibration's cost).
+    """
+    A = np.asarray(A)
+    if not (np.iscomplexobj(A) and A.dtype == complex and A.flags.c_contiguous and A.size):
+        return np.divide(A, d, out=out)
+    parts, d = A.view(float), np.asarray(d, float)
+    if not (np.isfinite(parts).all() and np.isfinite(d).all() and d.ndim) or \
+            (parts.view(np.int64) == _NEGATIVE_ZERO).any():
+        return np.divide(A, d, out=out)
+    inv = 1.0 / d
+    if inv.shape[-1] != 1:                      # one factor per column: for both of its parts
+        inv = np.repeat(inv, 2, axis=-1)
+    res = np.multiply(parts, inv, out=None if out is None else out.view(float))
+    return res.view(complex) if out is None else out
+
+
 def _equilibrate(M):
     """Max-abs row then column scaling: ``Ms = M / r / c`` (the rows of an engine model are in
     different units, which would inflate the condition number artificially)."""
     r = np.abs(M).max(axis=-1, keepdims=True)
     r[r == 0] = 1.0
-    Ms = M / r
+    Ms = _scale(M, r)
     c = np.abs(Ms).max(axis=-2, keepdims=True)
     c[c == 0] = 1.0
-    Ms /= c
-    return Ms, r, c
+    return _scale(Ms, c, out=Ms), r, c
 
 
 def _batched(Ms, rhs):
@@ -336,21 +359,20 @@ def solve(M, R, *, condition: bool = True):
     R = np.asarray(R)
     k = R.shape[-1]
     if M.shape[-1] >= LARGE_N:
-        X, rcond = _solve_large(Ms, R / r, condition)
-        return X / np.swapaxes(c, -1, -2), (rcond if condition else None)
+        X, rcond = _solve_large(Ms, _scale(R, r), condition)
+        return _scale(X, np.swapaxes(c, -1, -2), out=X), (rcond if condition else None)
     if not condition:
-        X = _batched(Ms, R / r)
-        X /= np.swapaxes(c, -1, -2)
-        return X, None
+        X = _batched(Ms, _scale(R, r))
+        return _scale(X, np.swapaxes(c, -1, -2), out=X), None
     n = M.shape[-1]
-    Rr = np.broadcast_to(R / r, M.shape[:-1] + (k,))
+    Rr = np.broadcast_to(_scale(R, r), M.shape[:-1] + (k,))
     rhs = np.concatenate([Rr, np.broadcast_to(np.eye(n), M.shape)], axis=-1)
     sol = _batched(Ms, rhs)
     inv = sol[..., k:]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         rcond = 1.0 / (np.abs(Ms).sum(axis=-2).max(axis=-1) * np.abs(inv).sum(axis=-2).max(axis=-1))
     rcond = np.where(np.isfinite(rcond), rcond, 0.0)
-    return sol[..., :k] / np.swapaxes(c, -1, -2), rcond
+    return _scale(np.ascontiguousarray(sol[..., :k]), np.swapaxes(c, -1, -2)), rcond
 
 
 def equilibrated_rcond(M) -> np.ndarray:

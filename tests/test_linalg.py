@@ -47,3 +47,26 @@ def test_large_path_without_condition():
     M = rng.normal(size=(n, n)) + np.eye(n) * n
     X, rc = solve(M[None], np.eye(n)[None, :, :2], condition=False)
     assert rc is None and np.allclose(M @ X[0], np.eye(n)[:, :2], atol=1e-12)
+
+
+def test_the_equilibration_scaling_is_numpys_complex_division_bit_for_bit():
+    # _scale multiplies both parts by 1/d where that is exact; numpy's division is the reference,
+    # on magnitudes from subnormal to huge, exact zeros, and the -0 / inf cases it hands back
+    from selector.linalg import _scale
+    rng = np.random.default_rng(11)
+    shape = (3, 5, 4)
+    A = rng.normal(size=shape) * 10.0 ** rng.integers(-310, 300, shape) \
+        + 1j * rng.normal(size=shape) * 10.0 ** rng.integers(-310, 300, shape)
+    A.real[rng.random(shape) < 0.3] = 0.0
+    A.imag[rng.random(shape) < 0.3] = 0.0
+    odd = A.copy()
+    odd.real[0, 0, 0], odd.imag[1, 2, 3], odd.imag[2, 1, 0] = -0.0, np.inf, -0.0
+    for M in (A, odd):
+        for d in (np.abs(M).max(axis=-1, keepdims=True), np.abs(M).max(axis=-2, keepdims=True)):
+            d = np.where(d > 0, d, 1.0)
+            with np.errstate(all="ignore"):         # inf parts, subnormal scales
+                ref = (M / d).view(np.uint64)
+                assert np.array_equal(_scale(M, d).view(np.uint64), ref)
+                out = M.copy()
+                _scale(out, d, out=out)
+                assert np.array_equal(out.view(np.uint64), ref)
