@@ -23,6 +23,7 @@ from ..analysis.modes import modes_check
 from ..analysis.timedomain import step_check
 from ..approximants import approximant
 from ..errors import InputError
+from ..executor import reuse_freed_memory
 from ..model import Engine, Link
 from ..progress import as_progress
 from ..spec import ScoringSpec
@@ -86,6 +87,9 @@ class Problem:
     def __init__(self, engine: Engine, spec: ScoringSpec, *, f_hz=None,
                  channels: Sequence[str] | None = None, solve=None, accept=None,
                  progress=None, criteria: Sequence = ()):
+        # the scans free and allocate large temporaries all along: keep the freed memory for
+        # reuse, as every worker does (else each is mapped and page-faulted anew: ~10 % CPU)
+        reuse_freed_memory()
         self.engine, self.spec = engine, spec
         self.slots: tuple[Slot, ...] = slots_of(engine, spec.per_link)
         if not self.slots:
