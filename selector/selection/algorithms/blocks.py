@@ -95,6 +95,9 @@ class _Block:
     block was made (the level's best is looked for among them, :func:`_level_best`);
     ``trim``: a lower bound of the grid max of every discarded row not held (a block holds
     the :data:`_HELD` of the smallest bounds, tightened on the cheap witnesses);
+    ``pending``: the rows a block scored inline holds before that tightening, ``(rows, lb,
+    positions, stages)`` per block, tightened only when the level's best is looked for
+    (:func:`_tightened`: a level with a winner never needs them);
     ``hits``: the screen's record of where rows failed, after the block (passed on to the
     blocks made later, so that every worker screens on the witnesses all have learned);
     ``n`` rows scored, ``nodes`` tree nodes bounded, ``stop`` ``"time"``: cut short (proves
@@ -114,6 +117,7 @@ class _Block:
     trim: float = np.inf
     nodes: int = 0
     stop: str = "none"
+    pending: tuple = ()
 
     @staticmethod
     def empty(width: int, **kw) -> "_Block":
@@ -123,7 +127,7 @@ class _Block:
     def merge(blocks: "Sequence[_Block]", width: int) -> "_Block":
         """The blocks as one, in their order (positions offset by the rows before)."""
         top, off = (None, np.inf, 0), 0
-        held, held_lb, held_pos, trim = [], [], [], np.inf
+        held, held_lb, held_pos, trim, pending = [], [], [], np.inf, []
         for b in blocks:
             if b.top_row is not None and (top[0] is None or
                                           (b.top_max, b.top_pos + off) < (top[1], top[2])):
@@ -132,6 +136,7 @@ class _Block:
                 held.append(b.held)
                 held_lb.append(b.held_lb)
                 held_pos.append(b.held_pos + off)
+            pending += [(r, lb, pos + off, stages) for r, lb, pos, stages in b.pending]
             off += b.n
             trim = min(trim, b.trim)
         ok = [b.ok_rows for b in blocks if len(b.ok_rows)]
@@ -143,11 +148,11 @@ class _Block:
                       np.concatenate(held_pos) if held else np.zeros(0, int), n=off,
                       nodes=sum(b.nodes for b in blocks),
                       stop=next((b.stop for b in blocks if b.stop != "none"), "none"),
-                      trim=trim)
+                      trim=trim, pending=tuple(pending))
 
 
 def _score_block(ev, rows: np.ndarray, tol: float, screen: "_Screen | None", deadline=None,
-                 bound: float = np.inf, best_bound: float = np.inf) -> _Block:
+                 bound: float = np.inf, best_bound: float = np.inf, lazy: bool = False) -> _Block:
     """Score one block of a level's rows: **the** kernel of both exact scans.
 
     A row is discarded only on proof: some grid value above ``min(tol, bound)`` (``bound``:
@@ -156,8 +161,9 @@ def _score_block(ev, rows: np.ndarray, tol: float, screen: "_Screen | None", dea
     witnesses are the worker's own: they change the speed, never the answer; None: every row
     on the full grid, the exhaustive scan).  Survivors are scored on the full grid; those within are the block's
     grid-feasible rows.  Discarded rows whose bound is at most ``best_bound`` (the level's
-    smallest grid max known) are held for the level's best (:class:`_Block`).  ``deadline``
-    (wall-clock, ``time.time()``): a block cut short says ``stop="time"``.
+    smallest grid max known) are held for the level's best (:class:`_Block`); ``lazy``: their
+    tightening is left ``pending`` (the same numbers, computed only if the level has no winner).
+    ``deadline`` (wall-clock, ``time.time()``): a block cut short says ``stop="time"``.
     """
     width, n = rows.shape[1], len(rows)
     cut = min(tol, bound)
@@ -200,6 +206,9 @@ def _score_block(ev, rows: np.ndarray, tol: float, screen: "_Screen | None", dea
     gone = np.ones(n, bool)
     gone[alive] = False
     keep = np.flatnonzero(gone & (lb <= min(best_bound, m.min() if len(m) else np.inf)))
+    if lazy and len(keep):
+        return dataclasses.replace(result(alive, m), pending=(
+            (_compact(rows[keep]), lb[keep], keep, screen.stages()[1:3]),))
     return result(alive, m, _smallest(ev, rows, keep, lb[keep], screen.stages()[1:3]))
 
 
@@ -224,6 +233,21 @@ def _smallest(ev, rows, pos, lb, stages, k: int = _HELD):
     return pos[:k], lb[:k], trim
 
 
+def _tightened(ev, merged: _Block) -> _Block:
+    """``merged`` with the held rows of its ``pending`` blocks tightened as those blocks would
+    have (:func:`_smallest`, on their own rows and stages: the same numbers)."""
+    if not merged.pending:
+        return merged
+    parts = [_Block.empty(0, held=merged.held, held_lb=merged.held_lb, held_pos=merged.held_pos,
+                          n=0, trim=merged.trim)]
+    for rows, lb, pos, stages in merged.pending:
+        i, lb, trim = _smallest(ev, rows, np.arange(len(rows)), lb, stages)
+        parts.append(_Block.empty(0, held=rows[i], held_lb=lb, held_pos=pos[i], trim=trim))
+    out = _Block.merge(parts, merged.ok_rows.shape[1])          # (positions are the level's)
+    return dataclasses.replace(merged, held=out.held, held_lb=out.held_lb,
+                               held_pos=out.held_pos, trim=out.trim, pending=())
+
+
 def _level_best(ev, merged: _Block, stages, deadline=None) -> _Scored:
     """A level's row with the smallest grid max (first in the level's order on ties), for
     the Pareto front of a level without a winner: the best of the rows scored on the full
@@ -231,6 +255,7 @@ def _level_best(ev, merged: _Block, stages, deadline=None) -> _Scored:
     increasing order, dropping those above the best so far).  ``exact`` False when a row not
     held (by its block, or beyond :data:`_BEST_CAP`) could be better, or the ``deadline``
     passed."""
+    merged = _tightened(ev, merged)
     top_row, top, top_pos = merged.top_row, merged.top_max, merged.top_pos
     rows, lb, pos = merged.held, merged.held_lb, merged.held_pos
     trimmed = np.inf                     # the smallest bound of a row not kept
@@ -273,9 +298,11 @@ class _RowsState:
     def __init__(self, ev, tol: float, exhaustive: bool = False):
         self.ev, self.tol, self.exhaustive = ev, float(tol), bool(exhaustive)
         self._screen = None
+        self.lazy = True           # inline: held rows tightened only when needed (_tightened)
 
     def __getstate__(self):
-        return {**self.__dict__, "_screen": None}
+        # a worker tightens its blocks' held rows itself: that work is spread over the workers
+        return {**self.__dict__, "_screen": None, "lazy": False}
 
     def prepare(self) -> None:
         """Compute once, before the state is sent, what every worker would compute itself:
@@ -302,7 +329,7 @@ class _RowsState:
         """One block: ``payload`` is its rows."""
         screen = self.learned(hits)
         out = _score_block(self.ev, np.asarray(payload, int), self.tol, screen, deadline,
-                           bound=bound, best_bound=best_bound)
+                           bound=bound, best_bound=best_bound, lazy=self.lazy)
         return out if screen is None else dataclasses.replace(out, hits=screen.hits.copy())
 
 

@@ -253,7 +253,7 @@ class _TreeState(_RowsState):
         screen = self.learned(hits)
         if payload[0] == "rows":
             out = _score_block(self.ev, np.asarray(payload[1], int), self.tol, screen,
-                               deadline, bound=bound, best_bound=best_bound)
+                               deadline, bound=bound, best_bound=best_bound, lazy=self.lazy)
             return dataclasses.replace(out, hits=screen.hits.copy())
         _, level, m, front, spent = payload
         leaves, _, _, _, nodes, stop = _descend(self.lvp, self.bounder, self.order, level,
@@ -266,7 +266,8 @@ class _TreeState(_RowsState):
         blocks = []
         for a in range(0, len(rows), _ROW_CHUNK):
             blocks.append(_score_block(self.ev, rows[a:a + _ROW_CHUNK], self.tol, screen,
-                                       deadline, bound=bound, best_bound=best_bound))
+                                       deadline, bound=bound, best_bound=best_bound,
+                                       lazy=self.lazy))
             if blocks[-1].stop != "none":
                 return _Block.empty(width, nodes=nodes, stop=blocks[-1].stop)
             best_bound = min(best_bound, blocks[-1].top_max)
