@@ -245,18 +245,20 @@ def characteristic_derivatives(s, D, B, C, S, tau):
 _NEGATIVE_ZERO = np.array(-0.0).view(np.int64)
 
 
-def _scale(A, d, out=None):
+def _scale(A, d, out=None, bounded: bool = False):
     """``A / d`` for real ``d > 0`` broadcast over ``A`` (into ``out``), bit for bit.
 
     numpy divides ``a + bj`` by ``d`` cast to ``d + 0j`` as ``((a + 0 b) / d, (b - 0 a) / d)``
     with ``1/d`` formed once: where no part of ``A`` is -0 or non-finite that is both parts
     times ``1/d``, which is 2x faster than the complex division (the equilibration's cost).
+    ``bounded``: ``d`` is a max-abs of ``A`` along the broadcast axis, so ``A`` is finite where
+    ``d`` is (not checked again).
     """
     A = np.asarray(A)
     if not (np.iscomplexobj(A) and A.dtype == complex and A.flags.c_contiguous and A.size):
         return np.divide(A, d, out=out)
     parts, d = A.view(float), np.asarray(d, float)
-    if not (np.isfinite(parts).all() and np.isfinite(d).all() and d.ndim) or \
+    if not (np.isfinite(d).all() and d.ndim and (bounded or np.isfinite(parts).all())) or \
             (parts.view(np.int64) == _NEGATIVE_ZERO).any():
         return np.divide(A, d, out=out)
     inv = 1.0 / d
@@ -271,10 +273,10 @@ def _equilibrate(M):
     different units, which would inflate the condition number artificially)."""
     r = np.abs(M).max(axis=-1, keepdims=True)
     r[r == 0] = 1.0
-    Ms = _scale(M, r)
+    Ms = _scale(M, r, bounded=True)
     c = np.abs(Ms).max(axis=-2, keepdims=True)
     c[c == 0] = 1.0
-    return _scale(Ms, c, out=Ms), r, c
+    return _scale(Ms, c, out=Ms, bounded=True), r, c
 
 
 def _batched(Ms, rhs):
@@ -609,7 +611,7 @@ def solve_characteristic(s, D, B, C, S, factors, R, *, condition: bool = True, r
     for blk in blocks(s.size, per_point):
         clock.check()
         M = characteristic_matrix(s[blk], D, B, C, S, f[blk])
-        x, rc = solve(M, np.broadcast_to(R, (M.shape[0],) + R.shape), condition=condition)
+        x, rc = solve(M, R, condition=condition)
         X[blk] = x[:, keep]
         if condition:
             rcond[blk] = rc
