@@ -67,25 +67,30 @@ def _ratio(err, tol):
     return err / tol if tol > 0 else (0.0 if err == 0 else np.inf)
 
 
-def _rows(stack, X: np.ndarray):
-    """``(|F(jX)|, unwrapped arg F(jX))`` with row ``i`` of ``X`` for approximant ``i``."""
+def _rows(stack, X: np.ndarray, which=(0, 1)):
+    """``(|F(jX)|, unwrapped arg F(jX))`` with row ``i`` of ``X`` for approximant ``i``; only
+    those of ``which`` (0: the modulus, 1: the phase; None for the other)."""
     N, D, starts = stack
     counts = np.diff(np.append(starts, len(N)))
     Xs = np.repeat(X, counts, axis=0) if X.shape[0] > 1 else X   # (S, K): x of each section
     x2 = Xs * Xs
     rn, im_n = N[:, :1] - N[:, 2:3] * x2, N[:, 1:2] * Xs
     rd, im_d = D[:, :1] - D[:, 2:3] * x2, D[:, 1:2] * Xs
-    mag = np.multiply.reduceat(np.hypot(rn, im_n) / np.hypot(rd, im_d), starts, axis=0)
+    mag = np.multiply.reduceat(np.hypot(rn, im_n) / np.hypot(rd, im_d), starts, axis=0) \
+        if 0 in which else None
     # each real factor's atan2 is continuous in x >= 0 (see evaluation.unwrapped_phase)
-    ph = np.add.reduceat(np.arctan2(im_n, rn) - np.arctan2(im_d, rd), starts, axis=0)
+    ph = np.add.reduceat(np.arctan2(im_n, rn) - np.arctan2(im_d, rd), starts, axis=0) \
+        if 1 in which else None
     return mag, ph
 
 
-def _errors(stack, X):
-    """``|dA|, |dphi|`` (deg); a single shared row ``X`` is processed in cache-sized blocks."""
+def _errors(stack, X, which=(0, 1)):
+    """``|dA|, |dphi|`` (deg), only those of ``which`` (:func:`_rows`); a single shared row
+    ``X`` is processed in cache-sized blocks."""
     if X.shape[0] > 1:
-        mag, ph = _rows(stack, X)
-        return np.abs(mag - 1.0), np.abs(np.degrees(ph + X))
+        mag, ph = _rows(stack, X, which)
+        return (None if mag is None else np.abs(mag - 1.0),
+                None if ph is None else np.abs(np.degrees(ph + X)))
     n_a, K = len(stack[2]), X.shape[1]
     eA, eP = np.empty((n_a, K)), np.empty((n_a, K))
     step = max(16, _CHUNK // max(len(stack[0]), 1))
@@ -136,7 +141,7 @@ def _refined_max(aps, x_max: float, grid: int):
         t = np.linspace(-1.0, 1.0, _ZOOM)
         for _ in range(_ROUNDS):
             X = np.clip(centre[..., None] + half[..., None] * t, 0.0, x_max)   # (n_a, k, Z)
-            v = _errors(rep, X.reshape(n_a * k, _ZOOM))[which].reshape(n_a, k, _ZOOM)
+            v = _errors(rep, X.reshape(n_a * k, _ZOOM), (which,))[which].reshape(n_a, k, _ZOOM)
             j = np.argmax(v, axis=2)
             vj = np.take_along_axis(v, j[..., None], axis=2)[..., 0]
             xj = np.take_along_axis(X, j[..., None], axis=2)[..., 0]
