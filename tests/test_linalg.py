@@ -70,3 +70,16 @@ def test_the_equilibration_scaling_is_numpys_complex_division_bit_for_bit():
                 out = M.copy()
                 _scale(out, d, out=out)
                 assert np.array_equal(out.view(np.uint64), ref)
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 26])
+def test_the_equilibration_max_abs_is_numpys_reduction(n):
+    # halving pairwise maxima against numpy's max over the axis, NaN included
+    from selector.linalg import _max_abs
+    rng = np.random.default_rng(n)
+    A = rng.normal(size=(3, n, n)) + 1j * rng.normal(size=(3, n, n))
+    A[rng.random(A.shape) < 0.5] = 0.0
+    A[2, n - 1, 0] = np.nan
+    for axis in (-1, -2):
+        got, ref = _max_abs(A, axis), np.abs(A).max(axis=axis, keepdims=True)
+        assert got.shape == ref.shape and np.array_equal(got, ref, equal_nan=True)
