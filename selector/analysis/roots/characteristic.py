@@ -276,10 +276,10 @@ class LowRank:
         # Y_b (the sums over the block as GEMMs, not row-by-row einsums)
         for hi in range(n, 0, -_BLOCK_ROWS):
             lo = max(0, hi - _BLOCK_ROWS)
+            T = s * self.BB[lo:hi, lo:hi, None] + self.AA[lo:hi, lo:hi, None]     # T(s) block
             for i in range(hi - 1, lo - 1, -1):
                 if i + 1 < hi:
-                    row = s[None, :] * self.BB[i, i + 1:hi, None] + self.AA[i, i + 1:hi, None]
-                    Y[i] -= np.einsum("kp,kpl->pl", row, Y[i + 1:hi])
+                    Y[i] -= np.einsum("kp,kpl->pl", T[i - lo, i + 1 - lo:], Y[i + 1:hi])
                 Y[i] /= diag[i][:, None]
             if lo:
                 Yb = Y[lo:hi].reshape(hi - lo, P * L)
