@@ -209,15 +209,8 @@ def characteristic_matrix(s, D, B, C, S, factors) -> np.ndarray:
     """
     s = np.asarray(s, dtype=complex)
     f = np.asarray(factors, dtype=complex)
-    # summed in place, in the order of s D + B + C diag(f) S: a fresh temporary per term costs
-    # more than the sum (page faults of a new block each time)
     delayed = _right_times(C * f[..., None, :], S)
-    M = np.empty(np.broadcast_shapes(s.shape + (1, 1), np.shape(D), np.shape(B), delayed.shape),
-                 complex)
-    np.multiply(s[..., None, None], D, out=M)
-    M += B
-    M += delayed
-    return M
+    return s[..., None, None] * D + B + delayed
 
 
 def characteristic_derivatives(s, D, B, C, S, tau):
@@ -387,7 +380,8 @@ def solve(M, R, *, condition: bool = True):
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         rcond = 1.0 / (np.abs(Ms).sum(axis=-2).max(axis=-1) * np.abs(inv).sum(axis=-2).max(axis=-1))
     rcond = np.where(np.isfinite(rcond), rcond, 0.0)
-    return _scale(np.ascontiguousarray(sol[..., :k]), np.swapaxes(c, -1, -2)), rcond
+    X = np.ascontiguousarray(sol[..., :k])
+    return _scale(X, np.swapaxes(c, -1, -2), out=X), rcond
 
 
 def equilibrated_rcond(M) -> np.ndarray:
