@@ -453,7 +453,7 @@ class LowRankEvaluator:
         We, den = self.We[idx], self.denom[idx]
         nf, L = len(idx), self.n_links
         # the blocks of each row gathered by one flat index into flat copies (row (f, l) of
-        # Y0 and P0^T, entry (f, l, m) of G0): 4x faster than a fancy index per axis
+        # Y0 and P0^T, entry (f, l, m) of G0): 3x faster than a fancy index per axis
         X0, G0 = X0[idx], G0[idx].reshape(-1)
         Y0, P0 = Y0[idx].reshape(nf * L, -1), np.swapaxes(P0[idx], 1, 2).reshape(nf * L, -1)
         dt = self._dtab[..., idx]                                                  # (ns, c, nf')
@@ -464,13 +464,13 @@ class LowRankEvaluator:
             if kk == 0:
                 e[rows] = relative_error(X0, We, den, self.metric)[None]
                 continue
-            S = np.nonzero(live[rows])[1].reshape(len(rows), kk)       # (n, k) live links, ascending
+            S = np.nonzero(live[rows])[1].reshape(len(rows), kk)    # (n, k) live links, in order
             slot = sl[S]
             d = np.swapaxes(dt[slot, choice[rows[:, None], slot]], 1, 2)           # (n, nf', k)
             fl = (np.arange(nf) * L)[None, :, None] + S[:, None, :]               # (n, nf', k)
             A = G0[(fl * L)[..., None] + S[:, None, None, :]] * d[:, :, None, :]
             A[..., np.arange(kk), np.arange(kk)] += 1.0
-            Ys, Ps = Y0[fl], P0[fl]                                                # (n, nf', k, nch)
+            Ys, Ps = Y0[fl], P0[fl]                                               # (n, nf', k, nch)
             try:
                 Z = np.linalg.solve(A, Ys)
             except np.linalg.LinAlgError:                 # a pole on the axis: exact path

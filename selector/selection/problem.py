@@ -88,7 +88,8 @@ class Problem:
                  channels: Sequence[str] | None = None, solve=None, accept=None,
                  progress=None, criteria: Sequence = ()):
         # the scans free and allocate large temporaries all along: keep the freed memory for
-        # reuse, as every worker does (else each is mapped and page-faulted anew: ~10 % CPU)
+        # reuse, as every worker does (else each is mapped and page-faulted anew: 7,000 page
+        # faults a run of the demo)
         reuse_freed_memory()
         self.engine, self.spec = engine, spec
         self.slots: tuple[Slot, ...] = slots_of(engine, spec.per_link)
