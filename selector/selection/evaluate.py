@@ -261,10 +261,16 @@ class LowRankEvaluator:
         x = w[None, :] * np.array([sl.tau for sl in self.slots])[:, None]   # (n_slots, nf)
         cmax = max((len(c) for c in self.candidates), default=1)
         self._dtab = np.zeros((len(self.slots), max(cmax, 1), len(w)), complex)
+        # each approximant once, on the x of every slot offering it (the common candidates are
+        # offered by all): elementwise, so the same numbers from a fraction of the calls
+        offers: dict[int, tuple] = {}
         for i, cands in enumerate(self.candidates):
-            if cands:
-                resp = np.stack([np.asarray(a.response(x[i]), complex) for a in cands])
-                self._dtab[i, :len(cands)] = resp - np.exp(-1j * x[i])[None, :]
+            for c, a in enumerate(cands):
+                offers.setdefault(id(a), (a, []))[1].append((i, c))
+        for a, at in offers.values():
+            i, c = np.array(at).T
+            resp = np.asarray(a.response(x[i].ravel()), complex).reshape(len(i), -1)
+            self._dtab[i, c] = resp - np.exp(-1j * x[i])
         self._slot_of_link = np.full(self.n_links, -1, int)
         for i, sl in enumerate(self.slots):
             self._slot_of_link[list(sl.links)] = i
