@@ -235,15 +235,54 @@ def characteristic_derivatives(s, D, B, C, S, tau):
     return M, M1, M2
 
 
+_NEGATIVE_ZERO = np.array(-0.0).view(np.int64)
+
+
+def _scale(A, d, out=None, bounded: bool = False):
+    """``A / d`` for real ``d > 0`` broadcast over ``A`` (into ``out``), bit for bit.
+
+    numpy divides ``a + bj`` by ``d`` cast to ``d + 0j`` as ``((a + 0 b) / d, (b - 0 a) / d)``
+    with ``1/d`` formed once: where no part of ``A`` is -0 or non-finite that is both parts
+    times ``1/d``, which is 2x faster than the complex division (the equilibration's cost).
+    ``bounded``: ``d`` is a max-abs of ``A`` along the broadcast axis, so ``A`` is finite where
+    ``d`` is (not checked again).
+    """
+    A = np.asarray(A)
+    if not (np.iscomplexobj(A) and A.dtype == complex and A.flags.c_contiguous and A.size):
+        return np.divide(A, d, out=out)
+    parts, d = A.view(float), np.asarray(d, float)
+    if not (np.isfinite(d).all() and d.ndim and (bounded or np.isfinite(parts).all())) or \
+            (parts.view(np.int64) == _NEGATIVE_ZERO).any():
+        return np.divide(A, d, out=out)
+    inv = 1.0 / d
+    if inv.shape[-1] != 1:                      # one factor per column: for both of its parts
+        inv = np.repeat(inv, 2, axis=-1)
+    res = np.multiply(parts, inv, out=None if out is None else out.view(float))
+    return res.view(complex) if out is None else out
+
+
+def _max_abs(A, axis: int) -> np.ndarray:
+    """``np.abs(A).max(axis, keepdims=True)`` by halving: elementwise maxima of two halves
+    (overlapping by one when odd) until one is left.  A maximum is exact, so the same numbers
+    (NaN kept), 2-4x faster than numpy's reduction along a short axis of a stack."""
+    a = np.moveaxis(np.abs(A), axis, 0)
+    if not len(a):
+        return np.abs(A).max(axis=axis, keepdims=True)     # numpy's error for an empty axis
+    while len(a) > 1:
+        h = (len(a) + 1) // 2
+        a = np.maximum(a[:h], a[len(a) - h:])
+    return np.moveaxis(a, 0, axis)
+
+
 def _equilibrate(M):
     """Max-abs row then column scaling: ``Ms = M / r / c`` (the rows of an engine model are in
     different units, which would inflate the condition number artificially)."""
-    r = np.abs(M).max(axis=-1, keepdims=True)
+    r = _max_abs(M, -1)
     r[r == 0] = 1.0
-    Ms = M / r
-    c = np.abs(Ms).max(axis=-2, keepdims=True)
+    Ms = _scale(M, r, bounded=True)
+    c = _max_abs(Ms, -2)
     c[c == 0] = 1.0
-    return Ms / c, r, c
+    return _scale(Ms, c, out=Ms, bounded=True), r, c
 
 
 def _batched(Ms, rhs):
@@ -328,19 +367,21 @@ def solve(M, R, *, condition: bool = True):
     R = np.asarray(R)
     k = R.shape[-1]
     if M.shape[-1] >= LARGE_N:
-        X, rcond = _solve_large(Ms, R / r, condition)
-        return X / np.swapaxes(c, -1, -2), (rcond if condition else None)
+        X, rcond = _solve_large(Ms, _scale(R, r), condition)
+        return _scale(X, np.swapaxes(c, -1, -2), out=X), (rcond if condition else None)
     if not condition:
-        return _batched(Ms, R / r) / np.swapaxes(c, -1, -2), None
+        X = _batched(Ms, _scale(R, r))
+        return _scale(X, np.swapaxes(c, -1, -2), out=X), None
     n = M.shape[-1]
-    Rr = np.broadcast_to(R / r, M.shape[:-1] + (k,))
+    Rr = np.broadcast_to(_scale(R, r), M.shape[:-1] + (k,))
     rhs = np.concatenate([Rr, np.broadcast_to(np.eye(n), M.shape)], axis=-1)
     sol = _batched(Ms, rhs)
     inv = sol[..., k:]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         rcond = 1.0 / (np.abs(Ms).sum(axis=-2).max(axis=-1) * np.abs(inv).sum(axis=-2).max(axis=-1))
     rcond = np.where(np.isfinite(rcond), rcond, 0.0)
-    return sol[..., :k] / np.swapaxes(c, -1, -2), rcond
+    X = np.ascontiguousarray(sol[..., :k])
+    return _scale(X, np.swapaxes(c, -1, -2), out=X), rcond
 
 
 def equilibrated_rcond(M) -> np.ndarray:
@@ -577,7 +618,7 @@ def solve_characteristic(s, D, B, C, S, factors, R, *, condition: bool = True, r
     for blk in blocks(s.size, per_point):
         clock.check()
         M = characteristic_matrix(s[blk], D, B, C, S, f[blk])
-        x, rc = solve(M, np.broadcast_to(R, (M.shape[0],) + R.shape), condition=condition)
+        x, rc = solve(M, R, condition=condition)
         X[blk] = x[:, keep]
         if condition:
             rcond[blk] = rc

@@ -261,10 +261,16 @@ class LowRankEvaluator:
         x = w[None, :] * np.array([sl.tau for sl in self.slots])[:, None]   # (n_slots, nf)
         cmax = max((len(c) for c in self.candidates), default=1)
         self._dtab = np.zeros((len(self.slots), max(cmax, 1), len(w)), complex)
+        # each approximant once, on the x of every slot offering it (the common candidates are
+        # offered by all): elementwise, so the same numbers from a fraction of the calls
+        offers: dict[int, tuple] = {}
         for i, cands in enumerate(self.candidates):
-            if cands:
-                resp = np.stack([np.asarray(a.response(x[i]), complex) for a in cands])
-                self._dtab[i, :len(cands)] = resp - np.exp(-1j * x[i])[None, :]
+            for c, a in enumerate(cands):
+                offers.setdefault(id(a), (a, []))[1].append((i, c))
+        for a, at in offers.values():
+            i, c = np.array(at).T
+            resp = np.asarray(a.response(x[i].ravel()), complex).reshape(len(i), -1)
+            self._dtab[i, c] = resp - np.exp(-1j * x[i])
         self._slot_of_link = np.full(self.n_links, -1, int)
         for i, sl in enumerate(self.slots):
             self._slot_of_link[list(sl.links)] = i
@@ -451,23 +457,26 @@ class LowRankEvaluator:
         if k.mean() > 0.6 * self.n_links:
             return self.max_errors(choice, idx)
         We, den = self.We[idx], self.denom[idx]
-        X0, P0, G0, Y0 = X0[idx], P0[idx], G0[idx], Y0[idx]
+        nf, L = len(idx), self.n_links
+        # the blocks of each row gathered by one flat index into flat copies (row (f, l) of
+        # Y0 and P0^T, entry (f, l, m) of G0): 3x faster than a fancy index per axis
+        X0, G0 = X0[idx], G0[idx].reshape(-1)
+        Y0, P0 = Y0[idx].reshape(nf * L, -1), np.swapaxes(P0[idx], 1, 2).reshape(nf * L, -1)
         dt = self._dtab[..., idx]                                                  # (ns, c, nf')
         dt = dt - dt[np.arange(len(none)), none][:, None, :]                       # F - 1
-        e = np.empty((len(choice), len(idx), len(self.channels)))
+        e = np.empty((len(choice), nf, len(self.channels)))
         for kk in np.unique(k):
             rows = np.flatnonzero(k == kk)
             if kk == 0:
                 e[rows] = relative_error(X0, We, den, self.metric)[None]
                 continue
-            S = np.argsort(~live[rows], axis=1, kind="stable")[:, :kk]          # (n, k) links
+            S = np.nonzero(live[rows])[1].reshape(len(rows), kk)    # (n, k) live links, in order
             slot = sl[S]
             d = np.swapaxes(dt[slot, choice[rows[:, None], slot]], 1, 2)           # (n, nf', k)
-            f = np.arange(len(idx))[None, :, None, None]
-            A = G0[f, S[:, None, :, None], S[:, None, None, :]] * d[:, :, None, :]
+            fl = (np.arange(nf) * L)[None, :, None] + S[:, None, :]               # (n, nf', k)
+            A = G0[(fl * L)[..., None] + S[:, None, None, :]] * d[:, :, None, :]
             A[..., np.arange(kk), np.arange(kk)] += 1.0
-            Ys = Y0[np.arange(len(idx))[None, :, None], S[:, None, :]]            # (n, nf', k, nch)
-            Ps = P0[np.arange(len(idx))[None, :, None], :, S[:, None, :]]         # (n, nf', k, nch)
+            Ys, Ps = Y0[fl], P0[fl]                                               # (n, nf', k, nch)
             try:
                 Z = np.linalg.solve(A, Ys)
             except np.linalg.LinAlgError:                 # a pole on the axis: exact path

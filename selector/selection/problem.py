@@ -21,6 +21,7 @@ from ..analysis.agreement import stability_agreement
 from ..analysis.roots import Stability, exact_roots, exact_stability
 from ..approximants import approximant
 from ..errors import InputError
+from ..executor import reuse_freed_memory
 from ..model import Engine, Link
 from ..progress import as_progress
 from ..spec import ScoringSpec
@@ -84,6 +85,10 @@ class Problem:
     def __init__(self, engine: Engine, spec: ScoringSpec, *, f_hz=None,
                  channels: Sequence[str] | None = None, solve=None, accept=None,
                  progress=None, criteria: Sequence = ()):
+        # the scans free and allocate large temporaries all along: keep the freed memory for
+        # reuse, as every worker does (else each is mapped and page-faulted anew: 7,000 page
+        # faults a run of the demo)
+        reuse_freed_memory()
         self.engine, self.spec = engine, spec
         self.slots: tuple[Slot, ...] = slots_of(engine, spec.per_link)
         if not self.slots:
