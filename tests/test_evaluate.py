@@ -188,3 +188,34 @@ def test_slot_errors_equal_full_solves_with_one_delay_approximated(path, per_lin
             W = _stack(frequency.gains(eng, f, {slots[i].key: cands[c].name}), ev.channels)
             e = np.abs(np.abs(W) - np.abs(exact)) / np.abs(exact)
             assert E[i, c] == pytest.approx(e.max(), rel=1e-8, abs=1e-12)
+
+
+def test_remembered_refinement_points_are_the_fresh_solve_bit_for_bit(monkeypatch):
+    """The refinements' memo of solved points: a point met again is not solved again, and
+    every number (the solve's rows, a refined maximum and where) is the fresh one's exactly."""
+    from selector.selection import evaluate
+
+    eng = load_engine(ROOT / "engines" / "staged_combustion.yaml")
+    f = np.array([3.0, 7.5, 12.25, 7.5, 40.0])
+    need = np.array([0, 3, 5])
+    memo = {}
+    first = evaluate.reference_solve(eng, f[:3], check=False, rows=need, memo=memo)
+    solved = []
+    real = evaluate.frequency_solve
+    monkeypatch.setattr(evaluate, "frequency_solve",
+                        lambda e, s, *a, **k: solved.append(len(s)) or real(e, s, *a, **k))
+    both = evaluate.reference_solve(eng, f, check=False, rows=need, memo=memo)
+    assert solved == [1]                                     # only 40 Hz was new
+    fresh = evaluate.reference_solve(eng, f, check=False, rows=need)
+    assert np.array_equal(both, fresh) and np.array_equal(both[:3], first)
+    monkeypatch.undo()
+
+    slots = slots_of(eng)
+    cands = [[approximant(n) for n in ("none", "P1,1", "P2,2")] for _ in slots]
+    ev = LowRankEvaluator(eng, band_grid(50.0), slots, cands)
+    rows = [np.zeros(len(slots), int), np.ones(len(slots), int), np.full(len(slots), 2)]
+    warm = [ev.refine(r) for r in rows]          # the later rows reuse the earlier points
+    assert ev._refined_points
+    for r, (per, at) in zip(rows, warm):
+        cold = LowRankEvaluator(eng, band_grid(50.0), slots, cands).refine(r)
+        assert np.array_equal(per, cold[0]) and np.array_equal(at, cold[1])

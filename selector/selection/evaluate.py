@@ -48,6 +48,9 @@ _BLOCK = 1 << 21
 #: reciprocal condition below which the delays-dropped reference is not used for screening.
 _DROPPED_RCOND = 1e-8
 
+# Most bytes of the refinements' solved points one evaluator keeps (then it forgets them).
+_MEMO_BYTES = 32 << 20
+
 
 # --- band grid ---------------------------------------------------------------------------------
 def band_grid(fmax: float, n_linear: int = 500, n_log: int = 250, decades: float = 3.0) -> np.ndarray:
@@ -132,7 +135,8 @@ def _channel_indices(engine: Engine, channels: Sequence[str] | None):
     return names, np.array(out, int), np.array(inp, int)
 
 
-def reference_solve(engine: Engine, f_hz, check: bool = True, rows=None) -> np.ndarray:
+def reference_solve(engine: Engine, f_hz, check: bool = True, rows=None,
+                    memo: dict | None = None) -> np.ndarray:
     """``[X_ref | P_ref] = M(jw)^-1 [E | C]`` of the exact delayed model, shape (nf, N, K + L).
 
     The expensive step of :class:`LowRankEvaluator` (one :func:`selector.analysis.frequency.solve`,
@@ -140,9 +144,16 @@ def reference_solve(engine: Engine, f_hz, check: bool = True, rows=None) -> np.n
     false); ``rows`` keeps only those rows (the evaluator needs the channel outputs and the
     delayed variables: memory ``nf x rows x (K + L)``, not ``nf x N x (K + L)``).  Its
     ``solve=`` keyword accepts a drop-in replacement ``solve(engine, f_hz, check=)`` returning
-    all ``N`` rows (:mod:`selector.batch` passes a cached one).
+    all ``N`` rows (:mod:`selector.batch` passes a cached one).  ``memo`` (frequency -> its
+    rows, always the same ``rows``) keeps the solved points: only the new ones are solved (each
+    point is solved on its own, so a remembered one is the same to the last bit).
     """
     f = np.asarray(f_hz, dtype=float).ravel()
+    if memo is not None:
+        todo = [x for x in dict.fromkeys(f.tolist()) if x not in memo]
+        if todo:
+            memo.update(zip(todo, reference_solve(engine, todo, check, rows)))
+        return np.stack([memo[x] for x in f.tolist()])
     s = 2j * np.pi * f
     rhs = np.concatenate([engine.E, engine.C], axis=1).astype(complex)
     return frequency_solve(engine, s, link_factors(engine, s), rhs, check=check, rows=rows)
@@ -196,7 +207,7 @@ class LowRankEvaluator:
     def __init__(self, engine: Engine, f_hz, slots: Sequence[Slot], candidates, *,
                  reference=None, metric: str = "modulus", floor: float = 0.0,
                  channels: Sequence[str] | None = None, peak: np.ndarray | None = None,
-                 check: bool = True, solve=None):
+                 check: bool = True, solve=None, memo: dict | None = None):
         if metric not in METRICS:
             raise InputError(f"metric must be one of {', '.join(METRICS)}, got {metric!r}")
         if not (np.isfinite(floor) and 0.0 <= floor < 1.0):
@@ -213,7 +224,7 @@ class LowRankEvaluator:
         j = engine.link_variable_index
         need, pos = np.unique(np.concatenate([o, j]), return_inverse=True)
         if solve is None:
-            XP = reference_solve(engine, self.f_hz, check=check, rows=need)
+            XP = reference_solve(engine, self.f_hz, check=check, rows=need, memo=memo)
         else:
             XP = solve(engine, self.f_hz, check=check)[:, need]
         o, j = pos[:len(o)], pos[len(o):]                       # rows of XP
@@ -224,6 +235,8 @@ class LowRankEvaluator:
         self._Y = X[:, j, :][:, :, k]                           # (nf, L, nch) = S X_ref
         tau = engine.link_tau
         self._Fref = np.exp(-s[:, None] * tau[None, :])         # (nf, L)
+        #: the refinements' solved points (:meth:`refine`), shared by :meth:`with_candidates`
+        self._refined_points: dict = {}
 
         self._set_candidates(candidates)
 
@@ -540,10 +553,15 @@ class LowRankEvaluator:
             pts = lo[:, None] + (hi - lo)[:, None] * t[None, :]   # (nb, points)
             # channels peak at the same frequencies: each distinct point solved once
             fu, inv = np.unique(pts.ravel(), return_inverse=True)
+            # rows whose peaks sit at the same grid points zoom through the same points first
+            # (a third of a demo's refinement points): those are solved once per evaluator
+            memo = self._refined_points
+            if memo and len(memo) * next(iter(memo.values())).nbytes > _MEMO_BYTES:
+                memo.clear()
             sub = LowRankEvaluator(self.engine, fu, self.slots, only,
                                    reference=self.reference, metric=self.metric,
                                    floor=self.floor, channels=self.channels, peak=self.peak,
-                                   check=False)
+                                   check=False, memo=memo)
             ep = sub.errors(zero)[0][inv].reshape(len(ch), points, -1)[np.arange(len(ch)), :, ch]
             k = ep.argmax(axis=1)
             val = ep[np.arange(len(ch)), k]
