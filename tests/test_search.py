@@ -207,3 +207,11 @@ def test_comparisons_and_gas_paths():
     assert [(g.path, g.passes) for g in s.gas_paths] == [("first", False), ("second", False)]
     one = search(ONE, 50, tolerance=0.05)
     assert [(g.path, g.passes) for g in one.gas_paths] == [("duct", False)]   # 0.002 is not < 0.002
+
+
+def test_a_bound_proven_by_one_level_names_that_level_not_a_range():
+    from selector.selection.algorithms.level_scan import _reason
+    assert _reason(0, 1, False) == "level 0 exhausted"
+    assert _reason(0, 7, False) == "levels 0-6 exhausted"
+    assert _reason(7, 8, False, "the probe") == \
+        "level 7 exhausted; levels below 7 excluded by the probe"

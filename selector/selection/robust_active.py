@@ -62,7 +62,7 @@ from ..errors import InputError, NumericalError
 from ..model import Engine
 from ..spec import ScoringSpec
 from .algorithms import Auto, Limits
-from .algorithms.base import stop_warning
+from .algorithms.base import level_range, stop_warning
 from .candidates import rhp_warnings
 from .evaluate import LowRankEvaluator, band_grid, slots_of
 from .result import RobustChoice, RobustGap, RobustSelection
@@ -231,7 +231,7 @@ def _excluded(start: int, level: int, k: int, n: int) -> str:
     own = "the variants' own searches"
     if level <= start:
         return own
-    subset = f"the exact search of levels {start}-{level - 1} on {k} of the {n} variants"
+    subset = f"the exact search of {level_range(start, level - 1)} on {k} of the {n} variants"
     return f"{own} and {subset}" if start > 0 else subset
 
 

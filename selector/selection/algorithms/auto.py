@@ -42,7 +42,7 @@ import numpy as np
 
 from ...errors import InputError
 from ...executor import RETRIES, worker_lost
-from .base import Limits, Outcome, stop_warning
+from .base import Limits, Outcome, level_range, stop_warning
 from .level_scan import LevelScan
 from .milp import Milp
 from .parallel import SERIAL, Workers, beside
@@ -106,7 +106,7 @@ class Auto:
         from ``self.start``), itself after ``excluded_by`` below ``self.start``."""
         if self.excluded_by is None or start <= self.start:
             return self.excluded_by
-        return f"{self.excluded_by} and the exact scan of levels {self.start}-{start - 1}"
+        return f"{self.excluded_by} and the exact scan of {level_range(self.start, start - 1)}"
 
     def run(self, problem, limits: Limits = Limits(), *, progress: bool = False) -> Outcome:
         t0 = time.perf_counter()
@@ -123,7 +123,7 @@ class Auto:
         if ceiling is not None and ceiling < self.start:       # proven minimal already
             return self._proven(known, self.start,
                                 f"levels below {self.start} excluded by {self.excluded_by}"
-                                if self.excluded_by else f"levels 0-{self.start - 1} exhausted",
+                                if self.excluded_by else f"{level_range(0, self.start - 1)} exhausted",
                                 ())
         probe = LevelScan(start=self.start, stop_at=ceiling, excluded_by=self.excluded_by,
                           workers=self.workers).run(

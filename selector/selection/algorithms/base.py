@@ -18,7 +18,8 @@ import numpy as np
 from ...errors import InputError
 from ..result import ParetoPoint
 
-__all__ = ["Algorithm", "Limits", "Outcome", "STOPPED_BY", "DEFAULT_TIME_LIMIT", "stop_warning"]
+__all__ = ["Algorithm", "Limits", "Outcome", "STOPPED_BY", "DEFAULT_TIME_LIMIT", "stop_warning",
+           "level_range"]
 
 #: Default wall-time limit of a search from the command line, seconds.
 DEFAULT_TIME_LIMIT = 60.0
@@ -95,6 +96,17 @@ class Outcome:
     searched_up_to: int | None = None
     stopped_by: str = "none"
     warnings: tuple[str, ...] = ()
+
+
+def level_range(first: int, last: int) -> str:
+    """``"levels 0-6"``, or ``"level 7"`` when the range is one level (in the bounds' reasons).
+
+    Examples
+    --------
+    >>> level_range(0, 6), level_range(7, 7)
+    ('levels 0-6', 'level 7')
+    """
+    return f"level {first}" if first == last else f"levels {first}-{last}"
 
 
 def stop_warning(stopped_by: str, limits: Limits, searched_up_to: int, by: str = "",

@@ -38,7 +38,7 @@ import numpy as np
 from ...errors import ClusterError, InputError
 from ...progress import as_progress
 from ..result import ParetoPoint
-from .base import Limits, Outcome, stop_warning
+from .base import Limits, Outcome, level_range, stop_warning
 from .blocks import (_CHUNK, _coalesced, _first_accepted, _level_best, _refined, _RowsState,
                      _run_level)
 from .parallel import SERIAL, BlockPool, Workers
@@ -148,10 +148,10 @@ def _reason(start: int, lower: int, all_levels: bool, excluded_by: str | None = 
     if lower <= 0:
         return "nothing cheaper exists"
     if excluded_by is None or start <= 0:
-        return f"levels 0-{lower - 1} exhausted"
+        return f"{level_range(0, lower - 1)} exhausted"
     if lower - 1 < start:
         return f"levels below {lower} excluded by {excluded_by}"
-    return f"levels {start}-{lower - 1} exhausted; levels below {start} excluded by {excluded_by}"
+    return f"{level_range(start, lower - 1)} exhausted; levels below {start} excluded by {excluded_by}"
 
 
 class LevelScan:
