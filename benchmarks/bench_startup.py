@@ -9,7 +9,8 @@ slows every row alike):
   imports, engine file, search, comparisons, spectrum, text report).
 
 Each row is the best of ``--repeat`` runs (and the median), with its difference from and ratio
-to the baseline.  Goal: the selection at most 0.3 s above the baseline.  The command runs as
+to the baseline, and the best CPU time (user + system: steadier than the wall time on a shared
+machine, but the goal is the wall time).  Goal: the selection at most 0.3 s above the baseline.  The command runs as
 ``python -m selector.cli`` from the repository root with this checkout first on ``sys.path``,
 BLAS single-threaded in every process (as the CLI sets it), bytecode cached (in a temporary
 folder) as for an installed package, one warm-up run of each case first.
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -52,15 +54,19 @@ def _env() -> dict:
     return env
 
 
-def _wall(argv, env) -> float:
+def _wall(argv, env) -> tuple[float, float]:
+    """Wall time and CPU time (user + system) of one fresh process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     subprocess.run([sys.executable, *argv], cwd=ROOT, env=env, check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t
+    wall = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def measure(repeat: int) -> list[tuple[str, float, float]]:
-    """``(label, best, median)`` of each case, the runs interleaved case by case."""
+def measure(repeat: int) -> list[tuple[str, float, float, float]]:
+    """``(label, best, median, best CPU)`` of each case, the runs interleaved case by case."""
     env = _env()
     for _, argv in CASES:                      # warm the file cache and the bytecode once
         _wall(argv, env)
@@ -68,16 +74,17 @@ def measure(repeat: int) -> list[tuple[str, float, float]]:
     for _ in range(repeat):
         for label, argv in CASES:
             times[label].append(_wall(argv, env))
-    return [(label, min(ts), statistics.median(ts)) for label, ts in times.items()]
+    return [(label, min(w for w, _ in ts), statistics.median(w for w, _ in ts),
+             min(c for _, c in ts)) for label, ts in times.items()]
 
 
 def table(rows) -> str:
-    base = rows[0][1]
+    base, base_cpu = rows[0][1], rows[0][3]
     lines = [f"{'':46s} {'best (s)':>9s} {'median (s)':>11s} {'- baseline (s)':>15s} "
-             f"{'/ baseline':>11s}"]
-    for label, best, med in rows:
+             f"{'/ baseline':>11s} {'CPU (s)':>8s} {'- baseline':>11s}"]
+    for label, best, med, cpu in rows:
         lines.append(f"{label:46s} {best:9.3f} {med:11.3f} {best - base:15.3f} "
-                     f"{best / base:11.2f}")
+                     f"{best / base:11.2f} {cpu:8.3f} {cpu - base_cpu:11.3f}")
     return "\n".join(lines)
 
 
