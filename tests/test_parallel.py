@@ -54,7 +54,8 @@ def staged():
     return _problem("staged_combustion.yaml", fmax=50, tolerance=0.05)
 
 
-@pytest.mark.parametrize("scan, split", [(LevelScan, None), (TreeScan, None), (TreeScan, 16)])
+@pytest.mark.parametrize("scan, split", [(LevelScan, None), (TreeScan, None),
+                                         pytest.param(TreeScan, 16, marks=pytest.mark.slow)])
 def test_two_loky_workers_give_the_serial_answer_bit_for_bit(staged, scan, split, monkeypatch):
     if split is not None:
         # levels split into subtrees at a front of 16 nodes (the staged engine's fronts stay

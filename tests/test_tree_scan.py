@@ -77,8 +77,9 @@ def test_tree_scan_equals_the_level_scan(level_scan, path, settings):
     assert b.evaluated <= a.evaluated
 
 
-@pytest.mark.parametrize("path, settings", CASES[:4] + [pytest.param(
-    "engines/multi_chamber.yaml", dict(tolerance=0.2), marks=pytest.mark.slow)])
+@pytest.mark.parametrize("path, settings", CASES[:2] + [
+    pytest.param(*CASES[2], marks=pytest.mark.slow), CASES[3],      # (~4 s: make test-slow)
+    pytest.param("engines/multi_chamber.yaml", dict(tolerance=0.2), marks=pytest.mark.slow)])
 def test_auto_beyond_its_probe_proves_the_same_minimum(level_scan, path, settings):
     """With a probe too small to finish, auto runs the upper-bound search and the tree scan:
     the answer has the level scan's cost, and it is proven minimal."""
