@@ -140,18 +140,41 @@ def _on_sigterm(signum, frame):
     raise Terminated()
 
 
+def _redeliver(hook):
+    """An ``sys.unraisablehook`` that delivers again an interrupt Python had to ignore.
+
+    A signal's handler runs wherever the main thread is; when that is a finalizer or a weakref
+    callback (matplotlib's transforms have some), the ``Terminated`` or ``KeyboardInterrupt``
+    it raises cannot propagate: Python prints "Exception ignored" and the run went on, to exit
+    0.  The signal is sent again instead, from another thread a millisecond later, so that it
+    lands once the finalizer and this hook have returned (again, should it land in another)."""
+    def unraisable(arg):
+        if isinstance(arg.exc_value, KeyboardInterrupt):
+            signum = signal.SIGTERM if isinstance(arg.exc_value, Terminated) else signal.SIGINT
+            if signum == signal.SIGTERM:
+                signal.signal(signal.SIGTERM, _on_sigterm)   # it ignores a second one
+            main = threading.main_thread().ident
+            threading.Timer(1e-3, signal.pthread_kill, (main, signum)).start()
+        else:
+            hook(arg)
+    return unraisable
+
+
 @contextlib.contextmanager
 def _sigterm_as_interrupt():
-    """SIGTERM handled like SIGINT while the command runs (the main thread only; the previous
-    handler restored afterwards: ``main`` also runs inside tests)."""
+    """SIGTERM handled like SIGINT while the command runs, and neither lost in a finalizer
+    (:func:`_redeliver`); the main thread only, the previous handler and hook restored
+    afterwards (``main`` also runs inside tests)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.signal(signal.SIGTERM, _on_sigterm)
+    old, hook = signal.signal(signal.SIGTERM, _on_sigterm), sys.unraisablehook
+    sys.unraisablehook = _redeliver(hook)
     try:
         yield
     finally:
         signal.signal(signal.SIGTERM, old)
+        sys.unraisablehook = hook
 
 
 def main(argv: list[str] | None = None) -> int:

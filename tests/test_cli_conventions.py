@@ -431,3 +431,33 @@ def test_engine_from_stdin_records_the_digest_of_what_was_read(monkeypatch, caps
     doc = json.loads(capsys.readouterr().out)
     (entry,) = [i for i in doc["provenance"]["inputs"] if i["role"] == "engine"]
     assert entry["sha256"] == hashlib.sha256(data).hexdigest()
+
+
+class _DiesWithASignal:
+    """An object whose finalizer is where the signal's handler runs (as matplotlib's weakref
+    callbacks once were, when a SIGTERM was ignored and the run exited 0)."""
+
+    def __init__(self, signum):
+        self.signum = signum
+
+    def __del__(self):
+        import signal
+        signal.raise_signal(self.signum)
+        sum(range(100))                      # bytecode: the handler runs here, in __del__
+
+
+@pytest.mark.parametrize("signame", ["SIGTERM", "SIGINT"])
+def test_an_interrupt_that_lands_in_a_finalizer_is_not_lost(signame, capsys):
+    import signal
+    import sys
+    import time
+    from selector.cli import Terminated, _sigterm_as_interrupt
+    hook = sys.unraisablehook
+    raised = Terminated if signame == "SIGTERM" else KeyboardInterrupt
+    with pytest.raises(raised):
+        with _sigterm_as_interrupt():
+            _DiesWithASignal(getattr(signal, signame))     # finalized at once
+            for _ in range(1000):                          # delivered again: lands here
+                time.sleep(1e-3)
+    assert "Exception ignored" not in capsys.readouterr().err
+    assert sys.unraisablehook is hook
