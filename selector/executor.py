@@ -110,6 +110,14 @@ def _dask_task(fn, *args) -> tuple:
     return (_in_worker, fn, *args)
 
 
+def _connected(client) -> bool:
+    """Whether the Dask ``client`` still reaches its scheduler."""
+    try:
+        return client.status == "running" and isinstance(client.scheduler_info(), dict)
+    except Exception:
+        return False
+
+
 def _key(fn) -> str:
     """A task's key named after ``fn`` (not after the wrapper :func:`_in_worker`)."""
     return f"{getattr(fn, '__name__', 'task')}-{os.urandom(16).hex()}"
@@ -545,15 +553,25 @@ class DaskPool:
                     continue
                 for f in done:
                     i, a, tries = flight.pop(f)
-                    if f.status == "finished":
+                    if f.status in ("finished", "cancelled"):
                         try:
+                            if f.status == "cancelled":
+                                raise CancelledError()
                             result = f.result(timeout=lost_after)
                         except (OSError, CancelledError, TimeoutError):
-                            raise Lost("lost the connection to the Dask scheduler") from None
+                            # the scheduler gone, or only the worker that held this result
+                            # (it died between finishing the task and sending the result):
+                            # then the task runs again, like one that killed its worker
+                            if not _connected(client):
+                                raise Lost("lost the connection to the Dask scheduler") from None
+                            if tries >= retries:
+                                raise Lost(f"a task's result was lost with its Dask worker "
+                                           f"{tries + 1} times") from None
+                            flight[client.submit(*_dask_task(fn, *a), pure=False,
+                                                 key=_key(fn))] = (i, a, tries + 1)
+                            continue
                         yield i, result
                         continue
-                    if f.status == "cancelled":
-                        raise Lost("lost the connection to the Dask scheduler")
                     exc = f.exception()
                     if type(exc).__name__ != "KilledWorker":
                         raise exc

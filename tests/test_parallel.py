@@ -397,3 +397,54 @@ def test_an_interrupt_while_auto_looks_at_its_upper_bound_task_is_not_taken_for_
     with pytest.raises(KeyboardInterrupt):
         _lost(_Waiting(KeyboardInterrupt()))
     assert _lost(_Waiting(ValueError("a bug"))) is False   # the task's own failure: not a loss
+
+
+class _Future:
+    def __init__(self, value, lost=False):
+        self.value, self.lost = value, lost
+        self.status = "finished"
+
+    def result(self, timeout=None):
+        from concurrent.futures import CancelledError
+        if self.lost:                   # its worker died before it sent the result
+            raise CancelledError()
+        return self.value
+
+
+class _Client:
+    """A Dask client whose worker dies once, holding task 3's finished result; with
+    ``scheduler_too`` the scheduler goes with it."""
+
+    def __init__(self, scheduler_too=False):
+        self.scheduler_too, self.lost_once, self.status = scheduler_too, False, "running"
+
+    def scheduler_info(self):
+        if self.status != "running":
+            raise OSError("no scheduler")
+        return {"workers": {"a": {}, "b": {}}}
+
+    def submit(self, fn, *args, pure=False, key=None):
+        lost = args[-1] == 3 and not self.lost_once
+        self.lost_once |= lost
+        if lost and self.scheduler_too:
+            self.status = "closed"
+        return _Future(fn(*args), lost)
+
+    def cancel(self, futures):
+        pass
+
+
+def _square(x):
+    return x * x
+
+
+def test_a_result_lost_with_its_dask_worker_is_computed_again_not_a_lost_cluster(monkeypatch):
+    import distributed
+
+    from selector.executor import DaskPool, Lost
+    monkeypatch.setattr(distributed, "wait",
+                        lambda fs, timeout=None, return_when=None: type("D", (), {"done": fs})())
+    got = dict(DaskPool(_Client()).stream(_square, [(i,) for i in range(6)]))
+    assert got == {i: i * i for i in range(6)}
+    with pytest.raises(Lost, match="scheduler"):           # no scheduler behind it: lost
+        dict(DaskPool(_Client(scheduler_too=True)).stream(_square, [(i,) for i in range(6)]))
