@@ -447,13 +447,16 @@ class _DiesWithASignal:
 
 
 @pytest.mark.parametrize("signame", ["SIGTERM", "SIGINT"])
-def test_an_interrupt_that_lands_in_a_finalizer_is_not_lost(signame, capsys):
+def test_an_interrupt_that_lands_in_a_finalizer_is_not_lost(signame, capsys, request):
     import signal
     import sys
     import time
     from selector.cli import Terminated, _sigterm_as_interrupt
     hook = sys.unraisablehook
     raised = Terminated if signame == "SIGTERM" else KeyboardInterrupt
+    # Python's own Ctrl-C handler (a test worker process may ignore SIGINT)
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    request.addfinalizer(lambda: signal.signal(signal.SIGINT, old))
     with pytest.raises(raised):
         with _sigterm_as_interrupt():
             _DiesWithASignal(getattr(signal, signame))     # finalized at once
