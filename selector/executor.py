@@ -524,11 +524,18 @@ class DaskPool:
         source, made = iter(args), 0
         flight: dict = {}                          # future -> (index, args, tries)
         seen_workers = time.monotonic()
+
+        def submit(*a):
+            return client.submit(*_dask_task(fn, *a), pure=False, key=_key(fn))
+
+        def again(i, a, tries, why):           # a lost task, submitted again up to `retries`
+            if tries >= retries:
+                raise Lost(why)
+            flight[submit(*a)] = (i, a, tries + 1)
+
         try:
             while True:
-                made = _top_up(flight, source, window, made,
-                               lambda *a: client.submit(*_dask_task(fn, *a), pure=False,
-                                                        key=_key(fn)))
+                made = _top_up(flight, source, window, made, submit)
                 if not flight:
                     return
                 try:
@@ -564,22 +571,16 @@ class DaskPool:
                             # then the task runs again, like one that killed its worker
                             if not _connected(client):
                                 raise Lost("lost the connection to the Dask scheduler") from None
-                            if tries >= retries:
-                                raise Lost(f"a task's result was lost with its Dask worker "
-                                           f"{tries + 1} times") from None
-                            flight[client.submit(*_dask_task(fn, *a), pure=False,
-                                                 key=_key(fn))] = (i, a, tries + 1)
+                            again(i, a, tries, f"a task's result was lost with its Dask worker "
+                                               f"{tries + 1} times")
                             continue
                         yield i, result
                         continue
                     exc = f.exception()
                     if type(exc).__name__ != "KilledWorker":
                         raise exc
-                    if tries >= retries:
-                        raise Lost(f"a task killed the Dask workers that ran it {tries + 1} "
-                                   "times (out of memory?)")
-                    flight[client.submit(*_dask_task(fn, *a), pure=False,
-                                         key=_key(fn))] = (i, a, tries + 1)
+                    again(i, a, tries, f"a task killed the Dask workers that ran it {tries + 1} "
+                                       "times (out of memory?)")
         finally:
             if flight:
                 try:

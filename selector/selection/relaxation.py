@@ -394,18 +394,19 @@ class _Relaxation:
     def add_cuts(self, lam) -> int:
         """Rows at the violated disks and gains to recover of ``lam`` (the most violated
         first): a disk's tangent at ``lam``'s point, a gain's triangle-inequality row."""
-        found = []
-        for k, (V, excess, short) in enumerate(self.violations(lam)):
-            f, h = np.nonzero(excess > _VIOLATION)
-            found += [(excess[a, c], k, a, c, V[a, c]) for a, c in zip(f, h)]
-            f, h = np.nonzero(short > _VIOLATION)
-            found += [(short[a, c], k, a, c, None) for a, c in zip(f, h)]
-        found.sort(key=lambda x: -x[0])
+        viol = self.violations(lam)
+        parts = []                                # (excess, expansion, f, h, is a disk)
+        for k, (_, excess, short) in enumerate(viol):
+            for disk, m in ((True, excess), (False, short)):
+                f, h = np.nonzero(m > _VIOLATION)
+                parts.append((m[f, h], np.full(len(f), k), f, h, np.full(len(f), disk)))
+        score, ks, fs, hs, disks = (np.concatenate(c) for c in zip(*parts))
+        order = np.argsort(-score, kind="stable")        # the most violated first
         room = max(0, _MAX_ENTRIES // max(1, len(self.cost)) - len(self.A))
-        self.full = bool(found) and room < len(found[:_ROWS_PER_ROUND])
-        found = found[:min(_ROWS_PER_ROUND, room)]
-        for _, k, f, h, V in found:
-            e = self.ex[k]
+        self.full = bool(len(order)) and room < min(len(order), _ROWS_PER_ROUND)
+        for j in order[:min(_ROWS_PER_ROUND, room)]:
+            k, f, h = int(ks[j]), int(fs[j]), int(hs[j])
+            e, V = self.ex[k], viol[k][0][f, h] if disks[j] else None
             d = e.d[self.slot, self.cand, f]
             rem = np.abs(d) * e.b[self.slot, f, h]
             if V is None:
@@ -419,7 +420,7 @@ class _Relaxation:
                 self.b.append(e.K[f, h] - np.real(np.conj(u) * e.off[f, h]))
             self.k.append(e.K[f, h])
             self.freqs.append(e.fi[f])
-        return len(found)
+        return min(len(order), _ROWS_PER_ROUND, room)
 
     def certified(self, mu, cost=True) -> float:
         """``B(mu) = sum_i min_c (k + A^T mu)_ic - mu b`` of the module docstring (without
