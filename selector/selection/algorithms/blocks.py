@@ -216,11 +216,12 @@ def _score_block(ev, rows: np.ndarray, tol: float, screen: "_Screen | None", dea
 _HELD = 2048
 
 
-def _smallest(ev, rows, pos, lb, stages, k: int = _HELD):
-    """The ``k`` rows of ``pos`` with the smallest bounds ``lb`` (first in block order on
-    ties), those bounds first tightened on the cheap frequency subsets ``stages`` (the
-    ``k`` smallest each time): ``(pos, lb, trim)``, ``trim`` the smallest bound of the rows
-    left out (a lower bound of their grid maxima; inf when none is)."""
+def _smallest(ev, rows, pos, lb, stages, k: int | None = None):
+    """The ``k`` (default :data:`_HELD`) rows of ``pos`` with the smallest bounds ``lb`` (first
+    in block order on ties), those bounds first tightened on the cheap frequency subsets
+    ``stages`` (the ``k`` smallest each time): ``(pos, lb, trim)``, ``trim`` the smallest bound
+    of the rows left out (a lower bound of their grid maxima; inf when none is)."""
+    k = _HELD if k is None else k
     for idx in stages:
         if not len(pos):
             break
@@ -254,31 +255,96 @@ def _level_best(ev, merged: _Block, stages, deadline=None) -> _Scored:
     grid, then branch and bound over the held rows (tightening their bounds stage by stage in
     increasing order, dropping those above the best so far).  ``exact`` False when a row not
     held (by its block, or beyond :data:`_BEST_CAP`) could be better, or the ``deadline``
-    passed."""
+    passed.
+
+    The rows of ``pending`` blocks go in untightened, all of them.  That gives the same answer
+    as after :func:`_tightened` when the best found lies below the ``_HELD + 1``-th smallest
+    untightened bound of every block it kept whole: tightening only raises bounds, so that
+    block's trim lies above the best too, and the rows it would have held include every row
+    as good.  A block for which that fails is tightened (held as before) and the search runs
+    again, until none fails.  A level without a winner is mostly rows far above its best,
+    dropped before any is looked at again: cheaper than tightening ``2 x _HELD`` rows of every
+    block (13 delays at 20 %, level 6: 1.3 million rows, 406 of them below the best).
+    """
+    pending = merged.pending
+    held = [] if merged.held is None else [(merged.held, merged.held_lb, merged.held_pos)]
+    if pending and sum(len(p[1]) for p in held) + \
+            sum(min(len(lb), _HELD) for _, lb, _, _ in pending) <= _BEST_CAP:
+        parts = {i: (r, lb, pos) for i, (r, lb, pos, _) in enumerate(pending)}
+        whole = {i: float(np.partition(lb, _HELD)[_HELD])       # blocks kept whole: their
+                 for i, (_, lb, _, _) in enumerate(pending) if len(lb) > _HELD}   # bound
+        trims = [merged.trim]
+        while True:
+            top = _first_top(ev, merged, held + list(parts.values()))
+            kept = [(r[k], lb[k], pos[k]) for r, lb, pos in held + list(parts.values())
+                    for k in [np.flatnonzero(lb <= top[1])]]         # none above is better
+            rows, lb, pos = (np.concatenate([p[i] for p in kept]) for i in range(3))
+            (row, err, _), done = _branch_and_bound(ev, top, rows, lb, pos, stages, deadline)
+            over = [i for i, bound in whole.items() if err >= bound]
+            if not done or not over:
+                return _Scored(row, err, done and err < min(trims))
+            for i in over:                     # held as :func:`_tightened` holds them
+                r, lb, pos, st = pending[i]
+                k, lbk, trim = _smallest(ev, r, np.arange(len(r)), lb, st)
+                parts[i] = (r[k], lbk, pos[k])
+                trims.append(trim)
+                del whole[i]
     merged = _tightened(ev, merged)
-    top_row, top, top_pos = merged.top_row, merged.top_max, merged.top_pos
     rows, lb, pos = merged.held, merged.held_lb, merged.held_pos
     trimmed = np.inf                     # the smallest bound of a row not kept
-    if rows is None or not len(rows):
-        return _Scored(top_row, top, top < merged.trim)
-    if len(rows) > _BEST_CAP:
+    if rows is not None and len(rows) > _BEST_CAP:
         k = np.lexsort((pos, lb))
         trimmed = float(lb[k[_BEST_CAP]])
         rows, lb, pos = rows[k[:_BEST_CAP]], lb[k[:_BEST_CAP]], pos[k[:_BEST_CAP]]
-    if top_row is None:
-        j = int(np.lexsort((pos, lb))[0])
-        top_row, top, top_pos = rows[j], float(ev.max_errors(rows[j:j + 1])[0][0]), int(pos[j])
+    top = _first_top(ev, merged, [] if rows is None else [(rows, lb, pos)])
+    (row, err, _), done = _branch_and_bound(ev, top, rows, lb, pos, stages, deadline)
+    return _Scored(row, err, done and err < min(trimmed, merged.trim))
+
+
+def _first_top(ev, merged: _Block, parts):
+    """``(row, grid max, position)`` to start a level's branch and bound from: the blocks'
+    best on the full grid, else the row of ``parts`` (``(rows, lb, pos)`` each) of the
+    smallest bound (first in the level's order), scored (an upper bound of the level's best)."""
+    if merged.top_row is not None or not any(len(p[1]) for p in parts):
+        return merged.top_row, merged.top_max, merged.top_pos
+    lb = min(float(p[1].min()) for p in parts if len(p[1]))
+    row, pos = min(((p[0][j], int(p[2][j])) for p in parts
+                    for j in np.flatnonzero(p[1] == lb)[:1]), key=lambda t: t[1])
+    return row, float(ev.max_errors(row[None])[0][0]), pos
+
+
+#: Rows of the smallest bounds scored on the full grid before each stage of a level's branch
+#: and bound (a low best so far prunes the stage): one per 1,024 rows, at most this.
+_FIRST = 8
+
+
+def _branch_and_bound(ev, top, rows, lb, pos, stages, deadline):
+    """The smallest grid max, first in the level's order on ties, of ``top`` (``(row, grid
+    max, position)``) and the rows ``rows`` (bounds ``lb``, level positions ``pos``), their
+    bounds tightened on ``stages[1:]`` in turn, in increasing order, each stage's best row
+    scored first: ``((row, grid max, position), done)``, ``done`` False when the ``deadline``
+    passed first."""
+    top_row, top, top_pos = top
+    if rows is None or not len(rows):
+        return (top_row, top, top_pos), True
+    lb = np.array(lb, float)
     for idx in tuple(stages[1:]) + (None,):
         keep = lb <= top
         rows, lb, pos = rows[keep], lb[keep], pos[keep]
         order = np.lexsort((pos, lb))
         rows, lb, pos = rows[order], lb[order], pos[order]
+        if idx is not None and len(rows):      # the best first: a low top prunes the stage
+            first = min(_FIRST, 1 + len(rows) // 1024)
+            m = ev.max_errors(rows[:first])[0]
+            j = int(np.lexsort((pos[:first], m))[0])
+            if (m[j], pos[j]) < (top, top_pos):
+                top_row, top, top_pos = rows[j], float(m[j]), int(pos[j])
         step = 32 if idx is None else 512
         for a in range(0, len(rows), step):
             if lb[a] > top:
                 break
             if deadline is not None and time.perf_counter() > deadline:
-                return _Scored(top_row, top, False)
+                return (top_row, top, top_pos), False
             sl = slice(a, min(len(rows), a + step))
             m = ev.max_errors(rows[sl])[0] if idx is None else \
                 ev.screen_max_errors(rows[sl], idx)[0]
@@ -287,7 +353,7 @@ def _level_best(ev, merged: _Block, stages, deadline=None) -> _Scored:
                 j = int(np.lexsort((pos[sl], m))[0])
                 if (m[j], pos[sl][j]) < (top, top_pos):
                     top_row, top, top_pos = rows[sl][j], float(m[j]), int(pos[sl][j])
-    return _Scored(top_row, top, top < min(trimmed, merged.trim))
+    return (top_row, top, top_pos), True
 
 
 class _RowsState:
