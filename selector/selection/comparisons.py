@@ -111,9 +111,8 @@ def compare(problem, options: Comparisons, warnings: list) -> tuple[Comparison, 
         warnings.append(f"no preliminary choice: {exc}")
     out = []
     try:
-        for label, sel in fixed:
-            clock.check()
-            choices, per, at = problem.score(sel)
+        clock.check()
+        for (label, _), (choices, per, at) in zip(fixed, problem.score_many([s for _, s in fixed])):
             out.append(Comparison(label, {c.delay: c.approximant for c in choices},
                                   sum(c.added_states for c in choices), float(per.max()),
                                   problem.gain_error(per, at),

@@ -526,56 +526,69 @@ class LowRankEvaluator:
         at_hz : ndarray (nch,)
             Where.
         """
-        row = np.asarray(row, int)[None]
-        e = self.errors(row)[0]                                 # (nf, nch)
+        return self.refine_many(np.asarray(row, int)[None], rounds, points, peaks)[0]
+
+    def refine_many(self, rows, rounds: int = 4, points: int = 13, peaks: int = 3):
+        """:meth:`refine` of several combinations at once: ``[(per_channel, at_hz), ...]``.
+
+        The rows zoom in lockstep, each round's new points of all of them solved together (a
+        point's values do not depend on the points beside it: the same numbers as one
+        :meth:`refine` each, at a fraction of the calls)."""
+        rows = np.atleast_2d(np.asarray(rows, int))
         f = self.f_hz
-        best = e.max(axis=0)
-        at = f[e.argmax(axis=0)]
-        brackets = []                                           # (channel, lo, hi)
-        for c in range(e.shape[1]):
-            ec = e[:, c]
-            if not np.isfinite(ec).all():
-                continue
-            loc = local_maxima(ec, -np.inf, peaks)
-            for i in loc:
-                lo = f[i - 1] if i > 0 else 0.5 * f[0]
-                hi = f[i + 1] if i + 1 < len(f) else f[-1]
-                brackets.append((c, lo, hi))
-        if not brackets:
-            return best, at
-        ch = np.array([b[0] for b in brackets])
-        lo = np.array([b[1] for b in brackets])
-        hi = np.array([b[2] for b in brackets])
+        zooms, out = [], []                     # (row, channels, lo, hi) of rows with brackets
+        for r, e in zip(rows, self.errors(rows)):                      # e: (nf, nch)
+            best, at = e.max(axis=0), f[e.argmax(axis=0)]
+            out.append((best, at))
+            brackets = []                                              # (channel, lo, hi)
+            for c in range(e.shape[1]):
+                ec = e[:, c]
+                if not np.isfinite(ec).all():
+                    continue
+                for i in local_maxima(ec, -np.inf, peaks):
+                    brackets.append((c, f[i - 1] if i > 0 else 0.5 * f[0],
+                                     f[i + 1] if i + 1 < len(f) else f[-1]))
+            if brackets:
+                ch, lo, hi = (np.array(v) for v in zip(*brackets))
+                zooms.append((len(out) - 1, r, ch, lo, hi))
+        if not zooms:
+            return out
+        # one candidate list per slot: the rows' own candidates; ``pick`` their indices there
+        only = [sorted({int(r[i]) for _, r, *_ in zooms}) for i in range(len(self.slots))]
+        pick = np.array([[only[i].index(int(r[i])) for i in range(len(only))]
+                         for _, r, *_ in zooms]).reshape(len(zooms), len(only))
+        cands = [[self.candidates[i][c] for c in o] for i, o in enumerate(only)]
         t = np.linspace(0.0, 1.0, points)
-        only = [[cands[i]] for cands, i in zip(self.candidates, row[0])]
-        zero = np.zeros_like(row)
         for _ in range(rounds):
-            pts = lo[:, None] + (hi - lo)[:, None] * t[None, :]   # (nb, points)
+            pts = [lo[:, None] + (hi - lo)[:, None] * t[None, :] for _, _, _, lo, hi in zooms]
             # channels peak at the same frequencies: each distinct point solved once
-            fu, inv = np.unique(pts.ravel(), return_inverse=True)
+            fu = np.unique(np.concatenate([p.ravel() for p in pts]))
             # rows whose peaks sit at the same grid points zoom through the same points first
             # (a third of a demo's refinement points): those are solved once per evaluator
             memo = self._refined_points
             if memo and len(memo) * next(iter(memo.values())).nbytes > _MEMO_BYTES:
                 memo.clear()
-            sub = LowRankEvaluator(self.engine, fu, self.slots, only,
+            sub = LowRankEvaluator(self.engine, fu, self.slots, cands,
                                    reference=self.reference, metric=self.metric,
                                    floor=self.floor, channels=self.channels, peak=self.peak,
                                    check=False, memo=memo)
-            ep = sub.errors(zero)[0][inv].reshape(len(ch), points, -1)[np.arange(len(ch)), :, ch]
-            k = ep.argmax(axis=1)
-            val = ep[np.arange(len(ch)), k]
-            fk = pts[np.arange(len(ch)), k]
-            for c in range(e.shape[1]):
-                m = ch == c
-                if m.any():
-                    j = np.flatnonzero(m)[val[m].argmax()]
-                    if val[j] > best[c]:
-                        best[c], at[c] = val[j], fk[j]
-            step = (hi - lo) / (points - 1)
-            lo = np.maximum(fk - step, lo)
-            hi = np.minimum(fk + step, hi)
-        return best, at
+            for z, (k, _, ch, lo, hi), p, choice in zip(range(len(zooms)), zooms, pts, pick):
+                mine, inv = np.unique(p.ravel(), return_inverse=True)
+                ep = sub.errors(choice, np.searchsorted(fu, mine))[0][inv]
+                ep = ep.reshape(len(ch), points, -1)[np.arange(len(ch)), :, ch]
+                j = ep.argmax(axis=1)
+                val = ep[np.arange(len(ch)), j]
+                fk = p[np.arange(len(ch)), j]
+                best, at = out[k]
+                for c in range(len(best)):
+                    m = ch == c
+                    if m.any():
+                        i = np.flatnonzero(m)[val[m].argmax()]
+                        if val[i] > best[c]:
+                            best[c], at[c] = val[i], fk[i]
+                step = (hi - lo) / (points - 1)
+                zooms[z] = (k, _, ch, np.maximum(fk - step, lo), np.minimum(fk + step, hi))
+        return out
 
 
 # --- the naive reference evaluator ------------------------------------------------------------

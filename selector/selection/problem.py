@@ -218,11 +218,18 @@ class Problem:
         Returns ``(choices, per_channel (nch,), at_hz (nch,))``; approximants need not be
         among the candidates (lock files, comparisons).
         """
-        picked = self.resolve(selection)
-        # the problem's reference solve and gains, one candidate per slot
-        ev = self.evaluator.with_candidates([[a] for a in picked])
-        per, at = ev.refine(np.zeros(len(self.slots), int))
-        return self._choices(picked), per, at
+        return self.score_many([selection])[0]
+
+    def score_many(self, selections: Sequence[Mapping]) -> list:
+        """:meth:`score` of several selection maps at once (refined together: the same
+        numbers, fewer solves)."""
+        picked = [self.resolve(sel) for sel in selections]
+        # the problem's reference solve and gains, each slot offered the approximants picked
+        offered = [list(dict.fromkeys(p[i] for p in picked)) for i in range(len(self.slots))]
+        ev = self.evaluator.with_candidates(offered)
+        rows = [[offered[i].index(a) for i, a in enumerate(p)] for p in picked]
+        return [(self._choices(p), per, at)
+                for p, (per, at) in zip(picked, ev.refine_many(rows))]
 
     def gain_error(self, per, at) -> dict[str, ChannelError]:
         """``{channel: ChannelError}`` from refined maxima and where they are."""

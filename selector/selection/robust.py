@@ -1,5 +1,7 @@
 """The robust selection: one approximant set that meets the tolerance on every engine variant.
 
+One concept: the robust problem (the variants' frame, their worst case, their relatedness).
+
 Why the robust answer is minimal
 --------------------------------
 The variants must be *related* -- variants of one model: the same variables, inputs, equations,
@@ -137,15 +139,20 @@ class WorstCase:
         return per.max(axis=1), per, arg
 
     def refine(self, row):
-        row = np.asarray(row, int)
+        return self.refine_many(np.asarray(row, int)[None])[0]
+
+    def refine_many(self, rows):
+        """:meth:`refine` of several rows, each variant refining them together."""
+        rows = np.atleast_2d(np.asarray(rows, int))
 
         def one(v):
-            p, a = self.evs[v].refine(row[self.cols[v]])
-            return p * self.scale[v], a
+            return [(p * self.scale[v], a)
+                    for p, a in self.evs[v].refine_many(rows[:, self.cols[v]])]
 
         done = [one(v) for v in range(len(self.evs))] if self.pool is None or len(self.evs) < 2 \
             else self.pool.map(one, range(len(self.evs)))
-        return np.concatenate([p for p, _ in done]), np.concatenate([a for _, a in done])
+        return [(np.concatenate([d[k][0] for d in done]), np.concatenate([d[k][1] for d in done]))
+                for k in range(len(rows))]
 
     def with_candidates(self, candidates) -> "WorstCase":
         """The same worst case with other candidate lists (union slots)."""

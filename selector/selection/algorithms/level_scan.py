@@ -39,7 +39,7 @@ from ...errors import ClusterError, InputError
 from ...progress import as_progress
 from ..result import ParetoPoint
 from .base import Limits, Outcome, level_range, stop_warning
-from .blocks import (_CHUNK, _coalesced, _first_accepted, _level_best, _refined, _RowsState,
+from .blocks import (_CHUNK, _coalesced, _first_accepted, _level_best, _RowsState,
                      _run_level)
 from .parallel import SERIAL, BlockPool, Workers
 
@@ -202,8 +202,7 @@ class LevelScan:
         bar = as_progress(progress).task("search", unit="combinations", limit=limits.time_limit,
                                        of=limits.run_limit)
         winner = None                    # (row, per, at)
-        pareto: list[ParetoPoint] = []
-        best_found = None                # (refined max, row, per, at)
+        points: list = []                # per level decided: (level, row, exact, cache, winner)
         evaluated, searched_up_to, stopped_by, lost = 0, self.start - 1, "none", ""
         state = _RowsState(ev, tol, self.exhaustive)
         pool = BlockPool(self.workers, state)
@@ -231,13 +230,14 @@ class LevelScan:
                     if cut != "none":
                         stopped_by = cut
                         break
-                    found = {"winner": winner, "best": best_found}
-                    self._level(problem, level, feasible, merged, state.screen, cache,
-                                deadline, pareto, found)
-                    if found["stop"]:
+                    point, done = self._level(problem, level, feasible, merged,
+                                              state.screen, cache, deadline, winner)
+                    if not done:
                         stopped_by = "time"
                         break
-                    winner, best_found = found["winner"], found["best"]
+                    if point is not None:
+                        points.append(point)
+                        winner = winner if winner is not None or not point[4] else point[1]
                     searched_up_to = level
                     if winner is not None and not self.exhaustive:
                         break
@@ -247,36 +247,49 @@ class LevelScan:
             bar.close()
         warnings = [stop_warning(stopped_by, limits, searched_up_to, lost=lost)] \
             if stopped_by != "none" else []
+        pareto, best_found = _front(problem, points)
         return _scan_outcome(self, problem, winner, best_found, lv.levels, searched_up_to,
                              stopped_by, pareto, evaluated, warnings)
 
     @staticmethod
-    def _level(problem, level, feasible, merged, screen, cache, deadline, pareto, found):
-        """A scored level's winner (the first one: ``found["winner"]`` None before), Pareto
-        point and best set so far, in ``found``; ``found["stop"]``: the deadline passed while
-        the criteria were asked (the level is not decided)."""
-        ev, tol = problem.evaluator, problem.tolerance
-        winner, best_found = found["winner"], found["best"]
-        found["stop"] = False
-        rep = None
+    def _level(problem, level, feasible, merged, screen, cache, deadline, winner):
+        """A scored level's point: ``((level, rep, exact, cache, is_winner), done)``, ``rep``
+        the level's first winner (``(row, per, at)``: the first one, ``winner`` None before)
+        or its best row (refined later, :func:`_front`), None when the level has neither;
+        ``done`` False: the deadline passed while the criteria were asked (the level is not
+        decided)."""
+        ev = problem.evaluator
         if winner is None:
-            winner, done = _first_accepted(ev, feasible, tol, problem.accept, deadline, cache)
+            found, done = _first_accepted(ev, feasible, problem.tolerance, problem.accept,
+                                          deadline, cache)
             if not done:                       # the criteria ran out of time
-                found["stop"] = True
-                return
-            rep = winner
-        best = None
-        if rep is None:
-            best = _level_best(ev, merged, None if screen is None else screen.stages(),
-                               deadline)
-        if rep is None and best.row is not None:
-            per, at = _refined(ev, best.row, cache)
-            rep = (best.row, per, at)
-        if rep is not None:
-            err = float(rep[1].max())
-            if not pareto or err < pareto[-1].max_error:
-                pareto.append(ParetoPoint(level, err, problem.labels(rep[0]),
-                                          proven=rep is winner or best.exact))
-            if best_found is None or err < best_found[0]:
-                best_found = (err, *rep)
-        found["winner"], found["best"] = winner, best_found
+                return None, False
+            if found is not None:
+                return (level, found, True, cache, True), True
+        best = _level_best(ev, merged, None if screen is None else screen.stages(), deadline)
+        if best.row is None:
+            return None, True
+        return (level, best.row, best.exact, cache, False), True
+
+
+def _front(problem, points):
+    """The Pareto front and the best set found (``(refined max, row, per, at)`` or None) of
+    the levels' points (:meth:`LevelScan._level`), in level order: the best rows are refined
+    together (:meth:`~selector.selection.evaluate.LowRankEvaluator.refine_many`, each row
+    once per level as :func:`.blocks._refined` would: the same numbers)."""
+    ev = problem.evaluator
+    todo = [(k, np.asarray(p[1]).tobytes()) for k, p in enumerate(points) if not p[4]]
+    todo = [(k, key) for k, key in todo if key not in points[k][3]]
+    if todo:
+        for (k, key), got in zip(todo, ev.refine_many([points[k][1] for k, _ in todo])):
+            points[k][3][key] = got
+    pareto, best_found = [], None
+    for level, rep, exact, cache, is_winner in points:
+        if not is_winner:
+            rep = (rep, *cache[np.asarray(rep).tobytes()])
+        err = float(rep[1].max())
+        if not pareto or err < pareto[-1].max_error:
+            pareto.append(ParetoPoint(level, err, problem.labels(rep[0]), proven=exact))
+        if best_found is None or err < best_found[0]:
+            best_found = (err, *rep)
+    return pareto, best_found
