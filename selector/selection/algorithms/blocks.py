@@ -314,7 +314,8 @@ def _first_top(ev, merged: _Block, parts):
 
 
 #: Rows of the smallest bounds scored on the full grid before each stage of a level's branch
-#: and bound (a low best so far prunes the stage): one per 1,024 rows, at most this.
+#: and bound (a low best so far prunes the stage): one per full grid's worth of the stage's
+#: work, at most this.
 _FIRST = 8
 
 
@@ -333,8 +334,8 @@ def _branch_and_bound(ev, top, rows, lb, pos, stages, deadline):
         rows, lb, pos = rows[keep], lb[keep], pos[keep]
         order = np.lexsort((pos, lb))
         rows, lb, pos = rows[order], lb[order], pos[order]
-        if idx is not None and len(rows):      # the best first: a low top prunes the stage
-            first = min(_FIRST, 1 + len(rows) // 1024)
+        first = 0 if idx is None else min(_FIRST, len(rows) * len(idx) // len(ev.f_hz))
+        if first:                              # the best first: a low top prunes the stage
             m = ev.max_errors(rows[:first])[0]
             j = int(np.lexsort((pos[:first], m))[0])
             if (m[j], pos[j]) < (top, top_pos):
