@@ -219,3 +219,28 @@ def test_remembered_refinement_points_are_the_fresh_solve_bit_for_bit(monkeypatc
     for r, (per, at) in zip(rows, warm):
         cold = LowRankEvaluator(eng, band_grid(50.0), slots, cands).refine(r)
         assert np.array_equal(per, cold[0]) and np.array_equal(at, cold[1])
+
+
+def test_refinements_zoomed_together_are_each_ones_own_bit_for_bit():
+    """``refine_many`` (several rows, their points solved together) gives each row exactly what
+    its own ``refine`` on a fresh evaluator gives; so does ``Problem.score_many``."""
+    from selector.selection import Problem
+    from selector.spec import ScoringSpec
+
+    eng = load_engine(ROOT / "engines" / "staged_combustion.yaml")
+    slots = slots_of(eng)
+    cands = [[approximant(n) for n in ("none", "P1,1", "Pi2,2", "T0,1")] for _ in slots]
+    rng = np.random.default_rng(7)
+    rows = np.vstack([np.zeros(len(slots), int), rng.integers(0, 4, (5, len(slots)))])
+    together = LowRankEvaluator(eng, band_grid(50.0), slots, cands).refine_many(rows)
+    assert len(together) == len(rows)
+    for r, (per, at) in zip(rows, together):
+        own = LowRankEvaluator(eng, band_grid(50.0), slots, cands).refine(r)
+        assert np.array_equal(per, own[0]) and np.array_equal(at, own[1])
+    problem = Problem(eng, ScoringSpec.for_engine(eng, fmax=50.0))
+    picks = [{d: a for d in eng.delays} for a in ("none", "P1,1", "T0,1")] + \
+        [{**{d: "P1,1" for d in eng.delays}, "tau22": "Pi3,3", "tau26": "P2,2"}]
+    for sel, (choices, per, at) in zip(picks, problem.score_many(picks)):
+        own = Problem(eng, ScoringSpec.for_engine(eng, fmax=50.0)).score(sel)
+        assert [c.approximant for c in choices] == [c.approximant for c in own[0]]
+        assert np.array_equal(per, own[1]) and np.array_equal(at, own[2])

@@ -534,7 +534,7 @@ class LowRankEvaluator:
         The rows zoom in lockstep, each round's new points of all of them solved together (a
         point's values do not depend on the points beside it: the same numbers as one
         :meth:`refine` each, at a fraction of the calls)."""
-        rows = np.atleast_2d(np.asarray(rows, int))
+        rows = np.asarray(rows, int).reshape(-1, len(self.slots))
         f = self.f_hz
         zooms, out = [], []                     # (row, channels, lo, hi) of rows with brackets
         for r, e in zip(rows, self.errors(rows)):                      # e: (nf, nch)
@@ -572,7 +572,7 @@ class LowRankEvaluator:
                                    reference=self.reference, metric=self.metric,
                                    floor=self.floor, channels=self.channels, peak=self.peak,
                                    check=False, memo=memo)
-            for z, (k, _, ch, lo, hi), p, choice in zip(range(len(zooms)), zooms, pts, pick):
+            for z, ((k, row, ch, lo, hi), p, choice) in enumerate(zip(zooms, pts, pick)):
                 mine, inv = np.unique(p.ravel(), return_inverse=True)
                 ep = sub.errors(choice, np.searchsorted(fu, mine))[0][inv]
                 ep = ep.reshape(len(ch), points, -1)[np.arange(len(ch)), :, ch]
@@ -587,7 +587,7 @@ class LowRankEvaluator:
                         if val[i] > best[c]:
                             best[c], at[c] = val[i], fk[i]
                 step = (hi - lo) / (points - 1)
-                zooms[z] = (k, _, ch, np.maximum(fk - step, lo), np.minimum(fk + step, hi))
+                zooms[z] = (k, row, ch, np.maximum(fk - step, lo), np.minimum(fk + step, hi))
         return out
 
 

@@ -224,6 +224,8 @@ class Problem:
         """:meth:`score` of several selection maps at once (refined together: the same
         numbers, fewer solves)."""
         picked = [self.resolve(sel) for sel in selections]
+        if not picked:
+            return []
         # the problem's reference solve and gains, each slot offered the approximants picked
         offered = [list(dict.fromkeys(p[i] for p in picked)) for i in range(len(self.slots))]
         ev = self.evaluator.with_candidates(offered)
