@@ -18,6 +18,7 @@ import os
 import signal
 import sys
 import threading
+import time
 import traceback
 import warnings
 
@@ -146,17 +147,35 @@ def _redeliver(hook):
     A signal's handler runs wherever the main thread is; when that is a finalizer or a weakref
     callback (matplotlib's transforms have some), the ``Terminated`` or ``KeyboardInterrupt``
     it raises cannot propagate: Python prints "Exception ignored" and the run went on, to exit
-    0.  The signal is sent again instead, from another thread a millisecond later, so that it
-    lands once the finalizer and this hook have returned (again, should it land in another)."""
+    0.  The signal is sent again instead, from another thread, a millisecond after this hook
+    is done, so that it lands once the finalizer and the hook have returned (again, should it
+    land in another).  One that lands in the hook itself (the thread slow to start on a busy
+    machine: a fresh clone's test run lost one so) is caught there and sent again too."""
     def unraisable(arg):
-        if isinstance(arg.exc_value, KeyboardInterrupt):
-            signum = signal.SIGTERM if isinstance(arg.exc_value, Terminated) else signal.SIGINT
-            if signum == signal.SIGTERM:
-                signal.signal(signal.SIGTERM, _on_sigterm)   # it ignores a second one
-            main = threading.main_thread().ident
-            threading.Timer(1e-3, signal.pthread_kill, (main, signum)).start()
-        else:
+        if not isinstance(arg.exc_value, KeyboardInterrupt):
             hook(arg)
+            return
+        signum = signal.SIGTERM if isinstance(arg.exc_value, Terminated) else signal.SIGINT
+        main = threading.main_thread().ident
+        while True:
+            done, sent, started = threading.Event(), threading.Event(), False
+
+            def again(done=done, sent=sent):
+                done.wait()
+                time.sleep(1e-3)
+                sent.set()
+                signal.pthread_kill(main, signum)
+            try:
+                if signum == signal.SIGTERM:
+                    signal.signal(signal.SIGTERM, _on_sigterm)   # it ignores a second one
+                threading.Thread(target=again, daemon=True).start()
+                started = True
+                done.set()
+                return
+            except KeyboardInterrupt:           # one landed here
+                done.set()
+                if started and not sent.is_set():
+                    return                      # this thread's is still to come
     return unraisable
 
 

@@ -464,3 +464,30 @@ def test_an_interrupt_that_lands_in_a_finalizer_is_not_lost(signame, capsys, req
                 time.sleep(1e-3)
     assert "Exception ignored" not in capsys.readouterr().err
     assert sys.unraisablehook is hook
+
+
+def test_an_interrupt_that_lands_in_the_redelivery_hook_itself_is_not_lost(capsys, monkeypatch):
+    """The interrupt sent again can land while the hook that sends it still runs (its thread
+    slow to start on a busy machine: a fresh clone's run lost a SIGTERM so); it is caught there
+    and sent again."""
+    import signal
+    import threading
+    import time
+    from selector.cli import Terminated, _sigterm_as_interrupt
+    start, calls = threading.Thread.start, []
+
+    def landing(self):                     # the first start: as if the signal landed in it
+        calls.append(1)
+        if len(calls) == 1:
+            raise Terminated()
+        return start(self)
+
+    with pytest.raises(Terminated):
+        with _sigterm_as_interrupt():
+            monkeypatch.setattr(threading.Thread, "start", landing)
+            _DiesWithASignal(signal.SIGTERM)               # the hook runs here, at once
+            monkeypatch.setattr(threading.Thread, "start", start)
+            for _ in range(1000):
+                time.sleep(1e-3)
+    assert len(calls) == 2
+    assert "Exception ignored" not in capsys.readouterr().err

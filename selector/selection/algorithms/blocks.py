@@ -96,8 +96,8 @@ class _Block:
     ``trim``: a lower bound of the grid max of every discarded row not held (a block holds
     the :data:`_HELD` of the smallest bounds, tightened on the cheap witnesses);
     ``pending``: the rows a block scored inline holds before that tightening, ``(rows, lb,
-    positions, stages)`` per block, tightened only when the level's best is looked for
-    (:func:`_tightened`: a level with a winner never needs them);
+    positions, stages)`` per block, looked at only when the level's best is looked for, and
+    mostly untightened (:func:`_level_best`: a level with a winner never needs them);
     ``hits``: the screen's record of where rows failed, after the block (passed on to the
     blocks made later, so that every worker screens on the witnesses all have learned);
     ``n`` rows scored, ``nodes`` tree nodes bounded, ``stop`` ``"time"``: cut short (proves
