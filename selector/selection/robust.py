@@ -143,7 +143,10 @@ class WorstCase:
 
     def refine_many(self, rows):
         """:meth:`refine` of several rows, each variant refining them together."""
-        rows = np.atleast_2d(np.asarray(rows, int))
+        rows = np.asarray(rows, int)
+        if not rows.size:
+            return []
+        rows = np.atleast_2d(rows)
 
         def one(v):
             return [(p * self.scale[v], a)

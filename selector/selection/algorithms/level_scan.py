@@ -31,7 +31,7 @@ The blocks of a level, wherever they are scored, and why the answer does not dep
 from __future__ import annotations
 
 import time
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -202,7 +202,7 @@ class LevelScan:
         bar = as_progress(progress).task("search", unit="combinations", limit=limits.time_limit,
                                        of=limits.run_limit)
         winner = None                    # (row, per, at)
-        points: list = []                # per level decided: (level, row, exact, cache, winner)
+        points: list[_Point] = []        # the levels decided, in order
         evaluated, searched_up_to, stopped_by, lost = 0, self.start - 1, "none", ""
         state = _RowsState(ev, tol, self.exhaustive)
         pool = BlockPool(self.workers, state)
@@ -237,7 +237,8 @@ class LevelScan:
                         break
                     if point is not None:
                         points.append(point)
-                        winner = winner if winner is not None or not point[4] else point[1]
+                        if point.winner:
+                            winner = (point.row, *point.refined)
                     searched_up_to = level
                     if winner is not None and not self.exhaustive:
                         break
@@ -253,11 +254,9 @@ class LevelScan:
 
     @staticmethod
     def _level(problem, level, feasible, merged, screen, cache, deadline, winner):
-        """A scored level's point: ``((level, rep, exact, cache, is_winner), done)``, ``rep``
-        the level's first winner (``(row, per, at)``: the first one, ``winner`` None before)
-        or its best row (refined later, :func:`_front`), None when the level has neither;
-        ``done`` False: the deadline passed while the criteria were asked (the level is not
-        decided)."""
+        """A scored level's :class:`_Point` (its first winner when ``winner`` is None and it
+        has one, else its best row; None when it has neither) and whether the level was
+        decided (False: the deadline passed while the criteria were asked)."""
         ev = problem.evaluator
         if winner is None:
             found, done = _first_accepted(ev, feasible, problem.tolerance, problem.accept,
@@ -265,31 +264,38 @@ class LevelScan:
             if not done:                       # the criteria ran out of time
                 return None, False
             if found is not None:
-                return (level, found, True, cache, True), True
+                return _Point(level, found[0], True, found[1:], True), True
         best = _level_best(ev, merged, None if screen is None else screen.stages(), deadline)
         if best.row is None:
             return None, True
-        return (level, best.row, best.exact, cache, False), True
+        # refined already when the criteria asked about it, else later (:func:`_front`)
+        return _Point(level, best.row, best.exact, cache.get(np.asarray(best.row).tobytes()),
+                      False), True
+
+
+class _Point(NamedTuple):
+    """A decided level's row for the Pareto front: its first winner, or its best row."""
+
+    level: int
+    row: np.ndarray
+    exact: bool                  # proven the level's best (a winner: True)
+    refined: tuple | None        # (per channel, at_hz); None: not refined yet
+    winner: bool
 
 
 def _front(problem, points):
     """The Pareto front and the best set found (``(refined max, row, per, at)`` or None) of
-    the levels' points (:meth:`LevelScan._level`), in level order: the best rows are refined
-    together (:meth:`~selector.selection.evaluate.LowRankEvaluator.refine_many`, each row
-    once per level as :func:`.blocks._refined` would: the same numbers)."""
-    ev = problem.evaluator
-    todo = [(k, np.asarray(p[1]).tobytes()) for k, p in enumerate(points) if not p[4]]
-    todo = [(k, key) for k, key in todo if key not in points[k][3]]
-    if todo:
-        for (k, key), got in zip(todo, ev.refine_many([points[k][1] for k, _ in todo])):
-            points[k][3][key] = got
+    the levels' points in level order, the rows not refined yet refined together
+    (:meth:`~selector.selection.evaluate.LowRankEvaluator.refine_many`: the same numbers as
+    one by one)."""
+    todo = [k for k, p in enumerate(points) if p.refined is None]
+    for k, got in zip(todo, problem.evaluator.refine_many([points[k].row for k in todo])):
+        points[k] = points[k]._replace(refined=got)
     pareto, best_found = [], None
-    for level, rep, exact, cache, is_winner in points:
-        if not is_winner:
-            rep = (rep, *cache[np.asarray(rep).tobytes()])
-        err = float(rep[1].max())
+    for p in points:
+        err = float(p.refined[0].max())
         if not pareto or err < pareto[-1].max_error:
-            pareto.append(ParetoPoint(level, err, problem.labels(rep[0]), proven=exact))
+            pareto.append(ParetoPoint(p.level, err, problem.labels(p.row), proven=p.exact))
         if best_found is None or err < best_found[0]:
-            best_found = (err, *rep)
+            best_found = (err, p.row, *p.refined)
     return pareto, best_found
