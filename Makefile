@@ -9,7 +9,7 @@ ENGINES ?= $(wildcard engines/*.yaml)
 SWEEPS  ?= $(wildcard engines/sweeps/*.yaml)
 RESULTS ?= results
 
-.PHONY: demo test test-all test-slow bench results clean
+.PHONY: compile demo test test-all test-slow bench results clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -17,7 +17,13 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[test,dask]'
 	touch $(STAMP)
 
-demo: $(STAMP)
+# Byte-compiled as pip compiles an installed package (an editable install is not): a shell with
+# PYTHONDONTWRITEBYTECODE set (common in containers) would otherwise compile selector's modules
+# on every run, about 0.1 s of each command's start.  Up-to-date files are skipped.
+compile: $(STAMP)
+	$(PY) -m compileall -q -j 0 selector
+
+demo: compile
 	$(VENV)/bin/select-approximants $(ENGINE) --fmax 50
 
 # `make test`: everything but the tests marked slow (> ~5 s each), hypothesis profile `ci`.
@@ -26,7 +32,7 @@ demo: $(STAMP)
 # then this one, so every test runs once.
 PYTEST := MPLBACKEND=Agg $(PY) -m pytest -q -n 2 --dist worksteal
 
-test: $(STAMP)
+test: compile
 	$(PYTEST) -m "not slow" tests --doctest-modules selector
 
 test-all: $(STAMP)
@@ -44,3 +50,4 @@ results: $(STAMP)
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info
+	find selector tests benchmarks scripts -name __pycache__ -prune -exec rm -rf {} +

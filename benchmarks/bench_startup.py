@@ -6,7 +6,11 @@ slows every row alike):
 - baseline: ``python -c "import numpy, scipy.linalg"`` (what any tool of this kind pays);
 - ``import selector.commands.select`` (the command's imports alone);
 - ``select-approximants engines/staged_combustion.yaml --fmax 50`` (the whole selection:
-  imports, engine file, search, comparisons, spectrum, text report).
+  imports, engine file, search, comparisons, spectrum, text report);
+- the same with selector's bytecode neither there nor written (a copy of ``selector/`` never
+  compiled, ``PYTHONDONTWRITEBYTECODE`` set; numpy's and scipy's as installed): what every run
+  costs where nothing byte-compiled selector, e.g. an editable install in a container that sets
+  that variable (``make`` byte-compiles it, as pip does an installed package).
 
 Each row is the best of ``--repeat`` runs (and the median), with its difference from and ratio
 to the baseline, and the best CPU time (user + system: steadier than the wall time on a shared
@@ -23,6 +27,7 @@ from __future__ import annotations
 import argparse
 import os
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -33,12 +38,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 ENGINE = "engines/staged_combustion.yaml"
 
+SELECT = ["-m", "selector.cli", ENGINE, "--fmax", "50", "--no-progress"]
+#: (label, argv, compiled): ``compiled`` False runs with no bytecode cache at all
 CASES = [
-    ("baseline: import numpy, scipy.linalg", ["-c", "import numpy, scipy.linalg"]),
-    ("import selector.commands.select", ["-c", "import selector.commands.select"]),
-    (f"select-approximants {ENGINE} --fmax 50", ["-m", "selector.cli", ENGINE, "--fmax", "50",
-                                                 "--no-progress"]),
+    ("baseline: import numpy, scipy.linalg", ["-c", "import numpy, scipy.linalg"], True),
+    ("import selector.commands.select", ["-c", "import selector.commands.select"], True),
+    (f"select-approximants {ENGINE} --fmax 50", SELECT, True),
+    ("  the same, nothing byte-compiled", SELECT, False),
 ]
+#: the row the goal is on
+GOAL_ROW = 2
 
 
 def _env() -> dict:
@@ -54,11 +63,11 @@ def _env() -> dict:
     return env
 
 
-def _wall(argv, env) -> tuple[float, float]:
+def _wall(argv, env, cwd=ROOT) -> tuple[float, float]:
     """Wall time and CPU time (user + system) of one fresh process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
-    subprocess.run([sys.executable, *argv], cwd=ROOT, env=env, check=True,
+    subprocess.run([sys.executable, *argv], cwd=cwd, env=env, check=True,
                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     wall = time.perf_counter() - t
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -68,12 +77,20 @@ def _wall(argv, env) -> tuple[float, float]:
 def measure(repeat: int) -> list[tuple[str, float, float, float]]:
     """``(label, best, median, best CPU)`` of each case, the runs interleaved case by case."""
     env = _env()
-    for _, argv in CASES:                      # warm the file cache and the bytecode once
-        _wall(argv, env)
-    times = {label: [] for label, _ in CASES}
-    for _ in range(repeat):
-        for label, argv in CASES:
-            times[label].append(_wall(argv, env))
+    with tempfile.TemporaryDirectory() as bare:
+        # ``python -m`` looks in its working folder first: the copy's, with the engines beside it
+        shutil.copytree(ROOT / "selector", Path(bare) / "selector",
+                        ignore=shutil.ignore_patterns("__pycache__"))
+        (Path(bare) / "engines").symlink_to(ROOT / "engines")
+        bare_env = {**env, "PYTHONDONTWRITEBYTECODE": "1", "PYTHONPATH": bare}
+        bare_env.pop("PYTHONPYCACHEPREFIX")
+        runs = [(env, ROOT) if compiled else (bare_env, bare) for _, _, compiled in CASES]
+        for (_, argv, _), run in zip(CASES, runs):    # warm the file cache and the bytecode once
+            _wall(argv, *run)
+        times = {label: [] for label, _, _ in CASES}
+        for _ in range(repeat):
+            for (label, argv, _), run in zip(CASES, runs):
+                times[label].append(_wall(argv, *run))
     return [(label, min(w for w, _ in ts), statistics.median(w for w, _ in ts),
              min(c for _, c in ts)) for label, ts in times.items()]
 
@@ -96,7 +113,7 @@ def main(argv=None) -> int:
           f"{os.cpu_count()} cores)")
     rows = measure(max(1, args.repeat))
     print(table(rows))
-    over = rows[-1][1] - rows[0][1]
+    over = rows[GOAL_ROW][1] - rows[0][1]
     print(f"selection above the baseline: {over:.3f} s (goal <= 0.3 s: "
           f"{'met' if over <= 0.3 else 'NOT met'})")
     return 0
