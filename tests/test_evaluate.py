@@ -244,3 +244,33 @@ def test_refinements_zoomed_together_are_each_ones_own_bit_for_bit():
         own = Problem(eng, ScoringSpec.for_engine(eng, fmax=50.0)).score(sel)
         assert [c.approximant for c in choices] == [c.approximant for c in own[0]]
         assert np.array_equal(per, own[1]) and np.array_equal(at, own[2])
+
+
+def test_a_row_refined_before_is_remembered_not_zoomed_again(monkeypatch):
+    """A set refined once (by any copy of the evaluator offering it, under other indices) is
+    not zoomed again, and its remembered maxima are its own refinement's, bit for bit; a
+    caller changing what it got back changes nothing remembered."""
+    eng = load_engine(ROOT / "engines" / "staged_combustion.yaml")
+    slots = slots_of(eng)
+    names = ("none", "P1,1", "Pi2,2", "T0,1")
+    cands = [[approximant(n) for n in names] for _ in slots]
+    rng = np.random.default_rng(11)
+    rows = rng.integers(0, 4, (4, len(slots)))
+    ev = LowRankEvaluator(eng, band_grid(50.0), slots, cands)
+    zoomed = []
+    zoom = LowRankEvaluator._zoom
+    monkeypatch.setattr(LowRankEvaluator, "_zoom",
+                        lambda self, r, *a: zoomed.append(np.array(r)) or zoom(self, r, *a))
+    first = ev.refine_many(rows[:2])
+    first[0][0][:] = -1.0                                   # the caller's copy, not the memory
+    # the same sets in another copy, their candidates in another order (other indices)
+    other = ev.with_candidates([list(reversed(c)) for c in cands])
+    again = other.refine_many(np.vstack([3 - rows[1], 3 - rows[2]]))
+    assert len(zoomed) == 2 and np.array_equal(zoomed[1], (3 - rows[2])[None])
+    monkeypatch.undo()
+    for r, (per, at) in zip(rows[1:3], again):
+        own = LowRankEvaluator(eng, band_grid(50.0), slots, cands).refine(r)
+        assert np.array_equal(per, own[0]) and np.array_equal(at, own[1])
+    per, at = ev.refine(rows[0])
+    own = LowRankEvaluator(eng, band_grid(50.0), slots, cands).refine(rows[0])
+    assert np.array_equal(per, own[0]) and np.array_equal(at, own[1])

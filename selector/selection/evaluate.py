@@ -50,6 +50,8 @@ _DROPPED_RCOND = 1e-8
 
 # Most bytes of the refinements' solved points one evaluator keeps (then it forgets them).
 _MEMO_BYTES = 32 << 20
+#: Most refined rows an evaluator remembers (a few arrays of channels each).
+_ROWS_HELD = 4096
 
 
 # --- band grid ---------------------------------------------------------------------------------
@@ -237,6 +239,8 @@ class LowRankEvaluator:
         self._Fref = np.exp(-s[:, None] * tau[None, :])         # (nf, L)
         #: the refinements' solved points (:meth:`refine`), shared by :meth:`with_candidates`
         self._refined_points: dict = {}
+        #: the refinements done (approximants per slot, settings) -> (maxima, where), shared too
+        self._refined_rows: dict = {}
 
         self._set_candidates(candidates)
 
@@ -535,6 +539,24 @@ class LowRankEvaluator:
         point's values do not depend on the points beside it: the same numbers as one
         :meth:`refine` each, at a fraction of the calls)."""
         rows = np.asarray(rows, int).reshape(-1, len(self.slots))
+        # a set refined before (the search's level 0 is a comparison too) is not zoomed again:
+        # its result is its own, whatever was refined beside it
+        done = self._refined_rows
+        keys = [(tuple(self.candidates[i][c] for i, c in enumerate(r)), rounds, points, peaks)
+                for r in rows]
+        new = [k for k, key in enumerate(keys) if key not in done]
+        if len(new) < len(rows):
+            for key, res in zip([keys[k] for k in new], self.refine_many(rows[new], rounds,
+                                                                         points, peaks)):
+                done[key] = res
+            return [(done[key][0].copy(), done[key][1].copy()) for key in keys]
+        out = self._zoom(rows, rounds, points, peaks)
+        if len(done) < _ROWS_HELD:
+            done.update((key, (best.copy(), at.copy())) for key, (best, at) in zip(keys, out))
+        return out
+
+    def _zoom(self, rows, rounds: int, points: int, peaks: int):
+        """:meth:`refine_many` without the memory of rows done."""
         f = self.f_hz
         zooms, out = [], []                     # (row, channels, lo, hi) of rows with brackets
         for r, e in zip(rows, self.errors(rows)):                      # e: (nf, nch)
