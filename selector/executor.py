@@ -172,6 +172,39 @@ def _unhang(executor) -> None:
         pass
 
 
+def _workers_keep_sigint_blocked() -> None:
+    """Worker processes loky starts from now on keep SIGINT blocked, from their first
+    instruction; once per process.
+
+    Ctrl-C signals the terminal's whole process group: a worker still starting (its ``site``,
+    numpy) died of it printing a ``KeyboardInterrupt`` traceback (about one run in two when
+    interrupted as the workers start).  The interrupt is the selecting process's to handle: it
+    ends its workers (``shutdown(kill_workers=True)``, joblib's abort).  loky starts every
+    worker through ``fork_exec``, from the thread that asks for it or from its manager thread,
+    and a child inherits that thread's signal mask: so the thread blocks SIGINT only while it
+    forks (one arriving then is delivered right after), as loky's own resource tracker is
+    started.  Where loky starts its workers otherwise, nothing changes.
+    """
+    try:
+        from joblib.externals.loky.backend import fork_exec as module
+    except ImportError:                    # another joblib: its workers as they were
+        return
+    spawn = getattr(module, "fork_exec", None)
+    if spawn is None or getattr(spawn, "keeps_sigint_blocked", False) \
+            or not hasattr(signal, "pthread_sigmask"):
+        return
+
+    @functools.wraps(spawn)
+    def fork_exec(*args, **kwargs):
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            return spawn(*args, **kwargs)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+    fork_exec.keeps_sigint_blocked = True
+    module.fork_exec = fork_exec
+
+
 class JoblibPool:
     """``n_jobs`` joblib workers of ``backend`` (threads by default; ``-1``: every core), one
     pool for every ``map`` inside the ``with`` block; ``n_jobs`` 1 runs inline.
@@ -186,6 +219,8 @@ class JoblibPool:
     def __init__(self, n_jobs: int, backend: str = "threading"):
         self.n_jobs = (os.cpu_count() or 1) if n_jobs == -1 else max(1, int(n_jobs))
         self.backend = backend
+        if backend != "threading":
+            _workers_keep_sigint_blocked()
         self._parallel = None
         self._executor, self._kill = None, {}
 

@@ -382,6 +382,43 @@ def test_tasks_on_worker_processes_keep_their_freed_memory_for_reuse():
     assert all(tuned == expected for tuned, _ in out.values()) and beside[0] == expected
 
 
+#: Where SIGINT is blocked: in loky workers of each way a pool runs them, and in this process.
+_SIGINT_MASKS = """
+import json, os, signal, sys
+from selector.executor import JoblibPool
+
+def blocked(*_):
+    return signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, []), os.getpid()
+
+out = {}
+with JoblibPool(2, backend="loky") as pool:
+    out["stream"] = [r for _, r in pool.stream(blocked, [() for _ in range(4)])]
+    out["submit"] = [pool.submit(blocked).result()]
+with JoblibPool(2, backend="loky") as pool:
+    out["map"] = pool.map(blocked, range(4))
+out["imap"] = [r for _, r in JoblibPool(2, backend="loky").imap(blocked, range(4))]
+out["here"] = [blocked()]
+print(json.dumps(out))
+"""
+
+
+def test_loky_workers_keep_sigint_blocked_from_their_start_and_this_process_does_not():
+    """Ctrl-C signals the whole process group: a worker still starting died of it printing a
+    KeyboardInterrupt traceback (a fresh-clone review: about one interrupted run in two).
+    Every loky worker starts with SIGINT blocked (the selecting process ends them), whichever
+    way the pool runs its tasks; the selecting process itself keeps SIGINT deliverable."""
+    import subprocess
+    import sys
+    run = subprocess.run([sys.executable, "-c", _SIGINT_MASKS], capture_output=True, text=True,
+                         timeout=120, check=True)
+    out = json.loads(run.stdout)
+    here = out.pop("here")[0]
+    assert here[0] is False
+    for way, results in out.items():
+        assert results and all(pid != here[1] for _, pid in results), way
+        assert all(blocked for blocked, _ in results), way
+
+
 class _Waiting:
     """A future whose wait is interrupted (Ctrl-C or SIGTERM arrive while auto looks at it)."""
 
