@@ -453,13 +453,19 @@ def test_corrupt_format_2_locks_are_one_line(gg_bw_lock, tmp_path, cli, change, 
 @pytest.mark.slow
 def test_batch_json_matches_the_schema(validator, tmp_path):
     """The batch JSON of a sweep (format selector-batch/1): every variant's selection fields,
-    the robust block with its proof, the provenance; a partial result's shape too."""
+    the robust block with its proof, the provenance, the spectrum on the nominal engine and
+    on every variant (a fresh-clone review found that block's schema the selection's); a
+    partial result's shape too."""
     p = tmp_path / "batch.json"
     assert main(["--sweep", str(ROOT / "engines" / "sweeps" / "staged_throttle.yaml"),
-                 "--jobs", "1", "--no-progress", "--json", str(p)]) == 0
+                 "--jobs", "1", "--no-progress", "--spectrum", "--json", str(p)]) == 0
     d = json.loads(p.read_text())
     assert d["format"] == "selector-batch/1" and d["robust"]["proven"] in (True, False)
+    assert len(d["spectrum"]["variants"]) == len(d["variants"])
     assert _errors(validator, d) == []
+    bad = json.loads(json.dumps(d))
+    bad["spectrum"]["variants"][0]["stable_exact"] = "yes"
+    assert _errors(validator, bad)
     bad = json.loads(json.dumps(d))
     bad["robust"]["rounds"] = "one"
     assert _errors(validator, bad)
