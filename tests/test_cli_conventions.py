@@ -310,6 +310,23 @@ def test_progress_always_reports_search_and_roots_on_stderr(eager, capsys):
     assert "progress: exact roots: 4/4 steps, 100 %, done" in cap.err
 
 
+def test_quiet_and_progress_always_contradict(capsys):
+    """``-q`` prints no progress: asking for it ``always`` too is refused in one line (it was
+    silently dropped)."""
+    assert main([TWO, "-q", "--progress", "always"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--progress always" in err[0] and "-q" in err[0]
+
+
+def test_every_search_step_shows_its_share_of_the_runs_time_limit(eager, capsys):
+    """auto's steps (the probe, the tree scan, the upper bound) each run on a share of the
+    time: the progress line names the user's limit beside the share (a fresh-clone review saw
+    "3 s of the 5.16995 s time limit left" for --time-limit 25)."""
+    assert main([TWO, "--max-order", "2", "--time-limit", "30", "--progress", "always"]) == 0
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "time limit" in ln]
+    assert lines and all("share of the 30 s time limit" in ln for ln in lines), lines
+
+
 def test_progress_never_prints_nothing(eager, capsys):
     assert main([TWO, "--max-order", "2", "--progress", "never"]) == 0
     assert "progress" not in capsys.readouterr().err

@@ -69,7 +69,7 @@ def _mirror_lock(tmp_path):
     eng = _copy(tmp_path, "mirror_delay.yaml")
     lock = tmp_path / "mirror.lock.json"
     rc, out, _ = run_cli([str(eng), "--lock", str(lock), "-q"])
-    assert rc == 0 and "1 added states" in out
+    assert rc == 0 and "1 added state " in out
     doc = json.loads(lock.read_text())
     entry = doc["selection"]["tau"]
     assert entry["approximant"] == "P1,1" and entry["num"] == [1.0, -0.5]

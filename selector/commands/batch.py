@@ -28,7 +28,7 @@ from ..lock import check_variants, read_lock, write_lock
 from ..model import load_engine
 from ..output.batch import format_spectrum_summary, write_batch_plots, write_batch_report
 from ..output.plots import check_formats
-from ..output.format import pct
+from ..output.format import added, pct
 from ..output.report import batch_warnings, format_batch, format_spectrum
 from ..output.step_text import format_step_responses
 from ..selection import Comparisons, Limits
@@ -271,7 +271,7 @@ def _check(args, variants, settings, progress) -> int:
             ok = False
             lines = [f"{args.check}: a robust set with fewer states now meets the tolerance "
                      "on every variant: " + ", ".join(f"{k}={v}" for k, v in r.names.items())
-                     + f" ({r.added_states} added states, max error {pct(r.max_error)}) "
+                     + f" ({added(r.added_states)}, max error {pct(r.max_error)}) "
                      f"instead of the locked {lock.added_states}"]
         else:                # the robust search bounds nothing from below: "found", not "exists"
             lines.append(f"{args.check}: no robust set with fewer states was found on every "

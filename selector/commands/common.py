@@ -259,9 +259,15 @@ def add_verbosity_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def progress_of(args) -> Progress:
-    """The :class:`~selector.progress.Progress` of the command line (``-q``: never)."""
+    """The :class:`~selector.progress.Progress` of the command line (``-q``: never; with
+    ``--progress always`` a contradiction, refused)."""
     mode = getattr(args, "progress", "never") or "never"
-    return Progress("never" if getattr(args, "quiet", False) else mode)
+    if getattr(args, "quiet", False):
+        if mode == "always":
+            raise InputError("--progress always contradicts -q (which prints nothing but the "
+                             "headline and errors): give one of them")
+        return Progress("never")
+    return Progress(mode)
 
 
 def _flush_stdout() -> None:

@@ -23,6 +23,7 @@ from ..files import check_output_dir, json_text, write_text
 from ..model import load_engine
 from ..model.checks import check_delay_band
 from ..provenance import Provenance
+from ..output.format import added
 from ..output.report import format_map, format_selection, headline, map_rows
 from ..selection import Comparisons
 from ..spec import ScoringSpec
@@ -129,7 +130,7 @@ def run(args) -> int:
     if batch is not None:
         r = batch.robust
         console.report(f"\nrobust set over the {len(batch.variants)} variants of "
-                       f"{sweep.file}: {r.added_states} added states, max error "
+                       f"{sweep.file}: {added(r.added_states)}, max error "
                        f"{100 * r.max_error:.2f} %, {'feasible' if r.feasible else 'INFEASIBLE'}")
         console.warn(r.warnings)
     console.report("\n" + format_map(smap))

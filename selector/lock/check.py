@@ -27,7 +27,7 @@ import numpy as np
 from ..errors import InputError, SelectorError
 from ..model import Engine
 from ..model.checks import check_delay_band
-from ..output.format import pct, set_text
+from ..output.format import added, pct, set_text
 from ..provenance import file_sha256
 from ..analysis.agreement import stability_agreement
 from ..selection import Limits, Problem, RobustSelection, Selection, select, select_robust
@@ -261,7 +261,7 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
         if best.feasible and best.added_states < states:
             found = best
             msgs.append(f"{where}: a selection with fewer states now meets the tolerance: "
-                        f"{set_text(best.names)} ({best.added_states} added states, max error "
+                        f"{set_text(best.names)} ({added(best.added_states)}, max error "
                         f"{pct(best.max_error)}) instead of the locked {states}")
     if not msgs:
         msgs.append(f"{where}: OK: the locked selection ({set_text(lock.selection)}, {states} added "

@@ -17,7 +17,7 @@ from typing import Iterable, Mapping, Sequence
 from ..progress import as_progress
 from ..analysis.exhibits import Exhibits
 from .document import write_report
-from .format import num, pct_short
+from .format import added, num, pct_short
 from .plots import write_plots
 
 __all__ = ["variants_table", "format_spectrum_summary", "write_batch_plots",
@@ -155,7 +155,7 @@ def write_batch_report(result, robust: Exhibits, directory, *,
     header, rows = variants_table(result)
     n_fail = sum(1 for g in r.gaps if not g.feasible)
     text = (f"The robust set ({', '.join(f'{k}={v}' for k, v in r.names.items())}; "
-            f"{r.added_states} added states) "
+            f"{added(r.added_states)}) "
             + (f"meets the tolerance on all {len(r.gaps)} variants" if r.feasible
                else f"is infeasible: it fails on {n_fail} of {len(r.gaps)} variants")
             + f"; worst variant {r.worst_variant} ({pct_short(r.max_error)}). The sections below "

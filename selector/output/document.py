@@ -35,7 +35,7 @@ from ..model import Link
 from ..progress import as_progress
 from ..provenance import Provenance
 from ..analysis.exhibits import Exhibits
-from .format import num, pct_short
+from .format import added, num, pct_short
 from .markup import CONTENTS, code, heading, image, paragraph, render_html, render_markdown, table
 from .plots import spectrum_points, write_plots
 from .step_text import step_summary, step_table
@@ -81,7 +81,7 @@ def _ode_blocks(engine, selection) -> list:
         else:
             links = [engine.links[i] for i in engine.links_of(c.delay)]
         title = (f"{c.delay} = {1e3 * c.tau:.4g} ms: {a.name} (order {a.order}, "
-                 f"{len(links)} link(s), {c.added_states} added states)")
+                 f"{len(links)} link(s), {added(c.added_states)})")
         out.append(heading(3, title))
         lines = []
         for link in links:
@@ -157,7 +157,7 @@ def _settings_blocks(selection, settings: Mapping | None, directory=None) -> lis
             ["candidate families", ", ".join(selection.families) if selection.families
              else "all"],
             ["search", ("exhaustive" if selection.exhaustive else "level by level")
-             + (f", every combination up to {selection.searched_up_to} added states checked"
+             + (f", every combination up to {added(selection.searched_up_to)} checked"
                 if selection.searched_up_to is not None else ", all levels checked")],
             ["combinations scored", str(selection.evaluated)]]
     for k, v in (settings or {}).items():
@@ -283,19 +283,19 @@ def report_blocks(engine, selection, spectrum=None, settings: Mapping | None = N
         head.append(paragraph(_provenance_text(provenance, directory)))
     if s.algorithm == "robust":     # a batch's robust set shown on its nominal engine
         head.append(paragraph(f"Robust selection over the variants below, on this engine: "
-                       f"{s.added_states} added states (delay-free model {s.base_states} states "
+                       f"{added(s.added_states)} (delay-free model {s.base_states} states "
                        f"→ {s.base_states + s.added_states}); max gain error {_pct(s.max_error)} "
                        f"on (0, {s.fmax_hz:g}] Hz, tolerance {_pct(s.tolerance)}."))
     elif s.feasible:
-        head.append(paragraph(f"Minimal selection: {s.added_states} added states (delay-free model "
+        head.append(paragraph(f"Minimal selection: {added(s.added_states)} (delay-free model "
                        f"{s.base_states} states → {s.base_states + s.added_states}); max gain "
                        f"error {_pct(s.max_error)} on (0, {s.fmax_hz:g}] Hz, tolerance "
                        f"{_pct(s.tolerance)}."))
     else:
         head.append(paragraph(f"INFEASIBLE: no combination meets the tolerance {_pct(s.tolerance)}"
-                       + (f" with at most {s.searched_up_to} added states"
+                       + (f" with at most {added(s.searched_up_to)}"
                           if s.searched_up_to is not None else "")
-                       + f". Best found: {s.added_states} added states, max gain error "
+                       + f". Best found: {added(s.added_states)}, max gain error "
                          f"{_pct(s.max_error)}."))
     if spectrum is not None:
         headline = spectrum_points(spectrum).get("headline")
@@ -305,7 +305,7 @@ def report_blocks(engine, selection, spectrum=None, settings: Mapping | None = N
            table(["delay", "τ (ms)", "approximant", "order", "links", "added states"],
                   [[c.delay, num(1e3 * c.tau), c.approximant, c.order, c.links, c.added_states]
                    for c in s.choices]),
-           paragraph(f"Total: {s.added_states} added states."),
+           paragraph(f"Total: {added(s.added_states)}."),
            heading(3, "Gain error per channel"),
            table(["channel", "max error", "at (Hz)"],
                   [[k, _pct(v.max), num(v.at_hz)] for k, v in s.gain_error.items()])]

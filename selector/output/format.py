@@ -7,6 +7,8 @@ Examples
 ('3.31 %', 'inf', '4.57 %', '-')
 >>> num(0.0123456), set_text({"tau22": "P2,2", "tau26": "none"}), set_text({}, empty="-")
 ('0.01235', 'tau22=P2,2, tau26=none', '-')
+>>> added(1), added(7)
+('1 added state', '7 added states')
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from typing import Mapping
 
 from ..spec import percent_text
 
-__all__ = ["pct", "pct_cell", "pct_short", "num", "set_text"]
+__all__ = ["pct", "pct_cell", "pct_short", "num", "set_text", "added"]
 
 
 def pct(x: float) -> str:
@@ -47,3 +49,8 @@ def num(x: float, digits: int = 4) -> str:
 def set_text(selection: Mapping, empty: str = "") -> str:
     """An approximant set as ``delay=name, ...`` (``empty`` for no delay)."""
     return ", ".join(f"{k}={v}" for k, v in selection.items()) or empty
+
+
+def added(n: int) -> str:
+    """A count of added states: ``1 added state``, ``7 added states``."""
+    return f"{n} added state{'' if n == 1 else 's'}"

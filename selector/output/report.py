@@ -21,7 +21,7 @@ from ..approximants import families as FAMILIES
 from ..approximants.names import pade_alias
 from ..analysis.spectrum import SpectrumReport
 from ..selection import Selection
-from .format import pct, pct_cell, set_text
+from .format import added, pct, pct_cell, set_text
 
 
 def text_table(header: list[str], rows: list[list], indent: str = "  ",
@@ -57,16 +57,16 @@ def headline(s: Selection) -> str:
     """One line: the answer, and how strong the claim about it is (proven or not, the gap)."""
     why = f" ({s.lower_bound_reason})" if s.lower_bound_reason else ""
     if s.feasible and s.proven:
-        return (f"minimal selection: {s.added_states} added states (max error "
+        return (f"minimal selection: {added(s.added_states)} (max error "
                 f"{pct(s.max_error)}), proven minimal{why}")
     if s.feasible:
-        return (f"feasible selection: {s.added_states} added states (max error "
+        return (f"feasible selection: {added(s.added_states)} (max error "
                 f"{pct(s.max_error)}), lower bound {s.lower_bound}{why}, gap {s.gap}: "
                 "not proven minimal")
     if s.searched_up_to is None and s.stopped_by == "none":
         proof = "proven: no combination of the candidates does"
     elif s.lower_bound > 0:
-        proof = (f"proven for every combination of at most {s.lower_bound - 1} added states; "
+        proof = (f"proven for every combination of at most {added(s.lower_bound - 1)}; "
                  + (_stop(s.stopped_by) if s.stopped_by != "none"
                     else "larger ones were not all checked"))
     else:
@@ -75,7 +75,7 @@ def headline(s: Selection) -> str:
         f" and the {'stability agreement' if c == 'stability' else c + ' criterion'}"
         for c in s.criteria)
     return (f"INFEASIBLE: no combination meets {what} ({proof}); "
-            f"best found: {s.added_states} added states, max error {pct(s.max_error)}")
+            f"best found: {added(s.added_states)}, max error {pct(s.max_error)}")
 
 
 def format_selection(s: Selection, timing: bool = False) -> str:
@@ -96,7 +96,7 @@ def format_selection(s: Selection, timing: bool = False) -> str:
     out += _table(["delay", "tau (s)", "approximant", "order", "links", "added states"],
                   [[c.delay, f"{c.tau:.6g}", c.approximant, str(c.order), str(c.links),
                     str(c.added_states)] for c in s.choices], align="lrlrrr")
-    out.append(f"  total: {s.added_states} added states; delay-free model {s.base_states} states "
+    out.append(f"  total: {added(s.added_states)}; delay-free model {s.base_states} states "
                f"-> {s.base_states + s.added_states}")
     out.append("")
     out += _table(["channel", "max error (%)", "at (Hz)"],
@@ -398,7 +398,7 @@ def format_spectrum(report: SpectrumReport, all_eigenvalues: bool = False) -> st
 
 def _batch_headline(r) -> str:
     head = "robust selection" if r.feasible else "robust selection INFEASIBLE; best found"
-    line = (f"{head}: {r.added_states} added states, max error {pct(r.max_error)} "
+    line = (f"{head}: {added(r.added_states)}, max error {pct(r.max_error)} "
             f"(worst variant {r.worst_variant})")
     if r.feasible:
         line += (f", proven minimal ({r.lower_bound_reason})" if r.proven else

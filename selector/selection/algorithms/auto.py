@@ -115,6 +115,12 @@ class Auto:
             return None if limits.time_limit is None else \
                 max(limits.time_limit - (time.perf_counter() - t0), 1e-3)
 
+        # each step's share of the time, the run's limit named beside it (the progress bar)
+        run = limits.run_limit if limits.run_limit is not None else limits.time_limit
+
+        def share(time_limit, budget=None):
+            return Limits(time_limit=time_limit, budget=budget, run_limit=run)
+
         probe_budget = self.probe_rows if limits.budget is None else \
             min(self.probe_rows, limits.budget)
         probe_time = None if limits.time_limit is None else PROBE_SHARE * limits.time_limit
@@ -127,7 +133,7 @@ class Auto:
                                 ())
         probe = LevelScan(start=self.start, stop_at=ceiling, excluded_by=self.excluded_by,
                           workers=self.workers).run(
-            problem, Limits(time_limit=probe_time, budget=probe_budget), progress=progress)
+            problem, share(probe_time, probe_budget), progress=progress)
         if known is not None and probe.stopped_by == "none" and not probe.feasible:
             return self._proven(known, ceiling + 1, probe.lower_bound_reason, probe.pareto)
         if probe.stopped_by in ("none", "workers") or (probe.stopped_by == "budget" and
@@ -148,13 +154,14 @@ class Auto:
             ub = known
             lb = TreeScan(start=start, stop_at=ceiling, excluded_by=self._below(start),
                           stop_note=False, workers=self.workers).run(
-                problem, Limits(time_limit=left(), budget=budget), progress=progress)
+                problem, share(left(), budget), progress=progress)
         else:
             with beside(self.workers) as side:
                 if side is None:
-                    ub, lb = self._in_turn(problem, limits, left, start, budget, progress)
+                    ub, lb = self._in_turn(problem, share, left, start, budget, progress)
                 else:
-                    ub, lb = self._together(problem, side, left, start, budget, progress)
+                    ub, lb = self._together(problem, side, share, left, start, budget,
+                                            progress)
         evaluated = probe.evaluated + (ub.evaluated if ub is not None else 0) + lb.evaluated
         pareto = _merge(probe.pareto, lb.pareto, ub.pareto if ub is not None else ())
         # the tree scan's stop is stated against the user's limit, not its own share of it
@@ -237,20 +244,21 @@ class Auto:
         return Outcome(row=row, per_channel=per, at_hz=at, feasible=True, lower_bound=0,
                        lower_bound_reason="", evaluated=1)
 
-    def _in_turn(self, problem, limits, left, start, budget, progress):
-        """Steps 2 and 3 in turn (one worker): the upper bound, then the tree scan below it."""
+    def _in_turn(self, problem, share, left, start, budget, progress):
+        """Steps 2 and 3 in turn (one worker): the upper bound, then the tree scan below it
+        (``share(time_limit, budget)``: a step's :class:`Limits`)."""
         rest = left()
         ub_time = None if rest is None else UPPER_SHARE * rest
-        ub = self.upper.run(problem, Limits(time_limit=ub_time), progress=progress)
+        ub = self.upper.run(problem, share(ub_time), progress=progress)
         stop_at = problem.cost(ub.row) - 1 if ub.feasible else None
         proved = stop_at is not None and stop_at < start   # the probe already proves it minimal
         lb = TreeScan(start=start, stop_at=stop_at, excluded_by=self._below(start),
                       stop_note=False, workers=self.workers).run(
-            problem, Limits(time_limit=left(), budget=None if proved else budget),
+            problem, share(left(), None if proved else budget),
             progress=False if proved else progress)
         return ub, lb
 
-    def _together(self, problem, side, left, start, budget, progress):
+    def _together(self, problem, side, share, left, start, budget, progress):
         """Steps 2 and 3 at the same time: the upper bound on a worker of its own, the tree
         scan's blocks on every worker, stopped below the upper bound's cost when it arrives."""
         pool, scan_workers = side
@@ -281,7 +289,7 @@ class Auto:
 
         lb = TreeScan(start=start, excluded_by=self._below(start), stop_note=False,
                       workers=scan_workers, ceiling=ceiling).run(
-            problem, Limits(time_limit=left(), budget=budget), progress=progress)
+            problem, share(left(), budget), progress=progress)
         if (lb.feasible or lb.stopped_by == "workers") and "ub" not in got:
             if lb.stopped_by == "workers" and task["future"].done():
                 return _result(task["future"]), lb

@@ -57,7 +57,8 @@ class Milp:
         from .search import run
         from .state import State
         t = DEFAULT_MILP_TIME if limits.time_limit is None else limits.time_limit
-        with as_progress(progress).task("search (upper bound)", unit="bounds", limit=t) as bar:
+        with as_progress(progress).task("search (upper bound)", unit="bounds", limit=t,
+                                          of=limits.run_limit) as bar:
             S = State(problem, t, self.seed, lambda bound: bar.update(), self.settings)
             stopped = run(S)
         evaluated = S.exact.evaluated
