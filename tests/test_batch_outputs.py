@@ -166,6 +166,7 @@ def test_robust_lock_written_and_checked_over_the_variants(sweep, tmp_path, caps
     assert main(["--sweep", str(sweep), "--jobs", "1", "--no-progress", "--check", str(lock)]) == 0
     out = capsys.readouterr().out
     assert "OK" in out and "no robust set with fewer states" in out
+    assert "not searched" not in out            # the batch searched them (it said both)
     # the engine file is re-tuned: its delay grows to 12 ms, so the variant 'tau=nominal' moves
     # with it; the locked approximant's closed-form error there exceeds the tolerance
     # (control.pade), so the check must fail, on that variant

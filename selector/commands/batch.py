@@ -25,6 +25,7 @@ from ..executor import JoblibPool
 from ..batch.sweep import batch_provenance
 from ..errors import ClusterError, InputError
 from ..lock import check_variants, read_lock, write_lock
+from ..lock.check import NOT_SEARCHED
 from ..model import load_engine
 from ..output.batch import format_spectrum_summary, write_batch_plots, write_batch_report
 from ..output.plots import check_formats
@@ -274,6 +275,8 @@ def _check(args, variants, settings, progress) -> int:
                      + f" ({added(r.added_states)}, max error {pct(r.max_error)}) "
                      f"instead of the locked {lock.added_states}"]
         else:                # the robust search bounds nothing from below: "found", not "exists"
+            # the check's "not searched" is answered by this search
+            lines[0] = lines[0].removesuffix(NOT_SEARCHED)
             lines.append(f"{args.check}: no robust set with fewer states was found on every "
                          f"variant (the batch's search: {r.added_states} states"
                          + (")" if r.feasible else ", none feasible)"))

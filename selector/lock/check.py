@@ -36,7 +36,11 @@ from ..selection.problem import Criteria
 from ..spec import Families, ScoringSpec
 from .read import Lock
 
-__all__ = ["LockCheck", "check_lock", "check_variants", "ERROR_DRIFT"]
+__all__ = ["LockCheck", "check_lock", "check_variants", "ERROR_DRIFT", "NOT_SEARCHED"]
+
+#: How an OK check without the search for cheaper sets ends (a caller searching them itself
+#: replaces it with what it found).
+NOT_SEARCHED = "; cheaper sets not searched"
 
 #: The recorded gain errors must reproduce, on a byte-identical engine file and the same
 #: scoring, to within this fraction of the tolerance (5e-4 at 5 %): otherwise the scoring
@@ -267,7 +271,7 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
         msgs.append(f"{where}: OK: the locked selection ({set_text(lock.selection)}, {states} added "
                     f"states) meets the tolerance {pct(spec.tolerance)} (max error "
                     f"{pct(r.max_error)})" + (_cheaper_text(best, states, "selection")
-                                              if cheaper else "; cheaper sets not searched"))
+                                              if cheaper else NOT_SEARCHED))
         return LockCheck(True, tuple(msgs), r.max_error, None, tuple(notes), stab,
                          r.selection_map)
     return LockCheck(False, tuple(msgs), r.max_error, found, tuple(notes), stab, r.selection_map)
@@ -387,7 +391,7 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
         msgs.append(f"{where}: OK: the locked robust set ({set_text(lock.selection)}, {states} "
                     f"added states) meets the tolerance on all {len(engines)} variants (max "
                     f"error {pct(worst)})" + (_cheaper_text(best, states, "set") if cheaper
-                                              else "; cheaper sets not searched"))
+                                              else NOT_SEARCHED))
         return LockCheck(True, tuple(msgs), worst, None, tuple(notes))
     return LockCheck(False, tuple(msgs), worst, found, tuple(notes))
 
