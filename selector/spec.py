@@ -334,8 +334,20 @@ def percent_text(x: float) -> str:
 
 
 def _fraction(field, value, file, block, **kw) -> float:
-    """A fraction setting: a number, or a percentage string (``5%``) as on the command line."""
-    return _number(field, percent(value), file, block, **kw)
+    """A fraction setting: a number, or a percentage string (``5%``) as on the command line
+    (a bad one is shown as written and as a percentage: ``got '200%'``, ``got 2.0 (200 %)``)."""
+    try:
+        return _number(field, percent(value), file, block, **kw)
+    except SettingError:
+        if percent(value) is not value:                        # a percentage: as written
+            shown = show_value(value)
+        elif isinstance(value, (int, float)) and not isinstance(value, bool) \
+                and math.isfinite(value):
+            shown = f"{show_value(value)} ({100 * value:g} %)"
+        else:
+            raise
+        raise SettingError(field, f"must be {kw.get('what', 'a number')}, got {shown}",
+                           file=file, block=block) from None
 
 
 def _number(field, value, file, block, *, low=None, high=None, low_open=True, high_open=True,

@@ -100,6 +100,19 @@ def test_a_json_without_a_proof_is_refused_in_the_library_s_words(tmp_path, text
     assert "--" not in message            # a library message names no command-line flag
 
 
+def test_a_proof_file_that_cannot_be_read_is_named_as_the_proof_to_resume_from(tmp_path):
+    """A missing file or a folder: the one line says it was the proof to resume from (it said
+    only "x.json: No such file or directory"), in the library's words."""
+    from selector.errors import InputError
+    from selector.selection.resume import read_proof
+    for path in (tmp_path / "none.json", tmp_path):
+        with pytest.raises(InputError) as info:
+            read_proof(str(path), "0" * 64, spec=None)
+        message = str(info.value)
+        assert message.startswith("the proof to resume from cannot be read: ") and \
+            str(path) in message and "--" not in message and "\n" not in message
+
+
 def _edited(path: str, tmp_path, name: str, **proof) -> str:
     doc = json.loads(Path(path).read_text())
     doc["proof"].update(proof)

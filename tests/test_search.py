@@ -193,6 +193,17 @@ def test_bad_settings():
         search(TWO, families="nonsense", compare=False)
 
 
+@pytest.mark.parametrize("tolerance, shown", [("150%", "got '150%'"), (2.0, "got 2.0 (200 %)"),
+                                               (-0.1, "got -0.1 (-10 %)"), ("abc", "got 'abc'")])
+def test_a_bad_fraction_is_shown_as_written_and_as_a_percentage(tolerance, shown):
+    """``--tolerance 200%`` said "got 2.0" (the fraction it reads as): the value is shown as
+    written, and a number as a percentage too."""
+    from selector.spec import ScoringSpec
+    with pytest.raises(InputError) as info:
+        ScoringSpec(fmax=50.0, tolerance=tolerance)
+    assert str(info.value).endswith(shown), str(info.value)
+
+
 def test_comparisons_and_gas_paths():
     s = search(TWO, tolerance=0.05, max_order=3)
     labels = [c.label for c in s.comparisons]

@@ -427,7 +427,13 @@ class _Builder(EquationCompiler):
         for cname, spec in self.mapping("channels").items():
             where = f"channels.{_key(cname)}"
             if not isinstance(spec, dict) or set(spec) != {"output", "input"}:
-                self.error("a channel is {output: VARIABLE, input: INPUT}", field=where)
+                keys = set(spec) if isinstance(spec, dict) else set()
+                extra = sorted(map(str, keys - {"output", "input"}))
+                missing = sorted({"output", "input"} - keys) if keys else []
+                why = (f"unknown key {show_value(extra[0])}: " if extra else
+                       f"no {missing[0]}: " if missing else "")
+                self.error(f"{why}a channel is {{output: VARIABLE, input: INPUT}}", field=where,
+                           term=extra[0] if extra else None)
             o = self.reference(spec["output"], "a channel output", where)
             u = self.reference(spec["input"], "a channel input", where)
             if o not in self.variables:

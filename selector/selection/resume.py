@@ -77,6 +77,9 @@ def read_proof(path: str, engine_sha256: str | None, spec) -> Proof:
         doc = json.loads(read_text(path))
     except ValueError as exc:
         raise InputError(f"{path}: not a selection JSON ({exc})") from None
+    except (InputError, OSError) as exc:   # no such file, a folder...: say what it was to be
+        what = f"{path}: {exc.strerror}" if isinstance(exc, OSError) and exc.strerror else exc
+        raise InputError(f"the proof to resume from cannot be read: {what}") from None
     proof = doc.get("proof") if isinstance(doc, dict) else None
     if not isinstance(proof, dict):
         raise InputError(f"{path}: field 'proof' missing: not the selection JSON of a run "
