@@ -635,25 +635,6 @@ class DaskPool:
                                finished=self.finished, pending=()) from None
 
 
-def _refused(address: str) -> str | None:
-    """Why the plain TCP scheduler ``address`` (``tcp://host:port`` or ``host:port``) refuses
-    a connection right now, None when it accepts one, or cannot be told so quickly (another
-    protocol, no answer within a second: ``distributed`` then tries for its own timeout).
-    A refused port is said at once instead of after the client's 10 s of retries."""
-    import socket
-    rest = address[len("tcp://"):] if address.startswith("tcp://") else address
-    host, sep, port = rest.rpartition(":")
-    if "://" in rest or not sep or not port.isdigit():
-        return None
-    try:
-        socket.create_connection((host.strip("[]") or "localhost", int(port)), timeout=1.0).close()
-    except ConnectionRefusedError:
-        return "connection refused (no scheduler listens there)"
-    except (OSError, ValueError):      # unreachable, unresolved, slow: the client's own words
-        return None
-    return None
-
-
 @contextmanager
 def dask_client(scheduler: str | None):
     """A ``distributed.Client`` on ``scheduler`` (or the current default client), closed
@@ -666,9 +647,6 @@ def dask_client(scheduler: str | None):
             from None
     client, own = None, False
     if scheduler:
-        refused = _refused(scheduler)
-        if refused:
-            raise InputError(f"cannot connect to the Dask scheduler at {scheduler}: {refused}")
         try:
             client, own = Client(scheduler, timeout="10s"), True
         except Exception as exc:           # refused, timed out, bad address: one line
