@@ -136,9 +136,22 @@ class Terminated(KeyboardInterrupt):
     interrupt runs (temporary files of atomic writes, cache directories, worker pools) runs."""
 
 
+#: The signal that interrupted the command running (SIGINT or SIGTERM), if one did.
+_RECEIVED: list = []
+
+
 def _on_sigterm(signum, frame):
     signal.signal(signal.SIGTERM, signal.SIG_IGN)      # a second one must not cut the cleanup
+    _RECEIVED.append(signum)
     raise Terminated()
+
+
+def _on_sigint(signum, frame):
+    # a second Ctrl-C (a terminal's goes to the whole group, `timeout` signals twice) must not
+    # cut the cleanup either: it ends the worker processes, which keep SIGINT blocked
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _RECEIVED.append(signum)
+    raise KeyboardInterrupt()
 
 
 def _redeliver(hook):
@@ -166,8 +179,8 @@ def _redeliver(hook):
                 sent.set()
                 signal.pthread_kill(main, signum)
             try:
-                if signum == signal.SIGTERM:
-                    signal.signal(signal.SIGTERM, _on_sigterm)   # it ignores a second one
+                # the handler ignores a second one: it is put back for this one
+                signal.signal(signum, _on_sigterm if signum == signal.SIGTERM else _on_sigint)
                 threading.Thread(target=again, daemon=True).start()
                 started = True
                 done.set()
@@ -181,19 +194,34 @@ def _redeliver(hook):
 
 @contextlib.contextmanager
 def _sigterm_as_interrupt():
-    """SIGTERM handled like SIGINT while the command runs, and neither lost in a finalizer
-    (:func:`_redeliver`); the main thread only, the previous handler and hook restored
-    afterwards (``main`` also runs inside tests)."""
+    """SIGTERM handled like SIGINT while the command runs, a second of either ignored while
+    the first one's cleanup runs, neither lost in a finalizer (:func:`_redeliver`); the main
+    thread only, the previous handlers and hook restored afterwards (``main`` also runs inside
+    tests)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     old, hook = signal.signal(signal.SIGTERM, _on_sigterm), sys.unraisablehook
+    old_int = signal.signal(signal.SIGINT, _on_sigint)
     sys.unraisablehook = _redeliver(hook)
     try:
         yield
     finally:
         signal.signal(signal.SIGTERM, old)
+        signal.signal(signal.SIGINT, old_int)
         sys.unraisablehook = hook
+
+
+def _interrupted(terminated: bool, command: bool) -> int:
+    """The one line and exit code of an interrupted command (130 Ctrl-C, 143 SIGTERM).  The
+    process's own command ends now: a second SIGINT or SIGTERM must not cut its shutdown (loky
+    joins its threads at exit; one printed a traceback there)."""
+    if command and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    print(f"{PROG}: " + ("terminated (SIGTERM): temporary files removed" if terminated
+                         else "interrupted"), file=sys.stderr)
+    return 143 if terminated else 130
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -204,6 +232,8 @@ def main(argv: list[str] | None = None) -> int:
     the traceback of an internal error.
     """
     _single_threaded_blas()
+    command = argv is None                 # the process's own command (tests pass argv)
+    _RECEIVED.clear()
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
@@ -225,12 +255,8 @@ def main(argv: list[str] | None = None) -> int:
     except SelectorError as exc:
         _error(exc)
         return exc.exit_code
-    except Terminated:
-        print(f"{PROG}: terminated (SIGTERM): temporary files removed", file=sys.stderr)
-        return 143
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:      # Ctrl-C, or SIGTERM (Terminated)
+        return _interrupted(isinstance(exc, Terminated), command)
     except OSError as exc:
         if exc.filename is None and (exc.errno in _OUTPUT_ERRNOS or _stdout_broken()):
             # stdout closed early (`| head`): stay quiet, like other Unix tools; a full device
@@ -247,6 +273,10 @@ def main(argv: list[str] | None = None) -> int:
         _error(f"{exc.filename}: {exc.strerror or exc}")
         return EXIT_INPUT
     except Exception as exc:              # a bug (MemoryError and RecursionError included)
+        if _RECEIVED and not debug:
+            # raised by a library cleaning up after the interrupt (an interrupted thread
+            # start: "cannot join thread before it is started"): the run was interrupted
+            return _interrupted(_RECEIVED[0] == signal.SIGTERM, command)
         return _internal(exc, debug)
 
 

@@ -508,3 +508,64 @@ def test_an_interrupt_that_lands_in_the_redelivery_hook_itself_is_not_lost(capsy
                 time.sleep(1e-3)
     assert len(calls) == 2
     assert "Exception ignored" not in capsys.readouterr().err
+
+
+#: A command whose cleanup and whose process's shutdown each receive a second SIGINT (a
+#: terminal's Ctrl-C goes to the whole process group, `timeout` signals twice).
+_TWICE = """
+import os, signal, sys, time
+from selector import cli
+
+def run(argv):
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(5)
+    finally:
+        os.kill(os.getpid(), signal.SIGINT)           # the second: during the cleanup
+        time.sleep(0.2)
+        print("cleanup finished", flush=True)
+
+cli._run = run
+sys.argv = ["select-approximants"]
+code = cli.main()
+os.kill(os.getpid(), signal.SIGINT)                   # a third: as the process shuts down
+time.sleep(0.2)
+print("exit", code, flush=True)
+sys.exit(code)
+"""
+
+
+def test_a_second_interrupt_cuts_neither_the_cleanup_nor_the_shutdown():
+    """It cut the cleanup that ends the workers (which keep SIGINT blocked) and killed the
+    process by SIGINT, or printed a traceback from loky's thread join at exit."""
+    import subprocess
+    import sys
+    run = subprocess.run([sys.executable, "-c", _TWICE], capture_output=True, text=True,
+                         timeout=60)
+    assert run.returncode == 130, (run.returncode, run.stderr)
+    assert run.stdout.split("\n")[:2] == ["cleanup finished", "exit 130"], run.stdout
+    assert run.stderr.strip() == "select-approximants: interrupted", run.stderr
+
+
+def test_an_error_a_library_raises_cleaning_up_after_an_interrupt_is_the_interrupt(capsys,
+                                                                                monkeypatch):
+    """An interrupt landing in a thread's start made joblib's cleanup raise "cannot join
+    thread before it is started": the run said "internal error" (exit 4); it was interrupted."""
+    import os
+    import signal
+    import time
+    from selector import cli
+
+    def run(argv):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)
+        except KeyboardInterrupt:
+            raise RuntimeError("cannot join thread before it is started") from None
+
+    monkeypatch.setattr(cli, "_run", run)
+    assert main(["x"]) == 130
+    assert capsys.readouterr().err.strip() == "select-approximants: interrupted"
+    # a bug with no interrupt is still one
+    monkeypatch.setattr(cli, "_run", lambda argv: 1 / 0)
+    assert main(["x"]) == 4
