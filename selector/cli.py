@@ -136,21 +136,38 @@ class Terminated(KeyboardInterrupt):
     interrupt runs (temporary files of atomic writes, cache directories, worker pools) runs."""
 
 
-#: The signal that interrupted the command running (SIGINT or SIGTERM), if one did.
+#: ``(signal, monotonic time)`` of the interrupts of the command running (SIGINT, SIGTERM).
 _RECEIVED: list = []
+
+#: Seconds after an interrupt during which another SIGINT or SIGTERM is ignored: `timeout` and
+#: a terminal's Ctrl-C (sent to the whole process group) signal twice at once, and the second
+#: must not cut the cleanup (it ends the worker processes, which keep SIGINT blocked).  One
+#: after that ends the process at once: the user insists on a cleanup or a shutdown that hangs.
+GRACE_S = 2.0
+
+
+def _first(signum) -> None:
+    _RECEIVED.append((signum, time.monotonic()))
+    signal.signal(signal.SIGINT, _again)
+    signal.signal(signal.SIGTERM, _again)
+
+
+def _again(signum, frame):
+    if time.monotonic() - _RECEIVED[0][1] < GRACE_S:
+        return
+    terminated = _RECEIVED[0][0] == signal.SIGTERM
+    print(f"{PROG}: {'terminated' if terminated else 'interrupted'} again: ended at once "
+          "(temporary files or worker processes may remain)", file=sys.stderr, flush=True)
+    os._exit(143 if terminated else 130)
 
 
 def _on_sigterm(signum, frame):
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)      # a second one must not cut the cleanup
-    _RECEIVED.append(signum)
+    _first(signum)
     raise Terminated()
 
 
 def _on_sigint(signum, frame):
-    # a second Ctrl-C (a terminal's goes to the whole group, `timeout` signals twice) must not
-    # cut the cleanup either: it ends the worker processes, which keep SIGINT blocked
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _RECEIVED.append(signum)
+    _first(signum)
     raise KeyboardInterrupt()
 
 
@@ -207,18 +224,30 @@ def _sigterm_as_interrupt():
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
-        signal.signal(signal.SIGINT, old_int)
         sys.unraisablehook = hook
+        _PREVIOUS[:] = [(signal.SIGTERM, old), (signal.SIGINT, old_int)]
+        if not _RECEIVED:
+            _restore()
+        # interrupted: the second-interrupt handler stays until ``main`` returns (one landing
+        # as the previous handler came back killed the process by SIGINT)
+
+
+#: The handlers :func:`_sigterm_as_interrupt` replaced, while an interrupted command ends.
+_PREVIOUS: list = []
+
+
+def _restore() -> None:
+    for signum, handler in _PREVIOUS:
+        signal.signal(signum, handler)
+    _PREVIOUS.clear()
 
 
 def _interrupted(terminated: bool, command: bool) -> int:
     """The one line and exit code of an interrupted command (130 Ctrl-C, 143 SIGTERM).  The
-    process's own command ends now: a second SIGINT or SIGTERM must not cut its shutdown (loky
-    joins its threads at exit; one printed a traceback there)."""
-    if command and threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    process's own command ends now: another SIGINT or SIGTERM is handled as during the cleanup
+    (:data:`GRACE_S`; loky joins its threads at exit, and one cut there printed a traceback)."""
+    if command and threading.current_thread() is threading.main_thread() and not _RECEIVED:
+        _first(signal.SIGTERM if terminated else signal.SIGINT)    # not from a signal
     print(f"{PROG}: " + ("terminated (SIGTERM): temporary files removed" if terminated
                          else "interrupted"), file=sys.stderr)
     return 143 if terminated else 130
@@ -237,6 +266,26 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
+    try:
+        code = _main(argv, command, debug)
+    finally:
+        if not command:                    # a call from Python (tests): its handlers back
+            _restore()
+    if command and _RECEIVED:
+        # interrupted, its cleanup done: the process ends now, without waiting at exit for
+        # threads still running a task (a thread pool's, up to its deadline) and without a
+        # window in which a second signal finds the default handler back (status -2)
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError, AttributeError):
+                pass
+        os._exit(code)
+    return code
+
+
+def _main(argv: list[str], command: bool, debug: bool) -> int:
+    """:func:`main` once its arguments are read: the command, its errors as exit codes."""
     try:
         with _sigterm_as_interrupt():
             code = _run(argv)
@@ -276,7 +325,7 @@ def main(argv: list[str] | None = None) -> int:
         if _RECEIVED and not debug:
             # raised by a library cleaning up after the interrupt (an interrupted thread
             # start: "cannot join thread before it is started"): the run was interrupted
-            return _interrupted(_RECEIVED[0] == signal.SIGTERM, command)
+            return _interrupted(_RECEIVED[0][0] == signal.SIGTERM, command)
         return _internal(exc, debug)
 
 

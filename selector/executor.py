@@ -29,6 +29,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, wait
 from contextlib import contextmanager
@@ -152,6 +153,16 @@ def _dead_workers(executor) -> bool:
     return any(p.exitcode not in (None, 0) for p in list(procs.values()))
 
 
+def _kill_workers(executor) -> None:
+    """SIGKILL every live worker process of the loky ``executor`` (its ``_processes``)."""
+    for p in list((getattr(executor, "_processes", None) or {}).values()):
+        if p.exitcode is None:
+            try:
+                os.kill(p.pid, getattr(signal, "SIGKILL", signal.SIGTERM))
+            except OSError:                # already gone
+                pass
+
+
 def _unhang(executor) -> None:
     """End a loky pool whose manager waits forever for a result: a worker killed while it
     wrote one leaves half a message in the result pipe (loky's manager then blocks in its
@@ -159,17 +170,16 @@ def _unhang(executor) -> None:
     workers block on it).  Every worker process is killed and this process's end of the pipe
     closed, so that the read ends (the manager thread exits, and with it the wait for it at
     interpreter exit); the caller runs the tasks again on a fresh pool."""
-    for p in list((getattr(executor, "_processes", None) or {}).values()):
-        if p.exitcode is None:
-            try:
-                os.kill(p.pid, getattr(signal, "SIGKILL", signal.SIGTERM))
-            except OSError:                # already gone
-                pass
+    _kill_workers(executor)
     queue = getattr(executor, "_result_queue", None)
     try:
         queue._writer.close()
     except Exception:                      # no such pipe (another loky): nothing to close
         pass
+
+
+#: Per thread: inside loky's start of a pool's workers (:func:`_workers_keep_sigint_blocked`).
+_STARTING = threading.local()
 
 
 def _workers_keep_sigint_blocked() -> None:
@@ -179,30 +189,53 @@ def _workers_keep_sigint_blocked() -> None:
     Ctrl-C signals the terminal's whole process group: a worker still starting (its ``site``,
     numpy) died of it printing a ``KeyboardInterrupt`` traceback (about one run in two when
     interrupted as the workers start).  The interrupt is the selecting process's to handle: it
-    ends its workers (``shutdown(kill_workers=True)``, joblib's abort).  loky starts every
-    worker through ``fork_exec``, from the thread that asks for it or from its manager thread,
-    and a child inherits that thread's signal mask: so the thread blocks SIGINT only while it
-    forks (one arriving then is delivered right after), as loky's own resource tracker is
-    started.  Where loky starts its workers otherwise, nothing changes.
+    ends its workers (``shutdown(kill_workers=True)``, joblib's abort).  A child inherits the
+    signal mask of the thread that forks it: the thread blocks SIGINT for loky's ``fork_exec``
+    (not before it: starting the resource trackers unblocks it), as loky starts its own
+    resource tracker.  When the workers are started by a pool (``_adjust_process_count``, of
+    loky's executors and joblib's alike, from the thread asking for them or loky's manager
+    thread) SIGINT stays blocked until the pool has registered them all: an interrupt arriving
+    meanwhile is delivered then, once the pool's shutdown knows every worker to end.  Where
+    loky starts its workers otherwise, nothing changes.
     """
     try:
         from joblib.externals.loky.backend import fork_exec as module
+        from joblib.externals.loky.process_executor import ProcessPoolExecutor as Pool
     except ImportError:                    # another joblib: its workers as they were
         return
     spawn = getattr(module, "fork_exec", None)
-    if spawn is None or getattr(spawn, "keeps_sigint_blocked", False) \
-            or not hasattr(signal, "pthread_sigmask"):
+    adjust = getattr(Pool, "_adjust_process_count", None)
+    if spawn is None or adjust is None or not hasattr(signal, "pthread_sigmask") \
+            or getattr(spawn, "keeps_sigint_blocked", False):
         return
+
+    def unblocking(before):
+        if signal.SIGINT not in before:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
     @functools.wraps(spawn)
     def fork_exec(*args, **kwargs):
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        before = signal.pthread_sigmask(signal.SIG_BLOCK, ())          # only looks
         try:
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
             return spawn(*args, **kwargs)
         finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+            if not getattr(_STARTING, "inside", False):     # else: once all are registered
+                unblocking(before)
+
+    @functools.wraps(adjust)
+    def _adjust_process_count(self, *args, **kwargs):
+        before, outer = signal.pthread_sigmask(signal.SIG_BLOCK, ()), \
+            getattr(_STARTING, "inside", False)
+        _STARTING.inside = True
+        try:
+            return adjust(self, *args, **kwargs)
+        finally:
+            _STARTING.inside = outer
+            if not outer:
+                unblocking(before)
     fork_exec.keeps_sigint_blocked = True
-    module.fork_exec = fork_exec
+    module.fork_exec, Pool._adjust_process_count = fork_exec, _adjust_process_count
 
 
 class JoblibPool:
@@ -233,7 +266,12 @@ class JoblibPool:
             self._parallel = None
         if self._executor is not None:
             # interrupted (Ctrl-C, SIGTERM) or failed: the workers go now, running tasks too
-            self._executor.shutdown(wait=not (exc and exc[0] is not None), **self._kill)
+            failed = bool(exc and exc[0] is not None)
+            self._executor.shutdown(wait=not failed, **self._kill)
+            if failed and self._kill:
+                # loky's manager thread kills them; one interrupted as it started the workers
+                # never started its manager, and the workers keep SIGINT blocked
+                _kill_workers(self._executor)
             self._executor = None
 
     def _fresh(self):

@@ -341,10 +341,10 @@ def _fraction(field, value, file, block, **kw) -> float:
     except SettingError:
         if percent(value) is not value:                        # a percentage: as written
             shown = show_value(value)
-        elif isinstance(value, (int, float)) and not isinstance(value, bool) \
-                and math.isfinite(value):
+        elif isinstance(value, float) and math.isfinite(value) or \
+                isinstance(value, int) and not isinstance(value, bool) and abs(value) < 1e15:
             shown = f"{show_value(value)} ({100 * value:g} %)"
-        else:
+        else:                              # not a number, or too large to say so usefully
             raise
         raise SettingError(field, f"must be {kw.get('what', 'a number')}, got {shown}",
                            file=file, block=block) from None

@@ -510,13 +510,14 @@ def test_an_interrupt_that_lands_in_the_redelivery_hook_itself_is_not_lost(capsy
     assert "Exception ignored" not in capsys.readouterr().err
 
 
-#: A command whose cleanup and whose process's shutdown each receive a second SIGINT (a
-#: terminal's Ctrl-C goes to the whole process group, `timeout` signals twice).
+#: A command whose cleanup receives a second SIGINT (a terminal's Ctrl-C goes to the whole
+#: process group, `timeout` signals twice), and which leaves a thread running a long task.
 _TWICE = """
-import os, signal, sys, time
+import os, signal, sys, threading, time
 from selector import cli
 
 def run(argv):
+    threading.Thread(target=time.sleep, args=(60,)).start()     # a pool's thread, busy
     try:
         os.kill(os.getpid(), signal.SIGINT)
         time.sleep(5)
@@ -527,24 +528,25 @@ def run(argv):
 
 cli._run = run
 sys.argv = ["select-approximants"]
-code = cli.main()
-os.kill(os.getpid(), signal.SIGINT)                   # a third: as the process shuts down
-time.sleep(0.2)
-print("exit", code, flush=True)
-sys.exit(code)
+sys.exit(cli.main())
 """
 
 
-def test_a_second_interrupt_cuts_neither_the_cleanup_nor_the_shutdown():
-    """It cut the cleanup that ends the workers (which keep SIGINT blocked) and killed the
-    process by SIGINT, or printed a traceback from loky's thread join at exit."""
+def test_a_second_interrupt_cuts_neither_the_cleanup_nor_the_exit():
+    """A second SIGINT cut the cleanup that ends the workers (which keep SIGINT blocked) and
+    killed the process by SIGINT, or printed a traceback from loky's thread join at exit; and
+    the interrupted process waited at exit for a thread still running its task (10 s with
+    --backend threading).  Now: the cleanup finishes, the process ends at once, 130."""
     import subprocess
     import sys
+    import time
+    t = time.monotonic()
     run = subprocess.run([sys.executable, "-c", _TWICE], capture_output=True, text=True,
                          timeout=60)
     assert run.returncode == 130, (run.returncode, run.stderr)
-    assert run.stdout.split("\n")[:2] == ["cleanup finished", "exit 130"], run.stdout
+    assert run.stdout == "cleanup finished\n", run.stdout
     assert run.stderr.strip() == "select-approximants: interrupted", run.stderr
+    assert time.monotonic() - t < 20                    # not the thread's 60 s
 
 
 def test_an_error_a_library_raises_cleaning_up_after_an_interrupt_is_the_interrupt(capsys,
@@ -569,3 +571,48 @@ def test_an_error_a_library_raises_cleaning_up_after_an_interrupt_is_the_interru
     # a bug with no interrupt is still one
     monkeypatch.setattr(cli, "_run", lambda argv: 1 / 0)
     assert main(["x"]) == 4
+
+
+#: A command whose cleanup hangs (a minute).
+_HANGS = """
+import os, signal, sys, time
+from selector import cli
+
+cli.GRACE_S = 0.3
+def run(argv):
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(5)
+    finally:
+        print("cleaning up", flush=True)
+        time.sleep(60)
+
+cli._run = run
+sys.argv = ["select-approximants"]
+sys.exit(cli.main())
+"""
+
+
+def test_an_interrupt_after_the_grace_ends_a_hanging_cleanup_at_once():
+    """Another interrupt is ignored only briefly after the first (GRACE_S): one after that
+    ends a cleanup that hangs, at once, saying so (it made the process deaf to everything but
+    SIGKILL)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    p = subprocess.Popen([sys.executable, "-c", _HANGS], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    try:
+        assert p.stdout.readline().strip() == "cleaning up"
+        time.sleep(0.5)                                 # past the grace
+        t = time.monotonic()
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=20)
+        assert time.monotonic() - t < 10
+    finally:
+        p.kill()
+        p.wait()
+    assert p.returncode == 130, (p.returncode, err)
+    assert err.strip() == ("select-approximants: interrupted again: ended at once (temporary "
+                           "files or worker processes may remain)"), err

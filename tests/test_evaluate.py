@@ -274,3 +274,11 @@ def test_a_row_refined_before_is_remembered_not_zoomed_again(monkeypatch):
     per, at = ev.refine(rows[0])
     own = LowRankEvaluator(eng, band_grid(50.0), slots, cands).refine(rows[0])
     assert np.array_equal(per, own[0]) and np.array_equal(at, own[1])
+    # the memory is bounded, also by calls mixing remembered and new rows
+    import selector.selection.evaluate as evaluate
+    monkeypatch.setattr(evaluate, "_ROWS_HELD", 2)
+    small = LowRankEvaluator(eng, band_grid(50.0), slots, cands)
+    small.refine_many(rows[:1])
+    for r in rng.integers(0, 4, (6, len(slots))):
+        small.refine_many(np.vstack([rows[0], r]))
+    assert len(small._refined_rows) <= 2

@@ -384,11 +384,16 @@ def test_tasks_on_worker_processes_keep_their_freed_memory_for_reuse():
 
 #: Where SIGINT is blocked: in loky workers of each way a pool runs them, and in this process.
 _SIGINT_MASKS = """
-import json, os, signal, sys
+import json, os, signal, sys, time
 from selector.executor import JoblibPool
 
 def blocked(*_):
+    time.sleep(0.3)                          # every worker gets a task
     return signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, []), os.getpid()
+
+def fresh():                                 # joblib's shared executor: its workers anew
+    from joblib.externals.loky import get_reusable_executor
+    get_reusable_executor().shutdown(wait=True, kill_workers=True)
 
 out = {}
 with JoblibPool(2, backend="loky") as pool:
@@ -396,6 +401,7 @@ with JoblibPool(2, backend="loky") as pool:
     out["submit"] = [pool.submit(blocked).result()]
 with JoblibPool(2, backend="loky") as pool:
     out["map"] = pool.map(blocked, range(4))
+fresh()
 out["imap"] = [r for _, r in JoblibPool(2, backend="loky").imap(blocked, range(4))]
 out["here"] = [blocked()]
 print(json.dumps(out))
@@ -417,6 +423,53 @@ def test_loky_workers_keep_sigint_blocked_from_their_start_and_this_process_does
     for way, results in out.items():
         assert results and all(pid != here[1] for _, pid in results), way
         assert all(blocked for blocked, _ in results), way
+        if way != "submit":                  # both workers ran tasks: both were checked
+            assert len({pid for _, pid in results}) == 2, (way, results)
+
+
+#: An interrupt that arrives while loky starts a pool's workers (held back until they are
+#: registered), then whether any of them is still alive.
+_INTERRUPTED_START = """
+import json, os, signal, time
+from joblib.externals.loky.process_executor import ProcessPoolExecutor as Pool
+start = Pool._adjust_process_count
+
+def adjust(self, *args):
+    start(self, *args)
+    os.kill(os.getpid(), signal.SIGINT)       # blocked now: delivered once they are registered
+
+Pool._adjust_process_count = adjust
+from selector.executor import JoblibPool
+pids = []
+try:
+    with JoblibPool(2, backend="loky") as pool:
+        ex = pool._fresh()
+        pool.submit(os.getpid)
+except KeyboardInterrupt:
+    pids = [p.pid for p in ex._processes.values()]
+time.sleep(1.0)
+
+def alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except FileNotFoundError:
+        return False
+print(json.dumps({"pids": pids, "alive": [p for p in pids if alive(p)]}))
+"""
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="reads /proc")
+def test_an_interrupt_as_loky_starts_the_workers_leaves_none_of_them_running():
+    """The interrupt waits until the workers are registered, and the pool's exit kills them
+    even though loky's manager thread (which kills them on shutdown) never started; they keep
+    SIGINT blocked, so nothing else would end them (a review found one left running)."""
+    import subprocess
+    import sys
+    run = subprocess.run([sys.executable, "-c", _INTERRUPTED_START], capture_output=True,
+                         text=True, timeout=120, check=True)
+    out = json.loads(run.stdout)
+    assert len(out["pids"]) == 2 and out["alive"] == [], out
 
 
 class _Waiting:

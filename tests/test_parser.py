@@ -192,7 +192,7 @@ def test_input_delayed_or_differentiated(eq, frag):
     ({"output": "p9", "input": "u"}, "channel output 'p9' is not a variable"),
     ({"output": "y", "input": "y"}, "channel input 'y' is not an input"),
     ({"output": "y"}, "no input: a channel is"),
-    ({"output": "y", "input": "u", "gain": 2}, "term 'gain': unknown key 'gain': a channel is"),
+    ({"output": "y", "input": "u", "gain": 2}, "term 'gain': unknown key: a channel is"),
     ("y", "a channel is {output: VARIABLE, input: INPUT}"),
     ({"output": "y", "input": "w"}, "input 'w' enters no equation"),
 ])

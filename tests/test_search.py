@@ -194,7 +194,8 @@ def test_bad_settings():
 
 
 @pytest.mark.parametrize("tolerance, shown", [("150%", "got '150%'"), (2.0, "got 2.0 (200 %)"),
-                                               (-0.1, "got -0.1 (-10 %)"), ("abc", "got 'abc'")])
+                                               (-0.1, "got -0.1 (-10 %)"), ("abc", "got 'abc'"),
+                                               (10 ** 400, "0000")])   # no OverflowError
 def test_a_bad_fraction_is_shown_as_written_and_as_a_percentage(tolerance, shown):
     """``--tolerance 200%`` said "got 2.0" (the fraction it reads as): the value is shown as
     written, and a number as a percentage too."""

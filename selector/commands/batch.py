@@ -278,7 +278,7 @@ def _check(args, variants, settings, progress) -> int:
             # the check's "not searched" is answered by this search
             lines[0] = lines[0].removesuffix(NOT_SEARCHED)
             lines.append(f"{args.check}: no robust set with fewer states was found on every "
-                         f"variant (the batch's search: {r.added_states} states"
+                         f"variant (the batch's search: {added(r.added_states)}"
                          + (")" if r.feasible else ", none feasible)"))
     console = Console(args)
     console.report("\n".join(lines), headline=lines[0])

@@ -287,8 +287,8 @@ def _cheaper_text(best, states: int, what: str) -> str:
         return f"; the search found no {what} with fewer states"
     why = {"time": "the search stopped at its time limit",
            "budget": "the search stopped at its budget"}.get(best.stopped_by, "not searched")
-    return (f"; no {what} with fewer states was found (none with at most {lower - 1} added "
-            f"states, proven; {lower} to {states - 1}: {why})" if lower > 0 else
+    return (f"; no {what} with fewer states was found (none with at most "
+            f"{added(lower - 1)}, proven; {lower} to {states - 1}: {why})" if lower > 0 else
             f"; no {what} with fewer states was found ({why}; nothing proven)")
 
 

@@ -430,7 +430,7 @@ class _Builder(EquationCompiler):
                 keys = set(spec) if isinstance(spec, dict) else set()
                 extra = sorted(map(str, keys - {"output", "input"}))
                 missing = sorted({"output", "input"} - keys) if keys else []
-                why = (f"unknown key {show_value(extra[0])}: " if extra else
+                why = ("unknown key: " if extra else
                        f"no {missing[0]}: " if missing else "")
                 self.error(f"{why}a channel is {{output: VARIABLE, input: INPUT}}", field=where,
                            term=extra[0] if extra else None)

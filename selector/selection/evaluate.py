@@ -546,10 +546,10 @@ class LowRankEvaluator:
                 for r in rows]
         new = [k for k, key in enumerate(keys) if key not in done]
         if len(new) < len(rows):
-            for key, res in zip([keys[k] for k in new], self.refine_many(rows[new], rounds,
-                                                                         points, peaks)):
-                done[key] = res
-            return [(done[key][0].copy(), done[key][1].copy()) for key in keys]
+            fresh = dict(zip([keys[k] for k in new],
+                             self.refine_many(rows[new], rounds, points, peaks)))  # held there
+            return [(r[0].copy(), r[1].copy()) for r in (fresh.get(key) or done[key]
+                                                         for key in keys)]
         out = self._zoom(rows, rounds, points, peaks)
         if len(done) < _ROWS_HELD:
             done.update((key, (best.copy(), at.copy())) for key, (best, at) in zip(keys, out))

@@ -124,8 +124,9 @@ def stop_warning(stopped_by: str, limits: Limits, searched_up_to: int, by: str =
     >>> stop_warning("workers", Limits(), 4, lost="the scheduler went away")
     'search stopped when it lost its workers (the scheduler went away): every combination with at most 4 added states was checked, larger ones were not'
     """
-    done = (f"every combination with at most {searched_up_to} added states was checked, larger "
-            "ones were not" if searched_up_to >= 0 else "no combination was checked")
+    plural = "" if searched_up_to == 1 else "s"     # (output.format.added is a layer above)
+    done = (f"every combination with at most {searched_up_to} added state{plural} was checked, "
+            "larger ones were not" if searched_up_to >= 0 else "no combination was checked")
     by = f" ({by})" if by else ""
     if stopped_by == "workers":
         return f"search stopped when it lost its workers{f' ({lost})' if lost else ''}{by}: {done}"
