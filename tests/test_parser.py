@@ -194,6 +194,7 @@ def test_input_delayed_or_differentiated(eq, frag):
     ({"output": "y"}, "no input: a channel is"),
     ({"output": "y", "input": "u", "gain": 2}, "term 'gain': unknown key: a channel is"),
     ("y", "a channel is {output: VARIABLE, input: INPUT}"),
+    ({}, "no input: a channel is"),
     ({"output": "y", "input": "w"}, "input 'w' enters no equation"),
 ])
 def test_channel_naming_missing_variable(channel, frag):

@@ -429,7 +429,7 @@ class _Builder(EquationCompiler):
             if not isinstance(spec, dict) or set(spec) != {"output", "input"}:
                 keys = set(spec) if isinstance(spec, dict) else set()
                 extra = sorted(map(str, keys - {"output", "input"}))
-                missing = sorted({"output", "input"} - keys) if keys else []
+                missing = sorted({"output", "input"} - keys) if isinstance(spec, dict) else []
                 why = ("unknown key: " if extra else
                        f"no {missing[0]}: " if missing else "")
                 self.error(f"{why}a channel is {{output: VARIABLE, input: INPUT}}", field=where,
