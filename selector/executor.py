@@ -225,15 +225,13 @@ def _workers_keep_sigint_blocked() -> None:
 
     @functools.wraps(adjust)
     def _adjust_process_count(self, *args, **kwargs):
-        before, outer = signal.pthread_sigmask(signal.SIG_BLOCK, ()), \
-            getattr(_STARTING, "inside", False)
+        before = signal.pthread_sigmask(signal.SIG_BLOCK, ())
         _STARTING.inside = True
         try:
             return adjust(self, *args, **kwargs)
         finally:
-            _STARTING.inside = outer
-            if not outer:
-                unblocking(before)
+            _STARTING.inside = False
+            unblocking(before)
     fork_exec.keeps_sigint_blocked = True
     module.fork_exec, Pool._adjust_process_count = fork_exec, _adjust_process_count
 
@@ -264,14 +262,15 @@ class JoblibPool:
         if self._parallel is not None:
             self._parallel.__exit__(*exc)
             self._parallel = None
-        if self._executor is not None:
-            # interrupted (Ctrl-C, SIGTERM) or failed: the workers go now, running tasks too
-            failed = bool(exc and exc[0] is not None)
-            self._executor.shutdown(wait=not failed, **self._kill)
-            if failed and self._kill:
+        if exc and exc[0] is not None:   # interrupted (Ctrl-C, SIGTERM) or failed
+            executor = self._executor
+            self.stop()                    # the workers go now, running tasks too
+            if executor is not None and self._kill:
                 # loky's manager thread kills them; one interrupted as it started the workers
-                # never started its manager, and the workers keep SIGINT blocked
-                _kill_workers(self._executor)
+                # never started, and the workers keep SIGINT blocked
+                _kill_workers(executor)
+        elif self._executor is not None:
+            self._executor.shutdown(wait=True, **self._kill)
             self._executor = None
 
     def _fresh(self):

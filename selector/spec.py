@@ -336,22 +336,13 @@ def percent_text(x: float) -> str:
 def _fraction(field, value, file, block, **kw) -> float:
     """A fraction setting: a number, or a percentage string (``5%``) as on the command line
     (a bad one is shown as written and as a percentage: ``got '200%'``, ``got 2.0 (200 %)``)."""
-    try:
-        return _number(field, percent(value), file, block, **kw)
-    except SettingError:
-        if percent(value) is not value:                        # a percentage: as written
-            shown = show_value(value)
-        elif isinstance(value, float) and math.isfinite(value) or \
-                isinstance(value, int) and not isinstance(value, bool) and abs(value) < 1e15:
-            shown = f"{show_value(value)} ({100 * value:g} %)"
-        else:                              # not a number, or too large to say so usefully
-            raise
-        raise SettingError(field, f"must be {kw.get('what', 'a number')}, got {shown}",
-                           file=file, block=block) from None
+    read = percent(value)
+    return _number(field, read, file, block, written=value if read is not value else None,
+                   as_percent=True, **kw)
 
 
 def _number(field, value, file, block, *, low=None, high=None, low_open=True, high_open=True,
-            what="a number") -> float:
+            what="a number", written=None, as_percent=False) -> float:
     bad = isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating))
     try:
         v = math.nan if bad else float(value)
@@ -360,7 +351,12 @@ def _number(field, value, file, block, *, low=None, high=None, low_open=True, hi
     ok = math.isfinite(v) and (low is None or (v > low if low_open else v >= low)) and \
         (high is None or (v < high if high_open else v <= high))
     if not ok:
-        raise SettingError(field, f"must be {what}, got {show_value(value)}", file=file, block=block)
+        # as the user wrote it (``written``: a percentage), a fraction as a percentage too
+        shown = show_value(value if written is None else written)
+        if as_percent and written is None and math.isfinite(v) and \
+                (isinstance(value, float) or abs(v) < 1e15):
+            shown += f" ({100 * v:g} %)"
+        raise SettingError(field, f"must be {what}, got {shown}", file=file, block=block)
     return value if isinstance(value, (int, float)) else v    # as written (records keep 50, not 50.0)
 
 

@@ -544,16 +544,13 @@ class LowRankEvaluator:
         done = self._refined_rows
         keys = [(tuple(self.candidates[i][c] for i, c in enumerate(r)), rounds, points, peaks)
                 for r in rows]
-        new = [k for k, key in enumerate(keys) if key not in done]
-        if len(new) < len(rows):
-            fresh = dict(zip([keys[k] for k in new],
-                             self.refine_many(rows[new], rounds, points, peaks)))  # held there
-            return [(r[0].copy(), r[1].copy()) for r in (fresh.get(key) or done[key]
-                                                         for key in keys)]
-        out = self._zoom(rows, rounds, points, peaks)
+        todo = list(dict.fromkeys(key for key in keys if key not in done))     # each set once
+        found = dict(zip(todo, self._zoom(rows[[keys.index(key) for key in todo]], rounds,
+                                          points, peaks))) if todo else {}
         if len(done) < _ROWS_HELD:
-            done.update((key, (best.copy(), at.copy())) for key, (best, at) in zip(keys, out))
-        return out
+            done.update(found)
+        # the caller's copies: what it changes is not remembered
+        return [tuple(x.copy() for x in (found.get(key) or done[key])) for key in keys]
 
     def _zoom(self, rows, rounds: int, points: int, peaks: int):
         """:meth:`refine_many` without the memory of rows done."""
