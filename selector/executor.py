@@ -106,6 +106,40 @@ def _in_worker(fn, *args):
     return fn(*args)
 
 
+#: Seconds between two looks of a local worker process at the process that started it.
+PARENT_LOOK_S = 0.5
+_WATCHED: list = []
+
+
+def _watch_parent(parent: int) -> None:
+    """On a local worker process: end it once ``parent``, the selecting process that started
+    it, is gone; once per process (nothing on the selecting process itself).
+
+    A selecting process that dies uncleanly (SIGKILL, a crash, a CI job's hard kill) cannot end
+    its workers: a busy loky worker ran its task to the end (an upper-bound search to its
+    deadline, an unlimited one for ever) and an idle one waited :data:`IDLE_S` for work.  Its
+    parent gone, a process is given another (init or a subreaper): a thread of the worker looks
+    every :data:`PARENT_LOOK_S`.  ``prctl(PR_SET_PDEATHSIG)`` would not do: it follows the
+    thread that forked the worker, and loky forks from its manager thread too.
+    """
+    if _WATCHED or os.getpid() == parent:
+        return
+    _WATCHED.append(parent)
+
+    def look():
+        while os.getppid() == parent:
+            time.sleep(PARENT_LOOK_S)
+        os._exit(1)                        # its results have nobody to go to
+    threading.Thread(target=look, name="selector-parent-watch", daemon=True).start()
+
+
+def _on_local_worker(parent: int, fn, *args):
+    """``fn(*args)`` on a worker process of :class:`JoblibPool`: watching ``parent``
+    (:func:`_watch_parent`), its freed memory kept for reuse (:func:`_in_worker`)."""
+    _watch_parent(parent)
+    return _in_worker(fn, *args)
+
+
 def _dask_task(fn, *args) -> tuple:
     """``client.submit``'s positional arguments for ``fn(*args)`` on a Dask worker process."""
     return (_in_worker, fn, *args)
@@ -285,13 +319,18 @@ class JoblibPool:
         from joblib.externals.loky import ProcessPoolExecutor
         if self._executor is not None:
             self._executor.shutdown(wait=False, kill_workers=True)
-        self._executor = ProcessPoolExecutor(max_workers=self.n_jobs, timeout=IDLE_S)
+        # the workers watch this process from their start (an idle one too), not from a task
+        self._executor = ProcessPoolExecutor(max_workers=self.n_jobs, timeout=IDLE_S,
+                                             initializer=_watch_parent, initargs=(os.getpid(),))
         self._kill = {"kill_workers": True}
         return self._executor
 
     def _task(self, fn):
-        """``fn`` as the workers run it: on processes, with their freed memory kept."""
-        return fn if self.backend == "threading" else functools.partial(_in_worker, fn)
+        """``fn`` as the workers run it: on processes, with their freed memory kept and the
+        selecting process watched (:func:`_on_local_worker`)."""
+        if self.backend == "threading":
+            return fn
+        return functools.partial(_on_local_worker, os.getpid(), fn)
 
     def submit(self, fn, *args):
         """``fn(*args)`` on a worker of this pool (a process even when ``n_jobs`` is 1): a

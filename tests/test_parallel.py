@@ -472,6 +472,54 @@ def test_an_interrupt_as_loky_starts_the_workers_leaves_none_of_them_running():
     assert len(out["pids"]) == 2 and out["alive"] == [], out
 
 
+#: A selecting process with loky workers of both kinds (joblib's shared ones, a pool's own),
+#: one of them busy for two minutes: it prints their pids, then waits to be killed.
+_ORPHANED = """
+import os, time
+from selector.executor import JoblibPool
+
+def pid(*_):
+    time.sleep(0.2)                          # every worker gets a task
+    return os.getpid()
+
+pool = JoblibPool(2, backend="loky")
+pids = set(pool.map(pid, range(4)))
+pids |= {p for _, p in pool.stream(pid, [() for _ in range(4)])}
+busy = pool.submit(time.sleep, 120)
+print(" ".join(map(str, sorted(pids))), flush=True)
+time.sleep(120)
+"""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="reads /proc")
+def test_workers_end_soon_after_the_selecting_process_is_killed():
+    """A selecting process killed with SIGKILL (a CI job's hard kill) cannot end its workers:
+    they ran on, a busy one to the end of its task, an idle one for minutes.  Each worker
+    watches the process that started it and ends within a second of its death."""
+    import subprocess
+    import sys
+    proc = subprocess.Popen([sys.executable, "-c", _ORPHANED], stdout=subprocess.PIPE,
+                            text=True)
+    try:
+        pids = [int(p) for p in proc.stdout.readline().split()]
+        assert len(pids) >= 3 and all(_alive(p) for p in pids), pids
+    finally:
+        proc.kill()
+        proc.wait()
+    deadline = time.monotonic() + 10.0
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert [p for p in pids if _alive(p)] == [], pids
+
+
 class _Waiting:
     """A future whose wait is interrupted (Ctrl-C or SIGTERM arrive while auto looks at it)."""
 
