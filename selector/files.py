@@ -48,8 +48,8 @@ from pathlib import Path
 from .errors import InputError
 
 __all__ = ["json_number", "write_text", "write_bytes", "atomic_output", "read_text",
-           "check_output_path", "check_output_dir", "make_parents", "is_stdio", "MAX_INPUT_BYTES", "STDIO",
-           "json_text", "stdin_sha256"]
+           "check_output_path", "check_output_dir", "refuse_overwriting", "make_parents", "is_stdio",
+           "MAX_INPUT_BYTES", "STDIO", "json_text", "stdin_sha256"]
 
 #: The path that means standard input (reading) or standard output (writing).
 STDIO = "-"
@@ -458,3 +458,49 @@ def check_output_dir(directory: str | os.PathLike, what: str) -> Path:
         return d
     _creatable_dir(d, d, what)
     return d
+
+
+def refuse_overwriting(outputs, inputs=()) -> None:
+    """Refuse, before any work, an output file that would overwrite an input or another output.
+
+    ``outputs`` and ``inputs`` are ``(name, path)`` pairs, the name saying in the message what
+    the path is (``"--json"``, ``"the engine file"``); standard input or output (``-``) and
+    None are passed over.  Two paths are the same file when they resolve to one (symbolic
+    links followed) or, both existing, are one file (hard links).
+
+    Raises
+    ------
+    InputError
+        One line naming both.
+
+    Examples
+    --------
+    >>> _ = (tmp / "engine.yaml").write_text("")
+    >>> refuse_overwriting([("--json", tmp / "sel.json")], [("the engine file", tmp / "engine.yaml")])
+    >>> refuse_overwriting([("--json", tmp / "engine.yaml")], [("the engine file", tmp / "engine.yaml")])
+    Traceback (most recent call last):
+    ...
+    selector.errors.InputError: --json .../engine.yaml is the engine file: an output may not overwrite an input
+    >>> refuse_overwriting([("--json", tmp / "a.json"), ("--lock", tmp / "a.json")])
+    Traceback (most recent call last):
+    ...
+    selector.errors.InputError: --json and --lock name the same file .../a.json: one would overwrite the other
+    """
+    def same(a, b) -> bool:
+        if os.path.realpath(a) == os.path.realpath(b):
+            return True
+        try:
+            return os.path.samefile(a, b)
+        except OSError:                    # one of them does not exist (yet)
+            return False
+
+    named = [(n, os.fspath(p)) for n, p in outputs if p is not None and not is_stdio(p)]
+    sources = [(n, os.fspath(p)) for n, p in inputs if p is not None and not is_stdio(p)]
+    for i, (name, path) in enumerate(named):
+        for other, earlier in named[:i]:
+            if same(path, earlier):
+                raise InputError(f"{other} and {name} name the same file {path}: one would "
+                                 "overwrite the other")
+        for what, source in sources:
+            if same(path, source):
+                raise InputError(f"{name} {path} is {what}: an output may not overwrite an input")

@@ -533,6 +533,41 @@ def test_output_checks():
     assert check_output_path("/dev/null", "JSON") == Path("/dev/null")
 
 
+def test_an_output_may_not_overwrite_an_input_or_another_output(write, cli, tmp_path):
+    """A review found ``--json engine.yaml`` replacing the engine file, ``--check L --json L``
+    the lock checked, and ``--json F --lock F`` one output the other (exit 0 each time)."""
+    engine = write("g.yaml", ONE.read_text())
+    text = Path(engine).read_text()
+    (tmp_path / "link.yaml").symlink_to(engine)
+    os.link(engine, tmp_path / "hard.yaml")
+    for argv, fragment in (
+            ([engine, "--json", engine], f"--json {engine} is the engine file"),
+            ([engine, "--json", str(tmp_path / "link.yaml")], "is the engine file"),
+            ([engine, "--export", str(tmp_path / "hard.yaml")], "is the engine file"),
+            ([engine, engine, "--csv", engine], "is the engine file"),         # a batch
+            ([engine, "--json", str(tmp_path / "a.json"), "--lock", str(tmp_path / "a.json")],
+             "--json and --lock name the same file")):
+        one_line(*cli([*argv, "--no-progress"]), 2, fragment)
+        assert Path(engine).read_text() == text and not (tmp_path / "a.json").exists()
+    lock = str(tmp_path / "g.lock.json")
+    assert cli([engine, "--lock", lock, "-q"])[0] == 0
+    locked = Path(lock).read_text()
+    one_line(*cli([engine, "--check", lock, "--json", lock]), 2, "is the lock checked")
+    assert Path(lock).read_text() == locked
+    sweep = write("sw.yaml", "engine: g.yaml\ndelays: {tau: [0.001]}\n")
+    one_line(*cli(["--sweep", sweep, "--json", sweep]), 2, "is the sweep file")
+    one_line(*cli(["--sweep", sweep, "--lock", engine]), 2, "is the sweep's engine file")
+    assert Path(engine).read_text() == text
+    gg = write("gg.yaml", (ROOT / "engines" / "gas_generator.yaml").read_text())
+    one_line(*cli(["map", gg, "--x", "tau22:80%:120%:3", "--y", "tau22r:80%:120%:3", "--json",
+                   gg, "--no-progress"]), 2, "is the engine file")
+    # a proof may be continued in place (replaced only when the run has ended)
+    proof = str(tmp_path / "proof.json")
+    assert cli([engine, "--json", proof, "-q"])[0] == 0
+    assert cli([engine, "--resume", proof, "--json", proof, "-q"])[0] == 0
+    assert json.loads(Path(proof).read_text())["format"] == "selector-selection/1"
+
+
 # --- exit codes ----------------------------------------------------------------------------------
 def test_internal_errors_exit_4_with_one_line_and_the_traceback_under_debug(monkeypatch, cli):
     import selector.commands.show as show

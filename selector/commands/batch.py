@@ -25,6 +25,7 @@ from ..executor import JoblibPool
 from ..batch.sweep import batch_provenance
 from ..errors import ClusterError, InputError
 from ..lock import check_variants, read_lock, write_lock
+from ..files import refuse_overwriting
 from ..lock.check import NOT_SEARCHED
 from ..model import load_engine
 from ..output.batch import format_spectrum_summary, write_batch_plots, write_batch_report
@@ -186,6 +187,9 @@ def run(args) -> int:
         if engines:
             raise InputError("give engine files or --sweep, not both")
         sw = read_sweep(args.sweep)
+        refuse_overwriting([(f"--{opt}", getattr(args, opt, None))
+                            for opt in ("json", "csv", "lock", "export")],
+                           [("the sweep's engine file", sw.engine_file)])
         variants, sweep = sw.variants, sw.file
         settings = settings.merged(sw.settings, file=sw.file)
         if sw.budget is not None and args.budget is None:

@@ -19,7 +19,7 @@ from ..analysis.system import output_variables
 from ..errors import InputError, printable
 from ..executor import dask_client
 from ..model.lft import engine_lft
-from ..files import check_output_dir, check_output_path
+from ..files import check_output_dir, check_output_path, refuse_overwriting
 from ..progress import MODES, Progress
 from ..spec import percent
 from ..selection.algorithms import ALGORITHMS, DEFAULT_TIME_LIMIT, Limits, Workers, make
@@ -433,6 +433,18 @@ def export_outputs(args, engine):
     return names
 
 
+def input_files(args) -> list[tuple[str, str]]:
+    """``(what, path)`` of the files the command reads that an output must not overwrite: the
+    engine files, the sweep file, the lock checked (a proof resumed may be: ``--resume F
+    --json F`` continues it in place, the file replaced only when the run ends)."""
+    engines = getattr(args, "engines", None) or getattr(args, "engine", None) or ()
+    out = [("the engine file", e) for e in ([engines] if isinstance(engines, str) else engines)]
+    for dest, what in (("sweep", "the sweep file"), ("check", "the lock checked")):
+        if getattr(args, dest, None):
+            out.append((what, getattr(args, dest)))
+    return out
+
+
 def check_outputs(args, files: Mapping[str, str]) -> None:
     """Every output path and the figure formats, before any work (not after minutes of it).
 
@@ -442,6 +454,8 @@ def check_outputs(args, files: Mapping[str, str]) -> None:
     for opt, what in files.items():
         if getattr(args, opt, None):
             check_output_path(getattr(args, opt), what, stdout=opt == "json")
+    refuse_overwriting([(f"--{opt}", getattr(args, opt, None)) for opt in files],
+                       input_files(args))
     # the export and figure modules load only with their options (a fast start, issue 22)
     if args.export:
         from ..output.export import EXPORT_SUFFIXES

@@ -104,8 +104,10 @@ def run(args) -> int:
     if args.scheduler and args.backend != "dask":
         raise InputError("--scheduler needs --backend dask")
     if args.json and args.json != "-":
-        from ..files import check_output_path
+        from ..files import check_output_path, refuse_overwriting
         check_output_path(args.json, "map JSON")
+        refuse_overwriting([("--json", args.json)], [("the engine file", args.engine),
+                                                     ("the sweep file", args.sweep)])
     for flag in ("plots", "report"):
         if getattr(args, flag):
             check_output_dir(getattr(args, flag), flag)
