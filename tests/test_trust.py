@@ -48,6 +48,20 @@ def test_check_passes_after_a_model_change_that_keeps_the_set(tmp_path):
     assert "stability agreement met" in err
 
 
+def test_check_passes_after_the_model_is_renamed(tmp_path):
+    """The engine's name is a display name: renaming the model failed the gate (exit 1, "the
+    lock is for engine ..."), though nothing of it changed; now a note says so."""
+    eng = _copy(tmp_path, "four_delay.yaml")
+    lock = tmp_path / "four.lock.json"
+    assert run_cli([str(eng), "--lock", str(lock), "-q"])[0] == 0
+    old = next(ln for ln in eng.read_text().splitlines() if ln.startswith("name:"))
+    eng.write_text(eng.read_text().replace(old, "name: four-delay-v2"))
+    rc, out, err = run_cli([str(eng), "--check", str(lock)])
+    assert rc == 0 and "OK: the locked selection" in out, out + err
+    assert f"written for engine '{old.split(':', 1)[1].strip()}'; the model is named " \
+        "'four-delay-v2' now (a name is not checked)" in err
+
+
 def test_check_fails_when_the_scoring_changed_on_a_byte_identical_engine(tmp_path):
     eng = _copy(tmp_path, "four_delay.yaml")
     lock = tmp_path / "four.lock.json"

@@ -237,8 +237,9 @@ def check_lock(engine: Engine, lock: Lock, *, limits: Limits = Limits(),
     notes = _provenance_notes(lock, [engine.source], where)
     msgs: list[str] = []
     if lock.engine != engine.name:
-        msgs.append(f"{where}: the lock is for engine '{lock.engine}', the model is "
-                    f"'{engine.name}'")
+        # a display name: renaming the model is no change to it (the check is of the model)
+        notes.append(f"{where}: the lock was written for engine '{lock.engine}'; the model is "
+                     f"named '{engine.name}' now (a name is not checked)")
     r = _rescore(engine, spec, lock, lock.gain_error, lock.spec, where,
                  identical=_identical(lock, str(engine.source)))
     msgs += r.messages
@@ -352,8 +353,9 @@ def check_variants(engines: Sequence[Engine], lock: Lock, *,
         spec = _spec_now(lv.spec, overrides)
         specs.append(spec)
         if lv.engine != eng.name:
-            msgs.append(f"{where}: variant '{name}': the lock is for engine '{lv.engine}', the "
-                        f"model is '{eng.name}'")
+            notes.append(f"{where}: variant '{name}': the lock was written for engine "
+                         f"'{lv.engine}'; the model is named '{eng.name}' now (a name is not "
+                         "checked)")
         r = _rescore(eng, spec, lock, lv.gain_error, lv.spec, where, variant=name,
                      identical=_identical(lock, str(eng.source)))
         msgs += r.messages
