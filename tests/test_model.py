@@ -117,3 +117,15 @@ def test_cli_reports_bad_model_in_one_line(capsys, tmp_path):
     assert main(["show", str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "bad.yaml: equation 'e': term 'a*a'" in err
+
+
+@pytest.mark.parametrize("tau", [-1.0, 0.0, float("nan"), float("inf"), "soon", None])
+def test_an_engine_refuses_a_delay_that_is_not_a_positive_number(tau):
+    """``with_delays`` (the Python API) took -1 and NaN, and select() then failed with numpy's
+    LinAlgError (a review): every engine checks its delays as an engine file's are."""
+    from selector.errors import ModelError
+    eng = load_engine(DATA.parents[1] / "engines" / "gas_generator.yaml")
+    with pytest.raises(ModelError, match=r"field 'delays.tau22': delay 'tau22' = .* s must be "
+                                         "a finite number > 0"):
+        eng.with_delays(tau22=tau)
+    assert eng.with_delays(tau22=0.02).delays["tau22"] == 0.02

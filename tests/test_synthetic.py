@@ -22,6 +22,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 import synthetic
 from selector.errors import InputError
+from selector.linalg import characteristic_matrix
 from selector.analysis.frequency import gain, gains, response
 from selector.model import Engine, load_engine, parse_engine
 from selector.analysis.roots import exact_roots
@@ -96,8 +97,10 @@ def _assert_nested(a: Engine, b: Engine):
     if a.variables == b.variables:
         # a later delay of a device already present: engine k = engine k+1 with it set to 0
         s = np.array([0.0, 3j, 40j - 5, 300j + 20])
+        tau = np.where([l.delay == new for l in b.links], 0.0, b.link_tau)   # (not an engine's)
         assert np.allclose(a.characteristic_matrix(s),
-                           b.with_delays(**{new: 0.0}).characteristic_matrix(s), rtol=0, atol=1e-12)
+                           characteristic_matrix(s, b.D, b.B, b.C, b.S,
+                                                 np.exp(-s[:, None] * tau)), rtol=0, atol=1e-12)
     else:
         # a new device: the old equations away from the junctions keep their coefficients
         ia = [b.variables.index(v) for v in a.variables]

@@ -19,6 +19,7 @@ from YAML (:mod:`selector.model.yaml_file`) or matrix files (:mod:`selector.mode
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Mapping, NamedTuple
@@ -26,6 +27,7 @@ from typing import Mapping, NamedTuple
 import numpy as np
 
 from ..arrays import frozen
+from ..errors import ModelError
 from ..linalg import characteristic_matrix
 
 
@@ -43,6 +45,19 @@ class Channel:
     name: str
     output: str
     input: str
+
+
+def _seconds(name: str, tau, source: str) -> float:
+    """A delay's value, checked as every engine's is (an API's :meth:`Engine.with_delays` too):
+    finite and > 0 seconds."""
+    try:
+        value = float(tau)
+    except (TypeError, ValueError):
+        value = None
+    if value is None or not (math.isfinite(value) and value > 0):
+        raise ModelError(f"delay '{name}' = {tau!r} s must be a finite number > 0",
+                         file=source or None, field=f"delays.{name}")
+    return value
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,7 +117,8 @@ class Engine:
         set_(self, "inputs", tuple(self.inputs))
         set_(self, "equations", tuple(self.equations))
         set_(self, "links", tuple(Link(*l) for l in self.links))
-        set_(self, "delays", MappingProxyType({k: float(v) for k, v in self.delays.items()}))
+        set_(self, "delays", MappingProxyType({k: _seconds(k, v, self.source)
+                                               for k, v in self.delays.items()}))
         set_(self, "channels", MappingProxyType(dict(self.channels)))
         set_(self, "gas_paths", MappingProxyType({k: tuple(v) for k, v in self.gas_paths.items()}))
         set_(self, "defaults", MappingProxyType(dict(self.defaults)))
@@ -155,7 +171,26 @@ class Engine:
                                      np.exp(-s[..., None] * self.link_tau))
 
     def with_delays(self, **taus: float) -> "Engine":
-        """A copy with some delays changed (seconds)."""
+        """A copy with some delays changed (seconds).
+
+        Raises
+        ------
+        KeyError
+            A delay the engine does not have.
+        ModelError
+            A value that is not a finite number > 0 (as in an engine file).
+
+        Examples
+        --------
+        >>> from selector.model import load_engine
+        >>> eng = load_engine("engines/gas_generator.yaml")
+        >>> eng.with_delays(tau22=0.012).delays["tau22"]
+        0.012
+        >>> eng.with_delays(tau22=-1)
+        Traceback (most recent call last):
+        ...
+        selector.errors.ModelError: engines/gas_generator.yaml: field 'delays.tau22': delay 'tau22' = -1 s must be a finite number > 0
+        """
         unknown = set(taus) - set(self.delays)
         if unknown:
             raise KeyError(f"unknown delay(s): {', '.join(sorted(unknown))}")
