@@ -270,6 +270,23 @@ def _workers_keep_sigint_blocked() -> None:
     module.fork_exec, Pool._adjust_process_count = fork_exec, _adjust_process_count
 
 
+#: Warnings of the resource trackers (loky's, multiprocessing's) that remove the semaphores and
+#: folders of a run ended at once (interrupted: its workers killed, its process ended by
+#: ``os._exit``, :mod:`selector.cli`): the cleanup is theirs, the lines on stderr only noise.
+_QUIET_TRACKERS = ("ignore::UserWarning:joblib.externals.loky.backend.resource_tracker",
+                   "ignore::UserWarning:multiprocessing.resource_tracker")
+
+
+def _quiet_resource_trackers() -> None:
+    """Resource trackers started from now on do not warn of what they clean up (an interrupted
+    run printed 2-4 lines after its one); once per process.  A tracker gets this process's
+    warning options on its command line (``-W``, from ``sys.warnoptions``): adding them there
+    changes no filter of this process."""
+    for option in _QUIET_TRACKERS:
+        if option not in sys.warnoptions:
+            sys.warnoptions.append(option)
+
+
 class JoblibPool:
     """``n_jobs`` joblib workers of ``backend`` (threads by default; ``-1``: every core), one
     pool for every ``map`` inside the ``with`` block; ``n_jobs`` 1 runs inline.
@@ -286,6 +303,7 @@ class JoblibPool:
         self.backend = backend
         if backend != "threading":
             _workers_keep_sigint_blocked()
+            _quiet_resource_trackers()
         self._parallel = None
         self._executor, self._kill = None, {}
 

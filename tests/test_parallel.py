@@ -520,6 +520,29 @@ def test_workers_end_soon_after_the_selecting_process_is_killed():
     assert [p for p in pids if _alive(p)] == [], pids
 
 
+#: A process with loky workers that ends as an interrupted command does: ``os._exit``, no
+#: shutdown (the resource tracker then removes the pool's semaphores itself).
+_ENDED_AT_ONCE = """
+import os
+from selector.executor import JoblibPool
+pool = JoblibPool(2, backend="loky")
+list(pool.stream(os.getpid, [() for _ in range(4)]))
+os._exit(130)
+"""
+
+
+def test_a_run_ended_at_once_leaves_no_warning_of_the_resource_tracker():
+    """An interrupted run with workers printed loky's resource-tracker warning of the "leaked
+    semlock objects" it cleans up (2-4 lines after the command's one; a review): the trackers
+    are started without it.  The subprocess's stderr is read to its end, so the tracker (which
+    holds it) has finished its cleanup and said all it would."""
+    import subprocess
+    import sys
+    run = subprocess.run([sys.executable, "-c", _ENDED_AT_ONCE], capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 130 and run.stderr == "", run.stderr
+
+
 class _Waiting:
     """A future whose wait is interrupted (Ctrl-C or SIGTERM arrive while auto looks at it)."""
 
