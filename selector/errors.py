@@ -65,17 +65,34 @@ def _escapes() -> dict[int, str]:
 _ESCAPES = _escapes()
 
 
-def printable(text) -> str:
+def printable(text, keep: str = "") -> str:
     r"""``text`` with its control characters (C0, DEL, C1, the Unicode line and paragraph
     separators) escaped: a name or path quoted in a message can neither retitle a terminal
-    (ESC, BEL) nor split a one-line message (a newline).
+    (ESC, BEL) nor split a one-line message (a newline).  ``keep``: control characters left as
+    they are (a report's newlines).
 
     Examples
     --------
     >>> printable("eq\x1b]0;pwned\x07 in a\nb.yaml")
     'eq\\x1b]0;pwned\\x07 in a\\nb.yaml'
+    >>> printable("a\x1b\nb", keep="\n")
+    'a\\x1b\nb'
     """
-    return str(text).translate(_ESCAPES)
+    table = {c: e for c, e in _ESCAPES.items() if chr(c) not in keep} if keep else _ESCAPES
+    return str(text).translate(table)
+
+
+def control_character(text: str, allowed: str = "") -> str | None:
+    r"""The first control character of ``text`` as :func:`printable` escapes it, those in
+    ``allowed`` aside; None when there is none (names shown in a report are checked with it).
+
+    Examples
+    --------
+    >>> control_character("lag\x1b]0;T\x07"), control_character("a\nb", allowed="\n")
+    ('\\x1b', None)
+    """
+    return next((_ESCAPES[ord(c)] for c in text if ord(c) in _ESCAPES and c not in allowed),
+                None)
 
 
 MESSAGE_LIMIT = 400

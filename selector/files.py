@@ -1,6 +1,8 @@
 """The tool's files: bounded reads of input files, atomic writes of output files, and the checks
 of output paths that run before the work starts.
 
+One concept: the files a run reads and writes, and the rules that keep them whole.
+
 Writing
 -------
 Every result file (selection JSON, lock, CSV, report, figures, exported matrices) is written to
@@ -18,7 +20,8 @@ Output paths
 One rule for every output (``--json``, ``--csv``, ``--export``, ``--lock``, ``--plots``,
 ``--report``, ``show --save-model``): missing parent directories are created when the file is
 written (:func:`make_parents`), and :func:`check_output_path` / :func:`check_output_dir` check
-before the work that they can be (the nearest existing ancestor takes a new directory).
+before the work that they can be (the nearest existing ancestor takes a new directory);
+:func:`refuse_overwriting`: no output names an input or another output.
 
 Reading
 -------

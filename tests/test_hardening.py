@@ -568,6 +568,27 @@ def test_an_output_may_not_overwrite_an_input_or_another_output(write, cli, tmp_
     assert json.loads(Path(proof).read_text())["format"] == "selector-selection/1"
 
 
+def test_the_report_escapes_control_characters_of_a_path_and_a_matrix_file_refuses_them(
+        write, cli, tmp_path):
+    """A file name's ESC ... BEL reached the terminal raw in the report's engine line and in
+    the closing 'written:' line (a review); a matrix file's names are checked as a YAML's."""
+    name = str(tmp_path / "p\x1b]0;PT\x07.yaml")
+    Path(name).write_text(ONE.read_text())
+    out_json = str(tmp_path / "o\x1bx.json")
+    code, out, err = cli([name, "--json", out_json, "--no-progress"])
+    assert code == 0 and "p\\x1b]0;PT\\x07.yaml" in out and "\x1b" not in out + err
+    assert "o\\x1bx.json" in err and Path(out_json).exists()
+    eng = load_engine(ONE)
+    bad = tmp_path / "bad.npz"
+    save_matrices(eng, bad)
+    with np.load(bad, allow_pickle=False) as z:
+        arrays = dict(z)
+    arrays["channel_names"] = np.array(["W\x1b]0;T\x07"])
+    np.savez(bad, **arrays)
+    one_line(*cli([str(bad), "--no-progress"]), 2, "field 'channel_names'",
+             "holds a control character (\\x1b)")
+
+
 # --- exit codes ----------------------------------------------------------------------------------
 def test_internal_errors_exit_4_with_one_line_and_the_traceback_under_debug(monkeypatch, cli):
     import selector.commands.show as show

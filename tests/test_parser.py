@@ -233,6 +233,27 @@ def test_other_defects():
     check_error(model(parameters={"T": "(" * 400 + "1" + ")" * 400}), "parameters.T")
 
 
+@pytest.mark.parametrize("changes, where, char", [
+    ({"name": "lag\x1b]0;HACKED\x07\nsecond"}, "field 'name'", "(\\x1b)"),
+    ({"description": "clears \x1b[2J the screen"}, "field 'description'", "(\\x1b)"),
+    ({"equations": {"e1": "T*der(x) + x = k*y(t - tau) + u", "e\x072": "y = -2*x"}},
+     "field 'equations'", "(\\x07)"),
+    ({"channels": {"W\x1b]0;T\x07": {"output": "y", "input": "u"}}}, "field 'channels'",
+     "(\\x1b)"),
+    ({"gas_paths": {"du\u2028ct": ["tau"]}}, "field 'gas_paths'", "(\\u2028)"),
+])
+def test_names_a_report_shows_hold_no_control_characters(changes, where, char):
+    """A review saw an engine's name retitle the terminal (ESC ] 0 ; ... BEL) and break a
+    report's line: such names are refused, escaped in the message."""
+    err = check_error(model(**changes), where, "holds a control character", char)
+    assert "\x1b" not in str(err) and "\x07" not in str(err)
+
+
+def test_a_description_may_hold_newlines_and_a_name_must_be_text():
+    assert parse(model(description="line one\nline two\ttab"), file="toy.yaml").name == "toy"
+    check_error(model(name=123), "field 'name'", "must be non-empty text, got 123")
+
+
 def test_missing_file():
     with pytest.raises(ModelError, match="cannot read engine file"):
         load_engine("/nonexistent/engine.yaml")

@@ -310,7 +310,7 @@ class Console:
         if self.verbose:
             for what, names in self._written.items():
                 for name in dict.fromkeys(names):
-                    print(f"written: {name} ({what})", file=sys.stderr)
+                    print(printable(f"written: {name} ({what})"), file=sys.stderr)
             return
         parts = []
         for what, names in self._written.items():
@@ -321,7 +321,7 @@ class Console:
             top = _common_dir(names)
             parts.append(f"{top}/ ({len(names)} files: {what})" if top else
                          f"{', '.join(names)} ({what})")
-        print("written: " + "; ".join(parts), file=sys.stderr)
+        print(printable("written: " + "; ".join(parts)), file=sys.stderr)
 
     @property
     def out(self):
@@ -329,12 +329,14 @@ class Console:
         return sys.stderr if self.json_to_stdout else sys.stdout
 
     def report(self, text: str, headline: str | None = None) -> None:
-        """The report (``-q``: only ``headline``, or nothing without one)."""
+        """The report (``-q``: only ``headline``, or nothing without one); control characters
+        but its newlines escaped (a path given, a matrix file's name cannot retitle the
+        terminal)."""
         if self.quiet:
             if headline is not None:
-                print(headline, file=self.out)
+                print(printable(headline), file=self.out)
             return
-        print(text, file=self.out)
+        print(printable(text, keep="\n"), file=self.out)
 
     def warn(self, lines, kind: str = "warning") -> None:
         """``warning: ...`` lines on stderr, each once (not with ``-q``)."""

@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ModelError, SettingError
+from ..errors import ModelError, SettingError, control_character, show_value
 from ..files import atomic_output
 from ..spec import check_settings
 from .checks import check_channels, check_coefficients, check_regular
@@ -395,6 +395,16 @@ def load_matrices(path: str | Path) -> Engine:
         defaults = check_settings(defaults, file=file, block="selection")
     except SettingError as exc:
         raise ModelError(exc.problem, file=file, field=f"selection.{exc.field}") from None
+    # names a report shows: no control characters (a report cannot retitle the terminal)
+    for field, names in (("variables", variables), ("inputs", inputs), ("equations", equations),
+                         ("delay_names", dnames), ("channel_names", cn),
+                         ("gas_path_names", gn), ("name", [text("name", "")]),
+                         ("description", [text("description", "")])):
+        for x in names:
+            bad = control_character(x, "\n\t" if field == "description" else "")
+            if bad:
+                raise ModelError(f"{show_value(x)} holds a control character ({bad})",
+                                 file=file, field=field)
     engine = Engine(name=text("name", path.stem) or path.stem, variables=tuple(variables),
                     inputs=tuple(inputs), equations=tuple(equations), D=D, B=B, C=C, E=E,
                     links=tuple(Link(*l) for l in links), delays=dict(zip(dnames, taus)),

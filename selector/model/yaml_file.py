@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..errors import ModelError, SettingError, show_value
+from ..errors import ModelError, SettingError, control_character, show_value
 from ..files import read_text
 from ..spec import check_settings
 from .checks import check_channels, check_coefficients, check_regular
@@ -280,6 +280,19 @@ class _Builder(EquationCompiler):
         self.names[name] = kind
         return name
 
+    def label(self, value, what, where, allowed: str = "") -> str:
+        """A name the reports show (the engine's, an equation's, a channel's, a gas path's):
+        non-empty text without control characters (a report cannot retitle the terminal nor
+        break its lines); ``allowed``: control characters it may hold (a description's
+        newlines)."""
+        if not isinstance(value, str) or not value.strip():
+            self.error(f"{what} must be non-empty text, got {show_value(value)}", field=where)
+        bad = control_character(value, allowed)
+        if bad:
+            self.error(f"{what} {show_value(value)} holds a control character ({bad})",
+                       field=where)
+        return value
+
     def reference(self, value, what, where) -> str:
         """A name used outside an equation (channel, gas path), in the declared NFKC form."""
         if not isinstance(value, str):
@@ -339,12 +352,14 @@ class _Builder(EquationCompiler):
                 self.error(f"unknown key {show_value(key)} ("
                            + (f"did you mean '{near[0]}'? " if near else "")
                            + f"expected one of: {', '.join(TOP_KEYS)})", field=_key(key))
-        name = doc.get("name")
-        if not isinstance(name, str) or not name.strip():
+        if doc.get("name") is None:
             self.error("missing or empty 'name'", field="name")
+        name = self.label(doc["name"], "the engine's name", "name")
         description = doc.get("description") or ""
         if not isinstance(description, str):
             self.error("'description' must be text", field="description")
+        if description:
+            self.label(description, "the description", "description", allowed="\n\t")
 
         for pname, value in self.mapping("parameters").items():
             pname = self.declare(pname, "parameter", f"parameters.{_key(pname)}")
@@ -368,9 +383,7 @@ class _Builder(EquationCompiler):
         equations = self.mapping("equations", required=True)
         forms, eq_names = [], []
         for ename, text in equations.items():
-            if not isinstance(ename, str) or not ename.strip():
-                self.error(f"equation name {show_value(ename)} must be a non-empty string",
-                           field="equations")
+            self.label(ename, "an equation's name", "equations")
             self.field, self.equation = None, ename
             if isinstance(text, bool) or not isinstance(text, str):
                 self.error(f"equation must be a string 'lhs = rhs', not {show_value(text)}")
@@ -426,6 +439,7 @@ class _Builder(EquationCompiler):
         out = {}
         for cname, spec in self.mapping("channels").items():
             where = f"channels.{_key(cname)}"
+            self.label(str(cname), "a channel's name", "channels")
             if not isinstance(spec, dict) or set(spec) != {"output", "input"}:
                 keys = set(spec) if isinstance(spec, dict) else set()
                 extra = sorted(map(str, keys - {"output", "input"}))
@@ -449,6 +463,7 @@ class _Builder(EquationCompiler):
         out = {}
         for gname, ds in self.mapping("gas_paths").items():
             where = f"gas_paths.{_key(gname)}"
+            self.label(str(gname), "a gas path's name", "gas_paths")
             if isinstance(ds, str):
                 ds = ds.replace(",", " ").split()
             if not isinstance(ds, list) or not ds:
