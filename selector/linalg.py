@@ -40,7 +40,7 @@ import scipy.sparse.linalg
 from . import clock
 from .errors import InputError
 
-__all__ = ["RCOND_MIN", "characteristic_matrix", "characteristic_derivatives", "solve",
+__all__ = ["RCOND_MIN", "physical_memory", "characteristic_matrix", "characteristic_derivatives", "solve",
            "solve_characteristic", "equilibrated_rcond", "Budget", "memory_budget", "budget",
            "blocks", "SPARSE_MIN_N", "SPARSE_DENSITY", "SparsePattern", "sparse_pattern", "splu", "lu_solve"]
 
@@ -129,6 +129,30 @@ def memory_budget(mb: float | None = None, *, sparse: bool | None = None):
         yield new
     finally:
         _BUDGET.pop()
+
+
+def physical_memory() -> int | None:
+    """Bytes of memory this process can have: the machine's, or its control group's limit where
+    that is smaller (a container's); None where neither can be read.
+
+    Examples
+    --------
+    >>> m = physical_memory()
+    >>> m is None or m > 0
+    True
+    """
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        total = None
+    try:
+        with open("/sys/fs/cgroup/memory.max") as f:
+            text = f.read().strip()
+        if text.isdigit():
+            total = int(text) if total is None else min(total, int(text))
+    except OSError:
+        pass
+    return total if total and total > 0 else None
 
 
 def blocks(n: int, bytes_per_point: float):

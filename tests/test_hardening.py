@@ -242,6 +242,33 @@ def test_three_thousand_variable_chain_loads_in_bounded_time_and_memory(write, b
     assert value == (3000, 11)       # tau at i = 1, 501 .. 2501 (6), tau2 at i = 3, 703 .. 2803 (5)
 
 
+def _delayed_chain(n: int) -> str:
+    """``n`` first-order stages, each fed by the one before it delayed: ``n - 1`` delay links."""
+    eqs = ['  e0: "der(x0) = -x0 + u"'] + [f'  e{i}: "der(x{i}) = -x{i} + 0.5*x{i - 1}(t - tau)"'
+                                          for i in range(1, n)]
+    return "\n".join(["name: delayed-chain", "delays: {tau: 0.001}",
+                      f"variables: [{', '.join(f'x{i}' for i in range(n))}]", "inputs: [u]",
+                      "equations:", *eqs, "channels:", f"  W: {{output: x{n - 1}, input: u}}",
+                      "selection: {fmax: 50}"]) + "\n"
+
+
+def test_a_model_whose_tables_cannot_be_held_is_refused_before_they_are_made(write, cli,
+                                                                            monkeypatch):
+    """3,000 stages with 2,999 delay links ended in exit 4, MemoryError (100 GiB) (a review):
+    the evaluator's tables are quadratic in the links and kept whole.  Here 299 links need
+    16 B x 747 frequencies x (300 rows x 300 columns + 299 x (299 + 2 x 1 channel)) = 2.0 GiB,
+    more than a 1 GiB machine has."""
+    import selector.linalg
+    monkeypatch.setattr(selector.linalg, "physical_memory", lambda: 1 << 30)
+    f = write("chain.yaml", _delayed_chain(300))
+    line = one_line(*cli([f, "--no-progress"]), 2, "scoring 299 delay links needs 2 GiB",
+                    "747 frequencies x 300 rows x 300 columns", "than the 1 GiB of memory")
+    assert line.startswith("select-approximants: error: ")
+    from selector.selection.evaluate import _check_tables_fit
+    monkeypatch.setattr(selector.linalg, "physical_memory", lambda: 3 << 30)
+    _check_tables_fit(load_engine(f), 747, 300)              # 2 GiB fit in 3
+
+
 def test_defects_of_a_large_model_are_named(write):
     with pytest.raises(ModelError, match=r"the 3 equations e2997, e2998, e2999 involve only the "
                                          r"2 variable\(s\) x2997, x2998"):

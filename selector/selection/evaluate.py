@@ -177,6 +177,23 @@ def local_maxima(ec: np.ndarray, level: float, top: int) -> np.ndarray:
     return loc[np.argsort(ec[loc])[::-1][:top]]
 
 
+def _check_tables_fit(engine: Engine, nf: int, rows: int) -> None:
+    """Refuse a model whose evaluator tables cannot be held: the reference solve's rows of the
+    channel outputs and delayed variables, ``nf x rows x (K + L)`` complex numbers, and their
+    ``G`` block beside them (``nf x L x L``) are kept whole (quadratic in the links, outside the
+    memory budget of the streamed work); more than the machine's memory fails at allocation."""
+    k, L = engine.E.shape[1], engine.n_links
+    need = 16 * nf * (rows * (k + L) + L * (L + 2 * len(engine.channels)))
+    have = linalg.physical_memory()
+    if have is not None and need > have:
+        raise InputError(
+            f"{engine.source or engine.name}: scoring {L} delay links needs "
+            f"{need / 2**30:.3g} GiB of tables ({nf} frequencies x {rows} rows x {k + L} "
+            f"columns, and {L} x {L} per frequency), more than the {have / 2**30:.3g} GiB of "
+            "memory here: the tables grow with the square of the links (a variable delayed by "
+            "one delay in many equations is one link)")
+
+
 class LowRankEvaluator:
     """Channel gains and errors of many approximant combinations at once (rank-L update).
 
@@ -225,6 +242,7 @@ class LowRankEvaluator:
         # One exact solve per frequency: [X_ref | P_ref] = M_ref^-1 [E | C].
         j = engine.link_variable_index
         need, pos = np.unique(np.concatenate([o, j]), return_inverse=True)
+        _check_tables_fit(engine, len(self.f_hz), len(need))
         if solve is None:
             XP = reference_solve(engine, self.f_hz, check=check, rows=need, memo=memo)
         else:
