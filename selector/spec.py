@@ -155,6 +155,11 @@ class Families:
             raise SettingError("families", f"must be family names (text), got {show_value(value)}",
                                file=file, block=block)
         toks = [t for v in value for t in _TOKENS.split(v) if t]
+        if not toks:                       # "" or ",,,": not the default said another way
+            given = value[0] if len(value) == 1 else value
+            raise SettingError("families", f"no family named in {show_value(given)}; valid: "
+                               + ", ".join(FAMILY_NAMES) + ", B, Bw (or leave it out: every "
+                               "closed-form family)", file=file, block=block)
         weighted = [t for t in toks if re.fullmatch(r"\+?Bw", t, flags=re.IGNORECASE)]
         band = [t for t in toks if t not in weighted
                 and re.fullmatch(r"\+?B(@.*)?", t, flags=re.IGNORECASE)]

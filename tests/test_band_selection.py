@@ -65,6 +65,10 @@ def test_families_spelling():
     assert split_families("+B@0.5/0.75/1") == (None, (0.5, 0.75, 1.0))
     with pytest.raises(InputError, match="band fractions"):
         split_families("B@1.5")
+    # naming no family is not the default said another way (it was taken for it: a review)
+    for empty in ("", ",,,", [" "], []):
+        with pytest.raises(InputError, match="no family named in"):
+            split_families(empty)
     P = Problem(TWO, ScoringSpec.for_engine(TWO, max_order=2, families="B"))
     for s, cands in zip(P.slots, P.slot_candidates):
         assert {a.family for a in cands} == {"none", "B"}
