@@ -321,6 +321,19 @@ def test_t_end_below_the_smallest_step_is_refused_naming_the_flag(cli):
     assert "longer than a delay" not in line
 
 
+def test_t_end_beyond_the_work_cap_is_refused_before_the_search(cli):
+    """--t-end 1e9 ran the whole search, then failed naming "max_steps" (a review).  The
+    integrator's steps are at most a quarter of the shortest delay: 200,000 of them end at
+    50,000 x tau_min."""
+    from selector.model import load_engine
+    tau_min = float(load_engine(DATA / "chugging.yaml").link_tau.min())
+    code, out, err = cli([str(DATA / "chugging.yaml"), "--no-progress", "--step",
+                          "--t-end", "1e9"])
+    one_error_line(code, err, 2, "--t-end 1e+09 s is too long",
+                   f"give --t-end <= {50_000 * tau_min:.3g} s")
+    assert out == ""                                  # refused before any selection
+
+
 def test_control_characters_are_escaped_in_messages(tmp_path, cli):
     f = tmp_path / "esc.yaml"
     text = (DATA / "select_one_delay.yaml").read_text()

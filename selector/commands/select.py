@@ -221,12 +221,18 @@ def run(args) -> int:
     # the modules of the time domain, figures, export and --resume load only with their options
     # (a fast start, issue 22)
     if args.t_end is not None:
-        from ..analysis.timedomain import STEPS_PER_END_TIME, shortest_end_time
+        from ..analysis.timedomain import STEPS_PER_END_TIME, longest_end_time, \
+            shortest_end_time
         if args.t_end < shortest_end_time(engine):
             raise InputError(f"--t-end {args.t_end:.3g} s is too short for this engine: its "
                              f"first step (--t-end/{STEPS_PER_END_TIME:g}) is below the smallest "
                              "step the integrator takes (the longest delay over the work cap); "
                              f"give --t-end >= {shortest_end_time(engine):.3g} s")
+        if args.t_end > longest_end_time(engine):
+            raise InputError(f"--t-end {args.t_end:.3g} s is too long for this engine: the "
+                             "integrator's steps are at most a quarter of the shortest delay, "
+                             "and the work cap's number of them ends sooner; give --t-end <= "
+                             f"{longest_end_time(engine):.3g} s")
     spec = ScoringSpec.for_engine(engine, scoring_settings(args), modes=_modes(args),
                                   step=_step(args))
     check_delay_band(engine, spec.fmax)

@@ -42,7 +42,8 @@ from .method_of_steps import _ALIGN_RTOL, _columns, commensurate_step, grid_link
 
 __all__ = ["Accuracy", "ExactStep", "EndTime", "TimeError", "StepResponse", "TimeDomain",
            "exact_step_response", "default_end_time", "approximate_step_response", "time_error",
-           "comparison_selections", "simulate_steps", "shortest_end_time", "MAX_STEPS",
+           "comparison_selections", "simulate_steps", "shortest_end_time", "longest_end_time",
+           "MAX_STEPS",
            "STEPS_PER_END_TIME"]
 
 #: Default work cap of one integration (steps).
@@ -66,6 +67,22 @@ def shortest_end_time(engine: Engine, max_steps: int = MAX_STEPS) -> float:
     """
     taus = engine.link_tau
     return float(STEPS_PER_END_TIME * taus.max() / max_steps) if taus.size else 0.0
+
+
+def longest_end_time(engine: Engine, max_steps: int = MAX_STEPS) -> float:
+    """An end time no run within the work cap goes beyond: ``max_steps`` steps of a quarter of
+    the shortest delay (the longest step the integrator takes; one aligned to the delays may
+    be shorter); infinite for a model without delays (its steps grow with the end time).
+
+    Examples
+    --------
+    >>> from selector.model import load_engine
+    >>> e = load_engine("tests/data/chugging.yaml")
+    >>> print(f"{longest_end_time(e) / e.link_tau.min():.4g}")
+    5e+04
+    """
+    taus = engine.link_tau
+    return float(max_steps * taus.min() / 4.0) if taus.size else math.inf
 
 
 @dataclass(frozen=True)
@@ -412,8 +429,10 @@ def exact_step_response(engine: Engine, channels, t_end: float, *, tol: float = 
     pick = [(outs.index(c.output), ins.index(c.input)) for c in chans]
     h = _initial_step(engine, ins, t_end, max_steps) if h is None else float(h)
     if t_end / h > max_steps:
-        raise InputError(f"time domain: {t_end / h:.0f} steps exceed the work cap "
-                         f"max_steps = {max_steps}")
+        raise InputError(f"time domain: end time {t_end:.3g} s needs {t_end / h:.3g} steps of "
+                         f"{h:.3g} s (at most a quarter of the shortest delay), over the work "
+                         f"cap of {max_steps:,} steps; the end time must be at most "
+                         f"{max_steps * h:.3g} s")
     watch = np.zeros((len(outs), len(ins)), bool)
     watch[tuple(np.array(pick).T)] = True
     prev = first = integrate(engine, h, t_end, ins, outs, diverge_factor=diverge_factor,
