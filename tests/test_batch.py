@@ -288,7 +288,9 @@ def test_sweep_forms_product_zip_percent_random(tmp_path):
 
 
 BAD = [
-    ("engine: nope.yaml\ndelays: {tau: [0.001]}\n", "key 'engine'"),
+    ("engine: nope.yaml\ndelays: {tau: [0.001]}\n",
+     "key 'engine': no such file 'nope.yaml' (a path relative to the sweep file)"),
+    ("engine: .\ndelays: {tau: [0.001]}\n", "key 'engine': '.' is a directory, not an engine"),
     ("engine: lag.yaml\ndelays: {tau: [0.001, x]}\n", "key 'delays.tau[1]'"),
     ("engine: lag.yaml\ndelays: {taux: [0.001]}\n", "key 'delays.taux': no such delay"),
     ("engine: lag.yaml\nparameters: {Q: [1.0]}\n", "key 'parameters.Q': no such parameter"),

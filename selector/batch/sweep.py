@@ -458,7 +458,9 @@ def read_sweep(path: str | Path) -> Sweep:
     except OSError as exc:                      # a name too long for the file system ...
         r.error("engine", f"cannot use the path ({exc.strerror})", eng_rel)
     if not found:
-        r.error("engine", f"no such engine file {show_value(str(eng_path))}", eng_rel)
+        where = show_value(eng_rel)              # as written (beside the sweep file), once
+        r.error("engine", f"{where} is a directory, not an engine file" if eng_path.is_dir()
+                else f"no such file {where} (a path relative to the sweep file)")
     base = load_engine(eng_path)              # ModelError names the engine file itself
     combine = doc.get("combine", "product")
     if combine not in COMBINE:
