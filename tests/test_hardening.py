@@ -321,6 +321,14 @@ def test_delay_band_limit(write, cli):
     # a delay of 1e300 s was searched for 83 s without a word
     f = write("long.yaml", engine_text(**{"tau: 0.002 ": "tau: 1e300 "}))
     one_line(*cli([f, "--no-progress"]), 2, f, "delay 'tau'", "2 pi fmax tau")
+    # a band given on the command line is the band's fault (it blamed the delay: a review),
+    # naming the highest band this engine allows, BAND_LIMIT / (2 pi tau_max)
+    g = write("gg.yaml", (ROOT / "engines" / "gas_generator.yaml").read_text())
+    highest = BAND_LIMIT / (2 * np.pi * max(load_engine(g).delays.values()))
+    for argv in ([g], ["map", g, "--x", "tau22:80%:120%:3", "--y", "tau22r:80%:120%:3"]):
+        line = one_line(*cli([*argv, "--fmax", f"{1.01 * highest:.6g}", "--no-progress"]), 2,
+                        "--fmax: ", f"at most {highest:.4g} Hz for this engine")
+        assert "field 'delays" not in line
 
 
 # --- lock files ----------------------------------------------------------------------------------

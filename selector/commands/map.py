@@ -121,7 +121,7 @@ def run(args) -> int:
                                        limits=limits).merged(sweep.settings, file=sweep.file)
         settings = {**sweep.settings, **{k: v for k, v in settings.items() if v is not None}}
     spec = ScoringSpec.for_engine(engine, settings)
-    check_delay_band(engine, spec.fmax)
+    check_delay_band(engine, spec.fmax, fmax_given=args.fmax is not None)
     console, progress = Console(args), progress_of(args)
     smap, sel, batch = run_map(plane, spec, map_tol=args.map_tol, algorithm=algorithm(args),
                                limits=limits,

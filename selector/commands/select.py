@@ -235,7 +235,7 @@ def run(args) -> int:
                              f"{longest_end_time(engine):.3g} s")
     spec = ScoringSpec.for_engine(engine, scoring_settings(args), modes=_modes(args),
                                   step=_step(args))
-    check_delay_band(engine, spec.fmax)
+    check_delay_band(engine, spec.fmax, fmax_given=args.fmax is not None)
     console, progress = Console(args), progress_of(args)
     search = algorithm(args)                # every flag checked before a cluster is asked
     proof = resume_proof(args, spec)

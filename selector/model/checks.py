@@ -18,7 +18,7 @@ from scipy import sparse
 from scipy.sparse import csgraph
 from scipy.sparse.linalg import norm as sparse_norm, splu
 
-from ..errors import ModelError, listed
+from ..errors import ModelError, SettingError, listed
 from .engine import Engine
 
 __all__ = ["check_coefficients", "check_channels", "check_regular", "check_delay_band",
@@ -224,9 +224,12 @@ def check_regular(engine: Engine, file: str | None = None, rtol: float = 1e-11) 
 
 
 # --- delays the band can resolve ---------------------------------------------------------------
-def check_delay_band(engine: Engine, fmax: float, file: str | None = None) -> None:
+def check_delay_band(engine: Engine, fmax: float, file: str | None = None, *,
+                     fmax_given: bool = False) -> None:
     """Raise ModelError for a delay whose band ``x_max = 2 pi fmax tau`` exceeds
     :data:`BAND_LIMIT`: the search could not be trusted there (a delay of 1e300 s).
+    ``fmax_given``: the band was given now (not the engine file's), so it is the band's
+    fault: a :class:`~selector.errors.SettingError` of ``fmax`` naming the highest it may be.
 
     Examples
     --------
@@ -239,6 +242,12 @@ def check_delay_band(engine: Engine, fmax: float, file: str | None = None) -> No
     """
     for name, tau in engine.delays.items():
         x_max = 2 * math.pi * fmax * tau
+        if not x_max <= BAND_LIMIT and fmax_given:
+            highest = BAND_LIMIT / (2 * math.pi * max(engine.delays.values()))
+            raise SettingError("fmax", f"{fmax:g} Hz is beyond the band the frequency grid and "
+                               f"the approximants can follow for delay '{name}' = {tau:.6g} s "
+                               f"(2 pi fmax tau = {x_max:.3g} rad, at most {BAND_LIMIT:g}): "
+                               f"at most {highest:.4g} Hz for this engine")
         if not x_max <= BAND_LIMIT:
             raise ModelError(f"delay '{name}' = {tau:.6g} s has 2 pi fmax tau = {x_max:.3g} rad "
                              f"at fmax = {fmax:g} Hz, beyond the {BAND_LIMIT:g} rad the frequency "
