@@ -283,7 +283,7 @@ def _cheaper_text(best, states: int, what: str) -> str:
     the locked cost), or none was found within its limits (a claim only up to its bound)."""
     lower = getattr(best, "lower_bound", None)
     if lower is not None and lower >= states:
-        return f" and no {what} with fewer states does"
+        return f" and no {what} with fewer states does (proven)"
     if lower is None:
         return f"; the search found no {what} with fewer states"
     why = {"time": "the search stopped at its time limit",
