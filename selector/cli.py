@@ -350,7 +350,8 @@ def _load(modname: str):
 def _run(argv: list[str]) -> int:
     """Parse ``argv`` and run the command (argparse's own exit, e.g. ``--help``, is returned)."""
     if not argv or argv[0] in ("-h", "--help"):
-        print(_usage())
+        # asked for: the help on stdout; no arguments at all: a usage error, on stderr
+        print(_usage(), file=sys.stdout if argv else sys.stderr)
         return 0 if argv else EXIT_INPUT
     if argv[0] == "--version":
         print(f"{PROG} {__version__}")

@@ -17,6 +17,8 @@ def test_usage_lists_every_command(capsys):
 
 def test_no_arguments_is_a_usage_error(capsys):
     assert main([]) == 2
+    out, err = capsys.readouterr()           # a usage error's usage goes to stderr (a review)
+    assert out == "" and err.startswith("usage: select-approximants")
 
 
 def test_unwritable_output_is_one_line_error(tmp_path, capsys):
