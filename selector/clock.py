@@ -23,7 +23,7 @@ import contextlib
 import time
 from dataclasses import dataclass
 
-__all__ = ["TimeUp", "Deadline", "within", "check", "remaining"]
+__all__ = ["TimeUp", "Deadline", "within", "check", "remaining", "phase"]
 
 
 class TimeUp(Exception):
@@ -61,6 +61,11 @@ def within(seconds: float | None, phase: str):
         yield d
     finally:
         _STACK.remove(d)
+
+
+def phase() -> str | None:
+    """The name of the innermost deadline's phase (None: none in force)."""
+    return None if not _STACK else _STACK[-1].phase
 
 
 def remaining() -> float | None:

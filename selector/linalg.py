@@ -29,6 +29,7 @@ import contextlib
 import functools
 import math
 import os
+import time
 import warnings
 from dataclasses import dataclass
 
@@ -168,6 +169,32 @@ def blocks(n: int, bytes_per_point: float):
         yield slice(a, min(n, a + step))
 
 
+#: Order from which a dense QZ is timed before it starts under a deadline (below it, a few
+#: seconds at most on any machine this runs on).
+QZ_TIMED_N = 400
+_QZ_RATE: list = []
+
+
+def _affordable_qz(n: int) -> None:
+    """Under a deadline (:mod:`selector.clock`), raise :class:`~selector.clock.TimeUp` before a
+    QZ of order ``n`` that cannot end in the time left: LAPACK cannot be stopped halfway (a
+    3,000-variable model's small-gain test ran a minute past a 30 s limit), so its time is
+    estimated first, ``n^3`` times the seconds per ``n^3`` of a QZ of order 120 timed here
+    (once a process, only when a deadline is in force and ``n >=`` :data:`QZ_TIMED_N`)."""
+    left = clock.remaining()
+    if left is None or n < QZ_TIMED_N:
+        return
+    if not _QZ_RATE:
+        rng = np.random.default_rng(0)
+        m = 120
+        A, E = rng.standard_normal((m, m)), np.eye(m) + 0.1 * rng.standard_normal((m, m))
+        t = time.perf_counter()
+        scipy.linalg.eigvals(A, E, homogeneous_eigvals=True)
+        _QZ_RATE.append((time.perf_counter() - t) / m ** 3)
+    if _QZ_RATE[0] * n ** 3 > left:
+        raise clock.TimeUp(clock.phase() or "eigenvalues")
+
+
 def finite_eigenvalues(E: np.ndarray, A: np.ndarray, *, singular: bool = False):
     """Finite eigenvalues of ``E x' = A x`` (generalized problem ``A v = lambda E v``).
 
@@ -188,6 +215,7 @@ def finite_eigenvalues(E: np.ndarray, A: np.ndarray, *, singular: bool = False):
     if nE == 0:                              # no finite eigenvalue (singular only if A is too)
         return None if singular and nA == 0 else np.zeros(0, complex)
     nA = nA or 1.0
+    _affordable_qz(A.shape[0])
     alpha, beta = scipy.linalg.eigvals(A / nA, E / nE, homogeneous_eigvals=True)
     if singular and np.any((np.abs(alpha) <= 1e-13) & (np.abs(beta) <= 1e-13)):
         return None

@@ -224,3 +224,41 @@ def test_long_conversion_delay_every_algorithm(tmp_path, algorithm):
     rc, out, err = run_cli([str(eng), "--algorithm", algorithm, "--time-limit", "8"])
     assert rc == 1, err
     assert "INFEASIBLE" in out and "internal error" not in err
+
+
+# --- the time limit covers the verdict a criterion needs first -------------------------------
+def test_an_exact_verdict_that_cannot_end_in_its_share_of_the_limit_is_cut_not_overrun(
+        monkeypatch):
+    """A 3,000-variable model's small-gain test (two dense QZ, LAPACK: not stoppable halfway)
+    ran a minute past a 30 s limit (a review).  A QZ that cannot end in the time left is not
+    started: with every QZ estimated at 1 s per n^3, the gas generator's verdict is NOT DECIDED
+    under a limit (the agreement not checked, saying why) and STABLE without one."""
+    from selector import clock, linalg
+    from selector.model import load_engine
+    from selector.selection import select
+    from selector.selection.algorithms import Limits
+    from selector.spec import ScoringSpec
+    eng = load_engine(Path(__file__).parents[1] / "engines" / "gas_generator.yaml")
+    spec = ScoringSpec.for_engine(eng)
+    monkeypatch.setattr(linalg, "QZ_TIMED_N", 1)
+    monkeypatch.setattr(linalg, "_QZ_RATE", [1.0])
+    cut = select(eng, spec, limits=Limits(time_limit=30.0), comparisons=None)
+    assert any("stability NOT DECIDED (its verdict was cut at the time limit" in w
+               for w in cut.warnings), cut.warnings
+    assert "not checked" in cut.criteria["stability"]["message"]
+    free = select(eng, spec, comparisons=None)                     # no deadline: not estimated
+    assert free.criteria["stability"]["exact"] == "stable"
+    assert (free.added_states, free.max_error) == (cut.added_states, cut.max_error)
+    # the estimate itself: n^3 times the rate, against the time left
+    monkeypatch.setattr(linalg, "_QZ_RATE", [1e-9])
+    with clock.within(1.0, "a phase"):
+        linalg._affordable_qz(500)                                # 0.125 s: started
+        with pytest.raises(clock.TimeUp, match="a phase"):
+            linalg._affordable_qz(2000)                           # 8 s: not
+
+
+def test_a_problem_that_cannot_be_built_within_the_limit_is_refused_naming_it(tmp_path):
+    rc, out, err = run_cli([str(DATA / "four_delay.yaml"), "--time-limit", "1e-9"])
+    lines = err.strip().splitlines()
+    assert rc == 2 and out == "" and len(lines) == 1, err
+    assert "--time-limit: 1e-09 s ran out while the problem was built" in lines[0]

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from .. import clock
-from ..errors import InputError
+from ..errors import InputError, SettingError
 from ..model import Engine
 from ..progress import as_progress
 from ..spec import ScoringSpec, percent_text
@@ -86,14 +86,9 @@ def set_warnings(problem: Problem, picked, gain_error) -> list[str]:
     []
     """
     out = []
-    try:
-        stability = problem.exact_stability
-    except clock.TimeUp:
-        out.append("the exact model's stability verdict was cut at the time limit: its "
-                   "stability is not proven (no certified count of right-half-plane roots)")
-    else:
-        if stability.warning:
-            out.append(stability.warning)
+    stability = problem.exact_stability        # NOT DECIDED when cut at the time limit
+    if stability.warning:
+        out.append(stability.warning)
     ev = problem.evaluator
     out += ground_warnings(ev.f_hz, {c: ev.We[:, i] for i, c in enumerate(ev.channels)},
                            gain_error, floor=problem.spec.floor)
@@ -160,10 +155,17 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
             raise InputError("select(): a Problem carries its own spec and criteria")
         problem = target
     else:
-        with progress.task("problem (grid solve, band fits)"):
-            problem = Problem(target, spec if spec is not None
-                              else ScoringSpec.for_engine(target), accept=accept,
-                              progress=progress, criteria=tuple(criteria))
+        phase = "problem (grid solve, band fits)"
+        try:
+            with progress.task(phase), clock.within(limits.time_limit, phase):
+                problem = Problem(target, spec if spec is not None
+                                  else ScoringSpec.for_engine(target), accept=accept,
+                                  progress=progress, criteria=tuple(criteria))
+        except clock.TimeUp:
+            raise SettingError("time_limit", f"{limits.time_limit:g} s ran out while the problem "
+                               f"was built (the exact grid solve of {target.n_variables} "
+                               "variables, the band fits): nothing was scored; give a longer "
+                               "time limit") from None
     engine = problem.engine
     algo = make(algorithm)
     limit = limits.time_limit

@@ -17,6 +17,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from .. import clock
 from ..analysis.agreement import stability_agreement
 from ..analysis.roots import Stability, exact_roots, exact_stability
 from ..approximants import approximant
@@ -31,6 +32,11 @@ from .evaluate import LowRankEvaluator, Slot, band_grid, slots_of
 from .result import ChannelError, Choice
 
 __all__ = ["Problem"]
+
+
+#: Share of the time left that the exact stability verdict may take when a problem needs it
+#: (the stability agreement criterion, before the search).
+VERDICT_SHARE = 0.5
 
 
 class Problem:
@@ -137,9 +143,22 @@ class Problem:
 
     @property
     def exact_stability(self) -> Stability:
-        """The exact model's verdict (:func:`~selector.analysis.roots.exact_stability`), once."""
+        """The exact model's verdict (:func:`~selector.analysis.roots.exact_stability`), once.
+
+        Under a deadline (a run's time limit, :mod:`selector.clock`) it may take
+        :data:`VERDICT_SHARE` of the time left; cut there, it is NOT DECIDED, saying so (the
+        stability agreement is then not checked, and the search keeps the rest of the time).
+        """
         if self._stability is None:
-            self._stability = exact_stability(self.engine)
+            left = clock.remaining()
+            try:
+                with clock.within(None if left is None else VERDICT_SHARE * left,
+                                  "exact stability verdict"):
+                    self._stability = exact_stability(self.engine)
+            except clock.TimeUp:
+                self._stability = Stability(None, False, None, np.zeros(0, complex), (
+                    "its verdict was cut at the time limit: no certified count of "
+                    f"right-half-plane roots ({self.engine.n_variables} variables)",))
         return self._stability
 
     @property
