@@ -616,3 +616,19 @@ def test_an_interrupt_after_the_grace_ends_a_hanging_cleanup_at_once():
     assert p.returncode == 130, (p.returncode, err)
     assert err.strip() == ("select-approximants: interrupted again: ended at once (temporary "
                            "files or worker processes may remain)"), err
+
+
+def test_a_quiet_run_scores_no_comparison_nothing_shows(cli, monkeypatch, tmp_path):
+    """``-q`` prints the headline only: the comparison choices are scored only when something
+    shows them (the text report, the JSON, the report, the figures, the step responses)."""
+    import selector.selection.api as api
+    calls = []
+    real = api.compare
+    monkeypatch.setattr(api, "compare", lambda *a, **k: calls.append(1) or real(*a, **k))
+    code, out, _ = cli([GG, "-q"])
+    assert code == 0 and out.startswith("minimal selection: 6 added states") and calls == []
+    out_json = tmp_path / "sel.json"
+    assert cli([GG, "-q", "--json", str(out_json)])[0] == 0 and calls == [1]
+    labels = [c["label"] for c in json.loads(out_json.read_text())["comparisons"]]
+    assert labels[:2] == ["all none", "all P1,1"]
+    assert cli([GG, "--no-progress"])[0] == 0 and calls == [1, 1]

@@ -159,6 +159,14 @@ def resumed(args, search, proof):
     return make(args.algorithm, **options)
 
 
+def _comparisons(args) -> Comparisons | None:
+    """The comparison choices to score, or None where nothing shows them: ``-q`` prints the
+    headline only, and neither the JSON, the report, the figures nor the step responses are
+    asked for (a gate's quiet run does not pay for them)."""
+    shown = not args.quiet or args.json or args.report or args.plots or args.step
+    return Comparisons(args.phase_tol, args.amp_tol) if shown else None
+
+
 def run(args) -> int:
     if batch_options.wants_batch(args):
         from . import batch                    # the batch machinery only for a batch
@@ -245,7 +253,7 @@ def run(args) -> int:
         if proof is not None:
             search = resumed(args, search, proof)
         sel = select(engine, spec, search, limits=limits,
-                     comparisons=Comparisons(args.phase_tol, args.amp_tol), progress=progress)
+                     comparisons=_comparisons(args), progress=progress)
     console.report(format_selection(sel, timing=console.verbose), headline=headline(sel))
     console.warn(sel.warnings)
     spectrum_report = roots = None
