@@ -469,12 +469,18 @@ def refuse_overwriting(outputs, inputs=()) -> None:
     ``outputs`` and ``inputs`` are ``(name, path)`` pairs, the name saying in the message what
     the path is (``"--json"``, ``"the engine file"``); standard input or output (``-``) and
     None are passed over.  Two paths are the same file when they resolve to one (symbolic
-    links followed) or, both existing, are one file (hard links).
+    links followed) that is a regular file or not there yet.
 
     Raises
     ------
     InputError
         One line naming both.
+
+    Notes
+    -----
+    A hard link of an input is no danger (a file is written by a rename over its path: the
+    other links keep the old contents), nor a device such as ``/dev/null`` (written directly,
+    nothing kept): only a path that resolves to the same one is refused.
 
     Examples
     --------
@@ -490,12 +496,12 @@ def refuse_overwriting(outputs, inputs=()) -> None:
     selector.errors.InputError: --json and --lock name the same file .../a.json: one would overwrite the other
     """
     def same(a, b) -> bool:
-        if os.path.realpath(a) == os.path.realpath(b):
-            return True
-        try:
-            return os.path.samefile(a, b)
-        except OSError:                    # one of them does not exist (yet)
+        if os.path.realpath(a) != os.path.realpath(b):
             return False
+        try:                               # a device or FIFO: written directly, nothing lost
+            return stat.S_ISREG(os.stat(a).st_mode)
+        except OSError:                    # not there (yet): a file to be made
+            return True
 
     named = [(n, os.fspath(p)) for n, p in outputs if p is not None and not is_stdio(p)]
     sources = [(n, os.fspath(p)) for n, p in inputs if p is not None and not is_stdio(p)]

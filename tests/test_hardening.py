@@ -578,7 +578,6 @@ def test_an_output_may_not_overwrite_an_input_or_another_output(write, cli, tmp_
     for argv, fragment in (
             ([engine, "--json", engine], f"--json {engine} is the engine file"),
             ([engine, "--json", str(tmp_path / "link.yaml")], "is the engine file"),
-            ([engine, "--export", str(tmp_path / "hard.yaml")], "is the engine file"),
             ([engine, engine, "--csv", engine], "is the engine file"),         # a batch
             ([engine, "--json", str(tmp_path / "a.json"), "--lock", str(tmp_path / "a.json")],
              "--json and --lock name the same file")):
@@ -596,22 +595,34 @@ def test_an_output_may_not_overwrite_an_input_or_another_output(write, cli, tmp_
     gg = write("gg.yaml", (ROOT / "engines" / "gas_generator.yaml").read_text())
     one_line(*cli(["map", gg, "--x", "tau22:80%:120%:3", "--y", "tau22r:80%:120%:3", "--json",
                    gg, "--no-progress"]), 2, "is the engine file")
-    # a proof may be continued in place (replaced only when the run has ended)
+    # a proof may be continued in place (replaced only when the run has ended), not replaced
+    # by another output
     proof = str(tmp_path / "proof.json")
     assert cli([engine, "--json", proof, "-q"])[0] == 0
+    one_line(*cli([engine, "--resume", proof, "--lock", proof]), 2,
+             f"--lock {proof} is the proof resumed")
     assert cli([engine, "--resume", proof, "--json", proof, "-q"])[0] == 0
     assert json.loads(Path(proof).read_text())["format"] == "selector-selection/1"
+    # a hard link is no danger (the output is renamed over its own path), nor the null device
+    assert cli([engine, "--json", str(tmp_path / "hard.yaml"), "-q"])[0] == 0
+    assert Path(engine).read_text() == text
+    assert cli([engine, "--json", "/dev/null", "--lock", "/dev/null", "-q"])[0] == 0
+    npz = str(tmp_path / "m.npz")
+    assert cli(["show", engine, "--save-model", npz])[0] == 0
+    one_line(*cli(["show", npz, "--save-model", npz]), 2, "--save-model", "is the engine file")
 
 
 def test_the_report_escapes_control_characters_of_a_path_and_a_matrix_file_refuses_them(
         write, cli, tmp_path):
     """A file name's ESC ... BEL reached the terminal raw in the report's engine line and in
     the closing 'written:' line (a review); a matrix file's names are checked as a YAML's."""
-    name = str(tmp_path / "p\x1b]0;PT\x07.yaml")
+    name = str(tmp_path / "p\x1b]0;PT\x07\nline.yaml")
     Path(name).write_text(ONE.read_text())
     out_json = str(tmp_path / "o\x1bx.json")
     code, out, err = cli([name, "--json", out_json, "--no-progress"])
-    assert code == 0 and "p\\x1b]0;PT\\x07.yaml" in out and "\x1b" not in out + err
+    assert code == 0 and "\x1b" not in out + err
+    assert "p\\x1b]0;PT\\x07\\nline.yaml)" in out.splitlines()[0]       # one line
+    assert "\\nline.yaml" in cli(["show", name])[1].splitlines()[0]
     assert "o\\x1bx.json" in err and Path(out_json).exists()
     eng = load_engine(ONE)
     bad = tmp_path / "bad.npz"

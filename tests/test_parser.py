@@ -250,7 +250,8 @@ def test_names_a_report_shows_hold_no_control_characters(changes, where, char):
 
 
 def test_a_description_may_hold_newlines_and_a_name_must_be_text():
-    assert parse(model(description="line one\nline two\ttab"), file="toy.yaml").name == "toy"
+    for text in ("line one\nline two\ttab", " ", "CRLF text\r\nline two"):
+        assert parse(model(description=text), file="toy.yaml").description == text.strip()
     check_error(model(name=123), "field 'name'", "must be non-empty text, got 123")
 
 

@@ -330,13 +330,13 @@ class Console:
 
     def report(self, text: str, headline: str | None = None) -> None:
         """The report (``-q``: only ``headline``, or nothing without one); control characters
-        but its newlines escaped (a path given, a matrix file's name cannot retitle the
-        terminal)."""
+        but its newlines and tabs escaped (a description's; a path given, a matrix file's name
+        cannot retitle the terminal: the report escapes paths itself, newlines included)."""
         if self.quiet:
             if headline is not None:
                 print(printable(headline), file=self.out)
             return
-        print(printable(text, keep="\n"), file=self.out)
+        print(printable(text, keep="\n\t"), file=self.out)
 
     def warn(self, lines, kind: str = "warning") -> None:
         """``warning: ...`` lines on stderr, each once (not with ``-q``)."""
@@ -456,8 +456,11 @@ def check_outputs(args, files: Mapping[str, str]) -> None:
     for opt, what in files.items():
         if getattr(args, opt, None):
             check_output_path(getattr(args, opt), what, stdout=opt == "json")
-    refuse_overwriting([(f"--{opt}", getattr(args, opt, None)) for opt in files],
-                       input_files(args))
+    outputs = [(f"--{opt}", getattr(args, opt, None)) for opt in files]
+    refuse_overwriting(outputs, input_files(args))
+    # a proof resumed may be replaced by the continued one (--resume F --json F), by no other
+    refuse_overwriting([o for o in outputs if o[0] != "--json"],
+                       [("the proof resumed", getattr(args, "resume", None))])
     # the export and figure modules load only with their options (a fast start, issue 22)
     if args.export:
         from ..output.export import EXPORT_SUFFIXES

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..analysis.frequency import static_gains
 from ..errors import InputError
-from ..files import check_output_path
+from ..files import check_output_path, refuse_overwriting
 from ..model import load_engine, save_matrices
 from ..output.report import format_engine
 from .common import Console
@@ -52,6 +52,7 @@ def run(args) -> int:
         target = args.old_export
     if target:
         check_output_path(target, "model matrices")
+        refuse_overwriting([("--save-model", target)], [("the engine file", args.engine)])
     console.report(format_engine(engine, fmax, src, static_gains(engine)))
     if target:
         console.wrote("model matrices D, B, C, E", save_matrices(engine, target))

@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ModelError, SettingError, control_character, show_value
+from ..errors import ModelError, SettingError, control_character, printable, show_value
 from ..files import atomic_output
 from ..spec import check_settings
 from .checks import check_channels, check_coefficients, check_regular
@@ -401,11 +401,12 @@ def load_matrices(path: str | Path) -> Engine:
                          ("gas_path_names", gn), ("name", [text("name", "")]),
                          ("description", [text("description", "")])):
         for x in names:
-            bad = control_character(x, "\n\t" if field == "description" else "")
+            bad = control_character(x, "\n\t\r" if field == "description" else "")
             if bad:
                 raise ModelError(f"{show_value(x)} holds a control character ({bad})",
                                  file=file, field=field)
-    engine = Engine(name=text("name", path.stem) or path.stem, variables=tuple(variables),
+    # the file's own name stands in for a missing one (escaped: a name may not hold a newline)
+    engine = Engine(name=text("name", "") or printable(path.stem), variables=tuple(variables),
                     inputs=tuple(inputs), equations=tuple(equations), D=D, B=B, C=C, E=E,
                     links=tuple(Link(*l) for l in links), delays=dict(zip(dnames, taus)),
                     channels=channels, gas_paths=gas_paths, defaults=defaults,

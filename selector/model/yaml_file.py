@@ -280,14 +280,13 @@ class _Builder(EquationCompiler):
         self.names[name] = kind
         return name
 
-    def label(self, value, what, where, allowed: str = "") -> str:
+    def label(self, value, what, where) -> str:
         """A name the reports show (the engine's, an equation's, a channel's, a gas path's):
         non-empty text without control characters (a report cannot retitle the terminal nor
-        break its lines); ``allowed``: control characters it may hold (a description's
-        newlines)."""
+        break its lines)."""
         if not isinstance(value, str) or not value.strip():
             self.error(f"{what} must be non-empty text, got {show_value(value)}", field=where)
-        bad = control_character(value, allowed)
+        bad = control_character(value)
         if bad:
             self.error(f"{what} {show_value(value)} holds a control character ({bad})",
                        field=where)
@@ -358,8 +357,10 @@ class _Builder(EquationCompiler):
         description = doc.get("description") or ""
         if not isinstance(description, str):
             self.error("'description' must be text", field="description")
-        if description:
-            self.label(description, "the description", "description", allowed="\n\t")
+        bad = control_character(description, "\n\t\r")     # free text: its lines kept
+        if bad:
+            self.error(f"the description holds a control character ({bad})",
+                       field="description")
 
         for pname, value in self.mapping("parameters").items():
             pname = self.declare(pname, "parameter", f"parameters.{_key(pname)}")

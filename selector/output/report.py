@@ -19,6 +19,7 @@ from tabulate import tabulate
 
 from ..approximants import families as FAMILIES
 from ..approximants.names import pade_alias
+from ..errors import printable
 from ..analysis.spectrum import SpectrumReport
 from ..selection import Selection
 from .format import added, pct, pct_cell, set_text
@@ -84,7 +85,7 @@ def format_selection(s: Selection, timing: bool = False) -> str:
     Its warnings are not in the report (``s.warnings``: the CLI prints them on stderr); the
     wall time only with ``timing`` (the text must not depend on timing otherwise).
     """
-    out = [f"engine: {s.engine}" + (f"  ({s.source})" if s.source else ""),
+    out = [f"engine: {s.engine}" + (f"  ({printable(s.source)})" if s.source else ""),
            f"band (0, {s.fmax_hz:g}] Hz, tolerance {pct(s.tolerance)}, metric {s.metric}, "
            f"reference {s.reference}" + (f", floor {s.floor:g}" if s.floor else "")
            + (", per link" if s.per_link else ""), ""]
@@ -166,7 +167,8 @@ def format_engine(engine, fmax: float | None = None, fmax_source: str = "",
 
     ``static``: :func:`selector.analysis.frequency.static_gains` (None: ``M(0)`` singular).
     """
-    lines = [f"engine: {engine.name}" + (f"  ({engine.source})" if engine.source else "")]
+    lines = [f"engine: {engine.name}" + (f"  ({printable(engine.source)})" if engine.source
+                                          else "")]
     if engine.description:
         lines.append(f"  {engine.description}")
     diff = engine.differential_rows
