@@ -41,7 +41,7 @@ import scipy.sparse.linalg
 from . import clock
 from .errors import InputError
 
-__all__ = ["RCOND_MIN", "physical_memory", "characteristic_matrix", "characteristic_derivatives", "solve",
+__all__ = ["RCOND_MIN", "physical_memory", "check_eig_time", "characteristic_matrix", "characteristic_derivatives", "solve",
            "solve_characteristic", "equilibrated_rcond", "Budget", "memory_budget", "budget",
            "blocks", "SPARSE_MIN_N", "SPARSE_DENSITY", "SparsePattern", "sparse_pattern", "splu", "lu_solve"]
 
@@ -175,12 +175,14 @@ QZ_TIMED_N = 400
 _QZ_RATE: list = []
 
 
-def _affordable_qz(n: int) -> None:
+def check_eig_time(n: int) -> None:
     """Under a deadline (:mod:`selector.clock`), raise :class:`~selector.clock.TimeUp` before a
-    QZ of order ``n`` that cannot end in the time left: LAPACK cannot be stopped halfway (a
-    3,000-variable model's small-gain test ran a minute past a 30 s limit), so its time is
-    estimated first, ``n^3`` times the seconds per ``n^3`` of a QZ of order 120 timed here
-    (once a process, only when a deadline is in force and ``n >=`` :data:`QZ_TIMED_N`)."""
+    dense eigenvalue computation (QZ) of order ``n`` that cannot end in the time left: LAPACK
+    cannot be stopped halfway (a 3,000-variable model's small-gain test ran a minute past a
+    30 s limit), so its time is estimated first, ``n^3`` times the seconds per ``n^3`` of a QZ
+    of order 120 timed here (once a process, only when a deadline is in force and ``n >=``
+    :data:`QZ_TIMED_N`; about 1.5 times the time of a generic pencil: on the safe side).
+    Every dense eigenvalue computation of the exact verdict and the roots calls it first."""
     left = clock.remaining()
     if left is None or n < QZ_TIMED_N:
         return
@@ -215,7 +217,7 @@ def finite_eigenvalues(E: np.ndarray, A: np.ndarray, *, singular: bool = False):
     if nE == 0:                              # no finite eigenvalue (singular only if A is too)
         return None if singular and nA == 0 else np.zeros(0, complex)
     nA = nA or 1.0
-    _affordable_qz(A.shape[0])
+    check_eig_time(A.shape[0])
     alpha, beta = scipy.linalg.eigvals(A / nA, E / nE, homogeneous_eigvals=True)
     if singular and np.any((np.abs(alpha) <= 1e-13) & (np.abs(beta) <= 1e-13)):
         return None

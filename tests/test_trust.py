@@ -252,9 +252,9 @@ def test_an_exact_verdict_that_cannot_end_in_its_share_of_the_limit_is_cut_not_o
     # the estimate itself: n^3 times the rate, against the time left
     monkeypatch.setattr(linalg, "_QZ_RATE", [1e-9])
     with clock.within(1.0, "a phase"):
-        linalg._affordable_qz(500)                                # 0.125 s: started
+        linalg.check_eig_time(500)                                # 0.125 s: started
         with pytest.raises(clock.TimeUp, match="a phase"):
-            linalg._affordable_qz(2000)                           # 8 s: not
+            linalg.check_eig_time(2000)                           # 8 s: not
 
 
 def test_a_problem_that_cannot_be_built_within_the_limit_is_refused_naming_it(tmp_path):
@@ -262,3 +262,22 @@ def test_a_problem_that_cannot_be_built_within_the_limit_is_refused_naming_it(tm
     lines = err.strip().splitlines()
     assert rc == 2 and out == "" and len(lines) == 1, err
     assert "--time-limit: 1e-09 s ran out while the problem was built" in lines[0]
+
+
+def test_only_the_verdict_asked_before_the_search_takes_half_the_time_left(monkeypatch):
+    """The stability agreement needs the exact verdict before the search: that one takes at
+    most half the time left; asked afterwards (the report's verdict) it has the whole deadline.
+    The gas generator's verdict runs one QZ of order 7, estimated here at 7 s, in 10 s left."""
+    from selector import clock, linalg
+    from selector.model import load_engine
+    from selector.selection.problem import VERDICT_SHARE, Problem
+    from selector.spec import ScoringSpec
+    eng = load_engine(Path(__file__).parents[1] / "engines" / "gas_generator.yaml")
+    spec = ScoringSpec.for_engine(eng, stability=False)
+    monkeypatch.setattr(linalg, "QZ_TIMED_N", 1)
+    monkeypatch.setattr(linalg, "_QZ_RATE", [7.0 / 7 ** 3])
+    with clock.within(10.0, "stability verdict"):
+        assert Problem(eng, spec).exact_stability.verdict == "STABLE"
+        cut = Problem(eng, spec)._verdict(VERDICT_SHARE)
+    assert VERDICT_SHARE == 0.5 and cut.verdict == "NOT DECIDED"
+    assert "cut at the time limit" in cut.notes[0]

@@ -132,12 +132,17 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
     Notes
     -----
     ``limits.time_limit`` bounds the whole selection: building the problem (grid solve, band
-    fits), the search, the exact stability verdict and the comparisons share it.  The search
-    gets what building the problem left, less :data:`AFTER_SHARE` of the limit (at least
-    :data:`SEARCH_MIN_SHARE` of it); the verdict and the comparisons run until the limit (at
-    least their :data:`AFTER_MIN_SHARE` of it each) and are cut there, with a warning naming
-    the phase and what it leaves unproven.  The whole selection thus ends within about
-    ``1.15 x`` the limit, plus the overrun of the search's last step.
+    fits), the search, the exact stability verdict and the comparisons share it.  A problem
+    not built within the limit raises :class:`~selector.errors.SettingError` (of
+    ``time_limit``); the exact verdict the stability agreement needs before the search takes
+    at most :data:`~.problem.VERDICT_SHARE` of the time left (NOT DECIDED when cut).  The
+    search gets what building the problem left, less :data:`AFTER_SHARE` of the limit (at
+    least :data:`SEARCH_MIN_SHARE` of it); the verdict and the comparisons run until the limit
+    (at least their :data:`AFTER_MIN_SHARE` of it each) and are cut there, with a warning
+    naming the phase and what it leaves unproven.  A dense eigenvalue computation that cannot
+    end in the time left is not started (:func:`selector.linalg.check_eig_time`).  The whole
+    selection thus ends within about ``1.15 x`` the limit, plus the overrun of the search's
+    last step.
 
     Examples
     --------
@@ -164,8 +169,8 @@ def select(target: Engine | Problem, spec: ScoringSpec | None = None, algorithm=
         except clock.TimeUp:
             raise SettingError("time_limit", f"{limits.time_limit:g} s ran out while the problem "
                                f"was built (the exact grid solve of {target.n_variables} "
-                               "variables, the band fits): nothing was scored; give a longer "
-                               "time limit") from None
+                               "variables, the band fits, the exact references its criteria "
+                               "need): nothing was scored; give a longer time limit") from None
     engine = problem.engine
     algo = make(algorithm)
     limit = limits.time_limit

@@ -134,7 +134,7 @@ class Problem:
         self._stability: Stability | None = None
         if accept is None and (spec.modes is not None or spec.step is not None
                                or spec.stability or criteria):
-            accept = Criteria(engine, spec, stability=lambda: self.exact_stability,
+            accept = Criteria(engine, spec, stability=lambda: self._verdict(VERDICT_SHARE),
                               extra=criteria)
         elif criteria:
             raise InputError("a Problem takes either accept or further named criteria")
@@ -145,14 +145,20 @@ class Problem:
     def exact_stability(self) -> Stability:
         """The exact model's verdict (:func:`~selector.analysis.roots.exact_stability`), once.
 
-        Under a deadline (a run's time limit, :mod:`selector.clock`) it may take
-        :data:`VERDICT_SHARE` of the time left; cut there, it is NOT DECIDED, saying so (the
-        stability agreement is then not checked, and the search keeps the rest of the time).
+        Under a deadline (a run's time limit, :mod:`selector.clock`) a verdict cut by it is NOT
+        DECIDED, saying so; that verdict is this problem's from then on (the criteria asked of
+        its sets used it: a problem built with more time decides it).
         """
+        return self._verdict(None)
+
+    def _verdict(self, share: float | None) -> Stability:
+        """:attr:`exact_stability`, taking at most ``share`` of the time left (the stability
+        agreement asks for it before the search: :data:`VERDICT_SHARE`, the search keeping the
+        rest); None: until the deadline in force."""
         if self._stability is None:
             left = clock.remaining()
             try:
-                with clock.within(None if left is None else VERDICT_SHARE * left,
+                with clock.within(None if left is None or share is None else share * left,
                                   "exact stability verdict"):
                     self._stability = exact_stability(self.engine)
             except clock.TimeUp:

@@ -348,6 +348,7 @@ class SparseLU:
 
     def __init__(self, engine: Engine, pattern=None):
         L = engine.n_links
+        linalg.check_eig_time(engine.n_variables)
         ab = scipy.linalg.eigvals(engine.B, engine.D, homogeneous_eigvals=True)
         self.aa, self.bb = ab[0], ab[1]
         scale = np.abs(engine.B).max() + np.abs(engine.D).max()

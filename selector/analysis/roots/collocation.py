@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
+from ...linalg import check_eig_time
 from ...model import Engine
 
 __all__ = ["collocation_eigenvalues", "default_nodes", "required_nodes", "NODES_MAX", "NODES_CAP"]
@@ -90,6 +91,7 @@ def collocation_eigenvalues(engine: Engine, nodes=None, *, radius: float = 100.0
     n = engine.n_variables
     J = np.unique(engine.link_variable_index)
     if J.size == 0 or not np.any(engine.link_tau > 0):
+        check_eig_time(n)
         w = scipy.linalg.eigvals(-engine.B, engine.D, homogeneous_eigvals=True)
         return _finite(w)
     if nodes is None:
@@ -115,6 +117,7 @@ def collocation_eigenvalues(engine: Engine, nodes=None, *, radius: float = 100.0
         x, taubar, cols = grids[j]
         row = _bary_weights(x, 1.0 + 2.0 * (-tau) / taubar)
         A[:n, cols] -= np.outer(engine.C[:, l], row)
+    check_eig_time(size)
     w = scipy.linalg.eigvals(A, E, homogeneous_eigvals=True)
     return _finite(w)
 
