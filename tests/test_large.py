@@ -334,6 +334,21 @@ def test_t_end_beyond_the_work_cap_is_refused_before_the_search(cli):
     assert out == ""                                  # refused before any selection
 
 
+def test_a_default_end_time_beyond_the_work_cap_is_refused_before_the_search(tmp_path, cli):
+    """Delays of 1 us and 0.1 s: the responses need 5 x 0.1 s (or 5/fmax = 1 s), the work cap
+    reaches 200,000 x 1 us / 4 = 0.05 s; --step without --t-end failed after the search (a
+    review)."""
+    f = tmp_path / "wide.yaml"
+    f.write_text("name: wide\ndelays: {a: 1.0e-6, b: 0.1}\nvariables: [x, y]\ninputs: [u]\n"
+                 "equations:\n  e1: \"der(x) = -x + 0.3*y(t - a) + u\"\n"
+                 "  e2: \"der(y) = -y + 0.3*x(t - b)\"\nchannels:\n  W: {output: y, input: u}\n"
+                 "selection: {fmax: 5}\n")
+    code, out, err = cli([str(f), "--no-progress", "--step"])
+    one_error_line(code, err, 2, "--step: this engine's step responses need an end time of at "
+                   "least 1 s", "beyond the 0.05 s the integrator's work cap reaches")
+    assert out == ""
+
+
 def test_control_characters_are_escaped_in_messages(tmp_path, cli):
     f = tmp_path / "esc.yaml"
     text = (DATA / "select_one_delay.yaml").read_text()

@@ -43,6 +43,7 @@ from .method_of_steps import _ALIGN_RTOL, _columns, commensurate_step, grid_link
 __all__ = ["Accuracy", "ExactStep", "EndTime", "TimeError", "StepResponse", "TimeDomain",
            "exact_step_response", "default_end_time", "approximate_step_response", "time_error",
            "comparison_selections", "simulate_steps", "shortest_end_time", "longest_end_time",
+           "end_time_bounds",
            "MAX_STEPS",
            "STEPS_PER_END_TIME"]
 
@@ -490,6 +491,21 @@ def exact_step_response(engine: Engine, channels, t_end: float, *, tol: float = 
 # --------------------------------------------------------------------------------------------
 # end time
 # --------------------------------------------------------------------------------------------
+def end_time_bounds(engine: Engine, fmax: float) -> tuple[float, float]:
+    """``(lo, hi)`` of :func:`default_end_time`: ``lo = max(5 tau_max, 5/fmax)``, ``hi =
+    max(lo, 100/fmax)`` (before the work cap, :func:`longest_end_time`).
+
+    Examples
+    --------
+    >>> from selector.model import load_engine
+    >>> [round(t, 3) for t in end_time_bounds(load_engine("engines/staged_combustion.yaml"), 50)]
+    [0.16, 2.0]
+    """
+    taus = engine.link_tau
+    lo = float(max(5.0 * (taus.max() if taus.size else 0.0), 5.0 / fmax))
+    return lo, max(lo, 100.0 / fmax)
+
+
 def default_end_time(engine: Engine, fmax: float, roots=None, *, time_constants: float = 5.0
                      ) -> EndTime:
     """End time ``T`` of the step responses from the slowest in-band exact root.
@@ -498,8 +514,10 @@ def default_end_time(engine: Engine, fmax: float, roots=None, *, time_constants:
     among the exact roots with ``|Im s| <= 2 pi fmax`` (:func:`selector.analysis.roots.exact_roots`;
     all roots found when none is in band), clamped to ``[lo, hi]`` with
     ``lo = max(5 tau_max, 5/fmax)`` (the delays and the band's slowest period are seen) and
-    ``hi = max(lo, 100/fmax)`` (a nearly undamped or growing mode does not make ``T`` endless).
-    With five time constants a stable response has settled to ``e^-5 < 1 %`` of its transient.
+    ``hi = max(lo, 100/fmax)`` (a nearly undamped or growing mode does not make ``T`` endless),
+    ``hi`` at most the work cap's reach (:func:`longest_end_time`; ``lo`` beyond it: an
+    InputError).  With five time constants a stable response has settled to ``e^-5 < 1 %`` of
+    its transient.
 
     Parameters
     ----------
@@ -524,11 +542,15 @@ def default_end_time(engine: Engine, fmax: float, roots=None, *, time_constants:
 
     if not (fmax is not None and math.isfinite(fmax) and fmax > 0):
         raise InputError(f"time domain: fmax must be a positive number of Hz, got {fmax!r}")
+    lo, hi = end_time_bounds(engine, fmax)
+    if lo > longest_end_time(engine):
+        raise InputError(f"time domain: the step responses need an end time of at least "
+                         f"{lo:.3g} s (5 x the longest delay, 5/fmax), beyond the "
+                         f"{longest_end_time(engine):.3g} s the integrator's work cap reaches "
+                         "(its steps are at most a quarter of the shortest delay)")
+    hi = min(hi, longest_end_time(engine))
     if roots is None:
         roots = exact_roots(engine, fmax)
-    taus = engine.link_tau
-    lo = max(5.0 * (taus.max() if taus.size else 0.0), 5.0 / fmax)
-    hi = max(lo, 100.0 / fmax)
     r = np.asarray(roots.roots)
     band = r[np.abs(r.imag) <= 2 * np.pi * fmax * (1 + 1e-12)]
     r = band if band.size else r
