@@ -459,8 +459,10 @@ def read_sweep(path: str | Path) -> Sweep:
         r.error("engine", f"cannot use the path ({exc.strerror})", eng_rel)
     if not found:
         where = show_value(eng_rel)              # as written (beside the sweep file), once
+        beside = "" if Path(eng_rel).is_absolute() else " (a path relative to the sweep file)"
         r.error("engine", f"{where} is a directory, not an engine file" if eng_path.is_dir()
-                else f"no such file {where} (a path relative to the sweep file)")
+                else f"{where} is not a regular file" if eng_path.exists()
+                else f"no such file {where}{beside}")
     base = load_engine(eng_path)              # ModelError names the engine file itself
     combine = doc.get("combine", "product")
     if combine not in COMBINE:
