@@ -41,8 +41,8 @@ import scipy.sparse.linalg
 from . import clock
 from .errors import InputError
 
-__all__ = ["RCOND_MIN", "physical_memory", "check_eig_time", "characteristic_matrix", "characteristic_derivatives", "solve",
-           "solve_characteristic", "equilibrated_rcond", "Budget", "memory_budget", "budget",
+__all__ = ["RCOND_MIN", "physical_memory", "check_eig_time", "characteristic_matrix",
+           "characteristic_derivatives", "solve", "solve_characteristic", "equilibrated_rcond", "Budget", "memory_budget", "budget",
            "blocks", "SPARSE_MIN_N", "SPARSE_DENSITY", "SparsePattern", "sparse_pattern", "splu", "lu_solve"]
 
 #: Smallest acceptable reciprocal 1-norm condition number of an equilibrated ``M``: below it a

@@ -325,10 +325,10 @@ def test_delay_band_limit(write, cli):
     # naming the highest band this engine allows, BAND_LIMIT / (2 pi tau_max)
     g = write("gg.yaml", (ROOT / "engines" / "gas_generator.yaml").read_text())
     highest = BAND_LIMIT / (2 * np.pi * max(load_engine(g).delays.values()))
-    for argv in ([g], ["map", g, "--x", "tau22:80%:120%:3", "--y", "tau22r:80%:120%:3"]):
+    for argv in ([g], ["map", g, "--x", "tau22:80%:120%:3", "--y", "tau22r:80%:120%:3"], [g, g]):
         line = one_line(*cli([*argv, "--fmax", f"{1.01 * highest:.6g}", "--no-progress"]), 2,
-                        "--fmax: ", f"at most {highest:.4g} Hz for this engine")
-        assert "field 'delays" not in line
+                        "fmax: ", f"at most {highest:.4g} Hz for this engine")
+        assert "field 'delays" not in line and ("--fmax: " in line or len(argv) == 2)
 
 
 # --- lock files ----------------------------------------------------------------------------------

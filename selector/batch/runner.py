@@ -225,7 +225,7 @@ def select_variant(variant: Variant, settings: BatchSettings, solve=None, keep: 
     try:
         eng = variant.engine()
         spec = settings.spec(eng)
-        check_delay_band(eng, spec.fmax)
+        check_delay_band(eng, spec.fmax, fmax_given=settings.scoring.get("fmax") is not None)
         problem = Problem(eng, spec, solve=solve)
         sel = select(problem, limits=settings.limits,
                      comparisons=settings.comparisons if settings.compare else None)
