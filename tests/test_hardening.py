@@ -673,6 +673,7 @@ class _Killer:
         os.kill(os.getpid(), signal.SIGKILL)
 
 
+@pytest.mark.slow                    # worker processes started: CI's test-slow
 def test_a_loky_worker_that_dies(tmp_path, sweep_variants):
     from selector.batch import BatchSettings, run_batch
     variants = list(sweep_variants[:2]) + [_Killer()]

@@ -82,6 +82,7 @@ def _die_once(marker: str, x: int) -> int:
     return x * x
 
 
+@pytest.mark.slow                    # worker processes started (1-5 s): CI's test-slow
 def test_a_task_whose_worker_died_is_run_again(tmp_path):
     marker = str(tmp_path / "died")
     with JoblibPool(2, backend="loky") as pool:
@@ -168,6 +169,7 @@ class _Dying(_RowsState):
         return super().block(*args)
 
 
+@pytest.mark.slow                    # worker processes started (1-5 s): CI's test-slow
 def test_blocks_of_a_lost_worker_are_rescored_and_the_proof_holds(staged, tmp_path):
     serial = LevelScan().run(staged)
     marker = str(tmp_path / "died")
@@ -370,6 +372,7 @@ def _tuned():
     return list(executor._TUNED), os.getpid()
 
 
+@pytest.mark.slow                    # worker processes started (1-5 s): CI's test-slow
 def test_tasks_on_worker_processes_keep_their_freed_memory_for_reuse():
     """Every task on a loky worker first sets glibc malloc's thresholds (a fresh process
     otherwise maps and page-faults every large temporary anew: a third more CPU per block)."""
@@ -408,6 +411,7 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.slow                    # worker processes started (1-5 s): CI's test-slow
 def test_loky_workers_keep_sigint_blocked_from_their_start_and_this_process_does_not():
     """Ctrl-C signals the whole process group: a worker still starting died of it printing a
     KeyboardInterrupt traceback (a fresh-clone review: about one interrupted run in two).
@@ -499,6 +503,7 @@ def _alive(pid: int) -> bool:
         return False
 
 
+@pytest.mark.slow                    # worker processes started (1-5 s): CI's test-slow
 @pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="reads /proc")
 def test_workers_end_soon_after_the_selecting_process_is_killed():
     """A selecting process killed with SIGKILL (a CI job's hard kill) cannot end its workers:
@@ -531,6 +536,7 @@ os._exit(130)
 """
 
 
+@pytest.mark.slow                    # worker processes started (1-5 s): CI's test-slow
 def test_a_run_ended_at_once_leaves_no_warning_of_the_resource_tracker():
     """An interrupted run with workers printed loky's resource-tracker warning of the "leaked
     semlock objects" it cleans up (2-4 lines after the command's one; a review): the trackers
