@@ -42,8 +42,9 @@ from . import clock
 from .errors import InputError
 
 __all__ = ["RCOND_MIN", "physical_memory", "check_eig_time", "characteristic_matrix",
-           "characteristic_derivatives", "solve", "solve_characteristic", "equilibrated_rcond", "Budget", "memory_budget", "budget",
-           "blocks", "SPARSE_MIN_N", "SPARSE_DENSITY", "SparsePattern", "sparse_pattern", "splu", "lu_solve"]
+           "characteristic_derivatives", "solve", "solve_characteristic", "equilibrated_rcond",
+           "Budget", "memory_budget", "budget", "blocks", "SPARSE_MIN_N", "SPARSE_DENSITY",
+           "SparsePattern", "sparse_pattern", "splu", "lu_solve"]
 
 #: Smallest acceptable reciprocal 1-norm condition number of an equilibrated ``M``: below it a
 #: solve is untrustworthy (a characteristic root on or next to the point).

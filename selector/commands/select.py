@@ -168,33 +168,16 @@ def _comparisons(args) -> Comparisons | None:
 
 
 def _check_end_time(args, engine, spec) -> None:
-    """The step responses' end time, before the search: one given (``--t-end``, the file's
-    ``step: t_end``) within what the integrator can take, or the default's lower bound (5
-    times the longest delay, ``5/fmax``) within the work cap's reach (the responses would
-    fail after the search)."""
+    """The step responses' end time, before the search (they would fail after it): one given
+    (``--t-end``, the file's ``step: t_end``) within what the integrator can take, or the
+    default's lower bound within the work cap's reach
+    (:func:`selector.analysis.timedomain.check_end_time`)."""
     # the modules of the time domain load only with their options (a fast start, issue 22)
-    from ..analysis.timedomain import STEPS_PER_END_TIME, end_time_bounds, longest_end_time, \
-        shortest_end_time
+    from ..analysis.timedomain import check_end_time
     given = args.t_end if args.t_end is not None else getattr(spec.step, "t_end", None)
-    flag = "--t-end" if args.t_end is not None else "the step criterion's t_end"
-    longest = longest_end_time(engine)
-    if given is None:
-        lo = end_time_bounds(engine, spec.fmax)[0]
-        if lo > longest:
-            raise InputError(f"--step: this engine's step responses need an end time of at "
-                             f"least {lo:.3g} s (5 x its longest delay, 5/fmax), beyond the "
-                             f"{longest:.3g} s the integrator's work cap reaches (its steps are "
-                             "at most a quarter of the shortest delay)")
-        return
-    if given < shortest_end_time(engine):
-        raise InputError(f"{flag} {given:.3g} s is too short for this engine: its first step "
-                         f"({flag}/{STEPS_PER_END_TIME:g}) is below the smallest step the "
-                         "integrator takes (the longest delay over the work cap); give "
-                         f"{flag} >= {shortest_end_time(engine):.3g} s")
-    if given > longest:
-        raise InputError(f"{flag} {given:.3g} s is too long for this engine: the integrator's "
-                         "steps are at most a quarter of the shortest delay, and the work cap's "
-                         f"number of them ends sooner; give {flag} <= {longest:.3g} s")
+    name = "--t-end" if args.t_end is not None else \
+        "the step criterion's t_end" if given is not None else "--step"
+    check_end_time(engine, given, spec.fmax, name=name)
 
 
 def run(args) -> int:

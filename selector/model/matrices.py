@@ -395,22 +395,22 @@ def load_matrices(path: str | Path) -> Engine:
         defaults = check_settings(defaults, file=file, block="selection")
     except SettingError as exc:
         raise ModelError(exc.problem, file=file, field=f"selection.{exc.field}") from None
+    name, description = text("name", ""), text("description", "")
     # names a report shows: no control characters (a report cannot retitle the terminal)
     for field, names in (("variables", variables), ("inputs", inputs), ("equations", equations),
                          ("delay_names", dnames), ("channel_names", cn),
-                         ("gas_path_names", gn), ("name", [text("name", "")]),
-                         ("description", [text("description", "")])):
+                         ("gas_path_names", gn), ("name", [name]), ("description", [description])):
         for x in names:
             bad = control_character(x, "\n\t\r" if field == "description" else "")
             if bad:
                 raise ModelError(f"{show_value(x)} holds a control character ({bad})",
                                  file=file, field=field)
     # the file's own name stands in for a missing one (escaped: a name may not hold a newline)
-    engine = Engine(name=text("name", "") or printable(path.stem), variables=tuple(variables),
+    engine = Engine(name=name or printable(path.stem), variables=tuple(variables),
                     inputs=tuple(inputs), equations=tuple(equations), D=D, B=B, C=C, E=E,
                     links=tuple(Link(*l) for l in links), delays=dict(zip(dnames, taus)),
                     channels=channels, gas_paths=gas_paths, defaults=defaults,
-                    description=text("description", ""), source=file)
+                    description=description, source=file)
     check_coefficients(engine, file=file)
     check_channels(engine, file=file)
     check_regular(engine, file=file)

@@ -43,9 +43,7 @@ from .method_of_steps import _ALIGN_RTOL, _columns, commensurate_step, grid_link
 __all__ = ["Accuracy", "ExactStep", "EndTime", "TimeError", "StepResponse", "TimeDomain",
            "exact_step_response", "default_end_time", "approximate_step_response", "time_error",
            "comparison_selections", "simulate_steps", "shortest_end_time", "longest_end_time",
-           "end_time_bounds",
-           "MAX_STEPS",
-           "STEPS_PER_END_TIME"]
+           "end_time_bounds", "check_end_time", "MAX_STEPS", "STEPS_PER_END_TIME"]
 
 #: Default work cap of one integration (steps).
 MAX_STEPS = 200_000
@@ -84,6 +82,41 @@ def longest_end_time(engine: Engine, max_steps: int = MAX_STEPS) -> float:
     """
     taus = engine.link_tau
     return float(max_steps * taus.min() / 4.0) if taus.size else math.inf
+
+
+def check_end_time(engine: Engine, t_end: float | None, fmax: float | None = None, *,
+                   name: str = "time domain: end time", max_steps: int = MAX_STEPS) -> None:
+    """Raise InputError where the step responses cannot run within the work cap: an end time
+    ``t_end`` below :func:`shortest_end_time` or beyond :func:`longest_end_time`; none given
+    (``t_end`` None), the default's lower bound (:func:`end_time_bounds` of ``fmax``) beyond
+    the latter.  ``name`` opens the message (what the caller calls the end time: a flag).
+
+    Examples
+    --------
+    >>> from selector.model import load_engine
+    >>> check_end_time(load_engine("tests/data/chugging.yaml"), 1.0) is None
+    True
+    """
+    longest = longest_end_time(engine, max_steps)
+    what = name.rsplit(": ", 1)[-1]                 # "--t-end", "end time": what to give
+    if t_end is None:
+        lo = end_time_bounds(engine, fmax)[0]
+        if lo > longest:
+            raise InputError(f"{name}: this engine's step responses need an end time of at "
+                             f"least {lo:.3g} s (5 x its longest delay, 5/fmax), beyond the "
+                             f"{longest:.3g} s the integrator's work cap reaches (its steps are "
+                             "at most a quarter of the shortest delay)")
+        return
+    shortest = shortest_end_time(engine, max_steps)
+    if t_end < shortest:
+        raise InputError(f"{name} {t_end:.3g} s is too short for this engine: its first step "
+                         f"(1/{STEPS_PER_END_TIME:g} of it) is below the smallest step the "
+                         "integrator takes (the longest delay over the work cap); give "
+                         f"{what} >= {shortest:.3g} s")
+    if t_end > longest:
+        raise InputError(f"{name} {t_end:.3g} s is too long for this engine: the integrator's "
+                         "steps are at most a quarter of the shortest delay, and the work cap's "
+                         f"number of them ends sooner; give {what} <= {longest:.3g} s")
 
 
 @dataclass(frozen=True)
@@ -417,12 +450,8 @@ def exact_step_response(engine: Engine, channels, t_end: float, *, tol: float = 
     if not (math.isfinite(t_end) and t_end > 0):
         raise InputError(f"time domain: end time must be a positive number of seconds, "
                          f"got {t_end!r}")
-    if h is None and t_end < shortest_end_time(engine, max_steps):
-        raise InputError(f"time domain: end time {t_end:.3g} s is too short: its step "
-                         f"{t_end / STEPS_PER_END_TIME:.3g} s is below the smallest step "
-                         f"{shortest_end_time(engine, max_steps) / STEPS_PER_END_TIME:.3g} s "
-                         f"(the longest delay over the work cap of {max_steps:,} steps); the "
-                         f"end time must be at least {shortest_end_time(engine, max_steps):.3g} s")
+    if h is None:
+        check_end_time(engine, t_end, max_steps=max_steps)
     if not (math.isfinite(tol) and tol > 0):
         raise InputError(f"time domain: tolerance must be positive, got {tol!r}")
     ins = list(dict.fromkeys(c.input for c in chans))
@@ -542,12 +571,8 @@ def default_end_time(engine: Engine, fmax: float, roots=None, *, time_constants:
 
     if not (fmax is not None and math.isfinite(fmax) and fmax > 0):
         raise InputError(f"time domain: fmax must be a positive number of Hz, got {fmax!r}")
+    check_end_time(engine, None, fmax, name="time domain")
     lo, hi = end_time_bounds(engine, fmax)
-    if lo > longest_end_time(engine):
-        raise InputError(f"time domain: the step responses need an end time of at least "
-                         f"{lo:.3g} s (5 x the longest delay, 5/fmax), beyond the "
-                         f"{longest_end_time(engine):.3g} s the integrator's work cap reaches "
-                         "(its steps are at most a quarter of the shortest delay)")
     hi = min(hi, longest_end_time(engine))
     if roots is None:
         roots = exact_roots(engine, fmax)
